@@ -1,0 +1,41 @@
+#pragma once
+// A calibrated structured-light rig.
+//
+// - mode kProjector: IR-left camera + the projector, modelled as a virtual (rectified) camera that
+//   "sees" the known pattern image; `right` is the projector.
+// - mode kStereo: two rectified IR cameras (D435-like) with the projector between them; `right` is
+//   IR-right.
+// - mode kNone: an RGB-D sequence without IR (TUM RGB-D, Replica); only `rgb` is meaningful.
+// Depth maps (ground truth, sensor, decoded-and-registered) are in the RGB camera frame, and
+// trajectories hold world_from_rgb. Disparity is in IR-left pixels: z = fx_ir * baseline / d.
+
+#include <string>
+
+#include "nslslam/core/camera.h"
+#include "nslslam/core/se3.h"
+
+namespace nsl {
+
+enum class SlMode { kProjector, kStereo, kNone };
+
+std::string ToString(SlMode mode);
+// Throws nsl::Error for an unknown name ("projector", "stereo", "none").
+SlMode ParseSlMode(const std::string& name);
+
+struct Rig {
+  SlMode mode = SlMode::kNone;
+  PinholeCamera ir_left;
+  PinholeCamera right;           // IR-right (stereo) or projector (projector mode)
+  PinholeCamera rgb;
+  SE3 left_from_right;           // ir_left_from_ir_right or ir_left_from_projector
+  SE3 rgb_from_ir_left;
+  double depth_scale = 5000.0;   // depth PNG units per metre (TUM: 5000)
+  double fps = 30.0;
+
+  bool has_ir() const { return mode != SlMode::kNone; }
+  double baseline() const { return left_from_right.Translation().norm(); }
+  // Validates every field, naming the bad one (e.g. "rig.ir_left.fx", "rig.depth_scale").
+  void Validate() const;
+};
+
+}  // namespace nsl

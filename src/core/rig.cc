@@ -1,0 +1,38 @@
+#include "nslslam/core/rig.h"
+
+#include <cmath>
+
+#include "nslslam/core/error.h"
+
+namespace nsl {
+
+std::string ToString(SlMode mode) {
+  switch (mode) {
+    case SlMode::kProjector: return "projector";
+    case SlMode::kStereo: return "stereo";
+    case SlMode::kNone: return "none";
+  }
+  return "none";
+}
+
+SlMode ParseSlMode(const std::string& name) {
+  if (name == "projector") return SlMode::kProjector;
+  if (name == "stereo") return SlMode::kStereo;
+  if (name == "none") return SlMode::kNone;
+  Fail("unknown mode '", name, "' (expected projector, stereo or none)");
+}
+
+void Rig::Validate() const {
+  rgb.Validate("rig.rgb");
+  Require(std::isfinite(depth_scale) && depth_scale > 0, "rig.depth_scale must be positive, got ",
+          depth_scale);
+  Require(std::isfinite(fps) && fps > 0, "rig.fps must be positive, got ", fps);
+  Require(rgb_from_ir_left.AllFinite(), "rig.rgb_from_ir_left must be finite");
+  if (!has_ir()) return;
+  ir_left.Validate("rig.ir_left");
+  right.Validate(mode == SlMode::kStereo ? "rig.ir_right" : "rig.projector");
+  Require(left_from_right.AllFinite(), "rig.left_from_right must be finite");
+  Require(baseline() > 1e-4, "rig baseline must be positive, got ", baseline(), " m");
+}
+
+}  // namespace nsl

@@ -1,0 +1,17 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# nsl_add_test(NAME SOURCES ... DEPS ...): one GoogleTest executable per module.
+function(nsl_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    NSL_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
+    NSL_BINARY="${CMAKE_BINARY_DIR}/bin/nslslam")
+  nsl_target_defaults(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+file(GLOB CORE_TESTS CONFIGURE_DEPENDS core/*_test.cc)
+nsl_add_test(test_core SOURCES ${CORE_TESTS} DEPS nslslam::core)
