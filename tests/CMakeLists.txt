@@ -15,3 +15,13 @@ endfunction()
 
 file(GLOB CORE_TESTS CONFIGURE_DEPENDS core/*_test.cc)
 nsl_add_test(test_core SOURCES ${CORE_TESTS} DEPS nslslam::core)
+
+file(GLOB IO_TESTS CONFIGURE_DEPENDS io/*_test.cc)
+if(IO_TESTS)
+  nsl_add_test(test_io SOURCES ${IO_TESTS} DEPS nslslam::io)
+endif()
+
+file(GLOB EVAL_TESTS CONFIGURE_DEPENDS eval/*_test.cc)
+if(EVAL_TESTS)
+  nsl_add_test(test_eval SOURCES ${EVAL_TESTS} DEPS nslslam::eval nslslam::io)
+endif()

@@ -1,0 +1,4 @@
+file(GLOB EVAL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+nsl_add_module(eval
+  SOURCES ${EVAL_SOURCES}
+  PUBLIC_DEPS nslslam::core)

@@ -1,0 +1,8 @@
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc)
+find_package(yaml-cpp REQUIRED)
+file(GLOB IO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+nsl_add_module(io
+  SOURCES ${IO_SOURCES}
+  PUBLIC_DEPS nslslam::core
+  PRIVATE_DEPS opencv_core opencv_imgcodecs opencv_imgproc yaml-cpp)
+target_include_directories(nsl_io SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

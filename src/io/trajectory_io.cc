@@ -1,0 +1,93 @@
+#include "nslslam/io/trajectory_io.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <iomanip>
+
+#include "nslslam/core/error.h"
+
+namespace nsl::io {
+
+std::vector<std::string> SplitTumLine(const std::string& line) {
+  std::vector<std::string> fields;
+  size_t first = line.find_first_not_of(" \t\r");
+  if (first == std::string::npos || line[first] == '#') return fields;
+  std::string cur;
+  for (char c : line) {
+    if (c == ' ' || c == '\t' || c == ',' || c == '\r' || c == '\n') {
+      if (!cur.empty()) fields.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  if (!cur.empty()) fields.push_back(cur);
+  return fields;
+}
+
+double ParseNumber(const std::string& text, const std::string& where, const std::string& what) {
+  const char* begin = text.c_str();
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(begin, &end);
+  if (end == begin || *end != '\0' || errno == ERANGE) {
+    Fail(where, ": ", what, " is not a number: '", text, "'");
+  }
+  return v;
+}
+
+Trajectory ReadTumTrajectory(const std::string& path) {
+  std::ifstream in(path);
+  Require(in.good(), path, ": cannot open trajectory file");
+  Trajectory traj;
+  std::string line;
+  int line_no = 0;
+  static const char* kNames[8] = {"timestamp", "tx", "ty", "tz", "qx", "qy", "qz", "qw"};
+  while (std::getline(in, line)) {
+    ++line_no;
+    const auto fields = SplitTumLine(line);
+    if (fields.empty()) continue;
+    const std::string where = Str(path, ":", line_no);
+    Require(fields.size() == 8, where, ": expected 8 fields 'timestamp tx ty tz qx qy qz qw', got ",
+            fields.size());
+    double v[8];
+    for (int i = 0; i < 8; ++i) {
+      v[i] = ParseNumber(fields[i], where, kNames[i]);
+      Require(std::isfinite(v[i]), where, ": ", kNames[i], " is not finite");
+    }
+    const Quat q(v[7], v[4], v[5], v[6]);  // disk x y z w -> Eigen (w, x, y, z)
+    Require(q.norm() > 1e-6, where, ": quaternion has zero norm");
+    traj.push_back({v[0], SE3(q, Vec3(v[1], v[2], v[3]))});
+  }
+  Require(!in.bad(), path, ": read error");
+  std::stable_sort(traj.begin(), traj.end(), [](const StampedPose& a, const StampedPose& b) {
+    return a.timestamp < b.timestamp;
+  });
+  for (size_t i = 1; i < traj.size(); ++i) {
+    Require(traj[i].timestamp != traj[i - 1].timestamp, path, ": repeated timestamp ",
+            std::setprecision(17), traj[i].timestamp);
+  }
+  return traj;
+}
+
+void WriteTumTrajectory(const std::string& path, const Trajectory& trajectory,
+                        const std::string& header_comment) {
+  std::ofstream out(path);
+  Require(out.good(), path, ": cannot open for writing");
+  if (!header_comment.empty()) out << "# " << header_comment << "\n";
+  out << "# timestamp tx ty tz qx qy qz qw\n";
+  out << std::setprecision(9);
+  for (const auto& p : trajectory) {
+    const Quat& q = p.world_from_cam.Quaternion();
+    const Vec3& t = p.world_from_cam.Translation();
+    out << std::fixed << std::setprecision(6) << p.timestamp << std::defaultfloat
+        << std::setprecision(10) << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q.x()
+        << ' ' << q.y() << ' ' << q.z() << ' ' << q.w() << '\n';
+  }
+  Require(out.good(), path, ": write failed");
+}
+
+}  // namespace nsl::io
