@@ -6,6 +6,7 @@ function(nsl_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     NSL_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
     NSL_BINARY="${CMAKE_BINARY_DIR}/bin/nslslam")

@@ -1,0 +1,173 @@
+#include "nslslam/io/config.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <iomanip>
+#include <limits>
+#include <sstream>
+
+#include "nslslam/core/error.h"
+
+namespace nsl::config {
+namespace {
+
+Field* FindField(std::vector<Section>& sections, const std::string& key) {
+  const size_t dot = key.rfind('.');
+  if (dot == std::string::npos) return nullptr;
+  const std::string section = key.substr(0, dot), name = key.substr(dot + 1);
+  for (auto& s : sections) {
+    if (s.name != section) continue;
+    for (auto& f : s.fields)
+      if (f.name == name) return &f;
+  }
+  return nullptr;
+}
+
+bool IsSectionPrefix(const std::vector<Section>& sections, const std::string& prefix) {
+  for (const auto& s : sections)
+    if (s.name == prefix || s.name.rfind(prefix + ".", 0) == 0) return true;
+  return false;
+}
+
+void SetValue(Field& f, const std::string& key, const std::string& text, const std::string& source) {
+  const std::string where = source.empty() ? key : source + ": " + key;
+  std::visit(
+      [&](auto* ptr) {
+        using T = std::remove_pointer_t<decltype(ptr)>;
+        if constexpr (std::is_same_v<T, std::string>) {
+          *ptr = text;
+        } else if constexpr (std::is_same_v<T, bool>) {
+          if (text == "true" || text == "1" || text == "yes" || text == "on") {
+            *ptr = true;
+          } else if (text == "false" || text == "0" || text == "no" || text == "off") {
+            *ptr = false;
+          } else {
+            Fail(where, ": expected true or false, got '", text, "'");
+          }
+        } else if constexpr (std::is_same_v<T, int>) {
+          char* end = nullptr;
+          errno = 0;
+          const long v = std::strtol(text.c_str(), &end, 10);
+          Require(!text.empty() && *end == '\0' && errno == 0 &&
+                      v >= std::numeric_limits<int>::min() && v <= std::numeric_limits<int>::max(),
+                  where, ": expected an integer, got '", text, "'");
+          *ptr = static_cast<int>(v);
+        } else {
+          char* end = nullptr;
+          errno = 0;
+          const double v = std::strtod(text.c_str(), &end);
+          Require(!text.empty() && *end == '\0' && errno == 0 && std::isfinite(v), where,
+                  ": expected a number, got '", text, "'");
+          *ptr = v;
+        }
+      },
+      f.ref);
+}
+
+void Walk(const YAML::Node& node, const std::string& prefix, const std::string& source,
+          std::vector<Section>& sections) {
+  for (const auto& kv : node) {
+    const std::string k = kv.first.as<std::string>();
+    const std::string key = prefix.empty() ? k : prefix + "." + k;
+    if (kv.second.IsMap()) {
+      Require(IsSectionPrefix(sections, key), source, ": unknown section '", key, "'");
+      Walk(kv.second, key, source, sections);
+      continue;
+    }
+    Field* f = FindField(sections, key);
+    Require(f != nullptr, source, ": unknown key '", key, "'");
+    Require(kv.second.IsScalar(), source, ": ", key, ": expected a scalar value");
+    SetValue(*f, key, kv.second.Scalar(), source);
+  }
+}
+
+std::string Format(const FieldRef& ref) {
+  return std::visit(
+      [](auto* ptr) -> std::string {
+        using T = std::remove_pointer_t<decltype(ptr)>;
+        if constexpr (std::is_same_v<T, std::string>) {
+          return "\"" + *ptr + "\"";
+        } else if constexpr (std::is_same_v<T, bool>) {
+          return *ptr ? "true" : "false";
+        } else if constexpr (std::is_same_v<T, int>) {
+          return std::to_string(*ptr);
+        } else {
+          std::ostringstream os;
+          os << std::setprecision(10) << *ptr;
+          return os.str();
+        }
+      },
+      ref);
+}
+
+}  // namespace
+
+void LoadYamlText(const std::string& text, const std::string& source,
+                  std::vector<Section>& sections) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    Fail(source, ":", e.mark.line + 1, ": invalid YAML: ", e.msg);
+  }
+  if (root.IsNull()) return;
+  Require(root.IsMap(), source, ": expected a map of sections at the top level");
+  try {
+    Walk(root, "", source, sections);
+  } catch (const YAML::Exception& e) {
+    Fail(source, ":", e.mark.line + 1, ": ", e.msg);
+  }
+}
+
+void LoadYamlFile(const std::string& path, std::vector<Section>& sections) {
+  std::ifstream in(path);
+  Require(in.good(), path, ": cannot open config file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  LoadYamlText(ss.str(), path, sections);
+}
+
+void ApplyOverride(const std::string& assignment, std::vector<Section>& sections) {
+  const size_t eq = assignment.find('=');
+  Require(eq != std::string::npos && eq > 0, "--set ", assignment,
+          ": expected section.key=value");
+  const std::string key = assignment.substr(0, eq);
+  Field* f = FindField(sections, key);
+  Require(f != nullptr, "--set: unknown key '", key, "'");
+  SetValue(*f, key, assignment.substr(eq + 1), "--set");
+}
+
+void ValidateAll(const std::vector<Section>& sections) {
+  for (const auto& s : sections)
+    if (s.validate) s.validate();
+}
+
+std::string DumpYaml(const std::vector<Section>& sections) {
+  std::ostringstream os;
+  std::vector<std::string> open;  // currently open nested map names
+  for (const auto& s : sections) {
+    std::vector<std::string> parts;
+    std::stringstream ss(s.name);
+    for (std::string p; std::getline(ss, p, '.');) parts.push_back(p);
+    size_t common = 0;
+    while (common < open.size() && common < parts.size() && open[common] == parts[common]) ++common;
+    open.resize(common);
+    for (size_t i = common; i < parts.size(); ++i) {
+      os << std::string(2 * i, ' ') << parts[i] << ":\n";
+      open.push_back(parts[i]);
+    }
+    const std::string indent(2 * parts.size(), ' ');
+    for (const auto& f : s.fields) {
+      os << indent << f.name << ": " << Format(f.ref);
+      if (!f.help.empty()) os << "  # " << f.help;
+      os << "\n";
+    }
+  }
+  return os.str();
+}
+
+}  // namespace nsl::config

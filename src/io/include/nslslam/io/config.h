@@ -1,0 +1,54 @@
+#pragma once
+// Configuration: every default lives on the members of one options struct per module; YAML files
+// and `--set section.key=value` only override them.
+//
+// An options struct exposes its fields through
+//   template <typename V> void VisitFields(V&& v) { v("name", member, "help"); ... }
+// (member types: int, double, bool, std::string) and checks them in `void Validate() const`,
+// which throws nsl::Error naming "section.field". A Section binds a struct to its name (which may
+// be dotted, e.g. "eval.ate" = the YAML map eval: { ate: { ... } }).
+
+#include <functional>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace nsl::config {
+
+using FieldRef = std::variant<int*, double*, bool*, std::string*>;
+
+struct Field {
+  std::string name;
+  std::string help;
+  FieldRef ref;
+};
+
+struct Section {
+  std::string name;
+  std::vector<Field> fields;
+  std::function<void()> validate;
+};
+
+template <typename Options>
+Section MakeSection(std::string name, Options& options) {
+  Section s;
+  s.name = std::move(name);
+  options.VisitFields([&s](const char* field, auto& member, const char* help) {
+    s.fields.push_back(Field{field, help, FieldRef(&member)});
+  });
+  s.validate = [&options] { options.Validate(); };
+  return s;
+}
+
+// Overrides fields from a YAML document. Throws nsl::Error "<source>: unknown key 'a.b.c'" for a
+// key no section declares, and "<source>: a.b.c: expected <type>, got '<text>'" for a bad value.
+void LoadYamlText(const std::string& text, const std::string& source, std::vector<Section>& sections);
+void LoadYamlFile(const std::string& path, std::vector<Section>& sections);
+// Applies "section.key=value" (as given to --set).
+void ApplyOverride(const std::string& assignment, std::vector<Section>& sections);
+// Runs every section's Validate().
+void ValidateAll(const std::vector<Section>& sections);
+// The effective configuration as YAML, with each field's help as a comment.
+std::string DumpYaml(const std::vector<Section>& sections);
+
+}  // namespace nsl::config

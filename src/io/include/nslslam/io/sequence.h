@@ -1,0 +1,114 @@
+#pragma once
+// Sequences: the own structured-light format (docs/sequence_format.md), TUM RGB-D and Replica as
+// released with NICE-SLAM. OpenSequence() detects which one a directory holds.
+//
+// All formats reduce to one Sequence: a rig, a list of frames (timestamp + file names), optional
+// ground truth (world_from_rgb), an optional reference trajectory, the projector pattern
+// (projector mode) and the ground-truth surface (scene.ply) when present. Images are read lazily
+// by Load(); every failure names the file.
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "nslslam/core/image.h"
+#include "nslslam/core/rig.h"
+#include "nslslam/core/trajectory.h"
+
+namespace nsl::io {
+
+struct SequenceOptions {
+  double tum_max_dt = 0.02;      // rgb/depth timestamp association (TUM associate.py default)
+  std::string tum_camera = "auto";  // auto (from the folder name) | fr1 | fr2 | fr3 | ros
+  double replica_fps = 30.0;     // Replica has no timestamps: t = index / fps
+  double gt_max_gap = 0.1;       // ground-truth interpolation needs samples this close (s)
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("tum_max_dt", tum_max_dt, "TUM RGB-D: max rgb/depth timestamp difference (s)");
+    v("tum_camera", tum_camera, "TUM RGB-D intrinsics: auto | fr1 | fr2 | fr3 | ros");
+    v("replica_fps", replica_fps, "Replica: frame rate used for timestamps");
+    v("gt_max_gap", gt_max_gap, "max gap between ground-truth samples to interpolate a pose (s)");
+  }
+};
+
+enum FramePart : unsigned {
+  kIrLeft = 1u,
+  kIrRight = 2u,
+  kRgb = 4u,
+  kDepthGt = 8u,
+  kSensorDepth = 16u,
+  kAllParts = 31u,
+};
+
+struct Frame {
+  int index = 0;
+  double timestamp = 0.0;
+  ImageU8 ir_left;         // empty when absent or not requested
+  ImageU8 ir_right;        // stereo mode
+  ImageRgb8 rgb;
+  DepthImage depth_gt;     // metres, RGB frame, 0 = none
+  DepthImage sensor_depth; // metres, RGB frame, 0 = none
+};
+
+struct FrameFiles {
+  double timestamp = 0.0;
+  std::string ir_left, ir_right, rgb, depth_gt, sensor_depth;  // absolute paths, "" = absent
+};
+
+class Sequence {
+ public:
+  std::string format;  // "nslslam-sl" | "tum-rgbd" | "replica"
+  std::string root;
+  Rig rig;
+  std::vector<FrameFiles> frames;
+  double depth_gt_scale = 5000.0;      // PNG units per metre
+  double sensor_depth_scale = 5000.0;
+  Trajectory groundtruth;  // world_from_rgb, as in the file (may be denser than the frames)
+  Trajectory reference;    // optional reference tracker (e.g. T265)
+  ImageU8 pattern;         // projector mode
+  std::string scene_mesh;  // ground-truth surface file, "" = none
+  double gt_max_gap = 0.1;
+
+  int size() const { return static_cast<int>(frames.size()); }
+  bool has(FramePart part) const;
+  // Ground-truth world_from_rgb at frame i, interpolated between the bracketing samples (no more
+  // than gt_max_gap apart); nullopt when not covered.
+  std::optional<SE3> GroundTruthPose(int i) const;
+  // Loads the requested parts of frame i (parts that the sequence lacks stay empty).
+  Frame Load(int i, unsigned parts = kAllParts) const;
+};
+
+// Detects the format (sequence.yaml | rgb.txt + depth.txt | results/ + traj.txt) and opens it.
+// Throws nsl::Error naming the directory or file at fault.
+Sequence OpenSequence(const std::string& dir, const SequenceOptions& options = {});
+Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options = {});
+Sequence OpenTumRgbd(const std::string& dir, const SequenceOptions& options = {});
+Sequence OpenReplica(const std::string& dir, const SequenceOptions& options = {});
+// "nslslam-sl", "tum-rgbd", "replica", or "" when nothing is recognised.
+std::string DetectSequenceFormat(const std::string& dir);
+
+// Writes a sequence in the own format. The directory is created; an existing sequence.yaml is
+// removed first, and the new one is written by Finish() only, so an interrupted writer never
+// leaves a sequence that looks complete.
+class SlSequenceWriter {
+ public:
+  SlSequenceWriter(std::string dir, Rig rig, double depth_scale = 5000.0);
+  const std::string& dir() const { return dir_; }
+  void WritePattern(const ImageU8& pattern);
+  // Frames must come in order 0, 1, 2, ...; sizes must match the rig's cameras.
+  void WriteFrame(const Frame& frame);
+  // Writes groundtruth.txt (one row per frame), reference.txt (if given) and sequence.yaml.
+  void Finish(const Trajectory& groundtruth, const Trajectory& reference = {});
+
+ private:
+  std::string dir_;
+  Rig rig_;
+  double depth_scale_;
+  int next_ = 0;
+  unsigned parts_ = 0;
+  bool has_pattern_ = false;
+};
+
+}  // namespace nsl::io

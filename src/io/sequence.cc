@@ -1,0 +1,606 @@
+#include "nslslam/io/sequence.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "nslslam/core/error.h"
+#include "nslslam/io/image_io.h"
+#include "nslslam/io/trajectory_io.h"
+
+namespace fs = std::filesystem;
+
+namespace nsl::io {
+namespace {
+
+constexpr const char* kFormatSl = "nslslam-sl";
+constexpr const char* kFormatTum = "tum-rgbd";
+constexpr const char* kFormatReplica = "replica";
+
+bool IsFile(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p, ec);
+}
+bool IsDir(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_directory(p, ec);
+}
+
+std::string FrameName(int i, const char* ext = ".png") {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%06d%s", i, ext);
+  return buf;
+}
+
+// ---- own format: YAML helpers that name the field on error --------------------------------------
+
+YAML::Node Child(const YAML::Node& node, const std::string& key, const std::string& where) {
+  Require(node.IsMap(), where, ": expected a map");
+  const YAML::Node c = node[key];
+  Require(c.IsDefined() && !c.IsNull(), where, ": missing field '", key, "'");
+  return c;
+}
+
+double GetDouble(const YAML::Node& node, const std::string& key, const std::string& where) {
+  const YAML::Node c = Child(node, key, where);
+  Require(c.IsScalar(), where, ": field '", key, "' must be a number");
+  return ParseNumber(c.Scalar(), where, key);
+}
+
+int GetInt(const YAML::Node& node, const std::string& key, const std::string& where) {
+  const double v = GetDouble(node, key, where);
+  Require(std::isfinite(v) && v == std::floor(v) && std::abs(v) < 1e9, where, ": field '", key,
+          "' must be an integer, got ", v);
+  return static_cast<int>(v);
+}
+
+std::string GetString(const YAML::Node& node, const std::string& key, const std::string& where) {
+  const YAML::Node c = Child(node, key, where);
+  Require(c.IsScalar(), where, ": field '", key, "' must be a string");
+  return c.Scalar();
+}
+
+PinholeCamera GetCamera(const YAML::Node& node, const std::string& key, const std::string& where) {
+  const YAML::Node c = Child(node, key, where);
+  const std::string w = where + ": " + key;
+  PinholeCamera cam(GetDouble(c, "fx", w), GetDouble(c, "fy", w), GetDouble(c, "cx", w),
+                    GetDouble(c, "cy", w), GetInt(c, "width", w), GetInt(c, "height", w));
+  cam.Validate(where + ": " + key);
+  return cam;
+}
+
+SE3 GetTransform(const YAML::Node& node, const std::string& key, const std::string& where) {
+  const YAML::Node c = Child(node, key, where);
+  Require(c.IsSequence() && c.size() == 16, where, ": field '", key,
+          "' must be a list of 16 numbers (row-major 4x4)");
+  Mat4 m;
+  for (int i = 0; i < 16; ++i) {
+    Require(c[i].IsScalar(), where, ": ", key, "[", i, "] must be a number");
+    m(i / 4, i % 4) = ParseNumber(c[i].Scalar(), where, Str(key, "[", i, "]"));
+  }
+  try {
+    return SE3::FromMatrix(m);
+  } catch (const Error& e) {
+    Fail(where, ": ", key, ": ", e.what());
+  }
+}
+
+void EmitCamera(YAML::Emitter& out, const char* key, const PinholeCamera& c) {
+  out << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "width" << YAML::Value << c.width;
+  out << YAML::Key << "height" << YAML::Value << c.height;
+  out << YAML::Key << "fx" << YAML::Value << c.fx;
+  out << YAML::Key << "fy" << YAML::Value << c.fy;
+  out << YAML::Key << "cx" << YAML::Value << c.cx;
+  out << YAML::Key << "cy" << YAML::Value << c.cy;
+  out << YAML::EndMap;
+}
+
+void EmitTransform(YAML::Emitter& out, const char* key, const SE3& T) {
+  const Mat4 m = T.Matrix();
+  out << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  for (int i = 0; i < 16; ++i) out << m(i / 4, i % 4);
+  out << YAML::EndSeq;
+}
+
+const char* PartDir(FramePart p) {
+  switch (p) {
+    case kIrLeft: return "ir_left";
+    case kIrRight: return "ir_right";
+    case kRgb: return "rgb";
+    case kDepthGt: return "depth_gt";
+    case kSensorDepth: return "sensor_depth";
+    default: return "";
+  }
+}
+
+constexpr FramePart kParts[] = {kIrLeft, kIrRight, kRgb, kDepthGt, kSensorDepth};
+
+// ---- TUM RGB-D ---------------------------------------------------------------------------------
+
+struct StampedFile {
+  double t;
+  std::string file;
+};
+
+std::vector<StampedFile> ReadTumList(const fs::path& path) {
+  std::ifstream in(path);
+  Require(in.good(), path.string(), ": cannot open");
+  std::vector<StampedFile> rows;
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const auto f = SplitTumLine(line);
+    if (f.empty()) continue;
+    const std::string where = Str(path.string(), ":", line_no);
+    Require(f.size() >= 2, where, ": expected 'timestamp filename'");
+    const double t = ParseNumber(f[0], where, "timestamp");
+    Require(std::isfinite(t), where, ": timestamp is not finite");
+    rows.push_back({t, f[1]});
+  }
+  std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.t < b.t; });
+  return rows;
+}
+
+PinholeCamera TumCamera(const std::string& which, const std::string& dir_name) {
+  std::string w = which;
+  if (w == "auto") {
+    w = "ros";
+    if (dir_name.find("freiburg1") != std::string::npos) w = "fr1";
+    if (dir_name.find("freiburg2") != std::string::npos) w = "fr2";
+    if (dir_name.find("freiburg3") != std::string::npos) w = "fr3";
+  }
+  // Intrinsics published with the TUM RGB-D benchmark (depth registered to colour, 640x480).
+  if (w == "fr1") return PinholeCamera(517.3, 516.5, 318.6, 255.3, 640, 480);
+  if (w == "fr2") return PinholeCamera(520.9, 521.0, 325.1, 249.7, 640, 480);
+  if (w == "fr3") return PinholeCamera(535.4, 539.2, 320.1, 247.6, 640, 480);
+  if (w == "ros") return PinholeCamera(525.0, 525.0, 319.5, 239.5, 640, 480);
+  Fail("sequence.tum_camera must be auto, fr1, fr2, fr3 or ros, got '", which, "'");
+}
+
+}  // namespace
+
+void SequenceOptions::Validate() const {
+  Require(std::isfinite(tum_max_dt) && tum_max_dt > 0, "sequence.tum_max_dt must be positive");
+  Require(tum_camera == "auto" || tum_camera == "fr1" || tum_camera == "fr2" ||
+              tum_camera == "fr3" || tum_camera == "ros",
+          "sequence.tum_camera must be auto, fr1, fr2, fr3 or ros, got '", tum_camera, "'");
+  Require(std::isfinite(replica_fps) && replica_fps > 0, "sequence.replica_fps must be positive");
+  Require(std::isfinite(gt_max_gap) && gt_max_gap > 0, "sequence.gt_max_gap must be positive");
+}
+
+// ---- Sequence ----------------------------------------------------------------------------------
+
+bool Sequence::has(FramePart part) const {
+  if (frames.empty()) return false;
+  const FrameFiles& f = frames.front();
+  switch (part) {
+    case kIrLeft: return !f.ir_left.empty();
+    case kIrRight: return !f.ir_right.empty();
+    case kRgb: return !f.rgb.empty();
+    case kDepthGt: return !f.depth_gt.empty();
+    case kSensorDepth: return !f.sensor_depth.empty();
+    default: return false;
+  }
+}
+
+std::optional<SE3> Sequence::GroundTruthPose(int i) const {
+  Require(i >= 0 && i < size(), "frame index ", i, " out of range [0, ", size(), ")");
+  if (groundtruth.empty()) return std::nullopt;
+  const double t = frames[i].timestamp;
+  auto it = std::lower_bound(groundtruth.begin(), groundtruth.end(), t,
+                             [](const StampedPose& p, double v) { return p.timestamp < v; });
+  constexpr double kExact = 1e-6;
+  if (it != groundtruth.end() && std::abs(it->timestamp - t) < kExact) return it->world_from_cam;
+  if (it != groundtruth.begin() && std::abs(std::prev(it)->timestamp - t) < kExact) {
+    return std::prev(it)->world_from_cam;
+  }
+  if (it == groundtruth.end() || it == groundtruth.begin()) return std::nullopt;
+  const StampedPose& a = *std::prev(it);
+  const StampedPose& b = *it;
+  if (b.timestamp - a.timestamp > gt_max_gap) return std::nullopt;
+  const double s = (t - a.timestamp) / (b.timestamp - a.timestamp);
+  return Interpolate(a.world_from_cam, b.world_from_cam, s);
+}
+
+Frame Sequence::Load(int i, unsigned parts) const {
+  Require(i >= 0 && i < size(), root, ": frame index ", i, " out of range [0, ", size(), ")");
+  const FrameFiles& f = frames[i];
+  Frame fr;
+  fr.index = i;
+  fr.timestamp = f.timestamp;
+  const ImageSize rgb_size{rig.rgb.width, rig.rgb.height};
+  const ImageSize ir_size{rig.ir_left.width, rig.ir_left.height};
+  if ((parts & kIrLeft) && !f.ir_left.empty()) fr.ir_left = ReadGray8(f.ir_left, ir_size);
+  if ((parts & kIrRight) && !f.ir_right.empty()) {
+    fr.ir_right = ReadGray8(f.ir_right, {rig.right.width, rig.right.height});
+  }
+  if ((parts & kRgb) && !f.rgb.empty()) fr.rgb = ReadRgb8(f.rgb, rgb_size);
+  if ((parts & kDepthGt) && !f.depth_gt.empty()) {
+    fr.depth_gt = ReadDepthPng(f.depth_gt, depth_gt_scale, rgb_size);
+  }
+  if ((parts & kSensorDepth) && !f.sensor_depth.empty()) {
+    fr.sensor_depth = ReadDepthPng(f.sensor_depth, sensor_depth_scale, rgb_size);
+  }
+  return fr;
+}
+
+std::string DetectSequenceFormat(const std::string& dir) {
+  const fs::path d(dir);
+  if (IsFile(d / "sequence.yaml")) return kFormatSl;
+  if (IsFile(d / "rgb.txt") && IsFile(d / "depth.txt")) return kFormatTum;
+  if (IsDir(d / "results") && IsFile(d / "traj.txt")) return kFormatReplica;
+  return "";
+}
+
+Sequence OpenSequence(const std::string& dir, const SequenceOptions& options) {
+  options.Validate();
+  Require(IsDir(dir), dir, ": no such sequence directory");
+  const std::string fmt = DetectSequenceFormat(dir);
+  if (fmt == kFormatSl) return OpenSlSequence(dir, options);
+  if (fmt == kFormatTum) return OpenTumRgbd(dir, options);
+  if (fmt == kFormatReplica) return OpenReplica(dir, options);
+  Fail(dir, ": not a sequence (no sequence.yaml, no TUM rgb.txt + depth.txt, no Replica "
+            "results/ + traj.txt)");
+}
+
+// ---- own SL format -----------------------------------------------------------------------------
+
+Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) {
+  const fs::path root(dir);
+  const std::string yaml_path = (root / "sequence.yaml").string();
+  YAML::Node doc;
+  try {
+    doc = YAML::LoadFile(yaml_path);
+  } catch (const YAML::BadFile&) {
+    Fail(yaml_path, ": cannot open");
+  } catch (const YAML::Exception& e) {
+    Fail(yaml_path, ":", e.mark.line + 1, ": invalid YAML: ", e.msg);
+  }
+  const std::string& w = yaml_path;
+  Require(doc.IsMap(), w, ": expected a YAML map");
+  Sequence seq;
+  seq.format = kFormatSl;
+  seq.root = fs::absolute(root).string();
+  seq.gt_max_gap = options.gt_max_gap;
+  try {
+    const std::string fmt = GetString(doc, "format", w);
+    Require(fmt == kFormatSl, w, ": field 'format' must be '", kFormatSl, "', got '", fmt, "'");
+    const int version = GetInt(doc, "version", w);
+    Require(version == 1, w, ": unsupported version ", version, " (this build reads version 1)");
+    Rig& rig = seq.rig;
+    const std::string mode = GetString(doc, "mode", w);
+    try {
+      rig.mode = ParseSlMode(mode);
+    } catch (const Error& e) {
+      Fail(w, ": field 'mode': ", e.what());
+    }
+    rig.fps = GetDouble(doc, "fps", w);
+    rig.depth_scale = GetDouble(doc, "depth_scale", w);
+    rig.rgb = GetCamera(doc, "rgb", w);
+    rig.rgb_from_ir_left = SE3();
+    if (rig.has_ir()) {
+      rig.ir_left = GetCamera(doc, "ir_left", w);
+      rig.rgb_from_ir_left = GetTransform(doc, "rgb_from_ir_left", w);
+      if (rig.mode == SlMode::kProjector) {
+        rig.right = GetCamera(doc, "projector", w);
+        rig.left_from_right = GetTransform(doc, "ir_left_from_projector", w);
+      } else {
+        rig.right = GetCamera(doc, "ir_right", w);
+        rig.left_from_right = GetTransform(doc, "ir_left_from_ir_right", w);
+      }
+      if (doc["baseline"]) {
+        const double b = GetDouble(doc, "baseline", w);
+        Require(std::abs(b - rig.baseline()) < 1e-6, w, ": field 'baseline' (", b,
+                ") disagrees with the extrinsics (", rig.baseline(), ")");
+      }
+    }
+    try {
+      rig.Validate();
+    } catch (const Error& e) {
+      Fail(w, ": ", e.what());
+    }
+    seq.depth_gt_scale = seq.sensor_depth_scale = rig.depth_scale;
+    const int n = GetInt(doc, "num_frames", w);
+    Require(n >= 1, w, ": field 'num_frames' must be at least 1, got ", n);
+
+    // Which per-frame folders exist; each must hold all n frames.
+    unsigned parts = 0;
+    for (FramePart p : kParts)
+      if (IsDir(root / PartDir(p))) parts |= p;
+    Require(parts & kRgb || parts & kIrLeft, w, ": neither rgb/ nor ir_left/ exists");
+    if (rig.has_ir()) Require(parts & kIrLeft, w, ": mode ", mode, " needs ir_left/");
+    if (rig.mode == SlMode::kStereo) Require(parts & kIrRight, w, ": stereo mode needs ir_right/");
+    seq.frames.resize(n);
+    for (int i = 0; i < n; ++i) {
+      FrameFiles& f = seq.frames[i];
+      f.timestamp = i / rig.fps;
+      for (FramePart p : kParts) {
+        if (!(parts & p)) continue;
+        const fs::path file = root / PartDir(p) / FrameName(i);
+        Require(IsFile(file), file.string(), ": missing (sequence.yaml declares ", n, " frames)");
+        std::string s = file.string();
+        switch (p) {
+          case kIrLeft: f.ir_left = s; break;
+          case kIrRight: f.ir_right = s; break;
+          case kRgb: f.rgb = s; break;
+          case kDepthGt: f.depth_gt = s; break;
+          case kSensorDepth: f.sensor_depth = s; break;
+          default: break;
+        }
+      }
+    }
+    if (rig.mode == SlMode::kProjector) {
+      std::string pattern = "pattern.png";
+      if (doc["pattern"]) pattern = GetString(doc, "pattern", w);
+      seq.pattern = ReadGray8((root / pattern).string(), {rig.right.width, rig.right.height});
+    }
+  } catch (const YAML::Exception& e) {
+    Fail(w, ":", e.mark.line + 1, ": ", e.msg);
+  }
+  if (IsFile(root / "groundtruth.txt")) {
+    seq.groundtruth = ReadTumTrajectory((root / "groundtruth.txt").string());
+  }
+  if (IsFile(root / "reference.txt")) {
+    seq.reference = ReadTumTrajectory((root / "reference.txt").string());
+  }
+  if (IsFile(root / "scene.ply")) seq.scene_mesh = fs::absolute(root / "scene.ply").string();
+  return seq;
+}
+
+// ---- TUM RGB-D ---------------------------------------------------------------------------------
+
+Sequence OpenTumRgbd(const std::string& dir, const SequenceOptions& options) {
+  options.Validate();
+  const fs::path root = fs::absolute(dir);
+  Sequence seq;
+  seq.format = kFormatTum;
+  seq.root = root.string();
+  seq.gt_max_gap = options.gt_max_gap;
+  seq.rig.mode = SlMode::kNone;
+  seq.rig.rgb = TumCamera(options.tum_camera, root.filename().string());
+  seq.rig.depth_scale = 5000.0;
+  seq.sensor_depth_scale = 5000.0;
+  const auto rgb = ReadTumList(root / "rgb.txt");
+  const auto depth = ReadTumList(root / "depth.txt");
+  Require(!rgb.empty(), (root / "rgb.txt").string(), ": no entries");
+  Require(!depth.empty(), (root / "depth.txt").string(), ": no entries");
+  // Greedy association by smallest time difference, as TUM's associate.py.
+  struct Cand {
+    double diff;
+    size_t a, b;
+  };
+  std::vector<Cand> cands;
+  size_t lo = 0;
+  for (size_t a = 0; a < rgb.size(); ++a) {
+    while (lo < depth.size() && depth[lo].t < rgb[a].t - options.tum_max_dt) ++lo;
+    for (size_t b = lo; b < depth.size() && depth[b].t < rgb[a].t + options.tum_max_dt; ++b) {
+      const double d = std::abs(rgb[a].t - depth[b].t);
+      if (d < options.tum_max_dt) cands.push_back({d, a, b});
+    }
+  }
+  std::stable_sort(cands.begin(), cands.end(),
+                   [](const Cand& x, const Cand& y) { return x.diff < y.diff; });
+  std::vector<bool> used_a(rgb.size()), used_b(depth.size());
+  std::vector<std::pair<size_t, size_t>> pairs;
+  for (const Cand& c : cands) {
+    if (used_a[c.a] || used_b[c.b]) continue;
+    used_a[c.a] = used_b[c.b] = true;
+    pairs.emplace_back(c.a, c.b);
+  }
+  std::sort(pairs.begin(), pairs.end());
+  Require(!pairs.empty(), seq.root, ": no rgb/depth pairs within ", options.tum_max_dt, " s");
+  for (const auto& [a, b] : pairs) {
+    FrameFiles f;
+    f.timestamp = rgb[a].t;
+    f.rgb = (root / rgb[a].file).string();
+    f.sensor_depth = (root / depth[b].file).string();
+    seq.frames.push_back(f);
+  }
+  // rgb.txt rates are ~30 Hz; estimate the frame rate from the timestamps.
+  if (seq.frames.size() > 1) {
+    const double span = seq.frames.back().timestamp - seq.frames.front().timestamp;
+    if (span > 0) seq.rig.fps = (seq.frames.size() - 1) / span;
+  }
+  if (IsFile(root / "groundtruth.txt")) {
+    seq.groundtruth = ReadTumTrajectory((root / "groundtruth.txt").string());
+  }
+  return seq;
+}
+
+// ---- Replica (NICE-SLAM release) ---------------------------------------------------------------
+
+Sequence OpenReplica(const std::string& dir, const SequenceOptions& options) {
+  options.Validate();
+  const fs::path root = fs::absolute(dir);
+  Sequence seq;
+  seq.format = kFormatReplica;
+  seq.root = root.string();
+  seq.gt_max_gap = options.gt_max_gap;
+  seq.rig.mode = SlMode::kNone;
+  seq.rig.fps = options.replica_fps;
+  // NICE-SLAM's configs/Replica/replica.yaml; overridden by cam_params.json (in the sequence or
+  // its parent, as the release ships it).
+  PinholeCamera cam(600.0, 600.0, 599.5, 339.5, 1200, 680);
+  double scale = 6553.5;
+  for (const fs::path& p : {root / "cam_params.json", root.parent_path() / "cam_params.json"}) {
+    if (!IsFile(p)) continue;
+    std::ifstream in(p);
+    nlohmann::json j;
+    try {
+      in >> j;
+      const auto& c = j.at("camera");
+      cam = PinholeCamera(c.at("fx").get<double>(), c.at("fy").get<double>(),
+                          c.at("cx").get<double>(), c.at("cy").get<double>(),
+                          c.at("w").get<int>(), c.at("h").get<int>());
+      scale = c.at("scale").get<double>();
+    } catch (const nlohmann::json::exception& e) {
+      Fail(p.string(), ": ", e.what());
+    }
+    cam.Validate(p.string() + ": camera");
+    Require(scale > 0, p.string(), ": camera.scale must be positive");
+    break;
+  }
+  seq.rig.rgb = cam;
+  seq.rig.depth_scale = scale;
+  seq.depth_gt_scale = scale;
+
+  const fs::path traj_path = root / "traj.txt";
+  std::ifstream in(traj_path);
+  Require(in.good(), traj_path.string(), ": cannot open");
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const auto f = SplitTumLine(line);
+    if (f.empty()) continue;
+    const std::string where = Str(traj_path.string(), ":", line_no);
+    Require(f.size() == 16, where, ": expected 16 numbers (row-major 4x4), got ", f.size());
+    Mat4 m;
+    for (int k = 0; k < 16; ++k) m(k / 4, k % 4) = ParseNumber(f[k], where, Str("entry ", k));
+    SE3 T;
+    try {
+      T = SE3::FromMatrix(m);
+    } catch (const Error& e) {
+      Fail(where, ": ", e.what());
+    }
+    const int i = static_cast<int>(seq.groundtruth.size());
+    seq.groundtruth.push_back({i / options.replica_fps, T});
+  }
+  const int n = static_cast<int>(seq.groundtruth.size());
+  Require(n > 0, traj_path.string(), ": no poses");
+  for (int i = 0; i < n; ++i) {
+    char rgb[64], depth[64];
+    std::snprintf(rgb, sizeof(rgb), "frame%06d.jpg", i);
+    std::snprintf(depth, sizeof(depth), "depth%06d.png", i);
+    FrameFiles f;
+    f.timestamp = i / options.replica_fps;
+    f.rgb = (root / "results" / rgb).string();
+    f.depth_gt = (root / "results" / depth).string();
+    Require(IsFile(f.rgb), f.rgb, ": missing (traj.txt has ", n, " poses)");
+    Require(IsFile(f.depth_gt), f.depth_gt, ": missing (traj.txt has ", n, " poses)");
+    seq.frames.push_back(f);
+  }
+  const fs::path mesh = root.parent_path() / (root.filename().string() + "_mesh.ply");
+  if (IsFile(mesh)) seq.scene_mesh = mesh.string();
+  return seq;
+}
+
+// ---- writer ------------------------------------------------------------------------------------
+
+SlSequenceWriter::SlSequenceWriter(std::string dir, Rig rig, double depth_scale)
+    : dir_(std::move(dir)), rig_(std::move(rig)), depth_scale_(depth_scale) {
+  rig_.depth_scale = depth_scale_;
+  rig_.Validate();
+  std::error_code ec;
+  fs::create_directories(dir_, ec);
+  Require(!ec && IsDir(dir_), dir_, ": cannot create directory (", ec.message(), ")");
+  fs::remove(fs::path(dir_) / "sequence.yaml", ec);
+  Require(!IsFile(fs::path(dir_) / "sequence.yaml"), dir_, ": cannot remove old sequence.yaml");
+}
+
+void SlSequenceWriter::WritePattern(const ImageU8& pattern) {
+  Require(rig_.mode == SlMode::kProjector, dir_, ": a pattern belongs to projector mode only");
+  Require(pattern.SameSize(rig_.right.width, rig_.right.height), dir_, ": pattern is ",
+          pattern.width(), "x", pattern.height(), ", projector is ", rig_.right.width, "x",
+          rig_.right.height);
+  WriteGray8((fs::path(dir_) / "pattern.png").string(), pattern);
+  has_pattern_ = true;
+}
+
+void SlSequenceWriter::WriteFrame(const Frame& frame) {
+  Require(frame.index == next_, dir_, ": frames must be written in order; expected ", next_,
+          ", got ", frame.index);
+  unsigned parts = 0;
+  auto check = [&](bool present, FramePart p, int w, int h, int fw, int fh) {
+    if (!present) return;
+    Require(fw == w && fh == h, dir_, ": frame ", frame.index, " ", PartDir(p), " is ", fw, "x",
+            fh, ", expected ", w, "x", h);
+    parts |= p;
+  };
+  const Rig& r = rig_;
+  check(!frame.ir_left.empty(), kIrLeft, r.ir_left.width, r.ir_left.height,
+        frame.ir_left.width(), frame.ir_left.height());
+  check(!frame.ir_right.empty(), kIrRight, r.right.width, r.right.height, frame.ir_right.width(),
+        frame.ir_right.height());
+  check(!frame.rgb.empty(), kRgb, r.rgb.width, r.rgb.height, frame.rgb.width(),
+        frame.rgb.height());
+  check(!frame.depth_gt.empty(), kDepthGt, r.rgb.width, r.rgb.height, frame.depth_gt.width(),
+        frame.depth_gt.height());
+  check(!frame.sensor_depth.empty(), kSensorDepth, r.rgb.width, r.rgb.height,
+        frame.sensor_depth.width(), frame.sensor_depth.height());
+  if (next_ == 0) {
+    parts_ = parts;
+    Require(parts_ != 0, dir_, ": frame 0 has no images");
+  }
+  Require(parts == parts_, dir_, ": frame ", frame.index,
+          " does not have the same images as frame 0");
+  const fs::path root(dir_);
+  auto path = [&](FramePart p) {
+    std::error_code ec;
+    fs::create_directories(root / PartDir(p), ec);
+    return (root / PartDir(p) / FrameName(frame.index)).string();
+  };
+  if (parts & kIrLeft) WriteGray8(path(kIrLeft), frame.ir_left);
+  if (parts & kIrRight) WriteGray8(path(kIrRight), frame.ir_right);
+  if (parts & kRgb) WriteRgb8(path(kRgb), frame.rgb);
+  if (parts & kDepthGt) WriteDepthPng(path(kDepthGt), frame.depth_gt, depth_scale_);
+  if (parts & kSensorDepth) WriteDepthPng(path(kSensorDepth), frame.sensor_depth, depth_scale_);
+  ++next_;
+}
+
+void SlSequenceWriter::Finish(const Trajectory& groundtruth, const Trajectory& reference) {
+  Require(next_ > 0, dir_, ": no frames written");
+  Require(rig_.mode != SlMode::kProjector || has_pattern_, dir_,
+          ": projector mode needs WritePattern() before Finish()");
+  const fs::path root(dir_);
+  if (!groundtruth.empty()) {
+    Require(static_cast<int>(groundtruth.size()) == next_, dir_, ": ground truth has ",
+            groundtruth.size(), " poses for ", next_, " frames");
+    WriteTumTrajectory((root / "groundtruth.txt").string(), groundtruth, "world_from_rgb");
+  }
+  if (!reference.empty()) WriteTumTrajectory((root / "reference.txt").string(), reference);
+
+  YAML::Emitter out;
+  out.SetDoublePrecision(12);
+  out << YAML::BeginMap;
+  out << YAML::Key << "format" << YAML::Value << kFormatSl;
+  out << YAML::Key << "version" << YAML::Value << 1;
+  out << YAML::Key << "mode" << YAML::Value << ToString(rig_.mode);
+  out << YAML::Key << "num_frames" << YAML::Value << next_;
+  out << YAML::Key << "fps" << YAML::Value << rig_.fps;
+  out << YAML::Key << "depth_scale" << YAML::Value << depth_scale_;
+  EmitCamera(out, "rgb", rig_.rgb);
+  if (rig_.has_ir()) {
+    EmitCamera(out, "ir_left", rig_.ir_left);
+    const bool proj = rig_.mode == SlMode::kProjector;
+    EmitCamera(out, proj ? "projector" : "ir_right", rig_.right);
+    EmitTransform(out, proj ? "ir_left_from_projector" : "ir_left_from_ir_right",
+                  rig_.left_from_right);
+    EmitTransform(out, "rgb_from_ir_left", rig_.rgb_from_ir_left);
+    out << YAML::Key << "baseline" << YAML::Value << rig_.baseline();
+    if (proj) out << YAML::Key << "pattern" << YAML::Value << "pattern.png";
+  }
+  out << YAML::EndMap;
+  const std::string tmp = (root / "sequence.yaml.tmp").string();
+  {
+    std::ofstream f(tmp);
+    Require(f.good(), tmp, ": cannot write");
+    f << "# nslslam structured-light sequence; see docs/sequence_format.md\n" << out.c_str() << "\n";
+    Require(f.good(), tmp, ": write failed");
+  }
+  std::error_code ec;
+  fs::rename(tmp, root / "sequence.yaml", ec);
+  Require(!ec, dir_, ": cannot finalise sequence.yaml (", ec.message(), ")");
+}
+
+}  // namespace nsl::io

@@ -1,0 +1,61 @@
+#include "nslslam/io/trajectory_io.h"
+
+#include <gtest/gtest.h>
+
+#include "test_util.h"
+
+namespace nsl::io {
+namespace {
+
+using test::ExpectErrorContaining;
+using test::TempDir;
+
+TEST(TrajectoryIo, RoundTripKeepsPosesAndQuaternionOrder) {
+  TempDir dir;
+  Trajectory t;
+  for (int i = 0; i < 5; ++i) {
+    Vec6 xi;
+    xi << 0.1 * i, -0.2, 0.3, i, 2.0 - i, 0.5;
+    t.push_back({1305031102.175304 + i / 30.0, SE3::Exp(xi)});
+  }
+  WriteTumTrajectory(dir / "t.txt", t, "test");
+  const Trajectory r = ReadTumTrajectory(dir / "t.txt");
+  ASSERT_EQ(r.size(), t.size());
+  for (size_t i = 0; i < t.size(); ++i) {
+    EXPECT_NEAR(r[i].timestamp, t[i].timestamp, 1e-6);
+    EXPECT_LT((r[i].world_from_cam.Matrix() - t[i].world_from_cam.Matrix()).norm(), 1e-8);
+  }
+}
+
+TEST(TrajectoryIo, ReadsTumRowsInDiskOrderXyzw) {
+  TempDir dir;
+  // 90 degrees about z: qz = qw = sqrt(1/2); comma and tab separators are accepted like TUM.
+  test::WriteText(dir / "t.txt",
+                  "# comment\n\n2.0\t1 2 3 0 0 0.7071067811865476 0.7071067811865476\n"
+                  "1.0,0,0,0,0,0,0,1\n");
+  const Trajectory r = ReadTumTrajectory(dir / "t.txt");
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_DOUBLE_EQ(r[0].timestamp, 1.0);  // sorted
+  EXPECT_LT((r[1].world_from_cam * Vec3(1, 0, 0) - Vec3(1, 3, 3)).norm(), 1e-12);
+}
+
+TEST(TrajectoryIo, RejectsMalformedRowsNamingFileAndLine) {
+  TempDir dir;
+  const std::string p = dir / "bad.txt";
+  ExpectErrorContaining([&] { ReadTumTrajectory(dir / "missing.txt"); }, {"missing.txt"});
+  test::WriteText(p, "1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n");
+  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:2", "8 fields"});
+  test::WriteText(p, "1 0 0 0 0 0 0 1\n2 0 x 0 0 0 0 1\n");
+  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:2", "ty", "'x'"});
+  test::WriteText(p, "1 0 0 nan 0 0 0 1\n");
+  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "tz", "not finite"});
+  test::WriteText(p, "1 0 0 0 0 0 0 0\n");
+  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "zero norm"});
+  test::WriteText(p, "1 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n");
+  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt", "repeated timestamp"});
+  test::WriteText(p, "1 0 0 0 0 0 0 1e999\n");
+  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "qw"});
+}
+
+}  // namespace
+}  // namespace nsl::io
