@@ -37,7 +37,9 @@ find_package(Threads REQUIRED)
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)
+add_subdirectory(src/synth)
 add_subdirectory(src/eval)
+add_subdirectory(src/recon)
 add_subdirectory(src/app)
 
 if(NSL_BUILD_TESTS)

@@ -26,3 +26,9 @@ file(GLOB EVAL_TESTS CONFIGURE_DEPENDS eval/*_test.cc)
 if(EVAL_TESTS)
   nsl_add_test(test_eval SOURCES ${EVAL_TESTS} DEPS nslslam::eval nslslam::io)
 endif()
+
+file(GLOB SYNTH_TESTS CONFIGURE_DEPENDS synth/*_test.cc)
+nsl_add_test(test_synth SOURCES ${SYNTH_TESTS} DEPS nslslam::synth nslslam::io)
+
+file(GLOB RECON_TESTS CONFIGURE_DEPENDS recon/*_test.cc)
+nsl_add_test(test_recon SOURCES ${RECON_TESTS} DEPS nslslam::recon)

@@ -502,6 +502,19 @@ SlSequenceWriter::SlSequenceWriter(std::string dir, Rig rig, double depth_scale)
   rig_.depth_scale = depth_scale_;
   rig_.Validate();
   std::error_code ec;
+  if (IsDir(dir_) && !fs::is_empty(dir_, ec)) {
+    // Only an earlier sequence (or the remains of an interrupted write) may be replaced; never
+    // delete anything else.
+    const fs::path root(dir_);
+    bool ours = IsFile(root / "sequence.yaml") || IsFile(root / "sequence.yaml.tmp");
+    for (FramePart p : kParts) ours = ours || IsDir(root / PartDir(p));
+    Require(ours, dir_, ": directory exists and is not an nslslam sequence; refusing to overwrite");
+    for (FramePart p : kParts) fs::remove_all(root / PartDir(p), ec);
+    for (const char* f : {"sequence.yaml", "sequence.yaml.tmp", "groundtruth.txt", "reference.txt",
+                          "pattern.png", "scene.ply"}) {
+      fs::remove(root / f, ec);
+    }
+  }
   fs::create_directories(dir_, ec);
   Require(!ec && IsDir(dir_), dir_, ": cannot create directory (", ec.message(), ")");
   fs::remove(fs::path(dir_) / "sequence.yaml", ec);

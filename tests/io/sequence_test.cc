@@ -290,3 +290,23 @@ TEST(Replica, RejectsBadTrajAndMissingFrames) {
 
 }  // namespace
 }  // namespace nsl::io
+
+namespace nsl::io {
+namespace {
+
+TEST(SlSequence, RewritingReplacesOldFramesButNeverForeignDirectories) {
+  TempDir dir;
+  WriteSl(dir, false, 4);
+  const std::string root = WriteSl(dir, false, 2);  // fewer frames over the old sequence
+  EXPECT_EQ(std::distance(fs::directory_iterator(root + "/ir_left"), fs::directory_iterator()), 2);
+  EXPECT_EQ(OpenSequence(root).size(), 2);
+  test::WriteText(dir / "other/notes.txt", "");
+  fs::create_directories(dir / "other");
+  test::WriteText(dir / "other/notes.txt", "keep me");
+  ExpectErrorContaining([&] { SlSequenceWriter w(dir / "other", ProjectorRig(12, 8)); },
+                        {"not an nslslam sequence"});
+  EXPECT_TRUE(fs::exists(dir / "other/notes.txt"));
+}
+
+}  // namespace
+}  // namespace nsl::io

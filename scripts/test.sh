@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Installs dependencies, builds and runs the whole test suite (the README's test command).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh
+scripts/build.sh
+ctest --test-dir build --output-on-failure --parallel "$(nproc)" --timeout 900

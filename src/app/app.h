@@ -1,0 +1,67 @@
+#pragma once
+// The nslslam command-line application: shared state and the subcommand registrars.
+
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "nslslam/core/thread_pool.h"
+#include "nslslam/eval/ate.h"
+#include "nslslam/eval/depth_metrics.h"
+#include "nslslam/eval/recon_metrics.h"
+#include "nslslam/io/config.h"
+#include "nslslam/io/sequence.h"
+#include "nslslam/synth/synthesizer.h"
+
+namespace nsl::app {
+
+// Every module's options, with their defaults. Later modules add their sections here.
+struct AppConfig {
+  ThreadOptions threads;
+  io::SequenceOptions sequence;
+  eval::AteOptions ate;
+  eval::RpeOptions rpe;
+  eval::DepthMetricsOptions depth_eval;
+  eval::ReconOptions recon;
+  eval::ReferenceGapOptions reference_gap;
+  synth::SynthOptions synth;
+  synth::SlModelOptions synth_sl;
+
+  std::vector<config::Section> Sections();
+};
+
+// Options every command accepts (--config, --set, --threads, --log-level).
+struct GlobalFlags {
+  std::string config_file;
+  std::vector<std::string> sets;
+  int threads = -1;  // -1 = keep the config's value
+  std::string log_level = "info";
+};
+
+struct Context {
+  GlobalFlags flags;
+  AppConfig config;
+  // Applies --config, then --set, then --threads to `config`, and validates it.
+  void ResolveConfig();
+  // What every command does first: install the logger, resolve the config.
+  void Prepare();
+};
+
+// Prints JSON on stdout (the contract: commands that report numbers print JSON).
+void PrintJson(const nlohmann::json& j);
+// Writes JSON to a file, throwing nsl::Error on failure.
+void WriteJsonFile(const std::string& path, const nlohmann::json& j);
+
+// Subcommand registrars. Each adds its subcommand to `app` and sets its callback.
+void AddEvalCommand(CLI::App& app, Context& ctx);
+void AddConfigCommand(CLI::App& app, Context& ctx);
+void AddInfoCommand(CLI::App& app, Context& ctx);
+void AddDemoCommand(CLI::App& app, Context& ctx);
+void AddSynthCommand(CLI::App& app, Context& ctx);
+
+// A progress callback (done, total) that logs every ~10 % of the work.
+std::function<void(int, int)> ProgressLogger(const std::string& what);
+
+}  // namespace nsl::app

@@ -1,0 +1,225 @@
+// nslslam eval ate|rpe|depth|recon|gap: evaluation with JSON on stdout.
+
+#include <filesystem>
+
+#include "app.h"
+#include "nslslam/core/log.h"
+#include "nslslam/io/image_io.h"
+#include "nslslam/io/ply.h"
+#include "nslslam/io/trajectory_io.h"
+
+namespace fs = std::filesystem;
+
+namespace nsl::app {
+namespace {
+
+nlohmann::json PoseJson(const SE3& T) {
+  const Quat& q = T.Quaternion();
+  const Vec3& t = T.Translation();
+  return {{"t", {t.x(), t.y(), t.z()}}, {"q_xyzw", {q.x(), q.y(), q.z(), q.w()}}};
+}
+
+nlohmann::json DepthJson(const eval::DepthMetrics& m) {
+  return {{"rmse", m.rmse},           {"mae", m.mae},
+          {"absrel", m.absrel},       {"delta_105", m.delta_105},
+          {"delta_125", m.delta_125}, {"valid_fraction", m.valid_fraction},
+          {"count", m.count},         {"gt_count", m.gt_count}};
+}
+
+// A PLY with faces is a mesh, otherwise a point cloud.
+struct Geometry {
+  bool is_mesh = false;
+  eval::TriangleMesh mesh;
+  std::vector<Vec3> points;
+};
+
+Geometry ReadGeometry(const std::string& path) {
+  const io::PlyHeader header = io::ReadPlyHeader(path);
+  bool has_faces = false;
+  for (const auto& e : header.elements) has_faces |= (e.name == "face" && e.count > 0);
+  Geometry g;
+  if (has_faces) {
+    const io::TriangleMesh m = io::ReadTriangleMesh(path);
+    g.is_mesh = true;
+    g.mesh.vertices.reserve(m.vertices.size());
+    for (const auto& v : m.vertices) g.mesh.vertices.push_back(v.cast<double>());
+    for (const auto& f : m.faces) g.mesh.faces.push_back({f[0], f[1], f[2]});
+  } else {
+    const io::PointCloud c = io::ReadPointCloud(path);
+    g.points.reserve(c.points.size());
+    for (const auto& p : c.points) g.points.push_back(p.cast<double>());
+  }
+  return g;
+}
+
+std::vector<Vec3> AsPoints(const Geometry& g, const eval::ReconOptions& o, uint64_t seed) {
+  if (!g.is_mesh) return g.points;
+  return eval::SampleMeshUniform(g.mesh, o.mesh_samples, seed);
+}
+
+struct EvalArgs {
+  std::string gt, est, sequence, depth_dir, reference;
+  std::string align;
+  double max_dt = -1, delta = -1, scale = 0, threshold = -1;
+  std::string delta_unit;
+  bool per_frame = false;
+};
+
+}  // namespace
+
+void AddEvalCommand(CLI::App& app, Context& ctx) {
+  CLI::App* cmd = app.add_subcommand("eval", "evaluate trajectories, depth and reconstructions (JSON on stdout)");
+  cmd->require_subcommand(1);
+  auto a = std::make_shared<EvalArgs>();
+
+  CLI::App* ate = cmd->add_subcommand("ate", "absolute trajectory error (TUM-compatible association)");
+  ate->add_option("--gt", a->gt, "ground-truth trajectory (TUM format)")->required();
+  ate->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
+  ate->add_option("--align", a->align, "first-frame | se3 | sim3 (default: eval.ate.align)");
+  ate->add_option("--max-dt", a->max_dt, "max timestamp difference in s (default: eval.ate.max_dt)");
+  ate->callback([&ctx, a] {
+    ctx.Prepare();
+    eval::AteOptions o = ctx.config.ate;
+    if (!a->align.empty()) o.align = a->align;
+    if (a->max_dt >= 0) o.max_dt = a->max_dt;
+    o.Validate();
+    const Trajectory gt = io::ReadTumTrajectory(a->gt);
+    const Trajectory est = io::ReadTumTrajectory(a->est);
+    const eval::AteResult r = eval::ComputeAte(gt, est, o);
+    PrintJson({{"metric", "ate"},   {"align", r.align},   {"pairs", r.pairs},
+               {"rmse", r.rmse},    {"mean", r.mean},     {"median", r.median},
+               {"std", r.std},      {"min", r.min},       {"max", r.max},
+               {"scale", r.scale},  {"max_dt", o.max_dt}, {"gt_from_est", PoseJson(r.gt_from_est)},
+               {"gt_poses", gt.size()}, {"est_poses", est.size()}});
+  });
+
+  CLI::App* rpe = cmd->add_subcommand("rpe", "relative pose error over a fixed delta (TUM-compatible)");
+  rpe->add_option("--gt", a->gt, "ground-truth trajectory (TUM format)")->required();
+  rpe->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
+  rpe->add_option("--delta", a->delta, "pair distance (default: eval.rpe.delta)");
+  rpe->add_option("--delta-unit", a->delta_unit, "s | f | m (default: eval.rpe.delta_unit)");
+  rpe->callback([&ctx, a] {
+    ctx.Prepare();
+    eval::RpeOptions o = ctx.config.rpe;
+    if (a->delta >= 0) o.delta = a->delta;
+    if (!a->delta_unit.empty()) o.delta_unit = a->delta_unit;
+    o.Validate();
+    const eval::RpeResult r =
+        eval::ComputeRpe(io::ReadTumTrajectory(a->gt), io::ReadTumTrajectory(a->est), o);
+    PrintJson({{"metric", "rpe"},
+               {"delta", o.delta},
+               {"delta_unit", o.delta_unit},
+               {"pairs", r.pairs},
+               {"trans_rmse", r.trans_rmse},
+               {"trans_mean", r.trans_mean},
+               {"trans_median", r.trans_median},
+               {"trans_max", r.trans_max},
+               {"rot_rmse_deg", r.rot_rmse_deg},
+               {"rot_mean_deg", r.rot_mean_deg},
+               {"rot_median_deg", r.rot_median_deg},
+               {"rot_max_deg", r.rot_max_deg}});
+  });
+
+  CLI::App* gap = cmd->add_subcommand(
+      "gap", "mean gap to a reference trajectory after first-frame alignment (real sequences)");
+  gap->add_option("--reference", a->reference, "reference trajectory, e.g. a T265 (TUM format)")
+      ->required();
+  gap->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
+  gap->callback([&ctx, a] {
+    ctx.Prepare();
+    const eval::ReferenceGapResult r = eval::ComputeReferenceGap(
+        io::ReadTumTrajectory(a->reference), io::ReadTumTrajectory(a->est),
+        ctx.config.reference_gap);
+    PrintJson({{"metric", "reference_gap"}, {"pairs", r.pairs},
+               {"mean_gap", r.mean_gap},    {"median_gap", r.median_gap},
+               {"max_gap", r.max_gap},      {"failure_gap_m", r.failure_gap_m},
+               {"failed", r.failed}});
+  });
+
+  CLI::App* depth = cmd->add_subcommand(
+      "depth", "depth metrics of estimated depth PNGs against a sequence's ground truth");
+  depth->add_option("--sequence", a->sequence, "sequence directory (with depth ground truth)")
+      ->required();
+  depth->add_option("--depth", a->depth_dir, "directory of NNNNNN.png 16-bit depth maps")
+      ->required();
+  depth->add_option("--scale", a->scale, "depth PNG units per metre (default: the sequence's)");
+  depth->add_flag("--per-frame", a->per_frame, "include every frame's metrics in the JSON");
+  depth->callback([&ctx, a] {
+    ctx.Prepare();
+    const io::Sequence seq = io::OpenSequence(a->sequence, ctx.config.sequence);
+    const bool has_gt = seq.has(io::kDepthGt);
+    Require(has_gt || seq.has(io::kSensorDepth), a->sequence, ": sequence has no depth to compare with");
+    if (!has_gt) log::Warn(a->sequence, ": no depth_gt; comparing against sensor depth");
+    Require(fs::is_directory(a->depth_dir), a->depth_dir, ": no such depth directory");
+    const double scale = a->scale > 0 ? a->scale : seq.rig.depth_scale;
+    eval::DepthMetricsAccumulator acc(ctx.config.depth_eval);
+    int missing = 0;
+    nlohmann::json frames = nlohmann::json::array();
+    for (int i = 0; i < seq.size(); ++i) {
+      const io::Frame f = seq.Load(i, has_gt ? io::kDepthGt : io::kSensorDepth);
+      const DepthImage& gt = has_gt ? f.depth_gt : f.sensor_depth;
+      char name[32];
+      std::snprintf(name, sizeof(name), "%06d.png", i);
+      const std::string path = (fs::path(a->depth_dir) / name).string();
+      DepthImage est;
+      if (fs::exists(path)) {
+        est = io::ReadDepthPng(path, scale, {gt.width(), gt.height()});
+      } else {
+        ++missing;
+        est = DepthImage(gt.width(), gt.height(), 0.0f);  // a missing frame has no valid depth
+      }
+      const eval::DepthMetrics& m = acc.Add(gt, est);
+      if (a->per_frame) {
+        nlohmann::json j = DepthJson(m);
+        j["frame"] = i;
+        frames.push_back(j);
+      }
+      if ((i + 1) % 100 == 0) log::Info("eval depth: ", i + 1, "/", seq.size(), " frames");
+    }
+    Require(missing < seq.size(), a->depth_dir, ": no depth PNG for any of the ", seq.size(),
+            " frames");
+    if (missing > 0) log::Warn(a->depth_dir, ": ", missing, " frames have no depth PNG (counted as invalid)");
+    const eval::DepthSummary s = acc.Summary();
+    nlohmann::json out = {{"metric", "depth"},
+                          {"frames", s.frames},
+                          {"missing_frames", missing},
+                          {"reference", has_gt ? "depth_gt" : "sensor_depth"},
+                          {"pooled", DepthJson(s.pooled)},
+                          {"frame_mean", DepthJson(s.frame_mean)}};
+    if (a->per_frame) out["per_frame"] = frames;
+    PrintJson(out);
+  });
+
+  CLI::App* recon = cmd->add_subcommand(
+      "recon", "reconstruction precision/recall/F-score against a ground-truth mesh or cloud");
+  recon->add_option("--gt", a->gt, "ground-truth PLY (mesh or point cloud)")->required();
+  recon->add_option("--est", a->est, "estimated PLY (mesh or point cloud)")->required();
+  recon->add_option("--threshold", a->threshold, "match distance in m (default: eval.recon.threshold)");
+  recon->callback([&ctx, a] {
+    ctx.Prepare();
+    eval::ReconOptions o = ctx.config.recon;
+    if (a->threshold >= 0) o.threshold = a->threshold;
+    o.Validate();
+    ThreadPool pool(ctx.config.threads);
+    const Geometry gt = ReadGeometry(a->gt);
+    const Geometry est = ReadGeometry(a->est);
+    const std::vector<Vec3> gt_pts = AsPoints(gt, o, static_cast<uint64_t>(o.seed));
+    const std::vector<Vec3> est_pts = AsPoints(est, o, static_cast<uint64_t>(o.seed) + 1);
+    const eval::ReconResult r = eval::ComputeReconMetrics(est_pts, gt_pts, o, pool);
+    PrintJson({{"metric", "recon"},
+               {"threshold", r.threshold},
+               {"precision", r.precision},
+               {"recall", r.recall},
+               {"fscore", r.fscore},
+               {"accuracy_mean", r.accuracy_mean},
+               {"accuracy_median", r.accuracy_median},
+               {"completion_mean", r.completion_mean},
+               {"completion_median", r.completion_median},
+               {"est_points", r.est_points},
+               {"gt_points", r.gt_points},
+               {"gt_is_mesh", gt.is_mesh},
+               {"est_is_mesh", est.is_mesh}});
+  });
+}
+
+}  // namespace nsl::app

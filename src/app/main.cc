@@ -1,0 +1,152 @@
+// nslslam: structured-light SLAM command-line tool. See README.md and docs/.
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+
+#include "app.h"
+#include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
+
+namespace nsl::app {
+
+std::vector<config::Section> AppConfig::Sections() {
+  return {config::MakeSection("threads", threads),
+          config::MakeSection("sequence", sequence),
+          config::MakeSection("eval.ate", ate),
+          config::MakeSection("eval.rpe", rpe),
+          config::MakeSection("eval.depth", depth_eval),
+          config::MakeSection("eval.recon", recon),
+          config::MakeSection("eval.reference_gap", reference_gap),
+          config::MakeSection("synth", synth),
+          config::MakeSection("synth.sl", synth_sl)};
+}
+
+void InstallLogger(const std::string& level_name);
+
+void Context::Prepare() {
+  InstallLogger(flags.log_level);
+  ResolveConfig();
+}
+
+void Context::ResolveConfig() {
+  auto sections = config.Sections();
+  if (!flags.config_file.empty()) config::LoadYamlFile(flags.config_file, sections);
+  for (const auto& s : flags.sets) config::ApplyOverride(s, sections);
+  if (flags.threads >= 0) config.threads.num_threads = flags.threads;
+  config::ValidateAll(sections);
+}
+
+namespace {
+
+// JSON numbers: non-finite values become null rather than invalid JSON.
+nlohmann::json Sanitize(const nlohmann::json& j) {
+  if (j.is_number_float() && !std::isfinite(j.get<double>())) return nullptr;
+  if (j.is_object()) {
+    nlohmann::json o = nlohmann::json::object();
+    for (auto it = j.begin(); it != j.end(); ++it) o[it.key()] = Sanitize(it.value());
+    return o;
+  }
+  if (j.is_array()) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const auto& v : j) a.push_back(Sanitize(v));
+    return a;
+  }
+  return j;
+}
+
+}  // namespace
+
+void PrintJson(const nlohmann::json& j) { std::cout << Sanitize(j).dump(2) << std::endl; }
+
+void WriteJsonFile(const std::string& path, const nlohmann::json& j) {
+  std::ofstream out(path);
+  Require(out.good(), path, ": cannot open for writing");
+  out << Sanitize(j).dump(2) << "\n";
+  Require(out.good(), path, ": write failed");
+}
+
+namespace {
+
+log::Level ParseLevel(const std::string& s) {
+  if (s == "debug") return log::Level::kDebug;
+  if (s == "info") return log::Level::kInfo;
+  if (s == "warn") return log::Level::kWarn;
+  if (s == "error") return log::Level::kError;
+  if (s == "off") return log::Level::kOff;
+  Fail("--log-level must be debug, info, warn, error or off, got '", s, "'");
+}
+
+}  // namespace
+
+void InstallLogger(const std::string& level_name) {
+  const log::Level level = ParseLevel(level_name);
+  auto logger = spdlog::get("nslslam");
+  if (!logger) logger = spdlog::stderr_color_mt("nslslam");
+  logger->set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
+  logger->set_level(spdlog::level::trace);
+  log::SetSink(
+      [logger](log::Level l, const std::string& m) {
+        switch (l) {
+          case log::Level::kDebug: logger->debug(m); break;
+          case log::Level::kInfo: logger->info(m); break;
+          case log::Level::kWarn: logger->warn(m); break;
+          default: logger->error(m); break;
+        }
+      },
+      level);
+}
+
+}  // namespace nsl::app
+
+int main(int argc, char** argv) {
+  using namespace nsl::app;
+  Context ctx;
+  CLI::App app{
+      "nslslam: structured-light SLAM. Decodes projected-dot IR images into metric depth, tracks "
+      "and maps with it, and evaluates trajectories, depth and reconstructions."};
+  app.set_version_flag("--version", "nslslam 0.1.0");
+  app.require_subcommand(1);
+  app.fallthrough();
+  app.add_option("--config", ctx.flags.config_file, "YAML config file overriding the defaults")
+      ->check(CLI::ExistingFile);
+  app.add_option("--set", ctx.flags.sets, "override one config value: section.key=value")
+      ->type_name("KEY=VALUE");
+  app.add_option("--threads", ctx.flags.threads, "worker threads (0 = all cores)")
+      ->check(CLI::Range(0, 1024));
+  app.add_option("--log-level", ctx.flags.log_level, "debug | info | warn | error | off")
+      ->capture_default_str();
+  app.failure_message([](const CLI::App*, const CLI::Error& e) {
+    return std::string("nslslam: error: ") + e.what() + " (see --help)\n";
+  });
+
+  AddSynthCommand(app, ctx);
+  AddEvalCommand(app, ctx);
+  AddConfigCommand(app, ctx);
+  AddInfoCommand(app, ctx);
+  AddDemoCommand(app, ctx);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return 2;
+  } catch (const nsl::Error& e) {
+    std::cerr << "nslslam: error: " << e.what() << std::endl;
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "nslslam: internal error: " << e.what() << std::endl;
+    return 3;
+  }
+  return 0;
+}

@@ -1,0 +1,4 @@
+file(GLOB RECON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+nsl_add_module(recon
+  SOURCES ${RECON_SOURCES}
+  PUBLIC_DEPS nslslam::core)

@@ -1,0 +1,45 @@
+#pragma once
+// Ray casting of a Scene with Embree 3 (the only file that sees Embree is raycaster.cc).
+
+#include <memory>
+
+#include "nslslam/core/camera.h"
+#include "nslslam/core/image.h"
+#include "nslslam/core/thread_pool.h"
+#include "nslslam/synth/scene.h"
+
+namespace nsl::synth {
+
+// Per-pixel result of casting one ray through each pixel centre of a camera.
+struct GBuffer {
+  DepthImage depth;                 // z along the optical axis (m), 0 = no hit
+  Image<int32_t> triangle;          // hit triangle, -1 = none
+  Image<Vec3f> albedo;              // linear RGB albedo at the hit
+  Image<Vec3f> normal;              // world-frame unit normal facing the camera
+  Image<Vec3f> point;               // world-frame hit point
+};
+
+class RayCaster {
+ public:
+  // Builds the acceleration structure; throws nsl::Error for an invalid scene or an Embree error.
+  explicit RayCaster(const Scene& scene);
+  ~RayCaster();
+  RayCaster(const RayCaster&) = delete;
+  RayCaster& operator=(const RayCaster&) = delete;
+
+  const Scene& scene() const { return scene_; }
+
+  // Casts a ray through every pixel centre of `camera` posed at world_from_cam.
+  GBuffer Render(const PinholeCamera& camera, const SE3& world_from_cam, ThreadPool& pool) const;
+  // Distance along the unit direction to the first hit, or +inf.
+  float Cast(const Vec3f& origin, const Vec3f& unit_dir, int32_t* triangle = nullptr) const;
+  // True when the open segment between a and b hits the scene (shrunk by `eps` at both ends).
+  bool Occluded(const Vec3f& a, const Vec3f& b, float eps = 1e-3f) const;
+
+ private:
+  struct Impl;
+  const Scene& scene_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace nsl::synth

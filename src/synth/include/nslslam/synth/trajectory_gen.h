@@ -1,0 +1,47 @@
+#pragma once
+// Hand-held-like camera trajectories through a scene's free space: a smooth spline through
+// waypoints that look at content, with one segment facing the large untextured wall and a return
+// close to the starting viewpoint (a loop), time-parameterised under speed limits, plus a small
+// smooth jitter (hand tremor).
+
+#include <cstdint>
+
+#include "nslslam/core/trajectory.h"
+#include "nslslam/synth/raycaster.h"
+
+namespace nsl::synth {
+
+struct TrajectoryOptions {
+  int frames = 300;
+  double fps = 30.0;
+  double nominal_speed = 0.25;       // m/s, typical walking-with-camera pace
+  double max_speed = 0.5;            // m/s, never exceeded
+  double max_angular_speed_deg = 60; // deg/s, never exceeded
+  double clearance = 0.35;           // m kept from walls and furniture
+  double min_height = 0.9, max_height = 1.7;  // camera height range (m)
+  double jitter_position = 0.002;    // m (amplitude)
+  double jitter_rotation_deg = 0.15; // deg (amplitude)
+  uint32_t seed = 0;
+
+  void Validate() const;
+};
+
+struct GeneratedTrajectory {
+  Trajectory poses;               // world_from_cam (OpenCV camera axes), t = i / fps
+  int plane_segment_begin = -1;   // frames [begin, end) face the large untextured plane
+  int plane_segment_end = -1;
+  int loop_frame = -1;            // a late frame whose viewpoint is close to frame 0's
+};
+
+// Throws nsl::Error if no collision-free trajectory is found for the scene.
+GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const TrajectoryOptions& options);
+
+// True when p keeps `clearance` from everything: for procedural scenes, inside the room shrunk by
+// it and outside every obstacle box grown by it; for user meshes, every one of 26 probe rays hits
+// the mesh (p is enclosed) and none closer than the clearance.
+bool IsFree(const RayCaster& caster, const Vec3& p, double clearance);
+
+// A camera pose at `position` looking at `target` with world +z up (camera y points down).
+SE3 LookAt(const Vec3& position, const Vec3& target);
+
+}  // namespace nsl::synth

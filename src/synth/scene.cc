@@ -1,0 +1,236 @@
+#include "nslslam/synth/scene.h"
+
+#include <cmath>
+
+#include "nslslam/core/error.h"
+
+namespace nsl::synth {
+namespace {
+
+uint32_t Hash(int32_t x, int32_t y, int32_t z, uint32_t seed) {
+  uint32_t h = seed * 0x9E3779B1u;
+  h ^= static_cast<uint32_t>(x) * 0x85EBCA77u;
+  h = (h << 13) | (h >> 19);
+  h ^= static_cast<uint32_t>(y) * 0xC2B2AE3Du;
+  h = (h << 17) | (h >> 15);
+  h ^= static_cast<uint32_t>(z) * 0x27D4EB2Fu;
+  h ^= h >> 16;
+  h *= 0x7FEB352Du;
+  h ^= h >> 15;
+  h *= 0x846CA68Bu;
+  h ^= h >> 16;
+  return h;
+}
+
+float Lattice(int32_t x, int32_t y, int32_t z, uint32_t seed) {
+  return static_cast<float>(Hash(x, y, z, seed) & 0xFFFFFFu) / static_cast<float>(0xFFFFFF);
+}
+
+float Smooth(float t) { return t * t * (3.0f - 2.0f * t); }
+
+float Fbm(const Vec3f& p, uint32_t seed, int octaves) {
+  float sum = 0, amp = 0.5f, norm = 0;
+  Vec3f q = p;
+  for (int o = 0; o < octaves; ++o) {
+    sum += amp * ValueNoise3(q, seed + 101u * static_cast<uint32_t>(o));
+    norm += amp;
+    amp *= 0.5f;
+    q *= 2.03f;
+  }
+  return sum / norm;
+}
+
+Vec3f Mix(const Vec3f& a, const Vec3f& b, float t) { return a + (b - a) * t; }
+
+}  // namespace
+
+float ValueNoise3(const Vec3f& p, uint32_t seed) {
+  const float fx = std::floor(p.x()), fy = std::floor(p.y()), fz = std::floor(p.z());
+  const int32_t x = static_cast<int32_t>(fx), y = static_cast<int32_t>(fy),
+                z = static_cast<int32_t>(fz);
+  const float tx = Smooth(p.x() - fx), ty = Smooth(p.y() - fy), tz = Smooth(p.z() - fz);
+  float c[2][2][2];
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j)
+      for (int k = 0; k < 2; ++k) c[i][j][k] = Lattice(x + i, y + j, z + k, seed);
+  auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
+  const float x00 = lerp(c[0][0][0], c[1][0][0], tx), x10 = lerp(c[0][1][0], c[1][1][0], tx);
+  const float x01 = lerp(c[0][0][1], c[1][0][1], tx), x11 = lerp(c[0][1][1], c[1][1][1], tx);
+  return lerp(lerp(x00, x10, ty), lerp(x01, x11, ty), tz);
+}
+
+Vec3f EvaluateTexture(const Material& m, const Vec3f& p) {
+  const Vec3f q = p / std::max(m.scale, 1e-4f);
+  switch (m.kind) {
+    case TextureKind::kSolid: {
+      const float n = ValueNoise3(q * 0.05f, m.seed);  // barely visible variation
+      return m.color_a * (0.97f + 0.06f * n);
+    }
+    case TextureKind::kNoise: return Mix(m.color_a, m.color_b, Fbm(q, m.seed, 4));
+    case TextureKind::kChecker: {
+      const int s = static_cast<int>(std::floor(q.x() + 1e-4f)) +
+                    static_cast<int>(std::floor(q.y() + 1e-4f)) +
+                    static_cast<int>(std::floor(q.z() + 1e-4f));
+      const Vec3f base = (s & 1) ? m.color_a : m.color_b;
+      return base * (0.85f + 0.3f * Fbm(q * 4.0f, m.seed, 2));
+    }
+    case TextureKind::kStripes: {
+      const float w = q.x() + 0.8f * q.y() + 2.5f * Fbm(q * 0.5f, m.seed, 3);
+      const float t = 0.5f + 0.5f * std::sin(6.2831853f * w);
+      return Mix(m.color_a, m.color_b, t * t);
+    }
+    case TextureKind::kImage: return m.color_a;  // sampled by Scene::Albedo with UVs
+    case TextureKind::kBlotches: {
+      const float n = Fbm(q, m.seed, 3);
+      const float n2 = ValueNoise3(q * 2.7f, m.seed + 7u);
+      Vec3f c = n > 0.5f ? m.color_a : m.color_b;
+      if (n2 > 0.72f) c = Vec3f(1.0f, 1.0f, 1.0f) - c * 0.8f;
+      return c;
+    }
+  }
+  return m.color_a;
+}
+
+int Scene::AddMaterial(const Material& m) {
+  materials.push_back(m);
+  return static_cast<int>(materials.size()) - 1;
+}
+
+void Scene::AddTriangle(const Vec3f& a, const Vec3f& b, const Vec3f& c, int material) {
+  const int32_t base = static_cast<int32_t>(vertices.size());
+  vertices.push_back(a);
+  vertices.push_back(b);
+  vertices.push_back(c);
+  triangles.push_back({base, base + 1, base + 2});
+  triangle_material.push_back(material);
+}
+
+void Scene::AddQuad(const Vec3f& a, const Vec3f& b, const Vec3f& c, const Vec3f& d, int material,
+                    int nu, int nv) {
+  const int32_t base = static_cast<int32_t>(vertices.size());
+  for (int j = 0; j <= nv; ++j)
+    for (int i = 0; i <= nu; ++i) {
+      const float s = static_cast<float>(i) / nu, t = static_cast<float>(j) / nv;
+      vertices.push_back((1 - t) * ((1 - s) * a + s * b) + t * ((1 - s) * d + s * c));
+    }
+  auto idx = [&](int i, int j) { return base + j * (nu + 1) + i; };
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i) {
+      triangles.push_back({idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)});
+      triangles.push_back({idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)});
+      triangle_material.push_back(material);
+      triangle_material.push_back(material);
+    }
+}
+
+void Scene::AddBox(const Vec3f& lo, const Vec3f& hi, int material, bool obstacle) {
+  const Vec3f p[8] = {{lo.x(), lo.y(), lo.z()}, {hi.x(), lo.y(), lo.z()},
+                      {hi.x(), hi.y(), lo.z()}, {lo.x(), hi.y(), lo.z()},
+                      {lo.x(), lo.y(), hi.z()}, {hi.x(), lo.y(), hi.z()},
+                      {hi.x(), hi.y(), hi.z()}, {lo.x(), hi.y(), hi.z()}};
+  AddQuad(p[0], p[3], p[2], p[1], material);  // bottom (normal -z)
+  AddQuad(p[4], p[5], p[6], p[7], material);  // top (+z)
+  AddQuad(p[0], p[1], p[5], p[4], material);  // -y
+  AddQuad(p[1], p[2], p[6], p[5], material);  // +x
+  AddQuad(p[2], p[3], p[7], p[6], material);  // +y
+  AddQuad(p[3], p[0], p[4], p[7], material);  // -x
+  if (obstacle) obstacles.emplace_back(lo.cast<double>(), hi.cast<double>());
+}
+
+void Scene::AddCylinder(const Vec3f& c, float r, float h, int material, int segments,
+                        bool obstacle) {
+  const float kTwoPi = 6.2831853f;
+  for (int i = 0; i < segments; ++i) {
+    const float a0 = kTwoPi * i / segments, a1 = kTwoPi * (i + 1) / segments;
+    const Vec3f p0 = c + Vec3f(r * std::cos(a0), r * std::sin(a0), 0);
+    const Vec3f p1 = c + Vec3f(r * std::cos(a1), r * std::sin(a1), 0);
+    const Vec3f up(0, 0, h);
+    AddQuad(p0, p1, p1 + up, p0 + up, material);
+    AddTriangle(c + up, p0 + up, p1 + up, material);
+    AddTriangle(c, p1, p0, material);
+  }
+  if (obstacle) {
+    obstacles.emplace_back((c - Vec3f(r, r, 0)).cast<double>(),
+                           (c + Vec3f(r, r, h)).cast<double>());
+  }
+}
+
+void Scene::AddSphere(const Vec3f& c, float r, int material, int rings, int segments,
+                      bool obstacle) {
+  const float kPi = 3.14159265f;
+  auto pt = [&](int i, int j) {
+    const float th = kPi * i / rings, ph = 2 * kPi * j / segments;
+    return Vec3f(c.x() + r * std::sin(th) * std::cos(ph), c.y() + r * std::sin(th) * std::sin(ph),
+                 c.z() + r * std::cos(th));
+  };
+  for (int i = 0; i < rings; ++i)
+    for (int j = 0; j < segments; ++j) {
+      const Vec3f a = pt(i, j), b = pt(i + 1, j), cc = pt(i + 1, j + 1), d = pt(i, j + 1);
+      if (i > 0) AddTriangle(a, b, d, material);
+      if (i < rings - 1) AddTriangle(b, cc, d, material);
+    }
+  if (obstacle) {
+    obstacles.emplace_back((c - Vec3f(r, r, r)).cast<double>(), (c + Vec3f(r, r, r)).cast<double>());
+  }
+}
+
+Vec3f Scene::TriangleNormal(int tri) const {
+  const auto& t = triangles[tri];
+  return (vertices[t[1]] - vertices[t[0]]).cross(vertices[t[2]] - vertices[t[0]]).normalized();
+}
+
+Vec3f Scene::Albedo(int tri, const Vec3f& p, float u, float v) const {
+  const int m = triangle_material[tri];
+  const auto& t = triangles[tri];
+  if (m >= 0 && materials[m].kind == TextureKind::kImage) {
+    const Image<Vec3f>& tex = textures[materials[m].texture];
+    const Eigen::Vector2f uv =
+        (1 - u - v) * vertex_uv[t[0]] + u * vertex_uv[t[1]] + v * vertex_uv[t[2]];
+    // Wrap, OBJ convention (v up), bilinear.
+    float fu = uv.x() - std::floor(uv.x()), fv = uv.y() - std::floor(uv.y());
+    const float x = fu * tex.width() - 0.5f, y = (1.0f - fv) * tex.height() - 0.5f;
+    const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+    const float ax = x - x0, ay = y - y0;
+    auto at = [&](int xx, int yy) {
+      xx = ((xx % tex.width()) + tex.width()) % tex.width();
+      yy = ((yy % tex.height()) + tex.height()) % tex.height();
+      return tex(xx, yy);
+    };
+    return (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x0 + 1, y0)) +
+           ay * ((1 - ax) * at(x0, y0 + 1) + ax * at(x0 + 1, y0 + 1));
+  }
+  if (m >= 0) return EvaluateTexture(materials[m], p);
+  return (1 - u - v) * vertex_colors[t[0]] + u * vertex_colors[t[1]] + v * vertex_colors[t[2]];
+}
+
+void Scene::Validate() const {
+  Require(!triangles.empty(), "scene has no triangles");
+  Require(triangle_material.size() == triangles.size(), "scene: one material index per triangle");
+  Require(vertex_colors.empty() || vertex_colors.size() == vertices.size(),
+          "scene: vertex colours must match the vertices");
+  const int32_t nv = static_cast<int32_t>(vertices.size());
+  for (size_t i = 0; i < triangles.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      Require(triangles[i][k] >= 0 && triangles[i][k] < nv, "scene: triangle ", i,
+              " has vertex index ", triangles[i][k], " outside [0, ", nv, ")");
+    }
+    const int m = triangle_material[i];
+    Require(m < static_cast<int>(materials.size()), "scene: triangle ", i, " has material ", m,
+            " of ", materials.size());
+    if (m >= 0 && materials[m].kind == TextureKind::kImage) {
+      Require(materials[m].texture >= 0 &&
+                  materials[m].texture < static_cast<int>(textures.size()) &&
+                  !textures[materials[m].texture].empty(),
+              "scene: material ", m, " has no texture image");
+      Require(vertex_uv.size() == vertices.size(), "scene: textured material ", m,
+              " needs per-vertex UVs");
+    }
+    Require(m >= 0 || !vertex_colors.empty(), "scene: triangle ", i,
+            " uses vertex colours but the scene has none");
+  }
+  for (size_t i = 0; i < vertices.size(); ++i) {
+    Require(vertices[i].allFinite(), "scene: vertex ", i, " is not finite");
+  }
+}
+
+}  // namespace nsl::synth

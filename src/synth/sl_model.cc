@@ -1,0 +1,205 @@
+#include "nslslam/synth/sl_model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+#include "nslslam/core/error.h"
+
+namespace nsl::synth {
+
+void SlModelOptions::Validate() const {
+  Require(std::isfinite(alpha) && alpha >= 0, "synth.sl.alpha must be non-negative");
+  Require(std::isfinite(gamma) && gamma > 0, "synth.sl.gamma must be positive");
+  Require(std::isfinite(eta) && eta >= 0, "synth.sl.eta must be non-negative");
+  Require(std::isfinite(beta) && beta >= 0, "synth.sl.beta must be non-negative (0 = calibrate)");
+  Require(saturation_target >= 0 && saturation_target < 0.5,
+          "synth.sl.saturation_target must be in [0, 0.5)");
+  Require(retinex_sigma > 0, "synth.sl.retinex_sigma must be positive");
+  Require(blur_sigma >= 0 && blur_sigma < 10, "synth.sl.blur_sigma must be in [0, 10)");
+  Require(shot_noise >= 0 && read_noise >= 0, "synth.sl noise levels must be non-negative");
+}
+
+float SampleBilinear(const ImageF32& img, double u, double v) {
+  if (!(u >= 0 && v >= 0 && u <= img.width() - 1 && v <= img.height() - 1)) return 0.0f;
+  const int x0 = std::min(static_cast<int>(u), img.width() - 2 < 0 ? 0 : img.width() - 2);
+  const int y0 = std::min(static_cast<int>(v), img.height() - 2 < 0 ? 0 : img.height() - 2);
+  const int x1 = std::min(x0 + 1, img.width() - 1), y1 = std::min(y0 + 1, img.height() - 1);
+  const float fx = static_cast<float>(u - x0), fy = static_cast<float>(v - y0);
+  const float a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
+  const float b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
+  return a + fy * (b - a);
+}
+
+ImageF32 ToFloat(const ImageU8& image) {
+  ImageF32 out(image.width(), image.height());
+  for (size_t i = 0; i < image.size(); ++i) out.data()[i] = image.data()[i] / 255.0f;
+  return out;
+}
+
+ImageF32 Luminance(const ImageRgb8& rgb) {
+  ImageF32 out(rgb.width(), rgb.height());
+  for (size_t i = 0; i < rgb.size(); ++i) {
+    const Rgb8& p = rgb.data()[i];
+    out.data()[i] = (0.299f * p.r + 0.587f * p.g + 0.114f * p.b) / 255.0f;
+  }
+  return out;
+}
+
+ProjectorSample SampleProjector(const DepthImage& depth, const PinholeCamera& cam,
+                                const SE3& proj_from_cam, const PinholeCamera& proj,
+                                const ImageF32& pattern, const LitFunction& lit,
+                                ThreadPool* pool) {
+  Require(depth.SameSize(cam.width, cam.height), "SampleProjector: depth is ", depth.width(), "x",
+          depth.height(), ", camera is ", cam.width, "x", cam.height);
+  Require(pattern.SameSize(proj.width, proj.height), "SampleProjector: pattern is ",
+          pattern.width(), "x", pattern.height(), ", projector is ", proj.width, "x", proj.height);
+  ProjectorSample s;
+  s.pattern.Reset(cam.width, cam.height, 0.0f);
+  s.zp.Reset(cam.width, cam.height, 0.0f);
+  s.u_p.Reset(cam.width, cam.height, -1.0f);
+  s.v_p.Reset(cam.width, cam.height, -1.0f);
+  auto rows = [&](size_t y0, size_t y1) {
+  for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
+    for (int x = 0; x < cam.width; ++x) {
+      const float z = depth(x, y);
+      if (!(z > 0)) continue;
+      const Vec3 xc = cam.Backproject(x, y, z);
+      const Vec3 xp = proj_from_cam * xc;
+      if (xp.z() <= 1e-6) continue;
+      const Vec2 uv = proj.Project(xp);
+      if (uv.x() < 0 || uv.y() < 0 || uv.x() > proj.width - 1 || uv.y() > proj.height - 1) continue;
+      if (lit && !lit(x, y, xc)) continue;
+      s.pattern(x, y) = SampleBilinear(pattern, uv.x(), uv.y());
+      s.zp(x, y) = static_cast<float>(xp.z());
+      s.u_p(x, y) = static_cast<float>(uv.x());
+      s.v_p(x, y) = static_cast<float>(uv.y());
+    }
+  }
+  };
+  if (pool) {
+    pool->ParallelFor(static_cast<size_t>(cam.height), rows, 4);
+  } else {
+    rows(0, static_cast<size_t>(cam.height));
+  }
+  return s;
+}
+
+ImageF32 RetinexReflectance(const ImageF32& lum, double sigma) {
+  constexpr float kEps = 1.0f / 255.0f;
+  cv::Mat log_i(lum.height(), lum.width(), CV_32F);
+  for (int y = 0; y < lum.height(); ++y) {
+    float* row = log_i.ptr<float>(y);
+    for (int x = 0; x < lum.width(); ++x) row[x] = std::log(lum(x, y) + kEps);
+  }
+  cv::Mat log_l;
+  cv::GaussianBlur(log_i, log_l, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT);
+  ImageF32 r(lum.width(), lum.height());
+  for (int y = 0; y < lum.height(); ++y) {
+    const float* li = log_i.ptr<float>(y);
+    const float* ll = log_l.ptr<float>(y);
+    for (int x = 0; x < lum.width(); ++x) r(x, y) = std::min(4.0f, std::exp(li[x] - ll[x]));
+  }
+  return r;
+}
+
+namespace {
+inline float ModelValue(float ambient, float refl, float p, float zp, double beta,
+                        const SlModelOptions& o) {
+  const double pat = p > 0 ? beta * p * refl / (1.0 + o.eta * zp * zp) : 0.0;
+  return static_cast<float>(o.gamma * (o.alpha * ambient + pat));
+}
+}  // namespace
+
+ImageF32 ComposeIr(const ImageF32& ambient, const ImageF32& refl, const ProjectorSample& s,
+                   double beta, const SlModelOptions& o) {
+  Require(ambient.SameSize(s.pattern) && refl.SameSize(s.pattern), "ComposeIr: size mismatch");
+  ImageF32 out(ambient.width(), ambient.height());
+  for (size_t i = 0; i < out.size(); ++i) {
+    const float v = ModelValue(ambient.data()[i], refl.data()[i], s.pattern.data()[i],
+                               s.zp.data()[i], beta, o);
+    out.data()[i] = std::clamp(v, 0.0f, 1.0f);
+  }
+  return out;
+}
+
+double CalibrateBeta(const ImageF32& ambient, const ImageF32& refl, const ProjectorSample& s,
+                     const SlModelOptions& o) {
+  const size_t n = ambient.size();
+  Require(n > 0, "CalibrateBeta: empty reference frame");
+  auto saturated = [&](double beta) {
+    size_t count = 0;
+    for (size_t i = 0; i < n; ++i) {
+      if (ModelValue(ambient.data()[i], refl.data()[i], s.pattern.data()[i], s.zp.data()[i], beta,
+                     o) >= 1.0f) {
+        ++count;
+      }
+    }
+    return static_cast<double>(count) / n;
+  };
+  double lo = 0.0, hi = 16.0;
+  if (saturated(hi) <= o.saturation_target) return hi;  // cannot saturate: take the cap
+  for (int it = 0; it < 40; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (saturated(mid) <= o.saturation_target ? lo : hi) = mid;
+  }
+  return lo;
+}
+
+ImageU8 ApplySensor(const ImageF32& ir, const SlModelOptions& o, std::mt19937& rng) {
+  cv::Mat m(ir.height(), ir.width(), CV_32F, const_cast<float*>(ir.data()));
+  cv::Mat blurred;
+  if (o.blur_sigma > 0) {
+    cv::GaussianBlur(m, blurred, cv::Size(0, 0), o.blur_sigma, o.blur_sigma, cv::BORDER_REFLECT);
+  } else {
+    blurred = m.clone();
+  }
+  std::normal_distribution<float> n01(0.0f, 1.0f);
+  ImageU8 out(ir.width(), ir.height());
+  for (int y = 0; y < ir.height(); ++y) {
+    const float* row = blurred.ptr<float>(y);
+    for (int x = 0; x < ir.width(); ++x) {
+      float v = row[x];
+      if (o.shot_noise > 0) v += static_cast<float>(o.shot_noise) * std::sqrt(std::max(v, 0.0f)) * n01(rng);
+      if (o.read_noise > 0) v += static_cast<float>(o.read_noise) * n01(rng);
+      out(x, y) = static_cast<uint8_t>(std::lround(255.0f * std::clamp(v, 0.0f, 1.0f)));
+    }
+  }
+  return out;
+}
+
+LitFunction DepthMapVisibility(const DepthImage& depth, const PinholeCamera& cam,
+                               const SE3& proj_from_cam, const PinholeCamera& proj,
+                               double tolerance) {
+  // Splat every camera point into the projector's z-buffer (2x2 footprint to avoid pinholes).
+  auto zbuf = std::make_shared<ImageF32>(proj.width, proj.height,
+                                         std::numeric_limits<float>::infinity());
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      const float z = depth(x, y);
+      if (!(z > 0)) continue;
+      const Vec3 xp = proj_from_cam * cam.Backproject(x, y, z);
+      if (xp.z() <= 1e-6) continue;
+      const Vec2 uv = proj.Project(xp);
+      const int u0 = static_cast<int>(std::floor(uv.x())), v0 = static_cast<int>(std::floor(uv.y()));
+      for (int dv = 0; dv <= 1; ++dv)
+        for (int du = 0; du <= 1; ++du) {
+          const int u = u0 + du, v = v0 + dv;
+          if (u < 0 || v < 0 || u >= proj.width || v >= proj.height) continue;
+          float& zb = (*zbuf)(u, v);
+          zb = std::min(zb, static_cast<float>(xp.z()));
+        }
+    }
+  return [zbuf, proj, proj_from_cam, tolerance](int, int, const Eigen::Vector3d& xc) {
+    const Vec3 xp = proj_from_cam * xc;
+    const Vec2 uv = proj.Project(xp);
+    const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+    if (u < 0 || v < 0 || u >= proj.width || v >= proj.height) return false;
+    return xp.z() <= (*zbuf)(u, v) * (1.0 + tolerance);
+  };
+}
+
+}  // namespace nsl::synth
