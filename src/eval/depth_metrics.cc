@@ -1,0 +1,124 @@
+#include "nslslam/eval/depth_metrics.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "nslslam/core/error.h"
+
+namespace nsl::eval {
+namespace {
+
+detail::DepthSums Accumulate(const DepthImage& gt, const DepthImage& est,
+                             const DepthMetricsOptions& options) {
+  Require(gt.SameSize(est), "depth metrics: ground truth is ", gt.width(), "x", gt.height(),
+          " but the estimate is ", est.width(), "x", est.height());
+  detail::DepthSums s;
+  const double lo = options.min_depth;
+  const double hi = options.max_depth > 0 ? options.max_depth : INFINITY;
+  const float* g = gt.data();
+  const float* e = est.data();
+  for (size_t k = 0; k < gt.size(); ++k) {
+    const double gv = g[k];
+    if (!std::isfinite(gv) || !(gv > lo) || !(gv <= hi)) continue;
+    ++s.gt_count;
+    const double ev = e[k];
+    if (!std::isfinite(ev) || !(ev > 0)) continue;
+    ++s.count;
+    const double diff = ev - gv;
+    s.sq += diff * diff;
+    s.abs += std::abs(diff);
+    s.rel += std::abs(diff) / gv;
+    const double ratio = std::max(ev / gv, gv / ev);
+    if (ratio < 1.05) ++s.delta_105;
+    if (ratio < 1.25) ++s.delta_125;
+  }
+  return s;
+}
+
+DepthMetrics FromSums(const detail::DepthSums& s) {
+  DepthMetrics m;
+  m.gt_count = s.gt_count;
+  m.count = s.count;
+  if (s.count > 0) {
+    const double n = static_cast<double>(s.count);
+    m.rmse = std::sqrt(s.sq / n);
+    m.mae = s.abs / n;
+    m.absrel = s.rel / n;
+    m.delta_105 = static_cast<double>(s.delta_105) / n;
+    m.delta_125 = static_cast<double>(s.delta_125) / n;
+  }
+  if (s.gt_count > 0) {
+    m.valid_fraction = static_cast<double>(s.count) / static_cast<double>(s.gt_count);
+  }
+  return m;
+}
+
+}  // namespace
+
+void DepthMetricsOptions::Validate() const {
+  Require(std::isfinite(min_depth) && min_depth >= 0,
+          "eval.depth.min_depth must be non-negative, got ", min_depth);
+  Require(std::isfinite(max_depth) && max_depth >= 0,
+          "eval.depth.max_depth must be non-negative (0 = no upper bound), got ", max_depth);
+  Require(max_depth == 0 || max_depth > min_depth, "eval.depth.max_depth (", max_depth,
+          ") must exceed eval.depth.min_depth (", min_depth, ") or be 0");
+}
+
+DepthMetrics ComputeDepthMetrics(const DepthImage& gt, const DepthImage& est,
+                                 const DepthMetricsOptions& options) {
+  options.Validate();
+  return FromSums(Accumulate(gt, est, options));
+}
+
+DepthMetricsAccumulator::DepthMetricsAccumulator(const DepthMetricsOptions& options)
+    : options_(options) {
+  options_.Validate();
+}
+
+const DepthMetrics& DepthMetricsAccumulator::Add(const DepthImage& gt, const DepthImage& est) {
+  const detail::DepthSums s = Accumulate(gt, est, options_);
+  total_.gt_count += s.gt_count;
+  total_.count += s.count;
+  total_.delta_105 += s.delta_105;
+  total_.delta_125 += s.delta_125;
+  total_.sq += s.sq;
+  total_.abs += s.abs;
+  total_.rel += s.rel;
+  frames_.push_back(FromSums(s));
+  return frames_.back();
+}
+
+DepthSummary DepthMetricsAccumulator::Summary() const {
+  DepthSummary out;
+  out.frames = static_cast<int>(frames_.size());
+  out.pooled = FromSums(total_);
+  DepthMetrics& fm = out.frame_mean;
+  fm.gt_count = total_.gt_count;
+  fm.count = total_.count;
+  for (const DepthMetrics& f : frames_) {
+    if (f.gt_count > 0) {
+      ++out.frames_with_gt;
+      fm.valid_fraction += f.valid_fraction;
+    }
+    if (f.count > 0) {
+      ++out.frames_with_overlap;
+      fm.rmse += f.rmse;
+      fm.mae += f.mae;
+      fm.absrel += f.absrel;
+      fm.delta_105 += f.delta_105;
+      fm.delta_125 += f.delta_125;
+    }
+  }
+  if (out.frames_with_gt > 0) fm.valid_fraction /= out.frames_with_gt;
+  if (out.frames_with_overlap > 0) {
+    const double n = out.frames_with_overlap;
+    fm.rmse /= n;
+    fm.mae /= n;
+    fm.absrel /= n;
+    fm.delta_105 /= n;
+    fm.delta_125 /= n;
+  }
+  return out;
+}
+
+}  // namespace nsl::eval

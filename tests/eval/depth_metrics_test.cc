@@ -1,0 +1,193 @@
+#include "nslslam/eval/depth_metrics.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "test_util.h"
+
+namespace nsl::eval {
+namespace {
+
+using test::ExpectError;
+
+DepthImage Make(int w, int h, const std::vector<float>& values) {
+  DepthImage img(w, h);
+  EXPECT_EQ(values.size(), img.size());
+  img.pixels() = values;
+  return img;
+}
+
+const float kNaN = std::numeric_limits<float>::quiet_NaN();
+const float kInf = std::numeric_limits<float>::infinity();
+
+// gt valid: 1, 2, 8, 4, 2, 3 (0 and NaN are not); the estimate covers (1 -> 1.25), (4 -> 4) and
+// (2 -> 2.25); 2 -> 0, 8 -> NaN and 3 -> inf are missing.
+DepthImage Gt1() { return Make(4, 2, {1, 2, 0, 8, 4, kNaN, 2, 3}); }
+DepthImage Est1() { return Make(4, 2, {1.25f, 0, 5, kNaN, 4, 3, 2.25f, kInf}); }
+
+void ExpectAllFinite(const DepthMetrics& m) {
+  for (double v : {m.rmse, m.mae, m.absrel, m.delta_105, m.delta_125, m.valid_fraction}) {
+    EXPECT_TRUE(std::isfinite(v));
+  }
+}
+
+TEST(DepthMetrics, HandComputedFrame) {
+  const DepthMetrics m = ComputeDepthMetrics(Gt1(), Est1());
+  EXPECT_EQ(m.gt_count, 6);
+  EXPECT_EQ(m.count, 3);
+  EXPECT_DOUBLE_EQ(m.rmse, std::sqrt(0.125 / 3));
+  EXPECT_DOUBLE_EQ(m.mae, 0.5 / 3);
+  EXPECT_DOUBLE_EQ(m.absrel, 0.125);       // (0.25 + 0 + 0.125) / 3
+  EXPECT_DOUBLE_EQ(m.delta_105, 1.0 / 3);  // ratios 1.25, 1, 1.125
+  EXPECT_DOUBLE_EQ(m.delta_125, 2.0 / 3);  // 1.25 is not < 1.25
+  EXPECT_DOUBLE_EQ(m.valid_fraction, 0.5);
+}
+
+TEST(DepthMetrics, RatioUsesBothDirections) {
+  // e/g = 0.8 -> max(e/g, g/e) = 1.25: not within delta_125. 3.5/4 -> 1.143: within.
+  const DepthMetrics m = ComputeDepthMetrics(Make(2, 1, {5, 4}), Make(2, 1, {4, 3.5f}));
+  EXPECT_EQ(m.count, 2);
+  EXPECT_DOUBLE_EQ(m.delta_125, 0.5);
+  EXPECT_DOUBLE_EQ(m.delta_105, 0.0);
+}
+
+TEST(DepthMetrics, DepthRange) {
+  DepthMetricsOptions opt;
+  opt.min_depth = 1.5;  // drops g = 1
+  DepthMetrics m = ComputeDepthMetrics(Gt1(), Est1(), opt);
+  EXPECT_EQ(m.gt_count, 5);
+  EXPECT_EQ(m.count, 2);
+  EXPECT_DOUBLE_EQ(m.mae, 0.125);
+  opt.max_depth = 3;  // keeps 2, 2, 3 (inclusive)
+  m = ComputeDepthMetrics(Gt1(), Est1(), opt);
+  EXPECT_EQ(m.gt_count, 3);
+  EXPECT_EQ(m.count, 1);
+  EXPECT_DOUBLE_EQ(m.rmse, 0.25);
+  EXPECT_DOUBLE_EQ(m.valid_fraction, 1.0 / 3);
+  // min_depth is exclusive.
+  opt = DepthMetricsOptions{};
+  opt.min_depth = 1.0;
+  EXPECT_EQ(ComputeDepthMetrics(Gt1(), Est1(), opt).gt_count, 5);
+}
+
+TEST(DepthMetrics, EmptyCasesReportZerosNotNaN) {
+  // No valid ground truth at all.
+  DepthMetrics m = ComputeDepthMetrics(Make(2, 1, {0, kNaN}), Make(2, 1, {1, 1}));
+  EXPECT_EQ(m.gt_count, 0);
+  EXPECT_EQ(m.count, 0);
+  ExpectAllFinite(m);
+  EXPECT_EQ(m.rmse, 0.0);
+  EXPECT_EQ(m.valid_fraction, 0.0);
+  // Ground truth but no estimate.
+  m = ComputeDepthMetrics(Make(2, 1, {1, 2}), Make(2, 1, {0, -1}));
+  EXPECT_EQ(m.gt_count, 2);
+  EXPECT_EQ(m.count, 0);
+  ExpectAllFinite(m);
+  EXPECT_EQ(m.valid_fraction, 0.0);
+  // Empty images.
+  m = ComputeDepthMetrics(DepthImage(), DepthImage());
+  EXPECT_EQ(m.gt_count, 0);
+  ExpectAllFinite(m);
+}
+
+TEST(DepthMetrics, PerfectEstimate) {
+  const DepthImage gt = Make(3, 1, {0.5f, 1.0f, 7.0f});
+  const DepthMetrics m = ComputeDepthMetrics(gt, gt);
+  EXPECT_EQ(m.count, 3);
+  EXPECT_EQ(m.rmse, 0.0);
+  EXPECT_EQ(m.absrel, 0.0);
+  EXPECT_EQ(m.delta_105, 1.0);
+  EXPECT_EQ(m.delta_125, 1.0);
+  EXPECT_EQ(m.valid_fraction, 1.0);
+}
+
+TEST(DepthMetrics, RejectsSizeMismatchAndBadOptions) {
+  ExpectError([] { ComputeDepthMetrics(DepthImage(4, 2), DepthImage(3, 2)); },
+              "ground truth is 4x2 but the estimate is 3x2");
+  DepthMetricsOptions opt;
+  opt.min_depth = -1;
+  ExpectError([&] { opt.Validate(); }, "eval.depth.min_depth must be non-negative");
+  opt = DepthMetricsOptions{};
+  opt.max_depth = NAN;
+  ExpectError([&] { opt.Validate(); }, "eval.depth.max_depth must be non-negative");
+  opt = DepthMetricsOptions{};
+  opt.min_depth = 2;
+  opt.max_depth = 1;
+  ExpectError([&] { ComputeDepthMetrics(Gt1(), Est1(), opt); },
+              "eval.depth.max_depth (1) must exceed eval.depth.min_depth (2)");
+  ExpectError([&] { DepthMetricsAccumulator acc(opt); }, "eval.depth.max_depth");
+}
+
+TEST(DepthMetricsAccumulator, PooledAndFrameMean) {
+  DepthMetricsAccumulator acc;
+  acc.Add(Gt1(), Est1());
+  // Frame 2: errors 1 and 0 on g = 2.
+  const DepthMetrics& f2 = acc.Add(Make(2, 1, {2, 2}), Make(2, 1, {3, 2}));
+  EXPECT_EQ(f2.count, 2);
+  EXPECT_DOUBLE_EQ(f2.rmse, std::sqrt(0.5));
+  // Frame 3: no ground truth. Frame 4: ground truth, no estimate.
+  acc.Add(Make(2, 1, {0, 0}), Make(2, 1, {1, 1}));
+  acc.Add(Make(1, 2, {1, 1}), Make(1, 2, {0, 0}));
+  ExpectError([&] { acc.Add(DepthImage(2, 2), DepthImage(2, 1)); }, "2x2 but the estimate is 2x1");
+
+  ASSERT_EQ(acc.frames().size(), 4u);
+  EXPECT_EQ(acc.frames()[2].gt_count, 0);
+  EXPECT_EQ(acc.frames()[3].gt_count, 2);
+  EXPECT_EQ(acc.frames()[3].count, 0);
+
+  const DepthSummary s = acc.Summary();
+  EXPECT_EQ(s.frames, 4);
+  EXPECT_EQ(s.frames_with_gt, 3);
+  EXPECT_EQ(s.frames_with_overlap, 2);
+  const DepthMetrics& p = s.pooled;
+  EXPECT_EQ(p.gt_count, 10);
+  EXPECT_EQ(p.count, 5);
+  EXPECT_DOUBLE_EQ(p.rmse, std::sqrt(1.125 / 5));
+  EXPECT_DOUBLE_EQ(p.mae, 1.5 / 5);
+  EXPECT_DOUBLE_EQ(p.absrel, 0.875 / 5);
+  EXPECT_DOUBLE_EQ(p.delta_105, 2.0 / 5);
+  EXPECT_DOUBLE_EQ(p.delta_125, 3.0 / 5);
+  EXPECT_DOUBLE_EQ(p.valid_fraction, 0.5);
+  const DepthMetrics& m = s.frame_mean;
+  EXPECT_EQ(m.gt_count, 10);
+  EXPECT_EQ(m.count, 5);
+  EXPECT_DOUBLE_EQ(m.rmse, (std::sqrt(0.125 / 3) + std::sqrt(0.5)) / 2);
+  EXPECT_DOUBLE_EQ(m.mae, (0.5 / 3 + 0.5) / 2);
+  EXPECT_DOUBLE_EQ(m.absrel, (0.125 + 0.25) / 2);
+  EXPECT_DOUBLE_EQ(m.delta_105, (1.0 / 3 + 0.5) / 2);
+  EXPECT_DOUBLE_EQ(m.delta_125, (2.0 / 3 + 0.5) / 2);
+  EXPECT_DOUBLE_EQ(m.valid_fraction, (0.5 + 1.0 + 0.0) / 3);
+  ExpectAllFinite(p);
+  ExpectAllFinite(m);
+}
+
+TEST(DepthMetricsAccumulator, EmptyAccumulatorIsAllZero) {
+  const DepthSummary s = DepthMetricsAccumulator().Summary();
+  EXPECT_EQ(s.frames, 0);
+  EXPECT_EQ(s.pooled.count, 0);
+  ExpectAllFinite(s.pooled);
+  ExpectAllFinite(s.frame_mean);
+}
+
+TEST(DepthMetricsAccumulator, OptionsApplyToEveryFrame) {
+  DepthMetricsOptions opt;
+  opt.max_depth = 2.5;
+  DepthMetricsAccumulator acc(opt);
+  acc.Add(Gt1(), Est1());  // keeps 1, 2, 2 -> both: (1, 1.25), (2, 2.25)
+  EXPECT_EQ(acc.Summary().pooled.gt_count, 3);
+  EXPECT_EQ(acc.Summary().pooled.count, 2);
+  EXPECT_DOUBLE_EQ(acc.Summary().pooled.rmse, 0.25);
+}
+
+TEST(DepthMetricsOptions, VisitFieldsListsEveryField) {
+  std::vector<std::string> names;
+  DepthMetricsOptions opt;
+  opt.VisitFields([&](const char* name, double&, const char*) { names.push_back(name); });
+  EXPECT_EQ(names, (std::vector<std::string>{"min_depth", "max_depth"}));
+  EXPECT_NO_THROW(opt.Validate());
+}
+
+}  // namespace
+}  // namespace nsl::eval
