@@ -584,7 +584,7 @@ void SlSequenceWriter::Finish(const Trajectory& groundtruth, const Trajectory& r
   if (!reference.empty()) WriteTumTrajectory((root / "reference.txt").string(), reference);
 
   YAML::Emitter out;
-  out.SetDoublePrecision(12);
+  out.SetDoublePrecision(17);
   out << YAML::BeginMap;
   out << YAML::Key << "format" << YAML::Value << kFormatSl;
   out << YAML::Key << "version" << YAML::Value << 1;

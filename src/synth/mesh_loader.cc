@@ -31,7 +31,7 @@ void FinishScene(Scene& scene, const std::string& path) {
 
 Image<Vec3f> LoadTexture(const std::string& file) {
   const ImageRgb8 img = io::ReadRgb8(file);
-  Image<Vec3f> tex(img.width(), img.height());
+  Image<Vec3f> tex(img.width(), img.height(), Vec3f::Zero());
   for (size_t i = 0; i < img.size(); ++i) {
     const Rgb8& p = img.data()[i];
     tex.data()[i] = Vec3f(SrgbToLinear(p.r / 255.0f), SrgbToLinear(p.g / 255.0f),
@@ -60,7 +60,7 @@ void ReadMtl(const fs::path& path, Scene& scene, std::map<std::string, int>& by_
       by_name[current] = scene.AddMaterial(m);
     } else if (key == "Kd") {
       Require(!current.empty(), where, ": Kd before newmtl");
-      float r, g, b;
+      float r = 0, g = 0, b = 0;
       Require(static_cast<bool>(ss >> r >> g >> b), where, ": Kd needs three numbers");
       scene.materials[by_name[current]].color_a = Vec3f(r, g, b);
     } else if (key == "map_Kd") {
@@ -111,12 +111,12 @@ Scene LoadObj(const std::string& path) {
     if (key == "v") {
       Require(tok.size() == 3 || tok.size() == 4 || tok.size() == 6 || tok.size() == 7, where,
               ": 'v' needs x y z [w] or x y z r g b");
-      Vec3f p;
+      Vec3f p = Vec3f::Zero();
       for (int k = 0; k < 3; ++k) p[k] = static_cast<float>(io::ParseNumber(tok[k], where, "v"));
       Require(p.allFinite(), where, ": vertex is not finite");
       pos.push_back(p);
       if (tok.size() >= 6) {
-        Vec3f c;
+        Vec3f c = Vec3f::Zero();
         for (int k = 0; k < 3; ++k) c[k] = static_cast<float>(io::ParseNumber(tok[3 + k], where, "colour"));
         col.push_back(c);
       }

@@ -62,10 +62,7 @@ float ValueNoise3(const Vec3f& p, uint32_t seed) {
 Vec3f EvaluateTexture(const Material& m, const Vec3f& p) {
   const Vec3f q = p / std::max(m.scale, 1e-4f);
   switch (m.kind) {
-    case TextureKind::kSolid: {
-      const float n = ValueNoise3(q * 0.05f, m.seed);  // barely visible variation
-      return m.color_a * (0.97f + 0.06f * n);
-    }
+    case TextureKind::kSolid: return m.color_a;
     case TextureKind::kNoise: return Mix(m.color_a, m.color_b, Fbm(q, m.seed, 4));
     case TextureKind::kChecker: {
       const int s = static_cast<int>(std::floor(q.x() + 1e-4f)) +

@@ -14,14 +14,27 @@ constexpr double kDeg = M_PI / 180.0;
 
 struct Waypoint {
   Vec3 position;
-  Vec3 target;
+  double yaw = 0, pitch = 0;  // look direction (yaw unwrapped along the tour)
   bool plane = false;
 };
 
-Vec3 CatmullRom(const Vec3& p0, const Vec3& p1, const Vec3& p2, const Vec3& p3, double t) {
+Vec3 Direction(double yaw, double pitch) {
+  return Vec3(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw), std::sin(pitch));
+}
+
+// The angle equal to `a` modulo 2 pi that is closest to `ref`.
+double Unwrap(double a, double ref) { return a + 2 * M_PI * std::round((ref - a) / (2 * M_PI)); }
+
+double CatmullRom(double p0, double p1, double p2, double p3, double t) {
   const double t2 = t * t, t3 = t2 * t;
   return 0.5 * ((2 * p1) + (-p0 + p2) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2 +
                 (-p0 + 3 * p1 - 3 * p2 + p3) * t3);
+}
+
+Vec3 CatmullRom(const Vec3& p0, const Vec3& p1, const Vec3& p2, const Vec3& p3, double t) {
+  Vec3 r;
+  for (int k = 0; k < 3; ++k) r[k] = CatmullRom(p0[k], p1[k], p2[k], p3[k], t);
+  return r;
 }
 
 class Planner {
@@ -39,81 +52,88 @@ class Planner {
     return true;
   }
 
-  bool Visible(const Vec3& from, const Vec3& to) const {
-    return !caster_.Occluded(from.cast<float>(), to.cast<float>(), 0.05f);
-  }
-
-  std::optional<Vec3> RandomFreePoint(double min_frac, double max_frac) {
+  // A free point with x in [x0, x1] and y in the middle 40 % of the room.
+  std::optional<Vec3> RandomFreePoint(double x0, double x1) {
     const Box3& r = scene_.room;
     const Vec3 size = r.sizes();
     for (int k = 0; k < 500; ++k) {
-      const Vec3 p(r.min().x() + size.x() * U(min_frac, max_frac),
-                   r.min().y() + size.y() * U(min_frac, max_frac), U(o_.min_height, o_.max_height));
+      const Vec3 p(U(x0, x1), r.min().y() + size.y() * U(0.3, 0.7),
+                   U(o_.min_height, o_.max_height));
       if (IsFree(caster_, p, o_.clearance)) return p;
     }
     return std::nullopt;
   }
 
-  // A target on visible content, at least 1 m away, roughly at eye height or below.
-  std::optional<Vec3> RandomTarget(const Vec3& from) {
+  // A view direction near `prev_yaw` (within max_turn) that sees content at least 1 m away and
+  // not the ceiling.
+  std::optional<std::pair<double, double>> RandomView(const Vec3& from, double prev_yaw,
+                                                      double max_turn) {
     const Box3& r = scene_.room;
     for (int k = 0; k < 200; ++k) {
-      const double yaw = U(-M_PI, M_PI), pitch = U(-35, 5) * kDeg;
-      const Vec3 dir(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw),
-                     std::sin(pitch));
+      const double yaw = prev_yaw + U(-max_turn, max_turn), pitch = U(-30, 0) * kDeg;
+      const Vec3 dir = Direction(yaw, pitch);
       const float t = caster_.Cast(from.cast<float>(), dir.cast<float>());
       if (!std::isfinite(t) || t < 1.0f) continue;
-      const Vec3 hit = from + dir * static_cast<double>(t);
-      // Prefer furniture and textured walls over the ceiling.
-      if (hit.z() > r.max().z() - 0.05) continue;
-      return hit;
+      if ((from + dir * static_cast<double>(t)).z() > r.max().z() - 0.05) continue;
+      return std::pair{yaw, pitch};
     }
     return std::nullopt;
   }
 
   std::optional<std::vector<Waypoint>> Waypoints(double budget) {
     std::vector<Waypoint> w;
-    auto start = RandomFreePoint(0.3, 0.7);
+    // Start within a short walk of the large plane (the +x wall for presets) so that the tour can
+    // visit it and still come back within the limits of a 10 s sequence.
+    const Box3& room = scene_.room;
+    const double near_plane = scene_.large_planes.empty() ? room.min().x() + 0.3 * room.sizes().x()
+                                                          : scene_.large_planes.front().min().x() - 2.8;
+    auto start = RandomFreePoint(std::max(room.min().x(), near_plane),
+                                 std::max(room.min().x(), near_plane) + std::min(1.4, 0.4 * room.sizes().x()));
     if (!start) return std::nullopt;
-    auto t0 = RandomTarget(*start);
-    if (!t0) return std::nullopt;
-    w.push_back({*start, *t0});
+    auto v0 = RandomView(*start, U(-M_PI, M_PI), M_PI);
+    if (!v0) return std::nullopt;
+    w.push_back({*start, v0->first, v0->second});
     double length = 0;
     bool plane_done = false;
-    const Box3& plane = scene_.large_planes.empty() ? scene_.room : scene_.large_planes.front();
+    const bool need_plane = !scene_.large_planes.empty();
     int guard = 0;
-    while (length < budget && guard++ < 200) {
-      const Vec3& prev = w.back().position;
-      if (!plane_done && length > 0.35 * budget && !scene_.large_planes.empty()) {
+    // The tour's length counts the walk back to the start.
+    auto tour = [&] { return length + (w.back().position - w.front().position).norm(); };
+    while ((tour() < budget || (need_plane && !plane_done)) && guard++ < 200) {
+      const Waypoint& prev = w.back();
+      if (need_plane && !plane_done && (length >= 0.3 * budget || tour() >= 0.6 * budget)) {
         // Two waypoints in front of the plane, looking at it head-on, sliding along it.
+        const Box3& plane = scene_.large_planes.front();
         const double dist = U(0.9, 1.3);
         const double x = plane.min().x() - dist;
         const double y = U(scene_.room.min().y() + 1.0, scene_.room.max().y() - 1.5);
         const double z = U(o_.min_height + 0.2, o_.max_height);
         const Vec3 a(x, y, z), b(x, y + U(0.4, 0.7), z);
-        if (SegmentFree(prev, a) && SegmentFree(a, b)) {
-          w.push_back({a, Vec3(plane.min().x(), a.y(), z - 0.1), true});
-          w.push_back({b, Vec3(plane.min().x(), b.y(), z - 0.1), true});
-          length += (a - prev).norm() + (b - a).norm();
+        if (SegmentFree(prev.position, a) && SegmentFree(a, b)) {
+          const double yaw = Unwrap(0.0, prev.yaw), pitch = -5 * kDeg;
+          w.push_back({a, yaw, pitch, true});
+          w.push_back({b, yaw, pitch, true});
+          length += (a - prev.position).norm() + (b - a).norm();
           plane_done = true;
           continue;
         }
       }
-      const double step = U(0.7, 1.4);
-      const double yaw = U(-M_PI, M_PI);
-      const Vec3 cand = prev + Vec3(step * std::cos(yaw), step * std::sin(yaw), U(-0.25, 0.25));
+      const double step = U(0.6, 1.2);
+      const double heading = U(-M_PI, M_PI);
+      const Vec3 cand =
+          prev.position + Vec3(step * std::cos(heading), step * std::sin(heading), U(-0.2, 0.2));
       if (cand.z() < o_.min_height || cand.z() > o_.max_height) continue;
-      if (!SegmentFree(prev, cand)) continue;
-      auto target = RandomTarget(cand);
-      if (!target) continue;
-      w.push_back({cand, *target});
+      if (!SegmentFree(prev.position, cand)) continue;
+      auto view = RandomView(cand, prev.yaw, 70 * kDeg);
+      if (!view) continue;
+      w.push_back({cand, view->first, view->second});
       length += step;
     }
-    if (!plane_done && !scene_.large_planes.empty()) return std::nullopt;
-    // Loop: come back close to the start and look at the same target.
+    if (need_plane && !plane_done) return std::nullopt;
+    // Loop: come back close to the start and look the same way.
     const Vec3 back = w.front().position + Vec3(U(-0.08, 0.08), U(-0.08, 0.08), U(-0.04, 0.04));
     if (!SegmentFree(w.back().position, back)) return std::nullopt;
-    w.push_back({back, w.front().target});
+    w.push_back({back, Unwrap(w.front().yaw, w.back().yaw), w.front().pitch});
     return w;
   }
 
@@ -183,11 +203,15 @@ GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const Trajectory
   o.Validate();
   const double duration = (o.frames - 1) / o.fps;
   double budget = std::max(0.6, o.nominal_speed * duration);
-  const double omega = 0.7 * o.max_angular_speed_deg * kDeg;  // planning rate with a margin
+  const double omega = 0.6 * o.max_angular_speed_deg * kDeg;  // planning rate with a margin
   Planner planner(caster, o);
+  int fail_wp = 0, fail_dense = 0, fail_speed = 0, fail_valid = 0;
   for (int attempt = 0; attempt < 300; ++attempt) {
     auto wps = planner.Waypoints(budget);
-    if (!wps) continue;
+    if (!wps) {
+      ++fail_wp;
+      continue;
+    }
     const auto& w = *wps;
     // Dense spline through positions and targets.
     std::vector<DenseSample> dense;
@@ -200,18 +224,25 @@ GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const Trajectory
         const double t = static_cast<double>(k) / steps;
         const Vec3 p = CatmullRom(at(s - 1).position, at(s).position, at(s + 1).position,
                                   at(s + 2).position, t);
-        const Vec3 tg = CatmullRom(at(s - 1).target, at(s).target, at(s + 1).target,
-                                   at(s + 2).target, t);
+        const double yaw = CatmullRom(at(s - 1).yaw, at(s).yaw, at(s + 1).yaw, at(s + 2).yaw, t);
+        const double pitch =
+            CatmullRom(at(s - 1).pitch, at(s).pitch, at(s + 1).pitch, at(s + 2).pitch, t);
         if (!IsFree(caster, p, o.clearance * 0.8)) {
           ok = false;
           break;
         }
-        dense.push_back({p, LookAt(p, tg).Quaternion(), 0, at(s).plane && at(s + 1).plane});
+        dense.push_back({p, LookAt(p, p + Direction(yaw, pitch)).Quaternion(), 0,
+                         at(s).plane && at(s + 1).plane});
       }
     }
-    if (!ok) continue;
-    dense.push_back({w.back().position, LookAt(w.back().position, w.back().target).Quaternion(), 0,
-                     false});
+    if (!ok) {
+      ++fail_dense;
+      continue;
+    }
+    dense.push_back({w.back().position,
+                     LookAt(w.back().position, w.back().position + Direction(w.back().yaw, w.back().pitch))
+                         .Quaternion(),
+                     0, false});
     // Time-parameterise at the nominal speed and the planning angular rate.
     for (size_t i = 1; i < dense.size(); ++i) {
       const double dp = (dense[i].position - dense[i - 1].position).norm();
@@ -219,16 +250,22 @@ GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const Trajectory
       dense[i].time = dense[i - 1].time + std::max({dp / o.nominal_speed, dr / omega, 1e-6});
     }
     const double natural = dense.back().time;
-    // Stretch or compress to fit the requested duration. Compressing raises speeds; allow it only
-    // while the hard limits still hold (with margin), else plan a shorter path.
+    // Fit the tour to the requested duration: stretch it, or compress it while the hard limits
+    // still hold with a margin. A tour too long for the sequence is planned shorter; for short
+    // sequences (or when that keeps failing) it is played at its natural pace and cut.
     const double speedup = natural / std::max(duration, 1e-9);
     const double max_speedup = std::min(0.9 * o.max_speed / o.nominal_speed,
                                         0.9 * o.max_angular_speed_deg * kDeg / omega);
-    if (speedup > max_speedup && o.frames > 1) {
-      budget *= 0.85 * max_speedup / speedup;
+    double scale = 1.0;
+    if (o.frames <= 1) {
+      scale = 0.0;
+    } else if (speedup <= max_speedup) {
+      scale = duration / natural;
+    } else if (duration >= 8.0 && attempt < 150) {
+      budget *= std::max(0.5, 0.9 * max_speedup / speedup);
+      ++fail_speed;
       continue;
     }
-    const double scale = o.frames > 1 ? duration / natural : 0.0;
     for (auto& d : dense) d.time *= scale;
 
     GeneratedTrajectory out;
@@ -271,6 +308,7 @@ GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const Trajectory
       }
     }
     if (!valid) {
+      ++fail_valid;
       budget *= 0.9;
       continue;
     }
@@ -284,7 +322,9 @@ GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const Trajectory
     }
     return out;
   }
-  Fail("could not plan a collision-free trajectory in this scene (", o.frames, " frames)");
+  Fail("could not plan a collision-free trajectory in this scene (", o.frames,
+       " frames; failed attempts: ", fail_wp, " waypoints, ", fail_dense, " spline, ", fail_speed,
+       " speed, ", fail_valid, " checks)");
 }
 
 }  // namespace nsl::synth

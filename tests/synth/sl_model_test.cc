@@ -134,9 +134,11 @@ TEST(SlModel, RetinexSeparatesReflectanceFromSmoothIllumination) {
   for (int y = 0; y < 64; ++y)
     for (int x = 0; x < 64; ++x) lum(x, y) = (0.2f + 0.6f * x / 63.0f) * ((x / 8 + y / 8) % 2 ? 1.0f : 0.5f);
   const ImageF32 r = RetinexReflectance(lum, 12.0);
-  // Neighbouring squares differ by the albedo ratio (2x) regardless of the illumination ramp.
-  EXPECT_NEAR(r(20, 4) / r(28, 4), lum(20, 4) / lum(28, 4), 0.05);
-  EXPECT_NEAR(r(44, 4) / r(52, 4), lum(44, 4) / lum(52, 4), 0.05);
+  // Neighbouring squares differ by the albedo ratio (2x) regardless of the illumination ramp,
+  // which the luminance ratio still contains.
+  EXPECT_NEAR(r(20, 4) / r(28, 4), 0.5, 0.03);
+  EXPECT_NEAR(r(44, 4) / r(52, 4), 2.0, 0.1);
+  EXPECT_GT(std::abs(lum(44, 4) / lum(52, 4) - 2.0), 0.15);
   SlModelOptions o;
   o.alpha = -1;
   test::ExpectErrorContaining([&] { o.Validate(); }, {"synth.sl.alpha"});
@@ -174,7 +176,9 @@ TEST(Patterns, ProceduralAndFileBackedPatterns) {
   EXPECT_EQ(GenerateDotPattern(200, 100, 1), d);
   const ImageU8 fit = FitPattern(d, 300, 50);  // tiles horizontally, crops vertically
   EXPECT_EQ(fit.width(), 300);
-  EXPECT_EQ(fit(0, 0), d(0, 25));
+  EXPECT_EQ(fit(50, 0), d(0, 25));  // centred: 50 columns of mirrored tiling on each side
+  EXPECT_EQ(fit(49, 0), d(0, 25));
+  EXPECT_EQ(fit(48, 7), d(1, 32));
   test::ExpectErrorContaining([] { MakePattern("nope.png", 10, 10, 0); }, {"nope.png"});
   const std::string real = test::SharedDir() + "/data/patterns/D435.png";
   if (test::Exists(real)) {

@@ -50,6 +50,7 @@ class Image {
   bool operator==(const Image& o) const {
     return width_ == o.width_ && height_ == o.height_ && data_ == o.data_;
   }
+  bool operator!=(const Image& o) const { return !(*this == o); }
 
  private:
   size_t Index(int x, int y) const {

@@ -18,7 +18,7 @@ namespace nsl::synth {
 using Vec3f = Eigen::Vector3f;
 
 enum class TextureKind : uint8_t {
-  kSolid,     // one colour (with a very faint variation): a large untextured plane
+  kSolid,     // one colour: a large untextured plane
   kNoise,     // multi-octave value noise between two colours (plaster, fabric)
   kChecker,   // 3D checkerboard (tiles)
   kStripes,   // wood-like stripes along one axis with noise

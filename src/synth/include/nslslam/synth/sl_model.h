@@ -86,6 +86,6 @@ ImageU8 ApplySensor(const ImageF32& ir, const SlModelOptions& options, std::mt19
 // projector sees along its ray.
 LitFunction DepthMapVisibility(const DepthImage& depth, const PinholeCamera& camera,
                                const SE3& projector_from_camera, const PinholeCamera& projector,
-                               double tolerance = 0.01);
+                               double tolerance = 0.03);
 
 }  // namespace nsl::synth
