@@ -140,7 +140,6 @@ int PointKdTree::Build(int begin, int end) {
   nodes_.push_back(Node{});
   nodes_[static_cast<size_t>(index)].begin = begin;
   nodes_[static_cast<size_t>(index)].end = end;
-  if (end - begin <= kLeafSize) return index;
 
   // points_ still holds the original order here; ids_[begin, end) is this node's subset.
   Vec3 lo = points_[static_cast<size_t>(ids_[static_cast<size_t>(begin)])];
@@ -150,6 +149,11 @@ int PointKdTree::Build(int begin, int end) {
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
+  for (int k = 0; k < 3; ++k) {
+    nodes_[static_cast<size_t>(index)].lo[k] = lo[k];
+    nodes_[static_cast<size_t>(index)].hi[k] = hi[k];
+  }
+  if (end - begin <= kLeafSize) return index;
   int axis = 0;
   const Vec3 extent = hi - lo;
   extent.maxCoeff(&axis);
@@ -172,8 +176,18 @@ int PointKdTree::Build(int begin, int end) {
   return index;
 }
 
-void PointKdTree::Search(int node_index, const double q[3], double off[3], Neighbor& best) const {
+void PointKdTree::Search(int node_index, const double q[3], Neighbor& best) const {
   const Node& node = nodes_[static_cast<size_t>(node_index)];
+  // Squared distance from q to the node's tight bounding box. For every point p inside the box,
+  // the computed |q_k - p_k| is at least the computed gap to the box (rounding is monotone), so
+  // this is a lower bound of every computed point distance. Prune only when it is strictly
+  // larger than the best, so that equally distant points are still visited (smallest index wins).
+  double bound = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double gap = std::max({node.lo[k] - q[k], q[k] - node.hi[k], 0.0});
+    bound += gap * gap;
+  }
+  if (bound > best.squared_distance) return;
   if (node.left < 0) {
     for (int k = node.begin; k < node.end; ++k) {
       const Vec3& p = points_[static_cast<size_t>(k)];
@@ -186,21 +200,9 @@ void PointKdTree::Search(int node_index, const double q[3], double off[3], Neigh
     }
     return;
   }
-  const int axis = node.axis;
-  const double diff = q[axis] - node.split;
-  const int near_child = diff < 0 ? node.left : node.right;
-  const int far_child = diff < 0 ? node.right : node.left;
-  Search(near_child, q, off, best);
-  // Every point of the far child lies beyond the split on this axis, so its computed |d_axis| is
-  // at least |diff| (rounding is monotone) and its computed squared distance at least the
-  // computed bound below. Prune only when the bound is strictly larger than the best distance, so
-  // equally distant points are still visited (smallest index wins).
-  const double old = off[axis];
-  const double cut = std::abs(diff);
-  off[axis] = std::max(old, cut);
-  const double bound = Sq3(off[0], off[1], off[2]);
-  if (!(bound > best.squared_distance)) Search(far_child, q, off, best);
-  off[axis] = old;
+  const bool left_first = q[node.axis] < node.split;
+  Search(left_first ? node.left : node.right, q, best);
+  Search(left_first ? node.right : node.left, q, best);
 }
 
 PointKdTree::Neighbor PointKdTree::Nearest(const Vec3& query) const {
@@ -209,8 +211,7 @@ PointKdTree::Neighbor PointKdTree::Nearest(const Vec3& query) const {
   Neighbor best;
   best.squared_distance = std::numeric_limits<double>::infinity();
   const double q[3] = {query.x(), query.y(), query.z()};
-  double off[3] = {0, 0, 0};
-  Search(0, q, off, best);
+  Search(0, q, best);
   return best;
 }
 

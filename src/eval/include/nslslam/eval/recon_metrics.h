@@ -58,9 +58,10 @@ class PointKdTree {
     int left = -1, right = -1;
     int axis = 0;
     double split = 0;
+    double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};  // tight bounding box of the node's points
   };
   int Build(int begin, int end);
-  void Search(int node, const double q[3], double off[3], Neighbor& best) const;
+  void Search(int node, const double q[3], Neighbor& best) const;
 
   std::vector<Vec3> points_;  // reordered so that every leaf is contiguous
   std::vector<int> ids_;      // original index of points_[k]
