@@ -1,0 +1,13 @@
+# Micro-benchmarks (Google Benchmark). Whole-sequence benchmarks are scripts in this folder that
+# drive build/bin/nslslam and write JSON; BENCHMARKS.md summarises both.
+find_package(benchmark REQUIRED)
+
+# nsl_add_benchmark(NAME SOURCES ... DEPS ...)
+function(nsl_add_benchmark name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} benchmark::benchmark)
+  nsl_target_defaults(${name})
+endfunction()
+
+nsl_add_benchmark(bench_synth SOURCES bench_synth.cc DEPS nslslam::synth)
