@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "nslslam/core/error.h"
 
@@ -12,6 +13,7 @@ namespace nsl::synth {
 struct RayCaster::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
+  std::vector<Vec3f> normals;  // per triangle
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
     if (device) rtcReleaseDevice(device);
@@ -48,6 +50,10 @@ RayCaster::RayCaster(const Scene& scene) : scene_(scene), impl_(std::make_unique
   rtcReleaseGeometry(geom);
   rtcCommitScene(impl_->scene);
   CheckDevice(impl_->device, "scene build");
+  impl_->normals.resize(scene_.triangles.size());
+  for (size_t i = 0; i < scene_.triangles.size(); ++i) {
+    impl_->normals[i] = scene_.TriangleNormal(static_cast<int>(i));
+  }
 }
 
 RayCaster::~RayCaster() = default;
@@ -112,48 +118,60 @@ GBuffer RayCaster::Render(const PinholeCamera& cam, const SE3& world_from_cam,
   g.point.Reset(W, H, Vec3f::Zero());
   const Eigen::Matrix3f R = world_from_cam.Rotation().cast<float>();
   const Vec3f o = world_from_cam.Translation().cast<float>();
+  // Coherent 4x4 ray packets, one row of tiles per task.
+  const int tiles_y = (H + 3) / 4;
   pool.ParallelFor(
-      static_cast<size_t>(H),
-      [&](size_t y0, size_t y1) {
+      static_cast<size_t>(tiles_y),
+      [&](size_t ty0, size_t ty1) {
         RTCIntersectContext ctx;
         rtcInitIntersectContext(&ctx);
         ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-        for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
-          for (int x = 0; x < W; ++x) {
-            // Direction with unit z in the camera frame: the hit distance t is the depth z.
-            const Vec3f dc(static_cast<float>((x - cam.cx) / cam.fx),
-                           static_cast<float>((y - cam.cy) / cam.fy), 1.0f);
-            const Vec3f d = R * dc;
-            RTCRayHit rh;
-            rh.ray.org_x = o.x();
-            rh.ray.org_y = o.y();
-            rh.ray.org_z = o.z();
-            rh.ray.dir_x = d.x();
-            rh.ray.dir_y = d.y();
-            rh.ray.dir_z = d.z();
-            rh.ray.tnear = 0.0f;
-            rh.ray.tfar = std::numeric_limits<float>::infinity();
-            rh.ray.mask = 0xFFFFFFFFu;
-            rh.ray.flags = 0;
-            rh.ray.time = 0;
-            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-            rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-            rtcIntersect1(impl_->scene, &ctx, &rh);
-            if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
-            const int32_t tri = static_cast<int32_t>(rh.hit.primID);
-            const float z = rh.ray.tfar;
-            const Vec3f p = o + z * d;
-            Vec3f n = scene_.TriangleNormal(tri);
-            if (n.dot(d) > 0) n = -n;
-            g.depth(x, y) = z;
-            g.triangle(x, y) = tri;
-            g.point(x, y) = p;
-            g.normal(x, y) = n;
-            g.albedo(x, y) = scene_.Albedo(tri, p, rh.hit.u, rh.hit.v);
+        RTCRayHit16 rh;
+        int valid[16];
+        for (int ty = static_cast<int>(ty0); ty < static_cast<int>(ty1); ++ty) {
+          for (int tx = 0; tx < W; tx += 4) {
+            Vec3f dirs[16];
+            for (int k = 0; k < 16; ++k) {
+              const int x = tx + (k & 3), y = 4 * ty + (k >> 2);
+              valid[k] = (x < W && y < H) ? -1 : 0;
+              // Direction with unit z in the camera frame: the hit distance t is the depth z.
+              const Vec3f dc(static_cast<float>((x - cam.cx) / cam.fx),
+                             static_cast<float>((y - cam.cy) / cam.fy), 1.0f);
+              dirs[k] = R * dc;
+              rh.ray.org_x[k] = o.x();
+              rh.ray.org_y[k] = o.y();
+              rh.ray.org_z[k] = o.z();
+              rh.ray.dir_x[k] = dirs[k].x();
+              rh.ray.dir_y[k] = dirs[k].y();
+              rh.ray.dir_z[k] = dirs[k].z();
+              rh.ray.tnear[k] = 0.0f;
+              rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
+              rh.ray.mask[k] = 0xFFFFFFFFu;
+              rh.ray.flags[k] = 0;
+              rh.ray.time[k] = 0;
+              rh.ray.id[k] = static_cast<unsigned>(k);
+              rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+              rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+            }
+            rtcIntersect16(valid, impl_->scene, &ctx, &rh);
+            for (int k = 0; k < 16; ++k) {
+              if (!valid[k] || rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+              const int x = tx + (k & 3), y = 4 * ty + (k >> 2);
+              const int32_t tri = static_cast<int32_t>(rh.hit.primID[k]);
+              const float z = rh.ray.tfar[k];
+              const Vec3f p = o + z * dirs[k];
+              Vec3f n = impl_->normals[static_cast<size_t>(tri)];
+              if (n.dot(dirs[k]) > 0) n = -n;
+              g.depth(x, y) = z;
+              g.triangle(x, y) = tri;
+              g.point(x, y) = p;
+              g.normal(x, y) = n;
+              g.albedo(x, y) = scene_.Albedo(tri, p, rh.hit.u[k], rh.hit.v[k]);
+            }
           }
         }
       },
-      4);
+      2);
   return g;
 }
 

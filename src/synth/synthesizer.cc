@@ -1,5 +1,6 @@
 #include "nslslam/synth/synthesizer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -117,6 +118,12 @@ void SynthOptions::Validate() const {
           "synth.stereo_projector_fov_scale must be in [1, 3)");
   const int sources = !mesh.empty() + !from_replica.empty() + !from_tum.empty();
   Require(sources <= 1, "synth: give at most one of --mesh, --from-replica, --from-tum");
+  if (sources == 0) {
+    const auto& names = PresetNames();
+    if (std::find(names.begin(), names.end(), preset) == names.end()) {
+      BuildPreset(preset, 0);  // throws the error that lists the known presets
+    }
+  }
   sl.Validate();
 }
 

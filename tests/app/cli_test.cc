@@ -1,0 +1,133 @@
+// End-to-end checks of the nslslam command line: exit codes, one-line errors, JSON output.
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <fstream>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <sys/wait.h>
+
+#include "test_util.h"
+
+namespace nsl {
+namespace {
+
+struct CmdResult {
+  int code = -1;
+  std::string out, err;
+};
+
+CmdResult Nsl(const std::string& args, const test::TempDir& dir) {
+  const std::string out = dir / "stdout.txt", err = dir / "stderr.txt";
+  const std::string cmd = std::string(NSL_BINARY) + " " + args + " >" + out + " 2>" + err;
+  const int status = std::system(cmd.c_str());
+  CmdResult r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  auto slurp = [](const std::string& p) {
+    std::ifstream in(p);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  r.out = slurp(out);
+  r.err = slurp(err);
+  return r;
+}
+
+// A failing command: non-zero exit below 128 (no crash), nothing on stdout, a one-line reason.
+void ExpectCleanFailure(const CmdResult& r, const std::string& needle) {
+  EXPECT_NE(r.code, 0);
+  EXPECT_LT(r.code, 128) << "crashed";
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  EXPECT_NE(r.err.find(needle), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+}
+
+TEST(Cli, HelpAndVersion) {
+  test::TempDir dir;
+  for (const char* cmd : {"--help", "eval --help", "eval ate --help", "synth --help",
+                          "config dump --help", "demo --help", "info --help"}) {
+    const CmdResult r = Nsl(cmd, dir);
+    EXPECT_EQ(r.code, 0) << cmd;
+    EXPECT_NE(r.out.find("Usage"), std::string::npos) << cmd;
+  }
+  EXPECT_NE(Nsl("--version", dir).out.find("nslslam"), std::string::npos);
+}
+
+TEST(Cli, UsageErrorsAreOneLine) {
+  test::TempDir dir;
+  ExpectCleanFailure(Nsl("", dir), "nslslam: error");
+  ExpectCleanFailure(Nsl("frobnicate", dir), "nslslam: error");
+  ExpectCleanFailure(Nsl("eval ate --gt", dir), "nslslam: error");
+  ExpectCleanFailure(Nsl("--set nope.key=1 config dump", dir), "nope.key");
+  ExpectCleanFailure(Nsl("--set eval.ate.max_dt=abc config dump", dir), "eval.ate.max_dt");
+  ExpectCleanFailure(Nsl("--set eval.ate.align=wobbly config dump", dir), "eval.ate.align");
+  test::WriteText(dir / "bad.yaml", "eval:\n  ate:\n    max_dtt: 1\n");
+  ExpectCleanFailure(Nsl("--config " + dir / "bad.yaml" + " config dump", dir), "eval.ate.max_dtt");
+}
+
+TEST(Cli, ConfigDumpShowsOverrides) {
+  test::TempDir dir;
+  test::WriteText(dir / "c.yaml", "eval:\n  ate:\n    max_dt: 0.05\n");
+  const CmdResult r = Nsl("--config " + dir / "c.yaml" + " --set threads.num_threads=3 config dump", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("max_dt: 0.05"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("num_threads: 3"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("synth:"), std::string::npos);
+}
+
+TEST(Cli, EvalAteJsonAndBadTrajectories) {
+  test::TempDir dir;
+  std::string gt, est;
+  for (int i = 0; i < 50; ++i) {
+    gt += Str(i * 0.1, " ", 0.1 * i, " 0 0 0 0 0 1\n");
+    est += Str(i * 0.1 + 0.001, " ", 0.1 * i + (i % 2 ? 0.01 : -0.01), " 0 0 0 0 0 1\n");
+  }
+  test::WriteText(dir / "gt.txt", gt);
+  test::WriteText(dir / "est.txt", est);
+  const CmdResult r = Nsl("eval ate --gt " + dir / "gt.txt" + " --est " + dir / "est.txt" +
+                        " --align first-frame",
+                    dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["pairs"], 50);
+  EXPECT_NEAR(j["rmse"].get<double>(), 0.02 * std::sqrt(25.0 / 50.0), 1e-9);  // 0 or 0.02 off
+  test::WriteText(dir / "bad.txt", "0 0 0 0 0 0 0 1\n0.1 0 0 zero 0 0 0 1\n");
+  ExpectCleanFailure(Nsl("eval ate --gt " + dir / "bad.txt" + " --est " + dir / "est.txt", dir),
+                     "bad.txt:2");
+  ExpectCleanFailure(Nsl("eval ate --gt " + dir / "missing.txt" + " --est " + dir / "est.txt", dir),
+                     "missing.txt");
+  ExpectCleanFailure(
+      Nsl("eval ate --align sideways --gt " + dir / "gt.txt" + " --est " + dir / "est.txt", dir),
+      "align");
+}
+
+TEST(Cli, SynthInfoAndEvalDepthEndToEnd) {
+  test::TempDir dir;
+  const std::string seq = dir / "seq";
+  CmdResult r = Nsl("--log-level warn synth --preset room1 --frames 3 --size 64x48 --out " + seq, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["frames"], 3);
+  r = Nsl("info --sequence " + seq, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto info = nlohmann::json::parse(r.out);
+  EXPECT_EQ(info["format"], "nslslam-sl");
+  EXPECT_EQ(info["num_frames"], 3);
+  // Ground truth evaluated against itself: perfect scores.
+  r = Nsl("eval depth --sequence " + seq + " --depth " + seq + "/depth_gt", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto d = nlohmann::json::parse(r.out);
+  EXPECT_DOUBLE_EQ(d["pooled"]["rmse"].get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(d["pooled"]["valid_fraction"].get<double>(), 1.0);
+  // Bad input.
+  ExpectCleanFailure(Nsl("synth --preset room1 --size 64by48 --out " + dir / "x", dir), "--size");
+  ExpectCleanFailure(Nsl("synth --preset attic --out " + dir / "x", dir), "attic");
+  ExpectCleanFailure(Nsl("info --sequence " + dir / "nowhere", dir), "nowhere");
+  ExpectCleanFailure(Nsl("eval depth --sequence " + seq + " --depth " + dir / "none", dir), "none");
+  std::filesystem::resize_file(seq + "/depth_gt/000001.png", 40);
+  ExpectCleanFailure(Nsl("eval depth --sequence " + seq + " --depth " + seq + "/depth_gt", dir),
+                     "000001.png");
+}
+
+}  // namespace
+}  // namespace nsl
