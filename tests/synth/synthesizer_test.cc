@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/ply.h"
@@ -194,6 +195,47 @@ TEST(MeshLoader, UserMeshRendersAlongAPlannedTrajectory) {
   size_t valid = 0;
   for (float z : f.depth_gt.pixels()) valid += z > 0;
   EXPECT_EQ(valid, f.depth_gt.size());  // inside a closed room every pixel has depth
+}
+
+}  // namespace
+}  // namespace nsl::synth
+
+namespace nsl::synth {
+namespace {
+
+TEST(Synthesizer, ConvertsATumSequenceSkippingFramesWithoutGroundTruth) {
+  TempDir dir;
+  ThreadPool pool(2);
+  const std::string tum = dir / "rgbd_dataset_freiburg1_fake";
+  fs::create_directories(tum + "/rgb");
+  fs::create_directories(tum + "/depth");
+  std::ofstream rgb(tum + "/rgb.txt"), depth(tum + "/depth.txt"), gt(tum + "/groundtruth.txt");
+  for (int i = 0; i < 4; ++i) {
+    const double t = 100.0 + i / 30.0;
+    io::WriteRgb8(tum + Str("/rgb/", i, ".png"), ImageRgb8(640, 480, Rgb8{120, 100, 90}));
+    io::WriteGray16(tum + Str("/depth/", i, ".png"), ImageU16(640, 480, 10000));  // 2 m wall
+    rgb << std::setprecision(12) << t << " rgb/" << i << ".png\n";
+    depth << std::setprecision(12) << t + 0.002 << " depth/" << i << ".png\n";
+  }
+  // Ground truth starts after the first frame (as in real TUM sequences).
+  for (int k = 2; k < 20; ++k) gt << std::setprecision(12) << 100.0 + k * 0.01 << " 0 0 0 0 0 0 1\n";
+  rgb.close();
+  depth.close();
+  gt.close();
+  SynthOptions o;
+  o.from_tum = tum;
+  const SynthReport r = Synthesize(o, dir / "sl", pool);
+  EXPECT_EQ(r.skipped_frames, 1);
+  EXPECT_EQ(r.frames, 3);
+  const io::Sequence seq = io::OpenSequence(dir / "sl");
+  ASSERT_EQ(seq.size(), 3);
+  EXPECT_DOUBLE_EQ(seq.rig.rgb.fx, 517.3);
+  const io::Frame f = seq.Load(0);
+  EXPECT_NEAR(f.depth_gt(320, 240), 2.0f, 1e-3);
+  // The projector lights the wall: the IR image has dots (bright pixels) on it.
+  int bright = 0;
+  for (auto v : f.ir_left.pixels()) bright += v > 150;
+  EXPECT_GT(bright, 1000);
 }
 
 }  // namespace
