@@ -167,6 +167,19 @@ PinholeCamera TumCamera(const std::string& which, const std::string& dir_name) {
   Fail("sequence.tum_camera must be auto, fr1, fr2, fr3 or ros, got '", which, "'");
 }
 
+// The parts every reader fills the same way.
+Sequence NewSequence(const char* format, const fs::path& root, const SequenceOptions& options) {
+  Sequence seq;
+  seq.format = format;
+  seq.root = fs::absolute(root).string();
+  seq.gt_max_gap = options.gt_max_gap;
+  return seq;
+}
+
+void ReadOptionalTrajectory(const fs::path& file, Trajectory* out) {
+  if (IsFile(file)) *out = ReadTumTrajectory(file.string());
+}
+
 }  // namespace
 
 void SequenceOptions::Validate() const {
@@ -268,10 +281,7 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
   }
   const std::string& w = yaml_path;
   Require(doc.IsMap(), w, ": expected a YAML map");
-  Sequence seq;
-  seq.format = kFormatSl;
-  seq.root = fs::absolute(root).string();
-  seq.gt_max_gap = options.gt_max_gap;
+  Sequence seq = NewSequence(kFormatSl, root, options);
   try {
     const std::string fmt = GetString(doc, "format", w);
     Require(fmt == kFormatSl, w, ": field 'format' must be '", kFormatSl, "', got '", fmt, "'");
@@ -347,12 +357,8 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
   } catch (const YAML::Exception& e) {
     Fail(w, ":", e.mark.line + 1, ": ", e.msg);
   }
-  if (IsFile(root / "groundtruth.txt")) {
-    seq.groundtruth = ReadTumTrajectory((root / "groundtruth.txt").string());
-  }
-  if (IsFile(root / "reference.txt")) {
-    seq.reference = ReadTumTrajectory((root / "reference.txt").string());
-  }
+  ReadOptionalTrajectory(root / "groundtruth.txt", &seq.groundtruth);
+  ReadOptionalTrajectory(root / "reference.txt", &seq.reference);
   if (IsFile(root / "scene.ply")) seq.scene_mesh = fs::absolute(root / "scene.ply").string();
   return seq;
 }
@@ -362,10 +368,7 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
 Sequence OpenTumRgbd(const std::string& dir, const SequenceOptions& options) {
   options.Validate();
   const fs::path root = fs::absolute(dir);
-  Sequence seq;
-  seq.format = kFormatTum;
-  seq.root = root.string();
-  seq.gt_max_gap = options.gt_max_gap;
+  Sequence seq = NewSequence(kFormatTum, root, options);
   seq.rig.mode = SlMode::kNone;
   seq.rig.rgb = TumCamera(options.tum_camera, root.filename().string());
   seq.rig.depth_scale = 5000.0;
@@ -411,9 +414,7 @@ Sequence OpenTumRgbd(const std::string& dir, const SequenceOptions& options) {
     const double span = seq.frames.back().timestamp - seq.frames.front().timestamp;
     if (span > 0) seq.rig.fps = (seq.frames.size() - 1) / span;
   }
-  if (IsFile(root / "groundtruth.txt")) {
-    seq.groundtruth = ReadTumTrajectory((root / "groundtruth.txt").string());
-  }
+  ReadOptionalTrajectory(root / "groundtruth.txt", &seq.groundtruth);
   return seq;
 }
 
@@ -422,10 +423,7 @@ Sequence OpenTumRgbd(const std::string& dir, const SequenceOptions& options) {
 Sequence OpenReplica(const std::string& dir, const SequenceOptions& options) {
   options.Validate();
   const fs::path root = fs::absolute(dir);
-  Sequence seq;
-  seq.format = kFormatReplica;
-  seq.root = root.string();
-  seq.gt_max_gap = options.gt_max_gap;
+  Sequence seq = NewSequence(kFormatReplica, root, options);
   seq.rig.mode = SlMode::kNone;
   seq.rig.fps = options.replica_fps;
   // NICE-SLAM's configs/Replica/replica.yaml; overridden by cam_params.json (in the sequence or

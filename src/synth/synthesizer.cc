@@ -146,19 +146,40 @@ Rig MakeSynthRig(const SynthOptions& o, const PinholeCamera* rgb_override) {
 
 namespace {
 
-// The projector used for rendering: in projector mode the rig's virtual camera; in stereo mode a
-// wider one half-way between the IR cameras.
-void ProjectorGeometry(const SynthOptions& o, const Rig& rig, PinholeCamera* proj,
-                       SE3* left_from_proj) {
-  if (rig.mode == SlMode::kProjector) {
-    *proj = rig.right;
-    *left_from_proj = rig.left_from_right;
-    return;
+// Everything both synthesis paths share: the rig, the projector used for rendering (in projector
+// mode the rig's virtual camera; in stereo mode a wider one half-way between the IR cameras) and
+// the pattern it projects.
+struct SlSetup {
+  Rig rig;
+  PinholeCamera projector;
+  SE3 proj_from_left;
+  ImageU8 pattern8;
+  ImageF32 pattern;
+};
+
+SlSetup MakeSetup(const SynthOptions& o, const PinholeCamera* rgb_override) {
+  SlSetup s;
+  s.rig = MakeSynthRig(o, rgb_override);
+  SE3 left_from_proj = s.rig.left_from_right;
+  s.projector = s.rig.right;
+  if (s.rig.mode == SlMode::kStereo) {
+    s.projector = s.rig.ir_left;
+    s.projector.fx /= o.stereo_projector_fov_scale;
+    s.projector.fy /= o.stereo_projector_fov_scale;
+    left_from_proj = SE3::Trans(0.5 * o.stereo_baseline, 0, 0);
   }
-  *proj = rig.ir_left;
-  proj->fx /= o.stereo_projector_fov_scale;
-  proj->fy /= o.stereo_projector_fov_scale;
-  *left_from_proj = SE3::Trans(0.5 * o.stereo_baseline, 0, 0);
+  s.proj_from_left = left_from_proj.Inverse();
+  s.pattern8 = MakePattern(o.pattern, s.projector.width, s.projector.height,
+                           static_cast<uint32_t>(o.seed) + 1u);
+  s.pattern = ToFloat(s.pattern8);
+  return s;
+}
+
+// The model's IR image of one view; beta is calibrated on the first call (the reference frame)
+// and then kept.
+ImageU8 ComposeView(const IrView& v, const SlModelOptions& sl, double* beta, std::mt19937& rng) {
+  if (*beta <= 0) *beta = CalibrateBeta(v.ambient, v.reflectance, v.sample, sl);
+  return ApplySensor(ComposeIr(v.ambient, v.reflectance, v.sample, *beta, sl), sl, rng);
 }
 
 SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, ThreadPool& pool,
@@ -173,18 +194,13 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   topt.seed = static_cast<uint32_t>(o.seed) * 31u + static_cast<uint32_t>(std::hash<std::string>{}(o.mesh.empty() ? o.preset : o.mesh) & 0xFFFFu);
   const GeneratedTrajectory traj = GenerateTrajectory(caster, topt);
 
-  const Rig rig = MakeSynthRig(o);
-  PinholeCamera proj;
-  SE3 left_from_proj;
-  ProjectorGeometry(o, rig, &proj, &left_from_proj);
-  const ImageU8 pattern8 = MakePattern(o.pattern, proj.width, proj.height,
-                                       static_cast<uint32_t>(o.seed) + 1u);
-  const ImageF32 pattern = ToFloat(pattern8);
-  const SE3 proj_from_left = left_from_proj.Inverse();
-  const SE3 proj_from_right = proj_from_left * rig.left_from_right;
+  const SlSetup setup = MakeSetup(o, nullptr);
+  const Rig& rig = setup.rig;
+  const SE3 proj_from_right = setup.proj_from_left * rig.left_from_right;
+  const Vec3 left_proj_centre = setup.proj_from_left.Inverse().Translation();
 
   io::SlSequenceWriter writer(out, rig);
-  if (rig.mode == SlMode::kProjector) writer.WritePattern(pattern8);
+  if (rig.mode == SlMode::kProjector) writer.WritePattern(setup.pattern8);
   io::WriteTriangleMesh((fs::path(out) / "scene.ply").string(), SceneToMesh(scene), true);
 
   SynthReport report;
@@ -202,20 +218,19 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     const GBuffer g = caster.Render(rig.ir_left, world_from_left, pool);
     frame.rgb = Shade(g, scene);
     frame.depth_gt = g.depth;
-    const Vec3f proj_centre = (world_from_left * left_from_proj.Translation()).cast<float>();
-    IrView left = MakeIrView(frame.rgb, g.depth, rig.ir_left, proj_from_left, proj, pattern,
-                             ShadowRays(caster, g, proj_centre), o.sl, pool);
-    if (beta <= 0) beta = CalibrateBeta(left.ambient, left.reflectance, left.sample, o.sl);
-    frame.ir_left = ApplySensor(ComposeIr(left.ambient, left.reflectance, left.sample, beta, o.sl),
-                                o.sl, noise_rng);
+    const Vec3f proj_centre = (world_from_left * left_proj_centre).cast<float>();
+    const IrView left =
+        MakeIrView(frame.rgb, g.depth, rig.ir_left, setup.proj_from_left, setup.projector,
+                   setup.pattern, ShadowRays(caster, g, proj_centre), o.sl, pool);
+    frame.ir_left = ComposeView(left, o.sl, &beta, noise_rng);
     if (rig.mode == SlMode::kStereo) {
       const SE3 world_from_right = world_from_left * rig.left_from_right;
       const GBuffer gr = caster.Render(rig.right, world_from_right, pool);
       const ImageRgb8 rgb_r = Shade(gr, scene);
-      IrView right = MakeIrView(rgb_r, gr.depth, rig.right, proj_from_right, proj, pattern,
-                                ShadowRays(caster, gr, proj_centre), o.sl, pool);
-      frame.ir_right = ApplySensor(
-          ComposeIr(right.ambient, right.reflectance, right.sample, beta, o.sl), o.sl, noise_rng);
+      const IrView right = MakeIrView(rgb_r, gr.depth, rig.right, proj_from_right,
+                                      setup.projector, setup.pattern,
+                                      ShadowRays(caster, gr, proj_centre), o.sl, pool);
+      frame.ir_right = ComposeView(right, o.sl, &beta, noise_rng);
     }
     writer.WriteFrame(frame);
     gt.push_back({f / o.fps, world_from_left * rig.rgb_from_ir_left.Inverse()});
@@ -238,17 +253,11 @@ SynthReport SynthesizeConverted(const SynthOptions& o, const std::string& out, T
   Require(replica || src.has(io::kSensorDepth), src.root, ": needs depth images");
   SynthOptions opts = o;
   opts.fps = src.rig.fps;
-  const Rig rig = MakeSynthRig(opts, &src.rig.rgb);
-  PinholeCamera proj;
-  SE3 left_from_proj;
-  ProjectorGeometry(opts, rig, &proj, &left_from_proj);
-  const ImageU8 pattern8 = MakePattern(o.pattern, proj.width, proj.height,
-                                       static_cast<uint32_t>(o.seed) + 1u);
-  const ImageF32 pattern = ToFloat(pattern8);
-  const SE3 proj_from_left = left_from_proj.Inverse();
+  const SlSetup setup = MakeSetup(opts, &src.rig.rgb);
+  const Rig& rig = setup.rig;
 
   io::SlSequenceWriter writer(out, rig);
-  writer.WritePattern(pattern8);
+  writer.WritePattern(setup.pattern8);
   if (!src.scene_mesh.empty()) {
     std::error_code ec;
     fs::remove(fs::path(out) / "scene.ply", ec);
@@ -273,12 +282,12 @@ SynthReport SynthesizeConverted(const SynthOptions& o, const std::string& out, T
     frame.index = written;
     frame.rgb = in.rgb;
     frame.depth_gt = replica ? in.depth_gt : in.sensor_depth;
-    IrView left = MakeIrView(frame.rgb, frame.depth_gt, rig.ir_left, proj_from_left, proj, pattern,
-                             DepthMapVisibility(frame.depth_gt, rig.ir_left, proj_from_left, proj),
-                             o.sl, pool);
-    if (beta <= 0) beta = CalibrateBeta(left.ambient, left.reflectance, left.sample, o.sl);
-    frame.ir_left = ApplySensor(ComposeIr(left.ambient, left.reflectance, left.sample, beta, o.sl),
-                                o.sl, noise_rng);
+    const IrView left = MakeIrView(
+        frame.rgb, frame.depth_gt, rig.ir_left, setup.proj_from_left, setup.projector,
+        setup.pattern,
+        DepthMapVisibility(frame.depth_gt, rig.ir_left, setup.proj_from_left, setup.projector),
+        o.sl, pool);
+    frame.ir_left = ComposeView(left, o.sl, &beta, noise_rng);
     writer.WriteFrame(frame);
     gt.push_back({written / rig.fps, *pose});
     ++written;
