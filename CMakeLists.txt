@@ -40,6 +40,7 @@ add_subdirectory(src/io)
 add_subdirectory(src/synth)
 add_subdirectory(src/eval)
 add_subdirectory(src/recon)
+add_subdirectory(src/gsmap)
 add_subdirectory(src/app)
 
 if(NSL_BUILD_TESTS)

@@ -36,3 +36,6 @@ nsl_add_test(test_recon SOURCES ${RECON_TESTS} DEPS nslslam::recon)
 find_package(nlohmann_json 3 REQUIRED)
 nsl_add_test(test_app SOURCES app/cli_test.cc DEPS nslslam::core nlohmann_json::nlohmann_json)
 add_dependencies(test_app nslslam)
+
+file(GLOB GSMAP_TESTS CONFIGURE_DEPENDS gsmap/*_test.cc)
+nsl_add_test(test_gsmap SOURCES ${GSMAP_TESTS} DEPS nslslam::gsmap)

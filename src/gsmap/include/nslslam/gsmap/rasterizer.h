@@ -1,0 +1,90 @@
+#pragma once
+// CPU differentiable rasterizer of 3D Gaussians (the 3DGS image model), forward and backward.
+//
+// Forward, per Gaussian: p_c = R_cw mu + t_cw; 2D mean by pinhole projection; 2D covariance
+// Sigma2 = J W Sigma3 W^T J^T + dilation I (J the projection Jacobian, with the 3DGS guard band
+// on x/z and y/z); radius = radius_sigmas * sqrt(lambda_max). Per pixel, Gaussians whose pixel
+// rectangle contains it are composited front to back in (depth, index) order with
+// alpha = min(max_alpha, opacity exp(-d^T Sigma2^-1 d / 2)), skipping alpha < min_alpha and stopping
+// before the transmittance would fall below min_transmittance. Outputs: colour C = sum c a T,
+// depth D = sum z a T (D / A is the mean depth) and alpha A = sum a T (background black).
+// Work is split into tile_size x tile_size tiles with per-tile depth-sorted lists.
+// Backward: back to front per pixel, then through the projection to every raw parameter.
+
+#include <cstdint>
+#include <vector>
+
+#include "nslslam/core/camera.h"
+#include "nslslam/core/image.h"
+#include "nslslam/core/thread_pool.h"
+#include "nslslam/gsmap/gaussians.h"
+
+namespace nsl::gsmap {
+
+struct RasterOptions {
+  int tile_size = 16;
+  float near_plane = 0.05f;         // m
+  float max_alpha = 0.99f;
+  float min_alpha = 1.0f / 255.0f;
+  float min_transmittance = 1e-4f;
+  float dilation = 0.3f;            // px^2 added to the 2D covariance
+  float radius_sigmas = 3.0f;
+  void Validate() const;
+};
+
+struct RenderView {
+  PinholeCamera camera;
+  SE3 cam_from_world;
+};
+
+struct RenderOutput {
+  Image<Vec3f> color;
+  ImageF32 depth;  // alpha-weighted depth sum; divide by alpha for the mean depth
+  ImageF32 alpha;
+};
+
+// Per-Gaussian screen-space state of the last forward pass.
+struct Projected {
+  bool visible = false;
+  float u = 0, v = 0, z = 0;
+  float conic_a = 0, conic_b = 0, conic_c = 0;
+  float opacity = 0;
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // pixel rectangle [x0, x1) x [y0, y1)
+};
+
+class Rasterizer {
+ public:
+  explicit Rasterizer(const RasterOptions& options = {});
+
+  // Renders the Gaussians; keeps what Backward needs until the next Forward.
+  const RenderOutput& Forward(const GaussianParams& params, const RenderView& view,
+                              ThreadPool& pool);
+  // Gradients of a loss with respect to every raw parameter, given the loss gradients with
+  // respect to the outputs of the last Forward (same params and view). Empty images mean zero.
+  void Backward(const GaussianParams& params, const RenderView& view,
+                const Image<Vec3f>& d_color, const ImageF32& d_depth, const ImageF32& d_alpha,
+                GaussianGrads* grads, ThreadPool& pool);
+
+  const std::vector<Projected>& projected() const { return projected_; }
+  // Gaussian-pixel evaluations of the last Forward (for throughput figures).
+  uint64_t evaluations() const { return evaluations_; }
+  const RasterOptions& options() const { return options_; }
+
+ private:
+  void Project(const GaussianParams& params, const RenderView& view, ThreadPool& pool);
+  void Bin(int width, int height, ThreadPool& pool);
+
+  RasterOptions options_;
+  RenderOutput out_;
+  std::vector<Projected> projected_;
+  // Tile lists: tile t holds ids tile_ids_[tile_begin_[t] .. tile_begin_[t+1]) by (z, id).
+  std::vector<uint32_t> tile_begin_;
+  std::vector<int32_t> tile_ids_;
+  int tiles_x_ = 0, tiles_y_ = 0;
+  ImageF32 final_t_;            // transmittance after the last contributor, per pixel
+  Image<int32_t> n_processed_;  // list entries processed per pixel (up to the last contributor)
+  std::vector<std::vector<float>> grad2d_;  // per thread group: 10 floats per Gaussian
+  uint64_t evaluations_ = 0;
+};
+
+}  // namespace nsl::gsmap
