@@ -11,3 +11,4 @@ function(nsl_add_benchmark name)
 endfunction()
 
 nsl_add_benchmark(bench_synth SOURCES bench_synth.cc DEPS nslslam::synth)
+nsl_add_benchmark(bench_gsmap SOURCES bench_gsmap.cc DEPS nslslam::gsmap)

@@ -163,21 +163,38 @@ const RenderOutput& Rasterizer::Forward(const GaussianParams& params, const Rend
   const int ts = options_.tile_size;
   std::atomic<uint64_t> evaluations{0};
   const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
+  // Gaussian-outer within a tile: each Gaussian touches only the pixels of its rectangle, and
+  // every pixel still composites its Gaussians in list order with the same arithmetic.
   pool.ParallelFor(num_tiles, [&](size_t b, size_t e) {
     uint64_t evals = 0;
+    const size_t tile_px = static_cast<size_t>(ts) * ts;
+    std::vector<float> T(tile_px), D(tile_px), A(tile_px);
+    std::vector<Vec3f> C(tile_px);
+    std::vector<int32_t> processed(tile_px);
+    std::vector<uint8_t> done(tile_px);
     for (size_t t = b; t < e; ++t) {
       const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
+      const int bx = tx * ts, by = ty * ts;
+      const int ex = std::min(W, bx + ts), ey = std::min(H, by + ts);
+      const int tw = ex - bx;
+      std::fill(T.begin(), T.end(), 1.0f);
+      std::fill(D.begin(), D.end(), 0.0f);
+      std::fill(A.begin(), A.end(), 0.0f);
+      std::fill(C.begin(), C.end(), Vec3f::Zero());
+      std::fill(processed.begin(), processed.end(), 0);
+      std::fill(done.begin(), done.end(), 0);
+      int active = tw * (ey - by);
       const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
-      for (int y = ty * ts; y < std::min(H, (ty + 1) * ts); ++y) {
-        for (int x = tx * ts; x < std::min(W, (tx + 1) * ts); ++x) {
-          float T = 1.0f;
-          Vec3f C = Vec3f::Zero();
-          float D = 0, A = 0;
-          int32_t processed = 0;
-          for (uint32_t k = lb; k < le; ++k) {
-            const int32_t id = tile_ids_[k];
-            const Projected& p = projected_[id];
-            if (x < p.x0 || x >= p.x1 || y < p.y0 || y >= p.y1) continue;
+      for (uint32_t k = lb; k < le && active > 0; ++k) {
+        const int32_t id = tile_ids_[k];
+        const Projected& p = projected_[id];
+        const Vec3f& col = params.colors[id];
+        const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
+        const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
+        for (int y = y0; y < y1; ++y) {
+          for (int x = x0; x < x1; ++x) {
+            const int l = (y - by) * tw + (x - bx);
+            if (done[l]) continue;
             ++evals;
             const float dx = x - p.u, dy = y - p.v;
             const float power = -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) -
@@ -185,22 +202,30 @@ const RenderOutput& Rasterizer::Forward(const GaussianParams& params, const Rend
             if (power > 0) continue;
             const float alpha = std::min(options_.max_alpha, p.opacity * std::exp(power));
             if (alpha < options_.min_alpha) continue;
-            const float test_t = T * (1.0f - alpha);
-            if (test_t < options_.min_transmittance) break;
-            const float w = alpha * T;
-            C += w * params.colors[id];
-            D += w * p.z;
-            A += w;
-            T = test_t;
-            processed = static_cast<int32_t>(k - lb) + 1;
+            const float test_t = T[l] * (1.0f - alpha);
+            if (test_t < options_.min_transmittance) {
+              done[l] = 1;
+              --active;
+              continue;
+            }
+            const float w = alpha * T[l];
+            C[l] += w * col;
+            D[l] += w * p.z;
+            A[l] += w;
+            T[l] = test_t;
+            processed[l] = static_cast<int32_t>(k - lb) + 1;
           }
-          out_.color(x, y) = C;
-          out_.depth(x, y) = D;
-          out_.alpha(x, y) = A;
-          final_t_(x, y) = T;
-          n_processed_(x, y) = processed;
         }
       }
+      for (int y = by; y < ey; ++y)
+        for (int x = bx; x < ex; ++x) {
+          const int l = (y - by) * tw + (x - bx);
+          out_.color(x, y) = C[l];
+          out_.depth(x, y) = D[l];
+          out_.alpha(x, y) = A[l];
+          final_t_(x, y) = T[l];
+          n_processed_(x, y) = processed[l];
+        }
     }
     evaluations += evals;
   });
@@ -223,27 +248,47 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
   const int ts = options_.tile_size;
   const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
 
-  // 1. Per pixel, back to front: screen-space gradients, accumulated per thread group.
+  // 1. Back to front, Gaussian-outer within a tile (each pixel sees its Gaussians in reverse
+  //    list order): screen-space gradients, summed per Gaussian and tile, accumulated per group.
   pool.ParallelFor(static_cast<size_t>(groups), [&](size_t gb, size_t ge) {
+    const size_t tile_px = static_cast<size_t>(ts) * ts;
+    std::vector<float> T(tile_px), acc_d(tile_px), acc_a(tile_px), dD(tile_px), dA(tile_px);
+    std::vector<Vec3f> acc_c(tile_px), dC(tile_px);
+    std::vector<int32_t> n_proc(tile_px);
     for (size_t g = gb; g < ge; ++g) {
       std::vector<float>& acc = grad2d_[g];
       acc.assign(n * kG2Size, 0.0f);
       for (size_t t = g; t < num_tiles; t += static_cast<size_t>(groups)) {
         const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
+        const int bx = tx * ts, by = ty * ts;
+        const int ex = std::min(W, bx + ts), ey = std::min(H, by + ts);
+        const int tw = ex - bx;
+        int32_t max_proc = 0;
+        for (int y = by; y < ey; ++y)
+          for (int x = bx; x < ex; ++x) {
+            const int l = (y - by) * tw + (x - bx);
+            dC[l] = d_color.empty() ? Vec3f::Zero() : d_color(x, y);
+            dD[l] = d_depth.empty() ? 0.0f : d_depth(x, y);
+            dA[l] = d_alpha.empty() ? 0.0f : d_alpha(x, y);
+            T[l] = final_t_(x, y);
+            acc_c[l] = Vec3f::Zero();
+            acc_d[l] = acc_a[l] = 0.0f;
+            n_proc[l] = n_processed_(x, y);
+            max_proc = std::max(max_proc, n_proc[l]);
+          }
         const uint32_t lb = tile_begin_[t];
-        for (int y = ty * ts; y < std::min(H, (ty + 1) * ts); ++y) {
-          for (int x = tx * ts; x < std::min(W, (tx + 1) * ts); ++x) {
-            const Vec3f dC = d_color.empty() ? Vec3f::Zero() : d_color(x, y);
-            const float dD = d_depth.empty() ? 0.0f : d_depth(x, y);
-            const float dA = d_alpha.empty() ? 0.0f : d_alpha(x, y);
-            if (dC.isZero() && dD == 0 && dA == 0) continue;
-            float T = final_t_(x, y);
-            Vec3f acc_c = Vec3f::Zero();  // composite of what lies behind, from its front
-            float acc_d = 0, acc_a = 0;
-            for (int32_t k = n_processed_(x, y) - 1; k >= 0; --k) {
-              const int32_t id = tile_ids_[lb + static_cast<uint32_t>(k)];
-              const Projected& p = projected_[id];
-              if (x < p.x0 || x >= p.x1 || y < p.y0 || y >= p.y1) continue;
+        for (int32_t k = max_proc - 1; k >= 0; --k) {
+          const int32_t id = tile_ids_[lb + static_cast<uint32_t>(k)];
+          const Projected& p = projected_[id];
+          const Vec3f& col = params.colors[id];
+          const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
+          const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
+          float sum[kG2Size] = {};
+          bool touched = false;
+          for (int y = y0; y < y1; ++y) {
+            for (int x = x0; x < x1; ++x) {
+              const int l = (y - by) * tw + (x - bx);
+              if (k >= n_proc[l]) continue;
               const float dx = x - p.u, dy = y - p.v;
               const float power = -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) -
                                   p.conic_b * dx * dy;
@@ -252,29 +297,32 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
               const float raw = p.opacity * gauss;
               const float alpha = std::min(options_.max_alpha, raw);
               if (alpha < options_.min_alpha) continue;
-              T = T / (1.0f - alpha);  // transmittance in front of this Gaussian
-              const float w = alpha * T;
-              const Vec3f& col = params.colors[id];
-              float* a = &acc[static_cast<size_t>(id) * kG2Size];
-              a[kDr] += w * dC.x();
-              a[kDg] += w * dC.y();
-              a[kDbl] += w * dC.z();
-              a[kDz] += w * dD;
-              const float d_alpha_px = T * ((col - acc_c).dot(dC) + (p.z - acc_d) * dD +
-                                            (1.0f - acc_a) * dA);
-              acc_c = alpha * col + (1.0f - alpha) * acc_c;
-              acc_d = alpha * p.z + (1.0f - alpha) * acc_d;
-              acc_a = alpha + (1.0f - alpha) * acc_a;
+              T[l] = T[l] / (1.0f - alpha);  // transmittance in front of this Gaussian
+              const float w = alpha * T[l];
+              touched = true;
+              sum[kDr] += w * dC[l].x();
+              sum[kDg] += w * dC[l].y();
+              sum[kDbl] += w * dC[l].z();
+              sum[kDz] += w * dD[l];
+              const float d_alpha_px = T[l] * ((col - acc_c[l]).dot(dC[l]) +
+                                               (p.z - acc_d[l]) * dD[l] +
+                                               (1.0f - acc_a[l]) * dA[l]);
+              acc_c[l] = alpha * col + (1.0f - alpha) * acc_c[l];
+              acc_d[l] = alpha * p.z + (1.0f - alpha) * acc_d[l];
+              acc_a[l] = alpha + (1.0f - alpha) * acc_a[l];
               if (raw > options_.max_alpha) continue;  // clamped: no gradient through alpha
-              a[kDop] += d_alpha_px * gauss;
+              sum[kDop] += d_alpha_px * gauss;
               const float d_power = d_alpha_px * raw;
-              a[kDu] += d_power * (p.conic_a * dx + p.conic_b * dy);
-              a[kDv] += d_power * (p.conic_b * dx + p.conic_c * dy);
-              a[kDa] += d_power * (-0.5f * dx * dx);
-              a[kDc] += d_power * (-0.5f * dy * dy);
-              a[kDb] += d_power * (-dx * dy);
+              sum[kDu] += d_power * (p.conic_a * dx + p.conic_b * dy);
+              sum[kDv] += d_power * (p.conic_b * dx + p.conic_c * dy);
+              sum[kDa] += d_power * (-0.5f * dx * dx);
+              sum[kDc] += d_power * (-0.5f * dy * dy);
+              sum[kDb] += d_power * (-dx * dy);
             }
           }
+          if (!touched) continue;
+          float* a = &acc[static_cast<size_t>(id) * kG2Size];
+          for (int q = 0; q < kG2Size; ++q) a[q] += sum[q];
         }
       }
     }
