@@ -38,4 +38,4 @@ nsl_add_test(test_app SOURCES app/cli_test.cc DEPS nslslam::core nlohmann_json::
 add_dependencies(test_app nslslam)
 
 file(GLOB GSMAP_TESTS CONFIGURE_DEPENDS gsmap/*_test.cc)
-nsl_add_test(test_gsmap SOURCES ${GSMAP_TESTS} DEPS nslslam::gsmap)
+nsl_add_test(test_gsmap SOURCES ${GSMAP_TESTS} DEPS nslslam::gsmap nslslam::synth nslslam::io)

@@ -1,0 +1,285 @@
+#include "nslslam/gsmap/gaussian_map.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "nslslam/core/error.h"
+#include "nslslam/gsmap/losses.h"
+
+namespace nsl::gsmap {
+namespace {
+
+float Logit(double p) { return static_cast<float>(std::log(p / (1.0 - p))); }
+
+Vec4f QuatFromRotation(const Eigen::Matrix3f& R) {
+  const Eigen::Quaternionf q(R);
+  return Vec4f(q.w(), q.x(), q.y(), q.z());
+}
+
+// Camera of a block-average downsampling by an integer factor.
+PinholeCamera Downsampled(const PinholeCamera& c, int f) {
+  return PinholeCamera(c.fx / f, c.fy / f, (c.cx + 0.5) / f - 0.5, (c.cy + 0.5) / f - 0.5,
+                       c.width / f, c.height / f);
+}
+
+}  // namespace
+
+void MapOptions::Validate() const {
+  Require(mapping_downsample >= 1 && mapping_downsample <= 16,
+          "mapping.mapping_downsample must be in [1, 16]");
+  Require(init_stride >= 1 && init_stride <= 64, "mapping.init_stride must be in [1, 64]");
+  Require(init_opacity > 0 && init_opacity < 1, "mapping.init_opacity must be in (0, 1)");
+  Require(explained_alpha > 0 && explained_alpha < 1, "mapping.explained_alpha must be in (0, 1)");
+  Require(explained_depth > 0, "mapping.explained_depth must be positive");
+  Require(max_depth > 0, "mapping.max_depth must be positive");
+  Require(occupancy_voxel > 0, "mapping.occupancy_voxel must be positive");
+  Require(w_l1 >= 0 && w_ssim >= 0 && w_l1 + w_ssim > 0, "mapping.w_l1 / w_ssim must be >= 0");
+  Require(depth_weight_updated >= 0 && depth_weight_new >= 0, "mapping depth weights must be >= 0");
+  Require(iterations_per_keyframe >= 0, "mapping.iterations_per_keyframe must be >= 0");
+  Require(prune_every >= 1, "mapping.prune_every must be >= 1");
+  Require(prune_opacity >= 0 && prune_opacity < 1, "mapping.prune_opacity must be in [0, 1)");
+  Require(prune_scale > 0, "mapping.prune_scale must be positive");
+  Require(target_keyframes >= 1, "mapping.target_keyframes must be >= 1");
+  Require(feedback == "soft" || feedback == "hard" || feedback == "none",
+          "mapping.feedback must be soft, hard or none, got '", feedback, "'");
+  Require(feedback_steps >= 0, "mapping.feedback_steps must be >= 0");
+  lr.Validate("mapping.lr");
+  feedback_lr.Validate("mapping.feedback_lr");
+}
+
+GaussianMap::GaussianMap(const MapOptions& options)
+    : options_(options), rng_(static_cast<uint32_t>(options.seed) * 7919u + 1u) {
+  options_.Validate();
+}
+
+RenderOutput GaussianMap::Render(const PinholeCamera& camera, const SE3& world_from_cam,
+                                 ThreadPool& pool) {
+  RenderView view{camera, world_from_cam.Inverse()};
+  return raster_.Forward(params_, view, pool);
+}
+
+int GaussianMap::AddKeyframe(int frame_index, const ImageRgb8& rgb, const DepthImage& depth,
+                             const PinholeCamera& camera, const SE3& world_from_cam,
+                             ThreadPool& pool) {
+  Require(rgb.SameSize(camera.width, camera.height) && depth.SameSize(rgb),
+          "map keyframe: colour ", rgb.width(), "x", rgb.height(), " and depth ", depth.width(),
+          "x", depth.height(), " must match the camera ", camera.width, "x", camera.height);
+  Require(world_from_cam.AllFinite(), "map keyframe: pose is not finite");
+  const int f = options_.mapping_downsample;
+  MapKeyframe kf;
+  kf.id = static_cast<int>(keyframes_.size());
+  kf.frame_index = frame_index;
+  kf.camera = Downsampled(camera, f);
+  kf.world_from_cam = world_from_cam;
+  kf.color.Reset(kf.camera.width, kf.camera.height, Vec3f::Zero());
+  kf.depth.Reset(kf.camera.width, kf.camera.height, 0.0f);
+  for (int y = 0; y < kf.camera.height; ++y)
+    for (int x = 0; x < kf.camera.width; ++x) {
+      Vec3f sum = Vec3f::Zero();
+      for (int dy = 0; dy < f; ++dy)
+        for (int dx = 0; dx < f; ++dx) {
+          const Rgb8& p = rgb(x * f + dx, y * f + dy);
+          sum += Vec3f(p.r, p.g, p.b);
+        }
+      kf.color(x, y) = sum / (255.0f * f * f);
+      // Depth: the block's centre pixel (averaging would mix surfaces at edges).
+      const float z = depth(x * f + f / 2, y * f + f / 2);
+      kf.depth(x, y) = std::isfinite(z) && z > 0 ? z : 0.0f;
+    }
+  Seed(kf, pool);
+  keyframes_.push_back(std::move(kf));
+  pending_.push_back(keyframes_.back().id);
+  pending_steps_.push_back(options_.iterations_per_keyframe);
+  stats_.keyframes = static_cast<int>(keyframes_.size());
+  stats_.gaussians = params_.size();
+  return keyframes_.back().id;
+}
+
+void GaussianMap::Seed(const MapKeyframe& kf, ThreadPool& pool) {
+  const PinholeCamera& cam = kf.camera;
+  // Render the map as it is before seeding (the loop below appends to it).
+  const bool have_map = params_.size() > 0;
+  RenderOutput rendered;
+  if (have_map) rendered = raster_.Forward(params_, {cam, kf.world_from_cam.Inverse()}, pool);
+  const int s = options_.init_stride;
+  const float init_logit = Logit(options_.init_opacity);
+  const Eigen::Matrix3f R_wc = kf.world_from_cam.Rotation().cast<float>();
+  for (int y = 0; y < cam.height; y += s) {
+    for (int x = 0; x < cam.width; x += s) {
+      const float z = kf.depth(x, y);
+      if (!(z > 0 && z < options_.max_depth)) continue;
+      if (have_map) {
+        const float a = rendered.alpha(x, y);
+        if (a > options_.explained_alpha &&
+            std::abs(rendered.depth(x, y) / a - z) < options_.explained_depth * z) {
+          continue;  // the map already explains this depth
+        }
+      }
+      const Vec3 pc = cam.Backproject(x, y, z);
+      const Vec3f pw = (kf.world_from_cam * pc).cast<float>();
+      const uint64_t key = VoxelKey(pw);
+      if (occupied_.count(key)) continue;  // a Gaussian already sits here
+      // Surface normal from the neighbours on the grid (camera frame), else facing the camera.
+      Vec3f n = -pc.cast<float>().normalized();
+      auto at = [&](int xx, int yy, Vec3* out) {
+        if (xx < 0 || yy < 0 || xx >= cam.width || yy >= cam.height) return false;
+        const float zz = kf.depth(xx, yy);
+        if (!(zz > 0) || std::abs(zz - z) > 0.1f * z) return false;
+        *out = cam.Backproject(xx, yy, zz);
+        return true;
+      };
+      Vec3 l, r, u, d;
+      if (at(x - s, y, &l) && at(x + s, y, &r) && at(x, y - s, &u) && at(x, y + s, &d)) {
+        Vec3f nn = (r - l).cross(d - u).cast<float>();
+        if (nn.norm() > 1e-9f) {
+          nn.normalize();
+          if (nn.dot(pc.cast<float>()) > 0) nn = -nn;
+          n = nn;
+        }
+      }
+      const Vec3f nw = R_wc * n;
+      Vec3f t1 = nw.unitOrthogonal();
+      const Vec3f t2 = nw.cross(t1);
+      Eigen::Matrix3f R;
+      R.col(0) = t1;
+      R.col(1) = t2;
+      R.col(2) = nw;
+      const float sigma = 0.6f * z * s / static_cast<float>(cam.fx);
+      occupied_.insert(key);
+      params_.Append(pw,
+                     Vec3f(std::log(sigma), std::log(sigma), std::log(0.1f * sigma)),
+                     QuatFromRotation(R), init_logit, kf.color(x, y));
+      owner_.push_back(kf.id);
+    }
+  }
+}
+
+double GaussianMap::Step(const MapKeyframe& kf, double depth_weight, const LearningRates& lr,
+                         ThreadPool& pool) {
+  if (params_.size() == 0) return 0.0;
+  const RenderView view{kf.camera, kf.world_from_cam.Inverse()};
+  const RenderOutput& out = raster_.Forward(params_, view, pool);
+  Image<Vec3f> d_color(kf.camera.width, kf.camera.height, Vec3f::Zero());
+  ImageF32 d_depth(kf.camera.width, kf.camera.height, 0.0f);
+  ImageF32 d_alpha(kf.camera.width, kf.camera.height, 0.0f);
+  double loss = 0;
+  if (options_.w_l1 > 0) {
+    loss += options_.w_l1 * L1Loss(out.color, kf.color, &d_color, static_cast<float>(options_.w_l1));
+  }
+  if (options_.w_ssim > 0) {
+    loss += options_.w_ssim *
+            SsimLoss(out.color, kf.color, &d_color, static_cast<float>(options_.w_ssim));
+  }
+  if (depth_weight > 0) {
+    loss += depth_weight * DepthL1Loss(out.depth, out.alpha, kf.depth, &d_depth, &d_alpha,
+                                       static_cast<float>(depth_weight));
+  }
+  raster_.Backward(params_, view, d_color, d_depth, d_alpha, &grads_, pool);
+  adam_.Step(&params_, grads_, lr);
+  ++stats_.steps;
+  stats_.last_loss = loss;
+  if (stats_.steps % static_cast<uint64_t>(options_.prune_every) == 0) Prune();
+  return loss;
+}
+
+void GaussianMap::Optimize(int steps, ThreadPool& pool) {
+  for (int i = 0; i < steps && !keyframes_.empty(); ++i) {
+    if (!pending_.empty()) {
+      const MapKeyframe& kf = keyframes_[static_cast<size_t>(pending_.front())];
+      Step(kf, kf.backend_updated ? options_.depth_weight_updated : options_.depth_weight_new,
+           options_.lr, pool);
+      if (--pending_steps_.front() <= 0) {
+        pending_.erase(pending_.begin());
+        pending_steps_.erase(pending_steps_.begin());
+      }
+      continue;
+    }
+    std::uniform_int_distribution<size_t> pick(0, keyframes_.size() - 1);
+    const MapKeyframe& kf = keyframes_[pick(rng_)];
+    Step(kf, kf.backend_updated ? options_.depth_weight_updated : options_.depth_weight_new,
+         options_.lr, pool);
+  }
+  stats_.gaussians = params_.size();
+}
+
+void GaussianMap::Prune() {
+  const size_t n = params_.size();
+  std::vector<bool> keep(n, true);
+  size_t removed = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const bool faint = Sigmoid(params_.opacity_logits[i]) < options_.prune_opacity;
+    const bool huge = std::exp(params_.log_scales[i].maxCoeff()) > options_.prune_scale;
+    if (faint || huge) {
+      keep[i] = false;
+      ++removed;
+    }
+  }
+  if (removed == 0) return;
+  GaussianParams kept;
+  std::vector<int> owners;
+  for (size_t i = 0; i < n; ++i) {
+    if (!keep[i]) continue;
+    kept.Append(params_.means[i], params_.log_scales[i], params_.rotations[i],
+                params_.opacity_logits[i], params_.colors[i]);
+    owners.push_back(owner_[i]);
+  }
+  params_ = std::move(kept);
+  owner_ = std::move(owners);
+  adam_.Compact(keep);
+  RebuildOccupancy();
+  stats_.pruned += removed;
+  stats_.gaussians = params_.size();
+}
+
+void GaussianMap::SetKeyframePose(int id, const SE3& world_from_cam, ThreadPool& pool) {
+  Require(id >= 0 && id < static_cast<int>(keyframes_.size()), "map: no keyframe ", id);
+  Require(world_from_cam.AllFinite(), "map: corrected pose of keyframe ", id, " is not finite");
+  MapKeyframe& kf = keyframes_[static_cast<size_t>(id)];
+  const SE3 delta = world_from_cam * kf.world_from_cam.Inverse();
+  kf.world_from_cam = world_from_cam;
+  kf.backend_updated = true;
+  if (options_.feedback == "hard") {
+    const Eigen::Matrix3f R = delta.Rotation().cast<float>();
+    const Eigen::Quaternionf qd(R);
+    for (size_t i = 0; i < params_.size(); ++i) {
+      if (owner_[i] != id) continue;
+      params_.means[i] = (delta * params_.means[i].cast<double>()).cast<float>();
+      const Vec4f& q = params_.rotations[i];
+      const Eigen::Quaternionf qn = qd * Eigen::Quaternionf(q[0], q[1], q[2], q[3]);
+      params_.rotations[i] = Vec4f(qn.w(), qn.x(), qn.y(), qn.z());
+    }
+    RebuildOccupancy();
+  } else if (options_.feedback == "soft") {
+    for (int s = 0; s < options_.feedback_steps; ++s) {
+      Step(kf, options_.depth_weight_updated, options_.feedback_lr, pool);
+    }
+  }
+}
+
+uint64_t GaussianMap::VoxelKey(const Vec3f& p) const {
+  const double inv = 1.0 / options_.occupancy_voxel;
+  auto axis = [&](float v) {
+    return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF;
+  };
+  return (axis(p.x()) << 42) | (axis(p.y()) << 21) | axis(p.z());
+}
+
+void GaussianMap::RebuildOccupancy() {
+  occupied_.clear();
+  for (const Vec3f& m : params_.means) occupied_.insert(VoxelKey(m));
+}
+
+MapSnapshot GaussianMap::Snapshot(uint64_t version) const {
+  MapSnapshot s;
+  s.version = version;
+  const int first = static_cast<int>(keyframes_.size()) - options_.target_keyframes;
+  for (size_t i = 0; i < params_.size(); ++i) {
+    if (owner_[i] < first) continue;
+    s.means.push_back(params_.means[i]);
+    s.covariances.push_back(Covariance(params_.rotations[i], params_.log_scales[i]));
+    s.colors.push_back(params_.colors[i]);
+  }
+  return s;
+}
+
+}  // namespace nsl::gsmap

@@ -1,0 +1,141 @@
+#pragma once
+// The online 3D Gaussian map: keyframes add Gaussians only where the map does not yet explain
+// their depth (so the count stays bounded), and Optimize() refines the Gaussians from keyframes
+// with the paper's loss (0.8 L1 + 0.2 (1 - SSIM) on colour + weighted depth L1) and Adam.
+// Every Gaussian remembers the keyframe that created it: the tracking target is the Gaussians
+// of the latest keyframes, and backend corrections move or re-optimise a keyframe's Gaussians.
+//
+// Not thread-safe by itself: the mapper thread owns it; tracking reads published snapshots.
+
+#include <memory>
+#include <random>
+#include <string>
+#include <unordered_set>
+#include <vector>
+
+#include "nslslam/core/camera.h"
+#include "nslslam/core/image.h"
+#include "nslslam/core/thread_pool.h"
+#include "nslslam/gsmap/adam.h"
+#include "nslslam/gsmap/rasterizer.h"
+
+namespace nsl::gsmap {
+
+struct MapOptions {
+  int mapping_downsample = 2;     // mapping resolution = input / this
+  int init_stride = 2;            // pixel step (at mapping resolution) for new Gaussians
+  double init_opacity = 0.1;      // GS-ICP SLAM's initial opacity
+  double explained_alpha = 0.6;   // a pixel is explained when rendered alpha exceeds this...
+  double explained_depth = 0.05;  // ...and the mean rendered depth is within this fraction of z
+  double max_depth = 8.0;         // m; farther depth does not seed Gaussians
+  double occupancy_voxel = 0.02;  // m; at most one seeded Gaussian per voxel of this size
+  double w_l1 = 0.8, w_ssim = 0.2;
+  double depth_weight_updated = 1.0;  // backend-updated keyframes
+  double depth_weight_new = 0.1;      // new or randomly sampled keyframes
+  int iterations_per_keyframe = 10;   // for each new keyframe before random ones
+  int prune_every = 200;              // optimisation steps
+  double prune_opacity = 0.005;
+  double prune_scale = 0.25;          // m
+  int target_keyframes = 30;          // the tracking target: Gaussians of the latest keyframes
+  LearningRates lr;
+  LearningRates feedback_lr{5e-3, 2.5e-5, 5e-4, 5e-5, 1e-5};
+  int feedback_steps = 5;
+  std::string feedback = "soft";  // soft | hard | none
+  int seed = 0;
+
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("mapping_downsample", mapping_downsample, "mapping resolution = input / this");
+    v("init_stride", init_stride, "pixel step of new Gaussians at mapping resolution");
+    v("init_opacity", init_opacity, "opacity of new Gaussians");
+    v("explained_alpha", explained_alpha, "rendered alpha above which a pixel is explained");
+    v("explained_depth", explained_depth, "relative depth error below which a pixel is explained");
+    v("max_depth", max_depth, "depth beyond this seeds no Gaussians (m)");
+    v("occupancy_voxel", occupancy_voxel, "voxel size of the seeding occupancy grid (m)");
+    v("w_l1", w_l1, "weight of the colour L1 loss");
+    v("w_ssim", w_ssim, "weight of the colour 1 - SSIM loss");
+    v("depth_weight_updated", depth_weight_updated, "depth L1 weight, backend-updated keyframes");
+    v("depth_weight_new", depth_weight_new, "depth L1 weight, new or random keyframes");
+    v("iterations_per_keyframe", iterations_per_keyframe, "optimisation steps per new keyframe");
+    v("prune_every", prune_every, "prune every this many steps");
+    v("prune_opacity", prune_opacity, "prune Gaussians with opacity below this");
+    v("prune_scale", prune_scale, "prune Gaussians larger than this (m)");
+    v("target_keyframes", target_keyframes, "keyframes whose Gaussians form the tracking target");
+    v("feedback", feedback, "backend feedback: soft | hard | none");
+    v("feedback_steps", feedback_steps, "soft feedback: optimisation steps per updated keyframe");
+  }
+};
+
+struct MapKeyframe {
+  int id = -1;
+  int frame_index = -1;
+  PinholeCamera camera;      // at mapping resolution
+  SE3 world_from_cam;
+  Image<Vec3f> color;        // [0, 1], mapping resolution
+  DepthImage depth;          // metres, 0 = invalid, mapping resolution
+  bool backend_updated = false;
+};
+
+// What tracking registers against: means and world-frame covariances of the Gaussians of the
+// latest keyframes, with a version that increases with every publication.
+struct MapSnapshot {
+  uint64_t version = 0;
+  std::vector<Vec3f> means;
+  std::vector<Eigen::Matrix3f> covariances;
+  std::vector<Vec3f> colors;
+};
+
+struct MapStats {
+  size_t gaussians = 0;
+  int keyframes = 0;
+  uint64_t steps = 0;
+  size_t pruned = 0;
+  double last_loss = 0;
+};
+
+class GaussianMap {
+ public:
+  explicit GaussianMap(const MapOptions& options = {});
+
+  // Adds a keyframe (full-resolution colour and depth; downsampled here) and seeds Gaussians
+  // where the map does not explain its depth. Returns the keyframe id.
+  int AddKeyframe(int frame_index, const ImageRgb8& rgb, const DepthImage& depth,
+                  const PinholeCamera& camera, const SE3& world_from_cam, ThreadPool& pool);
+  // Runs `steps` optimisation steps: pending new keyframes first, then random ones.
+  void Optimize(int steps, ThreadPool& pool);
+  // Backend feedback: the keyframe's corrected pose. soft: re-optimise its view with the feedback
+  // learning rates; hard: move its Gaussians rigidly; none: only record the pose.
+  void SetKeyframePose(int keyframe_id, const SE3& world_from_cam, ThreadPool& pool);
+
+  MapSnapshot Snapshot(uint64_t version) const;
+  const GaussianParams& params() const { return params_; }
+  const std::vector<int>& owners() const { return owner_; }
+  const std::vector<MapKeyframe>& keyframes() const { return keyframes_; }
+  MapStats stats() const { return stats_; }
+  // Renders the map at any camera/pose (full resolution of that camera).
+  RenderOutput Render(const PinholeCamera& camera, const SE3& world_from_cam, ThreadPool& pool);
+
+ private:
+  double Step(const MapKeyframe& kf, double depth_weight, const LearningRates& lr,
+              ThreadPool& pool);
+  void Seed(const MapKeyframe& kf, ThreadPool& pool);
+  void Prune();
+  void RebuildOccupancy();
+  uint64_t VoxelKey(const Vec3f& p) const;
+
+  MapOptions options_;
+  GaussianParams params_;
+  std::vector<int> owner_;  // keyframe id per Gaussian
+  std::unordered_set<uint64_t> occupied_;  // voxels holding a Gaussian mean
+  std::vector<MapKeyframe> keyframes_;
+  std::vector<int> pending_;  // new keyframe ids awaiting their iterations
+  std::vector<int> pending_steps_;
+  Adam adam_;
+  Rasterizer raster_;
+  GaussianGrads grads_;
+  MapStats stats_;
+  std::mt19937 rng_;
+};
+
+}  // namespace nsl::gsmap

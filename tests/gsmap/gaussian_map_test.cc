@@ -1,0 +1,123 @@
+#include "nslslam/gsmap/gaussian_map.h"
+
+#include <gtest/gtest.h>
+
+#include "nslslam/io/sequence.h"
+#include "nslslam/synth/synthesizer.h"
+#include "test_util.h"
+
+namespace nsl::gsmap {
+namespace {
+
+struct Data {
+  test::TempDir dir;
+  io::Sequence seq;
+  Data() {
+    ThreadPool pool(2);
+    synth::SynthOptions o;
+    o.preset = "room1";
+    o.frames = 12;
+    o.width = 160;
+    o.height = 96;
+    synth::Synthesize(o, dir / "seq", pool);
+    seq = io::OpenSequence(dir / "seq");
+  }
+};
+
+const Data& D() {
+  static Data d;
+  return d;
+}
+
+double Psnr(const Image<Vec3f>& a, const Image<Vec3f>& b) {
+  double se = 0;
+  for (size_t i = 0; i < a.size(); ++i) se += (a.data()[i] - b.data()[i]).squaredNorm();
+  return 10 * std::log10(1.0 / (se / (3.0 * a.size())));
+}
+
+TEST(GaussianMap, SeedsOnlyWhereTheMapDoesNotExplainTheDepth) {
+  ThreadPool pool(2);
+  MapOptions o;
+  GaussianMap map(o);
+  const io::Frame f = D().seq.Load(0, io::kRgb | io::kDepthGt);
+  const SE3 pose = *D().seq.GroundTruthPose(0);
+  map.AddKeyframe(0, f.rgb, f.depth_gt, D().seq.rig.rgb, pose, pool);
+  const size_t first = map.params().size();
+  EXPECT_GT(first, 500u);
+  map.Optimize(100, pool);  // opacities grow from 0.1, so the view becomes explained
+  const size_t before = map.params().size();
+  map.AddKeyframe(1, f.rgb, f.depth_gt, D().seq.rig.rgb, pose, pool);  // the same view again
+  EXPECT_LT(map.params().size() - before, first / 10) << "re-seeding an explained view";
+  EXPECT_EQ(map.owners().size(), map.params().size());
+}
+
+TEST(GaussianMap, OptimisationImprovesColourAndDepth) {
+  ThreadPool pool(2);
+  MapOptions o;
+  o.lr.position = 1e-4;  // a short test run: faster than the paper's schedule
+  GaussianMap map(o);
+  const auto& seq = D().seq;
+  for (int i : {0, 5, 10}) {
+    const io::Frame f = seq.Load(i, io::kRgb | io::kDepthGt);
+    map.AddKeyframe(i, f.rgb, f.depth_gt, seq.rig.rgb, *seq.GroundTruthPose(i), pool);
+  }
+  const MapKeyframe& kf = map.keyframes()[1];
+  auto measure = [&](double* psnr, double* depth_err) {
+    const RenderOutput out = map.Render(kf.camera, kf.world_from_cam, pool);
+    *psnr = Psnr(out.color, kf.color);
+    double e = 0;
+    int n = 0;
+    for (size_t k = 0; k < kf.depth.size(); ++k) {
+      if (kf.depth.data()[k] <= 0 || out.alpha.data()[k] < 0.5f) continue;
+      e += std::abs(out.depth.data()[k] / out.alpha.data()[k] - kf.depth.data()[k]);
+      ++n;
+    }
+    *depth_err = n ? e / n : 1e9;
+  };
+  double psnr0, depth0, psnr1, depth1;
+  map.Optimize(1, pool);
+  measure(&psnr0, &depth0);
+  map.Optimize(120, pool);
+  measure(&psnr1, &depth1);
+  EXPECT_GT(psnr1, psnr0 + 2.0) << psnr0 << " -> " << psnr1;
+  EXPECT_LT(depth1, 0.05) << "mean depth error of the rendered keyframe (m)";
+  EXPECT_GT(map.stats().steps, 100u);
+}
+
+TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly) {
+  ThreadPool pool(2);
+  MapOptions o;
+  o.target_keyframes = 1;
+  o.feedback = "hard";
+  GaussianMap map(o);
+  const auto& seq = D().seq;
+  for (int i : {0, 11}) {
+    const io::Frame f = seq.Load(i, io::kRgb | io::kDepthGt);
+    map.AddKeyframe(i, f.rgb, f.depth_gt, seq.rig.rgb, *seq.GroundTruthPose(i), pool);
+  }
+  size_t owned_by_last = 0;
+  for (int owner : map.owners()) owned_by_last += owner == 1;
+  const MapSnapshot snap = map.Snapshot(7);
+  EXPECT_EQ(snap.version, 7u);
+  EXPECT_EQ(snap.means.size(), owned_by_last);
+  EXPECT_EQ(snap.covariances.size(), owned_by_last);
+  // Hard feedback: keyframe 0 moves 10 cm along x; its Gaussians follow, the others stay.
+  const std::vector<Vec3f> before = map.params().means;
+  const SE3 moved = SE3::Trans(0.1, 0, 0) * map.keyframes()[0].world_from_cam;
+  map.SetKeyframePose(0, moved, pool);
+  for (size_t i = 0; i < before.size(); ++i) {
+    const Vec3f d = map.params().means[i] - before[i];
+    if (map.owners()[i] == 0) {
+      EXPECT_LT((d - Vec3f(0.1f, 0, 0)).norm(), 1e-5f);
+    } else {
+      EXPECT_EQ(d.norm(), 0.0f);
+    }
+  }
+  test::ExpectErrorContaining([&] { map.SetKeyframePose(9, moved, pool); }, {"keyframe 9"});
+  MapOptions bad;
+  bad.feedback = "sideways";
+  test::ExpectErrorContaining([&] { GaussianMap m(bad); }, {"mapping.feedback"});
+}
+
+}  // namespace
+}  // namespace nsl::gsmap
