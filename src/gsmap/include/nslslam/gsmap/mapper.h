@@ -1,0 +1,85 @@
+#pragma once
+// The mapper: owns the GaussianMap and refines it on its own thread, while tracking reads
+// published snapshots (a shared pointer swapped under a short lock: readers never wait for an
+// optimisation step). In synchronous mode the same work runs in the caller's thread, which makes
+// runs reproducible.
+
+#include <condition_variable>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "nslslam/gsmap/gaussian_map.h"
+
+namespace nsl::gsmap {
+
+struct MapperOptions {
+  bool async = true;          // own thread; false = run in PushKeyframe / Finish (reproducible)
+  int threads = 1;            // threads of the mapper's own pool
+  int steps_per_keyframe = 10;  // synchronous mode: steps run after each keyframe
+  int publish_every = 5;      // publish a snapshot every this many steps
+  int final_steps = 0;        // Finish(): extra steps before returning
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("async", async, "run the mapper on its own thread (false: reproducible, in the caller)");
+    v("threads", threads, "threads of the mapper");
+    v("steps_per_keyframe", steps_per_keyframe, "synchronous mode: steps after each keyframe");
+    v("publish_every", publish_every, "publish a tracking snapshot every this many steps");
+    v("final_steps", final_steps, "optimisation steps after the last frame");
+  }
+};
+
+struct MapperKeyframe {
+  int frame_index = -1;
+  ImageRgb8 rgb;
+  DepthImage depth;
+  PinholeCamera camera;
+  SE3 world_from_cam;
+};
+
+class Mapper {
+ public:
+  Mapper(const MapOptions& map_options, const MapperOptions& options);
+  ~Mapper();
+  Mapper(const Mapper&) = delete;
+  Mapper& operator=(const Mapper&) = delete;
+
+  // Queues a keyframe; returns its keyframe id (ids are given in push order).
+  int PushKeyframe(MapperKeyframe keyframe);
+  // Queues a corrected keyframe pose (backend feedback).
+  void SetKeyframePose(int keyframe_id, const SE3& world_from_cam);
+  // The latest published snapshot (never null; empty before the first keyframe).
+  std::shared_ptr<const MapSnapshot> Snapshot() const;
+  // Processes everything queued, runs final_steps, stops the thread. The map is then readable.
+  void Finish();
+  const GaussianMap& map() const;  // only after Finish()
+  MapStats stats() const;
+
+ private:
+  struct Command {
+    std::unique_ptr<MapperKeyframe> keyframe;
+    int pose_id = -1;
+    SE3 pose;
+  };
+  void Loop();
+  void Apply(Command& c);
+  void Publish();
+
+  MapperOptions options_;
+  GaussianMap map_;
+  ThreadPool pool_;
+  mutable std::mutex mutex_;  // guards queue_, stop_, snapshot_, stats_
+  std::condition_variable cv_;
+  std::deque<Command> queue_;
+  bool stop_ = false;
+  bool finished_ = false;
+  int next_id_ = 0;
+  uint64_t version_ = 0;
+  std::shared_ptr<const MapSnapshot> snapshot_;
+  MapStats stats_;
+  std::thread thread_;
+};
+
+}  // namespace nsl::gsmap

@@ -1,0 +1,151 @@
+#include "nslslam/gsmap/mapper.h"
+
+#include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
+
+namespace nsl::gsmap {
+
+void MapperOptions::Validate() const {
+  Require(threads >= 1 && threads <= 64, "mapping.threads must be in [1, 64]");
+  Require(steps_per_keyframe >= 0, "mapping.steps_per_keyframe must be >= 0");
+  Require(publish_every >= 1, "mapping.publish_every must be >= 1");
+  Require(final_steps >= 0, "mapping.final_steps must be >= 0");
+}
+
+Mapper::Mapper(const MapOptions& map_options, const MapperOptions& options)
+    : options_(options), map_(map_options), pool_([&] {
+        options.Validate();
+        return options.threads;
+      }()),
+      snapshot_(std::make_shared<MapSnapshot>()) {
+  if (options_.async) thread_ = std::thread([this] { Loop(); });
+}
+
+Mapper::~Mapper() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void Mapper::Apply(Command& c) {
+  if (c.keyframe) {
+    const MapperKeyframe& k = *c.keyframe;
+    map_.AddKeyframe(k.frame_index, k.rgb, k.depth, k.camera, k.world_from_cam, pool_);
+  } else {
+    map_.SetKeyframePose(c.pose_id, c.pose, pool_);
+  }
+}
+
+void Mapper::Publish() {
+  auto snap = std::make_shared<const MapSnapshot>(map_.Snapshot(++version_));
+  std::lock_guard<std::mutex> lock(mutex_);
+  snapshot_ = std::move(snap);
+  stats_ = map_.stats();
+}
+
+void Mapper::Loop() {
+  int since_publish = 0;
+  while (true) {
+    Command cmd;
+    bool have = false;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      if (queue_.empty() && map_.keyframes().empty()) {
+        cv_.wait(lock, [&] { return stop_ || !queue_.empty(); });
+      }
+      if (stop_ && queue_.empty()) return;
+      if (!queue_.empty()) {
+        cmd = std::move(queue_.front());
+        queue_.pop_front();
+        have = true;
+      }
+    }
+    try {
+      if (have) {
+        Apply(cmd);
+        Publish();
+        since_publish = 0;
+      } else {
+        map_.Optimize(1, pool_);
+        if (++since_publish >= options_.publish_every) {
+          Publish();
+          since_publish = 0;
+        }
+      }
+    } catch (const std::exception& e) {
+      log::Err("mapper: ", e.what());
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+      return;
+    }
+  }
+}
+
+int Mapper::PushKeyframe(MapperKeyframe keyframe) {
+  Require(!finished_, "mapper: keyframe pushed after Finish()");
+  Command c;
+  c.keyframe = std::make_unique<MapperKeyframe>(std::move(keyframe));
+  const int id = next_id_++;
+  if (!options_.async) {
+    Apply(c);
+    map_.Optimize(options_.steps_per_keyframe, pool_);
+    Publish();
+    return id;
+  }
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    queue_.push_back(std::move(c));
+  }
+  cv_.notify_all();
+  return id;
+}
+
+void Mapper::SetKeyframePose(int keyframe_id, const SE3& world_from_cam) {
+  Require(keyframe_id >= 0 && keyframe_id < next_id_, "mapper: no keyframe ", keyframe_id);
+  Command c;
+  c.pose_id = keyframe_id;
+  c.pose = world_from_cam;
+  if (!options_.async) {
+    Apply(c);
+    Publish();
+    return;
+  }
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    queue_.push_back(std::move(c));
+  }
+  cv_.notify_all();
+}
+
+std::shared_ptr<const MapSnapshot> Mapper::Snapshot() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return snapshot_;
+}
+
+MapStats Mapper::stats() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return stats_;
+}
+
+void Mapper::Finish() {
+  if (finished_) return;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();  // the loop drains the queue before it returns
+  map_.Optimize(options_.final_steps, pool_);
+  Publish();
+  finished_ = true;
+}
+
+const GaussianMap& Mapper::map() const {
+  Require(finished_, "mapper: the map is readable only after Finish()");
+  return map_;
+}
+
+}  // namespace nsl::gsmap
