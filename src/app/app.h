@@ -60,6 +60,7 @@ void AddConfigCommand(CLI::App& app, Context& ctx);
 void AddInfoCommand(CLI::App& app, Context& ctx);
 void AddDemoCommand(CLI::App& app, Context& ctx);
 void AddSynthCommand(CLI::App& app, Context& ctx);
+void AddRenderCommand(CLI::App& app, Context& ctx);
 
 // A progress callback (done, total) that logs every ~10 % of the work.
 std::function<void(int, int)> ProgressLogger(const std::string& what);

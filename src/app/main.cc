@@ -126,6 +126,7 @@ int main(int argc, char** argv) {
 
   AddSynthCommand(app, ctx);
   AddEvalCommand(app, ctx);
+  AddRenderCommand(app, ctx);
   AddConfigCommand(app, ctx);
   AddInfoCommand(app, ctx);
   AddDemoCommand(app, ctx);

@@ -131,3 +131,41 @@ TEST(Cli, SynthInfoAndEvalDepthEndToEnd) {
 
 }  // namespace
 }  // namespace nsl
+
+namespace nsl {
+namespace {
+
+TEST(Cli, RenderAGaussianPlyAlongATrajectory) {
+  test::TempDir dir;
+  // Two Gaussians 2 m in front of the camera, in the 3DGS layout (ASCII PLY).
+  std::string ply =
+      "ply\nformat ascii 1.0\nelement vertex 2\n";
+  for (const char* p : {"x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2", "opacity",
+                        "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"}) {
+    ply += std::string("property float ") + p + "\n";
+  }
+  ply += "end_header\n";
+  ply += "0 0 2 0 0 0 1.7 -1.7 -1.7 5 -2.5 -2.5 -2.5 1 0 0 0\n";
+  ply += "0.3 0 2.5 0 0 0 -1.7 1.7 -1.7 5 -2.5 -2.5 -2.5 1 0 0 0\n";
+  test::WriteText(dir / "g.ply", ply);
+  test::WriteText(dir / "t.txt", "0 0 0 0 0 0 0 1\n1 0.05 0 0 0 0 0 1\n");
+  CmdResult r = Nsl("render --gaussians " + dir / "g.ply" + " --trajectory " + dir / "t.txt" +
+                        " --camera 64,48,50,50,31.5,23.5 --out " + dir / "r",
+                    dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["frames"], 2);
+  EXPECT_TRUE(std::filesystem::exists(dir / "r/color/000001.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "r/depth/000000.png"));
+  ExpectCleanFailure(Nsl("render --gaussians " + dir / "g.ply" + " --trajectory " + dir / "t.txt" +
+                             " --camera 64x48 --out " + dir / "r",
+                         dir),
+                     "--camera");
+  test::WriteText(dir / "bad.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n");
+  ExpectCleanFailure(Nsl("render --gaussians " + dir / "bad.ply" + " --trajectory " + dir / "t.txt" +
+                             " --camera 64,48,50,50,31.5,23.5 --out " + dir / "r",
+                         dir),
+                     "bad.ply");
+}
+
+}  // namespace
+}  // namespace nsl

@@ -111,3 +111,28 @@ TEST(Adam, FitsGaussiansToATargetRender) {
 
 }  // namespace
 }  // namespace nsl::gsmap
+
+#include "nslslam/gsmap/ply_convert.h"
+
+namespace nsl::gsmap {
+namespace {
+
+TEST(PlyConvert, RoundTripThroughTheStandardLayout) {
+  test::TempDir dir;
+  GaussianParams p;
+  p.Append(Vec3f(1, 2, 3), Vec3f(-3, -4, -5), Vec4f(0.9f, 0.1f, -0.2f, 0.3f), 0.7f,
+           Vec3f(0.2f, 0.5f, 0.9f));
+  p.Append(Vec3f(-1, 0, 2), Vec3f(-2, -2, -6), Vec4f(1, 0, 0, 0), -1.5f, Vec3f(1, 0, 0));
+  io::WriteGaussians(dir / "g.ply", ToGaussianCloud(p));
+  const GaussianParams q = FromGaussianCloud(io::ReadGaussians(dir / "g.ply"));
+  ASSERT_EQ(q.size(), 2u);
+  for (size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(q.means[i], p.means[i]);
+    EXPECT_EQ(q.rotations[i], p.rotations[i]);
+    EXPECT_EQ(q.opacity_logits[i], p.opacity_logits[i]);
+    EXPECT_LT((q.colors[i] - p.colors[i]).norm(), 1e-6f);
+  }
+}
+
+}  // namespace
+}  // namespace nsl::gsmap
