@@ -37,6 +37,7 @@ find_package(Threads REQUIRED)
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)
+add_subdirectory(src/depth)
 add_subdirectory(src/synth)
 add_subdirectory(src/eval)
 add_subdirectory(src/recon)

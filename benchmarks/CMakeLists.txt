@@ -11,3 +11,9 @@ function(nsl_add_benchmark name)
 endfunction()
 
 nsl_add_benchmark(bench_synth SOURCES bench_synth.cc DEPS nslslam::synth)
+
+# SGM vs OpenCV's StereoSGBM (the peer; only benchmarks and tools link calib3d).
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d)
+nsl_add_benchmark(bench_sgm SOURCES bench_sgm.cc
+  DEPS nslslam::depth nslslam::io nslslam::synth opencv_core opencv_calib3d)
+target_include_directories(bench_sgm SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "nslslam/core/thread_pool.h"
+#include "nslslam/depth/decoder.h"
 #include "nslslam/eval/ate.h"
 #include "nslslam/eval/depth_metrics.h"
 #include "nslslam/eval/recon_metrics.h"
@@ -28,6 +29,7 @@ struct AppConfig {
   eval::ReferenceGapOptions reference_gap;
   synth::SynthOptions synth;
   synth::SlModelOptions synth_sl;
+  depth::DepthOptions depth;
 
   std::vector<config::Section> Sections();
 };
@@ -60,6 +62,7 @@ void AddConfigCommand(CLI::App& app, Context& ctx);
 void AddInfoCommand(CLI::App& app, Context& ctx);
 void AddDemoCommand(CLI::App& app, Context& ctx);
 void AddSynthCommand(CLI::App& app, Context& ctx);
+void AddDepthCommand(CLI::App& app, Context& ctx);
 
 // A progress callback (done, total) that logs every ~10 % of the work.
 std::function<void(int, int)> ProgressLogger(const std::string& what);

@@ -23,7 +23,9 @@ std::vector<config::Section> AppConfig::Sections() {
           config::MakeSection("eval.recon", recon),
           config::MakeSection("eval.reference_gap", reference_gap),
           config::MakeSection("synth", synth),
-          config::MakeSection("synth.sl", synth_sl)};
+          config::MakeSection("synth.sl", synth_sl),
+          config::MakeSection("depth", depth),
+          config::MakeSection("depth.sgm", depth.sgm)};
 }
 
 void InstallLogger(const std::string& level_name);
@@ -125,6 +127,7 @@ int main(int argc, char** argv) {
   });
 
   AddSynthCommand(app, ctx);
+  AddDepthCommand(app, ctx);
   AddEvalCommand(app, ctx);
   AddConfigCommand(app, ctx);
   AddInfoCommand(app, ctx);

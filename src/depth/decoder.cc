@@ -1,0 +1,136 @@
+#include "nslslam/depth/decoder.h"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
+
+namespace nsl::depth {
+
+void DepthOptions::Validate() const {
+  Require(decoder == "sgm" || decoder == "neural", "depth.decoder must be sgm or neural, got '",
+          decoder, "'");
+  sgm.Validate();
+}
+
+double RectifiedFxB(const Rig& rig) {
+  Require(rig.has_ir(), "depth: the sequence has no IR cameras (mode none); a decoder needs IR-left",
+          " and IR-right or a projector pattern");
+  const SE3& t = rig.left_from_right;
+  const Vec3 tr = t.Translation();
+  const double b = rig.baseline();
+  Require(b > 0, "depth: the rig baseline is zero");
+  const double rot = (t.Rotation() - Mat3::Identity()).norm();
+  Require(rot < 1e-6 && std::abs(tr.y()) < 1e-6 * b + 1e-9 && std::abs(tr.z()) < 1e-6 * b + 1e-9 &&
+              tr.x() > 0,
+          "depth: the rig is not rectified (ir_left_from_", rig.mode == SlMode::kStereo ? "ir_right" : "projector",
+          " must be a pure +x translation); rectify the images first");
+  const PinholeCamera& l = rig.ir_left;
+  const PinholeCamera& r = rig.right;
+  Require(std::abs(l.fx - r.fx) < 1e-6 * l.fx && std::abs(l.fy - r.fy) < 1e-6 * l.fy &&
+              std::abs(l.cy - r.cy) < 1e-6 && l.height == r.height,
+          "depth: IR-left and the ", rig.mode == SlMode::kStereo ? "IR-right camera" : "projector",
+          " must share fx, fy, cy and height (rectified)");
+  return l.fx * b;
+}
+
+void DisparityToDepth(const ImageF32& disparity, double fx_b, DepthImage* depth) {
+  if (!depth->SameSize(disparity)) depth->Reset(disparity.width(), disparity.height(), 0.0f);
+  const float f = static_cast<float>(fx_b);
+  const float* d = disparity.data();
+  float* z = depth->data();
+  for (size_t i = 0; i < disparity.size(); ++i) z[i] = d[i] > 0.0f ? f / d[i] : 0.0f;
+}
+
+void RegisterDepthToRgb(const DepthImage& depth_ir, const Rig& rig, DepthImage* depth_rgb) {
+  const SE3& T = rig.rgb_from_ir_left;
+  const bool same_pose = (T.Rotation() - Mat3::Identity()).norm() < 1e-9 &&
+                         T.Translation().norm() < 1e-9;
+  if (same_pose && rig.rgb == rig.ir_left) {
+    *depth_rgb = depth_ir;
+    return;
+  }
+  const PinholeCamera& ir = rig.ir_left;
+  const PinholeCamera& rgb = rig.rgb;
+  depth_rgb->Reset(rgb.width, rgb.height, 0.0f);
+  const Mat3 R = T.Rotation();
+  const Vec3 t = T.Translation();
+  for (int v = 0; v < depth_ir.height(); ++v) {
+    const float* zr = depth_ir.row(v);
+    for (int u = 0; u < depth_ir.width(); ++u) {
+      if (!(zr[u] > 0.0f)) continue;
+      const Vec3 p = R * ir.Backproject(u, v, zr[u]) + t;
+      if (p.z() <= 0) continue;
+      const Vec2 uv = rgb.Project(p);
+      const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
+      if (x < 0 || y < 0 || x >= rgb.width || y >= rgb.height) continue;
+      float& dst = (*depth_rgb)(x, y);
+      const float z = static_cast<float>(p.z());
+      if (dst == 0.0f || z < dst) dst = z;  // z-buffer: the nearest surface wins
+    }
+  }
+}
+
+namespace {
+
+class SgmDecoder : public DepthDecoder {
+ public:
+  SgmDecoder(const DepthOptions& options, ThreadPool& pool) : matcher_(options.sgm, pool) {}
+  std::string name() const override { return "sgm"; }
+
+  DecodeResult Decode(const DecoderInput& input) override {
+    DecodeResult r;
+    Decode(input, &r);
+    return r;
+  }
+
+  void Decode(const DecoderInput& input, DecodeResult* result) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    Require(input.rig != nullptr, "depth: decoder input has no rig");
+    const Rig& rig = *input.rig;
+    const double fx_b = RectifiedFxB(rig);
+    const char* right_name = rig.mode == SlMode::kStereo ? "IR-right image" : "projector pattern";
+    Require(input.ir_left != nullptr && !input.ir_left->empty(),
+            "depth: decoder input has no IR-left image");
+    Require(input.right != nullptr && !input.right->empty(), "depth: decoder input has no ",
+            right_name);
+    const ImageU8& left = *input.ir_left;
+    const ImageU8& right = *input.right;
+    Require(left.width() == rig.ir_left.width && left.height() == rig.ir_left.height,
+            "depth: IR-left image is ", left.width(), "x", left.height(), ", the rig says ",
+            rig.ir_left.width, "x", rig.ir_left.height);
+    Require(right.SameSize(left), "depth: the ", right_name, " is ", right.width(), "x",
+            right.height(), ", IR-left is ", left.width(), "x", left.height(),
+            " (the decoder needs one rectified size)");
+    const SgmOptions& o = matcher_.options();
+    const DisparityRange range = DisparityRangeFor(fx_b, o.min_depth, o.max_depth, left.width());
+    matcher_.Match(left, right, range, &sgm_);
+    log::Debug("sgm: ", range.count, " disparities from ", range.min, ", census ", sgm_.ms_census,
+               " ms, aggregation ", sgm_.ms_aggregate, " ms, post ", sgm_.ms_post, " ms");
+    result->disparity = sgm_.disparity;
+    result->confidence = sgm_.confidence;
+    DisparityToDepth(sgm_.disparity, fx_b, &result->depth);
+    RegisterDepthToRgb(result->depth, rig, &result->depth_rgb);
+    result->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                     .count();
+  }
+
+ private:
+  SgmMatcher matcher_;
+  SgmResult sgm_;
+};
+
+}  // namespace
+
+std::unique_ptr<DepthDecoder> CreateDepthDecoder(const std::string& name,
+                                                 const DepthOptions& options, ThreadPool& pool) {
+  if (name == "sgm") return std::make_unique<SgmDecoder>(options, pool);
+  if (name == "neural")
+    Fail("decoder 'neural' is not built yet (the neural structured-light decoder is a later "
+         "issue); use --decoder sgm");
+  Fail("unknown depth decoder '", name, "' (available: sgm; neural is not built yet)");
+}
+
+}  // namespace nsl::depth

@@ -1,0 +1,127 @@
+#pragma once
+// Semi-global matching (Hirschmueller 2008) for rectified structured-light pairs.
+//
+// Pipeline, all on integers up to the winner-take-all:
+//   census transform (full census, or centre-symmetric census, window up to 64 bits) of both
+//   images -> matching cost C(x, y, k) = popcount(census_left(x) ^ census_right(x - dmin - k)) ->
+//   cost aggregation along 8 (or 4) paths with penalties P1/P2:
+//     L_r(p, k) = C(p, k) + min(L_r(p-r, k), L_r(p-r, k+-1) + P1, min_j L_r(p-r, j) + P2)
+//                 - min_j L_r(p-r, j),   L_r = C at the first pixel of a path,
+//   S(p, k) = sum_r L_r(p, k) -> winner-take-all (lowest k on ties) -> uniqueness ratio,
+//   left-right consistency check, sub-pixel refinement, speckle removal.
+// Disparity k counts from dmin: d = dmin + k. A cost for a right pixel outside the image is the
+// census bit count (the largest possible cost). Every L_r fits in 8 bits because P2 + bits <= 255
+// (Validate() enforces it), so the fast kernels aggregate 32 disparities per AVX2 instruction.
+//
+// Buffers are allocated on the first frame of a given size and reused afterwards. The aggregation
+// runs as two tasks on the pool (a top-down pass and a bottom-up pass); each row is finished
+// (combined, winner-take-all, checks) by whichever pass reaches it second.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "nslslam/core/image.h"
+#include "nslslam/core/thread_pool.h"
+
+namespace nsl::depth {
+
+struct SgmOptions {
+  double min_depth = 0.2;   // m; with max_depth and fx*B gives the disparity range
+  double max_depth = 10.0;  // m
+  std::string census = "census";  // census (full) | cs_census (centre-symmetric pairs)
+  int census_width = 9;     // odd; window width x height with at most 64 comparisons
+  int census_height = 7;    // odd
+  int p1 = 11;              // penalty for a disparity change of 1 px
+  int p2 = 120;             // penalty for larger changes; p1 < p2, p2 + census bits <= 255
+  int paths = 8;            // 8 or 4
+  double uniqueness = 0.05; // best <= (1 - uniqueness) * second best (outside best +-1); 0 = off
+  int lr_max_diff = 1;      // left-right check tolerance in px; < 0 = off
+  int speckle_size = 150;   // connected regions smaller than this (px) are removed; 0 = off
+  double speckle_max_diff = 1.0;  // px: neighbours closer than this belong to one region
+  bool subpixel = true;     // parabola fit around the winner
+  bool hole_filling = false;  // fill invalid pixels along rows from the farther neighbour
+
+  // Throws nsl::Error naming "depth.sgm.<field>".
+  void Validate() const;
+  int CensusBits() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("min_depth", min_depth, "nearest depth searched (m); sets the largest disparity");
+    v("max_depth", max_depth, "farthest depth searched (m); sets the smallest disparity");
+    v("census", census, "matching cost: census | cs_census (centre-symmetric)");
+    v("census_width", census_width, "census window width (odd)");
+    v("census_height", census_height, "census window height (odd)");
+    v("p1", p1, "SGM penalty for a 1 px disparity change");
+    v("p2", p2, "SGM penalty for larger disparity changes (p2 + census bits <= 255)");
+    v("paths", paths, "aggregation paths: 8 or 4");
+    v("uniqueness", uniqueness, "uniqueness ratio: best <= (1 - u) * second best; 0 = off");
+    v("lr_max_diff", lr_max_diff, "left-right check tolerance (px); negative = off");
+    v("speckle_size", speckle_size, "remove connected regions smaller than this (px); 0 = off");
+    v("speckle_max_diff", speckle_max_diff, "max disparity step inside a speckle region (px)");
+    v("subpixel", subpixel, "sub-pixel refinement by a parabola fit");
+    v("hole_filling", hole_filling, "fill invalid pixels from the farther row neighbour (a guess)");
+  }
+};
+
+// The searched disparities d in [min, min + count): count is a multiple of 32, at most 256.
+struct DisparityRange {
+  int min = 0;
+  int count = 0;
+  int max() const { return min + count - 1; }
+};
+// From a depth range and fx * baseline (pixels * metres). Clamps to the image width and to 256
+// disparities (raising the nearest depth, with a log warning).
+DisparityRange DisparityRangeFor(double fx_times_baseline, double min_depth, double max_depth,
+                                 int image_width);
+
+struct SgmResult {
+  ImageF32 disparity;      // px, 0 = invalid
+  ImageF32 confidence;     // 0..1, 0 where invalid
+  Image<int16_t> raw;      // winner-take-all k + dmin before any check, -1 never happens
+  double ms_census = 0, ms_aggregate = 0, ms_post = 0;
+};
+
+// Which kernels run: "avx2" when the CPU has AVX2 (and the build could compile them), else
+// "sse2" (x86-64 baseline) or "scalar".
+std::string SgmKernelName();
+
+class SgmMatcher {
+ public:
+  // kernel: "auto" | "avx2" | "sse2" | "scalar" (tests compare them).
+  SgmMatcher(const SgmOptions& options, ThreadPool& pool, const std::string& kernel = "auto");
+  ~SgmMatcher();
+  SgmMatcher(const SgmMatcher&) = delete;
+  SgmMatcher& operator=(const SgmMatcher&) = delete;
+
+  const SgmOptions& options() const { return options_; }
+  const std::string& kernel() const;
+
+  // left and right are rectified 8-bit images of one size. Reuses `out`'s images.
+  void Match(const ImageU8& left, const ImageU8& right, const DisparityRange& range,
+             SgmResult* out);
+  // For tests: the aggregated costs S of the last Match, row-major [y][x][k] (height*width*count),
+  // filled only when enabled before Match.
+  void KeepAggregatedCosts(bool keep) { keep_volume_ = keep; }
+  const std::vector<uint16_t>& aggregated_costs() const { return volume_debug_; }
+
+  // Stages, exposed for the micro-benchmarks (Match calls them in this order).
+  void Census(const ImageU8& left, const ImageU8& right);
+  void Aggregate(const DisparityRange& range, SgmResult* out);
+  void PostProcess(const DisparityRange& range, SgmResult* out);
+  // The matching cost alone (every row, in parallel), for the micro-benchmarks; after Census.
+  void CostOnly(const DisparityRange& range);
+
+  struct Impl;
+
+ private:
+  void Prepare(const DisparityRange& range);  // sizes buffers, right census planes
+  SgmOptions options_;
+  ThreadPool& pool_;
+  std::unique_ptr<Impl> impl_;
+  bool keep_volume_ = false;
+  std::vector<uint16_t> volume_debug_;
+};
+
+}  // namespace nsl::depth

@@ -1,0 +1,451 @@
+#include "nslslam/depth/sgm.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <thread>
+
+#include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
+#include "sgm_kernels.h"
+
+namespace nsl::depth {
+
+void SgmOptions::Validate() const {
+  Require(std::isfinite(min_depth) && min_depth > 0,
+          "depth.sgm.min_depth must be positive, got ", min_depth);
+  Require(std::isfinite(max_depth) && max_depth > min_depth,
+          "depth.sgm.max_depth must be larger than depth.sgm.min_depth (", min_depth, "), got ",
+          max_depth);
+  Require(census == "census" || census == "cs_census",
+          "depth.sgm.census must be census or cs_census, got '", census, "'");
+  Require(census_width >= 1 && census_width % 2 == 1 && census_width <= 15,
+          "depth.sgm.census_width must be odd and in [1, 15], got ", census_width);
+  Require(census_height >= 1 && census_height % 2 == 1 && census_height <= 15,
+          "depth.sgm.census_height must be odd and in [1, 15], got ", census_height);
+  const int bits = CensusBits();
+  Require(bits >= 1 && bits <= 64, "depth.sgm.census_width x census_height gives ", bits,
+          " census bits; must be in [1, 64]");
+  Require(p1 >= 0, "depth.sgm.p1 must be >= 0, got ", p1);
+  Require(p2 > p1, "depth.sgm.p2 must be larger than depth.sgm.p1 (", p1, "), got ", p2);
+  Require(p2 + bits <= 255, "depth.sgm.p2 must be <= ", 255 - bits, " (p2 + ", bits,
+          " census bits must fit in 8 bits), got ", p2);
+  Require(paths == 8 || paths == 4, "depth.sgm.paths must be 8 or 4, got ", paths);
+  Require(std::isfinite(uniqueness) && uniqueness >= 0 && uniqueness < 1,
+          "depth.sgm.uniqueness must be in [0, 1), got ", uniqueness);
+  Require(lr_max_diff <= 64, "depth.sgm.lr_max_diff must be <= 64 (negative = off), got ",
+          lr_max_diff);
+  Require(speckle_size >= 0, "depth.sgm.speckle_size must be >= 0, got ", speckle_size);
+  Require(std::isfinite(speckle_max_diff) && speckle_max_diff >= 0,
+          "depth.sgm.speckle_max_diff must be >= 0, got ", speckle_max_diff);
+}
+
+int SgmOptions::CensusBits() const {
+  const int n = census_width * census_height - 1;
+  return census == "cs_census" ? n / 2 : n;
+}
+
+DisparityRange DisparityRangeFor(double fx_b, double min_depth, double max_depth,
+                                 int image_width) {
+  Require(std::isfinite(fx_b) && fx_b > 0, "disparity range: fx * baseline must be positive, got ",
+          fx_b);
+  Require(min_depth > 0 && max_depth > min_depth, "disparity range: bad depth range [", min_depth,
+          ", ", max_depth, "]");
+  Require(image_width >= 32, "disparity range: image width ", image_width, " is below 32");
+  DisparityRange r;
+  r.min = std::max(0, static_cast<int>(std::floor(fx_b / max_depth)));
+  const int dmax = static_cast<int>(std::ceil(fx_b / min_depth));
+  int count = (dmax - r.min + 1 + 31) / 32 * 32;
+  const int limit = std::min(256, image_width / 32 * 32);
+  if (count > limit) {
+    log::Warn("sgm: disparity range ", r.min, "..", dmax, " clipped to ", limit,
+              " disparities: nearest depth searched is ", fx_b / (r.min + limit - 1), " m");
+    count = limit;
+  }
+  if (r.min + count > image_width) r.min = std::max(0, image_width - count);
+  r.count = count;
+  return r;
+}
+
+std::string SgmKernelName() {
+#if defined(__x86_64__) || defined(__i386__)
+  if (kernels::Avx2Kernels() != nullptr && __builtin_cpu_supports("avx2")) return "avx2";
+#endif
+  return kernels::Sse2Kernels().name;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Ms(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+// A 64-byte aligned byte buffer with 64 readable bytes before and after.
+class Buffer {
+ public:
+  void Resize(size_t bytes) {
+    if (bytes == size_) return;
+    storage_.reset(new uint8_t[bytes + 192]);
+    const auto addr = reinterpret_cast<uintptr_t>(storage_.get()) + 64;
+    data_ = storage_.get() + ((64 - addr % 64) % 64) + 64;
+    std::memset(data_ - 64, 0, bytes + 128);
+    size_ = bytes;
+  }
+  uint8_t* data() { return data_; }
+  template <typename T>
+  T* as() {
+    return reinterpret_cast<T*>(static_cast<void*>(data_));
+  }
+
+ private:
+  std::unique_ptr<uint8_t[]> storage_;
+  uint8_t* data_ = nullptr;
+  size_t size_ = 0;
+};
+
+const kernels::Kernels& PickKernels(const std::string& name) {
+  if (name == "scalar") return kernels::ScalarKernels();
+  if (name == "sse2") return kernels::Sse2Kernels();
+  const std::string best = SgmKernelName();
+  if (name == "avx2") {
+    Require(best == "avx2", "sgm: the avx2 kernels are not available on this CPU/build");
+    return *kernels::Avx2Kernels();
+  }
+  Require(name == "auto", "sgm: unknown kernel '", name, "' (auto, avx2, sse2, scalar)");
+  if (best == "avx2") return *kernels::Avx2Kernels();
+  return kernels::Sse2Kernels();
+}
+
+}  // namespace
+
+struct SgmMatcher::Impl {
+  const kernels::Kernels* k = nullptr;
+  int width = 0, height = 0, count = 0, dmin = -1;
+  int rx = 0, ry = 0, bits = 0, planes = 0, plane_stride = 0;
+  std::vector<int> off_a, off_b, off_a_flip, off_b_flip;  // flip: for the mirrored right image
+  Buffer pad_left, pad_right;
+  Buffer left_planes;   // [y][plane][x]
+  Buffer right_planes;  // [y][plane][j], j = width - 1 - x, zero for j >= width
+  Buffer pass_mem[2][9];
+  kernels::PassBuffers pass[2];
+  std::unique_ptr<uint16_t[]> slots;  // height * width * count, half of it used per frame
+  std::unique_ptr<std::atomic<int>[]> claim;
+  std::unique_ptr<std::atomic<bool>[]> ready;
+  std::vector<uint16_t> wta_scratch[2];
+  std::vector<int> labels, queue;
+
+  kernels::Params KernelParams(const SgmOptions& o) const {
+    kernels::Params p;
+    p.width = width;
+    p.height = height;
+    p.count = count;
+    p.dmin = dmin;
+    p.bits = bits;
+    p.planes = planes;
+    p.plane_stride = plane_stride;
+    p.p1 = o.p1;
+    p.p2 = o.p2;
+    p.eight_paths = o.paths == 8;
+    return p;
+  }
+
+  void SetUpCensus(const SgmOptions& o) {
+    rx = o.census_width / 2;
+    ry = o.census_height / 2;
+    bits = o.CensusBits();
+    planes = (bits + 7) / 8;
+  }
+  void OffsetsFor(const SgmOptions& o, int stride) {
+    off_a.clear();
+    off_b.clear();
+    off_a_flip.clear();
+    off_b_flip.clear();
+    std::vector<int> window, mirrored;
+    for (int dy = -ry; dy <= ry; ++dy)
+      for (int dx = -rx; dx <= rx; ++dx)
+        if (dx != 0 || dy != 0) {
+          window.push_back(dy * stride + dx);
+          mirrored.push_back(dy * stride - dx);
+        }
+    if (o.census == "census") {
+      off_a = window;
+      off_b.assign(window.size(), 0);
+      off_a_flip = mirrored;
+      off_b_flip.assign(window.size(), 0);
+    } else {
+      // Centre-symmetric pairs: the first half of the raster order against its mirror.
+      for (size_t i = 0; i < window.size() / 2; ++i) {
+        off_a.push_back(window[i]);
+        off_b.push_back(-window[i]);
+        off_a_flip.push_back(mirrored[i]);
+        off_b_flip.push_back(-mirrored[i]);
+      }
+    }
+  }
+};
+
+SgmMatcher::SgmMatcher(const SgmOptions& options, ThreadPool& pool, const std::string& kernel)
+    : options_(options), pool_(pool), impl_(std::make_unique<Impl>()) {
+  options_.Validate();
+  impl_->k = &PickKernels(kernel);
+  impl_->SetUpCensus(options_);
+}
+
+SgmMatcher::~SgmMatcher() = default;
+
+const std::string& SgmMatcher::kernel() const {
+  static const std::string names[] = {"scalar", "sse2", "avx2"};
+  const std::string n = impl_->k->name;
+  return n == "avx2" ? names[2] : n == "sse2" ? names[1] : names[0];
+}
+
+void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
+  Impl& m = *impl_;
+  Require(!left.empty() && left.SameSize(right), "sgm: left (", left.width(), "x", left.height(),
+          ") and right (", right.width(), "x", right.height(), ") images must have one size");
+  const int w = left.width(), h = left.height();
+  Require(w >= 32 && h >= 2, "sgm: image ", w, "x", h, " is too small (at least 32x2)");
+  const int stride = w + 2 * m.rx, ph = h + 2 * m.ry;
+  const size_t lp = static_cast<size_t>(m.planes) * w;
+  if (w != m.width || h != m.height) {
+    m.width = w;
+    m.height = h;
+    m.count = 0;  // forces the aggregation buffers to be resized
+    m.plane_stride = (2 * w + 32 + 63) / 64 * 64;  // >= width + dmin + count + 32
+    m.pad_left.Resize(static_cast<size_t>(stride) * ph);
+    m.pad_right.Resize(static_cast<size_t>(stride) * ph);
+    m.left_planes.Resize(lp * h);
+    m.right_planes.Resize(static_cast<size_t>(h) * m.planes * m.plane_stride);
+    m.OffsetsFor(options_, stride);
+  }
+  // Border-replicated copies (the right one mirrored left to right, so that its census planes
+  // come out in the reversed order the cost kernel reads), then census, in parallel over rows.
+  pool_.ParallelFor(static_cast<size_t>(ph), [&](size_t b, size_t e) {
+    for (size_t py = b; py < e; ++py) {
+      const int y = std::clamp(static_cast<int>(py) - m.ry, 0, h - 1);
+      uint8_t* d = m.pad_left.data() + py * stride;
+      const uint8_t* s = left.row(y);
+      std::memset(d, s[0], static_cast<size_t>(m.rx));
+      std::memcpy(d + m.rx, s, static_cast<size_t>(w));
+      std::memset(d + m.rx + w, s[w - 1], static_cast<size_t>(m.rx));
+      uint8_t* f = m.pad_right.data() + py * stride;
+      const uint8_t* r = right.row(y);
+      std::memset(f, r[w - 1], static_cast<size_t>(m.rx));
+      for (int x = 0; x < w; ++x) f[m.rx + x] = r[w - 1 - x];
+      std::memset(f + m.rx + w, r[0], static_cast<size_t>(m.rx));
+    }
+  }, 16);
+  const size_t rp = static_cast<size_t>(m.planes) * m.plane_stride;
+  pool_.ParallelFor(static_cast<size_t>(h), [&](size_t b, size_t e) {
+    for (size_t y = b; y < e; ++y) {
+      const size_t at = (y + m.ry) * stride + m.rx;
+      m.k->census_row(m.pad_left.data() + at, w, m.off_a.data(), m.off_b.data(), m.bits,
+                      m.left_planes.data() + y * lp, static_cast<size_t>(w));
+      m.k->census_row(m.pad_right.data() + at, w, m.off_a_flip.data(), m.off_b_flip.data(),
+                      m.bits, m.right_planes.data() + y * rp, static_cast<size_t>(m.plane_stride));
+    }
+  }, 8);
+}
+
+void SgmMatcher::CostOnly(const DisparityRange& range) {
+  Impl& m = *impl_;
+  Prepare(range);
+  const kernels::Params p = m.KernelParams(options_);
+  const size_t wn = static_cast<size_t>(m.width) * m.count;
+  pool_.ParallelFor(static_cast<size_t>(m.height), [&](size_t b, size_t e) {
+    std::vector<uint8_t> scratch(wn);  // benchmark helper only: not the decode path
+    uint8_t* cost = scratch.data();
+    for (size_t y = b; y < e; ++y)
+      m.k->cost_row(p, m.left_planes.data() + y * static_cast<size_t>(m.planes) * m.width,
+                    m.right_planes.data() + y * static_cast<size_t>(m.planes) * m.plane_stride, cost);
+  }, 8);
+}
+
+void SgmMatcher::Prepare(const DisparityRange& range) {
+  Impl& m = *impl_;
+  const int w = m.width, h = m.height;
+  Require(w > 0, "sgm: Aggregate before Census");
+  Require(range.count >= 32 && range.count % 32 == 0 && range.count <= 256 && range.min >= 0,
+          "sgm: disparity count must be a multiple of 32 in [32, 256] and min >= 0, got ",
+          range.min, " + ", range.count);
+  Require(range.min + range.count <= w, "sgm: disparities ", range.min, " + ", range.count,
+          " exceed the image width ", w);
+  const int count = range.count;
+  const size_t n = static_cast<size_t>(count), wn = static_cast<size_t>(w) * n;
+  if (count != m.count || range.min != m.dmin) {
+    const bool realloc = count != m.count;
+    m.count = count;
+    m.dmin = range.min;
+    if (realloc) {
+      for (int t = 0; t < 2; ++t) {
+        Buffer* mem = m.pass_mem[t];
+        kernels::PassBuffers& p = m.pass[t];
+        mem[0].Resize(wn);
+        p.cost = mem[0].data();
+        mem[1].Resize(2 * wn);
+        p.v[0] = mem[1].data();
+        p.v[1] = mem[1].data() + wn;
+        mem[2].Resize(2 * wn);
+        p.d_back[0] = mem[2].data();
+        p.d_back[1] = mem[2].data() + wn;
+        mem[3].Resize(wn);
+        p.d_ahead = mem[3].data();
+        mem[4].Resize(6 * static_cast<size_t>(w));
+        p.vmin[0] = mem[4].data();
+        p.vmin[1] = mem[4].data() + w;
+        p.dbmin[0] = mem[4].data() + 2 * w;
+        p.dbmin[1] = mem[4].data() + 3 * w;
+        p.damin = mem[4].data() + 4 * w;
+        mem[5].Resize(2 * (n + 64));
+        p.h[0] = mem[5].data();
+        p.h[1] = mem[5].data() + n + 64;
+        mem[6].Resize(n + 64);
+        p.zero = mem[6].data();
+        mem[7].Resize(wn * sizeof(uint16_t));
+        p.sum = mem[7].as<uint16_t>();
+        m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + n, 0);
+      }
+      m.slots.reset(new uint16_t[static_cast<size_t>(h) * wn]);
+      m.claim.reset(new std::atomic<int>[static_cast<size_t>(h)]);
+      m.ready.reset(new std::atomic<bool>[static_cast<size_t>(h)]);
+    }
+  }
+}
+
+void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
+  Impl& m = *impl_;
+  Prepare(range);
+  const int w = m.width, h = m.height, count = m.count;
+  const size_t wn = static_cast<size_t>(w) * count;
+  const kernels::Params p = m.KernelParams(options_);
+  const size_t plane_row = static_cast<size_t>(m.planes) * m.plane_stride;
+  kernels::WtaParams wp;
+  wp.width = w;
+  wp.count = count;
+  wp.dmin = range.min;
+  wp.uniqueness = options_.uniqueness;
+  wp.lr_max_diff = options_.lr_max_diff;
+  wp.subpixel = options_.subpixel;
+
+  if (!out->disparity.SameSize(w, h)) {
+    out->disparity.Reset(w, h, 0.0f);
+    out->confidence.Reset(w, h, 0.0f);
+    out->raw.Reset(w, h, 0);
+  }
+  if (keep_volume_) volume_debug_.assign(static_cast<size_t>(h) * wn, 0);
+  for (int y = 0; y < h; ++y) {
+    m.claim[y].store(0, std::memory_order_relaxed);
+    m.ready[y].store(false, std::memory_order_relaxed);
+  }
+  // Rows are claimed before they are aggregated: the pass that claims a row first writes its
+  // sums straight into the row's slot; the second one waits until the slot is complete (only
+  // ever where the two passes meet), aggregates its paths plus the slot into its own row buffer
+  // and finishes the row. Neither pass waits for the other to reach a row, so one thread running both
+  // passes in turn is also correct.
+  auto run_pass = [&](int t) {
+    kernels::PassBuffers bufs = m.pass[t];
+    uint16_t* own_sum = m.pass[t].sum;
+    const bool down = t == 0;
+    for (int i = 0; i < h; ++i) {
+      const int y = down ? i : h - 1 - i;
+      uint16_t* slot = m.slots.get() + static_cast<size_t>(y) * wn;
+      const bool first = m.claim[y].fetch_add(1, std::memory_order_acq_rel) == 0;
+      bufs.sum = first ? slot : own_sum;
+      const uint8_t* lp = m.left_planes.data() + static_cast<size_t>(y) * m.planes * w;
+      const uint8_t* rp = m.right_planes.data() + y * plane_row;
+      if (first) {
+        m.k->pass_row(p, lp, rp, down ? 1 : -1, i == 0, i & 1, nullptr, bufs);
+        m.ready[y].store(true, std::memory_order_release);
+        continue;
+      }
+      // Only where the passes meet can the slot still be in the making.
+      while (!m.ready[y].load(std::memory_order_acquire)) std::this_thread::yield();
+      m.k->pass_row(p, lp, rp, down ? 1 : -1, i == 0, i & 1, slot, bufs);
+      if (keep_volume_)
+        std::memcpy(volume_debug_.data() + static_cast<size_t>(y) * wn, own_sum,
+                    wn * sizeof(uint16_t));
+      m.k->wta_row(wp, own_sum, m.wta_scratch[t].data(), out->disparity.row(y),
+                   out->confidence.row(y), out->raw.row(y));
+    }
+  };
+  pool_.ParallelFor(2, [&](size_t b, size_t e) {
+    for (size_t t = b; t < e; ++t) run_pass(static_cast<int>(t));
+  }, 1);
+}
+
+void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out) {
+  (void)range;
+  Impl& m = *impl_;
+  const int w = out->disparity.width(), h = out->disparity.height();
+  float* disp = out->disparity.data();
+  float* conf = out->confidence.data();
+  const size_t npx = static_cast<size_t>(w) * h;
+  if (options_.speckle_size > 0) {
+    // Connected regions (4-neighbours closer than speckle_max_diff) smaller than speckle_size.
+    m.labels.assign(npx, 0);
+    m.queue.resize(npx);
+    const float md = static_cast<float>(options_.speckle_max_diff);
+    int label = 0;
+    for (size_t s = 0; s < npx; ++s) {
+      if (disp[s] <= 0.0f || m.labels[s] != 0) continue;
+      ++label;
+      size_t head = 0, tail = 0;
+      m.queue[tail++] = static_cast<int>(s);
+      m.labels[s] = label;
+      while (head < tail) {
+        const int q = m.queue[head++];
+        const int x = q % w, y = q / w;
+        const float dq = disp[q];
+        auto visit = [&](int nq) {
+          if (m.labels[nq] != 0 || disp[nq] <= 0.0f || std::fabs(disp[nq] - dq) > md) return;
+          m.labels[nq] = label;
+          m.queue[tail++] = nq;
+        };
+        if (x > 0) visit(q - 1);
+        if (x + 1 < w) visit(q + 1);
+        if (y > 0) visit(q - w);
+        if (y + 1 < h) visit(q + w);
+      }
+      if (tail < static_cast<size_t>(options_.speckle_size)) {
+        for (size_t i = 0; i < tail; ++i) {
+          disp[m.queue[i]] = 0.0f;
+          conf[m.queue[i]] = 0.0f;
+        }
+      }
+    }
+  }
+  if (options_.hole_filling) {
+    // Bounded invalid runs along rows take the farther (smaller) of the two bounding disparities.
+    for (int y = 0; y < h; ++y) {
+      float* d = out->disparity.row(y);
+      int last = -1;
+      for (int x = 0; x < w; ++x) {
+        if (d[x] <= 0.0f) continue;
+        if (last >= 0 && x - last > 1) {
+          const float f = std::min(d[last], d[x]);
+          for (int i = last + 1; i < x; ++i) d[i] = f;
+        }
+        last = x;
+      }
+    }
+  }
+}
+
+void SgmMatcher::Match(const ImageU8& left, const ImageU8& right, const DisparityRange& range,
+                       SgmResult* out) {
+  const auto t0 = Clock::now();
+  Census(left, right);
+  const auto t1 = Clock::now();
+  Aggregate(range, out);
+  const auto t2 = Clock::now();
+  PostProcess(range, out);
+  const auto t3 = Clock::now();
+  out->ms_census = Ms(t0, t1);
+  out->ms_aggregate = Ms(t1, t2);
+  out->ms_post = Ms(t2, t3);
+}
+
+}  // namespace nsl::depth

@@ -1,0 +1,70 @@
+#pragma once
+// Internal: the SGM inner loops, compiled three times (scalar, SSE2 = the x86-64 baseline, AVX2
+// with target flags) from one source (sgm_kernels_impl.h) and picked at run time. All three give
+// bit-identical integers.
+
+#include <cstddef>
+#include <cstdint>
+
+namespace nsl::depth::kernels {
+
+struct Params {
+  int width = 0, height = 0;
+  int count = 0;      // disparities (multiple of 32)
+  int dmin = 0;
+  int bits = 0;       // census bits = the largest cost, also the cost of an outside pixel
+  int planes = 0;     // ceil(bits / 8): byte planes of the right census
+  int plane_stride = 0;  // bytes per plane row (>= width + dmin + count + 32)
+  int p1 = 0, p2 = 0;
+  bool eight_paths = true;
+};
+
+// Per-pass scratch (allocated by the matcher, 64-byte aligned, with 64 bytes of readable slack
+// before and after every buffer).
+struct PassBuffers {
+  uint8_t* cost = nullptr;          // width * count
+  uint8_t* v[2] = {nullptr, nullptr};   // vertical path, previous/current row: width * count
+  uint8_t* d_back[2] = {nullptr, nullptr};  // diagonal from x - xstep of the previous row
+  uint8_t* d_ahead = nullptr;       // diagonal from x + xstep (updated in place)
+  uint8_t* vmin[2] = {nullptr, nullptr};
+  uint8_t* dbmin[2] = {nullptr, nullptr};
+  uint8_t* damin = nullptr;         // width each
+  uint8_t* h[2] = {nullptr, nullptr};   // horizontal path: count each
+  const uint8_t* zero = nullptr;    // count zeros (the "previous" of a path's first pixel)
+  uint16_t* sum = nullptr;          // width * count: the sum of this pass's paths
+};
+
+struct WtaParams {
+  int width = 0, count = 0, dmin = 0;
+  double uniqueness = 0;
+  int lr_max_diff = 1;
+  bool subpixel = true;
+};
+
+struct Kernels {
+  const char* name;
+  // Census byte planes of one row: `row` points at pixel (0, y) of a border-replicated padded
+  // image; bit i = row[x + off_a[i]] < row[x + off_b[i]]; plane b holds bits 8b..8b+7.
+  void (*census_row)(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
+                     uint8_t* planes, size_t plane_stride);
+  // Costs of one row (cost[x * count + k]) from the left planes (stride width) and the reversed
+  // right planes (stride plane_stride).
+  void (*cost_row)(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes,
+                   uint8_t* cost);
+  // Costs of one row into bufs.cost, then one row of the pass (xstep = +1: left to right, paths
+  // from the left / top; -1: right to left, from the right / bottom) into bufs.sum, plus
+  // add_from when not null. first_row: the pass starts here; parity alternates double buffers.
+  void (*pass_row)(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes,
+                   int xstep, bool first_row, int parity, const uint16_t* add_from,
+                   PassBuffers& bufs);
+  // Winner-take-all on one row of aggregated costs (sum is modified and restored): disparity
+  // (px, 0 = invalid), confidence, raw integer disparity (dmin + k). scratch: 4 * width + count.
+  void (*wta_row)(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
+                  float* confidence, int16_t* raw);
+};
+
+const Kernels& ScalarKernels();
+const Kernels& Sse2Kernels();   // == scalar on non-x86 builds
+const Kernels* Avx2Kernels();   // nullptr when the compiler could not build them
+
+}  // namespace nsl::depth::kernels

@@ -1,0 +1,409 @@
+// Internal: the one source of the SGM kernels. Included by sgm_kernels_{scalar,sse2,avx2}.cc,
+// each defining NSL_SGM_NS (a namespace of its own, so that nothing compiled with AVX2 flags can
+// be picked by the linker for another kernel set) and NSL_SGM_VEC (0 scalar, 1 SSE2, 2 AVX2).
+// No header guard on purpose; no std:: templates inside (they would be shared across the sets).
+
+#include <cstdint>
+#include <cstring>
+
+#include "sgm_kernels.h"
+
+#if NSL_SGM_VEC == 2
+#include <immintrin.h>
+#elif NSL_SGM_VEC == 1
+#include <emmintrin.h>
+#endif
+
+namespace nsl::depth::kernels::NSL_SGM_NS {
+namespace {
+
+inline int MinI(int a, int b) { return a < b ? a : b; }
+
+// ---- one register of unsigned bytes ------------------------------------------------------------
+#if NSL_SGM_VEC == 2
+struct V {
+  __m256i r;
+  static constexpr int kLanes = 32;
+  static V Load(const uint8_t* p) { return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))}; }
+  static void Store(uint8_t* p, V v) { _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v.r); }
+  static V Set1(uint8_t x) { return {_mm256_set1_epi8(static_cast<char>(x))}; }
+  static V Zero() { return {_mm256_setzero_si256()}; }
+  static V FirstLane() { return {_mm256_setr_epi8(-1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)}; }
+  static V LastLane() { return {_mm256_setr_epi8(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1)}; }
+  static V AddSat(V a, V b) { return {_mm256_adds_epu8(a.r, b.r)}; }
+  static V Add(V a, V b) { return {_mm256_add_epi8(a.r, b.r)}; }
+  static V Sub(V a, V b) { return {_mm256_sub_epi8(a.r, b.r)}; }
+  static V Min(V a, V b) { return {_mm256_min_epu8(a.r, b.r)}; }
+  static V Or(V a, V b) { return {_mm256_or_si256(a.r, b.r)}; }
+  static V Xor(V a, V b) { return {_mm256_xor_si256(a.r, b.r)}; }
+  static uint8_t HMin(V v) {
+    __m128i m = _mm_min_epu8(_mm256_castsi256_si128(v.r), _mm256_extracti128_si256(v.r, 1));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 8));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 4));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 2));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 1));
+    return static_cast<uint8_t>(_mm_cvtsi128_si32(m) & 0xFF);
+  }
+  static V Popcount(V v) {
+    const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2,
+                                         1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
+    const __m256i low = _mm256_set1_epi8(0x0F);
+    const __m256i lo = _mm256_and_si256(v.r, low);
+    const __m256i hi = _mm256_and_si256(_mm256_srli_epi16(v.r, 4), low);
+    return {_mm256_add_epi8(_mm256_shuffle_epi8(lut, lo), _mm256_shuffle_epi8(lut, hi))};
+  }
+  // dst[0..kLanes) = sum of the n registers, widened to 16 bits.
+  static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
+    __m256i lo = _mm256_cvtepu8_epi16(_mm256_castsi256_si128(v[0].r));
+    __m256i hi = _mm256_cvtepu8_epi16(_mm256_extracti128_si256(v[0].r, 1));
+    if (add != nullptr) {
+      lo = _mm256_add_epi16(lo, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add)));
+      hi = _mm256_add_epi16(hi, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add + 16)));
+    }
+    for (int i = 1; i < n; ++i) {
+      lo = _mm256_add_epi16(lo, _mm256_cvtepu8_epi16(_mm256_castsi256_si128(v[i].r)));
+      hi = _mm256_add_epi16(hi, _mm256_cvtepu8_epi16(_mm256_extracti128_si256(v[i].r, 1)));
+    }
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), lo);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 16), hi);
+  }
+};
+#elif NSL_SGM_VEC == 1
+struct V {
+  __m128i r;
+  static constexpr int kLanes = 16;
+  static V Load(const uint8_t* p) { return {_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))}; }
+  static void Store(uint8_t* p, V v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v.r); }
+  static V Set1(uint8_t x) { return {_mm_set1_epi8(static_cast<char>(x))}; }
+  static V Zero() { return {_mm_setzero_si128()}; }
+  static V FirstLane() { return {_mm_setr_epi8(-1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)}; }
+  static V LastLane() { return {_mm_setr_epi8(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1)}; }
+  static V AddSat(V a, V b) { return {_mm_adds_epu8(a.r, b.r)}; }
+  static V Add(V a, V b) { return {_mm_add_epi8(a.r, b.r)}; }
+  static V Sub(V a, V b) { return {_mm_sub_epi8(a.r, b.r)}; }
+  static V Min(V a, V b) { return {_mm_min_epu8(a.r, b.r)}; }
+  static V Or(V a, V b) { return {_mm_or_si128(a.r, b.r)}; }
+  static V Xor(V a, V b) { return {_mm_xor_si128(a.r, b.r)}; }
+  static uint8_t HMin(V v) {
+    __m128i m = _mm_min_epu8(v.r, _mm_srli_si128(v.r, 8));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 4));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 2));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 1));
+    return static_cast<uint8_t>(_mm_cvtsi128_si32(m) & 0xFF);
+  }
+  static V Popcount(V v) {  // SWAR on bytes (SSE2 has no byte shuffle)
+    const __m128i m1 = _mm_set1_epi8(0x55), m2 = _mm_set1_epi8(0x33), m4 = _mm_set1_epi8(0x0F);
+    __m128i x = _mm_sub_epi8(v.r, _mm_and_si128(_mm_srli_epi16(v.r, 1), m1));
+    x = _mm_add_epi8(_mm_and_si128(x, m2), _mm_and_si128(_mm_srli_epi16(x, 2), m2));
+    return {_mm_and_si128(_mm_add_epi8(x, _mm_srli_epi16(x, 4)), m4)};
+  }
+  static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
+    const __m128i z = _mm_setzero_si128();
+    __m128i lo = _mm_unpacklo_epi8(v[0].r, z), hi = _mm_unpackhi_epi8(v[0].r, z);
+    if (add != nullptr) {
+      lo = _mm_add_epi16(lo, _mm_loadu_si128(reinterpret_cast<const __m128i*>(add)));
+      hi = _mm_add_epi16(hi, _mm_loadu_si128(reinterpret_cast<const __m128i*>(add + 8)));
+    }
+    for (int i = 1; i < n; ++i) {
+      lo = _mm_add_epi16(lo, _mm_unpacklo_epi8(v[i].r, z));
+      hi = _mm_add_epi16(hi, _mm_unpackhi_epi8(v[i].r, z));
+    }
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(dst), lo);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + 8), hi);
+  }
+};
+#else
+struct V {  // one lane: the reference semantics of every operation
+  uint8_t r;
+  static constexpr int kLanes = 1;
+  static V Load(const uint8_t* p) { return {*p}; }
+  static void Store(uint8_t* p, V v) { *p = v.r; }
+  static V Set1(uint8_t x) { return {x}; }
+  static V Zero() { return {0}; }
+  static V FirstLane() { return {255}; }
+  static V LastLane() { return {255}; }
+  static V AddSat(V a, V b) { return {static_cast<uint8_t>(MinI(a.r + b.r, 255))}; }
+  static V Add(V a, V b) { return {static_cast<uint8_t>(a.r + b.r)}; }
+  static V Sub(V a, V b) { return {static_cast<uint8_t>(a.r - b.r)}; }
+  static V Min(V a, V b) { return {a.r < b.r ? a.r : b.r}; }
+  static V Or(V a, V b) { return {static_cast<uint8_t>(a.r | b.r)}; }
+  static V Xor(V a, V b) { return {static_cast<uint8_t>(a.r ^ b.r)}; }
+  static uint8_t HMin(V v) { return v.r; }
+  static V Popcount(V v) { return {static_cast<uint8_t>(__builtin_popcount(v.r))}; }
+  static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
+    int s = add != nullptr ? *add : 0;
+    for (int i = 0; i < n; ++i) s += v[i].r;
+    *dst = static_cast<uint16_t>(s);
+  }
+};
+#endif
+
+// ---- census ------------------------------------------------------------------------------------
+// Byte planes of the census codes of one row: plane b (at planes + b * plane_stride) holds bits
+// 8b..8b+7 of every pixel's code; bit i = row[x + off_a[i]] < row[x + off_b[i]].
+void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
+               uint8_t* planes, size_t plane_stride) {
+  for (int b = 0; b * 8 < bits; ++b) {
+    uint8_t* out = planes + static_cast<size_t>(b) * plane_stride;
+    for (int x = 0; x < width; ++x) out[x] = 0;
+    const int n = MinI(8, bits - 8 * b);
+    for (int i = 0; i < n; ++i) {
+      const uint8_t* pa = row + off_a[8 * b + i];
+      const uint8_t* pb = row + off_b[8 * b + i];
+      const uint8_t bit = static_cast<uint8_t>(1u << i);
+      for (int x = 0; x < width; ++x) out[x] = static_cast<uint8_t>(out[x] | (pa[x] < pb[x] ? bit : 0));
+    }
+  }
+}
+
+// ---- matching cost -----------------------------------------------------------------------------
+// cost[x * count + k] = popcount(left(x) ^ right(x - dmin - k)), or bits when x - dmin - k < 0.
+// left: byte planes with stride width; right_planes: byte planes with stride plane_stride,
+// reversed: entry j holds the right code at column width - 1 - j (zero beyond the image).
+void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
+  const int count = p.count;
+  for (int x = 0; x < p.width; ++x) {
+    uint8_t* out = cost + static_cast<size_t>(x) * count;
+    const int j0 = p.width - 1 - x + p.dmin;
+    V lb[8];
+    for (int b = 0; b < p.planes; ++b) lb[b] = V::Set1(left[static_cast<size_t>(b) * p.width + x]);
+    for (int k = 0; k < count; k += V::kLanes) {
+      V acc = V::Zero();
+      for (int b = 0; b < p.planes; ++b) {
+        const V r = V::Load(right_planes + static_cast<size_t>(b) * p.plane_stride + j0 + k);
+        acc = V::Add(acc, V::Popcount(V::Xor(r, lb[b])));
+      }
+      V::Store(out + k, acc);
+    }
+    // Right pixels left of the image: the largest cost.
+    const int first_outside = x - p.dmin + 1;  // k with x - dmin - k < 0
+    for (int k = first_outside < 0 ? 0 : first_outside; k < count; ++k)
+      out[k] = static_cast<uint8_t>(p.bits);
+  }
+}
+
+// ---- aggregation -------------------------------------------------------------------------------
+// One pixel of NP paths: out[i][k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev.
+template <int NP, bool kLo, bool kHi>
+inline void AggregateBlock(int k, V vc, const uint8_t* const* prev, const V* mp, const V* lim,
+                           V vp1, uint8_t* const* out, V* nmin, uint16_t* sum,
+                           const uint16_t* add_from) {
+  V res[NP];
+  for (int i = 0; i < NP; ++i) {
+    const uint8_t* q = prev[i] + k;
+    V b = V::Load(q - 1), d = V::Load(q + 1);
+    if (kLo) b = V::Or(b, V::FirstLane());
+    if (kHi) d = V::Or(d, V::LastLane());
+    const V m = V::Min(V::Min(V::Load(q), lim[i]), V::AddSat(V::Min(b, d), vp1));
+    res[i] = V::Add(V::Sub(m, mp[i]), vc);
+    V::Store(out[i] + k, res[i]);
+    nmin[i] = V::Min(nmin[i], res[i]);
+  }
+  V::StoreSum(sum + k, res, NP, add_from == nullptr ? nullptr : add_from + k);
+}
+
+// One pixel of NP paths: out[i][k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev,
+// sum[k] = sum_i out[i][k] (+ add_from[k]).
+template <int NP>
+inline void AggregatePixel(const uint8_t* c, const uint8_t* const* prev, const uint8_t* prev_min,
+                           uint8_t* const* out, uint8_t* out_min, uint16_t* sum,
+                           const uint16_t* add_from, int count, uint8_t p1, uint8_t p2) {
+  V mp[NP], lim[NP], nmin[NP];
+  for (int i = 0; i < NP; ++i) {
+    mp[i] = V::Set1(prev_min[i]);
+    lim[i] = V::Set1(static_cast<uint8_t>(prev_min[i] + p2));  // <= 255 by validation
+    nmin[i] = V::Set1(255);
+  }
+  const V vp1 = V::Set1(p1);
+  const int last = count - V::kLanes;
+  if (last == 0) {
+    AggregateBlock<NP, true, true>(0, V::Load(c), prev, mp, lim, vp1, out, nmin, sum, add_from);
+  } else {
+    AggregateBlock<NP, true, false>(0, V::Load(c), prev, mp, lim, vp1, out, nmin, sum, add_from);
+    for (int k = V::kLanes; k < last; k += V::kLanes)
+      AggregateBlock<NP, false, false>(k, V::Load(c + k), prev, mp, lim, vp1, out, nmin, sum,
+                                       add_from);
+    AggregateBlock<NP, false, true>(last, V::Load(c + last), prev, mp, lim, vp1, out, nmin, sum,
+                                    add_from);
+  }
+  for (int i = 0; i < NP; ++i) out_min[i] = V::HMin(nmin[i]);
+}
+
+template <int NP>
+void PassRowT(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
+              PassBuffers& b) {
+  const int w = p.width, count = p.count;
+  const size_t n = static_cast<size_t>(count);
+  const uint8_t p1 = static_cast<uint8_t>(p.p1), p2 = static_cast<uint8_t>(p.p2);
+  uint8_t* v_cur = b.v[parity];
+  const uint8_t* v_prev = b.v[parity ^ 1];
+  uint8_t* vmin_cur = b.vmin[parity];
+  const uint8_t* vmin_prev = b.vmin[parity ^ 1];
+  uint8_t* db_cur = b.d_back[parity];
+  const uint8_t* db_prev = b.d_back[parity ^ 1];
+  uint8_t* dbmin_cur = b.dbmin[parity];
+  const uint8_t* dbmin_prev = b.dbmin[parity ^ 1];
+  int hp = 0;
+  const int x0 = xstep > 0 ? 0 : w - 1;
+  for (int step = 0; step < w; ++step) {
+    const int x = x0 + step * xstep;
+    const int xb = x - xstep, xa = x + xstep;  // back / ahead neighbours
+    const bool has_back = xb >= 0 && xb < w, has_ahead = xa >= 0 && xa < w;
+    const uint8_t* c = b.cost + static_cast<size_t>(x) * n;
+    const uint8_t* prev[4];
+    uint8_t pmin[4];
+    uint8_t* out[4];
+    uint8_t omin[4];
+    // 0: horizontal, from x - xstep in this row.
+    prev[0] = step == 0 ? b.zero : b.h[hp ^ 1];
+    pmin[0] = step == 0 ? 0 : b.h[hp ^ 1][count];
+    out[0] = b.h[hp];
+    // 1: vertical, from x in the previous row.
+    prev[1] = first_row ? b.zero : v_prev + static_cast<size_t>(x) * n;
+    pmin[1] = first_row ? 0 : vmin_prev[x];
+    out[1] = v_cur + static_cast<size_t>(x) * n;
+    if (NP == 4) {
+      // 2: diagonal from x - xstep in the previous row.
+      const bool back_ok = !first_row && has_back;
+      prev[2] = back_ok ? db_prev + static_cast<size_t>(xb) * n : b.zero;
+      pmin[2] = back_ok ? dbmin_prev[xb] : 0;
+      out[2] = db_cur + static_cast<size_t>(x) * n;
+      // 3: diagonal from x + xstep in the previous row (in place: x + xstep is not yet updated).
+      const bool ahead_ok = !first_row && has_ahead;
+      prev[3] = ahead_ok ? b.d_ahead + static_cast<size_t>(xa) * n : b.zero;
+      pmin[3] = ahead_ok ? b.damin[xa] : 0;
+      out[3] = b.d_ahead + static_cast<size_t>(x) * n;
+    }
+    AggregatePixel<NP>(c, prev, pmin, out, omin, b.sum + static_cast<size_t>(x) * n,
+                       add_from == nullptr ? nullptr : add_from + static_cast<size_t>(x) * n,
+                       count, p1, p2);
+    b.h[hp][count] = omin[0];
+    vmin_cur[x] = omin[1];
+    if (NP == 4) {
+      dbmin_cur[x] = omin[2];
+      b.damin[x] = omin[3];
+    }
+    hp ^= 1;
+  }
+}
+
+void PassRow(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes, int xstep,
+             bool first_row, int parity, const uint16_t* add_from, PassBuffers& bufs) {
+  CostRow(p, left_planes, right_planes, bufs.cost);
+  if (p.eight_paths) {
+    PassRowT<4>(p, xstep, first_row, parity, add_from, bufs);
+  } else {
+    PassRowT<2>(p, xstep, first_row, parity, add_from, bufs);
+  }
+}
+
+// ---- winner-take-all ---------------------------------------------------------------------------
+// The first k with s[k] == value (value occurs in s).
+inline int FirstIndexOf(const uint16_t* s, int count, uint16_t value) {
+#if NSL_SGM_VEC == 2
+  const __m256i v = _mm256_set1_epi16(static_cast<short>(value));
+  for (int k = 0; k < count; k += 16) {
+    const __m256i e = _mm256_cmpeq_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + k)), v);
+    const unsigned mask = static_cast<unsigned>(_mm256_movemask_epi8(e));
+    if (mask != 0) return k + __builtin_ctz(mask) / 2;
+  }
+#elif NSL_SGM_VEC == 1
+  const __m128i v = _mm_set1_epi16(static_cast<short>(value));
+  for (int k = 0; k < count; k += 8) {
+    const __m128i e = _mm_cmpeq_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(s + k)), v);
+    const unsigned mask = static_cast<unsigned>(_mm_movemask_epi8(e));
+    if (mask != 0) return k + __builtin_ctz(mask) / 2;
+  }
+#else
+  for (int k = 0; k < count; ++k)
+    if (s[k] == value) return k;
+#endif
+  return 0;
+}
+
+inline uint16_t MinU16(const uint16_t* s, int count) {
+  uint16_t m = 0xFFFF;
+  for (int k = 0; k < count; ++k) m = s[k] < m ? s[k] : m;
+  return m;
+}
+
+void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
+            float* confidence, int16_t* raw) {
+  const int w = p.width, count = p.count;
+  const size_t n = static_cast<size_t>(count);
+  uint16_t* rmin = scratch;           // w + count: right-image minima, reversed (j = w - 1 - q)
+  uint16_t* best = scratch + w + count;  // w
+  uint16_t* second = best + w;        // w
+  uint16_t* kbest = second + w;       // w
+  for (int j = 0; j < w + count; ++j) rmin[j] = 0xFFFF;
+  for (int x = 0; x < w; ++x) {
+    uint16_t* s = sum + static_cast<size_t>(x) * n;
+    uint16_t* r = rmin + (w - 1 - x);
+    uint16_t m = 0xFFFF;
+    for (int k = 0; k < count; ++k) {
+      const uint16_t v = s[k];
+      r[k] = v < r[k] ? v : r[k];
+      m = v < m ? v : m;
+    }
+    const int kb = FirstIndexOf(s, count, m);
+    best[x] = m;
+    kbest[x] = static_cast<uint16_t>(kb);
+    // Second best outside kb +- 1: mask the three, take the minimum, restore.
+    uint16_t keep[3] = {0, 0, 0};
+    for (int i = 0; i < 3; ++i) {
+      const int k = kb - 1 + i;
+      if (k >= 0 && k < count) {
+        keep[i] = s[k];
+        s[k] = 0xFFFF;
+      }
+    }
+    second[x] = MinU16(s, count);
+    for (int i = 0; i < 3; ++i) {
+      const int k = kb - 1 + i;
+      if (k >= 0 && k < count) s[k] = keep[i];
+    }
+  }
+  const float keep_ratio = static_cast<float>(1.0 - p.uniqueness);
+  for (int x = 0; x < w; ++x) {
+    const uint16_t* s = sum + static_cast<size_t>(x) * n;
+    const int kb = kbest[x];
+    raw[x] = static_cast<int16_t>(p.dmin + kb);
+    disparity[x] = 0.0f;
+    confidence[x] = 0.0f;
+    if (kb == 0 || kb == count - 1) continue;  // the true disparity is likely outside the range
+    if (p.uniqueness > 0 && static_cast<float>(best[x]) > keep_ratio * static_cast<float>(second[x]))
+      continue;
+    if (p.lr_max_diff >= 0) {
+      // Left-right check: the right pixel q = x - kb has its best cost within +-lr_max_diff of kb
+      // (the costs S(q + k, k) of right pixel q lie on a diagonal of this row's volume).
+      uint16_t near = 0xFFFF;
+      for (int j = -p.lr_max_diff; j <= p.lr_max_diff; ++j) {
+        const int xx = x + j, kk = kb + j;
+        if (xx < 0 || xx >= w || kk < 0 || kk >= count) continue;
+        const uint16_t v = sum[static_cast<size_t>(xx) * n + kk];
+        near = v < near ? v : near;
+      }
+      if (near > rmin[w - 1 - x + kb]) continue;
+    }
+    float d = static_cast<float>(p.dmin + kb);
+    if (p.subpixel) {
+      const int c0 = s[kb - 1], c1 = s[kb], c2 = s[kb + 1];
+      const int den = c0 + c2 - 2 * c1;
+      if (den > 0) d += static_cast<float>(c0 - c2) / static_cast<float>(2 * den);
+    }
+    if (!(d > 0.0f)) continue;
+    disparity[x] = d;
+    confidence[x] = second[x] > 0 ? static_cast<float>(second[x] - best[x]) /
+                                        static_cast<float>(second[x])
+                                  : 0.0f;
+  }
+}
+
+}  // namespace
+
+const Kernels& Get() {
+  static const Kernels k = {NSL_SGM_NAME, CensusRow, CostRow, PassRow, WtaRow};
+  return k;
+}
+
+}  // namespace nsl::depth::kernels::NSL_SGM_NS
