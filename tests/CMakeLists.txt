@@ -32,3 +32,6 @@ nsl_add_test(test_synth SOURCES ${SYNTH_TESTS} DEPS nslslam::synth nslslam::io)
 
 file(GLOB RECON_TESTS CONFIGURE_DEPENDS recon/*_test.cc)
 nsl_add_test(test_recon SOURCES ${RECON_TESTS} DEPS nslslam::recon)
+
+file(GLOB DEPTH_TESTS CONFIGURE_DEPENDS depth/*_test.cc)
+nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::io nslslam::synth)

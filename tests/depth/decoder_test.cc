@@ -1,0 +1,219 @@
+// Depth decoders: the factory, SGM on synthetic structured-light frames with exact ground truth,
+// registration into the RGB camera, and `nslslam depth` end to end.
+
+#include "nslslam/depth/decoder.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "nslslam/io/image_io.h"
+#include "nslslam/io/sequence.h"
+#include "nslslam/synth/synthesizer.h"
+#include "test_util.h"
+
+namespace nsl::depth {
+namespace {
+
+namespace fs = std::filesystem;
+using test::TempDir;
+
+TEST(DepthDecoder, FactoryKnowsSgmAndRefusesTheRest) {
+  ThreadPool pool(1);
+  DepthOptions o;
+  EXPECT_EQ(CreateDepthDecoder("sgm", o, pool)->name(), "sgm");
+  try {
+    CreateDepthDecoder("neural", o, pool);
+    ADD_FAILURE() << "neural did not throw";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("decoder 'neural' is not built yet"), std::string::npos);
+  }
+  EXPECT_THROW(CreateDepthDecoder("libsgm", o, pool), Error);
+}
+
+// Decodes frame `i` of a synthesised sequence and returns the fraction of ground-truth pixels
+// within `tol` relative error, checking that invalid pixels are 0.
+double FractionWithin(const io::Sequence& seq, int i, double tol, DepthDecoder& dec,
+                      double* valid_fraction) {
+  const bool stereo = seq.rig.mode == SlMode::kStereo;
+  const io::Frame f = seq.Load(i, io::kIrLeft | io::kIrRight | io::kDepthGt);
+  DecoderInput in;
+  in.rig = &seq.rig;
+  in.ir_left = &f.ir_left;
+  in.right = stereo ? &f.ir_right : &seq.pattern;
+  const DecodeResult r = dec.Decode(in);
+  EXPECT_TRUE(r.depth_rgb.SameSize(f.depth_gt));
+  size_t gt = 0, good = 0, valid = 0;
+  for (size_t p = 0; p < f.depth_gt.size(); ++p) {
+    const float z = r.depth_rgb.data()[p], g = f.depth_gt.data()[p];
+    EXPECT_TRUE(std::isfinite(z) && z >= 0.0f);
+    if (r.disparity.data()[p] == 0.0f) {
+      EXPECT_EQ(r.depth.data()[p], 0.0f);
+    }
+    if (g <= 0) continue;
+    ++gt;
+    if (z > 0) ++valid;
+    if (z > 0 && std::abs(z - g) <= tol * g) ++good;
+  }
+  *valid_fraction = static_cast<double>(valid) / gt;
+  return static_cast<double>(good) / gt;
+}
+
+TEST(DepthDecoder, SgmRecoversSyntheticProjectorDepth) {
+  TempDir dir;
+  ThreadPool pool(2);
+  synth::SynthOptions so;
+  so.preset = "office0";
+  so.frames = 2;
+  so.width = 424;
+  so.height = 240;
+  synth::Synthesize(so, dir / "seq", pool);
+  const io::Sequence seq = io::OpenSequence(dir / "seq");
+  DepthOptions o;
+  auto dec = CreateDepthDecoder("sgm", o, pool);
+  for (int i = 0; i < seq.size(); ++i) {
+    double valid = 0;
+    const double within = FractionWithin(seq, i, 0.05, *dec, &valid);
+    EXPECT_GE(within, 0.9) << "frame " << i << ", valid " << valid;
+    EXPECT_GE(valid, 0.9) << "frame " << i;
+  }
+}
+
+TEST(DepthDecoder, SgmRecoversSyntheticStereoDepth) {
+  TempDir dir;
+  ThreadPool pool(2);
+  synth::SynthOptions so;
+  so.preset = "room1";
+  so.frames = 1;
+  so.width = 424;
+  so.height = 240;
+  so.mode = "stereo";
+  synth::Synthesize(so, dir / "seq", pool);
+  const io::Sequence seq = io::OpenSequence(dir / "seq");
+  DepthOptions o;
+  auto dec = CreateDepthDecoder("sgm", o, pool);
+  double valid = 0;
+  EXPECT_GE(FractionWithin(seq, 0, 0.05, *dec, &valid), 0.8) << "valid " << valid;
+}
+
+TEST(DepthDecoder, RejectsBadInputNamingIt) {
+  ThreadPool pool(1);
+  auto dec = CreateDepthDecoder("sgm", DepthOptions{}, pool);
+  Rig rig;
+  rig.mode = SlMode::kProjector;
+  rig.ir_left = PinholeCamera(100, 100, 63.5, 31.5, 128, 64);
+  rig.right = rig.ir_left;
+  rig.rgb = rig.ir_left;
+  rig.left_from_right = SE3(Mat3::Identity(), Vec3(0.08, 0, 0));
+  ImageU8 left(128, 64, 10), pattern(128, 64, 20), small(64, 64, 0);
+  DecoderInput in{&rig, &left, nullptr};
+  EXPECT_THROW(dec->Decode(in), Error);  // no pattern
+  in.right = &small;
+  EXPECT_THROW(dec->Decode(in), Error);  // sizes differ
+  in.right = &pattern;
+  EXPECT_NO_THROW(dec->Decode(in));
+  Rig none = rig;
+  none.mode = SlMode::kNone;
+  in.rig = &none;
+  EXPECT_THROW(dec->Decode(in), Error);
+  Rig rotated = rig;
+  rotated.left_from_right = SE3(so3::Exp(Vec3(0, 0.1, 0)), Vec3(0.08, 0, 0));
+  in.rig = &rotated;
+  try {
+    dec->Decode(in);
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("rectified"), std::string::npos);
+  }
+}
+
+TEST(DepthDecoder, RegistrationIntoAnotherRgbCamera) {
+  Rig rig;
+  rig.mode = SlMode::kProjector;
+  rig.ir_left = PinholeCamera(100, 100, 31.5, 23.5, 64, 48);
+  rig.rgb = PinholeCamera(50, 50, 15.5, 11.5, 32, 24);
+  DepthImage ir(64, 48, 2.0f);
+  ir(0, 0) = 0.0f;
+  DepthImage out;
+  // Same pose, half resolution: every RGB pixel is hit, depth unchanged.
+  RegisterDepthToRgb(ir, rig, &out);
+  ASSERT_TRUE(out.SameSize(32, 24));
+  for (float z : out.pixels()) EXPECT_FLOAT_EQ(z, 2.0f);
+  // Identity and equal cameras: the same image.
+  rig.rgb = rig.ir_left;
+  RegisterDepthToRgb(ir, rig, &out);
+  EXPECT_TRUE(out == ir);
+  // A translation along z: depth shifts, no pixel invents depth where the IR had none.
+  rig.rgb_from_ir_left = SE3(Mat3::Identity(), Vec3(0, 0, 0.5));
+  DepthImage half(64, 48, 0.0f);
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 32; ++x) half(x, y) = 2.0f;
+  RegisterDepthToRgb(half, rig, &out);
+  size_t filled = 0;
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x)
+      if (out(x, y) > 0) {
+        ++filled;
+        EXPECT_FLOAT_EQ(out(x, y), 2.5f);
+        EXPECT_LT(x, 40);
+      }
+  EXPECT_GT(filled, 0u);
+}
+
+int RunNsl(const std::string& args, std::string* out = nullptr) {
+  const std::string cmd = std::string(NSL_BINARY) + " " + args;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) return -1;
+  char buf[4096];
+  std::string text;
+  while (size_t n = fread(buf, 1, sizeof(buf), p)) text.append(buf, n);
+  const int status = pclose(p);
+  if (out != nullptr) *out = text;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(DepthCli, DecodesATinySequenceEndToEnd) {
+  if (!fs::exists(NSL_BINARY)) GTEST_SKIP() << "nslslam is not built";
+  TempDir dir;
+  ASSERT_EQ(RunNsl("synth --preset room0 --frames 3 --size 212x120 --out " + (dir / "seq") +
+                " --log-level off"),
+            0);
+  std::string json;
+  ASSERT_EQ(RunNsl("--threads 2 --log-level off depth --sequence " + (dir / "seq") +
+                    " --decoder sgm --out " + (dir / "depth") + " --frames 2",
+                &json),
+            0);
+  EXPECT_NE(json.find("\"frames\": 2"), std::string::npos) << json;
+  EXPECT_NE(json.find("valid_fraction"), std::string::npos);
+  EXPECT_NE(json.find("ms_per_frame"), std::string::npos);
+  EXPECT_TRUE(fs::exists(dir / "depth/000000.png"));
+  EXPECT_TRUE(fs::exists(dir / "depth/000001.png"));
+  EXPECT_FALSE(fs::exists(dir / "depth/000002.png"));
+  const io::Sequence seq = io::OpenSequence(dir / "seq");
+  const DepthImage d = io::ReadDepthPng(dir / "depth/000000.png", seq.rig.depth_scale);
+  EXPECT_TRUE(d.SameSize(212, 120));
+  ASSERT_EQ(RunNsl("--log-level off eval depth --sequence " + (dir / "seq") + " --depth " +
+                    (dir / "depth"),
+                &json),
+            0);
+  EXPECT_NE(json.find("rmse"), std::string::npos);
+  // Bad input: one line naming the problem, exit 1.
+  EXPECT_EQ(RunNsl("depth --sequence " + (dir / "seq") + " --decoder neural --out " +
+                (dir / "x") + " 2>&1", &json), 1);
+  EXPECT_NE(json.find("not built yet"), std::string::npos) << json;
+  EXPECT_EQ(RunNsl("depth --sequence " + (dir / "seq") + " --decoder foo --out " + (dir / "x") +
+                    " 2>&1", &json), 1);
+  EXPECT_NE(json.find("foo"), std::string::npos) << json;
+  fs::remove(dir / "seq/pattern.png");
+  EXPECT_EQ(RunNsl("depth --sequence " + (dir / "seq") + " --out " + (dir / "x") + " 2>&1", &json),
+            1);
+  EXPECT_NE(json.find("pattern"), std::string::npos) << json;
+  EXPECT_EQ(RunNsl("--set depth.sgm.p2=250 depth --sequence " + (dir / "seq") + " --out " +
+                    (dir / "x") + " 2>&1", &json), 1);
+  EXPECT_NE(json.find("depth.sgm.p2"), std::string::npos) << json;
+}
+
+}  // namespace
+}  // namespace nsl::depth

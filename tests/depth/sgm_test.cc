@@ -1,0 +1,276 @@
+// SGM: the optimised matcher against a straightforward reference, on integers.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "nslslam/core/error.h"
+#include "nslslam/depth/sgm.h"
+
+namespace nsl::depth {
+namespace {
+
+// ---- the naive reference: every step written out, int arithmetic --------------------------------
+struct Naive {
+  int w, h, count, dmin;
+  std::vector<int> S;       // [y][x][k]
+  std::vector<int> raw;     // dmin + argmin
+  std::vector<float> disp;  // after uniqueness / LR / sub-pixel (no speckle)
+};
+
+uint64_t NaiveCensus(const ImageU8& im, int x, int y, const SgmOptions& o) {
+  auto at = [&](int xx, int yy) {
+    return static_cast<int>(im(std::clamp(xx, 0, im.width() - 1), std::clamp(yy, 0, im.height() - 1)));
+  };
+  const int rx = o.census_width / 2, ry = o.census_height / 2;
+  std::vector<std::pair<int, int>> win;
+  for (int dy = -ry; dy <= ry; ++dy)
+    for (int dx = -rx; dx <= rx; ++dx)
+      if (dx != 0 || dy != 0) win.push_back({dx, dy});
+  uint64_t code = 0;
+  if (o.census == "census") {
+    for (size_t i = 0; i < win.size(); ++i)
+      if (at(x + win[i].first, y + win[i].second) < at(x, y)) code |= uint64_t{1} << i;
+  } else {
+    for (size_t i = 0; i < win.size() / 2; ++i)
+      if (at(x + win[i].first, y + win[i].second) < at(x - win[i].first, y - win[i].second))
+        code |= uint64_t{1} << i;
+  }
+  return code;
+}
+
+Naive RunNaive(const ImageU8& left, const ImageU8& right, const DisparityRange& r,
+               const SgmOptions& o) {
+  Naive n{left.width(), left.height(), r.count, r.min, {}, {}, {}};
+  const int w = n.w, h = n.h, D = n.count, bits = o.CensusBits();
+  std::vector<uint64_t> cl(w * h), cr(w * h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      cl[y * w + x] = NaiveCensus(left, x, y, o);
+      cr[y * w + x] = NaiveCensus(right, x, y, o);
+    }
+  auto C = [&](int x, int y, int k) {
+    const int xr = x - r.min - k;
+    if (xr < 0) return bits;
+    return __builtin_popcountll(cl[y * w + x] ^ cr[y * w + xr]);
+  };
+  std::vector<std::pair<int, int>> dirs = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+  if (o.paths == 8) dirs.insert(dirs.end(), {{1, 1}, {-1, 1}, {1, -1}, {-1, -1}});
+  n.S.assign(static_cast<size_t>(w) * h * D, 0);
+  for (const auto& [dx, dy] : dirs) {
+    std::vector<int> L(static_cast<size_t>(w) * h * D, -1);
+    // Visit pixels so that p - r is always done before p.
+    const int y0 = dy >= 0 ? 0 : h - 1, ys = dy >= 0 ? 1 : -1;
+    const int x0 = dx >= 0 ? 0 : w - 1, xs = dx >= 0 ? 1 : -1;
+    for (int yi = 0, y = y0; yi < h; ++yi, y += ys)
+      for (int xi = 0, x = x0; xi < w; ++xi, x += xs) {
+        const int px = x - dx, py = y - dy;
+        int* l = &L[(static_cast<size_t>(y) * w + x) * D];
+        if (px < 0 || py < 0 || px >= w || py >= h) {
+          for (int k = 0; k < D; ++k) l[k] = C(x, y, k);
+        } else {
+          const int* q = &L[(static_cast<size_t>(py) * w + px) * D];
+          const int mp = *std::min_element(q, q + D);
+          for (int k = 0; k < D; ++k) {
+            int m = std::min(q[k], mp + o.p2);
+            if (k > 0) m = std::min(m, q[k - 1] + o.p1);
+            if (k + 1 < D) m = std::min(m, q[k + 1] + o.p1);
+            l[k] = C(x, y, k) + m - mp;
+          }
+        }
+        for (int k = 0; k < D; ++k) n.S[(static_cast<size_t>(y) * w + x) * D + k] += l[k];
+      }
+  }
+  n.raw.assign(static_cast<size_t>(w) * h, 0);
+  n.disp.assign(static_cast<size_t>(w) * h, 0.0f);
+  for (int y = 0; y < h; ++y) {
+    const int* row = &n.S[static_cast<size_t>(y) * w * D];
+    auto s = [&](int x, int k) { return row[x * D + k]; };
+    for (int x = 0; x < w; ++x) {
+      int kb = 0;
+      for (int k = 1; k < D; ++k)
+        if (s(x, k) < s(x, kb)) kb = k;
+      n.raw[y * w + x] = r.min + kb;
+      int second = 0xFFFF;
+      for (int k = 0; k < D; ++k)
+        if (std::abs(k - kb) > 1) second = std::min(second, s(x, k));
+      if (kb == 0 || kb == D - 1) continue;
+      if (o.uniqueness > 0 &&
+          static_cast<float>(s(x, kb)) > static_cast<float>(1.0 - o.uniqueness) * second)
+        continue;
+      if (o.lr_max_diff >= 0) {
+        const int q = x - kb;  // right pixel (before dmin): costs S(q + k, k)
+        int rmin = 1 << 30, near = 1 << 30;
+        for (int k = 0; k < D; ++k) {
+          if (q + k < 0 || q + k >= w) continue;
+          rmin = std::min(rmin, s(q + k, k));
+          if (std::abs(k - kb) <= o.lr_max_diff) near = std::min(near, s(q + k, k));
+        }
+        if (near > rmin) continue;
+      }
+      float d = static_cast<float>(r.min + kb);
+      if (o.subpixel) {
+        const int c0 = s(x, kb - 1), c1 = s(x, kb), c2 = s(x, kb + 1);
+        const int den = c0 + c2 - 2 * c1;
+        if (den > 0) d += static_cast<float>(c0 - c2) / static_cast<float>(2 * den);
+      }
+      if (d > 0) n.disp[y * w + x] = d;
+    }
+  }
+  return n;
+}
+
+// A dot pattern and a left view of a slanted plane with a box in front (disparities 8..30).
+void MakePair(int w, int h, uint32_t seed, ImageU8* left, ImageU8* right) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> noise(0, 12);
+  std::bernoulli_distribution dot(0.15);
+  right->Reset(w, h, 0);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) (*right)(x, y) = static_cast<uint8_t>(dot(rng) ? 200 : 30 + noise(rng));
+  left->Reset(w, h, 0);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      int d = 8 + x / 8;
+      if (x > w / 3 && x < w / 2 && y > h / 4 && y < 3 * h / 4) d = 30;
+      const int xr = std::max(0, x - d);
+      (*left)(x, y) = static_cast<uint8_t>(std::min(255, (*right)(xr, y) * 3 / 4 + noise(rng)));
+    }
+}
+
+struct Case {
+  const char* kernel;
+  int threads;
+  int paths;
+  const char* census;
+};
+
+class SgmExact : public ::testing::TestWithParam<Case> {};
+
+TEST_P(SgmExact, AggregatedCostsAndDisparitiesMatchTheNaiveReference) {
+  const Case c = GetParam();
+  if (std::string(c.kernel) == "avx2" && SgmKernelName() != "avx2") GTEST_SKIP() << "no AVX2";
+  ImageU8 left, right;
+  MakePair(97, 23, 7, &left, &right);
+  SgmOptions o;
+  o.paths = c.paths;
+  o.census = c.census;
+  o.speckle_size = 0;
+  const DisparityRange r{3, 64};
+  const Naive ref = RunNaive(left, right, r, o);
+  ThreadPool pool(c.threads);
+  SgmMatcher m(o, pool, c.kernel);
+  m.KeepAggregatedCosts(true);
+  SgmResult out;
+  for (int rep = 0; rep < 2; ++rep) {  // the second run reuses every buffer
+    m.Match(left, right, r, &out);
+    const std::vector<uint16_t>& S = m.aggregated_costs();
+    ASSERT_EQ(S.size(), ref.S.size());
+    size_t bad = 0;
+    for (size_t i = 0; i < S.size(); ++i) bad += S[i] != ref.S[i];
+    EXPECT_EQ(bad, 0u) << "aggregated costs differ";
+    size_t bad_raw = 0, bad_disp = 0;
+    for (int y = 0; y < left.height(); ++y)
+      for (int x = 0; x < left.width(); ++x) {
+        bad_raw += out.raw(x, y) != ref.raw[y * left.width() + x];
+        bad_disp += out.disparity(x, y) != ref.disp[y * left.width() + x];
+      }
+    EXPECT_EQ(bad_raw, 0u);
+    EXPECT_EQ(bad_disp, 0u);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Kernels, SgmExact,
+    ::testing::Values(Case{"scalar", 1, 8, "census"}, Case{"sse2", 2, 8, "census"},
+                      Case{"avx2", 2, 8, "census"}, Case{"avx2", 1, 8, "census"},
+                      Case{"avx2", 3, 4, "census"}, Case{"sse2", 1, 4, "cs_census"},
+                      Case{"avx2", 2, 8, "cs_census"}, Case{"scalar", 2, 4, "cs_census"}));
+
+TEST(Sgm, KernelsAgreeOnALargerFrame) {
+  ImageU8 left, right;
+  MakePair(320, 90, 3, &left, &right);
+  SgmOptions o;
+  ThreadPool pool(2);
+  SgmMatcher a(o, pool, "scalar"), b(o, pool, "auto");
+  SgmResult ra, rb;
+  a.Match(left, right, {0, 96}, &ra);
+  b.Match(left, right, {0, 96}, &rb);
+  EXPECT_TRUE(ra.raw == rb.raw);
+  EXPECT_TRUE(ra.disparity == rb.disparity);
+}
+
+TEST(Sgm, InvalidPixelsAreZeroAndNeverGuessed) {
+  ImageU8 left, right;
+  MakePair(128, 48, 11, &left, &right);
+  ThreadPool pool(2);
+  SgmOptions o;
+  SgmMatcher m(o, pool);
+  SgmResult r;
+  m.Match(left, right, {0, 64}, &r);
+  size_t valid = 0;
+  for (size_t i = 0; i < r.disparity.size(); ++i) {
+    const float d = r.disparity.data()[i];
+    ASSERT_TRUE(std::isfinite(d));
+    ASSERT_GE(d, 0.0f);
+    if (d == 0.0f) {
+      EXPECT_EQ(r.confidence.data()[i], 0.0f);
+    } else {
+      ++valid;
+      EXPECT_GT(r.confidence.data()[i], 0.0f);
+      EXPECT_LE(r.confidence.data()[i], 1.0f);
+    }
+  }
+  EXPECT_GT(valid, r.disparity.size() / 3);
+  // No texture at all: every disparity is equally good, nothing is valid.
+  const ImageU8 flat(128, 48, 90);
+  m.Match(flat, flat, {0, 64}, &r);
+  for (float d : r.disparity.pixels()) ASSERT_EQ(d, 0.0f);
+}
+
+TEST(Sgm, OptionsValidationNamesTheField) {
+  auto expect_error = [](auto mutate, const std::string& field) {
+    SgmOptions o;
+    mutate(o);
+    try {
+      o.Validate();
+      ADD_FAILURE() << "no error for " << field;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("depth.sgm." + field), std::string::npos) << e.what();
+    }
+  };
+  SgmOptions ok;
+  EXPECT_NO_THROW(ok.Validate());
+  expect_error([](SgmOptions& o) { o.min_depth = 0; }, "min_depth");
+  expect_error([](SgmOptions& o) { o.max_depth = 0.1; }, "max_depth");
+  expect_error([](SgmOptions& o) { o.census = "sad"; }, "census");
+  expect_error([](SgmOptions& o) { o.census_width = 8; }, "census_width");
+  expect_error([](SgmOptions& o) { o.census_height = 0; }, "census_height");
+  expect_error([](SgmOptions& o) { o.census_width = 11; }, "census_width");  // 76 bits
+  expect_error([](SgmOptions& o) { o.p1 = -1; }, "p1");
+  expect_error([](SgmOptions& o) { o.p2 = 5; }, "p2");
+  expect_error([](SgmOptions& o) { o.p2 = 200; }, "p2");  // 200 + 62 > 255
+  expect_error([](SgmOptions& o) { o.paths = 6; }, "paths");
+  expect_error([](SgmOptions& o) { o.uniqueness = 1.0; }, "uniqueness");
+  expect_error([](SgmOptions& o) { o.speckle_size = -1; }, "speckle_size");
+  expect_error([](SgmOptions& o) { o.speckle_max_diff = -1; }, "speckle_max_diff");
+}
+
+TEST(Sgm, DisparityRangeFromDepthRange) {
+  // fx * B = 44.2: 10 m -> 4.42 px, 0.2 m -> 221 px.
+  const DisparityRange r = DisparityRangeFor(44.2, 0.2, 10.0, 848);
+  EXPECT_EQ(r.min, 4);
+  EXPECT_EQ(r.count % 32, 0);
+  EXPECT_GE(r.max(), 221);
+  EXPECT_LT(r.max(), 221 + 32);
+  const DisparityRange clipped = DisparityRangeFor(200.0, 0.2, 10.0, 848);  // 20..1000 px
+  EXPECT_EQ(clipped.count, 256);
+  EXPECT_EQ(clipped.min, 20);
+  EXPECT_THROW(DisparityRangeFor(-1, 0.2, 10, 848), Error);
+}
+
+}  // namespace
+}  // namespace nsl::depth
