@@ -17,3 +17,7 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d)
 nsl_add_benchmark(bench_sgm SOURCES bench_sgm.cc
   DEPS nslslam::depth nslslam::io nslslam::synth opencv_core opencv_calib3d)
 target_include_directories(bench_sgm SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+add_executable(sgm_peer sgm_peer.cc)
+target_link_libraries(sgm_peer PRIVATE nslslam::depth nslslam::io opencv_core opencv_calib3d)
+target_include_directories(sgm_peer SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+nsl_target_defaults(sgm_peer)

@@ -136,9 +136,10 @@ void BM_SgmFull(benchmark::State& state, int paths) {
 void BM_OpenCv(benchmark::State& state, int mode, const char* name) {
   const Frame& f = GetFrame(static_cast<int>(state.range(0)));
   cv::setNumThreads(kThreads);
+  // The same parameters as benchmarks/sgm_peer.cc (accuracy runs).
   const int block = 5;
   auto sgbm = cv::StereoSGBM::create(0, static_cast<int>(state.range(1)), block, 8 * block * block,
-                                     32 * block * block, 1, 0, 5, 150, 1, mode);
+                                     32 * block * block, 1, 63, 10, 100, 2, mode);
   cv::Mat disp;
   sgbm->compute(f.cv_left, f.cv_right, disp);
   for (auto _ : state) sgbm->compute(f.cv_left, f.cv_right, disp);

@@ -188,7 +188,11 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(Case{"scalar", 1, 8, "census"}, Case{"sse2", 2, 8, "census"},
                       Case{"avx2", 2, 8, "census"}, Case{"avx2", 1, 8, "census"},
                       Case{"avx2", 3, 4, "census"}, Case{"sse2", 1, 4, "cs_census"},
-                      Case{"avx2", 2, 8, "cs_census"}, Case{"scalar", 2, 4, "cs_census"}));
+                      Case{"avx2", 2, 8, "cs_census"}, Case{"scalar", 2, 4, "cs_census"}),
+    [](const ::testing::TestParamInfo<Case>& i) {
+      return std::string(i.param.kernel) + "_t" + std::to_string(i.param.threads) + "_p" +
+             std::to_string(i.param.paths) + "_" + i.param.census;
+    });
 
 TEST(Sgm, KernelsAgreeOnALargerFrame) {
   ImageU8 left, right;
