@@ -39,3 +39,6 @@ add_dependencies(test_app nslslam)
 
 file(GLOB GSMAP_TESTS CONFIGURE_DEPENDS gsmap/*_test.cc)
 nsl_add_test(test_gsmap SOURCES ${GSMAP_TESTS} DEPS nslslam::gsmap nslslam::synth nslslam::io)
+
+file(GLOB DEPTH_TESTS CONFIGURE_DEPENDS depth/*_test.cc)
+nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::io nslslam::synth)
