@@ -64,17 +64,38 @@ class Planner {
     return std::nullopt;
   }
 
-  // A view direction near `prev_yaw` (within max_turn) that sees content at least 1 m away and
-  // not the ceiling.
+  // Fraction of 9 rays across the central part of a view that hit a large untextured plane.
+  double PlaneFraction(const Vec3& from, double yaw, double pitch) const {
+    if (scene_.large_planes.empty()) return 0.0;
+    int hits = 0;
+    for (int i = -1; i <= 1; ++i)
+      for (int j = -1; j <= 1; ++j) {
+        const Vec3 dir = Direction(yaw + 0.45 * i, pitch + 0.3 * j);
+        const float t = caster_.Cast(from.cast<float>(), dir.cast<float>());
+        if (!std::isfinite(t)) continue;
+        const Vec3 hit = from + dir * static_cast<double>(t);
+        for (const Box3& b : scene_.large_planes) {
+          if (b.exteriorDistance(hit) < 0.02) {
+            ++hits;
+            break;
+          }
+        }
+      }
+    return hits / 9.0;
+  }
+
+  // A view direction near `prev_yaw` (within max_turn) that sees content at least 1 m away, not
+  // the ceiling, and mostly not the large untextured plane (which only the plane segment faces).
   std::optional<std::pair<double, double>> RandomView(const Vec3& from, double prev_yaw,
                                                       double max_turn) {
     const Box3& r = scene_.room;
-    for (int k = 0; k < 200; ++k) {
+    for (int k = 0; k < 300; ++k) {
       const double yaw = prev_yaw + U(-max_turn, max_turn), pitch = U(-30, 0) * kDeg;
       const Vec3 dir = Direction(yaw, pitch);
       const float t = caster_.Cast(from.cast<float>(), dir.cast<float>());
       if (!std::isfinite(t) || t < 1.0f) continue;
       if ((from + dir * static_cast<double>(t)).z() > r.max().z() - 0.05) continue;
+      if (PlaneFraction(from, yaw, pitch) > 0.34) continue;
       return std::pair{yaw, pitch};
     }
     return std::nullopt;
@@ -83,14 +104,17 @@ class Planner {
   std::optional<std::vector<Waypoint>> Waypoints(double budget) {
     std::vector<Waypoint> w;
     // Start within a short walk of the large plane (the +x wall for presets) so that the tour can
-    // visit it and still come back within the limits of a 10 s sequence.
+    // visit it and still come back within the limits of a 10 s sequence, looking sideways (along
+    // the wall, +-y) at textured content: facing the plane later is a turn of about 90 degrees.
     const Box3& room = scene_.room;
     const double near_plane = scene_.large_planes.empty() ? room.min().x() + 0.3 * room.sizes().x()
                                                           : scene_.large_planes.front().min().x() - 2.8;
     auto start = RandomFreePoint(std::max(room.min().x(), near_plane),
                                  std::max(room.min().x(), near_plane) + std::min(1.4, 0.4 * room.sizes().x()));
     if (!start) return std::nullopt;
-    auto v0 = RandomView(*start, U(-M_PI, M_PI), M_PI);
+    const double side = U(0, 1) < 0.5 ? 0.5 * M_PI : -0.5 * M_PI;
+    auto v0 = scene_.large_planes.empty() ? RandomView(*start, U(-M_PI, M_PI), M_PI)
+                                          : RandomView(*start, side + 0.2 * (side > 0 ? 1 : -1), 35 * kDeg);
     if (!v0) return std::nullopt;
     w.push_back({*start, v0->first, v0->second});
     double length = 0;
@@ -102,15 +126,16 @@ class Planner {
     while ((tour() < budget || (need_plane && !plane_done)) && guard++ < 200) {
       const Waypoint& prev = w.back();
       if (need_plane && !plane_done && (length >= 0.3 * budget || tour() >= 0.6 * budget)) {
-        // Two waypoints in front of the plane, looking at it head-on, sliding along it.
+        // Two waypoints in front of the plane, facing it (it fills most of the view, with a strip
+        // of floor below), sliding along it: the geometrically weak views of real rooms.
         const Box3& plane = scene_.large_planes.front();
-        const double dist = U(0.9, 1.3);
+        const double dist = U(2.0, 2.5);
         const double x = plane.min().x() - dist;
         const double y = U(scene_.room.min().y() + 1.0, scene_.room.max().y() - 1.5);
         const double z = U(o_.min_height + 0.2, o_.max_height);
-        const Vec3 a(x, y, z), b(x, y + U(0.4, 0.7), z);
+        const Vec3 a(x, y, z), b(x, y + U(0.25, 0.4), z);
         if (SegmentFree(prev.position, a) && SegmentFree(a, b)) {
-          const double yaw = Unwrap(0.0, prev.yaw), pitch = -5 * kDeg;
+          const double yaw = Unwrap(U(-12, 12) * kDeg, prev.yaw), pitch = U(-20, -16) * kDeg;
           w.push_back({a, yaw, pitch, true});
           w.push_back({b, yaw, pitch, true});
           length += (a - prev.position).norm() + (b - a).norm();
