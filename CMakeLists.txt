@@ -40,6 +40,8 @@ add_subdirectory(src/io)
 add_subdirectory(src/synth)
 add_subdirectory(src/eval)
 add_subdirectory(src/recon)
+add_subdirectory(src/tracking)
+add_subdirectory(src/pipeline)
 add_subdirectory(src/app)
 
 if(NSL_BUILD_TESTS)

@@ -4,6 +4,6 @@ find_package(nlohmann_json 3 REQUIRED)
 file(GLOB APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 add_executable(nslslam ${APP_SOURCES})
 target_link_libraries(nslslam PRIVATE
-  nslslam::core nslslam::io nslslam::eval nslslam::synth nslslam::recon
+  nslslam::core nslslam::io nslslam::eval nslslam::synth nslslam::recon nslslam::pipeline nslslam::tracking
   CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 nsl_target_defaults(nslslam)

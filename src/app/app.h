@@ -13,6 +13,7 @@
 #include "nslslam/eval/recon_metrics.h"
 #include "nslslam/io/config.h"
 #include "nslslam/io/sequence.h"
+#include "nslslam/pipeline/pipeline.h"
 #include "nslslam/synth/synthesizer.h"
 
 namespace nsl::app {
@@ -28,6 +29,9 @@ struct AppConfig {
   eval::ReferenceGapOptions reference_gap;
   synth::SynthOptions synth;
   synth::SlModelOptions synth_sl;
+  pipeline::PipelineOptions pipeline;
+  recon::FusionOptions fusion;
+  tracking::TrackerConfig tracker;
 
   std::vector<config::Section> Sections();
 };
@@ -60,6 +64,7 @@ void AddConfigCommand(CLI::App& app, Context& ctx);
 void AddInfoCommand(CLI::App& app, Context& ctx);
 void AddDemoCommand(CLI::App& app, Context& ctx);
 void AddSynthCommand(CLI::App& app, Context& ctx);
+void AddRunCommand(CLI::App& app, Context& ctx);
 
 // A progress callback (done, total) that logs every ~10 % of the work.
 std::function<void(int, int)> ProgressLogger(const std::string& what);

@@ -23,7 +23,15 @@ std::vector<config::Section> AppConfig::Sections() {
           config::MakeSection("eval.recon", recon),
           config::MakeSection("eval.reference_gap", reference_gap),
           config::MakeSection("synth", synth),
-          config::MakeSection("synth.sl", synth_sl)};
+          config::MakeSection("synth.sl", synth_sl),
+          config::MakeSection("pipeline", pipeline),
+          config::MakeSection("recon", fusion),
+          config::MakeSection("tracking", tracker.tracking),
+          config::MakeSection("tracking.source", tracker.source),
+          config::MakeSection("tracking.map", tracker.map),
+          config::MakeSection("tracking.gicp", tracker.gicp),
+          config::MakeSection("tracking.anchor", tracker.anchor),
+          config::MakeSection("tracking.keyframes", tracker.keyframes)};
 }
 
 void InstallLogger(const std::string& level_name);
@@ -129,6 +137,7 @@ int main(int argc, char** argv) {
   AddConfigCommand(app, ctx);
   AddInfoCommand(app, ctx);
   AddDemoCommand(app, ctx);
+  AddRunCommand(app, ctx);
 
   try {
     app.parse(argc, argv);

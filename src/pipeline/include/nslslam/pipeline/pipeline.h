@@ -1,0 +1,90 @@
+#pragma once
+// The SLAM pipeline as a composition: depth source -> tracking -> map target -> reconstruction
+// -> evaluation, with callbacks and no GUI. Today it runs sequentially on the calling thread
+// (the map is the interim KeyframeGaussianMap, updated synchronously when tracking asks for a
+// keyframe); the mapping and backend threads of the design join later behind the same calls.
+
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "nslslam/core/thread_pool.h"
+#include "nslslam/core/trajectory.h"
+#include "nslslam/eval/ate.h"
+#include "nslslam/eval/recon_metrics.h"
+#include "nslslam/io/ply.h"
+#include "nslslam/io/sequence.h"
+#include "nslslam/pipeline/depth_source.h"
+#include "nslslam/recon/depth_fusion.h"
+#include "nslslam/tracking/tracker.h"
+
+namespace nsl::pipeline {
+
+struct PipelineOptions {
+  std::string depth = "gt";          // depth source: gt | sensor | sgm | neural (when built)
+  bool start_at_groundtruth = true;  // first pose = ground truth of frame 0 when it exists
+  int max_frames = 0;                // 0 = all frames
+  bool reconstruct_lost = false;     // also reproject LOST frames into reconstruction.ply
+
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("depth", depth, "depth source: gt | sensor | sgm | neural (the last two when built)");
+    v("start_at_groundtruth", start_at_groundtruth,
+      "start the trajectory at the ground-truth pose of frame 0 when the sequence has one "
+      "(outputs then share the ground truth's world frame); else at the identity");
+    v("max_frames", max_frames, "process at most this many frames (0 = all)");
+    v("reconstruct_lost", reconstruct_lost, "also reproject LOST frames into the reconstruction");
+  }
+};
+
+struct PipelineConfig {
+  PipelineOptions pipeline;
+  tracking::TrackerConfig tracker;
+  recon::FusionOptions fusion;
+};
+
+struct PipelineCallbacks {
+  std::function<void(const tracking::TrackingResult&)> on_frame;  // after each frame
+  std::function<void(int, int)> progress;                          // (done, total)
+};
+
+struct PipelineResult {
+  std::string depth_source;
+  Trajectory trajectory;                         // world_from_rgb, one row per frame
+  std::vector<tracking::TrackingResult> frames;  // one per frame
+  io::PointCloud reconstruction;                 // voxel-downsampled reprojection
+  tracking::GaussianSet gaussians;               // the map's Gaussians
+  int keyframes = 0;
+  int lost_frames = 0;
+  std::map<std::string, double> stage_seconds;   // load, depth, tracking, map, reconstruction
+  double seconds = 0;                            // whole run
+};
+
+// Runs the pipeline over the sequence. Throws nsl::Error for bad input (missing depth parts,
+// invalid options); LOST frames are data in the result, never exceptions.
+PipelineResult RunPipeline(const io::Sequence& sequence, DepthSource& depth,
+                           const PipelineConfig& config, ThreadPool& pool,
+                           const PipelineCallbacks& callbacks = {});
+
+struct RunMetrics {
+  bool has_groundtruth = false;
+  eval::AteResult ate_first_frame, ate_se3;
+  bool has_scene = false;
+  eval::ReconResult recon;
+  int frames = 0, lost_frames = 0, keyframes = 0;
+  std::map<std::string, int> status_counts;  // "initialized" / "ok" / "lost" -> frames
+  std::vector<int> lost_frame_indices;
+};
+
+// ATE (first-frame and se3) against the sequence's ground truth when it has one, reconstruction
+// P/R/F against scene.ply when it has one, and the tracking status summary.
+RunMetrics EvaluateRun(const io::Sequence& sequence, const PipelineResult& result,
+                       const eval::AteOptions& ate, const eval::ReconOptions& recon,
+                       ThreadPool& pool);
+
+// The map's Gaussians in the 3DGS layout (log scales, logit opacities, SH DC colours).
+io::GaussianCloud ToGaussianCloud(const tracking::GaussianSet& gaussians);
+
+}  // namespace nsl::pipeline

@@ -1,0 +1,158 @@
+#include "nslslam/pipeline/pipeline.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
+
+namespace nsl::pipeline {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+}  // namespace
+
+void PipelineOptions::Validate() const {
+  Require(!depth.empty(), "pipeline.depth must name a depth source");
+  Require(max_frames >= 0, "pipeline.max_frames must be >= 0");
+}
+
+PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
+                           const PipelineConfig& cfg, ThreadPool& pool,
+                           const PipelineCallbacks& cb) {
+  cfg.pipeline.Validate();
+  cfg.tracker.Validate();
+  const auto t_all = Clock::now();
+  PipelineResult res;
+  res.depth_source = depth_source.name();
+  const PinholeCamera& cam = seq.rig.rgb;
+  const int n = cfg.pipeline.max_frames > 0 ? std::min(cfg.pipeline.max_frames, seq.size())
+                                            : seq.size();
+  Require(n >= 1, seq.root, ": the sequence has no frames");
+  SE3 initial;
+  if (cfg.pipeline.start_at_groundtruth) {
+    if (const auto gt = seq.GroundTruthPose(0)) initial = *gt;
+  }
+  tracking::KeyframeGaussianMap map(cfg.tracker.map, cfg.tracker.keyframes.window, &pool);
+  tracking::Tracker tracker(cam, cfg.tracker, map, pool, initial);
+  recon::VoxelCloud cloud(cfg.fusion);
+  const unsigned parts = depth_source.parts() | io::kRgb;
+  for (const char* s : {"load", "depth", "tracking", "map", "reconstruction"})
+    res.stage_seconds[s] = 0;
+
+  for (int i = 0; i < n; ++i) {
+    auto t = Clock::now();
+    const io::Frame frame = seq.Load(i, parts);
+    res.stage_seconds["load"] += Seconds(t);
+
+    t = Clock::now();
+    const DepthImage depth = depth_source.Depth(frame);
+    res.stage_seconds["depth"] += Seconds(t);
+    Require(depth.SameSize(cam.width, cam.height), "depth source '", depth_source.name(),
+            "': frame ", i, " is ", depth.width(), "x", depth.height(), ", the RGB camera ",
+            cam.width, "x", cam.height);
+
+    t = Clock::now();
+    tracking::TrackingInput in;
+    in.frame = i;
+    in.depth = &depth;
+    in.rgb = frame.rgb.empty() ? nullptr : &frame.rgb;
+    tracking::TrackingResult tr = tracker.Track(in);
+    res.stage_seconds["tracking"] += Seconds(t);
+    if (tr.status == tracking::TrackingStatus::kLost) {
+      ++res.lost_frames;
+      log::Warn("frame ", i, ": tracking LOST (", tr.reason,
+                "); continuing from the motion-model prediction");
+    }
+
+    if (tr.keyframe != tracking::KeyframeKind::kNone) {
+      t = Clock::now();
+      map.AddKeyframe(i, depth, in.rgb, cam, tr.world_from_cam);
+      ++res.keyframes;
+      res.stage_seconds["map"] += Seconds(t);
+    }
+
+    if (tr.ok() || cfg.pipeline.reconstruct_lost) {
+      t = Clock::now();
+      cloud.AddFrame(depth, in.rgb, cam, tr.world_from_cam);
+      res.stage_seconds["reconstruction"] += Seconds(t);
+    }
+    res.trajectory.push_back(StampedPose{frame.timestamp, tr.world_from_cam});
+    if (cb.on_frame) cb.on_frame(tr);
+    res.frames.push_back(std::move(tr));
+    if (cb.progress) cb.progress(i + 1, n);
+  }
+  auto t = Clock::now();
+  cloud.Extract(&res.reconstruction.points, &res.reconstruction.colors);
+  res.stage_seconds["reconstruction"] += Seconds(t);
+  res.gaussians = map.AllGaussians();
+  res.seconds = Seconds(t_all);
+  return res;
+}
+
+RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
+                       const eval::AteOptions& ate, const eval::ReconOptions& recon,
+                       ThreadPool& pool) {
+  RunMetrics m;
+  m.frames = static_cast<int>(r.frames.size());
+  m.lost_frames = r.lost_frames;
+  m.keyframes = r.keyframes;
+  for (const auto& f : r.frames) {
+    ++m.status_counts[tracking::ToString(f.status)];
+    if (f.status == tracking::TrackingStatus::kLost) m.lost_frame_indices.push_back(f.frame);
+  }
+  if (!seq.groundtruth.empty() && r.trajectory.size() >= 2) {
+    m.has_groundtruth = true;
+    eval::AteOptions o = ate;
+    o.align = "first-frame";
+    m.ate_first_frame = eval::ComputeAte(seq.groundtruth, r.trajectory, o);
+    o.align = "se3";
+    m.ate_se3 = eval::ComputeAte(seq.groundtruth, r.trajectory, o);
+  }
+  if (!seq.scene_mesh.empty()) {
+    m.has_scene = true;
+    const io::TriangleMesh gt = io::ReadTriangleMesh(seq.scene_mesh);
+    eval::TriangleMesh mesh;
+    mesh.vertices.reserve(gt.vertices.size());
+    for (const auto& v : gt.vertices) mesh.vertices.push_back(v.cast<double>());
+    for (const auto& f : gt.faces) mesh.faces.push_back({f[0], f[1], f[2]});
+    std::vector<Vec3> est;
+    est.reserve(r.reconstruction.size());
+    // The estimate lives in the ground truth's world when the run started at its first pose;
+    // otherwise bring it there with the first-frame alignment.
+    const SE3 gt_from_est = m.has_groundtruth ? m.ate_first_frame.gt_from_est : SE3();
+    for (const auto& p : r.reconstruction.points) est.push_back(gt_from_est * p.cast<double>());
+    m.recon = eval::ComputeReconMetrics(est, mesh, recon, pool);
+  }
+  return m;
+}
+
+io::GaussianCloud ToGaussianCloud(const tracking::GaussianSet& g) {
+  g.Validate();
+  io::GaussianCloud out;
+  const size_t n = g.size();
+  out.positions = g.means;
+  out.normals = g.normals;
+  out.f_dc.resize(n);
+  out.opacity_logits.resize(n);
+  out.log_scales.resize(n);
+  out.rotations.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3f rgb = g.colors.empty() ? Eigen::Vector3f::Constant(0.5f) : g.colors[i];
+    out.f_dc[i] = io::RgbToShDc(rgb);
+    const float o = g.opacities.empty() ? 0.9f : std::clamp(g.opacities[i], 1e-4f, 1 - 1e-4f);
+    out.opacity_logits[i] = io::Logit(o);
+    const Eigen::Vector3f s = g.scales.empty() ? Eigen::Vector3f::Constant(0.01f) : g.scales[i];
+    for (int a = 0; a < 3; ++a) out.log_scales[i](a) = std::log(std::max(s(a), 1e-4f));
+    const Eigen::Quaternionf q =
+        g.rotations.empty() ? Eigen::Quaternionf::Identity() : g.rotations[i].normalized();
+    out.rotations[i] = Eigen::Vector4f(q.w(), q.x(), q.y(), q.z());
+  }
+  return out;
+}
+
+}  // namespace nsl::pipeline

@@ -1,0 +1,215 @@
+#include "nslslam/tracking/cloud.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+
+#include "nslslam/core/error.h"
+
+namespace nsl::tracking {
+namespace {
+
+// Blocks for deterministic parallel work (results never depend on the thread count).
+template <typename Fn>
+void ForBlocks(ThreadPool* pool, size_t n, size_t block, const Fn& fn) {
+  const size_t blocks = (n + block - 1) / block;
+  auto run = [&](size_t b0, size_t b1) {
+    for (size_t b = b0; b < b1; ++b) fn(b * block, std::min(n, (b + 1) * block));
+  };
+  if (pool && blocks > 1)
+    pool->ParallelFor(blocks, run);
+  else
+    run(0, blocks);
+}
+
+Mat3f Clamped(const Mat3f& U, const Vec3f& l, float eigen_floor) {
+  Vec3f e;
+  if (!(l(1) > 1e-12f * std::max(1.0f, l(2))) || !l.allFinite()) return Mat3f::Identity();
+  for (int i = 0; i < 3; ++i) e(i) = std::clamp(l(i) / l(1), eigen_floor, 1.0f);
+  return U * e.asDiagonal() * U.transpose();
+}
+
+}  // namespace
+
+void CloudOptions::Validate(const std::string& s) const {
+  Require(pixel_stride >= 0 && pixel_stride <= 64, s, ".pixel_stride must be in [0, 64]");
+  Require(std::isfinite(voxel_size) && voxel_size >= 0 && voxel_size <= 1.0, s,
+          ".voxel_size must be in [0, 1] m");
+  Require(max_points >= 10, s, ".max_points must be at least 10");
+  Require(neighbors >= 4 && neighbors <= 64, s, ".neighbors must be in [4, 64]");
+  Require(eigen_floor > 0 && eigen_floor <= 1, s, ".eigen_floor must be in (0, 1]");
+  Require(min_depth >= 0 && max_depth > min_depth, s, ".max_depth must exceed ", s,
+          ".min_depth");
+}
+
+Mat3f NormalizeCovariance(const Mat3f& raw, float eigen_floor, Mat3f* rotation, Vec3f* sigmas) {
+  Eigen::SelfAdjointEigenSolver<Mat3f> es;
+  es.computeDirect(raw);
+  Mat3f U = es.eigenvectors();
+  if (U.determinant() < 0) U.col(0) = -U.col(0);
+  const Vec3f l = es.eigenvalues().cwiseMax(0.0f);
+  if (rotation) *rotation = U;
+  if (sigmas) *sigmas = l.cwiseSqrt();
+  return Clamped(U, l, eigen_floor);
+}
+
+Mat3f NormalizedCovarianceFromScales(const Eigen::Quaternionf& rotation, const Vec3f& scales,
+                                     float eigen_floor) {
+  // Sort the axes by scale so that "middle" is well defined.
+  const Mat3f R = rotation.normalized().toRotationMatrix();
+  int idx[3] = {0, 1, 2};
+  std::sort(idx, idx + 3, [&](int a, int b) { return std::abs(scales(a)) < std::abs(scales(b)); });
+  Mat3f U;
+  Vec3f l;
+  for (int i = 0; i < 3; ++i) {
+    U.col(i) = R.col(idx[i]);
+    l(i) = scales(idx[i]) * scales(idx[i]);
+  }
+  return Clamped(U, l, eigen_floor);
+}
+
+void EstimateCovariances(PreparedCloud& c, int k, float eigen_floor, double neighbor_cell,
+                         const Vec3f& viewpoint, ThreadPool* pool) {
+  const size_t n = c.points.size();
+  c.covariances.assign(n, Mat3f::Identity());
+  c.normals.assign(n, Vec3f::UnitZ());
+  c.scales.assign(n, Vec3f::Zero());
+  c.rotations.assign(n, Eigen::Quaternionf::Identity());
+  if (n == 0) return;
+  const VoxelHashIndex index(c.points, neighbor_cell);
+  ForBlocks(pool, n, 256, [&](size_t b, size_t e) {
+    std::vector<Neighbor> nb(static_cast<size_t>(k));
+    for (size_t i = b; i < e; ++i) {
+      const int m = index.KNearest(c.points[i], k, std::numeric_limits<float>::infinity(),
+                                   nb.data());
+      Vec3f mean = Vec3f::Zero();
+      for (int j = 0; j < m; ++j) mean += c.points[static_cast<size_t>(nb[j].index)];
+      mean /= static_cast<float>(std::max(m, 1));
+      Mat3f C = Mat3f::Zero();
+      for (int j = 0; j < m; ++j) {
+        const Vec3f d = c.points[static_cast<size_t>(nb[j].index)] - mean;
+        C += d * d.transpose();
+      }
+      C /= static_cast<float>(std::max(m, 1));
+      Mat3f U;
+      Vec3f s;
+      if (m < 3) {
+        c.covariances[i] = Mat3f::Identity();
+        continue;
+      }
+      c.covariances[i] = NormalizeCovariance(C, eigen_floor, &U, &s);
+      Vec3f normal = U.col(0);
+      if (normal.dot(viewpoint - c.points[i]) < 0) normal = -normal;
+      c.normals[i] = normal;
+      c.scales[i] = s;
+      c.rotations[i] = Eigen::Quaternionf(U).normalized();
+    }
+  });
+}
+
+PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
+                                const PinholeCamera& cam, const CloudOptions& o,
+                                ThreadPool* pool) {
+  Require(depth.SameSize(cam.width, cam.height), "tracking: depth is ", depth.width(), "x",
+          depth.height(), ", camera is ", cam.width, "x", cam.height);
+  Require(rgb == nullptr || rgb->SameSize(depth), "tracking: colour and depth sizes differ");
+  const int stride = o.pixel_stride > 0 ? o.pixel_stride : std::max(1, cam.width / 212);
+  const float zmin = static_cast<float>(o.min_depth), zmax = static_cast<float>(o.max_depth);
+  PreparedCloud c;
+  const bool voxel = o.voxel_size > 0;
+  // Open-addressing voxel table: key -> accumulator slot.
+  struct Acc {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    Eigen::Vector3d color = Eigen::Vector3d::Zero();
+    int count = 0;
+  };
+  std::vector<Acc> acc;
+  const size_t max_samples = static_cast<size_t>((cam.width + stride - 1) / stride) *
+                             static_cast<size_t>((cam.height + stride - 1) / stride);
+  size_t cap = 16;
+  while (cap < 2 * max_samples) cap <<= 1;
+  std::vector<uint64_t> keys(voxel ? cap : 0, ~0ULL);
+  std::vector<int> slot_of(voxel ? cap : 0, -1);
+  acc.reserve(max_samples / 2);
+  const double inv = voxel ? 1.0 / o.voxel_size : 0.0;
+  const float fx = static_cast<float>(1.0 / cam.fx), fy = static_cast<float>(1.0 / cam.fy);
+  for (int y = 0; y < cam.height; y += stride) {
+    const float* row = depth.row(y);
+    for (int x = 0; x < cam.width; x += stride) {
+      const float z = row[x];
+      if (!(z > zmin && z < zmax)) continue;  // also rejects NaN
+      const Vec3f p((static_cast<float>(x) - static_cast<float>(cam.cx)) * fx * z,
+                    (static_cast<float>(y) - static_cast<float>(cam.cy)) * fy * z, z);
+      int s;
+      if (voxel) {
+        const int64_t ix = static_cast<int64_t>(std::floor(p.x() * inv)) + (1 << 20);
+        const int64_t iy = static_cast<int64_t>(std::floor(p.y() * inv)) + (1 << 20);
+        const int64_t iz = static_cast<int64_t>(std::floor(p.z() * inv)) + (1 << 20);
+        const uint64_t key = (static_cast<uint64_t>(ix) << 42) | (static_cast<uint64_t>(iy) << 21) |
+                             static_cast<uint64_t>(iz);
+        uint64_t h = (key * 0x9E3779B97F4A7C15ULL) >> 20;
+        h &= cap - 1;
+        while (keys[h] != ~0ULL && keys[h] != key) h = (h + 1) & (cap - 1);
+        if (keys[h] == ~0ULL) {
+          keys[h] = key;
+          slot_of[h] = static_cast<int>(acc.size());
+          acc.emplace_back();
+        }
+        s = slot_of[h];
+      } else {
+        s = static_cast<int>(acc.size());
+        acc.emplace_back();
+      }
+      Acc& a = acc[static_cast<size_t>(s)];
+      a.sum += p.cast<double>();
+      if (rgb) {
+        const Rgb8& px = (*rgb)(x, y);
+        a.color += Eigen::Vector3d(px.r, px.g, px.b);
+      }
+      ++a.count;
+    }
+  }
+  const size_t n = acc.size();
+  const size_t step = n > static_cast<size_t>(o.max_points)
+                          ? (n + static_cast<size_t>(o.max_points) - 1) / static_cast<size_t>(o.max_points)
+                          : 1;
+  c.points.reserve(n / step + 1);
+  if (rgb) c.colors.reserve(n / step + 1);
+  for (size_t i = 0; i < n; i += step) {
+    c.points.push_back((acc[i].sum / acc[i].count).cast<float>());
+    if (rgb) c.colors.push_back((acc[i].color / (255.0 * acc[i].count)).cast<float>());
+  }
+  // Neighbour cell: twice the sample spacing, so that k = 10 usually resolves within one ring.
+  double spacing = o.voxel_size;
+  if (!voxel) {
+    // Pixel spacing at the median depth.
+    std::vector<float> zs;
+    for (size_t i = 0; i < c.points.size(); i += 16) zs.push_back(c.points[i].z());
+    float zmed = 1.0f;
+    if (!zs.empty()) {
+      std::nth_element(zs.begin(), zs.begin() + static_cast<long>(zs.size() / 2), zs.end());
+      zmed = zs[zs.size() / 2];
+    }
+    spacing = stride * zmed / cam.fx;
+  }
+  spacing *= static_cast<double>(step == 1 ? 1 : std::sqrt(static_cast<double>(step)));
+  EstimateCovariances(c, o.neighbors, static_cast<float>(o.eigen_floor),
+                      std::max(2.0 * spacing, 1e-3), Vec3f::Zero(), pool);
+  return c;
+}
+
+PreparedCloud TransformCloud(const PreparedCloud& c, const SE3& T) {
+  PreparedCloud out = c;
+  const Mat3f R = T.Rotation().cast<float>();
+  const Vec3f t = T.Translation().cast<float>();
+  const Eigen::Quaternionf q = T.Quaternion().cast<float>();
+  for (size_t i = 0; i < c.size(); ++i) {
+    out.points[i] = R * c.points[i] + t;
+    if (i < c.covariances.size()) out.covariances[i] = R * c.covariances[i] * R.transpose();
+    if (i < c.normals.size()) out.normals[i] = R * c.normals[i];
+    if (i < c.rotations.size()) out.rotations[i] = (q * c.rotations[i]).normalized();
+  }
+  return out;
+}
+
+}  // namespace nsl::tracking

@@ -1,0 +1,71 @@
+#pragma once
+// Sparse visual anchors: keypoints on the RGB image (never on IR, whose projected dots corrupt
+// features), back-projected with valid depth, matched between the current frame and the latest
+// keyframes (ratio test + mutual check), and filtered geometrically by RANSAC on the 3D-3D pairs.
+// OpenCV does the detection and description behind this interface (it is a private dependency).
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "nslslam/core/camera.h"
+#include "nslslam/core/image.h"
+#include "nslslam/core/se3.h"
+#include "nslslam/tracking/options.h"
+
+namespace nsl::tracking {
+
+// Keypoints with depth of one image; descriptors row-major, one row per keypoint.
+struct FeatureSet {
+  std::string detector;
+  std::vector<Eigen::Vector2f> pixels;
+  std::vector<Eigen::Vector3f> points;  // camera frame
+  bool binary = true;                   // Hamming descriptors (orb, akaze) or float L2 (sift)
+  int descriptor_size = 0;              // bytes per row (binary) or floats per row
+  std::vector<uint8_t> binary_descriptors;
+  std::vector<float> float_descriptors;
+  size_t size() const { return points.size(); }
+};
+
+class FeatureExtractor {
+ public:
+  // Throws nsl::Error for an unknown detector name.
+  explicit FeatureExtractor(const AnchorOptions& options);
+  ~FeatureExtractor();
+  FeatureExtractor(const FeatureExtractor&) = delete;
+  FeatureExtractor& operator=(const FeatureExtractor&) = delete;
+  // Keypoints of the RGB image that have valid, locally smooth depth (3x3 spread < 5 % of z).
+  FeatureSet Extract(const ImageRgb8& rgb, const DepthImage& depth, const PinholeCamera& camera);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+struct FeatureMatch {
+  int query = -1, train = -1;
+  float distance = 0;
+  float confidence = 0;  // 1 - best / second-best distance, in (0, 1]
+};
+
+// Best matches query -> train passing the ratio test (best < ratio * second best), and, with
+// mutual, also the best match train -> query. Throws nsl::Error when the descriptor kinds differ.
+std::vector<FeatureMatch> MatchFeatures(const FeatureSet& query, const FeatureSet& train,
+                                        double ratio, bool mutual);
+
+// Least-squares rigid b_from_a over the given pairs (Kabsch); identity for fewer than 3 pairs.
+SE3 FitRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b, const std::vector<int>& idx);
+
+struct RansacResult {
+  bool ok = false;           // a model with at least 3 inliers was found
+  SE3 b_from_a;              // refitted on the inliers
+  std::vector<int> inliers;  // ascending
+};
+// RANSAC over 3-point rigid fits: inliers have |b_from_a a - b| < threshold. Deterministic for a
+// seed.
+RansacResult RansacRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b, double threshold,
+                         int iterations, uint64_t seed);
+
+}  // namespace nsl::tracking

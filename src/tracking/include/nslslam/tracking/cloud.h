@@ -1,0 +1,60 @@
+#pragma once
+// Clouds with per-point covariances, the currency of GICP.
+//
+// COVARIANCE REGULARISATION (both source points and map Gaussians, as GS-ICP SLAM does): with
+// the eigen-decomposition C = U diag(l0 <= l1 <= l2) U^T, the normalised covariance is
+// U diag(clamp(l_i / l1, floor, 1)) U^T: scale-free, the middle axis 1, a flat patch becomes
+// diag(floor, 1, 1) in its own frame (plane-to-plane GICP), and near-degenerate neighbourhoods
+// (l1 ~ 0: collinear or repeated points) become the identity. The floor (default 1e-3) bounds
+// the condition number of (C_t + R C_s R^T).
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <vector>
+
+#include "nslslam/core/camera.h"
+#include "nslslam/core/image.h"
+#include "nslslam/core/thread_pool.h"
+#include "nslslam/tracking/options.h"
+#include "nslslam/tracking/voxel_index.h"
+
+namespace nsl::tracking {
+
+using Mat3f = Eigen::Matrix3f;
+
+struct PreparedCloud {
+  std::vector<Vec3f> points;       // in the frame of the depth camera
+  std::vector<Mat3f> covariances;  // normalised (see above)
+  std::vector<Vec3f> normals;      // unit, smallest-eigenvalue axis, facing the camera
+  std::vector<Vec3f> colors;       // linear 0..1 RGB when an image was given, else empty
+  std::vector<Vec3f> scales;       // metric std-dev along U's columns (ascending), for export
+  std::vector<Eigen::Quaternionf> rotations;  // U as a rotation, for export
+  size_t size() const { return points.size(); }
+};
+
+// Normalised covariance from a raw one (see the header comment). Writes the rotation U (a proper
+// rotation) and the metric std-devs sqrt(l_i) when asked.
+Mat3f NormalizeCovariance(const Mat3f& raw, float eigen_floor, Mat3f* rotation = nullptr,
+                          Vec3f* sigmas = nullptr);
+// The same normalisation applied to a Gaussian given by rotation R and per-axis scales s
+// (covariance R diag(s^2) R^T): R diag(clamp(s_i^2 / s_mid^2, floor, 1)) R^T. This is what the
+// optimised Gaussian map will hand to tracking.
+Mat3f NormalizedCovarianceFromScales(const Eigen::Quaternionf& rotation, const Vec3f& scales,
+                                     float eigen_floor);
+
+// Covariances (and normals, scales, rotations) of `cloud.points` from their k nearest neighbours
+// (self included), in parallel. `viewpoint` orients the normals.
+void EstimateCovariances(PreparedCloud& cloud, int neighbors, float eigen_floor,
+                         double neighbor_cell, const Vec3f& viewpoint, ThreadPool* pool);
+
+// Back-projects a depth image: pixel-grid subsampling, voxel averaging, thinning to max_points,
+// then EstimateCovariances. Points are in the camera frame, in pixel scan order of their first
+// pixel. rgb may be null. Throws nsl::Error for a size mismatch or invalid options.
+PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
+                                const PinholeCamera& camera, const CloudOptions& options,
+                                ThreadPool* pool);
+
+// Point cloud in another frame: points, covariances and normals transformed by T.
+PreparedCloud TransformCloud(const PreparedCloud& cloud, const SE3& T);
+
+}  // namespace nsl::tracking

@@ -1,0 +1,105 @@
+#pragma once
+// Frame-to-model GICP with sparse anchors on SE(3).
+//
+// Objective (../shared/DESIGN.md): E(T) = E_geo(T) + alpha * E_anc(T) with T = world_from_source,
+//   E_geo = sum_i r_i^T M_i r_i,  r_i = T p_i - mu_i,  M_i = (C_t,i + R C_s,i R^T)^-1,
+//   E_anc = sum_j c_j |T a_j - b_j|^2,
+//   alpha = clip(tr H_geo / tr H_anc, alpha_min, alpha_max) (or a fixed alpha),
+// minimised by Gauss-Newton with Levenberg damping and LEFT-multiplied updates
+// T <- Exp(delta) T, delta = [omega; upsilon] (core/se3.h). With J_i = d r_i / d delta =
+// [-[T p_i]x, I] and M_i held fixed during a step, the normal equations are
+//   H = sum J^T M J (+ alpha sum c J^T J),  g = sum J^T M r (+ alpha sum c J^T r),  delta = -H^-1 g
+// (so E ~ E0 + 2 g^T delta + delta^T H delta). Correspondences are the nearest map Gaussian within
+// the level's gate (coarse to fine), recomputed every iteration; reductions run in parallel in
+// fixed blocks, so results do not depend on the thread count.
+
+#include <memory>
+#include <vector>
+
+#include "nslslam/core/se3.h"
+#include "nslslam/core/thread_pool.h"
+#include "nslslam/tracking/cloud.h"
+#include "nslslam/tracking/map_target.h"
+#include "nslslam/tracking/options.h"
+#include "nslslam/tracking/voxel_index.h"
+
+namespace nsl::tracking {
+
+// A 3D-3D anchor: a in the source (camera) frame, b in the world, confidence c in (0, 1].
+struct Anchor {
+  Vec3 a, b;
+  double c = 1.0;
+};
+
+// A snapshot prepared for correspondence search: one voxel index per gate (cell = gate, so a
+// query visits at most 8 cells).
+class PreparedTarget {
+ public:
+  PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot, const std::vector<double>& gates);
+  uint64_t version() const { return snapshot_->version; }
+  const GaussianSet& gaussians() const { return snapshot_->gaussians; }
+  const MapSnapshot& snapshot() const { return *snapshot_; }
+  // The index whose cell equals `gate` (built in the constructor); throws if none was built.
+  const VoxelHashIndex& IndexFor(double gate) const;
+
+ private:
+  std::shared_ptr<const MapSnapshot> snapshot_;
+  std::vector<double> gates_;
+  std::vector<VoxelHashIndex> indices_;
+};
+
+// Normal equations of one term at a pose.
+struct LinearSystem {
+  Mat6 H = Mat6::Zero();
+  Vec6 g = Vec6::Zero();
+  double error = 0.0;  // E at the pose
+  int count = 0;       // correspondences / anchors used
+};
+
+// One GICP correspondence (source i <-> target j) with M = (C_t + R C_s R^T)^-1.
+struct Correspondence {
+  int source = -1, target = -1;
+};
+
+// The GICP residual r = T p - mu and its Jacobian d r / d delta for T <- Exp(delta) T.
+Vec3 GicpResidual(const SE3& T, const Vec3& p, const Vec3& mu, Mat36* jacobian);
+// E_geo over fixed correspondences with weights M evaluated at `weights_at` (pass T itself for
+// the usual linearisation; a fixed pose makes E a function of T alone, for derivative checks).
+LinearSystem LinearizeGeo(const PreparedCloud& source, const GaussianSet& target,
+                          const std::vector<Correspondence>& pairs, const SE3& T,
+                          const SE3& weights_at);
+LinearSystem LinearizeAnchors(const std::vector<Anchor>& anchors, const SE3& T);
+// alpha = clip(tr H_geo / tr H_anc, lo, hi); lo when tr H_anc is 0.
+double AdaptiveAlpha(const Mat6& H_geo, const Mat6& H_anc, double lo, double hi);
+
+struct GicpResult {
+  SE3 world_from_source;
+  bool converged = false;   // the last level's update fell below the eps thresholds
+  int iterations = 0;       // over all levels
+  int correspondences = 0;  // at the fine gate, final pose
+  double inlier_ratio = 0;  // correspondences / source points
+  double fitness_rms = 0;   // RMS distance |T p - mu| over those correspondences (m)
+  double mahalanobis = 0;   // E_geo / correspondences at the final pose
+  double alpha = 0;         // last anchor weight used (0 without anchors)
+  int anchors_used = 0;
+  Mat6 hessian = Mat6::Zero();  // H_geo at the final pose (fine gate)
+};
+
+struct AlignOptions {
+  std::vector<double> gates;  // coarse to fine; the last one measures inliers
+  bool use_anchors = false;
+  double fixed_alpha = 0.0;   // > 0: use it
+  double alpha_min = 1e-3, alpha_max = 1e3;
+};
+
+// Aligns the source (camera frame) to the target from `initial` (world_from_source).
+GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
+                     const std::vector<Anchor>& anchors, const SE3& initial,
+                     const GicpOptions& gicp, const AlignOptions& align, ThreadPool* pool);
+
+// Correspondences at a pose and gate (what every iteration uses), for tests and diagnostics.
+std::vector<Correspondence> FindCorrespondences(const PreparedCloud& source,
+                                                const PreparedTarget& target, const SE3& T,
+                                                double gate, ThreadPool* pool);
+
+}  // namespace nsl::tracking

@@ -1,0 +1,176 @@
+#pragma once
+// Every threshold of depth-centric tracking, with the paper's defaults (../shared/DESIGN.md).
+// Config sections (see src/app/main.cc): tracking, tracking.source, tracking.map, tracking.gicp,
+// tracking.anchor, tracking.keyframes. `--set tracking.anchors=false` switches the anchor term off.
+
+#include <string>
+#include <vector>
+
+namespace nsl::tracking {
+
+// A depth frame turned into a cloud with per-point covariances: pixel-grid subsampling, then
+// voxel averaging, then covariances from the k nearest neighbours, normalised (see
+// NormalizeCovariance in cloud.h). Used twice: for the tracked (source) frame and for the
+// Gaussians the interim map makes from each keyframe.
+struct CloudOptions {
+  int pixel_stride = 0;       // take every n-th pixel in x and y; 0 = auto (width / 212, >= 1)
+  double voxel_size = 0.05;   // m; 0 = no voxel averaging
+  int max_points = 20000;     // more points than this are thinned by a regular step
+  int neighbors = 10;         // k for the covariance (the point itself included)
+  double eigen_floor = 1e-3;  // normalised eigenvalues are clamped to [eigen_floor, 1]
+  double min_depth = 0.1;     // m
+  double max_depth = 8.0;     // m
+
+  // `section` names the config section in messages ("tracking.source").
+  void Validate(const std::string& section) const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("pixel_stride", pixel_stride, "pixel step in x and y; 0 = auto (width / 212)");
+    v("voxel_size", voxel_size, "voxel edge for averaging the back-projected points (m); 0 = off");
+    v("max_points", max_points, "upper bound on the points kept (regular thinning above it)");
+    v("neighbors", neighbors, "k nearest neighbours for each point's covariance (self included)");
+    v("eigen_floor", eigen_floor,
+      "normalised covariance eigenvalues (divided by the middle one) are clamped to [floor, 1]");
+    v("min_depth", min_depth, "ignore depth below this (m)");
+    v("max_depth", max_depth, "ignore depth above this (m)");
+  }
+};
+
+struct SourceOptions : CloudOptions {
+  SourceOptions() { voxel_size = 0.05; }
+  void Validate() const { CloudOptions::Validate("tracking.source"); }
+};
+
+// The interim keyframe map: one Gaussian per downsampled keyframe point; the target snapshot is
+// the union of the latest keyframes, deduplicated on a voxel grid (newest keyframe wins).
+struct MapOptions : CloudOptions {
+  MapOptions() {
+    voxel_size = 0.03;
+    pixel_stride = 0;
+    max_points = 60000;
+  }
+  double target_voxel = 0.03;  // m: one Gaussian per voxel of this size in the snapshot
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    CloudOptions::VisitFields(v);
+    v("target_voxel", target_voxel,
+      "snapshot deduplication voxel (m): one Gaussian per voxel, newest keyframe first; 0 = off");
+  }
+};
+
+// Dense term: GICP, E_geo = sum r^T (C_t + R C_s R^T)^-1 r, r = R p_s + t - mu_t.
+struct GicpOptions {
+  int max_iterations = 15;         // per gating level
+  double coarse_gate = 0.12;       // m: correspondence gate of the first level
+  double fine_gate = 0.03;         // m: gate of the last level (also the overlap distance)
+  int levels = 3;                  // gates are geometric from coarse_gate to fine_gate
+  double relocalize_gate = 0.30;   // m: an extra first level after a LOST frame
+  double rotation_eps = 1e-4;      // rad: converged when the update is below both
+  double translation_eps = 1e-4;   // m
+  double damping = 1e-6;           // Levenberg damping, relative to trace(H) / 6
+  int min_correspondences = 30;    // fewer: the alignment is not trustworthy
+
+  void Validate() const;
+  std::vector<double> Gates(bool relocalize) const;  // the gating schedule, coarse to fine
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("max_iterations", max_iterations, "Gauss-Newton iterations per gating level");
+    v("coarse_gate", coarse_gate, "correspondence distance gate of the first level (m)");
+    v("fine_gate", fine_gate, "gate of the last level (m); also the keyframe overlap distance");
+    v("levels", levels, "gating levels, geometric from coarse_gate to fine_gate");
+    v("relocalize_gate", relocalize_gate, "extra first-level gate after a LOST frame (m)");
+    v("rotation_eps", rotation_eps, "convergence: rotation update below this (rad)");
+    v("translation_eps", translation_eps, "convergence: translation update below this (m)");
+    v("damping", damping, "Levenberg damping relative to trace(H)/6");
+    v("min_correspondences", min_correspondences, "fewer correspondences: LOST");
+  }
+};
+
+// Sparse term: RGB keypoints matched against the latest keyframes, RANSAC-filtered 3D-3D pairs,
+// E_anc = sum c_j |R a_j + t - b_j|^2, weighted by alpha = clip(tr H_geo / tr H_anc, ...).
+struct AnchorOptions {
+  std::string detector = "orb";  // orb | akaze | sift
+  int max_keypoints = 2048;
+  double ratio = 0.8;            // Lowe's ratio test on the two best matches
+  bool mutual = true;            // keep only mutual best matches
+  int keyframes = 3;             // match against this many latest keyframes
+  int min_matches = 5;           // the term is used only with at least this many RANSAC inliers
+  double ransac_threshold = 0.05;  // m: 3D-3D inlier distance
+  int ransac_iterations = 128;
+  double fixed_alpha = 0.0;      // > 0: use this alpha instead of the adaptive one (ablation)
+  double alpha_min = 1e-3;
+  double alpha_max = 1e3;
+  double min_depth = 0.1;        // m: keypoints need valid depth in this range
+  double max_depth = 8.0;
+
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("detector", detector, "keypoint detector/descriptor on the RGB image: orb | akaze | sift");
+    v("max_keypoints", max_keypoints, "keypoints per image");
+    v("ratio", ratio, "ratio test threshold (best / second best descriptor distance)");
+    v("mutual", mutual, "keep only mutual best matches");
+    v("keyframes", keyframes, "match against this many latest keyframes");
+    v("min_matches", min_matches, "anchor term used only with at least this many RANSAC inliers");
+    v("ransac_threshold", ransac_threshold, "RANSAC inlier distance for 3D-3D pairs (m)");
+    v("ransac_iterations", ransac_iterations, "RANSAC hypotheses (3-point rigid fits)");
+    v("fixed_alpha", fixed_alpha, "> 0: fixed anchor weight instead of the adaptive alpha");
+    v("alpha_min", alpha_min, "lower clip of the adaptive alpha");
+    v("alpha_max", alpha_max, "upper clip of the adaptive alpha");
+    v("min_depth", min_depth, "keypoints need depth above this (m)");
+    v("max_depth", max_depth, "keypoints need depth below this (m)");
+  }
+};
+
+struct KeyframeOptions {
+  double overlap_threshold = 0.8;  // tracking keyframe when the overlap falls below this
+  int mapping_interval = 10;       // mapping keyframe every n frames
+  int window = 30;                 // the target holds the latest n keyframes
+
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("overlap_threshold", overlap_threshold,
+      "tracking keyframe when the fraction of source points with a map neighbour (fine gate) is "
+      "below this");
+    v("mapping_interval", mapping_interval, "mapping keyframe every n frames");
+    v("window", window, "the tracking target holds the Gaussians of the latest n keyframes");
+  }
+};
+
+struct TrackingOptions {
+  bool anchors = true;              // the sparse anchor term (false: GICP only)
+  bool constant_velocity = true;    // initial guess from the last inter-frame motion
+  double min_inlier_ratio = 0.3;    // fraction of source points matched at the fine gate
+  int min_source_points = 100;      // fewer valid points: LOST
+  double max_correction_m = 0.3;    // alignment moved this far from the prediction: LOST
+  double max_correction_deg = 20.0;
+
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("anchors", anchors, "use the sparse visual anchor term (false: GICP only)");
+    v("constant_velocity", constant_velocity, "initial guess from a constant-velocity model");
+    v("min_inlier_ratio", min_inlier_ratio,
+      "LOST when fewer source points than this fraction have a map neighbour at the fine gate");
+    v("min_source_points", min_source_points, "LOST when the frame has fewer valid points");
+    v("max_correction_m", max_correction_m,
+      "LOST when the alignment moved farther than this from the prediction (m)");
+    v("max_correction_deg", max_correction_deg,
+      "LOST when the alignment rotated more than this from the prediction (deg)");
+  }
+};
+
+// Everything the tracker needs, in one place.
+struct TrackerConfig {
+  TrackingOptions tracking;
+  SourceOptions source;
+  MapOptions map;
+  GicpOptions gicp;
+  AnchorOptions anchor;
+  KeyframeOptions keyframes;
+  void Validate() const;
+};
+
+}  // namespace nsl::tracking

@@ -1,0 +1,69 @@
+#pragma once
+// Nearest-neighbour search for tracking: a voxel hash over a static point set (points sorted by
+// cell, open-addressing table from cell to its points). Queries are exact: they return the same
+// neighbours as the brute-force references below, bit for bit (squared distances are computed by
+// SquaredDistanceF in both; ties go to the smaller index).
+// - Nearest(q, r): the nearest point within distance r, visiting only the cells that the ball
+//   touches (at most 8 when r <= cell size, which is how tracking sizes its indices).
+// - KNearest(q, k, r): the k nearest within r, by rings of cells around q until the k-th
+//   distance is provably final.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+namespace nsl::tracking {
+
+using Vec3f = Eigen::Vector3f;
+
+struct Neighbor {
+  int index = -1;  // into the points given to the index; -1 = none
+  float squared_distance = std::numeric_limits<float>::infinity();
+};
+
+// dx*dx + dy*dy + dz*dz, left to right (the module is compiled without FMA contraction).
+float SquaredDistanceF(const Vec3f& a, const Vec3f& b);
+
+class VoxelHashIndex {
+ public:
+  VoxelHashIndex() = default;
+  // Throws nsl::Error for a non-positive cell size, a non-finite point (naming it) or coordinates
+  // beyond +-2^20 cells.
+  VoxelHashIndex(const std::vector<Vec3f>& points, double cell_size);
+
+  size_t size() const { return points_.size(); }
+  bool empty() const { return points_.empty(); }
+  double cell_size() const { return cell_; }
+
+  // The nearest point with distance <= max_distance (index -1 when none).
+  Neighbor Nearest(const Vec3f& q, float max_distance) const;
+  // Up to k nearest points with distance <= max_distance, ascending (ties: smaller index first),
+  // written to out[0..return). `out` must hold k entries. max_distance may be infinite.
+  int KNearest(const Vec3f& q, int k, float max_distance, Neighbor* out) const;
+
+ private:
+  struct Slot {
+    uint64_t key = kEmpty;
+    int begin = 0, end = 0;
+  };
+  static constexpr uint64_t kEmpty = std::numeric_limits<uint64_t>::max();
+  static uint64_t Key(int x, int y, int z);
+  const Slot* Find(uint64_t key) const;
+  void ScanCell(int x, int y, int z, const Vec3f& q, float max_d2, Neighbor& best) const;
+
+  double cell_ = 1.0;
+  float inv_cell_ = 1.0f;
+  std::vector<Vec3f> points_;  // sorted by cell
+  std::vector<int> ids_;       // original index of points_[i]
+  std::vector<Slot> table_;    // power-of-two size
+  uint64_t mask_ = 0;
+  int min_cell_[3] = {0, 0, 0}, max_cell_[3] = {0, 0, 0};  // occupied cell bounds
+};
+
+// Brute-force references (O(n) per query), same contracts as the index.
+Neighbor BruteForceNearest(const std::vector<Vec3f>& points, const Vec3f& q, float max_distance);
+int BruteForceKNearest(const std::vector<Vec3f>& points, const Vec3f& q, int k,
+                       float max_distance, Neighbor* out);
+
+}  // namespace nsl::tracking

@@ -1,0 +1,244 @@
+#include "nslslam/tracking/tracker.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
+
+namespace nsl::tracking {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Ms(Clock::time_point since) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - since).count();
+}
+
+}  // namespace
+
+const char* ToString(TrackingStatus s) {
+  switch (s) {
+    case TrackingStatus::kInitialized: return "initialized";
+    case TrackingStatus::kOk: return "ok";
+    case TrackingStatus::kLost: return "lost";
+  }
+  return "?";
+}
+
+const char* ToString(KeyframeKind k) {
+  switch (k) {
+    case KeyframeKind::kNone: return "none";
+    case KeyframeKind::kFirst: return "first";
+    case KeyframeKind::kTracking: return "tracking";
+    case KeyframeKind::kMapping: return "mapping";
+  }
+  return "?";
+}
+
+void AnchorOptions::Validate() const {
+  Require(detector == "orb" || detector == "akaze" || detector == "sift",
+          "tracking.anchor.detector must be orb, akaze or sift, got '", detector, "'");
+  Require(max_keypoints >= 10 && max_keypoints <= 100000,
+          "tracking.anchor.max_keypoints must be in [10, 100000]");
+  Require(ratio > 0 && ratio <= 1, "tracking.anchor.ratio must be in (0, 1]");
+  Require(keyframes >= 1 && keyframes <= 30, "tracking.anchor.keyframes must be in [1, 30]");
+  Require(min_matches >= 3, "tracking.anchor.min_matches must be at least 3");
+  Require(ransac_threshold > 0, "tracking.anchor.ransac_threshold must be positive");
+  Require(ransac_iterations >= 1, "tracking.anchor.ransac_iterations must be at least 1");
+  Require(fixed_alpha >= 0, "tracking.anchor.fixed_alpha must be >= 0 (0 = adaptive)");
+  Require(alpha_min > 0 && alpha_max >= alpha_min,
+          "tracking.anchor.alpha_max must be >= alpha_min > 0");
+  Require(min_depth >= 0 && max_depth > min_depth,
+          "tracking.anchor.max_depth must exceed tracking.anchor.min_depth");
+}
+
+void KeyframeOptions::Validate() const {
+  Require(overlap_threshold >= 0 && overlap_threshold <= 1,
+          "tracking.keyframes.overlap_threshold must be in [0, 1]");
+  Require(mapping_interval >= 1, "tracking.keyframes.mapping_interval must be at least 1");
+  Require(window >= 1 && window <= 1000, "tracking.keyframes.window must be in [1, 1000]");
+}
+
+void TrackingOptions::Validate() const {
+  Require(min_inlier_ratio >= 0 && min_inlier_ratio <= 1,
+          "tracking.min_inlier_ratio must be in [0, 1]");
+  Require(min_source_points >= 10, "tracking.min_source_points must be at least 10");
+  Require(max_correction_m > 0, "tracking.max_correction_m must be positive");
+  Require(max_correction_deg > 0, "tracking.max_correction_deg must be positive");
+}
+
+void TrackerConfig::Validate() const {
+  tracking.Validate();
+  source.Validate();
+  map.Validate();
+  gicp.Validate();
+  anchor.Validate();
+  keyframes.Validate();
+}
+
+Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const MapTarget& map,
+                 ThreadPool& pool, const SE3& initial_pose)
+    : camera_(camera), config_(config), map_(map), pool_(pool), initial_pose_(initial_pose) {
+  camera_.Validate("tracking camera");
+  config_.Validate();
+  Require(initial_pose.AllFinite(), "tracking: initial pose is not finite");
+  if (config_.tracking.anchors) extractor_ = std::make_unique<FeatureExtractor>(config_.anchor);
+}
+
+Tracker::~Tracker() = default;
+
+std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, int* candidates,
+                                         RansacResult* ransac) const {
+  std::vector<Vec3> a, b;
+  std::vector<double> c;
+  for (const auto& kf : keyframe_features_) {
+    for (const FeatureMatch& m :
+         MatchFeatures(cur, kf.features, config_.anchor.ratio, config_.anchor.mutual)) {
+      a.push_back(cur.points[static_cast<size_t>(m.query)].cast<double>());
+      b.push_back(kf.world_from_cam * kf.features.points[static_cast<size_t>(m.train)].cast<double>());
+      c.push_back(m.confidence);
+    }
+  }
+  *candidates = static_cast<int>(a.size());
+  std::vector<Anchor> out;
+  if (static_cast<int>(a.size()) < config_.anchor.min_matches) return out;
+  *ransac = RansacRigid(a, b, config_.anchor.ransac_threshold, config_.anchor.ransac_iterations,
+                        static_cast<uint64_t>(frames_));
+  if (!ransac->ok || static_cast<int>(ransac->inliers.size()) < config_.anchor.min_matches)
+    return out;
+  for (int i : ransac->inliers) {
+    const size_t k = static_cast<size_t>(i);
+    out.push_back(Anchor{a[k], b[k], c[k]});
+  }
+  return out;
+}
+
+TrackingResult Tracker::Track(const TrackingInput& in) {
+  const auto t_all = Clock::now();
+  Require(in.depth != nullptr, "tracking: frame ", in.frame, " has no depth");
+  TrackingResult r;
+  r.frame = in.frame;
+  ++frames_;
+
+  auto t = Clock::now();
+  const PreparedCloud src = PrepareDepthCloud(*in.depth, nullptr, camera_, config_.source, &pool_);
+  r.ms_source = Ms(t);
+  r.source_points = static_cast<int>(src.size());
+
+  SE3 pred = initial_pose_;
+  if (have_last_) pred = config_.tracking.constant_velocity && have_velocity_ ? last_pose_ * velocity_
+                                                                             : last_pose_;
+  r.predicted = pred;
+  r.relocalized = last_lost_;
+
+  t = Clock::now();
+  std::shared_ptr<const MapSnapshot> snap = map_.Snapshot();
+  if (!target_ || target_->version() != snap->version) {
+    std::vector<double> gates = config_.gicp.Gates(true);
+    target_ = std::make_unique<PreparedTarget>(snap, gates);
+  }
+  r.map_version = snap->version;
+  r.ms_target = Ms(t);
+
+  FeatureSet feats;
+  const bool anchors_on = config_.tracking.anchors && in.rgb != nullptr && extractor_;
+  t = Clock::now();
+  if (anchors_on) feats = extractor_->Extract(*in.rgb, *in.depth, camera_);
+  r.ms_anchors = Ms(t);
+
+  auto lost = [&](std::string why) {
+    r.status = TrackingStatus::kLost;
+    r.reason = std::move(why);
+    r.world_from_cam = pred;
+    last_pose_ = pred;
+    have_last_ = true;
+    last_lost_ = true;
+    r.ms_total = Ms(t_all);
+    return r;
+  };
+  auto remember_keyframe = [&](const SE3& pose) {
+    if (!anchors_on) return;
+    keyframe_features_.push_back(KeyframeFeatures{in.frame, pose, std::move(feats)});
+    while (static_cast<int>(keyframe_features_.size()) > config_.anchor.keyframes)
+      keyframe_features_.erase(keyframe_features_.begin());
+  };
+
+  const int min_points = config_.tracking.min_source_points;
+  if (r.source_points < min_points)
+    return lost(Str("only ", r.source_points, " valid depth points (< ", min_points, ")"));
+
+  if (snap->gaussians.size() == 0) {
+    // The first usable frame defines the map.
+    r.status = TrackingStatus::kInitialized;
+    r.converged = true;
+    r.inlier_ratio = 1.0;
+    r.world_from_cam = pred;
+    r.keyframe = KeyframeKind::kFirst;
+    remember_keyframe(pred);
+    last_pose_ = pred;
+    have_last_ = true;
+    last_lost_ = false;
+    last_mapping_keyframe_ = in.frame;
+    r.ms_total = Ms(t_all);
+    return r;
+  }
+
+  std::vector<Anchor> anchors;
+  RansacResult ransac;
+  t = Clock::now();
+  if (anchors_on && !keyframe_features_.empty())
+    anchors = MakeAnchors(feats, &r.anchor_candidates, &ransac);
+  r.ms_anchors += Ms(t);
+
+  SE3 init = pred;
+  if (last_lost_ && !anchors.empty()) init = ransac.b_from_a;  // re-localise from the anchors
+  AlignOptions ao;
+  ao.gates = config_.gicp.Gates(last_lost_);
+  ao.use_anchors = !anchors.empty();
+  ao.fixed_alpha = config_.anchor.fixed_alpha;
+  ao.alpha_min = config_.anchor.alpha_min;
+  ao.alpha_max = config_.anchor.alpha_max;
+  t = Clock::now();
+  const GicpResult g = AlignGicp(src, *target_, anchors, init, config_.gicp, ao, &pool_);
+  r.ms_align = Ms(t);
+  r.converged = g.converged;
+  r.iterations = g.iterations;
+  r.correspondences = g.correspondences;
+  r.inlier_ratio = g.inlier_ratio;
+  r.anchor_count = g.anchors_used;
+  r.alpha = g.alpha;
+  r.fitness_error = g.fitness_rms;
+
+  if (!g.world_from_source.AllFinite()) return lost("non-finite pose");
+  if (g.correspondences < config_.gicp.min_correspondences)
+    return lost(Str("only ", g.correspondences, " correspondences (< ",
+                    config_.gicp.min_correspondences, ")"));
+  if (g.inlier_ratio < config_.tracking.min_inlier_ratio)
+    return lost(Str("inlier ratio ", g.inlier_ratio, " < ", config_.tracking.min_inlier_ratio));
+  const SE3 correction = pred.Inverse() * g.world_from_source;
+  if (!last_lost_ && (correction.TranslationNorm() > config_.tracking.max_correction_m ||
+                      correction.AngleRad() * 180.0 / M_PI > config_.tracking.max_correction_deg))
+    return lost(Str("correction from the prediction too large (", correction.TranslationNorm(),
+                    " m, ", correction.AngleRad() * 180.0 / M_PI, " deg)"));
+
+  r.status = TrackingStatus::kOk;
+  r.world_from_cam = g.world_from_source;
+  if (g.inlier_ratio < config_.keyframes.overlap_threshold)
+    r.keyframe = KeyframeKind::kTracking;
+  else if (in.frame - last_mapping_keyframe_ >= config_.keyframes.mapping_interval)
+    r.keyframe = KeyframeKind::kMapping;
+  if (r.keyframe != KeyframeKind::kNone) {
+    last_mapping_keyframe_ = in.frame;
+    remember_keyframe(r.world_from_cam);
+  }
+  if (!last_lost_) {
+    velocity_ = last_pose_.Inverse() * r.world_from_cam;
+    have_velocity_ = true;
+  }
+  last_pose_ = r.world_from_cam;
+  last_lost_ = false;
+  r.ms_total = Ms(t_all);
+  return r;
+}
+
+}  // namespace nsl::tracking

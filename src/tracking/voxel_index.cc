@@ -1,0 +1,196 @@
+#include "nslslam/tracking/voxel_index.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "nslslam/core/error.h"
+
+namespace nsl::tracking {
+namespace {
+
+constexpr int kCellLimit = 1 << 20;
+
+inline uint64_t Mix(uint64_t k) {
+  k ^= k >> 33;
+  k *= 0xff51afd7ed558ccdULL;
+  k ^= k >> 33;
+  return k;
+}
+
+// (d2, index) lexicographic order.
+inline bool Better(float d2, int id, const Neighbor& n) {
+  return d2 < n.squared_distance || (d2 == n.squared_distance && id < n.index);
+}
+
+// Inserts (d2, id) into a sorted list of at most k entries; count is updated.
+inline void InsertSorted(Neighbor* out, int& count, int k, float d2, int id) {
+  if (count == k && !Better(d2, id, out[k - 1])) return;
+  int i = count < k ? count++ : k - 1;
+  while (i > 0 && Better(d2, id, out[i - 1])) {
+    out[i] = out[i - 1];
+    --i;
+  }
+  out[i] = Neighbor{id, d2};
+}
+
+inline int CellOf(float v, float inv) { return static_cast<int>(std::floor(v * inv)); }
+
+}  // namespace
+
+float SquaredDistanceF(const Vec3f& a, const Vec3f& b) {
+  const float dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
+  return dx * dx + dy * dy + dz * dz;
+}
+
+uint64_t VoxelHashIndex::Key(int x, int y, int z) {
+  return (static_cast<uint64_t>(x + kCellLimit) << 42) |
+         (static_cast<uint64_t>(y + kCellLimit) << 21) | static_cast<uint64_t>(z + kCellLimit);
+}
+
+VoxelHashIndex::VoxelHashIndex(const std::vector<Vec3f>& points, double cell_size)
+    : cell_(cell_size), inv_cell_(static_cast<float>(1.0 / cell_size)) {
+  Require(std::isfinite(cell_size) && cell_size > 0, "voxel index: cell size must be positive");
+  const size_t n = points.size();
+  Require(n < static_cast<size_t>(std::numeric_limits<int>::max()), "voxel index: too many points");
+  std::vector<uint64_t> keys(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Vec3f& p = points[i];
+    Require(p.allFinite(), "voxel index: point ", i, " is not finite");
+    int c[3];
+    for (int a = 0; a < 3; ++a) {
+      c[a] = CellOf(p[a], inv_cell_);
+      Require(std::abs(c[a]) < kCellLimit - 2, "voxel index: point ", i, " is out of range");
+      if (i == 0 || c[a] < min_cell_[a]) min_cell_[a] = c[a];
+      if (i == 0 || c[a] > max_cell_[a]) max_cell_[a] = c[a];
+    }
+    keys[i] = Key(c[0], c[1], c[2]);
+  }
+  std::vector<int> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    return keys[a] < keys[b] || (keys[a] == keys[b] && a < b);
+  });
+  points_.resize(n);
+  ids_.resize(n);
+  size_t cells = 0;
+  for (size_t i = 0; i < n; ++i) {
+    points_[i] = points[order[i]];
+    ids_[i] = order[i];
+    if (i == 0 || keys[order[i]] != keys[order[i - 1]]) ++cells;
+  }
+  size_t cap = 16;
+  while (cap < 2 * cells) cap <<= 1;
+  table_.assign(cap, Slot{});
+  mask_ = cap - 1;
+  for (size_t i = 0; i < n;) {
+    const uint64_t key = keys[order[i]];
+    size_t j = i;
+    while (j < n && keys[order[j]] == key) ++j;
+    uint64_t h = Mix(key) & mask_;
+    while (table_[h].key != kEmpty) h = (h + 1) & mask_;
+    table_[h] = Slot{key, static_cast<int>(i), static_cast<int>(j)};
+    i = j;
+  }
+}
+
+const VoxelHashIndex::Slot* VoxelHashIndex::Find(uint64_t key) const {
+  uint64_t h = Mix(key) & mask_;
+  while (true) {
+    const Slot& s = table_[h];
+    if (s.key == key) return &s;
+    if (s.key == kEmpty) return nullptr;
+    h = (h + 1) & mask_;
+  }
+}
+
+void VoxelHashIndex::ScanCell(int x, int y, int z, const Vec3f& q, float max_d2,
+                              Neighbor& best) const {
+  const Slot* s = Find(Key(x, y, z));
+  if (!s) return;
+  for (int i = s->begin; i < s->end; ++i) {
+    const float d2 = SquaredDistanceF(q, points_[i]);
+    if (d2 <= max_d2 && Better(d2, ids_[i], best)) best = Neighbor{ids_[i], d2};
+  }
+}
+
+Neighbor VoxelHashIndex::Nearest(const Vec3f& q, float max_distance) const {
+  Neighbor best;
+  if (points_.empty() || !q.allFinite() || !(max_distance >= 0)) return best;
+  const float max_d2 = max_distance * max_distance;
+  int lo[3], hi[3];
+  for (int a = 0; a < 3; ++a) {
+    // Widened by a hair so that float rounding never drops a cell the ball touches.
+    const float reach = max_distance * 1.0001f + 1e-6f;
+    lo[a] = std::max(CellOf(q[a] - reach, inv_cell_), min_cell_[a]);
+    hi[a] = std::min(CellOf(q[a] + reach, inv_cell_), max_cell_[a]);
+    if (lo[a] > hi[a]) return best;
+  }
+  for (int x = lo[0]; x <= hi[0]; ++x)
+    for (int y = lo[1]; y <= hi[1]; ++y)
+      for (int z = lo[2]; z <= hi[2]; ++z) ScanCell(x, y, z, q, max_d2, best);
+  return best;
+}
+
+int VoxelHashIndex::KNearest(const Vec3f& q, int k, float max_distance, Neighbor* out) const {
+  if (k <= 0 || points_.empty() || !q.allFinite() || !(max_distance >= 0)) return 0;
+  const float max_d2 = max_distance * max_distance;
+  int c[3];
+  for (int a = 0; a < 3; ++a) c[a] = CellOf(q[a], inv_cell_);
+  // Rings needed to cover every occupied cell (bounds the loop for an infinite max_distance).
+  int max_ring = 0;
+  for (int a = 0; a < 3; ++a)
+    max_ring = std::max({max_ring, std::abs(c[a] - min_cell_[a]), std::abs(max_cell_[a] - c[a])});
+  if (std::isfinite(max_distance))
+    max_ring = std::min(max_ring, static_cast<int>(std::ceil(max_distance * inv_cell_)) + 1);
+  int count = 0;
+  for (int r = 0; r <= max_ring; ++r) {
+    for (int x = c[0] - r; x <= c[0] + r; ++x) {
+      if (x < min_cell_[0] || x > max_cell_[0]) continue;
+      for (int y = c[1] - r; y <= c[1] + r; ++y) {
+        if (y < min_cell_[1] || y > max_cell_[1]) continue;
+        const bool edge_xy = std::abs(x - c[0]) == r || std::abs(y - c[1]) == r;
+        for (int z = c[2] - r; z <= c[2] + r; z += (edge_xy || r == 0) ? 1 : 2 * r) {
+          if (z < min_cell_[2] || z > max_cell_[2]) continue;
+          const Slot* s = Find(Key(x, y, z));
+          if (!s) continue;
+          for (int i = s->begin; i < s->end; ++i) {
+            const float d2 = SquaredDistanceF(q, points_[i]);
+            if (d2 <= max_d2) InsertSorted(out, count, k, d2, ids_[i]);
+          }
+        }
+      }
+    }
+    // Everything outside rings 0..r is farther than r cells from q (q lies inside cell c); use a
+    // slightly smaller bound than r * cell so float rounding can never make this unsafe.
+    const float safe = static_cast<float>(r * cell_) * 0.9999f;
+    if (count == k && out[k - 1].squared_distance <= safe * safe) break;
+  }
+  return count;
+}
+
+Neighbor BruteForceNearest(const std::vector<Vec3f>& points, const Vec3f& q, float max_distance) {
+  Neighbor best;
+  if (!q.allFinite() || !(max_distance >= 0)) return best;
+  const float max_d2 = max_distance * max_distance;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const float d2 = SquaredDistanceF(q, points[i]);
+    if (d2 <= max_d2 && Better(d2, static_cast<int>(i), best))
+      best = Neighbor{static_cast<int>(i), d2};
+  }
+  return best;
+}
+
+int BruteForceKNearest(const std::vector<Vec3f>& points, const Vec3f& q, int k,
+                       float max_distance, Neighbor* out) {
+  if (k <= 0 || !q.allFinite() || !(max_distance >= 0)) return 0;
+  const float max_d2 = max_distance * max_distance;
+  int count = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const float d2 = SquaredDistanceF(q, points[i]);
+    if (d2 <= max_d2) InsertSorted(out, count, k, d2, static_cast<int>(i));
+  }
+  return count;
+}
+
+}  // namespace nsl::tracking
