@@ -1,0 +1,101 @@
+// End-to-end checks of `nslslam run` on a tiny synthetic sequence.
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "test_util.h"
+
+namespace nsl {
+namespace {
+
+int Sh(const std::string& args, const std::string& log) {
+  const std::string cmd = std::string(NSL_BINARY) + " " + args + " >" + log + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string Slurp(const std::string& p) {
+  std::ifstream in(p);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+class RunCli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir();
+    ASSERT_EQ(Sh("--threads 2 synth --preset room1 --frames 20 --size 212x120 --out " +
+                     (*dir_ / "seq"),
+                 *dir_ / "synth.log"),
+              0)
+        << Slurp(*dir_ / "synth.log");
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static test::TempDir* dir_;
+};
+test::TempDir* RunCli::dir_ = nullptr;
+
+TEST_F(RunCli, DepthGtWritesEveryFileWithSaneAte) {
+  const std::string out = *dir_ / "run";
+  ASSERT_EQ(Sh("--threads 2 run --sequence " + (*dir_ / "seq") + " --depth gt --out " + out,
+               *dir_ / "run.log"),
+            0)
+      << Slurp(*dir_ / "run.log");
+  for (const char* f : {"trajectory.txt", "reconstruction.ply", "gaussians.ply", "timings.json",
+                        "metrics.json", "tracking_frames.json"})
+    EXPECT_TRUE(test::Exists(out + "/" + f)) << f;
+  int rows = 0;
+  std::ifstream traj(out + "/trajectory.txt");
+  for (std::string line; std::getline(traj, line);)
+    if (!line.empty() && line[0] != '#') ++rows;
+  EXPECT_EQ(rows, 20);
+  const auto m = nlohmann::json::parse(Slurp(out + "/metrics.json"));
+  EXPECT_LT(m["ate_first_frame_rmse"].get<double>(), 0.02);
+  EXPECT_LT(m["ate"]["se3"]["rmse"].get<double>(), 0.02);
+  EXPECT_EQ(m["tracking"]["lost_frames"].get<int>(), 0);
+  EXPECT_EQ(m["tracking"]["status"].size(), 20u);
+  EXPECT_GT(m["reconstruction"]["precision"].get<double>(), 0.9);
+  const auto t = nlohmann::json::parse(Slurp(out + "/timings.json"));
+  for (const char* k : {"load_s", "depth_s", "tracking_s", "map_s", "reconstruction_s", "total_s"})
+    EXPECT_TRUE(t.contains(k)) << k;
+  const std::string header = Slurp(out + "/gaussians.ply").substr(0, 2000);
+  for (const char* p : {"property float x\n", "property float f_dc_0\n", "property float opacity\n",
+                        "property float scale_2\n", "property float rot_3\n"})
+    EXPECT_NE(header.find(p), std::string::npos) << p;
+}
+
+TEST_F(RunCli, AnchorsOffAndFrameLimitViaConfig) {
+  const std::string out = *dir_ / "run_noanc";
+  ASSERT_EQ(Sh("--threads 2 run --sequence " + (*dir_ / "seq") +
+                   " --out " + out + " --frames 8 --set tracking.anchors=false",
+               *dir_ / "noanc.log"),
+            0)
+      << Slurp(*dir_ / "noanc.log");
+  const auto m = nlohmann::json::parse(Slurp(out + "/metrics.json"));
+  EXPECT_EQ(m["frames"].get<int>(), 8);
+  EXPECT_FALSE(m["tracking"]["anchors"].get<bool>());
+  EXPECT_EQ(m["tracking"]["mean_anchor_count"].get<double>(), 0.0);
+}
+
+TEST_F(RunCli, SgmDepthAndBadInputFailWithOneLine) {
+  const std::string log = *dir_ / "sgm.log";
+  EXPECT_EQ(Sh("run --sequence " + (*dir_ / "seq") + " --depth sgm --out " + (*dir_ / "x"), log), 1);
+  const std::string err = Slurp(log);
+  EXPECT_NE(err.find("not built in this build"), std::string::npos) << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  EXPECT_NE(Sh("run --sequence " + (*dir_ / "nope") + " --out " + (*dir_ / "y"), log), 0);
+  EXPECT_EQ(Sh("run --sequence " + (*dir_ / "seq") + " --out " + (*dir_ / "z") +
+                   " --set tracking.gicp.fine_gate=-1",
+               log),
+            1);
+  EXPECT_NE(Slurp(log).find("tracking.gicp"), std::string::npos) << Slurp(log);
+  EXPECT_EQ(Sh("run --help", log), 0);
+}
+
+}  // namespace
+}  // namespace nsl

@@ -1,0 +1,92 @@
+#include "nslslam/pipeline/pipeline.h"
+
+#include <gtest/gtest.h>
+
+#include "nslslam/synth/synthesizer.h"
+#include "test_util.h"
+
+namespace nsl::pipeline {
+namespace {
+
+class PipelineTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir();
+    synth::SynthOptions o;
+    o.preset = "office1";
+    o.frames = 16;
+    o.width = 212;
+    o.height = 120;
+    ThreadPool pool(2);
+    synth::Synthesize(o, *dir_ / "seq", pool);
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static test::TempDir* dir_;
+};
+test::TempDir* PipelineTest::dir_ = nullptr;
+
+// A depth source that blanks some frames (a decoder that failed, a covered lens).
+class BlankingSource : public DepthSource {
+ public:
+  explicit BlankingSource(std::vector<int> blank) : blank_(std::move(blank)) {}
+  std::string name() const override { return "blanking"; }
+  unsigned parts() const override { return io::kDepthGt; }
+  DepthImage Depth(const io::Frame& f) override {
+    for (int b : blank_)
+      if (b == f.index) return DepthImage(f.depth_gt.width(), f.depth_gt.height(), 0.0f);
+    return f.depth_gt;
+  }
+
+ private:
+  std::vector<int> blank_;
+};
+
+TEST_F(PipelineTest, RegistryHasBuiltinsAndExplainsMissingDecoders) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(1);
+  DepthSourceRegistry reg = DepthSourceRegistry::WithBuiltins();
+  EXPECT_EQ(reg.Names(), (std::vector<std::string>{"gt", "sensor"}));
+  EXPECT_EQ(reg.Create("gt", seq, pool)->name(), "gt");
+  test::ExpectErrorContaining([&] { reg.Create("sgm", seq, pool); },
+                              {"'sgm'", "not built in this build", "nslslam::depth"});
+  test::ExpectErrorContaining([&] { reg.Create("sensor", seq, pool); }, {"sensor_depth"});
+  test::ExpectErrorContaining([&] { reg.Create("magic", seq, pool); }, {"unknown", "magic"});
+  reg.Register("blanking", "test", [](const io::Sequence&, ThreadPool&) {
+    return std::make_unique<BlankingSource>(std::vector<int>{});
+  });
+  EXPECT_TRUE(reg.Has("blanking"));
+}
+
+TEST_F(PipelineTest, LostFramesAreReportedAndThePipelineContinues) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  BlankingSource src({6, 7});
+  PipelineConfig cfg;
+  int callbacks = 0;
+  PipelineCallbacks cb;
+  cb.on_frame = [&](const tracking::TrackingResult&) { ++callbacks; };
+  const PipelineResult r = RunPipeline(seq, src, cfg, pool, cb);
+  EXPECT_EQ(callbacks, seq.size());
+  ASSERT_EQ(r.trajectory.size(), static_cast<size_t>(seq.size()));
+  EXPECT_EQ(r.lost_frames, 2);
+  EXPECT_EQ(r.frames[6].status, tracking::TrackingStatus::kLost);
+  EXPECT_EQ(r.frames[7].status, tracking::TrackingStatus::kLost);
+  EXPECT_EQ(r.frames[8].status, tracking::TrackingStatus::kOk) << r.frames[8].reason;
+  EXPECT_TRUE(r.frames[8].relocalized);
+  const RunMetrics m = EvaluateRun(seq, r, eval::AteOptions(), eval::ReconOptions(), pool);
+  EXPECT_EQ(m.lost_frame_indices, (std::vector<int>{6, 7}));
+  EXPECT_EQ(m.status_counts.at("lost"), 2);
+  EXPECT_TRUE(m.has_groundtruth);
+  EXPECT_LT(m.ate_first_frame.rmse, 0.02);
+  EXPECT_TRUE(m.has_scene);
+  EXPECT_GT(m.recon.precision, 0.9);
+  const io::GaussianCloud g = ToGaussianCloud(r.gaussians);
+  EXPECT_EQ(g.size(), r.gaussians.size());
+  EXPECT_GT(g.size(), 100u);
+}
+
+}  // namespace
+}  // namespace nsl::pipeline

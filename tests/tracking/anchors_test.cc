@@ -1,0 +1,83 @@
+#include "nslslam/tracking/anchors.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "scene_util.h"
+#include "test_util.h"
+
+namespace nsl::tracking {
+namespace {
+
+TEST(Anchors, RansacRejectsOutliers) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  const SE3 truth = SE3::Exp((Vec6() << 0.1, -0.2, 0.05, 0.3, 0.1, -0.2).finished());
+  std::vector<Vec3> a, b;
+  std::vector<bool> is_inlier;
+  for (int i = 0; i < 80; ++i) {
+    const Vec3 p(u(rng), u(rng), 2 + u(rng));
+    a.push_back(p);
+    const bool in = i % 5 != 0 && i % 7 != 0;  // ~34 % outliers
+    const Vec3 noise(u(rng), u(rng), u(rng)), junk(u(rng), u(rng), 2 + u(rng));
+    b.push_back(in ? Vec3(truth * p + 0.003 * noise) : Vec3(2.0 * junk));
+    is_inlier.push_back(in);
+  }
+  const RansacResult r = RansacRigid(a, b, 0.02, 200, 1);
+  ASSERT_TRUE(r.ok);
+  for (int i : r.inliers) EXPECT_TRUE(is_inlier[static_cast<size_t>(i)]) << i;
+  EXPECT_EQ(r.inliers.size(), static_cast<size_t>(std::count(is_inlier.begin(), is_inlier.end(), true)));
+  EXPECT_LT((truth.Inverse() * r.b_from_a).TranslationNorm(), 3e-3);
+  EXPECT_LT((truth.Inverse() * r.b_from_a).AngleRad(), 3e-3);
+  // Deterministic for a seed.
+  EXPECT_EQ(RansacRigid(a, b, 0.02, 200, 1).inliers, r.inliers);
+  // Too few pairs: no model.
+  EXPECT_FALSE(RansacRigid({a[0], a[1]}, {b[0], b[1]}, 0.02, 10, 1).ok);
+}
+
+TEST(Anchors, FitRigidIsExactOnCleanPairs) {
+  const SE3 truth = SE3::Exp((Vec6() << -0.3, 0.2, 0.1, 1.0, -0.5, 0.2).finished());
+  std::vector<Vec3> a = {{0, 0, 1}, {1, 0, 2}, {0, 1, 3}, {1, 1, 1.5}}, b;
+  for (const auto& p : a) b.push_back(truth * p);
+  const SE3 T = FitRigid(a, b, {0, 1, 2, 3});
+  EXPECT_LT((T.Matrix() - truth.Matrix()).norm(), 1e-9);
+}
+
+TEST(Anchors, OrbMatchesBetweenTwoViewsAreGeometricallyConsistent) {
+  const test::BoxScene scene;
+  const PinholeCamera cam(300, 300, 159.5, 119.5, 320, 240);
+  const SE3 pa = SE3::Trans(0, 0, -0.5);
+  const SE3 pb = pa * SE3::Exp((Vec6() << 0.0, 0.03, 0.0, 0.05, 0.0, 0.02).finished());
+  DepthImage da, db;
+  ImageRgb8 ca, cb;
+  scene.Render(cam, pa, &da, &ca);
+  scene.Render(cam, pb, &db, &cb);
+  AnchorOptions o;
+  FeatureExtractor orb(o);
+  const FeatureSet fa = orb.Extract(ca, da, cam), fb = orb.Extract(cb, db, cam);
+  ASSERT_GT(fa.size(), 50u);
+  ASSERT_GT(fb.size(), 50u);
+  const auto matches = MatchFeatures(fb, fa, o.ratio, o.mutual);
+  ASSERT_GE(matches.size(), 20u);
+  std::vector<Vec3> a, b;
+  for (const auto& m : matches) {
+    EXPECT_GT(m.confidence, 0.0f);
+    EXPECT_LE(m.confidence, 1.0f);
+    a.push_back(fb.points[static_cast<size_t>(m.query)].cast<double>());
+    b.push_back(pa * fa.points[static_cast<size_t>(m.train)].cast<double>());
+  }
+  const RansacResult r = RansacRigid(a, b, 0.03, 128, 0);
+  ASSERT_TRUE(r.ok);
+  EXPECT_GT(r.inliers.size(), matches.size() / 2);
+  EXPECT_LT((pb.Inverse() * r.b_from_a).TranslationNorm(), 0.02);
+}
+
+TEST(Anchors, BadDetectorIsAnError) {
+  AnchorOptions o;
+  o.detector = "surf";
+  test::ExpectErrorContaining([&] { FeatureExtractor f(o); }, {"tracking.anchor.detector", "surf"});
+}
+
+}  // namespace
+}  // namespace nsl::tracking

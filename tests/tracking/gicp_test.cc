@@ -1,0 +1,197 @@
+#include "nslslam/tracking/gicp.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "scene_util.h"
+#include "test_util.h"
+
+namespace nsl::tracking {
+namespace {
+
+const PinholeCamera kCam(160, 160, 79.5, 59.5, 160, 120);
+
+Vec6 RandomTangent(std::mt19937& rng, double s) {
+  std::normal_distribution<double> n(0, s);
+  Vec6 v;
+  for (int i = 0; i < 6; ++i) v(i) = n(rng);
+  return v;
+}
+
+TEST(Gicp, ResidualJacobianMatchesFiniteDifferences) {
+  std::mt19937 rng(7);
+  const SE3 T = SE3::Exp(RandomTangent(rng, 0.5));
+  const Vec3 p(0.3, -0.7, 2.1), mu(0.1, 0.2, 1.9);
+  Mat36 J;
+  const Vec3 r0 = GicpResidual(T, p, mu, &J);
+  const double h = 1e-6;
+  for (int k = 0; k < 6; ++k) {
+    Vec6 d = Vec6::Zero();
+    d(k) = h;
+    const Vec3 rp = GicpResidual(SE3::Exp(d) * T, p, mu, nullptr);
+    const Vec3 rm = GicpResidual(SE3::Exp(-d) * T, p, mu, nullptr);
+    EXPECT_LT(((rp - rm) / (2 * h) - J.col(k)).norm(), 1e-7) << "column " << k;
+  }
+  EXPECT_LT((r0 - (T * p - mu)).norm(), 1e-12);
+}
+
+// Random source/target pairs with random normalised covariances.
+struct Problem {
+  PreparedCloud source;
+  GaussianSet target;
+  std::vector<Correspondence> pairs;
+  std::vector<Anchor> anchors;
+};
+
+Problem MakeProblem(uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1, 1);
+  Problem pr;
+  auto random_cov = [&]() {
+    const Mat3f A = Mat3f::Random();
+    return NormalizeCovariance(A * A.transpose() + 0.01f * Mat3f::Identity(), 1e-3f);
+  };
+  for (int i = 0; i < 40; ++i) {
+    pr.source.points.emplace_back(u(rng), u(rng), 2 + u(rng));
+    pr.source.covariances.push_back(random_cov());
+    pr.target.means.push_back(pr.source.points.back() + 0.05f * Vec3f(u(rng), u(rng), u(rng)));
+    pr.target.covariances.push_back(random_cov());
+    pr.pairs.push_back(Correspondence{i, i});
+    pr.anchors.push_back(Anchor{Vec3(u(rng), u(rng), 2 + u(rng)), Vec3(u(rng), u(rng), 2 + u(rng)),
+                                0.5 + 0.5 * std::abs(u(rng))});
+  }
+  return pr;
+}
+
+TEST(Gicp, GeoGradientMatchesFiniteDifferences) {
+  const Problem pr = MakeProblem(11);
+  std::mt19937 rng(3);
+  const SE3 T = SE3::Exp(RandomTangent(rng, 0.1));
+  // With the weights M frozen at T, E(Exp(d) T) = E0 + 2 g^T d + d^T H d + O(d^3).
+  const LinearSystem s = LinearizeGeo(pr.source, pr.target, pr.pairs, T, T);
+  EXPECT_EQ(s.count, 40);
+  const double h = 1e-6;
+  for (int k = 0; k < 6; ++k) {
+    Vec6 d = Vec6::Zero();
+    d(k) = h;
+    const double ep = LinearizeGeo(pr.source, pr.target, pr.pairs, SE3::Exp(d) * T, T).error;
+    const double em = LinearizeGeo(pr.source, pr.target, pr.pairs, SE3::Exp(-d) * T, T).error;
+    EXPECT_NEAR((ep - em) / (2 * h), 2 * s.g(k), 1e-5 * (1 + std::abs(s.g(k)))) << k;
+  }
+  // The Gauss-Newton Hessian equals the second derivative of the frozen-weight model up to the
+  // residual-curvature term; along a direction the quadratic model must agree to first order.
+  for (int trial = 0; trial < 3; ++trial) {
+    const Vec6 d = RandomTangent(rng, 1e-4);
+    const double e = LinearizeGeo(pr.source, pr.target, pr.pairs, SE3::Exp(d) * T, T).error;
+    const double model = s.error + 2 * s.g.dot(d) + d.dot(s.H * d);
+    EXPECT_NEAR(e, model, 1e-6 * s.error + 1e-8);
+  }
+}
+
+TEST(Gicp, AnchorGradientMatchesFiniteDifferences) {
+  const Problem pr = MakeProblem(12);
+  std::mt19937 rng(4);
+  const SE3 T = SE3::Exp(RandomTangent(rng, 0.2));
+  const LinearSystem s = LinearizeAnchors(pr.anchors, T);
+  double e_direct = 0;
+  for (const auto& a : pr.anchors) e_direct += a.c * (T * a.a - a.b).squaredNorm();
+  EXPECT_NEAR(s.error, e_direct, 1e-9 * e_direct);
+  const double h = 1e-6;
+  for (int k = 0; k < 6; ++k) {
+    Vec6 d = Vec6::Zero();
+    d(k) = h;
+    const double ep = LinearizeAnchors(pr.anchors, SE3::Exp(d) * T).error;
+    const double em = LinearizeAnchors(pr.anchors, SE3::Exp(-d) * T).error;
+    EXPECT_NEAR((ep - em) / (2 * h), 2 * s.g(k), 1e-5 * (1 + std::abs(s.g(k)))) << k;
+  }
+}
+
+TEST(Gicp, AdaptiveAlphaIsClippedTraceRatio) {
+  const Mat6 Hg = 50.0 * Mat6::Identity();
+  EXPECT_DOUBLE_EQ(AdaptiveAlpha(Hg, 2.0 * Mat6::Identity(), 1e-3, 1e3), 25.0);
+  EXPECT_DOUBLE_EQ(AdaptiveAlpha(Hg, 1e-6 * Mat6::Identity(), 1e-3, 1e3), 1e3);
+  EXPECT_DOUBLE_EQ(AdaptiveAlpha(1e-9 * Mat6::Identity(), Mat6::Identity(), 1e-3, 1e3), 1e-3);
+  EXPECT_DOUBLE_EQ(AdaptiveAlpha(Hg, Mat6::Zero(), 1e-3, 1e3), 1e-3);
+}
+
+std::shared_ptr<MapSnapshot> SnapshotFrom(const PreparedCloud& world) {
+  auto snap = std::make_shared<MapSnapshot>();
+  snap->version = 1;
+  snap->gaussians.means = world.points;
+  snap->gaussians.covariances = world.covariances;
+  return snap;
+}
+
+TEST(Gicp, RecoversKnownTransformBetweenTwoDepthFrames) {
+  const test::BoxScene scene;
+  const SE3 pose_a = SE3::Trans(0.1, 0.0, -0.2);
+  const SE3 b_in_a = SE3::Exp((Vec6() << 0.02, -0.04, 0.015, 0.06, -0.03, 0.05).finished());
+  const SE3 pose_b = pose_a * b_in_a;
+  DepthImage da, db;
+  scene.Render(kCam, pose_a, &da);
+  scene.Render(kCam, pose_b, &db);
+  CloudOptions target_opts;
+  target_opts.pixel_stride = 1;
+  target_opts.voxel_size = 0.02;
+  CloudOptions source_opts;
+  source_opts.pixel_stride = 2;
+  source_opts.voxel_size = 0.04;
+  ThreadPool pool(2);
+  const PreparedCloud target = TransformCloud(PrepareDepthCloud(da, nullptr, kCam, target_opts, &pool), pose_a);
+  const PreparedCloud source = PrepareDepthCloud(db, nullptr, kCam, source_opts, &pool);
+  ASSERT_GT(source.size(), 500u);
+  GicpOptions go;
+  AlignOptions ao;
+  ao.gates = go.Gates(false);
+  const PreparedTarget prepared(SnapshotFrom(target), ao.gates);
+  // Start from pose_a (the motion is unknown to the solver).
+  const GicpResult r = AlignGicp(source, prepared, {}, pose_a, go, ao, &pool);
+  const SE3 err = pose_b.Inverse() * r.world_from_source;
+  EXPECT_TRUE(r.converged);
+  EXPECT_LT(err.TranslationNorm(), 2e-3) << err.Translation().transpose();
+  EXPECT_LT(err.AngleRad() * 180 / M_PI, 0.1);
+  EXPECT_GT(r.inlier_ratio, 0.8);
+  // Same result on one thread (fixed reduction blocks).
+  ThreadPool one(1);
+  const GicpResult r1 = AlignGicp(source, prepared, {}, pose_a, go, ao, &one);
+  EXPECT_EQ(r1.iterations, r.iterations);
+  EXPECT_LT((r1.world_from_source.Matrix() - r.world_from_source.Matrix()).norm(), 1e-12);
+}
+
+TEST(Gicp, AnchorsFixTheFreeDirectionsOfAPlane) {
+  // Facing one flat wall GICP cannot see in-plane motion; correct anchors can.
+  test::BoxScene scene;
+  scene.only_back_wall = true;
+  const SE3 truth = SE3::Trans(0.08, -0.05, 0.02);
+  DepthImage da, db;
+  scene.Render(kCam, SE3(), &da);
+  scene.Render(kCam, truth, &db);
+  CloudOptions o;
+  o.pixel_stride = 2;
+  o.voxel_size = 0.04;
+  ThreadPool pool(2);
+  const PreparedCloud target = PrepareDepthCloud(da, nullptr, kCam, o, &pool);
+  const PreparedCloud source = PrepareDepthCloud(db, nullptr, kCam, o, &pool);
+  GicpOptions go;
+  AlignOptions ao;
+  ao.gates = go.Gates(false);
+  const PreparedTarget prepared(SnapshotFrom(target), ao.gates);
+  const GicpResult plain = AlignGicp(source, prepared, {}, SE3(), go, ao, &pool);
+  // Without anchors the in-plane error stays (about the full 9.4 cm of in-plane motion).
+  EXPECT_GT((truth.Inverse() * plain.world_from_source).TranslationNorm(), 0.05);
+  std::vector<Anchor> anchors;
+  for (int i = 0; i < 12; ++i) {
+    const Vec3 b(-1.5 + 0.25 * i, 0.8 * std::sin(i), scene.room_hi.z());
+    anchors.push_back(Anchor{truth.Inverse() * b, b, 0.8});
+  }
+  ao.use_anchors = true;
+  const GicpResult with = AlignGicp(source, prepared, anchors, SE3(), go, ao, &pool);
+  EXPECT_LT((truth.Inverse() * with.world_from_source).TranslationNorm(), 2e-3);
+  EXPECT_EQ(with.anchors_used, 12);
+  EXPECT_GE(with.alpha, 1e-3);
+  EXPECT_LE(with.alpha, 1e3);
+}
+
+}  // namespace
+}  // namespace nsl::tracking

@@ -1,0 +1,159 @@
+#include "nslslam/tracking/tracker.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+#include "scene_util.h"
+#include "test_util.h"
+
+namespace nsl::tracking {
+namespace {
+
+const PinholeCamera kCam(170, 170, 105.5, 59.5, 212, 120);
+
+// A smooth trajectory through the box room.
+SE3 PoseAt(int i) {
+  const double s = 0.01 * i;
+  return SE3(so3::Exp(Vec3(0.05 * std::sin(s), 0.3 * s, 0.02 * s)),
+             Vec3(0.4 * s, 0.05 * std::sin(3 * s), -0.3 + 0.2 * s));
+}
+
+struct Harness {
+  test::BoxScene scene;
+  ThreadPool pool{2};
+  TrackerConfig config;
+  std::unique_ptr<KeyframeGaussianMap> map;
+  std::unique_ptr<Tracker> tracker;
+  explicit Harness(bool anchors) {
+    config.tracking.anchors = anchors;
+    map = std::make_unique<KeyframeGaussianMap>(config.map, config.keyframes.window, &pool);
+    tracker = std::make_unique<Tracker>(kCam, config, *map, pool, PoseAt(0));
+  }
+  TrackingResult Step(int frame, const DepthImage& depth, const ImageRgb8* rgb) {
+    TrackingInput in;
+    in.frame = frame;
+    in.depth = &depth;
+    in.rgb = rgb;
+    TrackingResult r = tracker->Track(in);
+    if (r.keyframe != KeyframeKind::kNone) map->AddKeyframe(frame, depth, rgb, kCam, r.world_from_cam);
+    return r;
+  }
+  TrackingResult Frame(int i, const SE3& truth) {
+    DepthImage d;
+    ImageRgb8 c;
+    scene.Render(kCam, truth, &d, &c);
+    return Step(i, d, &c);
+  }
+};
+
+TEST(Tracker, TracksASmoothTrajectoryWithKeyframePolicy) {
+  for (bool anchors : {false, true}) {
+    Harness run(anchors);
+    double max_err = 0;
+    int mapping = 0;
+    for (int i = 0; i < 25; ++i) {
+      const TrackingResult r = run.Frame(i, PoseAt(i));
+      if (i == 0) {
+        EXPECT_EQ(r.status, TrackingStatus::kInitialized);
+        EXPECT_EQ(r.keyframe, KeyframeKind::kFirst);
+        continue;
+      }
+      ASSERT_EQ(r.status, TrackingStatus::kOk) << "frame " << i << ": " << r.reason;
+      EXPECT_TRUE(r.reason.empty());
+      if (r.keyframe == KeyframeKind::kMapping) ++mapping;
+      if (r.keyframe == KeyframeKind::kTracking) {
+        EXPECT_LT(r.inlier_ratio, 0.8);
+      }
+      if (anchors && i > 1) {
+        EXPECT_GE(r.anchor_count, 5) << i;
+        EXPECT_GE(r.alpha, 1e-3);
+        EXPECT_LE(r.alpha, 1e3);
+      }
+      max_err = std::max(max_err, (PoseAt(i).Inverse() * r.world_from_cam).TranslationNorm());
+    }
+    EXPECT_LT(max_err, 0.01) << "anchors " << anchors;
+    EXPECT_GE(mapping, 1);  // every 10 frames without another keyframe
+    EXPECT_GE(run.map->num_keyframes(), 3);
+  }
+}
+
+TEST(Tracker, EmptyNanAndUnrelatedFramesAreLostAndTrackingRecovers) {
+  Harness run(true);
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(run.Frame(i, PoseAt(i)).ok());
+  // No depth at all.
+  const TrackingResult empty = run.Step(5, DepthImage(kCam.width, kCam.height, 0.0f), nullptr);
+  EXPECT_EQ(empty.status, TrackingStatus::kLost);
+  EXPECT_NE(empty.reason.find("valid depth points"), std::string::npos) << empty.reason;
+  EXPECT_EQ(empty.keyframe, KeyframeKind::kNone);
+  EXPECT_TRUE(empty.world_from_cam.AllFinite());
+  // NaN depth is invalid depth.
+  const TrackingResult nan =
+      run.Step(6, DepthImage(kCam.width, kCam.height, std::nanf("")), nullptr);
+  EXPECT_EQ(nan.status, TrackingStatus::kLost);
+  // A frame of something that is not in the map: a flat wall 0.5 m away, far from any surface.
+  const TrackingResult other = run.Step(7, DepthImage(kCam.width, kCam.height, 0.5f), nullptr);
+  EXPECT_EQ(other.status, TrackingStatus::kLost) << other.inlier_ratio;
+  EXPECT_FALSE(other.reason.empty());
+  // The real scene again: re-localised against the map.
+  const TrackingResult back = run.Frame(8, PoseAt(8));
+  EXPECT_EQ(back.status, TrackingStatus::kOk) << back.reason;
+  EXPECT_TRUE(back.relocalized);
+  EXPECT_LT((PoseAt(8).Inverse() * back.world_from_cam).TranslationNorm(), 0.01);
+  const TrackingResult next = run.Frame(9, PoseAt(9));
+  EXPECT_EQ(next.status, TrackingStatus::kOk);
+  EXPECT_FALSE(next.relocalized);
+}
+
+TEST(KeyframeGaussianMap, VersionedWindowedSnapshots) {
+  ThreadPool pool(1);
+  MapOptions o;
+  KeyframeGaussianMap map(o, 3, &pool);
+  EXPECT_EQ(map.Version(), 0u);
+  EXPECT_EQ(map.Snapshot()->gaussians.size(), 0u);
+  const test::BoxScene scene;
+  std::vector<std::shared_ptr<const MapSnapshot>> kept;
+  for (int i = 0; i < 5; ++i) {
+    DepthImage d;
+    scene.Render(kCam, PoseAt(10 * i), &d);
+    map.AddKeyframe(10 * i, d, nullptr, kCam, PoseAt(10 * i));
+    kept.push_back(map.Snapshot());
+    EXPECT_EQ(map.Version(), static_cast<uint64_t>(i + 1));
+  }
+  EXPECT_EQ(kept.back()->keyframe_frames, (std::vector<int>{20, 30, 40}));
+  EXPECT_EQ(kept.front()->keyframe_frames, (std::vector<int>{0}));  // old snapshots never change
+  const GaussianSet& g = kept.back()->gaussians;
+  g.Validate();
+  EXPECT_GT(g.size(), 100u);
+  EXPECT_EQ(map.num_keyframes(), 5);
+  EXPECT_GE(map.AllGaussians().size(), g.size());
+}
+
+TEST(KeyframeGaussianMap, ReadersNeverSeeAPartialSnapshot) {
+  ThreadPool pool(1);
+  KeyframeGaussianMap map(MapOptions(), 30, &pool);
+  const test::BoxScene scene;
+  std::atomic<bool> done{false};
+  std::atomic<int> bad{0};
+  std::thread reader([&] {
+    while (!done) {
+      const auto s = map.Snapshot();
+      if (s->gaussians.means.size() != s->gaussians.covariances.size() ||
+          s->keyframe_frames.size() != s->version)
+        ++bad;
+    }
+  });
+  for (int i = 0; i < 6; ++i) {
+    DepthImage d;
+    scene.Render(kCam, PoseAt(5 * i), &d);
+    map.AddKeyframe(i, d, nullptr, kCam, PoseAt(5 * i));
+  }
+  done = true;
+  reader.join();
+  EXPECT_EQ(bad.load(), 0);
+}
+
+}  // namespace
+}  // namespace nsl::tracking
