@@ -11,3 +11,16 @@ function(nsl_add_benchmark name)
 endfunction()
 
 nsl_add_benchmark(bench_synth SOURCES bench_synth.cc DEPS nslslam::synth)
+
+nsl_add_benchmark(bench_tracking SOURCES bench_tracking.cc DEPS nslslam::tracking)
+target_include_directories(bench_tracking PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+
+# Optional: Open3D's GICP on the same clouds (Debian libopen3d-dev). Never a dependency of the
+# libraries; skipped when Open3D is not installed.
+find_package(Open3D QUIET)
+if(Open3D_FOUND)
+  nsl_add_benchmark(bench_open3d SOURCES bench_open3d.cc DEPS nslslam::tracking Open3D::Open3D)
+  target_include_directories(bench_open3d PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+else()
+  message(STATUS "Open3D not found: bench_open3d is not built")
+endif()

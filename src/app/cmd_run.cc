@@ -43,6 +43,7 @@ nlohmann::json FrameJson(const tracking::TrackingResult& f) {
           {"anchor_count", f.anchor_count},
           {"alpha", f.alpha},
           {"fitness_error", f.fitness_error},
+          {"degenerate_directions", f.degenerate_directions},
           {"keyframe", tracking::ToString(f.keyframe)},
           {"relocalized", f.relocalized},
           {"map_version", f.map_version},

@@ -1,10 +1,12 @@
 #include "nslslam/tracking/gicp.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
 
 namespace nsl::tracking {
 namespace {
@@ -87,6 +89,8 @@ void GicpOptions::Validate() const {
   Require(rotation_eps > 0 && translation_eps > 0,
           "tracking.gicp.rotation_eps and translation_eps must be positive");
   Require(damping >= 0 && damping < 1, "tracking.gicp.damping must be in [0, 1)");
+  Require(degeneracy_ratio >= 0 && degeneracy_ratio < 1,
+          "tracking.gicp.degeneracy_ratio must be in [0, 1)");
   Require(min_correspondences >= 6, "tracking.gicp.min_correspondences must be at least 6");
 }
 
@@ -178,6 +182,14 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
   const GaussianSet& tgt = target.gaussians();
   const bool use_anchors = a.use_anchors && !anchors.empty();
   bool level_converged = false;
+  // Centroid and RMS spread of the source (for the degeneracy test's coordinates).
+  Vec3 centroid = Vec3::Zero();
+  for (const auto& p : source.points) centroid += p.cast<double>();
+  centroid /= std::max<double>(1.0, static_cast<double>(source.size()));
+  double spread = 0;
+  for (const auto& p : source.points) spread += (p.cast<double>() - centroid).squaredNorm();
+  spread = std::sqrt(spread / std::max<double>(1.0, static_cast<double>(source.size())));
+  spread = std::max(spread, 1e-3);
   for (double gate : a.gates) {
     const VoxelHashIndex& index = target.IndexFor(gate);
     level_converged = false;
@@ -195,7 +207,40 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
         res.anchors_used = anc.count;
       }
       const double lambda = o.damping * std::max(H.trace() / 6.0, 1e-12);
-      const Vec6 delta = (H + lambda * Mat6::Identity()).ldlt().solve(-g);
+      Vec6 delta;
+      if (o.degeneracy_ratio > 0) {
+        // Degeneracy-aware step: directions the data barely constrains (a lone plane leaves three)
+        // keep the initial guess (the motion model) instead of drifting with sampling noise.
+        // Eigen-directions are compared in a frame centred on the source cloud with rotations
+        // scaled by its spread (P maps those coordinates to the world perturbation), so that the
+        // ratio does not depend on where the world origin is or on the unit of length.
+        const Vec3 c = T * centroid;
+        Mat6 P = Mat6::Identity();
+        P.block<3, 3>(3, 0) = so3::Hat(c);
+        P.leftCols<3>() /= spread;
+        const Mat6 Hs = P.transpose() * H * P;
+        const Vec6 gs = P.transpose() * g;
+        Eigen::SelfAdjointEigenSolver<Mat6> es(Hs);
+        const Vec6 l = es.eigenvalues();
+        const Mat6& V = es.eigenvectors();
+        const double lambda_s = o.damping * std::max(Hs.trace() / 6.0, 1e-12);
+        Vec6 ds = Vec6::Zero();
+        int degenerate = 0;
+        for (int k = 0; k < 6; ++k) {
+          if (l(k) < o.degeneracy_ratio * l(5)) {
+            ++degenerate;
+            continue;
+          }
+          ds -= (V.col(k).dot(gs) / (l(k) + lambda_s)) * V.col(k);
+        }
+        delta = P * ds;
+        res.degenerate_directions = degenerate;
+        if (degenerate > 0)
+          log::Debug("gicp: ", degenerate, " degenerate directions, scaled eigenvalues ",
+                     l.transpose());
+      } else {
+        delta = (H + lambda * Mat6::Identity()).ldlt().solve(-g);
+      }
       if (!delta.allFinite()) break;
       T = SE3::Exp(delta) * T;
       ++res.iterations;

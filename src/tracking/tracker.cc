@@ -208,6 +208,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   r.anchor_count = g.anchors_used;
   r.alpha = g.alpha;
   r.fitness_error = g.fitness_rms;
+  r.degenerate_directions = g.degenerate_directions;
 
   if (!g.world_from_source.AllFinite()) return lost("non-finite pose");
   if (g.correspondences < config_.gicp.min_correspondences)
@@ -232,7 +233,13 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
     remember_keyframe(r.world_from_cam);
   }
   if (!last_lost_) {
-    velocity_ = last_pose_.Inverse() * r.world_from_cam;
+    if (g.degenerate_directions > 0 && have_velocity_) {
+      // Part of the motion was not observed (it is the prediction itself): do not feed it back
+      // as velocity; let the motion model decay towards standing still instead.
+      velocity_ = SE3::Exp(0.5 * velocity_.Log());
+    } else {
+      velocity_ = last_pose_.Inverse() * r.world_from_cam;
+    }
     have_velocity_ = true;
   }
   last_pose_ = r.world_from_cam;

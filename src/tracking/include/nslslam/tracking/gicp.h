@@ -82,6 +82,7 @@ struct GicpResult {
   double mahalanobis = 0;   // E_geo / correspondences at the final pose
   double alpha = 0;         // last anchor weight used (0 without anchors)
   int anchors_used = 0;
+  int degenerate_directions = 0;  // of the last step's H (see GicpOptions::degeneracy_ratio)
   Mat6 hessian = Mat6::Zero();  // H_geo at the final pose (fine gate)
 };
 

@@ -69,6 +69,7 @@ struct GicpOptions {
   double rotation_eps = 1e-4;      // rad: converged when the update is below both
   double translation_eps = 1e-4;   // m
   double damping = 1e-6;           // Levenberg damping, relative to trace(H) / 6
+  double degeneracy_ratio = 0.002; // eigen-directions of H below this x the largest keep the guess
   int min_correspondences = 30;    // fewer: the alignment is not trustworthy
 
   void Validate() const;
@@ -83,6 +84,9 @@ struct GicpOptions {
     v("rotation_eps", rotation_eps, "convergence: rotation update below this (rad)");
     v("translation_eps", translation_eps, "convergence: translation update below this (m)");
     v("damping", damping, "Levenberg damping relative to trace(H)/6");
+    v("degeneracy_ratio", degeneracy_ratio,
+      "directions of H with eigenvalue below this fraction of the largest are not updated (they "
+      "keep the motion-model guess); 0 = plain Gauss-Newton");
     v("min_correspondences", min_correspondences, "fewer correspondences: LOST");
   }
 };

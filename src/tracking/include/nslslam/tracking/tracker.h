@@ -47,6 +47,7 @@ struct TrackingResult {
   int anchor_count = 0;          // RANSAC inliers used in the solve (0 when the term is off)
   double alpha = 0;              // the anchor weight of the last iteration
   double fitness_error = 0;      // RMS |T p - mu| over the fine-gate correspondences (m)
+  int degenerate_directions = 0; // unconstrained directions kept at the prediction (0..6)
   bool relocalized = false;      // this frame followed a LOST frame
   KeyframeKind keyframe = KeyframeKind::kNone;
   SE3 world_from_cam;
