@@ -42,6 +42,8 @@ add_subdirectory(src/synth)
 add_subdirectory(src/eval)
 add_subdirectory(src/recon)
 add_subdirectory(src/gsmap)
+add_subdirectory(src/tracking)
+add_subdirectory(src/pipeline)
 add_subdirectory(src/app)
 
 if(NSL_BUILD_TESTS)

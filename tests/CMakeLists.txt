@@ -34,7 +34,7 @@ file(GLOB RECON_TESTS CONFIGURE_DEPENDS recon/*_test.cc)
 nsl_add_test(test_recon SOURCES ${RECON_TESTS} DEPS nslslam::recon)
 
 find_package(nlohmann_json 3 REQUIRED)
-nsl_add_test(test_app SOURCES app/cli_test.cc DEPS nslslam::core nlohmann_json::nlohmann_json)
+nsl_add_test(test_app SOURCES app/cli_test.cc app/run_test.cc DEPS nslslam::core nlohmann_json::nlohmann_json)
 add_dependencies(test_app nslslam)
 
 file(GLOB GSMAP_TESTS CONFIGURE_DEPENDS gsmap/*_test.cc)
@@ -42,3 +42,8 @@ nsl_add_test(test_gsmap SOURCES ${GSMAP_TESTS} DEPS nslslam::gsmap nslslam::synt
 
 file(GLOB DEPTH_TESTS CONFIGURE_DEPENDS depth/*_test.cc)
 nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::io nslslam::synth)
+
+file(GLOB TRACKING_TESTS CONFIGURE_DEPENDS tracking/*_test.cc)
+nsl_add_test(test_tracking SOURCES ${TRACKING_TESTS} DEPS nslslam::tracking)
+
+nsl_add_test(test_pipeline SOURCES pipeline/pipeline_test.cc DEPS nslslam::pipeline nslslam::synth)

@@ -14,6 +14,7 @@
 #include "nslslam/eval/recon_metrics.h"
 #include "nslslam/io/config.h"
 #include "nslslam/io/sequence.h"
+#include "nslslam/pipeline/pipeline.h"
 #include "nslslam/synth/synthesizer.h"
 
 namespace nsl::app {
@@ -30,6 +31,9 @@ struct AppConfig {
   synth::SynthOptions synth;
   synth::SlModelOptions synth_sl;
   depth::DepthOptions depth;
+  pipeline::PipelineOptions pipeline;
+  recon::FusionOptions fusion;
+  tracking::TrackerConfig tracker;
 
   std::vector<config::Section> Sections();
 };
@@ -64,6 +68,7 @@ void AddDemoCommand(CLI::App& app, Context& ctx);
 void AddSynthCommand(CLI::App& app, Context& ctx);
 void AddRenderCommand(CLI::App& app, Context& ctx);
 void AddDepthCommand(CLI::App& app, Context& ctx);
+void AddRunCommand(CLI::App& app, Context& ctx);
 
 // A progress callback (done, total) that logs every ~10 % of the work.
 std::function<void(int, int)> ProgressLogger(const std::string& what);
