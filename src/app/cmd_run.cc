@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include "app.h"
+#include "nslslam/pipeline/decoder_source.h"
 #include "nslslam/core/log.h"
 #include "nslslam/io/ply.h"
 #include "nslslam/io/trajectory_io.h"
@@ -78,7 +79,8 @@ void AddRunCommand(CLI::App& app, Context& ctx) {
 
     ThreadPool pool(ctx.config.threads);
     const io::Sequence seq = io::OpenSequence(a->sequence, ctx.config.sequence);
-    const pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
+    pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
+    pipeline::RegisterDecoderSources(&registry, ctx.config.depth);
     std::unique_ptr<pipeline::DepthSource> depth =
         registry.Create(cfg.pipeline.depth, seq, pool);
     std::error_code ec;
