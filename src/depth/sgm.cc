@@ -131,7 +131,8 @@ struct SgmMatcher::Impl {
   Buffer right_planes;  // [y][plane][j], j = width - 1 - x, zero for j >= width
   Buffer pass_mem[2][9];
   kernels::PassBuffers pass[2];
-  std::unique_ptr<uint16_t[]> slots;  // height * width * count, half of it used per frame
+  Buffer cost_volume;  // height * width * count: each row computed by the pass that gets there first
+  std::unique_ptr<uint16_t[]> slots;  // height * width * count: the first pass's sums per row
   std::unique_ptr<std::atomic<int>[]> claim;
   std::unique_ptr<std::atomic<bool>[]> ready;
   std::vector<uint16_t> wta_scratch[2];
@@ -283,8 +284,6 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
       for (int t = 0; t < 2; ++t) {
         Buffer* mem = m.pass_mem[t];
         kernels::PassBuffers& p = m.pass[t];
-        mem[0].Resize(wn);
-        p.cost = mem[0].data();
         mem[1].Resize(2 * wn);
         p.v[0] = mem[1].data();
         p.v[1] = mem[1].data() + wn;
@@ -308,6 +307,7 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
         p.sum = mem[7].as<uint16_t>();
         m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + n, 0);
       }
+      m.cost_volume.Resize(static_cast<size_t>(h) * wn);
       m.slots.reset(new uint16_t[static_cast<size_t>(h) * wn]);
       m.claim.reset(new std::atomic<int>[static_cast<size_t>(h)]);
       m.ready.reset(new std::atomic<bool>[static_cast<size_t>(h)]);
@@ -340,8 +340,8 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
     m.claim[y].store(0, std::memory_order_relaxed);
     m.ready[y].store(false, std::memory_order_relaxed);
   }
-  // Rows are claimed before they are aggregated: the pass that claims a row first writes its
-  // sums straight into the row's slot; the second one waits until the slot is complete (only
+  // Rows are claimed before they are aggregated: the pass that claims a row first computes its
+  // matching costs into the shared cost volume and writes its sums straight into the row's slot; the second one waits until the slot is complete (only
   // ever where the two passes meet), aggregates its paths plus the slot into its own row buffer
   // and finishes the row. Neither pass waits for the other to reach a row, so one thread running both
   // passes in turn is also correct.
@@ -354,16 +354,17 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
       uint16_t* slot = m.slots.get() + static_cast<size_t>(y) * wn;
       const bool first = m.claim[y].fetch_add(1, std::memory_order_acq_rel) == 0;
       bufs.sum = first ? slot : own_sum;
+      bufs.cost = m.cost_volume.data() + static_cast<size_t>(y) * wn;
       const uint8_t* lp = m.left_planes.data() + static_cast<size_t>(y) * m.planes * w;
       const uint8_t* rp = m.right_planes.data() + y * plane_row;
       if (first) {
-        m.k->pass_row(p, lp, rp, down ? 1 : -1, i == 0, i & 1, nullptr, bufs);
+        m.k->pass_row(p, lp, rp, true, down ? 1 : -1, i == 0, i & 1, nullptr, bufs);
         m.ready[y].store(true, std::memory_order_release);
         continue;
       }
       // Only where the passes meet can the slot still be in the making.
       while (!m.ready[y].load(std::memory_order_acquire)) std::this_thread::yield();
-      m.k->pass_row(p, lp, rp, down ? 1 : -1, i == 0, i & 1, slot, bufs);
+      m.k->pass_row(p, lp, rp, false, down ? 1 : -1, i == 0, i & 1, slot, bufs);
       if (keep_volume_)
         std::memcpy(volume_debug_.data() + static_cast<size_t>(y) * wn, own_sum,
                     wn * sizeof(uint16_t));

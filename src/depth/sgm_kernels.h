@@ -22,7 +22,7 @@ struct Params {
 // Per-pass scratch (allocated by the matcher, 64-byte aligned, with 64 bytes of readable slack
 // before and after every buffer).
 struct PassBuffers {
-  uint8_t* cost = nullptr;          // width * count
+  uint8_t* cost = nullptr;          // width * count (the matcher points it at the row)
   uint8_t* v[2] = {nullptr, nullptr};   // vertical path, previous/current row: width * count
   uint8_t* d_back[2] = {nullptr, nullptr};  // diagonal from x - xstep of the previous row
   uint8_t* d_ahead = nullptr;       // diagonal from x + xstep (updated in place)
@@ -51,13 +51,14 @@ struct Kernels {
   // right planes (stride plane_stride).
   void (*cost_row)(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes,
                    uint8_t* cost);
-  // Costs of one row into bufs.cost, then one row of the pass (xstep = +1: left to right, paths
+  // Costs of one row into bufs.cost (when compute_cost; else bufs.cost holds them), then one row
+  // of the pass (xstep = +1: left to right, paths
   // from the left / top; -1: right to left, from the right / bottom) into bufs.sum, plus
   // add_from when not null. first_row: the pass starts here; parity alternates double buffers.
   void (*pass_row)(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes,
-                   int xstep, bool first_row, int parity, const uint16_t* add_from,
+                   bool compute_cost, int xstep, bool first_row, int parity, const uint16_t* add_from,
                    PassBuffers& bufs);
-  // Winner-take-all on one row of aggregated costs (sum is modified and restored): disparity
+  // Winner-take-all on one row of aggregated costs (sum is only read): disparity
   // (px, 0 = invalid), confidence, raw integer disparity (dmin + k). scratch: 4 * width + count.
   void (*wta_row)(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
                   float* confidence, int16_t* raw);

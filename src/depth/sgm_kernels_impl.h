@@ -52,20 +52,28 @@ struct V {
     const __m256i hi = _mm256_and_si256(_mm256_srli_epi16(v.r, 4), low);
     return {_mm256_add_epi8(_mm256_shuffle_epi8(lut, lo), _mm256_shuffle_epi8(lut, hi))};
   }
-  // dst[0..kLanes) = sum of the n registers, widened to 16 bits.
+  // dst[0..kLanes) = sum of the n registers (n even), widened to 16 bits, plus add[0..kLanes).
+  // Pairs of registers are interleaved and summed by one multiply-add each, which leaves the
+  // 16-bit sums in a lane-permuted order (k 0-7, 16-23 | 8-15, 24-31). A partial sum (add ==
+  // nullptr, it goes to a slot) stays permuted; a final one (add = such a slot) is put back in
+  // natural order.
   static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
-    __m256i lo = _mm256_cvtepu8_epi16(_mm256_castsi256_si128(v[0].r));
-    __m256i hi = _mm256_cvtepu8_epi16(_mm256_extracti128_si256(v[0].r, 1));
-    if (add != nullptr) {
-      lo = _mm256_add_epi16(lo, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add)));
-      hi = _mm256_add_epi16(hi, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add + 16)));
+    const __m256i ones = _mm256_set1_epi8(1);
+    __m256i lo = _mm256_maddubs_epi16(_mm256_unpacklo_epi8(v[0].r, v[1].r), ones);
+    __m256i hi = _mm256_maddubs_epi16(_mm256_unpackhi_epi8(v[0].r, v[1].r), ones);
+    for (int i = 2; i < n; i += 2) {
+      lo = _mm256_add_epi16(lo, _mm256_maddubs_epi16(_mm256_unpacklo_epi8(v[i].r, v[i + 1].r), ones));
+      hi = _mm256_add_epi16(hi, _mm256_maddubs_epi16(_mm256_unpackhi_epi8(v[i].r, v[i + 1].r), ones));
     }
-    for (int i = 1; i < n; ++i) {
-      lo = _mm256_add_epi16(lo, _mm256_cvtepu8_epi16(_mm256_castsi256_si128(v[i].r)));
-      hi = _mm256_add_epi16(hi, _mm256_cvtepu8_epi16(_mm256_extracti128_si256(v[i].r, 1)));
+    if (add == nullptr) {
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), lo);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 16), hi);
+      return;
     }
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), lo);
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 16), hi);
+    lo = _mm256_add_epi16(lo, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add)));
+    hi = _mm256_add_epi16(hi, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add + 16)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), _mm256_permute2x128_si256(lo, hi, 0x20));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 16), _mm256_permute2x128_si256(lo, hi, 0x31));
   }
 };
 #elif NSL_SGM_VEC == 1
@@ -135,6 +143,62 @@ struct V {  // one lane: the reference semantics of every operation
     for (int i = 0; i < n; ++i) s += v[i].r;
     *dst = static_cast<uint16_t>(s);
   }
+};
+#endif
+
+// ---- one register of 16-bit lanes (winner-take-all; every value is < 0x7FFF) ------------------
+#if NSL_SGM_VEC == 2
+struct W {
+  __m256i r;
+  static constexpr int kLanes = 16;
+  static W Load(const uint16_t* p) { return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))}; }
+  static void Store(uint16_t* p, W v) { _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v.r); }
+  static W Set1(int x) { return {_mm256_set1_epi16(static_cast<short>(x))}; }
+  static W Iota() { return {_mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)}; }
+  static W Min(W a, W b) { return {_mm256_min_epi16(a.r, b.r)}; }
+  static W Add(W a, W b) { return {_mm256_add_epi16(a.r, b.r)}; }
+  static W Or(W a, W b) { return {_mm256_or_si256(a.r, b.r)}; }
+  static W And(W a, W b) { return {_mm256_and_si256(a.r, b.r)}; }
+  static W Gt(W a, W b) { return {_mm256_cmpgt_epi16(a.r, b.r)}; }
+  static uint16_t HMin(W v) {
+    const __m128i m = _mm_min_epu16(_mm256_castsi256_si128(v.r), _mm256_extracti128_si256(v.r, 1));
+    return static_cast<uint16_t>(_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xFFFF);
+  }
+};
+#elif NSL_SGM_VEC == 1
+struct W {
+  __m128i r;
+  static constexpr int kLanes = 8;
+  static W Load(const uint16_t* p) { return {_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))}; }
+  static void Store(uint16_t* p, W v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v.r); }
+  static W Set1(int x) { return {_mm_set1_epi16(static_cast<short>(x))}; }
+  static W Iota() { return {_mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7)}; }
+  static W Min(W a, W b) { return {_mm_min_epi16(a.r, b.r)}; }
+  static W Add(W a, W b) { return {_mm_add_epi16(a.r, b.r)}; }
+  static W Or(W a, W b) { return {_mm_or_si128(a.r, b.r)}; }
+  static W And(W a, W b) { return {_mm_and_si128(a.r, b.r)}; }
+  static W Gt(W a, W b) { return {_mm_cmpgt_epi16(a.r, b.r)}; }
+  static uint16_t HMin(W v) {
+    __m128i m = _mm_min_epi16(v.r, _mm_srli_si128(v.r, 8));
+    m = _mm_min_epi16(m, _mm_srli_si128(m, 4));
+    m = _mm_min_epi16(m, _mm_srli_si128(m, 2));
+    return static_cast<uint16_t>(_mm_cvtsi128_si32(m) & 0xFFFF);
+  }
+};
+#else
+struct W {
+  int16_t r;
+  static constexpr int kLanes = 1;
+  static W Load(const uint16_t* p) { return {static_cast<int16_t>(*p)}; }
+  static void Store(uint16_t* p, W v) { *p = static_cast<uint16_t>(v.r); }
+  static W Set1(int x) { return {static_cast<int16_t>(x)}; }
+  static W Iota() { return {0}; }
+  static W Min(W a, W b) { return {a.r < b.r ? a.r : b.r}; }
+  static W Add(W a, W b) { return {static_cast<int16_t>(a.r + b.r)}; }
+  static W Or(W a, W b) { return {static_cast<int16_t>(a.r | b.r)}; }
+  static W And(W a, W b) { return {static_cast<int16_t>(a.r & b.r)}; }
+  static W Gt(W a, W b) { return {static_cast<int16_t>(a.r > b.r ? -1 : 0)}; }
+  static uint16_t HMin(W v) { return static_cast<uint16_t>(v.r); }
 };
 #endif
 
@@ -287,9 +351,10 @@ void PassRowT(const Params& p, int xstep, bool first_row, int parity, const uint
   }
 }
 
-void PassRow(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes, int xstep,
-             bool first_row, int parity, const uint16_t* add_from, PassBuffers& bufs) {
-  CostRow(p, left_planes, right_planes, bufs.cost);
+void PassRow(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes,
+             bool compute_cost, int xstep, bool first_row, int parity, const uint16_t* add_from,
+             PassBuffers& bufs) {
+  if (compute_cost) CostRow(p, left_planes, right_planes, bufs.cost);
   if (p.eight_paths) {
     PassRowT<4>(p, xstep, first_row, parity, add_from, bufs);
   } else {
@@ -321,47 +386,39 @@ inline int FirstIndexOf(const uint16_t* s, int count, uint16_t value) {
   return 0;
 }
 
-inline uint16_t MinU16(const uint16_t* s, int count) {
-  uint16_t m = 0xFFFF;
-  for (int k = 0; k < count; ++k) m = s[k] < m ? s[k] : m;
-  return m;
-}
-
 void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
             float* confidence, int16_t* raw) {
   const int w = p.width, count = p.count;
   const size_t n = static_cast<size_t>(count);
+  const int kInf = 0x7FFF;  // above every aggregated cost (8 paths * 255)
   uint16_t* rmin = scratch;           // w + count: right-image minima, reversed (j = w - 1 - q)
   uint16_t* best = scratch + w + count;  // w
   uint16_t* second = best + w;        // w
   uint16_t* kbest = second + w;       // w
-  for (int j = 0; j < w + count; ++j) rmin[j] = 0xFFFF;
+  for (int j = 0; j < w + count; ++j) rmin[j] = static_cast<uint16_t>(kInf);
+  const W inf = W::Set1(kInf), step = W::Set1(W::kLanes);
   for (int x = 0; x < w; ++x) {
-    uint16_t* s = sum + static_cast<size_t>(x) * n;
+    const uint16_t* s = sum + static_cast<size_t>(x) * n;
     uint16_t* r = rmin + (w - 1 - x);
-    uint16_t m = 0xFFFF;
-    for (int k = 0; k < count; ++k) {
-      const uint16_t v = s[k];
-      r[k] = v < r[k] ? v : r[k];
-      m = v < m ? v : m;
+    W vm = inf;
+    for (int k = 0; k < count; k += W::kLanes) {
+      const W v = W::Load(s + k);
+      W::Store(r + k, W::Min(W::Load(r + k), v));
+      vm = W::Min(vm, v);
     }
+    const uint16_t m = W::HMin(vm);
     const int kb = FirstIndexOf(s, count, m);
     best[x] = m;
     kbest[x] = static_cast<uint16_t>(kb);
-    // Second best outside kb +- 1: mask the three, take the minimum, restore.
-    uint16_t keep[3] = {0, 0, 0};
-    for (int i = 0; i < 3; ++i) {
-      const int k = kb - 1 + i;
-      if (k >= 0 && k < count) {
-        keep[i] = s[k];
-        s[k] = 0xFFFF;
-      }
+    // Second best outside kb +- 1: those three lanes are raised to kInf.
+    const W lo = W::Set1(kb - 2), hi = W::Set1(kb + 2);
+    W idx = W::Iota(), vs = inf;
+    for (int k = 0; k < count; k += W::kLanes) {
+      const W near3 = W::And(W::Gt(idx, lo), W::Gt(hi, idx));
+      vs = W::Min(vs, W::Or(W::Load(s + k), W::And(near3, inf)));
+      idx = W::Add(idx, step);
     }
-    second[x] = MinU16(s, count);
-    for (int i = 0; i < 3; ++i) {
-      const int k = kb - 1 + i;
-      if (k >= 0 && k < count) s[k] = keep[i];
-    }
+    second[x] = W::HMin(vs);
   }
   const float keep_ratio = static_cast<float>(1.0 - p.uniqueness);
   for (int x = 0; x < w; ++x) {

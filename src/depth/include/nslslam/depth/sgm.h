@@ -14,8 +14,9 @@
 // (Validate() enforces it), so the fast kernels aggregate 32 disparities per AVX2 instruction.
 //
 // Buffers are allocated on the first frame of a given size and reused afterwards. The aggregation
-// runs as two tasks on the pool (a top-down pass and a bottom-up pass); each row is finished
-// (combined, winner-take-all, checks) by whichever pass reaches it second.
+// runs as two tasks on the pool (a top-down pass and a bottom-up pass); the pass that reaches a
+// row first computes its matching costs (kept in a cost volume for the other pass); each row is
+// finished (combined, winner-take-all, checks) by whichever pass reaches it second.
 
 #include <cstdint>
 #include <memory>
