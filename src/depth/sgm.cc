@@ -131,7 +131,7 @@ struct SgmMatcher::Impl {
   Buffer right_planes;  // [y][plane][j], j = width - 1 - x, zero for j >= width
   Buffer pass_mem[2][9];
   kernels::PassBuffers pass[2];
-  Buffer cost_volume;  // height * width * count: each row computed by the pass that gets there first
+  Buffer cost_volume;  // height * width * count: a row is computed by the pass there first
   std::unique_ptr<uint16_t[]> slots;  // height * width * count: the first pass's sums per row
   std::unique_ptr<std::atomic<int>[]> claim;
   std::unique_ptr<std::atomic<bool>[]> ready;
@@ -341,10 +341,11 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
     m.ready[y].store(false, std::memory_order_relaxed);
   }
   // Rows are claimed before they are aggregated: the pass that claims a row first computes its
-  // matching costs into the shared cost volume and writes its sums straight into the row's slot; the second one waits until the slot is complete (only
-  // ever where the two passes meet), aggregates its paths plus the slot into its own row buffer
-  // and finishes the row. Neither pass waits for the other to reach a row, so one thread running both
-  // passes in turn is also correct.
+  // matching costs into the shared cost volume and writes its sums straight into the row's slot;
+  // the second one waits until the slot is complete (only ever where the two passes meet),
+  // aggregates its paths (reading the costs) plus the slot into its own row buffer and finishes
+  // the row. Neither pass waits for the other to reach a row, so one thread running both passes
+  // in turn is also correct.
   auto run_pass = [&](int t) {
     kernels::PassBuffers bufs = m.pass[t];
     uint16_t* own_sum = m.pass[t].sum;

@@ -44,6 +44,27 @@ struct V {
     m = _mm_min_epu8(m, _mm_srli_si128(m, 1));
     return static_cast<uint8_t>(_mm_cvtsi128_si32(m) & 0xFF);
   }
+  // out[i] = HMin(v[i]) for i < n, four registers reduced together.
+  static void HMinN(const V* v, int n, uint8_t* out) {
+    if (n != 4) {
+      for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
+      return;
+    }
+    const __m256i a = _mm256_min_epu8(_mm256_permute2x128_si256(v[0].r, v[1].r, 0x20),
+                                      _mm256_permute2x128_si256(v[0].r, v[1].r, 0x31));
+    const __m256i b = _mm256_min_epu8(_mm256_permute2x128_si256(v[2].r, v[3].r, 0x20),
+                                      _mm256_permute2x128_si256(v[2].r, v[3].r, 0x31));
+    __m256i c = _mm256_min_epu8(_mm256_unpacklo_epi64(a, b), _mm256_unpackhi_epi64(a, b));
+    c = _mm256_min_epu8(c, _mm256_srli_epi64(c, 32));
+    c = _mm256_min_epu8(c, _mm256_srli_epi64(c, 16));
+    c = _mm256_min_epu8(c, _mm256_srli_epi64(c, 8));
+    // Byte 0: v[0], 8: v[2], 16: v[1], 24: v[3].
+    const __m128i lo = _mm256_castsi256_si128(c), hi = _mm256_extracti128_si256(c, 1);
+    out[0] = static_cast<uint8_t>(_mm_cvtsi128_si32(lo) & 0xFF);
+    out[1] = static_cast<uint8_t>(_mm_cvtsi128_si32(hi) & 0xFF);
+    out[2] = static_cast<uint8_t>(_mm_extract_epi8(lo, 8));
+    out[3] = static_cast<uint8_t>(_mm_extract_epi8(hi, 8));
+  }
   static V Popcount(V v) {
     const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2,
                                          1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
@@ -99,6 +120,9 @@ struct V {
     m = _mm_min_epu8(m, _mm_srli_si128(m, 1));
     return static_cast<uint8_t>(_mm_cvtsi128_si32(m) & 0xFF);
   }
+  static void HMinN(const V* v, int n, uint8_t* out) {
+    for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
+  }
   static V Popcount(V v) {  // SWAR on bytes (SSE2 has no byte shuffle)
     const __m128i m1 = _mm_set1_epi8(0x55), m2 = _mm_set1_epi8(0x33), m4 = _mm_set1_epi8(0x0F);
     __m128i x = _mm_sub_epi8(v.r, _mm_and_si128(_mm_srli_epi16(v.r, 1), m1));
@@ -137,6 +161,9 @@ struct V {  // one lane: the reference semantics of every operation
   static V Or(V a, V b) { return {static_cast<uint8_t>(a.r | b.r)}; }
   static V Xor(V a, V b) { return {static_cast<uint8_t>(a.r ^ b.r)}; }
   static uint8_t HMin(V v) { return v.r; }
+  static void HMinN(const V* v, int n, uint8_t* out) {
+    for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
+  }
   static V Popcount(V v) { return {static_cast<uint8_t>(__builtin_popcount(v.r))}; }
   static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
     int s = add != nullptr ? *add : 0;
@@ -246,6 +273,7 @@ void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, 
   }
 }
 
+
 // ---- aggregation -------------------------------------------------------------------------------
 // One pixel of NP paths: out[i][k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev.
 template <int NP, bool kLo, bool kHi>
@@ -273,9 +301,10 @@ inline void AggregatePixel(const uint8_t* c, const uint8_t* const* prev, const u
                            uint8_t* const* out, uint8_t* out_min, uint16_t* sum,
                            const uint16_t* add_from, int count, uint8_t p1, uint8_t p2) {
   V mp[NP], lim[NP], nmin[NP];
+  const V vp2 = V::Set1(p2);
   for (int i = 0; i < NP; ++i) {
     mp[i] = V::Set1(prev_min[i]);
-    lim[i] = V::Set1(static_cast<uint8_t>(prev_min[i] + p2));  // <= 255 by validation
+    lim[i] = V::AddSat(mp[i], vp2);  // prev_min + p2 <= 255 by validation
     nmin[i] = V::Set1(255);
   }
   const V vp1 = V::Set1(p1);
@@ -290,7 +319,7 @@ inline void AggregatePixel(const uint8_t* c, const uint8_t* const* prev, const u
     AggregateBlock<NP, false, true>(last, V::Load(c + last), prev, mp, lim, vp1, out, nmin, sum,
                                     add_from);
   }
-  for (int i = 0; i < NP; ++i) out_min[i] = V::HMin(nmin[i]);
+  V::HMinN(nmin, NP, out_min);
 }
 
 template <int NP>
