@@ -82,9 +82,15 @@ TEST_F(RunCli, AnchorsOffAndFrameLimitViaConfig) {
   EXPECT_EQ(m["tracking"]["mean_anchor_count"].get<double>(), 0.0);
 }
 
-TEST_F(RunCli, SgmDepthAndBadInputFailWithOneLine) {
+TEST_F(RunCli, SgmDepthRunsAndBadInputFailsWithOneLine) {
   const std::string log = *dir_ / "sgm.log";
-  EXPECT_EQ(Sh("run --sequence " + (*dir_ / "seq") + " --depth sgm --out " + (*dir_ / "x"), log), 1);
+  EXPECT_EQ(Sh("--log-level warn run --sequence " + (*dir_ / "seq") + " --depth sgm --out " +
+                   (*dir_ / "sgm"),
+               log),
+            0)
+      << Slurp(log);
+  EXPECT_TRUE(std::filesystem::exists(*dir_ / "sgm/trajectory.txt"));
+  EXPECT_EQ(Sh("run --sequence " + (*dir_ / "seq") + " --depth neural --out " + (*dir_ / "x"), log), 1);
   const std::string err = Slurp(log);
   EXPECT_NE(err.find("not built in this build"), std::string::npos) << err;
   EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;

@@ -1,3 +1,4 @@
+#include "nslslam/pipeline/decoder_source.h"
 #include "nslslam/pipeline/pipeline.h"
 
 #include <gtest/gtest.h>
@@ -53,6 +54,18 @@ TEST_F(PipelineTest, RegistryHasBuiltinsAndExplainsMissingDecoders) {
   test::ExpectErrorContaining([&] { reg.Create("sgm", seq, pool); },
                               {"'sgm'", "not built in this build", "nslslam::depth"});
   test::ExpectErrorContaining([&] { reg.Create("sensor", seq, pool); }, {"sensor_depth"});
+  // The application registers the decoders: then "sgm" decodes the IR images.
+  RegisterDecoderSources(&reg, depth::DepthOptions{});
+  const io::Frame f = seq.Load(0, reg.Create("sgm", seq, pool)->parts() | io::kDepthGt);
+  const DepthImage d = reg.Create("sgm", seq, pool)->Depth(f);
+  size_t valid = 0, close = 0;
+  for (size_t k = 0; k < d.size(); ++k) {
+    if (d.data()[k] <= 0 || f.depth_gt.data()[k] <= 0) continue;
+    ++valid;
+    close += std::abs(d.data()[k] - f.depth_gt.data()[k]) < 0.1f * f.depth_gt.data()[k];  // 212x120: ~6 px disparities
+  }
+  EXPECT_GT(valid, d.size() / 2);
+  EXPECT_GT(close, valid * 8 / 10);
   test::ExpectErrorContaining([&] { reg.Create("magic", seq, pool); }, {"unknown", "magic"});
   reg.Register("blanking", "test", [](const io::Sequence&, ThreadPool&) {
     return std::make_unique<BlankingSource>(std::vector<int>{});
