@@ -32,6 +32,9 @@ struct AppConfig {
   synth::SlModelOptions synth_sl;
   depth::DepthOptions depth;
   pipeline::PipelineOptions pipeline;
+  pipeline::MappingSwitch mapping;
+  gsmap::MapOptions map;
+  gsmap::MapperOptions mapper;
   recon::FusionOptions fusion;
   tracking::TrackerConfig tracker;
 

@@ -75,6 +75,9 @@ void AddRunCommand(CLI::App& app, Context& ctx) {
     if (a->frames >= 0) cfg.pipeline.max_frames = a->frames;
     cfg.tracker = ctx.config.tracker;
     cfg.fusion = ctx.config.fusion;
+    cfg.mapping = ctx.config.mapping;
+    cfg.map = ctx.config.map;
+    cfg.mapper = ctx.config.mapper;
     cfg.pipeline.Validate();
 
     ThreadPool pool(ctx.config.threads);
@@ -164,6 +167,15 @@ void AddRunCommand(CLI::App& app, Context& ctx) {
                                    {"completion_mean", m.recon.completion_mean},
                                    {"est_points", m.recon.est_points},
                                    {"gt_points", m.recon.gt_points}};
+    metrics["map"] = {{"optimized", res.optimized_map}, {"gaussians", res.gaussians.size()}};
+    if (res.optimized_map) {
+      const pipeline::MapQuality& q = res.map_quality;
+      metrics["map"]["keyframes"] = q.keyframes;
+      metrics["map"]["steps"] = q.steps;
+      metrics["map"]["psnr"] = q.psnr;
+      metrics["map"]["ssim"] = q.ssim;
+      metrics["map"]["depth_l1"] = q.depth_l1;
+    }
     if (m.has_groundtruth || m.has_scene) WriteJsonFile((out / "metrics.json").string(), metrics);
 
     const double tracking_s = res.stage_seconds.at("tracking");

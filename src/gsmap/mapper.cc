@@ -12,8 +12,8 @@ void MapperOptions::Validate() const {
   Require(final_steps >= 0, "mapping.final_steps must be >= 0");
 }
 
-Mapper::Mapper(const MapOptions& map_options, const MapperOptions& options)
-    : options_(options), map_(map_options), pool_([&] {
+Mapper::Mapper(const MapOptions& map_options, const MapperOptions& options, PublishHook hook)
+    : options_(options), hook_(std::move(hook)), map_(map_options), pool_([&] {
         options.Validate();
         return options.threads;
       }()),
@@ -40,7 +40,9 @@ void Mapper::Apply(Command& c) {
 }
 
 void Mapper::Publish() {
-  auto snap = std::make_shared<const MapSnapshot>(map_.Snapshot(++version_));
+  ++version_;
+  if (hook_) hook_(map_, version_);
+  auto snap = std::make_shared<const MapSnapshot>(map_.Snapshot(version_));
   std::lock_guard<std::mutex> lock(mutex_);
   snapshot_ = std::move(snap);
   stats_ = map_.stats();

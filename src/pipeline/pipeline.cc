@@ -5,6 +5,9 @@
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
+#include "nslslam/gsmap/losses.h"
+#include "nslslam/pipeline/gsmap_target.h"
+#include "nslslam/tracking/cloud.h"
 
 namespace nsl::pipeline {
 namespace {
@@ -37,7 +40,17 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
   if (cfg.pipeline.start_at_groundtruth) {
     if (const auto gt = seq.GroundTruthPose(0)) initial = *gt;
   }
-  tracking::KeyframeGaussianMap map(cfg.tracker.map, cfg.tracker.keyframes.window, &pool);
+  std::unique_ptr<tracking::KeyframeGaussianMap> interim;
+  std::unique_ptr<GsMapTarget> optimized;
+  if (cfg.mapping.enabled) {
+    optimized = std::make_unique<GsMapTarget>(cfg.map, cfg.mapper, cfg.tracker.keyframes.window,
+                                              cfg.tracker.source.eigen_floor);
+  } else {
+    interim = std::make_unique<tracking::KeyframeGaussianMap>(
+        cfg.tracker.map, cfg.tracker.keyframes.window, &pool);
+  }
+  tracking::MapTarget& map = optimized ? static_cast<tracking::MapTarget&>(*optimized)
+                                       : static_cast<tracking::MapTarget&>(*interim);
   tracking::Tracker tracker(cam, cfg.tracker, map, pool, initial);
   recon::VoxelCloud cloud(cfg.fusion);
   const unsigned parts = depth_source.parts() | io::kRgb;
@@ -71,7 +84,13 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
 
     if (tr.keyframe != tracking::KeyframeKind::kNone) {
       t = Clock::now();
-      map.AddKeyframe(i, depth, in.rgb, cam, tr.world_from_cam);
+      if (optimized) {
+        Require(in.rgb != nullptr, seq.root, ": frame ", i,
+                " has no colour image; the Gaussian map needs one (--set mapping.enabled=false)");
+        optimized->AddKeyframe(i, depth, *in.rgb, cam, tr.world_from_cam);
+      } else {
+        interim->AddKeyframe(i, depth, in.rgb, cam, tr.world_from_cam);
+      }
       ++res.keyframes;
       res.stage_seconds["map"] += Seconds(t);
     }
@@ -89,9 +108,62 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
   auto t = Clock::now();
   cloud.Extract(&res.reconstruction.points, &res.reconstruction.colors);
   res.stage_seconds["reconstruction"] += Seconds(t);
-  res.gaussians = map.AllGaussians();
+  if (optimized) {
+    t = Clock::now();
+    optimized->Finish();
+    res.stage_seconds["map"] += Seconds(t);
+    res.gaussians = ToGaussianSet(optimized->map(), cfg.tracker.source.eigen_floor);
+    res.optimized_map = true;
+    res.map_quality = MeasureMapQuality(optimized->map(), pool);
+  } else {
+    res.gaussians = interim->AllGaussians();
+  }
   res.seconds = Seconds(t_all);
   return res;
+}
+
+tracking::GaussianSet ToGaussianSet(const gsmap::GaussianMap& g, double eigen_floor) {
+  tracking::GaussianSet out;
+  const gsmap::GaussianParams& p = g.params();
+  for (size_t i = 0; i < p.size(); ++i) {
+    const gsmap::Vec4f& q = p.rotations[i];
+    const Eigen::Quaternionf rot = Eigen::Quaternionf(q[0], q[1], q[2], q[3]).normalized();
+    const gsmap::Vec3f scales = p.log_scales[i].array().exp();
+    out.means.push_back(p.means[i]);
+    out.covariances.push_back(
+        tracking::NormalizedCovarianceFromScales(rot, scales, static_cast<float>(eigen_floor)));
+    out.colors.push_back(p.colors[i]);
+    out.scales.push_back(scales);
+    out.rotations.push_back(rot);
+    out.opacities.push_back(gsmap::Sigmoid(p.opacity_logits[i]));
+  }
+  return out;
+}
+
+MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool) {
+  MapQuality q;
+  q.gaussians = g.params().size();
+  q.steps = g.stats().steps;
+  gsmap::Rasterizer raster;
+  for (const gsmap::MapKeyframe& kf : g.keyframes()) {
+    const gsmap::RenderOutput& out =
+        raster.Forward(g.params(), {kf.camera, kf.world_from_cam.Inverse()}, pool);
+    double se = 0;
+    for (size_t k = 0; k < out.color.size(); ++k) {
+      se += (out.color.data()[k].cwiseMax(0.0f).cwiseMin(1.0f) - kf.color.data()[k]).squaredNorm();
+    }
+    const double mse = se / (3.0 * static_cast<double>(out.color.size()));
+    q.psnr += 10.0 * std::log10(1.0 / std::max(mse, 1e-12));
+    q.ssim += 1.0 - gsmap::SsimLoss(out.color, kf.color, nullptr);
+    q.depth_l1 += gsmap::DepthL1Loss(out.depth, out.alpha, kf.depth, nullptr, nullptr);
+    ++q.keyframes;
+  }
+  if (q.keyframes > 0) {
+    q.psnr /= q.keyframes;
+    q.ssim /= q.keyframes;
+    q.depth_l1 /= q.keyframes;
+  }
+  return q;
 }
 
 RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,

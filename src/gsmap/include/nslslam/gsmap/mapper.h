@@ -6,6 +6,7 @@
 
 #include <condition_variable>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -41,7 +42,11 @@ struct MapperKeyframe {
 
 class Mapper {
  public:
-  Mapper(const MapOptions& map_options, const MapperOptions& options);
+  // Called on the mapper's thread (or the caller's, in synchronous mode) after every change, with
+  // the map and the new version: what a tracking-side adapter uses to build its own snapshot.
+  using PublishHook = std::function<void(const GaussianMap& map, uint64_t version)>;
+
+  Mapper(const MapOptions& map_options, const MapperOptions& options, PublishHook hook = {});
   ~Mapper();
   Mapper(const Mapper&) = delete;
   Mapper& operator=(const Mapper&) = delete;
@@ -68,6 +73,7 @@ class Mapper {
   void Publish();
 
   MapperOptions options_;
+  PublishHook hook_;
   GaussianMap map_;
   ThreadPool pool_;
   mutable std::mutex mutex_;  // guards queue_, stop_, snapshot_, stats_

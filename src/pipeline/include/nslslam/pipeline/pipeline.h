@@ -13,6 +13,7 @@
 #include "nslslam/core/trajectory.h"
 #include "nslslam/eval/ate.h"
 #include "nslslam/eval/recon_metrics.h"
+#include "nslslam/gsmap/mapper.h"
 #include "nslslam/io/ply.h"
 #include "nslslam/io/sequence.h"
 #include "nslslam/pipeline/depth_source.h"
@@ -39,10 +40,36 @@ struct PipelineOptions {
   }
 };
 
+// The optimised Gaussian map (gsmap) as the tracking target; disabled, tracking uses the interim
+// keyframe map of module tracking. Off by default until the optimised map tracks at least as well
+// as the interim target on the presets (measured in BENCHMARKS.md).
+struct MappingSwitch {
+  bool enabled = false;
+  void Validate() const {}
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("enabled", enabled,
+      "track against the optimised Gaussian map (false: the interim unoptimised keyframe map)");
+  }
+};
+
 struct PipelineConfig {
   PipelineOptions pipeline;
   tracking::TrackerConfig tracker;
   recon::FusionOptions fusion;
+  MappingSwitch mapping;
+  gsmap::MapOptions map;
+  gsmap::MapperOptions mapper;
+};
+
+// How well the optimised map re-renders its keyframes (at mapping resolution).
+struct MapQuality {
+  int keyframes = 0;
+  double psnr = 0;      // dB, mean over keyframes
+  double ssim = 0;      // mean
+  double depth_l1 = 0;  // m, mean over keyframes of the masked mean |rendered - input depth|
+  size_t gaussians = 0;
+  uint64_t steps = 0;
 };
 
 struct PipelineCallbacks {
@@ -56,6 +83,8 @@ struct PipelineResult {
   std::vector<tracking::TrackingResult> frames;  // one per frame
   io::PointCloud reconstruction;                 // voxel-downsampled reprojection
   tracking::GaussianSet gaussians;               // the map's Gaussians
+  bool optimized_map = false;                    // gaussians come from the optimised map
+  MapQuality map_quality;                        // when optimized_map
   int keyframes = 0;
   int lost_frames = 0;
   std::map<std::string, double> stage_seconds;   // load, depth, tracking, map, reconstruction
@@ -83,6 +112,11 @@ struct RunMetrics {
 RunMetrics EvaluateRun(const io::Sequence& sequence, const PipelineResult& result,
                        const eval::AteOptions& ate, const eval::ReconOptions& recon,
                        ThreadPool& pool);
+
+// The optimised map's Gaussians as a tracking::GaussianSet (normalised covariances), and how
+// well it re-renders its keyframes.
+tracking::GaussianSet ToGaussianSet(const gsmap::GaussianMap& map, double eigen_floor);
+MapQuality MeasureMapQuality(const gsmap::GaussianMap& map, ThreadPool& pool);
 
 // The map's Gaussians in the 3DGS layout (log scales, logit opacities, SH DC colours).
 io::GaussianCloud ToGaussianCloud(const tracking::GaussianSet& gaussians);
