@@ -73,6 +73,14 @@ void AddRenderCommand(CLI::App& app, Context& ctx);
 void AddDepthCommand(CLI::App& app, Context& ctx);
 void AddRunCommand(CLI::App& app, Context& ctx);
 
+// `nslslam run` on one sequence: runs the pipeline, writes trajectory.txt, reconstruction.ply,
+// gaussians.ply, tracking_frames.json, timings.json and metrics.json, returns the summary.
+struct RunRequest {
+  std::string sequence, out, depth;
+  int frames = -1;
+};
+nlohmann::json RunAndWrite(Context& ctx, const RunRequest& request);
+
 // A progress callback (done, total) that logs every ~10 % of the work.
 std::function<void(int, int)> ProgressLogger(const std::string& what);
 

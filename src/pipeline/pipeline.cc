@@ -33,8 +33,8 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
   PipelineResult res;
   res.depth_source = depth_source.name();
   const PinholeCamera& cam = seq.rig.rgb;
-  const int n = cfg.pipeline.max_frames > 0 ? std::min(cfg.pipeline.max_frames, seq.size())
-                                            : seq.size();
+  const int n =
+      cfg.pipeline.max_frames > 0 ? std::min(cfg.pipeline.max_frames, seq.size()) : seq.size();
   Require(n >= 1, seq.root, ": the sequence has no frames");
   SE3 initial;
   if (cfg.pipeline.start_at_groundtruth) {
@@ -46,8 +46,8 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
     optimized = std::make_unique<GsMapTarget>(cfg.map, cfg.mapper, cfg.tracker.keyframes.window,
                                               cfg.tracker.source.eigen_floor);
   } else {
-    interim = std::make_unique<tracking::KeyframeGaussianMap>(
-        cfg.tracker.map, cfg.tracker.keyframes.window, &pool);
+    interim = std::make_unique<tracking::KeyframeGaussianMap>(cfg.tracker.map,
+                                                              cfg.tracker.keyframes.window, &pool);
   }
   tracking::MapTarget& map = optimized ? static_cast<tracking::MapTarget&>(*optimized)
                                        : static_cast<tracking::MapTarget&>(*interim);
@@ -199,6 +199,41 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
     const SE3 gt_from_est = m.has_groundtruth ? m.ate_first_frame.gt_from_est : SE3();
     for (const auto& p : r.reconstruction.points) est.push_back(gt_from_est * p.cast<double>());
     m.recon = eval::ComputeReconMetrics(est, mesh, recon, pool);
+    // The observed part of the scene (as evaluations cull the ground-truth mesh to what the
+    // cameras saw): surface samples seen, unoccluded, by at least one ground-truth view.
+    if (seq.has(io::kDepthGt) && m.has_groundtruth) {
+      const std::vector<Vec3> samples =
+          eval::SampleMeshUniform(mesh, recon.mesh_samples, static_cast<uint64_t>(recon.seed));
+      std::vector<char> seen(samples.size(), 0);
+      const PinholeCamera& cam = seq.rig.rgb;
+      const int step = std::max(1, seq.size() / 60);
+      for (int i = 0; i < seq.size(); i += step) {
+        const auto pose = seq.GroundTruthPose(i);
+        if (!pose) continue;
+        const DepthImage d = seq.Load(i, io::kDepthGt).depth_gt;
+        const SE3 cam_from_world = pose->Inverse();
+        pool.ParallelFor(samples.size(), [&](size_t b, size_t e) {
+          for (size_t k = b; k < e; ++k) {
+            if (seen[k]) continue;
+            const Vec3 pc = cam_from_world * samples[k];
+            if (pc.z() < 0.1) continue;
+            const Vec2 uv = cam.Project(pc);
+            const int u = static_cast<int>(std::lround(uv.x())),
+                      v = static_cast<int>(std::lround(uv.y()));
+            if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
+            const float z = d(u, v);
+            if (z > 0 && std::abs(z - pc.z()) < std::max(0.03, 0.02 * pc.z())) seen[k] = 1;
+          }
+        });
+      }
+      std::vector<Vec3> observed;
+      for (size_t k = 0; k < samples.size(); ++k)
+        if (seen[k]) observed.push_back(samples[k]);
+      if (!observed.empty()) {
+        m.has_observed = true;
+        m.recon_observed = eval::ComputeReconMetrics(est, observed, recon, pool);
+      }
+    }
   }
   return m;
 }

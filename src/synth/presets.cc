@@ -34,9 +34,11 @@ class Builder {
     const float W = spec_.width, D = spec_.depth, H = spec_.height;
     scene_.room = Box3(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(W, D, H));
     // Floor, ceiling and walls (normals pointing into the room).
-    const int floor_m = scene_.AddMaterial(RandomMaterial(spec_.office ? TextureKind::kChecker
-                                                                       : TextureKind::kStripes,
-                                                          spec_.office ? 0.5f : 0.15f));
+    // Floors: carpet-like blotches (2D texture, so features exist where the plane segment sees
+    // only the plain wall and a strip of floor); one-dimensional stripes or big tiles would leave
+    // those views without usable features.
+    const int floor_m = scene_.AddMaterial(RandomMaterial(TextureKind::kBlotches,
+                                                          spec_.office ? 0.12f : 0.08f));
     const int ceil_m = scene_.AddMaterial(Solid(Vec3f(0.85f, 0.85f, 0.82f)));
     const int wall_tex = scene_.AddMaterial(RandomMaterial(TextureKind::kNoise, 0.08f));
     const int wall_tex2 = scene_.AddMaterial(RandomMaterial(TextureKind::kBlotches, 0.12f));

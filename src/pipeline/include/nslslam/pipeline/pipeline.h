@@ -101,7 +101,9 @@ struct RunMetrics {
   bool has_groundtruth = false;
   eval::AteResult ate_first_frame, ate_se3;
   bool has_scene = false;
-  eval::ReconResult recon;
+  eval::ReconResult recon;           // against the whole scene surface
+  bool has_observed = false;
+  eval::ReconResult recon_observed;  // against the part of it the ground-truth views saw
   int frames = 0, lost_frames = 0, keyframes = 0;
   std::map<std::string, int> status_counts;  // "initialized" / "ok" / "lost" -> frames
   std::vector<int> lost_frame_indices;
