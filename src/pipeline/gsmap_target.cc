@@ -6,6 +6,26 @@
 
 namespace nsl::pipeline {
 
+tracking::GaussianSet MapGaussians(const gsmap::GaussianMap& g, double eigen_floor,
+                                   int first_keyframe) {
+  tracking::GaussianSet out;
+  const gsmap::GaussianParams& p = g.params();
+  for (size_t i = 0; i < p.size(); ++i) {
+    if (g.owners()[i] < first_keyframe) continue;
+    const gsmap::Vec4f& q = p.rotations[i];
+    const Eigen::Quaternionf rot = Eigen::Quaternionf(q[0], q[1], q[2], q[3]).normalized();
+    const gsmap::Vec3f scales = p.log_scales[i].array().exp();
+    out.means.push_back(p.means[i]);
+    out.covariances.push_back(
+        tracking::NormalizedCovarianceFromScales(rot, scales, static_cast<float>(eigen_floor)));
+    out.colors.push_back(p.colors[i]);
+    out.scales.push_back(scales);
+    out.rotations.push_back(rot);
+    out.opacities.push_back(gsmap::Sigmoid(p.opacity_logits[i]));
+  }
+  return out;
+}
+
 GsMapTarget::GsMapTarget(const gsmap::MapOptions& map, const gsmap::MapperOptions& mapper,
                          int window, double eigen_floor)
     : window_(window),
@@ -26,20 +46,7 @@ void GsMapTarget::Build(const gsmap::GaussianMap& g, uint64_t version) {
     s->keyframe_frames.push_back(kfs[static_cast<size_t>(k)].frame_index);
     s->keyframe_poses.push_back(kfs[static_cast<size_t>(k)].world_from_cam);
   }
-  const gsmap::GaussianParams& p = g.params();
-  tracking::GaussianSet& out = s->gaussians;
-  for (size_t i = 0; i < p.size(); ++i) {
-    if (g.owners()[i] < first) continue;
-    const gsmap::Vec4f& q = p.rotations[i];
-    const Eigen::Quaternionf rot = Eigen::Quaternionf(q[0], q[1], q[2], q[3]).normalized();
-    const gsmap::Vec3f scales = p.log_scales[i].array().exp();
-    out.means.push_back(p.means[i]);
-    out.covariances.push_back(tracking::NormalizedCovarianceFromScales(rot, scales, eigen_floor_));
-    out.colors.push_back(p.colors[i]);
-    out.scales.push_back(scales);
-    out.rotations.push_back(rot);
-    out.opacities.push_back(gsmap::Sigmoid(p.opacity_logits[i]));
-  }
+  s->gaussians = MapGaussians(g, eigen_floor_, first);
   std::lock_guard<std::mutex> lock(mutex_);
   snapshot_ = std::move(s);
 }

@@ -112,7 +112,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
     t = Clock::now();
     optimized->Finish();
     res.stage_seconds["map"] += Seconds(t);
-    res.gaussians = ToGaussianSet(optimized->map(), cfg.tracker.source.eigen_floor);
+    res.gaussians = MapGaussians(optimized->map(), cfg.tracker.source.eigen_floor);
     res.optimized_map = true;
     res.map_quality = MeasureMapQuality(optimized->map(), pool);
   } else {
@@ -120,24 +120,6 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
   }
   res.seconds = Seconds(t_all);
   return res;
-}
-
-tracking::GaussianSet ToGaussianSet(const gsmap::GaussianMap& g, double eigen_floor) {
-  tracking::GaussianSet out;
-  const gsmap::GaussianParams& p = g.params();
-  for (size_t i = 0; i < p.size(); ++i) {
-    const gsmap::Vec4f& q = p.rotations[i];
-    const Eigen::Quaternionf rot = Eigen::Quaternionf(q[0], q[1], q[2], q[3]).normalized();
-    const gsmap::Vec3f scales = p.log_scales[i].array().exp();
-    out.means.push_back(p.means[i]);
-    out.covariances.push_back(
-        tracking::NormalizedCovarianceFromScales(rot, scales, static_cast<float>(eigen_floor)));
-    out.colors.push_back(p.colors[i]);
-    out.scales.push_back(scales);
-    out.rotations.push_back(rot);
-    out.opacities.push_back(gsmap::Sigmoid(p.opacity_logits[i]));
-  }
-  return out;
 }
 
 MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool) {

@@ -29,6 +29,16 @@ void FinishScene(Scene& scene, const std::string& path) {
   scene.Validate();
 }
 
+// The material of meshes without colours: a neutral plaster-like noise.
+Material DefaultMaterial() {
+  Material m;
+  m.kind = TextureKind::kNoise;
+  m.color_a = Vec3f(0.75f, 0.72f, 0.68f);
+  m.color_b = Vec3f(0.35f, 0.33f, 0.3f);
+  m.scale = 0.05f;
+  return m;
+}
+
 Image<Vec3f> LoadTexture(const std::string& file) {
   const ImageRgb8 img = io::ReadRgb8(file);
   Image<Vec3f> tex(img.width(), img.height(), Vec3f::Zero());
@@ -149,14 +159,7 @@ Scene LoadObj(const std::string& path) {
       int mat = current;
       const bool textured = mat >= 0 && scene.materials[mat].kind == TextureKind::kImage;
       if (mat < 0 && col.size() != pos.size()) {
-        if (default_material < 0) {
-          Material m;
-          m.kind = TextureKind::kNoise;
-          m.color_a = Vec3f(0.75f, 0.72f, 0.68f);
-          m.color_b = Vec3f(0.35f, 0.33f, 0.3f);
-          m.scale = 0.05f;
-          default_material = scene.AddMaterial(m);
-        }
+        if (default_material < 0) default_material = scene.AddMaterial(DefaultMaterial());
         mat = default_material;
       }
       // Each face gets its own vertices so that UVs and colours are per face corner.
@@ -199,12 +202,7 @@ Scene LoadMeshScene(const std::string& path) {
     }
     scene.triangle_material.assign(scene.triangles.size(), -1);
   } else {
-    Material mat;
-    mat.kind = TextureKind::kNoise;
-    mat.color_a = Vec3f(0.75f, 0.72f, 0.68f);
-    mat.color_b = Vec3f(0.35f, 0.33f, 0.3f);
-    mat.scale = 0.05f;
-    scene.triangle_material.assign(scene.triangles.size(), scene.AddMaterial(mat));
+    scene.triangle_material.assign(scene.triangles.size(), scene.AddMaterial(DefaultMaterial()));
   }
   FinishScene(scene, path);
   return scene;

@@ -11,6 +11,11 @@
 
 namespace nsl::pipeline {
 
+// The map's Gaussians owned by keyframes >= first_keyframe, with covariances normalised as
+// tracking expects.
+tracking::GaussianSet MapGaussians(const gsmap::GaussianMap& map, double eigen_floor,
+                                   int first_keyframe = 0);
+
 class GsMapTarget : public tracking::MapTarget {
  public:
   GsMapTarget(const gsmap::MapOptions& map, const gsmap::MapperOptions& mapper, int window,

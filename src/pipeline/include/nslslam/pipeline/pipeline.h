@@ -115,9 +115,7 @@ RunMetrics EvaluateRun(const io::Sequence& sequence, const PipelineResult& resul
                        const eval::AteOptions& ate, const eval::ReconOptions& recon,
                        ThreadPool& pool);
 
-// The optimised map's Gaussians as a tracking::GaussianSet (normalised covariances), and how
-// well it re-renders its keyframes.
-tracking::GaussianSet ToGaussianSet(const gsmap::GaussianMap& map, double eigen_floor);
+// How well the optimised map re-renders its keyframes.
 MapQuality MeasureMapQuality(const gsmap::GaussianMap& map, ThreadPool& pool);
 
 // The map's Gaussians in the 3DGS layout (log scales, logit opacities, SH DC colours).
