@@ -126,8 +126,8 @@ GBuffer RayCaster::Render(const PinholeCamera& cam, const SE3& world_from_cam,
         RTCIntersectContext ctx;
         rtcInitIntersectContext(&ctx);
         ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-        RTCRayHit16 rh;
-        int valid[16];
+        alignas(64) RTCRayHit16 rh;  // Embree requires the packet and its mask aligned
+        alignas(64) int valid[16];
         for (int ty = static_cast<int>(ty0); ty < static_cast<int>(ty1); ++ty) {
           for (int tx = 0; tx < W; tx += 4) {
             Vec3f dirs[16];

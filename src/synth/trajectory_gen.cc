@@ -124,7 +124,7 @@ class Planner {
     // The tour's length counts the walk back to the start.
     auto tour = [&] { return length + (w.back().position - w.front().position).norm(); };
     while ((tour() < budget || (need_plane && !plane_done)) && guard++ < 200) {
-      const Waypoint& prev = w.back();
+      const Waypoint prev = w.back();  // a copy: w grows below
       if (need_plane && !plane_done && (length >= 0.3 * budget || tour() >= 0.6 * budget)) {
         // Two waypoints in front of the plane, facing it (it fills most of the view, with a strip
         // of floor below), sliding along it: the geometrically weak views of real rooms.
