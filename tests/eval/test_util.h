@@ -11,18 +11,13 @@
 #include "nslslam/core/error.h"
 #include "nslslam/core/se3.h"
 #include "nslslam/core/trajectory.h"
+#include "../test_util.h"
 
 namespace nsl::eval::test {
 
-// Runs fn, expecting an nsl::Error whose message contains `needle`.
+// Runs fn, expecting a one-line nsl::Error whose message contains `needle`.
 inline void ExpectError(const std::function<void()>& fn, const std::string& needle) {
-  try {
-    fn();
-    ADD_FAILURE() << "expected nsl::Error containing '" << needle << "'";
-  } catch (const nsl::Error& e) {
-    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos)
-        << "message '" << e.what() << "' lacks '" << needle << "'";
-  }
+  nsl::test::ExpectErrorContaining(fn, {needle});
 }
 
 // A smooth, well-excited camera path sampled at `hz` from t0: a Lissajous-like curve with a

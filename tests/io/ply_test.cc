@@ -1,7 +1,6 @@
 #include "nslslam/io/ply.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstring>
@@ -14,6 +13,7 @@
 #include <vector>
 
 #include "nslslam/core/error.h"
+#include "test_util.h"
 
 namespace nsl::io {
 namespace {
@@ -142,16 +142,7 @@ const PlyFormat kAllFormats[] = {PlyFormat::kAscii, PlyFormat::kBinaryLittleEndi
 
 class PlyTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::path(::testing::TempDir()) /
-           Str("nsl_ply_", info->name(), "_", static_cast<long>(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  std::string Path(const std::string& name) const { return tmp_ / name; }
   std::string Write(const std::string& name, const std::string& bytes) const {
     const std::string p = Path(name);
     std::ofstream out(p, std::ios::binary);
@@ -165,21 +156,14 @@ class PlyTest : public ::testing::Test {
     return os.str();
   }
 
-  fs::path dir_;
+  test::TempDir tmp_;
+  const fs::path dir_{tmp_.str()};
 };
 
 // Runs f, which must throw nsl::Error with a one-line message containing the path and `part`.
 template <typename F>
 void ExpectError(F&& f, const std::string& path, const std::string& part) {
-  try {
-    f();
-    ADD_FAILURE() << "expected nsl::Error mentioning '" << part << "' for " << path;
-  } catch (const Error& e) {
-    const std::string msg = e.what();
-    EXPECT_NE(msg.find(path), std::string::npos) << msg;
-    EXPECT_NE(msg.find(part), std::string::npos) << "expected '" << part << "' in: " << msg;
-    EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
-  }
+  test::ExpectErrorContaining(std::forward<F>(f), {path, part});
 }
 
 PointCloud MakeCloud(size_t n, bool normals, bool colors) {
