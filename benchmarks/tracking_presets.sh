@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
-# Whole-sequence tracking benchmark: `nslslam run --depth gt` on the 8 procedural presets at
-# 848x480, anchors on and off. Writes benchmarks/results/tracking_presets.json and prints a table.
+# Whole-sequence tracking benchmark: `nslslam run --depth DEPTH` on the 8 procedural presets at
+# 848x480, anchors on and off. Writes benchmarks/results/tracking_presets[_DEPTH][_TAG].json and
+# prints a table.
 # Usage: benchmarks/tracking_presets.sh [FRAMES] [THREADS] [SEQ_CACHE_DIR]   (defaults 300, 2, tmp)
+# Environment: DEPTH=gt|sgm (default gt), ANCHORS="true false" (modes to run), PRESETS="room0 ..."
+# (default all 8), EXTRA="--set key=value ..." (more run options), TAG=name (suffix of the JSON),
+# RUN_DIR=dir (keep the run outputs there; default a temporary folder).
 # Sequences are synthesised into SEQ_CACHE_DIR/<preset> unless they already exist there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -9,17 +13,21 @@ FRAMES=${1:-300}
 THREADS=${2:-2}
 CACHE=${3:-$(mktemp -d)}
 NSL=build/bin/nslslam
-OUT=$(mktemp -d)
-trap 'rm -rf "$OUT"' EXIT
+DEPTH=${DEPTH:-gt}
+ANCHORS=${ANCHORS:-true false}
+PRESETS=${PRESETS:-room0 room1 room2 office0 office1 office2 office3 office4}
+EXTRA=${EXTRA:-}
+RESULT=benchmarks/results/tracking_presets$([ "$DEPTH" = gt ] || echo "_$DEPTH")${TAG:+_$TAG}.json
+if [ -n "${RUN_DIR:-}" ]; then OUT=$RUN_DIR; mkdir -p "$OUT"; else OUT=$(mktemp -d); trap 'rm -rf "$OUT"' EXIT; fi
 rows=()
-for p in room0 room1 room2 office0 office1 office2 office3 office4; do
+for p in $PRESETS; do
   if [ ! -f "$CACHE/$p/sequence.yaml" ]; then
     "$NSL" --threads "$THREADS" --log-level warn synth --preset "$p" --frames "$FRAMES" \
       --size 848x480 --out "$CACHE/$p" > "$CACHE/$p.json"
   fi
-  for anchors in true false; do
-    "$NSL" --threads "$THREADS" --log-level warn run --sequence "$CACHE/$p" --depth gt \
-      --out "$OUT/$p-$anchors" --frames "$FRAMES" --set tracking.anchors=$anchors > /dev/null
+  for anchors in $ANCHORS; do
+    "$NSL" --threads "$THREADS" --log-level warn run --sequence "$CACHE/$p" --depth "$DEPTH" \
+      --out "$OUT/$p-$anchors" --frames "$FRAMES" --set tracking.anchors=$anchors $EXTRA > /dev/null
     row=$(python3 - "$OUT/$p-$anchors" "$p" "$anchors" "$CACHE/$p.json" <<'PY'
 import json, sys
 d, p, a, synth = sys.argv[1], sys.argv[2], sys.argv[3] == 'true', sys.argv[4]
@@ -35,7 +43,8 @@ seg_err = [err(i) for i in range(max(seg[0], 0), min(seg[1], len(fr)))] if seg[0
 print(json.dumps({'preset': p, 'anchors': a, 'frames': m['frames'],
   'ate_first_frame_rmse': m['ate']['first_frame']['rmse'], 'ate_se3_rmse': m['ate']['se3']['rmse'],
   'fscore': m['reconstruction']['fscore'], 'precision': m['reconstruction']['precision'],
-  'recall': m['reconstruction']['recall'], 'lost_frames': m['tracking']['lost_frames'],
+  'recall': m['reconstruction']['recall'],
+  'fscore_observed': m.get('reconstruction_observed', {}).get('fscore'), 'lost_frames': m['tracking']['lost_frames'],
   'keyframes': m['tracking']['keyframes'], 'mean_anchor_count': m['tracking']['mean_anchor_count'],
   'plane_segment': seg, 'plane_segment_mean_error': sum(seg_err) / len(seg_err) if seg_err else None,
   'degenerate_frames': sum(1 for f in fr if f.get('degenerate_directions', 0) > 0),
@@ -50,15 +59,17 @@ mkdir -p benchmarks/results
 printf '%s\n' "${rows[@]}" | python3 -c "
 import json, sys, datetime
 rows = [json.loads(l) for l in sys.stdin if l.strip()]
-print(json.dumps({'benchmark': 'tracking_presets', 'size': '848x480', 'depth': 'gt',
+print(json.dumps({'benchmark': 'tracking_presets', 'size': '848x480', 'depth': '$DEPTH', 'extra': '$EXTRA',
   'threads': $THREADS, 'frames': $FRAMES, 'date': datetime.date.today().isoformat(), 'rows': rows}, indent=2))
-" > benchmarks/results/tracking_presets.json
-python3 - <<'PY'
+" > "$RESULT"
+python3 - "$RESULT" <<'PY'
 import json
-d = json.load(open('benchmarks/results/tracking_presets.json'))
+import sys
+d = json.load(open(sys.argv[1]))
 for a in (True, False):
     r = [x for x in d['rows'] if x['anchors'] == a]
     n = len(r)
+    if n == 0: continue
     print(f"anchors {'on ' if a else 'off'}: mean ATE first-frame {sum(x['ate_first_frame_rmse'] for x in r)/n:.4f} m, "
           f"se3 {sum(x['ate_se3_rmse'] for x in r)/n:.4f} m, F {sum(x['fscore'] for x in r)/n:.3f}, "
           f"precision {sum(x['precision'] for x in r)/n:.3f}, tracking {sum(x['tracking_fps'] for x in r)/n:.1f} frames/s")

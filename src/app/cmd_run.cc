@@ -175,6 +175,13 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
     metrics["map"]["psnr"] = q.psnr;
     metrics["map"]["ssim"] = q.ssim;
     metrics["map"]["depth_l1"] = q.depth_l1;
+    if (q.has_depth_gt) {
+      metrics["map"]["depth_vs_groundtruth"] = {{"rendered_mae", q.rendered_depth_mae},
+                                                {"rendered_rmse", q.rendered_depth_rmse},
+                                                {"input_mae", q.input_depth_mae},
+                                                {"input_rmse", q.input_depth_rmse},
+                                                {"compared_fraction", q.compared_fraction}};
+    }
   }
   if (m.has_groundtruth || m.has_scene) WriteJsonFile((out / "metrics.json").string(), metrics);
 

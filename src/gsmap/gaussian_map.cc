@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "nslslam/core/error.h"
 #include "nslslam/gsmap/losses.h"
@@ -16,17 +17,40 @@ Vec4f QuatFromRotation(const Eigen::Matrix3f& R) {
   return Vec4f(q.w(), q.x(), q.y(), q.z());
 }
 
-// Camera of a block-average downsampling by an integer factor.
-PinholeCamera Downsampled(const PinholeCamera& c, int f) {
+}  // namespace
+
+PinholeCamera DownsampledCamera(const PinholeCamera& c, int f) {
   return PinholeCamera(c.fx / f, c.fy / f, (c.cx + 0.5) / f - 0.5, (c.cy + 0.5) / f - 0.5,
                        c.width / f, c.height / f);
 }
 
-}  // namespace
+DepthImage DownsampleDepth(const DepthImage& depth, int f, double max_spread) {
+  Require(f >= 1, "depth downsampling factor must be >= 1");
+  DepthImage out(depth.width() / f, depth.height() / f, 0.0f);
+  for (int y = 0; y < out.height(); ++y)
+    for (int x = 0; x < out.width(); ++x) {
+      float zmin = std::numeric_limits<float>::infinity(), zmax = 0, zsum = 0;
+      bool valid = true;
+      for (int dy = 0; dy < f && valid; ++dy)
+        for (int dx = 0; dx < f; ++dx) {
+          const float z = depth(x * f + dx, y * f + dy);
+          if (!(std::isfinite(z) && z > 0)) {
+            valid = false;
+            break;
+          }
+          zmin = std::min(zmin, z);
+          zmax = std::max(zmax, z);
+          zsum += z;
+        }
+      if (valid && zmax - zmin <= max_spread * zmin) out(x, y) = zsum / static_cast<float>(f * f);
+    }
+  return out;
+}
 
 void MapOptions::Validate() const {
   Require(mapping_downsample >= 1 && mapping_downsample <= 16,
           "mapping.mapping_downsample must be in [1, 16]");
+  Require(block_depth_spread > 0, "mapping.block_depth_spread must be positive");
   Require(init_stride >= 1 && init_stride <= 64, "mapping.init_stride must be in [1, 64]");
   Require(init_opacity > 0 && init_opacity < 1, "mapping.init_opacity must be in (0, 1)");
   Require(explained_alpha > 0 && explained_alpha < 1, "mapping.explained_alpha must be in (0, 1)");
@@ -40,6 +64,8 @@ void MapOptions::Validate() const {
   Require(prune_opacity >= 0 && prune_opacity < 1, "mapping.prune_opacity must be in [0, 1)");
   Require(prune_scale > 0, "mapping.prune_scale must be positive");
   Require(target_keyframes >= 1, "mapping.target_keyframes must be >= 1");
+  Require(max_keyframe_images >= target_keyframes,
+          "mapping.max_keyframe_images must be >= mapping.target_keyframes");
   Require(feedback == "soft" || feedback == "hard" || feedback == "none",
           "mapping.feedback must be soft, hard or none, got '", feedback, "'");
   Require(feedback_steps >= 0, "mapping.feedback_steps must be >= 0");
@@ -61,15 +87,15 @@ RenderOutput GaussianMap::Render(const PinholeCamera& camera, const SE3& world_f
 int GaussianMap::AddKeyframe(int frame_index, const ImageRgb8& rgb, const DepthImage& depth,
                              const PinholeCamera& camera, const SE3& world_from_cam,
                              ThreadPool& pool) {
-  Require(rgb.SameSize(camera.width, camera.height) && depth.SameSize(rgb),
-          "map keyframe: colour ", rgb.width(), "x", rgb.height(), " and depth ", depth.width(),
-          "x", depth.height(), " must match the camera ", camera.width, "x", camera.height);
+  Require(rgb.SameSize(camera.width, camera.height) && depth.SameSize(rgb), "map keyframe: colour ",
+          rgb.width(), "x", rgb.height(), " and depth ", depth.width(), "x", depth.height(),
+          " must match the camera ", camera.width, "x", camera.height);
   Require(world_from_cam.AllFinite(), "map keyframe: pose is not finite");
   const int f = options_.mapping_downsample;
   MapKeyframe kf;
   kf.id = static_cast<int>(keyframes_.size());
   kf.frame_index = frame_index;
-  kf.camera = Downsampled(camera, f);
+  kf.camera = DownsampledCamera(camera, f);
   kf.world_from_cam = world_from_cam;
   kf.color.Reset(kf.camera.width, kf.camera.height, Vec3f::Zero());
   kf.depth.Reset(kf.camera.width, kf.camera.height, 0.0f);
@@ -82,15 +108,16 @@ int GaussianMap::AddKeyframe(int frame_index, const ImageRgb8& rgb, const DepthI
           sum += Vec3f(p.r, p.g, p.b);
         }
       kf.color(x, y) = sum / (255.0f * f * f);
-      // Depth: the block's centre pixel (averaging would mix surfaces at edges).
-      const float z = depth(x * f + f / 2, y * f + f / 2);
-      kf.depth(x, y) = std::isfinite(z) && z > 0 ? z : 0.0f;
     }
+  kf.depth = DownsampleDepth(depth, f, options_.block_depth_spread);
   Seed(kf, pool);
   keyframes_.push_back(std::move(kf));
+  with_images_.push_back(keyframes_.back().id);
+  EvictImages();
   pending_.push_back(keyframes_.back().id);
   pending_steps_.push_back(options_.iterations_per_keyframe);
   stats_.keyframes = static_cast<int>(keyframes_.size());
+  stats_.keyframes_with_images = static_cast<int>(with_images_.size());
   stats_.gaussians = params_.size();
   return keyframes_.back().id;
 }
@@ -146,8 +173,7 @@ void GaussianMap::Seed(const MapKeyframe& kf, ThreadPool& pool) {
       R.col(2) = nw;
       const float sigma = 0.6f * z * s / static_cast<float>(cam.fx);
       occupied_.insert(key);
-      params_.Append(pw,
-                     Vec3f(std::log(sigma), std::log(sigma), std::log(0.1f * sigma)),
+      params_.Append(pw, Vec3f(std::log(sigma), std::log(sigma), std::log(0.1f * sigma)),
                      QuatFromRotation(R), init_logit, kf.color(x, y));
       owner_.push_back(kf.id);
     }
@@ -164,7 +190,8 @@ double GaussianMap::Step(const MapKeyframe& kf, double depth_weight, const Learn
   ImageF32 d_alpha(kf.camera.width, kf.camera.height, 0.0f);
   double loss = 0;
   if (options_.w_l1 > 0) {
-    loss += options_.w_l1 * L1Loss(out.color, kf.color, &d_color, static_cast<float>(options_.w_l1));
+    loss +=
+        options_.w_l1 * L1Loss(out.color, kf.color, &d_color, static_cast<float>(options_.w_l1));
   }
   if (options_.w_ssim > 0) {
     loss += options_.w_ssim *
@@ -194,8 +221,8 @@ void GaussianMap::Optimize(int steps, ThreadPool& pool) {
       }
       continue;
     }
-    std::uniform_int_distribution<size_t> pick(0, keyframes_.size() - 1);
-    const MapKeyframe& kf = keyframes_[pick(rng_)];
+    std::uniform_int_distribution<size_t> pick(0, with_images_.size() - 1);
+    const MapKeyframe& kf = keyframes_[static_cast<size_t>(with_images_[pick(rng_)])];
     Step(kf, kf.backend_updated ? options_.depth_weight_updated : options_.depth_weight_new,
          options_.lr, pool);
   }
@@ -238,21 +265,47 @@ void GaussianMap::SetKeyframePose(int id, const SE3& world_from_cam, ThreadPool&
   const SE3 delta = world_from_cam * kf.world_from_cam.Inverse();
   kf.world_from_cam = world_from_cam;
   kf.backend_updated = true;
-  if (options_.feedback == "hard") {
-    const Eigen::Matrix3f R = delta.Rotation().cast<float>();
-    const Eigen::Quaternionf qd(R);
-    for (size_t i = 0; i < params_.size(); ++i) {
-      if (owner_[i] != id) continue;
-      params_.means[i] = (delta * params_.means[i].cast<double>()).cast<float>();
-      const Vec4f& q = params_.rotations[i];
-      const Eigen::Quaternionf qn = qd * Eigen::Quaternionf(q[0], q[1], q[2], q[3]);
-      params_.rotations[i] = Vec4f(qn.w(), qn.x(), qn.y(), qn.z());
-    }
-    RebuildOccupancy();
+  if (options_.feedback == "hard" || (options_.feedback == "soft" && !kf.has_images)) {
+    MoveRigidly(id, delta);
   } else if (options_.feedback == "soft") {
     for (int s = 0; s < options_.feedback_steps; ++s) {
       Step(kf, options_.depth_weight_updated, options_.feedback_lr, pool);
     }
+  }
+}
+
+void GaussianMap::MoveRigidly(int id, const SE3& delta) {
+  const Eigen::Matrix3f R = delta.Rotation().cast<float>();
+  const Eigen::Quaternionf qd(R);
+  for (size_t i = 0; i < params_.size(); ++i) {
+    if (owner_[i] != id) continue;
+    params_.means[i] = (delta * params_.means[i].cast<double>()).cast<float>();
+    const Vec4f& q = params_.rotations[i];
+    const Eigen::Quaternionf qn = qd * Eigen::Quaternionf(q[0], q[1], q[2], q[3]);
+    params_.rotations[i] = Vec4f(qn.w(), qn.x(), qn.y(), qn.z());
+  }
+  RebuildOccupancy();
+}
+
+void GaussianMap::EvictImages() {
+  const int newest_kept = static_cast<int>(keyframes_.size()) - options_.target_keyframes;
+  while (static_cast<int>(with_images_.size()) > options_.max_keyframe_images) {
+    // Candidates: keyframes older than the tracking window (with_images_ is in id order) that
+    // are not waiting for their first iterations.
+    size_t n = 0;
+    while (n < with_images_.size() && with_images_[n] < newest_kept) ++n;
+    std::vector<size_t> candidates;
+    for (size_t k = 0; k < n; ++k)
+      if (std::find(pending_.begin(), pending_.end(), with_images_[k]) == pending_.end())
+        candidates.push_back(k);
+    if (candidates.empty()) return;
+    std::uniform_int_distribution<size_t> pick(0, candidates.size() - 1);
+    const size_t k = candidates[pick(rng_)];
+    MapKeyframe& kf = keyframes_[static_cast<size_t>(with_images_[k])];
+    kf.color = Image<Vec3f>();
+    kf.depth = DepthImage();
+    kf.has_images = false;
+    with_images_.erase(with_images_.begin() + static_cast<std::ptrdiff_t>(k));
   }
 }
 

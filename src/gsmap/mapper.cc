@@ -13,7 +13,10 @@ void MapperOptions::Validate() const {
 }
 
 Mapper::Mapper(const MapOptions& map_options, const MapperOptions& options, PublishHook hook)
-    : options_(options), hook_(std::move(hook)), map_(map_options), pool_([&] {
+    : options_(options),
+      hook_(std::move(hook)),
+      map_(map_options),
+      pool_([&] {
         options.Validate();
         return options.threads;
       }()),
@@ -78,16 +81,28 @@ void Mapper::Loop() {
         }
       }
     } catch (const std::exception& e) {
-      log::Err("mapper: ", e.what());
+      log::Debug("mapper: stopped by ", e.what());
       std::lock_guard<std::mutex> lock(mutex_);
+      failure_ = std::current_exception();
       stop_ = true;
+      queue_.clear();
       return;
     }
   }
 }
 
+void Mapper::RethrowFailure() {
+  std::exception_ptr f;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    f = failure_;
+  }
+  if (f) std::rethrow_exception(f);
+}
+
 int Mapper::PushKeyframe(MapperKeyframe keyframe) {
   Require(!finished_, "mapper: keyframe pushed after Finish()");
+  RethrowFailure();
   Command c;
   c.keyframe = std::make_unique<MapperKeyframe>(std::move(keyframe));
   const int id = next_id_++;
@@ -107,6 +122,7 @@ int Mapper::PushKeyframe(MapperKeyframe keyframe) {
 
 void Mapper::SetKeyframePose(int keyframe_id, const SE3& world_from_cam) {
   Require(keyframe_id >= 0 && keyframe_id < next_id_, "mapper: no keyframe ", keyframe_id);
+  RethrowFailure();
   Command c;
   c.pose_id = keyframe_id;
   c.pose = world_from_cam;
@@ -140,6 +156,7 @@ void Mapper::Finish() {
   }
   cv_.notify_all();
   if (thread_.joinable()) thread_.join();  // the loop drains the queue before it returns
+  RethrowFailure();
   map_.Optimize(options_.final_steps, pool_);
   Publish();
   finished_ = true;

@@ -43,8 +43,9 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
   std::unique_ptr<tracking::KeyframeGaussianMap> interim;
   std::unique_ptr<GsMapTarget> optimized;
   if (cfg.mapping.enabled) {
-    optimized = std::make_unique<GsMapTarget>(cfg.map, cfg.mapper, cfg.tracker.keyframes.window,
-                                              cfg.tracker.source.eigen_floor);
+    optimized = std::make_unique<GsMapTarget>(cfg.map, cfg.mapper, cfg.tracker.map,
+                                              cfg.tracker.keyframes.window,
+                                              cfg.tracker.source.eigen_floor, &pool);
   } else {
     interim = std::make_unique<tracking::KeyframeGaussianMap>(cfg.tracker.map,
                                                               cfg.tracker.keyframes.window, &pool);
@@ -114,7 +115,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
     res.stage_seconds["map"] += Seconds(t);
     res.gaussians = MapGaussians(optimized->map(), cfg.tracker.source.eigen_floor);
     res.optimized_map = true;
-    res.map_quality = MeasureMapQuality(optimized->map(), pool);
+    res.map_quality = MeasureMapQuality(optimized->map(), pool, &seq);
   } else {
     res.gaussians = interim->AllGaussians();
   }
@@ -122,12 +123,17 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
   return res;
 }
 
-MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool) {
+MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
+                             const io::Sequence* seq) {
   MapQuality q;
+  const bool with_gt = seq != nullptr && seq->has(io::kDepthGt);
+  double r_abs = 0, r_sq = 0, i_abs = 0, i_sq = 0;
+  size_t compared = 0, gt_pixels = 0;
   q.gaussians = g.params().size();
   q.steps = g.stats().steps;
   gsmap::Rasterizer raster;
   for (const gsmap::MapKeyframe& kf : g.keyframes()) {
+    if (!kf.has_images) continue;  // dropped to bound memory
     const gsmap::RenderOutput& out =
         raster.Forward(g.params(), {kf.camera, kf.world_from_cam.Inverse()}, pool);
     double se = 0;
@@ -139,6 +145,34 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool) {
     q.ssim += 1.0 - gsmap::SsimLoss(out.color, kf.color, nullptr);
     q.depth_l1 += gsmap::DepthL1Loss(out.depth, out.alpha, kf.depth, nullptr, nullptr);
     ++q.keyframes;
+    if (with_gt && kf.frame_index >= 0 && kf.frame_index < seq->size()) {
+      const DepthImage gt_full = seq->Load(kf.frame_index, io::kDepthGt).depth_gt;
+      const int f = gt_full.width() / kf.camera.width;
+      if (f < 1 || gt_full.width() / f != kf.camera.width) continue;
+      const DepthImage gt = gsmap::DownsampleDepth(gt_full, f, g.options().block_depth_spread);
+      for (size_t k = 0; k < gt.size(); ++k) {
+        const float t = gt.data()[k];
+        if (!(t > 0)) continue;
+        ++gt_pixels;
+        const float in = kf.depth.data()[k], a = out.alpha.data()[k];
+        if (!(in > 0) || !(a > 0.5f)) continue;
+        const double dr = out.depth.data()[k] / a - t, di = in - t;
+        r_abs += std::abs(dr);
+        r_sq += dr * dr;
+        i_abs += std::abs(di);
+        i_sq += di * di;
+        ++compared;
+      }
+    }
+  }
+  if (compared > 0) {
+    q.has_depth_gt = true;
+    const double n = static_cast<double>(compared);
+    q.rendered_depth_mae = r_abs / n;
+    q.rendered_depth_rmse = std::sqrt(r_sq / n);
+    q.input_depth_mae = i_abs / n;
+    q.input_depth_rmse = std::sqrt(i_sq / n);
+    q.compared_fraction = n / static_cast<double>(gt_pixels);
   }
   if (q.keyframes > 0) {
     q.psnr /= q.keyframes;

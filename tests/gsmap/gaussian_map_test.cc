@@ -119,5 +119,46 @@ TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly
   test::ExpectErrorContaining([&] { GaussianMap m(bad); }, {"mapping.feedback"});
 }
 
+TEST(GaussianMap, KeyframeImagesAreBoundedAndEvictedKeyframesTakeFeedbackRigidly) {
+  ThreadPool pool(2);
+  MapOptions o;
+  o.target_keyframes = 1;
+  o.max_keyframe_images = 2;
+  o.iterations_per_keyframe = 1;
+  GaussianMap map(o);  // soft feedback (the default)
+  const auto& seq = D().seq;
+  for (int i = 0; i < 6; ++i) {
+    const io::Frame f = seq.Load(i * 2, io::kRgb | io::kDepthGt);
+    map.AddKeyframe(i * 2, f.rgb, f.depth_gt, seq.rig.rgb, *seq.GroundTruthPose(i * 2), pool);
+    map.Optimize(1, pool);  // the new keyframe's iteration, so older ones may be evicted
+  }
+  int with_images = 0;
+  for (const MapKeyframe& kf : map.keyframes()) {
+    with_images += kf.has_images;
+    EXPECT_EQ(kf.has_images, !kf.color.empty()) << kf.id;
+  }
+  EXPECT_EQ(with_images, 2);
+  EXPECT_EQ(map.stats().keyframes_with_images, 2);
+  EXPECT_TRUE(map.keyframes().back().has_images) << "the tracking window keeps its images";
+  map.Optimize(20, pool);  // random replay only picks keyframes that have images
+  // Soft feedback on a keyframe without images moves its Gaussians rigidly.
+  int evicted = -1;
+  for (const MapKeyframe& kf : map.keyframes())
+    if (!kf.has_images) evicted = kf.id;
+  ASSERT_GE(evicted, 0);
+  const std::vector<Vec3f> before = map.params().means;
+  map.SetKeyframePose(
+      evicted,
+      SE3::Trans(0, 0.05, 0) * map.keyframes()[static_cast<size_t>(evicted)].world_from_cam, pool);
+  for (size_t i = 0; i < before.size(); ++i) {
+    const Vec3f d = map.params().means[i] - before[i];
+    EXPECT_LT((d - (map.owners()[i] == evicted ? Vec3f(0, 0.05f, 0) : Vec3f::Zero())).norm(),
+              1e-5f);
+  }
+  MapOptions bad;
+  bad.max_keyframe_images = 0;
+  test::ExpectErrorContaining([&] { GaussianMap m(bad); }, {"mapping.max_keyframe_images"});
+}
+
 }  // namespace
 }  // namespace nsl::gsmap

@@ -72,5 +72,17 @@ TEST(Mapper, SynchronousModeIsReproducible) {
   EXPECT_EQ(run(), run());
 }
 
+TEST(Mapper, AFailureOnTheMapperThreadReachesTheCaller) {
+  test::TempDir dir;
+  auto kfs = Keyframes(dir);
+  MapperOptions o;
+  o.async = true;
+  Mapper mapper(MapOptions{}, o);
+  MapperKeyframe bad = kfs[0];
+  bad.depth = DepthImage(3, 3, 1.0f);  // does not match the camera: AddKeyframe throws
+  mapper.PushKeyframe(bad);
+  test::ExpectErrorContaining([&] { mapper.Finish(); }, {"map keyframe", "must match the camera"});
+}
+
 }  // namespace
 }  // namespace nsl::gsmap

@@ -1,5 +1,6 @@
-#include "nslslam/pipeline/decoder_source.h"
 #include "nslslam/pipeline/pipeline.h"
+#include "nslslam/pipeline/decoder_source.h"
+#include "nslslam/pipeline/gsmap_target.h"
 
 #include <gtest/gtest.h>
 
@@ -62,7 +63,8 @@ TEST_F(PipelineTest, RegistryHasBuiltinsAndExplainsMissingDecoders) {
   for (size_t k = 0; k < d.size(); ++k) {
     if (d.data()[k] <= 0 || f.depth_gt.data()[k] <= 0) continue;
     ++valid;
-    close += std::abs(d.data()[k] - f.depth_gt.data()[k]) < 0.1f * f.depth_gt.data()[k];  // 212x120: ~6 px disparities
+    close += std::abs(d.data()[k] - f.depth_gt.data()[k]) <
+             0.1f * f.depth_gt.data()[k];  // 212x120: ~6 px disparities
   }
   EXPECT_GT(valid, d.size() / 2);
   EXPECT_GT(close, valid * 8 / 10);
@@ -99,6 +101,58 @@ TEST_F(PipelineTest, LostFramesAreReportedAndThePipelineContinues) {
   const io::GaussianCloud g = ToGaussianCloud(r.gaussians);
   EXPECT_EQ(g.size(), r.gaussians.size());
   EXPECT_GT(g.size(), 100u);
+}
+
+// A keyframe is in the tracking target the moment it is queued, before the mapper thread seeds it.
+TEST_F(PipelineTest, QueuedKeyframesAreInTheTargetAtOnce) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  gsmap::MapperOptions mo;
+  mo.async = true;
+  GsMapTarget target(gsmap::MapOptions{}, mo, tracking::MapOptions{}, 30, 1e-3, &pool);
+  EXPECT_EQ(target.Snapshot()->gaussians.size(), 0u);
+  const io::Frame f = seq.Load(0, io::kRgb | io::kDepthGt);
+  target.AddKeyframe(0, f.depth_gt, f.rgb, seq.rig.rgb, *seq.GroundTruthPose(0));
+  const auto snap = target.Snapshot();
+  EXPECT_GT(snap->gaussians.size(), 100u);
+  EXPECT_EQ(snap->gaussians.covariances.size(), snap->gaussians.size());
+  EXPECT_EQ(snap->keyframe_frames, std::vector<int>{0});
+  target.Finish();
+  // The mapper's own Gaussians replaced the interim ones.
+  EXPECT_EQ(target.pending_keyframes(), 0);
+  EXPECT_EQ(target.Snapshot()->keyframe_frames, std::vector<int>{0});
+  EXPECT_EQ(target.Snapshot()->gaussians.size(), target.map().params().size());
+  EXPECT_GT(target.Version(), snap->version);
+}
+
+// Tracking on the calling thread against snapshots the asynchronous mapper publishes from its own
+// thread (the configuration the ThreadSanitizer build checks).
+TEST_F(PipelineTest, TrackingAgainstTheAsyncMapperRunsConcurrently) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  DepthSourceRegistry reg = DepthSourceRegistry::WithBuiltins();
+  const auto src = reg.Create("gt", seq, pool);
+  PipelineConfig cfg;
+  cfg.mapping.enabled = true;
+  cfg.mapper.async = true;
+  cfg.mapper.threads = 2;
+  cfg.mapper.final_steps = 5;
+  cfg.tracker.keyframes.mapping_interval = 4;
+  std::vector<uint64_t> versions;
+  PipelineCallbacks cb;
+  cb.on_frame = [&](const tracking::TrackingResult& t) { versions.push_back(t.map_version); };
+  const PipelineResult r = RunPipeline(seq, *src, cfg, pool, cb);
+  ASSERT_EQ(r.frames.size(), static_cast<size_t>(seq.size()));
+  EXPECT_EQ(r.lost_frames, 0);
+  EXPECT_TRUE(r.optimized_map);
+  EXPECT_GT(r.map_quality.steps, 0u);
+  EXPECT_GT(r.gaussians.size(), 100u);
+  EXPECT_GE(r.map_quality.keyframes, 4);
+  // Tracking saw the map grow: later frames register against newer published versions.
+  ASSERT_FALSE(versions.empty());
+  EXPECT_GT(versions.back(), versions.front());
+  const RunMetrics m = EvaluateRun(seq, r, eval::AteOptions(), eval::ReconOptions(), pool);
+  EXPECT_LT(m.ate_first_frame.rmse, 0.03);
 }
 
 }  // namespace

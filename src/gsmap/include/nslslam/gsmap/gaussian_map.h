@@ -22,21 +22,23 @@
 namespace nsl::gsmap {
 
 struct MapOptions {
-  int mapping_downsample = 2;     // mapping resolution = input / this
-  int init_stride = 2;            // pixel step (at mapping resolution) for new Gaussians
-  double init_opacity = 0.1;      // GS-ICP SLAM's initial opacity
-  double explained_alpha = 0.6;   // a pixel is explained when rendered alpha exceeds this...
-  double explained_depth = 0.05;  // ...and the mean rendered depth is within this fraction of z
-  double max_depth = 8.0;         // m; farther depth does not seed Gaussians
-  double occupancy_voxel = 0.02;  // m; at most one seeded Gaussian per voxel of this size
+  int mapping_downsample = 2;        // mapping resolution = input / this
+  double block_depth_spread = 0.05;  // downsampled depth: invalid where a block spans more
+  int init_stride = 2;               // pixel step (at mapping resolution) for new Gaussians
+  double init_opacity = 0.1;         // GS-ICP SLAM's initial opacity
+  double explained_alpha = 0.6;      // a pixel is explained when rendered alpha exceeds this...
+  double explained_depth = 0.05;     // ...and the mean rendered depth is within this fraction of z
+  double max_depth = 8.0;            // m; farther depth does not seed Gaussians
+  double occupancy_voxel = 0.02;     // m; at most one seeded Gaussian per voxel of this size
   double w_l1 = 0.8, w_ssim = 0.2;
   double depth_weight_updated = 1.0;  // backend-updated keyframes
   double depth_weight_new = 0.1;      // new or randomly sampled keyframes
   int iterations_per_keyframe = 10;   // for each new keyframe before random ones
   int prune_every = 200;              // optimisation steps
   double prune_opacity = 0.005;
-  double prune_scale = 0.25;          // m
-  int target_keyframes = 30;          // the tracking target: Gaussians of the latest keyframes
+  double prune_scale = 0.25;      // m
+  int target_keyframes = 30;      // the tracking target: Gaussians of the latest keyframes
+  int max_keyframe_images = 150;  // keyframes whose images stay in memory (bounds memory)
   LearningRates lr;
   LearningRates feedback_lr{5e-3, 2.5e-5, 5e-4, 5e-5, 1e-5};
   int feedback_steps = 5;
@@ -47,6 +49,9 @@ struct MapOptions {
   template <typename V>
   void VisitFields(V&& v) {
     v("mapping_downsample", mapping_downsample, "mapping resolution = input / this");
+    v("block_depth_spread", block_depth_spread,
+      "downsampled keyframe depth is the block mean, invalid where (max - min) / min of the block "
+      "exceeds this (depth edges)");
     v("init_stride", init_stride, "pixel step of new Gaussians at mapping resolution");
     v("init_opacity", init_opacity, "opacity of new Gaussians");
     v("explained_alpha", explained_alpha, "rendered alpha above which a pixel is explained");
@@ -62,19 +67,32 @@ struct MapOptions {
     v("prune_opacity", prune_opacity, "prune Gaussians with opacity below this");
     v("prune_scale", prune_scale, "prune Gaussians larger than this (m)");
     v("target_keyframes", target_keyframes, "keyframes whose Gaussians form the tracking target");
+    v("max_keyframe_images", max_keyframe_images,
+      "keyframes whose colour and depth stay in memory for optimisation; beyond this a random "
+      "keyframe older than the tracking window drops its images (its Gaussians and pose stay)");
     v("feedback", feedback, "backend feedback: soft | hard | none");
     v("feedback_steps", feedback_steps, "soft feedback: optimisation steps per updated keyframe");
   }
 };
 
+// The camera of a block downsampling by an integer factor f (pixel x' sees the centre of the
+// full-resolution block f x' .. f x' + f - 1).
+PinholeCamera DownsampledCamera(const PinholeCamera& camera, int f);
+// Block downsampling of depth: the block mean when every pixel of the block is valid and
+// (max - min) <= max_spread * min, else 0 (invalid: holes and depth edges).
+DepthImage DownsampleDepth(const DepthImage& depth, int f, double max_spread);
+
 struct MapKeyframe {
   int id = -1;
   int frame_index = -1;
-  PinholeCamera camera;      // at mapping resolution
+  PinholeCamera camera;  // at mapping resolution
   SE3 world_from_cam;
-  Image<Vec3f> color;        // [0, 1], mapping resolution
-  DepthImage depth;          // metres, 0 = invalid, mapping resolution
+  Image<Vec3f> color;  // [0, 1], mapping resolution
+  DepthImage depth;    // metres, 0 = invalid, mapping resolution
   bool backend_updated = false;
+  // False once the images were dropped to bound memory (MapOptions::max_keyframe_images): the
+  // keyframe is no longer optimised from, and soft feedback on it moves its Gaussians rigidly.
+  bool has_images = true;
 };
 
 // What tracking registers against: means and world-frame covariances of the Gaussians of the
@@ -91,6 +109,7 @@ struct MapStats {
   int keyframes = 0;
   uint64_t steps = 0;
   size_t pruned = 0;
+  int keyframes_with_images = 0;
   double last_loss = 0;
 };
 
@@ -113,6 +132,7 @@ class GaussianMap {
   const std::vector<int>& owners() const { return owner_; }
   const std::vector<MapKeyframe>& keyframes() const { return keyframes_; }
   MapStats stats() const { return stats_; }
+  const MapOptions& options() const { return options_; }
   // Renders the map at any camera/pose (full resolution of that camera).
   RenderOutput Render(const PinholeCamera& camera, const SE3& world_from_cam, ThreadPool& pool);
 
@@ -122,11 +142,14 @@ class GaussianMap {
   void Seed(const MapKeyframe& kf, ThreadPool& pool);
   void Prune();
   void RebuildOccupancy();
+  void EvictImages();  // drops one old keyframe's images while over max_keyframe_images
+  void MoveRigidly(int keyframe_id, const SE3& delta);
+  std::vector<int> with_images_;  // ids of keyframes that still have images
   uint64_t VoxelKey(const Vec3f& p) const;
 
   MapOptions options_;
   GaussianParams params_;
-  std::vector<int> owner_;  // keyframe id per Gaussian
+  std::vector<int> owner_;                 // keyframe id per Gaussian
   std::unordered_set<uint64_t> occupied_;  // voxels holding a Gaussian mean
   std::vector<MapKeyframe> keyframes_;
   std::vector<int> pending_;  // new keyframe ids awaiting their iterations

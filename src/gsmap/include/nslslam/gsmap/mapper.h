@@ -6,6 +6,7 @@
 
 #include <condition_variable>
 #include <deque>
+#include <exception>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -16,11 +17,11 @@
 namespace nsl::gsmap {
 
 struct MapperOptions {
-  bool async = true;          // own thread; false = run in PushKeyframe / Finish (reproducible)
-  int threads = 1;            // threads of the mapper's own pool
+  bool async = true;            // own thread; false = run in PushKeyframe / Finish (reproducible)
+  int threads = 1;              // threads of the mapper's own pool
   int steps_per_keyframe = 10;  // synchronous mode: steps run after each keyframe
-  int publish_every = 5;      // publish a snapshot every this many steps
-  int final_steps = 0;        // Finish(): extra steps before returning
+  int publish_every = 5;        // publish a snapshot every this many steps
+  int final_steps = 0;          // Finish(): extra steps before returning
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
@@ -58,6 +59,8 @@ class Mapper {
   // The latest published snapshot (never null; empty before the first keyframe).
   std::shared_ptr<const MapSnapshot> Snapshot() const;
   // Processes everything queued, runs final_steps, stops the thread. The map is then readable.
+  // A failure on the mapper's thread (bad keyframe data, a failed step) stops the mapper; the
+  // next PushKeyframe / SetKeyframePose / Finish rethrows it in the caller's thread.
   void Finish();
   const GaussianMap& map() const;  // only after Finish()
   MapStats stats() const;
@@ -71,6 +74,7 @@ class Mapper {
   void Loop();
   void Apply(Command& c);
   void Publish();
+  void RethrowFailure();  // caller's thread: rethrows the mapper thread's failure, if any
 
   MapperOptions options_;
   PublishHook hook_;
@@ -81,6 +85,7 @@ class Mapper {
   std::deque<Command> queue_;
   bool stop_ = false;
   bool finished_ = false;
+  std::exception_ptr failure_;  // guarded by mutex_
   int next_id_ = 0;
   uint64_t version_ = 0;
   std::shared_ptr<const MapSnapshot> snapshot_;

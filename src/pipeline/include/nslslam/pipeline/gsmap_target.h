@@ -1,10 +1,18 @@
 #pragma once
 // The optimised Gaussian map (gsmap) as the tracking target: a tracking::MapTarget whose
-// snapshots are built on the mapper's thread from the Gaussians of the latest keyframes (means,
-// covariances R diag(s^2) R^T normalised as tracking expects) and swapped in under a short lock.
+// snapshots hold the Gaussians of the latest keyframes (means, covariances R diag(s^2) R^T
+// normalised as tracking expects), built on the mapper's thread and swapped in under a short lock.
+//
+// The mapper runs behind tracking: a keyframe queued now is seeded into the map only when the
+// mapper thread gets to it (after the optimisation step in progress). So that tracking never
+// registers against a map that lacks the keyframe it just asked for, each queued keyframe also
+// enters the snapshot at once as interim Gaussians (its own depth points with neighbour
+// covariances, as tracking::KeyframeGaussianMap builds them); they leave the snapshot when the
+// mapper publishes a map that contains that keyframe's optimised Gaussians.
 
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include "nslslam/gsmap/mapper.h"
 #include "nslslam/tracking/map_target.h"
@@ -18,10 +26,14 @@ tracking::GaussianSet MapGaussians(const gsmap::GaussianMap& map, double eigen_f
 
 class GsMapTarget : public tracking::MapTarget {
  public:
-  GsMapTarget(const gsmap::MapOptions& map, const gsmap::MapperOptions& mapper, int window,
-              double eigen_floor);
+  // interim: how a queued keyframe's depth becomes interim Gaussians (tracking's map options);
+  // pool: used by AddKeyframe on the caller's thread.
+  GsMapTarget(const gsmap::MapOptions& map, const gsmap::MapperOptions& mapper,
+              const tracking::MapOptions& interim, int window, double eigen_floor,
+              ThreadPool* pool);
 
-  // Queues a keyframe for the mapper (rgb is required: the map is photometric).
+  // Queues a keyframe for the mapper (rgb is required: the map is photometric) and publishes a
+  // snapshot that includes it at once (as interim Gaussians until the mapper has seeded it).
   void AddKeyframe(int frame_index, const DepthImage& depth, const ImageRgb8& rgb,
                    const PinholeCamera& camera, const SE3& world_from_cam);
   std::shared_ptr<const tracking::MapSnapshot> Snapshot() const override;
@@ -29,12 +41,27 @@ class GsMapTarget : public tracking::MapTarget {
   // Drains the mapper and runs its final steps; the map is readable afterwards.
   void Finish();
   const gsmap::GaussianMap& map() const { return mapper_->map(); }
+  // Keyframes queued but not yet in a map the mapper published (for tests and diagnostics).
+  int pending_keyframes() const;
 
  private:
-  void Build(const gsmap::GaussianMap& map, uint64_t version);
+  struct Pending {
+    int frame = 0;
+    SE3 world_from_cam;
+    tracking::GaussianSet gaussians;  // world frame
+  };
+  void Build(const gsmap::GaussianMap& map);
+  void PublishLocked();  // needs mutex_: optimised part + pending keyframes -> snapshot_
+
+  tracking::MapOptions interim_;
   int window_;
   float eigen_floor_;
-  mutable std::mutex mutex_;
+  ThreadPool* pool_;
+  mutable std::mutex mutex_;  // guards everything below except mapper_
+  uint64_t version_ = 0;
+  std::shared_ptr<const tracking::MapSnapshot> optimized_;  // the mapper's latest, version unset
+  std::vector<int> integrated_;                             // frames the mapper has seeded
+  std::vector<Pending> pending_;
   std::shared_ptr<const tracking::MapSnapshot> snapshot_;
   std::unique_ptr<gsmap::Mapper> mapper_;  // last: its thread uses the members above
 };

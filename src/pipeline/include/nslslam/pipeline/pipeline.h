@@ -70,11 +70,18 @@ struct MapQuality {
   double depth_l1 = 0;  // m, mean over keyframes of the masked mean |rendered - input depth|
   size_t gaussians = 0;
   uint64_t steps = 0;
+  // Against the sequence's ground-truth depth (when it has one), at the keyframes, downsampled
+  // like the map's keyframes, on the pixels where ground truth, the input depth and the rendered
+  // depth (alpha > 0.5) are all valid: does the map regularise the input depth's noise?
+  bool has_depth_gt = false;
+  double rendered_depth_mae = 0, rendered_depth_rmse = 0;  // m, rendered vs ground truth
+  double input_depth_mae = 0, input_depth_rmse = 0;        // m, input (e.g. SGM) vs ground truth
+  double compared_fraction = 0;  // compared pixels / pixels with ground truth
 };
 
 struct PipelineCallbacks {
   std::function<void(const tracking::TrackingResult&)> on_frame;  // after each frame
-  std::function<void(int, int)> progress;                          // (done, total)
+  std::function<void(int, int)> progress;                         // (done, total)
 };
 
 struct PipelineResult {
@@ -87,8 +94,8 @@ struct PipelineResult {
   MapQuality map_quality;                        // when optimized_map
   int keyframes = 0;
   int lost_frames = 0;
-  std::map<std::string, double> stage_seconds;   // load, depth, tracking, map, reconstruction
-  double seconds = 0;                            // whole run
+  std::map<std::string, double> stage_seconds;  // load, depth, tracking, map, reconstruction
+  double seconds = 0;                           // whole run
 };
 
 // Runs the pipeline over the sequence. Throws nsl::Error for bad input (missing depth parts,
@@ -101,7 +108,7 @@ struct RunMetrics {
   bool has_groundtruth = false;
   eval::AteResult ate_first_frame, ate_se3;
   bool has_scene = false;
-  eval::ReconResult recon;           // against the whole scene surface
+  eval::ReconResult recon;  // against the whole scene surface
   bool has_observed = false;
   eval::ReconResult recon_observed;  // against the part of it the ground-truth views saw
   int frames = 0, lost_frames = 0, keyframes = 0;
@@ -115,8 +122,10 @@ RunMetrics EvaluateRun(const io::Sequence& sequence, const PipelineResult& resul
                        const eval::AteOptions& ate, const eval::ReconOptions& recon,
                        ThreadPool& pool);
 
-// How well the optimised map re-renders its keyframes.
-MapQuality MeasureMapQuality(const gsmap::GaussianMap& map, ThreadPool& pool);
+// How well the optimised map re-renders its keyframes; with `sequence` (having depth ground
+// truth) also how close its rendered depth is to the ground truth, next to the input depth's.
+MapQuality MeasureMapQuality(const gsmap::GaussianMap& map, ThreadPool& pool,
+                             const io::Sequence* sequence = nullptr);
 
 // The map's Gaussians in the 3DGS layout (log scales, logit opacities, SH DC colours).
 io::GaussianCloud ToGaussianCloud(const tracking::GaussianSet& gaussians);
