@@ -200,6 +200,17 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
                               {"align", ms[3] / nf},
                               {"total", ms[4] / nf}}}};
   for (const auto& [stage, s] : res.stage_seconds) timings[stage + "_s"] = s;
+  timings["peak_rss_mb"] = res.peak_rss_mb;
+  nlohmann::json growth = nlohmann::json::array();
+  for (const pipeline::MapGrowthSample& g : res.map_growth) {
+    growth.push_back({{"frame", g.frame},
+                      {"gaussians", g.gaussians},
+                      {"target_gaussians", g.target_gaussians},
+                      {"keyframes", g.keyframes},
+                      {"keyframes_with_images", g.keyframes_with_images},
+                      {"rss_mb", g.rss_mb}});
+  }
+  timings["map_growth"] = growth;
   WriteJsonFile((out / "timings.json").string(), timings);
 
   if (m.lost_frames > 0)

@@ -2,6 +2,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <fstream>
+#include <sstream>
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
@@ -15,6 +17,21 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double Seconds(Clock::time_point since) {
   return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+// Resident and peak resident memory of this process from /proc/self/status (MB; 0 when absent).
+double ProcStatusMb(const char* key) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  const std::string k = std::string(key) + ":";
+  while (std::getline(in, line)) {
+    if (line.compare(0, k.size(), k) != 0) continue;
+    std::istringstream v(line.substr(k.size()));
+    double kb = 0;
+    v >> kb;
+    return kb / 1024.0;
+  }
+  return 0.0;
 }
 
 }  // namespace
@@ -94,6 +111,21 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
       }
       ++res.keyframes;
       res.stage_seconds["map"] += Seconds(t);
+      MapGrowthSample g;
+      g.frame = i;
+      g.target_gaussians = map.Snapshot()->gaussians.size();
+      if (optimized) {
+        const gsmap::MapStats st = optimized->stats();
+        g.gaussians = st.gaussians;
+        g.keyframes = st.keyframes;
+        g.keyframes_with_images = st.keyframes_with_images;
+      } else {
+        g.keyframes = interim->num_keyframes();
+        g.keyframes_with_images = g.keyframes;
+        g.gaussians = g.target_gaussians;
+      }
+      g.rss_mb = ProcStatusMb("VmRSS");
+      res.map_growth.push_back(g);
     }
 
     if (tr.ok() || cfg.pipeline.reconstruct_lost) {
@@ -119,6 +151,16 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
   } else {
     res.gaussians = interim->AllGaussians();
   }
+  MapGrowthSample last;
+  last.frame = n - 1;
+  last.gaussians = res.gaussians.size();
+  last.target_gaussians = map.Snapshot()->gaussians.size();
+  last.keyframes = res.keyframes;
+  last.keyframes_with_images =
+      optimized ? optimized->map().stats().keyframes_with_images : res.keyframes;
+  last.rss_mb = ProcStatusMb("VmRSS");
+  res.map_growth.push_back(last);
+  res.peak_rss_mb = ProcStatusMb("VmHWM");
   res.seconds = Seconds(t_all);
   return res;
 }

@@ -41,6 +41,7 @@ class GsMapTarget : public tracking::MapTarget {
   // Drains the mapper and runs its final steps; the map is readable afterwards.
   void Finish();
   const gsmap::GaussianMap& map() const { return mapper_->map(); }
+  gsmap::MapStats stats() const { return mapper_->stats(); }
   // Keyframes queued but not yet in a map the mapper published (for tests and diagnostics).
   int pending_keyframes() const;
 

@@ -79,6 +79,17 @@ struct MapQuality {
   double compared_fraction = 0;  // compared pixels / pixels with ground truth
 };
 
+// The map's size over a run, sampled at every keyframe (and after the last frame): what shows
+// that memory stays bounded on long sequences.
+struct MapGrowthSample {
+  int frame = 0;
+  size_t gaussians = 0;         // in the whole map (optimised map: as of its last publication)
+  size_t target_gaussians = 0;  // in the tracking target's current snapshot
+  int keyframes = 0;
+  int keyframes_with_images = 0;  // optimised map: keyframes whose images are still held
+  double rss_mb = 0;              // resident memory of the process (Linux; 0 elsewhere)
+};
+
 struct PipelineCallbacks {
   std::function<void(const tracking::TrackingResult&)> on_frame;  // after each frame
   std::function<void(int, int)> progress;                         // (done, total)
@@ -94,6 +105,8 @@ struct PipelineResult {
   MapQuality map_quality;                        // when optimized_map
   int keyframes = 0;
   int lost_frames = 0;
+  std::vector<MapGrowthSample> map_growth;
+  double peak_rss_mb = 0;                       // high-water mark of the process (Linux)
   std::map<std::string, double> stage_seconds;  // load, depth, tracking, map, reconstruction
   double seconds = 0;                           // whole run
 };
