@@ -14,8 +14,8 @@
 namespace nsl::depth {
 
 void SgmOptions::Validate() const {
-  Require(std::isfinite(min_depth) && min_depth > 0,
-          "depth.sgm.min_depth must be positive, got ", min_depth);
+  Require(std::isfinite(min_depth) && min_depth > 0, "depth.sgm.min_depth must be positive, got ",
+          min_depth);
   Require(std::isfinite(max_depth) && max_depth > min_depth,
           "depth.sgm.max_depth must be larger than depth.sgm.min_depth (", min_depth, "), got ",
           max_depth);
@@ -47,8 +47,7 @@ int SgmOptions::CensusBits() const {
   return census == "cs_census" ? n / 2 : n;
 }
 
-DisparityRange DisparityRangeFor(double fx_b, double min_depth, double max_depth,
-                                 int image_width) {
+DisparityRange DisparityRangeFor(double fx_b, double min_depth, double max_depth, int image_width) {
   Require(std::isfinite(fx_b) && fx_b > 0, "disparity range: fx * baseline must be positive, got ",
           fx_b);
   Require(min_depth > 0 && max_depth > min_depth, "disparity range: bad depth range [", min_depth,
@@ -214,7 +213,7 @@ void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
   if (w != m.width || h != m.height) {
     m.width = w;
     m.height = h;
-    m.count = 0;  // forces the aggregation buffers to be resized
+    m.count = 0;                                   // forces the aggregation buffers to be resized
     m.plane_stride = (2 * w + 32 + 63) / 64 * 64;  // >= width + dmin + count + 32
     m.pad_left.Resize(static_cast<size_t>(stride) * ph);
     m.pad_right.Resize(static_cast<size_t>(stride) * ph);
@@ -224,31 +223,38 @@ void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
   }
   // Border-replicated copies (the right one mirrored left to right, so that its census planes
   // come out in the reversed order the cost kernel reads), then census, in parallel over rows.
-  pool_.ParallelFor(static_cast<size_t>(ph), [&](size_t b, size_t e) {
-    for (size_t py = b; py < e; ++py) {
-      const int y = std::clamp(static_cast<int>(py) - m.ry, 0, h - 1);
-      uint8_t* d = m.pad_left.data() + py * stride;
-      const uint8_t* s = left.row(y);
-      std::memset(d, s[0], static_cast<size_t>(m.rx));
-      std::memcpy(d + m.rx, s, static_cast<size_t>(w));
-      std::memset(d + m.rx + w, s[w - 1], static_cast<size_t>(m.rx));
-      uint8_t* f = m.pad_right.data() + py * stride;
-      const uint8_t* r = right.row(y);
-      std::memset(f, r[w - 1], static_cast<size_t>(m.rx));
-      for (int x = 0; x < w; ++x) f[m.rx + x] = r[w - 1 - x];
-      std::memset(f + m.rx + w, r[0], static_cast<size_t>(m.rx));
-    }
-  }, 16);
+  pool_.ParallelFor(
+      static_cast<size_t>(ph),
+      [&](size_t b, size_t e) {
+        for (size_t py = b; py < e; ++py) {
+          const int y = std::clamp(static_cast<int>(py) - m.ry, 0, h - 1);
+          uint8_t* d = m.pad_left.data() + py * stride;
+          const uint8_t* s = left.row(y);
+          std::memset(d, s[0], static_cast<size_t>(m.rx));
+          std::memcpy(d + m.rx, s, static_cast<size_t>(w));
+          std::memset(d + m.rx + w, s[w - 1], static_cast<size_t>(m.rx));
+          uint8_t* f = m.pad_right.data() + py * stride;
+          const uint8_t* r = right.row(y);
+          std::memset(f, r[w - 1], static_cast<size_t>(m.rx));
+          for (int x = 0; x < w; ++x) f[m.rx + x] = r[w - 1 - x];
+          std::memset(f + m.rx + w, r[0], static_cast<size_t>(m.rx));
+        }
+      },
+      16);
   const size_t rp = static_cast<size_t>(m.planes) * m.plane_stride;
-  pool_.ParallelFor(static_cast<size_t>(h), [&](size_t b, size_t e) {
-    for (size_t y = b; y < e; ++y) {
-      const size_t at = (y + m.ry) * stride + m.rx;
-      m.k->census_row(m.pad_left.data() + at, w, m.off_a.data(), m.off_b.data(), m.bits,
-                      m.left_planes.data() + y * lp, static_cast<size_t>(w));
-      m.k->census_row(m.pad_right.data() + at, w, m.off_a_flip.data(), m.off_b_flip.data(),
-                      m.bits, m.right_planes.data() + y * rp, static_cast<size_t>(m.plane_stride));
-    }
-  }, 8);
+  pool_.ParallelFor(
+      static_cast<size_t>(h),
+      [&](size_t b, size_t e) {
+        for (size_t y = b; y < e; ++y) {
+          const size_t at = (y + m.ry) * stride + m.rx;
+          m.k->census_row(m.pad_left.data() + at, w, m.off_a.data(), m.off_b.data(), m.bits,
+                          m.left_planes.data() + y * lp, static_cast<size_t>(w));
+          m.k->census_row(m.pad_right.data() + at, w, m.off_a_flip.data(), m.off_b_flip.data(),
+                          m.bits, m.right_planes.data() + y * rp,
+                          static_cast<size_t>(m.plane_stride));
+        }
+      },
+      8);
 }
 
 void SgmMatcher::CostOnly(const DisparityRange& range) {
@@ -256,13 +262,17 @@ void SgmMatcher::CostOnly(const DisparityRange& range) {
   Prepare(range);
   const kernels::Params p = m.KernelParams(options_);
   const size_t wn = static_cast<size_t>(m.width) * m.count;
-  pool_.ParallelFor(static_cast<size_t>(m.height), [&](size_t b, size_t e) {
-    std::vector<uint8_t> scratch(wn);  // benchmark helper only: not the decode path
-    uint8_t* cost = scratch.data();
-    for (size_t y = b; y < e; ++y)
-      m.k->cost_row(p, m.left_planes.data() + y * static_cast<size_t>(m.planes) * m.width,
-                    m.right_planes.data() + y * static_cast<size_t>(m.planes) * m.plane_stride, cost);
-  }, 8);
+  pool_.ParallelFor(
+      static_cast<size_t>(m.height),
+      [&](size_t b, size_t e) {
+        std::vector<uint8_t> scratch(wn);  // benchmark helper only: not the decode path
+        uint8_t* cost = scratch.data();
+        for (size_t y = b; y < e; ++y)
+          m.k->cost_row(p, m.left_planes.data() + y * static_cast<size_t>(m.planes) * m.width,
+                        m.right_planes.data() + y * static_cast<size_t>(m.planes) * m.plane_stride,
+                        cost);
+      },
+      8);
 }
 
 void SgmMatcher::Prepare(const DisparityRange& range) {
@@ -284,25 +294,22 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
       for (int t = 0; t < 2; ++t) {
         Buffer* mem = m.pass_mem[t];
         kernels::PassBuffers& p = m.pass[t];
-        mem[1].Resize(2 * wn);
-        p.v[0] = mem[1].data();
-        p.v[1] = mem[1].data() + wn;
-        mem[2].Resize(2 * wn);
-        p.d_back[0] = mem[2].data();
-        p.d_back[1] = mem[2].data() + wn;
-        mem[3].Resize(wn);
-        p.d_ahead = mem[3].data();
-        mem[4].Resize(6 * static_cast<size_t>(w));
-        p.vmin[0] = mem[4].data();
-        p.vmin[1] = mem[4].data() + w;
-        p.dbmin[0] = mem[4].data() + 2 * w;
-        p.dbmin[1] = mem[4].data() + 3 * w;
-        p.damin = mem[4].data() + 4 * w;
-        mem[5].Resize(2 * (n + 64));
-        p.h[0] = mem[5].data();
-        p.h[1] = mem[5].data() + n + 64;
-        mem[6].Resize(n + 64);
-        p.zero = mem[6].data();
+        // Row buffers with a zero guard pixel at x = -1 and x = w (never written).
+        const size_t gn = wn + 2 * n, gw = static_cast<size_t>(w) + 2;
+        mem[1].Resize(2 * gn);
+        p.v[0] = mem[1].data() + n;
+        p.v[1] = mem[1].data() + gn + n;
+        mem[2].Resize(2 * gn);
+        p.d_back[0] = mem[2].data() + n;
+        p.d_back[1] = mem[2].data() + gn + n;
+        mem[3].Resize(gn);
+        p.d_ahead = mem[3].data() + n;
+        mem[4].Resize(5 * gw);
+        p.vmin[0] = mem[4].data() + 1;
+        p.vmin[1] = mem[4].data() + gw + 1;
+        p.dbmin[0] = mem[4].data() + 2 * gw + 1;
+        p.dbmin[1] = mem[4].data() + 3 * gw + 1;
+        p.damin = mem[4].data() + 4 * gw + 1;
         mem[7].Resize(wn * sizeof(uint16_t));
         p.sum = mem[7].as<uint16_t>();
         m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + n, 0);
@@ -373,9 +380,12 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
                    out->confidence.row(y), out->raw.row(y));
     }
   };
-  pool_.ParallelFor(2, [&](size_t b, size_t e) {
-    for (size_t t = b; t < e; ++t) run_pass(static_cast<int>(t));
-  }, 1);
+  pool_.ParallelFor(
+      2,
+      [&](size_t b, size_t e) {
+        for (size_t t = b; t < e; ++t) run_pass(static_cast<int>(t));
+      },
+      1);
 }
 
 void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out) {

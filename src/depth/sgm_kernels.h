@@ -10,28 +10,27 @@ namespace nsl::depth::kernels {
 
 struct Params {
   int width = 0, height = 0;
-  int count = 0;      // disparities (multiple of 32)
+  int count = 0;  // disparities (multiple of 32)
   int dmin = 0;
-  int bits = 0;       // census bits = the largest cost, also the cost of an outside pixel
-  int planes = 0;     // ceil(bits / 8): byte planes of the right census
+  int bits = 0;          // census bits = the largest cost, also the cost of an outside pixel
+  int planes = 0;        // ceil(bits / 8): byte planes of the right census
   int plane_stride = 0;  // bytes per plane row (>= width + dmin + count + 32)
   int p1 = 0, p2 = 0;
   bool eight_paths = true;
 };
 
 // Per-pass scratch (allocated by the matcher, 64-byte aligned, with 64 bytes of readable slack
-// before and after every buffer).
+// before and after every buffer). v, d_back, d_ahead and the minima have a guard pixel at x = -1
+// and x = width that stays zero (the kernels never write it).
 struct PassBuffers {
-  uint8_t* cost = nullptr;          // width * count (the matcher points it at the row)
-  uint8_t* v[2] = {nullptr, nullptr};   // vertical path, previous/current row: width * count
+  uint8_t* cost = nullptr;                  // width * count (the matcher points it at the row)
+  uint8_t* v[2] = {nullptr, nullptr};       // vertical path, previous/current row: width * count
   uint8_t* d_back[2] = {nullptr, nullptr};  // diagonal from x - xstep of the previous row
-  uint8_t* d_ahead = nullptr;       // diagonal from x + xstep (updated in place)
+  uint8_t* d_ahead = nullptr;               // diagonal from x + xstep (updated in place)
   uint8_t* vmin[2] = {nullptr, nullptr};
   uint8_t* dbmin[2] = {nullptr, nullptr};
-  uint8_t* damin = nullptr;         // width each
-  uint8_t* h[2] = {nullptr, nullptr};   // horizontal path: count each
-  const uint8_t* zero = nullptr;    // count zeros (the "previous" of a path's first pixel)
-  uint16_t* sum = nullptr;          // width * count: the sum of this pass's paths
+  uint8_t* damin = nullptr;  // width each
+  uint16_t* sum = nullptr;   // width * count: the sum of this pass's paths
 };
 
 struct WtaParams {
@@ -56,8 +55,8 @@ struct Kernels {
   // from the left / top; -1: right to left, from the right / bottom) into bufs.sum, plus
   // add_from when not null. first_row: the pass starts here; parity alternates double buffers.
   void (*pass_row)(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes,
-                   bool compute_cost, int xstep, bool first_row, int parity, const uint16_t* add_from,
-                   PassBuffers& bufs);
+                   bool compute_cost, int xstep, bool first_row, int parity,
+                   const uint16_t* add_from, PassBuffers& bufs);
   // Winner-take-all on one row of aggregated costs (sum is only read): disparity
   // (px, 0 = invalid), confidence, raw integer disparity (dmin + k). scratch: 4 * width + count.
   void (*wta_row)(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
@@ -65,7 +64,7 @@ struct Kernels {
 };
 
 const Kernels& ScalarKernels();
-const Kernels& Sse2Kernels();   // == scalar on non-x86 builds
-const Kernels* Avx2Kernels();   // nullptr when the compiler could not build them
+const Kernels& Sse2Kernels();  // == scalar on non-x86 builds
+const Kernels* Avx2Kernels();  // nullptr when the compiler could not build them
 
 }  // namespace nsl::depth::kernels

@@ -3,6 +3,7 @@
 // be picked by the linker for another kernel set) and NSL_SGM_VEC (0 scalar, 1 SSE2, 2 AVX2).
 // No header guard on purpose; no std:: templates inside (they would be shared across the sets).
 
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 
@@ -24,18 +25,34 @@ inline int MinI(int a, int b) { return a < b ? a : b; }
 struct V {
   __m256i r;
   static constexpr int kLanes = 32;
-  static V Load(const uint8_t* p) { return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))}; }
+  static V Load(const uint8_t* p) {
+    return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))};
+  }
   static void Store(uint8_t* p, V v) { _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v.r); }
   static V Set1(uint8_t x) { return {_mm256_set1_epi8(static_cast<char>(x))}; }
   static V Zero() { return {_mm256_setzero_si256()}; }
-  static V FirstLane() { return {_mm256_setr_epi8(-1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)}; }
-  static V LastLane() { return {_mm256_setr_epi8(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1)}; }
+  static V FirstLane() {
+    return {_mm256_setr_epi8(-1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+                             0, 0, 0, 0, 0, 0, 0, 0, 0)};
+  }
+  static V LastLane() {
+    return {_mm256_setr_epi8(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+                             0, 0, 0, 0, 0, 0, 0, -1)};
+  }
   static V AddSat(V a, V b) { return {_mm256_adds_epu8(a.r, b.r)}; }
   static V Add(V a, V b) { return {_mm256_add_epi8(a.r, b.r)}; }
   static V Sub(V a, V b) { return {_mm256_sub_epi8(a.r, b.r)}; }
   static V Min(V a, V b) { return {_mm256_min_epu8(a.r, b.r)}; }
   static V Or(V a, V b) { return {_mm256_or_si256(a.r, b.r)}; }
   static V Xor(V a, V b) { return {_mm256_xor_si256(a.r, b.r)}; }
+  // Up(cur, prev): lane i = cur[i - 1], lane 0 = prev's last lane; Down(cur, next): lane i =
+  // cur[i + 1], the last lane = next's first lane (a row of registers shifted by one lane).
+  static V Up(V cur, V prev) {
+    return {_mm256_alignr_epi8(cur.r, _mm256_permute2x128_si256(cur.r, prev.r, 0x03), 15)};
+  }
+  static V Down(V cur, V next) {
+    return {_mm256_alignr_epi8(_mm256_permute2x128_si256(cur.r, next.r, 0x21), cur.r, 1)};
+  }
   static uint8_t HMin(V v) {
     __m128i m = _mm_min_epu8(_mm256_castsi256_si128(v.r), _mm256_extracti128_si256(v.r, 1));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 8));
@@ -83,8 +100,10 @@ struct V {
     __m256i lo = _mm256_maddubs_epi16(_mm256_unpacklo_epi8(v[0].r, v[1].r), ones);
     __m256i hi = _mm256_maddubs_epi16(_mm256_unpackhi_epi8(v[0].r, v[1].r), ones);
     for (int i = 2; i < n; i += 2) {
-      lo = _mm256_add_epi16(lo, _mm256_maddubs_epi16(_mm256_unpacklo_epi8(v[i].r, v[i + 1].r), ones));
-      hi = _mm256_add_epi16(hi, _mm256_maddubs_epi16(_mm256_unpackhi_epi8(v[i].r, v[i + 1].r), ones));
+      lo = _mm256_add_epi16(lo,
+                            _mm256_maddubs_epi16(_mm256_unpacklo_epi8(v[i].r, v[i + 1].r), ones));
+      hi = _mm256_add_epi16(hi,
+                            _mm256_maddubs_epi16(_mm256_unpackhi_epi8(v[i].r, v[i + 1].r), ones));
     }
     if (add == nullptr) {
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), lo);
@@ -94,7 +113,8 @@ struct V {
     lo = _mm256_add_epi16(lo, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add)));
     hi = _mm256_add_epi16(hi, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add + 16)));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), _mm256_permute2x128_si256(lo, hi, 0x20));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 16), _mm256_permute2x128_si256(lo, hi, 0x31));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 16),
+                        _mm256_permute2x128_si256(lo, hi, 0x31));
   }
 };
 #elif NSL_SGM_VEC == 1
@@ -113,6 +133,12 @@ struct V {
   static V Min(V a, V b) { return {_mm_min_epu8(a.r, b.r)}; }
   static V Or(V a, V b) { return {_mm_or_si128(a.r, b.r)}; }
   static V Xor(V a, V b) { return {_mm_xor_si128(a.r, b.r)}; }
+  static V Up(V cur, V prev) {
+    return {_mm_or_si128(_mm_slli_si128(cur.r, 1), _mm_srli_si128(prev.r, 15))};
+  }
+  static V Down(V cur, V next) {
+    return {_mm_or_si128(_mm_srli_si128(cur.r, 1), _mm_slli_si128(next.r, 15))};
+  }
   static uint8_t HMin(V v) {
     __m128i m = _mm_min_epu8(v.r, _mm_srli_si128(v.r, 8));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 4));
@@ -160,6 +186,8 @@ struct V {  // one lane: the reference semantics of every operation
   static V Min(V a, V b) { return {a.r < b.r ? a.r : b.r}; }
   static V Or(V a, V b) { return {static_cast<uint8_t>(a.r | b.r)}; }
   static V Xor(V a, V b) { return {static_cast<uint8_t>(a.r ^ b.r)}; }
+  static V Up(V, V prev) { return prev; }
+  static V Down(V, V next) { return next; }
   static uint8_t HMin(V v) { return v.r; }
   static void HMinN(const V* v, int n, uint8_t* out) {
     for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
@@ -178,10 +206,14 @@ struct V {  // one lane: the reference semantics of every operation
 struct W {
   __m256i r;
   static constexpr int kLanes = 16;
-  static W Load(const uint16_t* p) { return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))}; }
+  static W Load(const uint16_t* p) {
+    return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))};
+  }
   static void Store(uint16_t* p, W v) { _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v.r); }
   static W Set1(int x) { return {_mm256_set1_epi16(static_cast<short>(x))}; }
-  static W Iota() { return {_mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)}; }
+  static W Iota() {
+    return {_mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)};
+  }
   static W Min(W a, W b) { return {_mm256_min_epi16(a.r, b.r)}; }
   static W Add(W a, W b) { return {_mm256_add_epi16(a.r, b.r)}; }
   static W Or(W a, W b) { return {_mm256_or_si256(a.r, b.r)}; }
@@ -196,7 +228,9 @@ struct W {
 struct W {
   __m128i r;
   static constexpr int kLanes = 8;
-  static W Load(const uint16_t* p) { return {_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))}; }
+  static W Load(const uint16_t* p) {
+    return {_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))};
+  }
   static void Store(uint16_t* p, W v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v.r); }
   static W Set1(int x) { return {_mm_set1_epi16(static_cast<short>(x))}; }
   static W Iota() { return {_mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7)}; }
@@ -242,7 +276,8 @@ void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b
       const uint8_t* pa = row + off_a[8 * b + i];
       const uint8_t* pb = row + off_b[8 * b + i];
       const uint8_t bit = static_cast<uint8_t>(1u << i);
-      for (int x = 0; x < width; ++x) out[x] = static_cast<uint8_t>(out[x] | (pa[x] < pb[x] ? bit : 0));
+      for (int x = 0; x < width; ++x)
+        out[x] = static_cast<uint8_t>(out[x] | (pa[x] < pb[x] ? bit : 0));
     }
   }
 }
@@ -251,19 +286,20 @@ void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b
 // cost[x * count + k] = popcount(left(x) ^ right(x - dmin - k)), or bits when x - dmin - k < 0.
 // left: byte planes with stride width; right_planes: byte planes with stride plane_stride,
 // reversed: entry j holds the right code at column width - 1 - j (zero beyond the image).
-void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
+// PL: the number of planes (the loops over them unrolled).
+template <int PL>
+void CostRowT(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
   const int count = p.count;
+  const size_t ps = static_cast<size_t>(p.plane_stride), lw = static_cast<size_t>(p.width);
   for (int x = 0; x < p.width; ++x) {
     uint8_t* out = cost + static_cast<size_t>(x) * count;
-    const int j0 = p.width - 1 - x + p.dmin;
-    V lb[8];
-    for (int b = 0; b < p.planes; ++b) lb[b] = V::Set1(left[static_cast<size_t>(b) * p.width + x]);
+    const uint8_t* r = right_planes + (p.width - 1 - x + p.dmin);
+    V lb[PL];
+    for (int b = 0; b < PL; ++b) lb[b] = V::Set1(left[b * lw + x]);
     for (int k = 0; k < count; k += V::kLanes) {
-      V acc = V::Zero();
-      for (int b = 0; b < p.planes; ++b) {
-        const V r = V::Load(right_planes + static_cast<size_t>(b) * p.plane_stride + j0 + k);
-        acc = V::Add(acc, V::Popcount(V::Xor(r, lb[b])));
-      }
+      V acc = V::Popcount(V::Xor(V::Load(r + k), lb[0]));
+      for (int b = 1; b < PL; ++b)
+        acc = V::Add(acc, V::Popcount(V::Xor(V::Load(r + b * ps + k), lb[b])));
       V::Store(out + k, acc);
     }
     // Right pixels left of the image: the largest cost.
@@ -273,61 +309,52 @@ void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, 
   }
 }
 
+void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
+  switch (p.planes) {
+    case 1:
+      CostRowT<1>(p, left, right_planes, cost);
+      break;
+    case 2:
+      CostRowT<2>(p, left, right_planes, cost);
+      break;
+    case 3:
+      CostRowT<3>(p, left, right_planes, cost);
+      break;
+    case 4:
+      CostRowT<4>(p, left, right_planes, cost);
+      break;
+    case 5:
+      CostRowT<5>(p, left, right_planes, cost);
+      break;
+    case 6:
+      CostRowT<6>(p, left, right_planes, cost);
+      break;
+    case 7:
+      CostRowT<7>(p, left, right_planes, cost);
+      break;
+    default:
+      CostRowT<8>(p, left, right_planes, cost);
+      break;
+  }
+}
 
 // ---- aggregation -------------------------------------------------------------------------------
-// One pixel of NP paths: out[i][k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev.
-template <int NP, bool kLo, bool kHi>
-inline void AggregateBlock(int k, V vc, const uint8_t* const* prev, const V* mp, const V* lim,
-                           V vp1, uint8_t* const* out, V* nmin, uint16_t* sum,
-                           const uint16_t* add_from) {
-  V res[NP];
-  for (int i = 0; i < NP; ++i) {
-    const uint8_t* q = prev[i] + k;
-    V b = V::Load(q - 1), d = V::Load(q + 1);
-    if (kLo) b = V::Or(b, V::FirstLane());
-    if (kHi) d = V::Or(d, V::LastLane());
-    const V m = V::Min(V::Min(V::Load(q), lim[i]), V::AddSat(V::Min(b, d), vp1));
-    res[i] = V::Add(V::Sub(m, mp[i]), vc);
-    V::Store(out[i] + k, res[i]);
-    nmin[i] = V::Min(nmin[i], res[i]);
-  }
-  V::StoreSum(sum + k, res, NP, add_from == nullptr ? nullptr : add_from + k);
-}
-
-// One pixel of NP paths: out[i][k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev,
-// sum[k] = sum_i out[i][k] (+ add_from[k]).
-template <int NP>
-inline void AggregatePixel(const uint8_t* c, const uint8_t* const* prev, const uint8_t* prev_min,
-                           uint8_t* const* out, uint8_t* out_min, uint16_t* sum,
-                           const uint16_t* add_from, int count, uint8_t p1, uint8_t p2) {
-  V mp[NP], lim[NP], nmin[NP];
-  const V vp2 = V::Set1(p2);
-  for (int i = 0; i < NP; ++i) {
-    mp[i] = V::Set1(prev_min[i]);
-    lim[i] = V::AddSat(mp[i], vp2);  // prev_min + p2 <= 255 by validation
-    nmin[i] = V::Set1(255);
-  }
-  const V vp1 = V::Set1(p1);
-  const int last = count - V::kLanes;
-  if (last == 0) {
-    AggregateBlock<NP, true, true>(0, V::Load(c), prev, mp, lim, vp1, out, nmin, sum, add_from);
-  } else {
-    AggregateBlock<NP, true, false>(0, V::Load(c), prev, mp, lim, vp1, out, nmin, sum, add_from);
-    for (int k = V::kLanes; k < last; k += V::kLanes)
-      AggregateBlock<NP, false, false>(k, V::Load(c + k), prev, mp, lim, vp1, out, nmin, sum,
-                                       add_from);
-    AggregateBlock<NP, false, true>(last, V::Load(c + last), prev, mp, lim, vp1, out, nmin, sum,
-                                    add_from);
-  }
-  V::HMinN(nmin, NP, out_min);
-}
-
-template <int NP>
+// One row of one pass: NP paths (2: horizontal + vertical; 4: + the two diagonals), NB registers
+// per pixel (count = NB * kLanes, the loops over them unrolled). Every path:
+//   out[k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev.
+// The horizontal path lives in registers (its neighbours k+-1 by lane shifts); the others read
+// the previous row's buffers (k+-1 by unaligned loads, the outermost lanes masked to 255). The
+// row buffers have a zero guard pixel (with minimum 0) at x = -1 and x = width, so a diagonal
+// that starts at the image border reads L = 0 there, which gives L = C; on the first row of a
+// pass the previous-row buffers are zeroed for the same reason.
+template <int NP, int NB, bool kAdd>
 void PassRowT(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
               PassBuffers& b) {
-  const int w = p.width, count = p.count;
-  const size_t n = static_cast<size_t>(count);
-  const uint8_t p1 = static_cast<uint8_t>(p.p1), p2 = static_cast<uint8_t>(p.p2);
+  constexpr int kL = V::kLanes;
+  constexpr size_t kN = static_cast<size_t>(NB) * kL;  // == p.count
+  const int w = p.width;
+  const V vp1 = V::Set1(static_cast<uint8_t>(p.p1)), vp2 = V::Set1(static_cast<uint8_t>(p.p2));
+  const V vmax = V::Set1(255);
   uint8_t* v_cur = b.v[parity];
   const uint8_t* v_prev = b.v[parity ^ 1];
   uint8_t* vmin_cur = b.vmin[parity];
@@ -336,47 +363,126 @@ void PassRowT(const Params& p, int xstep, bool first_row, int parity, const uint
   const uint8_t* db_prev = b.d_back[parity ^ 1];
   uint8_t* dbmin_cur = b.dbmin[parity];
   const uint8_t* dbmin_prev = b.dbmin[parity ^ 1];
-  int hp = 0;
-  const int x0 = xstep > 0 ? 0 : w - 1;
-  for (int step = 0; step < w; ++step) {
-    const int x = x0 + step * xstep;
-    const int xb = x - xstep, xa = x + xstep;  // back / ahead neighbours
-    const bool has_back = xb >= 0 && xb < w, has_ahead = xa >= 0 && xa < w;
-    const uint8_t* c = b.cost + static_cast<size_t>(x) * n;
-    const uint8_t* prev[4];
-    uint8_t pmin[4];
-    uint8_t* out[4];
-    uint8_t omin[4];
-    // 0: horizontal, from x - xstep in this row.
-    prev[0] = step == 0 ? b.zero : b.h[hp ^ 1];
-    pmin[0] = step == 0 ? 0 : b.h[hp ^ 1][count];
-    out[0] = b.h[hp];
-    // 1: vertical, from x in the previous row.
-    prev[1] = first_row ? b.zero : v_prev + static_cast<size_t>(x) * n;
-    pmin[1] = first_row ? 0 : vmin_prev[x];
-    out[1] = v_cur + static_cast<size_t>(x) * n;
+  if (first_row) {
+    const size_t row = static_cast<size_t>(w) * kN;
+    std::memset(b.v[parity ^ 1], 0, row);
+    std::memset(b.vmin[parity ^ 1], 0, static_cast<size_t>(w));
     if (NP == 4) {
-      // 2: diagonal from x - xstep in the previous row.
-      const bool back_ok = !first_row && has_back;
-      prev[2] = back_ok ? db_prev + static_cast<size_t>(xb) * n : b.zero;
-      pmin[2] = back_ok ? dbmin_prev[xb] : 0;
-      out[2] = db_cur + static_cast<size_t>(x) * n;
-      // 3: diagonal from x + xstep in the previous row (in place: x + xstep is not yet updated).
-      const bool ahead_ok = !first_row && has_ahead;
-      prev[3] = ahead_ok ? b.d_ahead + static_cast<size_t>(xa) * n : b.zero;
-      pmin[3] = ahead_ok ? b.damin[xa] : 0;
-      out[3] = b.d_ahead + static_cast<size_t>(x) * n;
+      std::memset(b.d_back[parity ^ 1], 0, row);
+      std::memset(b.dbmin[parity ^ 1], 0, static_cast<size_t>(w));
+      std::memset(b.d_ahead, 0, row);
+      std::memset(b.damin, 0, static_cast<size_t>(w));
     }
-    AggregatePixel<NP>(c, prev, pmin, out, omin, b.sum + static_cast<size_t>(x) * n,
-                       add_from == nullptr ? nullptr : add_from + static_cast<size_t>(x) * n,
-                       count, p1, p2);
-    b.h[hp][count] = omin[0];
+  }
+  // The horizontal path at the previous pixel in h[1..NB] (zero before the first pixel: L = C
+  // there), 255 in the two guard registers.
+  V h[NB + 2];
+  for (int j = 1; j <= NB; ++j) h[j] = V::Zero();
+  h[0] = vmax;
+  h[NB + 1] = vmax;
+  uint8_t hmin = 0;
+  const ptrdiff_t dx = xstep;
+  const ptrdiff_t dn = xstep * static_cast<ptrdiff_t>(kN);
+  ptrdiff_t x = xstep > 0 ? 0 : w - 1;
+  ptrdiff_t o = x * static_cast<ptrdiff_t>(kN);
+  for (int step = 0; step < w; ++step, x += dx, o += dn) {
+    const uint8_t* c = b.cost + o;
+    const uint8_t* pv = v_prev + o;
+    const uint8_t* pb = db_prev + (o - dn);
+    const uint8_t* pa = b.d_ahead + (o + dn);  // not yet overwritten by this row
+    const V mpv = V::Set1(vmin_prev[x]);
+    const V mpb = NP == 4 ? V::Set1(dbmin_prev[x - dx]) : V::Zero();
+    const V mpa = NP == 4 ? V::Set1(b.damin[x + dx]) : V::Zero();
+    const V mph = V::Set1(hmin);
+    const V limh = V::AddSat(mph, vp2), limv = V::AddSat(mpv, vp2);
+    const V limb = V::AddSat(mpb, vp2), lima = V::AddSat(mpa, vp2);
+    uint8_t* ov = v_cur + o;
+    uint8_t* ob = db_cur + o;
+    uint8_t* oa = b.d_ahead + o;
+    uint16_t* sum = b.sum + o;
+    const uint16_t* add = kAdd ? add_from + o : nullptr;
+    V nmin[NP];
+    V hn[NB];
+#pragma GCC unroll 8
+    for (int j = 0; j < NB; ++j) {
+      const size_t k = static_cast<size_t>(j) * kL;
+      const V vc = V::Load(c + k);
+      V res[NP];
+      {
+        const V bb = V::Up(h[j + 1], h[j]);
+        const V dd = V::Down(h[j + 1], h[j + 2]);
+        const V m = V::Min(V::Min(h[j + 1], limh), V::AddSat(V::Min(bb, dd), vp1));
+        res[0] = V::Add(V::Sub(m, mph), vc);
+        hn[j] = res[0];
+      }
+      auto row_path = [&](const uint8_t* q, V mp, V lim, uint8_t* out) {
+        V bb = V::Load(q + k - 1), dd = V::Load(q + k + 1);
+        if (j == 0) bb = V::Or(bb, V::FirstLane());
+        if (j == NB - 1) dd = V::Or(dd, V::LastLane());
+        const V m = V::Min(V::Min(V::Load(q + k), lim), V::AddSat(V::Min(bb, dd), vp1));
+        const V r = V::Add(V::Sub(m, mp), vc);
+        V::Store(out + k, r);
+        return r;
+      };
+      res[1] = row_path(pv, mpv, limv, ov);
+      if (NP == 4) {
+        res[2 % NP] = row_path(pb, mpb, limb, ob);
+        res[3 % NP] = row_path(pa, mpa, lima, oa);
+      }
+      for (int i = 0; i < NP; ++i) nmin[i] = j == 0 ? res[i] : V::Min(nmin[i], res[i]);
+      V::StoreSum(sum + k, res, NP, kAdd ? add + k : nullptr);
+    }
+    uint8_t omin[NP];
+    V::HMinN(nmin, NP, omin);
+    for (int j = 0; j < NB; ++j) h[j + 1] = hn[j];
+    hmin = omin[0];
     vmin_cur[x] = omin[1];
     if (NP == 4) {
-      dbmin_cur[x] = omin[2];
-      b.damin[x] = omin[3];
+      dbmin_cur[x] = omin[2 % NP];
+      b.damin[x] = omin[3 % NP];
     }
-    hp ^= 1;
+  }
+}
+
+template <int NP, int NB>
+void PassRowA(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
+              PassBuffers& b) {
+  if (add_from != nullptr) {
+    PassRowT<NP, NB, true>(p, xstep, first_row, parity, add_from, b);
+  } else {
+    PassRowT<NP, NB, false>(p, xstep, first_row, parity, add_from, b);
+  }
+}
+
+template <int NP>
+void PassRowP(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
+              PassBuffers& b) {
+  constexpr int kPer32 = 32 / V::kLanes;  // registers per 32 disparities
+  switch (p.count / 32) {
+    case 1:
+      PassRowA<NP, 1 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 2:
+      PassRowA<NP, 2 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 3:
+      PassRowA<NP, 3 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 4:
+      PassRowA<NP, 4 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 5:
+      PassRowA<NP, 5 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 6:
+      PassRowA<NP, 6 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 7:
+      PassRowA<NP, 7 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    default:
+      PassRowA<NP, 8 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
   }
 }
 
@@ -385,9 +491,9 @@ void PassRow(const Params& p, const uint8_t* left_planes, const uint8_t* right_p
              PassBuffers& bufs) {
   if (compute_cost) CostRow(p, left_planes, right_planes, bufs.cost);
   if (p.eight_paths) {
-    PassRowT<4>(p, xstep, first_row, parity, add_from, bufs);
+    PassRowP<4>(p, xstep, first_row, parity, add_from, bufs);
   } else {
-    PassRowT<2>(p, xstep, first_row, parity, add_from, bufs);
+    PassRowP<2>(p, xstep, first_row, parity, add_from, bufs);
   }
 }
 
@@ -397,7 +503,8 @@ inline int FirstIndexOf(const uint16_t* s, int count, uint16_t value) {
 #if NSL_SGM_VEC == 2
   const __m256i v = _mm256_set1_epi16(static_cast<short>(value));
   for (int k = 0; k < count; k += 16) {
-    const __m256i e = _mm256_cmpeq_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + k)), v);
+    const __m256i e =
+        _mm256_cmpeq_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + k)), v);
     const unsigned mask = static_cast<unsigned>(_mm256_movemask_epi8(e));
     if (mask != 0) return k + __builtin_ctz(mask) / 2;
   }
@@ -419,11 +526,11 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
             float* confidence, int16_t* raw) {
   const int w = p.width, count = p.count;
   const size_t n = static_cast<size_t>(count);
-  const int kInf = 0x7FFF;  // above every aggregated cost (8 paths * 255)
-  uint16_t* rmin = scratch;           // w + count: right-image minima, reversed (j = w - 1 - q)
+  const int kInf = 0x7FFF;               // above every aggregated cost (8 paths * 255)
+  uint16_t* rmin = scratch;              // w + count: right-image minima, reversed (j = w - 1 - q)
   uint16_t* best = scratch + w + count;  // w
-  uint16_t* second = best + w;        // w
-  uint16_t* kbest = second + w;       // w
+  uint16_t* second = best + w;           // w
+  uint16_t* kbest = second + w;          // w
   for (int j = 0; j < w + count; ++j) rmin[j] = static_cast<uint16_t>(kInf);
   const W inf = W::Set1(kInf), step = W::Set1(W::kLanes);
   for (int x = 0; x < w; ++x) {
@@ -457,7 +564,8 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
     disparity[x] = 0.0f;
     confidence[x] = 0.0f;
     if (kb == 0 || kb == count - 1) continue;  // the true disparity is likely outside the range
-    if (p.uniqueness > 0 && static_cast<float>(best[x]) > keep_ratio * static_cast<float>(second[x]))
+    if (p.uniqueness > 0 &&
+        static_cast<float>(best[x]) > keep_ratio * static_cast<float>(second[x]))
       continue;
     if (p.lr_max_diff >= 0) {
       // Left-right check: the right pixel q = x - kb has its best cost within +-lr_max_diff of kb
@@ -479,9 +587,9 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
     }
     if (!(d > 0.0f)) continue;
     disparity[x] = d;
-    confidence[x] = second[x] > 0 ? static_cast<float>(second[x] - best[x]) /
-                                        static_cast<float>(second[x])
-                                  : 0.0f;
+    confidence[x] = second[x] > 0
+                        ? static_cast<float>(second[x] - best[x]) / static_cast<float>(second[x])
+                        : 0.0f;
   }
 }
 
