@@ -312,7 +312,7 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
         p.damin = mem[4].data() + 4 * gw + 1;
         mem[7].Resize(wn * sizeof(uint16_t));
         p.sum = mem[7].as<uint16_t>();
-        m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + n, 0);
+        m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + 3 * n + 64, 0);
       }
       m.cost_volume.Resize(static_cast<size_t>(h) * wn);
       m.slots.reset(new uint16_t[static_cast<size_t>(h) * wn]);

@@ -58,7 +58,8 @@ struct Kernels {
                    bool compute_cost, int xstep, bool first_row, int parity,
                    const uint16_t* add_from, PassBuffers& bufs);
   // Winner-take-all on one row of aggregated costs (sum is only read): disparity
-  // (px, 0 = invalid), confidence, raw integer disparity (dmin + k). scratch: 4 * width + count.
+  // (px, 0 = invalid), confidence, raw integer disparity (dmin + k). scratch: 4 * width + 3 * count
+  // + 64.
   void (*wta_row)(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
                   float* confidence, int16_t* raw);
 };

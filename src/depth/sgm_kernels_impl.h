@@ -219,6 +219,10 @@ struct W {
   static W Or(W a, W b) { return {_mm256_or_si256(a.r, b.r)}; }
   static W And(W a, W b) { return {_mm256_and_si256(a.r, b.r)}; }
   static W Gt(W a, W b) { return {_mm256_cmpgt_epi16(a.r, b.r)}; }
+  // Two bits per lane where a == b (lane i at bits 2i, 2i + 1).
+  static unsigned EqMask(W a, W b) {
+    return static_cast<unsigned>(_mm256_movemask_epi8(_mm256_cmpeq_epi16(a.r, b.r)));
+  }
   static uint16_t HMin(W v) {
     const __m128i m = _mm_min_epu16(_mm256_castsi256_si128(v.r), _mm256_extracti128_si256(v.r, 1));
     return static_cast<uint16_t>(_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xFFFF);
@@ -239,6 +243,9 @@ struct W {
   static W Or(W a, W b) { return {_mm_or_si128(a.r, b.r)}; }
   static W And(W a, W b) { return {_mm_and_si128(a.r, b.r)}; }
   static W Gt(W a, W b) { return {_mm_cmpgt_epi16(a.r, b.r)}; }
+  static unsigned EqMask(W a, W b) {
+    return static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi16(a.r, b.r)));
+  }
   static uint16_t HMin(W v) {
     __m128i m = _mm_min_epi16(v.r, _mm_srli_si128(v.r, 8));
     m = _mm_min_epi16(m, _mm_srli_si128(m, 4));
@@ -259,6 +266,7 @@ struct W {
   static W Or(W a, W b) { return {static_cast<int16_t>(a.r | b.r)}; }
   static W And(W a, W b) { return {static_cast<int16_t>(a.r & b.r)}; }
   static W Gt(W a, W b) { return {static_cast<int16_t>(a.r > b.r ? -1 : 0)}; }
+  static unsigned EqMask(W a, W b) { return a.r == b.r ? 3u : 0u; }
   static uint16_t HMin(W v) { return static_cast<uint16_t>(v.r); }
 };
 #endif
@@ -498,62 +506,54 @@ void PassRow(const Params& p, const uint8_t* left_planes, const uint8_t* right_p
 }
 
 // ---- winner-take-all ---------------------------------------------------------------------------
-// The first k with s[k] == value (value occurs in s).
-inline int FirstIndexOf(const uint16_t* s, int count, uint16_t value) {
-#if NSL_SGM_VEC == 2
-  const __m256i v = _mm256_set1_epi16(static_cast<short>(value));
-  for (int k = 0; k < count; k += 16) {
-    const __m256i e =
-        _mm256_cmpeq_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + k)), v);
-    const unsigned mask = static_cast<unsigned>(_mm256_movemask_epi8(e));
-    if (mask != 0) return k + __builtin_ctz(mask) / 2;
-  }
-#elif NSL_SGM_VEC == 1
-  const __m128i v = _mm_set1_epi16(static_cast<short>(value));
-  for (int k = 0; k < count; k += 8) {
-    const __m128i e = _mm_cmpeq_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(s + k)), v);
-    const unsigned mask = static_cast<unsigned>(_mm_movemask_epi8(e));
-    if (mask != 0) return k + __builtin_ctz(mask) / 2;
-  }
-#else
-  for (int k = 0; k < count; ++k)
-    if (s[k] == value) return k;
-#endif
-  return 0;
-}
-
-void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
-            float* confidence, int16_t* raw) {
-  const int w = p.width, count = p.count;
-  const size_t n = static_cast<size_t>(count);
+// NW registers of 16-bit lanes per pixel (count = NW * kLanes, loops unrolled); every pixel's
+// costs are loaded once for the minimum, its first index, the right-image minima and the second
+// best outside kb +- 1 (three lanes raised by a sliding mask).
+template <int NW>
+void WtaRowT(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
+             float* confidence, int16_t* raw) {
+  constexpr int kL = W::kLanes;
+  constexpr int count = NW * kL;
+  constexpr size_t n = static_cast<size_t>(count);
+  const int w = p.width;
   const int kInf = 0x7FFF;               // above every aggregated cost (8 paths * 255)
   uint16_t* rmin = scratch;              // w + count: right-image minima, reversed (j = w - 1 - q)
   uint16_t* best = scratch + w + count;  // w
   uint16_t* second = best + w;           // w
   uint16_t* kbest = second + w;          // w
+  uint16_t* near = kbest + w;  // 2 * count + 1: kInf at count - 1, count, count + 1, else 0
   for (int j = 0; j < w + count; ++j) rmin[j] = static_cast<uint16_t>(kInf);
-  const W inf = W::Set1(kInf), step = W::Set1(W::kLanes);
+  for (int j = 0; j <= 2 * count; ++j) near[j] = 0;
+  near[count - 1] = near[count] = near[count + 1] = static_cast<uint16_t>(kInf);
   for (int x = 0; x < w; ++x) {
     const uint16_t* s = sum + static_cast<size_t>(x) * n;
     uint16_t* r = rmin + (w - 1 - x);
-    W vm = inf;
-    for (int k = 0; k < count; k += W::kLanes) {
-      const W v = W::Load(s + k);
-      W::Store(r + k, W::Min(W::Load(r + k), v));
-      vm = W::Min(vm, v);
+    W v[NW];
+    W vm = W::Load(s);
+    v[0] = vm;
+#pragma GCC unroll 16
+    for (int j = 1; j < NW; ++j) {
+      v[j] = W::Load(s + j * kL);
+      vm = W::Min(vm, v[j]);
     }
+#pragma GCC unroll 16
+    for (int j = 0; j < NW; ++j) W::Store(r + j * kL, W::Min(W::Load(r + j * kL), v[j]));
     const uint16_t m = W::HMin(vm);
-    const int kb = FirstIndexOf(s, count, m);
+    const W wm = W::Set1(m);
+    int kb = 0;
+    for (int j = 0; j < NW; ++j) {
+      const unsigned mask = W::EqMask(v[j], wm);
+      if (mask != 0) {
+        kb = j * kL + __builtin_ctz(mask) / 2;
+        break;
+      }
+    }
     best[x] = m;
     kbest[x] = static_cast<uint16_t>(kb);
-    // Second best outside kb +- 1: those three lanes are raised to kInf.
-    const W lo = W::Set1(kb - 2), hi = W::Set1(kb + 2);
-    W idx = W::Iota(), vs = inf;
-    for (int k = 0; k < count; k += W::kLanes) {
-      const W near3 = W::And(W::Gt(idx, lo), W::Gt(hi, idx));
-      vs = W::Min(vs, W::Or(W::Load(s + k), W::And(near3, inf)));
-      idx = W::Add(idx, step);
-    }
+    const uint16_t* nm = near + (count - kb);
+    W vs = W::Or(v[0], W::Load(nm));
+#pragma GCC unroll 16
+    for (int j = 1; j < NW; ++j) vs = W::Min(vs, W::Or(v[j], W::Load(nm + j * kL)));
     second[x] = W::HMin(vs);
   }
   const float keep_ratio = static_cast<float>(1.0 - p.uniqueness);
@@ -570,14 +570,15 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
     if (p.lr_max_diff >= 0) {
       // Left-right check: the right pixel q = x - kb has its best cost within +-lr_max_diff of kb
       // (the costs S(q + k, k) of right pixel q lie on a diagonal of this row's volume).
-      uint16_t near = 0xFFFF;
-      for (int j = -p.lr_max_diff; j <= p.lr_max_diff; ++j) {
-        const int xx = x + j, kk = kb + j;
-        if (xx < 0 || xx >= w || kk < 0 || kk >= count) continue;
-        const uint16_t v = sum[static_cast<size_t>(xx) * n + kk];
-        near = v < near ? v : near;
+      const uint16_t limit = rmin[w - 1 - x + kb];
+      bool ok = best[x] <= limit;  // j = 0
+      for (int j = 1; j <= p.lr_max_diff && !ok; ++j) {
+        if (x - j >= 0 && kb - j >= 0 && sum[static_cast<size_t>(x - j) * n + (kb - j)] <= limit)
+          ok = true;
+        if (x + j < w && kb + j < count && sum[static_cast<size_t>(x + j) * n + (kb + j)] <= limit)
+          ok = true;
       }
-      if (near > rmin[w - 1 - x + kb]) continue;
+      if (!ok) continue;
     }
     float d = static_cast<float>(p.dmin + kb);
     if (p.subpixel) {
@@ -590,6 +591,37 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
     confidence[x] = second[x] > 0
                         ? static_cast<float>(second[x] - best[x]) / static_cast<float>(second[x])
                         : 0.0f;
+  }
+}
+
+void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
+            float* confidence, int16_t* raw) {
+  constexpr int kPer32 = 32 / W::kLanes;
+  switch (p.count / 32) {
+    case 1:
+      WtaRowT<1 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 2:
+      WtaRowT<2 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 3:
+      WtaRowT<3 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 4:
+      WtaRowT<4 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 5:
+      WtaRowT<5 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 6:
+      WtaRowT<6 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 7:
+      WtaRowT<7 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    default:
+      WtaRowT<8 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
   }
 }
 
