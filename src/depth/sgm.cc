@@ -105,6 +105,22 @@ class Buffer {
   size_t size_ = 0;
 };
 
+// Splits the first `planes` byte planes at data (stride `stride`, n entries used) in place into
+// 2 * planes nibble planes: plane 2b = (the low nibbles of byte plane b) << shift, 2b + 1 = (the
+// high ones) << shift. Descending b never overwrites a byte plane before it is read.
+void SplitNibbles(uint8_t* data, int planes, size_t stride, size_t n, int shift) {
+  for (int b = planes - 1; b >= 0; --b) {
+    const uint8_t* src = data + static_cast<size_t>(b) * stride;
+    uint8_t* lo = data + static_cast<size_t>(2 * b) * stride;
+    uint8_t* hi = lo + stride;
+    for (size_t i = 0; i < n; ++i) {
+      const int v = src[i];
+      lo[i] = static_cast<uint8_t>((v & 15) << shift);
+      hi[i] = static_cast<uint8_t>((v >> 4) << shift);
+    }
+  }
+}
+
 const kernels::Kernels& PickKernels(const std::string& name) {
   if (name == "scalar") return kernels::ScalarKernels();
   if (name == "sse2") return kernels::Sse2Kernels();
@@ -126,8 +142,10 @@ struct SgmMatcher::Impl {
   int rx = 0, ry = 0, bits = 0, planes = 0, plane_stride = 0;
   std::vector<int> off_a, off_b, off_a_flip, off_b_flip;  // flip: for the mirrored right image
   Buffer pad_left, pad_right;
-  Buffer left_planes;   // [y][plane][x]
-  Buffer right_planes;  // [y][plane][j], j = width - 1 - x, zero for j >= width
+  // Census codes as nibble planes (see kernels::Kernels::cost_row), per row 4 * planes of
+  // plane_stride bytes: first the right image's (reversed: entry j = width - 1 - x, zero for
+  // j >= width), then the left image's (4 * nibble).
+  Buffer census_planes;
   Buffer pass_mem[2][9];
   kernels::PassBuffers pass[2];
   Buffer cost_volume;  // height * width * count: a row is computed by the pass there first
@@ -136,6 +154,13 @@ struct SgmMatcher::Impl {
   std::unique_ptr<std::atomic<bool>[]> ready;
   std::vector<uint16_t> wta_scratch[2];
   std::vector<int> labels, queue;
+
+  uint8_t* RightPlanes(size_t y) {
+    return census_planes.data() + y * 4 * static_cast<size_t>(planes) * plane_stride;
+  }
+  uint8_t* LeftPlanes(size_t y) {
+    return RightPlanes(y) + 2 * static_cast<size_t>(planes) * plane_stride;
+  }
 
   kernels::Params KernelParams(const SgmOptions& o) const {
     kernels::Params p;
@@ -209,7 +234,6 @@ void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
   const int w = left.width(), h = left.height();
   Require(w >= 32 && h >= 2, "sgm: image ", w, "x", h, " is too small (at least 32x2)");
   const int stride = w + 2 * m.rx, ph = h + 2 * m.ry;
-  const size_t lp = static_cast<size_t>(m.planes) * w;
   if (w != m.width || h != m.height) {
     m.width = w;
     m.height = h;
@@ -217,8 +241,7 @@ void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
     m.plane_stride = (2 * w + 32 + 63) / 64 * 64;  // >= width + dmin + count + 32
     m.pad_left.Resize(static_cast<size_t>(stride) * ph);
     m.pad_right.Resize(static_cast<size_t>(stride) * ph);
-    m.left_planes.Resize(lp * h);
-    m.right_planes.Resize(static_cast<size_t>(h) * m.planes * m.plane_stride);
+    m.census_planes.Resize(static_cast<size_t>(h) * 4 * m.planes * m.plane_stride);
     m.OffsetsFor(options_, stride);
   }
   // Border-replicated copies (the right one mirrored left to right, so that its census planes
@@ -241,17 +264,18 @@ void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
         }
       },
       16);
-  const size_t rp = static_cast<size_t>(m.planes) * m.plane_stride;
+  const size_t ps = static_cast<size_t>(m.plane_stride);
   pool_.ParallelFor(
       static_cast<size_t>(h),
       [&](size_t b, size_t e) {
         for (size_t y = b; y < e; ++y) {
           const size_t at = (y + m.ry) * stride + m.rx;
           m.k->census_row(m.pad_left.data() + at, w, m.off_a.data(), m.off_b.data(), m.bits,
-                          m.left_planes.data() + y * lp, static_cast<size_t>(w));
+                          m.LeftPlanes(y), ps);
           m.k->census_row(m.pad_right.data() + at, w, m.off_a_flip.data(), m.off_b_flip.data(),
-                          m.bits, m.right_planes.data() + y * rp,
-                          static_cast<size_t>(m.plane_stride));
+                          m.bits, m.RightPlanes(y), ps);
+          SplitNibbles(m.LeftPlanes(y), m.planes, ps, static_cast<size_t>(w), 2);
+          SplitNibbles(m.RightPlanes(y), m.planes, ps, static_cast<size_t>(w), 0);
         }
       },
       8);
@@ -267,10 +291,7 @@ void SgmMatcher::CostOnly(const DisparityRange& range) {
       [&](size_t b, size_t e) {
         std::vector<uint8_t> scratch(wn);  // benchmark helper only: not the decode path
         uint8_t* cost = scratch.data();
-        for (size_t y = b; y < e; ++y)
-          m.k->cost_row(p, m.left_planes.data() + y * static_cast<size_t>(m.planes) * m.width,
-                        m.right_planes.data() + y * static_cast<size_t>(m.planes) * m.plane_stride,
-                        cost);
+        for (size_t y = b; y < e; ++y) m.k->cost_row(p, m.LeftPlanes(y), m.RightPlanes(y), cost);
       },
       8);
 }
@@ -328,7 +349,6 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
   const int w = m.width, h = m.height, count = m.count;
   const size_t wn = static_cast<size_t>(w) * count;
   const kernels::Params p = m.KernelParams(options_);
-  const size_t plane_row = static_cast<size_t>(m.planes) * m.plane_stride;
   kernels::WtaParams wp;
   wp.width = w;
   wp.count = count;
@@ -363,8 +383,8 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
       const bool first = m.claim[y].fetch_add(1, std::memory_order_acq_rel) == 0;
       bufs.sum = first ? slot : own_sum;
       bufs.cost = m.cost_volume.data() + static_cast<size_t>(y) * wn;
-      const uint8_t* lp = m.left_planes.data() + static_cast<size_t>(y) * m.planes * w;
-      const uint8_t* rp = m.right_planes.data() + y * plane_row;
+      const uint8_t* lp = m.LeftPlanes(static_cast<size_t>(y));
+      const uint8_t* rp = m.RightPlanes(static_cast<size_t>(y));
       if (first) {
         m.k->pass_row(p, lp, rp, true, down ? 1 : -1, i == 0, i & 1, nullptr, bufs);
         m.ready[y].store(true, std::memory_order_release);

@@ -46,8 +46,10 @@ struct Kernels {
   // image; bit i = row[x + off_a[i]] < row[x + off_b[i]]; plane b holds bits 8b..8b+7.
   void (*census_row)(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
                      uint8_t* planes, size_t plane_stride);
-  // Costs of one row (cost[x * count + k]) from the left planes (stride width) and the reversed
-  // right planes (stride plane_stride).
+  // Costs of one row (cost[x * count + k]) from the census codes as nibble planes: byte plane b
+  // of a code splits into nibble planes 2b (low) and 2b + 1 (high), plane i at i * plane_stride.
+  // right: reversed (entry j = width - 1 - x), the nibble itself; left: 4 * the nibble, and
+  // left == right_planes + 2 * planes * plane_stride (one buffer).
   void (*cost_row)(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes,
                    uint8_t* cost);
   // Costs of one row into bufs.cost (when compute_cost; else bufs.cost holds them), then one row

@@ -133,6 +133,7 @@ struct V {
   static V Min(V a, V b) { return {_mm_min_epu8(a.r, b.r)}; }
   static V Or(V a, V b) { return {_mm_or_si128(a.r, b.r)}; }
   static V Xor(V a, V b) { return {_mm_xor_si128(a.r, b.r)}; }
+  static V Shl4(V v) { return {_mm_slli_epi16(v.r, 4)}; }  // bytes < 16 only
   static V Up(V cur, V prev) {
     return {_mm_or_si128(_mm_slli_si128(cur.r, 1), _mm_srli_si128(prev.r, 15))};
   }
@@ -186,6 +187,7 @@ struct V {  // one lane: the reference semantics of every operation
   static V Min(V a, V b) { return {a.r < b.r ? a.r : b.r}; }
   static V Or(V a, V b) { return {static_cast<uint8_t>(a.r | b.r)}; }
   static V Xor(V a, V b) { return {static_cast<uint8_t>(a.r ^ b.r)}; }
+  static V Shl4(V v) { return {static_cast<uint8_t>(v.r << 4)}; }
   static V Up(V, V prev) { return prev; }
   static V Down(V, V next) { return next; }
   static uint8_t HMin(V v) { return v.r; }
@@ -292,25 +294,101 @@ void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b
 
 // ---- matching cost -----------------------------------------------------------------------------
 // cost[x * count + k] = popcount(left(x) ^ right(x - dmin - k)), or bits when x - dmin - k < 0.
-// left: byte planes with stride width; right_planes: byte planes with stride plane_stride,
-// reversed: entry j holds the right code at column width - 1 - j (zero beyond the image).
-// PL: the number of planes (the loops over them unrolled).
+// Both censuses come as nibble planes: byte plane b of the code is split into plane 2b (its low
+// nibble) and 2b + 1 (its high nibble). left: stride width, each entry 4 * nibble; right: stride
+// plane_stride, each entry the nibble, reversed: entry j holds the right code at column
+// width - 1 - j (zero beyond the image). PL: the number of byte planes (loops unrolled).
+#if NSL_SGM_VEC == 2
+// Row v: popcount(i ^ v) for i = 0..15, in both 128-bit lanes (a byte-shuffle table).
+struct NibbleLuts {
+  alignas(32) uint8_t t[16][32];
+};
+constexpr NibbleLuts MakeNibbleLuts() {
+  NibbleLuts l{};
+  for (int v = 0; v < 16; ++v)
+    for (int i = 0; i < 32; ++i) {
+      const int x = (i & 15) ^ v;
+      l.t[v][i] = static_cast<uint8_t>((x & 1) + ((x >> 1) & 1) + ((x >> 2) & 1) + ((x >> 3) & 1));
+    }
+  return l;
+}
+constexpr NibbleLuts kNibbleLuts = MakeNibbleLuts();
+
+// One sweep over the row for the G byte planes from b0: per pixel, the left nibbles pick 2G
+// tables (kept in registers for all its disparities) and the right nibbles index them; the sums
+// are stored (kFirst) or added to the previous sweep's.
+template <int G, bool kFirst>
+void CostSweep(const Params& p, const uint8_t* left, const uint8_t* right_planes, int b0,
+               uint8_t* cost) {
+  const int count = p.count, w = p.width;
+  const size_t ps = static_cast<size_t>(p.plane_stride);
+  const uint8_t* base = &kNibbleLuts.t[0][0];
+  const ptrdiff_t j0 = w - 1 + p.dmin;
+  const uint8_t* rp[2 * G];
+  for (int i = 0; i < 2 * G; ++i)
+    rp[i] = right_planes + (2 * static_cast<size_t>(b0) + i) * ps + j0;
+  // The left planes follow the right ones in one buffer (same stride): nibble i of left pixel x
+  // at rp[i][to_left + x].
+  const ptrdiff_t to_left = (left - right_planes) - j0;
+  for (int x = 0; x < w; ++x) {
+    __m256i t[2 * G];
+    for (int i = 0; i < 2 * G; ++i)
+      t[i] = _mm256_load_si256(
+          reinterpret_cast<const __m256i*>(base + static_cast<size_t>(rp[i][to_left + x]) * 8));
+    uint8_t* out = cost + static_cast<size_t>(x) * count;
+    for (int k = 0; k < count; k += 32) {
+      const ptrdiff_t o = k - x;
+      __m256i a = _mm256_add_epi8(
+          _mm256_shuffle_epi8(t[0],
+                              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rp[0] + o))),
+          _mm256_shuffle_epi8(t[1],
+                              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rp[1] + o))));
+      for (int i = 1; i < G; ++i)
+        a = _mm256_add_epi8(
+            a,
+            _mm256_add_epi8(
+                _mm256_shuffle_epi8(
+                    t[2 * i], _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rp[2 * i] + o))),
+                _mm256_shuffle_epi8(
+                    t[2 * i + 1],
+                    _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rp[2 * i + 1] + o)))));
+      if (!kFirst)
+        a = _mm256_add_epi8(a, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(out + k)));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + k), a);
+    }
+  }
+}
+#endif
+
 template <int PL>
 void CostRowT(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
   const int count = p.count;
-  const size_t ps = static_cast<size_t>(p.plane_stride), lw = static_cast<size_t>(p.width);
+#if NSL_SGM_VEC == 2
+  CostSweep<(PL < 4 ? PL : 4), true>(p, left, right_planes, 0, cost);
+  if (PL > 4) CostSweep<(PL > 4 ? PL - 4 : 1), false>(p, left, right_planes, 4, cost);
+#else
+  const size_t ps = static_cast<size_t>(p.plane_stride);
   for (int x = 0; x < p.width; ++x) {
     uint8_t* out = cost + static_cast<size_t>(x) * count;
     const uint8_t* r = right_planes + (p.width - 1 - x + p.dmin);
     V lb[PL];
-    for (int b = 0; b < PL; ++b) lb[b] = V::Set1(left[b * lw + x]);
+    for (int b = 0; b < PL; ++b)
+      lb[b] = V::Set1(static_cast<uint8_t>((left[2 * b * ps + x] >> 2) |
+                                           ((left[(2 * b + 1) * ps + x] >> 2) << 4)));
     for (int k = 0; k < count; k += V::kLanes) {
-      V acc = V::Popcount(V::Xor(V::Load(r + k), lb[0]));
-      for (int b = 1; b < PL; ++b)
-        acc = V::Add(acc, V::Popcount(V::Xor(V::Load(r + b * ps + k), lb[b])));
+      V acc = V::Zero();
+      for (int b = 0; b < PL; ++b) {
+        const uint8_t* rl = r + 2 * b * ps + k;
+        const V code = V::Or(V::Load(rl), V::Shl4(V::Load(rl + ps)));
+        acc = V::Add(acc, V::Popcount(V::Xor(code, lb[b])));
+      }
       V::Store(out + k, acc);
     }
-    // Right pixels left of the image: the largest cost.
+  }
+#endif
+  // Right pixels left of the image: the largest cost.
+  for (int x = 0; x < p.width && x < p.dmin + count - 1; ++x) {
+    uint8_t* out = cost + static_cast<size_t>(x) * count;
     const int first_outside = x - p.dmin + 1;  // k with x - dmin - k < 0
     for (int k = first_outside < 0 ? 0 : first_outside; k < count; ++k)
       out[k] = static_cast<uint8_t>(p.bits);
