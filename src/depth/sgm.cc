@@ -153,7 +153,22 @@ struct SgmMatcher::Impl {
   std::unique_ptr<std::atomic<int>[]> claim;
   std::unique_ptr<std::atomic<bool>[]> ready;
   std::vector<uint16_t> wta_scratch[2];
-  std::vector<int> labels, queue;
+  // Speckle removal: labels[p] = 1 + the seed pixel of p's region inside its band (0 = not yet
+  // visited); queue: per band, the pixels of the regions that touch a band boundary, then a BFS
+  // queue; parent / region_size: union-find over the seeds of those regions.
+  std::vector<int> labels, queue, parent, region_size;
+  struct Deferred {
+    int seed, begin, end;  // the region's pixels are queue[begin, end)
+  };
+  std::vector<std::vector<Deferred>> deferred;  // per band
+
+  int Find(int a) {
+    while (parent[a] != a) {
+      parent[a] = parent[parent[a]];
+      a = parent[a];
+    }
+    return a;
+  }
 
   uint8_t* RightPlanes(size_t y) {
     return census_planes.data() + y * 4 * static_cast<size_t>(planes) * plane_stride;
@@ -408,47 +423,106 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
       1);
 }
 
+// Connected regions (4-neighbours closer than speckle_max_diff) smaller than speckle_size are
+// removed. The rows are cut into one band per thread; each band labels its regions by a BFS that
+// stays inside the band and removes the small ones that touch no band boundary at once; the
+// regions that touch a boundary are joined across it (union-find, summing their sizes) and
+// removed afterwards when the joined region is small. The regions, and so the result, are those
+// of one BFS over the whole image.
+void SgmMatcher::RemoveSpeckles(int w, int h, float* disp, float* conf) {
+  Impl& m = *impl_;
+  const size_t npx = static_cast<size_t>(w) * h;
+  const int bands = std::max(1, std::min(pool_.size(), h / 16));
+  m.labels.resize(npx);
+  m.queue.resize(npx);
+  m.parent.resize(npx);
+  m.region_size.resize(npx);
+  m.deferred.resize(static_cast<size_t>(bands));
+  const float md = static_cast<float>(options_.speckle_max_diff);
+  const int min_size = options_.speckle_size;
+  auto band_rows = [&](int band, int* y0, int* y1) {
+    *y0 = static_cast<int>(static_cast<int64_t>(h) * band / bands);
+    *y1 = static_cast<int>(static_cast<int64_t>(h) * (band + 1) / bands);
+  };
+  pool_.ParallelFor(
+      static_cast<size_t>(bands),
+      [&](size_t b, size_t e) {
+        for (size_t band = b; band < e; ++band) {
+          int y0 = 0, y1 = 0;
+          band_rows(static_cast<int>(band), &y0, &y1);
+          const int p0 = y0 * w, p1 = y1 * w;
+          std::fill(m.labels.begin() + p0, m.labels.begin() + p1, 0);
+          std::vector<Impl::Deferred>& deferred = m.deferred[band];
+          deferred.clear();
+          int* queue = m.queue.data();
+          int* labels = m.labels.data();
+          int kept = p0;  // queue[p0, kept): pixels of boundary regions
+          const int first_edge = y0 > 0 ? p0 + w : p0, last_edge = y1 < h ? p1 - w : p1;
+          for (int s = p0; s < p1; ++s) {
+            if (disp[s] <= 0.0f || labels[s] != 0) continue;
+            int head = kept, tail = kept;
+            queue[tail++] = s;
+            labels[s] = s + 1;
+            bool boundary = false;
+            while (head < tail) {
+              const int q = queue[head++];
+              const int x = q % w;
+              const float dq = disp[q];
+              boundary |= q < first_edge || q >= last_edge;
+              auto visit = [&](int nq) {
+                if (labels[nq] != 0 || disp[nq] <= 0.0f || std::fabs(disp[nq] - dq) > md) return;
+                labels[nq] = s + 1;
+                queue[tail++] = nq;
+              };
+              if (x > 0) visit(q - 1);
+              if (x + 1 < w) visit(q + 1);
+              if (q - w >= p0) visit(q - w);
+              if (q + w < p1) visit(q + w);
+            }
+            if (boundary) {
+              m.parent[s] = s;
+              m.region_size[s] = tail - kept;
+              deferred.push_back({s, kept, tail});
+              kept = tail;
+            } else if (tail - kept < min_size) {
+              for (int i = kept; i < tail; ++i) {
+                disp[queue[i]] = 0.0f;
+                conf[queue[i]] = 0.0f;
+              }
+            }
+          }
+        }
+      },
+      1);
+  if (bands == 1) return;  // no boundary: every region was final
+  for (int band = 1; band < bands; ++band) {
+    int y0 = 0, y1 = 0;
+    band_rows(band, &y0, &y1);
+    for (int x = 0; x < w; ++x) {
+      const int a = (y0 - 1) * w + x, b = y0 * w + x;
+      if (disp[a] <= 0.0f || disp[b] <= 0.0f || std::fabs(disp[a] - disp[b]) > md) continue;
+      const int ra = m.Find(m.labels[a] - 1), rb = m.Find(m.labels[b] - 1);
+      if (ra == rb) continue;
+      m.parent[rb] = ra;
+      m.region_size[ra] += m.region_size[rb];
+    }
+  }
+  for (const std::vector<Impl::Deferred>& deferred : m.deferred)
+    for (const Impl::Deferred& d : deferred) {
+      if (m.region_size[m.Find(d.seed)] >= min_size) continue;
+      for (int i = d.begin; i < d.end; ++i) {
+        disp[m.queue[i]] = 0.0f;
+        conf[m.queue[i]] = 0.0f;
+      }
+    }
+}
+
 void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out) {
   (void)range;
-  Impl& m = *impl_;
   const int w = out->disparity.width(), h = out->disparity.height();
   float* disp = out->disparity.data();
   float* conf = out->confidence.data();
-  const size_t npx = static_cast<size_t>(w) * h;
-  if (options_.speckle_size > 0) {
-    // Connected regions (4-neighbours closer than speckle_max_diff) smaller than speckle_size.
-    m.labels.assign(npx, 0);
-    m.queue.resize(npx);
-    const float md = static_cast<float>(options_.speckle_max_diff);
-    int label = 0;
-    for (size_t s = 0; s < npx; ++s) {
-      if (disp[s] <= 0.0f || m.labels[s] != 0) continue;
-      ++label;
-      size_t head = 0, tail = 0;
-      m.queue[tail++] = static_cast<int>(s);
-      m.labels[s] = label;
-      while (head < tail) {
-        const int q = m.queue[head++];
-        const int x = q % w, y = q / w;
-        const float dq = disp[q];
-        auto visit = [&](int nq) {
-          if (m.labels[nq] != 0 || disp[nq] <= 0.0f || std::fabs(disp[nq] - dq) > md) return;
-          m.labels[nq] = label;
-          m.queue[tail++] = nq;
-        };
-        if (x > 0) visit(q - 1);
-        if (x + 1 < w) visit(q + 1);
-        if (y > 0) visit(q - w);
-        if (y + 1 < h) visit(q + w);
-      }
-      if (tail < static_cast<size_t>(options_.speckle_size)) {
-        for (size_t i = 0; i < tail; ++i) {
-          disp[m.queue[i]] = 0.0f;
-          conf[m.queue[i]] = 0.0f;
-        }
-      }
-    }
-  }
+  if (options_.speckle_size > 0) RemoveSpeckles(w, h, disp, conf);
   if (options_.hole_filling) {
     // Bounded invalid runs along rows take the farther (smaller) of the two bounding disparities.
     for (int y = 0; y < h; ++y) {

@@ -23,7 +23,8 @@ struct Naive {
 
 uint64_t NaiveCensus(const ImageU8& im, int x, int y, const SgmOptions& o) {
   auto at = [&](int xx, int yy) {
-    return static_cast<int>(im(std::clamp(xx, 0, im.width() - 1), std::clamp(yy, 0, im.height() - 1)));
+    return static_cast<int>(
+        im(std::clamp(xx, 0, im.width() - 1), std::clamp(yy, 0, im.height() - 1)));
   };
   const int rx = o.census_width / 2, ry = o.census_height / 2;
   std::vector<std::pair<int, int>> win;
@@ -130,7 +131,8 @@ void MakePair(int w, int h, uint32_t seed, ImageU8* left, ImageU8* right) {
   std::bernoulli_distribution dot(0.15);
   right->Reset(w, h, 0);
   for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) (*right)(x, y) = static_cast<uint8_t>(dot(rng) ? 200 : 30 + noise(rng));
+    for (int x = 0; x < w; ++x)
+      (*right)(x, y) = static_cast<uint8_t>(dot(rng) ? 200 : 30 + noise(rng));
   left->Reset(w, h, 0);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
@@ -205,6 +207,77 @@ TEST(Sgm, KernelsAgreeOnALargerFrame) {
   b.Match(left, right, {0, 96}, &rb);
   EXPECT_TRUE(ra.raw == rb.raw);
   EXPECT_TRUE(ra.disparity == rb.disparity);
+}
+
+// Speckle removal, written out: one BFS over the whole image, regions smaller than min_size go.
+void NaiveSpeckles(int w, int h, int min_size, float max_diff, std::vector<float>* disp) {
+  std::vector<int> label(static_cast<size_t>(w) * h, 0);
+  int next = 0;
+  for (int s = 0; s < w * h; ++s) {
+    if ((*disp)[s] <= 0.0f || label[s] != 0) continue;
+    std::vector<int> region = {s};
+    label[s] = ++next;
+    for (size_t i = 0; i < region.size(); ++i) {
+      const int q = region[i], x = q % w, y = q / w;
+      const int nbs[4][2] = {{x - 1, y}, {x + 1, y}, {x, y - 1}, {x, y + 1}};
+      for (const auto& nb : nbs) {
+        if (nb[0] < 0 || nb[0] >= w || nb[1] < 0 || nb[1] >= h) continue;
+        const int n = nb[1] * w + nb[0];
+        if (label[n] != 0 || (*disp)[n] <= 0.0f || std::fabs((*disp)[n] - (*disp)[q]) > max_diff)
+          continue;
+        label[n] = next;
+        region.push_back(n);
+      }
+    }
+    if (static_cast<int>(region.size()) < min_size)
+      for (int q : region) (*disp)[q] = 0.0f;
+  }
+}
+
+TEST(Sgm, BandedSpeckleRemovalMatchesOneBfs) {
+  // Piecewise-constant disparities with noise, holes and thin regions that cross the bands.
+  const int w = 131, h = 97;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<float> d(static_cast<size_t>(w) * h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      float v = 10.0f + static_cast<float>((x / 9 + y / 7) % 5) * 3.0f;
+      if (x % 23 == 0) v = 40.0f;  // one-pixel columns through every band
+      if (u(rng) < 0.15f) v = 0.0f;
+      if (u(rng) < 0.1f) v += 5.0f * u(rng);
+      d[static_cast<size_t>(y) * w + x] = v;
+    }
+  SgmOptions o;
+  o.speckle_size = 40;
+  std::vector<float> expected = d;
+  NaiveSpeckles(w, h, o.speckle_size, static_cast<float>(o.speckle_max_diff), &expected);
+  size_t removed = 0, kept = 0;
+  for (size_t i = 0; i < d.size(); ++i) {
+    removed += d[i] > 0.0f && expected[i] == 0.0f;
+    kept += expected[i] > 0.0f;
+  }
+  ASSERT_GT(removed, 500u);  // the case is not trivial
+  ASSERT_GT(kept, 2000u);
+  for (int threads : {1, 2, 3, 5}) {
+    ThreadPool pool(threads);
+    SgmMatcher m(o, pool);
+    SgmResult r;
+    for (int rep = 0; rep < 2; ++rep) {
+      r.disparity.Reset(w, h, 0.0f);
+      r.confidence.Reset(w, h, 0.5f);
+      std::copy(d.begin(), d.end(), r.disparity.data());
+      for (size_t i = 0; i < d.size(); ++i)
+        if (d[i] == 0.0f) r.confidence.data()[i] = 0.0f;
+      m.PostProcess({0, 32}, &r);
+      size_t bad = 0;
+      for (size_t i = 0; i < d.size(); ++i) {
+        bad += r.disparity.data()[i] != expected[i];
+        bad += (r.disparity.data()[i] == 0.0f) != (r.confidence.data()[i] == 0.0f);
+      }
+      EXPECT_EQ(bad, 0u) << threads << " threads";
+    }
+  }
 }
 
 TEST(Sgm, InvalidPixelsAreZeroAndNeverGuessed) {

@@ -29,20 +29,20 @@
 namespace nsl::depth {
 
 struct SgmOptions {
-  double min_depth = 0.2;   // m; with max_depth and fx*B gives the disparity range
-  double max_depth = 10.0;  // m
+  double min_depth = 0.2;         // m; with max_depth and fx*B gives the disparity range
+  double max_depth = 10.0;        // m
   std::string census = "census";  // census (full) | cs_census (centre-symmetric pairs)
-  int census_width = 9;     // odd; window width x height with at most 64 comparisons
-  int census_height = 7;    // odd
-  int p1 = 11;              // penalty for a disparity change of 1 px
-  int p2 = 120;             // penalty for larger changes; p1 < p2, p2 + census bits <= 255
-  int paths = 8;            // 8 or 4
-  double uniqueness = 0.05; // best <= (1 - uniqueness) * second best (outside best +-1); 0 = off
-  int lr_max_diff = 1;      // left-right check tolerance in px; < 0 = off
-  int speckle_size = 150;   // connected regions smaller than this (px) are removed; 0 = off
+  int census_width = 9;           // odd; window width x height with at most 64 comparisons
+  int census_height = 7;          // odd
+  int p1 = 11;                    // penalty for a disparity change of 1 px
+  int p2 = 120;                   // penalty for larger changes; p1 < p2, p2 + census bits <= 255
+  int paths = 8;                  // 8 or 4
+  double uniqueness = 0.05;  // best <= (1 - uniqueness) * second best (outside best +-1); 0 = off
+  int lr_max_diff = 1;       // left-right check tolerance in px; < 0 = off
+  int speckle_size = 150;    // connected regions smaller than this (px) are removed; 0 = off
   double speckle_max_diff = 1.0;  // px: neighbours closer than this belong to one region
-  bool subpixel = true;     // parabola fit around the winner
-  bool hole_filling = false;  // fill invalid pixels along rows from the farther neighbour
+  bool subpixel = true;           // parabola fit around the winner
+  bool hole_filling = false;      // fill invalid pixels along rows from the farther neighbour
 
   // Throws nsl::Error naming "depth.sgm.<field>".
   void Validate() const;
@@ -78,9 +78,9 @@ DisparityRange DisparityRangeFor(double fx_times_baseline, double min_depth, dou
                                  int image_width);
 
 struct SgmResult {
-  ImageF32 disparity;      // px, 0 = invalid
-  ImageF32 confidence;     // 0..1, 0 where invalid
-  Image<int16_t> raw;      // winner-take-all k + dmin before any check, -1 never happens
+  ImageF32 disparity;   // px, 0 = invalid
+  ImageF32 confidence;  // 0..1, 0 where invalid
+  Image<int16_t> raw;   // winner-take-all k + dmin before any check, -1 never happens
   double ms_census = 0, ms_aggregate = 0, ms_post = 0;
 };
 
@@ -118,6 +118,7 @@ class SgmMatcher {
 
  private:
   void Prepare(const DisparityRange& range);  // sizes buffers, right census planes
+  void RemoveSpeckles(int width, int height, float* disparity, float* confidence);
   SgmOptions options_;
   ThreadPool& pool_;
   std::unique_ptr<Impl> impl_;
