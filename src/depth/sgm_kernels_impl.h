@@ -42,6 +42,7 @@ struct V {
   static V AddSat(V a, V b) { return {_mm256_adds_epu8(a.r, b.r)}; }
   static V Add(V a, V b) { return {_mm256_add_epi8(a.r, b.r)}; }
   static V Sub(V a, V b) { return {_mm256_sub_epi8(a.r, b.r)}; }
+  static V SubSat(V a, V b) { return {_mm256_subs_epu8(a.r, b.r)}; }
   static V Min(V a, V b) { return {_mm256_min_epu8(a.r, b.r)}; }
   static V Or(V a, V b) { return {_mm256_or_si256(a.r, b.r)}; }
   static V Xor(V a, V b) { return {_mm256_xor_si256(a.r, b.r)}; }
@@ -130,6 +131,7 @@ struct V {
   static V AddSat(V a, V b) { return {_mm_adds_epu8(a.r, b.r)}; }
   static V Add(V a, V b) { return {_mm_add_epi8(a.r, b.r)}; }
   static V Sub(V a, V b) { return {_mm_sub_epi8(a.r, b.r)}; }
+  static V SubSat(V a, V b) { return {_mm_subs_epu8(a.r, b.r)}; }
   static V Min(V a, V b) { return {_mm_min_epu8(a.r, b.r)}; }
   static V Or(V a, V b) { return {_mm_or_si128(a.r, b.r)}; }
   static V Xor(V a, V b) { return {_mm_xor_si128(a.r, b.r)}; }
@@ -184,6 +186,7 @@ struct V {  // one lane: the reference semantics of every operation
   static V AddSat(V a, V b) { return {static_cast<uint8_t>(MinI(a.r + b.r, 255))}; }
   static V Add(V a, V b) { return {static_cast<uint8_t>(a.r + b.r)}; }
   static V Sub(V a, V b) { return {static_cast<uint8_t>(a.r - b.r)}; }
+  static V SubSat(V a, V b) { return {static_cast<uint8_t>(a.r > b.r ? a.r - b.r : 0)}; }
   static V Min(V a, V b) { return {a.r < b.r ? a.r : b.r}; }
   static V Or(V a, V b) { return {static_cast<uint8_t>(a.r | b.r)}; }
   static V Xor(V a, V b) { return {static_cast<uint8_t>(a.r ^ b.r)}; }
@@ -278,16 +281,20 @@ struct W {
 // 8b..8b+7 of every pixel's code; bit i = row[x + off_a[i]] < row[x + off_b[i]].
 void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
                uint8_t* planes, size_t plane_stride) {
+  const V one = V::Set1(1);
   for (int b = 0; b * 8 < bits; ++b) {
     uint8_t* out = planes + static_cast<size_t>(b) * plane_stride;
-    for (int x = 0; x < width; ++x) out[x] = 0;
     const int n = MinI(8, bits - 8 * b);
-    for (int i = 0; i < n; ++i) {
-      const uint8_t* pa = row + off_a[8 * b + i];
-      const uint8_t* pb = row + off_b[8 * b + i];
-      const uint8_t bit = static_cast<uint8_t>(1u << i);
-      for (int x = 0; x < width; ++x)
-        out[x] = static_cast<uint8_t>(out[x] | (pa[x] < pb[x] ? bit : 0));
+    // Whole registers; the last one ends at the row's end (it may overlap the one before).
+    for (int x0 = 0; x0 < width; x0 += V::kLanes) {
+      const int x = x0 + V::kLanes <= width ? x0 : width - V::kLanes;
+      V acc = V::Zero();
+      for (int i = n - 1; i >= 0; --i) {  // acc = 2 acc + (a < b), the highest bit first
+        const V va = V::Load(row + off_a[8 * b + i] + x);
+        const V vb = V::Load(row + off_b[8 * b + i] + x);
+        acc = V::Add(V::Add(acc, acc), V::Min(V::SubSat(vb, va), one));
+      }
+      V::Store(out + x, acc);
     }
   }
 }
