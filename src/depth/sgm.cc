@@ -248,52 +248,61 @@ void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
           ") and right (", right.width(), "x", right.height(), ") images must have one size");
   const int w = left.width(), h = left.height();
   Require(w >= 32 && h >= 2, "sgm: image ", w, "x", h, " is too small (at least 32x2)");
-  const int stride = w + 2 * m.rx, ph = h + 2 * m.ry;
+  const int stride = w + 2 * m.rx;
+  // One task per thread, each on a band of rows with a private border-replicated copy of the
+  // rows it reads (the band plus ry rows either side): one pass over the pool, no barrier
+  // between the copies and the census.
+  const int tasks = std::max(1, std::min(pool_.size(), h / 8));
+  const int band_rows = (h + tasks - 1) / tasks + 2 * m.ry;
+  const size_t pad_bytes = static_cast<size_t>(stride) * band_rows * tasks;
   if (w != m.width || h != m.height) {
     m.width = w;
     m.height = h;
     m.count = 0;                                   // forces the aggregation buffers to be resized
     m.plane_stride = (2 * w + 32 + 63) / 64 * 64;  // >= width + dmin + count + 32
-    m.pad_left.Resize(static_cast<size_t>(stride) * ph);
-    m.pad_right.Resize(static_cast<size_t>(stride) * ph);
     m.census_planes.Resize(static_cast<size_t>(h) * 4 * m.planes * m.plane_stride);
     m.OffsetsFor(options_, stride);
   }
-  // Border-replicated copies (the right one mirrored left to right, so that its census planes
-  // come out in the reversed order the cost kernel reads), then census, in parallel over rows.
-  pool_.ParallelFor(
-      static_cast<size_t>(ph),
-      [&](size_t b, size_t e) {
-        for (size_t py = b; py < e; ++py) {
-          const int y = std::clamp(static_cast<int>(py) - m.ry, 0, h - 1);
-          uint8_t* d = m.pad_left.data() + py * stride;
-          const uint8_t* s = left.row(y);
-          std::memset(d, s[0], static_cast<size_t>(m.rx));
-          std::memcpy(d + m.rx, s, static_cast<size_t>(w));
-          std::memset(d + m.rx + w, s[w - 1], static_cast<size_t>(m.rx));
-          uint8_t* f = m.pad_right.data() + py * stride;
-          const uint8_t* r = right.row(y);
-          std::memset(f, r[w - 1], static_cast<size_t>(m.rx));
-          for (int x = 0; x < w; ++x) f[m.rx + x] = r[w - 1 - x];
-          std::memset(f + m.rx + w, r[0], static_cast<size_t>(m.rx));
-        }
-      },
-      16);
+  m.pad_left.Resize(pad_bytes);
+  m.pad_right.Resize(pad_bytes);
   const size_t ps = static_cast<size_t>(m.plane_stride);
   pool_.ParallelFor(
-      static_cast<size_t>(h),
+      static_cast<size_t>(tasks),
       [&](size_t b, size_t e) {
-        for (size_t y = b; y < e; ++y) {
-          const size_t at = (y + m.ry) * stride + m.rx;
-          m.k->census_row(m.pad_left.data() + at, w, m.off_a.data(), m.off_b.data(), m.bits,
-                          m.LeftPlanes(y), ps);
-          m.k->census_row(m.pad_right.data() + at, w, m.off_a_flip.data(), m.off_b_flip.data(),
-                          m.bits, m.RightPlanes(y), ps);
-          SplitNibbles(m.LeftPlanes(y), m.planes, ps, static_cast<size_t>(w), 2);
-          SplitNibbles(m.RightPlanes(y), m.planes, ps, static_cast<size_t>(w), 0);
+        for (size_t t = b; t < e; ++t) {
+          const int y0 = static_cast<int>(static_cast<int64_t>(h) * t / tasks);
+          const int y1 = static_cast<int>(static_cast<int64_t>(h) * (t + 1) / tasks);
+          uint8_t* pl = m.pad_left.data() + static_cast<size_t>(stride) * band_rows * t;
+          uint8_t* pr = m.pad_right.data() + static_cast<size_t>(stride) * band_rows * t;
+          // Local row i holds image row clamp(y0 - ry + i); the right one mirrored left to
+          // right, so that its census planes come out in the reversed order the cost kernel
+          // reads.
+          for (int i = 0; i < y1 - y0 + 2 * m.ry; ++i) {
+            const int y = std::clamp(y0 - m.ry + i, 0, h - 1);
+            uint8_t* d = pl + static_cast<size_t>(i) * stride;
+            const uint8_t* src = left.row(y);
+            std::memset(d, src[0], static_cast<size_t>(m.rx));
+            std::memcpy(d + m.rx, src, static_cast<size_t>(w));
+            std::memset(d + m.rx + w, src[w - 1], static_cast<size_t>(m.rx));
+            uint8_t* f = pr + static_cast<size_t>(i) * stride;
+            const uint8_t* r = right.row(y);
+            std::memset(f, r[w - 1], static_cast<size_t>(m.rx));
+            for (int x = 0; x < w; ++x) f[m.rx + x] = r[w - 1 - x];
+            std::memset(f + m.rx + w, r[0], static_cast<size_t>(m.rx));
+          }
+          for (int y = y0; y < y1; ++y) {
+            const size_t at = static_cast<size_t>(y - y0 + m.ry) * stride + m.rx;
+            const size_t yy = static_cast<size_t>(y);
+            m.k->census_row(pl + at, w, m.off_a.data(), m.off_b.data(), m.bits, m.LeftPlanes(yy),
+                            ps);
+            m.k->census_row(pr + at, w, m.off_a_flip.data(), m.off_b_flip.data(), m.bits,
+                            m.RightPlanes(yy), ps);
+            SplitNibbles(m.LeftPlanes(yy), m.planes, ps, static_cast<size_t>(w), 2);
+            SplitNibbles(m.RightPlanes(yy), m.planes, ps, static_cast<size_t>(w), 0);
+          }
         }
       },
-      8);
+      1);
 }
 
 void SgmMatcher::CostOnly(const DisparityRange& range) {
