@@ -105,22 +105,6 @@ class Buffer {
   size_t size_ = 0;
 };
 
-// Splits the first `planes` byte planes at data (stride `stride`, n entries used) in place into
-// 2 * planes nibble planes: plane 2b = (the low nibbles of byte plane b) << shift, 2b + 1 = (the
-// high ones) << shift. Descending b never overwrites a byte plane before it is read.
-void SplitNibbles(uint8_t* data, int planes, size_t stride, size_t n, int shift) {
-  for (int b = planes - 1; b >= 0; --b) {
-    const uint8_t* src = data + static_cast<size_t>(b) * stride;
-    uint8_t* lo = data + static_cast<size_t>(2 * b) * stride;
-    uint8_t* hi = lo + stride;
-    for (size_t i = 0; i < n; ++i) {
-      const int v = src[i];
-      lo[i] = static_cast<uint8_t>((v & 15) << shift);
-      hi[i] = static_cast<uint8_t>((v >> 4) << shift);
-    }
-  }
-}
-
 const kernels::Kernels& PickKernels(const std::string& name) {
   if (name == "scalar") return kernels::ScalarKernels();
   if (name == "sse2") return kernels::Sse2Kernels();
@@ -293,12 +277,10 @@ void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
           for (int y = y0; y < y1; ++y) {
             const size_t at = static_cast<size_t>(y - y0 + m.ry) * stride + m.rx;
             const size_t yy = static_cast<size_t>(y);
-            m.k->census_row(pl + at, w, m.off_a.data(), m.off_b.data(), m.bits, m.LeftPlanes(yy),
-                            ps);
-            m.k->census_row(pr + at, w, m.off_a_flip.data(), m.off_b_flip.data(), m.bits,
+            m.k->census_row(pl + at, w, m.off_a.data(), m.off_b.data(), m.bits, true,
+                            m.LeftPlanes(yy), ps);
+            m.k->census_row(pr + at, w, m.off_a_flip.data(), m.off_b_flip.data(), m.bits, false,
                             m.RightPlanes(yy), ps);
-            SplitNibbles(m.LeftPlanes(yy), m.planes, ps, static_cast<size_t>(w), 2);
-            SplitNibbles(m.RightPlanes(yy), m.planes, ps, static_cast<size_t>(w), 0);
           }
         }
       },

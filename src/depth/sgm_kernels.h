@@ -42,10 +42,11 @@ struct WtaParams {
 
 struct Kernels {
   const char* name;
-  // Census byte planes of one row: `row` points at pixel (0, y) of a border-replicated padded
-  // image; bit i = row[x + off_a[i]] < row[x + off_b[i]]; plane b holds bits 8b..8b+7.
+  // Census of one row as nibble planes: `row` points at pixel (0, y) of a border-replicated
+  // padded image; bit i of the code = row[x + off_a[i]] < row[x + off_b[i]]; byte b of the code
+  // (bits 8b..8b+7) goes to plane 2b (low nibble) and 2b + 1 (high nibble), times 4 if times4.
   void (*census_row)(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
-                     uint8_t* planes, size_t plane_stride);
+                     bool times4, uint8_t* planes, size_t plane_stride);
   // Costs of one row (cost[x * count + k]) from the census codes as nibble planes: byte plane b
   // of a code splits into nibble planes 2b (low) and 2b + 1 (high), plane i at i * plane_stride.
   // right: reversed (entry j = width - 1 - x), the nibble itself; left: 4 * the nibble, and

@@ -43,6 +43,9 @@ struct V {
   static V Add(V a, V b) { return {_mm256_add_epi8(a.r, b.r)}; }
   static V Sub(V a, V b) { return {_mm256_sub_epi8(a.r, b.r)}; }
   static V SubSat(V a, V b) { return {_mm256_subs_epu8(a.r, b.r)}; }
+  static V And(V a, V b) { return {_mm256_and_si256(a.r, b.r)}; }
+  static V Shr4(V v) { return {_mm256_and_si256(_mm256_srli_epi16(v.r, 4), _mm256_set1_epi8(15))}; }
+  static V Shl2(V v) { return {_mm256_slli_epi16(v.r, 2)}; }  // bytes < 64 only
   static V Min(V a, V b) { return {_mm256_min_epu8(a.r, b.r)}; }
   static V Or(V a, V b) { return {_mm256_or_si256(a.r, b.r)}; }
   static V Xor(V a, V b) { return {_mm256_xor_si256(a.r, b.r)}; }
@@ -132,6 +135,9 @@ struct V {
   static V Add(V a, V b) { return {_mm_add_epi8(a.r, b.r)}; }
   static V Sub(V a, V b) { return {_mm_sub_epi8(a.r, b.r)}; }
   static V SubSat(V a, V b) { return {_mm_subs_epu8(a.r, b.r)}; }
+  static V And(V a, V b) { return {_mm_and_si128(a.r, b.r)}; }
+  static V Shr4(V v) { return {_mm_and_si128(_mm_srli_epi16(v.r, 4), _mm_set1_epi8(15))}; }
+  static V Shl2(V v) { return {_mm_slli_epi16(v.r, 2)}; }  // bytes < 64 only
   static V Min(V a, V b) { return {_mm_min_epu8(a.r, b.r)}; }
   static V Or(V a, V b) { return {_mm_or_si128(a.r, b.r)}; }
   static V Xor(V a, V b) { return {_mm_xor_si128(a.r, b.r)}; }
@@ -187,6 +193,9 @@ struct V {  // one lane: the reference semantics of every operation
   static V Add(V a, V b) { return {static_cast<uint8_t>(a.r + b.r)}; }
   static V Sub(V a, V b) { return {static_cast<uint8_t>(a.r - b.r)}; }
   static V SubSat(V a, V b) { return {static_cast<uint8_t>(a.r > b.r ? a.r - b.r : 0)}; }
+  static V And(V a, V b) { return {static_cast<uint8_t>(a.r & b.r)}; }
+  static V Shr4(V v) { return {static_cast<uint8_t>(v.r >> 4)}; }
+  static V Shl2(V v) { return {static_cast<uint8_t>(v.r << 2)}; }
   static V Min(V a, V b) { return {a.r < b.r ? a.r : b.r}; }
   static V Or(V a, V b) { return {static_cast<uint8_t>(a.r | b.r)}; }
   static V Xor(V a, V b) { return {static_cast<uint8_t>(a.r ^ b.r)}; }
@@ -280,10 +289,11 @@ struct W {
 // Byte planes of the census codes of one row: plane b (at planes + b * plane_stride) holds bits
 // 8b..8b+7 of every pixel's code; bit i = row[x + off_a[i]] < row[x + off_b[i]].
 void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
-               uint8_t* planes, size_t plane_stride) {
-  const V one = V::Set1(1);
+               bool times4, uint8_t* planes, size_t plane_stride) {
+  const V one = V::Set1(1), low = V::Set1(15);
   for (int b = 0; b * 8 < bits; ++b) {
-    uint8_t* out = planes + static_cast<size_t>(b) * plane_stride;
+    uint8_t* lo = planes + static_cast<size_t>(2 * b) * plane_stride;
+    uint8_t* hi = lo + plane_stride;
     const int n = MinI(8, bits - 8 * b);
     // Whole registers; the last one ends at the row's end (it may overlap the one before).
     for (int x0 = 0; x0 < width; x0 += V::kLanes) {
@@ -294,7 +304,13 @@ void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b
         const V vb = V::Load(row + off_b[8 * b + i] + x);
         acc = V::Add(V::Add(acc, acc), V::Min(V::SubSat(vb, va), one));
       }
-      V::Store(out + x, acc);
+      V l = V::And(acc, low), h = V::Shr4(acc);
+      if (times4) {
+        l = V::Shl2(l);
+        h = V::Shl2(h);
+      }
+      V::Store(lo + x, l);
+      V::Store(hi + x, h);
     }
   }
 }
@@ -393,12 +409,21 @@ void CostRowT(const Params& p, const uint8_t* left, const uint8_t* right_planes,
     }
   }
 #endif
-  // Right pixels left of the image: the largest cost.
+  // Right pixels left of the image: the largest cost, for k >= x - dmin + 1. outside[256 + i]
+  // = bits for i >= 0, else 0; a cost never exceeds bits, so max(cost, outside) sets them.
+  uint8_t outside[2 * 256];
+  for (int i = 0; i < 256; ++i) {
+    outside[i] = 0;
+    outside[256 + i] = static_cast<uint8_t>(p.bits);
+  }
   for (int x = 0; x < p.width && x < p.dmin + count - 1; ++x) {
     uint8_t* out = cost + static_cast<size_t>(x) * count;
-    const int first_outside = x - p.dmin + 1;  // k with x - dmin - k < 0
-    for (int k = first_outside < 0 ? 0 : first_outside; k < count; ++k)
-      out[k] = static_cast<uint8_t>(p.bits);
+    const int first_outside = x - p.dmin + 1 < 0 ? 0 : x - p.dmin + 1;
+    const uint8_t* o = outside + 256 - first_outside;
+    for (int k = 0; k < count; k += V::kLanes) {
+      const V c = V::Load(out + k);
+      V::Store(out + k, V::Add(c, V::SubSat(V::Load(o + k), c)));
+    }
   }
 }
 
