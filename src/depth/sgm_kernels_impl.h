@@ -288,21 +288,37 @@ struct W {
 // ---- census ------------------------------------------------------------------------------------
 // Byte planes of the census codes of one row: plane b (at planes + b * plane_stride) holds bits
 // 8b..8b+7 of every pixel's code; bit i = row[x + off_a[i]] < row[x + off_b[i]].
-void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
-               bool times4, uint8_t* planes, size_t plane_stride) {
+// kCentre: every off_b is 0 (the full census compares against the centre pixel).
+template <bool kCentre>
+void CensusRowT(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
+                bool times4, uint8_t* planes, size_t plane_stride) {
   const V one = V::Set1(1), low = V::Set1(15);
   for (int b = 0; b * 8 < bits; ++b) {
     uint8_t* lo = planes + static_cast<size_t>(2 * b) * plane_stride;
     uint8_t* hi = lo + plane_stride;
     const int n = MinI(8, bits - 8 * b);
+    const int* oa = off_a + 8 * b;
+    const int* ob = off_b + 8 * b;
     // Whole registers; the last one ends at the row's end (it may overlap the one before).
     for (int x0 = 0; x0 < width; x0 += V::kLanes) {
       const int x = x0 + V::kLanes <= width ? x0 : width - V::kLanes;
+      const uint8_t* r = row + x;
       V acc = V::Zero();
-      for (int i = n - 1; i >= 0; --i) {  // acc = 2 acc + (a < b), the highest bit first
-        const V va = V::Load(row + off_a[8 * b + i] + x);
-        const V vb = V::Load(row + off_b[8 * b + i] + x);
-        acc = V::Add(V::Add(acc, acc), V::Min(V::SubSat(vb, va), one));
+      // acc = 2 acc + (a < b), the highest bit first.
+      if (kCentre) {
+        const V vb = V::Load(r);
+        if (n == 8) {
+#pragma GCC unroll 8
+          for (int i = 7; i >= 0; --i)
+            acc = V::Add(V::Add(acc, acc), V::Min(V::SubSat(vb, V::Load(r + oa[i])), one));
+        } else {
+          for (int i = n - 1; i >= 0; --i)
+            acc = V::Add(V::Add(acc, acc), V::Min(V::SubSat(vb, V::Load(r + oa[i])), one));
+        }
+      } else {
+        for (int i = n - 1; i >= 0; --i)
+          acc = V::Add(V::Add(acc, acc),
+                       V::Min(V::SubSat(V::Load(r + ob[i]), V::Load(r + oa[i])), one));
       }
       V l = V::And(acc, low), h = V::Shr4(acc);
       if (times4) {
@@ -312,6 +328,17 @@ void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b
       V::Store(lo + x, l);
       V::Store(hi + x, h);
     }
+  }
+}
+
+void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
+               bool times4, uint8_t* planes, size_t plane_stride) {
+  bool centre = true;
+  for (int i = 0; i < bits; ++i) centre = centre && off_b[i] == 0;
+  if (centre) {
+    CensusRowT<true>(row, width, off_a, off_b, bits, times4, planes, plane_stride);
+  } else {
+    CensusRowT<false>(row, width, off_a, off_b, bits, times4, planes, plane_stride);
   }
 }
 
