@@ -431,6 +431,7 @@ void SgmMatcher::RemoveSpeckles(int w, int h, float* disp, float* conf) {
   m.deferred.resize(static_cast<size_t>(bands));
   const float md = static_cast<float>(options_.speckle_max_diff);
   const int min_size = options_.speckle_size;
+  const double inv_w = 1.0 / w;  // (q + 0.5) * inv_w is never within 1e-9 of an integer
   auto band_rows = [&](int band, int* y0, int* y1) {
     *y0 = static_cast<int>(static_cast<int64_t>(h) * band / bands);
     *y1 = static_cast<int>(static_cast<int64_t>(h) * (band + 1) / bands);
@@ -457,7 +458,7 @@ void SgmMatcher::RemoveSpeckles(int w, int h, float* disp, float* conf) {
             bool boundary = false;
             while (head < tail) {
               const int q = queue[head++];
-              const int x = q % w;
+              const int x = q - static_cast<int>((q + 0.5) * inv_w) * w;  // q % w, no division
               const float dq = disp[q];
               boundary |= q < first_edge || q >= last_edge;
               auto visit = [&](int nq) {
