@@ -154,6 +154,28 @@ struct SgmMatcher::Impl {
     return a;
   }
 
+  int stride = 0;         // padded image rows: width + 2 rx
+  Buffer pass_pad[2][2];  // fused decode: per pass, padded copies of both images
+  // Image row clamp(y) of both images as padded rows dl / dr (the right one mirrored left to
+  // right, so that its census planes come out in the reversed order the cost kernel reads).
+  void PadRow(const ImageU8& left, const ImageU8& right, int y, uint8_t* dl, uint8_t* dr) const {
+    const int w = width;
+    const uint8_t* s = left.row(std::clamp(y, 0, height - 1));
+    std::memset(dl, s[0], static_cast<size_t>(rx));
+    std::memcpy(dl + rx, s, static_cast<size_t>(w));
+    std::memset(dl + rx + w, s[w - 1], static_cast<size_t>(rx));
+    const uint8_t* r = right.row(std::clamp(y, 0, height - 1));
+    std::memset(dr, r[w - 1], static_cast<size_t>(rx));
+    for (int x = 0; x < w; ++x) dr[rx + x] = r[w - 1 - x];
+    std::memset(dr + rx + w, r[0], static_cast<size_t>(rx));
+  }
+  // The census planes of image row y; cl / cr point at (0, y) of the padded images.
+  void CensusAt(size_t y, const uint8_t* cl, const uint8_t* cr) {
+    const size_t ps = static_cast<size_t>(plane_stride);
+    k->census_row(cl, width, off_a.data(), off_b.data(), bits, true, LeftPlanes(y), ps);
+    k->census_row(cr, width, off_a_flip.data(), off_b_flip.data(), bits, false, RightPlanes(y), ps);
+  }
+
   uint8_t* RightPlanes(size_t y) {
     return census_planes.data() + y * 4 * static_cast<size_t>(planes) * plane_stride;
   }
@@ -182,7 +204,7 @@ struct SgmMatcher::Impl {
     bits = o.CensusBits();
     planes = (bits + 7) / 8;
   }
-  void OffsetsFor(const SgmOptions& o, int stride) {
+  void OffsetsFor(const SgmOptions& o, int row_stride) {
     off_a.clear();
     off_b.clear();
     off_a_flip.clear();
@@ -191,8 +213,8 @@ struct SgmMatcher::Impl {
     for (int dy = -ry; dy <= ry; ++dy)
       for (int dx = -rx; dx <= rx; ++dx)
         if (dx != 0 || dy != 0) {
-          window.push_back(dy * stride + dx);
-          mirrored.push_back(dy * stride - dx);
+          window.push_back(dy * row_stride + dx);
+          mirrored.push_back(dy * row_stride - dx);
         }
     if (o.census == "census") {
       off_a = window;
@@ -226,30 +248,35 @@ const std::string& SgmMatcher::kernel() const {
   return n == "avx2" ? names[2] : n == "sse2" ? names[1] : names[0];
 }
 
-void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
+void SgmMatcher::SizeFor(const ImageU8& left, const ImageU8& right) {
   Impl& m = *impl_;
   Require(!left.empty() && left.SameSize(right), "sgm: left (", left.width(), "x", left.height(),
           ") and right (", right.width(), "x", right.height(), ") images must have one size");
   const int w = left.width(), h = left.height();
   Require(w >= 32 && h >= 2, "sgm: image ", w, "x", h, " is too small (at least 32x2)");
-  const int stride = w + 2 * m.rx;
+  if (w != m.width || h != m.height) {
+    m.width = w;
+    m.height = h;
+    m.count = 0;  // forces the aggregation buffers to be resized
+    m.stride = w + 2 * m.rx;
+    m.plane_stride = (2 * w + 32 + 63) / 64 * 64;  // >= width + dmin + count + 32
+    m.census_planes.Resize(static_cast<size_t>(h) * 4 * m.planes * m.plane_stride);
+    m.OffsetsFor(options_, m.stride);
+  }
+}
+
+void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
+  Impl& m = *impl_;
+  SizeFor(left, right);
+  const int h = m.height, stride = m.stride;
   // One task per thread, each on a band of rows with a private border-replicated copy of the
   // rows it reads (the band plus ry rows either side): one pass over the pool, no barrier
   // between the copies and the census.
   const int tasks = std::max(1, std::min(pool_.size(), h / 8));
   const int band_rows = (h + tasks - 1) / tasks + 2 * m.ry;
   const size_t pad_bytes = static_cast<size_t>(stride) * band_rows * tasks;
-  if (w != m.width || h != m.height) {
-    m.width = w;
-    m.height = h;
-    m.count = 0;                                   // forces the aggregation buffers to be resized
-    m.plane_stride = (2 * w + 32 + 63) / 64 * 64;  // >= width + dmin + count + 32
-    m.census_planes.Resize(static_cast<size_t>(h) * 4 * m.planes * m.plane_stride);
-    m.OffsetsFor(options_, stride);
-  }
   m.pad_left.Resize(pad_bytes);
   m.pad_right.Resize(pad_bytes);
-  const size_t ps = static_cast<size_t>(m.plane_stride);
   pool_.ParallelFor(
       static_cast<size_t>(tasks),
       [&](size_t b, size_t e) {
@@ -258,29 +285,13 @@ void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
           const int y1 = static_cast<int>(static_cast<int64_t>(h) * (t + 1) / tasks);
           uint8_t* pl = m.pad_left.data() + static_cast<size_t>(stride) * band_rows * t;
           uint8_t* pr = m.pad_right.data() + static_cast<size_t>(stride) * band_rows * t;
-          // Local row i holds image row clamp(y0 - ry + i); the right one mirrored left to
-          // right, so that its census planes come out in the reversed order the cost kernel
-          // reads.
-          for (int i = 0; i < y1 - y0 + 2 * m.ry; ++i) {
-            const int y = std::clamp(y0 - m.ry + i, 0, h - 1);
-            uint8_t* d = pl + static_cast<size_t>(i) * stride;
-            const uint8_t* src = left.row(y);
-            std::memset(d, src[0], static_cast<size_t>(m.rx));
-            std::memcpy(d + m.rx, src, static_cast<size_t>(w));
-            std::memset(d + m.rx + w, src[w - 1], static_cast<size_t>(m.rx));
-            uint8_t* f = pr + static_cast<size_t>(i) * stride;
-            const uint8_t* r = right.row(y);
-            std::memset(f, r[w - 1], static_cast<size_t>(m.rx));
-            for (int x = 0; x < w; ++x) f[m.rx + x] = r[w - 1 - x];
-            std::memset(f + m.rx + w, r[0], static_cast<size_t>(m.rx));
-          }
+          // Local row i holds image row clamp(y0 - ry + i).
+          for (int i = 0; i < y1 - y0 + 2 * m.ry; ++i)
+            m.PadRow(left, right, y0 - m.ry + i, pl + static_cast<size_t>(i) * stride,
+                     pr + static_cast<size_t>(i) * stride);
           for (int y = y0; y < y1; ++y) {
             const size_t at = static_cast<size_t>(y - y0 + m.ry) * stride + m.rx;
-            const size_t yy = static_cast<size_t>(y);
-            m.k->census_row(pl + at, w, m.off_a.data(), m.off_b.data(), m.bits, true,
-                            m.LeftPlanes(yy), ps);
-            m.k->census_row(pr + at, w, m.off_a_flip.data(), m.off_b_flip.data(), m.bits, false,
-                            m.RightPlanes(yy), ps);
+            m.CensusAt(static_cast<size_t>(y), pl + at, pr + at);
           }
         }
       },
@@ -350,6 +361,11 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
 }
 
 void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
+  AggregateRows(range, out, nullptr, nullptr);
+}
+
+void SgmMatcher::AggregateRows(const DisparityRange& range, SgmResult* out, const ImageU8* left,
+                               const ImageU8* right) {
   Impl& m = *impl_;
   Prepare(range);
   const int w = m.width, h = m.height, count = m.count;
@@ -379,10 +395,20 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
   // aggregates its paths (reading the costs) plus the slot into its own row buffer and finishes
   // the row. Neither pass waits for the other to reach a row, so one thread running both passes
   // in turn is also correct.
+  // With the images (the fused decode), a pass also computes the census of the rows it claims
+  // first, from padded copies of its own that it extends as it goes.
+  const bool fused = left != nullptr;
+  const int ph = h + 2 * m.ry;
+  if (fused)
+    for (auto& pads : m.pass_pad)
+      for (Buffer& pad : pads) pad.Resize(static_cast<size_t>(m.stride) * ph);
   auto run_pass = [&](int t) {
     kernels::PassBuffers bufs = m.pass[t];
     uint16_t* own_sum = m.pass[t].sum;
     const bool down = t == 0;
+    uint8_t* pl = m.pass_pad[t][0].data();
+    uint8_t* pr = m.pass_pad[t][1].data();
+    int next_pad = down ? 0 : ph - 1;  // the next padded row to fill
     for (int i = 0; i < h; ++i) {
       const int y = down ? i : h - 1 - i;
       uint16_t* slot = m.slots.get() + static_cast<size_t>(y) * wn;
@@ -391,6 +417,15 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
       bufs.cost = m.cost_volume.data() + static_cast<size_t>(y) * wn;
       const uint8_t* lp = m.LeftPlanes(static_cast<size_t>(y));
       const uint8_t* rp = m.RightPlanes(static_cast<size_t>(y));
+      if (first && fused) {
+        // Padded rows y .. y + 2 ry (image rows y - ry .. y + ry) are needed.
+        for (; down ? next_pad <= y + 2 * m.ry : next_pad >= y; next_pad += down ? 1 : -1) {
+          const size_t o = static_cast<size_t>(next_pad) * m.stride;
+          m.PadRow(*left, *right, next_pad - m.ry, pl + o, pr + o);
+        }
+        const size_t at = static_cast<size_t>(y + m.ry) * m.stride + m.rx;
+        m.CensusAt(static_cast<size_t>(y), pl + at, pr + at);
+      }
       if (first) {
         m.k->pass_row(p, lp, rp, true, down ? 1 : -1, i == 0, i & 1, nullptr, bufs);
         m.ready[y].store(true, std::memory_order_release);
@@ -535,9 +570,9 @@ void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out) {
 void SgmMatcher::Match(const ImageU8& left, const ImageU8& right, const DisparityRange& range,
                        SgmResult* out) {
   const auto t0 = Clock::now();
-  Census(left, right);
+  SizeFor(left, right);
   const auto t1 = Clock::now();
-  Aggregate(range, out);
+  AggregateRows(range, out, &left, &right);  // the census runs inside, per row
   const auto t2 = Clock::now();
   PostProcess(range, out);
   const auto t3 = Clock::now();

@@ -183,6 +183,14 @@ TEST_P(SgmExact, AggregatedCostsAndDisparitiesMatchTheNaiveReference) {
     EXPECT_EQ(bad_raw, 0u);
     EXPECT_EQ(bad_disp, 0u);
   }
+  // The stages one by one (census of every row first, as the micro-benchmarks run them) give
+  // the fused decode's result.
+  SgmResult staged;
+  m.Census(left, right);
+  m.Aggregate(r, &staged);
+  m.PostProcess(r, &staged);
+  EXPECT_TRUE(staged.raw == out.raw);
+  EXPECT_TRUE(staged.disparity == out.disparity);
 }
 
 INSTANTIATE_TEST_SUITE_P(

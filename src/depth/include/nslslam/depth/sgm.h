@@ -13,10 +13,12 @@
 // census bit count (the largest possible cost). Every L_r fits in 8 bits because P2 + bits <= 255
 // (Validate() enforces it), so the fast kernels aggregate 32 disparities per AVX2 instruction.
 //
-// Buffers are allocated on the first frame of a given size and reused afterwards. The aggregation
-// runs as two tasks on the pool (a top-down pass and a bottom-up pass); the pass that reaches a
-// row first computes its matching costs (kept in a cost volume for the other pass); each row is
-// finished (combined, winner-take-all, checks) by whichever pass reaches it second.
+// Buffers are allocated on the first frame of a given size and reused afterwards. Match runs the
+// whole decode as two tasks on the pool (a top-down pass and a bottom-up pass, 4 paths each); the
+// pass that reaches a row first computes its census and matching costs (kept in a cost volume for
+// the other pass); each row is finished (combined, winner-take-all, checks) by whichever pass
+// reaches it second. Speckle removal then runs on one band of rows per thread, the regions joined
+// across the bands afterwards.
 
 #include <cstdint>
 #include <memory>
@@ -81,6 +83,7 @@ struct SgmResult {
   ImageF32 disparity;   // px, 0 = invalid
   ImageF32 confidence;  // 0..1, 0 where invalid
   Image<int16_t> raw;   // winner-take-all k + dmin before any check, -1 never happens
+  // Match: ms_census is the set-up only (the census runs inside the aggregation, per row).
   double ms_census = 0, ms_aggregate = 0, ms_post = 0;
 };
 
@@ -119,6 +122,11 @@ class SgmMatcher {
  private:
   void Prepare(const DisparityRange& range);  // sizes buffers, right census planes
   void RemoveSpeckles(int width, int height, float* disparity, float* confidence);
+  void SizeFor(const ImageU8& left, const ImageU8& right);  // checks the images, sizes buffers
+  // Aggregate; with the images (the fused decode of Match) the census of a row is computed by
+  // the pass that claims the row, else Census must have run.
+  void AggregateRows(const DisparityRange& range, SgmResult* out, const ImageU8* left,
+                     const ImageU8* right);
   SgmOptions options_;
   ThreadPool& pool_;
   std::unique_ptr<Impl> impl_;
