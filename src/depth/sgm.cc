@@ -145,6 +145,15 @@ struct SgmMatcher::Impl {
     int seed, begin, end;  // the region's pixels are queue[begin, end)
   };
   std::vector<std::vector<Deferred>> deferred;  // per band
+  std::vector<int> band_rows;                   // band i: rows [band_rows[i], band_rows[i + 1])
+  bool bands_labelled = false;  // Match: the passes labelled their bands, JoinBands is left
+  void SizeSpeckles(size_t npx, size_t bands) {
+    labels.resize(npx);
+    queue.resize(npx);
+    parent.resize(npx);
+    region_size.resize(npx);
+    if (deferred.size() < bands) deferred.resize(bands);
+  }
 
   int Find(int a) {
     while (parent[a] != a) {
@@ -397,11 +406,16 @@ void SgmMatcher::AggregateRows(const DisparityRange& range, SgmResult* out, cons
   // in turn is also correct.
   // With the images (the fused decode), a pass also computes the census of the rows it claims
   // first, from padded copies of its own that it extends as it goes.
+  // It also labels the speckle regions of the rows it finished (they are contiguous: the end
+  // of its traversal), leaving PostProcess the join of the two bands.
   const bool fused = left != nullptr;
+  const bool speckles = fused && options_.speckle_size > 0;
   const int ph = h + 2 * m.ry;
   if (fused)
     for (auto& pads : m.pass_pad)
       for (Buffer& pad : pads) pad.Resize(static_cast<size_t>(m.stride) * ph);
+  if (speckles) m.SizeSpeckles(static_cast<size_t>(w) * h, 2);
+  int finished[2] = {0, 0};  // rows finished by each pass
   auto run_pass = [&](int t) {
     kernels::PassBuffers bufs = m.pass[t];
     uint16_t* own_sum = m.pass[t].sum;
@@ -439,7 +453,12 @@ void SgmMatcher::AggregateRows(const DisparityRange& range, SgmResult* out, cons
                     wn * sizeof(uint16_t));
       m.k->wta_row(wp, own_sum, m.wta_scratch[t].data(), out->disparity.row(y),
                    out->confidence.row(y), out->raw.row(y));
+      ++finished[t];
     }
+    // Band 0: the rows the bottom-up pass finished (the top ones), band 1: the top-down pass's.
+    if (speckles)
+      LabelBand(down ? 1 : 0, down ? h - finished[t] : 0, down ? h : finished[t], w, h,
+                out->disparity.data(), out->confidence.data());
   };
   pool_.ParallelFor(
       2,
@@ -447,6 +466,8 @@ void SgmMatcher::AggregateRows(const DisparityRange& range, SgmResult* out, cons
         for (size_t t = b; t < e; ++t) run_pass(static_cast<int>(t));
       },
       1);
+  m.bands_labelled = speckles;
+  if (speckles) m.band_rows = {0, finished[1], h};
 }
 
 // Connected regions (4-neighbours closer than speckle_max_diff) smaller than speckle_size are
@@ -457,74 +478,77 @@ void SgmMatcher::AggregateRows(const DisparityRange& range, SgmResult* out, cons
 // of one BFS over the whole image.
 void SgmMatcher::RemoveSpeckles(int w, int h, float* disp, float* conf) {
   Impl& m = *impl_;
-  const size_t npx = static_cast<size_t>(w) * h;
   const int bands = std::max(1, std::min(pool_.size(), h / 16));
-  m.labels.resize(npx);
-  m.queue.resize(npx);
-  m.parent.resize(npx);
-  m.region_size.resize(npx);
-  m.deferred.resize(static_cast<size_t>(bands));
-  const float md = static_cast<float>(options_.speckle_max_diff);
-  const int min_size = options_.speckle_size;
-  const double inv_w = 1.0 / w;  // (q + 0.5) * inv_w is never within 1e-9 of an integer
-  auto band_rows = [&](int band, int* y0, int* y1) {
-    *y0 = static_cast<int>(static_cast<int64_t>(h) * band / bands);
-    *y1 = static_cast<int>(static_cast<int64_t>(h) * (band + 1) / bands);
-  };
+  m.SizeSpeckles(static_cast<size_t>(w) * h, static_cast<size_t>(bands));
+  m.band_rows.assign(static_cast<size_t>(bands) + 1, 0);
+  for (int band = 0; band <= bands; ++band)
+    m.band_rows[band] = static_cast<int>(static_cast<int64_t>(h) * band / bands);
   pool_.ParallelFor(
       static_cast<size_t>(bands),
       [&](size_t b, size_t e) {
-        for (size_t band = b; band < e; ++band) {
-          int y0 = 0, y1 = 0;
-          band_rows(static_cast<int>(band), &y0, &y1);
-          const int p0 = y0 * w, p1 = y1 * w;
-          std::fill(m.labels.begin() + p0, m.labels.begin() + p1, 0);
-          std::vector<Impl::Deferred>& deferred = m.deferred[band];
-          deferred.clear();
-          int* queue = m.queue.data();
-          int* labels = m.labels.data();
-          int kept = p0;  // queue[p0, kept): pixels of boundary regions
-          const int first_edge = y0 > 0 ? p0 + w : p0, last_edge = y1 < h ? p1 - w : p1;
-          for (int s = p0; s < p1; ++s) {
-            if (disp[s] <= 0.0f || labels[s] != 0) continue;
-            int head = kept, tail = kept;
-            queue[tail++] = s;
-            labels[s] = s + 1;
-            bool boundary = false;
-            while (head < tail) {
-              const int q = queue[head++];
-              const int x = q - static_cast<int>((q + 0.5) * inv_w) * w;  // q % w, no division
-              const float dq = disp[q];
-              boundary |= q < first_edge || q >= last_edge;
-              auto visit = [&](int nq) {
-                if (labels[nq] != 0 || disp[nq] <= 0.0f || std::fabs(disp[nq] - dq) > md) return;
-                labels[nq] = s + 1;
-                queue[tail++] = nq;
-              };
-              if (x > 0) visit(q - 1);
-              if (x + 1 < w) visit(q + 1);
-              if (q - w >= p0) visit(q - w);
-              if (q + w < p1) visit(q + w);
-            }
-            if (boundary) {
-              m.parent[s] = s;
-              m.region_size[s] = tail - kept;
-              deferred.push_back({s, kept, tail});
-              kept = tail;
-            } else if (tail - kept < min_size) {
-              for (int i = kept; i < tail; ++i) {
-                disp[queue[i]] = 0.0f;
-                conf[queue[i]] = 0.0f;
-              }
-            }
-          }
-        }
+        for (size_t band = b; band < e; ++band)
+          LabelBand(static_cast<int>(band), m.band_rows[band], m.band_rows[band + 1], w, h, disp,
+                    conf);
       },
       1);
-  if (bands == 1) return;  // no boundary: every region was final
-  for (int band = 1; band < bands; ++band) {
-    int y0 = 0, y1 = 0;
-    band_rows(band, &y0, &y1);
+  JoinBands(w, disp, conf);
+}
+
+void SgmMatcher::LabelBand(int band, int y0, int y1, int w, int h, float* disp, float* conf) {
+  Impl& m = *impl_;
+  const float md = static_cast<float>(options_.speckle_max_diff);
+  const int min_size = options_.speckle_size;
+  const double inv_w = 1.0 / w;  // (q + 0.5) * inv_w is never within 1e-9 of an integer
+  const int p0 = y0 * w, p1 = y1 * w;
+  std::fill(m.labels.begin() + p0, m.labels.begin() + p1, 0);
+  std::vector<Impl::Deferred>& deferred = m.deferred[static_cast<size_t>(band)];
+  deferred.clear();
+  int* queue = m.queue.data();
+  int* labels = m.labels.data();
+  int kept = p0;  // queue[p0, kept): pixels of boundary regions
+  const int first_edge = y0 > 0 ? p0 + w : p0, last_edge = y1 < h ? p1 - w : p1;
+  for (int s = p0; s < p1; ++s) {
+    if (disp[s] <= 0.0f || labels[s] != 0) continue;
+    int head = kept, tail = kept;
+    queue[tail++] = s;
+    labels[s] = s + 1;
+    bool boundary = false;
+    while (head < tail) {
+      const int q = queue[head++];
+      const int x = q - static_cast<int>((q + 0.5) * inv_w) * w;  // q % w, no division
+      const float dq = disp[q];
+      boundary |= q < first_edge || q >= last_edge;
+      auto visit = [&](int nq) {
+        if (labels[nq] != 0 || disp[nq] <= 0.0f || std::fabs(disp[nq] - dq) > md) return;
+        labels[nq] = s + 1;
+        queue[tail++] = nq;
+      };
+      if (x > 0) visit(q - 1);
+      if (x + 1 < w) visit(q + 1);
+      if (q - w >= p0) visit(q - w);
+      if (q + w < p1) visit(q + w);
+    }
+    if (boundary) {
+      m.parent[s] = s;
+      m.region_size[s] = tail - kept;
+      deferred.push_back({s, kept, tail});
+      kept = tail;
+    } else if (tail - kept < min_size) {
+      for (int i = kept; i < tail; ++i) {
+        disp[queue[i]] = 0.0f;
+        conf[queue[i]] = 0.0f;
+      }
+    }
+  }
+}
+
+void SgmMatcher::JoinBands(int w, float* disp, float* conf) {
+  Impl& m = *impl_;
+  const float md = static_cast<float>(options_.speckle_max_diff);
+  const size_t bands = m.band_rows.size() - 1;
+  for (size_t band = 1; band < bands; ++band) {
+    const int y0 = m.band_rows[band];
+    if (y0 == m.band_rows[band - 1] || y0 == m.band_rows[band + 1]) continue;  // an empty band
     for (int x = 0; x < w; ++x) {
       const int a = (y0 - 1) * w + x, b = y0 * w + x;
       if (disp[a] <= 0.0f || disp[b] <= 0.0f || std::fabs(disp[a] - disp[b]) > md) continue;
@@ -534,9 +558,9 @@ void SgmMatcher::RemoveSpeckles(int w, int h, float* disp, float* conf) {
       m.region_size[ra] += m.region_size[rb];
     }
   }
-  for (const std::vector<Impl::Deferred>& deferred : m.deferred)
-    for (const Impl::Deferred& d : deferred) {
-      if (m.region_size[m.Find(d.seed)] >= min_size) continue;
+  for (size_t band = 0; band < bands; ++band)
+    for (const Impl::Deferred& d : m.deferred[band]) {
+      if (m.region_size[m.Find(d.seed)] >= options_.speckle_size) continue;
       for (int i = d.begin; i < d.end; ++i) {
         disp[m.queue[i]] = 0.0f;
         conf[m.queue[i]] = 0.0f;
@@ -549,7 +573,14 @@ void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out) {
   const int w = out->disparity.width(), h = out->disparity.height();
   float* disp = out->disparity.data();
   float* conf = out->confidence.data();
-  if (options_.speckle_size > 0) RemoveSpeckles(w, h, disp, conf);
+  if (options_.speckle_size > 0) {
+    if (impl_->bands_labelled) {
+      JoinBands(w, disp, conf);
+    } else {
+      RemoveSpeckles(w, h, disp, conf);
+    }
+  }
+  impl_->bands_labelled = false;
   if (options_.hole_filling) {
     // Bounded invalid runs along rows take the farther (smaller) of the two bounding disparities.
     for (int y = 0; y < h; ++y) {

@@ -288,6 +288,28 @@ TEST(Sgm, BandedSpeckleRemovalMatchesOneBfs) {
   }
 }
 
+TEST(Sgm, FusedDecodeEqualsTheStagesWithSpeckleRemoval) {
+  // Match labels the speckle regions inside the aggregation passes (two bands meeting wherever
+  // the passes met); the stages run the banded removal that is tested against one BFS above.
+  ImageU8 left, right;
+  MakePair(203, 71, 9, &left, &right);
+  SgmOptions o;
+  o.speckle_size = 60;
+  for (int threads : {1, 2, 3}) {
+    ThreadPool pool(threads);
+    SgmMatcher m(o, pool);
+    SgmResult fused, staged;
+    for (int rep = 0; rep < 2; ++rep) {
+      m.Match(left, right, {0, 64}, &fused);
+      m.Census(left, right);
+      m.Aggregate({0, 64}, &staged);
+      m.PostProcess({0, 64}, &staged);
+      EXPECT_TRUE(fused.disparity == staged.disparity) << threads << " threads";
+      EXPECT_TRUE(fused.confidence == staged.confidence) << threads << " threads";
+    }
+  }
+}
+
 TEST(Sgm, InvalidPixelsAreZeroAndNeverGuessed) {
   ImageU8 left, right;
   MakePair(128, 48, 11, &left, &right);

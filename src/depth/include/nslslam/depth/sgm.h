@@ -122,6 +122,11 @@ class SgmMatcher {
  private:
   void Prepare(const DisparityRange& range);  // sizes buffers, right census planes
   void RemoveSpeckles(int width, int height, float* disparity, float* confidence);
+  // Speckle removal in row bands: the regions of rows [y0, y1) (a BFS that stays in the band;
+  // the small ones that touch no band boundary are removed at once), then the join.
+  void LabelBand(int band, int y0, int y1, int width, int height, float* disparity,
+                 float* confidence);
+  void JoinBands(int width, float* disparity, float* confidence);
   void SizeFor(const ImageU8& left, const ImageU8& right);  // checks the images, sizes buffers
   // Aggregate; with the images (the fused decode of Match) the census of a row is computed by
   // the pass that claims the row, else Census must have run.
