@@ -22,6 +22,10 @@ add_executable(sgm_peer sgm_peer.cc)
 target_link_libraries(sgm_peer PRIVATE nslslam::depth nslslam::io opencv_core opencv_calib3d)
 target_include_directories(sgm_peer SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 nsl_target_defaults(sgm_peer)
+# Fixed-work SGM decodes for callgrind instruction counts (no Google Benchmark loop).
+add_executable(sgm_profile sgm_profile.cc)
+target_link_libraries(sgm_profile PRIVATE nslslam::depth nslslam::io nslslam::synth)
+nsl_target_defaults(sgm_profile)
 
 nsl_add_benchmark(bench_tracking SOURCES bench_tracking.cc DEPS nslslam::tracking)
 target_include_directories(bench_tracking PRIVATE ${CMAKE_SOURCE_DIR}/tests)
