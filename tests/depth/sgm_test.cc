@@ -215,6 +215,11 @@ TEST(Sgm, KernelsAgreeOnALargerFrame) {
   b.Match(left, right, {0, 96}, &rb);
   EXPECT_TRUE(ra.raw == rb.raw);
   EXPECT_TRUE(ra.disparity == rb.disparity);
+  // 224 disparities (the default depth range at 848x480): 7 AVX2 registers per pixel.
+  a.Match(left, right, {4, 224}, &ra);
+  b.Match(left, right, {4, 224}, &rb);
+  EXPECT_TRUE(ra.raw == rb.raw);
+  EXPECT_TRUE(ra.disparity == rb.disparity);
 }
 
 // Speckle removal, written out: one BFS over the whole image, regions smaller than min_size go.
