@@ -1,8 +1,9 @@
 // A fixed amount of SGM decoding for instruction counts (valgrind --tool=callgrind), on the frame
 // bench_sgm uses (office0 frame 0, projector mode), one thread unless told otherwise:
 //
-//   valgrind --tool=callgrind --toggle-collect='nsl::depth::SgmMatcher::Match*' \
-//     build/bin/sgm_profile 424 2       # width (424 -> 64 disparities, 848 -> 128), frames
+//   valgrind --tool=callgrind --toggle-collect='nsl::depth::SgmMatcher::Match*'
+//       build/bin/sgm_profile 424 2     (one command line: width 424 -> 64 disparities,
+//                                        848 -> 128; frames; optional threads)
 //
 // One warm-up decode (buffers allocated) runs outside Match, so the collected counts are the
 // steady state of `frames` decodes.
