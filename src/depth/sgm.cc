@@ -14,8 +14,8 @@
 namespace nsl::depth {
 
 void SgmOptions::Validate() const {
-  Require(std::isfinite(min_depth) && min_depth > 0,
-          "depth.sgm.min_depth must be positive, got ", min_depth);
+  Require(std::isfinite(min_depth) && min_depth > 0, "depth.sgm.min_depth must be positive, got ",
+          min_depth);
   Require(std::isfinite(max_depth) && max_depth > min_depth,
           "depth.sgm.max_depth must be larger than depth.sgm.min_depth (", min_depth, "), got ",
           max_depth);
@@ -47,8 +47,7 @@ int SgmOptions::CensusBits() const {
   return census == "cs_census" ? n / 2 : n;
 }
 
-DisparityRange DisparityRangeFor(double fx_b, double min_depth, double max_depth,
-                                 int image_width) {
+DisparityRange DisparityRangeFor(double fx_b, double min_depth, double max_depth, int image_width) {
   Require(std::isfinite(fx_b) && fx_b > 0, "disparity range: fx * baseline must be positive, got ",
           fx_b);
   Require(min_depth > 0 && max_depth > min_depth, "disparity range: bad depth range [", min_depth,
@@ -127,8 +126,10 @@ struct SgmMatcher::Impl {
   int rx = 0, ry = 0, bits = 0, planes = 0, plane_stride = 0;
   std::vector<int> off_a, off_b, off_a_flip, off_b_flip;  // flip: for the mirrored right image
   Buffer pad_left, pad_right;
-  Buffer left_planes;   // [y][plane][x]
-  Buffer right_planes;  // [y][plane][j], j = width - 1 - x, zero for j >= width
+  // Census codes as nibble planes (see kernels::Kernels::cost_row), per row 4 * planes of
+  // plane_stride bytes: first the right image's (reversed: entry j = width - 1 - x, zero for
+  // j >= width), then the left image's (4 * nibble).
+  Buffer census_planes;
   Buffer pass_mem[2][9];
   kernels::PassBuffers pass[2];
   Buffer cost_volume;  // height * width * count: a row is computed by the pass there first
@@ -136,7 +137,60 @@ struct SgmMatcher::Impl {
   std::unique_ptr<std::atomic<int>[]> claim;
   std::unique_ptr<std::atomic<bool>[]> ready;
   std::vector<uint16_t> wta_scratch[2];
-  std::vector<int> labels, queue;
+  // Speckle removal: labels[p] = 1 + the seed pixel of p's region inside its band (0 = not yet
+  // visited); queue: per band, the pixels of the regions that touch a band boundary, then a BFS
+  // queue; parent / region_size: union-find over the seeds of those regions.
+  std::vector<int> labels, queue, parent, region_size;
+  struct Deferred {
+    int seed, begin, end;  // the region's pixels are queue[begin, end)
+  };
+  std::vector<std::vector<Deferred>> deferred;  // per band
+  std::vector<int> band_rows;                   // band i: rows [band_rows[i], band_rows[i + 1])
+  bool bands_labelled = false;  // Match: the passes labelled their bands, JoinBands is left
+  void SizeSpeckles(size_t npx, size_t bands) {
+    labels.resize(npx);
+    queue.resize(npx);
+    parent.resize(npx);
+    region_size.resize(npx);
+    if (deferred.size() < bands) deferred.resize(bands);
+  }
+
+  int Find(int a) {
+    while (parent[a] != a) {
+      parent[a] = parent[parent[a]];
+      a = parent[a];
+    }
+    return a;
+  }
+
+  int stride = 0;         // padded image rows: width + 2 rx
+  Buffer pass_pad[2][2];  // fused decode: per pass, padded copies of both images
+  // Image row clamp(y) of both images as padded rows dl / dr (the right one mirrored left to
+  // right, so that its census planes come out in the reversed order the cost kernel reads).
+  void PadRow(const ImageU8& left, const ImageU8& right, int y, uint8_t* dl, uint8_t* dr) const {
+    const int w = width;
+    const uint8_t* s = left.row(std::clamp(y, 0, height - 1));
+    std::memset(dl, s[0], static_cast<size_t>(rx));
+    std::memcpy(dl + rx, s, static_cast<size_t>(w));
+    std::memset(dl + rx + w, s[w - 1], static_cast<size_t>(rx));
+    const uint8_t* r = right.row(std::clamp(y, 0, height - 1));
+    std::memset(dr, r[w - 1], static_cast<size_t>(rx));
+    for (int x = 0; x < w; ++x) dr[rx + x] = r[w - 1 - x];
+    std::memset(dr + rx + w, r[0], static_cast<size_t>(rx));
+  }
+  // The census planes of image row y; cl / cr point at (0, y) of the padded images.
+  void CensusAt(size_t y, const uint8_t* cl, const uint8_t* cr) {
+    const size_t ps = static_cast<size_t>(plane_stride);
+    k->census_row(cl, width, off_a.data(), off_b.data(), bits, true, LeftPlanes(y), ps);
+    k->census_row(cr, width, off_a_flip.data(), off_b_flip.data(), bits, false, RightPlanes(y), ps);
+  }
+
+  uint8_t* RightPlanes(size_t y) {
+    return census_planes.data() + y * 4 * static_cast<size_t>(planes) * plane_stride;
+  }
+  uint8_t* LeftPlanes(size_t y) {
+    return RightPlanes(y) + 2 * static_cast<size_t>(planes) * plane_stride;
+  }
 
   kernels::Params KernelParams(const SgmOptions& o) const {
     kernels::Params p;
@@ -159,7 +213,7 @@ struct SgmMatcher::Impl {
     bits = o.CensusBits();
     planes = (bits + 7) / 8;
   }
-  void OffsetsFor(const SgmOptions& o, int stride) {
+  void OffsetsFor(const SgmOptions& o, int row_stride) {
     off_a.clear();
     off_b.clear();
     off_a_flip.clear();
@@ -168,8 +222,8 @@ struct SgmMatcher::Impl {
     for (int dy = -ry; dy <= ry; ++dy)
       for (int dx = -rx; dx <= rx; ++dx)
         if (dx != 0 || dy != 0) {
-          window.push_back(dy * stride + dx);
-          mirrored.push_back(dy * stride - dx);
+          window.push_back(dy * row_stride + dx);
+          mirrored.push_back(dy * row_stride - dx);
         }
     if (o.census == "census") {
       off_a = window;
@@ -203,52 +257,54 @@ const std::string& SgmMatcher::kernel() const {
   return n == "avx2" ? names[2] : n == "sse2" ? names[1] : names[0];
 }
 
-void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
+void SgmMatcher::SizeFor(const ImageU8& left, const ImageU8& right) {
   Impl& m = *impl_;
   Require(!left.empty() && left.SameSize(right), "sgm: left (", left.width(), "x", left.height(),
           ") and right (", right.width(), "x", right.height(), ") images must have one size");
   const int w = left.width(), h = left.height();
   Require(w >= 32 && h >= 2, "sgm: image ", w, "x", h, " is too small (at least 32x2)");
-  const int stride = w + 2 * m.rx, ph = h + 2 * m.ry;
-  const size_t lp = static_cast<size_t>(m.planes) * w;
   if (w != m.width || h != m.height) {
     m.width = w;
     m.height = h;
     m.count = 0;  // forces the aggregation buffers to be resized
+    m.stride = w + 2 * m.rx;
     m.plane_stride = (2 * w + 32 + 63) / 64 * 64;  // >= width + dmin + count + 32
-    m.pad_left.Resize(static_cast<size_t>(stride) * ph);
-    m.pad_right.Resize(static_cast<size_t>(stride) * ph);
-    m.left_planes.Resize(lp * h);
-    m.right_planes.Resize(static_cast<size_t>(h) * m.planes * m.plane_stride);
-    m.OffsetsFor(options_, stride);
+    m.census_planes.Resize(static_cast<size_t>(h) * 4 * m.planes * m.plane_stride);
+    m.OffsetsFor(options_, m.stride);
   }
-  // Border-replicated copies (the right one mirrored left to right, so that its census planes
-  // come out in the reversed order the cost kernel reads), then census, in parallel over rows.
-  pool_.ParallelFor(static_cast<size_t>(ph), [&](size_t b, size_t e) {
-    for (size_t py = b; py < e; ++py) {
-      const int y = std::clamp(static_cast<int>(py) - m.ry, 0, h - 1);
-      uint8_t* d = m.pad_left.data() + py * stride;
-      const uint8_t* s = left.row(y);
-      std::memset(d, s[0], static_cast<size_t>(m.rx));
-      std::memcpy(d + m.rx, s, static_cast<size_t>(w));
-      std::memset(d + m.rx + w, s[w - 1], static_cast<size_t>(m.rx));
-      uint8_t* f = m.pad_right.data() + py * stride;
-      const uint8_t* r = right.row(y);
-      std::memset(f, r[w - 1], static_cast<size_t>(m.rx));
-      for (int x = 0; x < w; ++x) f[m.rx + x] = r[w - 1 - x];
-      std::memset(f + m.rx + w, r[0], static_cast<size_t>(m.rx));
-    }
-  }, 16);
-  const size_t rp = static_cast<size_t>(m.planes) * m.plane_stride;
-  pool_.ParallelFor(static_cast<size_t>(h), [&](size_t b, size_t e) {
-    for (size_t y = b; y < e; ++y) {
-      const size_t at = (y + m.ry) * stride + m.rx;
-      m.k->census_row(m.pad_left.data() + at, w, m.off_a.data(), m.off_b.data(), m.bits,
-                      m.left_planes.data() + y * lp, static_cast<size_t>(w));
-      m.k->census_row(m.pad_right.data() + at, w, m.off_a_flip.data(), m.off_b_flip.data(),
-                      m.bits, m.right_planes.data() + y * rp, static_cast<size_t>(m.plane_stride));
-    }
-  }, 8);
+}
+
+void SgmMatcher::Census(const ImageU8& left, const ImageU8& right) {
+  Impl& m = *impl_;
+  SizeFor(left, right);
+  const int h = m.height, stride = m.stride;
+  // One task per thread, each on a band of rows with a private border-replicated copy of the
+  // rows it reads (the band plus ry rows either side): one pass over the pool, no barrier
+  // between the copies and the census.
+  const int tasks = std::max(1, std::min(pool_.size(), h / 8));
+  const int band_rows = (h + tasks - 1) / tasks + 2 * m.ry;
+  const size_t pad_bytes = static_cast<size_t>(stride) * band_rows * tasks;
+  m.pad_left.Resize(pad_bytes);
+  m.pad_right.Resize(pad_bytes);
+  pool_.ParallelFor(
+      static_cast<size_t>(tasks),
+      [&](size_t b, size_t e) {
+        for (size_t t = b; t < e; ++t) {
+          const int y0 = static_cast<int>(static_cast<int64_t>(h) * t / tasks);
+          const int y1 = static_cast<int>(static_cast<int64_t>(h) * (t + 1) / tasks);
+          uint8_t* pl = m.pad_left.data() + static_cast<size_t>(stride) * band_rows * t;
+          uint8_t* pr = m.pad_right.data() + static_cast<size_t>(stride) * band_rows * t;
+          // Local row i holds image row clamp(y0 - ry + i).
+          for (int i = 0; i < y1 - y0 + 2 * m.ry; ++i)
+            m.PadRow(left, right, y0 - m.ry + i, pl + static_cast<size_t>(i) * stride,
+                     pr + static_cast<size_t>(i) * stride);
+          for (int y = y0; y < y1; ++y) {
+            const size_t at = static_cast<size_t>(y - y0 + m.ry) * stride + m.rx;
+            m.CensusAt(static_cast<size_t>(y), pl + at, pr + at);
+          }
+        }
+      },
+      1);
 }
 
 void SgmMatcher::CostOnly(const DisparityRange& range) {
@@ -256,13 +312,14 @@ void SgmMatcher::CostOnly(const DisparityRange& range) {
   Prepare(range);
   const kernels::Params p = m.KernelParams(options_);
   const size_t wn = static_cast<size_t>(m.width) * m.count;
-  pool_.ParallelFor(static_cast<size_t>(m.height), [&](size_t b, size_t e) {
-    std::vector<uint8_t> scratch(wn);  // benchmark helper only: not the decode path
-    uint8_t* cost = scratch.data();
-    for (size_t y = b; y < e; ++y)
-      m.k->cost_row(p, m.left_planes.data() + y * static_cast<size_t>(m.planes) * m.width,
-                    m.right_planes.data() + y * static_cast<size_t>(m.planes) * m.plane_stride, cost);
-  }, 8);
+  pool_.ParallelFor(
+      static_cast<size_t>(m.height),
+      [&](size_t b, size_t e) {
+        std::vector<uint8_t> scratch(wn);  // benchmark helper only: not the decode path
+        uint8_t* cost = scratch.data();
+        for (size_t y = b; y < e; ++y) m.k->cost_row(p, m.LeftPlanes(y), m.RightPlanes(y), cost);
+      },
+      8);
 }
 
 void SgmMatcher::Prepare(const DisparityRange& range) {
@@ -284,28 +341,25 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
       for (int t = 0; t < 2; ++t) {
         Buffer* mem = m.pass_mem[t];
         kernels::PassBuffers& p = m.pass[t];
-        mem[1].Resize(2 * wn);
-        p.v[0] = mem[1].data();
-        p.v[1] = mem[1].data() + wn;
-        mem[2].Resize(2 * wn);
-        p.d_back[0] = mem[2].data();
-        p.d_back[1] = mem[2].data() + wn;
-        mem[3].Resize(wn);
-        p.d_ahead = mem[3].data();
-        mem[4].Resize(6 * static_cast<size_t>(w));
-        p.vmin[0] = mem[4].data();
-        p.vmin[1] = mem[4].data() + w;
-        p.dbmin[0] = mem[4].data() + 2 * w;
-        p.dbmin[1] = mem[4].data() + 3 * w;
-        p.damin = mem[4].data() + 4 * w;
-        mem[5].Resize(2 * (n + 64));
-        p.h[0] = mem[5].data();
-        p.h[1] = mem[5].data() + n + 64;
-        mem[6].Resize(n + 64);
-        p.zero = mem[6].data();
+        // Row buffers with a zero guard pixel at x = -1 and x = w (never written).
+        const size_t gn = wn + 2 * n, gw = static_cast<size_t>(w) + 2;
+        mem[1].Resize(2 * gn);
+        p.v[0] = mem[1].data() + n;
+        p.v[1] = mem[1].data() + gn + n;
+        mem[2].Resize(2 * gn);
+        p.d_back[0] = mem[2].data() + n;
+        p.d_back[1] = mem[2].data() + gn + n;
+        mem[3].Resize(gn);
+        p.d_ahead = mem[3].data() + n;
+        mem[4].Resize(5 * gw);
+        p.vmin[0] = mem[4].data() + 1;
+        p.vmin[1] = mem[4].data() + gw + 1;
+        p.dbmin[0] = mem[4].data() + 2 * gw + 1;
+        p.dbmin[1] = mem[4].data() + 3 * gw + 1;
+        p.damin = mem[4].data() + 4 * gw + 1;
         mem[7].Resize(wn * sizeof(uint16_t));
         p.sum = mem[7].as<uint16_t>();
-        m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + n, 0);
+        m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + 3 * n + 64, 0);
       }
       m.cost_volume.Resize(static_cast<size_t>(h) * wn);
       m.slots.reset(new uint16_t[static_cast<size_t>(h) * wn]);
@@ -316,12 +370,16 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
 }
 
 void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
+  AggregateRows(range, out, nullptr, nullptr);
+}
+
+void SgmMatcher::AggregateRows(const DisparityRange& range, SgmResult* out, const ImageU8* left,
+                               const ImageU8* right) {
   Impl& m = *impl_;
   Prepare(range);
   const int w = m.width, h = m.height, count = m.count;
   const size_t wn = static_cast<size_t>(w) * count;
   const kernels::Params p = m.KernelParams(options_);
-  const size_t plane_row = static_cast<size_t>(m.planes) * m.plane_stride;
   kernels::WtaParams wp;
   wp.width = w;
   wp.count = count;
@@ -346,18 +404,42 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
   // aggregates its paths (reading the costs) plus the slot into its own row buffer and finishes
   // the row. Neither pass waits for the other to reach a row, so one thread running both passes
   // in turn is also correct.
+  // With the images (the fused decode), a pass also computes the census of the rows it claims
+  // first, from padded copies of its own that it extends as it goes.
+  // It also labels the speckle regions of the rows it finished (they are contiguous: the end
+  // of its traversal), leaving PostProcess the join of the two bands.
+  const bool fused = left != nullptr;
+  const bool speckles = fused && options_.speckle_size > 0;
+  const int ph = h + 2 * m.ry;
+  if (fused)
+    for (auto& pads : m.pass_pad)
+      for (Buffer& pad : pads) pad.Resize(static_cast<size_t>(m.stride) * ph);
+  if (speckles) m.SizeSpeckles(static_cast<size_t>(w) * h, 2);
+  int finished[2] = {0, 0};  // rows finished by each pass
   auto run_pass = [&](int t) {
     kernels::PassBuffers bufs = m.pass[t];
     uint16_t* own_sum = m.pass[t].sum;
     const bool down = t == 0;
+    uint8_t* pl = m.pass_pad[t][0].data();
+    uint8_t* pr = m.pass_pad[t][1].data();
+    int next_pad = down ? 0 : ph - 1;  // the next padded row to fill
     for (int i = 0; i < h; ++i) {
       const int y = down ? i : h - 1 - i;
       uint16_t* slot = m.slots.get() + static_cast<size_t>(y) * wn;
       const bool first = m.claim[y].fetch_add(1, std::memory_order_acq_rel) == 0;
       bufs.sum = first ? slot : own_sum;
       bufs.cost = m.cost_volume.data() + static_cast<size_t>(y) * wn;
-      const uint8_t* lp = m.left_planes.data() + static_cast<size_t>(y) * m.planes * w;
-      const uint8_t* rp = m.right_planes.data() + y * plane_row;
+      const uint8_t* lp = m.LeftPlanes(static_cast<size_t>(y));
+      const uint8_t* rp = m.RightPlanes(static_cast<size_t>(y));
+      if (first && fused) {
+        // Padded rows y .. y + 2 ry (image rows y - ry .. y + ry) are needed.
+        for (; down ? next_pad <= y + 2 * m.ry : next_pad >= y; next_pad += down ? 1 : -1) {
+          const size_t o = static_cast<size_t>(next_pad) * m.stride;
+          m.PadRow(*left, *right, next_pad - m.ry, pl + o, pr + o);
+        }
+        const size_t at = static_cast<size_t>(y + m.ry) * m.stride + m.rx;
+        m.CensusAt(static_cast<size_t>(y), pl + at, pr + at);
+      }
       if (first) {
         m.k->pass_row(p, lp, rp, true, down ? 1 : -1, i == 0, i & 1, nullptr, bufs);
         m.ready[y].store(true, std::memory_order_release);
@@ -371,54 +453,134 @@ void SgmMatcher::Aggregate(const DisparityRange& range, SgmResult* out) {
                     wn * sizeof(uint16_t));
       m.k->wta_row(wp, own_sum, m.wta_scratch[t].data(), out->disparity.row(y),
                    out->confidence.row(y), out->raw.row(y));
+      ++finished[t];
     }
+    // Band 0: the rows the bottom-up pass finished (the top ones), band 1: the top-down pass's.
+    if (speckles)
+      LabelBand(down ? 1 : 0, down ? h - finished[t] : 0, down ? h : finished[t], w, h,
+                out->disparity.data(), out->confidence.data());
   };
-  pool_.ParallelFor(2, [&](size_t b, size_t e) {
-    for (size_t t = b; t < e; ++t) run_pass(static_cast<int>(t));
-  }, 1);
+  pool_.ParallelFor(
+      2,
+      [&](size_t b, size_t e) {
+        for (size_t t = b; t < e; ++t) run_pass(static_cast<int>(t));
+      },
+      1);
+  m.bands_labelled = speckles;
+  if (speckles) m.band_rows = {0, finished[1], h};
+}
+
+// Connected regions (4-neighbours closer than speckle_max_diff) smaller than speckle_size are
+// removed. The rows are cut into one band per thread; each band labels its regions by a BFS that
+// stays inside the band and removes the small ones that touch no band boundary at once; the
+// regions that touch a boundary are joined across it (union-find, summing their sizes) and
+// removed afterwards when the joined region is small. The regions, and so the result, are those
+// of one BFS over the whole image.
+void SgmMatcher::RemoveSpeckles(int w, int h, float* disp, float* conf) {
+  Impl& m = *impl_;
+  const int bands = std::max(1, std::min(pool_.size(), h / 16));
+  m.SizeSpeckles(static_cast<size_t>(w) * h, static_cast<size_t>(bands));
+  m.band_rows.assign(static_cast<size_t>(bands) + 1, 0);
+  for (int band = 0; band <= bands; ++band)
+    m.band_rows[band] = static_cast<int>(static_cast<int64_t>(h) * band / bands);
+  pool_.ParallelFor(
+      static_cast<size_t>(bands),
+      [&](size_t b, size_t e) {
+        for (size_t band = b; band < e; ++band)
+          LabelBand(static_cast<int>(band), m.band_rows[band], m.band_rows[band + 1], w, h, disp,
+                    conf);
+      },
+      1);
+  JoinBands(w, disp, conf);
+}
+
+void SgmMatcher::LabelBand(int band, int y0, int y1, int w, int h, float* disp, float* conf) {
+  Impl& m = *impl_;
+  const float md = static_cast<float>(options_.speckle_max_diff);
+  const int min_size = options_.speckle_size;
+  const double inv_w = 1.0 / w;  // (q + 0.5) * inv_w is never within 1e-9 of an integer
+  const int p0 = y0 * w, p1 = y1 * w;
+  std::fill(m.labels.begin() + p0, m.labels.begin() + p1, 0);
+  std::vector<Impl::Deferred>& deferred = m.deferred[static_cast<size_t>(band)];
+  deferred.clear();
+  int* queue = m.queue.data();
+  int* labels = m.labels.data();
+  int kept = p0;  // queue[p0, kept): pixels of boundary regions
+  const int first_edge = y0 > 0 ? p0 + w : p0, last_edge = y1 < h ? p1 - w : p1;
+  for (int s = p0; s < p1; ++s) {
+    if (disp[s] <= 0.0f || labels[s] != 0) continue;
+    int head = kept, tail = kept;
+    queue[tail++] = s;
+    labels[s] = s + 1;
+    bool boundary = false;
+    while (head < tail) {
+      const int q = queue[head++];
+      const int x = q - static_cast<int>((q + 0.5) * inv_w) * w;  // q % w, no division
+      const float dq = disp[q];
+      boundary |= q < first_edge || q >= last_edge;
+      auto visit = [&](int nq) {
+        if (labels[nq] != 0 || disp[nq] <= 0.0f || std::fabs(disp[nq] - dq) > md) return;
+        labels[nq] = s + 1;
+        queue[tail++] = nq;
+      };
+      if (x > 0) visit(q - 1);
+      if (x + 1 < w) visit(q + 1);
+      if (q - w >= p0) visit(q - w);
+      if (q + w < p1) visit(q + w);
+    }
+    if (boundary) {
+      m.parent[s] = s;
+      m.region_size[s] = tail - kept;
+      deferred.push_back({s, kept, tail});
+      kept = tail;
+    } else if (tail - kept < min_size) {
+      for (int i = kept; i < tail; ++i) {
+        disp[queue[i]] = 0.0f;
+        conf[queue[i]] = 0.0f;
+      }
+    }
+  }
+}
+
+void SgmMatcher::JoinBands(int w, float* disp, float* conf) {
+  Impl& m = *impl_;
+  const float md = static_cast<float>(options_.speckle_max_diff);
+  const size_t bands = m.band_rows.size() - 1;
+  for (size_t band = 1; band < bands; ++band) {
+    const int y0 = m.band_rows[band];
+    if (y0 == m.band_rows[band - 1] || y0 == m.band_rows[band + 1]) continue;  // an empty band
+    for (int x = 0; x < w; ++x) {
+      const int a = (y0 - 1) * w + x, b = y0 * w + x;
+      if (disp[a] <= 0.0f || disp[b] <= 0.0f || std::fabs(disp[a] - disp[b]) > md) continue;
+      const int ra = m.Find(m.labels[a] - 1), rb = m.Find(m.labels[b] - 1);
+      if (ra == rb) continue;
+      m.parent[rb] = ra;
+      m.region_size[ra] += m.region_size[rb];
+    }
+  }
+  for (size_t band = 0; band < bands; ++band)
+    for (const Impl::Deferred& d : m.deferred[band]) {
+      if (m.region_size[m.Find(d.seed)] >= options_.speckle_size) continue;
+      for (int i = d.begin; i < d.end; ++i) {
+        disp[m.queue[i]] = 0.0f;
+        conf[m.queue[i]] = 0.0f;
+      }
+    }
 }
 
 void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out) {
   (void)range;
-  Impl& m = *impl_;
   const int w = out->disparity.width(), h = out->disparity.height();
   float* disp = out->disparity.data();
   float* conf = out->confidence.data();
-  const size_t npx = static_cast<size_t>(w) * h;
   if (options_.speckle_size > 0) {
-    // Connected regions (4-neighbours closer than speckle_max_diff) smaller than speckle_size.
-    m.labels.assign(npx, 0);
-    m.queue.resize(npx);
-    const float md = static_cast<float>(options_.speckle_max_diff);
-    int label = 0;
-    for (size_t s = 0; s < npx; ++s) {
-      if (disp[s] <= 0.0f || m.labels[s] != 0) continue;
-      ++label;
-      size_t head = 0, tail = 0;
-      m.queue[tail++] = static_cast<int>(s);
-      m.labels[s] = label;
-      while (head < tail) {
-        const int q = m.queue[head++];
-        const int x = q % w, y = q / w;
-        const float dq = disp[q];
-        auto visit = [&](int nq) {
-          if (m.labels[nq] != 0 || disp[nq] <= 0.0f || std::fabs(disp[nq] - dq) > md) return;
-          m.labels[nq] = label;
-          m.queue[tail++] = nq;
-        };
-        if (x > 0) visit(q - 1);
-        if (x + 1 < w) visit(q + 1);
-        if (y > 0) visit(q - w);
-        if (y + 1 < h) visit(q + w);
-      }
-      if (tail < static_cast<size_t>(options_.speckle_size)) {
-        for (size_t i = 0; i < tail; ++i) {
-          disp[m.queue[i]] = 0.0f;
-          conf[m.queue[i]] = 0.0f;
-        }
-      }
+    if (impl_->bands_labelled) {
+      JoinBands(w, disp, conf);
+    } else {
+      RemoveSpeckles(w, h, disp, conf);
     }
   }
+  impl_->bands_labelled = false;
   if (options_.hole_filling) {
     // Bounded invalid runs along rows take the farther (smaller) of the two bounding disparities.
     for (int y = 0; y < h; ++y) {
@@ -439,9 +601,9 @@ void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out) {
 void SgmMatcher::Match(const ImageU8& left, const ImageU8& right, const DisparityRange& range,
                        SgmResult* out) {
   const auto t0 = Clock::now();
-  Census(left, right);
+  SizeFor(left, right);
   const auto t1 = Clock::now();
-  Aggregate(range, out);
+  AggregateRows(range, out, &left, &right);  // the census runs inside, per row
   const auto t2 = Clock::now();
   PostProcess(range, out);
   const auto t3 = Clock::now();

@@ -3,6 +3,7 @@
 // be picked by the linker for another kernel set) and NSL_SGM_VEC (0 scalar, 1 SSE2, 2 AVX2).
 // No header guard on purpose; no std:: templates inside (they would be shared across the sets).
 
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 
@@ -24,18 +25,38 @@ inline int MinI(int a, int b) { return a < b ? a : b; }
 struct V {
   __m256i r;
   static constexpr int kLanes = 32;
-  static V Load(const uint8_t* p) { return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))}; }
+  static V Load(const uint8_t* p) {
+    return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))};
+  }
   static void Store(uint8_t* p, V v) { _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v.r); }
   static V Set1(uint8_t x) { return {_mm256_set1_epi8(static_cast<char>(x))}; }
   static V Zero() { return {_mm256_setzero_si256()}; }
-  static V FirstLane() { return {_mm256_setr_epi8(-1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)}; }
-  static V LastLane() { return {_mm256_setr_epi8(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1)}; }
+  static V FirstLane() {
+    return {_mm256_setr_epi8(-1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+                             0, 0, 0, 0, 0, 0, 0, 0, 0)};
+  }
+  static V LastLane() {
+    return {_mm256_setr_epi8(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+                             0, 0, 0, 0, 0, 0, 0, -1)};
+  }
   static V AddSat(V a, V b) { return {_mm256_adds_epu8(a.r, b.r)}; }
   static V Add(V a, V b) { return {_mm256_add_epi8(a.r, b.r)}; }
   static V Sub(V a, V b) { return {_mm256_sub_epi8(a.r, b.r)}; }
+  static V SubSat(V a, V b) { return {_mm256_subs_epu8(a.r, b.r)}; }
+  static V And(V a, V b) { return {_mm256_and_si256(a.r, b.r)}; }
+  static V Shr4(V v) { return {_mm256_and_si256(_mm256_srli_epi16(v.r, 4), _mm256_set1_epi8(15))}; }
+  static V Shl2(V v) { return {_mm256_slli_epi16(v.r, 2)}; }  // bytes < 64 only
   static V Min(V a, V b) { return {_mm256_min_epu8(a.r, b.r)}; }
   static V Or(V a, V b) { return {_mm256_or_si256(a.r, b.r)}; }
   static V Xor(V a, V b) { return {_mm256_xor_si256(a.r, b.r)}; }
+  // Up(cur, prev): lane i = cur[i - 1], lane 0 = prev's last lane; Down(cur, next): lane i =
+  // cur[i + 1], the last lane = next's first lane (a row of registers shifted by one lane).
+  static V Up(V cur, V prev) {
+    return {_mm256_alignr_epi8(cur.r, _mm256_permute2x128_si256(cur.r, prev.r, 0x03), 15)};
+  }
+  static V Down(V cur, V next) {
+    return {_mm256_alignr_epi8(_mm256_permute2x128_si256(cur.r, next.r, 0x21), cur.r, 1)};
+  }
   static uint8_t HMin(V v) {
     __m128i m = _mm_min_epu8(_mm256_castsi256_si128(v.r), _mm256_extracti128_si256(v.r, 1));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 8));
@@ -83,8 +104,10 @@ struct V {
     __m256i lo = _mm256_maddubs_epi16(_mm256_unpacklo_epi8(v[0].r, v[1].r), ones);
     __m256i hi = _mm256_maddubs_epi16(_mm256_unpackhi_epi8(v[0].r, v[1].r), ones);
     for (int i = 2; i < n; i += 2) {
-      lo = _mm256_add_epi16(lo, _mm256_maddubs_epi16(_mm256_unpacklo_epi8(v[i].r, v[i + 1].r), ones));
-      hi = _mm256_add_epi16(hi, _mm256_maddubs_epi16(_mm256_unpackhi_epi8(v[i].r, v[i + 1].r), ones));
+      lo = _mm256_add_epi16(lo,
+                            _mm256_maddubs_epi16(_mm256_unpacklo_epi8(v[i].r, v[i + 1].r), ones));
+      hi = _mm256_add_epi16(hi,
+                            _mm256_maddubs_epi16(_mm256_unpackhi_epi8(v[i].r, v[i + 1].r), ones));
     }
     if (add == nullptr) {
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), lo);
@@ -94,7 +117,8 @@ struct V {
     lo = _mm256_add_epi16(lo, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add)));
     hi = _mm256_add_epi16(hi, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(add + 16)));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), _mm256_permute2x128_si256(lo, hi, 0x20));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 16), _mm256_permute2x128_si256(lo, hi, 0x31));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 16),
+                        _mm256_permute2x128_si256(lo, hi, 0x31));
   }
 };
 #elif NSL_SGM_VEC == 1
@@ -110,9 +134,20 @@ struct V {
   static V AddSat(V a, V b) { return {_mm_adds_epu8(a.r, b.r)}; }
   static V Add(V a, V b) { return {_mm_add_epi8(a.r, b.r)}; }
   static V Sub(V a, V b) { return {_mm_sub_epi8(a.r, b.r)}; }
+  static V SubSat(V a, V b) { return {_mm_subs_epu8(a.r, b.r)}; }
+  static V And(V a, V b) { return {_mm_and_si128(a.r, b.r)}; }
+  static V Shr4(V v) { return {_mm_and_si128(_mm_srli_epi16(v.r, 4), _mm_set1_epi8(15))}; }
+  static V Shl2(V v) { return {_mm_slli_epi16(v.r, 2)}; }  // bytes < 64 only
   static V Min(V a, V b) { return {_mm_min_epu8(a.r, b.r)}; }
   static V Or(V a, V b) { return {_mm_or_si128(a.r, b.r)}; }
   static V Xor(V a, V b) { return {_mm_xor_si128(a.r, b.r)}; }
+  static V Shl4(V v) { return {_mm_slli_epi16(v.r, 4)}; }  // bytes < 16 only
+  static V Up(V cur, V prev) {
+    return {_mm_or_si128(_mm_slli_si128(cur.r, 1), _mm_srli_si128(prev.r, 15))};
+  }
+  static V Down(V cur, V next) {
+    return {_mm_or_si128(_mm_srli_si128(cur.r, 1), _mm_slli_si128(next.r, 15))};
+  }
   static uint8_t HMin(V v) {
     __m128i m = _mm_min_epu8(v.r, _mm_srli_si128(v.r, 8));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 4));
@@ -157,9 +192,16 @@ struct V {  // one lane: the reference semantics of every operation
   static V AddSat(V a, V b) { return {static_cast<uint8_t>(MinI(a.r + b.r, 255))}; }
   static V Add(V a, V b) { return {static_cast<uint8_t>(a.r + b.r)}; }
   static V Sub(V a, V b) { return {static_cast<uint8_t>(a.r - b.r)}; }
+  static V SubSat(V a, V b) { return {static_cast<uint8_t>(a.r > b.r ? a.r - b.r : 0)}; }
+  static V And(V a, V b) { return {static_cast<uint8_t>(a.r & b.r)}; }
+  static V Shr4(V v) { return {static_cast<uint8_t>(v.r >> 4)}; }
+  static V Shl2(V v) { return {static_cast<uint8_t>(v.r << 2)}; }
   static V Min(V a, V b) { return {a.r < b.r ? a.r : b.r}; }
   static V Or(V a, V b) { return {static_cast<uint8_t>(a.r | b.r)}; }
   static V Xor(V a, V b) { return {static_cast<uint8_t>(a.r ^ b.r)}; }
+  static V Shl4(V v) { return {static_cast<uint8_t>(v.r << 4)}; }
+  static V Up(V, V prev) { return prev; }
+  static V Down(V, V next) { return next; }
   static uint8_t HMin(V v) { return v.r; }
   static void HMinN(const V* v, int n, uint8_t* out) {
     for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
@@ -178,15 +220,23 @@ struct V {  // one lane: the reference semantics of every operation
 struct W {
   __m256i r;
   static constexpr int kLanes = 16;
-  static W Load(const uint16_t* p) { return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))}; }
+  static W Load(const uint16_t* p) {
+    return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p))};
+  }
   static void Store(uint16_t* p, W v) { _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v.r); }
   static W Set1(int x) { return {_mm256_set1_epi16(static_cast<short>(x))}; }
-  static W Iota() { return {_mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)}; }
+  static W Iota() {
+    return {_mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)};
+  }
   static W Min(W a, W b) { return {_mm256_min_epi16(a.r, b.r)}; }
   static W Add(W a, W b) { return {_mm256_add_epi16(a.r, b.r)}; }
   static W Or(W a, W b) { return {_mm256_or_si256(a.r, b.r)}; }
   static W And(W a, W b) { return {_mm256_and_si256(a.r, b.r)}; }
   static W Gt(W a, W b) { return {_mm256_cmpgt_epi16(a.r, b.r)}; }
+  // Two bits per lane where a == b (lane i at bits 2i, 2i + 1).
+  static unsigned EqMask(W a, W b) {
+    return static_cast<unsigned>(_mm256_movemask_epi8(_mm256_cmpeq_epi16(a.r, b.r)));
+  }
   static uint16_t HMin(W v) {
     const __m128i m = _mm_min_epu16(_mm256_castsi256_si128(v.r), _mm256_extracti128_si256(v.r, 1));
     return static_cast<uint16_t>(_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xFFFF);
@@ -196,7 +246,9 @@ struct W {
 struct W {
   __m128i r;
   static constexpr int kLanes = 8;
-  static W Load(const uint16_t* p) { return {_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))}; }
+  static W Load(const uint16_t* p) {
+    return {_mm_loadu_si128(reinterpret_cast<const __m128i*>(p))};
+  }
   static void Store(uint16_t* p, W v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v.r); }
   static W Set1(int x) { return {_mm_set1_epi16(static_cast<short>(x))}; }
   static W Iota() { return {_mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7)}; }
@@ -205,6 +257,9 @@ struct W {
   static W Or(W a, W b) { return {_mm_or_si128(a.r, b.r)}; }
   static W And(W a, W b) { return {_mm_and_si128(a.r, b.r)}; }
   static W Gt(W a, W b) { return {_mm_cmpgt_epi16(a.r, b.r)}; }
+  static unsigned EqMask(W a, W b) {
+    return static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi16(a.r, b.r)));
+  }
   static uint16_t HMin(W v) {
     __m128i m = _mm_min_epi16(v.r, _mm_srli_si128(v.r, 8));
     m = _mm_min_epi16(m, _mm_srli_si128(m, 4));
@@ -225,6 +280,7 @@ struct W {
   static W Or(W a, W b) { return {static_cast<int16_t>(a.r | b.r)}; }
   static W And(W a, W b) { return {static_cast<int16_t>(a.r & b.r)}; }
   static W Gt(W a, W b) { return {static_cast<int16_t>(a.r > b.r ? -1 : 0)}; }
+  static unsigned EqMask(W a, W b) { return a.r == b.r ? 3u : 0u; }
   static uint16_t HMin(W v) { return static_cast<uint16_t>(v.r); }
 };
 #endif
@@ -232,102 +288,218 @@ struct W {
 // ---- census ------------------------------------------------------------------------------------
 // Byte planes of the census codes of one row: plane b (at planes + b * plane_stride) holds bits
 // 8b..8b+7 of every pixel's code; bit i = row[x + off_a[i]] < row[x + off_b[i]].
-void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
-               uint8_t* planes, size_t plane_stride) {
+// kCentre: every off_b is 0 (the full census compares against the centre pixel).
+template <bool kCentre>
+void CensusRowT(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
+                bool times4, uint8_t* planes, size_t plane_stride) {
+  const V one = V::Set1(1), low = V::Set1(15);
   for (int b = 0; b * 8 < bits; ++b) {
-    uint8_t* out = planes + static_cast<size_t>(b) * plane_stride;
-    for (int x = 0; x < width; ++x) out[x] = 0;
+    uint8_t* lo = planes + static_cast<size_t>(2 * b) * plane_stride;
+    uint8_t* hi = lo + plane_stride;
     const int n = MinI(8, bits - 8 * b);
-    for (int i = 0; i < n; ++i) {
-      const uint8_t* pa = row + off_a[8 * b + i];
-      const uint8_t* pb = row + off_b[8 * b + i];
-      const uint8_t bit = static_cast<uint8_t>(1u << i);
-      for (int x = 0; x < width; ++x) out[x] = static_cast<uint8_t>(out[x] | (pa[x] < pb[x] ? bit : 0));
+    const int* oa = off_a + 8 * b;
+    const int* ob = off_b + 8 * b;
+    // Whole registers; the last one ends at the row's end (it may overlap the one before).
+    for (int x0 = 0; x0 < width; x0 += V::kLanes) {
+      const int x = x0 + V::kLanes <= width ? x0 : width - V::kLanes;
+      const uint8_t* r = row + x;
+      V acc = V::Zero();
+      // acc = 2 acc + (a < b), the highest bit first.
+      if (kCentre) {
+        const V vb = V::Load(r);
+        if (n == 8) {
+#pragma GCC unroll 8
+          for (int i = 7; i >= 0; --i)
+            acc = V::Add(V::Add(acc, acc), V::Min(V::SubSat(vb, V::Load(r + oa[i])), one));
+        } else {
+          for (int i = n - 1; i >= 0; --i)
+            acc = V::Add(V::Add(acc, acc), V::Min(V::SubSat(vb, V::Load(r + oa[i])), one));
+        }
+      } else {
+        for (int i = n - 1; i >= 0; --i)
+          acc = V::Add(V::Add(acc, acc),
+                       V::Min(V::SubSat(V::Load(r + ob[i]), V::Load(r + oa[i])), one));
+      }
+      V l = V::And(acc, low), h = V::Shr4(acc);
+      if (times4) {
+        l = V::Shl2(l);
+        h = V::Shl2(h);
+      }
+      V::Store(lo + x, l);
+      V::Store(hi + x, h);
     }
+  }
+}
+
+void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
+               bool times4, uint8_t* planes, size_t plane_stride) {
+  bool centre = true;
+  for (int i = 0; i < bits; ++i) centre = centre && off_b[i] == 0;
+  if (centre) {
+    CensusRowT<true>(row, width, off_a, off_b, bits, times4, planes, plane_stride);
+  } else {
+    CensusRowT<false>(row, width, off_a, off_b, bits, times4, planes, plane_stride);
   }
 }
 
 // ---- matching cost -----------------------------------------------------------------------------
 // cost[x * count + k] = popcount(left(x) ^ right(x - dmin - k)), or bits when x - dmin - k < 0.
-// left: byte planes with stride width; right_planes: byte planes with stride plane_stride,
-// reversed: entry j holds the right code at column width - 1 - j (zero beyond the image).
-void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
+// Both censuses come as nibble planes: byte plane b of the code is split into plane 2b (its low
+// nibble) and 2b + 1 (its high nibble). left: stride width, each entry 4 * nibble; right: stride
+// plane_stride, each entry the nibble, reversed: entry j holds the right code at column
+// width - 1 - j (zero beyond the image). PL: the number of byte planes (loops unrolled).
+#if NSL_SGM_VEC == 2
+// Row v: popcount(i ^ v) for i = 0..15, in both 128-bit lanes (a byte-shuffle table).
+struct NibbleLuts {
+  alignas(32) uint8_t t[16][32];
+};
+constexpr NibbleLuts MakeNibbleLuts() {
+  NibbleLuts l{};
+  for (int v = 0; v < 16; ++v)
+    for (int i = 0; i < 32; ++i) {
+      const int x = (i & 15) ^ v;
+      l.t[v][i] = static_cast<uint8_t>((x & 1) + ((x >> 1) & 1) + ((x >> 2) & 1) + ((x >> 3) & 1));
+    }
+  return l;
+}
+constexpr NibbleLuts kNibbleLuts = MakeNibbleLuts();
+
+// One sweep over the row for the G byte planes from b0: per pixel, the left nibbles pick 2G
+// tables (kept in registers for all its disparities) and the right nibbles index them; the sums
+// are stored (kFirst) or added to the previous sweep's.
+template <int G, bool kFirst>
+void CostSweep(const Params& p, const uint8_t* left, const uint8_t* right_planes, int b0,
+               uint8_t* cost) {
+  const int count = p.count, w = p.width;
+  const size_t ps = static_cast<size_t>(p.plane_stride);
+  const uint8_t* base = &kNibbleLuts.t[0][0];
+  const ptrdiff_t j0 = w - 1 + p.dmin;
+  const uint8_t* rp[2 * G];
+  for (int i = 0; i < 2 * G; ++i)
+    rp[i] = right_planes + (2 * static_cast<size_t>(b0) + i) * ps + j0;
+  // The left planes follow the right ones in one buffer (same stride): nibble i of left pixel x
+  // at rp[i][to_left + x].
+  const ptrdiff_t to_left = (left - right_planes) - j0;
+  for (int x = 0; x < w; ++x) {
+    __m256i t[2 * G];
+    for (int i = 0; i < 2 * G; ++i)
+      t[i] = _mm256_load_si256(
+          reinterpret_cast<const __m256i*>(base + static_cast<size_t>(rp[i][to_left + x]) * 8));
+    uint8_t* out = cost + static_cast<size_t>(x) * count;
+    for (int k = 0; k < count; k += 32) {
+      const ptrdiff_t o = k - x;
+      __m256i a = _mm256_add_epi8(
+          _mm256_shuffle_epi8(t[0],
+                              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rp[0] + o))),
+          _mm256_shuffle_epi8(t[1],
+                              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rp[1] + o))));
+      for (int i = 1; i < G; ++i)
+        a = _mm256_add_epi8(
+            a,
+            _mm256_add_epi8(
+                _mm256_shuffle_epi8(
+                    t[2 * i], _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rp[2 * i] + o))),
+                _mm256_shuffle_epi8(
+                    t[2 * i + 1],
+                    _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rp[2 * i + 1] + o)))));
+      if (!kFirst)
+        a = _mm256_add_epi8(a, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(out + k)));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + k), a);
+    }
+  }
+}
+#endif
+
+template <int PL>
+void CostRowT(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
   const int count = p.count;
+#if NSL_SGM_VEC == 2
+  CostSweep<(PL < 4 ? PL : 4), true>(p, left, right_planes, 0, cost);
+  if (PL > 4) CostSweep<(PL > 4 ? PL - 4 : 1), false>(p, left, right_planes, 4, cost);
+#else
+  const size_t ps = static_cast<size_t>(p.plane_stride);
   for (int x = 0; x < p.width; ++x) {
     uint8_t* out = cost + static_cast<size_t>(x) * count;
-    const int j0 = p.width - 1 - x + p.dmin;
-    V lb[8];
-    for (int b = 0; b < p.planes; ++b) lb[b] = V::Set1(left[static_cast<size_t>(b) * p.width + x]);
+    const uint8_t* r = right_planes + (p.width - 1 - x + p.dmin);
+    V lb[PL];
+    for (int b = 0; b < PL; ++b)
+      lb[b] = V::Set1(static_cast<uint8_t>((left[2 * b * ps + x] >> 2) |
+                                           ((left[(2 * b + 1) * ps + x] >> 2) << 4)));
     for (int k = 0; k < count; k += V::kLanes) {
       V acc = V::Zero();
-      for (int b = 0; b < p.planes; ++b) {
-        const V r = V::Load(right_planes + static_cast<size_t>(b) * p.plane_stride + j0 + k);
-        acc = V::Add(acc, V::Popcount(V::Xor(r, lb[b])));
+      for (int b = 0; b < PL; ++b) {
+        const uint8_t* rl = r + 2 * b * ps + k;
+        const V code = V::Or(V::Load(rl), V::Shl4(V::Load(rl + ps)));
+        acc = V::Add(acc, V::Popcount(V::Xor(code, lb[b])));
       }
       V::Store(out + k, acc);
     }
-    // Right pixels left of the image: the largest cost.
-    const int first_outside = x - p.dmin + 1;  // k with x - dmin - k < 0
-    for (int k = first_outside < 0 ? 0 : first_outside; k < count; ++k)
-      out[k] = static_cast<uint8_t>(p.bits);
+  }
+#endif
+  // Right pixels left of the image: the largest cost, for k >= x - dmin + 1. outside[256 + i]
+  // = bits for i >= 0, else 0; a cost never exceeds bits, so max(cost, outside) sets them.
+  uint8_t outside[2 * 256];
+  for (int i = 0; i < 256; ++i) {
+    outside[i] = 0;
+    outside[256 + i] = static_cast<uint8_t>(p.bits);
+  }
+  for (int x = 0; x < p.width && x < p.dmin + count - 1; ++x) {
+    uint8_t* out = cost + static_cast<size_t>(x) * count;
+    const int first_outside = x - p.dmin + 1 < 0 ? 0 : x - p.dmin + 1;
+    const uint8_t* o = outside + 256 - first_outside;
+    for (int k = 0; k < count; k += V::kLanes) {
+      const V c = V::Load(out + k);
+      V::Store(out + k, V::Add(c, V::SubSat(V::Load(o + k), c)));
+    }
   }
 }
 
+void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
+  switch (p.planes) {
+    case 1:
+      CostRowT<1>(p, left, right_planes, cost);
+      break;
+    case 2:
+      CostRowT<2>(p, left, right_planes, cost);
+      break;
+    case 3:
+      CostRowT<3>(p, left, right_planes, cost);
+      break;
+    case 4:
+      CostRowT<4>(p, left, right_planes, cost);
+      break;
+    case 5:
+      CostRowT<5>(p, left, right_planes, cost);
+      break;
+    case 6:
+      CostRowT<6>(p, left, right_planes, cost);
+      break;
+    case 7:
+      CostRowT<7>(p, left, right_planes, cost);
+      break;
+    default:
+      CostRowT<8>(p, left, right_planes, cost);
+      break;
+  }
+}
 
 // ---- aggregation -------------------------------------------------------------------------------
-// One pixel of NP paths: out[i][k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev.
-template <int NP, bool kLo, bool kHi>
-inline void AggregateBlock(int k, V vc, const uint8_t* const* prev, const V* mp, const V* lim,
-                           V vp1, uint8_t* const* out, V* nmin, uint16_t* sum,
-                           const uint16_t* add_from) {
-  V res[NP];
-  for (int i = 0; i < NP; ++i) {
-    const uint8_t* q = prev[i] + k;
-    V b = V::Load(q - 1), d = V::Load(q + 1);
-    if (kLo) b = V::Or(b, V::FirstLane());
-    if (kHi) d = V::Or(d, V::LastLane());
-    const V m = V::Min(V::Min(V::Load(q), lim[i]), V::AddSat(V::Min(b, d), vp1));
-    res[i] = V::Add(V::Sub(m, mp[i]), vc);
-    V::Store(out[i] + k, res[i]);
-    nmin[i] = V::Min(nmin[i], res[i]);
-  }
-  V::StoreSum(sum + k, res, NP, add_from == nullptr ? nullptr : add_from + k);
-}
-
-// One pixel of NP paths: out[i][k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev,
-// sum[k] = sum_i out[i][k] (+ add_from[k]).
-template <int NP>
-inline void AggregatePixel(const uint8_t* c, const uint8_t* const* prev, const uint8_t* prev_min,
-                           uint8_t* const* out, uint8_t* out_min, uint16_t* sum,
-                           const uint16_t* add_from, int count, uint8_t p1, uint8_t p2) {
-  V mp[NP], lim[NP], nmin[NP];
-  const V vp2 = V::Set1(p2);
-  for (int i = 0; i < NP; ++i) {
-    mp[i] = V::Set1(prev_min[i]);
-    lim[i] = V::AddSat(mp[i], vp2);  // prev_min + p2 <= 255 by validation
-    nmin[i] = V::Set1(255);
-  }
-  const V vp1 = V::Set1(p1);
-  const int last = count - V::kLanes;
-  if (last == 0) {
-    AggregateBlock<NP, true, true>(0, V::Load(c), prev, mp, lim, vp1, out, nmin, sum, add_from);
-  } else {
-    AggregateBlock<NP, true, false>(0, V::Load(c), prev, mp, lim, vp1, out, nmin, sum, add_from);
-    for (int k = V::kLanes; k < last; k += V::kLanes)
-      AggregateBlock<NP, false, false>(k, V::Load(c + k), prev, mp, lim, vp1, out, nmin, sum,
-                                       add_from);
-    AggregateBlock<NP, false, true>(last, V::Load(c + last), prev, mp, lim, vp1, out, nmin, sum,
-                                    add_from);
-  }
-  V::HMinN(nmin, NP, out_min);
-}
-
-template <int NP>
+// One row of one pass: NP paths (2: horizontal + vertical; 4: + the two diagonals), NB registers
+// per pixel (count = NB * kLanes, the loops over them unrolled). Every path:
+//   out[k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev.
+// The horizontal path lives in registers (its neighbours k+-1 by lane shifts); the others read
+// the previous row's buffers (k+-1 by unaligned loads, the outermost lanes masked to 255). The
+// row buffers have a zero guard pixel (with minimum 0) at x = -1 and x = width, so a diagonal
+// that starts at the image border reads L = 0 there, which gives L = C; on the first row of a
+// pass the previous-row buffers are zeroed for the same reason.
+template <int NP, int NB, bool kAdd>
 void PassRowT(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
               PassBuffers& b) {
-  const int w = p.width, count = p.count;
-  const size_t n = static_cast<size_t>(count);
-  const uint8_t p1 = static_cast<uint8_t>(p.p1), p2 = static_cast<uint8_t>(p.p2);
+  constexpr int kL = V::kLanes;
+  constexpr size_t kN = static_cast<size_t>(NB) * kL;  // == p.count
+  const int w = p.width;
+  const V vp1 = V::Set1(static_cast<uint8_t>(p.p1)), vp2 = V::Set1(static_cast<uint8_t>(p.p2));
+  const V vmax = V::Set1(255);
   uint8_t* v_cur = b.v[parity];
   const uint8_t* v_prev = b.v[parity ^ 1];
   uint8_t* vmin_cur = b.vmin[parity];
@@ -336,47 +508,126 @@ void PassRowT(const Params& p, int xstep, bool first_row, int parity, const uint
   const uint8_t* db_prev = b.d_back[parity ^ 1];
   uint8_t* dbmin_cur = b.dbmin[parity];
   const uint8_t* dbmin_prev = b.dbmin[parity ^ 1];
-  int hp = 0;
-  const int x0 = xstep > 0 ? 0 : w - 1;
-  for (int step = 0; step < w; ++step) {
-    const int x = x0 + step * xstep;
-    const int xb = x - xstep, xa = x + xstep;  // back / ahead neighbours
-    const bool has_back = xb >= 0 && xb < w, has_ahead = xa >= 0 && xa < w;
-    const uint8_t* c = b.cost + static_cast<size_t>(x) * n;
-    const uint8_t* prev[4];
-    uint8_t pmin[4];
-    uint8_t* out[4];
-    uint8_t omin[4];
-    // 0: horizontal, from x - xstep in this row.
-    prev[0] = step == 0 ? b.zero : b.h[hp ^ 1];
-    pmin[0] = step == 0 ? 0 : b.h[hp ^ 1][count];
-    out[0] = b.h[hp];
-    // 1: vertical, from x in the previous row.
-    prev[1] = first_row ? b.zero : v_prev + static_cast<size_t>(x) * n;
-    pmin[1] = first_row ? 0 : vmin_prev[x];
-    out[1] = v_cur + static_cast<size_t>(x) * n;
+  if (first_row) {
+    const size_t row = static_cast<size_t>(w) * kN;
+    std::memset(b.v[parity ^ 1], 0, row);
+    std::memset(b.vmin[parity ^ 1], 0, static_cast<size_t>(w));
     if (NP == 4) {
-      // 2: diagonal from x - xstep in the previous row.
-      const bool back_ok = !first_row && has_back;
-      prev[2] = back_ok ? db_prev + static_cast<size_t>(xb) * n : b.zero;
-      pmin[2] = back_ok ? dbmin_prev[xb] : 0;
-      out[2] = db_cur + static_cast<size_t>(x) * n;
-      // 3: diagonal from x + xstep in the previous row (in place: x + xstep is not yet updated).
-      const bool ahead_ok = !first_row && has_ahead;
-      prev[3] = ahead_ok ? b.d_ahead + static_cast<size_t>(xa) * n : b.zero;
-      pmin[3] = ahead_ok ? b.damin[xa] : 0;
-      out[3] = b.d_ahead + static_cast<size_t>(x) * n;
+      std::memset(b.d_back[parity ^ 1], 0, row);
+      std::memset(b.dbmin[parity ^ 1], 0, static_cast<size_t>(w));
+      std::memset(b.d_ahead, 0, row);
+      std::memset(b.damin, 0, static_cast<size_t>(w));
     }
-    AggregatePixel<NP>(c, prev, pmin, out, omin, b.sum + static_cast<size_t>(x) * n,
-                       add_from == nullptr ? nullptr : add_from + static_cast<size_t>(x) * n,
-                       count, p1, p2);
-    b.h[hp][count] = omin[0];
+  }
+  // The horizontal path at the previous pixel in h[1..NB] (zero before the first pixel: L = C
+  // there), 255 in the two guard registers.
+  V h[NB + 2];
+  for (int j = 1; j <= NB; ++j) h[j] = V::Zero();
+  h[0] = vmax;
+  h[NB + 1] = vmax;
+  uint8_t hmin = 0;
+  const ptrdiff_t dx = xstep;
+  const ptrdiff_t dn = xstep * static_cast<ptrdiff_t>(kN);
+  ptrdiff_t x = xstep > 0 ? 0 : w - 1;
+  ptrdiff_t o = x * static_cast<ptrdiff_t>(kN);
+  for (int step = 0; step < w; ++step, x += dx, o += dn) {
+    const uint8_t* c = b.cost + o;
+    const uint8_t* pv = v_prev + o;
+    const uint8_t* pb = db_prev + (o - dn);
+    const uint8_t* pa = b.d_ahead + (o + dn);  // not yet overwritten by this row
+    const V mpv = V::Set1(vmin_prev[x]);
+    const V mpb = NP == 4 ? V::Set1(dbmin_prev[x - dx]) : V::Zero();
+    const V mpa = NP == 4 ? V::Set1(b.damin[x + dx]) : V::Zero();
+    const V mph = V::Set1(hmin);
+    const V limh = V::AddSat(mph, vp2), limv = V::AddSat(mpv, vp2);
+    const V limb = V::AddSat(mpb, vp2), lima = V::AddSat(mpa, vp2);
+    uint8_t* ov = v_cur + o;
+    uint8_t* ob = db_cur + o;
+    uint8_t* oa = b.d_ahead + o;
+    uint16_t* sum = b.sum + o;
+    const uint16_t* add = kAdd ? add_from + o : nullptr;
+    V nmin[NP];
+    V hn[NB];
+#pragma GCC unroll 8
+    for (int j = 0; j < NB; ++j) {
+      const size_t k = static_cast<size_t>(j) * kL;
+      const V vc = V::Load(c + k);
+      V res[NP];
+      {
+        const V bb = V::Up(h[j + 1], h[j]);
+        const V dd = V::Down(h[j + 1], h[j + 2]);
+        const V m = V::Min(V::Min(h[j + 1], limh), V::AddSat(V::Min(bb, dd), vp1));
+        res[0] = V::Add(V::Sub(m, mph), vc);
+        hn[j] = res[0];
+      }
+      auto row_path = [&](const uint8_t* q, V mp, V lim, uint8_t* out) {
+        V bb = V::Load(q + k - 1), dd = V::Load(q + k + 1);
+        if (j == 0) bb = V::Or(bb, V::FirstLane());
+        if (j == NB - 1) dd = V::Or(dd, V::LastLane());
+        const V m = V::Min(V::Min(V::Load(q + k), lim), V::AddSat(V::Min(bb, dd), vp1));
+        const V r = V::Add(V::Sub(m, mp), vc);
+        V::Store(out + k, r);
+        return r;
+      };
+      res[1] = row_path(pv, mpv, limv, ov);
+      if (NP == 4) {
+        res[2 % NP] = row_path(pb, mpb, limb, ob);
+        res[3 % NP] = row_path(pa, mpa, lima, oa);
+      }
+      for (int i = 0; i < NP; ++i) nmin[i] = j == 0 ? res[i] : V::Min(nmin[i], res[i]);
+      V::StoreSum(sum + k, res, NP, kAdd ? add + k : nullptr);
+    }
+    uint8_t omin[NP];
+    V::HMinN(nmin, NP, omin);
+    for (int j = 0; j < NB; ++j) h[j + 1] = hn[j];
+    hmin = omin[0];
     vmin_cur[x] = omin[1];
     if (NP == 4) {
-      dbmin_cur[x] = omin[2];
-      b.damin[x] = omin[3];
+      dbmin_cur[x] = omin[2 % NP];
+      b.damin[x] = omin[3 % NP];
     }
-    hp ^= 1;
+  }
+}
+
+template <int NP, int NB>
+void PassRowA(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
+              PassBuffers& b) {
+  if (add_from != nullptr) {
+    PassRowT<NP, NB, true>(p, xstep, first_row, parity, add_from, b);
+  } else {
+    PassRowT<NP, NB, false>(p, xstep, first_row, parity, add_from, b);
+  }
+}
+
+template <int NP>
+void PassRowP(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
+              PassBuffers& b) {
+  constexpr int kPer32 = 32 / V::kLanes;  // registers per 32 disparities
+  switch (p.count / 32) {
+    case 1:
+      PassRowA<NP, 1 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 2:
+      PassRowA<NP, 2 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 3:
+      PassRowA<NP, 3 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 4:
+      PassRowA<NP, 4 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 5:
+      PassRowA<NP, 5 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 6:
+      PassRowA<NP, 6 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    case 7:
+      PassRowA<NP, 7 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
+    default:
+      PassRowA<NP, 8 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      break;
   }
 }
 
@@ -385,68 +636,61 @@ void PassRow(const Params& p, const uint8_t* left_planes, const uint8_t* right_p
              PassBuffers& bufs) {
   if (compute_cost) CostRow(p, left_planes, right_planes, bufs.cost);
   if (p.eight_paths) {
-    PassRowT<4>(p, xstep, first_row, parity, add_from, bufs);
+    PassRowP<4>(p, xstep, first_row, parity, add_from, bufs);
   } else {
-    PassRowT<2>(p, xstep, first_row, parity, add_from, bufs);
+    PassRowP<2>(p, xstep, first_row, parity, add_from, bufs);
   }
 }
 
 // ---- winner-take-all ---------------------------------------------------------------------------
-// The first k with s[k] == value (value occurs in s).
-inline int FirstIndexOf(const uint16_t* s, int count, uint16_t value) {
-#if NSL_SGM_VEC == 2
-  const __m256i v = _mm256_set1_epi16(static_cast<short>(value));
-  for (int k = 0; k < count; k += 16) {
-    const __m256i e = _mm256_cmpeq_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + k)), v);
-    const unsigned mask = static_cast<unsigned>(_mm256_movemask_epi8(e));
-    if (mask != 0) return k + __builtin_ctz(mask) / 2;
-  }
-#elif NSL_SGM_VEC == 1
-  const __m128i v = _mm_set1_epi16(static_cast<short>(value));
-  for (int k = 0; k < count; k += 8) {
-    const __m128i e = _mm_cmpeq_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(s + k)), v);
-    const unsigned mask = static_cast<unsigned>(_mm_movemask_epi8(e));
-    if (mask != 0) return k + __builtin_ctz(mask) / 2;
-  }
-#else
-  for (int k = 0; k < count; ++k)
-    if (s[k] == value) return k;
-#endif
-  return 0;
-}
-
-void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
-            float* confidence, int16_t* raw) {
-  const int w = p.width, count = p.count;
-  const size_t n = static_cast<size_t>(count);
-  const int kInf = 0x7FFF;  // above every aggregated cost (8 paths * 255)
-  uint16_t* rmin = scratch;           // w + count: right-image minima, reversed (j = w - 1 - q)
+// NW registers of 16-bit lanes per pixel (count = NW * kLanes, loops unrolled); every pixel's
+// costs are loaded once for the minimum, its first index, the right-image minima and the second
+// best outside kb +- 1 (three lanes raised by a sliding mask).
+template <int NW>
+void WtaRowT(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
+             float* confidence, int16_t* raw) {
+  constexpr int kL = W::kLanes;
+  constexpr int count = NW * kL;
+  constexpr size_t n = static_cast<size_t>(count);
+  const int w = p.width;
+  const int kInf = 0x7FFF;               // above every aggregated cost (8 paths * 255)
+  uint16_t* rmin = scratch;              // w + count: right-image minima, reversed (j = w - 1 - q)
   uint16_t* best = scratch + w + count;  // w
-  uint16_t* second = best + w;        // w
-  uint16_t* kbest = second + w;       // w
+  uint16_t* second = best + w;           // w
+  uint16_t* kbest = second + w;          // w
+  uint16_t* near = kbest + w;  // 2 * count + 1: kInf at count - 1, count, count + 1, else 0
   for (int j = 0; j < w + count; ++j) rmin[j] = static_cast<uint16_t>(kInf);
-  const W inf = W::Set1(kInf), step = W::Set1(W::kLanes);
+  for (int j = 0; j <= 2 * count; ++j) near[j] = 0;
+  near[count - 1] = near[count] = near[count + 1] = static_cast<uint16_t>(kInf);
   for (int x = 0; x < w; ++x) {
     const uint16_t* s = sum + static_cast<size_t>(x) * n;
     uint16_t* r = rmin + (w - 1 - x);
-    W vm = inf;
-    for (int k = 0; k < count; k += W::kLanes) {
-      const W v = W::Load(s + k);
-      W::Store(r + k, W::Min(W::Load(r + k), v));
-      vm = W::Min(vm, v);
+    W v[NW];
+    W vm = W::Load(s);
+    v[0] = vm;
+#pragma GCC unroll 16
+    for (int j = 1; j < NW; ++j) {
+      v[j] = W::Load(s + j * kL);
+      vm = W::Min(vm, v[j]);
     }
+#pragma GCC unroll 16
+    for (int j = 0; j < NW; ++j) W::Store(r + j * kL, W::Min(W::Load(r + j * kL), v[j]));
     const uint16_t m = W::HMin(vm);
-    const int kb = FirstIndexOf(s, count, m);
+    const W wm = W::Set1(m);
+    int kb = 0;
+    for (int j = 0; j < NW; ++j) {
+      const unsigned mask = W::EqMask(v[j], wm);
+      if (mask != 0) {
+        kb = j * kL + __builtin_ctz(mask) / 2;
+        break;
+      }
+    }
     best[x] = m;
     kbest[x] = static_cast<uint16_t>(kb);
-    // Second best outside kb +- 1: those three lanes are raised to kInf.
-    const W lo = W::Set1(kb - 2), hi = W::Set1(kb + 2);
-    W idx = W::Iota(), vs = inf;
-    for (int k = 0; k < count; k += W::kLanes) {
-      const W near3 = W::And(W::Gt(idx, lo), W::Gt(hi, idx));
-      vs = W::Min(vs, W::Or(W::Load(s + k), W::And(near3, inf)));
-      idx = W::Add(idx, step);
-    }
+    const uint16_t* nm = near + (count - kb);
+    W vs = W::Or(v[0], W::Load(nm));
+#pragma GCC unroll 16
+    for (int j = 1; j < NW; ++j) vs = W::Min(vs, W::Or(v[j], W::Load(nm + j * kL)));
     second[x] = W::HMin(vs);
   }
   const float keep_ratio = static_cast<float>(1.0 - p.uniqueness);
@@ -457,19 +701,21 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
     disparity[x] = 0.0f;
     confidence[x] = 0.0f;
     if (kb == 0 || kb == count - 1) continue;  // the true disparity is likely outside the range
-    if (p.uniqueness > 0 && static_cast<float>(best[x]) > keep_ratio * static_cast<float>(second[x]))
+    if (p.uniqueness > 0 &&
+        static_cast<float>(best[x]) > keep_ratio * static_cast<float>(second[x]))
       continue;
     if (p.lr_max_diff >= 0) {
       // Left-right check: the right pixel q = x - kb has its best cost within +-lr_max_diff of kb
       // (the costs S(q + k, k) of right pixel q lie on a diagonal of this row's volume).
-      uint16_t near = 0xFFFF;
-      for (int j = -p.lr_max_diff; j <= p.lr_max_diff; ++j) {
-        const int xx = x + j, kk = kb + j;
-        if (xx < 0 || xx >= w || kk < 0 || kk >= count) continue;
-        const uint16_t v = sum[static_cast<size_t>(xx) * n + kk];
-        near = v < near ? v : near;
+      const uint16_t limit = rmin[w - 1 - x + kb];
+      bool ok = best[x] <= limit;  // j = 0
+      for (int j = 1; j <= p.lr_max_diff && !ok; ++j) {
+        if (x - j >= 0 && kb - j >= 0 && sum[static_cast<size_t>(x - j) * n + (kb - j)] <= limit)
+          ok = true;
+        if (x + j < w && kb + j < count && sum[static_cast<size_t>(x + j) * n + (kb + j)] <= limit)
+          ok = true;
       }
-      if (near > rmin[w - 1 - x + kb]) continue;
+      if (!ok) continue;
     }
     float d = static_cast<float>(p.dmin + kb);
     if (p.subpixel) {
@@ -479,9 +725,40 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
     }
     if (!(d > 0.0f)) continue;
     disparity[x] = d;
-    confidence[x] = second[x] > 0 ? static_cast<float>(second[x] - best[x]) /
-                                        static_cast<float>(second[x])
-                                  : 0.0f;
+    confidence[x] = second[x] > 0
+                        ? static_cast<float>(second[x] - best[x]) / static_cast<float>(second[x])
+                        : 0.0f;
+  }
+}
+
+void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
+            float* confidence, int16_t* raw) {
+  constexpr int kPer32 = 32 / W::kLanes;
+  switch (p.count / 32) {
+    case 1:
+      WtaRowT<1 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 2:
+      WtaRowT<2 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 3:
+      WtaRowT<3 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 4:
+      WtaRowT<4 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 5:
+      WtaRowT<5 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 6:
+      WtaRowT<6 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    case 7:
+      WtaRowT<7 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
+    default:
+      WtaRowT<8 * kPer32>(p, sum, scratch, disparity, confidence, raw);
+      break;
   }
 }
 

@@ -13,10 +13,12 @@
 // census bit count (the largest possible cost). Every L_r fits in 8 bits because P2 + bits <= 255
 // (Validate() enforces it), so the fast kernels aggregate 32 disparities per AVX2 instruction.
 //
-// Buffers are allocated on the first frame of a given size and reused afterwards. The aggregation
-// runs as two tasks on the pool (a top-down pass and a bottom-up pass); the pass that reaches a
-// row first computes its matching costs (kept in a cost volume for the other pass); each row is
-// finished (combined, winner-take-all, checks) by whichever pass reaches it second.
+// Buffers are allocated on the first frame of a given size and reused afterwards. Match runs the
+// whole decode as two tasks on the pool (a top-down pass and a bottom-up pass, 4 paths each); the
+// pass that reaches a row first computes its census and matching costs (kept in a cost volume for
+// the other pass); each row is finished (combined, winner-take-all, checks) by whichever pass
+// reaches it second. Speckle removal then runs on one band of rows per thread, the regions joined
+// across the bands afterwards.
 
 #include <cstdint>
 #include <memory>
@@ -29,20 +31,20 @@
 namespace nsl::depth {
 
 struct SgmOptions {
-  double min_depth = 0.2;   // m; with max_depth and fx*B gives the disparity range
-  double max_depth = 10.0;  // m
+  double min_depth = 0.2;         // m; with max_depth and fx*B gives the disparity range
+  double max_depth = 10.0;        // m
   std::string census = "census";  // census (full) | cs_census (centre-symmetric pairs)
-  int census_width = 9;     // odd; window width x height with at most 64 comparisons
-  int census_height = 7;    // odd
-  int p1 = 11;              // penalty for a disparity change of 1 px
-  int p2 = 120;             // penalty for larger changes; p1 < p2, p2 + census bits <= 255
-  int paths = 8;            // 8 or 4
-  double uniqueness = 0.05; // best <= (1 - uniqueness) * second best (outside best +-1); 0 = off
-  int lr_max_diff = 1;      // left-right check tolerance in px; < 0 = off
-  int speckle_size = 150;   // connected regions smaller than this (px) are removed; 0 = off
+  int census_width = 9;           // odd; window width x height with at most 64 comparisons
+  int census_height = 7;          // odd
+  int p1 = 11;                    // penalty for a disparity change of 1 px
+  int p2 = 120;                   // penalty for larger changes; p1 < p2, p2 + census bits <= 255
+  int paths = 8;                  // 8 or 4
+  double uniqueness = 0.05;  // best <= (1 - uniqueness) * second best (outside best +-1); 0 = off
+  int lr_max_diff = 1;       // left-right check tolerance in px; < 0 = off
+  int speckle_size = 150;    // connected regions smaller than this (px) are removed; 0 = off
   double speckle_max_diff = 1.0;  // px: neighbours closer than this belong to one region
-  bool subpixel = true;     // parabola fit around the winner
-  bool hole_filling = false;  // fill invalid pixels along rows from the farther neighbour
+  bool subpixel = true;           // parabola fit around the winner
+  bool hole_filling = false;      // fill invalid pixels along rows from the farther neighbour
 
   // Throws nsl::Error naming "depth.sgm.<field>".
   void Validate() const;
@@ -78,9 +80,10 @@ DisparityRange DisparityRangeFor(double fx_times_baseline, double min_depth, dou
                                  int image_width);
 
 struct SgmResult {
-  ImageF32 disparity;      // px, 0 = invalid
-  ImageF32 confidence;     // 0..1, 0 where invalid
-  Image<int16_t> raw;      // winner-take-all k + dmin before any check, -1 never happens
+  ImageF32 disparity;   // px, 0 = invalid
+  ImageF32 confidence;  // 0..1, 0 where invalid
+  Image<int16_t> raw;   // winner-take-all k + dmin before any check, -1 never happens
+  // Match: ms_census is the set-up only (the census runs inside the aggregation, per row).
   double ms_census = 0, ms_aggregate = 0, ms_post = 0;
 };
 
@@ -118,6 +121,17 @@ class SgmMatcher {
 
  private:
   void Prepare(const DisparityRange& range);  // sizes buffers, right census planes
+  void RemoveSpeckles(int width, int height, float* disparity, float* confidence);
+  // Speckle removal in row bands: the regions of rows [y0, y1) (a BFS that stays in the band;
+  // the small ones that touch no band boundary are removed at once), then the join.
+  void LabelBand(int band, int y0, int y1, int width, int height, float* disparity,
+                 float* confidence);
+  void JoinBands(int width, float* disparity, float* confidence);
+  void SizeFor(const ImageU8& left, const ImageU8& right);  // checks the images, sizes buffers
+  // Aggregate; with the images (the fused decode of Match) the census of a row is computed by
+  // the pass that claims the row, else Census must have run.
+  void AggregateRows(const DisparityRange& range, SgmResult* out, const ImageU8* left,
+                     const ImageU8* right);
   SgmOptions options_;
   ThreadPool& pool_;
   std::unique_ptr<Impl> impl_;
