@@ -3,18 +3,193 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <numeric>
 
 #include "nslslam/core/error.h"
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace nsl::gsmap {
 namespace {
 
 using Mat3f = Eigen::Matrix3f;
-using Mat23f = Eigen::Matrix<float, 2, 3>;
 
-// Layout of the per-Gaussian screen-space gradient accumulators.
+// Layout of the per-pair screen-space gradient sums.
 enum G2 { kDu = 0, kDv, kDa, kDb, kDc, kDop, kDr, kDg, kDbl, kDz, kG2Size };
+
+// Gaussians are projected in blocks of this many; each block lists its own (tile, Gaussian) pairs.
+constexpr size_t kBlock = 2048;
+
+// ---- Four float lanes. Masks are lanes with all bits set (true) or clear (false). ----
+#if defined(__SSE2__)
+struct F4 {
+  __m128 v;
+};
+inline F4 Set1(float x) { return {_mm_set1_ps(x)}; }
+inline F4 Load(const float* p) { return {_mm_loadu_ps(p)}; }
+inline void Store(float* p, F4 a) { _mm_storeu_ps(p, a.v); }
+inline F4 LoadI(const int32_t* p) {
+  return {_mm_castsi128_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)))};
+}
+inline void StoreI(int32_t* p, F4 a) {
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(p), _mm_castps_si128(a.v));
+}
+inline F4 SetI(int32_t k) { return {_mm_castsi128_ps(_mm_set1_epi32(k))}; }
+inline F4 operator+(F4 a, F4 b) { return {_mm_add_ps(a.v, b.v)}; }
+inline F4 operator-(F4 a, F4 b) { return {_mm_sub_ps(a.v, b.v)}; }
+inline F4 operator*(F4 a, F4 b) { return {_mm_mul_ps(a.v, b.v)}; }
+inline F4 operator/(F4 a, F4 b) { return {_mm_div_ps(a.v, b.v)}; }
+inline F4 Min(F4 a, F4 b) { return {_mm_min_ps(a.v, b.v)}; }
+inline F4 Max(F4 a, F4 b) { return {_mm_max_ps(a.v, b.v)}; }
+inline F4 Less(F4 a, F4 b) { return {_mm_cmplt_ps(a.v, b.v)}; }
+inline F4 LessEq(F4 a, F4 b) { return {_mm_cmple_ps(a.v, b.v)}; }
+inline F4 GreaterEq(F4 a, F4 b) { return {_mm_cmpge_ps(a.v, b.v)}; }
+inline F4 GreaterI(F4 a, F4 b) {  // signed 32-bit lanes
+  return {_mm_castsi128_ps(_mm_cmpgt_epi32(_mm_castps_si128(a.v), _mm_castps_si128(b.v)))};
+}
+inline F4 And(F4 m, F4 a) { return {_mm_and_ps(m.v, a.v)}; }
+inline F4 AndNot(F4 m, F4 a) { return {_mm_andnot_ps(m.v, a.v)}; }  // a where m is false
+inline F4 Or(F4 a, F4 b) { return {_mm_or_ps(a.v, b.v)}; }
+inline F4 Select(F4 m, F4 a, F4 b) { return Or(And(m, a), AndNot(m, b)); }
+inline int Bits(F4 m) { return _mm_movemask_ps(m.v); }
+inline F4 Ramp() { return {_mm_set_ps(3.0f, 2.0f, 1.0f, 0.0f)}; }
+// bits(p) + (bits(t) - bits(magic)) * 2^23: p scaled by 2^n with n encoded in t.
+inline F4 ScalePow2(F4 p, F4 t, F4 magic) {
+  const __m128i n = _mm_sub_epi32(_mm_castps_si128(t.v), _mm_castps_si128(magic.v));
+  return {_mm_castsi128_ps(_mm_add_epi32(_mm_castps_si128(p.v), _mm_slli_epi32(n, 23)))};
+}
+inline float HSum(F4 a) {
+  float l[4];
+  Store(l, a);
+  return (l[0] + l[1]) + (l[2] + l[3]);
+}
+#else
+struct F4 {
+  float v[4];
+};
+inline uint32_t FB(float x) {
+  uint32_t u;
+  std::memcpy(&u, &x, 4);
+  return u;
+}
+inline float BF(uint32_t u) {
+  float x;
+  std::memcpy(&x, &u, 4);
+  return x;
+}
+template <typename Fn>
+inline F4 Map(F4 a, F4 b, Fn fn) {
+  F4 r;
+  for (int i = 0; i < 4; ++i) r.v[i] = fn(a.v[i], b.v[i]);
+  return r;
+}
+inline float MaskOf(bool c) { return BF(c ? 0xffffffffu : 0u); }
+inline F4 Set1(float x) { return {{x, x, x, x}}; }
+inline F4 Load(const float* p) {
+  F4 r;
+  std::memcpy(r.v, p, 16);
+  return r;
+}
+inline void Store(float* p, F4 a) { std::memcpy(p, a.v, 16); }
+inline F4 LoadI(const int32_t* p) {
+  F4 r;
+  std::memcpy(r.v, p, 16);
+  return r;
+}
+inline void StoreI(int32_t* p, F4 a) { std::memcpy(p, a.v, 16); }
+inline F4 SetI(int32_t k) {
+  float x;
+  std::memcpy(&x, &k, 4);
+  return Set1(x);
+}
+inline F4 operator+(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return x + y; });
+}
+inline F4 operator-(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return x - y; });
+}
+inline F4 operator*(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return x * y; });
+}
+inline F4 operator/(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return x / y; });
+}
+inline F4 Min(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return x < y ? x : y; });
+}
+inline F4 Max(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return x > y ? x : y; });
+}
+inline F4 Less(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return MaskOf(x < y); });
+}
+inline F4 LessEq(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return MaskOf(x <= y); });
+}
+inline F4 GreaterEq(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return MaskOf(x >= y); });
+}
+inline F4 GreaterI(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) {
+    int32_t i, j;
+    std::memcpy(&i, &x, 4);
+    std::memcpy(&j, &y, 4);
+    return MaskOf(i > j);
+  });
+}
+inline F4 And(F4 m, F4 a) {
+  return Map(m, a, [](float x, float y) { return BF(FB(x) & FB(y)); });
+}
+inline F4 AndNot(F4 m, F4 a) {
+  return Map(m, a, [](float x, float y) { return BF(~FB(x) & FB(y)); });
+}
+inline F4 Or(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return BF(FB(x) | FB(y)); });
+}
+inline F4 Select(F4 m, F4 a, F4 b) { return Or(And(m, a), AndNot(m, b)); }
+inline int Bits(F4 m) {
+  int b = 0;
+  for (int i = 0; i < 4; ++i) b |= static_cast<int>(FB(m.v[i]) >> 31) << i;
+  return b;
+}
+inline F4 Ramp() { return {{0.0f, 1.0f, 2.0f, 3.0f}}; }
+inline F4 ScalePow2(F4 p, F4 t, F4 magic) {
+  return Map(p, t, [&](float x, float y) {
+    const uint32_t n = FB(y) - FB(magic.v[0]);
+    return BF(FB(x) + (n << 23));
+  });
+}
+inline float HSum(F4 a) { return (a.v[0] + a.v[1]) + (a.v[2] + a.v[3]); }
+#endif
+
+// Set lanes of a 4-bit lane mask (a table: without -mpopcnt the builtin is a library call).
+inline int PopCount(int bits) {
+  static constexpr int kCount[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+  return kCount[bits & 15];
+}
+
+// exp(x): x = n ln2 + r with |r| <= ln2 / 2 (Cody-Waite split of ln2), exp(r) by its Taylor
+// polynomial of degree 6 (truncation below 2 ulp), times 2^n through the exponent bits.
+inline F4 Exp4(F4 x) {
+  x = Min(Max(x, Set1(-86.0f)), Set1(88.0f));
+  const F4 magic = Set1(12582912.0f);  // 1.5 * 2^23: adding it rounds to an integer
+  const F4 t = x * Set1(1.44269504f) + magic;
+  const F4 n = t - magic;
+  F4 r = x - n * Set1(0.693359375f);
+  r = r - n * Set1(-2.12194440e-4f);
+  F4 p = Set1(1.0f / 720.0f);
+  p = p * r + Set1(1.0f / 120.0f);
+  p = p * r + Set1(1.0f / 24.0f);
+  p = p * r + Set1(1.0f / 6.0f);
+  p = p * r + Set1(0.5f);
+  p = p * r + Set1(1.0f);
+  p = p * r + Set1(1.0f);
+  return ScalePow2(p, t, magic);
+}
 
 struct CameraTerms {
   Mat3f W;
@@ -37,27 +212,110 @@ CameraTerms Terms(const RenderView& view) {
   return c;
 }
 
-// J (2x3) at p_c, with x/z and y/z clamped to the guard band.
-Mat23f ProjectionJacobian(const CameraTerms& c, const Vec3f& p, bool* clamp_x, bool* clamp_y,
-                          float* tx, float* ty) {
-  const float z = p.z();
-  const float rx = p.x() / z, ry = p.y() / z;
-  *clamp_x = rx < -c.lim_x || rx > c.lim_x;
-  *clamp_y = ry < -c.lim_y || ry > c.lim_y;
-  *tx = std::clamp(rx, -c.lim_x, c.lim_x) * z;
-  *ty = std::clamp(ry, -c.lim_y, c.lim_y) * z;
-  Mat23f J;
-  J << c.fx / z, 0, -c.fx * *tx / (z * z), 0, c.fy / z, -c.fy * *ty / (z * z);
-  return J;
+// Per-Gaussian projection terms shared by the forward and backward passes (scalar floats).
+struct Geometry {
+  float x, y, z, inv_z;   // camera-frame mean
+  float crx, cry;         // x/z and y/z clamped to the guard band
+  bool clamp_x, clamp_y;  // whether they were clamped
+  float T[2][3];          // J W, J the projection Jacobian at the clamped point
+  float q[4], q_norm;     // unit quaternion and the raw quaternion's norm
+  float R[3][3];          // rotation
+  float s[3];             // scales
+  float TM[2][3];         // T R S: Sigma2 = TM TM^T + dilation I
+};
+
+// Camera-frame mean and T = J W; false when the mean is not beyond the near plane. (Locals
+// throughout: stores through g could alias the camera terms.)
+inline bool ProjectMean(const CameraTerms& c, const Vec3f& mean, float near_plane, Geometry* g) {
+  const float m0 = mean[0], m1 = mean[1], m2 = mean[2];
+  float W[3][3];
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) W[r][k] = c.W(r, k);
+  const float x = W[0][0] * m0 + W[0][1] * m1 + W[0][2] * m2 + c.t[0];
+  const float y = W[1][0] * m0 + W[1][1] * m1 + W[1][2] * m2 + c.t[1];
+  const float z = W[2][0] * m0 + W[2][1] * m1 + W[2][2] * m2 + c.t[2];
+  if (!(z > near_plane)) return false;
+  const float inv_z = 1.0f / z;
+  const float rx = x * inv_z, ry = y * inv_z;
+  const float lim_x = c.lim_x, lim_y = c.lim_y, fx = c.fx, fy = c.fy;
+  const float crx = std::clamp(rx, -lim_x, lim_x), cry = std::clamp(ry, -lim_y, lim_y);
+  const float j00 = fx * inv_z, j02 = -fx * crx * inv_z;
+  const float j11 = fy * inv_z, j12 = -fy * cry * inv_z;
+  float T[2][3];
+  for (int k = 0; k < 3; ++k) {
+    T[0][k] = j00 * W[0][k] + j02 * W[2][k];
+    T[1][k] = j11 * W[1][k] + j12 * W[2][k];
+  }
+  g->x = x;
+  g->y = y;
+  g->z = z;
+  g->inv_z = inv_z;
+  g->crx = crx;
+  g->cry = cry;
+  g->clamp_x = rx < -lim_x || rx > lim_x;
+  g->clamp_y = ry < -lim_y || ry > lim_y;
+  std::memcpy(g->T, T, sizeof(T));
+  return true;
+}
+
+// Rotation and scales (g->s set by the caller); then TM = T R S.
+inline void ProjectShape(const Vec4f& q_raw, Geometry* g) {
+  const float q0 = q_raw[0], q1 = q_raw[1], q2 = q_raw[2], q3 = q_raw[3];
+  const float q_norm = std::sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3);
+  const float inv_n = 1.0f / q_norm;
+  const float w = q0 * inv_n, x = q1 * inv_n, y = q2 * inv_n, z = q3 * inv_n;
+  float R[3][3];
+  R[0][0] = 1 - 2 * (y * y + z * z);
+  R[0][1] = 2 * (x * y - w * z);
+  R[0][2] = 2 * (x * z + w * y);
+  R[1][0] = 2 * (x * y + w * z);
+  R[1][1] = 1 - 2 * (x * x + z * z);
+  R[1][2] = 2 * (y * z - w * x);
+  R[2][0] = 2 * (x * z - w * y);
+  R[2][1] = 2 * (y * z + w * x);
+  R[2][2] = 1 - 2 * (x * x + y * y);
+  float T[2][3], s[3], TM[2][3];
+  std::memcpy(T, g->T, sizeof(T));
+  std::memcpy(s, g->s, sizeof(s));
+  for (int k = 0; k < 3; ++k) {
+    for (int r = 0; r < 2; ++r) {
+      TM[r][k] = (T[r][0] * R[0][k] + T[r][1] * R[1][k] + T[r][2] * R[2][k]) * s[k];
+    }
+  }
+  g->q_norm = q_norm;
+  g->q[0] = w;
+  g->q[1] = x;
+  g->q[2] = y;
+  g->q[3] = z;
+  std::memcpy(g->R, R, sizeof(R));
+  std::memcpy(g->TM, TM, sizeof(TM));
+}
+
+// Smallest a dx^2 + 2 b dx dy + c dy^2 (positive definite) over the box [X0, X1] x [Y0, Y1].
+float BoxMinQuadratic(float a, float b, float c, float X0, float X1, float Y0, float Y1) {
+  if (X0 <= 0 && X1 >= 0 && Y0 <= 0 && Y1 >= 0) return 0;
+  // The minimum lies on the boundary: minimise along each edge.
+  const auto q = [&](float dx, float dy) { return a * dx * dx + 2 * b * dx * dy + c * dy * dy; };
+  float best = std::numeric_limits<float>::infinity();
+  for (const float X : {X0, X1}) best = std::min(best, q(X, std::clamp(-b * X / c, Y0, Y1)));
+  for (const float Y : {Y0, Y1}) best = std::min(best, q(std::clamp(-b * Y / a, X0, X1), Y));
+  return best;
 }
 
 }  // namespace
+
+float RasterExp(float x) {
+  float l[4];
+  Store(l, Exp4(Set1(x)));
+  return l[0];
+}
 
 void RasterOptions::Validate() const {
   Require(tile_size >= 4 && tile_size <= 64, "gsmap.raster.tile_size must be in [4, 64]");
   Require(near_plane > 0, "gsmap.raster.near_plane must be positive");
   Require(max_alpha > 0 && max_alpha < 1, "gsmap.raster.max_alpha must be in (0, 1)");
-  Require(min_alpha >= 0 && min_alpha < max_alpha, "gsmap.raster.min_alpha must be in [0, max_alpha)");
+  Require(min_alpha >= 0 && min_alpha < max_alpha,
+          "gsmap.raster.min_alpha must be in [0, max_alpha)");
   Require(min_transmittance >= 0 && min_transmittance < 1,
           "gsmap.raster.min_transmittance must be in [0, 1)");
   Require(dilation >= 0, "gsmap.raster.dilation must be non-negative");
@@ -69,82 +327,177 @@ Rasterizer::Rasterizer(const RasterOptions& options) : options_(options) { optio
 void Rasterizer::Project(const GaussianParams& params, const RenderView& view, ThreadPool& pool) {
   const CameraTerms c = Terms(view);
   const int W = view.camera.width, H = view.camera.height;
+  const int ts = options_.tile_size;
+  tiles_x_ = (W + ts - 1) / ts;
+  tiles_y_ = (H + ts - 1) / ts;
   const size_t n = params.size();
   projected_.resize(n);
+  pair_begin_.resize(n);
+  pair_count_.resize(n);
+  const size_t num_blocks = (n + kBlock - 1) / kBlock;
+  block_tiles_.resize(num_blocks);
+  const float min_alpha = options_.min_alpha;
   pool.ParallelFor(
-      n,
-      [&](size_t b, size_t e) {
-        for (size_t i = b; i < e; ++i) {
-          Projected& pr = projected_[i];
-          pr.visible = false;
-          const Vec3f p = c.W * params.means[i] + c.t;
-          if (!(p.z() > options_.near_plane)) continue;
-          bool cx_, cy_;
-          float tx, ty;
-          const Mat23f J = ProjectionJacobian(c, p, &cx_, &cy_, &tx, &ty);
-          const Mat23f T = J * c.W;
-          const Mat3f S3 = Covariance(params.rotations[i], params.log_scales[i]);
-          Eigen::Matrix2f S2 = T * S3 * T.transpose();
-          S2(0, 0) += options_.dilation;
-          S2(1, 1) += options_.dilation;
-          const float A = S2(0, 0), B = 0.5f * (S2(0, 1) + S2(1, 0)), C = S2(1, 1);
-          const float det = A * C - B * B;
-          if (!(det > 0)) continue;
-          const float mid = 0.5f * (A + C);
-          const float lambda = mid + std::sqrt(std::max(0.1f, mid * mid - det));
-          const float r = options_.radius_sigmas * std::sqrt(lambda);
-          const float u = c.fx * p.x() / p.z() + c.cx, v = c.fy * p.y() / p.z() + c.cy;
-          if (!std::isfinite(u) || !std::isfinite(v)) continue;
-          pr.x0 = std::max(0, static_cast<int>(std::ceil(u - r)));
-          pr.x1 = std::min(W, static_cast<int>(std::floor(u + r)) + 1);
-          pr.y0 = std::max(0, static_cast<int>(std::ceil(v - r)));
-          pr.y1 = std::min(H, static_cast<int>(std::floor(v + r)) + 1);
-          if (pr.x0 >= pr.x1 || pr.y0 >= pr.y1) continue;
-          pr.u = u;
-          pr.v = v;
-          pr.z = p.z();
-          pr.conic_a = C / det;
-          pr.conic_b = -B / det;
-          pr.conic_c = A / det;
-          pr.opacity = Sigmoid(params.opacity_logits[i]);
-          pr.visible = true;
+      num_blocks,
+      [&](size_t bb, size_t be) {
+        for (size_t blk = bb; blk < be; ++blk) {
+          std::vector<uint32_t>& tiles = block_tiles_[blk];
+          tiles.clear();
+          const size_t ib = blk * kBlock, ie = std::min(n, ib + kBlock);
+          for (size_t i = ib; i < ie; ++i) {
+            Projected& pr = projected_[i];
+            pr.visible = false;
+            pair_begin_[i] = static_cast<uint32_t>(tiles.size());
+            pair_count_[i] = 0;
+            Geometry g;
+            if (!ProjectMean(c, params.means[i], options_.near_plane, &g)) continue;
+            const float u = c.fx * g.x * g.inv_z + c.cx, v = c.fy * g.y * g.inv_z + c.cy;
+            const Vec3f& ls = params.log_scales[i];
+            for (int k = 0; k < 3; ++k) g.s[k] = std::exp(ls[k]);
+            {
+              // Cheap cull first: lambda_max(Sigma2) <= s_max^2 |J|_F^2 + dilation, and the
+              // radius below adds at most sqrt(0.1) to lambda_max.
+              const float s_max = std::max({g.s[0], g.s[1], g.s[2]});
+              float jn2 = 0;
+              for (int r = 0; r < 2; ++r)
+                for (int k = 0; k < 3; ++k) jn2 += g.T[r][k] * g.T[r][k];
+              const float rb = options_.radius_sigmas *
+                                   std::sqrt(s_max * s_max * jn2 + options_.dilation + 0.32f) *
+                                   1.001f +
+                               1e-3f;
+              if (u + rb < 0 || v + rb < 0 || u - rb > static_cast<float>(W) ||
+                  v - rb > static_cast<float>(H)) {
+                continue;
+              }
+            }
+            ProjectShape(params.rotations[i], &g);
+            const float A = g.TM[0][0] * g.TM[0][0] + g.TM[0][1] * g.TM[0][1] +
+                            g.TM[0][2] * g.TM[0][2] + options_.dilation;
+            const float B =
+                g.TM[0][0] * g.TM[1][0] + g.TM[0][1] * g.TM[1][1] + g.TM[0][2] * g.TM[1][2];
+            const float C = g.TM[1][0] * g.TM[1][0] + g.TM[1][1] * g.TM[1][1] +
+                            g.TM[1][2] * g.TM[1][2] + options_.dilation;
+            const float det = A * C - B * B;
+            if (!(det > 0)) continue;
+            const float mid = 0.5f * (A + C);
+            const float lambda = mid + std::sqrt(std::max(0.1f, mid * mid - det));
+            const float r = options_.radius_sigmas * std::sqrt(lambda);
+            if (!std::isfinite(u) || !std::isfinite(v) || !std::isfinite(r)) continue;
+            if (u + r < 0 || v + r < 0 || u - r > static_cast<float>(W) ||
+                v - r > static_cast<float>(H)) {
+              continue;
+            }
+            pr.x0 = std::max(0, static_cast<int>(std::ceil(u - r)));
+            pr.x1 = std::min(W, static_cast<int>(std::floor(u + r)) + 1);
+            pr.y0 = std::max(0, static_cast<int>(std::ceil(v - r)));
+            pr.y1 = std::min(H, static_cast<int>(std::floor(v + r)) + 1);
+            if (pr.x0 >= pr.x1 || pr.y0 >= pr.y1) continue;
+            pr.u = u;
+            pr.v = v;
+            pr.z = g.z;
+            const float inv_det = 1.0f / det;
+            pr.conic_a = C * inv_det;
+            pr.conic_b = -B * inv_det;
+            pr.conic_c = A * inv_det;
+            pr.opacity = Sigmoid(params.opacity_logits[i]);
+            pr.visible = true;
+
+            // Tiles of the rectangle; with several, keep those where alpha can reach
+            // min_alpha: d^T Conic d <= 2 ln(opacity / min_alpha), widened by a margin that
+            // covers the float rounding of the kernels' quadratic form (relative error up to a
+            // few ulp times the conditioning bound E).
+            const int tx0 = pr.x0 / ts, tx1 = (pr.x1 - 1) / ts;
+            const int ty0 = pr.y0 / ts, ty1 = (pr.y1 - 1) / ts;
+            if (tx0 == tx1 && ty0 == ty1) {
+              tiles.push_back(static_cast<uint32_t>(ty0 * tiles_x_ + tx0));
+            } else {
+              const float ca = pr.conic_a, cb = pr.conic_b, cc = pr.conic_c;
+              float limit = std::numeric_limits<float>::infinity();
+              if (min_alpha > 0) {
+                const float e = (ca + cc + 2 * std::abs(cb)) * (ca + cc) * det;
+                limit = (2.0f * std::log(pr.opacity / min_alpha) + 1e-3f) * (1.001f + 1e-5f * e) +
+                        1e-3f;
+              }
+              for (int ty = ty0; ty <= ty1; ++ty) {
+                const float Y0 = static_cast<float>(std::max(ty * ts, pr.y0)) - v;
+                const float Y1 = static_cast<float>(std::min(ty * ts + ts, pr.y1) - 1) - v;
+                for (int tx = tx0; tx <= tx1; ++tx) {
+                  const float X0 = static_cast<float>(std::max(tx * ts, pr.x0)) - u;
+                  const float X1 = static_cast<float>(std::min(tx * ts + ts, pr.x1) - 1) - u;
+                  if (!(BoxMinQuadratic(ca, cb, cc, X0, X1, Y0, Y1) > limit)) {
+                    tiles.push_back(static_cast<uint32_t>(ty * tiles_x_ + tx));
+                  }
+                }
+              }
+            }
+            pair_count_[i] = static_cast<uint32_t>(tiles.size()) - pair_begin_[i];
+          }
         }
       },
-      256);
+      1);
 }
 
-void Rasterizer::Bin(int width, int height, ThreadPool& pool) {
-  const int ts = options_.tile_size;
-  tiles_x_ = (width + ts - 1) / ts;
-  tiles_y_ = (height + ts - 1) / ts;
+void Rasterizer::Bin(ThreadPool& pool) {
   const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
+  const size_t num_blocks = block_tiles_.size();
+  block_base_.resize(num_blocks);
+  size_t total = 0;
   tile_begin_.assign(num_tiles + 1, 0);
+  for (size_t b = 0; b < num_blocks; ++b) {
+    block_base_[b] = static_cast<uint32_t>(total);
+    total += block_tiles_[b].size();
+    for (const uint32_t t : block_tiles_[b]) ++tile_begin_[t + 1];
+  }
+  Require(total < std::numeric_limits<uint32_t>::max(), "render: too many Gaussian-tile pairs");
+  std::partial_sum(tile_begin_.begin(), tile_begin_.end(), tile_begin_.begin());
+  // Counting sort by tile; stable, so every tile's entries are in id order.
+  scratch_ids_.resize(total);
+  scratch_pairs_.resize(total);
+  tile_ids_.resize(total);
+  tile_pairs_.resize(total);
+  std::vector<uint32_t> fill(tile_begin_.begin(), tile_begin_.end() - 1);
   const size_t n = projected_.size();
   for (size_t i = 0; i < n; ++i) {
-    const Projected& p = projected_[i];
-    if (!p.visible) continue;
-    for (int ty = p.y0 / ts; ty <= (p.y1 - 1) / ts; ++ty)
-      for (int tx = p.x0 / ts; tx <= (p.x1 - 1) / ts; ++tx) ++tile_begin_[ty * tiles_x_ + tx + 1];
-  }
-  std::partial_sum(tile_begin_.begin(), tile_begin_.end(), tile_begin_.begin());
-  tile_ids_.resize(tile_begin_.back());
-  std::vector<uint32_t> fill(tile_begin_.begin(), tile_begin_.end() - 1);
-  for (size_t i = 0; i < n; ++i) {
-    const Projected& p = projected_[i];
-    if (!p.visible) continue;
-    for (int ty = p.y0 / ts; ty <= (p.y1 - 1) / ts; ++ty)
-      for (int tx = p.x0 / ts; tx <= (p.x1 - 1) / ts; ++tx) {
-        tile_ids_[fill[ty * tiles_x_ + tx]++] = static_cast<int32_t>(i);
-      }
-  }
-  pool.ParallelFor(num_tiles, [&](size_t b, size_t e) {
-    for (size_t t = b; t < e; ++t) {
-      std::sort(tile_ids_.begin() + tile_begin_[t], tile_ids_.begin() + tile_begin_[t + 1],
-                [&](int32_t a, int32_t c) {
-                  const float za = projected_[a].z, zc = projected_[c].z;
-                  return za < zc || (za == zc && a < c);
-                });
+    const uint32_t count = pair_count_[i];
+    if (count == 0) continue;
+    const size_t blk = i / kBlock;
+    const uint32_t* tiles = block_tiles_[blk].data() + pair_begin_[i];
+    const uint32_t base = block_base_[blk] + pair_begin_[i];
+    for (uint32_t j = 0; j < count; ++j) {
+      const uint32_t pos = fill[tiles[j]]++;
+      scratch_ids_[pos] = static_cast<uint32_t>(i);
+      scratch_pairs_[pos] = base + j;
     }
+  }
+  // Per tile, by (depth, id): depth bits (positive floats order as their bit patterns) above
+  // the rank in the id-ordered list.
+  pool.ParallelFor(num_tiles, [&](size_t b, size_t e) {
+    std::vector<uint64_t> keys;
+    for (size_t t = b; t < e; ++t) {
+      const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
+      keys.resize(le - lb);
+      for (uint32_t k = lb; k < le; ++k) {
+        uint32_t zbits;
+        std::memcpy(&zbits, &projected_[scratch_ids_[k]].z, 4);
+        keys[k - lb] = (static_cast<uint64_t>(zbits) << 32) | (k - lb);
+      }
+      std::sort(keys.begin(), keys.end());
+      for (uint32_t k = lb; k < le; ++k) {
+        const uint32_t src = lb + static_cast<uint32_t>(keys[k - lb] & 0xffffffffu);
+        tile_ids_[k] = static_cast<int32_t>(scratch_ids_[src]);
+        tile_pairs_[k] = scratch_pairs_[src];
+      }
+    }
+  });
+  ScheduleTiles();
+}
+
+void Rasterizer::ScheduleTiles() {
+  const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
+  tile_order_.resize(num_tiles);
+  std::iota(tile_order_.begin(), tile_order_.end(), 0u);
+  std::stable_sort(tile_order_.begin(), tile_order_.end(), [&](uint32_t a, uint32_t b) {
+    return tile_begin_[a + 1] - tile_begin_[a] > tile_begin_[b + 1] - tile_begin_[b];
   });
 }
 
@@ -154,81 +507,106 @@ const RenderOutput& Rasterizer::Forward(const GaussianParams& params, const Rend
   Require(view.cam_from_world.AllFinite(), "render: camera pose is not finite");
   const int W = view.camera.width, H = view.camera.height;
   Project(params, view, pool);
-  Bin(W, H, pool);
+  Bin(pool);
   out_.color.Reset(W, H, Vec3f::Zero());
   out_.depth.Reset(W, H, 0.0f);
   out_.alpha.Reset(W, H, 0.0f);
   final_t_.Reset(W, H, 1.0f);
   n_processed_.Reset(W, H, 0);
   const int ts = options_.tile_size;
-  std::atomic<uint64_t> evaluations{0};
+  const int stride = (ts + 3) & ~3;  // tile row length in the lane buffers
+  const size_t tile_px = static_cast<size_t>(stride) * ts;
   const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
-  // Gaussian-outer within a tile: each Gaussian touches only the pixels of its rectangle, and
-  // every pixel still composites its Gaussians in list order with the same arithmetic.
-  pool.ParallelFor(num_tiles, [&](size_t b, size_t e) {
-    uint64_t evals = 0;
-    const size_t tile_px = static_cast<size_t>(ts) * ts;
-    std::vector<float> T(tile_px), D(tile_px), A(tile_px);
-    std::vector<Vec3f> C(tile_px);
-    std::vector<int32_t> processed(tile_px);
-    std::vector<uint8_t> done(tile_px);
-    for (size_t t = b; t < e; ++t) {
-      const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
-      const int bx = tx * ts, by = ty * ts;
-      const int ex = std::min(W, bx + ts), ey = std::min(H, by + ts);
-      const int tw = ex - bx;
-      std::fill(T.begin(), T.end(), 1.0f);
-      std::fill(D.begin(), D.end(), 0.0f);
-      std::fill(A.begin(), A.end(), 0.0f);
-      std::fill(C.begin(), C.end(), Vec3f::Zero());
-      std::fill(processed.begin(), processed.end(), 0);
-      std::fill(done.begin(), done.end(), 0);
-      int active = tw * (ey - by);
-      const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
-      for (uint32_t k = lb; k < le && active > 0; ++k) {
-        const int32_t id = tile_ids_[k];
-        const Projected& p = projected_[id];
-        const Vec3f& col = params.colors[id];
-        const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
-        const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
-        for (int y = y0; y < y1; ++y) {
-          for (int x = x0; x < x1; ++x) {
-            const int l = (y - by) * tw + (x - bx);
-            if (done[l]) continue;
-            ++evals;
-            const float dx = x - p.u, dy = y - p.v;
-            const float power = -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) -
-                                p.conic_b * dx * dy;
-            if (power > 0) continue;
-            const float alpha = std::min(options_.max_alpha, p.opacity * std::exp(power));
-            if (alpha < options_.min_alpha) continue;
-            const float test_t = T[l] * (1.0f - alpha);
-            if (test_t < options_.min_transmittance) {
-              done[l] = 1;
-              --active;
-              continue;
+  std::atomic<uint64_t> evaluations{0};
+  std::atomic<size_t> next_tile{0};
+  // Gaussian-outer within a tile: each Gaussian touches only the pixels of its rectangle, four
+  // pixels of a row at a time, and every pixel still composites its Gaussians in list order with
+  // the arithmetic of the scalar definition.
+  pool.ParallelFor(
+      static_cast<size_t>(pool.size()),
+      [&](size_t, size_t) {
+        const F4 max_alpha = Set1(options_.max_alpha), min_alpha = Set1(options_.min_alpha);
+        const F4 min_t = Set1(options_.min_transmittance), one = Set1(1.0f), zero = Set1(0.0f);
+        const F4 m_half = Set1(-0.5f), ramp = Ramp();
+        uint64_t evals = 0;
+        std::vector<float> T(tile_px), Cr(tile_px), Cg(tile_px), Cb(tile_px), D(tile_px),
+            A(tile_px), done(tile_px);
+        std::vector<int32_t> last(tile_px);
+        for (size_t j; (j = next_tile.fetch_add(1)) < num_tiles;) {
+          const size_t t = tile_order_[j];
+          const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
+          const int bx = tx * ts, by = ty * ts;
+          const int ex = std::min(W, bx + ts), ey = std::min(H, by + ts);
+          std::fill(T.begin(), T.end(), 1.0f);
+          std::fill(Cr.begin(), Cr.end(), 0.0f);
+          std::fill(Cg.begin(), Cg.end(), 0.0f);
+          std::fill(Cb.begin(), Cb.end(), 0.0f);
+          std::fill(D.begin(), D.end(), 0.0f);
+          std::fill(A.begin(), A.end(), 0.0f);
+          std::fill(done.begin(), done.end(), 0.0f);
+          std::fill(last.begin(), last.end(), 0);
+          int active = (ex - bx) * (ey - by);
+          const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
+          for (uint32_t k = lb; k < le && active > 0; ++k) {
+            const int32_t id = tile_ids_[k];
+            const Projected& p = projected_[id];
+            const Vec3f& col = params.colors[id];
+            const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
+            const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
+            const F4 fx0 = Set1(static_cast<float>(x0)), fx1 = Set1(static_cast<float>(x1));
+            const F4 u = Set1(p.u), ca = Set1(p.conic_a), cb = Set1(p.conic_b);
+            const F4 op = Set1(p.opacity), cr = Set1(col.x()), cg = Set1(col.y()),
+                     cbl = Set1(col.z()), z = Set1(p.z);
+            const F4 list_pos = SetI(static_cast<int32_t>(k - lb) + 1);
+            const int c0 = (x0 - bx) & ~3, c1 = x1 - bx;
+            for (int y = y0; y < y1; ++y) {
+              const float dyf = static_cast<float>(y) - p.v;
+              const F4 dy = Set1(dyf), cdy2 = Set1(p.conic_c * dyf * dyf);
+              const int row = (y - by) * stride;
+              for (int cx = c0; cx < c1; cx += 4) {
+                const int l = row + cx;
+                const F4 xs = Set1(static_cast<float>(bx + cx)) + ramp;
+                F4 m = AndNot(Load(&done[l]), And(GreaterEq(xs, fx0), Less(xs, fx1)));
+                const int live = Bits(m);
+                if (live == 0) continue;
+                evals += static_cast<uint64_t>(PopCount(live));
+                const F4 dx = xs - u;
+                const F4 power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
+                const F4 alpha = Min(op * Exp4(power), max_alpha);
+                m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
+                if (Bits(m) == 0) continue;
+                const F4 Tl = Load(&T[l]);
+                const F4 test_t = Tl * (one - alpha);
+                const F4 stop = And(m, Less(test_t, min_t));
+                if (const int sb = Bits(stop)) {
+                  Store(&done[l], Or(Load(&done[l]), stop));
+                  active -= PopCount(sb);
+                  m = AndNot(stop, m);
+                }
+                const F4 w = And(m, alpha * Tl);
+                Store(&Cr[l], Load(&Cr[l]) + w * cr);
+                Store(&Cg[l], Load(&Cg[l]) + w * cg);
+                Store(&Cb[l], Load(&Cb[l]) + w * cbl);
+                Store(&D[l], Load(&D[l]) + w * z);
+                Store(&A[l], Load(&A[l]) + w);
+                Store(&T[l], Select(m, test_t, Tl));
+                StoreI(&last[l], Select(m, list_pos, LoadI(&last[l])));
+              }
             }
-            const float w = alpha * T[l];
-            C[l] += w * col;
-            D[l] += w * p.z;
-            A[l] += w;
-            T[l] = test_t;
-            processed[l] = static_cast<int32_t>(k - lb) + 1;
           }
+          for (int y = by; y < ey; ++y)
+            for (int x = bx; x < ex; ++x) {
+              const int l = (y - by) * stride + (x - bx);
+              out_.color(x, y) = Vec3f(Cr[l], Cg[l], Cb[l]);
+              out_.depth(x, y) = D[l];
+              out_.alpha(x, y) = A[l];
+              final_t_(x, y) = T[l];
+              n_processed_(x, y) = last[l];
+            }
         }
-      }
-      for (int y = by; y < ey; ++y)
-        for (int x = bx; x < ex; ++x) {
-          const int l = (y - by) * tw + (x - bx);
-          out_.color(x, y) = C[l];
-          out_.depth(x, y) = D[l];
-          out_.alpha(x, y) = A[l];
-          final_t_(x, y) = T[l];
-          n_processed_(x, y) = processed[l];
-        }
-    }
-    evaluations += evals;
-  });
+        evaluations += evals;
+      },
+      1);
   evaluations_ = evaluations.load();
   return out_;
 }
@@ -239,173 +617,240 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
   const int W = view.camera.width, H = view.camera.height;
   Require(out_.color.SameSize(W, H) && projected_.size() == params.size(),
           "Rasterizer::Backward must follow Forward with the same Gaussians and view");
-  Require(d_color.empty() || d_color.SameSize(W, H), "Backward: colour gradient has the wrong size");
+  Require(d_color.empty() || d_color.SameSize(W, H),
+          "Backward: colour gradient has the wrong size");
   Require(d_depth.empty() || d_depth.SameSize(W, H), "Backward: depth gradient has the wrong size");
   Require(d_alpha.empty() || d_alpha.SameSize(W, H), "Backward: alpha gradient has the wrong size");
   const size_t n = params.size();
-  const int groups = pool.size();
-  grad2d_.resize(static_cast<size_t>(groups));
   const int ts = options_.tile_size;
+  const int stride = (ts + 3) & ~3;
+  const size_t tile_px = static_cast<size_t>(stride) * ts;
   const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
+  pair_grad2d_.resize(tile_pairs_.size() * kG2Size);
 
   // 1. Back to front, Gaussian-outer within a tile (each pixel sees its Gaussians in reverse
-  //    list order): screen-space gradients, summed per Gaussian and tile, accumulated per group.
-  pool.ParallelFor(static_cast<size_t>(groups), [&](size_t gb, size_t ge) {
-    const size_t tile_px = static_cast<size_t>(ts) * ts;
-    std::vector<float> T(tile_px), acc_d(tile_px), acc_a(tile_px), dD(tile_px), dA(tile_px);
-    std::vector<Vec3f> acc_c(tile_px), dC(tile_px);
-    std::vector<int32_t> n_proc(tile_px);
-    for (size_t g = gb; g < ge; ++g) {
-      std::vector<float>& acc = grad2d_[g];
-      acc.assign(n * kG2Size, 0.0f);
-      for (size_t t = g; t < num_tiles; t += static_cast<size_t>(groups)) {
-        const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
-        const int bx = tx * ts, by = ty * ts;
-        const int ex = std::min(W, bx + ts), ey = std::min(H, by + ts);
-        const int tw = ex - bx;
-        int32_t max_proc = 0;
-        for (int y = by; y < ey; ++y)
-          for (int x = bx; x < ex; ++x) {
-            const int l = (y - by) * tw + (x - bx);
-            dC[l] = d_color.empty() ? Vec3f::Zero() : d_color(x, y);
-            dD[l] = d_depth.empty() ? 0.0f : d_depth(x, y);
-            dA[l] = d_alpha.empty() ? 0.0f : d_alpha(x, y);
-            T[l] = final_t_(x, y);
-            acc_c[l] = Vec3f::Zero();
-            acc_d[l] = acc_a[l] = 0.0f;
-            n_proc[l] = n_processed_(x, y);
-            max_proc = std::max(max_proc, n_proc[l]);
-          }
-        const uint32_t lb = tile_begin_[t];
-        for (int32_t k = max_proc - 1; k >= 0; --k) {
-          const int32_t id = tile_ids_[lb + static_cast<uint32_t>(k)];
-          const Projected& p = projected_[id];
-          const Vec3f& col = params.colors[id];
-          const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
-          const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
-          float sum[kG2Size] = {};
-          bool touched = false;
-          for (int y = y0; y < y1; ++y) {
-            for (int x = x0; x < x1; ++x) {
-              const int l = (y - by) * tw + (x - bx);
-              if (k >= n_proc[l]) continue;
-              const float dx = x - p.u, dy = y - p.v;
-              const float power = -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) -
-                                  p.conic_b * dx * dy;
-              if (power > 0) continue;
-              const float gauss = std::exp(power);
-              const float raw = p.opacity * gauss;
-              const float alpha = std::min(options_.max_alpha, raw);
-              if (alpha < options_.min_alpha) continue;
-              T[l] = T[l] / (1.0f - alpha);  // transmittance in front of this Gaussian
-              const float w = alpha * T[l];
-              touched = true;
-              sum[kDr] += w * dC[l].x();
-              sum[kDg] += w * dC[l].y();
-              sum[kDbl] += w * dC[l].z();
-              sum[kDz] += w * dD[l];
-              const float d_alpha_px = T[l] * ((col - acc_c[l]).dot(dC[l]) +
-                                               (p.z - acc_d[l]) * dD[l] +
-                                               (1.0f - acc_a[l]) * dA[l]);
-              acc_c[l] = alpha * col + (1.0f - alpha) * acc_c[l];
-              acc_d[l] = alpha * p.z + (1.0f - alpha) * acc_d[l];
-              acc_a[l] = alpha + (1.0f - alpha) * acc_a[l];
-              if (raw > options_.max_alpha) continue;  // clamped: no gradient through alpha
-              sum[kDop] += d_alpha_px * gauss;
-              const float d_power = d_alpha_px * raw;
-              sum[kDu] += d_power * (p.conic_a * dx + p.conic_b * dy);
-              sum[kDv] += d_power * (p.conic_b * dx + p.conic_c * dy);
-              sum[kDa] += d_power * (-0.5f * dx * dx);
-              sum[kDc] += d_power * (-0.5f * dy * dy);
-              sum[kDb] += d_power * (-dx * dy);
+  //    list order): screen-space gradients, summed per list entry (one Gaussian in one tile).
+  std::atomic<size_t> next_tile{0};
+  pool.ParallelFor(
+      static_cast<size_t>(pool.size()),
+      [&](size_t, size_t) {
+        const F4 max_alpha = Set1(options_.max_alpha), min_alpha = Set1(options_.min_alpha);
+        const F4 one = Set1(1.0f), zero = Set1(0.0f), m_half = Set1(-0.5f), ramp = Ramp();
+        std::vector<float> T(tile_px), acr(tile_px), acg(tile_px), acb(tile_px), acd(tile_px),
+            aca(tile_px), dcr(tile_px), dcg(tile_px), dcb(tile_px), dd(tile_px), da(tile_px);
+        std::vector<int32_t> n_proc(tile_px);
+        for (size_t j; (j = next_tile.fetch_add(1)) < num_tiles;) {
+          const size_t t = tile_order_[j];
+          const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
+          const int bx = tx * ts, by = ty * ts;
+          const int ex = std::min(W, bx + ts), ey = std::min(H, by + ts);
+          std::fill(n_proc.begin(), n_proc.end(), 0);
+          std::fill(T.begin(), T.end(), 1.0f);
+          for (std::vector<float>* v : {&acr, &acg, &acb, &acd, &aca, &dcr, &dcg, &dcb, &dd, &da})
+            std::fill(v->begin(), v->end(), 0.0f);
+          int32_t max_proc = 0;
+          for (int y = by; y < ey; ++y)
+            for (int x = bx; x < ex; ++x) {
+              const int l = (y - by) * stride + (x - bx);
+              if (!d_color.empty()) {
+                const Vec3f& g = d_color(x, y);
+                dcr[l] = g.x();
+                dcg[l] = g.y();
+                dcb[l] = g.z();
+              }
+              dd[l] = d_depth.empty() ? 0.0f : d_depth(x, y);
+              da[l] = d_alpha.empty() ? 0.0f : d_alpha(x, y);
+              T[l] = final_t_(x, y);
+              n_proc[l] = n_processed_(x, y);
+              max_proc = std::max(max_proc, n_proc[l]);
             }
+          const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
+          for (uint32_t k = lb + static_cast<uint32_t>(max_proc); k < le; ++k) {
+            std::fill_n(&pair_grad2d_[static_cast<size_t>(tile_pairs_[k]) * kG2Size], kG2Size,
+                        0.0f);
           }
-          if (!touched) continue;
-          float* a = &acc[static_cast<size_t>(id) * kG2Size];
-          for (int q = 0; q < kG2Size; ++q) a[q] += sum[q];
+          for (int32_t k = max_proc - 1; k >= 0; --k) {
+            const uint32_t pos = lb + static_cast<uint32_t>(k);
+            const int32_t id = tile_ids_[pos];
+            const Projected& p = projected_[id];
+            const Vec3f& col = params.colors[id];
+            const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
+            const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
+            const F4 fx0 = Set1(static_cast<float>(x0)), fx1 = Set1(static_cast<float>(x1));
+            const F4 u = Set1(p.u), ca = Set1(p.conic_a), cb = Set1(p.conic_b),
+                     cc = Set1(p.conic_c);
+            const F4 op = Set1(p.opacity), cr = Set1(col.x()), cg = Set1(col.y()),
+                     cbl = Set1(col.z()), z = Set1(p.z);
+            const F4 kk = SetI(k);
+            F4 s_u = zero, s_v = zero, s_a = zero, s_b = zero, s_c = zero, s_op = zero, s_r = zero,
+               s_g = zero, s_bl = zero, s_z = zero;
+            const int c0 = (x0 - bx) & ~3, c1 = x1 - bx;
+            for (int y = y0; y < y1; ++y) {
+              const float dyf = static_cast<float>(y) - p.v;
+              const F4 dy = Set1(dyf), cdy2 = Set1(p.conic_c * dyf * dyf);
+              const int row = (y - by) * stride;
+              for (int cx = c0; cx < c1; cx += 4) {
+                const int l = row + cx;
+                const F4 xs = Set1(static_cast<float>(bx + cx)) + ramp;
+                F4 m = And(GreaterI(LoadI(&n_proc[l]), kk), And(GreaterEq(xs, fx0), Less(xs, fx1)));
+                if (Bits(m) == 0) continue;
+                const F4 dx = xs - u;
+                const F4 power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
+                const F4 gauss = Exp4(power);
+                const F4 raw = op * gauss;
+                const F4 alpha = Min(raw, max_alpha);
+                m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
+                if (Bits(m) == 0) continue;
+                const F4 one_m_a = one - alpha;
+                const F4 Tl = Select(m, Load(&T[l]) / one_m_a, Load(&T[l]));
+                Store(&T[l], Tl);  // transmittance in front of this Gaussian
+                const F4 w = And(m, alpha * Tl);
+                const F4 gr = Load(&dcr[l]), gg = Load(&dcg[l]), gb = Load(&dcb[l]);
+                const F4 gd = Load(&dd[l]), ga = Load(&da[l]);
+                s_r = s_r + w * gr;
+                s_g = s_g + w * gg;
+                s_bl = s_bl + w * gb;
+                s_z = s_z + w * gd;
+                const F4 ar = Load(&acr[l]), ag = Load(&acg[l]), ab = Load(&acb[l]);
+                const F4 ad = Load(&acd[l]), aa = Load(&aca[l]);
+                const F4 d_alpha_px = Tl * ((cr - ar) * gr + (cg - ag) * gg + (cbl - ab) * gb +
+                                            (z - ad) * gd + (one - aa) * ga);
+                Store(&acr[l], Select(m, alpha * cr + one_m_a * ar, ar));
+                Store(&acg[l], Select(m, alpha * cg + one_m_a * ag, ag));
+                Store(&acb[l], Select(m, alpha * cbl + one_m_a * ab, ab));
+                Store(&acd[l], Select(m, alpha * z + one_m_a * ad, ad));
+                Store(&aca[l], Select(m, alpha + one_m_a * aa, aa));
+                // Clamped alpha has no gradient.
+                const F4 dap = And(And(m, LessEq(raw, max_alpha)), d_alpha_px);
+                s_op = s_op + dap * gauss;
+                const F4 d_power = dap * raw;
+                s_u = s_u + d_power * (ca * dx + cb * dy);
+                s_v = s_v + d_power * (cb * dx + cc * dy);
+                s_a = s_a + d_power * (m_half * dx * dx);
+                s_c = s_c + d_power * (m_half * dy * dy);
+                s_b = s_b - d_power * (dx * dy);
+              }
+            }
+            float* g = &pair_grad2d_[static_cast<size_t>(tile_pairs_[pos]) * kG2Size];
+            g[kDu] = HSum(s_u);
+            g[kDv] = HSum(s_v);
+            g[kDa] = HSum(s_a);
+            g[kDb] = HSum(s_b);
+            g[kDc] = HSum(s_c);
+            g[kDop] = HSum(s_op);
+            g[kDr] = HSum(s_r);
+            g[kDg] = HSum(s_g);
+            g[kDbl] = HSum(s_bl);
+            g[kDz] = HSum(s_z);
+          }
         }
-      }
-    }
-  }, 1);
+      },
+      1);
 
-  // 2. Per Gaussian: through the projection to the raw parameters.
-  grads->Reset(n);
+  // 2. Per Gaussian: sum its pairs, then through the projection to the raw parameters.
+  if (grads->means.size() != n || grads->log_scales.size() != n || grads->colors.size() != n ||
+      grads->rotations.size() != n || grads->opacity_logits.size() != n) {
+    grads->Reset(n);
+  }
   const CameraTerms c = Terms(view);
   pool.ParallelFor(
       n,
       [&](size_t b, size_t e) {
         for (size_t i = b; i < e; ++i) {
           const Projected& pr = projected_[i];
-          if (!pr.visible) continue;
+          Geometry geo;
+          if (!pr.visible || !ProjectMean(c, params.means[i], options_.near_plane, &geo)) {
+            grads->means[i].setZero();
+            grads->log_scales[i].setZero();
+            grads->colors[i].setZero();
+            grads->rotations[i].setZero();
+            grads->opacity_logits[i] = 0;
+            continue;
+          }
           float g2[kG2Size] = {};
-          for (int g = 0; g < groups; ++g) {
-            const float* a = &grad2d_[static_cast<size_t>(g)][i * kG2Size];
+          const size_t first = block_base_[i / kBlock] + pair_begin_[i];
+          for (uint32_t j = 0; j < pair_count_[i]; ++j) {
+            const float* a = &pair_grad2d_[(first + j) * kG2Size];
             for (int k = 0; k < kG2Size; ++k) g2[k] += a[k];
           }
           grads->colors[i] = Vec3f(g2[kDr], g2[kDg], g2[kDbl]);
           grads->opacity_logits[i] = g2[kDop] * pr.opacity * (1.0f - pr.opacity);
 
-          const Vec3f p = c.W * params.means[i] + c.t;
-          const float x = p.x(), y = p.y(), z = p.z();
-          bool clamp_x, clamp_y;
-          float tx, ty;
-          const Mat23f J = ProjectionJacobian(c, p, &clamp_x, &clamp_y, &tx, &ty);
-          const Mat23f T = J * c.W;
-          const Vec4f& q_raw = params.rotations[i];
-          const float qn = q_raw.norm();
-          const Vec4f q = q_raw / qn;
-          const Mat3f R = QuatToRotation(q_raw);
-          const Vec3f s = params.log_scales[i].array().exp();
-          const Mat3f M = R * s.asDiagonal();
-          const Mat3f S3 = M * M.transpose();
+          const Vec3f& ls = params.log_scales[i];
+          for (int k = 0; k < 3; ++k) geo.s[k] = std::exp(ls[k]);
+          ProjectShape(params.rotations[i], &geo);
+          const float(&T)[2][3] = geo.T;
+          const float(&TM)[2][3] = geo.TM;
+          const float(&R)[3][3] = geo.R;
+          const float* sc = geo.s;
 
-          // Conic -> 2D covariance: dSigma2 = -Conic dConic Conic (symmetric).
-          Eigen::Matrix2f conic;
-          conic << pr.conic_a, pr.conic_b, pr.conic_b, pr.conic_c;
-          Eigen::Matrix2f d_conic;
-          d_conic << g2[kDa], 0.5f * g2[kDb], 0.5f * g2[kDb], g2[kDc];
-          const Eigen::Matrix2f d_s2 = -conic * d_conic * conic;
-          // Sigma2 = T Sigma3 T^T + dilation I.
-          const Mat3f d_s3 = T.transpose() * d_s2 * T;
-          const Mat23f d_T = 2.0f * d_s2 * T * S3;
-          const Mat23f d_J = d_T * c.W.transpose();
+          // Conic -> 2D covariance: dSigma2 = -Conic dConic Conic.
+          const float ca = pr.conic_a, cb = pr.conic_b, cc = pr.conic_c;
+          const float hb = 0.5f * g2[kDb];
+          const float X00 = ca * g2[kDa] + cb * hb, X01 = ca * hb + cb * g2[kDc];
+          const float X10 = cb * g2[kDa] + cc * hb, X11 = cb * hb + cc * g2[kDc];
+          const float S00 = -(X00 * ca + X01 * cb), S01 = -(X00 * cb + X01 * cc);
+          const float S10 = -(X10 * ca + X11 * cb), S11 = -(X10 * cb + X11 * cc);
+          // Sigma2 = TM TM^T + dilation I with TM = T M, M = R S.
+          float dTM[2][3], dT[2][3], dM[3][3];
+          for (int k = 0; k < 3; ++k) {
+            dTM[0][k] = 2.0f * (S00 * TM[0][k] + S01 * TM[1][k]);
+            dTM[1][k] = 2.0f * (S10 * TM[0][k] + S11 * TM[1][k]);
+          }
+          for (int r = 0; r < 2; ++r)
+            for (int j = 0; j < 3; ++j) {
+              dT[r][j] = dTM[r][0] * R[j][0] * sc[0] + dTM[r][1] * R[j][1] * sc[1] +
+                         dTM[r][2] * R[j][2] * sc[2];
+            }
+          for (int j = 0; j < 3; ++j)
+            for (int k = 0; k < 3; ++k) dM[j][k] = T[0][j] * dTM[0][k] + T[1][j] * dTM[1][k];
+          // T = J W: the used entries of dJ = dT W^T.
+          const Mat3f& Wc = c.W;
+          const float dJ00 = dT[0][0] * Wc(0, 0) + dT[0][1] * Wc(0, 1) + dT[0][2] * Wc(0, 2);
+          const float dJ02 = dT[0][0] * Wc(2, 0) + dT[0][1] * Wc(2, 1) + dT[0][2] * Wc(2, 2);
+          const float dJ11 = dT[1][0] * Wc(1, 0) + dT[1][1] * Wc(1, 1) + dT[1][2] * Wc(1, 2);
+          const float dJ12 = dT[1][0] * Wc(2, 0) + dT[1][1] * Wc(2, 1) + dT[1][2] * Wc(2, 2);
+          const float x = geo.x, y = geo.y;
+          const float iz = geo.inv_z, iz2 = iz * iz, iz3 = iz2 * iz;
           Vec3f dp = Vec3f::Zero();
-          const float z2 = z * z, z3 = z2 * z;
-          dp.z() += d_J(0, 0) * (-c.fx / z2) + d_J(1, 1) * (-c.fy / z2);
-          if (clamp_x) {
-            dp.z() += d_J(0, 2) * (c.fx * tx / z3);  // J02 = -fx L / z with tx = L z
+          dp.z() += dJ00 * (-c.fx * iz2) + dJ11 * (-c.fy * iz2);
+          if (geo.clamp_x) {
+            dp.z() += dJ02 * (c.fx * geo.crx * iz2);  // J02 = -fx L / z
           } else {
-            dp.x() += d_J(0, 2) * (-c.fx / z2);
-            dp.z() += d_J(0, 2) * (2.0f * c.fx * x / z3);
+            dp.x() += dJ02 * (-c.fx * iz2);
+            dp.z() += dJ02 * (2.0f * c.fx * x * iz3);
           }
-          if (clamp_y) {
-            dp.z() += d_J(1, 2) * (c.fy * ty / z3);
+          if (geo.clamp_y) {
+            dp.z() += dJ12 * (c.fy * geo.cry * iz2);
           } else {
-            dp.y() += d_J(1, 2) * (-c.fy / z2);
-            dp.z() += d_J(1, 2) * (2.0f * c.fy * y / z3);
+            dp.y() += dJ12 * (-c.fy * iz2);
+            dp.z() += dJ12 * (2.0f * c.fy * y * iz3);
           }
-          // 2D mean and the depth channel.
-          dp.x() += g2[kDu] * c.fx / z;
-          dp.y() += g2[kDv] * c.fy / z;
-          dp.z() += g2[kDu] * (-c.fx * x / z2) + g2[kDv] * (-c.fy * y / z2) + g2[kDz];
+          // 2D mean (u = fx x / z + cx) and the depth channel.
+          dp.x() += g2[kDu] * c.fx * iz;
+          dp.y() += g2[kDv] * c.fy * iz;
+          dp.z() += g2[kDu] * (-c.fx * x * iz2) + g2[kDv] * (-c.fy * y * iz2) + g2[kDz];
           grads->means[i] = c.W.transpose() * dp;
 
-          // Sigma3 = M M^T with M = R S.
-          const Mat3f d_M = 2.0f * d_s3 * M;
-          const Mat3f Rt_dM = R.transpose() * d_M;
-          for (int k = 0; k < 3; ++k) grads->log_scales[i][k] = Rt_dM(k, k) * s[k];
-          const Mat3f d_R = d_M * s.asDiagonal();
-          const float w = q[0], qx = q[1], qy = q[2], qz = q[3];
+          // M = R S.
+          float dR[3][3];
+          for (int k = 0; k < 3; ++k) {
+            grads->log_scales[i][k] =
+                (R[0][k] * dM[0][k] + R[1][k] * dM[1][k] + R[2][k] * dM[2][k]) * sc[k];
+            for (int j = 0; j < 3; ++j) dR[j][k] = dM[j][k] * sc[k];
+          }
+          const float w = geo.q[0], qx = geo.q[1], qy = geo.q[2], qz = geo.q[3];
           Vec4f dq;
-          dq[0] = 2 * (-qz * d_R(0, 1) + qy * d_R(0, 2) + qz * d_R(1, 0) - qx * d_R(1, 2) -
-                       qy * d_R(2, 0) + qx * d_R(2, 1));
-          dq[1] = 2 * (qy * d_R(0, 1) + qz * d_R(0, 2) + qy * d_R(1, 0) - 2 * qx * d_R(1, 1) -
-                       w * d_R(1, 2) + qz * d_R(2, 0) + w * d_R(2, 1) - 2 * qx * d_R(2, 2));
-          dq[2] = 2 * (-2 * qy * d_R(0, 0) + qx * d_R(0, 1) + w * d_R(0, 2) + qx * d_R(1, 0) +
-                       qz * d_R(1, 2) - w * d_R(2, 0) + qz * d_R(2, 1) - 2 * qy * d_R(2, 2));
-          dq[3] = 2 * (-2 * qz * d_R(0, 0) - w * d_R(0, 1) + qx * d_R(0, 2) + w * d_R(1, 0) -
-                       2 * qz * d_R(1, 1) + qy * d_R(1, 2) + qx * d_R(2, 0) + qy * d_R(2, 1));
-          grads->rotations[i] = (dq - q * q.dot(dq)) / qn;
+          dq[0] = 2 * (-qz * dR[0][1] + qy * dR[0][2] + qz * dR[1][0] - qx * dR[1][2] -
+                       qy * dR[2][0] + qx * dR[2][1]);
+          dq[1] = 2 * (qy * dR[0][1] + qz * dR[0][2] + qy * dR[1][0] - 2 * qx * dR[1][1] -
+                       w * dR[1][2] + qz * dR[2][0] + w * dR[2][1] - 2 * qx * dR[2][2]);
+          dq[2] = 2 * (-2 * qy * dR[0][0] + qx * dR[0][1] + w * dR[0][2] + qx * dR[1][0] +
+                       qz * dR[1][2] - w * dR[2][0] + qz * dR[2][1] - 2 * qy * dR[2][2]);
+          dq[3] = 2 * (-2 * qz * dR[0][0] - w * dR[0][1] + qx * dR[0][2] + w * dR[1][0] -
+                       2 * qz * dR[1][1] + qy * dR[1][2] + qx * dR[2][0] + qy * dR[2][1]);
+          const Vec4f q(w, qx, qy, qz);
+          grads->rotations[i] = (dq - q * q.dot(dq)) / geo.q_norm;
         }
       },
       256);

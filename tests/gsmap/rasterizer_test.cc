@@ -33,15 +33,15 @@ RenderView View(int w = 48, int h = 36) {
 }
 
 // Naive reference: every pixel composites every visible Gaussian whose rectangle holds it, in
-// global (depth, index) order, with the same arithmetic as the tiled kernel.
+// global (depth, index) order, with the same arithmetic as the tiled kernel (including its
+// exponential, RasterExp).
 RenderOutput NaiveComposite(const GaussianParams& params, const std::vector<Projected>& pr,
                             const RenderView& view, const RasterOptions& o) {
   std::vector<int> order;
   for (size_t i = 0; i < pr.size(); ++i)
     if (pr[i].visible) order.push_back(static_cast<int>(i));
-  std::sort(order.begin(), order.end(), [&](int a, int b) {
-    return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b);
-  });
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b); });
   const int W = view.camera.width, H = view.camera.height;
   RenderOutput out;
   out.color.Reset(W, H, Vec3f::Zero());
@@ -58,7 +58,7 @@ RenderOutput NaiveComposite(const GaussianParams& params, const std::vector<Proj
         const float power =
             -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) - p.conic_b * dx * dy;
         if (power > 0) continue;
-        const float alpha = std::min(o.max_alpha, p.opacity * std::exp(power));
+        const float alpha = std::min(o.max_alpha, p.opacity * RasterExp(power));
         if (alpha < o.min_alpha) continue;
         const float test_t = T * (1.0f - alpha);
         if (test_t < o.min_transmittance) break;
@@ -200,21 +200,23 @@ TEST(Rasterizer, BackwardMatchesFiniteDifferences) {
   };
   std::vector<float> rot;
   for (const auto& x : grads.rotations) rot.insert(rot.end(), {x[0], x[1], x[2], x[3]});
-  CheckBlock("means", g, view, loss, flat3(grads.means),
-             [](GaussianParams& p, size_t k) -> float& { return p.means[k / 3][k % 3]; }, 1e-3f,
-             pool, o);
-  CheckBlock("log_scales", g, view, loss, flat3(grads.log_scales),
-             [](GaussianParams& p, size_t k) -> float& { return p.log_scales[k / 3][k % 3]; },
-             2e-3f, pool, o);
-  CheckBlock("rotations", g, view, loss, rot,
-             [](GaussianParams& p, size_t k) -> float& { return p.rotations[k / 4][k % 4]; },
-             2e-3f, pool, o);
-  CheckBlock("opacity", g, view, loss, grads.opacity_logits,
-             [](GaussianParams& p, size_t k) -> float& { return p.opacity_logits[k]; }, 2e-3f,
-             pool, o);
-  CheckBlock("colors", g, view, loss, flat3(grads.colors),
-             [](GaussianParams& p, size_t k) -> float& { return p.colors[k / 3][k % 3]; }, 1e-2f,
-             pool, o);
+  CheckBlock(
+      "means", g, view, loss, flat3(grads.means),
+      [](GaussianParams& p, size_t k) -> float& { return p.means[k / 3][k % 3]; }, 1e-3f, pool, o);
+  CheckBlock(
+      "log_scales", g, view, loss, flat3(grads.log_scales),
+      [](GaussianParams& p, size_t k) -> float& { return p.log_scales[k / 3][k % 3]; }, 2e-3f, pool,
+      o);
+  CheckBlock(
+      "rotations", g, view, loss, rot,
+      [](GaussianParams& p, size_t k) -> float& { return p.rotations[k / 4][k % 4]; }, 2e-3f, pool,
+      o);
+  CheckBlock(
+      "opacity", g, view, loss, grads.opacity_logits,
+      [](GaussianParams& p, size_t k) -> float& { return p.opacity_logits[k]; }, 2e-3f, pool, o);
+  CheckBlock(
+      "colors", g, view, loss, flat3(grads.colors),
+      [](GaussianParams& p, size_t k) -> float& { return p.colors[k / 3][k % 3]; }, 1e-2f, pool, o);
   EXPECT_EQ(grads.means.size(), n);
 }
 

@@ -5,11 +5,16 @@
 // Sigma2 = J W Sigma3 W^T J^T + dilation I (J the projection Jacobian, with the 3DGS guard band
 // on x/z and y/z); radius = radius_sigmas * sqrt(lambda_max). Per pixel, Gaussians whose pixel
 // rectangle contains it are composited front to back in (depth, index) order with
-// alpha = min(max_alpha, opacity exp(-d^T Sigma2^-1 d / 2)), skipping alpha < min_alpha and stopping
-// before the transmittance would fall below min_transmittance. Outputs: colour C = sum c a T,
-// depth D = sum z a T (D / A is the mean depth) and alpha A = sum a T (background black).
-// Work is split into tile_size x tile_size tiles with per-tile depth-sorted lists.
-// Backward: back to front per pixel, then through the projection to every raw parameter.
+// alpha = min(max_alpha, opacity exp(-d^T Sigma2^-1 d / 2)), skipping alpha < min_alpha and
+// stopping before the transmittance would fall below min_transmittance. Outputs: colour C = sum c a
+// T, depth D = sum z a T (D / A is the mean depth) and alpha A = sum a T (background black). Work
+// is split into tile_size x tile_size tiles with per-tile depth-sorted lists; a Gaussian is listed
+// in a tile only if some pixel of the tile inside its rectangle can reach min_alpha (an
+// opacity-aware ellipse test with a rounding margin, so the lists drop no contribution). The
+// per-pixel loops run four pixels of a tile row at once.
+// Backward: back to front per pixel, then through the projection to every raw parameter. Screen-
+// space gradients are kept per (Gaussian, tile) list entry and summed per Gaussian in a fixed
+// order, so results do not depend on the thread count.
 
 #include <cstdint>
 #include <vector>
@@ -21,13 +26,18 @@
 
 namespace nsl::gsmap {
 
+// The exponential of the compositing (within a few ulp of std::exp for x in [-86, 88], clamped
+// outside). The rasterizer evaluates it four lanes at a time; reference implementations call this
+// to match the rasterizer bit for bit.
+float RasterExp(float x);
+
 struct RasterOptions {
   int tile_size = 16;
-  float near_plane = 0.05f;         // m
+  float near_plane = 0.05f;  // m
   float max_alpha = 0.99f;
   float min_alpha = 1.0f / 255.0f;
   float min_transmittance = 1e-4f;
-  float dilation = 0.3f;            // px^2 added to the 2D covariance
+  float dilation = 0.3f;  // px^2 added to the 2D covariance
   float radius_sigmas = 3.0f;
   void Validate() const;
 };
@@ -61,9 +71,9 @@ class Rasterizer {
                               ThreadPool& pool);
   // Gradients of a loss with respect to every raw parameter, given the loss gradients with
   // respect to the outputs of the last Forward (same params and view). Empty images mean zero.
-  void Backward(const GaussianParams& params, const RenderView& view,
-                const Image<Vec3f>& d_color, const ImageF32& d_depth, const ImageF32& d_alpha,
-                GaussianGrads* grads, ThreadPool& pool);
+  void Backward(const GaussianParams& params, const RenderView& view, const Image<Vec3f>& d_color,
+                const ImageF32& d_depth, const ImageF32& d_alpha, GaussianGrads* grads,
+                ThreadPool& pool);
 
   const std::vector<Projected>& projected() const { return projected_; }
   // Gaussian-pixel evaluations of the last Forward (for throughput figures).
@@ -71,19 +81,33 @@ class Rasterizer {
   const RasterOptions& options() const { return options_; }
 
  private:
+  // Projects every Gaussian and lists its (tile, Gaussian) pairs per block of Gaussians.
   void Project(const GaussianParams& params, const RenderView& view, ThreadPool& pool);
-  void Bin(int width, int height, ThreadPool& pool);
+  // Builds the per-tile lists sorted by (depth, id) from the pairs.
+  void Bin(ThreadPool& pool);
+  // Tiles by decreasing list length (a dynamic schedule that balances the threads).
+  void ScheduleTiles();
 
   RasterOptions options_;
   RenderOutput out_;
   std::vector<Projected> projected_;
-  // Tile lists: tile t holds ids tile_ids_[tile_begin_[t] .. tile_begin_[t+1]) by (z, id).
+  int tiles_x_ = 0, tiles_y_ = 0;
+  // Pairs: Gaussians are projected in blocks; block b lists the tiles of its Gaussians in id
+  // order (block_tiles_[b]); pair_begin_[i] is Gaussian i's first pair within its block, and
+  // its global pairs are block_base_[b] + [pair_begin_[i], pair_begin_[i] + pair_count_[i]).
+  std::vector<std::vector<uint32_t>> block_tiles_;
+  std::vector<uint32_t> block_base_;
+  std::vector<uint32_t> pair_begin_, pair_count_;
+  // Tile lists: tile t holds ids tile_ids_[tile_begin_[t] .. tile_begin_[t+1]) by (z, id);
+  // tile_pairs_ holds the global pair index of each entry.
   std::vector<uint32_t> tile_begin_;
   std::vector<int32_t> tile_ids_;
-  int tiles_x_ = 0, tiles_y_ = 0;
-  ImageF32 final_t_;            // transmittance after the last contributor, per pixel
-  Image<int32_t> n_processed_;  // list entries processed per pixel (up to the last contributor)
-  std::vector<std::vector<float>> grad2d_;  // per thread group: 10 floats per Gaussian
+  std::vector<uint32_t> tile_pairs_;
+  std::vector<uint32_t> scratch_ids_, scratch_pairs_;
+  std::vector<uint32_t> tile_order_;
+  ImageF32 final_t_;                // transmittance after the last contributor, per pixel
+  Image<int32_t> n_processed_;      // list entries processed per pixel (up to the last contributor)
+  std::vector<float> pair_grad2d_;  // 10 screen-space gradient sums per pair
   uint64_t evaluations_ = 0;
 };
 
