@@ -19,7 +19,7 @@ namespace {
 using Mat3f = Eigen::Matrix3f;
 
 // Layout of the per-pair screen-space gradient sums.
-enum G2 { kDu = 0, kDv, kDa, kDb, kDc, kDop, kDr, kDg, kDbl, kDz, kG2Size };
+enum G2 { kDu = 0, kDv, kDa, kDb, kDc, kDop, kDr, kDg, kDbl, kDz, kG2Size };  // in Sum4 order
 
 // Gaussians are projected in blocks of this many; each block lists its own (tile, Gaussian) pairs.
 constexpr size_t kBlock = 2048;
@@ -30,6 +30,8 @@ struct F4 {
   __m128 v;
 };
 inline F4 Set1(float x) { return {_mm_set1_ps(x)}; }
+inline F4 Make4(float a, float b, float c, float d) { return {_mm_set_ps(d, c, b, a)}; }
+inline F4 Sqrt(F4 a) { return {_mm_sqrt_ps(a.v)}; }
 inline F4 Load(const float* p) { return {_mm_loadu_ps(p)}; }
 inline void Store(float* p, F4 a) { _mm_storeu_ps(p, a.v); }
 inline F4 LoadI(const int32_t* p) {
@@ -62,10 +64,11 @@ inline F4 ScalePow2(F4 p, F4 t, F4 magic) {
   const __m128i n = _mm_sub_epi32(_mm_castps_si128(t.v), _mm_castps_si128(magic.v));
   return {_mm_castsi128_ps(_mm_add_epi32(_mm_castps_si128(p.v), _mm_slli_epi32(n, 23)))};
 }
-inline float HSum(F4 a) {
-  float l[4];
-  Store(l, a);
-  return (l[0] + l[1]) + (l[2] + l[3]);
+// (sum of a, sum of b, sum of c, sum of d).
+inline F4 Sum4(F4 a, F4 b, F4 c, F4 d) {
+  const __m128 ab = _mm_add_ps(_mm_unpacklo_ps(a.v, b.v), _mm_unpackhi_ps(a.v, b.v));
+  const __m128 cd = _mm_add_ps(_mm_unpacklo_ps(c.v, d.v), _mm_unpackhi_ps(c.v, d.v));
+  return {_mm_add_ps(_mm_movelh_ps(ab, cd), _mm_movehl_ps(cd, ab))};
 }
 #else
 struct F4 {
@@ -89,6 +92,10 @@ inline F4 Map(F4 a, F4 b, Fn fn) {
 }
 inline float MaskOf(bool c) { return BF(c ? 0xffffffffu : 0u); }
 inline F4 Set1(float x) { return {{x, x, x, x}}; }
+inline F4 Make4(float a, float b, float c, float d) { return {{a, b, c, d}}; }
+inline F4 Sqrt(F4 a) {
+  return {{std::sqrt(a.v[0]), std::sqrt(a.v[1]), std::sqrt(a.v[2]), std::sqrt(a.v[3])}};
+}
 inline F4 Load(const float* p) {
   F4 r;
   std::memcpy(r.v, p, 16);
@@ -163,7 +170,10 @@ inline F4 ScalePow2(F4 p, F4 t, F4 magic) {
     return BF(FB(x) + (n << 23));
   });
 }
-inline float HSum(F4 a) { return (a.v[0] + a.v[1]) + (a.v[2] + a.v[3]); }
+inline F4 Sum4(F4 a, F4 b, F4 c, F4 d) {
+  const auto h = [](const F4& x) { return (x.v[0] + x.v[2]) + (x.v[1] + x.v[3]); };
+  return {{h(a), h(b), h(c), h(d)}};
+}
 #endif
 
 // Set lanes of a 4-bit lane mask (a table: without -mpopcnt the builtin is a library call).
@@ -302,6 +312,55 @@ float BoxMinQuadratic(float a, float b, float c, float X0, float X1, float Y0, f
   return best;
 }
 
+// Row spans of a Gaussian within [x0, x1): the columns of a row, at offset dy from the mean's
+// v, where d^T Conic d <= limit can hold (the roots of a dx^2 + 2 b dy dx + c dy^2 = limit,
+// widened by a rounding margin).
+// Bits [c0, c1) of a tile row of at most 64 columns (0 <= c0 <= c1 <= 64).
+inline uint64_t ColumnBits(int c0, int c1) {
+  const int n = c1 - c0;
+  return (n >= 64 ? ~uint64_t{0} : (uint64_t{1} << n) - 1) << c0;
+}
+
+struct SpanTerms {
+  bool all;  // no limit: every row spans [x0, x1)
+  float a_limit, det_c, neg_b, inv_a, u_lo, u_hi, x0f, x1f;
+  int x0, x1;
+  SpanTerms(const Projected& p, float limit, int x0_, int x1_) : x0(x0_), x1(x1_) {
+    all = !(limit < std::numeric_limits<float>::infinity());
+    a_limit = p.conic_a * limit;
+    det_c = p.conic_a * p.conic_c - p.conic_b * p.conic_b;
+    neg_b = -p.conic_b;
+    inv_a = 1.0f / p.conic_a;
+    const float margin = 1e-3f + 1e-5f * (std::abs(p.u) + static_cast<float>(x1 - x0));
+    u_lo = p.u - margin;
+    u_hi = p.u + margin;
+    x0f = static_cast<float>(x0);
+    x1f = static_cast<float>(x1);
+  }
+  // False when the row holds no such column.
+  bool Row(float dy, int* xa, int* xb) const {
+    if (all) {
+      *xa = x0;
+      *xb = x1;
+      return true;
+    }
+    const float disc = a_limit - det_c * dy * dy;
+    if (!(disc >= 0)) return false;
+    const float sq = std::sqrt(disc), mid = neg_b * dy;
+    // Clamped to [x0, x1] before the integer conversions (then ceil and floor by truncation,
+    // all values being non-negative).
+    const float fa = std::clamp(u_lo + (mid - sq) * inv_a, x0f, x1f);
+    const float fb = std::clamp(u_hi + (mid + sq) * inv_a, x0f, x1f);
+    int ia = static_cast<int>(fa);
+    if (static_cast<float>(ia) < fa) ++ia;
+    const int ib = std::min(x1, static_cast<int>(fb) + 1);
+    if (ia >= ib) return false;
+    *xa = ia;
+    *xb = ib;
+    return true;
+  }
+};
+
 }  // namespace
 
 float RasterExp(float x) {
@@ -334,6 +393,7 @@ void Rasterizer::Project(const GaussianParams& params, const RenderView& view, T
   projected_.resize(n);
   pair_begin_.resize(n);
   pair_count_.resize(n);
+  limit_.resize(n);
   const size_t num_blocks = (n + kBlock - 1) / kBlock;
   block_tiles_.resize(num_blocks);
   const float min_alpha = options_.min_alpha;
@@ -344,93 +404,142 @@ void Rasterizer::Project(const GaussianParams& params, const RenderView& view, T
           std::vector<uint32_t>& tiles = block_tiles_[blk];
           tiles.clear();
           const size_t ib = blk * kBlock, ie = std::min(n, ib + kBlock);
-          for (size_t i = ib; i < ie; ++i) {
-            Projected& pr = projected_[i];
-            pr.visible = false;
-            pair_begin_[i] = static_cast<uint32_t>(tiles.size());
-            pair_count_[i] = 0;
-            Geometry g;
-            if (!ProjectMean(c, params.means[i], options_.near_plane, &g)) continue;
-            const float u = c.fx * g.x * g.inv_z + c.cx, v = c.fy * g.y * g.inv_z + c.cy;
-            const Vec3f& ls = params.log_scales[i];
-            for (int k = 0; k < 3; ++k) g.s[k] = std::exp(ls[k]);
-            {
-              // Cheap cull first: lambda_max(Sigma2) <= s_max^2 |J|_F^2 + dilation, and the
-              // radius below adds at most sqrt(0.1) to lambda_max.
-              const float s_max = std::max({g.s[0], g.s[1], g.s[2]});
-              float jn2 = 0;
+          // Four Gaussians at a time up to the 2D covariance, then per Gaussian.
+          for (size_t i4 = ib; i4 < ie; i4 += 4) {
+            size_t idx[4];
+            for (size_t j = 0; j < 4; ++j) idx[j] = std::min(i4 + j, ie - 1);
+            const auto gather = [&](auto get) {
+              return Make4(get(idx[0]), get(idx[1]), get(idx[2]), get(idx[3]));
+            };
+            F4 mean[3], ls[3], q[4];
+            for (int k = 0; k < 3; ++k) {
+              mean[k] = gather([&](size_t i) { return params.means[i][k]; });
+              ls[k] = gather([&](size_t i) { return params.log_scales[i][k]; });
+            }
+            for (int k = 0; k < 4; ++k)
+              q[k] = gather([&](size_t i) { return params.rotations[i][k]; });
+            const F4 logit = gather([&](size_t i) { return params.opacity_logits[i]; });
+            F4 pc[3];
+            for (int r = 0; r < 3; ++r) {
+              pc[r] = Set1(c.W(r, 0)) * mean[0] + Set1(c.W(r, 1)) * mean[1] +
+                      Set1(c.W(r, 2)) * mean[2] + Set1(c.t[r]);
+            }
+            const F4 inv_z = Set1(1.0f) / pc[2];
+            const F4 rx = pc[0] * inv_z, ry = pc[1] * inv_z;
+            const F4 crx = Min(Max(rx, Set1(-c.lim_x)), Set1(c.lim_x));
+            const F4 cry = Min(Max(ry, Set1(-c.lim_y)), Set1(c.lim_y));
+            const F4 fx = Set1(c.fx), fy = Set1(c.fy), zero4 = Set1(0.0f);
+            const F4 j00 = fx * inv_z, j02 = (zero4 - fx) * crx * inv_z;
+            const F4 j11 = fy * inv_z, j12 = (zero4 - fy) * cry * inv_z;
+            F4 T[2][3];
+            for (int k = 0; k < 3; ++k) {
+              T[0][k] = j00 * Set1(c.W(0, k)) + j02 * Set1(c.W(2, k));
+              T[1][k] = j11 * Set1(c.W(1, k)) + j12 * Set1(c.W(2, k));
+            }
+            const F4 inv_n =
+                Set1(1.0f) / Sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+            const F4 qw = q[0] * inv_n, qx = q[1] * inv_n, qy = q[2] * inv_n, qz = q[3] * inv_n;
+            const F4 one4 = Set1(1.0f), two4 = Set1(2.0f);
+            F4 R[3][3];
+            R[0][0] = one4 - two4 * (qy * qy + qz * qz);
+            R[0][1] = two4 * (qx * qy - qw * qz);
+            R[0][2] = two4 * (qx * qz + qw * qy);
+            R[1][0] = two4 * (qx * qy + qw * qz);
+            R[1][1] = one4 - two4 * (qx * qx + qz * qz);
+            R[1][2] = two4 * (qy * qz - qw * qx);
+            R[2][0] = two4 * (qx * qz - qw * qy);
+            R[2][1] = two4 * (qy * qz + qw * qx);
+            R[2][2] = one4 - two4 * (qx * qx + qy * qy);
+            F4 TM[2][3];
+            for (int k = 0; k < 3; ++k) {
+              const F4 sk = Exp4(ls[k]);
               for (int r = 0; r < 2; ++r)
-                for (int k = 0; k < 3; ++k) jn2 += g.T[r][k] * g.T[r][k];
-              const float rb = options_.radius_sigmas *
-                                   std::sqrt(s_max * s_max * jn2 + options_.dilation + 0.32f) *
-                                   1.001f +
-                               1e-3f;
-              if (u + rb < 0 || v + rb < 0 || u - rb > static_cast<float>(W) ||
-                  v - rb > static_cast<float>(H)) {
+                TM[r][k] = (T[r][0] * R[0][k] + T[r][1] * R[1][k] + T[r][2] * R[2][k]) * sk;
+            }
+            const F4 dil = Set1(options_.dilation);
+            const F4 A4 = TM[0][0] * TM[0][0] + TM[0][1] * TM[0][1] + TM[0][2] * TM[0][2] + dil;
+            const F4 B4 = TM[0][0] * TM[1][0] + TM[0][1] * TM[1][1] + TM[0][2] * TM[1][2];
+            const F4 C4 = TM[1][0] * TM[1][0] + TM[1][1] * TM[1][1] + TM[1][2] * TM[1][2] + dil;
+            const F4 det4 = A4 * C4 - B4 * B4;
+            const F4 mid = Set1(0.5f) * (A4 + C4);
+            const F4 lambda = mid + Sqrt(Max(Set1(0.1f), mid * mid - det4));
+            const F4 r4 = Set1(options_.radius_sigmas) * Sqrt(lambda);
+            const F4 u4 = fx * pc[0] * inv_z + Set1(c.cx), v4 = fy * pc[1] * inv_z + Set1(c.cy);
+            const F4 inv_det4 = one4 / det4;
+            const F4 opacity4 = one4 / (one4 + Exp4(zero4 - logit));
+            float lz[4], lu[4], lv[4], la[4], lb[4], lc[4], ldet[4], lr[4], linv[4], lop[4];
+            Store(lz, pc[2]);
+            Store(lu, u4);
+            Store(lv, v4);
+            Store(la, A4);
+            Store(lb, B4);
+            Store(lc, C4);
+            Store(ldet, det4);
+            Store(lr, r4);
+            Store(linv, inv_det4);
+            Store(lop, opacity4);
+            for (size_t j = 0; j < 4 && i4 + j < ie; ++j) {
+              const size_t i = i4 + j;
+              Projected& pr = projected_[i];
+              pr.visible = false;
+              pair_begin_[i] = static_cast<uint32_t>(tiles.size());
+              pair_count_[i] = 0;
+              if (!(lz[j] > options_.near_plane)) continue;
+              const float det = ldet[j];
+              if (!(det > 0)) continue;
+              const float u = lu[j], v = lv[j], r = lr[j];
+              if (!std::isfinite(u) || !std::isfinite(v) || !std::isfinite(r)) continue;
+              if (u + r < 0 || v + r < 0 || u - r > static_cast<float>(W) ||
+                  v - r > static_cast<float>(H)) {
                 continue;
               }
-            }
-            ProjectShape(params.rotations[i], &g);
-            const float A = g.TM[0][0] * g.TM[0][0] + g.TM[0][1] * g.TM[0][1] +
-                            g.TM[0][2] * g.TM[0][2] + options_.dilation;
-            const float B =
-                g.TM[0][0] * g.TM[1][0] + g.TM[0][1] * g.TM[1][1] + g.TM[0][2] * g.TM[1][2];
-            const float C = g.TM[1][0] * g.TM[1][0] + g.TM[1][1] * g.TM[1][1] +
-                            g.TM[1][2] * g.TM[1][2] + options_.dilation;
-            const float det = A * C - B * B;
-            if (!(det > 0)) continue;
-            const float mid = 0.5f * (A + C);
-            const float lambda = mid + std::sqrt(std::max(0.1f, mid * mid - det));
-            const float r = options_.radius_sigmas * std::sqrt(lambda);
-            if (!std::isfinite(u) || !std::isfinite(v) || !std::isfinite(r)) continue;
-            if (u + r < 0 || v + r < 0 || u - r > static_cast<float>(W) ||
-                v - r > static_cast<float>(H)) {
-              continue;
-            }
-            pr.x0 = std::max(0, static_cast<int>(std::ceil(u - r)));
-            pr.x1 = std::min(W, static_cast<int>(std::floor(u + r)) + 1);
-            pr.y0 = std::max(0, static_cast<int>(std::ceil(v - r)));
-            pr.y1 = std::min(H, static_cast<int>(std::floor(v + r)) + 1);
-            if (pr.x0 >= pr.x1 || pr.y0 >= pr.y1) continue;
-            pr.u = u;
-            pr.v = v;
-            pr.z = g.z;
-            const float inv_det = 1.0f / det;
-            pr.conic_a = C * inv_det;
-            pr.conic_b = -B * inv_det;
-            pr.conic_c = A * inv_det;
-            pr.opacity = Sigmoid(params.opacity_logits[i]);
-            pr.visible = true;
+              pr.x0 = std::max(0, static_cast<int>(std::ceil(u - r)));
+              pr.x1 = std::min(W, static_cast<int>(std::floor(u + r)) + 1);
+              pr.y0 = std::max(0, static_cast<int>(std::ceil(v - r)));
+              pr.y1 = std::min(H, static_cast<int>(std::floor(v + r)) + 1);
+              if (pr.x0 >= pr.x1 || pr.y0 >= pr.y1) continue;
+              pr.u = u;
+              pr.v = v;
+              pr.z = lz[j];
+              pr.conic_a = lc[j] * linv[j];
+              pr.conic_b = -lb[j] * linv[j];
+              pr.conic_c = la[j] * linv[j];
+              pr.opacity = lop[j];
+              pr.visible = true;
 
-            // Tiles of the rectangle; with several, keep those where alpha can reach
-            // min_alpha: d^T Conic d <= 2 ln(opacity / min_alpha), widened by a margin that
-            // covers the float rounding of the kernels' quadratic form (relative error up to a
-            // few ulp times the conditioning bound E).
-            const int tx0 = pr.x0 / ts, tx1 = (pr.x1 - 1) / ts;
-            const int ty0 = pr.y0 / ts, ty1 = (pr.y1 - 1) / ts;
-            if (tx0 == tx1 && ty0 == ty1) {
-              tiles.push_back(static_cast<uint32_t>(ty0 * tiles_x_ + tx0));
-            } else {
-              const float ca = pr.conic_a, cb = pr.conic_b, cc = pr.conic_c;
+              // Pixels where alpha can reach min_alpha have d^T Conic d <= 2 ln(opacity /
+              // min_alpha); the limit widens that by a margin covering the float rounding of the
+              // kernels' quadratic form (relative error up to a few ulp times the conditioning
+              // bound e). Tiles and row spans outside it are skipped.
               float limit = std::numeric_limits<float>::infinity();
               if (min_alpha > 0) {
+                const float ca = pr.conic_a, cb = pr.conic_b, cc = pr.conic_c;
                 const float e = (ca + cc + 2 * std::abs(cb)) * (ca + cc) * det;
                 limit = (2.0f * std::log(pr.opacity / min_alpha) + 1e-3f) * (1.001f + 1e-5f * e) +
                         1e-3f;
+                if (!std::isfinite(limit)) limit = std::numeric_limits<float>::infinity();
               }
-              for (int ty = ty0; ty <= ty1; ++ty) {
-                const float Y0 = static_cast<float>(std::max(ty * ts, pr.y0)) - v;
-                const float Y1 = static_cast<float>(std::min(ty * ts + ts, pr.y1) - 1) - v;
-                for (int tx = tx0; tx <= tx1; ++tx) {
-                  const float X0 = static_cast<float>(std::max(tx * ts, pr.x0)) - u;
-                  const float X1 = static_cast<float>(std::min(tx * ts + ts, pr.x1) - 1) - u;
-                  if (!(BoxMinQuadratic(ca, cb, cc, X0, X1, Y0, Y1) > limit)) {
-                    tiles.push_back(static_cast<uint32_t>(ty * tiles_x_ + tx));
+              limit_[i] = limit;
+              const int tx0 = pr.x0 / ts, tx1 = (pr.x1 - 1) / ts;
+              const int ty0 = pr.y0 / ts, ty1 = (pr.y1 - 1) / ts;
+              if (tx0 == tx1 && ty0 == ty1) {
+                tiles.push_back(static_cast<uint32_t>(ty0 * tiles_x_ + tx0));
+              } else {
+                const float ca = pr.conic_a, cb = pr.conic_b, cc = pr.conic_c;
+                for (int ty = ty0; ty <= ty1; ++ty) {
+                  const float Y0 = static_cast<float>(std::max(ty * ts, pr.y0)) - v;
+                  const float Y1 = static_cast<float>(std::min(ty * ts + ts, pr.y1) - 1) - v;
+                  for (int tx = tx0; tx <= tx1; ++tx) {
+                    const float X0 = static_cast<float>(std::max(tx * ts, pr.x0)) - u;
+                    const float X1 = static_cast<float>(std::min(tx * ts + ts, pr.x1) - 1) - u;
+                    if (!(BoxMinQuadratic(ca, cb, cc, X0, X1, Y0, Y1) > limit)) {
+                      tiles.push_back(static_cast<uint32_t>(ty * tiles_x_ + tx));
+                    }
                   }
                 }
               }
+              pair_count_[i] = static_cast<uint32_t>(tiles.size()) - pair_begin_[i];
             }
-            pair_count_[i] = static_cast<uint32_t>(tiles.size()) - pair_begin_[i];
           }
         }
       },
@@ -514,7 +623,7 @@ const RenderOutput& Rasterizer::Forward(const GaussianParams& params, const Rend
   final_t_.Reset(W, H, 1.0f);
   n_processed_.Reset(W, H, 0);
   const int ts = options_.tile_size;
-  const int stride = (ts + 3) & ~3;  // tile row length in the lane buffers
+  const int stride = ((ts + 3) & ~3) + 4;  // lane buffer row: a step may start at any column
   const size_t tile_px = static_cast<size_t>(stride) * ts;
   const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
   std::atomic<uint64_t> evaluations{0};
@@ -532,6 +641,7 @@ const RenderOutput& Rasterizer::Forward(const GaussianParams& params, const Rend
         std::vector<float> T(tile_px), Cr(tile_px), Cg(tile_px), Cb(tile_px), D(tile_px),
             A(tile_px), done(tile_px);
         std::vector<int32_t> last(tile_px);
+        std::vector<uint64_t> row_done(static_cast<size_t>(ts));  // bit x: pixel x is done
         for (size_t j; (j = next_tile.fetch_add(1)) < num_tiles;) {
           const size_t t = tile_order_[j];
           const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
@@ -545,6 +655,7 @@ const RenderOutput& Rasterizer::Forward(const GaussianParams& params, const Rend
           std::fill(A.begin(), A.end(), 0.0f);
           std::fill(done.begin(), done.end(), 0.0f);
           std::fill(last.begin(), last.end(), 0);
+          std::fill(row_done.begin(), row_done.end(), 0);
           int active = (ex - bx) * (ey - by);
           const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
           for (uint32_t k = lb; k < le && active > 0; ++k) {
@@ -553,20 +664,28 @@ const RenderOutput& Rasterizer::Forward(const GaussianParams& params, const Rend
             const Vec3f& col = params.colors[id];
             const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
             const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
-            const F4 fx0 = Set1(static_cast<float>(x0)), fx1 = Set1(static_cast<float>(x1));
             const F4 u = Set1(p.u), ca = Set1(p.conic_a), cb = Set1(p.conic_b);
             const F4 op = Set1(p.opacity), cr = Set1(col.x()), cg = Set1(col.y()),
                      cbl = Set1(col.z()), z = Set1(p.z);
             const F4 list_pos = SetI(static_cast<int32_t>(k - lb) + 1);
-            const int c0 = (x0 - bx) & ~3, c1 = x1 - bx;
+            const SpanTerms span(p, limit_[id], x0, x1);
+            const uint64_t rect_bits = ColumnBits(x0 - bx, x1 - bx);
             for (int y = y0; y < y1; ++y) {
+              const uint64_t done_bits = row_done[static_cast<size_t>(y - by)];
+              if ((done_bits & rect_bits) == rect_bits) continue;  // the row is done here
               const float dyf = static_cast<float>(y) - p.v;
+              int xa, xb;
+              if (!span.Row(dyf, &xa, &xb)) continue;
+              const int c0 = xa - bx, c1 = xb - bx;
+              const uint64_t span_bits = ColumnBits(c0, c1);
+              if ((done_bits & span_bits) == span_bits) continue;
+              const F4 fx1 = Set1(static_cast<float>(xb));
               const F4 dy = Set1(dyf), cdy2 = Set1(p.conic_c * dyf * dyf);
               const int row = (y - by) * stride;
               for (int cx = c0; cx < c1; cx += 4) {
                 const int l = row + cx;
                 const F4 xs = Set1(static_cast<float>(bx + cx)) + ramp;
-                F4 m = AndNot(Load(&done[l]), And(GreaterEq(xs, fx0), Less(xs, fx1)));
+                F4 m = AndNot(Load(&done[l]), Less(xs, fx1));
                 const int live = Bits(m);
                 if (live == 0) continue;
                 evals += static_cast<uint64_t>(PopCount(live));
@@ -580,6 +699,7 @@ const RenderOutput& Rasterizer::Forward(const GaussianParams& params, const Rend
                 const F4 stop = And(m, Less(test_t, min_t));
                 if (const int sb = Bits(stop)) {
                   Store(&done[l], Or(Load(&done[l]), stop));
+                  row_done[static_cast<size_t>(y - by)] |= static_cast<uint64_t>(sb) << cx;
                   active -= PopCount(sb);
                   m = AndNot(stop, m);
                 }
@@ -623,7 +743,7 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
   Require(d_alpha.empty() || d_alpha.SameSize(W, H), "Backward: alpha gradient has the wrong size");
   const size_t n = params.size();
   const int ts = options_.tile_size;
-  const int stride = (ts + 3) & ~3;
+  const int stride = ((ts + 3) & ~3) + 4;
   const size_t tile_px = static_cast<size_t>(stride) * ts;
   const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
   pair_grad2d_.resize(tile_pairs_.size() * kG2Size);
@@ -638,7 +758,7 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
         const F4 one = Set1(1.0f), zero = Set1(0.0f), m_half = Set1(-0.5f), ramp = Ramp();
         std::vector<float> T(tile_px), acr(tile_px), acg(tile_px), acb(tile_px), acd(tile_px),
             aca(tile_px), dcr(tile_px), dcg(tile_px), dcb(tile_px), dd(tile_px), da(tile_px);
-        std::vector<int32_t> n_proc(tile_px);
+        std::vector<int32_t> n_proc(tile_px), row_max(static_cast<size_t>(ts));
         for (size_t j; (j = next_tile.fetch_add(1)) < num_tiles;) {
           const size_t t = tile_order_[j];
           const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
@@ -649,6 +769,7 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
           for (std::vector<float>* v : {&acr, &acg, &acb, &acd, &aca, &dcr, &dcg, &dcb, &dd, &da})
             std::fill(v->begin(), v->end(), 0.0f);
           int32_t max_proc = 0;
+          std::fill(row_max.begin(), row_max.end(), 0);
           for (int y = by; y < ey; ++y)
             for (int x = bx; x < ex; ++x) {
               const int l = (y - by) * stride + (x - bx);
@@ -663,6 +784,8 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
               T[l] = final_t_(x, y);
               n_proc[l] = n_processed_(x, y);
               max_proc = std::max(max_proc, n_proc[l]);
+              row_max[static_cast<size_t>(y - by)] =
+                  std::max(row_max[static_cast<size_t>(y - by)], n_proc[l]);
             }
           const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
           for (uint32_t k = lb + static_cast<uint32_t>(max_proc); k < le; ++k) {
@@ -676,7 +799,6 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
             const Vec3f& col = params.colors[id];
             const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
             const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
-            const F4 fx0 = Set1(static_cast<float>(x0)), fx1 = Set1(static_cast<float>(x1));
             const F4 u = Set1(p.u), ca = Set1(p.conic_a), cb = Set1(p.conic_b),
                      cc = Set1(p.conic_c);
             const F4 op = Set1(p.opacity), cr = Set1(col.x()), cg = Set1(col.y()),
@@ -684,15 +806,22 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
             const F4 kk = SetI(k);
             F4 s_u = zero, s_v = zero, s_a = zero, s_b = zero, s_c = zero, s_op = zero, s_r = zero,
                s_g = zero, s_bl = zero, s_z = zero;
-            const int c0 = (x0 - bx) & ~3, c1 = x1 - bx;
+            const SpanTerms span(p, limit_[id], x0, x1);
             for (int y = y0; y < y1; ++y) {
+              if (row_max[static_cast<size_t>(y - by)] <= k) continue;  // the row ended before
               const float dyf = static_cast<float>(y) - p.v;
+              int xa, xb;
+              if (!span.Row(dyf, &xa, &xb)) continue;
+              const F4 fx1 = Set1(static_cast<float>(xb));
+              const int c0 = xa - bx, c1 = xb - bx;
               const F4 dy = Set1(dyf), cdy2 = Set1(p.conic_c * dyf * dyf);
               const int row = (y - by) * stride;
+              // Row sums of d_power, d_power dx and d_power dx^2 (dy is constant on the row).
+              F4 p0 = zero, p1 = zero, p2 = zero;
               for (int cx = c0; cx < c1; cx += 4) {
                 const int l = row + cx;
                 const F4 xs = Set1(static_cast<float>(bx + cx)) + ramp;
-                F4 m = And(GreaterI(LoadI(&n_proc[l]), kk), And(GreaterEq(xs, fx0), Less(xs, fx1)));
+                F4 m = And(GreaterI(LoadI(&n_proc[l]), kk), Less(xs, fx1));
                 if (Bits(m) == 0) continue;
                 const F4 dx = xs - u;
                 const F4 power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
@@ -724,24 +853,24 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
                 const F4 dap = And(And(m, LessEq(raw, max_alpha)), d_alpha_px);
                 s_op = s_op + dap * gauss;
                 const F4 d_power = dap * raw;
-                s_u = s_u + d_power * (ca * dx + cb * dy);
-                s_v = s_v + d_power * (cb * dx + cc * dy);
-                s_a = s_a + d_power * (m_half * dx * dx);
-                s_c = s_c + d_power * (m_half * dy * dy);
-                s_b = s_b - d_power * (dx * dy);
+                const F4 dp_dx = d_power * dx;
+                p0 = p0 + d_power;
+                p1 = p1 + dp_dx;
+                p2 = p2 + dp_dx * dx;
               }
+              // d power / d(u, v, a, b, c) = (a dx + b dy, b dx + c dy, -dx^2/2, -dx dy, -dy^2/2).
+              s_u = s_u + ca * p1 + (cb * dy) * p0;
+              s_v = s_v + cb * p1 + (cc * dy) * p0;
+              s_a = s_a + m_half * p2;
+              s_b = s_b - dy * p1;
+              s_c = s_c + (m_half * dy * dy) * p0;
             }
             float* g = &pair_grad2d_[static_cast<size_t>(tile_pairs_[pos]) * kG2Size];
-            g[kDu] = HSum(s_u);
-            g[kDv] = HSum(s_v);
-            g[kDa] = HSum(s_a);
-            g[kDb] = HSum(s_b);
-            g[kDc] = HSum(s_c);
-            g[kDop] = HSum(s_op);
-            g[kDr] = HSum(s_r);
-            g[kDg] = HSum(s_g);
-            g[kDbl] = HSum(s_bl);
-            g[kDz] = HSum(s_z);
+            float sums[12];
+            Store(sums, Sum4(s_u, s_v, s_a, s_b));
+            Store(sums + 4, Sum4(s_c, s_op, s_r, s_g));
+            Store(sums + 8, Sum4(s_bl, s_z, zero, zero));
+            std::memcpy(g, sums, kG2Size * sizeof(float));
           }
         }
       },
@@ -777,7 +906,7 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
           grads->opacity_logits[i] = g2[kDop] * pr.opacity * (1.0f - pr.opacity);
 
           const Vec3f& ls = params.log_scales[i];
-          for (int k = 0; k < 3; ++k) geo.s[k] = std::exp(ls[k]);
+          for (int k = 0; k < 3; ++k) geo.s[k] = RasterExp(ls[k]);
           ProjectShape(params.rotations[i], &geo);
           const float(&T)[2][3] = geo.T;
           const float(&TM)[2][3] = geo.TM;

@@ -75,24 +75,54 @@ RenderOutput NaiveComposite(const GaussianParams& params, const std::vector<Proj
   return out;
 }
 
+// Needle-like Gaussians (one scale 30x the others) with a wide opacity range: their ellipses
+// are thin and oblique, which exercises the tile and row-span culling near its margins.
+GaussianParams ThinScene(int n, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1, 1);
+  GaussianParams g;
+  for (int i = 0; i < n; ++i) {
+    const Vec3f mean(0.6f * u(rng), 0.45f * u(rng), 2.0f + 0.8f * u(rng));
+    const Vec3f log_scale(std::log(0.15f), std::log(0.005f), std::log(0.005f));
+    const Vec4f q(1.0f, 0.1f * u(rng), 0.1f * u(rng), 1.5f * u(rng));
+    g.Append(mean, log_scale, q, 3.0f * u(rng), Vec3f(0.5f + 0.4f * u(rng), 0.5f, 0.3f));
+  }
+  return g;
+}
+
 TEST(Rasterizer, TiledForwardEqualsNaiveReferenceExactly) {
   ThreadPool pool(2);
-  for (int tile : {4, 16}) {
-    RasterOptions o;
-    o.tile_size = tile;
-    Rasterizer r(o);
-    const GaussianParams g = RandomScene(300, 7, 1.0f);
-    const RenderView view = View(70, 50);
-    const RenderOutput out = r.Forward(g, view, pool);
-    const RenderOutput ref = NaiveComposite(g, r.projected(), view, o);
-    EXPECT_EQ(out.color, ref.color);
-    EXPECT_EQ(out.depth, ref.depth);
-    EXPECT_EQ(out.alpha, ref.alpha);
-    EXPECT_GT(r.evaluations(), 0u);
-    float max_alpha = 0;
-    for (float a : out.alpha.pixels()) max_alpha = std::max(max_alpha, a);
-    EXPECT_GT(max_alpha, 0.9f);  // opaque somewhere: early termination is exercised
+  const RenderView view = View(70, 50);
+  for (int scene = 0; scene < 2; ++scene) {
+    const GaussianParams g = scene == 0 ? RandomScene(300, 7, 1.0f) : ThinScene(300, 8);
+    for (int tile : {4, 7, 16, 64}) {
+      for (float min_alpha : {1.0f / 255.0f, 0.0f, 0.05f}) {
+        RasterOptions o;
+        o.tile_size = tile;
+        o.min_alpha = min_alpha;
+        Rasterizer r(o);
+        const RenderOutput out = r.Forward(g, view, pool);
+        const RenderOutput ref = NaiveComposite(g, r.projected(), view, o);
+        SCOPED_TRACE(testing::Message()
+                     << "scene " << scene << " tile " << tile << " min_alpha " << min_alpha);
+        EXPECT_EQ(out.color, ref.color);
+        EXPECT_EQ(out.depth, ref.depth);
+        EXPECT_EQ(out.alpha, ref.alpha);
+        EXPECT_GT(r.evaluations(), 0u);
+        float max_alpha = 0;
+        for (float a : out.alpha.pixels()) max_alpha = std::max(max_alpha, a);
+        EXPECT_GT(max_alpha, 0.9f);  // opaque somewhere: early termination is exercised
+      }
+    }
   }
+}
+
+TEST(Rasterizer, RasterExpIsCloseToExp) {
+  for (float x = -86.0f; x <= 88.0f; x += 0.0137f) {
+    const double e = std::exp(static_cast<double>(x));
+    EXPECT_NEAR(RasterExp(x) / e, 1.0, 1e-6) << x;
+  }
+  EXPECT_EQ(RasterExp(0.0f), 1.0f);
 }
 
 TEST(Rasterizer, ProjectionOfAnIsotropicGaussianOnTheAxis) {

@@ -98,6 +98,9 @@ class Rasterizer {
   std::vector<std::vector<uint32_t>> block_tiles_;
   std::vector<uint32_t> block_base_;
   std::vector<uint32_t> pair_begin_, pair_count_;
+  // Per Gaussian: the largest d^T Conic d at which alpha can still reach min_alpha (infinite
+  // when min_alpha is 0), with a rounding margin.
+  std::vector<float> limit_;
   // Tile lists: tile t holds ids tile_ids_[tile_begin_[t] .. tile_begin_[t+1]) by (z, id);
   // tile_pairs_ holds the global pair index of each entry.
   std::vector<uint32_t> tile_begin_;
