@@ -222,85 +222,6 @@ CameraTerms Terms(const RenderView& view) {
   return c;
 }
 
-// Per-Gaussian projection terms shared by the forward and backward passes (scalar floats).
-struct Geometry {
-  float x, y, z, inv_z;   // camera-frame mean
-  float crx, cry;         // x/z and y/z clamped to the guard band
-  bool clamp_x, clamp_y;  // whether they were clamped
-  float T[2][3];          // J W, J the projection Jacobian at the clamped point
-  float q[4], q_norm;     // unit quaternion and the raw quaternion's norm
-  float R[3][3];          // rotation
-  float s[3];             // scales
-  float TM[2][3];         // T R S: Sigma2 = TM TM^T + dilation I
-};
-
-// Camera-frame mean and T = J W; false when the mean is not beyond the near plane. (Locals
-// throughout: stores through g could alias the camera terms.)
-inline bool ProjectMean(const CameraTerms& c, const Vec3f& mean, float near_plane, Geometry* g) {
-  const float m0 = mean[0], m1 = mean[1], m2 = mean[2];
-  float W[3][3];
-  for (int r = 0; r < 3; ++r)
-    for (int k = 0; k < 3; ++k) W[r][k] = c.W(r, k);
-  const float x = W[0][0] * m0 + W[0][1] * m1 + W[0][2] * m2 + c.t[0];
-  const float y = W[1][0] * m0 + W[1][1] * m1 + W[1][2] * m2 + c.t[1];
-  const float z = W[2][0] * m0 + W[2][1] * m1 + W[2][2] * m2 + c.t[2];
-  if (!(z > near_plane)) return false;
-  const float inv_z = 1.0f / z;
-  const float rx = x * inv_z, ry = y * inv_z;
-  const float lim_x = c.lim_x, lim_y = c.lim_y, fx = c.fx, fy = c.fy;
-  const float crx = std::clamp(rx, -lim_x, lim_x), cry = std::clamp(ry, -lim_y, lim_y);
-  const float j00 = fx * inv_z, j02 = -fx * crx * inv_z;
-  const float j11 = fy * inv_z, j12 = -fy * cry * inv_z;
-  float T[2][3];
-  for (int k = 0; k < 3; ++k) {
-    T[0][k] = j00 * W[0][k] + j02 * W[2][k];
-    T[1][k] = j11 * W[1][k] + j12 * W[2][k];
-  }
-  g->x = x;
-  g->y = y;
-  g->z = z;
-  g->inv_z = inv_z;
-  g->crx = crx;
-  g->cry = cry;
-  g->clamp_x = rx < -lim_x || rx > lim_x;
-  g->clamp_y = ry < -lim_y || ry > lim_y;
-  std::memcpy(g->T, T, sizeof(T));
-  return true;
-}
-
-// Rotation and scales (g->s set by the caller); then TM = T R S.
-inline void ProjectShape(const Vec4f& q_raw, Geometry* g) {
-  const float q0 = q_raw[0], q1 = q_raw[1], q2 = q_raw[2], q3 = q_raw[3];
-  const float q_norm = std::sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3);
-  const float inv_n = 1.0f / q_norm;
-  const float w = q0 * inv_n, x = q1 * inv_n, y = q2 * inv_n, z = q3 * inv_n;
-  float R[3][3];
-  R[0][0] = 1 - 2 * (y * y + z * z);
-  R[0][1] = 2 * (x * y - w * z);
-  R[0][2] = 2 * (x * z + w * y);
-  R[1][0] = 2 * (x * y + w * z);
-  R[1][1] = 1 - 2 * (x * x + z * z);
-  R[1][2] = 2 * (y * z - w * x);
-  R[2][0] = 2 * (x * z - w * y);
-  R[2][1] = 2 * (y * z + w * x);
-  R[2][2] = 1 - 2 * (x * x + y * y);
-  float T[2][3], s[3], TM[2][3];
-  std::memcpy(T, g->T, sizeof(T));
-  std::memcpy(s, g->s, sizeof(s));
-  for (int k = 0; k < 3; ++k) {
-    for (int r = 0; r < 2; ++r) {
-      TM[r][k] = (T[r][0] * R[0][k] + T[r][1] * R[1][k] + T[r][2] * R[2][k]) * s[k];
-    }
-  }
-  g->q_norm = q_norm;
-  g->q[0] = w;
-  g->q[1] = x;
-  g->q[2] = y;
-  g->q[3] = z;
-  std::memcpy(g->R, R, sizeof(R));
-  std::memcpy(g->TM, TM, sizeof(TM));
-}
-
 // Smallest a dx^2 + 2 b dx dy + c dy^2 (positive definite) over the box [X0, X1] x [Y0, Y1].
 float BoxMinQuadratic(float a, float b, float c, float X0, float X1, float Y0, float Y1) {
   if (X0 <= 0 && X1 >= 0 && Y0 <= 0 && Y1 >= 0) return 0;
@@ -361,6 +282,69 @@ struct SpanTerms {
   }
 };
 
+// Projection terms of four Gaussians at once (lanes), shared by the forward and backward
+// passes: camera-frame mean, T = J W with the Jacobian at x/z and y/z clamped to the guard band,
+// the rotation of the normalised quaternion, the scales and TM = T R S (Sigma2 = TM TM^T +
+// dilation I).
+struct Geo4 {
+  F4 pc[3], inv_z, rx, ry, crx, cry;
+  F4 T[2][3];
+  F4 q[4], q_norm;
+  F4 R[3][3];
+  F4 s[3];
+  F4 TM[2][3];
+};
+
+inline void Project4(const CameraTerms& c, const GaussianParams& params, const size_t idx[4],
+                     Geo4* g) {
+  const auto gather = [&](auto get) {
+    return Make4(get(idx[0]), get(idx[1]), get(idx[2]), get(idx[3]));
+  };
+  F4 mean[3], ls[3], qr[4];
+  for (int k = 0; k < 3; ++k) {
+    mean[k] = gather([&](size_t i) { return params.means[i][k]; });
+    ls[k] = gather([&](size_t i) { return params.log_scales[i][k]; });
+  }
+  for (int k = 0; k < 4; ++k) qr[k] = gather([&](size_t i) { return params.rotations[i][k]; });
+  for (int r = 0; r < 3; ++r) {
+    g->pc[r] = Set1(c.W(r, 0)) * mean[0] + Set1(c.W(r, 1)) * mean[1] + Set1(c.W(r, 2)) * mean[2] +
+               Set1(c.t[r]);
+  }
+  const F4 one = Set1(1.0f), two = Set1(2.0f), zero = Set1(0.0f);
+  g->inv_z = one / g->pc[2];
+  g->rx = g->pc[0] * g->inv_z;
+  g->ry = g->pc[1] * g->inv_z;
+  g->crx = Min(Max(g->rx, Set1(-c.lim_x)), Set1(c.lim_x));
+  g->cry = Min(Max(g->ry, Set1(-c.lim_y)), Set1(c.lim_y));
+  const F4 fx = Set1(c.fx), fy = Set1(c.fy);
+  const F4 j00 = fx * g->inv_z, j02 = (zero - fx) * g->crx * g->inv_z;
+  const F4 j11 = fy * g->inv_z, j12 = (zero - fy) * g->cry * g->inv_z;
+  for (int k = 0; k < 3; ++k) {
+    g->T[0][k] = j00 * Set1(c.W(0, k)) + j02 * Set1(c.W(2, k));
+    g->T[1][k] = j11 * Set1(c.W(1, k)) + j12 * Set1(c.W(2, k));
+  }
+  g->q_norm = Sqrt(qr[0] * qr[0] + qr[1] * qr[1] + qr[2] * qr[2] + qr[3] * qr[3]);
+  const F4 inv_n = one / g->q_norm;
+  for (int k = 0; k < 4; ++k) g->q[k] = qr[k] * inv_n;
+  const F4 qw = g->q[0], qx = g->q[1], qy = g->q[2], qz = g->q[3];
+  F4(&R)[3][3] = g->R;
+  R[0][0] = one - two * (qy * qy + qz * qz);
+  R[0][1] = two * (qx * qy - qw * qz);
+  R[0][2] = two * (qx * qz + qw * qy);
+  R[1][0] = two * (qx * qy + qw * qz);
+  R[1][1] = one - two * (qx * qx + qz * qz);
+  R[1][2] = two * (qy * qz - qw * qx);
+  R[2][0] = two * (qx * qz - qw * qy);
+  R[2][1] = two * (qy * qz + qw * qx);
+  R[2][2] = one - two * (qx * qx + qy * qy);
+  for (int k = 0; k < 3; ++k) {
+    g->s[k] = Exp4(ls[k]);
+    for (int r = 0; r < 2; ++r) {
+      g->TM[r][k] = (g->T[r][0] * R[0][k] + g->T[r][1] * R[1][k] + g->T[r][2] * R[2][k]) * g->s[k];
+    }
+  }
+}
+
 }  // namespace
 
 float RasterExp(float x) {
@@ -408,54 +392,14 @@ void Rasterizer::Project(const GaussianParams& params, const RenderView& view, T
           for (size_t i4 = ib; i4 < ie; i4 += 4) {
             size_t idx[4];
             for (size_t j = 0; j < 4; ++j) idx[j] = std::min(i4 + j, ie - 1);
-            const auto gather = [&](auto get) {
-              return Make4(get(idx[0]), get(idx[1]), get(idx[2]), get(idx[3]));
-            };
-            F4 mean[3], ls[3], q[4];
-            for (int k = 0; k < 3; ++k) {
-              mean[k] = gather([&](size_t i) { return params.means[i][k]; });
-              ls[k] = gather([&](size_t i) { return params.log_scales[i][k]; });
-            }
-            for (int k = 0; k < 4; ++k)
-              q[k] = gather([&](size_t i) { return params.rotations[i][k]; });
-            const F4 logit = gather([&](size_t i) { return params.opacity_logits[i]; });
-            F4 pc[3];
-            for (int r = 0; r < 3; ++r) {
-              pc[r] = Set1(c.W(r, 0)) * mean[0] + Set1(c.W(r, 1)) * mean[1] +
-                      Set1(c.W(r, 2)) * mean[2] + Set1(c.t[r]);
-            }
-            const F4 inv_z = Set1(1.0f) / pc[2];
-            const F4 rx = pc[0] * inv_z, ry = pc[1] * inv_z;
-            const F4 crx = Min(Max(rx, Set1(-c.lim_x)), Set1(c.lim_x));
-            const F4 cry = Min(Max(ry, Set1(-c.lim_y)), Set1(c.lim_y));
-            const F4 fx = Set1(c.fx), fy = Set1(c.fy), zero4 = Set1(0.0f);
-            const F4 j00 = fx * inv_z, j02 = (zero4 - fx) * crx * inv_z;
-            const F4 j11 = fy * inv_z, j12 = (zero4 - fy) * cry * inv_z;
-            F4 T[2][3];
-            for (int k = 0; k < 3; ++k) {
-              T[0][k] = j00 * Set1(c.W(0, k)) + j02 * Set1(c.W(2, k));
-              T[1][k] = j11 * Set1(c.W(1, k)) + j12 * Set1(c.W(2, k));
-            }
-            const F4 inv_n =
-                Set1(1.0f) / Sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-            const F4 qw = q[0] * inv_n, qx = q[1] * inv_n, qy = q[2] * inv_n, qz = q[3] * inv_n;
-            const F4 one4 = Set1(1.0f), two4 = Set1(2.0f);
-            F4 R[3][3];
-            R[0][0] = one4 - two4 * (qy * qy + qz * qz);
-            R[0][1] = two4 * (qx * qy - qw * qz);
-            R[0][2] = two4 * (qx * qz + qw * qy);
-            R[1][0] = two4 * (qx * qy + qw * qz);
-            R[1][1] = one4 - two4 * (qx * qx + qz * qz);
-            R[1][2] = two4 * (qy * qz - qw * qx);
-            R[2][0] = two4 * (qx * qz - qw * qy);
-            R[2][1] = two4 * (qy * qz + qw * qx);
-            R[2][2] = one4 - two4 * (qx * qx + qy * qy);
-            F4 TM[2][3];
-            for (int k = 0; k < 3; ++k) {
-              const F4 sk = Exp4(ls[k]);
-              for (int r = 0; r < 2; ++r)
-                TM[r][k] = (T[r][0] * R[0][k] + T[r][1] * R[1][k] + T[r][2] * R[2][k]) * sk;
-            }
+            Geo4 g;
+            Project4(c, params, idx, &g);
+            const F4 logit = Make4(params.opacity_logits[idx[0]], params.opacity_logits[idx[1]],
+                                   params.opacity_logits[idx[2]], params.opacity_logits[idx[3]]);
+            const F4(&TM)[2][3] = g.TM;
+            const F4(&pc)[3] = g.pc;
+            const F4 inv_z = g.inv_z, fx = Set1(c.fx), fy = Set1(c.fy);
+            const F4 one4 = Set1(1.0f), zero4 = Set1(0.0f);
             const F4 dil = Set1(options_.dilation);
             const F4 A4 = TM[0][0] * TM[0][0] + TM[0][1] * TM[0][1] + TM[0][2] * TM[0][2] + dil;
             const F4 B4 = TM[0][0] * TM[1][0] + TM[0][1] * TM[1][1] + TM[0][2] * TM[1][2];
@@ -882,107 +826,129 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
     grads->Reset(n);
   }
   const CameraTerms c = Terms(view);
+  const size_t num_quads = (n + 3) / 4;
   pool.ParallelFor(
-      n,
-      [&](size_t b, size_t e) {
-        for (size_t i = b; i < e; ++i) {
-          const Projected& pr = projected_[i];
-          Geometry geo;
-          if (!pr.visible || !ProjectMean(c, params.means[i], options_.near_plane, &geo)) {
-            grads->means[i].setZero();
-            grads->log_scales[i].setZero();
-            grads->colors[i].setZero();
-            grads->rotations[i].setZero();
-            grads->opacity_logits[i] = 0;
-            continue;
+      num_quads,
+      [&](size_t qb, size_t qe) {
+        const F4 zero = Set1(0.0f), two = Set1(2.0f), half = Set1(0.5f);
+        const F4 fx = Set1(c.fx), fy = Set1(c.fy), m_fx = Set1(-c.fx), m_fy = Set1(-c.fy);
+        for (size_t qd = qb; qd < qe; ++qd) {
+          // Per lane: the pair sums, colour and opacity (four Gaussians, fewer at the end).
+          const size_t i4 = qd * 4;
+          size_t idx[4];
+          alignas(16) float g2[kG2Size][4] = {};
+          float ca_l[4] = {}, cb_l[4] = {}, cc_l[4] = {};
+          bool live[4] = {};
+          for (size_t j = 0; j < 4; ++j) {
+            const size_t i = std::min(i4 + j, n - 1);
+            idx[j] = i;
+            if (i4 + j >= n) continue;
+            const Projected& pr = projected_[i];
+            if (!pr.visible) {
+              grads->means[i].setZero();
+              grads->log_scales[i].setZero();
+              grads->colors[i].setZero();
+              grads->rotations[i].setZero();
+              grads->opacity_logits[i] = 0;
+              continue;
+            }
+            live[j] = true;
+            float sum[kG2Size] = {};
+            const size_t first = block_base_[i / kBlock] + pair_begin_[i];
+            for (uint32_t p = 0; p < pair_count_[i]; ++p) {
+              const float* a = &pair_grad2d_[(first + p) * kG2Size];
+              for (int k = 0; k < kG2Size; ++k) sum[k] += a[k];
+            }
+            for (int k = 0; k < kG2Size; ++k) g2[k][j] = sum[k];
+            grads->colors[i] = Vec3f(sum[kDr], sum[kDg], sum[kDbl]);
+            grads->opacity_logits[i] = sum[kDop] * pr.opacity * (1.0f - pr.opacity);
+            ca_l[j] = pr.conic_a;
+            cb_l[j] = pr.conic_b;
+            cc_l[j] = pr.conic_c;
           }
-          float g2[kG2Size] = {};
-          const size_t first = block_base_[i / kBlock] + pair_begin_[i];
-          for (uint32_t j = 0; j < pair_count_[i]; ++j) {
-            const float* a = &pair_grad2d_[(first + j) * kG2Size];
-            for (int k = 0; k < kG2Size; ++k) g2[k] += a[k];
-          }
-          grads->colors[i] = Vec3f(g2[kDr], g2[kDg], g2[kDbl]);
-          grads->opacity_logits[i] = g2[kDop] * pr.opacity * (1.0f - pr.opacity);
-
-          const Vec3f& ls = params.log_scales[i];
-          for (int k = 0; k < 3; ++k) geo.s[k] = RasterExp(ls[k]);
-          ProjectShape(params.rotations[i], &geo);
-          const float(&T)[2][3] = geo.T;
-          const float(&TM)[2][3] = geo.TM;
-          const float(&R)[3][3] = geo.R;
-          const float* sc = geo.s;
+          if (!(live[0] || live[1] || live[2] || live[3])) continue;
+          Geo4 g;
+          Project4(c, params, idx, &g);
+          F4 G[kG2Size];
+          for (int k = 0; k < kG2Size; ++k) G[k] = Load(g2[k]);
+          const F4 ca = Load(ca_l), cb = Load(cb_l), cc = Load(cc_l);
+          const F4(&T)[2][3] = g.T;
+          const F4(&TM)[2][3] = g.TM;
+          const F4(&R)[3][3] = g.R;
 
           // Conic -> 2D covariance: dSigma2 = -Conic dConic Conic.
-          const float ca = pr.conic_a, cb = pr.conic_b, cc = pr.conic_c;
-          const float hb = 0.5f * g2[kDb];
-          const float X00 = ca * g2[kDa] + cb * hb, X01 = ca * hb + cb * g2[kDc];
-          const float X10 = cb * g2[kDa] + cc * hb, X11 = cb * hb + cc * g2[kDc];
-          const float S00 = -(X00 * ca + X01 * cb), S01 = -(X00 * cb + X01 * cc);
-          const float S10 = -(X10 * ca + X11 * cb), S11 = -(X10 * cb + X11 * cc);
+          const F4 hb = half * G[kDb];
+          const F4 X00 = ca * G[kDa] + cb * hb, X01 = ca * hb + cb * G[kDc];
+          const F4 X10 = cb * G[kDa] + cc * hb, X11 = cb * hb + cc * G[kDc];
+          const F4 S00 = zero - (X00 * ca + X01 * cb), S01 = zero - (X00 * cb + X01 * cc);
+          const F4 S10 = zero - (X10 * ca + X11 * cb), S11 = zero - (X10 * cb + X11 * cc);
           // Sigma2 = TM TM^T + dilation I with TM = T M, M = R S.
-          float dTM[2][3], dT[2][3], dM[3][3];
+          F4 dTM[2][3], dT[2][3], dM[3][3];
           for (int k = 0; k < 3; ++k) {
-            dTM[0][k] = 2.0f * (S00 * TM[0][k] + S01 * TM[1][k]);
-            dTM[1][k] = 2.0f * (S10 * TM[0][k] + S11 * TM[1][k]);
+            dTM[0][k] = two * (S00 * TM[0][k] + S01 * TM[1][k]);
+            dTM[1][k] = two * (S10 * TM[0][k] + S11 * TM[1][k]);
           }
           for (int r = 0; r < 2; ++r)
             for (int j = 0; j < 3; ++j) {
-              dT[r][j] = dTM[r][0] * R[j][0] * sc[0] + dTM[r][1] * R[j][1] * sc[1] +
-                         dTM[r][2] * R[j][2] * sc[2];
+              dT[r][j] = dTM[r][0] * R[j][0] * g.s[0] + dTM[r][1] * R[j][1] * g.s[1] +
+                         dTM[r][2] * R[j][2] * g.s[2];
             }
           for (int j = 0; j < 3; ++j)
             for (int k = 0; k < 3; ++k) dM[j][k] = T[0][j] * dTM[0][k] + T[1][j] * dTM[1][k];
           // T = J W: the used entries of dJ = dT W^T.
-          const Mat3f& Wc = c.W;
-          const float dJ00 = dT[0][0] * Wc(0, 0) + dT[0][1] * Wc(0, 1) + dT[0][2] * Wc(0, 2);
-          const float dJ02 = dT[0][0] * Wc(2, 0) + dT[0][1] * Wc(2, 1) + dT[0][2] * Wc(2, 2);
-          const float dJ11 = dT[1][0] * Wc(1, 0) + dT[1][1] * Wc(1, 1) + dT[1][2] * Wc(1, 2);
-          const float dJ12 = dT[1][0] * Wc(2, 0) + dT[1][1] * Wc(2, 1) + dT[1][2] * Wc(2, 2);
-          const float x = geo.x, y = geo.y;
-          const float iz = geo.inv_z, iz2 = iz * iz, iz3 = iz2 * iz;
-          Vec3f dp = Vec3f::Zero();
-          dp.z() += dJ00 * (-c.fx * iz2) + dJ11 * (-c.fy * iz2);
-          if (geo.clamp_x) {
-            dp.z() += dJ02 * (c.fx * geo.crx * iz2);  // J02 = -fx L / z
-          } else {
-            dp.x() += dJ02 * (-c.fx * iz2);
-            dp.z() += dJ02 * (2.0f * c.fx * x * iz3);
-          }
-          if (geo.clamp_y) {
-            dp.z() += dJ12 * (c.fy * geo.cry * iz2);
-          } else {
-            dp.y() += dJ12 * (-c.fy * iz2);
-            dp.z() += dJ12 * (2.0f * c.fy * y * iz3);
-          }
+          const auto w_row_dot = [&](const F4(&v)[3], int r) {
+            return v[0] * Set1(c.W(r, 0)) + v[1] * Set1(c.W(r, 1)) + v[2] * Set1(c.W(r, 2));
+          };
+          const F4 dJ00 = w_row_dot(dT[0], 0), dJ02 = w_row_dot(dT[0], 2);
+          const F4 dJ11 = w_row_dot(dT[1], 1), dJ12 = w_row_dot(dT[1], 2);
+          const F4 x = g.pc[0], y = g.pc[1];
+          const F4 iz = g.inv_z, iz2 = iz * iz, iz3 = iz2 * iz;
+          const F4 clamp_x = Or(Less(g.rx, Set1(-c.lim_x)), Less(Set1(c.lim_x), g.rx));
+          const F4 clamp_y = Or(Less(g.ry, Set1(-c.lim_y)), Less(Set1(c.lim_y), g.ry));
+          F4 dpz = dJ00 * (m_fx * iz2) + dJ11 * (m_fy * iz2);
+          // J02 = -fx L / z when x/z is clamped to L, -fx x / z^2 otherwise (same for y).
+          dpz = dpz + Select(clamp_x, dJ02 * (fx * g.crx * iz2), dJ02 * (two * fx * x * iz3));
+          dpz = dpz + Select(clamp_y, dJ12 * (fy * g.cry * iz2), dJ12 * (two * fy * y * iz3));
+          F4 dpx = AndNot(clamp_x, dJ02 * (m_fx * iz2));
+          F4 dpy = AndNot(clamp_y, dJ12 * (m_fy * iz2));
           // 2D mean (u = fx x / z + cx) and the depth channel.
-          dp.x() += g2[kDu] * c.fx * iz;
-          dp.y() += g2[kDv] * c.fy * iz;
-          dp.z() += g2[kDu] * (-c.fx * x * iz2) + g2[kDv] * (-c.fy * y * iz2) + g2[kDz];
-          grads->means[i] = c.W.transpose() * dp;
-
-          // M = R S.
-          float dR[3][3];
+          dpx = dpx + G[kDu] * fx * iz;
+          dpy = dpy + G[kDv] * fy * iz;
+          dpz = dpz + G[kDu] * (m_fx * x * iz2) + G[kDv] * (m_fy * y * iz2) + G[kDz];
+          F4 gm[3], gl[3], dR[3][3];
           for (int k = 0; k < 3; ++k) {
-            grads->log_scales[i][k] =
-                (R[0][k] * dM[0][k] + R[1][k] * dM[1][k] + R[2][k] * dM[2][k]) * sc[k];
-            for (int j = 0; j < 3; ++j) dR[j][k] = dM[j][k] * sc[k];
+            gm[k] = Set1(c.W(0, k)) * dpx + Set1(c.W(1, k)) * dpy + Set1(c.W(2, k)) * dpz;
+            // M = R S.
+            gl[k] = (R[0][k] * dM[0][k] + R[1][k] * dM[1][k] + R[2][k] * dM[2][k]) * g.s[k];
+            for (int j = 0; j < 3; ++j) dR[j][k] = dM[j][k] * g.s[k];
           }
-          const float w = geo.q[0], qx = geo.q[1], qy = geo.q[2], qz = geo.q[3];
-          Vec4f dq;
-          dq[0] = 2 * (-qz * dR[0][1] + qy * dR[0][2] + qz * dR[1][0] - qx * dR[1][2] -
-                       qy * dR[2][0] + qx * dR[2][1]);
-          dq[1] = 2 * (qy * dR[0][1] + qz * dR[0][2] + qy * dR[1][0] - 2 * qx * dR[1][1] -
-                       w * dR[1][2] + qz * dR[2][0] + w * dR[2][1] - 2 * qx * dR[2][2]);
-          dq[2] = 2 * (-2 * qy * dR[0][0] + qx * dR[0][1] + w * dR[0][2] + qx * dR[1][0] +
-                       qz * dR[1][2] - w * dR[2][0] + qz * dR[2][1] - 2 * qy * dR[2][2]);
-          dq[3] = 2 * (-2 * qz * dR[0][0] - w * dR[0][1] + qx * dR[0][2] + w * dR[1][0] -
-                       2 * qz * dR[1][1] + qy * dR[1][2] + qx * dR[2][0] + qy * dR[2][1]);
-          const Vec4f q(w, qx, qy, qz);
-          grads->rotations[i] = (dq - q * q.dot(dq)) / geo.q_norm;
+          const F4 w = g.q[0], qx = g.q[1], qy = g.q[2], qz = g.q[3];
+          F4 dq[4];
+          dq[0] = two * (qy * dR[0][2] - qz * dR[0][1] + qz * dR[1][0] - qx * dR[1][2] -
+                         qy * dR[2][0] + qx * dR[2][1]);
+          dq[1] = two * (qy * dR[0][1] + qz * dR[0][2] + qy * dR[1][0] - two * qx * dR[1][1] -
+                         w * dR[1][2] + qz * dR[2][0] + w * dR[2][1] - two * qx * dR[2][2]);
+          dq[2] = two * (qx * dR[0][1] - two * qy * dR[0][0] + w * dR[0][2] + qx * dR[1][0] +
+                         qz * dR[1][2] - w * dR[2][0] + qz * dR[2][1] - two * qy * dR[2][2]);
+          dq[3] = two * (qx * dR[0][2] - two * qz * dR[0][0] - w * dR[0][1] + w * dR[1][0] -
+                         two * qz * dR[1][1] + qy * dR[1][2] + qx * dR[2][0] + qy * dR[2][1]);
+          const F4 q_dot = w * dq[0] + qx * dq[1] + qy * dq[2] + qz * dq[3];
+          float lm[3][4], lls[3][4], lr[4][4];
+          for (int k = 0; k < 3; ++k) {
+            Store(lm[k], gm[k]);
+            Store(lls[k], gl[k]);
+          }
+          for (int k = 0; k < 4; ++k) Store(lr[k], (dq[k] - g.q[k] * q_dot) / g.q_norm);
+          for (size_t j = 0; j < 4; ++j) {
+            if (!live[j]) continue;
+            const size_t i = i4 + j;
+            grads->means[i] = Vec3f(lm[0][j], lm[1][j], lm[2][j]);
+            grads->log_scales[i] = Vec3f(lls[0][j], lls[1][j], lls[2][j]);
+            grads->rotations[i] = Vec4f(lr[0][j], lr[1][j], lr[2][j], lr[3][j]);
+          }
         }
       },
-      256);
+      64);
 }
 
 }  // namespace nsl::gsmap
