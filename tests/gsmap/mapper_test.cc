@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <thread>
 
 #include "nslslam/io/sequence.h"
 #include "nslslam/synth/synthesizer.h"
@@ -36,16 +37,22 @@ TEST(Mapper, AsyncMapperPublishesSnapshotsWhileAReaderPolls) {
   o.async = true;
   o.final_steps = 5;
   Mapper mapper(mo, o);
-  std::atomic<bool> done{false};
+  std::atomic<bool> done{false}, polling{false};
   std::atomic<uint64_t> max_version{0};
   std::thread reader([&] {
-    // Tracking's side: poll snapshots; each must be internally consistent.
-    while (!done) {
+    // Tracking's side: poll snapshots; each must be internally consistent. One last poll after
+    // the mapper finished, so a reader that the scheduler starved during mapping still sees a
+    // published version.
+    bool last = false;
+    do {
+      last = done;
       const auto s = mapper.Snapshot();
       ASSERT_EQ(s->means.size(), s->covariances.size());
       max_version = std::max(max_version.load(), s->version);
-    }
+      polling = true;
+    } while (!last);
   });
+  while (!polling) std::this_thread::yield();  // the reader polls while keyframes arrive
   for (const auto& k : kfs) mapper.PushKeyframe(k);
   mapper.Finish();
   done = true;

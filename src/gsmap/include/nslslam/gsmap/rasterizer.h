@@ -10,8 +10,9 @@
 // T, depth D = sum z a T (D / A is the mean depth) and alpha A = sum a T (background black). Work
 // is split into tile_size x tile_size tiles with per-tile depth-sorted lists; a Gaussian is listed
 // in a tile only if some pixel of the tile inside its rectangle can reach min_alpha (an
-// opacity-aware ellipse test with a rounding margin, so the lists drop no contribution). The
-// per-pixel loops run four pixels of a tile row at once.
+// opacity-aware ellipse test with a rounding margin, so the lists drop no contribution), and
+// within a tile each row of the rectangle is stepped only over the columns that ellipse reaches.
+// The per-pixel loops run four pixels of a row at once, the projection four Gaussians at once.
 // Backward: back to front per pixel, then through the projection to every raw parameter. Screen-
 // space gradients are kept per (Gaussian, tile) list entry and summed per Gaussian in a fixed
 // order, so results do not depend on the thread count.
