@@ -39,6 +39,8 @@ add_dependencies(test_app nslslam)
 
 file(GLOB GSMAP_TESTS CONFIGURE_DEPENDS gsmap/*_test.cc)
 nsl_add_test(test_gsmap SOURCES ${GSMAP_TESTS} DEPS nslslam::gsmap nslslam::synth nslslam::io)
+# The naive rasterizer reference rounds like the library's kernels (see src/gsmap).
+target_compile_options(test_gsmap PRIVATE -ffp-contract=off)
 
 file(GLOB DEPTH_TESTS CONFIGURE_DEPENDS depth/*_test.cc)
 nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::io nslslam::synth)
