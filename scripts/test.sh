@@ -5,3 +5,5 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 scripts/build.sh
 ctest --test-dir build --output-on-failure --parallel "$(nproc)" --timeout 900
+# ThreadSanitizer build of the concurrent code (thread pool, mapper, tracking + mapping).
+[ "${NSL_SKIP_TSAN:-0}" = 1 ] || scripts/tsan.sh

@@ -11,7 +11,12 @@ function(nsl_add_test name)
     NSL_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
     NSL_BINARY="${CMAKE_BINARY_DIR}/bin/nslslam")
   nsl_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  set(env "")
+  if(NSL_TSAN)
+    # Third-party suppressions only (see tsan.supp); any report in our code fails the test.
+    set(env "TSAN_OPTIONS=halt_on_error=1 suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900 ENVIRONMENT "${env}")
 endfunction()
 
 file(GLOB CORE_TESTS CONFIGURE_DEPENDS core/*_test.cc)
