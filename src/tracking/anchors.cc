@@ -3,6 +3,8 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 
@@ -15,8 +17,7 @@ struct FeatureExtractor::Impl {
   cv::Ptr<cv::Feature2D> detector;
 };
 
-FeatureExtractor::FeatureExtractor(const AnchorOptions& options)
-    : impl_(std::make_unique<Impl>()) {
+FeatureExtractor::FeatureExtractor(const AnchorOptions& options) : impl_(std::make_unique<Impl>()) {
   options.Validate();
   impl_->options = options;
   if (options.detector == "orb") {
@@ -107,16 +108,140 @@ cv::Mat DescriptorMat(const FeatureSet& f) {
                  const_cast<float*>(f.float_descriptors.data()));
 }
 
+// Binary descriptors: Hamming distances by 64-bit popcount over rows padded to whole words.
+// Every query row is compared with every train row once; the row-wise best two give the ratio
+// test, the column-wise best (per block of query rows, merged in order) the mutual check. Ties go
+// to the smaller index, as with a sequential scan.
+struct BinaryRows {
+  int rows = 0, words = 0;
+  std::vector<uint64_t> data;  // rows x words, zero-padded
+  explicit BinaryRows(const FeatureSet& f) : rows(static_cast<int>(f.size())) {
+    const size_t bytes = static_cast<size_t>(f.descriptor_size);
+    words = static_cast<int>((bytes + 7) / 8);
+    data.assign(static_cast<size_t>(rows) * static_cast<size_t>(words), 0);
+    for (int r = 0; r < rows; ++r)
+      std::memcpy(&data[static_cast<size_t>(r) * static_cast<size_t>(words)],
+                  &f.binary_descriptors[static_cast<size_t>(r) * bytes], bytes);
+  }
+  const uint64_t* row(int r) const {
+    return &data[static_cast<size_t>(r) * static_cast<size_t>(words)];
+  }
+};
+
+struct RowBest {
+  int d1 = std::numeric_limits<int>::max(), d2 = std::numeric_limits<int>::max();
+  int i1 = -1;
+};
+struct ColBest {
+  int d = std::numeric_limits<int>::max();
+  int i = -1;
+};
+
+template <int kWords>
+__attribute__((always_inline)) inline int Hamming(const uint64_t* a, const uint64_t* b, int words) {
+  int d = 0;
+  const int n = kWords > 0 ? kWords : words;
+  for (int w = 0; w < n; ++w) d += __builtin_popcountll(a[w] ^ b[w]);
+  return d;
+}
+
+// Rows [q0, q1) of the query against all train rows.
+template <int kWords>
+__attribute__((always_inline)) inline void MatchRowsImpl(const BinaryRows& q, const BinaryRows& t,
+                                                         int q0, int q1, RowBest* rows,
+                                                         ColBest* cols) {
+  for (int i = q0; i < q1; ++i) {
+    const uint64_t* a = q.row(i);
+    RowBest rb;
+    for (int j = 0; j < t.rows; ++j) {
+      const int d = Hamming<kWords>(a, t.row(j), q.words);
+      if (d < rb.d1) {
+        rb.d2 = rb.d1;
+        rb.d1 = d;
+        rb.i1 = j;
+      } else if (d < rb.d2) {
+        rb.d2 = d;
+      }
+      if (d < cols[j].d) cols[j] = ColBest{d, i};
+    }
+    rows[i] = rb;
+  }
+}
+
+void MatchRowsPortable(const BinaryRows& q, const BinaryRows& t, int q0, int q1, RowBest* rows,
+                       ColBest* cols) {
+  if (q.words == 4)
+    MatchRowsImpl<4>(q, t, q0, q1, rows, cols);
+  else
+    MatchRowsImpl<0>(q, t, q0, q1, rows, cols);
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+// The same with the hardware popcount instruction (the default x86-64 target lacks it).
+__attribute__((target("popcnt"))) void MatchRowsPopcnt(const BinaryRows& q, const BinaryRows& t,
+                                                       int q0, int q1, RowBest* rows,
+                                                       ColBest* cols) {
+  if (q.words == 4)
+    MatchRowsImpl<4>(q, t, q0, q1, rows, cols);
+  else
+    MatchRowsImpl<0>(q, t, q0, q1, rows, cols);
+}
+bool HavePopcnt() { return __builtin_cpu_supports("popcnt"); }
+#endif
+
+std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, double ratio,
+                                      bool mutual, ThreadPool* pool) {
+  const BinaryRows bq(q), bt(t);
+  constexpr int kBlock = 128;
+  const int blocks = (bq.rows + kBlock - 1) / kBlock;
+  std::vector<RowBest> rows(static_cast<size_t>(bq.rows));
+  std::vector<ColBest> cols(static_cast<size_t>(blocks) * static_cast<size_t>(bt.rows));
+  using Kernel = void (*)(const BinaryRows&, const BinaryRows&, int, int, RowBest*, ColBest*);
+  Kernel kernel = MatchRowsPortable;
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (HavePopcnt()) kernel = MatchRowsPopcnt;
+#endif
+  auto run = [&](size_t b0, size_t b1) {
+    for (size_t b = b0; b < b1; ++b) {
+      const int q0 = static_cast<int>(b) * kBlock, q1 = std::min(bq.rows, q0 + kBlock);
+      kernel(bq, bt, q0, q1, rows.data(), &cols[b * static_cast<size_t>(bt.rows)]);
+    }
+  };
+  if (pool && blocks > 1)
+    pool->ParallelFor(static_cast<size_t>(blocks), run);
+  else
+    run(0, static_cast<size_t>(blocks));
+  // Column-wise best over the blocks, in block (= query index) order.
+  for (int b = 1; b < blocks; ++b)
+    for (int j = 0; j < bt.rows; ++j) {
+      const ColBest& c =
+          cols[static_cast<size_t>(b) * static_cast<size_t>(bt.rows) + static_cast<size_t>(j)];
+      if (c.d < cols[static_cast<size_t>(j)].d) cols[static_cast<size_t>(j)] = c;
+    }
+  std::vector<FeatureMatch> out;
+  for (int i = 0; i < bq.rows; ++i) {
+    const RowBest& rb = rows[static_cast<size_t>(i)];
+    if (rb.i1 < 0 || rb.d2 == std::numeric_limits<int>::max()) continue;
+    const float d1 = static_cast<float>(rb.d1), d2 = static_cast<float>(rb.d2);
+    if (!(d1 < ratio * d2)) continue;
+    if (mutual && cols[static_cast<size_t>(rb.i1)].i != i) continue;
+    const float conf = d2 > 0 ? 1.0f - d1 / d2 : 1.0f;
+    out.push_back(FeatureMatch{i, rb.i1, d1, std::clamp(conf, 1e-3f, 1.0f)});
+  }
+  return out;
+}
+
 }  // namespace
 
 std::vector<FeatureMatch> MatchFeatures(const FeatureSet& q, const FeatureSet& t, double ratio,
-                                        bool mutual) {
+                                        bool mutual, ThreadPool* pool) {
   std::vector<FeatureMatch> out;
   if (q.size() < 2 || t.size() < 2) return out;
-  Require(q.binary == t.binary && q.descriptor_size == t.descriptor_size,
-          "anchors: cannot match ", q.detector, " descriptors against ", t.detector);
+  Require(q.binary == t.binary && q.descriptor_size == t.descriptor_size, "anchors: cannot match ",
+          q.detector, " descriptors against ", t.detector);
+  if (q.binary) return MatchBinary(q, t, ratio, mutual, pool);
   const cv::Mat dq = DescriptorMat(q), dt = DescriptorMat(t);
-  cv::BFMatcher matcher(q.binary ? cv::NORM_HAMMING : cv::NORM_L2);
+  cv::BFMatcher matcher(cv::NORM_L2);
   std::vector<std::vector<cv::DMatch>> knn;
   matcher.knnMatch(dq, dt, knn, 2);
   std::vector<int> back;
@@ -132,8 +257,8 @@ std::vector<FeatureMatch> MatchFeatures(const FeatureSet& q, const FeatureSet& t
     if (!(best.distance < ratio * k[1].distance)) continue;
     if (mutual && back[static_cast<size_t>(best.trainIdx)] != best.queryIdx) continue;
     const float conf = k[1].distance > 0 ? 1.0f - best.distance / k[1].distance : 1.0f;
-    out.push_back(FeatureMatch{best.queryIdx, best.trainIdx, best.distance,
-                               std::clamp(conf, 1e-3f, 1.0f)});
+    out.push_back(
+        FeatureMatch{best.queryIdx, best.trainIdx, best.distance, std::clamp(conf, 1e-3f, 1.0f)});
   }
   return out;
 }
@@ -148,7 +273,8 @@ SE3 FitRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b, const std::
   ca /= static_cast<double>(idx.size());
   cb /= static_cast<double>(idx.size());
   Mat3 S = Mat3::Zero();
-  for (int i : idx) S += (b[static_cast<size_t>(i)] - cb) * (a[static_cast<size_t>(i)] - ca).transpose();
+  for (int i : idx)
+    S += (b[static_cast<size_t>(i)] - cb) * (a[static_cast<size_t>(i)] - ca).transpose();
   Eigen::JacobiSVD<Mat3> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Mat3 D = Mat3::Identity();
   if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
@@ -171,24 +297,34 @@ RansacResult RansacRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b,
   };
   const double t2 = threshold * threshold;
   auto inliers_of = [&](const SE3& T) {
+    const Mat3 R = T.Rotation();
+    const Vec3 t = T.Translation();
     std::vector<int> in;
     for (size_t i = 0; i < n; ++i)
-      if ((T * a[i] - b[i]).squaredNorm() < t2) in.push_back(static_cast<int>(i));
+      if ((R * a[i] + t - b[i]).squaredNorm() < t2) in.push_back(static_cast<int>(i));
     return in;
+  };
+  auto count_of = [&](const SE3& T) {
+    const Mat3 R = T.Rotation();
+    const Vec3 t = T.Translation();
+    size_t count = 0;
+    for (size_t i = 0; i < n; ++i) count += (R * a[i] + t - b[i]).squaredNorm() < t2;
+    return count;
   };
   for (int it = 0; it < iterations; ++it) {
     int s[3];
     s[0] = static_cast<int>(next() % n);
-    do s[1] = static_cast<int>(next() % n); while (s[1] == s[0]);
-    do s[2] = static_cast<int>(next() % n); while (s[2] == s[0] || s[2] == s[1]);
+    do s[1] = static_cast<int>(next() % n);
+    while (s[1] == s[0]);
+    do s[2] = static_cast<int>(next() % n);
+    while (s[2] == s[0] || s[2] == s[1]);
     // Degenerate (nearly collinear) samples determine no rotation.
     const Vec3 e1 = a[static_cast<size_t>(s[1])] - a[static_cast<size_t>(s[0])];
     const Vec3 e2 = a[static_cast<size_t>(s[2])] - a[static_cast<size_t>(s[0])];
     if (e1.cross(e2).norm() < 1e-4) continue;
     const SE3 T = FitRigid(a, b, {s[0], s[1], s[2]});
-    std::vector<int> in = inliers_of(T);
-    if (in.size() > best.inliers.size()) {
-      best.inliers = std::move(in);
+    if (count_of(T) > best.inliers.size()) {
+      best.inliers = inliers_of(T);
       best.b_from_a = T;
     }
     if (best.inliers.size() == n) break;

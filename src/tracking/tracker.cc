@@ -18,19 +18,26 @@ double Ms(Clock::time_point since) {
 
 const char* ToString(TrackingStatus s) {
   switch (s) {
-    case TrackingStatus::kInitialized: return "initialized";
-    case TrackingStatus::kOk: return "ok";
-    case TrackingStatus::kLost: return "lost";
+    case TrackingStatus::kInitialized:
+      return "initialized";
+    case TrackingStatus::kOk:
+      return "ok";
+    case TrackingStatus::kLost:
+      return "lost";
   }
   return "?";
 }
 
 const char* ToString(KeyframeKind k) {
   switch (k) {
-    case KeyframeKind::kNone: return "none";
-    case KeyframeKind::kFirst: return "first";
-    case KeyframeKind::kTracking: return "tracking";
-    case KeyframeKind::kMapping: return "mapping";
+    case KeyframeKind::kNone:
+      return "none";
+    case KeyframeKind::kFirst:
+      return "first";
+    case KeyframeKind::kTracking:
+      return "tracking";
+    case KeyframeKind::kMapping:
+      return "mapping";
   }
   return "?";
 }
@@ -93,9 +100,10 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, int* candidates,
   std::vector<double> c;
   for (const auto& kf : keyframe_features_) {
     for (const FeatureMatch& m :
-         MatchFeatures(cur, kf.features, config_.anchor.ratio, config_.anchor.mutual)) {
+         MatchFeatures(cur, kf.features, config_.anchor.ratio, config_.anchor.mutual, &pool_)) {
       a.push_back(cur.points[static_cast<size_t>(m.query)].cast<double>());
-      b.push_back(kf.world_from_cam * kf.features.points[static_cast<size_t>(m.train)].cast<double>());
+      b.push_back(kf.world_from_cam *
+                  kf.features.points[static_cast<size_t>(m.train)].cast<double>());
       c.push_back(m.confidence);
     }
   }
@@ -126,8 +134,9 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   r.source_points = static_cast<int>(src.size());
 
   SE3 pred = initial_pose_;
-  if (have_last_) pred = config_.tracking.constant_velocity && have_velocity_ ? last_pose_ * velocity_
-                                                                             : last_pose_;
+  if (have_last_)
+    pred =
+        config_.tracking.constant_velocity && have_velocity_ ? last_pose_ * velocity_ : last_pose_;
   r.predicted = pred;
   r.relocalized = last_lost_;
 

@@ -13,6 +13,7 @@
 #include "nslslam/core/camera.h"
 #include "nslslam/core/image.h"
 #include "nslslam/core/se3.h"
+#include "nslslam/core/thread_pool.h"
 #include "nslslam/tracking/options.h"
 
 namespace nsl::tracking {
@@ -51,9 +52,11 @@ struct FeatureMatch {
 };
 
 // Best matches query -> train passing the ratio test (best < ratio * second best), and, with
-// mutual, also the best match train -> query. Throws nsl::Error when the descriptor kinds differ.
+// mutual, also the best match train -> query; ties go to the smaller index. Binary descriptors
+// are compared exhaustively by popcount (in parallel over query blocks when a pool is given),
+// float ones with OpenCV's brute-force matcher. Throws nsl::Error when the descriptor kinds differ.
 std::vector<FeatureMatch> MatchFeatures(const FeatureSet& query, const FeatureSet& train,
-                                        double ratio, bool mutual);
+                                        double ratio, bool mutual, ThreadPool* pool = nullptr);
 
 // Least-squares rigid b_from_a over the given pairs (Kabsch); identity for fewer than 3 pairs.
 SE3 FitRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b, const std::vector<int>& idx);
