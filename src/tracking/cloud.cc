@@ -38,8 +38,7 @@ void CloudOptions::Validate(const std::string& s) const {
   Require(max_points >= 10, s, ".max_points must be at least 10");
   Require(neighbors >= 4 && neighbors <= 64, s, ".neighbors must be in [4, 64]");
   Require(eigen_floor > 0 && eigen_floor <= 1, s, ".eigen_floor must be in (0, 1]");
-  Require(min_depth >= 0 && max_depth > min_depth, s, ".max_depth must exceed ", s,
-          ".min_depth");
+  Require(min_depth >= 0 && max_depth > min_depth, s, ".max_depth must exceed ", s, ".min_depth");
 }
 
 Mat3f NormalizeCovariance(const Mat3f& raw, float eigen_floor, Mat3f* rotation, Vec3f* sigmas) {
@@ -80,8 +79,8 @@ void EstimateCovariances(PreparedCloud& c, int k, float eigen_floor, double neig
   ForBlocks(pool, n, 256, [&](size_t b, size_t e) {
     std::vector<Neighbor> nb(static_cast<size_t>(k));
     for (size_t i = b; i < e; ++i) {
-      const int m = index.KNearest(c.points[i], k, std::numeric_limits<float>::infinity(),
-                                   nb.data());
+      const int m =
+          index.KNearest(c.points[i], k, std::numeric_limits<float>::infinity(), nb.data());
       Vec3f mean = Vec3f::Zero();
       for (int j = 0; j < m; ++j) mean += c.points[static_cast<size_t>(nb[j].index)];
       mean /= static_cast<float>(std::max(m, 1));
@@ -108,8 +107,7 @@ void EstimateCovariances(PreparedCloud& c, int k, float eigen_floor, double neig
 }
 
 PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
-                                const PinholeCamera& cam, const CloudOptions& o,
-                                ThreadPool* pool) {
+                                const PinholeCamera& cam, const CloudOptions& o, ThreadPool* pool) {
   Require(depth.SameSize(cam.width, cam.height), "tracking: depth is ", depth.width(), "x",
           depth.height(), ", camera is ", cam.width, "x", cam.height);
   Require(rgb == nullptr || rgb->SameSize(depth), "tracking: colour and depth sizes differ");
@@ -170,9 +168,10 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
     }
   }
   const size_t n = acc.size();
-  const size_t step = n > static_cast<size_t>(o.max_points)
-                          ? (n + static_cast<size_t>(o.max_points) - 1) / static_cast<size_t>(o.max_points)
-                          : 1;
+  const size_t step =
+      n > static_cast<size_t>(o.max_points)
+          ? (n + static_cast<size_t>(o.max_points) - 1) / static_cast<size_t>(o.max_points)
+          : 1;
   c.points.reserve(n / step + 1);
   if (rgb) c.colors.reserve(n / step + 1);
   for (size_t i = 0; i < n; i += step) {

@@ -25,12 +25,116 @@ void ForBlocks(ThreadPool* pool, size_t n, const Fn& fn) {
     run(0, blocks);
 }
 
-inline void Accumulate(LinearSystem& s, const Mat36& J, const Mat3& M, const Vec3& r) {
-  const Eigen::Matrix<double, 6, 3> JtM = J.transpose() * M;
-  s.H.noalias() += JtM * J;
-  s.g.noalias() += JtM * r;
-  s.error += r.dot(M * r);
-  ++s.count;
+// Normal equations of r^T M r with J = [-[q]x, I] (q = T p, M symmetric), accumulated without
+// forming J: with v = M r and B = [q]x M,
+//   H = [[B [q]x^T, B], [B^T, M]],  g = [q x v; v],  E += r . v.
+// Only the upper triangle of H is summed (21 values); Finish() mirrors it.
+struct Accumulator {
+  double h[21] = {};  // row-major upper triangle of H
+  double g[6] = {};
+  double error = 0, sq_dist = 0;
+  int count = 0;
+
+  // m = {m00, m01, m02, m11, m12, m22}
+  inline void Add(const double q[3], const double r[3], const double m[6]) {
+    const double M[3][3] = {{m[0], m[1], m[2]}, {m[1], m[3], m[4]}, {m[2], m[4], m[5]}};
+    double v[3];
+    for (int i = 0; i < 3; ++i) v[i] = M[i][0] * r[0] + M[i][1] * r[1] + M[i][2] * r[2];
+    // B = [q]x M, rows: [q]x = [[0, -qz, qy], [qz, 0, -qx], [-qy, qx, 0]].
+    double B[3][3];
+    for (int j = 0; j < 3; ++j) {
+      B[0][j] = -q[2] * M[1][j] + q[1] * M[2][j];
+      B[1][j] = q[2] * M[0][j] - q[0] * M[2][j];
+      B[2][j] = -q[1] * M[0][j] + q[0] * M[1][j];
+    }
+    // H_ww = B [q]x^T: entry (i, j) = B_i . S_j with S the rows of [q]x.
+    const double hww00 = -B[0][1] * q[2] + B[0][2] * q[1];
+    const double hww01 = B[0][0] * q[2] - B[0][2] * q[0];
+    const double hww02 = -B[0][0] * q[1] + B[0][1] * q[0];
+    const double hww11 = B[1][0] * q[2] - B[1][2] * q[0];
+    const double hww12 = -B[1][0] * q[1] + B[1][1] * q[0];
+    const double hww22 = -B[2][0] * q[1] + B[2][1] * q[0];
+    // Row 0..2 (omega), columns 0..5; rows 3..5 (upsilon), columns 3..5.
+    h[0] += hww00;
+    h[1] += hww01;
+    h[2] += hww02;
+    h[3] += B[0][0];
+    h[4] += B[0][1];
+    h[5] += B[0][2];
+    h[6] += hww11;
+    h[7] += hww12;
+    h[8] += B[1][0];
+    h[9] += B[1][1];
+    h[10] += B[1][2];
+    h[11] += hww22;
+    h[12] += B[2][0];
+    h[13] += B[2][1];
+    h[14] += B[2][2];
+    h[15] += m[0];
+    h[16] += m[1];
+    h[17] += m[2];
+    h[18] += m[3];
+    h[19] += m[4];
+    h[20] += m[5];
+    g[0] += q[1] * v[2] - q[2] * v[1];
+    g[1] += q[2] * v[0] - q[0] * v[2];
+    g[2] += q[0] * v[1] - q[1] * v[0];
+    g[3] += v[0];
+    g[4] += v[1];
+    g[5] += v[2];
+    error += r[0] * v[0] + r[1] * v[1] + r[2] * v[2];
+    sq_dist += r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    ++count;
+  }
+  void Merge(const Accumulator& o) {
+    for (int i = 0; i < 21; ++i) h[i] += o.h[i];
+    for (int i = 0; i < 6; ++i) g[i] += o.g[i];
+    error += o.error;
+    sq_dist += o.sq_dist;
+    count += o.count;
+  }
+  LinearSystem Finish() const {
+    LinearSystem s;
+    for (int i = 0, k = 0; i < 6; ++i)
+      for (int j = i; j < 6; ++j, ++k) s.H(i, j) = s.H(j, i) = h[k];
+    for (int i = 0; i < 6; ++i) s.g(i) = g[i];
+    s.error = error;
+    s.count = count;
+    return s;
+  }
+};
+
+// Symmetric 3x3 inverse by cofactors: in = {a00, a01, a02, a11, a12, a22}, same layout out.
+// Returns false when the determinant is not positive (the sum of two PSD covariances with a
+// floored spectrum never is).
+inline bool InverseSym3(const double a[6], double out[6]) {
+  const double c00 = a[3] * a[5] - a[4] * a[4];
+  const double c01 = a[2] * a[4] - a[1] * a[5];
+  const double c02 = a[1] * a[4] - a[2] * a[3];
+  const double det = a[0] * c00 + a[1] * c01 + a[2] * c02;
+  if (!(det > 0)) return false;
+  const double inv = 1.0 / det;
+  out[0] = c00 * inv;
+  out[1] = c01 * inv;
+  out[2] = c02 * inv;
+  out[3] = (a[0] * a[5] - a[2] * a[2]) * inv;
+  out[4] = (a[1] * a[2] - a[0] * a[4]) * inv;
+  out[5] = (a[0] * a[3] - a[1] * a[1]) * inv;
+  return true;
+}
+
+// M = (C_t + R C_s R^T)^-1 in the symmetric layout; false when not invertible.
+inline bool Weight(const Mat3f& ct, const Mat3f& cs, const double R[3][3], double m[6]) {
+  // A = R C_s, then the upper triangle of A R^T, plus C_t.
+  double A[3][3];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      A[i][j] = R[i][0] * cs(0, j) + R[i][1] * cs(1, j) + R[i][2] * cs(2, j);
+  auto e = [&](int i, int j) {
+    return A[i][0] * R[j][0] + A[i][1] * R[j][1] + A[i][2] * R[j][2] + ct(i, j);
+  };
+  const double c[6] = {e(0, 0), e(0, 1), e(0, 2), e(1, 1), e(1, 2), e(2, 2)};
+  return InverseSym3(c, m);
 }
 
 struct Reduced {
@@ -38,42 +142,44 @@ struct Reduced {
   double sq_dist = 0;  // sum |r|^2
 };
 
-// One pass over the source at pose T: nearest Gaussians within `gate`, normal equations.
-Reduced Reduce(const PreparedCloud& src, const GaussianSet& tgt, const VoxelHashIndex& index,
-               const SE3& T, double gate, ThreadPool* pool) {
+// One pass over the source at pose T: nearest Gaussians within `gate`, normal equations, in
+// fixed blocks summed in order (the result does not depend on the thread count).
+Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3& T, double gate,
+               ThreadPool* pool) {
+  const GaussianSet& tgt = target.gaussians();
   const size_t n = src.size();
   const size_t blocks = (n + kBlock - 1) / kBlock;
-  std::vector<Reduced> parts(blocks);
-  const Mat3 R = T.Rotation();
-  const Vec3 t = T.Translation();
-  const float g = static_cast<float>(gate);
+  std::vector<Accumulator> parts(blocks);
+  const Mat3 Rm = T.Rotation();
+  const Vec3 tv = T.Translation();
+  double R[3][3];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) R[i][j] = Rm(i, j);
   ForBlocks(pool, n, [&](size_t b, size_t begin, size_t end) {
-    Reduced& out = parts[b];
+    Accumulator& acc = parts[b];
     for (size_t i = begin; i < end; ++i) {
-      const Vec3 q = R * src.points[i].cast<double>() + t;
-      const Neighbor nb = index.Nearest(q.cast<float>(), g);
+      const Vec3f& p = src.points[i];
+      double q[3];
+      for (int k = 0; k < 3; ++k)
+        q[k] = R[k][0] * p.x() + R[k][1] * p.y() + R[k][2] * p.z() + tv(k);
+      const Neighbor nb = target.Nearest(
+          Vec3f(static_cast<float>(q[0]), static_cast<float>(q[1]), static_cast<float>(q[2])),
+          gate);
       if (nb.index < 0) continue;
       const size_t j = static_cast<size_t>(nb.index);
-      const Mat3 C = tgt.covariances[j].cast<double>() +
-                     R * src.covariances[i].cast<double>() * R.transpose();
-      const Mat3 M = C.inverse();
-      const Vec3 r = q - tgt.means[j].cast<double>();
-      Mat36 J;
-      J.leftCols<3>() = -so3::Hat(q);
-      J.rightCols<3>().setIdentity();
-      Accumulate(out.sys, J, M, r);
-      out.sq_dist += r.squaredNorm();
+      double m[6];
+      if (!Weight(tgt.covariances[j], src.covariances[i], R, m)) continue;
+      const Vec3f& mu = tgt.means[j];
+      const double r[3] = {q[0] - mu.x(), q[1] - mu.y(), q[2] - mu.z()};
+      acc.Add(q, r, m);
     }
   });
-  Reduced total;
-  for (const auto& p : parts) {
-    total.sys.H += p.sys.H;
-    total.sys.g += p.sys.g;
-    total.sys.error += p.sys.error;
-    total.sys.count += p.sys.count;
-    total.sq_dist += p.sq_dist;
-  }
-  return total;
+  Accumulator total;
+  for (const auto& p : parts) total.Merge(p);
+  Reduced out;
+  out.sys = total.Finish();
+  out.sq_dist = total.sq_dist;
+  return out;
 }
 
 }  // namespace
@@ -109,6 +215,21 @@ PreparedTarget::PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot,
     : snapshot_(std::move(snapshot)), gates_(gates) {
   Require(snapshot_ != nullptr, "tracking: null map snapshot");
   for (double g : gates_) indices_.emplace_back(snapshot_->gaussians.means, g);
+  for (size_t i = 0; i < gates_.size(); ++i) ascending_.push_back(i);
+  std::stable_sort(ascending_.begin(), ascending_.end(),
+                   [&](size_t a, size_t b) { return gates_[a] < gates_[b]; });
+}
+
+Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate) const {
+  bool known = false;
+  for (double g : gates_) known |= g == gate;
+  if (!known) Fail("tracking: no target index for gate ", gate);
+  for (size_t i : ascending_) {
+    if (gates_[i] > gate) break;
+    const Neighbor nb = indices_[i].Nearest(q, static_cast<float>(gates_[i]));
+    if (nb.index >= 0 || gates_[i] == gate) return nb;
+  }
+  return Neighbor{};
 }
 
 const VoxelHashIndex& PreparedTarget::IndexFor(double gate) const {
@@ -126,27 +247,33 @@ Vec3 GicpResidual(const SE3& T, const Vec3& p, const Vec3& mu, Mat36* jacobian) 
 LinearSystem LinearizeGeo(const PreparedCloud& source, const GaussianSet& target,
                           const std::vector<Correspondence>& pairs, const SE3& T,
                           const SE3& weights_at) {
-  LinearSystem s;
+  Accumulator acc;
   const Mat3 Rw = weights_at.Rotation();
+  double R[3][3];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) R[i][j] = Rw(i, j);
   for (const auto& c : pairs) {
     const size_t i = static_cast<size_t>(c.source), j = static_cast<size_t>(c.target);
-    const Mat3 C = target.covariances[j].cast<double>() +
-                   Rw * source.covariances[i].cast<double>() * Rw.transpose();
-    Mat36 J;
-    const Vec3 r = GicpResidual(T, source.points[i].cast<double>(), target.means[j].cast<double>(), &J);
-    Accumulate(s, J, C.inverse(), r);
+    double m[6];
+    if (!Weight(target.covariances[j], source.covariances[i], R, m)) continue;
+    const Vec3 q = T * source.points[i].cast<double>();
+    const Vec3 r = q - target.means[j].cast<double>();
+    acc.Add(q.data(), r.data(), m);
   }
-  return s;
+  return acc.Finish();
 }
 
 LinearSystem LinearizeAnchors(const std::vector<Anchor>& anchors, const SE3& T) {
-  LinearSystem s;
+  Accumulator acc;
+  const Mat3 R = T.Rotation();
+  const Vec3 t = T.Translation();
   for (const auto& a : anchors) {
-    Mat36 J;
-    const Vec3 r = GicpResidual(T, a.a, a.b, &J);
-    Accumulate(s, J, a.c * Mat3::Identity(), r);
+    const Vec3 q = R * a.a + t;
+    const Vec3 r = q - a.b;
+    const double m[6] = {a.c, 0, 0, a.c, 0, a.c};
+    acc.Add(q.data(), r.data(), m);
   }
-  return s;
+  return acc.Finish();
 }
 
 double AdaptiveAlpha(const Mat6& H_geo, const Mat6& H_anc, double lo, double hi) {
@@ -158,13 +285,11 @@ double AdaptiveAlpha(const Mat6& H_geo, const Mat6& H_anc, double lo, double hi)
 std::vector<Correspondence> FindCorrespondences(const PreparedCloud& source,
                                                 const PreparedTarget& target, const SE3& T,
                                                 double gate, ThreadPool* pool) {
-  const VoxelHashIndex& index = target.IndexFor(gate);
+  target.IndexFor(gate);  // throws for a gate the target was not prepared for
   std::vector<int> match(source.size(), -1);
   ForBlocks(pool, source.size(), [&](size_t, size_t b, size_t e) {
     for (size_t i = b; i < e; ++i)
-      match[i] = index.Nearest((T * source.points[i].cast<double>()).cast<float>(),
-                               static_cast<float>(gate))
-                     .index;
+      match[i] = target.Nearest((T * source.points[i].cast<double>()).cast<float>(), gate).index;
   });
   std::vector<Correspondence> out;
   for (size_t i = 0; i < match.size(); ++i)
@@ -173,13 +298,12 @@ std::vector<Correspondence> FindCorrespondences(const PreparedCloud& source,
 }
 
 GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
-                     const std::vector<Anchor>& anchors, const SE3& initial,
-                     const GicpOptions& o, const AlignOptions& a, ThreadPool* pool) {
+                     const std::vector<Anchor>& anchors, const SE3& initial, const GicpOptions& o,
+                     const AlignOptions& a, ThreadPool* pool) {
   Require(!a.gates.empty(), "tracking: empty gating schedule");
   Require(source.covariances.size() == source.size(), "tracking: source without covariances");
   GicpResult res;
   SE3 T = initial;
-  const GaussianSet& tgt = target.gaussians();
   const bool use_anchors = a.use_anchors && !anchors.empty();
   bool level_converged = false;
   // Centroid and RMS spread of the source (for the degeneracy test's coordinates).
@@ -190,11 +314,15 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
   for (const auto& p : source.points) spread += (p.cast<double>() - centroid).squaredNorm();
   spread = std::sqrt(spread / std::max<double>(1.0, static_cast<double>(source.size())));
   spread = std::max(spread, 1e-3);
+  Reduced last;  // the latest linearisation, and its gate
+  double last_gate = -1;
   for (double gate : a.gates) {
-    const VoxelHashIndex& index = target.IndexFor(gate);
+    target.IndexFor(gate);  // throws for a gate the target was not prepared for
     level_converged = false;
     for (int it = 0; it < o.max_iterations; ++it) {
-      const Reduced geo = Reduce(source, tgt, index, T, gate, pool);
+      last = Reduce(source, target, T, gate, pool);
+      last_gate = gate;
+      const Reduced& geo = last;
       if (geo.sys.count < o.min_correspondences && !use_anchors) break;
       Mat6 H = geo.sys.H;
       Vec6 g = geo.sys.g;
@@ -253,7 +381,10 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
   res.world_from_source = T;
   res.converged = level_converged;
   const double fine = a.gates.back();
-  const Reduced fin = Reduce(source, tgt, target.IndexFor(fine), T, fine, pool);
+  // A converged last level linearised at the fine gate within the eps thresholds of T: its
+  // correspondences stand for the final pose's (saves a pass); otherwise measure them at T.
+  const Reduced fin =
+      level_converged && last_gate == fine ? last : Reduce(source, target, T, fine, pool);
   res.correspondences = fin.sys.count;
   res.inlier_ratio = source.size() ? static_cast<double>(fin.sys.count) / source.size() : 0.0;
   res.fitness_rms = fin.sys.count ? std::sqrt(fin.sq_dist / fin.sys.count) : 0.0;

@@ -35,7 +35,8 @@ void GaussianSet::Validate() const {
   RequireSize(scales, n, "scales");
   RequireSize(rotations, n, "rotations");
   RequireSize(opacities, n, "opacities");
-  for (size_t i = 0; i < n; ++i) Require(means[i].allFinite(), "gaussians: mean ", i, " is not finite");
+  for (size_t i = 0; i < n; ++i)
+    Require(means[i].allFinite(), "gaussians: mean ", i, " is not finite");
 }
 
 void MapOptions::Validate() const {
@@ -45,7 +46,9 @@ void MapOptions::Validate() const {
 }
 
 KeyframeGaussianMap::KeyframeGaussianMap(const MapOptions& options, int window, ThreadPool* pool)
-    : options_(options), window_(window), pool_(pool),
+    : options_(options),
+      window_(window),
+      pool_(pool),
       snapshot_(std::make_shared<const MapSnapshot>()) {
   options_.Validate();
   Require(window >= 1, "tracking.keyframes.window must be at least 1");

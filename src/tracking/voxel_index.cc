@@ -34,7 +34,14 @@ inline void InsertSorted(Neighbor* out, int& count, int k, float d2, int id) {
   out[i] = Neighbor{id, d2};
 }
 
-inline int CellOf(float v, float inv) { return static_cast<int>(std::floor(v * inv)); }
+// floor(v * inv) as an int without a libm call (the default x86-64 target has no SSE4.1 round):
+// exact for |v * inv| < 2^31, and the index keeps coordinates far below that (kCellLimit); values
+// beyond it saturate harmlessly before the range checks.
+inline int CellOf(float v, float inv) {
+  const float x = std::clamp(v * inv, -2e9f, 2e9f);
+  const int t = static_cast<int>(x);
+  return t - (static_cast<float>(t) > x);
+}
 
 }  // namespace
 
@@ -43,13 +50,25 @@ float SquaredDistanceF(const Vec3f& a, const Vec3f& b) {
   return dx * dx + dy * dy + dz * dz;
 }
 
+namespace {
+
+// The same operation order as SquaredDistanceF (results are identical bit for bit).
+inline float SquaredDistance(const Vec3f& q, float x, float y, float z) {
+  const float dx = q.x() - x, dy = q.y() - y, dz = q.z() - z;
+  return dx * dx + dy * dy + dz * dz;
+}
+
+}  // namespace
+
 uint64_t VoxelHashIndex::Key(int x, int y, int z) {
   return (static_cast<uint64_t>(x + kCellLimit) << 42) |
          (static_cast<uint64_t>(y + kCellLimit) << 21) | static_cast<uint64_t>(z + kCellLimit);
 }
 
 VoxelHashIndex::VoxelHashIndex(const std::vector<Vec3f>& points, double cell_size)
-    : cell_(cell_size), inv_cell_(static_cast<float>(1.0 / cell_size)) {
+    : cell_(cell_size),
+      inv_cell_(static_cast<float>(1.0 / cell_size)),
+      cell_f_(static_cast<float>(cell_size)) {
   Require(std::isfinite(cell_size) && cell_size > 0, "voxel index: cell size must be positive");
   const size_t n = points.size();
   Require(n < static_cast<size_t>(std::numeric_limits<int>::max()), "voxel index: too many points");
@@ -66,27 +85,25 @@ VoxelHashIndex::VoxelHashIndex(const std::vector<Vec3f>& points, double cell_siz
     }
     keys[i] = Key(c[0], c[1], c[2]);
   }
-  std::vector<int> order(n);
-  std::iota(order.begin(), order.end(), 0);
-  std::sort(order.begin(), order.end(), [&](int a, int b) {
-    return keys[a] < keys[b] || (keys[a] == keys[b] && a < b);
-  });
+  // (key, index) pairs sorted: points of a cell are contiguous, in index order.
+  std::vector<std::pair<uint64_t, int>> order(n);
+  for (size_t i = 0; i < n; ++i) order[i] = {keys[i], static_cast<int>(i)};
+  std::sort(order.begin(), order.end());
   points_.resize(n);
-  ids_.resize(n);
   size_t cells = 0;
   for (size_t i = 0; i < n; ++i) {
-    points_[i] = points[order[i]];
-    ids_[i] = order[i];
-    if (i == 0 || keys[order[i]] != keys[order[i - 1]]) ++cells;
+    const Vec3f& p = points[static_cast<size_t>(order[i].second)];
+    points_[i] = Point{p.x(), p.y(), p.z(), order[i].second};
+    if (i == 0 || order[i].first != order[i - 1].first) ++cells;
   }
   size_t cap = 16;
   while (cap < 2 * cells) cap <<= 1;
   table_.assign(cap, Slot{});
   mask_ = cap - 1;
   for (size_t i = 0; i < n;) {
-    const uint64_t key = keys[order[i]];
+    const uint64_t key = order[i].first;
     size_t j = i;
-    while (j < n && keys[order[j]] == key) ++j;
+    while (j < n && order[j].first == key) ++j;
     uint64_t h = Mix(key) & mask_;
     while (table_[h].key != kEmpty) h = (h + 1) & mask_;
     table_[h] = Slot{key, static_cast<int>(i), static_cast<int>(j)};
@@ -94,7 +111,7 @@ VoxelHashIndex::VoxelHashIndex(const std::vector<Vec3f>& points, double cell_siz
   }
 }
 
-const VoxelHashIndex::Slot* VoxelHashIndex::Find(uint64_t key) const {
+inline const VoxelHashIndex::Slot* VoxelHashIndex::Find(uint64_t key) const {
   uint64_t h = Mix(key) & mask_;
   while (true) {
     const Slot& s = table_[h];
@@ -104,31 +121,62 @@ const VoxelHashIndex::Slot* VoxelHashIndex::Find(uint64_t key) const {
   }
 }
 
-void VoxelHashIndex::ScanCell(int x, int y, int z, const Vec3f& q, float max_d2,
-                              Neighbor& best) const {
-  const Slot* s = Find(Key(x, y, z));
-  if (!s) return;
-  for (int i = s->begin; i < s->end; ++i) {
-    const float d2 = SquaredDistanceF(q, points_[i]);
-    if (d2 <= max_d2 && Better(d2, ids_[i], best)) best = Neighbor{ids_[i], d2};
-  }
+inline float VoxelHashIndex::AxisBound(int c, float q) const {
+  const float lo = static_cast<float>(c) * cell_f_, hi = lo + cell_f_;
+  float gap = std::max(lo - q, q - hi);
+  // Points are binned by floor(p / cell) in float, so a point may lie a few ulps outside its
+  // cell's exact box: shrink the gap by a generous margin.
+  gap -= 1e-5f * (std::abs(q) + cell_f_) + 1e-7f;
+  return gap > 0 ? gap * gap * 0.9999f : 0.0f;
 }
 
 Neighbor VoxelHashIndex::Nearest(const Vec3f& q, float max_distance) const {
   Neighbor best;
   if (points_.empty() || !q.allFinite() || !(max_distance >= 0)) return best;
   const float max_d2 = max_distance * max_distance;
-  int lo[3], hi[3];
+  constexpr int kSpan = 8;  // per-axis cells with a precomputed bound; wider ranges compute it
+  int lo[3], hi[3], own[3];
+  float bound[3][kSpan];
   for (int a = 0; a < 3; ++a) {
     // Widened by a hair so that float rounding never drops a cell the ball touches.
     const float reach = max_distance * 1.0001f + 1e-6f;
     lo[a] = std::max(CellOf(q[a] - reach, inv_cell_), min_cell_[a]);
     hi[a] = std::min(CellOf(q[a] + reach, inv_cell_), max_cell_[a]);
     if (lo[a] > hi[a]) return best;
+    own[a] = CellOf(q[a], inv_cell_);
+    for (int c = lo[a]; c <= hi[a] && c - lo[a] < kSpan; ++c)
+      bound[a][c - lo[a]] = AxisBound(c, q[a]);
   }
-  for (int x = lo[0]; x <= hi[0]; ++x)
-    for (int y = lo[1]; y <= hi[1]; ++y)
-      for (int z = lo[2]; z <= hi[2]; ++z) ScanCell(x, y, z, q, max_d2, best);
+  auto axis = [&](int a, int c) {
+    return c - lo[a] < kSpan ? bound[a][c - lo[a]] : AxisBound(c, q[a]);
+  };
+  float limit = max_d2;  // cells whose bound exceeds this cannot hold a better point
+  auto scan = [&](const Slot* s) {
+    for (int i = s->begin; i < s->end; ++i) {
+      const Point& p = points_[static_cast<size_t>(i)];
+      const float d2 = SquaredDistance(q, p.x, p.y, p.z);
+      if (d2 <= max_d2 && Better(d2, p.id, best)) best = Neighbor{p.id, d2};
+    }
+    limit = std::min(max_d2, best.squared_distance);
+  };
+  const bool own_in = own[0] >= lo[0] && own[0] <= hi[0] && own[1] >= lo[1] && own[1] <= hi[1] &&
+                      own[2] >= lo[2] && own[2] <= hi[2];
+  if (own_in) {
+    if (const Slot* s = Find(Key(own[0], own[1], own[2]))) scan(s);
+  }
+  for (int x = lo[0]; x <= hi[0]; ++x) {
+    const float bx = axis(0, x);
+    if (bx > limit) continue;
+    for (int y = lo[1]; y <= hi[1]; ++y) {
+      const float bxy = bx + axis(1, y);
+      if (bxy > limit) continue;
+      for (int z = lo[2]; z <= hi[2]; ++z) {
+        if (bxy + axis(2, z) > limit) continue;
+        if (own_in && x == own[0] && y == own[1] && z == own[2]) continue;
+        if (const Slot* s = Find(Key(x, y, z))) scan(s);
+      }
+    }
+  }
   return best;
 }
 
@@ -143,20 +191,36 @@ int VoxelHashIndex::KNearest(const Vec3f& q, int k, float max_distance, Neighbor
     max_ring = std::max({max_ring, std::abs(c[a] - min_cell_[a]), std::abs(max_cell_[a] - c[a])});
   if (std::isfinite(max_distance))
     max_ring = std::min(max_ring, static_cast<int>(std::ceil(max_distance * inv_cell_)) + 1);
+  // Per-axis bounds for cells within kPre of q's cell (farther ones are computed when needed).
+  constexpr int kPre = 3;
+  float pre[3][2 * kPre + 1];
+  for (int a = 0; a < 3; ++a)
+    for (int o = -kPre; o <= kPre; ++o) pre[a][o + kPre] = AxisBound(c[a] + o, q[a]);
+  auto axis = [&](int a, int cell) {
+    const int o = cell - c[a];
+    return o >= -kPre && o <= kPre ? pre[a][o + kPre] : AxisBound(cell, q[a]);
+  };
   int count = 0;
   for (int r = 0; r <= max_ring; ++r) {
     for (int x = c[0] - r; x <= c[0] + r; ++x) {
       if (x < min_cell_[0] || x > max_cell_[0]) continue;
+      const float bx = axis(0, x);
       for (int y = c[1] - r; y <= c[1] + r; ++y) {
         if (y < min_cell_[1] || y > max_cell_[1]) continue;
+        const float bxy = bx + axis(1, y);
         const bool edge_xy = std::abs(x - c[0]) == r || std::abs(y - c[1]) == r;
         for (int z = c[2] - r; z <= c[2] + r; z += (edge_xy || r == 0) ? 1 : 2 * r) {
           if (z < min_cell_[2] || z > max_cell_[2]) continue;
+          if (r > 0) {
+            const float bound = bxy + axis(2, z);
+            if (bound > max_d2 || (count == k && bound > out[k - 1].squared_distance)) continue;
+          }
           const Slot* s = Find(Key(x, y, z));
           if (!s) continue;
           for (int i = s->begin; i < s->end; ++i) {
-            const float d2 = SquaredDistanceF(q, points_[i]);
-            if (d2 <= max_d2) InsertSorted(out, count, k, d2, ids_[i]);
+            const Point& p = points_[static_cast<size_t>(i)];
+            const float d2 = SquaredDistance(q, p.x, p.y, p.z);
+            if (d2 <= max_d2) InsertSorted(out, count, k, d2, p.id);
           }
         }
       }
@@ -181,8 +245,8 @@ Neighbor BruteForceNearest(const std::vector<Vec3f>& points, const Vec3f& q, flo
   return best;
 }
 
-int BruteForceKNearest(const std::vector<Vec3f>& points, const Vec3f& q, int k,
-                       float max_distance, Neighbor* out) {
+int BruteForceKNearest(const std::vector<Vec3f>& points, const Vec3f& q, int k, float max_distance,
+                       Neighbor* out) {
   if (k <= 0 || !q.allFinite() || !(max_distance >= 0)) return 0;
   const float max_d2 = max_distance * max_distance;
   int count = 0;

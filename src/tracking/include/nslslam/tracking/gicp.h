@@ -41,11 +41,17 @@ class PreparedTarget {
   const MapSnapshot& snapshot() const { return *snapshot_; }
   // The index whose cell equals `gate` (built in the constructor); throws if none was built.
   const VoxelHashIndex& IndexFor(double gate) const;
+  // The nearest Gaussian within `gate` (one of the constructor's gates; throws otherwise), exactly
+  // as IndexFor(gate).Nearest(q, gate), but searched from the finest index up: a neighbour found
+  // within a smaller gate is already the nearest within any larger one, and a fine cell holds
+  // far fewer points than a coarse one.
+  Neighbor Nearest(const Vec3f& q, double gate) const;
 
  private:
   std::shared_ptr<const MapSnapshot> snapshot_;
   std::vector<double> gates_;
   std::vector<VoxelHashIndex> indices_;
+  std::vector<size_t> ascending_;  // indices_ by ascending gate
 };
 
 // Normal equations of one term at a pose.
@@ -74,22 +80,24 @@ double AdaptiveAlpha(const Mat6& H_geo, const Mat6& H_anc, double lo, double hi)
 
 struct GicpResult {
   SE3 world_from_source;
-  bool converged = false;   // the last level's update fell below the eps thresholds
-  int iterations = 0;       // over all levels
-  int correspondences = 0;  // at the fine gate, final pose
+  bool converged = false;  // the last level's update fell below the eps thresholds
+  int iterations = 0;      // over all levels
+  // The statistics below are measured at the fine gate at the final pose or, when the last level
+  // converged, at its last linearisation (within rotation_eps / translation_eps of it).
+  int correspondences = 0;
   double inlier_ratio = 0;  // correspondences / source points
   double fitness_rms = 0;   // RMS distance |T p - mu| over those correspondences (m)
   double mahalanobis = 0;   // E_geo / correspondences at the final pose
   double alpha = 0;         // last anchor weight used (0 without anchors)
   int anchors_used = 0;
   int degenerate_directions = 0;  // of the last step's H (see GicpOptions::degeneracy_ratio)
-  Mat6 hessian = Mat6::Zero();  // H_geo at the final pose (fine gate)
+  Mat6 hessian = Mat6::Zero();    // H_geo at the final pose (fine gate)
 };
 
 struct AlignOptions {
   std::vector<double> gates;  // coarse to fine; the last one measures inliers
   bool use_anchors = false;
-  double fixed_alpha = 0.0;   // > 0: use it
+  double fixed_alpha = 0.0;  // > 0: use it
   double alpha_min = 1e-3, alpha_max = 1e3;
 };
 

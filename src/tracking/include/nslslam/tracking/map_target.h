@@ -31,12 +31,12 @@ namespace nsl::tracking {
 // Gaussians in the world frame. Every non-empty array has size() entries.
 struct GaussianSet {
   std::vector<Vec3f> means;
-  std::vector<Mat3f> covariances;  // normalised for tracking (see cloud.h)
-  std::vector<Vec3f> normals;      // optional
-  std::vector<Vec3f> colors;       // optional, linear RGB 0..1
-  std::vector<Vec3f> scales;       // optional, metric per-axis std-dev
+  std::vector<Mat3f> covariances;             // normalised for tracking (see cloud.h)
+  std::vector<Vec3f> normals;                 // optional
+  std::vector<Vec3f> colors;                  // optional, linear RGB 0..1
+  std::vector<Vec3f> scales;                  // optional, metric per-axis std-dev
   std::vector<Eigen::Quaternionf> rotations;  // optional, axes of `scales`
-  std::vector<float> opacities;    // optional, activated 0..1
+  std::vector<float> opacities;               // optional, activated 0..1
   size_t size() const { return means.size(); }
   // Throws nsl::Error naming the array whose size is wrong or the first non-finite mean.
   void Validate() const;
@@ -86,7 +86,7 @@ class KeyframeGaussianMap : public MapTarget {
   MapOptions options_;
   int window_;
   ThreadPool* pool_;
-  mutable std::mutex write_mutex_;     // serialises writers (and AllGaussians)
+  mutable std::mutex write_mutex_;  // serialises writers (and AllGaussians)
   std::vector<Keyframe> keyframes_;
   mutable std::mutex snapshot_mutex_;  // guards only the pointer swap
   std::shared_ptr<const MapSnapshot> snapshot_;

@@ -61,16 +61,16 @@ struct MapOptions : CloudOptions {
 
 // Dense term: GICP, E_geo = sum r^T (C_t + R C_s R^T)^-1 r, r = R p_s + t - mu_t.
 struct GicpOptions {
-  int max_iterations = 15;         // per gating level
-  double coarse_gate = 0.12;       // m: correspondence gate of the first level
-  double fine_gate = 0.03;         // m: gate of the last level (also the overlap distance)
-  int levels = 3;                  // gates are geometric from coarse_gate to fine_gate
-  double relocalize_gate = 0.30;   // m: an extra first level after a LOST frame
-  double rotation_eps = 1e-4;      // rad: converged when the update is below both
-  double translation_eps = 1e-4;   // m
-  double damping = 1e-6;           // Levenberg damping, relative to trace(H) / 6
-  double degeneracy_ratio = 0.002; // eigen-directions of H below this x the largest keep the guess
-  int min_correspondences = 30;    // fewer: the alignment is not trustworthy
+  int max_iterations = 15;          // per gating level
+  double coarse_gate = 0.12;        // m: correspondence gate of the first level
+  double fine_gate = 0.03;          // m: gate of the last level (also the overlap distance)
+  int levels = 3;                   // gates are geometric from coarse_gate to fine_gate
+  double relocalize_gate = 0.30;    // m: an extra first level after a LOST frame
+  double rotation_eps = 1e-4;       // rad: converged when the update is below both
+  double translation_eps = 1e-4;    // m
+  double damping = 1e-6;            // Levenberg damping, relative to trace(H) / 6
+  double degeneracy_ratio = 0.002;  // eigen-directions of H below this x the largest keep the guess
+  int min_correspondences = 30;     // fewer: the alignment is not trustworthy
 
   void Validate() const;
   std::vector<double> Gates(bool relocalize) const;  // the gating schedule, coarse to fine
@@ -96,16 +96,16 @@ struct GicpOptions {
 struct AnchorOptions {
   std::string detector = "orb";  // orb | akaze | sift
   int max_keypoints = 2048;
-  double ratio = 0.8;            // Lowe's ratio test on the two best matches
-  bool mutual = true;            // keep only mutual best matches
-  int keyframes = 3;             // match against this many latest keyframes
-  int min_matches = 5;           // the term is used only with at least this many RANSAC inliers
+  double ratio = 0.8;              // Lowe's ratio test on the two best matches
+  bool mutual = true;              // keep only mutual best matches
+  int keyframes = 3;               // match against this many latest keyframes
+  int min_matches = 5;             // the term is used only with at least this many RANSAC inliers
   double ransac_threshold = 0.05;  // m: 3D-3D inlier distance
   int ransac_iterations = 128;
-  double fixed_alpha = 0.0;      // > 0: use this alpha instead of the adaptive one (ablation)
+  double fixed_alpha = 0.0;  // > 0: use this alpha instead of the adaptive one (ablation)
   double alpha_min = 1e-3;
   double alpha_max = 1e3;
-  double min_depth = 0.1;        // m: keypoints need valid depth in this range
+  double min_depth = 0.1;  // m: keypoints need valid depth in this range
   double max_depth = 8.0;
 
   void Validate() const;
@@ -144,11 +144,11 @@ struct KeyframeOptions {
 };
 
 struct TrackingOptions {
-  bool anchors = true;              // the sparse anchor term (false: GICP only)
-  bool constant_velocity = true;    // initial guess from the last inter-frame motion
-  double min_inlier_ratio = 0.3;    // fraction of source points matched at the fine gate
-  int min_source_points = 100;      // fewer valid points: LOST
-  double max_correction_m = 0.3;    // alignment moved this far from the prediction: LOST
+  bool anchors = true;            // the sparse anchor term (false: GICP only)
+  bool constant_velocity = true;  // initial guess from the last inter-frame motion
+  double min_inlier_ratio = 0.3;  // fraction of source points matched at the fine gate
+  int min_source_points = 100;    // fewer valid points: LOST
+  double max_correction_m = 0.3;  // alignment moved this far from the prediction: LOST
   double max_correction_deg = 20.0;
 
   void Validate() const;

@@ -37,21 +37,21 @@ const char* ToString(KeyframeKind kind);
 struct TrackingResult {
   int frame = -1;
   TrackingStatus status = TrackingStatus::kLost;
-  std::string reason;            // why LOST (empty otherwise)
+  std::string reason;  // why LOST (empty otherwise)
   bool converged = false;
   int iterations = 0;
   int source_points = 0;
   int correspondences = 0;
-  double inlier_ratio = 0;       // == overlap with the map at the fine gate
-  int anchor_candidates = 0;     // 3D-3D matches before RANSAC
-  int anchor_count = 0;          // RANSAC inliers used in the solve (0 when the term is off)
-  double alpha = 0;              // the anchor weight of the last iteration
-  double fitness_error = 0;      // RMS |T p - mu| over the fine-gate correspondences (m)
-  int degenerate_directions = 0; // unconstrained directions kept at the prediction (0..6)
-  bool relocalized = false;      // this frame followed a LOST frame
+  double inlier_ratio = 0;        // == overlap with the map at the fine gate
+  int anchor_candidates = 0;      // 3D-3D matches before RANSAC
+  int anchor_count = 0;           // RANSAC inliers used in the solve (0 when the term is off)
+  double alpha = 0;               // the anchor weight of the last iteration
+  double fitness_error = 0;       // RMS |T p - mu| over the fine-gate correspondences (m)
+  int degenerate_directions = 0;  // unconstrained directions kept at the prediction (0..6)
+  bool relocalized = false;       // this frame followed a LOST frame
   KeyframeKind keyframe = KeyframeKind::kNone;
   SE3 world_from_cam;
-  SE3 predicted;                 // the initial guess
+  SE3 predicted;  // the initial guess
   uint64_t map_version = 0;
   // Wall time of the stages (ms).
   double ms_source = 0, ms_target = 0, ms_anchors = 0, ms_align = 0, ms_total = 0;

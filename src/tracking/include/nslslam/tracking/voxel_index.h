@@ -25,6 +25,10 @@ struct Neighbor {
 // dx*dx + dy*dy + dz*dz, left to right (the module is compiled without FMA contraction).
 float SquaredDistanceF(const Vec3f& a, const Vec3f& b);
 
+// Cells are visited nearest first and skipped when their box lies provably farther than the best
+// distance found so far (a conservative float bound), so exactness is kept while most cells of a
+// coarse query are never looked up.
+
 class VoxelHashIndex {
  public:
   VoxelHashIndex() = default;
@@ -47,15 +51,20 @@ class VoxelHashIndex {
     uint64_t key = kEmpty;
     int begin = 0, end = 0;
   };
+  struct Point {
+    float x, y, z;
+    int id;  // index into the points given to the constructor
+  };
   static constexpr uint64_t kEmpty = std::numeric_limits<uint64_t>::max();
   static uint64_t Key(int x, int y, int z);
   const Slot* Find(uint64_t key) const;
-  void ScanCell(int x, int y, int z, const Vec3f& q, float max_d2, Neighbor& best) const;
+  // Lower bound on the squared distance along one axis from coordinate q to any point of cell
+  // c; the sum over the axes bounds the squared distance to the cell's points.
+  float AxisBound(int c, float q) const;
 
   double cell_ = 1.0;
-  float inv_cell_ = 1.0f;
-  std::vector<Vec3f> points_;  // sorted by cell
-  std::vector<int> ids_;       // original index of points_[i]
+  float inv_cell_ = 1.0f, cell_f_ = 1.0f;
+  std::vector<Point> points_;  // sorted by cell
   std::vector<Slot> table_;    // power-of-two size
   uint64_t mask_ = 0;
   int min_cell_[3] = {0, 0, 0}, max_cell_[3] = {0, 0, 0};  // occupied cell bounds
@@ -63,7 +72,7 @@ class VoxelHashIndex {
 
 // Brute-force references (O(n) per query), same contracts as the index.
 Neighbor BruteForceNearest(const std::vector<Vec3f>& points, const Vec3f& q, float max_distance);
-int BruteForceKNearest(const std::vector<Vec3f>& points, const Vec3f& q, int k,
-                       float max_distance, Neighbor* out);
+int BruteForceKNearest(const std::vector<Vec3f>& points, const Vec3f& q, int k, float max_distance,
+                       Neighbor* out);
 
 }  // namespace nsl::tracking
