@@ -263,6 +263,80 @@ std::vector<FeatureMatch> MatchFeatures(const FeatureSet& q, const FeatureSet& t
   return out;
 }
 
+std::vector<FeatureMatch> MatchFeaturesGuided(const FeatureSet& q, const FeatureSet& t,
+                                              const std::vector<Eigen::Vector2f>& predicted,
+                                              double radius, double ratio, bool mutual) {
+  std::vector<FeatureMatch> out;
+  Require(predicted.size() == t.size(), "anchors: ", predicted.size(), " predicted pixels for ",
+          t.size(), " train features");
+  if (q.size() < 2 || t.size() < 2) return out;
+  Require(q.binary && t.binary && q.descriptor_size == t.descriptor_size,
+          "anchors: guided matching needs equal binary descriptors (", q.detector, " vs ",
+          t.detector, ")");
+  const BinaryRows bq(q), bt(t);
+  // Grid over the query pixels, cells of `radius`.
+  const float r = static_cast<float>(std::max(radius, 1.0));
+  float xmax = 0, ymax = 0;
+  for (const auto& p : q.pixels) {
+    xmax = std::max(xmax, p.x());
+    ymax = std::max(ymax, p.y());
+  }
+  const int gw = static_cast<int>(xmax / r) + 1, gh = static_cast<int>(ymax / r) + 1;
+  std::vector<int> start(static_cast<size_t>(gw) * static_cast<size_t>(gh) + 1, 0);
+  auto cell_of = [&](const Eigen::Vector2f& p) {
+    const int cx = std::clamp(static_cast<int>(p.x() / r), 0, gw - 1);
+    const int cy = std::clamp(static_cast<int>(p.y() / r), 0, gh - 1);
+    return static_cast<size_t>(cy) * static_cast<size_t>(gw) + static_cast<size_t>(cx);
+  };
+  for (const auto& p : q.pixels) ++start[cell_of(p) + 1];
+  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+  std::vector<int> order(q.size()), fill(start.begin(), start.end() - 1);
+  for (size_t i = 0; i < q.size(); ++i)
+    order[static_cast<size_t>(fill[cell_of(q.pixels[i])]++)] = static_cast<int>(i);  // ascending
+  std::vector<RowBest> rows(q.size());
+  std::vector<ColBest> cols(t.size());
+  const float r2 = r * r;
+  for (int j = 0; j < bt.rows; ++j) {
+    const Eigen::Vector2f& pj = predicted[static_cast<size_t>(j)];
+    if (!pj.allFinite()) continue;
+    const int cx0 = std::max(0, static_cast<int>(std::floor((pj.x() - r) / r)));
+    const int cx1 = std::min(gw - 1, static_cast<int>(std::floor((pj.x() + r) / r)));
+    const int cy0 = std::max(0, static_cast<int>(std::floor((pj.y() - r) / r)));
+    const int cy1 = std::min(gh - 1, static_cast<int>(std::floor((pj.y() + r) / r)));
+    for (int cy = cy0; cy <= cy1; ++cy)
+      for (int cx = cx0; cx <= cx1; ++cx) {
+        const size_t c =
+            static_cast<size_t>(cy) * static_cast<size_t>(gw) + static_cast<size_t>(cx);
+        for (int k = start[c]; k < start[c + 1]; ++k) {
+          const int i = order[static_cast<size_t>(k)];
+          if ((q.pixels[static_cast<size_t>(i)] - pj).squaredNorm() > r2) continue;
+          const int d = Hamming<0>(bq.row(i), bt.row(j), bq.words);
+          // Pairs arrive in no particular order: ties are broken on the index explicitly.
+          RowBest& rb = rows[static_cast<size_t>(i)];
+          if (d < rb.d1 || (d == rb.d1 && j < rb.i1)) {
+            rb.d2 = rb.d1;
+            rb.d1 = d;
+            rb.i1 = j;
+          } else if (d < rb.d2) {
+            rb.d2 = d;
+          }
+          ColBest& cb = cols[static_cast<size_t>(j)];
+          if (d < cb.d || (d == cb.d && i < cb.i)) cb = ColBest{d, i};
+        }
+      }
+  }
+  for (int i = 0; i < bq.rows; ++i) {
+    const RowBest& rb = rows[static_cast<size_t>(i)];
+    if (rb.i1 < 0 || rb.d2 == std::numeric_limits<int>::max()) continue;
+    const float d1 = static_cast<float>(rb.d1), d2 = static_cast<float>(rb.d2);
+    if (!(d1 < ratio * d2)) continue;
+    if (mutual && cols[static_cast<size_t>(rb.i1)].i != i) continue;
+    const float conf = d2 > 0 ? 1.0f - d1 / d2 : 1.0f;
+    out.push_back(FeatureMatch{i, rb.i1, d1, std::clamp(conf, 1e-3f, 1.0f)});
+  }
+  return out;
+}
+
 SE3 FitRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b, const std::vector<int>& idx) {
   if (idx.size() < 3) return SE3();
   Vec3 ca = Vec3::Zero(), cb = Vec3::Zero();

@@ -49,6 +49,8 @@ void AnchorOptions::Validate() const {
           "tracking.anchor.max_keypoints must be in [10, 100000]");
   Require(ratio > 0 && ratio <= 1, "tracking.anchor.ratio must be in (0, 1]");
   Require(keyframes >= 1 && keyframes <= 30, "tracking.anchor.keyframes must be in [1, 30]");
+  Require(std::isfinite(search_radius) && search_radius >= 0,
+          "tracking.anchor.search_radius must be >= 0 pixels");
   Require(min_matches >= 3, "tracking.anchor.min_matches must be at least 3");
   Require(ransac_threshold > 0, "tracking.anchor.ransac_threshold must be positive");
   Require(ransac_iterations >= 1, "tracking.anchor.ransac_iterations must be at least 1");
@@ -94,13 +96,28 @@ Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const
 
 Tracker::~Tracker() = default;
 
-std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, int* candidates,
-                                         RansacResult* ransac) const {
+std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predicted,
+                                         int* candidates, RansacResult* ransac) const {
   std::vector<Vec3> a, b;
   std::vector<double> c;
+  const AnchorOptions& o = config_.anchor;
+  const bool guided = predicted != nullptr && o.search_radius > 0 && cur.binary;
+  std::vector<Eigen::Vector2f> where;
   for (const auto& kf : keyframe_features_) {
-    for (const FeatureMatch& m :
-         MatchFeatures(cur, kf.features, config_.anchor.ratio, config_.anchor.mutual, &pool_)) {
+    std::vector<FeatureMatch> matches;
+    if (guided) {
+      // Where the prediction puts each keyframe feature in the current image.
+      const SE3 cur_from_kf = predicted->Inverse() * kf.world_from_cam;
+      where.assign(kf.features.size(), Eigen::Vector2f::Constant(NAN));
+      for (size_t j = 0; j < kf.features.size(); ++j) {
+        const Vec3 p = cur_from_kf * kf.features.points[j].cast<double>();
+        if (p.z() > 1e-3) where[j] = camera_.Project(p).cast<float>();
+      }
+      matches = MatchFeaturesGuided(cur, kf.features, where, o.search_radius, o.ratio, o.mutual);
+    } else {
+      matches = MatchFeatures(cur, kf.features, o.ratio, o.mutual, &pool_);
+    }
+    for (const FeatureMatch& m : matches) {
       a.push_back(cur.points[static_cast<size_t>(m.query)].cast<double>());
       b.push_back(kf.world_from_cam *
                   kf.features.points[static_cast<size_t>(m.train)].cast<double>());
@@ -196,7 +213,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   RansacResult ransac;
   t = Clock::now();
   if (anchors_on && !keyframe_features_.empty())
-    anchors = MakeAnchors(feats, &r.anchor_candidates, &ransac);
+    anchors = MakeAnchors(feats, last_lost_ ? nullptr : &pred, &r.anchor_candidates, &ransac);
   r.ms_anchors += Ms(t);
 
   SE3 init = pred;

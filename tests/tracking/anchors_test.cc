@@ -27,7 +27,8 @@ TEST(Anchors, RansacRejectsOutliers) {
   const RansacResult r = RansacRigid(a, b, 0.02, 200, 1);
   ASSERT_TRUE(r.ok);
   for (int i : r.inliers) EXPECT_TRUE(is_inlier[static_cast<size_t>(i)]) << i;
-  EXPECT_EQ(r.inliers.size(), static_cast<size_t>(std::count(is_inlier.begin(), is_inlier.end(), true)));
+  EXPECT_EQ(r.inliers.size(),
+            static_cast<size_t>(std::count(is_inlier.begin(), is_inlier.end(), true)));
   EXPECT_LT((truth.Inverse() * r.b_from_a).TranslationNorm(), 3e-3);
   EXPECT_LT((truth.Inverse() * r.b_from_a).AngleRad(), 3e-3);
   // Deterministic for a seed.
@@ -71,6 +72,42 @@ TEST(Anchors, OrbMatchesBetweenTwoViewsAreGeometricallyConsistent) {
   ASSERT_TRUE(r.ok);
   EXPECT_GT(r.inliers.size(), matches.size() / 2);
   EXPECT_LT((pb.Inverse() * r.b_from_a).TranslationNorm(), 0.02);
+}
+
+TEST(Anchors, GuidedMatchingWithAWideWindowEqualsExhaustive) {
+  const test::BoxScene scene;
+  const PinholeCamera cam(300, 300, 159.5, 119.5, 320, 240);
+  const SE3 pa = SE3::Trans(0, 0, -0.5);
+  const SE3 pb = pa * SE3::Exp((Vec6() << 0.0, 0.03, 0.0, 0.05, 0.0, 0.02).finished());
+  DepthImage da, db;
+  ImageRgb8 ca, cb;
+  scene.Render(cam, pa, &da, &ca);
+  scene.Render(cam, pb, &db, &cb);
+  AnchorOptions o;
+  FeatureExtractor orb(o);
+  const FeatureSet fa = orb.Extract(ca, da, cam), fb = orb.Extract(cb, db, cam);
+  ThreadPool pool(2);
+  const auto all = MatchFeatures(fb, fa, o.ratio, o.mutual, &pool);
+  EXPECT_EQ(all.size(), MatchFeatures(fb, fa, o.ratio, o.mutual).size());
+  // Every pair inside the window: the same matches as exhaustive matching.
+  const std::vector<Eigen::Vector2f> anywhere(fa.size(), Eigen::Vector2f(160, 120));
+  const auto wide = MatchFeaturesGuided(fb, fa, anywhere, 1000, o.ratio, o.mutual);
+  ASSERT_EQ(wide.size(), all.size());
+  for (size_t k = 0; k < all.size(); ++k) {
+    EXPECT_EQ(wide[k].query, all[k].query);
+    EXPECT_EQ(wide[k].train, all[k].train);
+    EXPECT_EQ(wide[k].distance, all[k].distance);
+  }
+  // Predicted from the true motion with a 20 px window: the matches found are true ones.
+  std::vector<Eigen::Vector2f> where(fa.size());
+  for (size_t j = 0; j < fa.size(); ++j)
+    where[j] = cam.Project(pb.Inverse() * pa * fa.points[j].cast<double>()).cast<float>();
+  const auto guided = MatchFeaturesGuided(fb, fa, where, 20, o.ratio, o.mutual);
+  ASSERT_GE(guided.size(), all.size() / 2);
+  for (const auto& m : guided)
+    EXPECT_LT(
+        (fb.pixels[static_cast<size_t>(m.query)] - where[static_cast<size_t>(m.train)]).norm(),
+        20.0f);
 }
 
 TEST(Anchors, BadDetectorIsAnError) {

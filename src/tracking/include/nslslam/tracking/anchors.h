@@ -58,6 +58,16 @@ struct FeatureMatch {
 std::vector<FeatureMatch> MatchFeatures(const FeatureSet& query, const FeatureSet& train,
                                         double ratio, bool mutual, ThreadPool* pool = nullptr);
 
+// The same matching restricted to pairs whose pixels are close: query feature i and train
+// feature j are compared only when |query.pixels[i] - train_predicted[j]| <= radius, where
+// train_predicted holds where each train feature is expected in the query image (non-finite:
+// not visible). Ratio test and mutual check are taken over those candidates. Guided by a pose
+// prediction this compares a few dozen pairs per feature instead of all of them. Binary
+// descriptors only (throws otherwise, or when train_predicted has the wrong size).
+std::vector<FeatureMatch> MatchFeaturesGuided(const FeatureSet& query, const FeatureSet& train,
+                                              const std::vector<Eigen::Vector2f>& train_predicted,
+                                              double radius, double ratio, bool mutual);
+
 // Least-squares rigid b_from_a over the given pairs (Kabsch); identity for fewer than 3 pairs.
 SE3 FitRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b, const std::vector<int>& idx);
 

@@ -99,6 +99,7 @@ struct AnchorOptions {
   double ratio = 0.8;              // Lowe's ratio test on the two best matches
   bool mutual = true;              // keep only mutual best matches
   int keyframes = 3;               // match against this many latest keyframes
+  double search_radius = 40;       // px: guided matching window around the predicted pixel; 0 = all
   int min_matches = 5;             // the term is used only with at least this many RANSAC inliers
   double ransac_threshold = 0.05;  // m: 3D-3D inlier distance
   int ransac_iterations = 128;
@@ -116,6 +117,10 @@ struct AnchorOptions {
     v("ratio", ratio, "ratio test threshold (best / second best descriptor distance)");
     v("mutual", mutual, "keep only mutual best matches");
     v("keyframes", keyframes, "match against this many latest keyframes");
+    v("search_radius", search_radius,
+      "pixels: a keyframe feature is compared only with features this close to where the "
+      "motion-model prediction puts it (binary descriptors; exhaustive after a LOST frame); 0 = "
+      "compare all pairs");
     v("min_matches", min_matches, "anchor term used only with at least this many RANSAC inliers");
     v("ransac_threshold", ransac_threshold, "RANSAC inlier distance for 3D-3D pairs (m)");
     v("ransac_iterations", ransac_iterations, "RANSAC hypotheses (3-point rigid fits)");

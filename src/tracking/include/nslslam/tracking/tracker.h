@@ -85,7 +85,9 @@ class Tracker {
     SE3 world_from_cam;
     FeatureSet features;
   };
-  std::vector<Anchor> MakeAnchors(const FeatureSet& current, int* candidates,
+  // predicted: world_from_cam expected for the current frame (guided matching), or null
+  // (exhaustive matching).
+  std::vector<Anchor> MakeAnchors(const FeatureSet& current, const SE3* predicted, int* candidates,
                                   RansacResult* ransac) const;
 
   PinholeCamera camera_;
