@@ -192,7 +192,7 @@ int VoxelHashIndex::KNearest(const Vec3f& q, int k, float max_distance, Neighbor
   if (std::isfinite(max_distance))
     max_ring = std::min(max_ring, static_cast<int>(std::ceil(max_distance * inv_cell_)) + 1);
   // Per-axis bounds for cells within kPre of q's cell (farther ones are computed when needed).
-  constexpr int kPre = 3;
+  constexpr int kPre = 1;
   float pre[3][2 * kPre + 1];
   for (int a = 0; a < 3; ++a)
     for (int o = -kPre; o <= kPre; ++o) pre[a][o + kPre] = AxisBound(c[a] + o, q[a]);
