@@ -99,7 +99,7 @@ struct AnchorOptions {
   double ratio = 0.8;              // Lowe's ratio test on the two best matches
   bool mutual = true;              // keep only mutual best matches
   int keyframes = 3;               // match against this many latest keyframes
-  double search_radius = 40;       // px: guided matching window around the predicted pixel; 0 = all
+  double search_radius = 0;        // px: guided matching window around the predicted pixel; 0 = all
   int min_matches = 5;             // the term is used only with at least this many RANSAC inliers
   double ransac_threshold = 0.05;  // m: 3D-3D inlier distance
   int ransac_iterations = 128;
