@@ -322,12 +322,46 @@ void GaussianMap::RebuildOccupancy() {
   for (const Vec3f& m : params_.means) occupied_.insert(VoxelKey(m));
 }
 
+std::vector<char> GaussianMap::VisibleInLatestKeyframes(int n) const {
+  std::vector<char> seen(params_.size(), 0);
+  struct View {
+    Eigen::Matrix3f R;  // cam_from_world
+    Vec3f t;
+    const MapKeyframe* kf;
+  };
+  std::vector<View> views;
+  for (size_t k = keyframes_.size(); k-- > 0 && static_cast<int>(views.size()) < n;) {
+    const MapKeyframe& kf = keyframes_[k];
+    if (!kf.has_images) continue;
+    const SE3 cw = kf.world_from_cam.Inverse();
+    views.push_back({cw.Rotation().cast<float>(), cw.Translation().cast<float>(), &kf});
+  }
+  for (size_t i = 0; i < params_.size(); ++i) {
+    const Vec3f& p = params_.means[i];
+    for (const View& v : views) {
+      const Vec3f c = v.R * p + v.t;
+      if (!(c.z() > 0.05f)) continue;
+      const PinholeCamera& cam = v.kf->camera;
+      const float u = static_cast<float>(cam.fx) * c.x() / c.z() + static_cast<float>(cam.cx);
+      const float w = static_cast<float>(cam.fy) * c.y() / c.z() + static_cast<float>(cam.cy);
+      const int x = static_cast<int>(std::lround(u)), y = static_cast<int>(std::lround(w));
+      if (x < 0 || y < 0 || x >= cam.width || y >= cam.height) continue;
+      const float z = v.kf->depth(x, y);
+      if (z > 0 && std::abs(z - c.z()) < std::max(0.03f, 0.03f * z)) {
+        seen[i] = 1;
+        break;
+      }
+    }
+  }
+  return seen;
+}
+
 MapSnapshot GaussianMap::Snapshot(uint64_t version) const {
   MapSnapshot s;
   s.version = version;
-  const int first = static_cast<int>(keyframes_.size()) - options_.target_keyframes;
+  const std::vector<char> visible = VisibleInLatestKeyframes(options_.target_keyframes);
   for (size_t i = 0; i < params_.size(); ++i) {
-    if (owner_[i] < first) continue;
+    if (!visible[i]) continue;
     s.means.push_back(params_.means[i]);
     s.covariances.push_back(Covariance(params_.rotations[i], params_.log_scales[i]));
     s.colors.push_back(params_.colors[i]);

@@ -44,8 +44,15 @@ void Mapper::Apply(Command& c) {
 
 void Mapper::Publish() {
   ++version_;
-  if (hook_) hook_(map_, version_);
-  auto snap = std::make_shared<const MapSnapshot>(map_.Snapshot(version_));
+  std::shared_ptr<const MapSnapshot> snap;
+  if (hook_) {
+    hook_(map_, version_);  // the adapter builds its own snapshot: do not build one twice
+    auto s = std::make_shared<MapSnapshot>();
+    s->version = version_;
+    snap = std::move(s);
+  } else {
+    snap = std::make_shared<const MapSnapshot>(map_.Snapshot(version_));
+  }
   std::lock_guard<std::mutex> lock(mutex_);
   snapshot_ = std::move(snap);
   stats_ = map_.stats();

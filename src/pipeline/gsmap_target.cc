@@ -9,11 +9,11 @@
 namespace nsl::pipeline {
 
 tracking::GaussianSet MapGaussians(const gsmap::GaussianMap& g, double eigen_floor,
-                                   int first_keyframe) {
+                                   const std::vector<char>* select) {
   tracking::GaussianSet out;
   const gsmap::GaussianParams& p = g.params();
   for (size_t i = 0; i < p.size(); ++i) {
-    if (g.owners()[i] < first_keyframe) continue;
+    if (select != nullptr && !(*select)[i]) continue;
     const gsmap::Vec4f& q = p.rotations[i];
     const Eigen::Quaternionf rot = Eigen::Quaternionf(q[0], q[1], q[2], q[3]).normalized();
     const gsmap::Vec3f scales = p.log_scales[i].array().exp();
@@ -54,7 +54,8 @@ void GsMapTarget::Build(const gsmap::GaussianMap& g) {
     s->keyframe_frames.push_back(kfs[static_cast<size_t>(k)].frame_index);
     s->keyframe_poses.push_back(kfs[static_cast<size_t>(k)].world_from_cam);
   }
-  s->gaussians = MapGaussians(g, eigen_floor_, first);
+  const std::vector<char> visible = g.VisibleInLatestKeyframes(window_);
+  s->gaussians = MapGaussians(g, eigen_floor_, &visible);
   std::vector<int> integrated;
   integrated.reserve(kfs.size());
   for (const auto& kf : kfs) integrated.push_back(kf.frame_index);

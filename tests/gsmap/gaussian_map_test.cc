@@ -99,8 +99,19 @@ TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly
   for (int owner : map.owners()) owned_by_last += owner == 1;
   const MapSnapshot snap = map.Snapshot(7);
   EXPECT_EQ(snap.version, 7u);
-  EXPECT_EQ(snap.means.size(), owned_by_last);
-  EXPECT_EQ(snap.covariances.size(), owned_by_last);
+  // The target is what the latest keyframe sees: nearly all it created, plus what keyframe 0
+  // created in its view.
+  const std::vector<char> visible = map.VisibleInLatestKeyframes(1);
+  size_t n_visible = 0, own_visible = 0, other_visible = 0;
+  for (size_t i = 0; i < visible.size(); ++i) {
+    n_visible += visible[i];
+    own_visible += visible[i] && map.owners()[i] == 1;
+    other_visible += visible[i] && map.owners()[i] == 0;
+  }
+  EXPECT_EQ(snap.means.size(), n_visible);
+  EXPECT_EQ(snap.covariances.size(), n_visible);
+  EXPECT_GT(own_visible, owned_by_last * 9 / 10);
+  EXPECT_GT(other_visible, 0u) << "frames 0 and 11 overlap";
   // Hard feedback: keyframe 0 moves 10 cm along x; its Gaussians follow, the others stay.
   const std::vector<Vec3f> before = map.params().means;
   const SE3 moved = SE3::Trans(0.1, 0, 0) * map.keyframes()[0].world_from_cam;

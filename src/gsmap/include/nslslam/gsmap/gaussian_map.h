@@ -128,6 +128,11 @@ class GaussianMap {
   void SetKeyframePose(int keyframe_id, const SE3& world_from_cam, ThreadPool& pool);
 
   MapSnapshot Snapshot(uint64_t version) const;
+  // Marks the Gaussians the latest `n` keyframes see: the mean projects into the keyframe's
+  // image, in front of it, within max(3 cm, 3 %) of that keyframe's depth there. This (not the
+  // keyframe that created a Gaussian) defines the tracking target, so revisited places, where new
+  // keyframes seed nothing, stay in it.
+  std::vector<char> VisibleInLatestKeyframes(int n) const;
   const GaussianParams& params() const { return params_; }
   const std::vector<int>& owners() const { return owner_; }
   const std::vector<MapKeyframe>& keyframes() const { return keyframes_; }

@@ -56,7 +56,8 @@ class Mapper {
   int PushKeyframe(MapperKeyframe keyframe);
   // Queues a corrected keyframe pose (backend feedback).
   void SetKeyframePose(int keyframe_id, const SE3& world_from_cam);
-  // The latest published snapshot (never null; empty before the first keyframe).
+  // The latest published snapshot (never null; empty before the first keyframe). With a
+  // PublishHook the hook builds the tracking snapshot and this one carries only the version.
   std::shared_ptr<const MapSnapshot> Snapshot() const;
   // Processes everything queued, runs final_steps, stops the thread. The map is then readable.
   // A failure on the mapper's thread (bad keyframe data, a failed step) stops the mapper; the

@@ -1,7 +1,8 @@
 #pragma once
 // The optimised Gaussian map (gsmap) as the tracking target: a tracking::MapTarget whose
-// snapshots hold the Gaussians of the latest keyframes (means, covariances R diag(s^2) R^T
-// normalised as tracking expects), built on the mapper's thread and swapped in under a short lock.
+// snapshots hold the Gaussians the latest keyframes see (GaussianMap::VisibleInLatestKeyframes)
+// (means, covariances R diag(s^2) R^T normalised as tracking expects), built on the mapper's thread
+// and swapped in under a short lock.
 //
 // The mapper runs behind tracking: a keyframe queued now is seeded into the map only when the
 // mapper thread gets to it (after the optimisation step in progress). So that tracking never
@@ -19,10 +20,10 @@
 
 namespace nsl::pipeline {
 
-// The map's Gaussians owned by keyframes >= first_keyframe, with covariances normalised as
-// tracking expects.
+// The map's Gaussians (those with a non-zero entry in `select`, or all), with covariances
+// normalised as tracking expects.
 tracking::GaussianSet MapGaussians(const gsmap::GaussianMap& map, double eigen_floor,
-                                   int first_keyframe = 0);
+                                   const std::vector<char>* select = nullptr);
 
 class GsMapTarget : public tracking::MapTarget {
  public:
