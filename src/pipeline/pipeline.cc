@@ -45,7 +45,13 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
                            const PipelineConfig& cfg, ThreadPool& pool,
                            const PipelineCallbacks& cb) {
   cfg.pipeline.Validate();
-  cfg.tracker.Validate();
+  tracking::TrackerConfig tracker_config = cfg.tracker;
+  if (tracker_config.anchor.depth_noise_px > 0 && tracker_config.anchor.baseline == 0) {
+    // The rig's baseline; an RGB-D sequence without IR calibration (TUM, Replica) gets a
+    // Kinect-like 7.5 cm, the sensor those datasets were recorded with or modelled on.
+    tracker_config.anchor.baseline = seq.rig.has_ir() ? seq.rig.baseline() : 0.075;
+  }
+  tracker_config.Validate();
   const auto t_all = Clock::now();
   PipelineResult res;
   res.depth_source = depth_source.name();
@@ -69,7 +75,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
   }
   tracking::MapTarget& map = optimized ? static_cast<tracking::MapTarget&>(*optimized)
                                        : static_cast<tracking::MapTarget&>(*interim);
-  tracking::Tracker tracker(cam, cfg.tracker, map, pool, initial);
+  tracking::Tracker tracker(cam, tracker_config, map, pool, initial);
   recon::VoxelCloud cloud(cfg.fusion);
   const unsigned parts = depth_source.parts() | io::kRgb;
   for (const char* s : {"load", "depth", "tracking", "map", "reconstruction"})

@@ -270,7 +270,8 @@ LinearSystem LinearizeAnchors(const std::vector<Anchor>& anchors, const SE3& T) 
   for (const auto& a : anchors) {
     const Vec3 q = R * a.a + t;
     const Vec3 r = q - a.b;
-    const double m[6] = {a.c, 0, 0, a.c, 0, a.c};
+    const Mat3 W = a.has_info ? Mat3(a.c * a.info) : Mat3(a.c * Mat3::Identity());
+    const double m[6] = {W(0, 0), W(0, 1), W(0, 2), W(1, 1), W(1, 2), W(2, 2)};
     acc.Add(q.data(), r.data(), m);
   }
   return acc.Finish();

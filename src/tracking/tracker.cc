@@ -59,6 +59,9 @@ void AnchorOptions::Validate() const {
           "tracking.anchor.alpha_max must be >= alpha_min > 0");
   Require(min_depth >= 0 && max_depth > min_depth,
           "tracking.anchor.max_depth must exceed tracking.anchor.min_depth");
+  Require(depth_noise_px >= 0, "tracking.anchor.depth_noise_px must be >= 0");
+  Require(keypoint_noise_px > 0, "tracking.anchor.keypoint_noise_px must be positive");
+  Require(baseline >= 0, "tracking.anchor.baseline must be >= 0");
 }
 
 void KeyframeOptions::Validate() const {
@@ -90,6 +93,8 @@ Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const
     : camera_(camera), config_(config), map_(map), pool_(pool), initial_pose_(initial_pose) {
   camera_.Validate("tracking camera");
   config_.Validate();
+  // The pipeline sets the rig's baseline; a Tracker used without one takes a Kinect-like 7.5 cm.
+  if (config_.anchor.baseline == 0) config_.anchor.baseline = 0.075;
   Require(initial_pose.AllFinite(), "tracking: initial pose is not finite");
   if (config_.tracking.anchors) extractor_ = std::make_unique<FeatureExtractor>(config_.anchor);
 }
@@ -100,7 +105,19 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
                                          int* candidates, RansacResult* ransac) const {
   std::vector<Vec3> a, b;
   std::vector<double> c;
+  std::vector<Mat3> cov_b;  // world-frame covariance of b (noise model on)
   const AnchorOptions& o = config_.anchor;
+  // The depth-noise model: covariance of a keypoint's 3D point p (camera frame), in the world.
+  const double f = camera_.fx;
+  auto PointCovariance = [&](const Vec3& p, const SE3& world_from_cam) {
+    const double z = std::max(p.z(), 1e-3);
+    const double sl = z * o.keypoint_noise_px / f;
+    const double sz = z * z * o.depth_noise_px / (f * o.baseline);
+    const Vec3 ray = p.normalized();
+    const Mat3 cov = sl * sl * Mat3::Identity() + (sz * sz - sl * sl) * ray * ray.transpose();
+    const Mat3 R = world_from_cam.Rotation();
+    return Mat3(R * cov * R.transpose());
+  };
   const bool guided = predicted != nullptr && o.search_radius > 0 && cur.binary;
   std::vector<Eigen::Vector2f> where;
   for (const auto& kf : keyframe_features_) {
@@ -119,9 +136,10 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
     }
     for (const FeatureMatch& m : matches) {
       a.push_back(cur.points[static_cast<size_t>(m.query)].cast<double>());
-      b.push_back(kf.world_from_cam *
-                  kf.features.points[static_cast<size_t>(m.train)].cast<double>());
+      const Vec3 b_cam = kf.features.points[static_cast<size_t>(m.train)].cast<double>();
+      b.push_back(kf.world_from_cam * b_cam);
       c.push_back(m.confidence);
+      if (o.depth_noise_px > 0) cov_b.push_back(PointCovariance(b_cam, kf.world_from_cam));
     }
   }
   *candidates = static_cast<int>(a.size());
@@ -131,9 +149,21 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
                         static_cast<uint64_t>(frames_));
   if (!ransac->ok || static_cast<int>(ransac->inliers.size()) < config_.anchor.min_matches)
     return out;
+  // The current frame's points are rotated into the world with the prediction (or the RANSAC
+  // pose after a LOST frame): close enough for a weight.
+  const SE3 cur_pose = predicted != nullptr ? *predicted : ransac->b_from_a;
   for (int i : ransac->inliers) {
     const size_t k = static_cast<size_t>(i);
-    out.push_back(Anchor{a[k], b[k], c[k]});
+    Anchor an{a[k], b[k], c[k]};
+    if (o.depth_noise_px > 0) {
+      const Mat3 cov = PointCovariance(a[k], cur_pose) + cov_b[k];
+      // Normalised so that a lateral-only anchor at 1 m weighs about 1 (alpha rescales anyway).
+      const double s1 = o.keypoint_noise_px / f;
+      an.info = cov.inverse() * (2.0 * s1 * s1);
+      an.has_info = an.info.allFinite();
+      if (!an.has_info) an.info = Mat3::Identity();
+    }
+    out.push_back(an);
   }
   return out;
 }

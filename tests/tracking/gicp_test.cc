@@ -107,6 +107,34 @@ TEST(Gicp, AnchorGradientMatchesFiniteDifferences) {
   }
 }
 
+// With the depth-noise model an anchor's residual is weighted by c * info: the error and the
+// gradient are those of r^T (c info) r.
+TEST(Gicp, AnisotropicAnchorWeightsMatchTheirErrorAndFiniteDifferences) {
+  Problem pr = MakeProblem(13);
+  std::mt19937 rng(5);
+  for (auto& a : pr.anchors) {
+    const Vec3 ray = a.a.normalized();
+    a.info = Mat3::Identity() - 0.99 * ray * ray.transpose();  // depth 100x less certain
+    a.has_info = true;
+  }
+  const SE3 T = SE3::Exp(RandomTangent(rng, 0.2));
+  const LinearSystem s = LinearizeAnchors(pr.anchors, T);
+  double e_direct = 0;
+  for (const auto& a : pr.anchors) {
+    const Vec3 r = T * a.a - a.b;
+    e_direct += a.c * r.dot(a.info * r);
+  }
+  EXPECT_NEAR(s.error, e_direct, 1e-9 * e_direct);
+  const double h = 1e-6;
+  for (int k = 0; k < 6; ++k) {
+    Vec6 d = Vec6::Zero();
+    d(k) = h;
+    const double ep = LinearizeAnchors(pr.anchors, SE3::Exp(d) * T).error;
+    const double em = LinearizeAnchors(pr.anchors, SE3::Exp(-d) * T).error;
+    EXPECT_NEAR((ep - em) / (2 * h), 2 * s.g(k), 1e-5 * (1 + std::abs(s.g(k)))) << k;
+  }
+}
+
 TEST(Gicp, AdaptiveAlphaIsClippedTraceRatio) {
   const Mat6 Hg = 50.0 * Mat6::Identity();
   EXPECT_DOUBLE_EQ(AdaptiveAlpha(Hg, 2.0 * Mat6::Identity(), 1e-3, 1e3), 25.0);
@@ -138,7 +166,8 @@ TEST(Gicp, RecoversKnownTransformBetweenTwoDepthFrames) {
   source_opts.pixel_stride = 2;
   source_opts.voxel_size = 0.04;
   ThreadPool pool(2);
-  const PreparedCloud target = TransformCloud(PrepareDepthCloud(da, nullptr, kCam, target_opts, &pool), pose_a);
+  const PreparedCloud target =
+      TransformCloud(PrepareDepthCloud(da, nullptr, kCam, target_opts, &pool), pose_a);
   const PreparedCloud source = PrepareDepthCloud(db, nullptr, kCam, source_opts, &pool);
   ASSERT_GT(source.size(), 500u);
   GicpOptions go;

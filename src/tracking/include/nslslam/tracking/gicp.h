@@ -26,9 +26,14 @@
 namespace nsl::tracking {
 
 // A 3D-3D anchor: a in the source (camera) frame, b in the world, confidence c in (0, 1].
+// A 3D-3D anchor: a in the current camera frame, b in the world, confidence c. With has_info
+// the residual T a - b is weighted by c * info (world frame; the depth-noise model of
+// AnchorOptions::depth_noise_px), else by c * I (the paper's isotropic term).
 struct Anchor {
   Vec3 a, b;
   double c = 1.0;
+  bool has_info = false;
+  Mat3 info = Mat3::Identity();
 };
 
 // A snapshot prepared for correspondence search: one voxel index per gate (cell = gate, so a

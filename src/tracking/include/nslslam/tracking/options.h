@@ -108,6 +108,16 @@ struct AnchorOptions {
   double alpha_max = 1e3;
   double min_depth = 0.1;  // m: keypoints need valid depth in this range
   double max_depth = 8.0;
+  // Depth-noise model of the anchors (0 = off: isotropic weights, as the paper). A keypoint's 3D
+  // point has lateral std z * keypoint_noise_px / f and depth std z^2 * depth_noise_px / (f B)
+  // (a disparity error of depth_noise_px on baseline B); each anchor is weighted by the inverse of
+  // the sum of its two points' covariances, so noisy decoded depth at far keypoints constrains
+  // mostly the lateral directions it measures well.
+  // On by default: with isotropic weights and the adaptive alpha, far keypoints' decoded depth
+  // (room2, SGM: 14 cm ATE after 40 frames, 1.5 cm with the model) dragged the pose.
+  double depth_noise_px = 0.2;
+  double keypoint_noise_px = 0.5;
+  double baseline = 0.0;  // m; 0 = the pipeline takes the rig's (7.5 cm for RGB-D without IR)
 
   void Validate() const;
   template <typename V>
@@ -129,6 +139,12 @@ struct AnchorOptions {
     v("alpha_max", alpha_max, "upper clip of the adaptive alpha");
     v("min_depth", min_depth, "keypoints need depth above this (m)");
     v("max_depth", max_depth, "keypoints need depth below this (m)");
+    v("depth_noise_px", depth_noise_px,
+      "> 0: weight anchors by the structured-light depth-noise model with this disparity std "
+      "(px); 0 = isotropic weights (the paper's term)");
+    v("keypoint_noise_px", keypoint_noise_px, "keypoint localisation std (px) of the noise model");
+    v("baseline", baseline,
+      "baseline (m) of the noise model; 0 = the rig's (7.5 cm for RGB-D sequences without IR)");
   }
 };
 
