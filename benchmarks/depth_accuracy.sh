@@ -20,6 +20,9 @@ for p in room0 room1 room2 office0 office1 office2 office3 office4; do
   for m in $MODES; do
     $PEER sgbm-depth --sequence $S --out $WORK/$p/cv_$m --mode $m --threads 2 > $WORK/$p/cv_$m.run.json
     $NSL --log-level warn eval depth --sequence $S --depth $WORK/$p/cv_$m > $WORK/$p/cv_$m.eval.json
+    # Both on the pixels both return (OpenCV leaves a band of numDisparities columns empty).
+    $NSL --log-level warn eval depth --sequence $S --depth $WORK/$p/cv_$m --common-with $WORK/$p/sgm > $WORK/$p/cv_$m.common.eval.json
+    $NSL --log-level warn eval depth --sequence $S --depth $WORK/$p/sgm --common-with $WORK/$p/cv_$m > $WORK/$p/sgm_on_cv_$m.common.eval.json
   done
   echo "$p done" >&2
 done
@@ -39,6 +42,16 @@ for meth in ["sgm"] + ["cv_" + m for m in modes]:
         rows[p]["ms_per_frame"] = r["ms_per_frame"]
     rows["mean"] = {k: sum(rows[p][k] for p in presets) / len(presets) for k in keys + ["ms_per_frame"]}
     out["methods"][meth] = rows
+# Common support: each OpenCV mode and ours on the pixels both return.
+out["common_support"] = {}
+for m in modes:
+    pair = {}
+    for name, f in [("sgm", "sgm_on_cv_" + m), ("cv_" + m, "cv_" + m)]:
+        rows = {p: {k: json.load(open(f"{work}/{p}/{f}.common.eval.json"))["pooled"][k] for k in keys}
+                for p in presets}
+        rows["mean"] = {k: sum(rows[p][k] for p in presets) / len(presets) for k in keys}
+        pair[name] = rows
+    out["common_support"]["cv_" + m] = pair
 print(json.dumps(out, indent=2))
 PY
 echo "wrote $OUT" >&2

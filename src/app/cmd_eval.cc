@@ -63,6 +63,7 @@ struct EvalArgs {
   double max_dt = -1, delta = -1, scale = 0, threshold = -1;
   std::string delta_unit;
   bool per_frame = false;
+  std::string common_with;
 };
 
 }  // namespace
@@ -144,6 +145,9 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
       ->required();
   depth->add_option("--scale", a->scale, "depth PNG units per metre (default: the sequence's)");
   depth->add_flag("--per-frame", a->per_frame, "include every frame's metrics in the JSON");
+  depth->add_option("--common-with", a->common_with,
+                    "another directory of depth PNGs (same scale): only pixels valid in both count, "
+                    "to compare two methods on the same support");
   depth->callback([&ctx, a] {
     ctx.Prepare();
     const io::Sequence seq = io::OpenSequence(a->sequence, ctx.config.sequence);
@@ -168,6 +172,13 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
         ++missing;
         est = DepthImage(gt.width(), gt.height(), 0.0f);  // a missing frame has no valid depth
       }
+      if (!a->common_with.empty()) {
+        const std::string other = (fs::path(a->common_with) / name).string();
+        Require(fs::exists(other), other, ": missing (--common-with needs every frame)");
+        const DepthImage o = io::ReadDepthPng(other, scale, {gt.width(), gt.height()});
+        for (size_t k = 0; k < est.size(); ++k)
+          if (!(o.data()[k] > 0)) est.data()[k] = 0.0f;
+      }
       const eval::DepthMetrics& m = acc.Add(gt, est);
       if (a->per_frame) {
         nlohmann::json j = DepthJson(m);
@@ -184,6 +195,7 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
                           {"frames", s.frames},
                           {"missing_frames", missing},
                           {"reference", has_gt ? "depth_gt" : "sensor_depth"},
+                          {"common_with", a->common_with},
                           {"pooled", DepthJson(s.pooled)},
                           {"frame_mean", DepthJson(s.frame_mean)}};
     if (a->per_frame) out["per_frame"] = frames;

@@ -5,6 +5,7 @@
 
 #include "app.h"
 #include "nslslam/core/log.h"
+#include "nslslam/gsmap/median_depth.h"
 #include "nslslam/gsmap/ply_convert.h"
 #include "nslslam/gsmap/rasterizer.h"
 #include "nslslam/io/image_io.h"
@@ -19,6 +20,7 @@ namespace {
 struct RenderArgs {
   std::string gaussians, trajectory, sequence, camera, out;
   double min_alpha = 0.5;
+  std::string depth_kind = "median";
 };
 
 PinholeCamera ParseCamera(const std::string& s) {
@@ -46,7 +48,12 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
       ->required();
   cmd->add_option("--sequence", a->sequence, "take the camera from this sequence's RGB camera");
   cmd->add_option("--camera", a->camera, "camera as W,H,fx,fy,cx,cy (instead of --sequence)");
-  cmd->add_option("--min-alpha", a->min_alpha, "depth is written where the rendered alpha exceeds this")
+  cmd->add_option("--depth-kind", a->depth_kind,
+                  "median: depth where the transmittance falls below 0.5 (no blending across "
+                  "depth edges); mean: alpha-weighted mean depth of the compositing")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"median", "mean"}));
+  cmd->add_option("--min-alpha", a->min_alpha, "mean depth is written where the rendered alpha exceeds this")
       ->capture_default_str();
   cmd->add_option("--out", a->out, "output directory (color/ and depth/ inside)")->required();
   cmd->callback([&ctx, a] {
@@ -70,11 +77,15 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
           raster.Forward(g, {cam, traj[i].world_from_cam.Inverse()}, pool);
       ImageRgb8 rgb(cam.width, cam.height);
       DepthImage depth(cam.width, cam.height, 0.0f);
+      if (a->depth_kind == "median") {
+        depth = gsmap::MedianDepth(raster.projected(), cam.width, cam.height, raster.options(),
+                                   pool);
+      }
       for (size_t k = 0; k < rgb.size(); ++k) {
         const gsmap::Vec3f& c = out.color.data()[k];
         rgb.data()[k] = Rgb8{ToByte(c.x()), ToByte(c.y()), ToByte(c.z())};
         const float al = out.alpha.data()[k];
-        if (al > a->min_alpha) depth.data()[k] = out.depth.data()[k] / al;
+        if (a->depth_kind == "mean" && al > a->min_alpha) depth.data()[k] = out.depth.data()[k] / al;
       }
       char name[32];
       std::snprintf(name, sizeof(name), "%06zu.png", i);

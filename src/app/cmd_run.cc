@@ -178,6 +178,8 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
     if (q.has_depth_gt) {
       metrics["map"]["depth_vs_groundtruth"] = {{"rendered_mae", q.rendered_depth_mae},
                                                 {"rendered_rmse", q.rendered_depth_rmse},
+                                                {"rendered_mean_mae", q.rendered_mean_depth_mae},
+                                                {"rendered_mean_rmse", q.rendered_mean_depth_rmse},
                                                 {"input_mae", q.input_depth_mae},
                                                 {"input_rmse", q.input_depth_rmse},
                                                 {"compared_fraction", q.compared_fraction}};

@@ -12,6 +12,23 @@ namespace {
 
 float Logit(double p) { return static_cast<float>(std::log(p / (1.0 - p))); }
 
+// Inverse variance of a structured-light depth observation up to a constant: the disparity noise
+// is constant, so sigma_z grows with z^2.
+float DepthWeight(float z) { return 1.0f / (z * z * z * z); }
+
+// Bilinear depth at (u, v) when the four neighbours are valid and agree within `spread` of their
+// minimum, else 0.
+float BilinearDepth(const DepthImage& d, float u, float v, float spread) {
+  const int x0 = static_cast<int>(std::floor(u)), y0 = static_cast<int>(std::floor(v));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= d.width() || y0 + 1 >= d.height()) return 0;
+  const float z00 = d(x0, y0), z10 = d(x0 + 1, y0), z01 = d(x0, y0 + 1), z11 = d(x0 + 1, y0 + 1);
+  const float lo = std::min(std::min(z00, z10), std::min(z01, z11));
+  const float hi = std::max(std::max(z00, z10), std::max(z01, z11));
+  if (!(lo > 0) || hi - lo > spread * lo) return 0;
+  const float a = u - static_cast<float>(x0), b = v - static_cast<float>(y0);
+  return (1 - b) * ((1 - a) * z00 + a * z10) + b * ((1 - a) * z01 + a * z11);
+}
+
 Vec4f QuatFromRotation(const Eigen::Matrix3f& R) {
   const Eigen::Quaternionf q(R);
   return Vec4f(q.w(), q.x(), q.y(), q.z());
@@ -57,6 +74,8 @@ void MapOptions::Validate() const {
   Require(explained_depth > 0, "mapping.explained_depth must be positive");
   Require(max_depth > 0, "mapping.max_depth must be positive");
   Require(occupancy_voxel > 0, "mapping.occupancy_voxel must be positive");
+  Require(fuse_gate > 0 && fuse_gate < 1, "mapping.fuse_gate must be in (0, 1)");
+  Require(fuse_gate_min >= 0, "mapping.fuse_gate_min must be >= 0");
   Require(w_l1 >= 0 && w_ssim >= 0 && w_l1 + w_ssim > 0, "mapping.w_l1 / w_ssim must be >= 0");
   Require(depth_weight_updated >= 0 && depth_weight_new >= 0, "mapping depth weights must be >= 0");
   Require(iterations_per_keyframe >= 0, "mapping.iterations_per_keyframe must be >= 0");
@@ -110,6 +129,7 @@ int GaussianMap::AddKeyframe(int frame_index, const ImageRgb8& rgb, const DepthI
       kf.color(x, y) = sum / (255.0f * f * f);
     }
   kf.depth = DownsampleDepth(depth, f, options_.block_depth_spread);
+  if (options_.fuse_depth) Fuse(kf, pool);
   Seed(kf, pool);
   keyframes_.push_back(std::move(kf));
   with_images_.push_back(keyframes_.back().id);
@@ -120,6 +140,36 @@ int GaussianMap::AddKeyframe(int frame_index, const ImageRgb8& rgb, const DepthI
   stats_.keyframes_with_images = static_cast<int>(with_images_.size());
   stats_.gaussians = params_.size();
   return keyframes_.back().id;
+}
+
+void GaussianMap::Fuse(const MapKeyframe& kf, ThreadPool& pool) {
+  const PinholeCamera& cam = kf.camera;
+  const SE3 cw = kf.world_from_cam.Inverse();
+  const Eigen::Matrix3f R_cw = cw.Rotation().cast<float>(), R_wc = R_cw.transpose();
+  const Vec3f t_cw = cw.Translation().cast<float>();
+  const float fx = static_cast<float>(cam.fx), fy = static_cast<float>(cam.fy);
+  const float cx = static_cast<float>(cam.cx), cy = static_cast<float>(cam.cy);
+  const float gate = static_cast<float>(options_.fuse_gate);
+  const float gate_min = static_cast<float>(options_.fuse_gate_min);
+  const float spread = static_cast<float>(options_.block_depth_spread);
+  pool.ParallelFor(
+      params_.size(),
+      [&](size_t begin, size_t end) {
+        for (size_t i = begin; i < end; ++i) {
+          const Vec3f c = R_cw * params_.means[i] + t_cw;
+          if (!(c.z() > 0.05f)) continue;
+          const float z_obs =
+              BilinearDepth(kf.depth, fx * c.x() / c.z() + cx, fy * c.y() / c.z() + cy, spread);
+          if (!(z_obs > 0) || std::abs(z_obs - c.z()) > std::max(gate_min, gate * z_obs)) continue;
+          // Move along the ray through the keyframe's centre: the projection in this view stays.
+          const float w = DepthWeight(z_obs), W = fusion_weight_[i];
+          const float z_new = (W * c.z() + w * z_obs) / (W + w);
+          params_.means[i] = R_wc * (c * (z_new / c.z()) - t_cw);
+          fusion_weight_[i] = W + w;
+        }
+      },
+      1024);
+  RebuildOccupancy();
 }
 
 void GaussianMap::Seed(const MapKeyframe& kf, ThreadPool& pool) {
@@ -173,6 +223,7 @@ void GaussianMap::Seed(const MapKeyframe& kf, ThreadPool& pool) {
       R.col(2) = nw;
       const float sigma = 0.6f * z * s / static_cast<float>(cam.fx);
       occupied_.insert(key);
+      fusion_weight_.push_back(DepthWeight(z));
       params_.Append(pw, Vec3f(std::log(sigma), std::log(sigma), std::log(0.1f * sigma)),
                      QuatFromRotation(R), init_logit, kf.color(x, y));
       owner_.push_back(kf.id);
@@ -244,14 +295,17 @@ void GaussianMap::Prune() {
   if (removed == 0) return;
   GaussianParams kept;
   std::vector<int> owners;
+  std::vector<float> weights;
   for (size_t i = 0; i < n; ++i) {
     if (!keep[i]) continue;
     kept.Append(params_.means[i], params_.log_scales[i], params_.rotations[i],
                 params_.opacity_logits[i], params_.colors[i]);
     owners.push_back(owner_[i]);
+    weights.push_back(fusion_weight_[i]);
   }
   params_ = std::move(kept);
   owner_ = std::move(owners);
+  fusion_weight_ = std::move(weights);
   adam_.Compact(keep);
   RebuildOccupancy();
   stats_.pruned += removed;

@@ -1,5 +1,7 @@
 #include "nslslam/pipeline/pipeline.h"
 
+#include "nslslam/gsmap/median_depth.h"
+
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -175,7 +177,7 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
                              const io::Sequence* seq) {
   MapQuality q;
   const bool with_gt = seq != nullptr && seq->has(io::kDepthGt);
-  double r_abs = 0, r_sq = 0, i_abs = 0, i_sq = 0;
+  double r_abs = 0, r_sq = 0, i_abs = 0, i_sq = 0, m_abs = 0, m_sq = 0;
   size_t compared = 0, gt_pixels = 0;
   q.gaussians = g.params().size();
   q.steps = g.stats().steps;
@@ -193,6 +195,9 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
     q.ssim += 1.0 - gsmap::SsimLoss(out.color, kf.color, nullptr);
     q.depth_l1 += gsmap::DepthL1Loss(out.depth, out.alpha, kf.depth, nullptr, nullptr);
     ++q.keyframes;
+    if (!with_gt) continue;
+    const ImageF32 median = gsmap::MedianDepth(raster.projected(), kf.camera.width,
+                                               kf.camera.height, raster.options(), pool);
     if (with_gt && kf.frame_index >= 0 && kf.frame_index < seq->size()) {
       const DepthImage gt_full = seq->Load(kf.frame_index, io::kDepthGt).depth_gt;
       const int f = gt_full.width() / kf.camera.width;
@@ -203,10 +208,12 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
         if (!(t > 0)) continue;
         ++gt_pixels;
         const float in = kf.depth.data()[k], a = out.alpha.data()[k];
-        if (!(in > 0) || !(a > 0.5f)) continue;
-        const double dr = out.depth.data()[k] / a - t, di = in - t;
+        if (!(in > 0) || !(a > 0.5f) || !(median.data()[k] > 0)) continue;
+        const double dr = median.data()[k] - t, dm = out.depth.data()[k] / a - t, di = in - t;
         r_abs += std::abs(dr);
         r_sq += dr * dr;
+        m_abs += std::abs(dm);
+        m_sq += dm * dm;
         i_abs += std::abs(di);
         i_sq += di * di;
         ++compared;
@@ -218,6 +225,8 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
     const double n = static_cast<double>(compared);
     q.rendered_depth_mae = r_abs / n;
     q.rendered_depth_rmse = std::sqrt(r_sq / n);
+    q.rendered_mean_depth_mae = m_abs / n;
+    q.rendered_mean_depth_rmse = std::sqrt(m_sq / n);
     q.input_depth_mae = i_abs / n;
     q.input_depth_rmse = std::sqrt(i_sq / n);
     q.compared_fraction = n / static_cast<double>(gt_pixels);

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sys/wait.h>
 
+#include "nslslam/io/image_io.h"
 #include "test_util.h"
 
 namespace nsl {
@@ -119,6 +120,28 @@ TEST(Cli, SynthInfoAndEvalDepthEndToEnd) {
   const auto d = nlohmann::json::parse(r.out);
   EXPECT_DOUBLE_EQ(d["pooled"]["rmse"].get<double>(), 0.0);
   EXPECT_DOUBLE_EQ(d["pooled"]["valid_fraction"].get<double>(), 1.0);
+  // On the support of another method: a mask valid only in the left half of each frame.
+  std::filesystem::create_directories(dir / "mask");
+  for (int i = 0; i < 3; ++i) {
+    DepthImage m(64, 48, 0.0f);
+    for (int y = 0; y < 48; ++y)
+      for (int x = 0; x < 32; ++x) m(x, y) = 1.0f;
+    char name[16];
+    std::snprintf(name, sizeof(name), "%06d.png", i);
+    io::WriteDepthPng((std::filesystem::path(dir / "mask") / name).string(), m, 5000.0);
+  }
+  r = Nsl("eval depth --sequence " + seq + " --depth " + seq + "/depth_gt --common-with " +
+              dir / "mask",
+          dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto c = nlohmann::json::parse(r.out);
+  EXPECT_DOUBLE_EQ(c["pooled"]["rmse"].get<double>(), 0.0);
+  EXPECT_NEAR(c["pooled"]["valid_fraction"].get<double>(), 0.5, 0.05);
+  std::filesystem::remove(dir / "mask/000002.png");
+  ExpectCleanFailure(Nsl("eval depth --sequence " + seq + " --depth " + seq +
+                             "/depth_gt --common-with " + dir / "mask",
+                         dir),
+                     "000002.png");
   // Bad input.
   ExpectCleanFailure(Nsl("synth --preset room1 --size 64by48 --out " + dir / "x", dir), "--size");
   ExpectCleanFailure(Nsl("synth --preset attic --out " + dir / "x", dir), "attic");

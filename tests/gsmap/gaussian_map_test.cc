@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+
+#include "nslslam/gsmap/median_depth.h"
 #include "nslslam/io/sequence.h"
 #include "nslslam/synth/synthesizer.h"
 #include "test_util.h"
@@ -26,6 +29,27 @@ struct Data {
 
 const Data& D() {
   static Data d;
+  return d;
+}
+
+// A larger sequence for the depth-fusion test (the map needs a few pixels per surface element).
+struct LargeData {
+  test::TempDir dir;
+  io::Sequence seq;
+  LargeData() {
+    ThreadPool pool(2);
+    synth::SynthOptions o;
+    o.preset = "room1";
+    o.frames = 12;
+    o.width = 320;
+    o.height = 192;
+    synth::Synthesize(o, dir / "seq", pool);
+    seq = io::OpenSequence(dir / "seq");
+  }
+};
+
+const LargeData& L() {
+  static LargeData d;
   return d;
 }
 
@@ -82,6 +106,69 @@ TEST(GaussianMap, OptimisationImprovesColourAndDepth) {
   EXPECT_GT(psnr1, psnr0 + 2.0) << psnr0 << " -> " << psnr1;
   EXPECT_LT(depth1, 0.05) << "mean depth error of the rendered keyframe (m)";
   EXPECT_GT(map.stats().steps, 100u);
+}
+
+// Keyframe depth with independent noise per view (sigma = 1 cm at 1 m, growing with z^2 as
+// structured-light depth does): fusion makes the rendered depth closer to the ground truth than
+// any single input; without fusion the map only keeps the noise of the view that seeded it.
+// Keyframe depth with independent noise per view (sigma = 1 cm at 1 m, growing with z^2 as
+// structured-light depth does), 20 optimisation steps after each keyframe: with fusion the
+// rendered (median) depth is closer to the ground truth than without, and in the bulk of the
+// pixels closer than the input of any single view.
+TEST(GaussianMap, DepthFusionAveragesIndependentNoiseAcrossKeyframes) {
+  const auto& seq = L().seq;
+  struct Errors {
+    double rendered_mae = 0, rendered_median = 0, input_median = 0;
+  };
+  auto run = [&](bool fuse) {
+    ThreadPool pool(2);
+    MapOptions o;
+    o.fuse_depth = fuse;
+    GaussianMap map(o);
+    std::mt19937 rng(7);
+    std::normal_distribution<float> unit(0.0f, 1.0f);
+    for (int i = 0; i < 12; ++i) {
+      const io::Frame f = seq.Load(i, io::kRgb | io::kDepthGt);
+      DepthImage noisy = f.depth_gt;
+      for (float& z : noisy.pixels())
+        if (z > 0) z += 0.01f * z * z * unit(rng);
+      map.AddKeyframe(i, f.rgb, noisy, seq.rig.rgb, *seq.GroundTruthPose(i), pool);
+      map.Optimize(20, pool);
+    }
+    std::vector<float> rendered, input;
+    Rasterizer raster;
+    for (const MapKeyframe& kf : map.keyframes()) {
+      const RenderView view{kf.camera, kf.world_from_cam.Inverse()};
+      raster.Forward(map.params(), view, pool);
+      const ImageF32 median = MedianDepth(raster.projected(), kf.camera.width, kf.camera.height,
+                                          raster.options(), pool);
+      const DepthImage gt = DownsampleDepth(seq.Load(kf.frame_index, io::kDepthGt).depth_gt,
+                                            o.mapping_downsample, o.block_depth_spread);
+      for (size_t k = 0; k < gt.size(); ++k) {
+        const float t = gt.data()[k], z = kf.depth.data()[k], m = median.data()[k];
+        if (!(t > 0 && z > 0 && m > 0)) continue;
+        rendered.push_back(std::abs(m - t));
+        input.push_back(std::abs(z - t));
+      }
+    }
+    EXPECT_GT(rendered.size(), 100000u);
+    Errors e;
+    for (float v : rendered) e.rendered_mae += v;
+    e.rendered_mae /= static_cast<double>(std::max<size_t>(rendered.size(), 1));
+    auto median_of = [](std::vector<float> v) {
+      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+      return v.empty() ? 0.0 : static_cast<double>(v[v.size() / 2]);
+    };
+    e.rendered_median = median_of(rendered);
+    e.input_median = median_of(input);
+    return e;
+  };
+  const Errors fused = run(true), unfused = run(false);
+  EXPECT_LT(fused.rendered_mae, 0.85 * unfused.rendered_mae)
+      << "fused " << fused.rendered_mae << " m vs unfused " << unfused.rendered_mae << " m";
+  EXPECT_LT(fused.rendered_median, 0.8 * fused.input_median)
+      << "median error: rendered " << fused.rendered_median << " m, input " << fused.input_median;
+  EXPECT_GT(unfused.rendered_median, 0.8 * unfused.input_median) << "unfused keeps the noise";
 }
 
 TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly) {

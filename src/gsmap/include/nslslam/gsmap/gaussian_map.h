@@ -30,6 +30,9 @@ struct MapOptions {
   double explained_depth = 0.05;     // ...and the mean rendered depth is within this fraction of z
   double max_depth = 8.0;            // m; farther depth does not seed Gaussians
   double occupancy_voxel = 0.02;     // m; at most one seeded Gaussian per voxel of this size
+  bool fuse_depth = true;            // explained keyframe depth refines the Gaussians (see Fuse)
+  double fuse_gate = 0.03;           // fusion: |observed - Gaussian depth| below this fraction...
+  double fuse_gate_min = 0.02;       // ...or below this (m), whichever is larger
   double w_l1 = 0.8, w_ssim = 0.2;
   double depth_weight_updated = 1.0;  // backend-updated keyframes
   double depth_weight_new = 0.1;      // new or randomly sampled keyframes
@@ -58,6 +61,12 @@ struct MapOptions {
     v("explained_depth", explained_depth, "relative depth error below which a pixel is explained");
     v("max_depth", max_depth, "depth beyond this seeds no Gaussians (m)");
     v("occupancy_voxel", occupancy_voxel, "voxel size of the seeding occupancy grid (m)");
+    v("fuse_depth", fuse_depth,
+      "a new keyframe's depth moves the Gaussians it sees along its viewing rays to the "
+      "inverse-variance weighted mean of all their depth observations (weight 1/z^4, the "
+      "structured-light noise model); false: keyframe depth only seeds new Gaussians");
+    v("fuse_gate", fuse_gate, "fusion: largest |observed - Gaussian depth| as a fraction of depth");
+    v("fuse_gate_min", fuse_gate_min, "fusion: the gate is at least this (m)");
     v("w_l1", w_l1, "weight of the colour L1 loss");
     v("w_ssim", w_ssim, "weight of the colour 1 - SSIM loss");
     v("depth_weight_updated", depth_weight_updated, "depth L1 weight, backend-updated keyframes");
@@ -145,6 +154,9 @@ class GaussianMap {
   double Step(const MapKeyframe& kf, double depth_weight, const LearningRates& lr,
               ThreadPool& pool);
   void Seed(const MapKeyframe& kf, ThreadPool& pool);
+  // Depth fusion: every Gaussian whose mean projects onto valid keyframe depth within the gate
+  // moves along the keyframe's viewing ray to the weighted mean of its observations so far.
+  void Fuse(const MapKeyframe& kf, ThreadPool& pool);
   void Prune();
   void RebuildOccupancy();
   void EvictImages();  // drops one old keyframe's images while over max_keyframe_images
@@ -155,6 +167,7 @@ class GaussianMap {
   MapOptions options_;
   GaussianParams params_;
   std::vector<int> owner_;                 // keyframe id per Gaussian
+  std::vector<float> fusion_weight_;       // summed depth-observation weights per Gaussian
   std::unordered_set<uint64_t> occupied_;  // voxels holding a Gaussian mean
   std::vector<MapKeyframe> keyframes_;
   std::vector<int> pending_;  // new keyframe ids awaiting their iterations

@@ -1,0 +1,100 @@
+#include "nslslam/gsmap/median_depth.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+
+namespace nsl::gsmap {
+namespace {
+
+// Per pixel, all Gaussians in global (depth, index) order: the reference of the banded kernel.
+ImageF32 NaiveMedianDepth(const std::vector<Projected>& pr, int W, int H, const RasterOptions& o) {
+  std::vector<int> order;
+  for (size_t i = 0; i < pr.size(); ++i)
+    if (pr[i].visible) order.push_back(static_cast<int>(i));
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b); });
+  ImageF32 out(W, H, 0.0f);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      float T = 1.0f;
+      for (int id : order) {
+        const Projected& p = pr[id];
+        if (x < p.x0 || x >= p.x1 || y < p.y0 || y >= p.y1) continue;
+        const float dx = x - p.u, dy = y - p.v;
+        const float power =
+            -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) - p.conic_b * dx * dy;
+        if (power > 0) continue;
+        const float alpha = std::min(o.max_alpha, p.opacity * RasterExp(power));
+        if (alpha < o.min_alpha) continue;
+        const float next = T * (1.0f - alpha);
+        if (next < o.min_transmittance) break;
+        if (next < 0.5f) {
+          out(x, y) = p.z;
+          break;
+        }
+        T = next;
+      }
+    }
+  return out;
+}
+
+// Two fronto-parallel layers of opaque disks: a front one at 1 m over the left half of the view
+// and a back one at 3 m everywhere, plus random faint Gaussians in between.
+GaussianParams Layers(uint32_t seed) {
+  GaussianParams g;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1, 1);
+  const Vec4f identity(1, 0, 0, 0);
+  for (float x = -1.6f; x <= 1.6f; x += 0.05f)
+    for (float y = -1.0f; y <= 1.0f; y += 0.05f)
+      g.Append(Vec3f(x, y, 3.0f), Vec3f::Constant(std::log(0.04f)), identity, 3.0f,
+               Vec3f(0.2f, 0.2f, 0.2f));
+  for (float x = -0.6f; x <= -0.02f; x += 0.02f)
+    for (float y = -0.4f; y <= 0.4f; y += 0.02f)
+      g.Append(Vec3f(x, y, 1.0f), Vec3f::Constant(std::log(0.015f)), identity, 3.0f,
+               Vec3f(0.9f, 0.9f, 0.9f));
+  for (int i = 0; i < 300; ++i)
+    g.Append(Vec3f(u(rng), 0.6f * u(rng), 2.0f + u(rng)), Vec3f::Constant(std::log(0.03f)),
+             identity, -2.5f, Vec3f(0.5f, 0.5f, 0.5f));
+  return g;
+}
+
+TEST(MedianDepth, EqualsTheNaiveReferenceAndIgnoresTheThreadCount) {
+  const GaussianParams g = Layers(3);
+  const RenderView view{PinholeCamera(60, 60, 39.5, 29.5, 80, 60), SE3()};
+  Rasterizer raster;
+  ThreadPool one(1), two(2);
+  raster.Forward(g, view, two);
+  const ImageF32 ref = NaiveMedianDepth(raster.projected(), 80, 60, raster.options());
+  const ImageF32 a = MedianDepth(raster.projected(), 80, 60, raster.options(), one);
+  const ImageF32 b = MedianDepth(raster.projected(), 80, 60, raster.options(), two);
+  size_t set = 0;
+  for (size_t k = 0; k < ref.size(); ++k) {
+    ASSERT_EQ(a.data()[k], ref.data()[k]) << k;
+    ASSERT_EQ(b.data()[k], ref.data()[k]) << k;
+    set += ref.data()[k] > 0;
+  }
+  EXPECT_GT(set, ref.size() * 7 / 10);  // the back layer covers +-1.6 m of the +-2 m view
+}
+
+TEST(MedianDepth, KeepsTheBackgroundAtAForegroundEdge) {
+  const GaussianParams g = Layers(5);
+  const RenderView view{PinholeCamera(60, 60, 39.5, 29.5, 80, 60), SE3()};
+  Rasterizer raster;
+  ThreadPool pool(2);
+  const RenderOutput& out = raster.Forward(g, view, pool);
+  const ImageF32 median = MedianDepth(raster.projected(), 80, 60, raster.options(), pool);
+  // The front layer ends at x = -0.02 m, z = 1 m: column 39.5 - 1.2 = 38.3. Two pixels to its
+  // right the mean depth is pulled towards the front by the disks' tails; the median is not.
+  const int y = 30;
+  for (int x = 41; x < 44; ++x) {
+    EXPECT_NEAR(median(x, y), 3.0f, 0.05f) << x;
+  }
+  EXPECT_LT(out.depth(40, y) / out.alpha(40, y), 2.9f) << "the scene should blend at the edge";
+  for (int x = 20; x < 34; ++x) EXPECT_NEAR(median(x, y), 1.0f, 0.01f) << x;
+}
+
+}  // namespace
+}  // namespace nsl::gsmap
