@@ -9,9 +9,8 @@
 
 #include "nslslam/core/error.h"
 
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
+#include "raster_kernels.h"
+#include "raster_simd.h"
 
 namespace nsl::gsmap {
 namespace {
@@ -23,183 +22,6 @@ enum G2 { kDu = 0, kDv, kDa, kDb, kDc, kDop, kDr, kDg, kDbl, kDz, kG2Size };  //
 
 // Gaussians are projected in blocks of this many; each block lists its own (tile, Gaussian) pairs.
 constexpr size_t kBlock = 2048;
-
-// ---- Four float lanes. Masks are lanes with all bits set (true) or clear (false). ----
-#if defined(__SSE2__)
-struct F4 {
-  __m128 v;
-};
-inline F4 Set1(float x) { return {_mm_set1_ps(x)}; }
-inline F4 Make4(float a, float b, float c, float d) { return {_mm_set_ps(d, c, b, a)}; }
-inline F4 Sqrt(F4 a) { return {_mm_sqrt_ps(a.v)}; }
-inline F4 Load(const float* p) { return {_mm_loadu_ps(p)}; }
-inline void Store(float* p, F4 a) { _mm_storeu_ps(p, a.v); }
-inline F4 LoadI(const int32_t* p) {
-  return {_mm_castsi128_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)))};
-}
-inline void StoreI(int32_t* p, F4 a) {
-  _mm_storeu_si128(reinterpret_cast<__m128i*>(p), _mm_castps_si128(a.v));
-}
-inline F4 SetI(int32_t k) { return {_mm_castsi128_ps(_mm_set1_epi32(k))}; }
-inline F4 operator+(F4 a, F4 b) { return {_mm_add_ps(a.v, b.v)}; }
-inline F4 operator-(F4 a, F4 b) { return {_mm_sub_ps(a.v, b.v)}; }
-inline F4 operator*(F4 a, F4 b) { return {_mm_mul_ps(a.v, b.v)}; }
-inline F4 operator/(F4 a, F4 b) { return {_mm_div_ps(a.v, b.v)}; }
-inline F4 Min(F4 a, F4 b) { return {_mm_min_ps(a.v, b.v)}; }
-inline F4 Max(F4 a, F4 b) { return {_mm_max_ps(a.v, b.v)}; }
-inline F4 Less(F4 a, F4 b) { return {_mm_cmplt_ps(a.v, b.v)}; }
-inline F4 LessEq(F4 a, F4 b) { return {_mm_cmple_ps(a.v, b.v)}; }
-inline F4 GreaterEq(F4 a, F4 b) { return {_mm_cmpge_ps(a.v, b.v)}; }
-inline F4 GreaterI(F4 a, F4 b) {  // signed 32-bit lanes
-  return {_mm_castsi128_ps(_mm_cmpgt_epi32(_mm_castps_si128(a.v), _mm_castps_si128(b.v)))};
-}
-inline F4 And(F4 m, F4 a) { return {_mm_and_ps(m.v, a.v)}; }
-inline F4 AndNot(F4 m, F4 a) { return {_mm_andnot_ps(m.v, a.v)}; }  // a where m is false
-inline F4 Or(F4 a, F4 b) { return {_mm_or_ps(a.v, b.v)}; }
-inline F4 Select(F4 m, F4 a, F4 b) { return Or(And(m, a), AndNot(m, b)); }
-inline int Bits(F4 m) { return _mm_movemask_ps(m.v); }
-inline F4 Ramp() { return {_mm_set_ps(3.0f, 2.0f, 1.0f, 0.0f)}; }
-// bits(p) + (bits(t) - bits(magic)) * 2^23: p scaled by 2^n with n encoded in t.
-inline F4 ScalePow2(F4 p, F4 t, F4 magic) {
-  const __m128i n = _mm_sub_epi32(_mm_castps_si128(t.v), _mm_castps_si128(magic.v));
-  return {_mm_castsi128_ps(_mm_add_epi32(_mm_castps_si128(p.v), _mm_slli_epi32(n, 23)))};
-}
-// (sum of a, sum of b, sum of c, sum of d).
-inline F4 Sum4(F4 a, F4 b, F4 c, F4 d) {
-  const __m128 ab = _mm_add_ps(_mm_unpacklo_ps(a.v, b.v), _mm_unpackhi_ps(a.v, b.v));
-  const __m128 cd = _mm_add_ps(_mm_unpacklo_ps(c.v, d.v), _mm_unpackhi_ps(c.v, d.v));
-  return {_mm_add_ps(_mm_movelh_ps(ab, cd), _mm_movehl_ps(cd, ab))};
-}
-#else
-struct F4 {
-  float v[4];
-};
-inline uint32_t FB(float x) {
-  uint32_t u;
-  std::memcpy(&u, &x, 4);
-  return u;
-}
-inline float BF(uint32_t u) {
-  float x;
-  std::memcpy(&x, &u, 4);
-  return x;
-}
-template <typename Fn>
-inline F4 Map(F4 a, F4 b, Fn fn) {
-  F4 r;
-  for (int i = 0; i < 4; ++i) r.v[i] = fn(a.v[i], b.v[i]);
-  return r;
-}
-inline float MaskOf(bool c) { return BF(c ? 0xffffffffu : 0u); }
-inline F4 Set1(float x) { return {{x, x, x, x}}; }
-inline F4 Make4(float a, float b, float c, float d) { return {{a, b, c, d}}; }
-inline F4 Sqrt(F4 a) {
-  return {{std::sqrt(a.v[0]), std::sqrt(a.v[1]), std::sqrt(a.v[2]), std::sqrt(a.v[3])}};
-}
-inline F4 Load(const float* p) {
-  F4 r;
-  std::memcpy(r.v, p, 16);
-  return r;
-}
-inline void Store(float* p, F4 a) { std::memcpy(p, a.v, 16); }
-inline F4 LoadI(const int32_t* p) {
-  F4 r;
-  std::memcpy(r.v, p, 16);
-  return r;
-}
-inline void StoreI(int32_t* p, F4 a) { std::memcpy(p, a.v, 16); }
-inline F4 SetI(int32_t k) {
-  float x;
-  std::memcpy(&x, &k, 4);
-  return Set1(x);
-}
-inline F4 operator+(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return x + y; });
-}
-inline F4 operator-(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return x - y; });
-}
-inline F4 operator*(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return x * y; });
-}
-inline F4 operator/(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return x / y; });
-}
-inline F4 Min(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return x < y ? x : y; });
-}
-inline F4 Max(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return x > y ? x : y; });
-}
-inline F4 Less(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return MaskOf(x < y); });
-}
-inline F4 LessEq(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return MaskOf(x <= y); });
-}
-inline F4 GreaterEq(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return MaskOf(x >= y); });
-}
-inline F4 GreaterI(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) {
-    int32_t i, j;
-    std::memcpy(&i, &x, 4);
-    std::memcpy(&j, &y, 4);
-    return MaskOf(i > j);
-  });
-}
-inline F4 And(F4 m, F4 a) {
-  return Map(m, a, [](float x, float y) { return BF(FB(x) & FB(y)); });
-}
-inline F4 AndNot(F4 m, F4 a) {
-  return Map(m, a, [](float x, float y) { return BF(~FB(x) & FB(y)); });
-}
-inline F4 Or(F4 a, F4 b) {
-  return Map(a, b, [](float x, float y) { return BF(FB(x) | FB(y)); });
-}
-inline F4 Select(F4 m, F4 a, F4 b) { return Or(And(m, a), AndNot(m, b)); }
-inline int Bits(F4 m) {
-  int b = 0;
-  for (int i = 0; i < 4; ++i) b |= static_cast<int>(FB(m.v[i]) >> 31) << i;
-  return b;
-}
-inline F4 Ramp() { return {{0.0f, 1.0f, 2.0f, 3.0f}}; }
-inline F4 ScalePow2(F4 p, F4 t, F4 magic) {
-  return Map(p, t, [&](float x, float y) {
-    const uint32_t n = FB(y) - FB(magic.v[0]);
-    return BF(FB(x) + (n << 23));
-  });
-}
-inline F4 Sum4(F4 a, F4 b, F4 c, F4 d) {
-  const auto h = [](const F4& x) { return (x.v[0] + x.v[2]) + (x.v[1] + x.v[3]); };
-  return {{h(a), h(b), h(c), h(d)}};
-}
-#endif
-
-// Set lanes of a 4-bit lane mask (a table: without -mpopcnt the builtin is a library call).
-inline int PopCount(int bits) {
-  static constexpr int kCount[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
-  return kCount[bits & 15];
-}
-
-// exp(x): x = n ln2 + r with |r| <= ln2 / 2 (Cody-Waite split of ln2), exp(r) by its Taylor
-// polynomial of degree 6 (truncation below 2 ulp), times 2^n through the exponent bits.
-inline F4 Exp4(F4 x) {
-  x = Min(Max(x, Set1(-86.0f)), Set1(88.0f));
-  const F4 magic = Set1(12582912.0f);  // 1.5 * 2^23: adding it rounds to an integer
-  const F4 t = x * Set1(1.44269504f) + magic;
-  const F4 n = t - magic;
-  F4 r = x - n * Set1(0.693359375f);
-  r = r - n * Set1(-2.12194440e-4f);
-  F4 p = Set1(1.0f / 720.0f);
-  p = p * r + Set1(1.0f / 120.0f);
-  p = p * r + Set1(1.0f / 24.0f);
-  p = p * r + Set1(1.0f / 6.0f);
-  p = p * r + Set1(0.5f);
-  p = p * r + Set1(1.0f);
-  p = p * r + Set1(1.0f);
-  return ScalePow2(p, t, magic);
-}
 
 struct CameraTerms {
   Mat3f W;
@@ -232,55 +54,6 @@ float BoxMinQuadratic(float a, float b, float c, float X0, float X1, float Y0, f
   for (const float Y : {Y0, Y1}) best = std::min(best, q(std::clamp(-b * Y / a, X0, X1), Y));
   return best;
 }
-
-// Row spans of a Gaussian within [x0, x1): the columns of a row, at offset dy from the mean's
-// v, where d^T Conic d <= limit can hold (the roots of a dx^2 + 2 b dy dx + c dy^2 = limit,
-// widened by a rounding margin).
-// Bits [c0, c1) of a tile row of at most 64 columns (0 <= c0 <= c1 <= 64).
-inline uint64_t ColumnBits(int c0, int c1) {
-  const int n = c1 - c0;
-  return (n >= 64 ? ~uint64_t{0} : (uint64_t{1} << n) - 1) << c0;
-}
-
-struct SpanTerms {
-  bool all;  // no limit: every row spans [x0, x1)
-  float a_limit, det_c, neg_b, inv_a, u_lo, u_hi, x0f, x1f;
-  int x0, x1;
-  SpanTerms(const Projected& p, float limit, int x0_, int x1_) : x0(x0_), x1(x1_) {
-    all = !(limit < std::numeric_limits<float>::infinity());
-    a_limit = p.conic_a * limit;
-    det_c = p.conic_a * p.conic_c - p.conic_b * p.conic_b;
-    neg_b = -p.conic_b;
-    inv_a = 1.0f / p.conic_a;
-    const float margin = 1e-3f + 1e-5f * (std::abs(p.u) + static_cast<float>(x1 - x0));
-    u_lo = p.u - margin;
-    u_hi = p.u + margin;
-    x0f = static_cast<float>(x0);
-    x1f = static_cast<float>(x1);
-  }
-  // False when the row holds no such column.
-  bool Row(float dy, int* xa, int* xb) const {
-    if (all) {
-      *xa = x0;
-      *xb = x1;
-      return true;
-    }
-    const float disc = a_limit - det_c * dy * dy;
-    if (!(disc >= 0)) return false;
-    const float sq = std::sqrt(disc), mid = neg_b * dy;
-    // Clamped to [x0, x1] before the integer conversions (then ceil and floor by truncation,
-    // all values being non-negative).
-    const float fa = std::clamp(u_lo + (mid - sq) * inv_a, x0f, x1f);
-    const float fb = std::clamp(u_hi + (mid + sq) * inv_a, x0f, x1f);
-    int ia = static_cast<int>(fa);
-    if (static_cast<float>(ia) < fa) ++ia;
-    const int ib = std::min(x1, static_cast<int>(fb) + 1);
-    if (ia >= ib) return false;
-    *xa = ia;
-    *xb = ib;
-    return true;
-  }
-};
 
 // Projection terms of four Gaussians at once (lanes), shared by the forward and backward
 // passes: camera-frame mean, T = J W with the Jacobian at x/z and y/z clamped to the guard band,
@@ -365,7 +138,58 @@ void RasterOptions::Validate() const {
   Require(radius_sigmas > 0, "gsmap.raster.radius_sigmas must be positive");
 }
 
-Rasterizer::Rasterizer(const RasterOptions& options) : options_(options) { options_.Validate(); }
+std::string RasterKernelName() {
+#if defined(__x86_64__) || defined(__i386__)
+  if (kernels::Avx2Kernels() != nullptr && __builtin_cpu_supports("avx2")) return "avx2";
+#endif
+  return kernels::Sse2Kernels().name;
+}
+
+namespace {
+const kernels::Kernels& PickKernels(const std::string& name) {
+  const std::string best = RasterKernelName();
+  if (name == "avx2") {
+    Require(best == "avx2", "rasterizer: the avx2 kernels are not available on this CPU/build");
+    return *kernels::Avx2Kernels();
+  }
+  if (name == kernels::Sse2Kernels().name) return kernels::Sse2Kernels();
+  Require(name == "auto", "rasterizer: unknown kernel '", name, "' (auto, avx2, sse2)");
+  if (best == "avx2") return *kernels::Avx2Kernels();
+  return kernels::Sse2Kernels();
+}
+}  // namespace
+
+Rasterizer::Rasterizer(const RasterOptions& options, const std::string& kernel)
+    : options_(options) {
+  options_.Validate();
+  kernels_ = &PickKernels(kernel);
+}
+
+const char* Rasterizer::kernel() const { return kernels_->name; }
+
+kernels::TileArgs Rasterizer::TileArgsOf(const GaussianParams& params, size_t t, int W, int H,
+                                         int stride) const {
+  const int ts = options_.tile_size;
+  const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
+  kernels::TileArgs a;
+  a.bx = tx * ts;
+  a.by = ty * ts;
+  a.ex = std::min(W, a.bx + ts);
+  a.ey = std::min(H, a.by + ts);
+  a.tile_size = ts;
+  a.stride = stride;
+  a.image_width = W;
+  a.ids = tile_ids_.data() + tile_begin_[t];
+  a.pairs = tile_pairs_.data() + tile_begin_[t];
+  a.count = tile_begin_[t + 1] - tile_begin_[t];
+  a.projected = projected_.data();
+  a.limit = limit_.data();
+  a.colors = reinterpret_cast<const float*>(params.colors.data());
+  a.max_alpha = options_.max_alpha;
+  a.min_alpha = options_.min_alpha;
+  a.min_transmittance = options_.min_transmittance;
+  return a;
+}
 
 void Rasterizer::Project(const GaussianParams& params, const RenderView& view, ThreadPool& pool) {
   const CameraTerms c = Terms(view);
@@ -567,106 +391,28 @@ const RenderOutput& Rasterizer::Forward(const GaussianParams& params, const Rend
   final_t_.Reset(W, H, 1.0f);
   n_processed_.Reset(W, H, 0);
   const int ts = options_.tile_size;
-  const int stride = ((ts + 3) & ~3) + 4;  // lane buffer row: a step may start at any column
+  const int stride = kernels::TileStride(ts, kernels_->lanes);
   const size_t tile_px = static_cast<size_t>(stride) * ts;
   const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
   std::atomic<uint64_t> evaluations{0};
   std::atomic<size_t> next_tile{0};
-  // Gaussian-outer within a tile: each Gaussian touches only the pixels of its rectangle, four
-  // pixels of a row at a time, and every pixel still composites its Gaussians in list order with
-  // the arithmetic of the scalar definition.
+  kernels::ForwardOut fo;
+  fo.color = reinterpret_cast<float*>(out_.color.data());
+  fo.depth = out_.depth.data();
+  fo.alpha = out_.alpha.data();
+  fo.final_t = final_t_.data();
+  fo.n_processed = n_processed_.data();
   pool.ParallelFor(
       static_cast<size_t>(pool.size()),
       [&](size_t, size_t) {
-        const F4 max_alpha = Set1(options_.max_alpha), min_alpha = Set1(options_.min_alpha);
-        const F4 min_t = Set1(options_.min_transmittance), one = Set1(1.0f), zero = Set1(0.0f);
-        const F4 m_half = Set1(-0.5f), ramp = Ramp();
+        std::vector<float> f(kernels::kForwardFloatBuffers * tile_px);
+        std::vector<int32_t> i32(tile_px);
+        std::vector<uint64_t> rows(static_cast<size_t>(ts));
+        const kernels::Scratch scratch{f.data(), i32.data(), rows.data()};
         uint64_t evals = 0;
-        std::vector<float> T(tile_px), Cr(tile_px), Cg(tile_px), Cb(tile_px), D(tile_px),
-            A(tile_px), done(tile_px);
-        std::vector<int32_t> last(tile_px);
-        std::vector<uint64_t> row_done(static_cast<size_t>(ts));  // bit x: pixel x is done
         for (size_t j; (j = next_tile.fetch_add(1)) < num_tiles;) {
-          const size_t t = tile_order_[j];
-          const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
-          const int bx = tx * ts, by = ty * ts;
-          const int ex = std::min(W, bx + ts), ey = std::min(H, by + ts);
-          std::fill(T.begin(), T.end(), 1.0f);
-          std::fill(Cr.begin(), Cr.end(), 0.0f);
-          std::fill(Cg.begin(), Cg.end(), 0.0f);
-          std::fill(Cb.begin(), Cb.end(), 0.0f);
-          std::fill(D.begin(), D.end(), 0.0f);
-          std::fill(A.begin(), A.end(), 0.0f);
-          std::fill(done.begin(), done.end(), 0.0f);
-          std::fill(last.begin(), last.end(), 0);
-          std::fill(row_done.begin(), row_done.end(), 0);
-          int active = (ex - bx) * (ey - by);
-          const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
-          for (uint32_t k = lb; k < le && active > 0; ++k) {
-            const int32_t id = tile_ids_[k];
-            const Projected& p = projected_[id];
-            const Vec3f& col = params.colors[id];
-            const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
-            const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
-            const F4 u = Set1(p.u), ca = Set1(p.conic_a), cb = Set1(p.conic_b);
-            const F4 op = Set1(p.opacity), cr = Set1(col.x()), cg = Set1(col.y()),
-                     cbl = Set1(col.z()), z = Set1(p.z);
-            const F4 list_pos = SetI(static_cast<int32_t>(k - lb) + 1);
-            const SpanTerms span(p, limit_[id], x0, x1);
-            const uint64_t rect_bits = ColumnBits(x0 - bx, x1 - bx);
-            for (int y = y0; y < y1; ++y) {
-              const uint64_t done_bits = row_done[static_cast<size_t>(y - by)];
-              if ((done_bits & rect_bits) == rect_bits) continue;  // the row is done here
-              const float dyf = static_cast<float>(y) - p.v;
-              int xa, xb;
-              if (!span.Row(dyf, &xa, &xb)) continue;
-              const int c0 = xa - bx, c1 = xb - bx;
-              const uint64_t span_bits = ColumnBits(c0, c1);
-              if ((done_bits & span_bits) == span_bits) continue;
-              const F4 fx1 = Set1(static_cast<float>(xb));
-              const F4 dy = Set1(dyf), cdy2 = Set1(p.conic_c * dyf * dyf);
-              const int row = (y - by) * stride;
-              for (int cx = c0; cx < c1; cx += 4) {
-                const int l = row + cx;
-                const F4 xs = Set1(static_cast<float>(bx + cx)) + ramp;
-                F4 m = AndNot(Load(&done[l]), Less(xs, fx1));
-                const int live = Bits(m);
-                if (live == 0) continue;
-                evals += static_cast<uint64_t>(PopCount(live));
-                const F4 dx = xs - u;
-                const F4 power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
-                const F4 alpha = Min(op * Exp4(power), max_alpha);
-                m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
-                if (Bits(m) == 0) continue;
-                const F4 Tl = Load(&T[l]);
-                const F4 test_t = Tl * (one - alpha);
-                const F4 stop = And(m, Less(test_t, min_t));
-                if (const int sb = Bits(stop)) {
-                  Store(&done[l], Or(Load(&done[l]), stop));
-                  row_done[static_cast<size_t>(y - by)] |= static_cast<uint64_t>(sb) << cx;
-                  active -= PopCount(sb);
-                  m = AndNot(stop, m);
-                }
-                const F4 w = And(m, alpha * Tl);
-                Store(&Cr[l], Load(&Cr[l]) + w * cr);
-                Store(&Cg[l], Load(&Cg[l]) + w * cg);
-                Store(&Cb[l], Load(&Cb[l]) + w * cbl);
-                Store(&D[l], Load(&D[l]) + w * z);
-                Store(&A[l], Load(&A[l]) + w);
-                Store(&T[l], Select(m, test_t, Tl));
-                StoreI(&last[l], Select(m, list_pos, LoadI(&last[l])));
-              }
-            }
-          }
-          for (int y = by; y < ey; ++y)
-            for (int x = bx; x < ex; ++x) {
-              const int l = (y - by) * stride + (x - bx);
-              out_.color(x, y) = Vec3f(Cr[l], Cg[l], Cb[l]);
-              out_.depth(x, y) = D[l];
-              out_.alpha(x, y) = A[l];
-              final_t_(x, y) = T[l];
-              n_processed_(x, y) = last[l];
-            }
+          const kernels::TileArgs a = TileArgsOf(params, tile_order_[j], W, H, stride);
+          evals += kernels_->forward_tile(a, fo, scratch);
         }
         evaluations += evals;
       },
@@ -687,135 +433,30 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
   Require(d_alpha.empty() || d_alpha.SameSize(W, H), "Backward: alpha gradient has the wrong size");
   const size_t n = params.size();
   const int ts = options_.tile_size;
-  const int stride = ((ts + 3) & ~3) + 4;
+  const int stride = kernels::TileStride(ts, kernels_->lanes);
   const size_t tile_px = static_cast<size_t>(stride) * ts;
   const size_t num_tiles = static_cast<size_t>(tiles_x_) * tiles_y_;
   pair_grad2d_.resize(tile_pairs_.size() * kG2Size);
 
-  // 1. Back to front, Gaussian-outer within a tile (each pixel sees its Gaussians in reverse
-  //    list order): screen-space gradients, summed per list entry (one Gaussian in one tile).
+  // 1. Back to front per tile: screen-space gradients, summed per list entry.
+  kernels::BackwardIn bi;
+  bi.d_color = d_color.empty() ? nullptr : reinterpret_cast<const float*>(d_color.data());
+  bi.d_depth = d_depth.empty() ? nullptr : d_depth.data();
+  bi.d_alpha = d_alpha.empty() ? nullptr : d_alpha.data();
+  bi.final_t = final_t_.data();
+  bi.n_processed = n_processed_.data();
+  bi.pair_grad2d = pair_grad2d_.data();
   std::atomic<size_t> next_tile{0};
   pool.ParallelFor(
       static_cast<size_t>(pool.size()),
       [&](size_t, size_t) {
-        const F4 max_alpha = Set1(options_.max_alpha), min_alpha = Set1(options_.min_alpha);
-        const F4 one = Set1(1.0f), zero = Set1(0.0f), m_half = Set1(-0.5f), ramp = Ramp();
-        std::vector<float> T(tile_px), acr(tile_px), acg(tile_px), acb(tile_px), acd(tile_px),
-            aca(tile_px), dcr(tile_px), dcg(tile_px), dcb(tile_px), dd(tile_px), da(tile_px);
-        std::vector<int32_t> n_proc(tile_px), row_max(static_cast<size_t>(ts));
+        std::vector<float> f(kernels::kBackwardFloatBuffers * tile_px);
+        std::vector<int32_t> i32(tile_px);
+        std::vector<uint64_t> rows(static_cast<size_t>(ts));
+        const kernels::Scratch scratch{f.data(), i32.data(), rows.data()};
         for (size_t j; (j = next_tile.fetch_add(1)) < num_tiles;) {
-          const size_t t = tile_order_[j];
-          const int tx = static_cast<int>(t) % tiles_x_, ty = static_cast<int>(t) / tiles_x_;
-          const int bx = tx * ts, by = ty * ts;
-          const int ex = std::min(W, bx + ts), ey = std::min(H, by + ts);
-          std::fill(n_proc.begin(), n_proc.end(), 0);
-          std::fill(T.begin(), T.end(), 1.0f);
-          for (std::vector<float>* v : {&acr, &acg, &acb, &acd, &aca, &dcr, &dcg, &dcb, &dd, &da})
-            std::fill(v->begin(), v->end(), 0.0f);
-          int32_t max_proc = 0;
-          std::fill(row_max.begin(), row_max.end(), 0);
-          for (int y = by; y < ey; ++y)
-            for (int x = bx; x < ex; ++x) {
-              const int l = (y - by) * stride + (x - bx);
-              if (!d_color.empty()) {
-                const Vec3f& g = d_color(x, y);
-                dcr[l] = g.x();
-                dcg[l] = g.y();
-                dcb[l] = g.z();
-              }
-              dd[l] = d_depth.empty() ? 0.0f : d_depth(x, y);
-              da[l] = d_alpha.empty() ? 0.0f : d_alpha(x, y);
-              T[l] = final_t_(x, y);
-              n_proc[l] = n_processed_(x, y);
-              max_proc = std::max(max_proc, n_proc[l]);
-              row_max[static_cast<size_t>(y - by)] =
-                  std::max(row_max[static_cast<size_t>(y - by)], n_proc[l]);
-            }
-          const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
-          for (uint32_t k = lb + static_cast<uint32_t>(max_proc); k < le; ++k) {
-            std::fill_n(&pair_grad2d_[static_cast<size_t>(tile_pairs_[k]) * kG2Size], kG2Size,
-                        0.0f);
-          }
-          for (int32_t k = max_proc - 1; k >= 0; --k) {
-            const uint32_t pos = lb + static_cast<uint32_t>(k);
-            const int32_t id = tile_ids_[pos];
-            const Projected& p = projected_[id];
-            const Vec3f& col = params.colors[id];
-            const int x0 = std::max(bx, p.x0), x1 = std::min(ex, p.x1);
-            const int y0 = std::max(by, p.y0), y1 = std::min(ey, p.y1);
-            const F4 u = Set1(p.u), ca = Set1(p.conic_a), cb = Set1(p.conic_b),
-                     cc = Set1(p.conic_c);
-            const F4 op = Set1(p.opacity), cr = Set1(col.x()), cg = Set1(col.y()),
-                     cbl = Set1(col.z()), z = Set1(p.z);
-            const F4 kk = SetI(k);
-            F4 s_u = zero, s_v = zero, s_a = zero, s_b = zero, s_c = zero, s_op = zero, s_r = zero,
-               s_g = zero, s_bl = zero, s_z = zero;
-            const SpanTerms span(p, limit_[id], x0, x1);
-            for (int y = y0; y < y1; ++y) {
-              if (row_max[static_cast<size_t>(y - by)] <= k) continue;  // the row ended before
-              const float dyf = static_cast<float>(y) - p.v;
-              int xa, xb;
-              if (!span.Row(dyf, &xa, &xb)) continue;
-              const F4 fx1 = Set1(static_cast<float>(xb));
-              const int c0 = xa - bx, c1 = xb - bx;
-              const F4 dy = Set1(dyf), cdy2 = Set1(p.conic_c * dyf * dyf);
-              const int row = (y - by) * stride;
-              // Row sums of d_power, d_power dx and d_power dx^2 (dy is constant on the row).
-              F4 p0 = zero, p1 = zero, p2 = zero;
-              for (int cx = c0; cx < c1; cx += 4) {
-                const int l = row + cx;
-                const F4 xs = Set1(static_cast<float>(bx + cx)) + ramp;
-                F4 m = And(GreaterI(LoadI(&n_proc[l]), kk), Less(xs, fx1));
-                if (Bits(m) == 0) continue;
-                const F4 dx = xs - u;
-                const F4 power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
-                const F4 gauss = Exp4(power);
-                const F4 raw = op * gauss;
-                const F4 alpha = Min(raw, max_alpha);
-                m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
-                if (Bits(m) == 0) continue;
-                const F4 one_m_a = one - alpha;
-                const F4 Tl = Select(m, Load(&T[l]) / one_m_a, Load(&T[l]));
-                Store(&T[l], Tl);  // transmittance in front of this Gaussian
-                const F4 w = And(m, alpha * Tl);
-                const F4 gr = Load(&dcr[l]), gg = Load(&dcg[l]), gb = Load(&dcb[l]);
-                const F4 gd = Load(&dd[l]), ga = Load(&da[l]);
-                s_r = s_r + w * gr;
-                s_g = s_g + w * gg;
-                s_bl = s_bl + w * gb;
-                s_z = s_z + w * gd;
-                const F4 ar = Load(&acr[l]), ag = Load(&acg[l]), ab = Load(&acb[l]);
-                const F4 ad = Load(&acd[l]), aa = Load(&aca[l]);
-                const F4 d_alpha_px = Tl * ((cr - ar) * gr + (cg - ag) * gg + (cbl - ab) * gb +
-                                            (z - ad) * gd + (one - aa) * ga);
-                Store(&acr[l], Select(m, alpha * cr + one_m_a * ar, ar));
-                Store(&acg[l], Select(m, alpha * cg + one_m_a * ag, ag));
-                Store(&acb[l], Select(m, alpha * cbl + one_m_a * ab, ab));
-                Store(&acd[l], Select(m, alpha * z + one_m_a * ad, ad));
-                Store(&aca[l], Select(m, alpha + one_m_a * aa, aa));
-                // Clamped alpha has no gradient.
-                const F4 dap = And(And(m, LessEq(raw, max_alpha)), d_alpha_px);
-                s_op = s_op + dap * gauss;
-                const F4 d_power = dap * raw;
-                const F4 dp_dx = d_power * dx;
-                p0 = p0 + d_power;
-                p1 = p1 + dp_dx;
-                p2 = p2 + dp_dx * dx;
-              }
-              // d power / d(u, v, a, b, c) = (a dx + b dy, b dx + c dy, -dx^2/2, -dx dy, -dy^2/2).
-              s_u = s_u + ca * p1 + (cb * dy) * p0;
-              s_v = s_v + cb * p1 + (cc * dy) * p0;
-              s_a = s_a + m_half * p2;
-              s_b = s_b - dy * p1;
-              s_c = s_c + (m_half * dy * dy) * p0;
-            }
-            float* g = &pair_grad2d_[static_cast<size_t>(tile_pairs_[pos]) * kG2Size];
-            float sums[12];
-            Store(sums, Sum4(s_u, s_v, s_a, s_b));
-            Store(sums + 4, Sum4(s_c, s_op, s_r, s_g));
-            Store(sums + 8, Sum4(s_bl, s_z, zero, zero));
-            std::memcpy(g, sums, kG2Size * sizeof(float));
-          }
+          const kernels::TileArgs a = TileArgsOf(params, tile_order_[j], W, H, stride);
+          kernels_->backward_tile(a, bi, scratch);
         }
       },
       1);

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <string>
+#include <vector>
 
 #include "test_util.h"
 
@@ -23,6 +25,13 @@ GaussianParams RandomScene(int n, uint32_t seed, float opacity_logit_mean = 0.0f
              Vec3f(0.5f + 0.4f * u(rng), 0.5f + 0.4f * u(rng), 0.5f + 0.4f * u(rng)));
   }
   return g;
+}
+
+// The kernel sets to test: the four-lane one always, the eight-lane one where it runs.
+std::vector<std::string> Kernels() {
+  std::vector<std::string> k = {"sse2"};
+  if (RasterKernelName() == "avx2") k.push_back("avx2");
+  return k;
 }
 
 RenderView View(int w = 48, int h = 36) {
@@ -95,25 +104,26 @@ TEST(Rasterizer, TiledForwardEqualsNaiveReferenceExactly) {
   const RenderView view = View(70, 50);
   for (int scene = 0; scene < 2; ++scene) {
     const GaussianParams g = scene == 0 ? RandomScene(300, 7, 1.0f) : ThinScene(300, 8);
-    for (int tile : {4, 7, 16, 64}) {
-      for (float min_alpha : {1.0f / 255.0f, 0.0f, 0.05f}) {
-        RasterOptions o;
-        o.tile_size = tile;
-        o.min_alpha = min_alpha;
-        Rasterizer r(o);
-        const RenderOutput out = r.Forward(g, view, pool);
-        const RenderOutput ref = NaiveComposite(g, r.projected(), view, o);
-        SCOPED_TRACE(testing::Message()
-                     << "scene " << scene << " tile " << tile << " min_alpha " << min_alpha);
-        EXPECT_EQ(out.color, ref.color);
-        EXPECT_EQ(out.depth, ref.depth);
-        EXPECT_EQ(out.alpha, ref.alpha);
-        EXPECT_GT(r.evaluations(), 0u);
-        float max_alpha = 0;
-        for (float a : out.alpha.pixels()) max_alpha = std::max(max_alpha, a);
-        EXPECT_GT(max_alpha, 0.9f);  // opaque somewhere: early termination is exercised
+    for (const std::string& kernel : Kernels())
+      for (int tile : {4, 7, 16, 64}) {
+        for (float min_alpha : {1.0f / 255.0f, 0.0f, 0.05f}) {
+          RasterOptions o;
+          o.tile_size = tile;
+          o.min_alpha = min_alpha;
+          Rasterizer r(o, kernel);
+          const RenderOutput out = r.Forward(g, view, pool);
+          const RenderOutput ref = NaiveComposite(g, r.projected(), view, o);
+          SCOPED_TRACE(testing::Message() << kernel << " scene " << scene << " tile " << tile
+                                          << " min_alpha " << min_alpha);
+          EXPECT_EQ(out.color, ref.color);
+          EXPECT_EQ(out.depth, ref.depth);
+          EXPECT_EQ(out.alpha, ref.alpha);
+          EXPECT_GT(r.evaluations(), 0u);
+          float max_alpha = 0;
+          for (float a : out.alpha.pixels()) max_alpha = std::max(max_alpha, a);
+          EXPECT_GT(max_alpha, 0.9f);  // opaque somewhere: early termination is exercised
+        }
       }
-    }
   }
 }
 
@@ -182,8 +192,8 @@ struct Loss {
 template <typename Get>
 void CheckBlock(const char* name, GaussianParams g, const RenderView& view, const Loss& loss,
                 const std::vector<float>& analytic, Get get, float eps, ThreadPool& pool,
-                const RasterOptions& options) {
-  Rasterizer r(options);
+                const RasterOptions& options, const std::string& kernel) {
+  Rasterizer r(options, kernel);
   std::vector<float> numeric(analytic.size());
   for (size_t k = 0; k < analytic.size(); ++k) {
     float& v = get(g, k);
@@ -218,36 +228,42 @@ TEST(Rasterizer, BackwardMatchesFiniteDifferences) {
   RasterOptions o;
   o.radius_sigmas = 6.0f;
   o.min_alpha = 0.0f;
-  Rasterizer r(o);
-  r.Forward(g, view, pool);
-  GaussianGrads grads;
-  r.Backward(g, view, loss.wc, loss.wd, loss.wa, &grads, pool);
-  const size_t n = g.size();
-  auto flat3 = [&](const std::vector<Vec3f>& v) {
-    std::vector<float> f;
-    for (const auto& x : v) f.insert(f.end(), {x[0], x[1], x[2]});
-    return f;
-  };
-  std::vector<float> rot;
-  for (const auto& x : grads.rotations) rot.insert(rot.end(), {x[0], x[1], x[2], x[3]});
-  CheckBlock(
-      "means", g, view, loss, flat3(grads.means),
-      [](GaussianParams& p, size_t k) -> float& { return p.means[k / 3][k % 3]; }, 1e-3f, pool, o);
-  CheckBlock(
-      "log_scales", g, view, loss, flat3(grads.log_scales),
-      [](GaussianParams& p, size_t k) -> float& { return p.log_scales[k / 3][k % 3]; }, 2e-3f, pool,
-      o);
-  CheckBlock(
-      "rotations", g, view, loss, rot,
-      [](GaussianParams& p, size_t k) -> float& { return p.rotations[k / 4][k % 4]; }, 2e-3f, pool,
-      o);
-  CheckBlock(
-      "opacity", g, view, loss, grads.opacity_logits,
-      [](GaussianParams& p, size_t k) -> float& { return p.opacity_logits[k]; }, 2e-3f, pool, o);
-  CheckBlock(
-      "colors", g, view, loss, flat3(grads.colors),
-      [](GaussianParams& p, size_t k) -> float& { return p.colors[k / 3][k % 3]; }, 1e-2f, pool, o);
-  EXPECT_EQ(grads.means.size(), n);
+  for (const std::string& kernel : Kernels()) {
+    SCOPED_TRACE(kernel);
+    Rasterizer r(o, kernel);
+    r.Forward(g, view, pool);
+    GaussianGrads grads;
+    r.Backward(g, view, loss.wc, loss.wd, loss.wa, &grads, pool);
+    const size_t n = g.size();
+    auto flat3 = [&](const std::vector<Vec3f>& v) {
+      std::vector<float> f;
+      for (const auto& x : v) f.insert(f.end(), {x[0], x[1], x[2]});
+      return f;
+    };
+    std::vector<float> rot;
+    for (const auto& x : grads.rotations) rot.insert(rot.end(), {x[0], x[1], x[2], x[3]});
+    CheckBlock(
+        "means", g, view, loss, flat3(grads.means),
+        [](GaussianParams& p, size_t k) -> float& { return p.means[k / 3][k % 3]; }, 1e-3f, pool, o,
+        kernel);
+    CheckBlock(
+        "log_scales", g, view, loss, flat3(grads.log_scales),
+        [](GaussianParams& p, size_t k) -> float& { return p.log_scales[k / 3][k % 3]; }, 2e-3f,
+        pool, o, kernel);
+    CheckBlock(
+        "rotations", g, view, loss, rot,
+        [](GaussianParams& p, size_t k) -> float& { return p.rotations[k / 4][k % 4]; }, 2e-3f,
+        pool, o, kernel);
+    CheckBlock(
+        "opacity", g, view, loss, grads.opacity_logits,
+        [](GaussianParams& p, size_t k) -> float& { return p.opacity_logits[k]; }, 2e-3f, pool, o,
+        kernel);
+    CheckBlock(
+        "colors", g, view, loss, flat3(grads.colors),
+        [](GaussianParams& p, size_t k) -> float& { return p.colors[k / 3][k % 3]; }, 1e-2f, pool,
+        o, kernel);
+    EXPECT_EQ(grads.means.size(), n);
+  }
 }
 
 TEST(Rasterizer, ResultsDoNotDependOnTheThreadCount) {
@@ -268,6 +284,46 @@ TEST(Rasterizer, ResultsDoNotDependOnTheThreadCount) {
   test::ExpectErrorContaining(
       [&] { r1.Backward(RandomScene(3, 1), view, loss.wc, loss.wd, loss.wa, &g1, p1); },
       {"Backward"});
+}
+
+// The eight-lane kernels render the same images bit for bit and the same gradients up to the
+// order of float additions (bench-like scene: small Gaussians, every tile size).
+TEST(Rasterizer, Avx2AndSse2KernelsAgree) {
+  if (RasterKernelName() != "avx2") GTEST_SKIP() << "no AVX2 on this CPU/build";
+  ThreadPool pool(2);
+  const RenderView view = View(70, 50);
+  const GaussianParams g = RandomScene(400, 11, 1.0f);
+  const Loss loss(view, 12);
+  for (int tile : {4, 7, 16, 64}) {
+    SCOPED_TRACE(tile);
+    RasterOptions o;
+    o.tile_size = tile;
+    Rasterizer a(o, "sse2"), b(o, "avx2");
+    EXPECT_STREQ(a.kernel(), "sse2");
+    EXPECT_STREQ(b.kernel(), "avx2");
+    const RenderOutput oa = a.Forward(g, view, pool);
+    const RenderOutput ob = b.Forward(g, view, pool);
+    EXPECT_EQ(oa.color, ob.color);
+    EXPECT_EQ(oa.depth, ob.depth);
+    EXPECT_EQ(oa.alpha, ob.alpha);
+    EXPECT_EQ(a.evaluations(), b.evaluations());
+    GaussianGrads ga, gb;
+    a.Backward(g, view, loss.wc, loss.wd, loss.wa, &ga, pool);
+    b.Backward(g, view, loss.wc, loss.wd, loss.wa, &gb, pool);
+    const auto close = [](const auto& x, const auto& y) {
+      return (x - y).norm() <= 1e-4f * (1.0f + x.norm());
+    };
+    for (size_t i = 0; i < g.size(); ++i) {
+      EXPECT_TRUE(close(ga.means[i], gb.means[i])) << i;
+      EXPECT_TRUE(close(ga.log_scales[i], gb.log_scales[i])) << i;
+      EXPECT_TRUE(close(ga.rotations[i], gb.rotations[i])) << i;
+      EXPECT_TRUE(close(ga.colors[i], gb.colors[i])) << i;
+      EXPECT_NEAR(ga.opacity_logits[i], gb.opacity_logits[i],
+                  1e-4f * (1.0f + std::abs(ga.opacity_logits[i])))
+          << i;
+    }
+  }
+  test::ExpectErrorContaining([] { Rasterizer r(RasterOptions{}, "avx512"); }, {"unknown kernel"});
 }
 
 }  // namespace

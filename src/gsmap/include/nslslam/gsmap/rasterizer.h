@@ -18,6 +18,7 @@
 // order, so results do not depend on the thread count.
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "nslslam/core/camera.h"
@@ -26,6 +27,11 @@
 #include "nslslam/gsmap/gaussians.h"
 
 namespace nsl::gsmap {
+
+namespace kernels {
+struct Kernels;
+struct TileArgs;
+}  // namespace kernels
 
 // The exponential of the compositing (within a few ulp of std::exp for x in [-86, 88], clamped
 // outside). The rasterizer evaluates it four lanes at a time; reference implementations call this
@@ -63,9 +69,15 @@ struct Projected {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // pixel rectangle [x0, x1) x [y0, y1)
 };
 
+// Which compositing kernels run by default: "avx2" (eight lanes) when the CPU has AVX2 and the
+// build could compile them, else "sse2" (four lanes; "scalar" on non-x86 builds).
+std::string RasterKernelName();
+
 class Rasterizer {
  public:
-  explicit Rasterizer(const RasterOptions& options = {});
+  // kernel: "auto" | "avx2" | "sse2" (tests compare them). The forward images do not depend on
+  // the kernel; gradients agree to float rounding.
+  explicit Rasterizer(const RasterOptions& options = {}, const std::string& kernel = "auto");
 
   // Renders the Gaussians; keeps what Backward needs until the next Forward.
   const RenderOutput& Forward(const GaussianParams& params, const RenderView& view,
@@ -80,6 +92,7 @@ class Rasterizer {
   // Gaussian-pixel evaluations of the last Forward (for throughput figures).
   uint64_t evaluations() const { return evaluations_; }
   const RasterOptions& options() const { return options_; }
+  const char* kernel() const;  // the kernel set in use
 
  private:
   // Projects every Gaussian and lists its (tile, Gaussian) pairs per block of Gaussians.
@@ -88,8 +101,12 @@ class Rasterizer {
   void Bin(ThreadPool& pool);
   // Tiles by decreasing list length (a dynamic schedule that balances the threads).
   void ScheduleTiles();
+  // The kernel arguments of tile t.
+  kernels::TileArgs TileArgsOf(const GaussianParams& params, size_t t, int W, int H,
+                               int stride) const;
 
   RasterOptions options_;
+  const kernels::Kernels* kernels_ = nullptr;
   RenderOutput out_;
   std::vector<Projected> projected_;
   int tiles_x_ = 0, tiles_y_ = 0;

@@ -1,0 +1,323 @@
+// The rasterizer's per-tile compositing loops, included once per lane count by
+// raster_kernels_sse2.cc (NSL_RAST_LANES 4) and raster_kernels_avx2.cc (8) with NSL_RAST_NS the
+// namespace of that build. No include guard: each translation unit includes it once.
+//
+// Only local helpers (internal linkage) and compiler builtins are used in the loops, never an
+// inline library function: a copy compiled with AVX2 flags could otherwise be the one the
+// linker keeps for the whole program.
+
+#include "raster_kernels.h"
+#include "raster_simd.h"
+
+namespace nsl::gsmap::kernels {
+namespace NSL_RAST_NS {
+namespace {
+
+#if NSL_RAST_LANES == 8
+using V = F8;
+inline V LoadV(const float* p) { return Load8(p); }
+inline V LoadIV(const int32_t* p) { return LoadI8(p); }
+inline V SetIV(int32_t k) { return SetI8(k); }
+inline V RampV() { return Ramp8(); }
+#else
+using V = F4;
+inline V LoadV(const float* p) { return Load(p); }
+inline V LoadIV(const int32_t* p) { return LoadI(p); }
+inline V SetIV(int32_t k) { return SetI(k); }
+inline V RampV() { return Ramp(); }
+#endif
+constexpr int kLanes = NSL_RAST_LANES;
+
+inline int MinI(int a, int b) { return a < b ? a : b; }
+inline int MaxI(int a, int b) { return a > b ? a : b; }
+inline float ClampF(float x, float lo, float hi) { return x < lo ? lo : (hi < x ? hi : x); }
+
+// Bits [c0, c1) of a tile row of at most 64 columns (0 <= c0 <= c1 <= 64).
+inline uint64_t ColumnBits(int c0, int c1) {
+  const int n = c1 - c0;
+  return (n >= 64 ? ~uint64_t{0} : (uint64_t{1} << n) - 1) << c0;
+}
+
+// Row spans of a Gaussian within [x0, x1): the columns of a row, at offset dy from the mean's
+// v, where d^T Conic d <= limit can hold (the roots of a dx^2 + 2 b dy dx + c dy^2 = limit,
+// widened by a rounding margin).
+struct SpanTerms {
+  bool all;  // no limit: every row spans [x0, x1)
+  float a_limit, det_c, neg_b, inv_a, u_lo, u_hi, x0f, x1f;
+  int x0, x1;
+  SpanTerms(const Projected& p, float limit, int x0_, int x1_) : x0(x0_), x1(x1_) {
+    all = !(limit < __builtin_inff());
+    a_limit = p.conic_a * limit;
+    det_c = p.conic_a * p.conic_c - p.conic_b * p.conic_b;
+    neg_b = -p.conic_b;
+    inv_a = 1.0f / p.conic_a;
+    const float margin = 1e-3f + 1e-5f * (__builtin_fabsf(p.u) + static_cast<float>(x1 - x0));
+    u_lo = p.u - margin;
+    u_hi = p.u + margin;
+    x0f = static_cast<float>(x0);
+    x1f = static_cast<float>(x1);
+  }
+  // False when the row holds no such column.
+  bool Row(float dy, int* xa, int* xb) const {
+    if (all) {
+      *xa = x0;
+      *xb = x1;
+      return true;
+    }
+    const float disc = a_limit - det_c * dy * dy;
+    if (!(disc >= 0)) return false;
+    const float sq = __builtin_sqrtf(disc), mid = neg_b * dy;
+    // Clamped to [x0, x1] before the integer conversions (then ceil and floor by truncation,
+    // all values being non-negative).
+    const float fa = ClampF(u_lo + (mid - sq) * inv_a, x0f, x1f);
+    const float fb = ClampF(u_hi + (mid + sq) * inv_a, x0f, x1f);
+    int ia = static_cast<int>(fa);
+    if (static_cast<float>(ia) < fa) ++ia;
+    const int ib = MinI(x1, static_cast<int>(fb) + 1);
+    if (ia >= ib) return false;
+    *xa = ia;
+    *xb = ib;
+    return true;
+  }
+};
+
+// Gaussian-outer within a tile: each Gaussian touches only the pixels of its rectangle,
+// kLanes pixels of a row at a time, and every pixel still composites its Gaussians in list order
+// with the arithmetic of the scalar definition.
+uint64_t ForwardTile(const TileArgs& a, const ForwardOut& out, const Scratch& s) {
+  const int ts = a.tile_size, stride = a.stride;
+  const size_t tile_px = static_cast<size_t>(stride) * static_cast<size_t>(ts);
+  float* const T = s.f;
+  float* const Cr = T + tile_px;
+  float* const Cg = Cr + tile_px;
+  float* const Cb = Cg + tile_px;
+  float* const D = Cb + tile_px;
+  float* const A = D + tile_px;
+  float* const done = A + tile_px;
+  int32_t* const last = s.i;
+  uint64_t* const row_done = s.rows;  // bit x: pixel x is done
+  for (size_t l = 0; l < tile_px; ++l) T[l] = 1.0f;
+  for (size_t l = 0; l < 6 * tile_px; ++l) Cr[l] = 0.0f;  // C, D, A and done
+  for (size_t l = 0; l < tile_px; ++l) last[l] = 0;
+  for (int r = 0; r < ts; ++r) row_done[r] = 0;
+
+  const V max_alpha = V::Splat(a.max_alpha), min_alpha = V::Splat(a.min_alpha);
+  const V min_t = V::Splat(a.min_transmittance), one = V::Splat(1.0f), zero = V::Splat(0.0f);
+  const V m_half = V::Splat(-0.5f), ramp = RampV();
+  const int bx = a.bx, by = a.by, ex = a.ex, ey = a.ey;
+  uint64_t evals = 0;
+  int active = (ex - bx) * (ey - by);
+  for (uint32_t k = 0; k < a.count && active > 0; ++k) {
+    const int32_t id = a.ids[k];
+    const Projected& p = a.projected[id];
+    const float* col = a.colors + 3 * static_cast<size_t>(id);
+    const int x0 = MaxI(bx, p.x0), x1 = MinI(ex, p.x1);
+    const int y0 = MaxI(by, p.y0), y1 = MinI(ey, p.y1);
+    const V u = V::Splat(p.u), ca = V::Splat(p.conic_a), cb = V::Splat(p.conic_b);
+    const V op = V::Splat(p.opacity), cr = V::Splat(col[0]), cg = V::Splat(col[1]),
+            cbl = V::Splat(col[2]), z = V::Splat(p.z);
+    const V list_pos = SetIV(static_cast<int32_t>(k) + 1);
+    const SpanTerms span(p, a.limit[id], x0, x1);
+    const uint64_t rect_bits = ColumnBits(x0 - bx, x1 - bx);
+    for (int y = y0; y < y1; ++y) {
+      const uint64_t done_bits = row_done[y - by];
+      if ((done_bits & rect_bits) == rect_bits) continue;  // the row is done here
+      const float dyf = static_cast<float>(y) - p.v;
+      int xa, xb;
+      if (!span.Row(dyf, &xa, &xb)) continue;
+      const int c0 = xa - bx, c1 = xb - bx;
+      const uint64_t span_bits = ColumnBits(c0, c1);
+      if ((done_bits & span_bits) == span_bits) continue;
+      const V fx1 = V::Splat(static_cast<float>(xb));
+      const V dy = V::Splat(dyf), cdy2 = V::Splat(p.conic_c * dyf * dyf);
+      const int row = (y - by) * stride;
+      for (int cx = c0; cx < c1; cx += kLanes) {
+        const int l = row + cx;
+        const V xs = V::Splat(static_cast<float>(bx + cx)) + ramp;
+        V m = AndNot(LoadV(&done[l]), Less(xs, fx1));
+        const int live = Bits(m);
+        if (live == 0) continue;
+        evals += static_cast<uint64_t>(PopCount(live));
+        const V dx = xs - u;
+        const V power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
+        const V alpha = Min(op * ExpV(power), max_alpha);
+        m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
+        if (Bits(m) == 0) continue;
+        const V Tl = LoadV(&T[l]);
+        const V test_t = Tl * (one - alpha);
+        const V stop = And(m, Less(test_t, min_t));
+        if (const int sb = Bits(stop)) {
+          Store(&done[l], Or(LoadV(&done[l]), stop));
+          row_done[y - by] |= static_cast<uint64_t>(sb) << cx;
+          active -= PopCount(sb);
+          m = AndNot(stop, m);
+        }
+        const V w = And(m, alpha * Tl);
+        Store(&Cr[l], LoadV(&Cr[l]) + w * cr);
+        Store(&Cg[l], LoadV(&Cg[l]) + w * cg);
+        Store(&Cb[l], LoadV(&Cb[l]) + w * cbl);
+        Store(&D[l], LoadV(&D[l]) + w * z);
+        Store(&A[l], LoadV(&A[l]) + w);
+        Store(&T[l], Select(m, test_t, Tl));
+        StoreI(&last[l], Select(m, list_pos, LoadIV(&last[l])));
+      }
+    }
+  }
+  for (int y = by; y < ey; ++y) {
+    const size_t o = static_cast<size_t>(y) * static_cast<size_t>(a.image_width);
+    for (int x = bx; x < ex; ++x) {
+      const int l = (y - by) * stride + (x - bx);
+      const size_t i = o + static_cast<size_t>(x);
+      out.color[3 * i] = Cr[l];
+      out.color[3 * i + 1] = Cg[l];
+      out.color[3 * i + 2] = Cb[l];
+      out.depth[i] = D[l];
+      out.alpha[i] = A[l];
+      out.final_t[i] = T[l];
+      out.n_processed[i] = last[l];
+    }
+  }
+  return evals;
+}
+
+// Back to front, Gaussian-outer within a tile (each pixel sees its Gaussians in reverse list
+// order): screen-space gradients, summed per list entry (one Gaussian in one tile).
+void BackwardTile(const TileArgs& a, const BackwardIn& in, const Scratch& s) {
+  const int ts = a.tile_size, stride = a.stride;
+  const size_t tile_px = static_cast<size_t>(stride) * static_cast<size_t>(ts);
+  float* const T = s.f;
+  float* const acr = T + tile_px;
+  float* const acg = acr + tile_px;
+  float* const acb = acg + tile_px;
+  float* const acd = acb + tile_px;
+  float* const aca = acd + tile_px;
+  float* const dcr = aca + tile_px;
+  float* const dcg = dcr + tile_px;
+  float* const dcb = dcg + tile_px;
+  float* const dd = dcb + tile_px;
+  float* const da = dd + tile_px;
+  int32_t* const n_proc = s.i;
+  uint64_t* const row_max = s.rows;
+  for (size_t l = 0; l < tile_px; ++l) T[l] = 1.0f;
+  for (size_t l = 0; l < 10 * tile_px; ++l) acr[l] = 0.0f;
+  for (size_t l = 0; l < tile_px; ++l) n_proc[l] = 0;
+  for (int r = 0; r < ts; ++r) row_max[r] = 0;
+  const int bx = a.bx, by = a.by, ex = a.ex, ey = a.ey;
+  int32_t max_proc = 0;
+  for (int y = by; y < ey; ++y) {
+    const size_t o = static_cast<size_t>(y) * static_cast<size_t>(a.image_width);
+    for (int x = bx; x < ex; ++x) {
+      const int l = (y - by) * stride + (x - bx);
+      const size_t i = o + static_cast<size_t>(x);
+      if (in.d_color != nullptr) {
+        dcr[l] = in.d_color[3 * i];
+        dcg[l] = in.d_color[3 * i + 1];
+        dcb[l] = in.d_color[3 * i + 2];
+      }
+      dd[l] = in.d_depth == nullptr ? 0.0f : in.d_depth[i];
+      da[l] = in.d_alpha == nullptr ? 0.0f : in.d_alpha[i];
+      T[l] = in.final_t[i];
+      n_proc[l] = in.n_processed[i];
+      max_proc = MaxI(max_proc, n_proc[l]);
+      const uint64_t np = static_cast<uint64_t>(n_proc[l]);
+      if (np > row_max[y - by]) row_max[y - by] = np;
+    }
+  }
+  for (uint32_t k = static_cast<uint32_t>(max_proc); k < a.count; ++k) {
+    float* g = in.pair_grad2d + static_cast<size_t>(a.pairs[k]) * 10;
+    for (int c = 0; c < 10; ++c) g[c] = 0.0f;
+  }
+  const V max_alpha = V::Splat(a.max_alpha), min_alpha = V::Splat(a.min_alpha);
+  const V one = V::Splat(1.0f), zero = V::Splat(0.0f), m_half = V::Splat(-0.5f);
+  const V ramp = RampV();
+  for (int32_t k = max_proc - 1; k >= 0; --k) {
+    const int32_t id = a.ids[k];
+    const Projected& p = a.projected[id];
+    const float* col = a.colors + 3 * static_cast<size_t>(id);
+    const int x0 = MaxI(bx, p.x0), x1 = MinI(ex, p.x1);
+    const int y0 = MaxI(by, p.y0), y1 = MinI(ey, p.y1);
+    const V u = V::Splat(p.u), ca = V::Splat(p.conic_a), cb = V::Splat(p.conic_b),
+            cc = V::Splat(p.conic_c);
+    const V op = V::Splat(p.opacity), cr = V::Splat(col[0]), cg = V::Splat(col[1]),
+            cbl = V::Splat(col[2]), z = V::Splat(p.z);
+    const V kk = SetIV(k);
+    V s_u = zero, s_v = zero, s_a = zero, s_b = zero, s_c = zero, s_op = zero, s_r = zero,
+      s_g = zero, s_bl = zero, s_z = zero;
+    const SpanTerms span(p, a.limit[id], x0, x1);
+    for (int y = y0; y < y1; ++y) {
+      if (row_max[y - by] <= static_cast<uint64_t>(k)) continue;  // the row ended before
+      const float dyf = static_cast<float>(y) - p.v;
+      int xa, xb;
+      if (!span.Row(dyf, &xa, &xb)) continue;
+      const V fx1 = V::Splat(static_cast<float>(xb));
+      const int c0 = xa - bx, c1 = xb - bx;
+      const V dy = V::Splat(dyf), cdy2 = V::Splat(p.conic_c * dyf * dyf);
+      const int row = (y - by) * stride;
+      // Row sums of d_power, d_power dx and d_power dx^2 (dy is constant on the row).
+      V p0 = zero, p1 = zero, p2 = zero;
+      for (int cx = c0; cx < c1; cx += kLanes) {
+        const int l = row + cx;
+        const V xs = V::Splat(static_cast<float>(bx + cx)) + ramp;
+        V m = And(GreaterI(LoadIV(&n_proc[l]), kk), Less(xs, fx1));
+        if (Bits(m) == 0) continue;
+        const V dx = xs - u;
+        const V power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
+        const V gauss = ExpV(power);
+        const V raw = op * gauss;
+        const V alpha = Min(raw, max_alpha);
+        m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
+        if (Bits(m) == 0) continue;
+        const V one_m_a = one - alpha;
+        const V Tl = Select(m, LoadV(&T[l]) / one_m_a, LoadV(&T[l]));
+        Store(&T[l], Tl);  // transmittance in front of this Gaussian
+        const V w = And(m, alpha * Tl);
+        const V gr = LoadV(&dcr[l]), gg = LoadV(&dcg[l]), gb = LoadV(&dcb[l]);
+        const V gd = LoadV(&dd[l]), ga = LoadV(&da[l]);
+        s_r = s_r + w * gr;
+        s_g = s_g + w * gg;
+        s_bl = s_bl + w * gb;
+        s_z = s_z + w * gd;
+        const V ar = LoadV(&acr[l]), ag = LoadV(&acg[l]), ab = LoadV(&acb[l]);
+        const V ad = LoadV(&acd[l]), aa = LoadV(&aca[l]);
+        const V d_alpha_px = Tl * ((cr - ar) * gr + (cg - ag) * gg + (cbl - ab) * gb +
+                                   (z - ad) * gd + (one - aa) * ga);
+        Store(&acr[l], Select(m, alpha * cr + one_m_a * ar, ar));
+        Store(&acg[l], Select(m, alpha * cg + one_m_a * ag, ag));
+        Store(&acb[l], Select(m, alpha * cbl + one_m_a * ab, ab));
+        Store(&acd[l], Select(m, alpha * z + one_m_a * ad, ad));
+        Store(&aca[l], Select(m, alpha + one_m_a * aa, aa));
+        // Clamped alpha has no gradient.
+        const V dap = And(And(m, LessEq(raw, max_alpha)), d_alpha_px);
+        s_op = s_op + dap * gauss;
+        const V d_power = dap * raw;
+        const V dp_dx = d_power * dx;
+        p0 = p0 + d_power;
+        p1 = p1 + dp_dx;
+        p2 = p2 + dp_dx * dx;
+      }
+      // d power / d(u, v, a, b, c) = (a dx + b dy, b dx + c dy, -dx^2/2, -dx dy, -dy^2/2).
+      s_u = s_u + ca * p1 + (cb * dy) * p0;
+      s_v = s_v + cb * p1 + (cc * dy) * p0;
+      s_a = s_a + m_half * p2;
+      s_b = s_b - dy * p1;
+      s_c = s_c + (m_half * dy * dy) * p0;
+    }
+    float* g = in.pair_grad2d + static_cast<size_t>(a.pairs[k]) * 10;
+    const F4 z4 = F4::Splat(0.0f);
+    float sums[12];
+    Store(sums, Sum4(Fold(s_u), Fold(s_v), Fold(s_a), Fold(s_b)));
+    Store(sums + 4, Sum4(Fold(s_c), Fold(s_op), Fold(s_r), Fold(s_g)));
+    Store(sums + 8, Sum4(Fold(s_bl), Fold(s_z), z4, z4));
+    for (int c = 0; c < 10; ++c) g[c] = sums[c];
+  }
+}
+
+}  // namespace
+
+const Kernels& Get() {
+  static const Kernels k{NSL_RAST_NAME, kLanes, &ForwardTile, &BackwardTile};
+  return k;
+}
+
+}  // namespace NSL_RAST_NS
+}  // namespace nsl::gsmap::kernels
