@@ -41,12 +41,18 @@ inline uint64_t ColumnBits(int c0, int c1) {
 // Row spans of a Gaussian within [x0, x1): the columns of a row, at offset dy from the mean's
 // v, where d^T Conic d <= limit can hold (the roots of a dx^2 + 2 b dy dx + c dy^2 = limit,
 // widened by a rounding margin).
+// A rectangle no wider than one lane step (narrow) is stepped whole on every row the ellipse
+// reaches: its columns cost one step either way, and the roots would cost about half a step. The
+// columns it adds lie outside the limit, so their alpha is below min_alpha and the alpha test
+// drops them (the images do not change; only more lanes count as evaluated).
 struct SpanTerms {
-  bool all;  // no limit: every row spans [x0, x1)
+  bool all;     // no limit: every row spans [x0, x1)
+  bool narrow;  // x1 - x0 <= kLanes: rows that reach the limit span [x0, x1)
   float a_limit, det_c, neg_b, inv_a, u_lo, u_hi, x0f, x1f;
   int x0, x1;
   SpanTerms(const Projected& p, float limit, int x0_, int x1_) : x0(x0_), x1(x1_) {
     all = !(limit < __builtin_inff());
+    narrow = x1 - x0 <= kLanes;
     a_limit = p.conic_a * limit;
     det_c = p.conic_a * p.conic_c - p.conic_b * p.conic_b;
     neg_b = -p.conic_b;
@@ -66,6 +72,11 @@ struct SpanTerms {
     }
     const float disc = a_limit - det_c * dy * dy;
     if (!(disc >= 0)) return false;
+    if (narrow) {
+      *xa = x0;
+      *xb = x1;
+      return true;
+    }
     const float sq = __builtin_sqrtf(disc), mid = neg_b * dy;
     // Clamped to [x0, x1] before the integer conversions (then ceil and floor by truncation,
     // all values being non-negative).
@@ -126,8 +137,10 @@ uint64_t ForwardTile(const TileArgs& a, const ForwardOut& out, const Scratch& s)
       int xa, xb;
       if (!span.Row(dyf, &xa, &xb)) continue;
       const int c0 = xa - bx, c1 = xb - bx;
-      const uint64_t span_bits = ColumnBits(c0, c1);
-      if ((done_bits & span_bits) == span_bits) continue;
+      if (!span.narrow) {
+        const uint64_t span_bits = ColumnBits(c0, c1);
+        if ((done_bits & span_bits) == span_bits) continue;
+      }
       const V fx1 = V::Splat(static_cast<float>(xb));
       const V dy = V::Splat(dyf), cdy2 = V::Splat(p.conic_c * dyf * dyf);
       const int row = (y - by) * stride;

@@ -306,7 +306,6 @@ TEST(Rasterizer, Avx2AndSse2KernelsAgree) {
     EXPECT_EQ(oa.color, ob.color);
     EXPECT_EQ(oa.depth, ob.depth);
     EXPECT_EQ(oa.alpha, ob.alpha);
-    EXPECT_EQ(a.evaluations(), b.evaluations());
     GaussianGrads ga, gb;
     a.Backward(g, view, loss.wc, loss.wd, loss.wa, &ga, pool);
     b.Backward(g, view, loss.wc, loss.wd, loss.wa, &gb, pool);
