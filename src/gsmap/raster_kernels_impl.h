@@ -199,12 +199,8 @@ void BackwardTile(const TileArgs& a, const BackwardIn& in, const Scratch& s) {
   const int ts = a.tile_size, stride = a.stride;
   const size_t tile_px = static_cast<size_t>(stride) * static_cast<size_t>(ts);
   float* const T = s.f;
-  float* const acr = T + tile_px;
-  float* const acg = acr + tile_px;
-  float* const acb = acg + tile_px;
-  float* const acd = acb + tile_px;
-  float* const aca = acd + tile_px;
-  float* const dcr = aca + tile_px;
+  float* const acc = T + tile_px;
+  float* const dcr = acc + tile_px;
   float* const dcg = dcr + tile_px;
   float* const dcb = dcg + tile_px;
   float* const dd = dcb + tile_px;
@@ -212,7 +208,7 @@ void BackwardTile(const TileArgs& a, const BackwardIn& in, const Scratch& s) {
   int32_t* const n_proc = s.i;
   uint64_t* const row_max = s.rows;
   for (size_t l = 0; l < tile_px; ++l) T[l] = 1.0f;
-  for (size_t l = 0; l < 10 * tile_px; ++l) acr[l] = 0.0f;
+  for (size_t l = 0; l < 6 * tile_px; ++l) acc[l] = 0.0f;
   for (size_t l = 0; l < tile_px; ++l) n_proc[l] = 0;
   for (int r = 0; r < ts; ++r) row_max[r] = 0;
   const int bx = a.bx, by = a.by, ex = a.ex, ey = a.ey;
@@ -290,15 +286,13 @@ void BackwardTile(const TileArgs& a, const BackwardIn& in, const Scratch& s) {
         s_g = s_g + w * gg;
         s_bl = s_bl + w * gb;
         s_z = s_z + w * gd;
-        const V ar = LoadV(&acr[l]), ag = LoadV(&acg[l]), ab = LoadV(&acb[l]);
-        const V ad = LoadV(&acd[l]), aa = LoadV(&aca[l]);
-        const V d_alpha_px = Tl * ((cr - ar) * gr + (cg - ag) * gg + (cbl - ab) * gb +
-                                   (z - ad) * gd + (one - aa) * ga);
-        Store(&acr[l], Select(m, alpha * cr + one_m_a * ar, ar));
-        Store(&acg[l], Select(m, alpha * cg + one_m_a * ag, ag));
-        Store(&acb[l], Select(m, alpha * cbl + one_m_a * ab, ab));
-        Store(&acd[l], Select(m, alpha * z + one_m_a * ad, ad));
-        Store(&aca[l], Select(m, alpha + one_m_a * aa, aa));
+        // dL/dalpha = T (g . (c, z, 1) - g . (what the Gaussians behind composite, divided by
+        // the transmittance in front of them)); the pixel's gradient g is fixed, so one running
+        // dot product replaces the five running channels behind.
+        const V gc = cr * gr + cg * gg + cbl * gb + z * gd + ga;
+        const V behind = LoadV(&acc[l]);
+        const V d_alpha_px = Tl * (gc - behind);
+        Store(&acc[l], Select(m, alpha * gc + one_m_a * behind, behind));
         // Clamped alpha has no gradient.
         const V dap = And(And(m, LessEq(raw, max_alpha)), d_alpha_px);
         s_op = s_op + dap * gauss;
