@@ -14,7 +14,7 @@ namespace nsl::gsmap::kernels {
 
 // Per-thread tile buffers: rows of `stride` floats (stride >= tile_size + lanes - 1, so a lane
 // step may start at any column of the tile), tile_size rows each.
-constexpr int kForwardFloatBuffers = 7;    // T, C (3), D, A, done
+constexpr int kForwardFloatBuffers = 7;   // T, C (3), D, A, done
 constexpr int kBackwardFloatBuffers = 7;  // T, the dot product behind, dL/dC/D/A (5)
 
 inline int TileStride(int tile_size, int lanes) {

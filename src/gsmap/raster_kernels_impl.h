@@ -116,7 +116,8 @@ uint64_t ForwardTile(const TileArgs& a, const ForwardOut& out, const Scratch& s)
   const V min_t = V::Splat(a.min_transmittance), one = V::Splat(1.0f), zero = V::Splat(0.0f);
   const V m_half = V::Splat(-0.5f), ramp = RampV();
   const int bx = a.bx, by = a.by, ex = a.ex, ey = a.ey;
-  uint64_t evals = 0;
+  // Evaluations counted per lane (a lane counts at most one per list entry and row: 32 bits do).
+  V evals = SetIV(0);
   int active = (ex - bx) * (ey - by);
   for (uint32_t k = 0; k < a.count && active > 0; ++k) {
     const int32_t id = a.ids[k];
@@ -148,9 +149,8 @@ uint64_t ForwardTile(const TileArgs& a, const ForwardOut& out, const Scratch& s)
         const int l = row + cx;
         const V xs = V::Splat(static_cast<float>(bx + cx)) + ramp;
         V m = AndNot(LoadV(&done[l]), Less(xs, fx1));
-        const int live = Bits(m);
-        if (live == 0) continue;
-        evals += static_cast<uint64_t>(PopCount(live));
+        if (Bits(m) == 0) continue;
+        evals = SubI(evals, m);  // per-lane counts (one instruction, no table look-up)
         const V dx = xs - u;
         const V power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
         const V alpha = Min(op * ExpV(power), max_alpha);
@@ -190,7 +190,11 @@ uint64_t ForwardTile(const TileArgs& a, const ForwardOut& out, const Scratch& s)
       out.n_processed[i] = last[l];
     }
   }
-  return evals;
+  int32_t lanes[kLanes];
+  StoreI(lanes, evals);
+  uint64_t total = 0;
+  for (int i = 0; i < kLanes; ++i) total += static_cast<uint32_t>(lanes[i]);
+  return total;
 }
 
 // Back to front, Gaussian-outer within a tile (each pixel sees its Gaussians in reverse list

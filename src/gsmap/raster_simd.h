@@ -35,6 +35,10 @@ inline void StoreI(int32_t* p, F4 a) {
   _mm_storeu_si128(reinterpret_cast<__m128i*>(p), _mm_castps_si128(a.v));
 }
 inline F4 SetI(int32_t k) { return {_mm_castsi128_ps(_mm_set1_epi32(k))}; }
+// Signed 32-bit lanes a - b (a mask lane is -1: subtracting masks counts set lanes).
+inline F4 SubI(F4 a, F4 b) {
+  return {_mm_castsi128_ps(_mm_sub_epi32(_mm_castps_si128(a.v), _mm_castps_si128(b.v)))};
+}
 inline F4 operator+(F4 a, F4 b) { return {_mm_add_ps(a.v, b.v)}; }
 inline F4 operator-(F4 a, F4 b) { return {_mm_sub_ps(a.v, b.v)}; }
 inline F4 operator*(F4 a, F4 b) { return {_mm_mul_ps(a.v, b.v)}; }
@@ -107,6 +111,9 @@ inline F4 SetI(int32_t k) {
   float x;
   std::memcpy(&x, &k, 4);
   return Set1(x);
+}
+inline F4 SubI(F4 a, F4 b) {
+  return Map(a, b, [](float x, float y) { return BF(FB(x) - FB(y)); });
 }
 inline F4 operator+(F4 a, F4 b) {
   return Map(a, b, [](float x, float y) { return x + y; });
@@ -188,6 +195,10 @@ inline void StoreI(int32_t* p, F8 a) {
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), _mm256_castps_si256(a.v));
 }
 inline F8 SetI8(int32_t k) { return {_mm256_castsi256_ps(_mm256_set1_epi32(k))}; }
+inline F8 SubI(F8 a, F8 b) {
+  return {
+      _mm256_castsi256_ps(_mm256_sub_epi32(_mm256_castps_si256(a.v), _mm256_castps_si256(b.v)))};
+}
 inline F8 operator+(F8 a, F8 b) { return {_mm256_add_ps(a.v, b.v)}; }
 inline F8 operator-(F8 a, F8 b) { return {_mm256_sub_ps(a.v, b.v)}; }
 inline F8 operator*(F8 a, F8 b) { return {_mm256_mul_ps(a.v, b.v)}; }
