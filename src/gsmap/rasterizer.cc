@@ -346,23 +346,44 @@ void Rasterizer::Bin(ThreadPool& pool) {
       scratch_pairs_[pos] = base + j;
     }
   }
-  // Per tile, by (depth, id): depth bits (positive floats order as their bit patterns) above
-  // the rank in the id-ordered list.
+  // Per tile, by (depth, id). The entries are in id order, so a stable LSD radix sort on the
+  // depth bits alone (positive floats order as their bit patterns) gives (depth, id) order, the
+  // same as comparison-sorting (depth bits, rank) keys; a byte shared by every entry of the tile
+  // (the depths' exponent bits, mostly) costs no pass.
   pool.ParallelFor(num_tiles, [&](size_t b, size_t e) {
-    std::vector<uint64_t> keys;
+    std::vector<uint64_t> keys, tmp;  // depth bits << 32 | rank in the id-ordered list
+    uint32_t hist[4][256];
     for (size_t t = b; t < e; ++t) {
-      const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1];
-      keys.resize(le - lb);
-      for (uint32_t k = lb; k < le; ++k) {
+      const uint32_t lb = tile_begin_[t], le = tile_begin_[t + 1], count = le - lb;
+      if (count == 0) continue;
+      keys.resize(count);
+      tmp.resize(count);
+      std::memset(hist, 0, sizeof(hist));
+      for (uint32_t k = 0; k < count; ++k) {
         uint32_t zbits;
-        std::memcpy(&zbits, &projected_[scratch_ids_[k]].z, 4);
-        keys[k - lb] = (static_cast<uint64_t>(zbits) << 32) | (k - lb);
+        std::memcpy(&zbits, &projected_[scratch_ids_[lb + k]].z, 4);
+        keys[k] = (static_cast<uint64_t>(zbits) << 32) | k;
+        for (int d = 0; d < 4; ++d) ++hist[d][(zbits >> (8 * d)) & 255u];
       }
-      std::sort(keys.begin(), keys.end());
-      for (uint32_t k = lb; k < le; ++k) {
-        const uint32_t src = lb + static_cast<uint32_t>(keys[k - lb] & 0xffffffffu);
-        tile_ids_[k] = static_cast<int32_t>(scratch_ids_[src]);
-        tile_pairs_[k] = scratch_pairs_[src];
+      uint64_t* src = keys.data();
+      uint64_t* dst = tmp.data();
+      for (int d = 0; d < 4; ++d) {
+        const int shift = 32 + 8 * d;
+        uint32_t* h = hist[d];
+        if (h[(src[0] >> shift) & 255u] == count) continue;  // one bucket: already in order
+        uint32_t sum = 0;
+        for (int v = 0; v < 256; ++v) {
+          const uint32_t c = h[v];
+          h[v] = sum;
+          sum += c;
+        }
+        for (uint32_t k = 0; k < count; ++k) dst[h[(src[k] >> shift) & 255u]++] = src[k];
+        std::swap(src, dst);
+      }
+      for (uint32_t k = 0; k < count; ++k) {
+        const uint32_t from = lb + static_cast<uint32_t>(src[k] & 0xffffffffu);
+        tile_ids_[lb + k] = static_cast<int32_t>(scratch_ids_[from]);
+        tile_pairs_[lb + k] = scratch_pairs_[from];
       }
     }
   });
