@@ -257,56 +257,74 @@ void BackwardTile(const TileArgs& a, const BackwardIn& in, const Scratch& s) {
     V s_u = zero, s_v = zero, s_a = zero, s_b = zero, s_c = zero, s_op = zero, s_r = zero,
       s_g = zero, s_bl = zero, s_z = zero;
     const SpanTerms span(p, a.limit[id], x0, x1);
+    // One lane step at tile column c with the row's dy: adds the colour, depth and opacity terms
+    // and returns false when no lane contributes; else d_power and d_power dx per lane.
+    const auto step = [&](int row, int c, V fx1, V dy, V cdy2, V* d_power, V* dp_dx, V* dx) {
+      const int l = row + c;
+      const V xs = V::Splat(static_cast<float>(bx + c)) + ramp;
+      V m = And(GreaterI(LoadIV(&n_proc[l]), kk), Less(xs, fx1));
+      if (Bits(m) == 0) return false;
+      *dx = xs - u;
+      const V power = m_half * (ca * *dx * *dx + cdy2) - cb * *dx * dy;
+      const V gauss = ExpV(power);
+      const V raw = op * gauss;
+      const V alpha = Min(raw, max_alpha);
+      m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
+      if (Bits(m) == 0) return false;
+      const V one_m_a = one - alpha;
+      const V Tl = Select(m, LoadV(&T[l]) / one_m_a, LoadV(&T[l]));
+      Store(&T[l], Tl);  // transmittance in front of this Gaussian
+      const V w = And(m, alpha * Tl);
+      const V gr = LoadV(&dcr[l]), gg = LoadV(&dcg[l]), gb = LoadV(&dcb[l]);
+      const V gd = LoadV(&dd[l]), ga = LoadV(&da[l]);
+      s_r = s_r + w * gr;
+      s_g = s_g + w * gg;
+      s_bl = s_bl + w * gb;
+      s_z = s_z + w * gd;
+      // dL/dalpha = T (g . (c, z, 1) - g . (what the Gaussians behind composite, divided by
+      // the transmittance in front of them)); the pixel's gradient g is fixed, so one running
+      // dot product replaces the five running channels behind.
+      const V gc = cr * gr + cg * gg + cbl * gb + z * gd + ga;
+      const V behind = LoadV(&acc[l]);
+      const V d_alpha_px = Tl * (gc - behind);
+      Store(&acc[l], Select(m, alpha * gc + one_m_a * behind, behind));
+      // Clamped alpha has no gradient.
+      const V dap = And(And(m, LessEq(raw, max_alpha)), d_alpha_px);
+      s_op = s_op + dap * gauss;
+      *d_power = dap * raw;
+      *dp_dx = *d_power * *dx;
+      return true;
+    };
+    const V fx1_rect = V::Splat(static_cast<float>(x1));
     for (int y = y0; y < y1; ++y) {
       if (row_max[y - by] <= static_cast<uint64_t>(k)) continue;  // the row ended before
       const float dyf = static_cast<float>(y) - p.v;
       int xa, xb;
       if (!span.Row(dyf, &xa, &xb)) continue;
-      const V fx1 = V::Splat(static_cast<float>(xb));
-      const int c0 = xa - bx, c1 = xb - bx;
       const V dy = V::Splat(dyf), cdy2 = V::Splat(p.conic_c * dyf * dyf);
       const int row = (y - by) * stride;
+      // d power / d(u, v, a, b, c) = (a dx + b dy, b dx + c dy, -dx^2/2, -dx dy, -dy^2/2).
+      V d_power, dp_dx, dx;
+      if (span.narrow) {
+        // One step covers the row: its terms go straight to the sums (no row sums kept live
+        // across a loop, which made the compiler spill).
+        if (!step(row, xa - bx, fx1_rect, dy, cdy2, &d_power, &dp_dx, &dx)) continue;
+        s_u = s_u + ca * dp_dx + (cb * dy) * d_power;
+        s_v = s_v + cb * dp_dx + (cc * dy) * d_power;
+        s_a = s_a + m_half * (dp_dx * dx);
+        s_b = s_b - dy * dp_dx;
+        s_c = s_c + (m_half * dy * dy) * d_power;
+        continue;
+      }
       // Row sums of d_power, d_power dx and d_power dx^2 (dy is constant on the row).
+      const V fx1 = V::Splat(static_cast<float>(xb));
       V p0 = zero, p1 = zero, p2 = zero;
-      for (int cx = c0; cx < c1; cx += kLanes) {
-        const int l = row + cx;
-        const V xs = V::Splat(static_cast<float>(bx + cx)) + ramp;
-        V m = And(GreaterI(LoadIV(&n_proc[l]), kk), Less(xs, fx1));
-        if (Bits(m) == 0) continue;
-        const V dx = xs - u;
-        const V power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
-        const V gauss = ExpV(power);
-        const V raw = op * gauss;
-        const V alpha = Min(raw, max_alpha);
-        m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
-        if (Bits(m) == 0) continue;
-        const V one_m_a = one - alpha;
-        const V Tl = Select(m, LoadV(&T[l]) / one_m_a, LoadV(&T[l]));
-        Store(&T[l], Tl);  // transmittance in front of this Gaussian
-        const V w = And(m, alpha * Tl);
-        const V gr = LoadV(&dcr[l]), gg = LoadV(&dcg[l]), gb = LoadV(&dcb[l]);
-        const V gd = LoadV(&dd[l]), ga = LoadV(&da[l]);
-        s_r = s_r + w * gr;
-        s_g = s_g + w * gg;
-        s_bl = s_bl + w * gb;
-        s_z = s_z + w * gd;
-        // dL/dalpha = T (g . (c, z, 1) - g . (what the Gaussians behind composite, divided by
-        // the transmittance in front of them)); the pixel's gradient g is fixed, so one running
-        // dot product replaces the five running channels behind.
-        const V gc = cr * gr + cg * gg + cbl * gb + z * gd + ga;
-        const V behind = LoadV(&acc[l]);
-        const V d_alpha_px = Tl * (gc - behind);
-        Store(&acc[l], Select(m, alpha * gc + one_m_a * behind, behind));
-        // Clamped alpha has no gradient.
-        const V dap = And(And(m, LessEq(raw, max_alpha)), d_alpha_px);
-        s_op = s_op + dap * gauss;
-        const V d_power = dap * raw;
-        const V dp_dx = d_power * dx;
+      for (int c = xa - bx; c < xb - bx; c += kLanes) {
+        if (!step(row, c, fx1, dy, cdy2, &d_power, &dp_dx, &dx)) continue;
         p0 = p0 + d_power;
         p1 = p1 + dp_dx;
         p2 = p2 + dp_dx * dx;
       }
-      // d power / d(u, v, a, b, c) = (a dx + b dy, b dx + c dy, -dx^2/2, -dx dy, -dy^2/2).
       s_u = s_u + ca * p1 + (cb * dy) * p0;
       s_v = s_v + cb * p1 + (cc * dy) * p0;
       s_a = s_a + m_half * p2;
