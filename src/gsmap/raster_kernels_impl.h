@@ -131,49 +131,54 @@ uint64_t ForwardTile(const TileArgs& a, const ForwardOut& out, const Scratch& s)
     const V list_pos = SetIV(static_cast<int32_t>(k) + 1);
     const SpanTerms span(p, a.limit[id], x0, x1);
     const uint64_t rect_bits = ColumnBits(x0 - bx, x1 - bx);
+    // One lane step of row y at tile column c.
+    const auto step = [&](int y, int row, int c, V fx1, V dy, V cdy2) {
+      const int l = row + c;
+      const V xs = V::Splat(static_cast<float>(bx + c)) + ramp;
+      V m = AndNot(LoadV(&done[l]), Less(xs, fx1));
+      if (Bits(m) == 0) return;
+      evals = SubI(evals, m);  // per-lane counts (one instruction, no table look-up)
+      const V dx = xs - u;
+      const V power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
+      const V alpha = Min(op * ExpV(power), max_alpha);
+      m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
+      if (Bits(m) == 0) return;
+      const V Tl = LoadV(&T[l]);
+      const V test_t = Tl * (one - alpha);
+      const V stop = And(m, Less(test_t, min_t));
+      if (const int sb = Bits(stop)) {
+        Store(&done[l], Or(LoadV(&done[l]), stop));
+        row_done[y - by] |= static_cast<uint64_t>(sb) << c;
+        active -= PopCount(sb);
+        m = AndNot(stop, m);
+      }
+      const V w = And(m, alpha * Tl);
+      Store(&Cr[l], LoadV(&Cr[l]) + w * cr);
+      Store(&Cg[l], LoadV(&Cg[l]) + w * cg);
+      Store(&Cb[l], LoadV(&Cb[l]) + w * cbl);
+      Store(&D[l], LoadV(&D[l]) + w * z);
+      Store(&A[l], LoadV(&A[l]) + w);
+      Store(&T[l], Select(m, test_t, Tl));
+      StoreI(&last[l], Select(m, list_pos, LoadIV(&last[l])));
+    };
+    const V fx1_rect = V::Splat(static_cast<float>(x1));
     for (int y = y0; y < y1; ++y) {
       const uint64_t done_bits = row_done[y - by];
       if ((done_bits & rect_bits) == rect_bits) continue;  // the row is done here
       const float dyf = static_cast<float>(y) - p.v;
       int xa, xb;
       if (!span.Row(dyf, &xa, &xb)) continue;
-      const int c0 = xa - bx, c1 = xb - bx;
-      if (!span.narrow) {
-        const uint64_t span_bits = ColumnBits(c0, c1);
-        if ((done_bits & span_bits) == span_bits) continue;
-      }
-      const V fx1 = V::Splat(static_cast<float>(xb));
       const V dy = V::Splat(dyf), cdy2 = V::Splat(p.conic_c * dyf * dyf);
       const int row = (y - by) * stride;
-      for (int cx = c0; cx < c1; cx += kLanes) {
-        const int l = row + cx;
-        const V xs = V::Splat(static_cast<float>(bx + cx)) + ramp;
-        V m = AndNot(LoadV(&done[l]), Less(xs, fx1));
-        if (Bits(m) == 0) continue;
-        evals = SubI(evals, m);  // per-lane counts (one instruction, no table look-up)
-        const V dx = xs - u;
-        const V power = m_half * (ca * dx * dx + cdy2) - cb * dx * dy;
-        const V alpha = Min(op * ExpV(power), max_alpha);
-        m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
-        if (Bits(m) == 0) continue;
-        const V Tl = LoadV(&T[l]);
-        const V test_t = Tl * (one - alpha);
-        const V stop = And(m, Less(test_t, min_t));
-        if (const int sb = Bits(stop)) {
-          Store(&done[l], Or(LoadV(&done[l]), stop));
-          row_done[y - by] |= static_cast<uint64_t>(sb) << cx;
-          active -= PopCount(sb);
-          m = AndNot(stop, m);
-        }
-        const V w = And(m, alpha * Tl);
-        Store(&Cr[l], LoadV(&Cr[l]) + w * cr);
-        Store(&Cg[l], LoadV(&Cg[l]) + w * cg);
-        Store(&Cb[l], LoadV(&Cb[l]) + w * cbl);
-        Store(&D[l], LoadV(&D[l]) + w * z);
-        Store(&A[l], LoadV(&A[l]) + w);
-        Store(&T[l], Select(m, test_t, Tl));
-        StoreI(&last[l], Select(m, list_pos, LoadIV(&last[l])));
+      if (span.narrow) {  // one step covers the row (no loop to set up)
+        step(y, row, xa - bx, fx1_rect, dy, cdy2);
+        continue;
       }
+      const int c0 = xa - bx, c1 = xb - bx;
+      const uint64_t span_bits = ColumnBits(c0, c1);
+      if ((done_bits & span_bits) == span_bits) continue;
+      const V fx1 = V::Splat(static_cast<float>(xb));
+      for (int c = c0; c < c1; c += kLanes) step(y, row, c, fx1, dy, cdy2);
     }
   }
   for (int y = by; y < ey; ++y) {
