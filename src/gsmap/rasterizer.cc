@@ -261,10 +261,22 @@ void Rasterizer::Project(const GaussianParams& params, const RenderView& view, T
                   v - r > static_cast<float>(H)) {
                 continue;
               }
-              pr.x0 = std::max(0, static_cast<int>(std::ceil(u - r)));
-              pr.x1 = std::min(W, static_cast<int>(std::floor(u + r)) + 1);
-              pr.y0 = std::max(0, static_cast<int>(std::ceil(v - r)));
-              pr.y1 = std::min(H, static_cast<int>(std::floor(v + r)) + 1);
+              // max(0, ceil(u - r)) and min(W, floor(u + r) + 1), computed on values clamped to
+              // [0, W] first: non-negative, so floor is the truncation and ceil one more where it
+              // truncated (the x86-64 baseline has no rounding instruction; std::ceil and
+              // std::floor cost a few dozen instructions each).
+              const auto ceil_in = [](float f, int size) {
+                const float fc = std::min(std::max(f, 0.0f), static_cast<float>(size));
+                const int t = static_cast<int>(fc);
+                return static_cast<float>(t) < fc ? t + 1 : t;
+              };
+              const auto floor_in = [](float f, int size) {
+                return static_cast<int>(std::min(std::max(f, 0.0f), static_cast<float>(size)));
+              };
+              pr.x0 = ceil_in(u - r, W);
+              pr.x1 = std::min(W, floor_in(u + r, W) + 1);
+              pr.y0 = ceil_in(v - r, H);
+              pr.y1 = std::min(H, floor_in(v + r, H) + 1);
               if (pr.x0 >= pr.x1 || pr.y0 >= pr.y1) continue;
               pr.u = u;
               pr.v = v;
