@@ -57,6 +57,22 @@ struct Scratch {
   uint64_t* rows = nullptr;  // tile_size
 };
 
+// The projection's camera: cam_from_world rotation (row-major) and translation, intrinsics and
+// the guard band limits of x/z and y/z.
+struct CameraArgs {
+  float W[9] = {}, t[3] = {};
+  float fx = 0, fy = 0, cx = 0, cy = 0, lim_x = 0, lim_y = 0;
+};
+
+struct GaussianArrays {                   // GaussianParams' arrays as floats
+  const float* means = nullptr;           // 3 per Gaussian
+  const float* log_scales = nullptr;      // 3
+  const float* rotations = nullptr;       // 4 (w, x, y, z)
+  const float* opacity_logits = nullptr;  // 1
+};
+
+constexpr int kMaxLanes = 8;
+
 struct Kernels {
   const char* name;
   int lanes;
@@ -64,6 +80,15 @@ struct Kernels {
   uint64_t (*forward_tile)(const TileArgs& a, const ForwardOut& out, const Scratch& s);
   // Back to front over one tile: the screen-space gradient sums of every list entry.
   void (*backward_tile)(const TileArgs& a, const BackwardIn& in, const Scratch& s);
+  // Projects the Gaussians idx[0 .. lanes): out[f * lanes + j] for the fields f = camera z, u,
+  // v, 2D covariance A, B, C, its determinant, the radius, 1 / determinant, opacity.
+  void (*project)(const CameraArgs& c, const GaussianArrays& g, const size_t* idx, float dilation,
+                  float radius_sigmas, float* out);
+  // Through the projection of the Gaussians idx[0 .. lanes): g2[k * lanes + j] their
+  // screen-space gradient sums (10, rasterizer.cc's order), conic[f * lanes + j] their conics
+  // (a, b, c); out[k * lanes + j] the gradients of the mean (3), log scales (3), rotation (4).
+  void (*project_backward)(const CameraArgs& c, const GaussianArrays& g, const size_t* idx,
+                           const float* g2, const float* conic, float* out);
 };
 
 const Kernels& Sse2Kernels();  // four lanes (plain arrays on non-x86 builds)

@@ -346,10 +346,184 @@ void BackwardTile(const TileArgs& a, const BackwardIn& in, const Scratch& s) {
   }
 }
 
+// ---- Projection (lanes = Gaussians) ----
+
+// Layout of the screen-space gradient sums (rasterizer.cc's G2 order).
+enum G2 { kDu = 0, kDv, kDa, kDb, kDc, kDop, kDr, kDg, kDbl, kDz, kG2Size };
+
+// Projection terms of kLanes Gaussians at once, shared by the forward and backward passes:
+// camera-frame mean, T = J W with the Jacobian at x/z and y/z clamped to the guard band, the
+// rotation of the normalised quaternion, the scales and TM = T R S (Sigma2 = TM TM^T +
+// dilation I).
+struct Geo {
+  V pc[3], inv_z, rx, ry, crx, cry;
+  V T[2][3];
+  V q[4], q_norm;
+  V R[3][3];
+  V s[3];
+  V TM[2][3];
+};
+
+// Component k of the Gaussians idx[0 .. kLanes) of an array of `stride` floats per Gaussian.
+inline V Gather(const float* base, size_t stride, size_t k, const size_t* idx) {
+  float l[kLanes];
+  for (int j = 0; j < kLanes; ++j) l[j] = base[idx[j] * stride + k];
+  return LoadV(l);
+}
+
+inline void ProjectGeo(const CameraArgs& c, const GaussianArrays& ga, const size_t* idx, Geo* g) {
+  V mean[3], ls[3], qr[4];
+  for (int k = 0; k < 3; ++k) {
+    mean[k] = Gather(ga.means, 3, k, idx);
+    ls[k] = Gather(ga.log_scales, 3, k, idx);
+  }
+  for (int k = 0; k < 4; ++k) qr[k] = Gather(ga.rotations, 4, k, idx);
+  for (int r = 0; r < 3; ++r) {
+    g->pc[r] = V::Splat(c.W[3 * r + 0]) * mean[0] + V::Splat(c.W[3 * r + 1]) * mean[1] +
+               V::Splat(c.W[3 * r + 2]) * mean[2] + V::Splat(c.t[r]);
+  }
+  const V one = V::Splat(1.0f), two = V::Splat(2.0f), zero = V::Splat(0.0f);
+  g->inv_z = one / g->pc[2];
+  g->rx = g->pc[0] * g->inv_z;
+  g->ry = g->pc[1] * g->inv_z;
+  g->crx = Min(Max(g->rx, V::Splat(-c.lim_x)), V::Splat(c.lim_x));
+  g->cry = Min(Max(g->ry, V::Splat(-c.lim_y)), V::Splat(c.lim_y));
+  const V fx = V::Splat(c.fx), fy = V::Splat(c.fy);
+  const V j00 = fx * g->inv_z, j02 = (zero - fx) * g->crx * g->inv_z;
+  const V j11 = fy * g->inv_z, j12 = (zero - fy) * g->cry * g->inv_z;
+  for (int k = 0; k < 3; ++k) {
+    g->T[0][k] = j00 * V::Splat(c.W[3 * 0 + k]) + j02 * V::Splat(c.W[3 * 2 + k]);
+    g->T[1][k] = j11 * V::Splat(c.W[3 * 1 + k]) + j12 * V::Splat(c.W[3 * 2 + k]);
+  }
+  g->q_norm = Sqrt(qr[0] * qr[0] + qr[1] * qr[1] + qr[2] * qr[2] + qr[3] * qr[3]);
+  const V inv_n = one / g->q_norm;
+  for (int k = 0; k < 4; ++k) g->q[k] = qr[k] * inv_n;
+  const V qw = g->q[0], qx = g->q[1], qy = g->q[2], qz = g->q[3];
+  V(&R)[3][3] = g->R;
+  R[0][0] = one - two * (qy * qy + qz * qz);
+  R[0][1] = two * (qx * qy - qw * qz);
+  R[0][2] = two * (qx * qz + qw * qy);
+  R[1][0] = two * (qx * qy + qw * qz);
+  R[1][1] = one - two * (qx * qx + qz * qz);
+  R[1][2] = two * (qy * qz - qw * qx);
+  R[2][0] = two * (qx * qz - qw * qy);
+  R[2][1] = two * (qy * qz + qw * qx);
+  R[2][2] = one - two * (qx * qx + qy * qy);
+  for (int k = 0; k < 3; ++k) {
+    g->s[k] = ExpV(ls[k]);
+    for (int r = 0; r < 2; ++r) {
+      g->TM[r][k] = (g->T[r][0] * R[0][k] + g->T[r][1] * R[1][k] + g->T[r][2] * R[2][k]) * g->s[k];
+    }
+  }
+}
+
+void Project(const CameraArgs& c, const GaussianArrays& ga, const size_t* idx, float dilation,
+             float radius_sigmas, float* out) {
+  Geo g;
+  ProjectGeo(c, ga, idx, &g);
+  const V logit = Gather(ga.opacity_logits, 1, 0, idx);
+  const V(&TM)[2][3] = g.TM;
+  const V(&pc)[3] = g.pc;
+  const V inv_z = g.inv_z, fx = V::Splat(c.fx), fy = V::Splat(c.fy);
+  const V one4 = V::Splat(1.0f), zero4 = V::Splat(0.0f);
+  const V dil = V::Splat(dilation);
+  const V A4 = TM[0][0] * TM[0][0] + TM[0][1] * TM[0][1] + TM[0][2] * TM[0][2] + dil;
+  const V B4 = TM[0][0] * TM[1][0] + TM[0][1] * TM[1][1] + TM[0][2] * TM[1][2];
+  const V C4 = TM[1][0] * TM[1][0] + TM[1][1] * TM[1][1] + TM[1][2] * TM[1][2] + dil;
+  const V det4 = A4 * C4 - B4 * B4;
+  const V mid = V::Splat(0.5f) * (A4 + C4);
+  const V lambda = mid + Sqrt(Max(V::Splat(0.1f), mid * mid - det4));
+  const V r4 = V::Splat(radius_sigmas) * Sqrt(lambda);
+  const V u4 = fx * pc[0] * inv_z + V::Splat(c.cx), v4 = fy * pc[1] * inv_z + V::Splat(c.cy);
+  const V inv_det4 = one4 / det4;
+  const V opacity4 = one4 / (one4 + ExpV(zero4 - logit));
+  const V fields[10] = {pc[2], u4, v4, A4, B4, C4, det4, r4, inv_det4, opacity4};
+  for (int f = 0; f < 10; ++f) Store(out + f * kLanes, fields[f]);
+}
+
+void ProjectBackward(const CameraArgs& c, const GaussianArrays& ga, const size_t* idx,
+                     const float* g2, const float* conic, float* out) {
+  const V zero = V::Splat(0.0f), two = V::Splat(2.0f), half = V::Splat(0.5f);
+  const V fx = V::Splat(c.fx), fy = V::Splat(c.fy), m_fx = V::Splat(-c.fx), m_fy = V::Splat(-c.fy);
+  Geo g;
+  ProjectGeo(c, ga, idx, &g);
+  V G[kG2Size];
+  for (int k = 0; k < kG2Size; ++k) G[k] = LoadV(g2 + k * kLanes);
+  const V ca = LoadV(conic), cb = LoadV(conic + kLanes), cc = LoadV(conic + 2 * kLanes);
+  const V(&T)[2][3] = g.T;
+  const V(&TM)[2][3] = g.TM;
+  const V(&R)[3][3] = g.R;
+
+  // Conic -> 2D covariance: dSigma2 = -Conic dConic Conic.
+  const V hb = half * G[kDb];
+  const V X00 = ca * G[kDa] + cb * hb, X01 = ca * hb + cb * G[kDc];
+  const V X10 = cb * G[kDa] + cc * hb, X11 = cb * hb + cc * G[kDc];
+  const V S00 = zero - (X00 * ca + X01 * cb), S01 = zero - (X00 * cb + X01 * cc);
+  const V S10 = zero - (X10 * ca + X11 * cb), S11 = zero - (X10 * cb + X11 * cc);
+  // Sigma2 = TM TM^T + dilation I with TM = T M, M = R S.
+  V dTM[2][3], dT[2][3], dM[3][3];
+  for (int k = 0; k < 3; ++k) {
+    dTM[0][k] = two * (S00 * TM[0][k] + S01 * TM[1][k]);
+    dTM[1][k] = two * (S10 * TM[0][k] + S11 * TM[1][k]);
+  }
+  for (int r = 0; r < 2; ++r)
+    for (int j = 0; j < 3; ++j) {
+      dT[r][j] = dTM[r][0] * R[j][0] * g.s[0] + dTM[r][1] * R[j][1] * g.s[1] +
+                 dTM[r][2] * R[j][2] * g.s[2];
+    }
+  for (int j = 0; j < 3; ++j)
+    for (int k = 0; k < 3; ++k) dM[j][k] = T[0][j] * dTM[0][k] + T[1][j] * dTM[1][k];
+  // T = J W: the used entries of dJ = dT W^T.
+  const auto w_row_dot = [&](const V(&v)[3], int r) {
+    return v[0] * V::Splat(c.W[3 * r + 0]) + v[1] * V::Splat(c.W[3 * r + 1]) +
+           v[2] * V::Splat(c.W[3 * r + 2]);
+  };
+  const V dJ00 = w_row_dot(dT[0], 0), dJ02 = w_row_dot(dT[0], 2);
+  const V dJ11 = w_row_dot(dT[1], 1), dJ12 = w_row_dot(dT[1], 2);
+  const V x = g.pc[0], y = g.pc[1];
+  const V iz = g.inv_z, iz2 = iz * iz, iz3 = iz2 * iz;
+  const V clamp_x = Or(Less(g.rx, V::Splat(-c.lim_x)), Less(V::Splat(c.lim_x), g.rx));
+  const V clamp_y = Or(Less(g.ry, V::Splat(-c.lim_y)), Less(V::Splat(c.lim_y), g.ry));
+  V dpz = dJ00 * (m_fx * iz2) + dJ11 * (m_fy * iz2);
+  // J02 = -fx L / z when x/z is clamped to L, -fx x / z^2 otherwise (same for y).
+  dpz = dpz + Select(clamp_x, dJ02 * (fx * g.crx * iz2), dJ02 * (two * fx * x * iz3));
+  dpz = dpz + Select(clamp_y, dJ12 * (fy * g.cry * iz2), dJ12 * (two * fy * y * iz3));
+  V dpx = AndNot(clamp_x, dJ02 * (m_fx * iz2));
+  V dpy = AndNot(clamp_y, dJ12 * (m_fy * iz2));
+  // 2D mean (u = fx x / z + cx) and the depth channel.
+  dpx = dpx + G[kDu] * fx * iz;
+  dpy = dpy + G[kDv] * fy * iz;
+  dpz = dpz + G[kDu] * (m_fx * x * iz2) + G[kDv] * (m_fy * y * iz2) + G[kDz];
+  V gm[3], gl[3], dR[3][3];
+  for (int k = 0; k < 3; ++k) {
+    gm[k] = V::Splat(c.W[3 * 0 + k]) * dpx + V::Splat(c.W[3 * 1 + k]) * dpy +
+            V::Splat(c.W[3 * 2 + k]) * dpz;
+    // M = R S.
+    gl[k] = (R[0][k] * dM[0][k] + R[1][k] * dM[1][k] + R[2][k] * dM[2][k]) * g.s[k];
+    for (int j = 0; j < 3; ++j) dR[j][k] = dM[j][k] * g.s[k];
+  }
+  const V w = g.q[0], qx = g.q[1], qy = g.q[2], qz = g.q[3];
+  V dq[4];
+  dq[0] = two * (qy * dR[0][2] - qz * dR[0][1] + qz * dR[1][0] - qx * dR[1][2] - qy * dR[2][0] +
+                 qx * dR[2][1]);
+  dq[1] = two * (qy * dR[0][1] + qz * dR[0][2] + qy * dR[1][0] - two * qx * dR[1][1] -
+                 w * dR[1][2] + qz * dR[2][0] + w * dR[2][1] - two * qx * dR[2][2]);
+  dq[2] = two * (qx * dR[0][1] - two * qy * dR[0][0] + w * dR[0][2] + qx * dR[1][0] +
+                 qz * dR[1][2] - w * dR[2][0] + qz * dR[2][1] - two * qy * dR[2][2]);
+  dq[3] = two * (qx * dR[0][2] - two * qz * dR[0][0] - w * dR[0][1] + w * dR[1][0] -
+                 two * qz * dR[1][1] + qy * dR[1][2] + qx * dR[2][0] + qy * dR[2][1]);
+  const V q_dot = w * dq[0] + qx * dq[1] + qy * dq[2] + qz * dq[3];
+  for (int k = 0; k < 3; ++k) {
+    Store(out + k * kLanes, gm[k]);
+    Store(out + (3 + k) * kLanes, gl[k]);
+  }
+  for (int k = 0; k < 4; ++k) Store(out + (6 + k) * kLanes, (dq[k] - g.q[k] * q_dot) / g.q_norm);
+}
 }  // namespace
 
 const Kernels& Get() {
-  static const Kernels k{NSL_RAST_NAME, kLanes, &ForwardTile, &BackwardTile};
+  static const Kernels k{NSL_RAST_NAME, kLanes,   &ForwardTile,
+                         &BackwardTile, &Project, &ProjectBackward};
   return k;
 }
 

@@ -187,6 +187,7 @@ struct F8 {
   static F8 Splat(float x) { return {_mm256_set1_ps(x)}; }
 };
 inline F8 Load8(const float* p) { return {_mm256_loadu_ps(p)}; }
+inline F8 Sqrt(F8 a) { return {_mm256_sqrt_ps(a.v)}; }
 inline void Store(float* p, F8 a) { _mm256_storeu_ps(p, a.v); }
 inline F8 LoadI8(const int32_t* p) {
   return {_mm256_castsi256_ps(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)))};

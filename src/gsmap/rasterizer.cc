@@ -23,16 +23,14 @@ enum G2 { kDu = 0, kDv, kDa, kDb, kDc, kDop, kDr, kDg, kDbl, kDz, kG2Size };  //
 // Gaussians are projected in blocks of this many; each block lists its own (tile, Gaussian) pairs.
 constexpr size_t kBlock = 2048;
 
-struct CameraTerms {
-  Mat3f W;
-  Vec3f t;
-  float fx, fy, cx, cy, lim_x, lim_y;
-};
-
-CameraTerms Terms(const RenderView& view) {
-  CameraTerms c;
-  c.W = view.cam_from_world.Rotation().cast<float>();
-  c.t = view.cam_from_world.Translation().cast<float>();
+kernels::CameraArgs Terms(const RenderView& view) {
+  kernels::CameraArgs c;
+  const Mat3f W = view.cam_from_world.Rotation().cast<float>();
+  const Vec3f t = view.cam_from_world.Translation().cast<float>();
+  for (int r = 0; r < 3; ++r) {
+    for (int k = 0; k < 3; ++k) c.W[3 * r + k] = W(r, k);
+    c.t[r] = t[r];
+  }
   const PinholeCamera& k = view.camera;
   c.fx = static_cast<float>(k.fx);
   c.fy = static_cast<float>(k.fy);
@@ -44,6 +42,15 @@ CameraTerms Terms(const RenderView& view) {
   return c;
 }
 
+kernels::GaussianArrays Arrays(const GaussianParams& p) {
+  kernels::GaussianArrays g;
+  g.means = reinterpret_cast<const float*>(p.means.data());
+  g.log_scales = reinterpret_cast<const float*>(p.log_scales.data());
+  g.rotations = reinterpret_cast<const float*>(p.rotations.data());
+  g.opacity_logits = p.opacity_logits.data();
+  return g;
+}
+
 // Smallest a dx^2 + 2 b dx dy + c dy^2 (positive definite) over the box [X0, X1] x [Y0, Y1].
 float BoxMinQuadratic(float a, float b, float c, float X0, float X1, float Y0, float Y1) {
   if (X0 <= 0 && X1 >= 0 && Y0 <= 0 && Y1 >= 0) return 0;
@@ -53,69 +60,6 @@ float BoxMinQuadratic(float a, float b, float c, float X0, float X1, float Y0, f
   for (const float X : {X0, X1}) best = std::min(best, q(X, std::clamp(-b * X / c, Y0, Y1)));
   for (const float Y : {Y0, Y1}) best = std::min(best, q(std::clamp(-b * Y / a, X0, X1), Y));
   return best;
-}
-
-// Projection terms of four Gaussians at once (lanes), shared by the forward and backward
-// passes: camera-frame mean, T = J W with the Jacobian at x/z and y/z clamped to the guard band,
-// the rotation of the normalised quaternion, the scales and TM = T R S (Sigma2 = TM TM^T +
-// dilation I).
-struct Geo4 {
-  F4 pc[3], inv_z, rx, ry, crx, cry;
-  F4 T[2][3];
-  F4 q[4], q_norm;
-  F4 R[3][3];
-  F4 s[3];
-  F4 TM[2][3];
-};
-
-inline void Project4(const CameraTerms& c, const GaussianParams& params, const size_t idx[4],
-                     Geo4* g) {
-  const auto gather = [&](auto get) {
-    return Make4(get(idx[0]), get(idx[1]), get(idx[2]), get(idx[3]));
-  };
-  F4 mean[3], ls[3], qr[4];
-  for (int k = 0; k < 3; ++k) {
-    mean[k] = gather([&](size_t i) { return params.means[i][k]; });
-    ls[k] = gather([&](size_t i) { return params.log_scales[i][k]; });
-  }
-  for (int k = 0; k < 4; ++k) qr[k] = gather([&](size_t i) { return params.rotations[i][k]; });
-  for (int r = 0; r < 3; ++r) {
-    g->pc[r] = Set1(c.W(r, 0)) * mean[0] + Set1(c.W(r, 1)) * mean[1] + Set1(c.W(r, 2)) * mean[2] +
-               Set1(c.t[r]);
-  }
-  const F4 one = Set1(1.0f), two = Set1(2.0f), zero = Set1(0.0f);
-  g->inv_z = one / g->pc[2];
-  g->rx = g->pc[0] * g->inv_z;
-  g->ry = g->pc[1] * g->inv_z;
-  g->crx = Min(Max(g->rx, Set1(-c.lim_x)), Set1(c.lim_x));
-  g->cry = Min(Max(g->ry, Set1(-c.lim_y)), Set1(c.lim_y));
-  const F4 fx = Set1(c.fx), fy = Set1(c.fy);
-  const F4 j00 = fx * g->inv_z, j02 = (zero - fx) * g->crx * g->inv_z;
-  const F4 j11 = fy * g->inv_z, j12 = (zero - fy) * g->cry * g->inv_z;
-  for (int k = 0; k < 3; ++k) {
-    g->T[0][k] = j00 * Set1(c.W(0, k)) + j02 * Set1(c.W(2, k));
-    g->T[1][k] = j11 * Set1(c.W(1, k)) + j12 * Set1(c.W(2, k));
-  }
-  g->q_norm = Sqrt(qr[0] * qr[0] + qr[1] * qr[1] + qr[2] * qr[2] + qr[3] * qr[3]);
-  const F4 inv_n = one / g->q_norm;
-  for (int k = 0; k < 4; ++k) g->q[k] = qr[k] * inv_n;
-  const F4 qw = g->q[0], qx = g->q[1], qy = g->q[2], qz = g->q[3];
-  F4(&R)[3][3] = g->R;
-  R[0][0] = one - two * (qy * qy + qz * qz);
-  R[0][1] = two * (qx * qy - qw * qz);
-  R[0][2] = two * (qx * qz + qw * qy);
-  R[1][0] = two * (qx * qy + qw * qz);
-  R[1][1] = one - two * (qx * qx + qz * qz);
-  R[1][2] = two * (qy * qz - qw * qx);
-  R[2][0] = two * (qx * qz - qw * qy);
-  R[2][1] = two * (qy * qz + qw * qx);
-  R[2][2] = one - two * (qx * qx + qy * qy);
-  for (int k = 0; k < 3; ++k) {
-    g->s[k] = Exp4(ls[k]);
-    for (int r = 0; r < 2; ++r) {
-      g->TM[r][k] = (g->T[r][0] * R[0][k] + g->T[r][1] * R[1][k] + g->T[r][2] * R[2][k]) * g->s[k];
-    }
-  }
 }
 
 }  // namespace
@@ -192,7 +136,9 @@ kernels::TileArgs Rasterizer::TileArgsOf(const GaussianParams& params, size_t t,
 }
 
 void Rasterizer::Project(const GaussianParams& params, const RenderView& view, ThreadPool& pool) {
-  const CameraTerms c = Terms(view);
+  const kernels::CameraArgs c = Terms(view);
+  const kernels::GaussianArrays ga = Arrays(params);
+  const size_t lanes = static_cast<size_t>(kernels_->lanes);
   const int W = view.camera.width, H = view.camera.height;
   const int ts = options_.tile_size;
   tiles_x_ = (W + ts - 1) / ts;
@@ -212,41 +158,16 @@ void Rasterizer::Project(const GaussianParams& params, const RenderView& view, T
           std::vector<uint32_t>& tiles = block_tiles_[blk];
           tiles.clear();
           const size_t ib = blk * kBlock, ie = std::min(n, ib + kBlock);
-          // Four Gaussians at a time up to the 2D covariance, then per Gaussian.
-          for (size_t i4 = ib; i4 < ie; i4 += 4) {
-            size_t idx[4];
-            for (size_t j = 0; j < 4; ++j) idx[j] = std::min(i4 + j, ie - 1);
-            Geo4 g;
-            Project4(c, params, idx, &g);
-            const F4 logit = Make4(params.opacity_logits[idx[0]], params.opacity_logits[idx[1]],
-                                   params.opacity_logits[idx[2]], params.opacity_logits[idx[3]]);
-            const F4(&TM)[2][3] = g.TM;
-            const F4(&pc)[3] = g.pc;
-            const F4 inv_z = g.inv_z, fx = Set1(c.fx), fy = Set1(c.fy);
-            const F4 one4 = Set1(1.0f), zero4 = Set1(0.0f);
-            const F4 dil = Set1(options_.dilation);
-            const F4 A4 = TM[0][0] * TM[0][0] + TM[0][1] * TM[0][1] + TM[0][2] * TM[0][2] + dil;
-            const F4 B4 = TM[0][0] * TM[1][0] + TM[0][1] * TM[1][1] + TM[0][2] * TM[1][2];
-            const F4 C4 = TM[1][0] * TM[1][0] + TM[1][1] * TM[1][1] + TM[1][2] * TM[1][2] + dil;
-            const F4 det4 = A4 * C4 - B4 * B4;
-            const F4 mid = Set1(0.5f) * (A4 + C4);
-            const F4 lambda = mid + Sqrt(Max(Set1(0.1f), mid * mid - det4));
-            const F4 r4 = Set1(options_.radius_sigmas) * Sqrt(lambda);
-            const F4 u4 = fx * pc[0] * inv_z + Set1(c.cx), v4 = fy * pc[1] * inv_z + Set1(c.cy);
-            const F4 inv_det4 = one4 / det4;
-            const F4 opacity4 = one4 / (one4 + Exp4(zero4 - logit));
-            float lz[4], lu[4], lv[4], la[4], lb[4], lc[4], ldet[4], lr[4], linv[4], lop[4];
-            Store(lz, pc[2]);
-            Store(lu, u4);
-            Store(lv, v4);
-            Store(la, A4);
-            Store(lb, B4);
-            Store(lc, C4);
-            Store(ldet, det4);
-            Store(lr, r4);
-            Store(linv, inv_det4);
-            Store(lop, opacity4);
-            for (size_t j = 0; j < 4 && i4 + j < ie; ++j) {
+          // `lanes` Gaussians at a time up to the 2D covariance, then per Gaussian.
+          for (size_t i4 = ib; i4 < ie; i4 += lanes) {
+            size_t idx[kernels::kMaxLanes];
+            for (size_t j = 0; j < lanes; ++j) idx[j] = std::min(i4 + j, ie - 1);
+            float out[10 * kernels::kMaxLanes];
+            kernels_->project(c, ga, idx, options_.dilation, options_.radius_sigmas, out);
+            const float *lz = out, *lu = out + lanes, *lv = out + 2 * lanes, *la = out + 3 * lanes,
+                        *lb = out + 4 * lanes, *lc = out + 5 * lanes, *ldet = out + 6 * lanes,
+                        *lr = out + 7 * lanes, *linv = out + 8 * lanes, *lop = out + 9 * lanes;
+            for (size_t j = 0; j < lanes && i4 + j < ie; ++j) {
               const size_t i = i4 + j;
               Projected& pr = projected_[i];
               pr.visible = false;
@@ -499,21 +420,22 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
       grads->rotations.size() != n || grads->opacity_logits.size() != n) {
     grads->Reset(n);
   }
-  const CameraTerms c = Terms(view);
-  const size_t num_quads = (n + 3) / 4;
+  const kernels::CameraArgs c = Terms(view);
+  const kernels::GaussianArrays ga = Arrays(params);
+  const size_t lanes = static_cast<size_t>(kernels_->lanes);
+  const size_t num_groups = (n + lanes - 1) / lanes;
   pool.ParallelFor(
-      num_quads,
+      num_groups,
       [&](size_t qb, size_t qe) {
-        const F4 zero = Set1(0.0f), two = Set1(2.0f), half = Set1(0.5f);
-        const F4 fx = Set1(c.fx), fy = Set1(c.fy), m_fx = Set1(-c.fx), m_fy = Set1(-c.fy);
         for (size_t qd = qb; qd < qe; ++qd) {
-          // Per lane: the pair sums, colour and opacity (four Gaussians, fewer at the end).
-          const size_t i4 = qd * 4;
-          size_t idx[4];
-          alignas(16) float g2[kG2Size][4] = {};
-          float ca_l[4] = {}, cb_l[4] = {}, cc_l[4] = {};
-          bool live[4] = {};
-          for (size_t j = 0; j < 4; ++j) {
+          // Per lane: the pair sums, colour and opacity (`lanes` Gaussians, fewer at the end).
+          const size_t i4 = qd * lanes;
+          size_t idx[kernels::kMaxLanes];
+          float g2[kG2Size * kernels::kMaxLanes] = {};
+          float conic[3 * kernels::kMaxLanes] = {};
+          bool live[kernels::kMaxLanes] = {};
+          bool any = false;
+          for (size_t j = 0; j < lanes; ++j) {
             const size_t i = std::min(i4 + j, n - 1);
             idx[j] = i;
             if (i4 + j >= n) continue;
@@ -526,99 +448,30 @@ void Rasterizer::Backward(const GaussianParams& params, const RenderView& view,
               grads->opacity_logits[i] = 0;
               continue;
             }
-            live[j] = true;
+            live[j] = any = true;
             float sum[kG2Size] = {};
             const size_t first = block_base_[i / kBlock] + pair_begin_[i];
             for (uint32_t p = 0; p < pair_count_[i]; ++p) {
               const float* a = &pair_grad2d_[(first + p) * kG2Size];
               for (int k = 0; k < kG2Size; ++k) sum[k] += a[k];
             }
-            for (int k = 0; k < kG2Size; ++k) g2[k][j] = sum[k];
+            for (int k = 0; k < kG2Size; ++k) g2[static_cast<size_t>(k) * lanes + j] = sum[k];
             grads->colors[i] = Vec3f(sum[kDr], sum[kDg], sum[kDbl]);
             grads->opacity_logits[i] = sum[kDop] * pr.opacity * (1.0f - pr.opacity);
-            ca_l[j] = pr.conic_a;
-            cb_l[j] = pr.conic_b;
-            cc_l[j] = pr.conic_c;
+            conic[j] = pr.conic_a;
+            conic[lanes + j] = pr.conic_b;
+            conic[2 * lanes + j] = pr.conic_c;
           }
-          if (!(live[0] || live[1] || live[2] || live[3])) continue;
-          Geo4 g;
-          Project4(c, params, idx, &g);
-          F4 G[kG2Size];
-          for (int k = 0; k < kG2Size; ++k) G[k] = Load(g2[k]);
-          const F4 ca = Load(ca_l), cb = Load(cb_l), cc = Load(cc_l);
-          const F4(&T)[2][3] = g.T;
-          const F4(&TM)[2][3] = g.TM;
-          const F4(&R)[3][3] = g.R;
-
-          // Conic -> 2D covariance: dSigma2 = -Conic dConic Conic.
-          const F4 hb = half * G[kDb];
-          const F4 X00 = ca * G[kDa] + cb * hb, X01 = ca * hb + cb * G[kDc];
-          const F4 X10 = cb * G[kDa] + cc * hb, X11 = cb * hb + cc * G[kDc];
-          const F4 S00 = zero - (X00 * ca + X01 * cb), S01 = zero - (X00 * cb + X01 * cc);
-          const F4 S10 = zero - (X10 * ca + X11 * cb), S11 = zero - (X10 * cb + X11 * cc);
-          // Sigma2 = TM TM^T + dilation I with TM = T M, M = R S.
-          F4 dTM[2][3], dT[2][3], dM[3][3];
-          for (int k = 0; k < 3; ++k) {
-            dTM[0][k] = two * (S00 * TM[0][k] + S01 * TM[1][k]);
-            dTM[1][k] = two * (S10 * TM[0][k] + S11 * TM[1][k]);
-          }
-          for (int r = 0; r < 2; ++r)
-            for (int j = 0; j < 3; ++j) {
-              dT[r][j] = dTM[r][0] * R[j][0] * g.s[0] + dTM[r][1] * R[j][1] * g.s[1] +
-                         dTM[r][2] * R[j][2] * g.s[2];
-            }
-          for (int j = 0; j < 3; ++j)
-            for (int k = 0; k < 3; ++k) dM[j][k] = T[0][j] * dTM[0][k] + T[1][j] * dTM[1][k];
-          // T = J W: the used entries of dJ = dT W^T.
-          const auto w_row_dot = [&](const F4(&v)[3], int r) {
-            return v[0] * Set1(c.W(r, 0)) + v[1] * Set1(c.W(r, 1)) + v[2] * Set1(c.W(r, 2));
-          };
-          const F4 dJ00 = w_row_dot(dT[0], 0), dJ02 = w_row_dot(dT[0], 2);
-          const F4 dJ11 = w_row_dot(dT[1], 1), dJ12 = w_row_dot(dT[1], 2);
-          const F4 x = g.pc[0], y = g.pc[1];
-          const F4 iz = g.inv_z, iz2 = iz * iz, iz3 = iz2 * iz;
-          const F4 clamp_x = Or(Less(g.rx, Set1(-c.lim_x)), Less(Set1(c.lim_x), g.rx));
-          const F4 clamp_y = Or(Less(g.ry, Set1(-c.lim_y)), Less(Set1(c.lim_y), g.ry));
-          F4 dpz = dJ00 * (m_fx * iz2) + dJ11 * (m_fy * iz2);
-          // J02 = -fx L / z when x/z is clamped to L, -fx x / z^2 otherwise (same for y).
-          dpz = dpz + Select(clamp_x, dJ02 * (fx * g.crx * iz2), dJ02 * (two * fx * x * iz3));
-          dpz = dpz + Select(clamp_y, dJ12 * (fy * g.cry * iz2), dJ12 * (two * fy * y * iz3));
-          F4 dpx = AndNot(clamp_x, dJ02 * (m_fx * iz2));
-          F4 dpy = AndNot(clamp_y, dJ12 * (m_fy * iz2));
-          // 2D mean (u = fx x / z + cx) and the depth channel.
-          dpx = dpx + G[kDu] * fx * iz;
-          dpy = dpy + G[kDv] * fy * iz;
-          dpz = dpz + G[kDu] * (m_fx * x * iz2) + G[kDv] * (m_fy * y * iz2) + G[kDz];
-          F4 gm[3], gl[3], dR[3][3];
-          for (int k = 0; k < 3; ++k) {
-            gm[k] = Set1(c.W(0, k)) * dpx + Set1(c.W(1, k)) * dpy + Set1(c.W(2, k)) * dpz;
-            // M = R S.
-            gl[k] = (R[0][k] * dM[0][k] + R[1][k] * dM[1][k] + R[2][k] * dM[2][k]) * g.s[k];
-            for (int j = 0; j < 3; ++j) dR[j][k] = dM[j][k] * g.s[k];
-          }
-          const F4 w = g.q[0], qx = g.q[1], qy = g.q[2], qz = g.q[3];
-          F4 dq[4];
-          dq[0] = two * (qy * dR[0][2] - qz * dR[0][1] + qz * dR[1][0] - qx * dR[1][2] -
-                         qy * dR[2][0] + qx * dR[2][1]);
-          dq[1] = two * (qy * dR[0][1] + qz * dR[0][2] + qy * dR[1][0] - two * qx * dR[1][1] -
-                         w * dR[1][2] + qz * dR[2][0] + w * dR[2][1] - two * qx * dR[2][2]);
-          dq[2] = two * (qx * dR[0][1] - two * qy * dR[0][0] + w * dR[0][2] + qx * dR[1][0] +
-                         qz * dR[1][2] - w * dR[2][0] + qz * dR[2][1] - two * qy * dR[2][2]);
-          dq[3] = two * (qx * dR[0][2] - two * qz * dR[0][0] - w * dR[0][1] + w * dR[1][0] -
-                         two * qz * dR[1][1] + qy * dR[1][2] + qx * dR[2][0] + qy * dR[2][1]);
-          const F4 q_dot = w * dq[0] + qx * dq[1] + qy * dq[2] + qz * dq[3];
-          float lm[3][4], lls[3][4], lr[4][4];
-          for (int k = 0; k < 3; ++k) {
-            Store(lm[k], gm[k]);
-            Store(lls[k], gl[k]);
-          }
-          for (int k = 0; k < 4; ++k) Store(lr[k], (dq[k] - g.q[k] * q_dot) / g.q_norm);
-          for (size_t j = 0; j < 4; ++j) {
+          if (!any) continue;
+          float out[10 * kernels::kMaxLanes];
+          kernels_->project_backward(c, ga, idx, g2, conic, out);
+          for (size_t j = 0; j < lanes; ++j) {
             if (!live[j]) continue;
             const size_t i = i4 + j;
-            grads->means[i] = Vec3f(lm[0][j], lm[1][j], lm[2][j]);
-            grads->log_scales[i] = Vec3f(lls[0][j], lls[1][j], lls[2][j]);
-            grads->rotations[i] = Vec4f(lr[0][j], lr[1][j], lr[2][j], lr[3][j]);
+            const auto o = [&](int k) { return out[static_cast<size_t>(k) * lanes + j]; };
+            grads->means[i] = Vec3f(o(0), o(1), o(2));
+            grads->log_scales[i] = Vec3f(o(3), o(4), o(5));
+            grads->rotations[i] = Vec4f(o(6), o(7), o(8), o(9));
           }
         }
       },
