@@ -96,7 +96,8 @@ const kernels::Kernels& PickKernels(const std::string& name) {
     Require(best == "avx2", "rasterizer: the avx2 kernels are not available on this CPU/build");
     return *kernels::Avx2Kernels();
   }
-  if (name == kernels::Sse2Kernels().name) return kernels::Sse2Kernels();
+  // "sse2" names the four-lane set on every build (plain arrays, named "scalar", off x86).
+  if (name == "sse2" || name == kernels::Sse2Kernels().name) return kernels::Sse2Kernels();
   Require(name == "auto", "rasterizer: unknown kernel '", name, "' (auto, avx2, sse2)");
   if (best == "avx2") return *kernels::Avx2Kernels();
   return kernels::Sse2Kernels();

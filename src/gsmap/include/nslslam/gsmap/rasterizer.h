@@ -75,8 +75,8 @@ std::string RasterKernelName();
 
 class Rasterizer {
  public:
-  // kernel: "auto" | "avx2" | "sse2" (tests compare them). The forward images do not depend on
-  // the kernel; gradients agree to float rounding.
+  // kernel: "auto" | "avx2" | "sse2" (the four-lane set, plain arrays off x86; tests compare
+  // them). The forward images do not depend on the kernel; gradients agree to float rounding.
   explicit Rasterizer(const RasterOptions& options = {}, const std::string& kernel = "auto");
 
   // Renders the Gaussians; keeps what Backward needs until the next Forward.
