@@ -48,13 +48,14 @@ inline uint64_t ColumnBits(int c0, int c1) {
 struct SpanTerms {
   bool all;     // no limit: every row spans [x0, x1)
   bool narrow;  // x1 - x0 <= kLanes: rows that reach the limit span [x0, x1)
-  float a_limit, det_c, neg_b, inv_a, u_lo, u_hi, x0f, x1f;
+  float a_limit, det_c, neg_b = 0, inv_a = 0, u_lo = 0, u_hi = 0, x0f = 0, x1f = 0;
   int x0, x1;
   SpanTerms(const Projected& p, float limit, int x0_, int x1_) : x0(x0_), x1(x1_) {
     all = !(limit < __builtin_inff());
     narrow = x1 - x0 <= kLanes;
     a_limit = p.conic_a * limit;
     det_c = p.conic_a * p.conic_c - p.conic_b * p.conic_b;
+    if (all || narrow) return;  // the roots are never taken
     neg_b = -p.conic_b;
     inv_a = 1.0f / p.conic_a;
     const float margin = 1e-3f + 1e-5f * (__builtin_fabsf(p.u) + static_cast<float>(x1 - x0));
