@@ -265,6 +265,7 @@ void BackwardTile(const TileArgs& a, const BackwardIn& in, const Scratch& s) {
     const SpanTerms span(p, a.limit[id], x0, x1);
     // One lane step at tile column c with the row's dy: adds the colour, depth and opacity terms
     // and returns false when no lane contributes; else d_power and d_power dx per lane.
+    bool touched = false;  // some pixel of the tile composites this entry
     const auto step = [&](int row, int c, V fx1, V dy, V cdy2, V* d_power, V* dp_dx, V* dx) {
       const int l = row + c;
       const V xs = V::Splat(static_cast<float>(bx + c)) + ramp;
@@ -277,6 +278,7 @@ void BackwardTile(const TileArgs& a, const BackwardIn& in, const Scratch& s) {
       const V alpha = Min(raw, max_alpha);
       m = And(m, And(LessEq(power, zero), GreaterEq(alpha, min_alpha)));
       if (Bits(m) == 0) return false;
+      touched = true;
       const V one_m_a = one - alpha;
       const V Tl = Select(m, LoadV(&T[l]) / one_m_a, LoadV(&T[l]));
       Store(&T[l], Tl);  // transmittance in front of this Gaussian
@@ -338,6 +340,10 @@ void BackwardTile(const TileArgs& a, const BackwardIn& in, const Scratch& s) {
       s_c = s_c + (m_half * dy * dy) * p0;
     }
     float* g = in.pair_grad2d + static_cast<size_t>(a.pairs[k]) * 10;
+    if (!touched) {  // all sums are zero: skip the horizontal reductions
+      for (int c = 0; c < 10; ++c) g[c] = 0.0f;
+      continue;
+    }
     const F4 z4 = F4::Splat(0.0f);
     float sums[12];
     Store(sums, Sum4(Fold(s_u), Fold(s_v), Fold(s_a), Fold(s_b)));
