@@ -12,7 +12,8 @@
 // in a tile only if some pixel of the tile inside its rectangle can reach min_alpha (an
 // opacity-aware ellipse test with a rounding margin, so the lists drop no contribution), and
 // within a tile each row of the rectangle is stepped only over the columns that ellipse reaches.
-// The per-pixel loops run four pixels of a row at once, the projection four Gaussians at once.
+// The per-pixel loops run a row's pixels in lanes (eight with AVX2, picked at run time, else
+// four), the projection as many Gaussians at once; the lane count changes no forward output.
 // Backward: back to front per pixel, then through the projection to every raw parameter. Screen-
 // space gradients are kept per (Gaussian, tile) list entry and summed per Gaussian in a fixed
 // order, so results do not depend on the thread count.
