@@ -11,7 +11,8 @@
 // is split into tile_size x tile_size tiles with per-tile depth-sorted lists; a Gaussian is listed
 // in a tile only if some pixel of the tile inside its rectangle can reach min_alpha (an
 // opacity-aware ellipse test with a rounding margin, so the lists drop no contribution), and
-// within a tile each row of the rectangle is stepped only over the columns that ellipse reaches.
+// within a tile each row of the rectangle is stepped only over the columns that ellipse reaches
+// (a rectangle no wider than one lane step is stepped whole on the rows it reaches).
 // The per-pixel loops run a row's pixels in lanes (eight with AVX2, picked at run time, else
 // four), the projection as many Gaussians at once; the lane count changes no forward output.
 // Backward: back to front per pixel, then through the projection to every raw parameter. Screen-
@@ -90,7 +91,8 @@ class Rasterizer {
                 ThreadPool& pool);
 
   const std::vector<Projected>& projected() const { return projected_; }
-  // Gaussian-pixel evaluations of the last Forward (for throughput figures).
+  // Gaussian-pixel evaluations of the last Forward (for throughput figures): lanes evaluated,
+  // which depends on the kernel's lane count.
   uint64_t evaluations() const { return evaluations_; }
   const RasterOptions& options() const { return options_; }
   const char* kernel() const;  // the kernel set in use
