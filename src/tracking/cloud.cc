@@ -76,11 +76,17 @@ void EstimateCovariances(PreparedCloud& c, int k, float eigen_floor, double neig
   c.rotations.assign(n, Eigen::Quaternionf::Identity());
   if (n == 0) return;
   const VoxelHashIndex index(c.points, neighbor_cell);
+  // Exact k nearest neighbours of every point (as index.KNearest per point), batched by cell.
+  const size_t ku = static_cast<size_t>(k);
+  std::vector<Neighbor> neighbors(n * ku);
+  std::vector<int> counts(n, 0);
   ForBlocks(pool, n, 256, [&](size_t b, size_t e) {
-    std::vector<Neighbor> nb(static_cast<size_t>(k));
+    index.KNearestOfIndexed(b, e, k, neighbors.data(), counts.data());
+  });
+  ForBlocks(pool, n, 256, [&](size_t b, size_t e) {
     for (size_t i = b; i < e; ++i) {
-      const int m =
-          index.KNearest(c.points[i], k, std::numeric_limits<float>::infinity(), nb.data());
+      const Neighbor* nb = &neighbors[i * ku];
+      const int m = counts[i];
       Vec3f mean = Vec3f::Zero();
       for (int j = 0; j < m; ++j) mean += c.points[static_cast<size_t>(nb[j].index)];
       mean /= static_cast<float>(std::max(m, 1));

@@ -144,8 +144,10 @@ struct Reduced {
 
 // One pass over the source at pose T: nearest Gaussians within `gate`, normal equations, in
 // fixed blocks summed in order (the result does not depend on the thread count).
+// `hints` (one per source point, -1 = none) seed each search with the previous correspondence
+// and receive the new one; the correspondences are exactly those without hints.
 Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3& T, double gate,
-               ThreadPool* pool) {
+               std::vector<int>& hints, ThreadPool* pool) {
   const GaussianSet& tgt = target.gaussians();
   const size_t n = src.size();
   const size_t blocks = (n + kBlock - 1) / kBlock;
@@ -163,9 +165,10 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
       for (int k = 0; k < 3; ++k)
         q[k] = R[k][0] * p.x() + R[k][1] * p.y() + R[k][2] * p.z() + tv(k);
       const Neighbor nb = target.Nearest(
-          Vec3f(static_cast<float>(q[0]), static_cast<float>(q[1]), static_cast<float>(q[2])),
-          gate);
+          Vec3f(static_cast<float>(q[0]), static_cast<float>(q[1]), static_cast<float>(q[2])), gate,
+          hints[i]);
       if (nb.index < 0) continue;
+      hints[i] = nb.index;
       const size_t j = static_cast<size_t>(nb.index);
       double m[6];
       if (!Weight(tgt.covariances[j], src.covariances[i], R, m)) continue;
@@ -220,10 +223,20 @@ PreparedTarget::PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot,
                    [&](size_t a, size_t b) { return gates_[a] < gates_[b]; });
 }
 
-Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate) const {
+Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
   bool known = false;
   for (double g : gates_) known |= g == gate;
   if (!known) Fail("tracking: no target index for gate ", gate);
+  const std::vector<Vec3f>& means = snapshot_->gaussians.means;
+  if (hint >= 0 && static_cast<size_t>(hint) < means.size()) {
+    // The nearest within the finest gate that holds the hint is the nearest within `gate` too.
+    const float d2 = SquaredDistanceF(q, means[static_cast<size_t>(hint)]);
+    for (size_t i : ascending_) {
+      if (gates_[i] > gate) break;
+      const float g = static_cast<float>(gates_[i]);
+      if (d2 <= g * g) return indices_[i].NearestFrom(q, g, Neighbor{hint, d2});
+    }
+  }
   for (size_t i : ascending_) {
     if (gates_[i] > gate) break;
     const Neighbor nb = indices_[i].Nearest(q, static_cast<float>(gates_[i]));
@@ -315,13 +328,14 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
   for (const auto& p : source.points) spread += (p.cast<double>() - centroid).squaredNorm();
   spread = std::sqrt(spread / std::max<double>(1.0, static_cast<double>(source.size())));
   spread = std::max(spread, 1e-3);
-  Reduced last;  // the latest linearisation, and its gate
+  std::vector<int> hints(source.size(), -1);  // each point's latest correspondence
+  Reduced last;                               // the latest linearisation, and its gate
   double last_gate = -1;
   for (double gate : a.gates) {
     target.IndexFor(gate);  // throws for a gate the target was not prepared for
     level_converged = false;
     for (int it = 0; it < o.max_iterations; ++it) {
-      last = Reduce(source, target, T, gate, pool);
+      last = Reduce(source, target, T, gate, hints, pool);
       last_gate = gate;
       const Reduced& geo = last;
       if (geo.sys.count < o.min_correspondences && !use_anchors) break;
@@ -385,7 +399,7 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
   // A converged last level linearised at the fine gate within the eps thresholds of T: its
   // correspondences stand for the final pose's (saves a pass); otherwise measure them at T.
   const Reduced fin =
-      level_converged && last_gate == fine ? last : Reduce(source, target, T, fine, pool);
+      level_converged && last_gate == fine ? last : Reduce(source, target, T, fine, hints, pool);
   res.correspondences = fin.sys.count;
   res.inlier_ratio = source.size() ? static_cast<double>(fin.sys.count) / source.size() : 0.0;
   res.fitness_rms = fin.sys.count ? std::sqrt(fin.sq_dist / fin.sys.count) : 0.0;

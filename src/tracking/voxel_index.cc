@@ -131,18 +131,30 @@ inline float VoxelHashIndex::AxisBound(int c, float q) const {
 }
 
 Neighbor VoxelHashIndex::Nearest(const Vec3f& q, float max_distance) const {
-  Neighbor best;
-  if (points_.empty() || !q.allFinite() || !(max_distance >= 0)) return best;
+  return Search(q, max_distance, Neighbor{});
+}
+
+Neighbor VoxelHashIndex::NearestFrom(const Vec3f& q, float max_distance,
+                                     const Neighbor& seed) const {
+  const bool valid = seed.index >= 0 && static_cast<size_t>(seed.index) < points_.size() &&
+                     seed.squared_distance <= max_distance * max_distance;
+  return Search(q, max_distance, valid ? seed : Neighbor{});
+}
+
+Neighbor VoxelHashIndex::Search(const Vec3f& q, float max_distance, Neighbor best) const {
+  if (points_.empty() || !q.allFinite() || !(max_distance >= 0)) return Neighbor{};
   const float max_d2 = max_distance * max_distance;
+  // A better point than the seed lies within the seed's distance: only that ball is searched.
+  const float radius = best.index >= 0 ? std::sqrt(best.squared_distance) : max_distance;
   constexpr int kSpan = 8;  // per-axis cells with a precomputed bound; wider ranges compute it
   int lo[3], hi[3], own[3];
   float bound[3][kSpan];
   for (int a = 0; a < 3; ++a) {
     // Widened by a hair so that float rounding never drops a cell the ball touches.
-    const float reach = max_distance * 1.0001f + 1e-6f;
+    const float reach = radius * 1.0001f + 1e-6f;
     lo[a] = std::max(CellOf(q[a] - reach, inv_cell_), min_cell_[a]);
     hi[a] = std::min(CellOf(q[a] + reach, inv_cell_), max_cell_[a]);
-    if (lo[a] > hi[a]) return best;
+    if (lo[a] > hi[a]) return best;  // only without a seed (a seed lies inside the range)
     own[a] = CellOf(q[a], inv_cell_);
     for (int c = lo[a]; c <= hi[a] && c - lo[a] < kSpan; ++c)
       bound[a][c - lo[a]] = AxisBound(c, q[a]);
@@ -150,7 +162,8 @@ Neighbor VoxelHashIndex::Nearest(const Vec3f& q, float max_distance) const {
   auto axis = [&](int a, int c) {
     return c - lo[a] < kSpan ? bound[a][c - lo[a]] : AxisBound(c, q[a]);
   };
-  float limit = max_d2;  // cells whose bound exceeds this cannot hold a better point
+  // Cells whose bound exceeds this cannot hold a better point.
+  float limit = std::min(max_d2, best.squared_distance);
   auto scan = [&](const Slot* s) {
     for (int i = s->begin; i < s->end; ++i) {
       const Point& p = points_[static_cast<size_t>(i)];
@@ -231,6 +244,68 @@ int VoxelHashIndex::KNearest(const Vec3f& q, int k, float max_distance, Neighbor
     if (count == k && out[k - 1].squared_distance <= safe * safe) break;
   }
   return count;
+}
+
+void VoxelHashIndex::KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor* out,
+                                       int* counts) const {
+  end = std::min(end, points_.size());
+  if (k <= 0 || begin >= end) return;
+  const float inf = std::numeric_limits<float>::infinity();
+  // Everything outside the 3x3x3 block around q's cell is farther than one cell from q; the same
+  // conservative bound as KNearest's after its first ring.
+  const float safe = static_cast<float>(cell_) * 0.9999f;
+  const float safe2 = safe * safe;
+  std::vector<float> cx, cy, cz, d2;
+  std::vector<int> cid;
+  for (size_t i = begin; i < end;) {
+    const Point& p0 = points_[i];
+    const int c[3] = {CellOf(p0.x, inv_cell_), CellOf(p0.y, inv_cell_), CellOf(p0.z, inv_cell_)};
+    size_t j = i + 1;
+    while (j < end && CellOf(points_[j].x, inv_cell_) == c[0] &&
+           CellOf(points_[j].y, inv_cell_) == c[1] && CellOf(points_[j].z, inv_cell_) == c[2])
+      ++j;
+    // Candidates: the points of the occupied cells among the 27 around c.
+    cx.clear();
+    cy.clear();
+    cz.clear();
+    cid.clear();
+    for (int x = std::max(c[0] - 1, min_cell_[0]); x <= std::min(c[0] + 1, max_cell_[0]); ++x)
+      for (int y = std::max(c[1] - 1, min_cell_[1]); y <= std::min(c[1] + 1, max_cell_[1]); ++y)
+        for (int z = std::max(c[2] - 1, min_cell_[2]); z <= std::min(c[2] + 1, max_cell_[2]); ++z) {
+          const Slot* s = Find(Key(x, y, z));
+          if (!s) continue;
+          for (int m = s->begin; m < s->end; ++m) {
+            const Point& p = points_[static_cast<size_t>(m)];
+            cx.push_back(p.x);
+            cy.push_back(p.y);
+            cz.push_back(p.z);
+            cid.push_back(p.id);
+          }
+        }
+    const size_t nc = cid.size();
+    d2.resize(nc);
+    for (; i < j; ++i) {
+      const Point& p = points_[i];
+      const Vec3f q(p.x, p.y, p.z);
+      Neighbor* o = out + static_cast<size_t>(p.id) * static_cast<size_t>(k);
+      // The same operation order as SquaredDistance (identical distances).
+      for (size_t m = 0; m < nc; ++m) {
+        const float dx = p.x - cx[m], dy = p.y - cy[m], dz = p.z - cz[m];
+        d2[m] = dx * dx + dy * dy + dz * dz;
+      }
+      // Only candidates within `safe` can be final here (with k of them the list is exact; with
+      // fewer, KNearest takes over), so farther ones are never inserted.
+      int count = 0;
+      float worst = safe2;  // the k-th distance once the list is full
+      for (size_t m = 0; m < nc; ++m) {
+        if (d2[m] > worst) continue;
+        InsertSorted(o, count, k, d2[m], cid[m]);
+        if (count == k) worst = o[k - 1].squared_distance;
+      }
+      if (count < k) count = KNearest(q, k, inf, o);
+      counts[p.id] = count;
+    }
+  }
 }
 
 Neighbor BruteForceNearest(const std::vector<Vec3f>& points, const Vec3f& q, float max_distance) {

@@ -181,6 +181,20 @@ TEST(Gicp, RecoversKnownTransformBetweenTwoDepthFrames) {
   EXPECT_LT(err.TranslationNorm(), 2e-3) << err.Translation().transpose();
   EXPECT_LT(err.AngleRad() * 180 / M_PI, 0.1);
   EXPECT_GT(r.inlier_ratio, 0.8);
+  // Hinted searches (what every iteration after the first uses) return the plain search's result.
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> pick(0, static_cast<int>(target.size()) - 1);
+  for (double gate : ao.gates) {
+    for (size_t i = 0; i < source.size(); ++i) {
+      const Vec3f q = (pose_a * source.points[i].cast<double>()).cast<float>();
+      const Neighbor ref = prepared.Nearest(q, gate);
+      for (int hint : {-1, pick(rng), ref.index}) {
+        const Neighbor a = prepared.Nearest(q, gate, hint);
+        ASSERT_EQ(a.index, ref.index) << "gate " << gate << " point " << i << " hint " << hint;
+        ASSERT_EQ(a.squared_distance, ref.squared_distance);
+      }
+    }
+  }
   // Same result on one thread (fixed reduction blocks).
   ThreadPool one(1);
   const GicpResult r1 = AlignGicp(source, prepared, {}, pose_a, go, ao, &one);

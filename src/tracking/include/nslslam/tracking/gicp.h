@@ -50,7 +50,11 @@ class PreparedTarget {
   // as IndexFor(gate).Nearest(q, gate), but searched from the finest index up: a neighbour found
   // within a smaller gate is already the nearest within any larger one, and a fine cell holds
   // far fewer points than a coarse one.
-  Neighbor Nearest(const Vec3f& q, double gate) const;
+  Neighbor Nearest(const Vec3f& q, double gate) const { return Nearest(q, gate, -1); }
+  // The same result, given a hint (a Gaussian index, e.g. the previous iteration's
+  // correspondence; -1 = none): when the hint lies within `gate`, the finest index whose gate
+  // holds it is searched from it (see VoxelHashIndex::NearestFrom), visiting a few cells only.
+  Neighbor Nearest(const Vec3f& q, double gate, int hint) const;
 
  private:
   std::shared_ptr<const MapSnapshot> snapshot_;

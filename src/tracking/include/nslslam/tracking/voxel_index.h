@@ -42,9 +42,23 @@ class VoxelHashIndex {
 
   // The nearest point with distance <= max_distance (index -1 when none).
   Neighbor Nearest(const Vec3f& q, float max_distance) const;
+  // The same as Nearest(q, max_distance), given one indexed point already known to be within
+  // max_distance: `seed` holds its index and its squared distance from q (as SquaredDistanceF
+  // computes it). Only the cells within the seed's distance are visited, so a close seed (last
+  // iteration's correspondence) makes the search cheap. An invalid seed (index < 0 or farther
+  // than max_distance) is ignored.
+  Neighbor NearestFrom(const Vec3f& q, float max_distance, const Neighbor& seed) const;
   // Up to k nearest points with distance <= max_distance, ascending (ties: smaller index first),
   // written to out[0..return). `out` must hold k entries. max_distance may be infinite.
   int KNearest(const Vec3f& q, int k, float max_distance, Neighbor* out) const;
+  // The k nearest indexed points of indexed points themselves (self included), exactly as
+  // KNearest(points[id], k, infinity): for the points at positions [begin, end) of the index's
+  // cell order (0 <= begin <= end <= size(); blocks of it may run in parallel), writes
+  // out[id * k ..] and counts[id] for each one's constructor index id. Points of one cell share
+  // one gathered candidate list (the 27 cells around it), so the hash is probed once per cell
+  // instead of once per cell and query; a point whose k-th neighbour is not provably inside that
+  // block falls back to KNearest.
+  void KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor* out, int* counts) const;
 
  private:
   struct Slot {
@@ -58,6 +72,8 @@ class VoxelHashIndex {
   static constexpr uint64_t kEmpty = std::numeric_limits<uint64_t>::max();
   static uint64_t Key(int x, int y, int z);
   const Slot* Find(uint64_t key) const;
+  // Nearest within max_distance, starting from `best` (none, or a valid seed).
+  Neighbor Search(const Vec3f& q, float max_distance, Neighbor best) const;
   // Lower bound on the squared distance along one axis from coordinate q to any point of cell
   // c; the sum over the axes bounds the squared distance to the cell's points.
   float AxisBound(int c, float q) const;
