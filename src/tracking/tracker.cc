@@ -175,11 +175,6 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   r.frame = in.frame;
   ++frames_;
 
-  auto t = Clock::now();
-  const PreparedCloud src = PrepareDepthCloud(*in.depth, nullptr, camera_, config_.source, &pool_);
-  r.ms_source = Ms(t);
-  r.source_points = static_cast<int>(src.size());
-
   SE3 pred = initial_pose_;
   if (have_last_)
     pred =
@@ -187,20 +182,45 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   r.predicted = pred;
   r.relocalized = last_lost_;
 
-  t = Clock::now();
-  std::shared_ptr<const MapSnapshot> snap = map_.Snapshot();
-  if (!target_ || target_->version() != snap->version) {
-    std::vector<double> gates = config_.gicp.Gates(true);
-    target_ = std::make_unique<PreparedTarget>(snap, gates);
-  }
-  r.map_version = snap->version;
-  r.ms_target = Ms(t);
-
+  // Keypoint extraction (single-threaded in OpenCV) and the source and target preparation are
+  // independent: with two or more threads they run side by side, the preparation on one thread
+  // (its results do not depend on the thread count), so the second core is not idle during
+  // extraction.
+  PreparedCloud src;
   FeatureSet feats;
+  const std::shared_ptr<const MapSnapshot> snap = map_.Snapshot();
   const bool anchors_on = config_.tracking.anchors && in.rgb != nullptr && extractor_;
-  t = Clock::now();
-  if (anchors_on) feats = extractor_->Extract(*in.rgb, *in.depth, camera_);
-  r.ms_anchors = Ms(t);
+  auto extract = [&] {
+    const auto t = Clock::now();
+    if (anchors_on) feats = extractor_->Extract(*in.rgb, *in.depth, camera_);
+    r.ms_anchors = Ms(t);
+  };
+  auto prepare = [&](ThreadPool* pool) {
+    auto t = Clock::now();
+    src = PrepareDepthCloud(*in.depth, nullptr, camera_, config_.source, pool);
+    r.ms_source = Ms(t);
+    t = Clock::now();
+    if (!target_ || target_->version() != snap->version) {
+      std::vector<double> gates = config_.gicp.Gates(true);
+      target_ = std::make_unique<PreparedTarget>(snap, gates);
+    }
+    r.ms_target = Ms(t);
+  };
+  if (anchors_on && pool_.size() > 1) {
+    pool_.ParallelFor(2, [&](size_t b, size_t e) {
+      for (size_t j = b; j < e; ++j) {
+        if (j == 0)
+          extract();
+        else
+          prepare(nullptr);
+      }
+    });
+  } else {
+    prepare(&pool_);
+    extract();
+  }
+  r.source_points = static_cast<int>(src.size());
+  r.map_version = snap->version;
 
   auto lost = [&](std::string why) {
     r.status = TrackingStatus::kLost;
@@ -241,7 +261,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
 
   std::vector<Anchor> anchors;
   RansacResult ransac;
-  t = Clock::now();
+  auto t = Clock::now();
   if (anchors_on && !keyframe_features_.empty())
     anchors = MakeAnchors(feats, last_lost_ ? nullptr : &pred, &r.anchor_candidates, &ransac);
   r.ms_anchors += Ms(t);
