@@ -159,6 +159,10 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
     for (int j = 0; j < 3; ++j) R[i][j] = Rm(i, j);
   ForBlocks(pool, n, [&](size_t b, size_t begin, size_t end) {
     Accumulator& acc = parts[b];
+    // A point without a correspondence of its own is seeded with the previous point's (source
+    // points are in pixel order, so it is usually close); within a block only, so that the
+    // searches do not depend on the thread count (their results never depend on the seed).
+    int previous = -1;
     for (size_t i = begin; i < end; ++i) {
       const Vec3f& p = src.points[i];
       double q[3];
@@ -166,9 +170,9 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
         q[k] = R[k][0] * p.x() + R[k][1] * p.y() + R[k][2] * p.z() + tv(k);
       const Neighbor nb = target.Nearest(
           Vec3f(static_cast<float>(q[0]), static_cast<float>(q[1]), static_cast<float>(q[2])), gate,
-          hints[i]);
+          hints[i] >= 0 ? hints[i] : previous);
       if (nb.index < 0) continue;
-      hints[i] = nb.index;
+      hints[i] = previous = nb.index;
       const size_t j = static_cast<size_t>(nb.index);
       double m[6];
       if (!Weight(tgt.covariances[j], src.covariances[i], R, m)) continue;
