@@ -68,10 +68,21 @@ DisparityRange DisparityRangeFor(double fx_b, double min_depth, double max_depth
   return r;
 }
 
-std::string SgmKernelName() {
+bool SgmKernelAvailable(const std::string& name) {
+  if (name == "scalar" || name == "auto") return true;
+  if (name == "sse2") return std::string(kernels::Sse2Kernels().name) == "sse2";
 #if defined(__x86_64__) || defined(__i386__)
-  if (kernels::Avx2Kernels() != nullptr && __builtin_cpu_supports("avx2")) return "avx2";
+  if (name == "avx2") return kernels::Avx2Kernels() != nullptr && __builtin_cpu_supports("avx2");
+  if (name == "avx512")
+    return kernels::Avx512Kernels() != nullptr && SgmKernelAvailable("avx2") &&
+           __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw");
 #endif
+  return false;
+}
+
+std::string SgmKernelName() {
+  if (SgmKernelAvailable("avx512")) return "avx512";
+  if (SgmKernelAvailable("avx2")) return "avx2";
   return kernels::Sse2Kernels().name;
 }
 
@@ -108,13 +119,14 @@ class Buffer {
 const kernels::Kernels& PickKernels(const std::string& name) {
   if (name == "scalar") return kernels::ScalarKernels();
   if (name == "sse2") return kernels::Sse2Kernels();
-  const std::string best = SgmKernelName();
-  if (name == "avx2") {
-    Require(best == "avx2", "sgm: the avx2 kernels are not available on this CPU/build");
-    return *kernels::Avx2Kernels();
-  }
-  Require(name == "auto", "sgm: unknown kernel '", name, "' (auto, avx2, sse2, scalar)");
-  if (best == "avx2") return *kernels::Avx2Kernels();
+  if (name == "avx2" || name == "avx512")
+    Require(SgmKernelAvailable(name), "sgm: the ", name,
+            " kernels are not available on this CPU/build");
+  else
+    Require(name == "auto", "sgm: unknown kernel '", name, "' (auto, avx512, avx2, sse2, scalar)");
+  const std::string pick = name == "auto" ? SgmKernelName() : name;
+  if (pick == "avx512") return *kernels::Avx512Kernels();
+  if (pick == "avx2") return *kernels::Avx2Kernels();
   return kernels::Sse2Kernels();
 }
 
@@ -252,9 +264,9 @@ SgmMatcher::SgmMatcher(const SgmOptions& options, ThreadPool& pool, const std::s
 SgmMatcher::~SgmMatcher() = default;
 
 const std::string& SgmMatcher::kernel() const {
-  static const std::string names[] = {"scalar", "sse2", "avx2"};
+  static const std::string names[] = {"scalar", "sse2", "avx2", "avx512"};
   const std::string n = impl_->k->name;
-  return n == "avx2" ? names[2] : n == "sse2" ? names[1] : names[0];
+  return n == "avx512" ? names[3] : n == "avx2" ? names[2] : n == "sse2" ? names[1] : names[0];
 }
 
 void SgmMatcher::SizeFor(const ImageU8& left, const ImageU8& right) {

@@ -1,7 +1,7 @@
 #pragma once
-// Internal: the SGM inner loops, compiled three times (scalar, SSE2 = the x86-64 baseline, AVX2
-// with target flags) from one source (sgm_kernels_impl.h) and picked at run time. All three give
-// bit-identical integers.
+// Internal: the SGM inner loops, compiled four times (scalar, SSE2 = the x86-64 baseline, AVX2 and
+// AVX-512 with target flags) from one source (sgm_kernels_impl.h) and picked at run time. All
+// give bit-identical integers.
 
 #include <cstddef>
 #include <cstdint>
@@ -68,7 +68,8 @@ struct Kernels {
 };
 
 const Kernels& ScalarKernels();
-const Kernels& Sse2Kernels();  // == scalar on non-x86 builds
-const Kernels* Avx2Kernels();  // nullptr when the compiler could not build them
+const Kernels& Sse2Kernels();    // == scalar on non-x86 builds
+const Kernels* Avx2Kernels();    // nullptr when the compiler could not build them
+const Kernels* Avx512Kernels();  // the same; falls back to Avx2Kernels() for some shapes
 
 }  // namespace nsl::depth::kernels

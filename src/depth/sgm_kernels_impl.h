@@ -1,6 +1,8 @@
 // Internal: the one source of the SGM kernels. Included by sgm_kernels_{scalar,sse2,avx2}.cc,
 // each defining NSL_SGM_NS (a namespace of its own, so that nothing compiled with AVX2 flags can
-// be picked by the linker for another kernel set) and NSL_SGM_VEC (0 scalar, 1 SSE2, 2 AVX2).
+// be picked by the linker for another kernel set) and NSL_SGM_VEC (0 scalar, 1 SSE2, 2 AVX2,
+// 3 AVX-512BW: 64 disparities per register, so it runs disparity counts that are a multiple of 64
+// and hands the others to the AVX2 set).
 // No header guard on purpose; no std:: templates inside (they would be shared across the sets).
 
 #include <cstddef>
@@ -9,7 +11,7 @@
 
 #include "sgm_kernels.h"
 
-#if NSL_SGM_VEC == 2
+#if NSL_SGM_VEC >= 2
 #include <immintrin.h>
 #elif NSL_SGM_VEC == 1
 #include <emmintrin.h>
@@ -21,7 +23,98 @@ namespace {
 inline int MinI(int a, int b) { return a < b ? a : b; }
 
 // ---- one register of unsigned bytes ------------------------------------------------------------
-#if NSL_SGM_VEC == 2
+#if NSL_SGM_VEC == 3
+// The AVX2 four-register horizontal minimum (bytes), shared by the AVX-512 reductions.
+inline void HMin4x256(const __m256i* v, uint8_t* out) {
+  const __m256i a = _mm256_min_epu8(_mm256_permute2x128_si256(v[0], v[1], 0x20),
+                                    _mm256_permute2x128_si256(v[0], v[1], 0x31));
+  const __m256i b = _mm256_min_epu8(_mm256_permute2x128_si256(v[2], v[3], 0x20),
+                                    _mm256_permute2x128_si256(v[2], v[3], 0x31));
+  __m256i c = _mm256_min_epu8(_mm256_unpacklo_epi64(a, b), _mm256_unpackhi_epi64(a, b));
+  c = _mm256_min_epu8(c, _mm256_srli_epi64(c, 32));
+  c = _mm256_min_epu8(c, _mm256_srli_epi64(c, 16));
+  c = _mm256_min_epu8(c, _mm256_srli_epi64(c, 8));
+  const __m128i lo = _mm256_castsi256_si128(c), hi = _mm256_extracti128_si256(c, 1);
+  out[0] = static_cast<uint8_t>(_mm_cvtsi128_si32(lo) & 0xFF);
+  out[1] = static_cast<uint8_t>(_mm_cvtsi128_si32(hi) & 0xFF);
+  out[2] = static_cast<uint8_t>(_mm_extract_epi8(lo, 8));
+  out[3] = static_cast<uint8_t>(_mm_extract_epi8(hi, 8));
+}
+// The byte minimum of the two 256-bit halves (a half swap: GCC 12's 256-bit extract warns).
+inline __m256i Halves(__m512i v) {
+  return _mm512_castsi512_si256(_mm512_min_epu8(v, _mm512_shuffle_i64x2(v, v, 0x4E)));
+}
+
+struct V {
+  __m512i r;
+  static constexpr int kLanes = 64;
+  static V Load(const uint8_t* p) { return {_mm512_loadu_si512(p)}; }
+  static void Store(uint8_t* p, V v) { _mm512_storeu_si512(p, v.r); }
+  static V Set1(uint8_t x) { return {_mm512_set1_epi8(static_cast<char>(x))}; }
+  static V Zero() { return {_mm512_setzero_si512()}; }
+  static V FirstLane() { return {_mm512_maskz_set1_epi8(__mmask64{1}, -1)}; }
+  static V LastLane() { return {_mm512_maskz_set1_epi8(__mmask64{1} << 63, -1)}; }
+  static V AddSat(V a, V b) { return {_mm512_adds_epu8(a.r, b.r)}; }
+  static V Add(V a, V b) { return {_mm512_add_epi8(a.r, b.r)}; }
+  static V Sub(V a, V b) { return {_mm512_sub_epi8(a.r, b.r)}; }
+  static V SubSat(V a, V b) { return {_mm512_subs_epu8(a.r, b.r)}; }
+  static V And(V a, V b) { return {_mm512_and_si512(a.r, b.r)}; }
+  static V Shr4(V v) { return {_mm512_and_si512(_mm512_srli_epi16(v.r, 4), _mm512_set1_epi8(15))}; }
+  static V Shl2(V v) { return {_mm512_slli_epi16(v.r, 2)}; }  // bytes < 64 only
+  static V Min(V a, V b) { return {_mm512_min_epu8(a.r, b.r)}; }
+  static V Or(V a, V b) { return {_mm512_or_si512(a.r, b.r)}; }
+  static V Xor(V a, V b) { return {_mm512_xor_si512(a.r, b.r)}; }
+  // As the AVX2 ones: a 128-bit lane shift across the registers (valignd), then the byte shift
+  // inside each 128-bit lane (vpalignr).
+  static V Up(V cur, V prev) {
+    return {_mm512_alignr_epi8(cur.r, _mm512_alignr_epi32(cur.r, prev.r, 12), 15)};
+  }
+  static V Down(V cur, V next) {
+    return {_mm512_alignr_epi8(_mm512_alignr_epi32(next.r, cur.r, 4), cur.r, 1)};
+  }
+  static uint8_t HMin(V v) {
+    const __m256i h = Halves(v.r);
+    __m128i m = _mm_min_epu8(_mm256_castsi256_si128(h), _mm256_extracti128_si256(h, 1));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 8));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 4));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 2));
+    m = _mm_min_epu8(m, _mm_srli_si128(m, 1));
+    return static_cast<uint8_t>(_mm_cvtsi128_si32(m) & 0xFF);
+  }
+  static void HMinN(const V* v, int n, uint8_t* out) {
+    if (n != 4) {
+      for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
+      return;
+    }
+    const __m256i h[4] = {Halves(v[0].r), Halves(v[1].r), Halves(v[2].r), Halves(v[3].r)};
+    HMin4x256(h, out);
+  }
+  // As the AVX2 StoreSum: the multiply-add leaves k 0-7, 16-23, 32-39, 48-55 in the low
+  // register and k 8-15, 24-31, 40-47, 56-63 in the high one; partial sums stay so.
+  static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
+    const __m512i ones = _mm512_set1_epi8(1);
+    __m512i lo = _mm512_maddubs_epi16(_mm512_unpacklo_epi8(v[0].r, v[1].r), ones);
+    __m512i hi = _mm512_maddubs_epi16(_mm512_unpackhi_epi8(v[0].r, v[1].r), ones);
+    for (int i = 2; i < n; i += 2) {
+      lo = _mm512_add_epi16(lo,
+                            _mm512_maddubs_epi16(_mm512_unpacklo_epi8(v[i].r, v[i + 1].r), ones));
+      hi = _mm512_add_epi16(hi,
+                            _mm512_maddubs_epi16(_mm512_unpackhi_epi8(v[i].r, v[i + 1].r), ones));
+    }
+    if (add == nullptr) {
+      _mm512_storeu_si512(dst, lo);
+      _mm512_storeu_si512(dst + 32, hi);
+      return;
+    }
+    lo = _mm512_add_epi16(lo, _mm512_loadu_si512(add));
+    hi = _mm512_add_epi16(hi, _mm512_loadu_si512(add + 32));
+    const __m512i first = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);
+    const __m512i second = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
+    _mm512_storeu_si512(dst, _mm512_permutex2var_epi64(lo, first, hi));
+    _mm512_storeu_si512(dst + 32, _mm512_permutex2var_epi64(lo, second, hi));
+  }
+};
+#elif NSL_SGM_VEC == 2
 struct V {
   __m256i r;
   static constexpr int kLanes = 32;
@@ -216,7 +309,28 @@ struct V {  // one lane: the reference semantics of every operation
 #endif
 
 // ---- one register of 16-bit lanes (winner-take-all; every value is < 0x7FFF) ------------------
-#if NSL_SGM_VEC == 2
+#if NSL_SGM_VEC == 3
+struct W {
+  __m512i r;
+  static constexpr int kLanes = 32;
+  static W Load(const uint16_t* p) { return {_mm512_loadu_si512(p)}; }
+  static void Store(uint16_t* p, W v) { _mm512_storeu_si512(p, v.r); }
+  static W Set1(int x) { return {_mm512_set1_epi16(static_cast<short>(x))}; }
+  static W Min(W a, W b) { return {_mm512_min_epi16(a.r, b.r)}; }
+  static W Or(W a, W b) { return {_mm512_or_si512(a.r, b.r)}; }
+  // The first lane where a == b, -1 if none.
+  static int FirstEq(W a, W b) {
+    const auto m = static_cast<unsigned>(_mm512_cmpeq_epi16_mask(a.r, b.r));
+    return m != 0 ? __builtin_ctz(m) : -1;
+  }
+  static uint16_t HMin(W v) {
+    const __m256i h =
+        _mm512_castsi512_si256(_mm512_min_epu16(v.r, _mm512_shuffle_i64x2(v.r, v.r, 0x4E)));
+    const __m128i m = _mm_min_epu16(_mm256_castsi256_si128(h), _mm256_extracti128_si256(h, 1));
+    return static_cast<uint16_t>(_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xFFFF);
+  }
+};
+#elif NSL_SGM_VEC == 2
 struct W {
   __m256i r;
   static constexpr int kLanes = 16;
@@ -236,6 +350,10 @@ struct W {
   // Two bits per lane where a == b (lane i at bits 2i, 2i + 1).
   static unsigned EqMask(W a, W b) {
     return static_cast<unsigned>(_mm256_movemask_epi8(_mm256_cmpeq_epi16(a.r, b.r)));
+  }
+  static int FirstEq(W a, W b) {
+    const unsigned m = EqMask(a, b);
+    return m != 0 ? __builtin_ctz(m) / 2 : -1;
   }
   static uint16_t HMin(W v) {
     const __m128i m = _mm_min_epu16(_mm256_castsi256_si128(v.r), _mm256_extracti128_si256(v.r, 1));
@@ -260,6 +378,10 @@ struct W {
   static unsigned EqMask(W a, W b) {
     return static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi16(a.r, b.r)));
   }
+  static int FirstEq(W a, W b) {
+    const unsigned m = EqMask(a, b);
+    return m != 0 ? __builtin_ctz(m) / 2 : -1;
+  }
   static uint16_t HMin(W v) {
     __m128i m = _mm_min_epi16(v.r, _mm_srli_si128(v.r, 8));
     m = _mm_min_epi16(m, _mm_srli_si128(m, 4));
@@ -281,6 +403,7 @@ struct W {
   static W And(W a, W b) { return {static_cast<int16_t>(a.r & b.r)}; }
   static W Gt(W a, W b) { return {static_cast<int16_t>(a.r > b.r ? -1 : 0)}; }
   static unsigned EqMask(W a, W b) { return a.r == b.r ? 3u : 0u; }
+  static int FirstEq(W a, W b) { return a.r == b.r ? 0 : -1; }
   static uint16_t HMin(W v) { return static_cast<uint16_t>(v.r); }
 };
 #endif
@@ -333,6 +456,13 @@ void CensusRowT(const uint8_t* row, int width, const int* off_a, const int* off_
 
 void CensusRow(const uint8_t* row, int width, const int* off_a, const int* off_b, int bits,
                bool times4, uint8_t* planes, size_t plane_stride) {
+#if NSL_SGM_VEC == 3
+  if (width < V::kLanes) {  // whole registers only
+    ::nsl::depth::kernels::Avx2Kernels()->census_row(row, width, off_a, off_b, bits, times4, planes,
+                                                     plane_stride);
+    return;
+  }
+#endif
   bool centre = true;
   for (int i = 0; i < bits; ++i) centre = centre && off_b[i] == 0;
   if (centre) {
@@ -410,6 +540,7 @@ void CostSweep(const Params& p, const uint8_t* left, const uint8_t* right_planes
 }
 #endif
 
+#if NSL_SGM_VEC != 3
 template <int PL>
 void CostRowT(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
   const int count = p.count;
@@ -454,7 +585,13 @@ void CostRowT(const Params& p, const uint8_t* left, const uint8_t* right_planes,
   }
 }
 
+#endif
+
 void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
+#if NSL_SGM_VEC == 3
+  // The AVX2 table sweep: its 512-bit form (64-byte loads at every byte offset) measured slower.
+  ::nsl::depth::kernels::Avx2Kernels()->cost_row(p, left, right_planes, cost);
+#else
   switch (p.planes) {
     case 1:
       CostRowT<1>(p, left, right_planes, cost);
@@ -481,6 +618,7 @@ void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, 
       CostRowT<8>(p, left, right_planes, cost);
       break;
   }
+#endif
 }
 
 // ---- aggregation -------------------------------------------------------------------------------
@@ -599,34 +737,37 @@ void PassRowA(const Params& p, int xstep, bool first_row, int parity, const uint
   }
 }
 
+// Registers per pixel for c * 32 disparities (AVX-512 runs even c only; 1 keeps the odd ones
+// compilable).
+constexpr int RegsFor(int c) { return c * 32 / V::kLanes > 0 ? c * 32 / V::kLanes : 1; }
+
 template <int NP>
 void PassRowP(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
               PassBuffers& b) {
-  constexpr int kPer32 = 32 / V::kLanes;  // registers per 32 disparities
   switch (p.count / 32) {
     case 1:
-      PassRowA<NP, 1 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(1)>(p, xstep, first_row, parity, add_from, b);
       break;
     case 2:
-      PassRowA<NP, 2 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(2)>(p, xstep, first_row, parity, add_from, b);
       break;
     case 3:
-      PassRowA<NP, 3 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(3)>(p, xstep, first_row, parity, add_from, b);
       break;
     case 4:
-      PassRowA<NP, 4 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(4)>(p, xstep, first_row, parity, add_from, b);
       break;
     case 5:
-      PassRowA<NP, 5 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(5)>(p, xstep, first_row, parity, add_from, b);
       break;
     case 6:
-      PassRowA<NP, 6 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(6)>(p, xstep, first_row, parity, add_from, b);
       break;
     case 7:
-      PassRowA<NP, 7 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(7)>(p, xstep, first_row, parity, add_from, b);
       break;
     default:
-      PassRowA<NP, 8 * kPer32>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(8)>(p, xstep, first_row, parity, add_from, b);
       break;
   }
 }
@@ -634,6 +775,13 @@ void PassRowP(const Params& p, int xstep, bool first_row, int parity, const uint
 void PassRow(const Params& p, const uint8_t* left_planes, const uint8_t* right_planes,
              bool compute_cost, int xstep, bool first_row, int parity, const uint16_t* add_from,
              PassBuffers& bufs) {
+#if NSL_SGM_VEC == 3
+  if (p.count % V::kLanes != 0) {
+    ::nsl::depth::kernels::Avx2Kernels()->pass_row(p, left_planes, right_planes, compute_cost,
+                                                   xstep, first_row, parity, add_from, bufs);
+    return;
+  }
+#endif
   if (compute_cost) CostRow(p, left_planes, right_planes, bufs.cost);
   if (p.eight_paths) {
     PassRowP<4>(p, xstep, first_row, parity, add_from, bufs);
@@ -679,9 +827,9 @@ void WtaRowT(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispar
     const W wm = W::Set1(m);
     int kb = 0;
     for (int j = 0; j < NW; ++j) {
-      const unsigned mask = W::EqMask(v[j], wm);
-      if (mask != 0) {
-        kb = j * kL + __builtin_ctz(mask) / 2;
+      const int f = W::FirstEq(v[j], wm);
+      if (f >= 0) {
+        kb = j * kL + f;
         break;
       }
     }

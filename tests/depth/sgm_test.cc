@@ -154,7 +154,7 @@ class SgmExact : public ::testing::TestWithParam<Case> {};
 
 TEST_P(SgmExact, AggregatedCostsAndDisparitiesMatchTheNaiveReference) {
   const Case c = GetParam();
-  if (std::string(c.kernel) == "avx2" && SgmKernelName() != "avx2") GTEST_SKIP() << "no AVX2";
+  if (!SgmKernelAvailable(c.kernel)) GTEST_SKIP() << "no " << c.kernel << " on this CPU/build";
   ImageU8 left, right;
   MakePair(97, 23, 7, &left, &right);
   SgmOptions o;
@@ -198,7 +198,10 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(Case{"scalar", 1, 8, "census"}, Case{"sse2", 2, 8, "census"},
                       Case{"avx2", 2, 8, "census"}, Case{"avx2", 1, 8, "census"},
                       Case{"avx2", 3, 4, "census"}, Case{"sse2", 1, 4, "cs_census"},
-                      Case{"avx2", 2, 8, "cs_census"}, Case{"scalar", 2, 4, "cs_census"}),
+                      Case{"avx2", 2, 8, "cs_census"}, Case{"scalar", 2, 4, "cs_census"},
+                      Case{"avx512", 2, 8, "census"}, Case{"avx512", 1, 8, "census"},
+                      Case{"avx512", 3, 4, "census"}, Case{"avx512", 2, 8, "cs_census"},
+                      Case{"avx512", 1, 4, "cs_census"}),
     [](const ::testing::TestParamInfo<Case>& i) {
       return std::string(i.param.kernel) + "_t" + std::to_string(i.param.threads) + "_p" +
              std::to_string(i.param.paths) + "_" + i.param.census;
@@ -209,17 +212,31 @@ TEST(Sgm, KernelsAgreeOnALargerFrame) {
   MakePair(320, 90, 3, &left, &right);
   SgmOptions o;
   ThreadPool pool(2);
-  SgmMatcher a(o, pool, "scalar"), b(o, pool, "auto");
-  SgmResult ra, rb;
-  a.Match(left, right, {0, 96}, &ra);
-  b.Match(left, right, {0, 96}, &rb);
-  EXPECT_TRUE(ra.raw == rb.raw);
-  EXPECT_TRUE(ra.disparity == rb.disparity);
-  // 224 disparities (the default depth range at 848x480): 7 AVX2 registers per pixel.
-  a.Match(left, right, {4, 224}, &ra);
-  b.Match(left, right, {4, 224}, &rb);
-  EXPECT_TRUE(ra.raw == rb.raw);
-  EXPECT_TRUE(ra.disparity == rb.disparity);
+  for (const char* kernel : {"auto", "avx2", "avx512"}) {
+    if (!SgmKernelAvailable(kernel)) continue;
+    SgmMatcher a(o, pool, "scalar"), b(o, pool, kernel);
+    SgmResult ra, rb;
+    // 96 and 224 disparities (the default depth range at 848x480: 7 AVX2 registers per pixel)
+    // are no multiple of 64: the avx512 set hands them to the avx2 one.
+    for (const DisparityRange r : {DisparityRange{0, 96}, DisparityRange{4, 224},
+                                   DisparityRange{0, 128}, DisparityRange{5, 64}}) {
+      a.Match(left, right, r, &ra);
+      b.Match(left, right, r, &rb);
+      EXPECT_TRUE(ra.raw == rb.raw) << kernel << " " << r.count;
+      EXPECT_TRUE(ra.disparity == rb.disparity) << kernel << " " << r.count;
+    }
+  }
+  // A frame narrower than one AVX-512 register (its census runs on the avx2 set).
+  MakePair(48, 20, 4, &left, &right);
+  for (const char* kernel : {"avx2", "avx512"}) {
+    if (!SgmKernelAvailable(kernel)) continue;
+    SgmMatcher a(o, pool, "scalar"), b(o, pool, kernel);
+    SgmResult ra, rb;
+    a.Match(left, right, {0, 32}, &ra);
+    b.Match(left, right, {0, 32}, &rb);
+    EXPECT_TRUE(ra.raw == rb.raw) << kernel;
+    EXPECT_TRUE(ra.disparity == rb.disparity) << kernel;
+  }
 }
 
 // Speckle removal, written out: one BFS over the whole image, regions smaller than min_size go.

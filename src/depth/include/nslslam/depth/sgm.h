@@ -11,7 +11,8 @@
 //   left-right consistency check, sub-pixel refinement, speckle removal.
 // Disparity k counts from dmin: d = dmin + k. A cost for a right pixel outside the image is the
 // census bit count (the largest possible cost). Every L_r fits in 8 bits because P2 + bits <= 255
-// (Validate() enforces it), so the fast kernels aggregate 32 disparities per AVX2 instruction.
+// (Validate() enforces it), so the fast kernels aggregate 32 disparities per AVX2 instruction
+// (64 per AVX-512 one).
 //
 // Buffers are allocated on the first frame of a given size and reused afterwards. Match runs the
 // whole decode as two tasks on the pool (a top-down pass and a bottom-up pass, 4 paths each); the
@@ -87,13 +88,16 @@ struct SgmResult {
   double ms_census = 0, ms_aggregate = 0, ms_post = 0;
 };
 
-// Which kernels run: "avx2" when the CPU has AVX2 (and the build could compile them), else
-// "sse2" (x86-64 baseline) or "scalar".
+// Which kernels run: "avx512" when the CPU has AVX-512 F and BW, else "avx2" when it has AVX2
+// (and the build could compile them), else "sse2" (x86-64 baseline) or "scalar". The avx512 set
+// hands disparity counts that are not a multiple of 64 to the avx2 one.
 std::string SgmKernelName();
+// Whether SgmMatcher can run the named kernels here ("auto" and "scalar" always).
+bool SgmKernelAvailable(const std::string& name);
 
 class SgmMatcher {
  public:
-  // kernel: "auto" | "avx2" | "sse2" | "scalar" (tests compare them).
+  // kernel: "auto" | "avx512" | "avx2" | "sse2" | "scalar" (tests compare them).
   SgmMatcher(const SgmOptions& options, ThreadPool& pool, const std::string& kernel = "auto");
   ~SgmMatcher();
   SgmMatcher(const SgmMatcher&) = delete;
