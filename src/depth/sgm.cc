@@ -371,6 +371,7 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
         p.damin = mem[4].data() + 4 * gw + 1;
         mem[7].Resize(wn * sizeof(uint16_t));
         p.sum = mem[7].as<uint16_t>();
+        mem[8].Resize(wn * sizeof(uint16_t));  // the second row of a pair
         m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + 3 * n + 64, 0);
       }
       m.cost_volume.Resize(static_cast<size_t>(h) * wn);
@@ -430,43 +431,90 @@ void SgmMatcher::AggregateRows(const DisparityRange& range, SgmResult* out, cons
   int finished[2] = {0, 0};  // rows finished by each pass
   auto run_pass = [&](int t) {
     kernels::PassBuffers bufs = m.pass[t];
-    uint16_t* own_sum = m.pass[t].sum;
+    uint16_t* const own_sum[2] = {m.pass[t].sum, m.pass_mem[t][8].as<uint16_t>()};
     const bool down = t == 0;
     uint8_t* pl = m.pass_pad[t][0].data();
     uint8_t* pr = m.pass_pad[t][1].data();
     int next_pad = down ? 0 : ph - 1;  // the next padded row to fill
-    for (int i = 0; i < h; ++i) {
-      const int y = down ? i : h - 1 - i;
-      uint16_t* slot = m.slots.get() + static_cast<size_t>(y) * wn;
-      const bool first = m.claim[y].fetch_add(1, std::memory_order_acq_rel) == 0;
-      bufs.sum = first ? slot : own_sum;
+    auto row_of = [&](int i) { return down ? i : h - 1 - i; };
+    auto slot_of = [&](int y) { return m.slots.get() + static_cast<size_t>(y) * wn; };
+    auto claim = [&](int y) { return m.claim[y].fetch_add(1, std::memory_order_acq_rel) == 0; };
+    // A row claimed first: its census (fused decode) before its costs are computed.
+    auto census_for = [&](int y) {
+      if (!fused) return;
+      // Padded rows y .. y + 2 ry (image rows y - ry .. y + ry) are needed.
+      for (; down ? next_pad <= y + 2 * m.ry : next_pad >= y; next_pad += down ? 1 : -1) {
+        const size_t o = static_cast<size_t>(next_pad) * m.stride;
+        m.PadRow(*left, *right, next_pad - m.ry, pl + o, pr + o);
+      }
+      const size_t at = static_cast<size_t>(y + m.ry) * m.stride + m.rx;
+      m.CensusAt(static_cast<size_t>(y), pl + at, pr + at);
+    };
+    // Only where the passes meet can the slot of a row claimed second still be in the making.
+    auto wait_for = [&](int y) {
+      while (!m.ready[y].load(std::memory_order_acquire)) std::this_thread::yield();
+    };
+    // A row claimed second: its sums are complete in own, which finishes it.
+    auto finish = [&](int y, uint16_t* own) {
+      if (keep_volume_)
+        std::memcpy(volume_debug_.data() + static_cast<size_t>(y) * wn, own, wn * sizeof(uint16_t));
+      m.k->wta_row(wp, own, m.wta_scratch[t].data(), out->disparity.row(y), out->confidence.row(y),
+                   out->raw.row(y));
+      ++finished[t];
+    };
+    auto single = [&](int i, int y, bool first) {
+      uint16_t* slot = slot_of(y);
+      bufs.sum = first ? slot : own_sum[0];
       bufs.cost = m.cost_volume.data() + static_cast<size_t>(y) * wn;
       const uint8_t* lp = m.LeftPlanes(static_cast<size_t>(y));
       const uint8_t* rp = m.RightPlanes(static_cast<size_t>(y));
-      if (first && fused) {
-        // Padded rows y .. y + 2 ry (image rows y - ry .. y + ry) are needed.
-        for (; down ? next_pad <= y + 2 * m.ry : next_pad >= y; next_pad += down ? 1 : -1) {
-          const size_t o = static_cast<size_t>(next_pad) * m.stride;
-          m.PadRow(*left, *right, next_pad - m.ry, pl + o, pr + o);
-        }
-        const size_t at = static_cast<size_t>(y + m.ry) * m.stride + m.rx;
-        m.CensusAt(static_cast<size_t>(y), pl + at, pr + at);
-      }
       if (first) {
+        census_for(y);
         m.k->pass_row(p, lp, rp, true, down ? 1 : -1, i == 0, i & 1, nullptr, bufs);
         m.ready[y].store(true, std::memory_order_release);
+        return;
+      }
+      wait_for(y);
+      m.k->pass_row(p, lp, rp, false, down ? 1 : -1, i == 0, i & 1, slot, bufs);
+      finish(y, own_sum[0]);
+    };
+    // Rows are claimed in the pass's order (so neither pass can wait for a row that the other
+    // one only reaches after a row it waits for); two consecutive rows with the same claim go
+    // through the kernel as a pair.
+    int i = 0;
+    for (; i < h && i < 1; ++i) single(i, row_of(i), claim(row_of(i)));
+    for (; i + 1 < h; i += 2) {
+      const int y0 = row_of(i), y1 = row_of(i + 1);
+      const bool first0 = claim(y0), first1 = claim(y1);
+      if (first0 != first1) {
+        single(i, y0, first0);
+        single(i + 1, y1, first1);
         continue;
       }
-      // Only where the passes meet can the slot still be in the making.
-      while (!m.ready[y].load(std::memory_order_acquire)) std::this_thread::yield();
-      m.k->pass_row(p, lp, rp, false, down ? 1 : -1, i == 0, i & 1, slot, bufs);
-      if (keep_volume_)
-        std::memcpy(volume_debug_.data() + static_cast<size_t>(y) * wn, own_sum,
-                    wn * sizeof(uint16_t));
-      m.k->wta_row(wp, own_sum, m.wta_scratch[t].data(), out->disparity.row(y),
-                   out->confidence.row(y), out->raw.row(y));
-      ++finished[t];
+      kernels::PairRow rows[2];
+      const int ys[2] = {y0, y1};
+      for (int r = 0; r < 2; ++r) {
+        rows[r].left_planes = m.LeftPlanes(static_cast<size_t>(ys[r]));
+        rows[r].right_planes = m.RightPlanes(static_cast<size_t>(ys[r]));
+        rows[r].cost = m.cost_volume.data() + static_cast<size_t>(ys[r]) * wn;
+        rows[r].sum = first0 ? slot_of(ys[r]) : own_sum[r];
+        rows[r].add_from = first0 ? nullptr : slot_of(ys[r]);
+        if (first0) {
+          census_for(ys[r]);
+        } else {
+          wait_for(ys[r]);
+        }
+      }
+      m.k->pass_pair(p, first0, down ? 1 : -1, i & 1, rows, bufs);
+      for (int r = 0; r < 2; ++r) {
+        if (first0) {
+          m.ready[ys[r]].store(true, std::memory_order_release);
+        } else {
+          finish(ys[r], own_sum[r]);
+        }
+      }
     }
+    for (; i < h; ++i) single(i, row_of(i), claim(row_of(i)));
     // Band 0: the rows the bottom-up pass finished (the top ones), band 1: the top-down pass's.
     if (speckles)
       LabelBand(down ? 1 : 0, down ? h - finished[t] : 0, down ? h : finished[t], w, h,

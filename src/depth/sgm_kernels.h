@@ -33,6 +33,16 @@ struct PassBuffers {
   uint16_t* sum = nullptr;   // width * count: the sum of this pass's paths
 };
 
+// One row of a pass_pair call: its census planes, costs (computed into it when compute_cost),
+// sums and the other pass's sums to add (null for none; the same for both rows).
+struct PairRow {
+  const uint8_t* left_planes = nullptr;
+  const uint8_t* right_planes = nullptr;
+  uint8_t* cost = nullptr;
+  uint16_t* sum = nullptr;
+  const uint16_t* add_from = nullptr;
+};
+
 struct WtaParams {
   int width = 0, count = 0, dmin = 0;
   double uniqueness = 0;
@@ -65,6 +75,12 @@ struct Kernels {
   // + 64.
   void (*wta_row)(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
                   float* confidence, int16_t* raw);
+  // pass_row on two consecutive rows of a pass at once (rows[0] with parity, then rows[1], the
+  // next row in the pass's direction, with parity ^ 1; neither is the pass's first row), the
+  // same results; bufs.cost and bufs.sum are not used. Interleaving the two rows hides the
+  // latency of the horizontal path.
+  void (*pass_pair)(const Params& p, bool compute_cost, int xstep, int parity,
+                    const PairRow rows[2], PassBuffers& bufs);
 };
 
 const Kernels& ScalarKernels();

@@ -6,8 +6,9 @@
 #define NSL_SGM_VEC 3
 #define NSL_SGM_NAME "avx512"
 // GCC 12's AVX-512 intrinsics pass _mm*_undefined_*() as the unused merge source, which
-// -Wmaybe-uninitialized reports once inlined (a false positive, fixed in later GCCs).
+// -W(maybe-)uninitialized reports once inlined (a false positive, fixed in later GCCs).
 #if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wuninitialized"
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
 #include "sgm_kernels_impl.h"

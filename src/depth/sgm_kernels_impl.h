@@ -22,10 +22,13 @@ namespace {
 
 inline int MinI(int a, int b) { return a < b ? a : b; }
 
+// For the helpers on the critical path of a pass (an out-of-line call spills the registers).
+#define NSL_SGM_INLINE __attribute__((always_inline)) inline
+
 // ---- one register of unsigned bytes ------------------------------------------------------------
 #if NSL_SGM_VEC == 3
 // The AVX2 four-register horizontal minimum (bytes), shared by the AVX-512 reductions.
-inline void HMin4x256(const __m256i* v, uint8_t* out) {
+NSL_SGM_INLINE void HMin4x256(const __m256i* v, uint8_t* out) {
   const __m256i a = _mm256_min_epu8(_mm256_permute2x128_si256(v[0], v[1], 0x20),
                                     _mm256_permute2x128_si256(v[0], v[1], 0x31));
   const __m256i b = _mm256_min_epu8(_mm256_permute2x128_si256(v[2], v[3], 0x20),
@@ -41,7 +44,7 @@ inline void HMin4x256(const __m256i* v, uint8_t* out) {
   out[3] = static_cast<uint8_t>(_mm_extract_epi8(hi, 8));
 }
 // The byte minimum of the two 256-bit halves (a half swap: GCC 12's 256-bit extract warns).
-inline __m256i Halves(__m512i v) {
+NSL_SGM_INLINE __m256i Halves(__m512i v) {
   return _mm512_castsi512_si256(_mm512_min_epu8(v, _mm512_shuffle_i64x2(v, v, 0x4E)));
 }
 
@@ -72,7 +75,7 @@ struct V {
   static V Down(V cur, V next) {
     return {_mm512_alignr_epi8(_mm512_alignr_epi32(next.r, cur.r, 4), cur.r, 1)};
   }
-  static uint8_t HMin(V v) {
+  NSL_SGM_INLINE static uint8_t HMin(V v) {
     const __m256i h = Halves(v.r);
     __m128i m = _mm_min_epu8(_mm256_castsi256_si128(h), _mm256_extracti128_si256(h, 1));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 8));
@@ -81,7 +84,7 @@ struct V {
     m = _mm_min_epu8(m, _mm_srli_si128(m, 1));
     return static_cast<uint8_t>(_mm_cvtsi128_si32(m) & 0xFF);
   }
-  static void HMinN(const V* v, int n, uint8_t* out) {
+  NSL_SGM_INLINE static void HMinN(const V* v, int n, uint8_t* out) {
     if (n != 4) {
       for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
       return;
@@ -91,7 +94,7 @@ struct V {
   }
   // As the AVX2 StoreSum: the multiply-add leaves k 0-7, 16-23, 32-39, 48-55 in the low
   // register and k 8-15, 24-31, 40-47, 56-63 in the high one; partial sums stay so.
-  static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
+  NSL_SGM_INLINE static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
     const __m512i ones = _mm512_set1_epi8(1);
     __m512i lo = _mm512_maddubs_epi16(_mm512_unpacklo_epi8(v[0].r, v[1].r), ones);
     __m512i hi = _mm512_maddubs_epi16(_mm512_unpackhi_epi8(v[0].r, v[1].r), ones);
@@ -150,7 +153,7 @@ struct V {
   static V Down(V cur, V next) {
     return {_mm256_alignr_epi8(_mm256_permute2x128_si256(cur.r, next.r, 0x21), cur.r, 1)};
   }
-  static uint8_t HMin(V v) {
+  NSL_SGM_INLINE static uint8_t HMin(V v) {
     __m128i m = _mm_min_epu8(_mm256_castsi256_si128(v.r), _mm256_extracti128_si256(v.r, 1));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 8));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 4));
@@ -159,7 +162,7 @@ struct V {
     return static_cast<uint8_t>(_mm_cvtsi128_si32(m) & 0xFF);
   }
   // out[i] = HMin(v[i]) for i < n, four registers reduced together.
-  static void HMinN(const V* v, int n, uint8_t* out) {
+  NSL_SGM_INLINE static void HMinN(const V* v, int n, uint8_t* out) {
     if (n != 4) {
       for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
       return;
@@ -192,7 +195,7 @@ struct V {
   // 16-bit sums in a lane-permuted order (k 0-7, 16-23 | 8-15, 24-31). A partial sum (add ==
   // nullptr, it goes to a slot) stays permuted; a final one (add = such a slot) is put back in
   // natural order.
-  static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
+  NSL_SGM_INLINE static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
     const __m256i ones = _mm256_set1_epi8(1);
     __m256i lo = _mm256_maddubs_epi16(_mm256_unpacklo_epi8(v[0].r, v[1].r), ones);
     __m256i hi = _mm256_maddubs_epi16(_mm256_unpackhi_epi8(v[0].r, v[1].r), ones);
@@ -241,14 +244,14 @@ struct V {
   static V Down(V cur, V next) {
     return {_mm_or_si128(_mm_srli_si128(cur.r, 1), _mm_slli_si128(next.r, 15))};
   }
-  static uint8_t HMin(V v) {
+  NSL_SGM_INLINE static uint8_t HMin(V v) {
     __m128i m = _mm_min_epu8(v.r, _mm_srli_si128(v.r, 8));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 4));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 2));
     m = _mm_min_epu8(m, _mm_srli_si128(m, 1));
     return static_cast<uint8_t>(_mm_cvtsi128_si32(m) & 0xFF);
   }
-  static void HMinN(const V* v, int n, uint8_t* out) {
+  NSL_SGM_INLINE static void HMinN(const V* v, int n, uint8_t* out) {
     for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
   }
   static V Popcount(V v) {  // SWAR on bytes (SSE2 has no byte shuffle)
@@ -257,7 +260,7 @@ struct V {
     x = _mm_add_epi8(_mm_and_si128(x, m2), _mm_and_si128(_mm_srli_epi16(x, 2), m2));
     return {_mm_and_si128(_mm_add_epi8(x, _mm_srli_epi16(x, 4)), m4)};
   }
-  static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
+  NSL_SGM_INLINE static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
     const __m128i z = _mm_setzero_si128();
     __m128i lo = _mm_unpacklo_epi8(v[0].r, z), hi = _mm_unpackhi_epi8(v[0].r, z);
     if (add != nullptr) {
@@ -295,12 +298,12 @@ struct V {  // one lane: the reference semantics of every operation
   static V Shl4(V v) { return {static_cast<uint8_t>(v.r << 4)}; }
   static V Up(V, V prev) { return prev; }
   static V Down(V, V next) { return next; }
-  static uint8_t HMin(V v) { return v.r; }
-  static void HMinN(const V* v, int n, uint8_t* out) {
+  NSL_SGM_INLINE static uint8_t HMin(V v) { return v.r; }
+  NSL_SGM_INLINE static void HMinN(const V* v, int n, uint8_t* out) {
     for (int i = 0; i < n; ++i) out[i] = HMin(v[i]);
   }
   static V Popcount(V v) { return {static_cast<uint8_t>(__builtin_popcount(v.r))}; }
-  static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
+  NSL_SGM_INLINE static void StoreSum(uint16_t* dst, const V* v, int n, const uint16_t* add) {
     int s = add != nullptr ? *add : 0;
     for (int i = 0; i < n; ++i) s += v[i].r;
     *dst = static_cast<uint16_t>(s);
@@ -622,6 +625,107 @@ void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, 
 }
 
 // ---- aggregation -------------------------------------------------------------------------------
+// One row of a pass as it walks along x: its buffers (the double buffers by the row's parity)
+// and the horizontal path at the previous pixel in h[1..NB] (zero before the first pixel: L = C
+// there), 255 in the two guard registers.
+template <int NB>
+struct Walk {
+  const uint8_t* cost;
+  uint16_t* sum;
+  const uint16_t* add;
+  uint8_t* v_cur;
+  const uint8_t* v_prev;
+  uint8_t* vmin_cur;
+  const uint8_t* vmin_prev;
+  uint8_t* db_cur;
+  const uint8_t* db_prev;
+  uint8_t* dbmin_cur;
+  const uint8_t* dbmin_prev;
+  V h[NB + 2];
+  uint8_t hmin = 0;
+  Walk(const PassBuffers& b, int parity, const uint8_t* c, uint16_t* s, const uint16_t* a)
+      : cost(c),
+        sum(s),
+        add(a),
+        v_cur(b.v[parity]),
+        v_prev(b.v[parity ^ 1]),
+        vmin_cur(b.vmin[parity]),
+        vmin_prev(b.vmin[parity ^ 1]),
+        db_cur(b.d_back[parity]),
+        db_prev(b.d_back[parity ^ 1]),
+        dbmin_cur(b.dbmin[parity]),
+        dbmin_prev(b.dbmin[parity ^ 1]) {
+    for (int j = 1; j <= NB; ++j) h[j] = V::Zero();
+    h[0] = V::Set1(255);
+    h[NB + 1] = V::Set1(255);
+  }
+};
+
+// One pixel x of a row (see PassRowT). d_ahead / damin are shared by the rows of a pass and
+// updated in place.
+template <int NP, int NB, bool kAdd>
+NSL_SGM_INLINE void WalkStep(Walk<NB>& r, uint8_t* d_ahead, uint8_t* damin, ptrdiff_t x,
+                             ptrdiff_t dx, V vp1, V vp2) {
+  constexpr int kL = V::kLanes;
+  constexpr ptrdiff_t kN = static_cast<ptrdiff_t>(NB) * kL;
+  const ptrdiff_t o = x * kN, dn = dx * kN;
+  const uint8_t* c = r.cost + o;
+  const uint8_t* pv = r.v_prev + o;
+  const uint8_t* pb = r.db_prev + (o - dn);
+  const uint8_t* pa = d_ahead + (o + dn);  // not yet overwritten by this row
+  const V mpv = V::Set1(r.vmin_prev[x]);
+  const V mpb = NP == 4 ? V::Set1(r.dbmin_prev[x - dx]) : V::Zero();
+  const V mpa = NP == 4 ? V::Set1(damin[x + dx]) : V::Zero();
+  const V mph = V::Set1(r.hmin);
+  const V limh = V::AddSat(mph, vp2), limv = V::AddSat(mpv, vp2);
+  const V limb = V::AddSat(mpb, vp2), lima = V::AddSat(mpa, vp2);
+  uint8_t* ov = r.v_cur + o;
+  uint8_t* ob = r.db_cur + o;
+  uint8_t* oa = d_ahead + o;
+  uint16_t* sum = r.sum + o;
+  const uint16_t* add = kAdd ? r.add + o : nullptr;
+  V nmin[NP];
+  V hn[NB];
+#pragma GCC unroll 8
+  for (int j = 0; j < NB; ++j) {
+    const size_t k = static_cast<size_t>(j) * kL;
+    const V vc = V::Load(c + k);
+    V res[NP];
+    {
+      const V bb = V::Up(r.h[j + 1], r.h[j]);
+      const V dd = V::Down(r.h[j + 1], r.h[j + 2]);
+      const V m = V::Min(V::Min(r.h[j + 1], limh), V::AddSat(V::Min(bb, dd), vp1));
+      res[0] = V::Add(V::Sub(m, mph), vc);
+      hn[j] = res[0];
+    }
+    auto row_path = [&](const uint8_t* q, V mp, V lim, uint8_t* out) {
+      V bb = V::Load(q + k - 1), dd = V::Load(q + k + 1);
+      if (j == 0) bb = V::Or(bb, V::FirstLane());
+      if (j == NB - 1) dd = V::Or(dd, V::LastLane());
+      const V m = V::Min(V::Min(V::Load(q + k), lim), V::AddSat(V::Min(bb, dd), vp1));
+      const V res_path = V::Add(V::Sub(m, mp), vc);
+      V::Store(out + k, res_path);
+      return res_path;
+    };
+    res[1] = row_path(pv, mpv, limv, ov);
+    if (NP == 4) {
+      res[2 % NP] = row_path(pb, mpb, limb, ob);
+      res[3 % NP] = row_path(pa, mpa, lima, oa);
+    }
+    for (int i = 0; i < NP; ++i) nmin[i] = j == 0 ? res[i] : V::Min(nmin[i], res[i]);
+    V::StoreSum(sum + k, res, NP, kAdd ? add + k : nullptr);
+  }
+  uint8_t omin[NP];
+  V::HMinN(nmin, NP, omin);
+  for (int j = 0; j < NB; ++j) r.h[j + 1] = hn[j];
+  r.hmin = omin[0];
+  r.vmin_cur[x] = omin[1];
+  if (NP == 4) {
+    r.dbmin_cur[x] = omin[2 % NP];
+    damin[x] = omin[3 % NP];
+  }
+}
+
 // One row of one pass: NP paths (2: horizontal + vertical; 4: + the two diagonals), NB registers
 // per pixel (count = NB * kLanes, the loops over them unrolled). Every path:
 //   out[k] = c[k] + min(prev[k], prev[k+-1] + P1, min_prev + P2) - min_prev.
@@ -633,19 +737,9 @@ void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, 
 template <int NP, int NB, bool kAdd>
 void PassRowT(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
               PassBuffers& b) {
-  constexpr int kL = V::kLanes;
-  constexpr size_t kN = static_cast<size_t>(NB) * kL;  // == p.count
+  constexpr size_t kN = static_cast<size_t>(NB) * V::kLanes;  // == p.count
   const int w = p.width;
   const V vp1 = V::Set1(static_cast<uint8_t>(p.p1)), vp2 = V::Set1(static_cast<uint8_t>(p.p2));
-  const V vmax = V::Set1(255);
-  uint8_t* v_cur = b.v[parity];
-  const uint8_t* v_prev = b.v[parity ^ 1];
-  uint8_t* vmin_cur = b.vmin[parity];
-  const uint8_t* vmin_prev = b.vmin[parity ^ 1];
-  uint8_t* db_cur = b.d_back[parity];
-  const uint8_t* db_prev = b.d_back[parity ^ 1];
-  uint8_t* dbmin_cur = b.dbmin[parity];
-  const uint8_t* dbmin_prev = b.dbmin[parity ^ 1];
   if (first_row) {
     const size_t row = static_cast<size_t>(w) * kN;
     std::memset(b.v[parity ^ 1], 0, row);
@@ -657,80 +751,48 @@ void PassRowT(const Params& p, int xstep, bool first_row, int parity, const uint
       std::memset(b.damin, 0, static_cast<size_t>(w));
     }
   }
-  // The horizontal path at the previous pixel in h[1..NB] (zero before the first pixel: L = C
-  // there), 255 in the two guard registers.
-  V h[NB + 2];
-  for (int j = 1; j <= NB; ++j) h[j] = V::Zero();
-  h[0] = vmax;
-  h[NB + 1] = vmax;
-  uint8_t hmin = 0;
+  Walk<NB> r(b, parity, b.cost, b.sum, add_from);
   const ptrdiff_t dx = xstep;
-  const ptrdiff_t dn = xstep * static_cast<ptrdiff_t>(kN);
   ptrdiff_t x = xstep > 0 ? 0 : w - 1;
-  ptrdiff_t o = x * static_cast<ptrdiff_t>(kN);
-  for (int step = 0; step < w; ++step, x += dx, o += dn) {
-    const uint8_t* c = b.cost + o;
-    const uint8_t* pv = v_prev + o;
-    const uint8_t* pb = db_prev + (o - dn);
-    const uint8_t* pa = b.d_ahead + (o + dn);  // not yet overwritten by this row
-    const V mpv = V::Set1(vmin_prev[x]);
-    const V mpb = NP == 4 ? V::Set1(dbmin_prev[x - dx]) : V::Zero();
-    const V mpa = NP == 4 ? V::Set1(b.damin[x + dx]) : V::Zero();
-    const V mph = V::Set1(hmin);
-    const V limh = V::AddSat(mph, vp2), limv = V::AddSat(mpv, vp2);
-    const V limb = V::AddSat(mpb, vp2), lima = V::AddSat(mpa, vp2);
-    uint8_t* ov = v_cur + o;
-    uint8_t* ob = db_cur + o;
-    uint8_t* oa = b.d_ahead + o;
-    uint16_t* sum = b.sum + o;
-    const uint16_t* add = kAdd ? add_from + o : nullptr;
-    V nmin[NP];
-    V hn[NB];
-#pragma GCC unroll 8
-    for (int j = 0; j < NB; ++j) {
-      const size_t k = static_cast<size_t>(j) * kL;
-      const V vc = V::Load(c + k);
-      V res[NP];
-      {
-        const V bb = V::Up(h[j + 1], h[j]);
-        const V dd = V::Down(h[j + 1], h[j + 2]);
-        const V m = V::Min(V::Min(h[j + 1], limh), V::AddSat(V::Min(bb, dd), vp1));
-        res[0] = V::Add(V::Sub(m, mph), vc);
-        hn[j] = res[0];
-      }
-      auto row_path = [&](const uint8_t* q, V mp, V lim, uint8_t* out) {
-        V bb = V::Load(q + k - 1), dd = V::Load(q + k + 1);
-        if (j == 0) bb = V::Or(bb, V::FirstLane());
-        if (j == NB - 1) dd = V::Or(dd, V::LastLane());
-        const V m = V::Min(V::Min(V::Load(q + k), lim), V::AddSat(V::Min(bb, dd), vp1));
-        const V r = V::Add(V::Sub(m, mp), vc);
-        V::Store(out + k, r);
-        return r;
-      };
-      res[1] = row_path(pv, mpv, limv, ov);
-      if (NP == 4) {
-        res[2 % NP] = row_path(pb, mpb, limb, ob);
-        res[3 % NP] = row_path(pa, mpa, lima, oa);
-      }
-      for (int i = 0; i < NP; ++i) nmin[i] = j == 0 ? res[i] : V::Min(nmin[i], res[i]);
-      V::StoreSum(sum + k, res, NP, kAdd ? add + k : nullptr);
-    }
-    uint8_t omin[NP];
-    V::HMinN(nmin, NP, omin);
-    for (int j = 0; j < NB; ++j) h[j + 1] = hn[j];
-    hmin = omin[0];
-    vmin_cur[x] = omin[1];
-    if (NP == 4) {
-      dbmin_cur[x] = omin[2 % NP];
-      b.damin[x] = omin[3 % NP];
-    }
-  }
+  for (int step = 0; step < w; ++step, x += dx)
+    WalkStep<NP, NB, kAdd>(r, b.d_ahead, b.damin, x, dx, vp1, vp2);
 }
 
+// Two consecutive rows of a pass (rows[0] with parity, rows[1] the next one with parity ^ 1),
+// the second kLag pixels behind the first: it reads only pixels of the first row that are done,
+// and overwrites only previous-row pixels that the first row has read. The two horizontal paths
+// are independent chains, so one hides the other's latency (the minimum of every pixel feeds
+// the next one).
+template <int NP, int NB, bool kAdd>
+void PassPairT(const Params& p, int xstep, int parity, const PairRow* rows, PassBuffers& b) {
+  constexpr int kLag = 2;
+  const int w = p.width;
+  const V vp1 = V::Set1(static_cast<uint8_t>(p.p1)), vp2 = V::Set1(static_cast<uint8_t>(p.p2));
+  Walk<NB> r0(b, parity, rows[0].cost, rows[0].sum, rows[0].add_from);
+  Walk<NB> r1(b, parity ^ 1, rows[1].cost, rows[1].sum, rows[1].add_from);
+  const ptrdiff_t dx = xstep, x0 = xstep > 0 ? 0 : w - 1;
+  int s = 0;
+  for (; s < kLag && s < w; ++s)
+    WalkStep<NP, NB, kAdd>(r0, b.d_ahead, b.damin, x0 + s * dx, dx, vp1, vp2);
+  for (; s < w; ++s) {
+    WalkStep<NP, NB, kAdd>(r0, b.d_ahead, b.damin, x0 + s * dx, dx, vp1, vp2);
+    WalkStep<NP, NB, kAdd>(r1, b.d_ahead, b.damin, x0 + (s - kLag) * dx, dx, vp1, vp2);
+  }
+  for (int t = s - kLag < 0 ? 0 : s - kLag; t < w; ++t)
+    WalkStep<NP, NB, kAdd>(r1, b.d_ahead, b.damin, x0 + t * dx, dx, vp1, vp2);
+}
+
+// rows == nullptr: one row (PassRowT), else a pair (PassPairT, add_from unused).
 template <int NP, int NB>
 void PassRowA(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
-              PassBuffers& b) {
-  if (add_from != nullptr) {
+              const PairRow* rows, PassBuffers& b) {
+  if (rows != nullptr) {
+    if (rows[0].add_from != nullptr) {
+      PassPairT<NP, NB, true>(p, xstep, parity, rows, b);
+    } else {
+      PassPairT<NP, NB, false>(p, xstep, parity, rows, b);
+    }
+  } else if (add_from != nullptr) {
     PassRowT<NP, NB, true>(p, xstep, first_row, parity, add_from, b);
   } else {
     PassRowT<NP, NB, false>(p, xstep, first_row, parity, add_from, b);
@@ -743,31 +805,31 @@ constexpr int RegsFor(int c) { return c * 32 / V::kLanes > 0 ? c * 32 / V::kLane
 
 template <int NP>
 void PassRowP(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
-              PassBuffers& b) {
+              const PairRow* rows, PassBuffers& b) {
   switch (p.count / 32) {
     case 1:
-      PassRowA<NP, RegsFor(1)>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(1)>(p, xstep, first_row, parity, add_from, rows, b);
       break;
     case 2:
-      PassRowA<NP, RegsFor(2)>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(2)>(p, xstep, first_row, parity, add_from, rows, b);
       break;
     case 3:
-      PassRowA<NP, RegsFor(3)>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(3)>(p, xstep, first_row, parity, add_from, rows, b);
       break;
     case 4:
-      PassRowA<NP, RegsFor(4)>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(4)>(p, xstep, first_row, parity, add_from, rows, b);
       break;
     case 5:
-      PassRowA<NP, RegsFor(5)>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(5)>(p, xstep, first_row, parity, add_from, rows, b);
       break;
     case 6:
-      PassRowA<NP, RegsFor(6)>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(6)>(p, xstep, first_row, parity, add_from, rows, b);
       break;
     case 7:
-      PassRowA<NP, RegsFor(7)>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(7)>(p, xstep, first_row, parity, add_from, rows, b);
       break;
     default:
-      PassRowA<NP, RegsFor(8)>(p, xstep, first_row, parity, add_from, b);
+      PassRowA<NP, RegsFor(8)>(p, xstep, first_row, parity, add_from, rows, b);
       break;
   }
 }
@@ -784,9 +846,26 @@ void PassRow(const Params& p, const uint8_t* left_planes, const uint8_t* right_p
 #endif
   if (compute_cost) CostRow(p, left_planes, right_planes, bufs.cost);
   if (p.eight_paths) {
-    PassRowP<4>(p, xstep, first_row, parity, add_from, bufs);
+    PassRowP<4>(p, xstep, first_row, parity, add_from, nullptr, bufs);
   } else {
-    PassRowP<2>(p, xstep, first_row, parity, add_from, bufs);
+    PassRowP<2>(p, xstep, first_row, parity, add_from, nullptr, bufs);
+  }
+}
+
+void PassPair(const Params& p, bool compute_cost, int xstep, int parity, const PairRow* rows,
+              PassBuffers& bufs) {
+#if NSL_SGM_VEC == 3
+  if (p.count % V::kLanes != 0) {
+    ::nsl::depth::kernels::Avx2Kernels()->pass_pair(p, compute_cost, xstep, parity, rows, bufs);
+    return;
+  }
+#endif
+  if (compute_cost)
+    for (int i = 0; i < 2; ++i) CostRow(p, rows[i].left_planes, rows[i].right_planes, rows[i].cost);
+  if (p.eight_paths) {
+    PassRowP<4>(p, xstep, false, parity, nullptr, rows, bufs);
+  } else {
+    PassRowP<2>(p, xstep, false, parity, nullptr, rows, bufs);
   }
 }
 
@@ -913,7 +992,7 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
 }  // namespace
 
 const Kernels& Get() {
-  static const Kernels k = {NSL_SGM_NAME, CensusRow, CostRow, PassRow, WtaRow};
+  static const Kernels k = {NSL_SGM_NAME, CensusRow, CostRow, PassRow, WtaRow, PassPair};
   return k;
 }
 
