@@ -326,6 +326,13 @@ struct W {
     const auto m = static_cast<unsigned>(_mm512_cmpeq_epi16_mask(a.r, b.r));
     return m != 0 ? __builtin_ctz(m) : -1;
   }
+  // Lane i = cur[i - 1], lane 0 = prev's last lane; Last: the last lane.
+  static W ShiftUp(W cur, W prev) {
+    return {_mm512_alignr_epi8(cur.r, _mm512_alignr_epi32(cur.r, prev.r, 12), 14)};
+  }
+  static uint16_t Last(W v) {
+    return static_cast<uint16_t>(_mm_extract_epi16(_mm512_extracti32x4_epi32(v.r, 3), 7));
+  }
   static uint16_t HMin(W v) {
     const __m256i h =
         _mm512_castsi512_si256(_mm512_min_epu16(v.r, _mm512_shuffle_i64x2(v.r, v.r, 0x4E)));
@@ -358,6 +365,10 @@ struct W {
     const unsigned m = EqMask(a, b);
     return m != 0 ? __builtin_ctz(m) / 2 : -1;
   }
+  static W ShiftUp(W cur, W prev) {
+    return {_mm256_alignr_epi8(cur.r, _mm256_permute2x128_si256(cur.r, prev.r, 0x03), 14)};
+  }
+  static uint16_t Last(W v) { return static_cast<uint16_t>(_mm256_extract_epi16(v.r, 15)); }
   static uint16_t HMin(W v) {
     const __m128i m = _mm_min_epu16(_mm256_castsi256_si128(v.r), _mm256_extracti128_si256(v.r, 1));
     return static_cast<uint16_t>(_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xFFFF);
@@ -385,6 +396,10 @@ struct W {
     const unsigned m = EqMask(a, b);
     return m != 0 ? __builtin_ctz(m) / 2 : -1;
   }
+  static W ShiftUp(W cur, W prev) {
+    return {_mm_or_si128(_mm_slli_si128(cur.r, 2), _mm_srli_si128(prev.r, 14))};
+  }
+  static uint16_t Last(W v) { return static_cast<uint16_t>(_mm_extract_epi16(v.r, 7)); }
   static uint16_t HMin(W v) {
     __m128i m = _mm_min_epi16(v.r, _mm_srli_si128(v.r, 8));
     m = _mm_min_epi16(m, _mm_srli_si128(m, 4));
@@ -407,6 +422,8 @@ struct W {
   static W Gt(W a, W b) { return {static_cast<int16_t>(a.r > b.r ? -1 : 0)}; }
   static unsigned EqMask(W a, W b) { return a.r == b.r ? 3u : 0u; }
   static int FirstEq(W a, W b) { return a.r == b.r ? 0 : -1; }
+  static W ShiftUp(W, W prev) { return prev; }
+  static uint16_t Last(W v) { return static_cast<uint16_t>(v.r); }
   static uint16_t HMin(W v) { return static_cast<uint16_t>(v.r); }
 };
 #endif
@@ -880,18 +897,25 @@ void WtaRowT(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispar
   constexpr int count = NW * kL;
   constexpr size_t n = static_cast<size_t>(count);
   const int w = p.width;
-  const int kInf = 0x7FFF;               // above every aggregated cost (8 paths * 255)
-  uint16_t* rmin = scratch;              // w + count: right-image minima, reversed (j = w - 1 - q)
-  uint16_t* best = scratch + w + count;  // w
-  uint16_t* second = best + w;           // w
-  uint16_t* kbest = second + w;          // w
-  uint16_t* near = kbest + w;  // 2 * count + 1: kInf at count - 1, count, count + 1, else 0
-  for (int j = 0; j < w + count; ++j) rmin[j] = static_cast<uint16_t>(kInf);
+  const int kInf = 0x7FFF;  // above every aggregated cost (8 paths * 255)
+  // w + count (and one before): right-image minima, reversed (j = w - 1 - q)
+  uint16_t* rmin = scratch + 1;
+  uint16_t* best = rmin + w + count;  // w
+  uint16_t* second = best + w;        // w
+  uint16_t* kbest = second + w;       // w
+  uint16_t* near = kbest + w;         // 2 * count + 1: kInf at count - 1, count, count + 1, else 0
   for (int j = 0; j <= 2 * count; ++j) near[j] = 0;
   near[count - 1] = near[count] = near[count + 1] = static_cast<uint16_t>(kInf);
+  // The minima rmin[w - 1 - x + k] that pixel x updates (k < count) slide along in registers:
+  // win lane k is rmin[w - 1 - x + k]; after pixel x its last lane is final (no later pixel
+  // reaches it) and the window moves by one lane (storing it at a one-lane offset per pixel
+  // would make every load wait for the previous pixel's overlapping stores).
+  W win[NW];
+  for (int j = 0; j < NW; ++j) win[j] = W::Set1(kInf);
+  const W inf = W::Set1(kInf);
+  rmin[w + count - 1] = static_cast<uint16_t>(kInf);  // no pixel reaches it
   for (int x = 0; x < w; ++x) {
     const uint16_t* s = sum + static_cast<size_t>(x) * n;
-    uint16_t* r = rmin + (w - 1 - x);
     W v[NW];
     W vm = W::Load(s);
     v[0] = vm;
@@ -901,7 +925,11 @@ void WtaRowT(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispar
       vm = W::Min(vm, v[j]);
     }
 #pragma GCC unroll 16
-    for (int j = 0; j < NW; ++j) W::Store(r + j * kL, W::Min(W::Load(r + j * kL), v[j]));
+    for (int j = 0; j < NW; ++j) win[j] = W::Min(win[j], v[j]);
+    rmin[w - 1 - x + count - 1] = W::Last(win[NW - 1]);
+#pragma GCC unroll 16
+    for (int j = NW - 1; j > 0; --j) win[j] = W::ShiftUp(win[j], win[j - 1]);
+    win[0] = W::ShiftUp(win[0], inf);
     const uint16_t m = W::HMin(vm);
     const W wm = W::Set1(m);
     int kb = 0;
@@ -920,6 +948,8 @@ void WtaRowT(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispar
     for (int j = 1; j < NW; ++j) vs = W::Min(vs, W::Or(v[j], W::Load(nm + j * kL)));
     second[x] = W::HMin(vs);
   }
+  // After the last pixel win lane k is rmin[k - 1] (lane 0, kInf, lands before rmin).
+  for (int j = 0; j < NW; ++j) W::Store(rmin - 1 + j * kL, win[j]);
   const float keep_ratio = static_cast<float>(1.0 - p.uniqueness);
   for (int x = 0; x < w; ++x) {
     const uint16_t* s = sum + static_cast<size_t>(x) * n;
