@@ -694,6 +694,7 @@ NSL_SGM_INLINE void WalkStep(Walk<NB>& r, uint8_t* d_ahead, uint8_t* damin, ptrd
   const V mpb = NP == 4 ? V::Set1(r.dbmin_prev[x - dx]) : V::Zero();
   const V mpa = NP == 4 ? V::Set1(damin[x + dx]) : V::Zero();
   const V mph = V::Set1(r.hmin);
+  const V vmax = V::Set1(255);
   const V limh = V::AddSat(mph, vp2), limv = V::AddSat(mpv, vp2);
   const V limb = V::AddSat(mpb, vp2), lima = V::AddSat(mpa, vp2);
   uint8_t* ov = r.v_cur + o;
@@ -716,10 +717,18 @@ NSL_SGM_INLINE void WalkStep(Walk<NB>& r, uint8_t* d_ahead, uint8_t* damin, ptrd
       hn[j] = res[0];
     }
     auto row_path = [&](const uint8_t* q, V mp, V lim, uint8_t* out) {
-      V bb = V::Load(q + k - 1), dd = V::Load(q + k + 1);
-      if (j == 0) bb = V::Or(bb, V::FirstLane());
-      if (j == NB - 1) dd = V::Or(dd, V::LastLane());
-      const V m = V::Min(V::Min(V::Load(q + k), lim), V::AddSat(V::Min(bb, dd), vp1));
+      const V cur = V::Load(q + k);
+      V bb, dd;
+      if (NB == 1 && V::kLanes > 1) {  // one register per pixel: its lanes shifted, 255 in
+        bb = V::Up(cur, vmax);
+        dd = V::Down(cur, vmax);
+      } else {
+        bb = V::Load(q + k - 1);
+        dd = V::Load(q + k + 1);
+        if (j == 0) bb = V::Or(bb, V::FirstLane());
+        if (j == NB - 1) dd = V::Or(dd, V::LastLane());
+      }
+      const V m = V::Min(V::Min(cur, lim), V::AddSat(V::Min(bb, dd), vp1));
       const V res_path = V::Add(V::Sub(m, mp), vc);
       V::Store(out + k, res_path);
       return res_path;
