@@ -560,6 +560,70 @@ void CostSweep(const Params& p, const uint8_t* left, const uint8_t* right_planes
 }
 #endif
 
+#if NSL_SGM_VEC == 3
+// With AVX-512 BITALG: the codes as byte planes again (right: lo | hi << 4; left: the entries
+// are 4 * nibble), built for the row into `bytes` (2 * planes * plane_stride), then per pixel
+// and 64 disparities one xor and one byte popcount per byte plane.
+template <int PL>
+__attribute__((target("avx512bitalg"))) void CostRowBitalg(const Params& p, const uint8_t* left,
+                                                           const uint8_t* right_planes,
+                                                           uint8_t* cost, uint8_t* bytes) {
+  const int w = p.width, count = p.count;
+  const size_t ps = static_cast<size_t>(p.plane_stride);
+  for (int b = 0; b < PL; ++b) {
+    const uint8_t* rlo = right_planes + 2 * static_cast<size_t>(b) * ps;
+    const uint8_t* llo = left + 2 * static_cast<size_t>(b) * ps;
+    uint8_t* rout = bytes + static_cast<size_t>(b) * ps;
+    uint8_t* lout = bytes + static_cast<size_t>(PL + b) * ps;
+    // Nibbles (<= 15, or 4 * nibble <= 60) never carry across bytes in the 16-bit shifts.
+    for (size_t j = 0; j < ps; j += 64) {
+      _mm512_storeu_si512(rout + j,
+                          _mm512_or_si512(_mm512_loadu_si512(rlo + j),
+                                          _mm512_slli_epi16(_mm512_loadu_si512(rlo + ps + j), 4)));
+      _mm512_storeu_si512(lout + j,
+                          _mm512_or_si512(_mm512_srli_epi16(_mm512_loadu_si512(llo + j), 2),
+                                          _mm512_slli_epi16(_mm512_loadu_si512(llo + ps + j), 2)));
+    }
+  }
+  const ptrdiff_t j0 = w - 1 + p.dmin;
+  for (int x = 0; x < w; ++x) {
+    __m512i lb[PL];
+    for (int b = 0; b < PL; ++b)
+      lb[b] = _mm512_set1_epi8(static_cast<char>(bytes[static_cast<size_t>(PL + b) * ps + x]));
+    uint8_t* out = cost + static_cast<size_t>(x) * count;
+    const uint8_t* r = bytes + (j0 - x);
+    for (int k = 0; k < count; k += 64) {
+      __m512i acc = _mm512_popcnt_epi8(_mm512_xor_si512(_mm512_loadu_si512(r + k), lb[0]));
+      for (int b = 1; b < PL; ++b)
+        acc = _mm512_add_epi8(acc,
+                              _mm512_popcnt_epi8(_mm512_xor_si512(
+                                  _mm512_loadu_si512(r + static_cast<size_t>(b) * ps + k), lb[b])));
+      _mm512_storeu_si512(out + k, acc);
+    }
+  }
+  // Right pixels left of the image, as CostRowT.
+  uint8_t outside[2 * 256];
+  for (int i = 0; i < 256; ++i) {
+    outside[i] = 0;
+    outside[256 + i] = static_cast<uint8_t>(p.bits);
+  }
+  for (int x = 0; x < w && x < p.dmin + count - 1; ++x) {
+    uint8_t* out = cost + static_cast<size_t>(x) * count;
+    const int first_outside = x - p.dmin + 1 < 0 ? 0 : x - p.dmin + 1;
+    const uint8_t* o = outside + 256 - first_outside;
+    for (int k = 0; k < count; k += V::kLanes) {
+      const V c = V::Load(out + k);
+      V::Store(out + k, V::Add(c, V::SubSat(V::Load(o + k), c)));
+    }
+  }
+}
+
+bool HasBitalg() {
+  static const bool has = __builtin_cpu_supports("avx512bitalg");
+  return has;
+}
+#endif
+
 #if NSL_SGM_VEC != 3
 template <int PL>
 void CostRowT(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
@@ -609,8 +673,41 @@ void CostRowT(const Params& p, const uint8_t* left, const uint8_t* right_planes,
 
 void CostRow(const Params& p, const uint8_t* left, const uint8_t* right_planes, uint8_t* cost) {
 #if NSL_SGM_VEC == 3
-  // The AVX2 table sweep: its 512-bit form (64-byte loads at every byte offset) measured slower.
-  ::nsl::depth::kernels::Avx2Kernels()->cost_row(p, left, right_planes, cost);
+  // Else the AVX2 table sweep: its 512-bit form (64-byte loads at every byte offset) measured
+  // slower.
+  constexpr size_t kBytes = 65536;
+  if (p.count % V::kLanes != 0 || !HasBitalg() ||
+      2 * static_cast<size_t>(p.planes) * static_cast<size_t>(p.plane_stride) > kBytes) {
+    ::nsl::depth::kernels::Avx2Kernels()->cost_row(p, left, right_planes, cost);
+    return;
+  }
+  alignas(64) uint8_t bytes[kBytes];
+  switch (p.planes) {
+    case 1:
+      CostRowBitalg<1>(p, left, right_planes, cost, bytes);
+      break;
+    case 2:
+      CostRowBitalg<2>(p, left, right_planes, cost, bytes);
+      break;
+    case 3:
+      CostRowBitalg<3>(p, left, right_planes, cost, bytes);
+      break;
+    case 4:
+      CostRowBitalg<4>(p, left, right_planes, cost, bytes);
+      break;
+    case 5:
+      CostRowBitalg<5>(p, left, right_planes, cost, bytes);
+      break;
+    case 6:
+      CostRowBitalg<6>(p, left, right_planes, cost, bytes);
+      break;
+    case 7:
+      CostRowBitalg<7>(p, left, right_planes, cost, bytes);
+      break;
+    default:
+      CostRowBitalg<8>(p, left, right_planes, cost, bytes);
+      break;
+  }
 #else
   switch (p.planes) {
     case 1:
