@@ -153,6 +153,7 @@ struct SgmMatcher::Impl {
   // visited); queue: per band, the pixels of the regions that touch a band boundary, then a BFS
   // queue; parent / region_size: union-find over the seeds of those regions.
   std::vector<int> labels, queue, parent, region_size;
+  std::vector<int> queue_x;  // the column of queue[i] while it is a BFS queue
   struct Deferred {
     int seed, begin, end;  // the region's pixels are queue[begin, end)
   };
@@ -162,6 +163,7 @@ struct SgmMatcher::Impl {
   void SizeSpeckles(size_t npx, size_t bands) {
     labels.resize(npx);
     queue.resize(npx);
+    queue_x.resize(npx);
     parent.resize(npx);
     region_size.resize(npx);
     if (deferred.size() < bands) deferred.resize(bands);
@@ -558,35 +560,37 @@ void SgmMatcher::LabelBand(int band, int y0, int y1, int w, int h, float* disp, 
   Impl& m = *impl_;
   const float md = static_cast<float>(options_.speckle_max_diff);
   const int min_size = options_.speckle_size;
-  const double inv_w = 1.0 / w;  // (q + 0.5) * inv_w is never within 1e-9 of an integer
   const int p0 = y0 * w, p1 = y1 * w;
   std::fill(m.labels.begin() + p0, m.labels.begin() + p1, 0);
   std::vector<Impl::Deferred>& deferred = m.deferred[static_cast<size_t>(band)];
   deferred.clear();
   int* queue = m.queue.data();
   int* labels = m.labels.data();
+  int* queue_x = m.queue_x.data();
   int kept = p0;  // queue[p0, kept): pixels of boundary regions
   const int first_edge = y0 > 0 ? p0 + w : p0, last_edge = y1 < h ? p1 - w : p1;
   for (int s = p0; s < p1; ++s) {
     if (disp[s] <= 0.0f || labels[s] != 0) continue;
     int head = kept, tail = kept;
+    queue_x[tail] = (s - p0) % w;
     queue[tail++] = s;
     labels[s] = s + 1;
     bool boundary = false;
     while (head < tail) {
+      const int x = queue_x[head];
       const int q = queue[head++];
-      const int x = q - static_cast<int>((q + 0.5) * inv_w) * w;  // q % w, no division
       const float dq = disp[q];
       boundary |= q < first_edge || q >= last_edge;
-      auto visit = [&](int nq) {
+      auto visit = [&](int nq, int nx) {
         if (labels[nq] != 0 || disp[nq] <= 0.0f || std::fabs(disp[nq] - dq) > md) return;
         labels[nq] = s + 1;
+        queue_x[tail] = nx;
         queue[tail++] = nq;
       };
-      if (x > 0) visit(q - 1);
-      if (x + 1 < w) visit(q + 1);
-      if (q - w >= p0) visit(q - w);
-      if (q + w < p1) visit(q + w);
+      if (x > 0) visit(q - 1, x - 1);
+      if (x + 1 < w) visit(q + 1, x + 1);
+      if (q - w >= p0) visit(q - w, x);
+      if (q + w < p1) visit(q + w, x);
     }
     if (boundary) {
       m.parent[s] = s;
