@@ -77,8 +77,8 @@ struct Kernels {
                   float* confidence, int16_t* raw);
   // pass_row on two consecutive rows of a pass at once (rows[0] with parity, then rows[1], the
   // next row in the pass's direction, with parity ^ 1; neither is the pass's first row), the
-  // same results; bufs.cost and bufs.sum are not used. Interleaving the two rows hides the
-  // latency of the horizontal path.
+  // same results; bufs.cost and bufs.sum are not used. Interleaving the two rows (where the
+  // registers hold both) hides the latency of the horizontal path.
   void (*pass_pair)(const Params& p, bool compute_cost, int xstep, int parity,
                     const PairRow rows[2], PassBuffers& bufs);
 };

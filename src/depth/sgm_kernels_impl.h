@@ -905,11 +905,25 @@ void PassPairT(const Params& p, int xstep, int parity, const PairRow* rows, Pass
     WalkStep<NP, NB, kAdd>(r1, b.d_ahead, b.damin, x0 + t * dx, dx, vp1, vp2);
 }
 
-// rows == nullptr: one row (PassRowT), else a pair (PassPairT, add_from unused).
+// rows == nullptr: one row (PassRowT), else a pair (add_from unused): interleaved (PassPairT)
+// while the two rows' horizontal paths fit in the registers (16 on x86-64 up to AVX2, 32 with
+// AVX-512), else one row after the other.
 template <int NP, int NB>
 void PassRowA(const Params& p, int xstep, bool first_row, int parity, const uint16_t* add_from,
               const PairRow* rows, PassBuffers& b) {
-  if (rows != nullptr) {
+  constexpr bool kInterleave = 2 * (NB + 2) <= (V::kLanes == 64 ? 32 : 16);
+  if (rows != nullptr && !kInterleave) {
+    PassBuffers one = b;
+    for (int i = 0; i < 2; ++i) {
+      one.cost = rows[i].cost;
+      one.sum = rows[i].sum;
+      if (rows[i].add_from != nullptr) {
+        PassRowT<NP, NB, true>(p, xstep, false, parity ^ i, rows[i].add_from, one);
+      } else {
+        PassRowT<NP, NB, false>(p, xstep, false, parity ^ i, nullptr, one);
+      }
+    }
+  } else if (rows != nullptr) {
     if (rows[0].add_from != nullptr) {
       PassPairT<NP, NB, true>(p, xstep, parity, rows, b);
     } else {
