@@ -68,10 +68,21 @@ DisparityRange DisparityRangeFor(double fx_b, double min_depth, double max_depth
   return r;
 }
 
-std::string SgmKernelName() {
+bool SgmKernelAvailable(const std::string& name) {
+  if (name == "scalar" || name == "auto") return true;
+  if (name == "sse2") return std::string(kernels::Sse2Kernels().name) == "sse2";
 #if defined(__x86_64__) || defined(__i386__)
-  if (kernels::Avx2Kernels() != nullptr && __builtin_cpu_supports("avx2")) return "avx2";
+  if (name == "avx2") return kernels::Avx2Kernels() != nullptr && __builtin_cpu_supports("avx2");
+  if (name == "avx512")
+    return kernels::Avx512Kernels() != nullptr && SgmKernelAvailable("avx2") &&
+           __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw");
 #endif
+  return false;
+}
+
+std::string SgmKernelName() {
+  if (SgmKernelAvailable("avx512")) return "avx512";
+  if (SgmKernelAvailable("avx2")) return "avx2";
   return kernels::Sse2Kernels().name;
 }
 
@@ -108,13 +119,14 @@ class Buffer {
 const kernels::Kernels& PickKernels(const std::string& name) {
   if (name == "scalar") return kernels::ScalarKernels();
   if (name == "sse2") return kernels::Sse2Kernels();
-  const std::string best = SgmKernelName();
-  if (name == "avx2") {
-    Require(best == "avx2", "sgm: the avx2 kernels are not available on this CPU/build");
-    return *kernels::Avx2Kernels();
-  }
-  Require(name == "auto", "sgm: unknown kernel '", name, "' (auto, avx2, sse2, scalar)");
-  if (best == "avx2") return *kernels::Avx2Kernels();
+  if (name == "avx2" || name == "avx512")
+    Require(SgmKernelAvailable(name), "sgm: the ", name,
+            " kernels are not available on this CPU/build");
+  else
+    Require(name == "auto", "sgm: unknown kernel '", name, "' (auto, avx512, avx2, sse2, scalar)");
+  const std::string pick = name == "auto" ? SgmKernelName() : name;
+  if (pick == "avx512") return *kernels::Avx512Kernels();
+  if (pick == "avx2") return *kernels::Avx2Kernels();
   return kernels::Sse2Kernels();
 }
 
@@ -141,6 +153,7 @@ struct SgmMatcher::Impl {
   // visited); queue: per band, the pixels of the regions that touch a band boundary, then a BFS
   // queue; parent / region_size: union-find over the seeds of those regions.
   std::vector<int> labels, queue, parent, region_size;
+  std::vector<int> queue_x;  // the column of queue[i] while it is a BFS queue
   struct Deferred {
     int seed, begin, end;  // the region's pixels are queue[begin, end)
   };
@@ -150,6 +163,7 @@ struct SgmMatcher::Impl {
   void SizeSpeckles(size_t npx, size_t bands) {
     labels.resize(npx);
     queue.resize(npx);
+    queue_x.resize(npx);
     parent.resize(npx);
     region_size.resize(npx);
     if (deferred.size() < bands) deferred.resize(bands);
@@ -252,9 +266,9 @@ SgmMatcher::SgmMatcher(const SgmOptions& options, ThreadPool& pool, const std::s
 SgmMatcher::~SgmMatcher() = default;
 
 const std::string& SgmMatcher::kernel() const {
-  static const std::string names[] = {"scalar", "sse2", "avx2"};
+  static const std::string names[] = {"scalar", "sse2", "avx2", "avx512"};
   const std::string n = impl_->k->name;
-  return n == "avx2" ? names[2] : n == "sse2" ? names[1] : names[0];
+  return n == "avx512" ? names[3] : n == "avx2" ? names[2] : n == "sse2" ? names[1] : names[0];
 }
 
 void SgmMatcher::SizeFor(const ImageU8& left, const ImageU8& right) {
@@ -359,6 +373,7 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
         p.damin = mem[4].data() + 4 * gw + 1;
         mem[7].Resize(wn * sizeof(uint16_t));
         p.sum = mem[7].as<uint16_t>();
+        mem[8].Resize(wn * sizeof(uint16_t));  // the second row of a pair
         m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + 3 * n + 64, 0);
       }
       m.cost_volume.Resize(static_cast<size_t>(h) * wn);
@@ -418,43 +433,90 @@ void SgmMatcher::AggregateRows(const DisparityRange& range, SgmResult* out, cons
   int finished[2] = {0, 0};  // rows finished by each pass
   auto run_pass = [&](int t) {
     kernels::PassBuffers bufs = m.pass[t];
-    uint16_t* own_sum = m.pass[t].sum;
+    uint16_t* const own_sum[2] = {m.pass[t].sum, m.pass_mem[t][8].as<uint16_t>()};
     const bool down = t == 0;
     uint8_t* pl = m.pass_pad[t][0].data();
     uint8_t* pr = m.pass_pad[t][1].data();
     int next_pad = down ? 0 : ph - 1;  // the next padded row to fill
-    for (int i = 0; i < h; ++i) {
-      const int y = down ? i : h - 1 - i;
-      uint16_t* slot = m.slots.get() + static_cast<size_t>(y) * wn;
-      const bool first = m.claim[y].fetch_add(1, std::memory_order_acq_rel) == 0;
-      bufs.sum = first ? slot : own_sum;
+    auto row_of = [&](int i) { return down ? i : h - 1 - i; };
+    auto slot_of = [&](int y) { return m.slots.get() + static_cast<size_t>(y) * wn; };
+    auto claim = [&](int y) { return m.claim[y].fetch_add(1, std::memory_order_acq_rel) == 0; };
+    // A row claimed first: its census (fused decode) before its costs are computed.
+    auto census_for = [&](int y) {
+      if (!fused) return;
+      // Padded rows y .. y + 2 ry (image rows y - ry .. y + ry) are needed.
+      for (; down ? next_pad <= y + 2 * m.ry : next_pad >= y; next_pad += down ? 1 : -1) {
+        const size_t o = static_cast<size_t>(next_pad) * m.stride;
+        m.PadRow(*left, *right, next_pad - m.ry, pl + o, pr + o);
+      }
+      const size_t at = static_cast<size_t>(y + m.ry) * m.stride + m.rx;
+      m.CensusAt(static_cast<size_t>(y), pl + at, pr + at);
+    };
+    // Only where the passes meet can the slot of a row claimed second still be in the making.
+    auto wait_for = [&](int y) {
+      while (!m.ready[y].load(std::memory_order_acquire)) std::this_thread::yield();
+    };
+    // A row claimed second: its sums are complete in own, which finishes it.
+    auto finish = [&](int y, uint16_t* own) {
+      if (keep_volume_)
+        std::memcpy(volume_debug_.data() + static_cast<size_t>(y) * wn, own, wn * sizeof(uint16_t));
+      m.k->wta_row(wp, own, m.wta_scratch[t].data(), out->disparity.row(y), out->confidence.row(y),
+                   out->raw.row(y));
+      ++finished[t];
+    };
+    auto single = [&](int i, int y, bool first) {
+      uint16_t* slot = slot_of(y);
+      bufs.sum = first ? slot : own_sum[0];
       bufs.cost = m.cost_volume.data() + static_cast<size_t>(y) * wn;
       const uint8_t* lp = m.LeftPlanes(static_cast<size_t>(y));
       const uint8_t* rp = m.RightPlanes(static_cast<size_t>(y));
-      if (first && fused) {
-        // Padded rows y .. y + 2 ry (image rows y - ry .. y + ry) are needed.
-        for (; down ? next_pad <= y + 2 * m.ry : next_pad >= y; next_pad += down ? 1 : -1) {
-          const size_t o = static_cast<size_t>(next_pad) * m.stride;
-          m.PadRow(*left, *right, next_pad - m.ry, pl + o, pr + o);
-        }
-        const size_t at = static_cast<size_t>(y + m.ry) * m.stride + m.rx;
-        m.CensusAt(static_cast<size_t>(y), pl + at, pr + at);
-      }
       if (first) {
+        census_for(y);
         m.k->pass_row(p, lp, rp, true, down ? 1 : -1, i == 0, i & 1, nullptr, bufs);
         m.ready[y].store(true, std::memory_order_release);
+        return;
+      }
+      wait_for(y);
+      m.k->pass_row(p, lp, rp, false, down ? 1 : -1, i == 0, i & 1, slot, bufs);
+      finish(y, own_sum[0]);
+    };
+    // Rows are claimed in the pass's order (so neither pass can wait for a row that the other
+    // one only reaches after a row it waits for); two consecutive rows with the same claim go
+    // through the kernel as a pair.
+    int i = 0;
+    for (; i < h && i < 1; ++i) single(i, row_of(i), claim(row_of(i)));
+    for (; i + 1 < h; i += 2) {
+      const int y0 = row_of(i), y1 = row_of(i + 1);
+      const bool first0 = claim(y0), first1 = claim(y1);
+      if (first0 != first1) {
+        single(i, y0, first0);
+        single(i + 1, y1, first1);
         continue;
       }
-      // Only where the passes meet can the slot still be in the making.
-      while (!m.ready[y].load(std::memory_order_acquire)) std::this_thread::yield();
-      m.k->pass_row(p, lp, rp, false, down ? 1 : -1, i == 0, i & 1, slot, bufs);
-      if (keep_volume_)
-        std::memcpy(volume_debug_.data() + static_cast<size_t>(y) * wn, own_sum,
-                    wn * sizeof(uint16_t));
-      m.k->wta_row(wp, own_sum, m.wta_scratch[t].data(), out->disparity.row(y),
-                   out->confidence.row(y), out->raw.row(y));
-      ++finished[t];
+      kernels::PairRow rows[2];
+      const int ys[2] = {y0, y1};
+      for (int r = 0; r < 2; ++r) {
+        rows[r].left_planes = m.LeftPlanes(static_cast<size_t>(ys[r]));
+        rows[r].right_planes = m.RightPlanes(static_cast<size_t>(ys[r]));
+        rows[r].cost = m.cost_volume.data() + static_cast<size_t>(ys[r]) * wn;
+        rows[r].sum = first0 ? slot_of(ys[r]) : own_sum[r];
+        rows[r].add_from = first0 ? nullptr : slot_of(ys[r]);
+        if (first0) {
+          census_for(ys[r]);
+        } else {
+          wait_for(ys[r]);
+        }
+      }
+      m.k->pass_pair(p, first0, down ? 1 : -1, i & 1, rows, bufs);
+      for (int r = 0; r < 2; ++r) {
+        if (first0) {
+          m.ready[ys[r]].store(true, std::memory_order_release);
+        } else {
+          finish(ys[r], own_sum[r]);
+        }
+      }
     }
+    for (; i < h; ++i) single(i, row_of(i), claim(row_of(i)));
     // Band 0: the rows the bottom-up pass finished (the top ones), band 1: the top-down pass's.
     if (speckles)
       LabelBand(down ? 1 : 0, down ? h - finished[t] : 0, down ? h : finished[t], w, h,
@@ -498,35 +560,37 @@ void SgmMatcher::LabelBand(int band, int y0, int y1, int w, int h, float* disp, 
   Impl& m = *impl_;
   const float md = static_cast<float>(options_.speckle_max_diff);
   const int min_size = options_.speckle_size;
-  const double inv_w = 1.0 / w;  // (q + 0.5) * inv_w is never within 1e-9 of an integer
   const int p0 = y0 * w, p1 = y1 * w;
   std::fill(m.labels.begin() + p0, m.labels.begin() + p1, 0);
   std::vector<Impl::Deferred>& deferred = m.deferred[static_cast<size_t>(band)];
   deferred.clear();
   int* queue = m.queue.data();
   int* labels = m.labels.data();
+  int* queue_x = m.queue_x.data();
   int kept = p0;  // queue[p0, kept): pixels of boundary regions
   const int first_edge = y0 > 0 ? p0 + w : p0, last_edge = y1 < h ? p1 - w : p1;
   for (int s = p0; s < p1; ++s) {
     if (disp[s] <= 0.0f || labels[s] != 0) continue;
     int head = kept, tail = kept;
+    queue_x[tail] = (s - p0) % w;
     queue[tail++] = s;
     labels[s] = s + 1;
     bool boundary = false;
     while (head < tail) {
+      const int x = queue_x[head];
       const int q = queue[head++];
-      const int x = q - static_cast<int>((q + 0.5) * inv_w) * w;  // q % w, no division
       const float dq = disp[q];
       boundary |= q < first_edge || q >= last_edge;
-      auto visit = [&](int nq) {
+      auto visit = [&](int nq, int nx) {
         if (labels[nq] != 0 || disp[nq] <= 0.0f || std::fabs(disp[nq] - dq) > md) return;
         labels[nq] = s + 1;
+        queue_x[tail] = nx;
         queue[tail++] = nq;
       };
-      if (x > 0) visit(q - 1);
-      if (x + 1 < w) visit(q + 1);
-      if (q - w >= p0) visit(q - w);
-      if (q + w < p1) visit(q + w);
+      if (x > 0) visit(q - 1, x - 1);
+      if (x + 1 < w) visit(q + 1, x + 1);
+      if (q - w >= p0) visit(q - w, x);
+      if (q + w < p1) visit(q + w, x);
     }
     if (boundary) {
       m.parent[s] = s;

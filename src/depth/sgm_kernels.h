@@ -1,7 +1,7 @@
 #pragma once
-// Internal: the SGM inner loops, compiled three times (scalar, SSE2 = the x86-64 baseline, AVX2
-// with target flags) from one source (sgm_kernels_impl.h) and picked at run time. All three give
-// bit-identical integers.
+// Internal: the SGM inner loops, compiled four times (scalar, SSE2 = the x86-64 baseline, AVX2 and
+// AVX-512 with target flags) from one source (sgm_kernels_impl.h) and picked at run time. All
+// give bit-identical integers.
 
 #include <cstddef>
 #include <cstdint>
@@ -31,6 +31,16 @@ struct PassBuffers {
   uint8_t* dbmin[2] = {nullptr, nullptr};
   uint8_t* damin = nullptr;  // width each
   uint16_t* sum = nullptr;   // width * count: the sum of this pass's paths
+};
+
+// One row of a pass_pair call: its census planes, costs (computed into it when compute_cost),
+// sums and the other pass's sums to add (null for none; the same for both rows).
+struct PairRow {
+  const uint8_t* left_planes = nullptr;
+  const uint8_t* right_planes = nullptr;
+  uint8_t* cost = nullptr;
+  uint16_t* sum = nullptr;
+  const uint16_t* add_from = nullptr;
 };
 
 struct WtaParams {
@@ -65,10 +75,17 @@ struct Kernels {
   // + 64.
   void (*wta_row)(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* disparity,
                   float* confidence, int16_t* raw);
+  // pass_row on two consecutive rows of a pass at once (rows[0] with parity, then rows[1], the
+  // next row in the pass's direction, with parity ^ 1; neither is the pass's first row), the
+  // same results; bufs.cost and bufs.sum are not used. Interleaving the two rows (where the
+  // registers hold both) hides the latency of the horizontal path.
+  void (*pass_pair)(const Params& p, bool compute_cost, int xstep, int parity,
+                    const PairRow rows[2], PassBuffers& bufs);
 };
 
 const Kernels& ScalarKernels();
-const Kernels& Sse2Kernels();  // == scalar on non-x86 builds
-const Kernels* Avx2Kernels();  // nullptr when the compiler could not build them
+const Kernels& Sse2Kernels();    // == scalar on non-x86 builds
+const Kernels* Avx2Kernels();    // nullptr when the compiler could not build them
+const Kernels* Avx512Kernels();  // the same; falls back to Avx2Kernels() for some shapes
 
 }  // namespace nsl::depth::kernels
