@@ -12,44 +12,30 @@
 namespace nsl::gsmap {
 namespace {
 
+// room1, 12 frames, synthesised once per size.
 struct Data {
   test::TempDir dir;
   io::Sequence seq;
-  Data() {
+  Data(int width, int height) {
     ThreadPool pool(2);
     synth::SynthOptions o;
     o.preset = "room1";
     o.frames = 12;
-    o.width = 160;
-    o.height = 96;
+    o.width = width;
+    o.height = height;
     synth::Synthesize(o, dir / "seq", pool);
     seq = io::OpenSequence(dir / "seq");
   }
 };
 
 const Data& D() {
-  static Data d;
+  static Data d(160, 96);
   return d;
 }
 
 // A larger sequence for the depth-fusion test (the map needs a few pixels per surface element).
-struct LargeData {
-  test::TempDir dir;
-  io::Sequence seq;
-  LargeData() {
-    ThreadPool pool(2);
-    synth::SynthOptions o;
-    o.preset = "room1";
-    o.frames = 12;
-    o.width = 320;
-    o.height = 192;
-    synth::Synthesize(o, dir / "seq", pool);
-    seq = io::OpenSequence(dir / "seq");
-  }
-};
-
-const LargeData& L() {
-  static LargeData d;
+const Data& L() {
+  static Data d(320, 192);
   return d;
 }
 
