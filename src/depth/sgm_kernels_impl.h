@@ -799,7 +799,9 @@ NSL_SGM_INLINE void WalkStep(Walk<NB>& r, uint8_t* d_ahead, uint8_t* damin, ptrd
   uint8_t* oa = d_ahead + o;
   uint16_t* sum = r.sum + o;
   const uint16_t* add = kAdd ? r.add + o : nullptr;
+  // Set before the loop (its first step overwrites it) so that no compiler sees it unset.
   V nmin[NP];
+  for (int i = 0; i < NP; ++i) nmin[i] = vmax;
   V hn[NB];
 #pragma GCC unroll 8
   for (int j = 0; j < NB; ++j) {

@@ -30,7 +30,7 @@ struct MapOptions {
   double explained_depth = 0.05;     // ...and the mean rendered depth is within this fraction of z
   double max_depth = 8.0;            // m; farther depth does not seed Gaussians
   double occupancy_voxel = 0.02;     // m; at most one seeded Gaussian per voxel of this size
-  bool fuse_depth = true;            // explained keyframe depth refines the Gaussians (see Fuse)
+  bool fuse_depth = false;           // explained keyframe depth refines the Gaussians (see Fuse)
   double fuse_gate = 0.03;           // fusion: |observed - Gaussian depth| below this fraction...
   double fuse_gate_min = 0.02;       // ...or below this (m), whichever is larger
   double w_l1 = 0.8, w_ssim = 0.2;
@@ -64,7 +64,9 @@ struct MapOptions {
     v("fuse_depth", fuse_depth,
       "a new keyframe's depth moves the Gaussians it sees along its viewing rays to the "
       "inverse-variance weighted mean of all their depth observations (weight 1/z^4, the "
-      "structured-light noise model); false: keyframe depth only seeds new Gaussians");
+      "structured-light noise model); false: keyframe depth only seeds new Gaussians. Off by default: "
+      "it makes the rendered depth closer to ground truth but tracking against the map worse "
+      "(BENCHMARKS.md)");
     v("fuse_gate", fuse_gate, "fusion: largest |observed - Gaussian depth| as a fraction of depth");
     v("fuse_gate_min", fuse_gate_min, "fusion: the gate is at least this (m)");
     v("w_l1", w_l1, "weight of the colour L1 loss");
