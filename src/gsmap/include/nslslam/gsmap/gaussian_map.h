@@ -64,7 +64,8 @@ struct MapOptions {
     v("fuse_depth", fuse_depth,
       "a new keyframe's depth moves the Gaussians it sees along its viewing rays to the "
       "inverse-variance weighted mean of all their depth observations (weight 1/z^4, the "
-      "structured-light noise model); false: keyframe depth only seeds new Gaussians. Off by default: "
+      "structured-light noise model); false: keyframe depth only seeds new Gaussians. Off by "
+      "default: "
       "it makes the rendered depth closer to ground truth but tracking against the map worse "
       "(BENCHMARKS.md)");
     v("fuse_gate", fuse_gate, "fusion: largest |observed - Gaussian depth| as a fraction of depth");
