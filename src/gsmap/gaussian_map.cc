@@ -29,6 +29,33 @@ float BilinearDepth(const DepthImage& d, float u, float v, float spread) {
   return (1 - b) * ((1 - a) * z00 + a * z10) + b * ((1 - a) * z01 + a * z11);
 }
 
+// A keyframe's pose and pinhole model in float, for per-Gaussian loops: world point -> camera
+// frame -> pixel (in front of the camera only, z > 5 cm).
+struct FloatView {
+  Eigen::Matrix3f R_cw, R_wc;
+  Vec3f t_cw;
+  float fx, fy, cx, cy;
+  explicit FloatView(const MapKeyframe& kf) {
+    const SE3 cw = kf.world_from_cam.Inverse();
+    R_cw = cw.Rotation().cast<float>();
+    R_wc = R_cw.transpose();
+    t_cw = cw.Translation().cast<float>();
+    fx = static_cast<float>(kf.camera.fx);
+    fy = static_cast<float>(kf.camera.fy);
+    cx = static_cast<float>(kf.camera.cx);
+    cy = static_cast<float>(kf.camera.cy);
+  }
+  Vec3f ToCamera(const Vec3f& p_world) const { return R_cw * p_world + t_cw; }
+  Vec3f ToWorld(const Vec3f& p_cam) const { return R_wc * (p_cam - t_cw); }
+  // False behind or too close to the camera.
+  bool Project(const Vec3f& c, float* u, float* v) const {
+    if (!(c.z() > 0.05f)) return false;
+    *u = fx * c.x() / c.z() + cx;
+    *v = fy * c.y() / c.z() + cy;
+    return true;
+  }
+};
+
 Vec4f QuatFromRotation(const Eigen::Matrix3f& R) {
   const Eigen::Quaternionf q(R);
   return Vec4f(q.w(), q.x(), q.y(), q.z());
@@ -143,12 +170,7 @@ int GaussianMap::AddKeyframe(int frame_index, const ImageRgb8& rgb, const DepthI
 }
 
 void GaussianMap::Fuse(const MapKeyframe& kf, ThreadPool& pool) {
-  const PinholeCamera& cam = kf.camera;
-  const SE3 cw = kf.world_from_cam.Inverse();
-  const Eigen::Matrix3f R_cw = cw.Rotation().cast<float>(), R_wc = R_cw.transpose();
-  const Vec3f t_cw = cw.Translation().cast<float>();
-  const float fx = static_cast<float>(cam.fx), fy = static_cast<float>(cam.fy);
-  const float cx = static_cast<float>(cam.cx), cy = static_cast<float>(cam.cy);
+  const FloatView view(kf);
   const float gate = static_cast<float>(options_.fuse_gate);
   const float gate_min = static_cast<float>(options_.fuse_gate_min);
   const float spread = static_cast<float>(options_.block_depth_spread);
@@ -156,15 +178,15 @@ void GaussianMap::Fuse(const MapKeyframe& kf, ThreadPool& pool) {
       params_.size(),
       [&](size_t begin, size_t end) {
         for (size_t i = begin; i < end; ++i) {
-          const Vec3f c = R_cw * params_.means[i] + t_cw;
-          if (!(c.z() > 0.05f)) continue;
-          const float z_obs =
-              BilinearDepth(kf.depth, fx * c.x() / c.z() + cx, fy * c.y() / c.z() + cy, spread);
+          const Vec3f c = view.ToCamera(params_.means[i]);
+          float u, v;
+          if (!view.Project(c, &u, &v)) continue;
+          const float z_obs = BilinearDepth(kf.depth, u, v, spread);
           if (!(z_obs > 0) || std::abs(z_obs - c.z()) > std::max(gate_min, gate * z_obs)) continue;
           // Move along the ray through the keyframe's centre: the projection in this view stays.
           const float w = DepthWeight(z_obs), W = fusion_weight_[i];
           const float z_new = (W * c.z() + w * z_obs) / (W + w);
-          params_.means[i] = R_wc * (c * (z_new / c.z()) - t_cw);
+          params_.means[i] = view.ToWorld(c * (z_new / c.z()));
           fusion_weight_[i] = W + w;
         }
       },
@@ -378,29 +400,19 @@ void GaussianMap::RebuildOccupancy() {
 
 std::vector<char> GaussianMap::VisibleInLatestKeyframes(int n) const {
   std::vector<char> seen(params_.size(), 0);
-  struct View {
-    Eigen::Matrix3f R;  // cam_from_world
-    Vec3f t;
-    const MapKeyframe* kf;
-  };
-  std::vector<View> views;
+  std::vector<std::pair<FloatView, const MapKeyframe*>> views;
   for (size_t k = keyframes_.size(); k-- > 0 && static_cast<int>(views.size()) < n;) {
     const MapKeyframe& kf = keyframes_[k];
-    if (!kf.has_images) continue;
-    const SE3 cw = kf.world_from_cam.Inverse();
-    views.push_back({cw.Rotation().cast<float>(), cw.Translation().cast<float>(), &kf});
+    if (kf.has_images) views.emplace_back(FloatView(kf), &kf);
   }
   for (size_t i = 0; i < params_.size(); ++i) {
-    const Vec3f& p = params_.means[i];
-    for (const View& v : views) {
-      const Vec3f c = v.R * p + v.t;
-      if (!(c.z() > 0.05f)) continue;
-      const PinholeCamera& cam = v.kf->camera;
-      const float u = static_cast<float>(cam.fx) * c.x() / c.z() + static_cast<float>(cam.cx);
-      const float w = static_cast<float>(cam.fy) * c.y() / c.z() + static_cast<float>(cam.cy);
-      const int x = static_cast<int>(std::lround(u)), y = static_cast<int>(std::lround(w));
-      if (x < 0 || y < 0 || x >= cam.width || y >= cam.height) continue;
-      const float z = v.kf->depth(x, y);
+    for (const auto& [view, kf] : views) {
+      const Vec3f c = view.ToCamera(params_.means[i]);
+      float u, v;
+      if (!view.Project(c, &u, &v)) continue;
+      const int x = static_cast<int>(std::lround(u)), y = static_cast<int>(std::lround(v));
+      if (x < 0 || y < 0 || x >= kf->camera.width || y >= kf->camera.height) continue;
+      const float z = kf->depth(x, y);
       if (z > 0 && std::abs(z - c.z()) < std::max(0.03f, 0.03f * z)) {
         seen[i] = 1;
         break;

@@ -1,7 +1,6 @@
 #include "nslslam/gsmap/median_depth.h"
 
 #include <algorithm>
-#include <numeric>
 
 #include "nslslam/core/error.h"
 

@@ -1,7 +1,5 @@
 #include "nslslam/pipeline/pipeline.h"
 
-#include "nslslam/gsmap/median_depth.h"
-
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -10,6 +8,7 @@
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
 #include "nslslam/gsmap/losses.h"
+#include "nslslam/gsmap/median_depth.h"
 #include "nslslam/pipeline/gsmap_target.h"
 #include "nslslam/tracking/cloud.h"
 
@@ -195,14 +194,13 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
     q.ssim += 1.0 - gsmap::SsimLoss(out.color, kf.color, nullptr);
     q.depth_l1 += gsmap::DepthL1Loss(out.depth, out.alpha, kf.depth, nullptr, nullptr);
     ++q.keyframes;
-    if (!with_gt) continue;
-    const ImageF32 median = gsmap::MedianDepth(raster.projected(), kf.camera.width,
-                                               kf.camera.height, raster.options(), pool);
     if (with_gt && kf.frame_index >= 0 && kf.frame_index < seq->size()) {
       const DepthImage gt_full = seq->Load(kf.frame_index, io::kDepthGt).depth_gt;
       const int f = gt_full.width() / kf.camera.width;
       if (f < 1 || gt_full.width() / f != kf.camera.width) continue;
       const DepthImage gt = gsmap::DownsampleDepth(gt_full, f, g.options().block_depth_spread);
+      const ImageF32 median = gsmap::MedianDepth(raster.projected(), kf.camera.width,
+                                                 kf.camera.height, raster.options(), pool);
       for (size_t k = 0; k < gt.size(); ++k) {
         const float t = gt.data()[k];
         if (!(t > 0)) continue;

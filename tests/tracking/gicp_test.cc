@@ -89,6 +89,20 @@ TEST(Gicp, GeoGradientMatchesFiniteDifferences) {
   }
 }
 
+// Central differences of the anchor error along each left-multiplied tangent direction against
+// the analytic gradient (the error is r^T W r, its gradient 2 g).
+void ExpectAnchorGradientMatchesFiniteDifferences(const std::vector<Anchor>& anchors, const SE3& T,
+                                                  const LinearSystem& s) {
+  const double h = 1e-6;
+  for (int k = 0; k < 6; ++k) {
+    Vec6 d = Vec6::Zero();
+    d(k) = h;
+    const double ep = LinearizeAnchors(anchors, SE3::Exp(d) * T).error;
+    const double em = LinearizeAnchors(anchors, SE3::Exp(-d) * T).error;
+    EXPECT_NEAR((ep - em) / (2 * h), 2 * s.g(k), 1e-5 * (1 + std::abs(s.g(k)))) << k;
+  }
+}
+
 TEST(Gicp, AnchorGradientMatchesFiniteDifferences) {
   const Problem pr = MakeProblem(12);
   std::mt19937 rng(4);
@@ -97,14 +111,7 @@ TEST(Gicp, AnchorGradientMatchesFiniteDifferences) {
   double e_direct = 0;
   for (const auto& a : pr.anchors) e_direct += a.c * (T * a.a - a.b).squaredNorm();
   EXPECT_NEAR(s.error, e_direct, 1e-9 * e_direct);
-  const double h = 1e-6;
-  for (int k = 0; k < 6; ++k) {
-    Vec6 d = Vec6::Zero();
-    d(k) = h;
-    const double ep = LinearizeAnchors(pr.anchors, SE3::Exp(d) * T).error;
-    const double em = LinearizeAnchors(pr.anchors, SE3::Exp(-d) * T).error;
-    EXPECT_NEAR((ep - em) / (2 * h), 2 * s.g(k), 1e-5 * (1 + std::abs(s.g(k)))) << k;
-  }
+  ExpectAnchorGradientMatchesFiniteDifferences(pr.anchors, T, s);
 }
 
 // With the depth-noise model an anchor's residual is weighted by c * info: the error and the
@@ -125,14 +132,7 @@ TEST(Gicp, AnisotropicAnchorWeightsMatchTheirErrorAndFiniteDifferences) {
     e_direct += a.c * r.dot(a.info * r);
   }
   EXPECT_NEAR(s.error, e_direct, 1e-9 * e_direct);
-  const double h = 1e-6;
-  for (int k = 0; k < 6; ++k) {
-    Vec6 d = Vec6::Zero();
-    d(k) = h;
-    const double ep = LinearizeAnchors(pr.anchors, SE3::Exp(d) * T).error;
-    const double em = LinearizeAnchors(pr.anchors, SE3::Exp(-d) * T).error;
-    EXPECT_NEAR((ep - em) / (2 * h), 2 * s.g(k), 1e-5 * (1 + std::abs(s.g(k)))) << k;
-  }
+  ExpectAnchorGradientMatchesFiniteDifferences(pr.anchors, T, s);
 }
 
 TEST(Gicp, AdaptiveAlphaIsClippedTraceRatio) {
