@@ -40,7 +40,8 @@ const Frame& GetFrame(int width) {
   if (it != frames.end()) return it->second;
   const int height = width * 480 / 848;
   const std::string dir =
-      (std::filesystem::temp_directory_path() / ("nsl_bench_sgm_" + std::to_string(width))).string();
+      (std::filesystem::temp_directory_path() / ("nsl_bench_sgm_" + std::to_string(width)))
+          .string();
   if (!std::filesystem::exists(dir + "/sequence.yaml")) {
     synth::SynthOptions o;
     o.preset = "office0";
@@ -73,8 +74,7 @@ SgmOptions Options(int paths) {
 
 void SetLabel(benchmark::State& state, const std::string& what) {
   state.SetLabel(what + " " + std::to_string(state.range(0)) + "x" +
-                 std::to_string(state.range(0) * 480 / 848) + "/" +
-                 std::to_string(state.range(1)));
+                 std::to_string(state.range(0) * 480 / 848) + "/" + std::to_string(state.range(1)));
   state.SetItemsProcessed(state.iterations() * state.range(0) * (state.range(0) * 480 / 848) *
                           state.range(1));
 }
@@ -123,14 +123,36 @@ void BM_SgmPost(benchmark::State& state) {
   SetLabel(state, "speckle");
 }
 
-void BM_SgmFull(benchmark::State& state, int paths) {
+// The intensity refinement alone, on the final disparities of a decode without it.
+void BM_SgmRefine(benchmark::State& state) {
   const Frame& f = GetFrame(static_cast<int>(state.range(0)));
-  SgmMatcher m(Options(paths), Pool());
+  SgmOptions o = Options(8);
+  o.refine = false;
+  SgmMatcher m(o, Pool());
+  SgmResult r;
+  m.Match(f.left, f.right, Range(static_cast<int>(state.range(1))), &r);
+  const SgmResult before = r;
+  for (auto _ : state) {
+    state.PauseTiming();
+    r.disparity = before.disparity;
+    r.confidence = before.confidence;
+    state.ResumeTiming();
+    m.Refine(f.left, f.right, &r);
+  }
+  SetLabel(state, "refine " + m.kernel());
+}
+
+void BM_SgmFull(benchmark::State& state, int paths, bool refine) {
+  const Frame& f = GetFrame(static_cast<int>(state.range(0)));
+  SgmOptions o = Options(paths);
+  o.refine = refine;
+  SgmMatcher m(o, Pool());
   SgmResult r;
   const DisparityRange range = Range(static_cast<int>(state.range(1)));
   m.Match(f.left, f.right, range, &r);
   for (auto _ : state) m.Match(f.left, f.right, range, &r);
-  SetLabel(state, "ours " + std::to_string(paths) + "-path " + m.kernel());
+  SetLabel(state, "ours " + std::to_string(paths) + "-path " + m.kernel() +
+                      (refine ? "" : " no refinement"));
 }
 
 void BM_OpenCv(benchmark::State& state, int mode, const char* name) {
@@ -149,6 +171,11 @@ void BM_OpenCv(benchmark::State& state, int mode, const char* name) {
 void Sizes(benchmark::internal::Benchmark* b) {
   b->Args({848, 128})->Args({424, 64})->Unit(benchmark::kMillisecond)->UseRealTime();
 }
+// The app's default depth range (0.2-10 m) at 848x480 with the synthetic rig gives 224
+// disparities (see DisparityRangeFor); 256 is the next multiple of 64.
+void DefaultRange(benchmark::internal::Benchmark* b) {
+  b->Args({848, 224})->Args({848, 256})->Unit(benchmark::kMillisecond)->UseRealTime();
+}
 
 BENCHMARK(BM_SgmCensus)->Apply(Sizes);
 BENCHMARK(BM_SgmCost)->Apply(Sizes);
@@ -156,12 +183,17 @@ BENCHMARK_CAPTURE(BM_SgmAggregate, p8_auto, 8, "auto")->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_SgmAggregate, p8_sse2, 8, "sse2")->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_SgmAggregate, p4_auto, 4, "auto")->Apply(Sizes);
 BENCHMARK(BM_SgmPost)->Apply(Sizes);
+BENCHMARK(BM_SgmRefine)->Apply(Sizes);
 // The race: ours and OpenCV's three modes, interleaved per size.
-BENCHMARK_CAPTURE(BM_SgmFull, p8, 8)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_SgmFull, p8, 8, true)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_SgmFull, p8_norefine, 8, false)->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_OpenCv, sgbm_3way, cv::StereoSGBM::MODE_SGBM_3WAY, "SGBM_3WAY")->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_OpenCv, sgbm, cv::StereoSGBM::MODE_SGBM, "SGBM")->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_OpenCv, hh, cv::StereoSGBM::MODE_HH, "HH")->Apply(Sizes);
-BENCHMARK_CAPTURE(BM_SgmFull, p4, 4)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_SgmFull, p4, 4, true)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_SgmFull, p8_default_range, 8, true)->Apply(DefaultRange);
+BENCHMARK_CAPTURE(BM_OpenCv, sgbm_3way_default_range, cv::StereoSGBM::MODE_SGBM_3WAY, "SGBM_3WAY")
+    ->Apply(DefaultRange);
 
 }  // namespace
 }  // namespace nsl::depth

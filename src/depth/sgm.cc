@@ -4,8 +4,12 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <thread>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
@@ -40,6 +44,16 @@ void SgmOptions::Validate() const {
   Require(speckle_size >= 0, "depth.sgm.speckle_size must be >= 0, got ", speckle_size);
   Require(std::isfinite(speckle_max_diff) && speckle_max_diff >= 0,
           "depth.sgm.speckle_max_diff must be >= 0, got ", speckle_max_diff);
+  Require(refine_width >= 1 && refine_width % 2 == 1 && refine_width <= 15,
+          "depth.sgm.refine_width must be odd and in [1, 15], got ", refine_width);
+  Require(refine_height >= 1 && refine_height % 2 == 1 && refine_height <= 15,
+          "depth.sgm.refine_height must be odd and in [1, 15], got ", refine_height);
+  Require(refine_width * refine_height >= 3, "depth.sgm.refine_width x refine_height must cover ",
+          "at least 3 pixels (3 unknowns), got ", refine_width, "x", refine_height);
+  Require(refine_passes >= 1 && refine_passes <= 5,
+          "depth.sgm.refine_passes must be in [1, 5], got ", refine_passes);
+  Require(std::isfinite(refine_min_fit) && refine_min_fit >= 0 && refine_min_fit < 1,
+          "depth.sgm.refine_min_fit must be in [0, 1), got ", refine_min_fit);
 }
 
 int SgmOptions::CensusBits() const {
@@ -93,14 +107,28 @@ double Ms(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
 
-// A 64-byte aligned byte buffer with 64 readable bytes before and after.
+// A 64-byte aligned byte buffer with 64 readable bytes before and after, zeroed when sized.
+// Large ones (the cost volume and the row slots: hundreds of MB at 848x480 with 224 disparities)
+// ask Linux for transparent huge pages, which turns the first frame's page faults from about a
+// hundred thousand into a few hundred.
 class Buffer {
  public:
   void Resize(size_t bytes) {
     if (bytes == size_) return;
-    storage_.reset(new uint8_t[bytes + 192]);
-    const auto addr = reinterpret_cast<uintptr_t>(storage_.get()) + 64;
-    data_ = storage_.get() + ((64 - addr % 64) % 64) + 64;
+    constexpr size_t kHuge = size_t{2} << 20;
+    const size_t total = bytes + 192;
+    storage_.reset();
+    if (bytes >= 4 * kHuge) {
+      const size_t rounded = (total + kHuge - 1) / kHuge * kHuge;
+      storage_.reset(static_cast<uint8_t*>(std::aligned_alloc(kHuge, rounded)));
+#if defined(__linux__)
+      if (storage_) madvise(storage_.get(), rounded, MADV_HUGEPAGE);
+#endif
+    } else {
+      storage_.reset(static_cast<uint8_t*>(std::aligned_alloc(64, (total + 63) / 64 * 64)));
+    }
+    Require(storage_ != nullptr, "sgm: out of memory allocating ", bytes, " bytes");
+    data_ = storage_.get() + 64;
     std::memset(data_ - 64, 0, bytes + 128);
     size_ = bytes;
   }
@@ -111,7 +139,10 @@ class Buffer {
   }
 
  private:
-  std::unique_ptr<uint8_t[]> storage_;
+  struct Free {
+    void operator()(uint8_t* p) const { std::free(p); }
+  };
+  std::unique_ptr<uint8_t, Free> storage_;
   uint8_t* data_ = nullptr;
   size_t size_ = 0;
 };
@@ -145,7 +176,7 @@ struct SgmMatcher::Impl {
   Buffer pass_mem[2][9];
   kernels::PassBuffers pass[2];
   Buffer cost_volume;  // height * width * count: a row is computed by the pass there first
-  std::unique_ptr<uint16_t[]> slots;  // height * width * count: the first pass's sums per row
+  Buffer slots;        // height * width * count uint16: the first pass's sums per row
   std::unique_ptr<std::atomic<int>[]> claim;
   std::unique_ptr<std::atomic<bool>[]> ready;
   std::vector<uint16_t> wta_scratch[2];
@@ -176,6 +207,11 @@ struct SgmMatcher::Impl {
     }
     return a;
   }
+
+  // Refine: both images as floats, rows of fstride floats with kFloatPad zeros on each side.
+  static constexpr int kFloatPad = 32;
+  int fstride = 0;
+  std::vector<float> fleft, fright;
 
   int stride = 0;         // padded image rows: width + 2 rx
   Buffer pass_pad[2][2];  // fused decode: per pass, padded copies of both images
@@ -377,7 +413,7 @@ void SgmMatcher::Prepare(const DisparityRange& range) {
         m.wta_scratch[t].assign(4 * static_cast<size_t>(w) + 3 * n + 64, 0);
       }
       m.cost_volume.Resize(static_cast<size_t>(h) * wn);
-      m.slots.reset(new uint16_t[static_cast<size_t>(h) * wn]);
+      m.slots.Resize(static_cast<size_t>(h) * wn * sizeof(uint16_t));
       m.claim.reset(new std::atomic<int>[static_cast<size_t>(h)]);
       m.ready.reset(new std::atomic<bool>[static_cast<size_t>(h)]);
     }
@@ -439,7 +475,7 @@ void SgmMatcher::AggregateRows(const DisparityRange& range, SgmResult* out, cons
     uint8_t* pr = m.pass_pad[t][1].data();
     int next_pad = down ? 0 : ph - 1;  // the next padded row to fill
     auto row_of = [&](int i) { return down ? i : h - 1 - i; };
-    auto slot_of = [&](int y) { return m.slots.get() + static_cast<size_t>(y) * wn; };
+    auto slot_of = [&](int y) { return m.slots.as<uint16_t>() + static_cast<size_t>(y) * wn; };
     auto claim = [&](int y) { return m.claim[y].fetch_add(1, std::memory_order_acq_rel) == 0; };
     // A row claimed first: its census (fused decode) before its costs are computed.
     auto census_for = [&](int y) {
@@ -632,7 +668,60 @@ void SgmMatcher::JoinBands(int w, float* disp, float* conf) {
     }
 }
 
-void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out) {
+void SgmMatcher::Refine(const ImageU8& left, const ImageU8& right, SgmResult* out) {
+  Impl& m = *impl_;
+  const int w = left.width(), h = left.height();
+  Require(right.SameSize(w, h) && out->disparity.SameSize(w, h) && out->confidence.SameSize(w, h),
+          "sgm: Refine needs images and a result of one size");
+  const int pad = Impl::kFloatPad;
+  m.fstride = w + 2 * pad;
+  const size_t n = static_cast<size_t>(m.fstride) * h;
+  if (m.fleft.size() != n) {  // the pads stay zero: only the rows' pixels are written
+    m.fleft.assign(n, 0.0f);
+    m.fright.assign(n, 0.0f);
+  }
+  kernels::RefineParams rp;
+  rp.width = w;
+  rp.stride = m.fstride;
+  rp.rx = options_.refine_width / 2;
+  rp.ry = options_.refine_height / 2;
+  rp.passes = options_.refine_passes;
+  rp.min_fit = options_.refine_min_fit;
+  const int ry = rp.ry;
+  pool_.ParallelFor(
+      static_cast<size_t>(h),
+      [&](size_t b, size_t e) {
+        for (size_t y = b; y < e; ++y) {
+          float* fl = m.fleft.data() + y * static_cast<size_t>(m.fstride) + pad;
+          float* fr = m.fright.data() + y * static_cast<size_t>(m.fstride) + pad;
+          const uint8_t* l = left.row(static_cast<int>(y));
+          const uint8_t* r = right.row(static_cast<int>(y));
+          for (int x = 0; x < w; ++x) {
+            fl[x] = l[x];
+            fr[x] = r[x];
+          }
+        }
+      },
+      32);
+  std::atomic<int> rejected{0};
+  const float* fl0 = m.fleft.data() + pad;
+  const float* fr0 = m.fright.data() + pad;
+  pool_.ParallelFor(
+      static_cast<size_t>(std::max(0, h - 2 * ry)),
+      [&](size_t b, size_t e) {
+        int local = 0;
+        for (size_t i = b; i < e; ++i) {
+          const int y = static_cast<int>(i) + ry;
+          local += m.k->refine_row(rp, fl0, fr0, y, out->disparity.row(y), out->confidence.row(y));
+        }
+        rejected.fetch_add(local, std::memory_order_relaxed);
+      },
+      16);
+  out->refine_rejected = rejected.load();
+}
+
+void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out, const ImageU8* left,
+                             const ImageU8* right) {
   (void)range;
   const int w = out->disparity.width(), h = out->disparity.height();
   float* disp = out->disparity.data();
@@ -645,6 +734,8 @@ void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out) {
     }
   }
   impl_->bands_labelled = false;
+  out->refine_rejected = 0;
+  if (options_.refine && left != nullptr && right != nullptr) Refine(*left, *right, out);
   if (options_.hole_filling) {
     // Bounded invalid runs along rows take the farther (smaller) of the two bounding disparities.
     for (int y = 0; y < h; ++y) {
@@ -669,7 +760,7 @@ void SgmMatcher::Match(const ImageU8& left, const ImageU8& right, const Disparit
   const auto t1 = Clock::now();
   AggregateRows(range, out, &left, &right);  // the census runs inside, per row
   const auto t2 = Clock::now();
-  PostProcess(range, out);
+  PostProcess(range, out, &left, &right);
   const auto t3 = Clock::now();
   out->ms_census = Ms(t0, t1);
   out->ms_aggregate = Ms(t1, t2);

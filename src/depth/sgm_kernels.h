@@ -50,6 +50,15 @@ struct WtaParams {
   bool subpixel = true;
 };
 
+// The intensity refinement (sgm_refine_impl.h): images as floats in padded rows of `stride`
+// floats with at least 32 zero floats before and after each row's `width` pixels.
+struct RefineParams {
+  int width = 0, stride = 0;
+  int rx = 3, ry = 2;  // window (2 rx + 1) x (2 ry + 1), 2 rx + 1 <= 16
+  int passes = 2;
+  double min_fit = 0.6;  // R^2 below this invalidates the pixel
+};
+
 struct Kernels {
   const char* name;
   // Census of one row as nibble planes: `row` points at pixel (0, y) of a border-replicated
@@ -81,6 +90,11 @@ struct Kernels {
   // registers hold both) hides the latency of the horizontal path.
   void (*pass_pair)(const Params& p, bool compute_cost, int xstep, int parity,
                     const PairRow rows[2], PassBuffers& bufs);
+  // Refines the valid disparities of row y (ry <= y < height - ry) in place; invalidates (0) the
+  // pixels whose fit is poor. Returns how many it invalidated. left / right point at pixel
+  // (0, 0) of the padded float images.
+  int (*refine_row)(const RefineParams& p, const float* left, const float* right, int y,
+                    float* disparity, float* confidence);
 };
 
 const Kernels& ScalarKernels();

@@ -1141,10 +1141,12 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
   }
 }
 
+#include "sgm_refine_impl.h"
+
 }  // namespace
 
 const Kernels& Get() {
-  static const Kernels k = {NSL_SGM_NAME, CensusRow, CostRow, PassRow, WtaRow, PassPair};
+  static const Kernels k = {NSL_SGM_NAME, CensusRow, CostRow, PassRow, WtaRow, PassPair, RefineRow};
   return k;
 }
 

@@ -161,6 +161,7 @@ TEST_P(SgmExact, AggregatedCostsAndDisparitiesMatchTheNaiveReference) {
   o.paths = c.paths;
   o.census = c.census;
   o.speckle_size = 0;
+  o.refine = false;  // the reference stops at the parabola (sgm_refine_test.cc has the rest)
   const DisparityRange r{3, 64};
   const Naive ref = RunNaive(left, right, r, o);
   ThreadPool pool(c.threads);
@@ -211,6 +212,7 @@ TEST(Sgm, KernelsAgreeOnALargerFrame) {
   ImageU8 left, right;
   MakePair(320, 90, 3, &left, &right);
   SgmOptions o;
+  o.refine = false;  // integers and the parabola agree exactly; the refinement to float rounding
   ThreadPool pool(2);
   for (const char* kernel : {"auto", "avx2", "avx512"}) {
     if (!SgmKernelAvailable(kernel)) continue;
@@ -325,7 +327,7 @@ TEST(Sgm, FusedDecodeEqualsTheStagesWithSpeckleRemoval) {
       m.Match(left, right, {0, 64}, &fused);
       m.Census(left, right);
       m.Aggregate({0, 64}, &staged);
-      m.PostProcess({0, 64}, &staged);
+      m.PostProcess({0, 64}, &staged, &left, &right);
       EXPECT_TRUE(fused.disparity == staged.disparity) << threads << " threads";
       EXPECT_TRUE(fused.confidence == staged.confidence) << threads << " threads";
     }

@@ -8,7 +8,8 @@
 //     L_r(p, k) = C(p, k) + min(L_r(p-r, k), L_r(p-r, k+-1) + P1, min_j L_r(p-r, j) + P2)
 //                 - min_j L_r(p-r, j),   L_r = C at the first pixel of a path,
 //   S(p, k) = sum_r L_r(p, k) -> winner-take-all (lowest k on ties) -> uniqueness ratio,
-//   left-right consistency check, sub-pixel refinement, speckle removal.
+//   left-right consistency check, sub-pixel parabola, speckle removal, then (on floats) the
+//   intensity refinement of the sub-pixel disparity, which also invalidates poor fits.
 // Disparity k counts from dmin: d = dmin + k. A cost for a right pixel outside the image is the
 // census bit count (the largest possible cost). Every L_r fits in 8 bits because P2 + bits <= 255
 // (Validate() enforces it), so the fast kernels aggregate 32 disparities per AVX2 instruction
@@ -45,7 +46,15 @@ struct SgmOptions {
   int speckle_size = 150;    // connected regions smaller than this (px) are removed; 0 = off
   double speckle_max_diff = 1.0;  // px: neighbours closer than this belong to one region
   bool subpixel = true;           // parabola fit around the winner
-  bool hole_filling = false;      // fill invalid pixels along rows from the farther neighbour
+  // Intensity refinement after the parabola (and speckle removal): a local affine fit of the
+  // left window to the linearly interpolated right one, solved for the sub-pixel shift (see
+  // SgmMatcher::Refine). Census costs lock the parabola towards whole pixels; this does not.
+  bool refine = true;
+  int refine_width = 7;         // odd, <= 15: window width (px)
+  int refine_height = 5;        // odd, <= 15
+  int refine_passes = 2;        // Gauss-Newton passes, 1..5
+  double refine_min_fit = 0.6;  // R^2 of the fit below this invalidates the pixel; 0 = keep
+  bool hole_filling = false;    // fill invalid pixels along rows from the farther neighbour
 
   // Throws nsl::Error naming "depth.sgm.<field>".
   void Validate() const;
@@ -65,6 +74,13 @@ struct SgmOptions {
     v("speckle_size", speckle_size, "remove connected regions smaller than this (px); 0 = off");
     v("speckle_max_diff", speckle_max_diff, "max disparity step inside a speckle region (px)");
     v("subpixel", subpixel, "sub-pixel refinement by a parabola fit");
+    v("refine", refine, "intensity refinement of the sub-pixel disparity (affine window fit)");
+    v("refine_width", refine_width, "refinement window width (odd, <= 15)");
+    v("refine_height", refine_height, "refinement window height (odd, <= 15)");
+    v("refine_passes", refine_passes, "refinement Gauss-Newton passes (1..5)");
+    v("refine_min_fit", refine_min_fit,
+      "refinement: pixels whose fit explains less than this share of the window variance (R^2) "
+      "are invalid; 0 = keep all");
     v("hole_filling", hole_filling, "fill invalid pixels from the farther row neighbour (a guess)");
   }
 };
@@ -86,6 +102,7 @@ struct SgmResult {
   Image<int16_t> raw;   // winner-take-all k + dmin before any check, -1 never happens
   // Match: ms_census is the set-up only (the census runs inside the aggregation, per row).
   double ms_census = 0, ms_aggregate = 0, ms_post = 0;
+  int refine_rejected = 0;  // pixels the intensity refinement invalidated
 };
 
 // Which kernels run: "avx512" when the CPU has AVX-512 F and BW, else "avx2" when it has AVX2
@@ -117,7 +134,16 @@ class SgmMatcher {
   // Stages, exposed for the micro-benchmarks (Match calls them in this order).
   void Census(const ImageU8& left, const ImageU8& right);
   void Aggregate(const DisparityRange& range, SgmResult* out);
-  void PostProcess(const DisparityRange& range, SgmResult* out);
+  // Speckle removal; then, given the images (Match passes them) and with options.refine, the
+  // intensity refinement (Refine); then hole filling when enabled.
+  void PostProcess(const DisparityRange& range, SgmResult* out, const ImageU8* left = nullptr,
+                   const ImageU8* right = nullptr);
+  // The intensity refinement alone, in place on out's disparity and confidence: per valid pixel,
+  // refine_passes Gauss-Newton passes of L(x+i, y+j) = a * R(x+i-d, y+j) + b over the window
+  // (R linearly interpolated along its row), each moving d by at most 0.5 px; pixels the fit
+  // moves by more than 1 px, or whose R^2 is below refine_min_fit, become invalid; pixels whose
+  // window leaves the image keep their disparity.
+  void Refine(const ImageU8& left, const ImageU8& right, SgmResult* out);
   // The matching cost alone (every row, in parallel), for the micro-benchmarks; after Census.
   void CostOnly(const DisparityRange& range);
 
