@@ -97,8 +97,8 @@ int SgbmDepth(const std::map<std::string, std::string>& a) {
   }
   std::cout << "{\"mode\": \"" << a.at("--mode") << "\", \"frames\": " << n
             << ", \"disparity_min\": " << r.min << ", \"disparities\": " << r.count
-            << ", \"ms_per_frame\": " << ms / n << ", \"valid_fraction\": " << valid / pixels
-            << "}" << std::endl;
+            << ", \"ms_per_frame\": " << ms / n << ", \"valid_fraction\": " << valid / pixels << "}"
+            << std::endl;
   return 0;
 }
 
@@ -165,19 +165,32 @@ int Stereo(const std::map<std::string, std::string>& a) {
     const ImageU8 left = io::ReadGray8(pr.left, {}, true);
     const ImageU8 right = io::ReadGray8(pr.right, {}, true);
     std::cout << "  \"" << pr.name << "\": {\n    \"disparities\": " << pr.count << ",\n";
-    depth::SgmOptions o;
-    depth::SgmMatcher m(o, pool);
-    depth::SgmResult r;
-    m.Match(left, right, {0, pr.count}, &r);
-    auto t0 = Clock::now();
-    m.Match(left, right, {0, pr.count}, &r);
-    PrintScore("ours_sgm8", Score(r.disparity, pr.gt),
-               std::chrono::duration<double, std::milli>(Clock::now() - t0).count(), false);
+    // Ours with the defaults (intensity refinement, fits below R^2 0.6 invalid), with the
+    // refinement keeping every pixel, and with the parabola only.
+    struct Variant {
+      const char* name;
+      bool refine;
+      double min_fit;
+    };
+    for (const Variant& v : {Variant{"ours_sgm8", true, depth::SgmOptions{}.refine_min_fit},
+                             Variant{"ours_sgm8_refine_keep_all", true, 0.0},
+                             Variant{"ours_sgm8_parabola_only", false, 0.0}}) {
+      depth::SgmOptions o;
+      o.refine = v.refine;
+      o.refine_min_fit = v.min_fit;
+      depth::SgmMatcher m(o, pool);
+      depth::SgmResult r;
+      m.Match(left, right, {0, pr.count}, &r);
+      const auto t0 = Clock::now();
+      m.Match(left, right, {0, pr.count}, &r);
+      PrintScore(v.name, Score(r.disparity, pr.gt),
+                 std::chrono::duration<double, std::milli>(Clock::now() - t0).count(), false);
+    }
     const char* modes[] = {"3way", "sgbm", "hh"};
     for (int i = 0; i < 3; ++i) {
       auto sgbm = MakeSgbm(0, pr.count, Mode(modes[i]));
       cv::Mat d16;
-      t0 = Clock::now();
+      const auto t0 = Clock::now();
       sgbm->compute(Wrap(left), Wrap(right), d16);
       const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
       PrintScore(std::string("opencv_") + modes[i], Score(ToFloat(d16, 0), pr.gt), ms, i == 2);
@@ -197,7 +210,8 @@ int main(int argc, char** argv) {
     if (cmd == "sgbm-depth") return SgbmDepth(args);
     if (cmd == "stereo") return Stereo(args);
     std::cerr << "usage: sgm_peer sgbm-depth --sequence DIR --out DIR --mode 3way|sgbm|hh "
-                 "[--frames N] | sgm_peer stereo --data DIR" << std::endl;
+                 "[--frames N] | sgm_peer stereo --data DIR"
+              << std::endl;
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "sgm_peer: error: " << e.what() << std::endl;

@@ -45,8 +45,6 @@ NSL_SGM_INLINE VF Gather(const float* base, VI idx) {
 #endif
 }
 
-constexpr int kMaxTaps = 15 + 3;  // samples of R per window row: width + 3
-
 struct Pass {
   VF step, fit;
   VI inside;  // -1 where the window stays inside the right image
@@ -98,23 +96,23 @@ NSL_SGM_INLINE Pass FitPass(const RefineParams& p, const float* left, const floa
     const float* lrow = left + static_cast<ptrdiff_t>(y + j) * p.stride + (x0 - rx);
     const float* rrow = right + static_cast<ptrdiff_t>(y + j) * p.stride;
     // Taps k = 0 .. nw + 2 are columns i0 - rx - 1 .. i0 + rx + 2; slopes g[k] = tap k+1 - tap k.
-    VF tap[kMaxTaps], g[kMaxTaps];
-    if (by_loads) {
-      const float* base = rrow + x0 - lo - rx - 1;
-      for (int k = 0; k < nw + 3; ++k) {
-        VF t = LoadF(base + k);
-        if (hi > lo) t = is1 ? LoadF(base + k - 1) : t;
-        if (hi > lo + 1) t = is2 ? LoadF(base + k - 2) : t;
-        tap[k] = t;
-      }
-    } else {
-      for (int k = 0; k < nw + 3; ++k) tap[k] = Gather(rrow, first + k);
-    }
-    for (int k = 0; k < nw + 2; ++k) g[k] = tap[k + 1] - tap[k];
+    // Streamed over the window's columns: column i needs taps i + 1 .. i + 3 and the slopes
+    // g[i] .. g[i + 2] (g[k] = tap k + 1 - tap k), so four taps are live at a time.
+    const float* base = rrow + x0 - lo - rx - 1;
+    auto tap = [&](int k) {
+      if (!by_loads) return Gather(rrow, first + k);
+      VF t = LoadF(base + k);
+      if (hi > lo) t = is1 ? LoadF(base + k - 1) : t;
+      if (hi > lo + 1) t = is2 ? LoadF(base + k - 2) : t;
+      return t;
+    };
+    VF t1 = tap(1), t2 = tap(2);
+    VF g0 = t1 - tap(0), g1 = t2 - t1;
     for (int i = 0; i < nw; ++i) {
-      // Window column i: R at tap i + 1 (+ f), slopes g[i], g[i + 1], g[i + 2] around it.
-      const VF v = tap[i + 1] + f * g[i + 1];
-      const VF s = ca * g[i] + cb * g[i + 1] + cc * g[i + 2];
+      const VF t3 = tap(i + 3);
+      const VF g2 = t3 - t2;
+      const VF v = t1 + f * g1;
+      const VF s = ca * g0 + cb * g1 + cc * g2;
       const VF lv = LoadF(lrow + i);
       s_rr += v * v;
       s_rs += v * s;
@@ -125,6 +123,10 @@ NSL_SGM_INLINE Pass FitPass(const RefineParams& p, const float* left, const floa
       s_ls += lv * s;
       s_l += lv;
       s_ll += lv * lv;
+      t1 = t2;
+      t2 = t3;
+      g0 = g1;
+      g1 = g2;
     }
   }
   const float inv_n = 1.0f / static_cast<float>(nw * (2 * ry + 1));
