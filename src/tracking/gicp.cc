@@ -4,6 +4,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
@@ -12,6 +13,12 @@ namespace nsl::tracking {
 namespace {
 
 constexpr size_t kBlock = 256;
+
+// SquaredDistanceF, inlined here (the same operation order: identical results).
+inline float SquaredDistanceInline(const Vec3f& a, const Vec3f& b) {
+  const float dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
+  return dx * dx + dy * dy + dz * dz;
+}
 
 template <typename Fn>
 void ForBlocks(ThreadPool* pool, size_t n, const Fn& fn) {
@@ -218,13 +225,41 @@ std::vector<double> GicpOptions::Gates(bool relocalize) const {
 }
 
 PreparedTarget::PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot,
-                               const std::vector<double>& gates)
+                               const std::vector<double>& gates, ThreadPool* pool)
     : snapshot_(std::move(snapshot)), gates_(gates) {
   Require(snapshot_ != nullptr, "tracking: null map snapshot");
   for (double g : gates_) indices_.emplace_back(snapshot_->gaussians.means, g);
   for (size_t i = 0; i < gates_.size(); ++i) ascending_.push_back(i);
   std::stable_sort(ascending_.begin(), ascending_.end(),
                    [&](size_t a, size_t b) { return gates_[a] < gates_[b]; });
+  const size_t n = snapshot_->gaussians.means.size();
+  if (indices_.empty() || n == 0) return;
+  // The k nearest of every mean, self included (exact, from the finest index).
+  constexpr size_t kl = kLocalNeighbors;
+  const int k = kLocalNeighbors + 1;
+  std::vector<Neighbor> knn(n * (kl + 1));
+  std::vector<int> counts(n, 0);
+  const VoxelHashIndex& finest = indices_[ascending_[0]];
+  ForBlocks(pool, n, [&](size_t, size_t b, size_t e) {
+    finest.KNearestOfIndexed(b, e, k, knn.data(), counts.data());
+  });
+  local_.resize(n * kl);
+  local_r2_.resize(n);
+  for (size_t j = 0; j < n; ++j) {
+    const Neighbor* nb = &knn[j * (kl + 1)];
+    const int m = counts[j];
+    int* out = &local_[j * kl];
+    size_t w = 0;
+    for (int i = 0; i < m && w < kl; ++i)
+      if (static_cast<size_t>(nb[i].index) != j) out[w++] = nb[i].index;
+    for (; w < kl; ++w) out[w] = static_cast<int>(j);
+    // With k found, every unlisted mean is at least as far from mu_j as the k-th (sorted, and
+    // the list holds the k - 1 nearest others, or all but a duplicate of j): |q - mu_j| below
+    // half that distance makes them all farther from q than mu_j (triangle inequality). The
+    // factor leaves room for the float rounding of both squared distances.
+    local_r2_[j] = m < k ? std::numeric_limits<float>::infinity()
+                         : nb[m - 1].squared_distance * (0.25f * (1.0f - 1e-4f));
+  }
 }
 
 Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
@@ -234,7 +269,21 @@ Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
   const std::vector<Vec3f>& means = snapshot_->gaussians.means;
   if (hint >= 0 && static_cast<size_t>(hint) < means.size()) {
     // The nearest within the finest gate that holds the hint is the nearest within `gate` too.
-    const float d2 = SquaredDistanceF(q, means[static_cast<size_t>(hint)]);
+    const size_t h = static_cast<size_t>(hint);
+    const float d2 = SquaredDistanceInline(q, means[h]);
+    if (d2 < local_r2_[h]) {
+      // Only the hint and its listed neighbours can be the nearest: the search's own answer
+      // (same distances, same tie-break), then gated.
+      Neighbor best{hint, d2};
+      const int* list = &local_[h * kLocalNeighbors];
+      for (int m = 0; m < kLocalNeighbors; ++m) {
+        const float dm = SquaredDistanceInline(q, means[static_cast<size_t>(list[m])]);
+        if (dm < best.squared_distance || (dm == best.squared_distance && list[m] < best.index))
+          best = Neighbor{list[m], dm};
+      }
+      const float gf = static_cast<float>(gate);
+      return best.squared_distance <= gf * gf ? best : Neighbor{};
+    }
     for (size_t i : ascending_) {
       if (gates_[i] > gate) break;
       const float g = static_cast<float>(gates_[i]);

@@ -202,7 +202,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
     t = Clock::now();
     if (!target_ || target_->version() != snap->version) {
       std::vector<double> gates = config_.gicp.Gates(true);
-      target_ = std::make_unique<PreparedTarget>(snap, gates);
+      target_ = std::make_unique<PreparedTarget>(snap, gates, pool);
     }
     r.ms_target = Ms(t);
   };

@@ -202,6 +202,49 @@ TEST(Gicp, RecoversKnownTransformBetweenTwoDepthFrames) {
   EXPECT_LT((r1.world_from_source.Matrix() - r.world_from_source.Matrix()).norm(), 1e-12);
 }
 
+TEST(Gicp, HintedNearestEqualsBruteForce) {
+  // Hints close to the query take the neighbour-list path (no cell visited), far ones the
+  // searches: both must give the brute-force nearest within the gate, bit for bit. Random points
+  // with duplicates (ties), a dense surface-like grid, and a target smaller than the lists.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
+  std::normal_distribution<float> jitter(0.0f, 0.006f);
+  std::vector<std::vector<Vec3f>> sets(3);
+  for (int i = 0; i < 3000; ++i) sets[0].emplace_back(u(rng), u(rng), 0.3f * u(rng));
+  for (int i = 0; i < 150; ++i)
+    sets[0][static_cast<size_t>(1500 + i)] = sets[0][static_cast<size_t>(i)];
+  for (int y = 0; y < 50; ++y)
+    for (int x = 0; x < 50; ++x)
+      sets[1].emplace_back(0.013f * x, 0.013f * y, 1.0f + 0.002f * ((x * 7 + y * 3) % 5));
+  for (int i = 0; i < 7; ++i) sets[2].emplace_back(0.01f * i, 0.02f * (i % 3), 0.0f);
+  const std::vector<double> gates = {0.06, 0.03, 0.12};  // not sorted on purpose
+  ThreadPool pool(2);
+  for (const auto& pts : sets) {
+    auto snap = std::make_shared<MapSnapshot>();
+    snap->gaussians.means = pts;
+    snap->gaussians.covariances.assign(pts.size(), Mat3f::Identity());
+    const PreparedTarget prepared(snap, gates, &pool);
+    std::uniform_int_distribution<int> pick(0, static_cast<int>(pts.size()) - 1);
+    for (int t = 0; t < 3000; ++t) {
+      const Vec3f& base = pts[static_cast<size_t>(pick(rng))];
+      const float s = t % 3 == 0 ? 4.0f : 1.0f;  // some queries far from every point
+      const Vec3f q = base + s * Vec3f(jitter(rng), jitter(rng), jitter(rng));
+      for (double gate : gates) {
+        const Neighbor ref = BruteForceNearest(pts, q, static_cast<float>(gate));
+        Neighbor two[2];
+        const int n2 = BruteForceKNearest(pts, q, 2, std::numeric_limits<float>::infinity(), two);
+        std::vector<int> hints = {-1, pick(rng), two[0].index};
+        if (n2 == 2) hints.push_back(two[1].index);
+        for (int hint : hints) {
+          const Neighbor a = prepared.Nearest(q, gate, hint);
+          ASSERT_EQ(a.index, ref.index) << "gate " << gate << " query " << t << " hint " << hint;
+          ASSERT_EQ(a.squared_distance, ref.squared_distance);
+        }
+      }
+    }
+  }
+}
+
 TEST(Gicp, AnchorsFixTheFreeDirectionsOfAPlane) {
   // Facing one flat wall GICP cannot see in-plane motion; correct anchors can.
   test::BoxScene scene;

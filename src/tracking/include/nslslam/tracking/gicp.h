@@ -37,10 +37,14 @@ struct Anchor {
 };
 
 // A snapshot prepared for correspondence search: one voxel index per gate (cell = gate, so a
-// query visits at most 8 cells).
+// query visits at most 8 cells), and each Gaussian's kLocalNeighbors nearest other Gaussians (a
+// hint close to the query settles its search from that list alone; see Nearest).
 class PreparedTarget {
  public:
-  PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot, const std::vector<double>& gates);
+  static constexpr int kLocalNeighbors = 12;
+  // `pool` (optional) parallelises the neighbour lists.
+  PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot, const std::vector<double>& gates,
+                 ThreadPool* pool = nullptr);
   uint64_t version() const { return snapshot_->version; }
   const GaussianSet& gaussians() const { return snapshot_->gaussians; }
   const MapSnapshot& snapshot() const { return *snapshot_; }
@@ -54,6 +58,9 @@ class PreparedTarget {
   // The same result, given a hint (a Gaussian index, e.g. the previous iteration's
   // correspondence; -1 = none): when the hint lies within `gate`, the finest index whose gate
   // holds it is searched from it (see VoxelHashIndex::NearestFrom), visiting a few cells only.
+  // When q lies within half the distance from the hint to the last of its listed neighbours,
+  // every unlisted Gaussian is farther from q than the hint, so the nearest is the best of the
+  // hint and its list (the same answer, bit for bit) and no cell is visited.
   Neighbor Nearest(const Vec3f& q, double gate, int hint) const;
 
  private:
@@ -61,6 +68,12 @@ class PreparedTarget {
   std::vector<double> gates_;
   std::vector<VoxelHashIndex> indices_;
   std::vector<size_t> ascending_;  // indices_ by ascending gate
+  // Gaussian j's kLocalNeighbors nearest others at local_[j * kLocalNeighbors ..] (padded with j
+  // itself when there are fewer), and local_r2_[j]: a squared radius around its mean (a little
+  // under a quarter of the squared distance to the farthest listed one; infinite when the list
+  // holds every other Gaussian) within which no unlisted Gaussian can be nearer than j.
+  std::vector<int> local_;
+  std::vector<float> local_r2_;
 };
 
 // Normal equations of one term at a pose.
