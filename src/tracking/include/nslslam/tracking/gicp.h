@@ -41,7 +41,7 @@ struct Anchor {
 // hint close to the query settles its search from that list alone; see Nearest).
 class PreparedTarget {
  public:
-  static constexpr int kLocalNeighbors = 12;
+  static constexpr int kLocalNeighbors = 8;
   // `pool` (optional) parallelises the neighbour lists.
   PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot, const std::vector<double>& gates,
                  ThreadPool* pool = nullptr);
