@@ -184,7 +184,9 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
     c.points.push_back((acc[i].sum / acc[i].count).cast<float>());
     if (rgb) c.colors.push_back((acc[i].color / (255.0 * acc[i].count)).cast<float>());
   }
-  // Neighbour cell: twice the sample spacing, so that k = 10 usually resolves within one ring.
+  // Neighbour cell: 2.5x the sample spacing, so that k = 10 usually resolves within the 27 cells
+  // around a point (exact either way; 2.5 needed the fewest instructions on the benchmark clouds,
+  // 2.0 and 3.0 about 8% more, falling back to ring searches or scanning more candidates).
   double spacing = o.voxel_size;
   if (!voxel) {
     // Pixel spacing at the median depth.
@@ -199,7 +201,7 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
   }
   spacing *= static_cast<double>(step == 1 ? 1 : std::sqrt(static_cast<double>(step)));
   EstimateCovariances(c, o.neighbors, static_cast<float>(o.eigen_floor),
-                      std::max(2.0 * spacing, 1e-3), Vec3f::Zero(), pool);
+                      std::max(2.5 * spacing, 1e-3), Vec3f::Zero(), pool);
   return c;
 }
 
