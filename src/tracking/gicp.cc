@@ -268,26 +268,33 @@ Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
   if (!known) Fail("tracking: no target index for gate ", gate);
   const std::vector<Vec3f>& means = snapshot_->gaussians.means;
   if (hint >= 0 && static_cast<size_t>(hint) < means.size()) {
-    // The nearest within the finest gate that holds the hint is the nearest within `gate` too.
-    const size_t h = static_cast<size_t>(hint);
-    const float d2 = SquaredDistanceInline(q, means[h]);
-    if (d2 < local_r2_[h]) {
-      // Only the hint and its listed neighbours can be the nearest: the search's own answer
-      // (same distances, same tie-break), then gated.
-      Neighbor best{hint, d2};
+    // Walk from the hint to the best of its list while that improves: a Gaussian j with
+    // |q - mu_j|^2 < local_r2_[j] certifies that the nearest is j or one of its listed neighbours
+    // (the search's own answer: same distances, same tie-break), and otherwise the walk at least
+    // hands the search a closer seed.
+    Neighbor best{hint, SquaredDistanceInline(q, means[static_cast<size_t>(hint)])};
+    for (int step = 0; step < kWalkSteps; ++step) {
+      const size_t h = static_cast<size_t>(best.index);
+      const bool certain = best.squared_distance < local_r2_[h];
+      Neighbor next = best;
       const int* list = &local_[h * kLocalNeighbors];
       for (int m = 0; m < kLocalNeighbors; ++m) {
         const float dm = SquaredDistanceInline(q, means[static_cast<size_t>(list[m])]);
-        if (dm < best.squared_distance || (dm == best.squared_distance && list[m] < best.index))
-          best = Neighbor{list[m], dm};
+        if (dm < next.squared_distance || (dm == next.squared_distance && list[m] < next.index))
+          next = Neighbor{list[m], dm};
       }
-      const float gf = static_cast<float>(gate);
-      return best.squared_distance <= gf * gf ? best : Neighbor{};
+      if (certain) {
+        const float gf = static_cast<float>(gate);
+        return next.squared_distance <= gf * gf ? next : Neighbor{};
+      }
+      if (next.index == best.index) break;  // a local minimum of the walk, not certified
+      best = next;
     }
+    // The nearest within the finest gate that holds the seed is the nearest within `gate` too.
     for (size_t i : ascending_) {
       if (gates_[i] > gate) break;
       const float g = static_cast<float>(gates_[i]);
-      if (d2 <= g * g) return indices_[i].NearestFrom(q, g, Neighbor{hint, d2});
+      if (best.squared_distance <= g * g) return indices_[i].NearestFrom(q, g, best);
     }
   }
   for (size_t i : ascending_) {

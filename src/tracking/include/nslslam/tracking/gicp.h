@@ -42,6 +42,7 @@ struct Anchor {
 class PreparedTarget {
  public:
   static constexpr int kLocalNeighbors = 8;
+  static constexpr int kWalkSteps = 8;  // hint-to-neighbour moves before a seeded search
   // `pool` (optional) parallelises the neighbour lists.
   PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot, const std::vector<double>& gates,
                  ThreadPool* pool = nullptr);
