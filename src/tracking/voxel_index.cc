@@ -264,23 +264,30 @@ void VoxelHashIndex::KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor
     while (j < end && CellOf(points_[j].x, inv_cell_) == c[0] &&
            CellOf(points_[j].y, inv_cell_) == c[1] && CellOf(points_[j].z, inv_cell_) == c[2])
       ++j;
-    // Candidates: the points of the occupied cells among the 27 around c.
+    // Candidates: the points of the occupied cells among the 27 around c, the own cell's first
+    // (the nearest are mostly there, so the list's k-th distance drops early and fewer farther
+    // candidates are inserted; the k nearest under the (distance, index) order do not depend on
+    // the order of insertion).
     cx.clear();
     cy.clear();
     cz.clear();
     cid.clear();
+    auto gather = [&](int b, int e) {
+      for (int m = b; m < e; ++m) {
+        const Point& p = points_[static_cast<size_t>(m)];
+        cx.push_back(p.x);
+        cy.push_back(p.y);
+        cz.push_back(p.z);
+        cid.push_back(p.id);
+      }
+    };
+    const Slot* own = Find(Key(c[0], c[1], c[2]));  // holds p0
+    gather(own->begin, own->end);
     for (int x = std::max(c[0] - 1, min_cell_[0]); x <= std::min(c[0] + 1, max_cell_[0]); ++x)
       for (int y = std::max(c[1] - 1, min_cell_[1]); y <= std::min(c[1] + 1, max_cell_[1]); ++y)
         for (int z = std::max(c[2] - 1, min_cell_[2]); z <= std::min(c[2] + 1, max_cell_[2]); ++z) {
-          const Slot* s = Find(Key(x, y, z));
-          if (!s) continue;
-          for (int m = s->begin; m < s->end; ++m) {
-            const Point& p = points_[static_cast<size_t>(m)];
-            cx.push_back(p.x);
-            cy.push_back(p.y);
-            cz.push_back(p.z);
-            cid.push_back(p.id);
-          }
+          if (x == c[0] && y == c[1] && z == c[2]) continue;
+          if (const Slot* s = Find(Key(x, y, z))) gather(s->begin, s->end);
         }
     const size_t nc = cid.size();
     d2.resize(nc);
