@@ -131,7 +131,11 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
   const size_t max_samples = static_cast<size_t>((cam.width + stride - 1) / stride) *
                              static_cast<size_t>((cam.height + stride - 1) / stride);
   size_t cap = 16;
-  while (cap < 2 * max_samples) cap <<= 1;
+  int cap_bits = 4;
+  while (cap < 2 * max_samples) {
+    cap <<= 1;
+    ++cap_bits;
+  }
   std::vector<uint64_t> keys(voxel ? cap : 0, ~0ULL);
   std::vector<int> slot_of(voxel ? cap : 0, -1);
   acc.reserve(max_samples / 2);
@@ -151,8 +155,9 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
         const int64_t iz = static_cast<int64_t>(std::floor(p.z() * inv)) + (1 << 20);
         const uint64_t key = (static_cast<uint64_t>(ix) << 42) | (static_cast<uint64_t>(iy) << 21) |
                              static_cast<uint64_t>(iz);
-        uint64_t h = (key * 0x9E3779B97F4A7C15ULL) >> 20;
-        h &= cap - 1;
+        // Fibonacci hashing: the top bits of the product depend on every bit of the key (the
+        // bits just above the 20th ignored x, and rows of voxels collided).
+        uint64_t h = (key * 0x9E3779B97F4A7C15ULL) >> (64 - cap_bits);
         while (keys[h] != ~0ULL && keys[h] != key) h = (h + 1) & (cap - 1);
         if (keys[h] == ~0ULL) {
           keys[h] = key;
