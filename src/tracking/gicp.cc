@@ -165,7 +165,7 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) R[i][j] = Rm(i, j);
   ForBlocks(pool, n, [&](size_t b, size_t begin, size_t end) {
-    Accumulator& acc = parts[b];
+    Accumulator acc;  // a local (not aliased by the loop's loads), stored at the end
     // A point without a correspondence of its own is seeded with the previous point's (source
     // points are in pixel order, so it is usually close); within a block only, so that the
     // searches do not depend on the thread count (their results never depend on the seed).
@@ -187,6 +187,7 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
       const double r[3] = {q[0] - mu.x(), q[1] - mu.y(), q[2] - mu.z()};
       acc.Add(q, r, m);
     }
+    parts[b] = acc;
   });
   Accumulator total;
   for (const auto& p : parts) total.Merge(p);
@@ -267,6 +268,7 @@ Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
   for (double g : gates_) known |= g == gate;
   if (!known) Fail("tracking: no target index for gate ", gate);
   const std::vector<Vec3f>& means = snapshot_->gaussians.means;
+  if (!q.allFinite()) return Neighbor{};  // as the searches answer
   if (hint >= 0 && static_cast<size_t>(hint) < means.size()) {
     // Walk from the hint to the best of its list while that improves: a Gaussian j with
     // |q - mu_j|^2 < local_r2_[j] certifies that the nearest is j or one of its listed neighbours
@@ -276,13 +278,18 @@ Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
     for (int step = 0; step < kWalkSteps; ++step) {
       const size_t h = static_cast<size_t>(best.index);
       const bool certain = best.squared_distance < local_r2_[h];
-      Neighbor next = best;
+      // The best of best and the list under the (distance, index) order: the smallest distance
+      // first (branch-free), then the smallest index holding it.
       const int* list = &local_[h * kLocalNeighbors];
-      for (int m = 0; m < kLocalNeighbors; ++m) {
-        const float dm = SquaredDistanceInline(q, means[static_cast<size_t>(list[m])]);
-        if (dm < next.squared_distance || (dm == next.squared_distance && list[m] < next.index))
-          next = Neighbor{list[m], dm};
-      }
+      float d[kLocalNeighbors];
+      for (int m = 0; m < kLocalNeighbors; ++m)
+        d[m] = SquaredDistanceInline(q, means[static_cast<size_t>(list[m])]);
+      float dmin = best.squared_distance;
+      for (int m = 0; m < kLocalNeighbors; ++m) dmin = std::min(dmin, d[m]);
+      Neighbor next{dmin == best.squared_distance ? best.index : std::numeric_limits<int>::max(),
+                    dmin};
+      for (int m = 0; m < kLocalNeighbors; ++m)
+        if (d[m] == dmin && list[m] < next.index) next.index = list[m];
       if (certain) {
         const float gf = static_cast<float>(gate);
         return next.squared_distance <= gf * gf ? next : Neighbor{};

@@ -225,6 +225,8 @@ TEST(Gicp, HintedNearestEqualsBruteForce) {
     snap->gaussians.covariances.assign(pts.size(), Mat3f::Identity());
     const PreparedTarget prepared(snap, gates, &pool);
     std::uniform_int_distribution<int> pick(0, static_cast<int>(pts.size()) - 1);
+    for (const Vec3f& bad : {Vec3f(NAN, 0, 0), Vec3f(0, INFINITY, 0)})
+      for (int hint : {-1, 0}) EXPECT_EQ(prepared.Nearest(bad, 0.12, hint).index, -1);
     for (int t = 0; t < 3000; ++t) {
       const Vec3f& base = pts[static_cast<size_t>(pick(rng))];
       const float s = t % 3 == 0 ? 4.0f : 1.0f;  // some queries far from every point
