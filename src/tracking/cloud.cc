@@ -121,11 +121,13 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
   const float zmin = static_cast<float>(o.min_depth), zmax = static_cast<float>(o.max_depth);
   PreparedCloud c;
   const bool voxel = o.voxel_size > 0;
-  // Open-addressing voxel table: key -> accumulator slot.
+  // Open-addressing voxel table: key -> accumulator slot (the key is kept in the accumulator, so
+  // that the table is one int per entry to clear).
   struct Acc {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     Eigen::Vector3d color = Eigen::Vector3d::Zero();
     int count = 0;
+    uint64_t key = 0;
   };
   std::vector<Acc> acc;
   const size_t max_samples = static_cast<size_t>((cam.width + stride - 1) / stride) *
@@ -136,7 +138,6 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
     cap <<= 1;
     ++cap_bits;
   }
-  std::vector<uint64_t> keys(voxel ? cap : 0, ~0ULL);
   std::vector<int> slot_of(voxel ? cap : 0, -1);
   acc.reserve(max_samples / 2);
   const double inv = voxel ? 1.0 / o.voxel_size : 0.0;
@@ -158,11 +159,11 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
         // Fibonacci hashing: the top bits of the product depend on every bit of the key (the
         // bits just above the 20th ignored x, and rows of voxels collided).
         uint64_t h = (key * 0x9E3779B97F4A7C15ULL) >> (64 - cap_bits);
-        while (keys[h] != ~0ULL && keys[h] != key) h = (h + 1) & (cap - 1);
-        if (keys[h] == ~0ULL) {
-          keys[h] = key;
+        while (slot_of[h] >= 0 && acc[static_cast<size_t>(slot_of[h])].key != key)
+          h = (h + 1) & (cap - 1);
+        if (slot_of[h] < 0) {
           slot_of[h] = static_cast<int>(acc.size());
-          acc.emplace_back();
+          acc.emplace_back().key = key;
         }
         s = slot_of[h];
       } else {
