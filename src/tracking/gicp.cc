@@ -235,14 +235,17 @@ PreparedTarget::PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot,
                    [&](size_t a, size_t b) { return gates_[a] < gates_[b]; });
   const size_t n = snapshot_->gaussians.means.size();
   if (indices_.empty() || n == 0) return;
-  // The k nearest of every mean, self included (exact, from the finest index).
+  // The k nearest of every mean, self included, among those within the near radius (no ring
+  // searches: farther ones only loosen the bound below) of the second finest index (2x the fine
+  // gate by default): at map densities (the tracker's target is deduplicated on a 3 cm grid) the
+  // finest one's 27 cells often hold fewer than k, a coarser one's far more candidates.
   constexpr size_t kl = kLocalNeighbors;
   const int k = kLocalNeighbors + 1;
   std::vector<Neighbor> knn(n * (kl + 1));
   std::vector<int> counts(n, 0);
-  const VoxelHashIndex& finest = indices_[ascending_[0]];
+  const VoxelHashIndex& lists = indices_[ascending_[std::min<size_t>(1, ascending_.size() - 1)]];
   ForBlocks(pool, n, [&](size_t, size_t b, size_t e) {
-    finest.KNearestOfIndexed(b, e, k, knn.data(), counts.data());
+    lists.KNearestOfIndexedNear(b, e, k, knn.data(), counts.data());
   });
   local_.resize(n * kl);
   local_r2_.resize(n);
@@ -254,12 +257,14 @@ PreparedTarget::PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot,
     for (int i = 0; i < m && w < kl; ++i)
       if (static_cast<size_t>(nb[i].index) != j) out[w++] = nb[i].index;
     for (; w < kl; ++w) out[w] = static_cast<int>(j);
-    // With k found, every unlisted mean is at least as far from mu_j as the k-th (sorted, and
-    // the list holds the k - 1 nearest others, or all but a duplicate of j): |q - mu_j| below
-    // half that distance makes them all farther from q than mu_j (triangle inequality). The
-    // factor leaves room for the float rounding of both squared distances.
-    local_r2_[j] = m < k ? std::numeric_limits<float>::infinity()
-                         : nb[m - 1].squared_distance * (0.25f * (1.0f - 1e-4f));
+    // Every unlisted mean is at least as far from mu_j as the k-th found (sorted, and the list
+    // holds the k - 1 nearest others, or all but a duplicate of j) or, with fewer found, as the
+    // near radius (all the means that close are listed): |q - mu_j| below half that distance
+    // makes them all farther from q than mu_j (triangle inequality). The factor leaves room for
+    // the float rounding of both squared distances.
+    const float near = lists.NearRadius();
+    const float bound = m < k ? near * near : nb[m - 1].squared_distance;
+    local_r2_[j] = bound * (0.25f * (1.0f - 1e-4f));
   }
 }
 

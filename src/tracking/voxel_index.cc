@@ -246,14 +246,14 @@ int VoxelHashIndex::KNearest(const Vec3f& q, int k, float max_distance, Neighbor
   return count;
 }
 
-void VoxelHashIndex::KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor* out,
+void VoxelHashIndex::KNearestOfIndexed(size_t begin, size_t end, int k, bool exact, Neighbor* out,
                                        int* counts) const {
   end = std::min(end, points_.size());
   if (k <= 0 || begin >= end) return;
   const float inf = std::numeric_limits<float>::infinity();
   // Everything outside the 3x3x3 block around q's cell is farther than one cell from q; the same
   // conservative bound as KNearest's after its first ring.
-  const float safe = static_cast<float>(cell_) * 0.9999f;
+  const float safe = NearRadius();
   const float safe2 = safe * safe;
   std::vector<float> cx, cy, cz, d2;
   std::vector<int> cid;
@@ -309,7 +309,7 @@ void VoxelHashIndex::KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor
         InsertSorted(o, count, k, d2[m], cid[m]);
         if (count == k) worst = o[k - 1].squared_distance;
       }
-      if (count < k) count = KNearest(q, k, inf, o);
+      if (count < k && exact) count = KNearest(q, k, inf, o);
       counts[p.id] = count;
     }
   }

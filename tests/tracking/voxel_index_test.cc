@@ -98,6 +98,29 @@ TEST(VoxelHashIndex, KNearestOfIndexedEqualsKNearest) {
   }
 }
 
+TEST(VoxelHashIndex, KNearestOfIndexedNearEqualsKNearestWithinTheNearRadius) {
+  const auto pts = RandomPoints(2000, 12, 1.0f);
+  for (double cell : {0.03, 0.1, 0.3}) {
+    const VoxelHashIndex index(pts, cell);
+    for (int k : {1, 9}) {
+      const size_t ku = static_cast<size_t>(k);
+      std::vector<Neighbor> all(pts.size() * ku);
+      std::vector<int> counts(pts.size(), -1);
+      for (size_t b = 0; b < pts.size(); b += 97)
+        index.KNearestOfIndexedNear(b, b + 97, k, all.data(), counts.data());
+      std::vector<Neighbor> ref(ku);
+      for (size_t i = 0; i < pts.size(); ++i) {
+        const int n = BruteForceKNearest(pts, pts[i], k, index.NearRadius(), ref.data());
+        ASSERT_EQ(counts[i], n) << "cell " << cell << " k " << k << " point " << i;
+        for (size_t m = 0; m < static_cast<size_t>(n); ++m) {
+          ASSERT_EQ(all[i * ku + m].index, ref[m].index) << "cell " << cell << " point " << i;
+          ASSERT_EQ(all[i * ku + m].squared_distance, ref[m].squared_distance);
+        }
+      }
+    }
+  }
+}
+
 TEST(VoxelHashIndex, NearestFromASeedEqualsNearest) {
   const auto pts = RandomPoints(3000, 7, 1.0f);
   const auto queries = RandomPoints(1500, 8, 1.1f);

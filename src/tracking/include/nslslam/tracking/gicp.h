@@ -41,8 +41,8 @@ struct Anchor {
 // hint close to the query settles its search from that list alone; see Nearest).
 class PreparedTarget {
  public:
-  static constexpr int kLocalNeighbors = 8;
-  static constexpr int kWalkSteps = 8;  // hint-to-neighbour moves before a seeded search
+  static constexpr int kLocalNeighbors = 6;  // 6 and 8 took the fewest instructions of 6..20
+  static constexpr int kWalkSteps = 8;       // hint-to-neighbour moves before a seeded search
   // `pool` (optional) parallelises the neighbour lists.
   PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot, const std::vector<double>& gates,
                  ThreadPool* pool = nullptr);
@@ -70,9 +70,10 @@ class PreparedTarget {
   std::vector<VoxelHashIndex> indices_;
   std::vector<size_t> ascending_;  // indices_ by ascending gate
   // Gaussian j's kLocalNeighbors nearest others at local_[j * kLocalNeighbors ..] (padded with j
-  // itself when there are fewer), and local_r2_[j]: a squared radius around its mean (a little
-  // under a quarter of the squared distance to the farthest listed one; infinite when the list
-  // holds every other Gaussian) within which no unlisted Gaussian can be nearer than j.
+  // itself when fewer lie within the list index's near radius), and local_r2_[j]: a squared
+  // radius around its mean (a little under a quarter of the squared distance to the farthest
+  // listed one, or to the near radius with fewer listed) within which no unlisted Gaussian can be
+  // nearer than j.
   std::vector<int> local_;
   std::vector<float> local_r2_;
 };

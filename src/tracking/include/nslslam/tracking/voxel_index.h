@@ -58,7 +58,16 @@ class VoxelHashIndex {
   // one gathered candidate list (the 27 cells around it), so the hash is probed once per cell
   // instead of once per cell and query; a point whose k-th neighbour is not provably inside that
   // block falls back to KNearest.
-  void KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor* out, int* counts) const;
+  void KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor* out, int* counts) const {
+    KNearestOfIndexed(begin, end, k, true, out, counts);
+  }
+  // The same, restricted to neighbours within NearRadius() (as KNearest(points[id], k,
+  // NearRadius())): no ring-search fallback, so a point with fewer than k that close gets fewer.
+  void KNearestOfIndexedNear(size_t begin, size_t end, int k, Neighbor* out, int* counts) const {
+    KNearestOfIndexed(begin, end, k, false, out, counts);
+  }
+  // A little under one cell: every point outside the 27 cells around a point's own is farther.
+  float NearRadius() const { return static_cast<float>(cell_) * 0.9999f; }
 
  private:
   struct Slot {
@@ -72,6 +81,8 @@ class VoxelHashIndex {
   static constexpr uint64_t kEmpty = std::numeric_limits<uint64_t>::max();
   static uint64_t Key(int x, int y, int z);
   const Slot* Find(uint64_t key) const;
+  void KNearestOfIndexed(size_t begin, size_t end, int k, bool exact, Neighbor* out,
+                         int* counts) const;
   // Nearest within max_distance, starting from `best` (none, or a valid seed).
   Neighbor Search(const Vec3f& q, float max_distance, Neighbor best) const;
   // Lower bound on the squared distance along one axis from coordinate q to any point of cell
