@@ -121,18 +121,23 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
   const float zmin = static_cast<float>(o.min_depth), zmax = static_cast<float>(o.max_depth);
   PreparedCloud c;
   const bool voxel = o.voxel_size > 0;
-  // Open-addressing voxel table: key -> accumulator slot.
+  // Open-addressing voxel table: key -> accumulator slot (the key is kept in the accumulator, so
+  // that the table is one int per entry to clear).
   struct Acc {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     Eigen::Vector3d color = Eigen::Vector3d::Zero();
     int count = 0;
+    uint64_t key = 0;
   };
   std::vector<Acc> acc;
   const size_t max_samples = static_cast<size_t>((cam.width + stride - 1) / stride) *
                              static_cast<size_t>((cam.height + stride - 1) / stride);
   size_t cap = 16;
-  while (cap < 2 * max_samples) cap <<= 1;
-  std::vector<uint64_t> keys(voxel ? cap : 0, ~0ULL);
+  int cap_bits = 4;
+  while (cap < 2 * max_samples) {
+    cap <<= 1;
+    ++cap_bits;
+  }
   std::vector<int> slot_of(voxel ? cap : 0, -1);
   acc.reserve(max_samples / 2);
   const double inv = voxel ? 1.0 / o.voxel_size : 0.0;
@@ -151,13 +156,14 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
         const int64_t iz = static_cast<int64_t>(std::floor(p.z() * inv)) + (1 << 20);
         const uint64_t key = (static_cast<uint64_t>(ix) << 42) | (static_cast<uint64_t>(iy) << 21) |
                              static_cast<uint64_t>(iz);
-        uint64_t h = (key * 0x9E3779B97F4A7C15ULL) >> 20;
-        h &= cap - 1;
-        while (keys[h] != ~0ULL && keys[h] != key) h = (h + 1) & (cap - 1);
-        if (keys[h] == ~0ULL) {
-          keys[h] = key;
+        // Fibonacci hashing: the top bits of the product depend on every bit of the key (the
+        // bits just above the 20th ignored x, and rows of voxels collided).
+        uint64_t h = (key * 0x9E3779B97F4A7C15ULL) >> (64 - cap_bits);
+        while (slot_of[h] >= 0 && acc[static_cast<size_t>(slot_of[h])].key != key)
+          h = (h + 1) & (cap - 1);
+        if (slot_of[h] < 0) {
           slot_of[h] = static_cast<int>(acc.size());
-          acc.emplace_back();
+          acc.emplace_back().key = key;
         }
         s = slot_of[h];
       } else {
@@ -184,7 +190,9 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
     c.points.push_back((acc[i].sum / acc[i].count).cast<float>());
     if (rgb) c.colors.push_back((acc[i].color / (255.0 * acc[i].count)).cast<float>());
   }
-  // Neighbour cell: twice the sample spacing, so that k = 10 usually resolves within one ring.
+  // Neighbour cell: 2.5x the sample spacing, so that k = 10 usually resolves within the 27 cells
+  // around a point (exact either way; 2.5 needed the fewest instructions on the benchmark clouds,
+  // 2.0 and 3.0 about 8% more, falling back to ring searches or scanning more candidates).
   double spacing = o.voxel_size;
   if (!voxel) {
     // Pixel spacing at the median depth.
@@ -199,7 +207,7 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
   }
   spacing *= static_cast<double>(step == 1 ? 1 : std::sqrt(static_cast<double>(step)));
   EstimateCovariances(c, o.neighbors, static_cast<float>(o.eigen_floor),
-                      std::max(2.0 * spacing, 1e-3), Vec3f::Zero(), pool);
+                      std::max(2.5 * spacing, 1e-3), Vec3f::Zero(), pool);
   return c;
 }
 

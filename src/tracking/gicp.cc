@@ -4,6 +4,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
@@ -12,6 +13,12 @@ namespace nsl::tracking {
 namespace {
 
 constexpr size_t kBlock = 256;
+
+// SquaredDistanceF, inlined here (the same operation order: identical results).
+inline float SquaredDistanceInline(const Vec3f& a, const Vec3f& b) {
+  const float dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
+  return dx * dx + dy * dy + dz * dz;
+}
 
 template <typename Fn>
 void ForBlocks(ThreadPool* pool, size_t n, const Fn& fn) {
@@ -158,7 +165,7 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) R[i][j] = Rm(i, j);
   ForBlocks(pool, n, [&](size_t b, size_t begin, size_t end) {
-    Accumulator& acc = parts[b];
+    Accumulator acc;  // a local (not aliased by the loop's loads), stored at the end
     // A point without a correspondence of its own is seeded with the previous point's (source
     // points are in pixel order, so it is usually close); within a block only, so that the
     // searches do not depend on the thread count (their results never depend on the seed).
@@ -180,6 +187,7 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
       const double r[3] = {q[0] - mu.x(), q[1] - mu.y(), q[2] - mu.z()};
       acc.Add(q, r, m);
     }
+    parts[b] = acc;
   });
   Accumulator total;
   for (const auto& p : parts) total.Merge(p);
@@ -218,13 +226,46 @@ std::vector<double> GicpOptions::Gates(bool relocalize) const {
 }
 
 PreparedTarget::PreparedTarget(std::shared_ptr<const MapSnapshot> snapshot,
-                               const std::vector<double>& gates)
+                               const std::vector<double>& gates, ThreadPool* pool)
     : snapshot_(std::move(snapshot)), gates_(gates) {
   Require(snapshot_ != nullptr, "tracking: null map snapshot");
   for (double g : gates_) indices_.emplace_back(snapshot_->gaussians.means, g);
   for (size_t i = 0; i < gates_.size(); ++i) ascending_.push_back(i);
   std::stable_sort(ascending_.begin(), ascending_.end(),
                    [&](size_t a, size_t b) { return gates_[a] < gates_[b]; });
+  const size_t n = snapshot_->gaussians.means.size();
+  if (indices_.empty() || n == 0) return;
+  // The k nearest of every mean, self included, among those within the near radius (no ring
+  // searches: farther ones only loosen the bound below) of the second finest index (2x the fine
+  // gate by default): at map densities (the tracker's target is deduplicated on a 3 cm grid) the
+  // finest one's 27 cells often hold fewer than k, a coarser one's far more candidates.
+  constexpr size_t kl = kLocalNeighbors;
+  const int k = kLocalNeighbors + 1;
+  std::vector<Neighbor> knn(n * (kl + 1));
+  std::vector<int> counts(n, 0);
+  const VoxelHashIndex& lists = indices_[ascending_[std::min<size_t>(1, ascending_.size() - 1)]];
+  ForBlocks(pool, n, [&](size_t, size_t b, size_t e) {
+    lists.KNearestOfIndexedNear(b, e, k, knn.data(), counts.data());
+  });
+  local_.resize(n * kl);
+  local_r2_.resize(n);
+  for (size_t j = 0; j < n; ++j) {
+    const Neighbor* nb = &knn[j * (kl + 1)];
+    const int m = counts[j];
+    int* out = &local_[j * kl];
+    size_t w = 0;
+    for (int i = 0; i < m && w < kl; ++i)
+      if (static_cast<size_t>(nb[i].index) != j) out[w++] = nb[i].index;
+    for (; w < kl; ++w) out[w] = static_cast<int>(j);
+    // Every unlisted mean is at least as far from mu_j as the k-th found (sorted, and the list
+    // holds the k - 1 nearest others, or all but a duplicate of j) or, with fewer found, as the
+    // near radius (all the means that close are listed): |q - mu_j| below half that distance
+    // makes them all farther from q than mu_j (triangle inequality). The factor leaves room for
+    // the float rounding of both squared distances.
+    const float near = lists.NearRadius();
+    const float bound = m < k ? near * near : nb[m - 1].squared_distance;
+    local_r2_[j] = bound * (0.25f * (1.0f - 1e-4f));
+  }
 }
 
 Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
@@ -232,13 +273,40 @@ Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
   for (double g : gates_) known |= g == gate;
   if (!known) Fail("tracking: no target index for gate ", gate);
   const std::vector<Vec3f>& means = snapshot_->gaussians.means;
+  if (!q.allFinite()) return Neighbor{};  // as the searches answer
   if (hint >= 0 && static_cast<size_t>(hint) < means.size()) {
-    // The nearest within the finest gate that holds the hint is the nearest within `gate` too.
-    const float d2 = SquaredDistanceF(q, means[static_cast<size_t>(hint)]);
+    // Walk from the hint to the best of its list while that improves: a Gaussian j with
+    // |q - mu_j|^2 < local_r2_[j] certifies that the nearest is j or one of its listed neighbours
+    // (the search's own answer: same distances, same tie-break), and otherwise the walk at least
+    // hands the search a closer seed.
+    Neighbor best{hint, SquaredDistanceInline(q, means[static_cast<size_t>(hint)])};
+    for (int step = 0; step < kWalkSteps; ++step) {
+      const size_t h = static_cast<size_t>(best.index);
+      const bool certain = best.squared_distance < local_r2_[h];
+      // The best of best and the list under the (distance, index) order: the smallest distance
+      // first (branch-free), then the smallest index holding it.
+      const int* list = &local_[h * kLocalNeighbors];
+      float d[kLocalNeighbors];
+      for (int m = 0; m < kLocalNeighbors; ++m)
+        d[m] = SquaredDistanceInline(q, means[static_cast<size_t>(list[m])]);
+      float dmin = best.squared_distance;
+      for (int m = 0; m < kLocalNeighbors; ++m) dmin = std::min(dmin, d[m]);
+      Neighbor next{dmin == best.squared_distance ? best.index : std::numeric_limits<int>::max(),
+                    dmin};
+      for (int m = 0; m < kLocalNeighbors; ++m)
+        if (d[m] == dmin && list[m] < next.index) next.index = list[m];
+      if (certain) {
+        const float gf = static_cast<float>(gate);
+        return next.squared_distance <= gf * gf ? next : Neighbor{};
+      }
+      if (next.index == best.index) break;  // a local minimum of the walk, not certified
+      best = next;
+    }
+    // The nearest within the finest gate that holds the seed is the nearest within `gate` too.
     for (size_t i : ascending_) {
       if (gates_[i] > gate) break;
       const float g = static_cast<float>(gates_[i]);
-      if (d2 <= g * g) return indices_[i].NearestFrom(q, g, Neighbor{hint, d2});
+      if (best.squared_distance <= g * g) return indices_[i].NearestFrom(q, g, best);
     }
   }
   for (size_t i : ascending_) {

@@ -246,14 +246,14 @@ int VoxelHashIndex::KNearest(const Vec3f& q, int k, float max_distance, Neighbor
   return count;
 }
 
-void VoxelHashIndex::KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor* out,
+void VoxelHashIndex::KNearestOfIndexed(size_t begin, size_t end, int k, bool exact, Neighbor* out,
                                        int* counts) const {
   end = std::min(end, points_.size());
   if (k <= 0 || begin >= end) return;
   const float inf = std::numeric_limits<float>::infinity();
   // Everything outside the 3x3x3 block around q's cell is farther than one cell from q; the same
   // conservative bound as KNearest's after its first ring.
-  const float safe = static_cast<float>(cell_) * 0.9999f;
+  const float safe = NearRadius();
   const float safe2 = safe * safe;
   std::vector<float> cx, cy, cz, d2;
   std::vector<int> cid;
@@ -264,23 +264,30 @@ void VoxelHashIndex::KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor
     while (j < end && CellOf(points_[j].x, inv_cell_) == c[0] &&
            CellOf(points_[j].y, inv_cell_) == c[1] && CellOf(points_[j].z, inv_cell_) == c[2])
       ++j;
-    // Candidates: the points of the occupied cells among the 27 around c.
+    // Candidates: the points of the occupied cells among the 27 around c, the own cell's first
+    // (the nearest are mostly there, so the list's k-th distance drops early and fewer farther
+    // candidates are inserted; the k nearest under the (distance, index) order do not depend on
+    // the order of insertion).
     cx.clear();
     cy.clear();
     cz.clear();
     cid.clear();
+    auto gather = [&](int b, int e) {
+      for (int m = b; m < e; ++m) {
+        const Point& p = points_[static_cast<size_t>(m)];
+        cx.push_back(p.x);
+        cy.push_back(p.y);
+        cz.push_back(p.z);
+        cid.push_back(p.id);
+      }
+    };
+    const Slot* own = Find(Key(c[0], c[1], c[2]));  // holds p0
+    gather(own->begin, own->end);
     for (int x = std::max(c[0] - 1, min_cell_[0]); x <= std::min(c[0] + 1, max_cell_[0]); ++x)
       for (int y = std::max(c[1] - 1, min_cell_[1]); y <= std::min(c[1] + 1, max_cell_[1]); ++y)
         for (int z = std::max(c[2] - 1, min_cell_[2]); z <= std::min(c[2] + 1, max_cell_[2]); ++z) {
-          const Slot* s = Find(Key(x, y, z));
-          if (!s) continue;
-          for (int m = s->begin; m < s->end; ++m) {
-            const Point& p = points_[static_cast<size_t>(m)];
-            cx.push_back(p.x);
-            cy.push_back(p.y);
-            cz.push_back(p.z);
-            cid.push_back(p.id);
-          }
+          if (x == c[0] && y == c[1] && z == c[2]) continue;
+          if (const Slot* s = Find(Key(x, y, z))) gather(s->begin, s->end);
         }
     const size_t nc = cid.size();
     d2.resize(nc);
@@ -302,7 +309,7 @@ void VoxelHashIndex::KNearestOfIndexed(size_t begin, size_t end, int k, Neighbor
         InsertSorted(o, count, k, d2[m], cid[m]);
         if (count == k) worst = o[k - 1].squared_distance;
       }
-      if (count < k) count = KNearest(q, k, inf, o);
+      if (count < k && exact) count = KNearest(q, k, inf, o);
       counts[p.id] = count;
     }
   }
