@@ -5,14 +5,15 @@
 # Usage: benchmarks/tracking_presets.sh [FRAMES] [THREADS] [SEQ_CACHE_DIR]   (defaults 300, 2, tmp)
 # Environment: DEPTH=gt|sgm (default gt), ANCHORS="true false" (modes to run), PRESETS="room0 ..."
 # (default all 8), EXTRA="--set key=value ..." (more run options), TAG=name (suffix of the JSON),
-# RUN_DIR=dir (keep the run outputs there; default a temporary folder).
+# RUN_DIR=dir (keep the run outputs there; default a temporary folder), NSL=binary (default
+# build/bin/nslslam).
 # Sequences are synthesised into SEQ_CACHE_DIR/<preset> unless they already exist there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FRAMES=${1:-300}
 THREADS=${2:-2}
 CACHE=${3:-$(mktemp -d)}
-NSL=build/bin/nslslam
+NSL=${NSL:-build/bin/nslslam}
 DEPTH=${DEPTH:-gt}
 ANCHORS=${ANCHORS:-true false}
 PRESETS=${PRESETS:-room0 room1 room2 office0 office1 office2 office3 office4}
