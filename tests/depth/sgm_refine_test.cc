@@ -7,7 +7,6 @@
 #include <random>
 #include <vector>
 
-#include "nslslam/core/error.h"
 #include "nslslam/depth/sgm.h"
 
 namespace nsl::depth {
@@ -307,25 +306,6 @@ TEST(SgmRefine, PoorFitsBecomeInvalidNotGuesses) {
   for (float d : r.disparity.pixels()) all_after += d > 0;
   EXPECT_LT(count(r), before / 20) << before;
   EXPECT_EQ(static_cast<size_t>(r.refine_rejected) + all_after, all_before);
-}
-
-TEST(SgmRefine, OptionsValidationNamesTheField) {
-  auto expect_error = [](auto mutate, const std::string& field) {
-    SgmOptions o;
-    mutate(o);
-    try {
-      o.Validate();
-      ADD_FAILURE() << "no error for " << field;
-    } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find("depth.sgm." + field), std::string::npos) << e.what();
-    }
-  };
-  expect_error([](SgmOptions& o) { o.refine_width = 4; }, "refine_width");
-  expect_error([](SgmOptions& o) { o.refine_width = 17; }, "refine_width");
-  expect_error([](SgmOptions& o) { o.refine_height = -1; }, "refine_height");
-  expect_error([](SgmOptions& o) { o.refine_passes = 0; }, "refine_passes");
-  expect_error([](SgmOptions& o) { o.refine_min_fit = 1.0; }, "refine_min_fit");
-  expect_error([](SgmOptions& o) { o.refine_min_fit = std::nan(""); }, "refine_min_fit");
 }
 
 }  // namespace

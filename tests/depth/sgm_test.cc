@@ -388,6 +388,12 @@ TEST(Sgm, OptionsValidationNamesTheField) {
   expect_error([](SgmOptions& o) { o.uniqueness = 1.0; }, "uniqueness");
   expect_error([](SgmOptions& o) { o.speckle_size = -1; }, "speckle_size");
   expect_error([](SgmOptions& o) { o.speckle_max_diff = -1; }, "speckle_max_diff");
+  expect_error([](SgmOptions& o) { o.refine_width = 4; }, "refine_width");
+  expect_error([](SgmOptions& o) { o.refine_width = 17; }, "refine_width");
+  expect_error([](SgmOptions& o) { o.refine_height = -1; }, "refine_height");
+  expect_error([](SgmOptions& o) { o.refine_passes = 0; }, "refine_passes");
+  expect_error([](SgmOptions& o) { o.refine_min_fit = 1.0; }, "refine_min_fit");
+  expect_error([](SgmOptions& o) { o.refine_min_fit = std::nan(""); }, "refine_min_fit");
 }
 
 TEST(Sgm, DisparityRangeFromDepthRange) {
