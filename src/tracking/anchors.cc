@@ -1,5 +1,9 @@
 #include "nslslam/tracking/anchors.h"
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
@@ -187,6 +191,80 @@ __attribute__((target("popcnt"))) void MatchRowsPopcnt(const BinaryRows& q, cons
     MatchRowsImpl<0>(q, t, q0, q1, rows, cols);
 }
 bool HavePopcnt() { return __builtin_cpu_supports("popcnt"); }
+
+// 256-bit descriptors (ORB) with AVX-512 VPOPCNTDQ: eight train rows per step, from word planes
+// (plane w holds word w of every train row, padded to a multiple of 8 rows; the padding lanes are
+// masked out). Per lane the same sequential
+// rules as MatchRowsImpl (strict < keeps the smaller index); the lanes are merged so that the
+// result equals the scalar scan: the best is the smallest lane best (smallest index on ties), the
+// second best the smaller of the other lanes' bests and every lane's second best. Column bests
+// are kept per train row with strict < over ascending query rows, as in the scan.
+__attribute__((target("avx512f,avx512vpopcntdq"))) void MatchRowsAvx512(
+    const BinaryRows& q, const uint64_t* planes, int padded, int q0, int q1, RowBest* rows,
+    int64_t* col_d, int64_t* col_i, int train_rows) {
+  const __m512i lane = _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0);
+  const __m512i big = _mm512_set1_epi64(std::numeric_limits<int>::max());
+  for (int i = q0; i < q1; ++i) {
+    const uint64_t* a = q.row(i);
+    const __m512i a0 = _mm512_set1_epi64(static_cast<long long>(a[0]));
+    const __m512i a1 = _mm512_set1_epi64(static_cast<long long>(a[1]));
+    const __m512i a2 = _mm512_set1_epi64(static_cast<long long>(a[2]));
+    const __m512i a3 = _mm512_set1_epi64(static_cast<long long>(a[3]));
+    const __m512i iv = _mm512_set1_epi64(i);
+    __m512i d1 = big, d2 = big, i1 = _mm512_set1_epi64(-1);
+    for (int j = 0; j < padded; j += 8) {
+      const __m512i x0 = _mm512_loadu_si512(planes + j);
+      const __m512i x1 = _mm512_loadu_si512(planes + padded + j);
+      const __m512i x2 = _mm512_loadu_si512(planes + 2 * padded + j);
+      const __m512i x3 = _mm512_loadu_si512(planes + 3 * padded + j);
+      __m512i d = _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(x0, a0)),
+                                   _mm512_popcnt_epi64(_mm512_xor_si512(x1, a1)));
+      d = _mm512_add_epi64(d, _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(x2, a2)),
+                                               _mm512_popcnt_epi64(_mm512_xor_si512(x3, a3))));
+      const __m512i jv = _mm512_add_epi64(_mm512_set1_epi64(j), lane);
+      const __mmask8 real =
+          static_cast<__mmask8>(_mm512_cmplt_epi64_mask(jv, _mm512_set1_epi64(train_rows)));
+      d = _mm512_mask_blend_epi64(real, big, d);
+      // Row: new best where d < d1 (the old best becomes the second), else second where d < d2.
+      const __mmask8 better = _mm512_cmplt_epi64_mask(d, d1);
+      const __mmask8 second = static_cast<__mmask8>(~better) & _mm512_cmplt_epi64_mask(d, d2);
+      d2 = _mm512_mask_blend_epi64(better, _mm512_mask_blend_epi64(second, d2, d), d1);
+      d1 = _mm512_mask_blend_epi64(better, d1, d);
+      i1 = _mm512_mask_blend_epi64(better, i1, jv);
+      // Columns.
+      const __m512i cd = _mm512_loadu_si512(col_d + j);
+      const __mmask8 col = _mm512_cmplt_epi64_mask(d, cd) & real;
+      _mm512_mask_storeu_epi64(col_d + j, col, d);
+      _mm512_mask_storeu_epi64(col_i + j, col, iv);
+    }
+    alignas(64) int64_t l1[8], l2[8], li[8];
+    _mm512_store_si512(l1, d1);
+    _mm512_store_si512(l2, d2);
+    _mm512_store_si512(li, i1);
+    RowBest rb;
+    int best_lane = -1;
+    for (int l = 0; l < 8; ++l) {
+      if (li[l] < 0) continue;
+      if (best_lane < 0 || l1[l] < l1[best_lane] ||
+          (l1[l] == l1[best_lane] && li[l] < li[best_lane]))
+        best_lane = l;
+    }
+    if (best_lane >= 0) {
+      rb.d1 = static_cast<int>(l1[best_lane]);
+      rb.i1 = static_cast<int>(li[best_lane]);
+      int64_t sec = std::numeric_limits<int>::max();
+      for (int l = 0; l < 8; ++l) {
+        sec = std::min(sec, l2[l]);
+        if (l != best_lane && li[l] >= 0) sec = std::min(sec, l1[l]);
+      }
+      rb.d2 = static_cast<int>(sec);
+    }
+    rows[i] = rb;
+  }
+}
+bool HaveAvx512Popcnt() {
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vpopcntdq");
+}
 #endif
 
 std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, double ratio,
@@ -196,21 +274,53 @@ std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, 
   const int blocks = (bq.rows + kBlock - 1) / kBlock;
   std::vector<RowBest> rows(static_cast<size_t>(bq.rows));
   std::vector<ColBest> cols(static_cast<size_t>(blocks) * static_cast<size_t>(bt.rows));
-  using Kernel = void (*)(const BinaryRows&, const BinaryRows&, int, int, RowBest*, ColBest*);
-  Kernel kernel = MatchRowsPortable;
 #if defined(__x86_64__) && defined(__GNUC__)
-  if (HavePopcnt()) kernel = MatchRowsPopcnt;
+  if (bq.words == 4 && bt.rows > 0 && HaveAvx512Popcnt()) {
+    // Word planes of the train rows; per block of query rows its own column bests.
+    const int padded = (bt.rows + 7) / 8 * 8;
+    std::vector<uint64_t> planes(4 * static_cast<size_t>(padded), ~uint64_t{0});
+    for (int j = 0; j < bt.rows; ++j)
+      for (int w = 0; w < 4; ++w) planes[static_cast<size_t>(w) * padded + j] = bt.row(j)[w];
+    std::vector<int64_t> col_d(static_cast<size_t>(blocks) * padded,
+                               std::numeric_limits<int>::max());
+    std::vector<int64_t> col_i(static_cast<size_t>(blocks) * padded, -1);
+    auto run512 = [&](size_t b0, size_t b1) {
+      for (size_t b = b0; b < b1; ++b) {
+        const int q0 = static_cast<int>(b) * kBlock, q1 = std::min(bq.rows, q0 + kBlock);
+        MatchRowsAvx512(bq, planes.data(), padded, q0, q1, rows.data(),
+                        &col_d[b * static_cast<size_t>(padded)],
+                        &col_i[b * static_cast<size_t>(padded)], bt.rows);
+      }
+    };
+    if (pool && blocks > 1)
+      pool->ParallelFor(static_cast<size_t>(blocks), run512);
+    else
+      run512(0, static_cast<size_t>(blocks));
+    for (int b = 0; b < blocks; ++b)
+      for (int j = 0; j < bt.rows; ++j) {
+        const size_t k = static_cast<size_t>(b) * padded + static_cast<size_t>(j);
+        cols[static_cast<size_t>(b) * static_cast<size_t>(bt.rows) + static_cast<size_t>(j)] =
+            ColBest{static_cast<int>(col_d[k]), static_cast<int>(col_i[k])};
+      }
+  } else
 #endif
-  auto run = [&](size_t b0, size_t b1) {
-    for (size_t b = b0; b < b1; ++b) {
-      const int q0 = static_cast<int>(b) * kBlock, q1 = std::min(bq.rows, q0 + kBlock);
-      kernel(bq, bt, q0, q1, rows.data(), &cols[b * static_cast<size_t>(bt.rows)]);
-    }
-  };
-  if (pool && blocks > 1)
-    pool->ParallelFor(static_cast<size_t>(blocks), run);
-  else
-    run(0, static_cast<size_t>(blocks));
+  {
+    using Kernel = void (*)(const BinaryRows&, const BinaryRows&, int, int, RowBest*, ColBest*);
+    Kernel kernel = MatchRowsPortable;
+#if defined(__x86_64__) && defined(__GNUC__)
+    if (HavePopcnt()) kernel = MatchRowsPopcnt;
+#endif
+    auto run = [&](size_t b0, size_t b1) {
+      for (size_t b = b0; b < b1; ++b) {
+        const int q0 = static_cast<int>(b) * kBlock, q1 = std::min(bq.rows, q0 + kBlock);
+        kernel(bq, bt, q0, q1, rows.data(), &cols[b * static_cast<size_t>(bt.rows)]);
+      }
+    };
+    if (pool && blocks > 1)
+      pool->ParallelFor(static_cast<size_t>(blocks), run);
+    else
+      run(0, static_cast<size_t>(blocks));
+  }
   // Column-wise best over the blocks, in block (= query index) order.
   for (int b = 1; b < blocks; ++b)
     for (int j = 0; j < bt.rows; ++j) {

@@ -2,6 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <tuple>
+
+#include <array>
+
 #include <random>
 
 #include "scene_util.h"
@@ -43,6 +47,89 @@ TEST(Anchors, FitRigidIsExactOnCleanPairs) {
   for (const auto& p : a) b.push_back(truth * p);
   const SE3 T = FitRigid(a, b, {0, 1, 2, 3});
   EXPECT_LT((T.Matrix() - truth.Matrix()).norm(), 1e-9);
+}
+
+// Binary matching against a brute-force scan written out (ties to the smaller index), on random
+// 256-bit descriptors with many exact ties, several sizes (blocks of 128 query rows, train rows
+// not a multiple of 8), with and without a pool.
+TEST(Anchors, BinaryMatchingEqualsABruteForceScan) {
+  std::mt19937_64 rng(11);
+  auto make = [&](int n, int distinct) {
+    FeatureSet f;
+    f.detector = "orb";
+    f.binary = true;
+    f.descriptor_size = 32;
+    std::vector<std::array<uint64_t, 4>> pool_desc(static_cast<size_t>(distinct));
+    for (auto& d : pool_desc)
+      for (auto& w : d) w = rng() & rng();  // sparse bits: small distances, many ties
+    for (int i = 0; i < n; ++i) {
+      const auto& d = pool_desc[rng() % pool_desc.size()];
+      const uint8_t* bytes = reinterpret_cast<const uint8_t*>(d.data());
+      f.binary_descriptors.insert(f.binary_descriptors.end(), bytes, bytes + 32);
+      f.points.emplace_back(0.0f, 0.0f, 1.0f);
+      f.pixels.emplace_back(0.0f, 0.0f);
+    }
+    return f;
+  };
+  auto hamming = [](const FeatureSet& a, int i, const FeatureSet& b, int j) {
+    int d = 0;
+    for (int k = 0; k < 32; ++k)
+      d += __builtin_popcount(a.binary_descriptors[static_cast<size_t>(i) * 32 + k] ^
+                              b.binary_descriptors[static_cast<size_t>(j) * 32 + k]);
+    return d;
+  };
+  ThreadPool pool(2);
+  for (const auto& [nq, nt, distinct] : {std::tuple{300, 261, 2000}, std::tuple{129, 7, 5},
+                                         std::tuple{500, 1031, 1200}, std::tuple{2, 2, 2}}) {
+    const FeatureSet t = make(nt, distinct);
+    // Queries: noisy copies of train rows (a few flipped bits), so that ratio tests pass, several
+    // copies of one row compete in the mutual check, and equal distances are common.
+    FeatureSet q = make(nq, distinct);
+    for (int i = 0; i < nq; ++i) {
+      const int k = static_cast<int>(rng() % static_cast<uint64_t>(nt));
+      uint8_t* dst = &q.binary_descriptors[static_cast<size_t>(i) * 32];
+      std::copy_n(&t.binary_descriptors[static_cast<size_t>(k) * 32], 32, dst);
+      for (int f = static_cast<int>(rng() % 4); f > 0; --f)
+        dst[rng() % 32] ^= uint8_t(1u << (rng() % 8));
+    }
+    std::vector<FeatureMatch> expected;
+    std::vector<int> col_best(static_cast<size_t>(nt), -1), col_d(static_cast<size_t>(nt), 1 << 30);
+    for (int i = 0; i < nq; ++i)
+      for (int j = 0; j < nt; ++j)
+        if (hamming(q, i, t, j) < col_d[static_cast<size_t>(j)]) {
+          col_d[static_cast<size_t>(j)] = hamming(q, i, t, j);
+          col_best[static_cast<size_t>(j)] = i;
+        }
+    for (int i = 0; i < nq; ++i) {
+      int d1 = 1 << 30, d2 = 1 << 30, i1 = -1;
+      for (int j = 0; j < nt; ++j) {
+        const int d = hamming(q, i, t, j);
+        if (d < d1) {
+          d2 = d1;
+          d1 = d;
+          i1 = j;
+        } else if (d < d2) {
+          d2 = d;
+        }
+      }
+      if (i1 < 0 || d2 == 1 << 30) continue;
+      if (!(static_cast<float>(d1) < 0.8 * static_cast<float>(d2))) continue;
+      if (col_best[static_cast<size_t>(i1)] != i) continue;
+      expected.push_back({i, i1, static_cast<float>(d1), 0.0f});
+    }
+    for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+      const auto got = MatchFeatures(q, t, 0.8, true, p);
+      ASSERT_EQ(got.size(), expected.size()) << nq << "x" << nt;
+      for (size_t k = 0; k < got.size(); ++k) {
+        EXPECT_EQ(got[k].query, expected[k].query);
+        EXPECT_EQ(got[k].train, expected[k].train);
+        EXPECT_EQ(got[k].distance, expected[k].distance);
+      }
+    }
+    if (nq > 100) {
+      EXPECT_GT(expected.size(), 0u);
+    }
+  }
 }
 
 TEST(Anchors, OrbMatchesBetweenTwoViewsAreGeometricallyConsistent) {
