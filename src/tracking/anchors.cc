@@ -274,6 +274,19 @@ std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, 
   const int blocks = (bq.rows + kBlock - 1) / kBlock;
   std::vector<RowBest> rows(static_cast<size_t>(bq.rows));
   std::vector<ColBest> cols(static_cast<size_t>(blocks) * static_cast<size_t>(bt.rows));
+  // fn(block, first query row, end query row) for every block, on the pool when there is one.
+  auto for_blocks = [&](auto&& fn) {
+    auto run = [&](size_t b0, size_t b1) {
+      for (size_t b = b0; b < b1; ++b) {
+        const int q0 = static_cast<int>(b) * kBlock;
+        fn(b, q0, std::min(bq.rows, q0 + kBlock));
+      }
+    };
+    if (pool && blocks > 1)
+      pool->ParallelFor(static_cast<size_t>(blocks), run);
+    else
+      run(0, static_cast<size_t>(blocks));
+  };
 #if defined(__x86_64__) && defined(__GNUC__)
   if (bq.words == 4 && bt.rows > 0 && HaveAvx512Popcnt()) {
     // Word planes of the train rows; per block of query rows its own column bests.
@@ -284,18 +297,11 @@ std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, 
     std::vector<int64_t> col_d(static_cast<size_t>(blocks) * padded,
                                std::numeric_limits<int>::max());
     std::vector<int64_t> col_i(static_cast<size_t>(blocks) * padded, -1);
-    auto run512 = [&](size_t b0, size_t b1) {
-      for (size_t b = b0; b < b1; ++b) {
-        const int q0 = static_cast<int>(b) * kBlock, q1 = std::min(bq.rows, q0 + kBlock);
-        MatchRowsAvx512(bq, planes.data(), padded, q0, q1, rows.data(),
-                        &col_d[b * static_cast<size_t>(padded)],
-                        &col_i[b * static_cast<size_t>(padded)], bt.rows);
-      }
-    };
-    if (pool && blocks > 1)
-      pool->ParallelFor(static_cast<size_t>(blocks), run512);
-    else
-      run512(0, static_cast<size_t>(blocks));
+    for_blocks([&](size_t b, int q0, int q1) {
+      MatchRowsAvx512(bq, planes.data(), padded, q0, q1, rows.data(),
+                      &col_d[b * static_cast<size_t>(padded)],
+                      &col_i[b * static_cast<size_t>(padded)], bt.rows);
+    });
     for (int b = 0; b < blocks; ++b)
       for (int j = 0; j < bt.rows; ++j) {
         const size_t k = static_cast<size_t>(b) * padded + static_cast<size_t>(j);
@@ -310,16 +316,9 @@ std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, 
 #if defined(__x86_64__) && defined(__GNUC__)
     if (HavePopcnt()) kernel = MatchRowsPopcnt;
 #endif
-    auto run = [&](size_t b0, size_t b1) {
-      for (size_t b = b0; b < b1; ++b) {
-        const int q0 = static_cast<int>(b) * kBlock, q1 = std::min(bq.rows, q0 + kBlock);
-        kernel(bq, bt, q0, q1, rows.data(), &cols[b * static_cast<size_t>(bt.rows)]);
-      }
-    };
-    if (pool && blocks > 1)
-      pool->ParallelFor(static_cast<size_t>(blocks), run);
-    else
-      run(0, static_cast<size_t>(blocks));
+    for_blocks([&](size_t b, int q0, int q1) {
+      kernel(bq, bt, q0, q1, rows.data(), &cols[b * static_cast<size_t>(bt.rows)]);
+    });
   }
   // Column-wise best over the blocks, in block (= query index) order.
   for (int b = 1; b < blocks; ++b)
