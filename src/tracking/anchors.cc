@@ -89,6 +89,9 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
       }
     if (!(lo > 0) || hi - lo > 0.05f * z) continue;  // depth edge or hole: unreliable
     fs.pixels.emplace_back(kps[i].pt.x, kps[i].pt.y);
+    // cv::ORB's default pyramid: scale factor 1.2 per level (KeyPoint::octave = the level).
+    fs.scales.push_back(
+        o.detector == "orb" ? static_cast<float>(std::pow(1.2, std::max(0, kps[i].octave))) : 1.0f);
     fs.points.push_back(cam.Backproject(kps[i].pt.x, kps[i].pt.y, z).cast<float>());
     const cv::Mat row = desc.row(static_cast<int>(i));
     if (fs.binary)

@@ -61,6 +61,10 @@ void AnchorOptions::Validate() const {
           "tracking.anchor.max_depth must exceed tracking.anchor.min_depth");
   Require(depth_noise_px >= 0, "tracking.anchor.depth_noise_px must be >= 0");
   Require(keypoint_noise_px > 0, "tracking.anchor.keypoint_noise_px must be positive");
+  Require(std::isfinite(keypoint_noise_scale_power) && keypoint_noise_scale_power >= 0 &&
+              keypoint_noise_scale_power <= 4,
+          "tracking.anchor.keypoint_noise_scale_power must be in [0, 4], got ",
+          keypoint_noise_scale_power);
   Require(baseline >= 0, "tracking.anchor.baseline must be >= 0");
 }
 
@@ -105,13 +109,14 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
                                          int* candidates, RansacResult* ransac) const {
   std::vector<Vec3> a, b;
   std::vector<double> c;
-  std::vector<Mat3> cov_b;  // world-frame covariance of b (noise model on)
+  std::vector<Mat3> cov_b;      // world-frame covariance of b (noise model on)
+  std::vector<double> scale_a;  // pyramid scale of a's keypoint
   const AnchorOptions& o = config_.anchor;
   // The depth-noise model: covariance of a keypoint's 3D point p (camera frame), in the world.
   const double f = camera_.fx;
-  auto PointCovariance = [&](const Vec3& p, const SE3& world_from_cam) {
+  auto PointCovariance = [&](const Vec3& p, const SE3& world_from_cam, double scale) {
     const double z = std::max(p.z(), 1e-3);
-    const double sl = z * o.keypoint_noise_px / f;
+    const double sl = z * o.keypoint_noise_px * std::pow(scale, o.keypoint_noise_scale_power) / f;
     const double sz = z * z * o.depth_noise_px / (f * o.baseline);
     const Vec3 ray = p.normalized();
     const Mat3 cov = sl * sl * Mat3::Identity() + (sz * sz - sl * sl) * ray * ray.transpose();
@@ -139,7 +144,13 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
       const Vec3 b_cam = kf.features.points[static_cast<size_t>(m.train)].cast<double>();
       b.push_back(kf.world_from_cam * b_cam);
       c.push_back(m.confidence);
-      if (o.depth_noise_px > 0) cov_b.push_back(PointCovariance(b_cam, kf.world_from_cam));
+      if (o.depth_noise_px > 0) {
+        const size_t qi = static_cast<size_t>(m.query), ti = static_cast<size_t>(m.train);
+        cov_b.push_back(
+            PointCovariance(b_cam, kf.world_from_cam,
+                            ti < kf.features.scales.size() ? kf.features.scales[ti] : 1.0));
+        scale_a.push_back(qi < cur.scales.size() ? cur.scales[qi] : 1.0);
+      }
     }
   }
   *candidates = static_cast<int>(a.size());
@@ -156,7 +167,7 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
     const size_t k = static_cast<size_t>(i);
     Anchor an{a[k], b[k], c[k]};
     if (o.depth_noise_px > 0) {
-      const Mat3 cov = PointCovariance(a[k], cur_pose) + cov_b[k];
+      const Mat3 cov = PointCovariance(a[k], cur_pose, scale_a[k]) + cov_b[k];
       // Normalised so that a lateral-only anchor at 1 m weighs about 1 (alpha rescales anyway).
       const double s1 = o.keypoint_noise_px / f;
       an.info = cov.inverse() * (2.0 * s1 * s1);

@@ -5,8 +5,10 @@
 #include <tuple>
 
 #include <array>
+#include <cmath>
 
 #include <random>
+#include <set>
 
 #include "scene_util.h"
 #include "test_util.h"
@@ -146,6 +148,16 @@ TEST(Anchors, OrbMatchesBetweenTwoViewsAreGeometricallyConsistent) {
   const FeatureSet fa = orb.Extract(ca, da, cam), fb = orb.Extract(cb, db, cam);
   ASSERT_GT(fa.size(), 50u);
   ASSERT_GT(fb.size(), 50u);
+  // Pyramid scales for the noise model: 1.2^level, several levels present.
+  ASSERT_EQ(fa.scales.size(), fa.size());
+  std::set<int> levels;
+  for (float sc : fa.scales) {
+    const double level = std::log(sc) / std::log(1.2);
+    EXPECT_NEAR(level, std::round(level), 1e-4);
+    levels.insert(static_cast<int>(std::lround(level)));
+  }
+  EXPECT_GE(levels.size(), 3u);
+  EXPECT_EQ(*levels.begin(), 0);
   const auto matches = MatchFeatures(fb, fa, o.ratio, o.mutual);
   ASSERT_GE(matches.size(), 20u);
   std::vector<Vec3> a, b;

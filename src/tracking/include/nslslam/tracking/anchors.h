@@ -23,8 +23,11 @@ struct FeatureSet {
   std::string detector;
   std::vector<Eigen::Vector2f> pixels;
   std::vector<Eigen::Vector3f> points;  // camera frame
-  bool binary = true;                   // Hamming descriptors (orb, akaze) or float L2 (sift)
-  int descriptor_size = 0;              // bytes per row (binary) or floats per row
+  // Pyramid scale of each keypoint (>= 1: its localisation error grows with it); ORB: 1.2^level,
+  // other detectors 1.
+  std::vector<float> scales;
+  bool binary = true;       // Hamming descriptors (orb, akaze) or float L2 (sift)
+  int descriptor_size = 0;  // bytes per row (binary) or floats per row
   std::vector<uint8_t> binary_descriptors;
   std::vector<float> float_descriptors;
   size_t size() const { return points.size(); }

@@ -117,6 +117,9 @@ struct AnchorOptions {
   // (room2, SGM: 14 cm ATE after 40 frames, 1.5 cm with the model) dragged the pose.
   double depth_noise_px = 0.2;
   double keypoint_noise_px = 0.5;
+  // Keypoint std x (pyramid scale)^power; 0 = the same for every level. 0.5 measured best of
+  // 0 / 0.5 / 1 / 2 on office1 and office2 with SGM depth (BENCHMARKS.md, fourth session).
+  double keypoint_noise_scale_power = 0.5;
   double baseline = 0.0;  // m; 0 = the pipeline takes the rig's (7.5 cm for RGB-D without IR)
 
   void Validate() const;
@@ -143,6 +146,9 @@ struct AnchorOptions {
       "> 0: weight anchors by the structured-light depth-noise model with this disparity std "
       "(px); 0 = isotropic weights (the paper's term)");
     v("keypoint_noise_px", keypoint_noise_px, "keypoint localisation std (px) of the noise model");
+    v("keypoint_noise_scale_power", keypoint_noise_scale_power,
+      "noise model: the keypoint std is keypoint_noise_px x (its pyramid scale)^this (ORB: 1.2 "
+      "per level); 0 = the same for every level");
     v("baseline", baseline,
       "baseline (m) of the noise model; 0 = the rig's (7.5 cm for RGB-D sequences without IR)");
   }
