@@ -208,9 +208,8 @@ struct SgmMatcher::Impl {
     return a;
   }
 
-  // Refine: both images as floats, rows of fstride floats with kFloatPad zeros on each side.
+  // Refine: both images as floats, rows of width + 2 kFloatPad floats, kFloatPad zeros each side.
   static constexpr int kFloatPad = 32;
-  int fstride = 0;
   std::vector<float> fleft, fright;
 
   int stride = 0;         // padded image rows: width + 2 rx
@@ -674,15 +673,15 @@ void SgmMatcher::Refine(const ImageU8& left, const ImageU8& right, SgmResult* ou
   Require(right.SameSize(w, h) && out->disparity.SameSize(w, h) && out->confidence.SameSize(w, h),
           "sgm: Refine needs images and a result of one size");
   const int pad = Impl::kFloatPad;
-  m.fstride = w + 2 * pad;
-  const size_t n = static_cast<size_t>(m.fstride) * h;
+  const int stride = w + 2 * pad;
+  const size_t n = static_cast<size_t>(stride) * h;
   if (m.fleft.size() != n) {  // the pads stay zero: only the rows' pixels are written
     m.fleft.assign(n, 0.0f);
     m.fright.assign(n, 0.0f);
   }
   kernels::RefineParams rp;
   rp.width = w;
-  rp.stride = m.fstride;
+  rp.stride = stride;
   rp.rx = options_.refine_width / 2;
   rp.ry = options_.refine_height / 2;
   rp.passes = options_.refine_passes;
@@ -692,8 +691,8 @@ void SgmMatcher::Refine(const ImageU8& left, const ImageU8& right, SgmResult* ou
       static_cast<size_t>(h),
       [&](size_t b, size_t e) {
         for (size_t y = b; y < e; ++y) {
-          float* fl = m.fleft.data() + y * static_cast<size_t>(m.fstride) + pad;
-          float* fr = m.fright.data() + y * static_cast<size_t>(m.fstride) + pad;
+          float* fl = m.fleft.data() + y * static_cast<size_t>(stride) + pad;
+          float* fr = m.fright.data() + y * static_cast<size_t>(stride) + pad;
           const uint8_t* l = left.row(static_cast<int>(y));
           const uint8_t* r = right.row(static_cast<int>(y));
           for (int x = 0; x < w; ++x) {

@@ -52,11 +52,12 @@ struct WtaParams {
 
 // The intensity refinement (sgm_refine_impl.h): images as floats in padded rows of `stride`
 // floats with at least 32 zero floats before and after each row's `width` pixels.
+// The matcher fills it from SgmOptions (the defaults live there).
 struct RefineParams {
   int width = 0, stride = 0;
-  int rx = 3, ry = 2;  // window (2 rx + 1) x (2 ry + 1), 2 rx + 1 <= 16
-  int passes = 2;
-  double min_fit = 0.6;  // R^2 below this invalidates the pixel
+  int rx = 0, ry = 0;  // window (2 rx + 1) x (2 ry + 1), 2 rx + 1 <= 16
+  int passes = 0;
+  double min_fit = 0;  // R^2 below this invalidates the pixel
 };
 
 struct Kernels {

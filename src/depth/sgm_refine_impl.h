@@ -55,9 +55,9 @@ struct Pass {
 NSL_SGM_INLINE Pass FitPass(const RefineParams& p, const float* left, const float* right, int x0,
                             int y, VF d, VI active) {
   const int rx = p.rx, ry = p.ry, nw = 2 * rx + 1;
-  VF xs;
-  for (int l = 0; l < kLanes; ++l) xs[l] = static_cast<float>(x0 + l);
-  const VF u = xs - d;
+  VI xi;
+  for (int l = 0; l < kLanes; ++l) xi[l] = x0 + l;
+  const VF u = __builtin_convertvector(xi, VF) - d;
   VI i0 = __builtin_convertvector(u, VI);
   i0 += reinterpret_cast<VI>(__builtin_convertvector(i0, VF) > u);  // floor (adds -1 where above)
   const VF f = u - __builtin_convertvector(i0, VF);
@@ -66,8 +66,6 @@ NSL_SGM_INLINE Pass FitPass(const RefineParams& p, const float* left, const floa
   // Integer shift of each lane: tap k of lane l is column x0 + l - shift[l] - rx - 1 + k. Where
   // the live lanes span at most 3 shifts (a smooth surface: nearly always), the taps are plain
   // loads blended by shift; else a gather.
-  VI xi;
-  for (int l = 0; l < kLanes; ++l) xi[l] = x0 + l;
   VI shift = xi - i0;
   const VI live = active & out.inside;
   int ref = -1;
@@ -97,7 +95,7 @@ NSL_SGM_INLINE Pass FitPass(const RefineParams& p, const float* left, const floa
     const float* rrow = right + static_cast<ptrdiff_t>(y + j) * p.stride;
     // Taps k = 0 .. nw + 2 are columns i0 - rx - 1 .. i0 + rx + 2; slopes g[k] = tap k+1 - tap k.
     // Streamed over the window's columns: column i needs taps i + 1 .. i + 3 and the slopes
-    // g[i] .. g[i + 2] (g[k] = tap k + 1 - tap k), so four taps are live at a time.
+    // g[i] .. g[i + 2], so four taps are live at a time.
     const float* base = rrow + x0 - lo - rx - 1;
     auto tap = [&](int k) {
       if (!by_loads) return Gather(rrow, first + k);
