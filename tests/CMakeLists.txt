@@ -53,5 +53,7 @@ nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::io n
 
 file(GLOB TRACKING_TESTS CONFIGURE_DEPENDS tracking/*_test.cc)
 nsl_add_test(test_tracking SOURCES ${TRACKING_TESTS} DEPS nslslam::tracking)
+# The brute-force references use the inline SquaredDistanceF, which must round as in the library.
+target_compile_options(test_tracking PRIVATE -ffp-contract=off)
 
 nsl_add_test(test_pipeline SOURCES pipeline/pipeline_test.cc DEPS nslslam::pipeline nslslam::synth)

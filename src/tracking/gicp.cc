@@ -14,12 +14,6 @@ namespace {
 
 constexpr size_t kBlock = 256;
 
-// SquaredDistanceF, inlined here (the same operation order: identical results).
-inline float SquaredDistanceInline(const Vec3f& a, const Vec3f& b) {
-  const float dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
-  return dx * dx + dy * dy + dz * dz;
-}
-
 template <typename Fn>
 void ForBlocks(ThreadPool* pool, size_t n, const Fn& fn) {
   const size_t blocks = (n + kBlock - 1) / kBlock;
@@ -279,7 +273,7 @@ Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
     // |q - mu_j|^2 < local_r2_[j] certifies that the nearest is j or one of its listed neighbours
     // (the search's own answer: same distances, same tie-break), and otherwise the walk at least
     // hands the search a closer seed.
-    Neighbor best{hint, SquaredDistanceInline(q, means[static_cast<size_t>(hint)])};
+    Neighbor best{hint, SquaredDistanceF(q, means[static_cast<size_t>(hint)])};
     for (int step = 0; step < kWalkSteps; ++step) {
       const size_t h = static_cast<size_t>(best.index);
       const bool certain = best.squared_distance < local_r2_[h];
@@ -288,7 +282,7 @@ Neighbor PreparedTarget::Nearest(const Vec3f& q, double gate, int hint) const {
       const int* list = &local_[h * kLocalNeighbors];
       float d[kLocalNeighbors];
       for (int m = 0; m < kLocalNeighbors; ++m)
-        d[m] = SquaredDistanceInline(q, means[static_cast<size_t>(list[m])]);
+        d[m] = SquaredDistanceF(q, means[static_cast<size_t>(list[m])]);
       float dmin = best.squared_distance;
       for (int m = 0; m < kLocalNeighbors; ++m) dmin = std::min(dmin, d[m]);
       Neighbor next{dmin == best.squared_distance ? best.index : std::numeric_limits<int>::max(),

@@ -45,11 +45,6 @@ inline int CellOf(float v, float inv) {
 
 }  // namespace
 
-float SquaredDistanceF(const Vec3f& a, const Vec3f& b) {
-  const float dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
-  return dx * dx + dy * dy + dz * dz;
-}
-
 namespace {
 
 // The same operation order as SquaredDistanceF (results are identical bit for bit).

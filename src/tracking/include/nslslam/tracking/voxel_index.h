@@ -22,8 +22,12 @@ struct Neighbor {
   float squared_distance = std::numeric_limits<float>::infinity();
 };
 
-// dx*dx + dy*dy + dz*dz, left to right (the module is compiled without FMA contraction).
-float SquaredDistanceF(const Vec3f& a, const Vec3f& b);
+// dx*dx + dy*dy + dz*dz, left to right. Inline: callers must compile without FMA contraction
+// (nsl_tracking and test_tracking do, -ffp-contract=off) to get the index's exact distances.
+inline float SquaredDistanceF(const Vec3f& a, const Vec3f& b) {
+  const float dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
+  return dx * dx + dy * dy + dz * dz;
+}
 
 // Cells are visited nearest first and skipped when their box lies provably farther than the best
 // distance found so far (a conservative float bound), so exactness is kept while most cells of a
