@@ -74,6 +74,9 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
   fs.binary = desc.empty() || desc.depth() == CV_8U;
   fs.descriptor_size = desc.cols;
   const float zmin = static_cast<float>(o.min_depth), zmax = static_cast<float>(o.max_depth);
+  // cv::ORB's default pyramid (the detector is created with it): scale factor 1.2 per level,
+  // KeyPoint::octave = the level. Other detectors' octaves mean other things: scale 1.
+  const bool orb_pyramid = o.detector == "orb";
   for (size_t i = 0; i < kps.size(); ++i) {
     const int u = static_cast<int>(std::lround(kps[i].pt.x));
     const int v = static_cast<int>(std::lround(kps[i].pt.y));
@@ -89,9 +92,8 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
       }
     if (!(lo > 0) || hi - lo > 0.05f * z) continue;  // depth edge or hole: unreliable
     fs.pixels.emplace_back(kps[i].pt.x, kps[i].pt.y);
-    // cv::ORB's default pyramid: scale factor 1.2 per level (KeyPoint::octave = the level).
-    fs.scales.push_back(
-        o.detector == "orb" ? static_cast<float>(std::pow(1.2, std::max(0, kps[i].octave))) : 1.0f);
+    fs.scales.push_back(orb_pyramid ? static_cast<float>(std::pow(1.2, std::max(0, kps[i].octave)))
+                                    : 1.0f);
     fs.points.push_back(cam.Backproject(kps[i].pt.x, kps[i].pt.y, z).cast<float>());
     const cv::Mat row = desc.row(static_cast<int>(i));
     if (fs.binary)
