@@ -34,7 +34,9 @@ PinholeCamera ParseCamera(const std::string& s) {
   return c;
 }
 
-uint8_t ToByte(float v) { return static_cast<uint8_t>(std::lround(255.0f * std::clamp(v, 0.0f, 1.0f))); }
+uint8_t ToByte(float v) {
+  return static_cast<uint8_t>(std::lround(255.0f * std::clamp(v, 0.0f, 1.0f)));
+}
 
 }  // namespace
 
@@ -49,16 +51,19 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
   cmd->add_option("--sequence", a->sequence, "take the camera from this sequence's RGB camera");
   cmd->add_option("--camera", a->camera, "camera as W,H,fx,fy,cx,cy (instead of --sequence)");
   cmd->add_option("--depth-kind", a->depth_kind,
-                  "median: depth where the transmittance falls below 0.5 (no blending across "
-                  "depth edges); mean: alpha-weighted mean depth of the compositing")
+                  "median: where the pixel's ray meets the Gaussian at which the transmittance "
+                  "falls below 0.5 (no blending across depth edges); mean: alpha-weighted mean "
+                  "of the Gaussians' centre depths (what the optimisation uses)")
       ->capture_default_str()
       ->check(CLI::IsMember({"median", "mean"}));
-  cmd->add_option("--min-alpha", a->min_alpha, "mean depth is written where the rendered alpha exceeds this")
+  cmd->add_option("--min-alpha", a->min_alpha,
+                  "mean depth is written where the rendered alpha exceeds this")
       ->capture_default_str();
   cmd->add_option("--out", a->out, "output directory (color/ and depth/ inside)")->required();
   cmd->callback([&ctx, a] {
     ctx.Prepare();
-    Require(a->sequence.empty() != a->camera.empty(), "render: give exactly one of --sequence, --camera");
+    Require(a->sequence.empty() != a->camera.empty(),
+            "render: give exactly one of --sequence, --camera");
     const PinholeCamera cam = a->camera.empty()
                                   ? io::OpenSequence(a->sequence, ctx.config.sequence).rig.rgb
                                   : ParseCamera(a->camera);
@@ -78,14 +83,15 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
       ImageRgb8 rgb(cam.width, cam.height);
       DepthImage depth(cam.width, cam.height, 0.0f);
       if (a->depth_kind == "median") {
-        depth = gsmap::MedianDepth(raster.projected(), cam.width, cam.height, raster.options(),
-                                   pool);
+        depth = gsmap::MedianDepth(g, {cam, traj[i].world_from_cam.Inverse()}, raster.projected(),
+                                   raster.options(), pool);
       }
       for (size_t k = 0; k < rgb.size(); ++k) {
         const gsmap::Vec3f& c = out.color.data()[k];
         rgb.data()[k] = Rgb8{ToByte(c.x()), ToByte(c.y()), ToByte(c.z())};
         const float al = out.alpha.data()[k];
-        if (a->depth_kind == "mean" && al > a->min_alpha) depth.data()[k] = out.depth.data()[k] / al;
+        if (a->depth_kind == "mean" && al > a->min_alpha)
+          depth.data()[k] = out.depth.data()[k] / al;
       }
       char name[32];
       std::snprintf(name, sizeof(name), "%06zu.png", i);
@@ -93,8 +99,12 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
       io::WriteDepthPng((fs::path(a->out) / "depth" / name).string(), depth, 5000.0);
       progress(static_cast<int>(i + 1), static_cast<int>(traj.size()));
     }
-    PrintJson({{"command", "render"}, {"frames", traj.size()}, {"gaussians", g.size()},
-               {"width", cam.width}, {"height", cam.height}, {"depth_scale", 5000.0},
+    PrintJson({{"command", "render"},
+               {"frames", traj.size()},
+               {"gaussians", g.size()},
+               {"width", cam.width},
+               {"height", cam.height},
+               {"depth_scale", 5000.0},
                {"out", a->out}});
   });
 }

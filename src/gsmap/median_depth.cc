@@ -1,13 +1,60 @@
 #include "nslslam/gsmap/median_depth.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "nslslam/core/error.h"
 
 namespace nsl::gsmap {
+namespace {
 
-ImageF32 MedianDepth(const std::vector<Projected>& pr, int width, int height,
-                     const RasterOptions& o, ThreadPool& pool) {
+// What a pixel's ray needs to find a Gaussian's densest point: b = S^-1 mu and the six distinct
+// entries of S^-1 (camera frame), and the clamp range of the result.
+struct RaySurface {
+  float bx = 0, by = 0, bz = 0;
+  float a00 = 0, a01 = 0, a02 = 0, a11 = 0, a12 = 0, a22 = 0;
+  float z_min = 0, z_max = 0;
+};
+
+std::vector<RaySurface> RaySurfaces(const GaussianParams& g, const RenderView& view,
+                                    const std::vector<Projected>& pr, float near_plane,
+                                    ThreadPool& pool) {
+  std::vector<RaySurface> s(pr.size());
+  const Eigen::Matrix3f R_cw = view.cam_from_world.Rotation().cast<float>();
+  const Vec3f t_cw = view.cam_from_world.Translation().cast<float>();
+  pool.ParallelFor(
+      pr.size(),
+      [&](size_t begin, size_t end) {
+        for (size_t i = begin; i < end; ++i) {
+          if (!pr[i].visible) continue;
+          const Eigen::Matrix3f R = R_cw * QuatToRotation(g.rotations[i]);
+          const Vec3f inv_var = (-2.0f * g.log_scales[i]).array().exp();
+          const Eigen::Matrix3f A = R * inv_var.asDiagonal() * R.transpose();
+          const Vec3f mu = R_cw * g.means[i] + t_cw;
+          const Vec3f b = A * mu;
+          RaySurface& r = s[i];
+          r.bx = b.x();
+          r.by = b.y();
+          r.bz = b.z();
+          r.a00 = A(0, 0);
+          r.a01 = A(0, 1);
+          r.a02 = A(0, 2);
+          r.a11 = A(1, 1);
+          r.a12 = A(1, 2);
+          r.a22 = A(2, 2);
+          const float reach = 3.0f * std::exp(g.log_scales[i].maxCoeff());
+          r.z_min = std::max(near_plane, mu.z() - reach);
+          r.z_max = mu.z() + reach;
+        }
+      },
+      1024);
+  return s;
+}
+
+// The banded median; depth_of(id, x, y) is the depth a decided pixel reports.
+template <typename DepthOf>
+ImageF32 Median(const std::vector<Projected>& pr, int width, int height, const RasterOptions& o,
+                ThreadPool& pool, const DepthOf& depth_of) {
   Require(width > 0 && height > 0, "median depth: empty image ", width, "x", height);
   std::vector<int> order;
   for (size_t i = 0; i < pr.size(); ++i)
@@ -44,7 +91,7 @@ ImageF32 MedianDepth(const std::vector<Projected>& pr, int width, int height,
             if (next < o.min_transmittance) {
               t = -1;  // compositing stops here (before the median when next >= 0.5 never held)
             } else if (next < 0.5f) {
-              median(x, y) = p.z;
+              median(x, y) = depth_of(id, x, y);
               t = -1;
             } else {
               t = next;
@@ -55,6 +102,35 @@ ImageF32 MedianDepth(const std::vector<Projected>& pr, int width, int height,
     }
   });
   return median;
+}
+
+}  // namespace
+
+ImageF32 MedianDepth(const std::vector<Projected>& pr, int width, int height,
+                     const RasterOptions& o, ThreadPool& pool) {
+  return Median(pr, width, height, o, pool,
+                [&](int id, int, int) { return pr[static_cast<size_t>(id)].z; });
+}
+
+ImageF32 MedianDepth(const GaussianParams& params, const RenderView& view,
+                     const std::vector<Projected>& pr, const RasterOptions& o, ThreadPool& pool,
+                     MedianDepthAt at) {
+  Require(params.size() == pr.size(), "median depth: ", params.size(), " Gaussians but ", pr.size(),
+          " projected (not the same Forward pass)");
+  const PinholeCamera& cam = view.camera;
+  if (at == MedianDepthAt::kCentre) return MedianDepth(pr, cam.width, cam.height, o, pool);
+  const std::vector<RaySurface> s = RaySurfaces(params, view, pr, o.near_plane, pool);
+  const float ifx = static_cast<float>(1.0 / cam.fx), ify = static_cast<float>(1.0 / cam.fy);
+  const float cx = static_cast<float>(cam.cx), cy = static_cast<float>(cam.cy);
+  return Median(pr, cam.width, cam.height, o, pool, [&](int id, int x, int y) {
+    const RaySurface& r = s[static_cast<size_t>(id)];
+    const float rx = (static_cast<float>(x) - cx) * ifx, ry = (static_cast<float>(y) - cy) * ify;
+    const float num = rx * r.bx + ry * r.by + r.bz;
+    const float den =
+        rx * (r.a00 * rx + 2.0f * (r.a01 * ry + r.a02)) + ry * (r.a11 * ry + 2.0f * r.a12) + r.a22;
+    const float z = den > 0 ? num / den : pr[static_cast<size_t>(id)].z;
+    return std::min(r.z_max, std::max(r.z_min, z));
+  });
 }
 
 }  // namespace nsl::gsmap

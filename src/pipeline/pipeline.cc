@@ -199,8 +199,9 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
       const int f = gt_full.width() / kf.camera.width;
       if (f < 1 || gt_full.width() / f != kf.camera.width) continue;
       const DepthImage gt = gsmap::DownsampleDepth(gt_full, f, g.options().block_depth_spread);
-      const ImageF32 median = gsmap::MedianDepth(raster.projected(), kf.camera.width,
-                                                 kf.camera.height, raster.options(), pool);
+      const ImageF32 median =
+          gsmap::MedianDepth(g.params(), {kf.camera, kf.world_from_cam.Inverse()},
+                             raster.projected(), raster.options(), pool);
       for (size_t k = 0; k < gt.size(); ++k) {
         const float t = gt.data()[k];
         if (!(t > 0)) continue;

@@ -19,13 +19,21 @@ namespace nsl::tracking {
 struct FeatureExtractor::Impl {
   AnchorOptions options;
   cv::Ptr<cv::Feature2D> detector;
+  cv::Ptr<cv::Feature2D> weak_texture_detector;  // ORB at fast_threshold_low, or null
 };
 
 FeatureExtractor::FeatureExtractor(const AnchorOptions& options) : impl_(std::make_unique<Impl>()) {
   options.Validate();
   impl_->options = options;
   if (options.detector == "orb") {
-    impl_->detector = cv::ORB::create(options.max_keypoints);
+    // OpenCV's defaults apart from the FAST threshold (the pyramid: 8 levels of 1.2).
+    auto orb = [&](int fast) {
+      return cv::ORB::create(options.max_keypoints, 1.2f, 8, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31,
+                             fast);
+    };
+    impl_->detector = orb(options.fast_threshold);
+    if (options.fast_threshold_low > 0 && options.fast_threshold_low < options.fast_threshold)
+      impl_->weak_texture_detector = orb(options.fast_threshold_low);
   } else if (options.detector == "akaze") {
     impl_->detector = cv::AKAZE::create();
   } else if (options.detector == "sift") {
@@ -52,6 +60,9 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
   std::vector<cv::KeyPoint> kps;
   cv::Mat desc;
   impl_->detector->detectAndCompute(gray, cv::noArray(), kps, desc);
+  if (impl_->weak_texture_detector && static_cast<int>(kps.size()) < o.min_keypoints) {
+    impl_->weak_texture_detector->detectAndCompute(gray, cv::noArray(), kps, desc);
+  }
   if (static_cast<int>(kps.size()) > o.max_keypoints) {
     // AKAZE has no budget of its own: keep the strongest.
     std::vector<int> order(kps.size());

@@ -47,6 +47,12 @@ void AnchorOptions::Validate() const {
           "tracking.anchor.detector must be orb, akaze or sift, got '", detector, "'");
   Require(max_keypoints >= 10 && max_keypoints <= 100000,
           "tracking.anchor.max_keypoints must be in [10, 100000]");
+  Require(fast_threshold >= 1 && fast_threshold <= 255,
+          "tracking.anchor.fast_threshold must be in [1, 255]");
+  Require(fast_threshold_low >= 0 && fast_threshold_low <= fast_threshold,
+          "tracking.anchor.fast_threshold_low must be in [0, fast_threshold]");
+  Require(min_keypoints >= 0 && min_keypoints <= max_keypoints,
+          "tracking.anchor.min_keypoints must be in [0, max_keypoints]");
   Require(ratio > 0 && ratio <= 1, "tracking.anchor.ratio must be in (0, 1]");
   Require(keyframes >= 1 && keyframes <= 30, "tracking.anchor.keyframes must be in [1, 30]");
   Require(std::isfinite(search_radius) && search_radius >= 0,

@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
+
+#include "nslslam/core/error.h"
 
 namespace nsl::gsmap {
 namespace {
@@ -94,6 +97,66 @@ TEST(MedianDepth, KeepsTheBackgroundAtAForegroundEdge) {
   }
   EXPECT_LT(out.depth(40, y) / out.alpha(40, y), 2.9f) << "the scene should blend at the edge";
   for (int x = 20; x < 34; ++x) EXPECT_NEAR(median(x, y), 1.0f, 0.01f) << x;
+}
+
+// Flat Gaussians (thickness 2 mm) tiling the slanted plane z = 2 + 0.6 x, oriented with it.
+GaussianParams SlantedPlane() {
+  GaussianParams g;
+  const Vec3f n = Vec3f(-0.6f, 0.0f, 1.0f).normalized();
+  const Vec3f t1 = Vec3f(1.0f, 0.0f, 0.6f).normalized(), t2(0, 1, 0);
+  Eigen::Matrix3f R;
+  R.col(0) = t1;
+  R.col(1) = t2;
+  R.col(2) = n;
+  const Eigen::Quaternionf q(R);
+  for (float x = -2.0f; x <= 2.0f; x += 0.03f)
+    for (float y = -1.5f; y <= 1.5f; y += 0.03f)
+      g.Append(Vec3f(x, y, 2.0f + 0.6f * x),
+               Vec3f(std::log(0.02f), std::log(0.02f), std::log(0.002f)),
+               Vec4f(q.w(), q.x(), q.y(), q.z()), 1.0f, Vec3f(0.5f, 0.5f, 0.5f));
+  return g;
+}
+
+TEST(MedianDepth, RaySurfaceDepthFollowsASlantedPlane) {
+  const GaussianParams g = SlantedPlane();
+  const PinholeCamera cam(60, 60, 39.5, 29.5, 80, 60);
+  const RenderView view{cam, SE3()};
+  Rasterizer raster;
+  ThreadPool pool(2);
+  raster.Forward(g, view, pool);
+  const ImageF32 centre =
+      MedianDepth(g, view, raster.projected(), raster.options(), pool, MedianDepthAt::kCentre);
+  const ImageF32 ray = MedianDepth(g, view, raster.projected(), raster.options(), pool);
+  const ImageF32 legacy = MedianDepth(raster.projected(), 80, 60, raster.options(), pool);
+  double e_centre = 0, e_ray = 0, worst_ray = 0;
+  int n = 0;
+  for (int y = 5; y < 55; ++y)
+    for (int x = 5; x < 75; ++x) {
+      ASSERT_EQ(centre(x, y), legacy(x, y));
+      ASSERT_GT(ray(x, y), 0.0f);
+      // The plane along the ray (rx, ry, 1): z = 2 + 0.6 rx z.
+      const double rx = (x - cam.cx) / cam.fx, z = 2.0 / (1.0 - 0.6 * rx);
+      e_centre += std::abs(centre(x, y) - z);
+      e_ray += std::abs(ray(x, y) - z);
+      worst_ray = std::max(worst_ray, std::abs(ray(x, y) - z));
+      ++n;
+    }
+  e_centre /= n;
+  e_ray /= n;
+  EXPECT_LT(e_ray, 0.002) << "ray-surface depth MAE " << e_ray << " m";
+  EXPECT_LT(worst_ray, 0.01);
+  EXPECT_GT(e_centre, 3.0 * e_ray) << "centre " << e_centre << " m, ray " << e_ray << " m";
+}
+
+TEST(MedianDepth, NeedsTheParametersOfTheForwardPass) {
+  const GaussianParams g = SlantedPlane();
+  const RenderView view{PinholeCamera(60, 60, 39.5, 29.5, 80, 60), SE3()};
+  Rasterizer raster;
+  ThreadPool pool(1);
+  raster.Forward(g, view, pool);
+  GaussianParams fewer = g;
+  fewer.Resize(10);
+  EXPECT_THROW(MedianDepth(fewer, view, raster.projected(), raster.options(), pool), Error);
 }
 
 }  // namespace

@@ -209,10 +209,70 @@ TEST(Anchors, GuidedMatchingWithAWideWindowEqualsExhaustive) {
         20.0f);
 }
 
+// A fronto-parallel wall 1.3 m away with blurry, low-contrast blobs (smoothly interpolated random
+// grey levels 110..180 on a 5 cm grid), seen from x = 0 and x = 2 cm.
+void RenderBlurryWall(const PinholeCamera& cam, double tx, ImageRgb8* rgb, DepthImage* depth) {
+  constexpr int kCells = 64;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> level(110.0f, 180.0f);
+  std::vector<float> grid(kCells * kCells);
+  for (float& g : grid) g = level(rng);
+  auto smooth = [](double t) { return t * t * (3 - 2 * t); };
+  const double z = 1.3, cell = 0.05;
+  rgb->Reset(cam.width, cam.height, Rgb8{0, 0, 0});
+  depth->Reset(cam.width, cam.height, static_cast<float>(z));
+  for (int v = 0; v < cam.height; ++v)
+    for (int u = 0; u < cam.width; ++u) {
+      const double gx = ((u - cam.cx) / cam.fx * z + tx) / cell + kCells / 2;
+      const double gy = (v - cam.cy) / cam.fy * z / cell + kCells / 2;
+      const int x0 = static_cast<int>(std::floor(gx)), y0 = static_cast<int>(std::floor(gy));
+      const double a = smooth(gx - x0), b = smooth(gy - y0);
+      auto at = [&](int x, int y) { return grid[static_cast<size_t>(y * kCells + x)]; };
+      const double g = (1 - b) * ((1 - a) * at(x0, y0) + a * at(x0 + 1, y0)) +
+                       b * ((1 - a) * at(x0, y0 + 1) + a * at(x0 + 1, y0 + 1));
+      const auto c = static_cast<uint8_t>(std::lround(g));
+      (*rgb)(u, v) = Rgb8{c, c, c};
+    }
+}
+
+TEST(Anchors, WeakTextureIsDetectedAgainAtTheLowFastThreshold) {
+  const PinholeCamera cam(276, 276, 211.5, 119.5, 424, 240);
+  ImageRgb8 ca, cb;
+  DepthImage da, db;
+  RenderBlurryWall(cam, 0.0, &ca, &da);
+  RenderBlurryWall(cam, 0.02, &cb, &db);
+  AnchorOptions single;
+  single.fast_threshold_low = 0;
+  const FeatureSet weak = FeatureExtractor(single).Extract(ca, da, cam);
+  AnchorOptions o;  // the defaults: a second detection at fast_threshold_low
+  FeatureExtractor orb(o);
+  const FeatureSet fa = orb.Extract(ca, da, cam), fb = orb.Extract(cb, db, cam);
+  EXPECT_LT(weak.size(), static_cast<size_t>(o.min_keypoints)) << "the wall should be weak at 20";
+  ASSERT_GE(fa.size(), static_cast<size_t>(o.min_keypoints));
+  ASSERT_GE(fb.size(), static_cast<size_t>(o.min_keypoints));
+  const auto matches = MatchFeatures(fb, fa, o.ratio, o.mutual);
+  ASSERT_GE(matches.size(), 50u);
+  std::vector<Vec3> a, b;
+  for (const auto& m : matches) {
+    a.push_back(fb.points[static_cast<size_t>(m.query)].cast<double>());
+    b.push_back(fa.points[static_cast<size_t>(m.train)].cast<double>());
+  }
+  // Points of view b in view a's frame are shifted by +2 cm in x.
+  const RansacResult r = RansacRigid(a, b, 0.01, 128, 0);
+  ASSERT_TRUE(r.ok);
+  EXPECT_GT(r.inliers.size(), matches.size() / 2);
+  EXPECT_LT((r.b_from_a.Translation() - Vec3(0.02, 0, 0)).norm(), 0.004)
+      << r.b_from_a.Translation().transpose();
+}
+
 TEST(Anchors, BadDetectorIsAnError) {
   AnchorOptions o;
   o.detector = "surf";
   test::ExpectErrorContaining([&] { FeatureExtractor f(o); }, {"tracking.anchor.detector", "surf"});
+  AnchorOptions low;
+  low.fast_threshold_low = 30;
+  test::ExpectErrorContaining([&] { FeatureExtractor f(low); },
+                              {"tracking.anchor.fast_threshold_low"});
 }
 
 }  // namespace

@@ -4,19 +4,36 @@
 // of the compositing it does not blend a foreground edge into the background behind it, so it is
 // the depth the map reports (evaluation, `nslslam render`); it is not differentiable, and the
 // optimisation keeps using the mean depth.
+//
+// Which depth of that Gaussian a pixel reports:
+// - kCentre: the depth of its mean, the same for every pixel it covers (what the compositing
+//   blends). On a slanted surface a flat Gaussian's footprint spans a range of depths, so pixels
+//   off its centre are off the surface by up to ~3 sigma x tan(slant).
+// - kRaySurface: the depth along the pixel's ray of the Gaussian's densest point,
+//   t* = (r^T S^-1 mu) / (r^T S^-1 r) for the ray r = ((x - cx) / fx, (y - cy) / fy, 1), S the
+//   camera-frame covariance and mu the camera-frame mean; for a flat Gaussian this is where the
+//   ray meets its plane. Clamped to the centre depth +- 3 x its largest standard deviation (rays
+//   almost parallel to the plane).
 
 #include <vector>
 
 #include "nslslam/core/image.h"
 #include "nslslam/core/thread_pool.h"
+#include "nslslam/gsmap/gaussians.h"
 #include "nslslam/gsmap/rasterizer.h"
 
 namespace nsl::gsmap {
 
+enum class MedianDepthAt { kCentre, kRaySurface };
+
 // From the projection of a Rasterizer::Forward pass (Rasterizer::projected()) for an image of
 // width x height, with the same compositing rules (alpha cut-offs, transmittance stop, order by
-// depth then index) as that pass.
+// depth then index) as that pass. Reports the centre depth (MedianDepthAt::kCentre).
 ImageF32 MedianDepth(const std::vector<Projected>& projected, int width, int height,
                      const RasterOptions& options, ThreadPool& pool);
+// The same pixels decided, reporting `at`; params and view must be those of the Forward pass.
+ImageF32 MedianDepth(const GaussianParams& params, const RenderView& view,
+                     const std::vector<Projected>& projected, const RasterOptions& options,
+                     ThreadPool& pool, MedianDepthAt at = MedianDepthAt::kRaySurface);
 
 }  // namespace nsl::gsmap

@@ -96,6 +96,12 @@ struct GicpOptions {
 struct AnchorOptions {
   std::string detector = "orb";  // orb | akaze | sift
   int max_keypoints = 2048;
+  // ORB's FAST corner threshold (OpenCV's default 20). Blurry, low-contrast texture (a painted
+  // wall seen from 1.3 m) yields almost no corners at 20: when a detection finds fewer than
+  // min_keypoints, it is repeated at fast_threshold_low (0 = never).
+  int fast_threshold = 20;
+  int fast_threshold_low = 5;
+  int min_keypoints = 256;
   double ratio = 0.8;              // Lowe's ratio test on the two best matches
   bool mutual = true;              // keep only mutual best matches
   int keyframes = 3;               // match against this many latest keyframes
@@ -127,6 +133,12 @@ struct AnchorOptions {
   void VisitFields(V&& v) {
     v("detector", detector, "keypoint detector/descriptor on the RGB image: orb | akaze | sift");
     v("max_keypoints", max_keypoints, "keypoints per image");
+    v("fast_threshold", fast_threshold, "ORB: FAST corner threshold (intensity levels)");
+    v("fast_threshold_low", fast_threshold_low,
+      "ORB: threshold of a second detection when the first finds fewer than min_keypoints (weak "
+      "texture); 0 = no second detection");
+    v("min_keypoints", min_keypoints,
+      "ORB: fewer keypoints than this trigger the detection at fast_threshold_low");
     v("ratio", ratio, "ratio test threshold (best / second best descriptor distance)");
     v("mutual", mutual, "keep only mutual best matches");
     v("keyframes", keyframes, "match against this many latest keyframes");
