@@ -41,6 +41,30 @@ for line in open(m['sequence'] + '/groundtruth.txt'):
     v = line.split(); gt[len(gt)] = [float(x) for x in v[1:4]]
 def err(i): return sum((a - b) ** 2 for a, b in zip(gt[i], fr[i]['t'])) ** 0.5
 seg_err = [err(i) for i in range(max(seg[0], 0), min(seg[1], len(fr)))] if seg[0] >= 0 else []
+# Drift within the segment: each frame position relative to the first frame of the segment, in the
+# camera axes of that frame, against the same from the ground truth (what the segment itself adds,
+# without the error inherited from before it).
+def tum(path):
+    rows = []
+    for line in open(path):
+        if line.startswith('#') or not line.strip(): continue
+        rows.append([float(x) for x in line.split()[1:8]])
+    return rows
+def rot(q):
+    x, y, z, w = q
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+def rel(rows, s, i):
+    R = rot(rows[s][3:7]); d = [rows[i][k] - rows[s][k] for k in range(3)]
+    return [sum(R[r][c] * d[r] for r in range(3)) for c in range(3)]
+seg_drift = []
+if seg_err:
+    est, ref = tum(d + '/trajectory.txt'), tum(m['sequence'] + '/groundtruth.txt')
+    s0 = seg[0]
+    if len(est) == len(fr) and len(ref) >= len(fr):
+        seg_drift = [sum((a - b) ** 2 for a, b in zip(rel(est, s0, i), rel(ref, s0, i))) ** 0.5
+                     for i in range(s0, min(seg[1], len(fr)))]
 print(json.dumps({'preset': p, 'anchors': a, 'frames': m['frames'],
   'ate_first_frame_rmse': m['ate']['first_frame']['rmse'], 'ate_se3_rmse': m['ate']['se3']['rmse'],
   'fscore': m['reconstruction']['fscore'], 'precision': m['reconstruction']['precision'],
@@ -48,6 +72,7 @@ print(json.dumps({'preset': p, 'anchors': a, 'frames': m['frames'],
   'fscore_observed': m.get('reconstruction_observed', {}).get('fscore'), 'lost_frames': m['tracking']['lost_frames'],
   'keyframes': m['tracking']['keyframes'], 'mean_anchor_count': m['tracking']['mean_anchor_count'],
   'plane_segment': seg, 'plane_segment_mean_error': sum(seg_err) / len(seg_err) if seg_err else None,
+  'plane_segment_drift': sum(seg_drift) / len(seg_drift) if seg_drift else None,
   'degenerate_frames': sum(1 for f in fr if f.get('degenerate_directions', 0) > 0),
   'tracking_fps': t['tracking_fps'], 'tracking_ms_per_frame': t['tracking_ms_per_frame']}))
 PY

@@ -20,7 +20,7 @@ namespace {
 struct RenderArgs {
   std::string gaussians, trajectory, sequence, camera, out;
   double min_alpha = 0.5;
-  std::string depth_kind = "median";
+  std::string depth_kind = "surface";
 };
 
 PinholeCamera ParseCamera(const std::string& s) {
@@ -50,12 +50,14 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
       ->required();
   cmd->add_option("--sequence", a->sequence, "take the camera from this sequence's RGB camera");
   cmd->add_option("--camera", a->camera, "camera as W,H,fx,fy,cx,cy (instead of --sequence)");
-  cmd->add_option("--depth-kind", a->depth_kind,
-                  "median: where the pixel's ray meets the Gaussian at which the transmittance "
-                  "falls below 0.5 (no blending across depth edges); mean: alpha-weighted mean "
-                  "of the Gaussians' centre depths (what the optimisation uses)")
+  cmd->add_option(
+         "--depth-kind", a->depth_kind,
+         "surface: the strongest surface along each ray (the depth the run's metrics "
+         "report; mapping.surface_tolerance groups the layers); median: where the ray "
+         "meets the Gaussian at which the transmittance falls below 0.5; mean: "
+         "alpha-weighted mean of the Gaussians' centre depths (what the optimisation uses)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"median", "mean"}));
+      ->check(CLI::IsMember({"surface", "median", "mean"}));
   cmd->add_option("--min-alpha", a->min_alpha,
                   "mean depth is written where the rendered alpha exceeds this")
       ->capture_default_str();
@@ -78,13 +80,15 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
     gsmap::Rasterizer raster;
     const auto progress = ProgressLogger("render");
     for (size_t i = 0; i < traj.size(); ++i) {
-      const gsmap::RenderOutput& out =
-          raster.Forward(g, {cam, traj[i].world_from_cam.Inverse()}, pool);
+      const gsmap::RenderView view{cam, traj[i].world_from_cam.Inverse()};
+      const gsmap::RenderOutput& out = raster.Forward(g, view, pool);
       ImageRgb8 rgb(cam.width, cam.height);
       DepthImage depth(cam.width, cam.height, 0.0f);
       if (a->depth_kind == "median") {
-        depth = gsmap::MedianDepth(g, {cam, traj[i].world_from_cam.Inverse()}, raster.projected(),
-                                   raster.options(), pool);
+        depth = gsmap::MedianDepth(g, view, raster.projected(), raster.options(), pool);
+      } else if (a->depth_kind == "surface") {
+        depth = gsmap::SurfaceDepth(g, view, raster.projected(), raster.options(), pool,
+                                    static_cast<float>(ctx.config.map.surface_tolerance));
       }
       for (size_t k = 0; k < rgb.size(); ++k) {
         const gsmap::Vec3f& c = out.color.data()[k];

@@ -176,13 +176,16 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
     metrics["map"]["ssim"] = q.ssim;
     metrics["map"]["depth_l1"] = q.depth_l1;
     if (q.has_depth_gt) {
-      metrics["map"]["depth_vs_groundtruth"] = {{"rendered_mae", q.rendered_depth_mae},
-                                                {"rendered_rmse", q.rendered_depth_rmse},
-                                                {"rendered_mean_mae", q.rendered_mean_depth_mae},
-                                                {"rendered_mean_rmse", q.rendered_mean_depth_rmse},
-                                                {"input_mae", q.input_depth_mae},
-                                                {"input_rmse", q.input_depth_rmse},
-                                                {"compared_fraction", q.compared_fraction}};
+      metrics["map"]["depth_vs_groundtruth"] = {
+          {"rendered_mae", q.rendered_depth_mae},
+          {"rendered_rmse", q.rendered_depth_rmse},
+          {"rendered_median_mae", q.rendered_median_depth_mae},
+          {"rendered_median_rmse", q.rendered_median_depth_rmse},
+          {"rendered_mean_mae", q.rendered_mean_depth_mae},
+          {"rendered_mean_rmse", q.rendered_mean_depth_rmse},
+          {"input_mae", q.input_depth_mae},
+          {"input_rmse", q.input_depth_rmse},
+          {"compared_fraction", q.compared_fraction}};
     }
   }
   if (m.has_groundtruth || m.has_scene) WriteJsonFile((out / "metrics.json").string(), metrics);

@@ -29,6 +29,9 @@ std::vector<config::Section> AppConfig::Sections() {
           config::MakeSection("pipeline", pipeline),
           config::MakeSection("mapping", mapping),
           config::MakeSection("mapping", map),
+          config::MakeSection("mapping.lr", map.lr, [this] { map.lr.Validate("mapping.lr"); }),
+          config::MakeSection("mapping.feedback_lr", map.feedback_lr,
+                              [this] { map.feedback_lr.Validate("mapping.feedback_lr"); }),
           config::MakeSection("mapping.mapper", mapper),
           config::MakeSection("recon", fusion),
           config::MakeSection("tracking", tracker.tracking),
@@ -105,10 +108,18 @@ void InstallLogger(const std::string& level_name) {
   log::SetSink(
       [logger](log::Level l, const std::string& m) {
         switch (l) {
-          case log::Level::kDebug: logger->debug(m); break;
-          case log::Level::kInfo: logger->info(m); break;
-          case log::Level::kWarn: logger->warn(m); break;
-          default: logger->error(m); break;
+          case log::Level::kDebug:
+            logger->debug(m);
+            break;
+          case log::Level::kInfo:
+            logger->info(m);
+            break;
+          case log::Level::kWarn:
+            logger->warn(m);
+            break;
+          default:
+            logger->error(m);
+            break;
         }
       },
       level);

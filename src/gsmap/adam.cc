@@ -1,6 +1,7 @@
 #include "nslslam/gsmap/adam.h"
 
 #include <cmath>
+#include <utility>
 
 #include "nslslam/core/error.h"
 
@@ -10,9 +11,14 @@ constexpr int kPer = 14;
 }
 
 void LearningRates::Validate(const char* section) const {
-  for (double v : {position, appearance, opacity, scale, rotation}) {
-    Require(std::isfinite(v) && v >= 0 && v < 10, section,
-            ": learning rates must be in [0, 10)");
+  const std::pair<const char*, double> rates[] = {{"position", position},
+                                                  {"appearance", appearance},
+                                                  {"opacity", opacity},
+                                                  {"scale", scale},
+                                                  {"rotation", rotation}};
+  for (const auto& [name, v] : rates) {
+    Require(std::isfinite(v) && v >= 0 && v < 10, section, ".", name, " must be in [0, 10), got ",
+            v);
   }
 }
 
@@ -29,7 +35,8 @@ void Adam::Grow(size_t n) {
 
 void Adam::Step(GaussianParams* p, const GaussianGrads& g, const LearningRates& lr) {
   const size_t n = p->size();
-  Require(g.means.size() == n, "Adam: gradients for ", g.means.size(), " Gaussians, params for ", n);
+  Require(g.means.size() == n, "Adam: gradients for ", g.means.size(), " Gaussians, params for ",
+          n);
   Require(steps_.size() <= n, "Adam: more moments than Gaussians (missing Compact?)");
   Grow(n);
   for (size_t i = 0; i < n; ++i) {

@@ -103,6 +103,8 @@ void MapOptions::Validate() const {
   Require(occupancy_voxel > 0, "mapping.occupancy_voxel must be positive");
   Require(fuse_gate > 0 && fuse_gate < 1, "mapping.fuse_gate must be in (0, 1)");
   Require(fuse_gate_min >= 0, "mapping.fuse_gate_min must be >= 0");
+  Require(surface_tolerance > 0 && surface_tolerance < 1,
+          "mapping.surface_tolerance must be in (0, 1)");
   Require(w_l1 >= 0 && w_ssim >= 0 && w_l1 + w_ssim > 0, "mapping.w_l1 / w_ssim must be >= 0");
   Require(depth_weight_updated >= 0 && depth_weight_new >= 0, "mapping depth weights must be >= 0");
   Require(iterations_per_keyframe >= 0, "mapping.iterations_per_keyframe must be >= 0");

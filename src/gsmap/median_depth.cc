@@ -51,16 +51,14 @@ std::vector<RaySurface> RaySurfaces(const GaussianParams& g, const RenderView& v
   return s;
 }
 
+std::vector<int> DepthOrder(const std::vector<Projected>& pr);
+
 // The banded median; depth_of(id, x, y) is the depth a decided pixel reports.
 template <typename DepthOf>
 ImageF32 Median(const std::vector<Projected>& pr, int width, int height, const RasterOptions& o,
                 ThreadPool& pool, const DepthOf& depth_of) {
   Require(width > 0 && height > 0, "median depth: empty image ", width, "x", height);
-  std::vector<int> order;
-  for (size_t i = 0; i < pr.size(); ++i)
-    if (pr[i].visible) order.push_back(static_cast<int>(i));
-  std::sort(order.begin(), order.end(),
-            [&](int a, int b) { return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b); });
+  const std::vector<int> order = DepthOrder(pr);
   ImageF32 median(width, height, 0.0f);
   // Bands of rows: each visits the Gaussians overlapping it in depth order and keeps, per pixel,
   // the transmittance so far (negative once the pixel is decided).
@@ -104,6 +102,49 @@ ImageF32 Median(const std::vector<Projected>& pr, int width, int height, const R
   return median;
 }
 
+// The depth along pixel (x, y)'s ray of Gaussian id's densest point (see the header).
+class RayDepth {
+ public:
+  RayDepth(const GaussianParams& params, const RenderView& view, const std::vector<Projected>& pr,
+           float near_plane, ThreadPool& pool)
+      : pr_(pr),
+        s_(RaySurfaces(params, view, pr, near_plane, pool)),
+        ifx_(static_cast<float>(1.0 / view.camera.fx)),
+        ify_(static_cast<float>(1.0 / view.camera.fy)),
+        cx_(static_cast<float>(view.camera.cx)),
+        cy_(static_cast<float>(view.camera.cy)) {}
+  float operator()(int id, int x, int y) const {
+    const RaySurface& r = s_[static_cast<size_t>(id)];
+    const float rx = (static_cast<float>(x) - cx_) * ifx_;
+    const float ry = (static_cast<float>(y) - cy_) * ify_;
+    const float num = rx * r.bx + ry * r.by + r.bz;
+    const float den =
+        rx * (r.a00 * rx + 2.0f * (r.a01 * ry + r.a02)) + ry * (r.a11 * ry + 2.0f * r.a12) + r.a22;
+    const float z = den > 0 ? num / den : pr_[static_cast<size_t>(id)].z;
+    return std::min(r.z_max, std::max(r.z_min, z));
+  }
+
+ private:
+  const std::vector<Projected>& pr_;
+  std::vector<RaySurface> s_;
+  float ifx_, ify_, cx_, cy_;
+};
+
+// Gaussian ids visible in the pass, by (depth, id): the compositing order.
+std::vector<int> DepthOrder(const std::vector<Projected>& pr) {
+  std::vector<int> order;
+  for (size_t i = 0; i < pr.size(); ++i)
+    if (pr[i].visible) order.push_back(static_cast<int>(i));
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b); });
+  return order;
+}
+
+void RequireSamePass(const GaussianParams& params, const std::vector<Projected>& pr) {
+  Require(params.size() == pr.size(), "rendered depth: ", params.size(), " Gaussians but ",
+          pr.size(), " projected (not the same Forward pass)");
+}
+
 }  // namespace
 
 ImageF32 MedianDepth(const std::vector<Projected>& pr, int width, int height,
@@ -115,22 +156,84 @@ ImageF32 MedianDepth(const std::vector<Projected>& pr, int width, int height,
 ImageF32 MedianDepth(const GaussianParams& params, const RenderView& view,
                      const std::vector<Projected>& pr, const RasterOptions& o, ThreadPool& pool,
                      MedianDepthAt at) {
-  Require(params.size() == pr.size(), "median depth: ", params.size(), " Gaussians but ", pr.size(),
-          " projected (not the same Forward pass)");
+  RequireSamePass(params, pr);
   const PinholeCamera& cam = view.camera;
   if (at == MedianDepthAt::kCentre) return MedianDepth(pr, cam.width, cam.height, o, pool);
-  const std::vector<RaySurface> s = RaySurfaces(params, view, pr, o.near_plane, pool);
-  const float ifx = static_cast<float>(1.0 / cam.fx), ify = static_cast<float>(1.0 / cam.fy);
-  const float cx = static_cast<float>(cam.cx), cy = static_cast<float>(cam.cy);
-  return Median(pr, cam.width, cam.height, o, pool, [&](int id, int x, int y) {
-    const RaySurface& r = s[static_cast<size_t>(id)];
-    const float rx = (static_cast<float>(x) - cx) * ifx, ry = (static_cast<float>(y) - cy) * ify;
-    const float num = rx * r.bx + ry * r.by + r.bz;
-    const float den =
-        rx * (r.a00 * rx + 2.0f * (r.a01 * ry + r.a02)) + ry * (r.a11 * ry + 2.0f * r.a12) + r.a22;
-    const float z = den > 0 ? num / den : pr[static_cast<size_t>(id)].z;
-    return std::min(r.z_max, std::max(r.z_min, z));
+  const RayDepth depth_of(params, view, pr, o.near_plane, pool);
+  return Median(pr, cam.width, cam.height, o, pool, depth_of);
+}
+
+ImageF32 SurfaceDepth(const GaussianParams& params, const RenderView& view,
+                      const std::vector<Projected>& pr, const RasterOptions& o, ThreadPool& pool,
+                      float tolerance, float min_weight) {
+  RequireSamePass(params, pr);
+  Require(tolerance > 0 && min_weight >= 0 && min_weight <= 1,
+          "surface depth: tolerance must be positive and min_weight in [0, 1]");
+  const int width = view.camera.width, height = view.camera.height;
+  Require(width > 0 && height > 0, "surface depth: empty image ", width, "x", height);
+  const RayDepth depth_of(params, view, pr, o.near_plane, pool);
+  const std::vector<int> order = DepthOrder(pr);
+  ImageF32 out(width, height, 0.0f);
+  // Per pixel of a band: transmittance (negative once done), the open surface's summed weight and
+  // weighted depth sum, and the best closed surface's weight and depth.
+  struct Px {
+    float t = 1, w = 0, wz = 0, best_w = 0, best_z = 0;
+  };
+  constexpr int kBand = 16;
+  const int bands = (height + kBand - 1) / kBand;
+  pool.ParallelFor(static_cast<size_t>(bands), [&](size_t b0, size_t b1) {
+    std::vector<Px> px;
+    for (size_t b = b0; b < b1; ++b) {
+      const int y_begin = static_cast<int>(b) * kBand;
+      const int y_end = std::min(height, y_begin + kBand);
+      px.assign(static_cast<size_t>((y_end - y_begin) * width), Px{});
+      auto close = [](Px& q) {
+        if (q.w > q.best_w) {
+          q.best_w = q.w;
+          q.best_z = q.wz / q.w;
+        }
+        q.w = q.wz = 0;
+      };
+      for (int id : order) {
+        const Projected& p = pr[static_cast<size_t>(id)];
+        const int ya = std::max(p.y0, y_begin), yb = std::min(p.y1, y_end);
+        const int xa = std::max(p.x0, 0), xb = std::min(p.x1, width);
+        for (int y = ya; y < yb; ++y) {
+          Px* row = &px[static_cast<size_t>((y - y_begin) * width)];
+          for (int x = xa; x < xb; ++x) {
+            Px& q = row[x];
+            if (q.t < 0) continue;
+            const float dx = static_cast<float>(x) - p.u, dy = static_cast<float>(y) - p.v;
+            const float power =
+                -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) - p.conic_b * dx * dy;
+            if (power > 0) continue;
+            const float alpha = std::min(o.max_alpha, p.opacity * RasterExp(power));
+            if (alpha < o.min_alpha) continue;
+            const float next = q.t * (1.0f - alpha);
+            if (next < o.min_transmittance) {  // the compositing stops before this one
+              close(q);
+              q.t = -1;
+              continue;
+            }
+            const float z = depth_of(id, x, y), w = q.t * alpha;
+            if (q.w > 0 && std::abs(z - q.wz / q.w) > tolerance * z) close(q);
+            q.w += w;
+            q.wz += w * z;
+            q.t = next;
+            // No later surface can outweigh the best one: done.
+            if (q.best_w >= q.w + q.t) q.t = -1;
+          }
+        }
+      }
+      for (int y = y_begin; y < y_end; ++y)
+        for (int x = 0; x < width; ++x) {
+          Px& q = px[static_cast<size_t>((y - y_begin) * width + x)];
+          close(q);
+          if (q.best_w >= min_weight) out(x, y) = q.best_z;
+        }
+    }
   });
+  return out;
 }
 
 }  // namespace nsl::gsmap

@@ -176,15 +176,21 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
                              const io::Sequence* seq) {
   MapQuality q;
   const bool with_gt = seq != nullptr && seq->has(io::kDepthGt);
-  double r_abs = 0, r_sq = 0, i_abs = 0, i_sq = 0, m_abs = 0, m_sq = 0;
+  struct Sum {
+    double abs = 0, sq = 0;
+    void Add(double e) {
+      abs += std::abs(e);
+      sq += e * e;
+    }
+  } rendered, median_sum, mean_sum, input;
   size_t compared = 0, gt_pixels = 0;
   q.gaussians = g.params().size();
   q.steps = g.stats().steps;
   gsmap::Rasterizer raster;
   for (const gsmap::MapKeyframe& kf : g.keyframes()) {
     if (!kf.has_images) continue;  // dropped to bound memory
-    const gsmap::RenderOutput& out =
-        raster.Forward(g.params(), {kf.camera, kf.world_from_cam.Inverse()}, pool);
+    const gsmap::RenderView view{kf.camera, kf.world_from_cam.Inverse()};
+    const gsmap::RenderOutput& out = raster.Forward(g.params(), view, pool);
     double se = 0;
     for (size_t k = 0; k < out.color.size(); ++k) {
       se += (out.color.data()[k].cwiseMax(0.0f).cwiseMin(1.0f) - kf.color.data()[k]).squaredNorm();
@@ -199,22 +205,22 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
       const int f = gt_full.width() / kf.camera.width;
       if (f < 1 || gt_full.width() / f != kf.camera.width) continue;
       const DepthImage gt = gsmap::DownsampleDepth(gt_full, f, g.options().block_depth_spread);
+      const ImageF32 surface =
+          gsmap::SurfaceDepth(g.params(), view, raster.projected(), raster.options(), pool,
+                              static_cast<float>(g.options().surface_tolerance));
       const ImageF32 median =
-          gsmap::MedianDepth(g.params(), {kf.camera, kf.world_from_cam.Inverse()},
-                             raster.projected(), raster.options(), pool);
+          gsmap::MedianDepth(g.params(), view, raster.projected(), raster.options(), pool);
       for (size_t k = 0; k < gt.size(); ++k) {
         const float t = gt.data()[k];
         if (!(t > 0)) continue;
         ++gt_pixels;
         const float in = kf.depth.data()[k], a = out.alpha.data()[k];
-        if (!(in > 0) || !(a > 0.5f) || !(median.data()[k] > 0)) continue;
-        const double dr = median.data()[k] - t, dm = out.depth.data()[k] / a - t, di = in - t;
-        r_abs += std::abs(dr);
-        r_sq += dr * dr;
-        m_abs += std::abs(dm);
-        m_sq += dm * dm;
-        i_abs += std::abs(di);
-        i_sq += di * di;
+        const float s = surface.data()[k], md = median.data()[k];
+        if (!(in > 0) || !(a > 0.5f) || !(s > 0) || !(md > 0)) continue;
+        rendered.Add(s - t);
+        median_sum.Add(md - t);
+        mean_sum.Add(out.depth.data()[k] / a - t);
+        input.Add(in - t);
         ++compared;
       }
     }
@@ -222,12 +228,14 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
   if (compared > 0) {
     q.has_depth_gt = true;
     const double n = static_cast<double>(compared);
-    q.rendered_depth_mae = r_abs / n;
-    q.rendered_depth_rmse = std::sqrt(r_sq / n);
-    q.rendered_mean_depth_mae = m_abs / n;
-    q.rendered_mean_depth_rmse = std::sqrt(m_sq / n);
-    q.input_depth_mae = i_abs / n;
-    q.input_depth_rmse = std::sqrt(i_sq / n);
+    q.rendered_depth_mae = rendered.abs / n;
+    q.rendered_depth_rmse = std::sqrt(rendered.sq / n);
+    q.rendered_median_depth_mae = median_sum.abs / n;
+    q.rendered_median_depth_rmse = std::sqrt(median_sum.sq / n);
+    q.rendered_mean_depth_mae = mean_sum.abs / n;
+    q.rendered_mean_depth_rmse = std::sqrt(mean_sum.sq / n);
+    q.input_depth_mae = input.abs / n;
+    q.input_depth_rmse = std::sqrt(input.sq / n);
     q.compared_fraction = n / static_cast<double>(gt_pixels);
   }
   if (q.keyframes > 0) {

@@ -2,12 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
 #include <array>
-#include <fstream>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sys/wait.h>
 
 #include "nslslam/io/image_io.h"
 #include "test_util.h"
@@ -63,6 +63,11 @@ TEST(Cli, UsageErrorsAreOneLine) {
   ExpectCleanFailure(Nsl("--set nope.key=1 config dump", dir), "nope.key");
   ExpectCleanFailure(Nsl("--set eval.ate.max_dt=abc config dump", dir), "eval.ate.max_dt");
   ExpectCleanFailure(Nsl("--set eval.ate.align=wobbly config dump", dir), "eval.ate.align");
+  ExpectCleanFailure(Nsl("--set mapping.lr.rotation=-1 config dump", dir), "mapping.lr.rotation");
+  ExpectCleanFailure(Nsl("--set mapping.feedback_lr.scale=20 config dump", dir),
+                     "mapping.feedback_lr.scale");
+  ExpectCleanFailure(Nsl("--set tracking.anchor.min_keypoints=5000 config dump", dir),
+                     "tracking.anchor.min_keypoints");
   test::WriteText(dir / "bad.yaml", "eval:\n  ate:\n    max_dtt: 1\n");
   ExpectCleanFailure(Nsl("--config " + dir / "bad.yaml" + " config dump", dir), "eval.ate.max_dtt");
 }
@@ -70,7 +75,8 @@ TEST(Cli, UsageErrorsAreOneLine) {
 TEST(Cli, ConfigDumpShowsOverrides) {
   test::TempDir dir;
   test::WriteText(dir / "c.yaml", "eval:\n  ate:\n    max_dt: 0.05\n");
-  const CmdResult r = Nsl("--config " + dir / "c.yaml" + " --set threads.num_threads=3 config dump", dir);
+  const CmdResult r =
+      Nsl("--config " + dir / "c.yaml" + " --set threads.num_threads=3 config dump", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("max_dt: 0.05"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("num_threads: 3"), std::string::npos) << r.out;
@@ -86,9 +92,9 @@ TEST(Cli, EvalAteJsonAndBadTrajectories) {
   }
   test::WriteText(dir / "gt.txt", gt);
   test::WriteText(dir / "est.txt", est);
-  const CmdResult r = Nsl("eval ate --gt " + dir / "gt.txt" + " --est " + dir / "est.txt" +
-                        " --align first-frame",
-                    dir);
+  const CmdResult r =
+      Nsl("eval ate --gt " + dir / "gt.txt" + " --est " + dir / "est.txt" + " --align first-frame",
+          dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["pairs"], 50);
@@ -106,7 +112,8 @@ TEST(Cli, EvalAteJsonAndBadTrajectories) {
 TEST(Cli, SynthInfoAndEvalDepthEndToEnd) {
   test::TempDir dir;
   const std::string seq = dir / "seq";
-  CmdResult r = Nsl("--log-level warn synth --preset room1 --frames 3 --size 64x48 --out " + seq, dir);
+  CmdResult r =
+      Nsl("--log-level warn synth --preset room1 --frames 3 --size 64x48 --out " + seq, dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(nlohmann::json::parse(r.out)["frames"], 3);
   r = Nsl("info --sequence " + seq, dir);
@@ -161,8 +168,7 @@ namespace {
 TEST(Cli, RenderAGaussianPlyAlongATrajectory) {
   test::TempDir dir;
   // Two Gaussians 2 m in front of the camera, in the 3DGS layout (ASCII PLY).
-  std::string ply =
-      "ply\nformat ascii 1.0\nelement vertex 2\n";
+  std::string ply = "ply\nformat ascii 1.0\nelement vertex 2\n";
   for (const char* p : {"x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2", "opacity",
                         "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"}) {
     ply += std::string("property float ") + p + "\n";
@@ -179,13 +185,24 @@ TEST(Cli, RenderAGaussianPlyAlongATrajectory) {
   EXPECT_EQ(nlohmann::json::parse(r.out)["frames"], 2);
   EXPECT_TRUE(std::filesystem::exists(dir / "r/color/000001.png"));
   EXPECT_TRUE(std::filesystem::exists(dir / "r/depth/000000.png"));
+  // Frame 0 looks straight at the first Gaussian: every depth kind reports ~2 m at its centre.
+  for (const char* kind : {"surface", "median", "mean"}) {
+    const std::string o = dir / (std::string("k_") + kind);
+    r = Nsl("render --gaussians " + dir / "g.ply" + " --trajectory " + dir / "t.txt" +
+                " --camera 64,48,50,50,31.5,23.5 --depth-kind " + kind + " --out " + o,
+            dir);
+    ASSERT_EQ(r.code, 0) << kind << ": " << r.err;
+    const DepthImage d = io::ReadDepthPng(o + "/depth/000000.png", 5000.0);
+    EXPECT_NEAR(d(31, 23), 2.0f, 0.01f) << kind;
+  }
   ExpectCleanFailure(Nsl("render --gaussians " + dir / "g.ply" + " --trajectory " + dir / "t.txt" +
                              " --camera 64x48 --out " + dir / "r",
                          dir),
                      "--camera");
-  test::WriteText(dir / "bad.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n");
-  ExpectCleanFailure(Nsl("render --gaussians " + dir / "bad.ply" + " --trajectory " + dir / "t.txt" +
-                             " --camera 64,48,50,50,31.5,23.5 --out " + dir / "r",
+  test::WriteText(dir / "bad.ply",
+                  "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n");
+  ExpectCleanFailure(Nsl("render --gaussians " + dir / "bad.ply" + " --trajectory " +
+                             dir / "t.txt" + " --camera 64,48,50,50,31.5,23.5 --out " + dir / "r",
                          dir),
                      "bad.ply");
 }

@@ -148,6 +148,119 @@ TEST(MedianDepth, RaySurfaceDepthFollowsASlantedPlane) {
   EXPECT_GT(e_centre, 3.0 * e_ray) << "centre " << e_centre << " m, ray " << e_ray << " m";
 }
 
+// Per pixel, all Gaussians in (depth, index) order, ray depths in double: the reference of the
+// banded SurfaceDepth.
+ImageF32 NaiveSurfaceDepth(const GaussianParams& g, const RenderView& view,
+                           const std::vector<Projected>& pr, const RasterOptions& o, double tol,
+                           double min_weight) {
+  std::vector<int> order;
+  for (size_t i = 0; i < pr.size(); ++i)
+    if (pr[i].visible) order.push_back(static_cast<int>(i));
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b); });
+  const PinholeCamera& cam = view.camera;
+  const Eigen::Matrix3d R_cw = view.cam_from_world.Rotation();
+  const Eigen::Vector3d t_cw = view.cam_from_world.Translation();
+  ImageF32 out(cam.width, cam.height, 0.0f);
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      const Eigen::Vector3d r((x - cam.cx) / cam.fx, (y - cam.cy) / cam.fy, 1.0);
+      double T = 1, w = 0, wz = 0, best_w = 0, best_z = 0;
+      auto close = [&] {
+        if (w > best_w) {
+          best_w = w;
+          best_z = wz / w;
+        }
+        w = wz = 0;
+      };
+      for (int id : order) {
+        const Projected& p = pr[id];
+        if (x < p.x0 || x >= p.x1 || y < p.y0 || y >= p.y1) continue;
+        const float dx = x - p.u, dy = y - p.v;
+        const float power =
+            -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) - p.conic_b * dx * dy;
+        if (power > 0) continue;
+        const float alpha = std::min(o.max_alpha, p.opacity * RasterExp(power));
+        if (alpha < o.min_alpha) continue;
+        if (T * (1.0 - alpha) < o.min_transmittance) break;
+        const Eigen::Matrix3d Rg = R_cw * QuatToRotation(g.rotations[id]).cast<double>();
+        const Eigen::Vector3d iv = (-2.0 * g.log_scales[id].cast<double>()).array().exp();
+        const Eigen::Matrix3d A = Rg * iv.asDiagonal() * Rg.transpose();
+        const Eigen::Vector3d mu = R_cw * g.means[id].cast<double>() + t_cw;
+        const double reach = 3.0 * std::exp(static_cast<double>(g.log_scales[id].maxCoeff()));
+        const double z = std::clamp(r.dot(A * mu) / r.dot(A * r),
+                                    std::max<double>(o.near_plane, mu.z() - reach), mu.z() + reach);
+        if (w > 0 && std::abs(z - wz / w) > tol * z) close();
+        w += T * alpha;
+        wz += T * alpha * z;
+        T *= 1.0 - alpha;
+      }
+      close();
+      if (best_w >= min_weight) out(x, y) = static_cast<float>(best_z);
+    }
+  return out;
+}
+
+TEST(SurfaceDepth, EqualsTheNaiveReferenceAndIgnoresTheThreadCount) {
+  const GaussianParams g = Layers(3);
+  const RenderView view{PinholeCamera(60, 60, 39.5, 29.5, 80, 60), SE3()};
+  Rasterizer raster;
+  ThreadPool one(1), two(2);
+  raster.Forward(g, view, two);
+  const ImageF32 ref = NaiveSurfaceDepth(g, view, raster.projected(), raster.options(), 0.03, 0.3);
+  const ImageF32 a = SurfaceDepth(g, view, raster.projected(), raster.options(), one);
+  const ImageF32 b = SurfaceDepth(g, view, raster.projected(), raster.options(), two);
+  size_t agree = 0, set = 0;
+  for (size_t k = 0; k < ref.size(); ++k) {
+    ASSERT_EQ(a.data()[k], b.data()[k]) << k;
+    agree += std::abs(a.data()[k] - ref.data()[k]) < 1e-4f;
+    set += ref.data()[k] > 0;
+  }
+  // Float vs double ray depths may flip a surface decision on a rare pixel.
+  EXPECT_GE(agree, ref.size() * 995 / 1000);
+  EXPECT_GT(set, ref.size() * 7 / 10);
+}
+
+TEST(SurfaceDepth, KeepsTheBackgroundBehindFaintEdgeTailsAndAveragesLayers) {
+  // The Layers scene: front disks at 1 m over the left half, the back layer at 3 m.
+  const GaussianParams g = Layers(5);
+  const RenderView view{PinholeCamera(60, 60, 39.5, 29.5, 80, 60), SE3()};
+  Rasterizer raster;
+  ThreadPool pool(2);
+  raster.Forward(g, view, pool);
+  const ImageF32 surf = SurfaceDepth(g, view, raster.projected(), raster.options(), pool);
+  const int y = 30;
+  for (int x = 41; x < 44; ++x) EXPECT_NEAR(surf(x, y), 3.0f, 0.05f) << x;
+  for (int x = 20; x < 34; ++x) EXPECT_NEAR(surf(x, y), 1.0f, 0.01f) << x;
+
+  // Two half-transparent layers of one fronto-parallel surface, 1 cm apart: the surface depth is
+  // their weighted mean (nearer the front layer, which has the larger weight T alpha); the median
+  // reports one layer.
+  GaussianParams two;
+  const Vec4f identity(1, 0, 0, 0);
+  for (float z : {2.0f, 2.01f})
+    for (float x = -2.0f; x <= 2.0f; x += 0.03f)
+      for (float yy = -1.5f; yy <= 1.5f; yy += 0.03f)
+        two.Append(Vec3f(x, yy, z), Vec3f(std::log(0.02f), std::log(0.02f), std::log(0.002f)),
+                   identity, -2.0f, Vec3f(0.5f, 0.5f, 0.5f));
+  raster.Forward(two, view, pool);
+  const ImageF32 s2 = SurfaceDepth(two, view, raster.projected(), raster.options(), pool);
+  const ImageF32 m2 = MedianDepth(two, view, raster.projected(), raster.options(), pool);
+  EXPECT_GT(s2(40, 30), 2.001f);
+  EXPECT_LT(s2(40, 30), 2.008f);
+  EXPECT_TRUE(std::abs(m2(40, 30) - 2.0f) < 1e-3f || std::abs(m2(40, 30) - 2.01f) < 1e-3f)
+      << m2(40, 30);
+  // A faint surface (total weight below min_weight) reports nothing.
+  GaussianParams faint;
+  for (float x = -2.0f; x <= 2.0f; x += 0.1f)
+    for (float yy = -1.5f; yy <= 1.5f; yy += 0.1f)
+      faint.Append(Vec3f(x, yy, 2.0f), Vec3f::Constant(std::log(0.02f)), identity, -3.0f,
+                   Vec3f(0.5f, 0.5f, 0.5f));
+  raster.Forward(faint, view, pool);
+  const ImageF32 s3 = SurfaceDepth(faint, view, raster.projected(), raster.options(), pool);
+  for (float v : s3.pixels()) EXPECT_EQ(v, 0.0f);
+}
+
 TEST(MedianDepth, NeedsTheParametersOfTheForwardPass) {
   const GaussianParams g = SlantedPlane();
   const RenderView view{PinholeCamera(60, 60, 39.5, 29.5, 80, 60), SE3()};
@@ -157,6 +270,8 @@ TEST(MedianDepth, NeedsTheParametersOfTheForwardPass) {
   GaussianParams fewer = g;
   fewer.Resize(10);
   EXPECT_THROW(MedianDepth(fewer, view, raster.projected(), raster.options(), pool), Error);
+  EXPECT_THROW(SurfaceDepth(fewer, view, raster.projected(), raster.options(), pool), Error);
+  EXPECT_THROW(SurfaceDepth(g, view, raster.projected(), raster.options(), pool, 0.0f), Error);
 }
 
 }  // namespace

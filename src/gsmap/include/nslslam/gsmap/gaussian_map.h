@@ -33,6 +33,7 @@ struct MapOptions {
   bool fuse_depth = false;           // explained keyframe depth refines the Gaussians (see Fuse)
   double fuse_gate = 0.03;           // fusion: |observed - Gaussian depth| below this fraction...
   double fuse_gate_min = 0.02;       // ...or below this (m), whichever is larger
+  double surface_tolerance = 0.015;  // rendered depth: layers within this x depth are one surface
   double w_l1 = 0.8, w_ssim = 0.2;
   double depth_weight_updated = 1.0;  // backend-updated keyframes
   double depth_weight_new = 0.1;      // new or randomly sampled keyframes
@@ -70,6 +71,10 @@ struct MapOptions {
       "(BENCHMARKS.md)");
     v("fuse_gate", fuse_gate, "fusion: largest |observed - Gaussian depth| as a fraction of depth");
     v("fuse_gate_min", fuse_gate_min, "fusion: the gate is at least this (m)");
+    v("surface_tolerance", surface_tolerance,
+      "the map's rendered depth (metrics, nslslam render): contributions along a ray within this "
+      "fraction of depth form one surface, and the strongest surface is reported "
+      "(gsmap/median_depth.h)");
     v("w_l1", w_l1, "weight of the colour L1 loss");
     v("w_ssim", w_ssim, "weight of the colour 1 - SSIM loss");
     v("depth_weight_updated", depth_weight_updated, "depth L1 weight, backend-updated keyframes");

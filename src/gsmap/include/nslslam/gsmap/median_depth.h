@@ -36,4 +36,16 @@ ImageF32 MedianDepth(const GaussianParams& params, const RenderView& view,
                      const std::vector<Projected>& projected, const RasterOptions& options,
                      ThreadPool& pool, MedianDepthAt at = MedianDepthAt::kRaySurface);
 
+// Depth of the strongest surface along each pixel's ray. The compositing's contributions (weight
+// T alpha, ray-surface depth as above) are grouped front to back into surfaces: a contribution
+// joins the current surface when its depth is within `tolerance` x depth of the surface's weighted
+// mean depth, else it starts a new one. The surface with the largest summed weight reports its
+// weighted mean depth, where that weight is at least min_weight (else 0). Unlike the median, the
+// faint tails of a foreground edge (each below half the pixel's weight) do not hide the background
+// behind them, and the layers of one surface (Gaussians seeded by different keyframes) are
+// averaged instead of taking the one where the transmittance happens to cross one half.
+ImageF32 SurfaceDepth(const GaussianParams& params, const RenderView& view,
+                      const std::vector<Projected>& projected, const RasterOptions& options,
+                      ThreadPool& pool, float tolerance = 0.03f, float min_weight = 0.3f);
+
 }  // namespace nsl::gsmap

@@ -10,6 +10,7 @@
 
 #include <functional>
 #include <string>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -29,20 +30,28 @@ struct Section {
   std::function<void()> validate;
 };
 
+// Binds options to a section with its own check (for an options struct shared by several
+// sections, whose Validate takes the section name).
 template <typename Options>
-Section MakeSection(std::string name, Options& options) {
+Section MakeSection(std::string name, Options& options, std::function<void()> validate) {
   Section s;
   s.name = std::move(name);
   options.VisitFields([&s](const char* field, auto& member, const char* help) {
     s.fields.push_back(Field{field, help, FieldRef(&member)});
   });
-  s.validate = [&options] { options.Validate(); };
+  s.validate = std::move(validate);
   return s;
+}
+
+template <typename Options>
+Section MakeSection(std::string name, Options& options) {
+  return MakeSection(std::move(name), options, [&options] { options.Validate(); });
 }
 
 // Overrides fields from a YAML document. Throws nsl::Error "<source>: unknown key 'a.b.c'" for a
 // key no section declares, and "<source>: a.b.c: expected <type>, got '<text>'" for a bad value.
-void LoadYamlText(const std::string& text, const std::string& source, std::vector<Section>& sections);
+void LoadYamlText(const std::string& text, const std::string& source,
+                  std::vector<Section>& sections);
 void LoadYamlFile(const std::string& path, std::vector<Section>& sections);
 // Applies "section.key=value" (as given to --set).
 void ApplyOverride(const std::string& assignment, std::vector<Section>& sections);

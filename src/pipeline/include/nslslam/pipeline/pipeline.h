@@ -73,13 +73,15 @@ struct MapQuality {
   // Against the sequence's ground-truth depth (when it has one), at the keyframes, downsampled
   // like the map's keyframes, on the pixels where ground truth, the input depth and the rendered
   // depth (alpha > 0.5) are all valid: does the map regularise the input depth's noise?
-  // The rendered depth is the median depth (gsmap/median_depth.h); the mean depth D / A of the
-  // compositing, which the optimisation uses, is given on the same pixels.
+  // The rendered depth is the strongest-surface depth (gsmap::SurfaceDepth); the median depth
+  // and the mean depth D / A of the compositing, which the optimisation uses, are given on the
+  // same pixels.
   bool has_depth_gt = false;
   double rendered_depth_mae = 0, rendered_depth_rmse = 0;  // m, rendered vs ground truth
-  double rendered_mean_depth_mae = 0, rendered_mean_depth_rmse = 0;  // m, mean depth D / A
-  double input_depth_mae = 0, input_depth_rmse = 0;        // m, input (e.g. SGM) vs ground truth
-  double compared_fraction = 0;  // compared pixels / pixels with ground truth
+  double rendered_median_depth_mae = 0, rendered_median_depth_rmse = 0;  // m, median depth
+  double rendered_mean_depth_mae = 0, rendered_mean_depth_rmse = 0;      // m, mean depth D / A
+  double input_depth_mae = 0, input_depth_rmse = 0;  // m, input (e.g. SGM) vs ground truth
+  double compared_fraction = 0;                      // compared pixels / pixels with ground truth
 };
 
 // The map's size over a run, sampled at every keyframe (and after the last frame): what shows
