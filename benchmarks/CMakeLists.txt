@@ -39,3 +39,10 @@ if(Open3D_FOUND)
 else()
   message(STATUS "Open3D not found: bench_open3d is not built")
 endif()
+
+# The map's rendered depth against ground truth, per depth rule (a whole-run analysis tool).
+find_package(nlohmann_json 3 REQUIRED)
+add_executable(map_depth map_depth.cc)
+target_link_libraries(map_depth PRIVATE nslslam::pipeline nslslam::gsmap nslslam::depth
+  nslslam::io nlohmann_json::nlohmann_json)
+nsl_target_defaults(map_depth)
