@@ -245,7 +245,22 @@ void GaussianMap::Seed(const MapKeyframe& kf, ThreadPool& pool) {
       R.col(0) = t1;
       R.col(1) = t2;
       R.col(2) = nw;
-      const float sigma = 0.6f * z * s / static_cast<float>(cam.fx);
+      float sigma_px = 0.6f * static_cast<float>(s);
+      if (options_.edge_aware_seeding) {
+        // Nearest pixel (within 3 px) across a depth jump or hole: keep 2 sigma inside the edge,
+        // which lies about half a pixel before that pixel.
+        float nearest = std::numeric_limits<float>::infinity();
+        for (int dy = -3; dy <= 3; ++dy)
+          for (int dx = -3; dx <= 3; ++dx) {
+            const int xx = x + dx, yy = y + dy;
+            if (xx < 0 || yy < 0 || xx >= cam.width || yy >= cam.height) continue;
+            const float zz = kf.depth(xx, yy);
+            if (zz > 0 && std::abs(zz - z) <= 0.05f * z) continue;
+            nearest = std::min(nearest, std::sqrt(static_cast<float>(dx * dx + dy * dy)));
+          }
+        sigma_px = std::min(sigma_px, std::max(0.3f, 0.5f * (nearest - 0.5f)));
+      }
+      const float sigma = sigma_px * z / static_cast<float>(cam.fx);
       occupied_.insert(key);
       fusion_weight_.push_back(DepthWeight(z));
       params_.Append(pw, Vec3f(std::log(sigma), std::log(sigma), std::log(0.1f * sigma)),

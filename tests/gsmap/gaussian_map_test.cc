@@ -45,6 +45,42 @@ double Psnr(const Image<Vec3f>& a, const Image<Vec3f>& b) {
   return 10 * std::log10(1.0 / (se / (3.0 * a.size())));
 }
 
+// A step edge: 1 m for full-resolution columns x < 81, 2 m beyond. At mapping resolution (/2)
+// block 40 straddles it (invalid), so the edge lies between columns 39.5 and 40.5.
+TEST(GaussianMap, EdgeAwareSeedsKeepTheirFootprintInsideTheEdge) {
+  const PinholeCamera cam(150, 150, 79.5, 47.5, 160, 96);
+  DepthImage depth(160, 96, 2.0f);
+  ImageRgb8 rgb(160, 96, Rgb8{128, 128, 128});
+  for (int y = 0; y < 96; ++y)
+    for (int x = 0; x < 81; ++x) depth(x, y) = 1.0f;
+  // The largest u + 2 sigma (px, mapping resolution) over the foreground seeds, and the smallest
+  // u - 2 sigma over the background seeds.
+  auto reach = [&](bool edge_aware) {
+    ThreadPool pool(1);
+    MapOptions o;
+    o.edge_aware_seeding = edge_aware;
+    GaussianMap map(o);
+    map.AddKeyframe(0, rgb, depth, cam, SE3(), pool);
+    const PinholeCamera mc = DownsampledCamera(cam, o.mapping_downsample);
+    std::pair<float, float> r{-1e9f, 1e9f};
+    for (size_t i = 0; i < map.params().size(); ++i) {
+      const Vec3f& m = map.params().means[i];
+      const float u = static_cast<float>(mc.fx) * m.x() / m.z() + static_cast<float>(mc.cx);
+      const float sigma_px =
+          std::exp(map.params().log_scales[i].x()) * static_cast<float>(mc.fx) / m.z();
+      if (m.z() < 1.5f)
+        r.first = std::max(r.first, u + 2 * sigma_px);
+      else
+        r.second = std::min(r.second, u - 2 * sigma_px);
+    }
+    return r;
+  };
+  const auto plain = reach(false), aware = reach(true);
+  EXPECT_GT(plain.first, 40.0f) << "the default footprint spills over the edge";
+  EXPECT_LE(aware.first, 40.0f + 1e-3f);
+  EXPECT_GE(aware.second, 40.0f - 1e-3f);
+}
+
 TEST(GaussianMap, SeedsOnlyWhereTheMapDoesNotExplainTheDepth) {
   ThreadPool pool(2);
   MapOptions o;

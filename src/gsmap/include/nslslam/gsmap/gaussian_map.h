@@ -26,6 +26,7 @@ struct MapOptions {
   double block_depth_spread = 0.05;  // downsampled depth: invalid where a block spans more
   int init_stride = 2;               // pixel step (at mapping resolution) for new Gaussians
   double init_opacity = 0.1;         // GS-ICP SLAM's initial opacity
+  bool edge_aware_seeding = false;   // new Gaussians near a depth edge get smaller footprints
   double explained_alpha = 0.6;      // a pixel is explained when rendered alpha exceeds this...
   double explained_depth = 0.05;     // ...and the mean rendered depth is within this fraction of z
   double max_depth = 8.0;            // m; farther depth does not seed Gaussians
@@ -58,6 +59,10 @@ struct MapOptions {
       "exceeds this (depth edges)");
     v("init_stride", init_stride, "pixel step of new Gaussians at mapping resolution");
     v("init_opacity", init_opacity, "opacity of new Gaussians");
+    v("edge_aware_seeding", edge_aware_seeding,
+      "a new Gaussian within 3 px of a depth jump (> 5 %) or hole of its keyframe's depth gets a "
+      "lateral std of at most half its distance to it, so that its footprint does not spill over "
+      "the edge; false: 0.6 x init_stride px everywhere");
     v("explained_alpha", explained_alpha, "rendered alpha above which a pixel is explained");
     v("explained_depth", explained_depth, "relative depth error below which a pixel is explained");
     v("max_depth", max_depth, "depth beyond this seeds no Gaussians (m)");
