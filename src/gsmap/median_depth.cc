@@ -51,54 +51,84 @@ std::vector<RaySurface> RaySurfaces(const GaussianParams& g, const RenderView& v
   return s;
 }
 
-std::vector<int> DepthOrder(const std::vector<Projected>& pr);
+// Gaussian ids visible in the pass, by (depth, id): the compositing order.
+std::vector<int> DepthOrder(const std::vector<Projected>& pr) {
+  std::vector<int> order;
+  for (size_t i = 0; i < pr.size(); ++i)
+    if (pr[i].visible) order.push_back(static_cast<int>(i));
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b); });
+  return order;
+}
 
-// The banded median; depth_of(id, x, y) is the depth a decided pixel reports.
-template <typename DepthOf>
-ImageF32 Median(const std::vector<Projected>& pr, int width, int height, const RasterOptions& o,
-                ThreadPool& pool, const DepthOf& depth_of) {
-  Require(width > 0 && height > 0, "median depth: empty image ", width, "x", height);
+// Front-to-back compositing per pixel, in bands of rows (each band visits the Gaussians overlapping
+// it in depth order), with the forward pass's rules. Per pixel a State with a member t (the
+// transmittance; negative once the pixel is done). For each contribution that the compositing
+// makes, visit(state, id, x, y, alpha) updates the state (and t); stop(state) is called where the
+// compositing stops (the next transmittance would fall below min_transmittance); finish(state, x,
+// y) at the end of each band.
+template <typename State, typename Visit, typename Stop, typename Finish>
+void Walk(const std::vector<Projected>& pr, int width, int height, const RasterOptions& o,
+          ThreadPool& pool, const Visit& visit, const Stop& stop, const Finish& finish) {
   const std::vector<int> order = DepthOrder(pr);
-  ImageF32 median(width, height, 0.0f);
-  // Bands of rows: each visits the Gaussians overlapping it in depth order and keeps, per pixel,
-  // the transmittance so far (negative once the pixel is decided).
   constexpr int kBand = 16;
   const int bands = (height + kBand - 1) / kBand;
   pool.ParallelFor(static_cast<size_t>(bands), [&](size_t b0, size_t b1) {
-    std::vector<float> T;
+    std::vector<State> px;
     for (size_t b = b0; b < b1; ++b) {
       const int y_begin = static_cast<int>(b) * kBand;
       const int y_end = std::min(height, y_begin + kBand);
-      T.assign(static_cast<size_t>((y_end - y_begin) * width), 1.0f);
+      px.assign(static_cast<size_t>((y_end - y_begin) * width), State{});
       for (int id : order) {
         const Projected& p = pr[static_cast<size_t>(id)];
         const int ya = std::max(p.y0, y_begin), yb = std::min(p.y1, y_end);
         const int xa = std::max(p.x0, 0), xb = std::min(p.x1, width);
         for (int y = ya; y < yb; ++y) {
-          float* t_row = &T[static_cast<size_t>((y - y_begin) * width)];
+          State* row = &px[static_cast<size_t>((y - y_begin) * width)];
           for (int x = xa; x < xb; ++x) {
-            float& t = t_row[x];
-            if (t < 0) continue;
+            State& q = row[x];
+            if (q.t < 0) continue;
             const float dx = static_cast<float>(x) - p.u, dy = static_cast<float>(y) - p.v;
             const float power =
                 -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) - p.conic_b * dx * dy;
             if (power > 0) continue;
             const float alpha = std::min(o.max_alpha, p.opacity * RasterExp(power));
             if (alpha < o.min_alpha) continue;
-            const float next = t * (1.0f - alpha);
-            if (next < o.min_transmittance) {
-              t = -1;  // compositing stops here (before the median when next >= 0.5 never held)
-            } else if (next < 0.5f) {
-              median(x, y) = depth_of(id, x, y);
-              t = -1;
-            } else {
-              t = next;
+            if (q.t * (1.0f - alpha) < o.min_transmittance) {
+              stop(q);
+              q.t = -1;
+              continue;
             }
+            visit(q, id, x, y, alpha);
           }
         }
       }
+      for (int y = y_begin; y < y_end; ++y)
+        for (int x = 0; x < width; ++x)
+          finish(px[static_cast<size_t>((y - y_begin) * width + x)], x, y);
     }
   });
+}
+
+// The median; depth_of(id, x, y) is the depth a decided pixel reports.
+template <typename DepthOf>
+ImageF32 Median(const std::vector<Projected>& pr, int width, int height, const RasterOptions& o,
+                ThreadPool& pool, const DepthOf& depth_of) {
+  Require(width > 0 && height > 0, "median depth: empty image ", width, "x", height);
+  ImageF32 median(width, height, 0.0f);
+  struct State {
+    float t = 1, z = 0;
+  };
+  Walk<State>(
+      pr, width, height, o, pool,
+      [&](State& q, int id, int x, int y, float alpha) {
+        q.t *= 1.0f - alpha;
+        if (q.t < 0.5f) {
+          q.z = depth_of(id, x, y);
+          q.t = -1;
+        }
+      },
+      [](State&) {}, [&](const State& q, int x, int y) { median(x, y) = q.z; });
   return median;
 }
 
@@ -129,16 +159,6 @@ class RayDepth {
   std::vector<RaySurface> s_;
   float ifx_, ify_, cx_, cy_;
 };
-
-// Gaussian ids visible in the pass, by (depth, id): the compositing order.
-std::vector<int> DepthOrder(const std::vector<Projected>& pr) {
-  std::vector<int> order;
-  for (size_t i = 0; i < pr.size(); ++i)
-    if (pr[i].visible) order.push_back(static_cast<int>(i));
-  std::sort(order.begin(), order.end(),
-            [&](int a, int b) { return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b); });
-  return order;
-}
 
 void RequireSamePass(const GaussianParams& params, const std::vector<Projected>& pr) {
   Require(params.size() == pr.size(), "rendered depth: ", params.size(), " Gaussians but ",
@@ -172,67 +192,34 @@ ImageF32 SurfaceDepth(const GaussianParams& params, const RenderView& view,
   const int width = view.camera.width, height = view.camera.height;
   Require(width > 0 && height > 0, "surface depth: empty image ", width, "x", height);
   const RayDepth depth_of(params, view, pr, o.near_plane, pool);
-  const std::vector<int> order = DepthOrder(pr);
   ImageF32 out(width, height, 0.0f);
-  // Per pixel of a band: transmittance (negative once done), the open surface's summed weight and
-  // weighted depth sum, and the best closed surface's weight and depth.
-  struct Px {
+  // Per pixel: transmittance, the open surface's summed weight and weighted depth sum, and the
+  // best closed surface's weight and depth.
+  struct State {
     float t = 1, w = 0, wz = 0, best_w = 0, best_z = 0;
   };
-  constexpr int kBand = 16;
-  const int bands = (height + kBand - 1) / kBand;
-  pool.ParallelFor(static_cast<size_t>(bands), [&](size_t b0, size_t b1) {
-    std::vector<Px> px;
-    for (size_t b = b0; b < b1; ++b) {
-      const int y_begin = static_cast<int>(b) * kBand;
-      const int y_end = std::min(height, y_begin + kBand);
-      px.assign(static_cast<size_t>((y_end - y_begin) * width), Px{});
-      auto close = [](Px& q) {
-        if (q.w > q.best_w) {
-          q.best_w = q.w;
-          q.best_z = q.wz / q.w;
-        }
-        q.w = q.wz = 0;
-      };
-      for (int id : order) {
-        const Projected& p = pr[static_cast<size_t>(id)];
-        const int ya = std::max(p.y0, y_begin), yb = std::min(p.y1, y_end);
-        const int xa = std::max(p.x0, 0), xb = std::min(p.x1, width);
-        for (int y = ya; y < yb; ++y) {
-          Px* row = &px[static_cast<size_t>((y - y_begin) * width)];
-          for (int x = xa; x < xb; ++x) {
-            Px& q = row[x];
-            if (q.t < 0) continue;
-            const float dx = static_cast<float>(x) - p.u, dy = static_cast<float>(y) - p.v;
-            const float power =
-                -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) - p.conic_b * dx * dy;
-            if (power > 0) continue;
-            const float alpha = std::min(o.max_alpha, p.opacity * RasterExp(power));
-            if (alpha < o.min_alpha) continue;
-            const float next = q.t * (1.0f - alpha);
-            if (next < o.min_transmittance) {  // the compositing stops before this one
-              close(q);
-              q.t = -1;
-              continue;
-            }
-            const float z = depth_of(id, x, y), w = q.t * alpha;
-            if (q.w > 0 && std::abs(z - q.wz / q.w) > tolerance * z) close(q);
-            q.w += w;
-            q.wz += w * z;
-            q.t = next;
-            // No later surface can outweigh the best one: done.
-            if (q.best_w >= q.w + q.t) q.t = -1;
-          }
-        }
-      }
-      for (int y = y_begin; y < y_end; ++y)
-        for (int x = 0; x < width; ++x) {
-          Px& q = px[static_cast<size_t>((y - y_begin) * width + x)];
-          close(q);
-          if (q.best_w >= min_weight) out(x, y) = q.best_z;
-        }
+  auto close = [](State& q) {
+    if (q.w > q.best_w) {
+      q.best_w = q.w;
+      q.best_z = q.wz / q.w;
     }
-  });
+    q.w = q.wz = 0;
+  };
+  Walk<State>(
+      pr, width, height, o, pool,
+      [&](State& q, int id, int x, int y, float alpha) {
+        const float z = depth_of(id, x, y), w = q.t * alpha;
+        if (q.w > 0 && std::abs(z - q.wz / q.w) > tolerance * z) close(q);
+        q.w += w;
+        q.wz += w * z;
+        q.t *= 1.0f - alpha;
+        if (q.best_w >= q.w + q.t) q.t = -1;  // no later surface can outweigh the best one
+      },
+      close,
+      [&](State& q, int x, int y) {
+        close(q);
+        if (q.best_w >= min_weight) out(x, y) = q.best_z;
+      });
   return out;
 }
 
