@@ -1,6 +1,7 @@
 #pragma once
-// Adam over the Gaussian parameters with one learning rate per parameter group (the paper's
-// mapping defaults: position 1.6e-6, appearance 2.5e-3, opacity 5e-2, scale 5e-3, rotation 1e-3).
+// Adam over the Gaussian parameters with one learning rate per parameter group. LearningRates'
+// own defaults are the paper's mapping rates (position 1.6e-6, appearance 2.5e-3, opacity 5e-2,
+// scale 5e-3, rotation 1e-3); MapOptions sets the values the map uses.
 // Moments follow the Gaussians when they are appended or pruned.
 
 #include <vector>

@@ -26,12 +26,12 @@ struct MapOptions {
   double block_depth_spread = 0.05;  // downsampled depth: invalid where a block spans more
   int init_stride = 2;               // pixel step (at mapping resolution) for new Gaussians
   double init_opacity = 0.1;         // GS-ICP SLAM's initial opacity
-  bool edge_aware_seeding = false;   // new Gaussians near a depth edge get smaller footprints
+  bool edge_aware_seeding = true;    // new Gaussians near a depth edge get smaller footprints
   double explained_alpha = 0.6;      // a pixel is explained when rendered alpha exceeds this...
   double explained_depth = 0.05;     // ...and the mean rendered depth is within this fraction of z
   double max_depth = 8.0;            // m; farther depth does not seed Gaussians
   double occupancy_voxel = 0.02;     // m; at most one seeded Gaussian per voxel of this size
-  bool fuse_depth = false;           // explained keyframe depth refines the Gaussians (see Fuse)
+  bool fuse_depth = true;            // explained keyframe depth refines the Gaussians (see Fuse)
   double fuse_gate = 0.03;           // fusion: |observed - Gaussian depth| below this fraction...
   double fuse_gate_min = 0.02;       // ...or below this (m), whichever is larger
   double surface_tolerance = 0.015;  // rendered depth: layers within this x depth are one surface
@@ -44,7 +44,10 @@ struct MapOptions {
   double prune_scale = 0.25;      // m
   int target_keyframes = 30;      // the tracking target: Gaussians of the latest keyframes
   int max_keyframe_images = 150;  // keyframes whose images stay in memory (bounds memory)
-  LearningRates lr;
+  // The paper's mapping rates except rotation: 1e-4 instead of 1e-3. Rotations learnt from colour
+  // tilt the flat Gaussians off the surface (BENCHMARKS.md, fifth session: with ground-truth depth
+  // the rendered depth's median error was 2.97 mm at 1e-3 and 0.38 mm at 0).
+  LearningRates lr{1.6e-6, 2.5e-3, 5e-2, 5e-3, 1e-4};
   LearningRates feedback_lr{5e-3, 2.5e-5, 5e-4, 5e-5, 1e-5};
   int feedback_steps = 5;
   std::string feedback = "soft";  // soft | hard | none
@@ -70,10 +73,8 @@ struct MapOptions {
     v("fuse_depth", fuse_depth,
       "a new keyframe's depth moves the Gaussians it sees along its viewing rays to the "
       "inverse-variance weighted mean of all their depth observations (weight 1/z^4, the "
-      "structured-light noise model); false: keyframe depth only seeds new Gaussians. Off by "
-      "default: "
-      "it makes the rendered depth closer to ground truth but tracking against the map worse "
-      "(BENCHMARKS.md)");
+      "structured-light noise model); false: keyframe depth only seeds new Gaussians "
+      "(BENCHMARKS.md, fifth session, compares both)");
     v("fuse_gate", fuse_gate, "fusion: largest |observed - Gaussian depth| as a fraction of depth");
     v("fuse_gate_min", fuse_gate_min, "fusion: the gate is at least this (m)");
     v("surface_tolerance", surface_tolerance,
