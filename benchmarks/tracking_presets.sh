@@ -35,21 +35,18 @@ d, p, a, synth = sys.argv[1], sys.argv[2], sys.argv[3] == 'true', sys.argv[4]
 m = json.load(open(d + '/metrics.json')); t = json.load(open(d + '/timings.json'))
 fr = json.load(open(d + '/tracking_frames.json'))
 seg = json.load(open(synth)).get('plane_segment', [-1, -1])
-gt = {}
-for line in open(m['sequence'] + '/groundtruth.txt'):
-    if line.startswith('#') or not line.strip(): continue
-    v = line.split(); gt[len(gt)] = [float(x) for x in v[1:4]]
-def err(i): return sum((a - b) ** 2 for a, b in zip(gt[i], fr[i]['t'])) ** 0.5
-seg_err = [err(i) for i in range(max(seg[0], 0), min(seg[1], len(fr)))] if seg[0] >= 0 else []
-# Drift within the segment: each frame position relative to the first frame of the segment, in the
-# camera axes of that frame, against the same from the ground truth (what the segment itself adds,
-# without the error inherited from before it).
-def tum(path):
+def tum(path):  # rows of tx ty tz qx qy qz qw
     rows = []
     for line in open(path):
         if line.startswith('#') or not line.strip(): continue
         rows.append([float(x) for x in line.split()[1:8]])
     return rows
+ref = tum(m['sequence'] + '/groundtruth.txt')
+def err(i): return sum((a - b) ** 2 for a, b in zip(ref[i][0:3], fr[i]['t'])) ** 0.5
+seg_err = [err(i) for i in range(max(seg[0], 0), min(seg[1], len(fr)))] if seg[0] >= 0 else []
+# Drift within the segment: each frame position relative to the first frame of the segment, in the
+# camera axes of that frame, against the same from the ground truth (what the segment itself adds,
+# without the error inherited from before it).
 def rot(q):
     x, y, z, w = q
     return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -60,7 +57,7 @@ def rel(rows, s, i):
     return [sum(R[r][c] * d[r] for r in range(3)) for c in range(3)]
 seg_drift = []
 if seg_err:
-    est, ref = tum(d + '/trajectory.txt'), tum(m['sequence'] + '/groundtruth.txt')
+    est = tum(d + '/trajectory.txt')
     s0 = seg[0]
     if len(est) == len(fr) and len(ref) >= len(fr):
         seg_drift = [sum((a - b) ** 2 for a, b in zip(rel(est, s0, i), rel(ref, s0, i))) ** 0.5
