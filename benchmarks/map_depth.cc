@@ -6,7 +6,8 @@
 // split between pixels near ground-truth depth edges (a depth jump above 5 % within 2 px) and the
 // rest. JSON on stdout.
 //
-// Usage: map_depth SEQUENCE RUN [sgm|gt] [EVERY=10] [DOWNSAMPLE=2] [SURFACE_TOLERANCE=0.015]
+// Usage: map_depth SEQUENCE RUN [sgm|gt] [EVERY=10] [DOWNSAMPLE=2] [SURFACE_TOLERANCE]
+// (the tolerance defaults to MapOptions::surface_tolerance, the map's own)
 
 #include <algorithm>
 #include <cmath>
@@ -67,14 +68,16 @@ int Run(int argc, char** argv) {
   if (argc < 3) {
     std::fprintf(stderr,
                  "usage: map_depth SEQUENCE RUN [sgm|gt] [EVERY=10] [DOWNSAMPLE=2] "
-                 "[SURFACE_TOLERANCE=0.015]\n");
+                 "[SURFACE_TOLERANCE=mapping.surface_tolerance]\n");
     return 2;
   }
   const std::string seq_dir = argv[1], run = argv[2];
   const std::string input_kind = argc > 3 ? argv[3] : "sgm";
   const int every = argc > 4 ? std::atoi(argv[4]) : 10;
   const int f = argc > 5 ? std::atoi(argv[5]) : 2;
-  const float tolerance = argc > 6 ? static_cast<float>(std::atof(argv[6])) : 0.015f;
+  const gsmap::MapOptions map_defaults;
+  const float tolerance =
+      static_cast<float>(argc > 6 ? std::atof(argv[6]) : map_defaults.surface_tolerance);
   Require(every >= 1 && f >= 1, "EVERY and DOWNSAMPLE must be >= 1");
   const io::Sequence seq = io::OpenSequence(seq_dir);
   const gsmap::GaussianParams g =
@@ -86,7 +89,6 @@ int Run(int argc, char** argv) {
   auto registry = pipeline::DepthSourceRegistry::WithBuiltins();
   pipeline::RegisterDecoderSources(&registry, depth::DepthOptions{});
   const std::unique_ptr<pipeline::DepthSource> source = registry.Create(input_kind, seq, pool);
-  const gsmap::MapOptions map_defaults;
   const PinholeCamera cam = gsmap::DownsampledCamera(seq.rig.rgb, f);
   gsmap::Rasterizer raster;
   std::map<std::string, Errors> errors;

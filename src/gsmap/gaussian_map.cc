@@ -248,14 +248,16 @@ void GaussianMap::Seed(const MapKeyframe& kf, ThreadPool& pool) {
       float sigma_px = 0.6f * static_cast<float>(s);
       if (options_.edge_aware_seeding) {
         // Nearest pixel (within 3 px) across a depth jump or hole: keep 2 sigma inside the edge,
-        // which lies about half a pixel before that pixel.
+        // which lies about half a pixel before that pixel. A jump is what the depth
+        // downsampling calls an edge: a relative difference above block_depth_spread.
+        const float jump = static_cast<float>(options_.block_depth_spread);
         float nearest = std::numeric_limits<float>::infinity();
         for (int dy = -3; dy <= 3; ++dy)
           for (int dx = -3; dx <= 3; ++dx) {
             const int xx = x + dx, yy = y + dy;
             if (xx < 0 || yy < 0 || xx >= cam.width || yy >= cam.height) continue;
             const float zz = kf.depth(xx, yy);
-            if (zz > 0 && std::abs(zz - z) <= 0.05f * z) continue;
+            if (zz > 0 && std::abs(zz - z) <= jump * z) continue;
             nearest = std::min(nearest, std::sqrt(static_cast<float>(dx * dx + dy * dy)));
           }
         sigma_px = std::min(sigma_px, std::max(0.3f, 0.5f * (nearest - 0.5f)));

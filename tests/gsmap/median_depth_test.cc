@@ -208,8 +208,8 @@ TEST(SurfaceDepth, EqualsTheNaiveReferenceAndIgnoresTheThreadCount) {
   ThreadPool one(1), two(2);
   raster.Forward(g, view, two);
   const ImageF32 ref = NaiveSurfaceDepth(g, view, raster.projected(), raster.options(), 0.03, 0.3);
-  const ImageF32 a = SurfaceDepth(g, view, raster.projected(), raster.options(), one);
-  const ImageF32 b = SurfaceDepth(g, view, raster.projected(), raster.options(), two);
+  const ImageF32 a = SurfaceDepth(g, view, raster.projected(), raster.options(), one, 0.03f);
+  const ImageF32 b = SurfaceDepth(g, view, raster.projected(), raster.options(), two, 0.03f);
   size_t agree = 0, set = 0;
   for (size_t k = 0; k < ref.size(); ++k) {
     ASSERT_EQ(a.data()[k], b.data()[k]) << k;
@@ -228,7 +228,7 @@ TEST(SurfaceDepth, KeepsTheBackgroundBehindFaintEdgeTailsAndAveragesLayers) {
   Rasterizer raster;
   ThreadPool pool(2);
   raster.Forward(g, view, pool);
-  const ImageF32 surf = SurfaceDepth(g, view, raster.projected(), raster.options(), pool);
+  const ImageF32 surf = SurfaceDepth(g, view, raster.projected(), raster.options(), pool, 0.03f);
   const int y = 30;
   for (int x = 41; x < 44; ++x) EXPECT_NEAR(surf(x, y), 3.0f, 0.05f) << x;
   for (int x = 20; x < 34; ++x) EXPECT_NEAR(surf(x, y), 1.0f, 0.01f) << x;
@@ -244,7 +244,7 @@ TEST(SurfaceDepth, KeepsTheBackgroundBehindFaintEdgeTailsAndAveragesLayers) {
         two.Append(Vec3f(x, yy, z), Vec3f(std::log(0.02f), std::log(0.02f), std::log(0.002f)),
                    identity, -2.0f, Vec3f(0.5f, 0.5f, 0.5f));
   raster.Forward(two, view, pool);
-  const ImageF32 s2 = SurfaceDepth(two, view, raster.projected(), raster.options(), pool);
+  const ImageF32 s2 = SurfaceDepth(two, view, raster.projected(), raster.options(), pool, 0.03f);
   const ImageF32 m2 = MedianDepth(two, view, raster.projected(), raster.options(), pool);
   EXPECT_GT(s2(40, 30), 2.001f);
   EXPECT_LT(s2(40, 30), 2.008f);
@@ -257,7 +257,7 @@ TEST(SurfaceDepth, KeepsTheBackgroundBehindFaintEdgeTailsAndAveragesLayers) {
       faint.Append(Vec3f(x, yy, 2.0f), Vec3f::Constant(std::log(0.02f)), identity, -3.0f,
                    Vec3f(0.5f, 0.5f, 0.5f));
   raster.Forward(faint, view, pool);
-  const ImageF32 s3 = SurfaceDepth(faint, view, raster.projected(), raster.options(), pool);
+  const ImageF32 s3 = SurfaceDepth(faint, view, raster.projected(), raster.options(), pool, 0.03f);
   for (float v : s3.pixels()) EXPECT_EQ(v, 0.0f);
 }
 
@@ -270,7 +270,7 @@ TEST(MedianDepth, NeedsTheParametersOfTheForwardPass) {
   GaussianParams fewer = g;
   fewer.Resize(10);
   EXPECT_THROW(MedianDepth(fewer, view, raster.projected(), raster.options(), pool), Error);
-  EXPECT_THROW(SurfaceDepth(fewer, view, raster.projected(), raster.options(), pool), Error);
+  EXPECT_THROW(SurfaceDepth(fewer, view, raster.projected(), raster.options(), pool, 0.03f), Error);
   EXPECT_THROW(SurfaceDepth(g, view, raster.projected(), raster.options(), pool, 0.0f), Error);
 }
 

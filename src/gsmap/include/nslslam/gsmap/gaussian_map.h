@@ -63,9 +63,9 @@ struct MapOptions {
     v("init_stride", init_stride, "pixel step of new Gaussians at mapping resolution");
     v("init_opacity", init_opacity, "opacity of new Gaussians");
     v("edge_aware_seeding", edge_aware_seeding,
-      "a new Gaussian within 3 px of a depth jump (> 5 %) or hole of its keyframe's depth gets a "
-      "lateral std of at most half its distance to it, so that its footprint does not spill over "
-      "the edge; false: 0.6 x init_stride px everywhere");
+      "a new Gaussian within 3 px of a depth jump (relative, > block_depth_spread) or hole of its "
+      "keyframe's depth gets a lateral std of at most half its distance to it, so that its "
+      "footprint does not spill over the edge; false: 0.6 x init_stride px everywhere");
     v("explained_alpha", explained_alpha, "rendered alpha above which a pixel is explained");
     v("explained_depth", explained_depth, "relative depth error below which a pixel is explained");
     v("max_depth", max_depth, "depth beyond this seeds no Gaussians (m)");

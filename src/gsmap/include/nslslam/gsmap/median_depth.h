@@ -44,8 +44,9 @@ ImageF32 MedianDepth(const GaussianParams& params, const RenderView& view,
 // faint tails of a foreground edge (each below half the pixel's weight) do not hide the background
 // behind them, and the layers of one surface (Gaussians seeded by different keyframes) are
 // averaged instead of taking the one where the transmittance happens to cross one half.
+// The map's tolerance is MapOptions::surface_tolerance.
 ImageF32 SurfaceDepth(const GaussianParams& params, const RenderView& view,
                       const std::vector<Projected>& projected, const RasterOptions& options,
-                      ThreadPool& pool, float tolerance = 0.03f, float min_weight = 0.3f);
+                      ThreadPool& pool, float tolerance, float min_weight = 0.3f);
 
 }  // namespace nsl::gsmap
