@@ -11,34 +11,50 @@
 namespace nsl::gsmap {
 namespace {
 
-// Per pixel, all Gaussians in global (depth, index) order: the reference of the banded kernel.
-ImageF32 NaiveMedianDepth(const std::vector<Projected>& pr, int W, int H, const RasterOptions& o) {
+// The naive references' compositing: every Gaussian in global (depth, index) order, and for pixel
+// (x, y) fn(id, alpha) for each one that reaches it with alpha >= min_alpha, until fn returns
+// false. The transmittance rules are the caller's.
+template <typename Fn>
+void ForEachContribution(const std::vector<Projected>& pr, const RasterOptions& o, int x, int y,
+                         const std::vector<int>& order, const Fn& fn) {
+  for (int id : order) {
+    const Projected& p = pr[id];
+    if (x < p.x0 || x >= p.x1 || y < p.y0 || y >= p.y1) continue;
+    const float dx = x - p.u, dy = y - p.v;
+    const float power = -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) - p.conic_b * dx * dy;
+    if (power > 0) continue;
+    const float alpha = std::min(o.max_alpha, p.opacity * RasterExp(power));
+    if (alpha < o.min_alpha) continue;
+    if (!fn(id, alpha)) return;
+  }
+}
+
+std::vector<int> NaiveOrder(const std::vector<Projected>& pr) {
   std::vector<int> order;
   for (size_t i = 0; i < pr.size(); ++i)
     if (pr[i].visible) order.push_back(static_cast<int>(i));
   std::sort(order.begin(), order.end(),
             [&](int a, int b) { return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b); });
+  return order;
+}
+
+// Per pixel, all Gaussians in global (depth, index) order: the reference of the banded kernel.
+ImageF32 NaiveMedianDepth(const std::vector<Projected>& pr, int W, int H, const RasterOptions& o) {
+  const std::vector<int> order = NaiveOrder(pr);
   ImageF32 out(W, H, 0.0f);
   for (int y = 0; y < H; ++y)
     for (int x = 0; x < W; ++x) {
       float T = 1.0f;
-      for (int id : order) {
-        const Projected& p = pr[id];
-        if (x < p.x0 || x >= p.x1 || y < p.y0 || y >= p.y1) continue;
-        const float dx = x - p.u, dy = y - p.v;
-        const float power =
-            -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) - p.conic_b * dx * dy;
-        if (power > 0) continue;
-        const float alpha = std::min(o.max_alpha, p.opacity * RasterExp(power));
-        if (alpha < o.min_alpha) continue;
+      ForEachContribution(pr, o, x, y, order, [&](int id, float alpha) {
         const float next = T * (1.0f - alpha);
-        if (next < o.min_transmittance) break;
+        if (next < o.min_transmittance) return false;
         if (next < 0.5f) {
-          out(x, y) = p.z;
-          break;
+          out(x, y) = pr[id].z;
+          return false;
         }
         T = next;
-      }
+        return true;
+      });
     }
   return out;
 }
@@ -153,11 +169,7 @@ TEST(MedianDepth, RaySurfaceDepthFollowsASlantedPlane) {
 ImageF32 NaiveSurfaceDepth(const GaussianParams& g, const RenderView& view,
                            const std::vector<Projected>& pr, const RasterOptions& o, double tol,
                            double min_weight) {
-  std::vector<int> order;
-  for (size_t i = 0; i < pr.size(); ++i)
-    if (pr[i].visible) order.push_back(static_cast<int>(i));
-  std::sort(order.begin(), order.end(),
-            [&](int a, int b) { return pr[a].z < pr[b].z || (pr[a].z == pr[b].z && a < b); });
+  const std::vector<int> order = NaiveOrder(pr);
   const PinholeCamera& cam = view.camera;
   const Eigen::Matrix3d R_cw = view.cam_from_world.Rotation();
   const Eigen::Vector3d t_cw = view.cam_from_world.Translation();
@@ -173,16 +185,8 @@ ImageF32 NaiveSurfaceDepth(const GaussianParams& g, const RenderView& view,
         }
         w = wz = 0;
       };
-      for (int id : order) {
-        const Projected& p = pr[id];
-        if (x < p.x0 || x >= p.x1 || y < p.y0 || y >= p.y1) continue;
-        const float dx = x - p.u, dy = y - p.v;
-        const float power =
-            -0.5f * (p.conic_a * dx * dx + p.conic_c * dy * dy) - p.conic_b * dx * dy;
-        if (power > 0) continue;
-        const float alpha = std::min(o.max_alpha, p.opacity * RasterExp(power));
-        if (alpha < o.min_alpha) continue;
-        if (T * (1.0 - alpha) < o.min_transmittance) break;
+      ForEachContribution(pr, o, x, y, order, [&](int id, float alpha) {
+        if (T * (1.0 - alpha) < o.min_transmittance) return false;
         const Eigen::Matrix3d Rg = R_cw * QuatToRotation(g.rotations[id]).cast<double>();
         const Eigen::Vector3d iv = (-2.0 * g.log_scales[id].cast<double>()).array().exp();
         const Eigen::Matrix3d A = Rg * iv.asDiagonal() * Rg.transpose();
@@ -194,7 +198,8 @@ ImageF32 NaiveSurfaceDepth(const GaussianParams& g, const RenderView& view,
         w += T * alpha;
         wz += T * alpha * z;
         T *= 1.0 - alpha;
-      }
+        return true;
+      });
       close();
       if (best_w >= min_weight) out(x, y) = static_cast<float>(best_z);
     }
