@@ -4,7 +4,7 @@
 // rule (surface, ray-surface median, centre median, mean) and compares them, and the input depth
 // (sgm decoded again, or gt), with the ground truth on the same pixels: MAE, quantiles, and the
 // split between pixels near ground-truth depth edges (a depth jump above 5 % within 2 px) and the
-// rest. JSON on stdout.
+// rest (near edges also: the fractions more than 10 mm behind and in front). JSON on stdout.
 //
 // Usage: map_depth SEQUENCE RUN [sgm|gt] [EVERY=10] [DOWNSAMPLE=2] [SURFACE_TOLERANCE]
 // (the tolerance defaults to MapOptions::surface_tolerance, the map's own)
@@ -39,7 +39,11 @@ struct Errors {
   std::vector<float> all;
   double edge_sum = 0, rest_sum = 0;
   size_t edge_n = 0, rest_n = 0;
-  void Add(float e, bool edge) {
+  size_t edge_behind = 0, edge_in_front = 0;  // near edges: more than 10 mm behind / in front
+  void Add(float signed_error, bool edge) {
+    const float e = std::abs(signed_error);
+    if (edge && signed_error > 0.01f) ++edge_behind;
+    if (edge && signed_error < -0.01f) ++edge_in_front;
     all.push_back(e);
     (edge ? edge_sum : rest_sum) += e;
     ++(edge ? edge_n : rest_n);
@@ -60,6 +64,9 @@ struct Errors {
     j["q99_mm"] = 1e3 * q(0.99);
     j["near_edges_mae_mm"] = edge_n ? 1e3 * edge_sum / edge_n : 0.0;
     j["elsewhere_mae_mm"] = rest_n ? 1e3 * rest_sum / rest_n : 0.0;
+    j["near_edges_behind_fraction"] = edge_n ? static_cast<double>(edge_behind) / edge_n : 0.0;
+    j["near_edges_in_front_fraction"] =
+        edge_n ? static_cast<double>(edge_in_front) / edge_n : 0.0;
     return j;
   }
 };
@@ -122,11 +129,11 @@ int Run(int argc, char** argv) {
             const float q = gt(xx, yy);
             edge = !(q > 0) || std::abs(q - t) > 0.05f * t;
           }
-        errors["surface"].Add(std::abs(s - t), edge);
-        errors["median"].Add(std::abs(m - t), edge);
-        errors["median_centre"].Add(std::abs(c - t), edge);
-        errors["mean"].Add(std::abs(out.depth(x, y) / a - t), edge);
-        errors["input"].Add(std::abs(z - t), edge);
+        errors["surface"].Add(s - t, edge);
+        errors["median"].Add(m - t, edge);
+        errors["median_centre"].Add(c - t, edge);
+        errors["mean"].Add(out.depth(x, y) / a - t, edge);
+        errors["input"].Add(z - t, edge);
         ++compared;
       }
   }

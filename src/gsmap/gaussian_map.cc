@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <unordered_map>
 #include <limits>
 
 #include "nslslam/core/error.h"
@@ -101,6 +102,8 @@ void MapOptions::Validate() const {
   Require(explained_depth > 0, "mapping.explained_depth must be positive");
   Require(max_depth > 0, "mapping.max_depth must be positive");
   Require(occupancy_voxel > 0, "mapping.occupancy_voxel must be positive");
+  Require(std::isfinite(target_voxel) && target_voxel >= 0 && target_voxel <= 1.0,
+          "mapping.target_voxel must be in [0, 1] m");
   Require(fuse_gate > 0 && fuse_gate < 1, "mapping.fuse_gate must be in (0, 1)");
   Require(fuse_gate_min >= 0, "mapping.fuse_gate_min must be >= 0");
   Require(surface_tolerance > 0 && surface_tolerance < 1,
@@ -441,12 +444,44 @@ std::vector<char> GaussianMap::VisibleInLatestKeyframes(int n) const {
   return seen;
 }
 
+std::vector<char> ThinOnVoxels(const GaussianParams& p, std::vector<char> select,
+                               double voxel) {
+  if (!(voxel > 0)) return select;
+  const double inv = 1.0 / voxel;
+  auto cell = [inv](float v) {
+    return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF;
+  };
+  std::unordered_map<uint64_t, size_t> best;  // voxel -> the most opaque selected Gaussian
+  best.reserve(p.size() / 4 + 1);
+  for (size_t i = 0; i < p.size(); ++i) {
+    if (!select[i]) continue;
+    const Vec3f& m = p.means[i];
+    const uint64_t key = (cell(m.x()) << 42) | (cell(m.y()) << 21) | cell(m.z());
+    const auto [it, inserted] = best.emplace(key, i);
+    if (inserted) continue;
+    const size_t j = it->second;
+    // Ties keep the lower index: the result does not depend on anything but the map.
+    if (p.opacity_logits[i] > p.opacity_logits[j]) {
+      select[j] = 0;
+      it->second = i;
+    } else {
+      select[i] = 0;
+    }
+  }
+  return select;
+}
+
+std::vector<char> GaussianMap::TargetSelection() const {
+  return ThinOnVoxels(params_, VisibleInLatestKeyframes(options_.target_keyframes),
+                      options_.target_voxel);
+}
+
 MapSnapshot GaussianMap::Snapshot(uint64_t version) const {
   MapSnapshot s;
   s.version = version;
-  const std::vector<char> visible = VisibleInLatestKeyframes(options_.target_keyframes);
+  const std::vector<char> target = TargetSelection();
   for (size_t i = 0; i < params_.size(); ++i) {
-    if (!visible[i]) continue;
+    if (!target[i]) continue;
     s.means.push_back(params_.means[i]);
     s.covariances.push_back(Covariance(params_.rotations[i], params_.log_scales[i]));
     s.colors.push_back(params_.colors[i]);

@@ -54,8 +54,8 @@ void GsMapTarget::Build(const gsmap::GaussianMap& g) {
     s->keyframe_frames.push_back(kfs[static_cast<size_t>(k)].frame_index);
     s->keyframe_poses.push_back(kfs[static_cast<size_t>(k)].world_from_cam);
   }
-  const std::vector<char> visible = g.VisibleInLatestKeyframes(window_);
-  s->gaussians = MapGaussians(g, eigen_floor_, &visible);
+  const std::vector<char> target = g.TargetSelection();
+  s->gaussians = MapGaussians(g, eigen_floor_, &target);
   std::vector<int> integrated;
   integrated.reserve(kfs.size());
   for (const auto& kf : kfs) integrated.push_back(kf.frame_index);

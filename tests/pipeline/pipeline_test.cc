@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "nslslam/synth/synthesizer.h"
 #include "test_util.h"
 
@@ -109,7 +111,9 @@ TEST_F(PipelineTest, QueuedKeyframesAreInTheTargetAtOnce) {
   ThreadPool pool(2);
   gsmap::MapperOptions mo;
   mo.async = true;
-  GsMapTarget target(gsmap::MapOptions{}, mo, tracking::MapOptions{}, 30, 1e-3, &pool);
+  gsmap::MapOptions map_options;
+  map_options.target_voxel = 0.1;  // coarse enough to thin this small map
+  GsMapTarget target(map_options, mo, tracking::MapOptions{}, 30, 1e-3, &pool);
   EXPECT_EQ(target.Snapshot()->gaussians.size(), 0u);
   const io::Frame f = seq.Load(0, io::kRgb | io::kDepthGt);
   target.AddKeyframe(0, f.depth_gt, f.rgb, seq.rig.rgb, *seq.GroundTruthPose(0));
@@ -121,7 +125,13 @@ TEST_F(PipelineTest, QueuedKeyframesAreInTheTargetAtOnce) {
   // The mapper's own Gaussians replaced the interim ones.
   EXPECT_EQ(target.pending_keyframes(), 0);
   EXPECT_EQ(target.Snapshot()->keyframe_frames, std::vector<int>{0});
-  EXPECT_EQ(target.Snapshot()->gaussians.size(), target.map().params().size());
+  // ...thinned to the target voxel: one keyframe, so every Gaussian is visible.
+  const gsmap::GaussianParams& p = target.map().params();
+  const std::vector<char> thinned =
+      gsmap::ThinOnVoxels(p, std::vector<char>(p.size(), 1), map_options.target_voxel);
+  EXPECT_EQ(target.Snapshot()->gaussians.size(),
+            static_cast<size_t>(std::count(thinned.begin(), thinned.end(), 1)));
+  EXPECT_LT(target.Snapshot()->gaussians.size(), p.size());
   EXPECT_GT(target.Version(), snap->version);
 }
 

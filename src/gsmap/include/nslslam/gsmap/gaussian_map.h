@@ -30,19 +30,23 @@ struct MapOptions {
   double explained_alpha = 0.6;      // a pixel is explained when rendered alpha exceeds this...
   double explained_depth = 0.05;     // ...and the mean rendered depth is within this fraction of z
   double max_depth = 8.0;            // m; farther depth does not seed Gaussians
-  double occupancy_voxel = 0.02;     // m; at most one seeded Gaussian per voxel of this size
+  double occupancy_voxel = 0.01;     // m; at most one seeded Gaussian per voxel of this size
   bool fuse_depth = true;            // explained keyframe depth refines the Gaussians (see Fuse)
   double fuse_gate = 0.03;           // fusion: |observed - Gaussian depth| below this fraction...
   double fuse_gate_min = 0.02;       // ...or below this (m), whichever is larger
   double surface_tolerance = 0.015;  // rendered depth: layers within this x depth are one surface
   double w_l1 = 0.8, w_ssim = 0.2;
   double depth_weight_updated = 1.0;  // backend-updated keyframes
-  double depth_weight_new = 0.1;      // new or randomly sampled keyframes
+  // The paper weights new and random keyframes' depth 0.1; 1.0 here: with 0.1 the map's rendered
+  // depth stayed farther from the truth than its SGM input on 3 of the 8 presets (BENCHMARKS.md,
+  // sixth session).
+  double depth_weight_new = 1.0;  // new or randomly sampled keyframes
   int iterations_per_keyframe = 10;   // for each new keyframe before random ones
   int prune_every = 200;              // optimisation steps
   double prune_opacity = 0.005;
   double prune_scale = 0.25;      // m
-  int target_keyframes = 30;      // the tracking target: Gaussians of the latest keyframes
+  int target_keyframes = 30;      // the tracking target: Gaussians of the latest keyframes...
+  double target_voxel = 0.02;     // ...at most one per voxel of this size (m; 0 = all)
   int max_keyframe_images = 150;  // keyframes whose images stay in memory (bounds memory)
   // The paper's mapping rates except rotation: 1e-4 instead of 1e-3. Rotations learnt from colour
   // tilt the flat Gaussians off the surface (BENCHMARKS.md, fifth session: with ground-truth depth
@@ -69,7 +73,9 @@ struct MapOptions {
     v("explained_alpha", explained_alpha, "rendered alpha above which a pixel is explained");
     v("explained_depth", explained_depth, "relative depth error below which a pixel is explained");
     v("max_depth", max_depth, "depth beyond this seeds no Gaussians (m)");
-    v("occupancy_voxel", occupancy_voxel, "voxel size of the seeding occupancy grid (m)");
+    v("occupancy_voxel", occupancy_voxel,
+      "voxel size of the seeding occupancy grid (m); the tracking target is thinned to "
+      "target_voxel independently");
     v("fuse_depth", fuse_depth,
       "a new keyframe's depth moves the Gaussians it sees along its viewing rays to the "
       "inverse-variance weighted mean of all their depth observations (weight 1/z^4, the "
@@ -84,12 +90,17 @@ struct MapOptions {
     v("w_l1", w_l1, "weight of the colour L1 loss");
     v("w_ssim", w_ssim, "weight of the colour 1 - SSIM loss");
     v("depth_weight_updated", depth_weight_updated, "depth L1 weight, backend-updated keyframes");
-    v("depth_weight_new", depth_weight_new, "depth L1 weight, new or random keyframes");
+    v("depth_weight_new", depth_weight_new,
+      "depth L1 weight, new or random keyframes (the paper: 0.1; see BENCHMARKS.md, sixth "
+      "session)");
     v("iterations_per_keyframe", iterations_per_keyframe, "optimisation steps per new keyframe");
     v("prune_every", prune_every, "prune every this many steps");
     v("prune_opacity", prune_opacity, "prune Gaussians with opacity below this");
     v("prune_scale", prune_scale, "prune Gaussians larger than this (m)");
     v("target_keyframes", target_keyframes, "keyframes whose Gaussians form the tracking target");
+    v("target_voxel", target_voxel,
+      "the tracking target holds at most one Gaussian (the most opaque) per voxel of this size "
+      "(m); 0 = every Gaussian the latest keyframes see");
     v("max_keyframe_images", max_keyframe_images,
       "keyframes whose colour and depth stay in memory for optimisation; beyond this a random "
       "keyframe older than the tracking window drops its images (its Gaussians and pose stay)");
@@ -136,6 +147,12 @@ struct MapStats {
   double last_loss = 0;
 };
 
+// `select` thinned to at most one Gaussian per voxel of edge `voxel` (m), the most opaque (ties:
+// the lower index); voxel <= 0 returns `select` unchanged. The tracking target's density does not
+// follow the map's: the map seeds finer than GICP needs (MapOptions::occupancy_voxel).
+std::vector<char> ThinOnVoxels(const GaussianParams& params, std::vector<char> select,
+                               double voxel);
+
 class GaussianMap {
  public:
   explicit GaussianMap(const MapOptions& options = {});
@@ -156,6 +173,8 @@ class GaussianMap {
   // keyframe that created a Gaussian) defines the tracking target, so revisited places, where new
   // keyframes seed nothing, stay in it.
   std::vector<char> VisibleInLatestKeyframes(int n) const;
+  // The tracking target: VisibleInLatestKeyframes(target_keyframes) thinned to target_voxel.
+  std::vector<char> TargetSelection() const;
   const GaussianParams& params() const { return params_; }
   const std::vector<int>& owners() const { return owner_; }
   const std::vector<MapKeyframe>& keyframes() const { return keyframes_; }
