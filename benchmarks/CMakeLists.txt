@@ -46,3 +46,9 @@ add_executable(map_depth map_depth.cc)
 target_link_libraries(map_depth PRIVATE nslslam::pipeline nslslam::gsmap nslslam::depth
   nslslam::io nlohmann_json::nlohmann_json)
 nsl_target_defaults(map_depth)
+
+# The Gaussian map alone at ground-truth poses (settings compared without tracking).
+add_executable(map_offline map_offline.cc)
+target_link_libraries(map_offline PRIVATE nslslam::pipeline nslslam::gsmap nslslam::depth
+  nslslam::io nlohmann_json::nlohmann_json)
+nsl_target_defaults(map_offline)

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "depth_edges.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/depth/decoder.h"
 #include "nslslam/gsmap/gaussian_map.h"
@@ -65,8 +66,7 @@ struct Errors {
     j["near_edges_mae_mm"] = edge_n ? 1e3 * edge_sum / edge_n : 0.0;
     j["elsewhere_mae_mm"] = rest_n ? 1e3 * rest_sum / rest_n : 0.0;
     j["near_edges_behind_fraction"] = edge_n ? static_cast<double>(edge_behind) / edge_n : 0.0;
-    j["near_edges_in_front_fraction"] =
-        edge_n ? static_cast<double>(edge_in_front) / edge_n : 0.0;
+    j["near_edges_in_front_fraction"] = edge_n ? static_cast<double>(edge_in_front) / edge_n : 0.0;
     return j;
   }
 };
@@ -121,14 +121,7 @@ int Run(int argc, char** argv) {
         const float a = out.alpha(x, y), s = surface(x, y), m = median(x, y), c = centre(x, y);
         const float z = in(x, y);
         if (!(z > 0 && a > 0.5f && s > 0 && m > 0 && c > 0)) continue;
-        bool edge = false;
-        for (int dy = -2; dy <= 2 && !edge; ++dy)
-          for (int dx = -2; dx <= 2 && !edge; ++dx) {
-            const int xx = x + dx, yy = y + dy;
-            if (xx < 0 || yy < 0 || xx >= cam.width || yy >= cam.height) continue;
-            const float q = gt(xx, yy);
-            edge = !(q > 0) || std::abs(q - t) > 0.05f * t;
-          }
+        const bool edge = bench::NearDepthEdge(gt, x, y);
         errors["surface"].Add(s - t, edge);
         errors["median"].Add(m - t, edge);
         errors["median_centre"].Add(c - t, edge);

@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <unordered_map>
 #include <limits>
+#include <unordered_map>
 
 #include "nslslam/core/error.h"
 #include "nslslam/gsmap/losses.h"
@@ -444,8 +444,7 @@ std::vector<char> GaussianMap::VisibleInLatestKeyframes(int n) const {
   return seen;
 }
 
-std::vector<char> ThinOnVoxels(const GaussianParams& p, std::vector<char> select,
-                               double voxel) {
+std::vector<char> ThinOnVoxels(const GaussianParams& p, std::vector<char> select, double voxel) {
   if (!(voxel > 0)) return select;
   const double inv = 1.0 / voxel;
   auto cell = [inv](float v) {

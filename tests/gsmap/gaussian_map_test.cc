@@ -286,12 +286,12 @@ TEST(ThinOnVoxels, KeepsTheMostOpaqueSelectedGaussianPerVoxel) {
   const Vec3f s(-4, -4, -4);
   const Vec4f q(1, 0, 0, 0);
   const Vec3f c(0.5f, 0.5f, 0.5f);
-  p.Append({0.011f, 0.012f, 0.013f}, s, q, 0.0f, c);   // voxel A
-  p.Append({0.019f, 0.001f, 0.029f}, s, q, 2.0f, c);   // voxel A, more opaque
-  p.Append({0.015f, 0.015f, 0.015f}, s, q, 5.0f, c);   // voxel A, most opaque, not selected
-  p.Append({-0.001f, 0.012f, 0.013f}, s, q, -1.0f, c); // voxel B (negative x)
-  p.Append({0.05f, 0.012f, 0.013f}, s, q, 1.0f, c);    // voxel C
-  p.Append({0.051f, 0.012f, 0.013f}, s, q, 1.0f, c);   // voxel C, a tie: the first stays
+  p.Append({0.011f, 0.012f, 0.013f}, s, q, 0.0f, c);    // voxel A
+  p.Append({0.019f, 0.001f, 0.029f}, s, q, 2.0f, c);    // voxel A, more opaque
+  p.Append({0.015f, 0.015f, 0.015f}, s, q, 5.0f, c);    // voxel A, most opaque, not selected
+  p.Append({-0.001f, 0.012f, 0.013f}, s, q, -1.0f, c);  // voxel B (negative x)
+  p.Append({0.05f, 0.012f, 0.013f}, s, q, 1.0f, c);     // voxel C
+  p.Append({0.051f, 0.012f, 0.013f}, s, q, 1.0f, c);    // voxel C, a tie: the first stays
   const std::vector<char> select{1, 1, 0, 1, 1, 1};
   EXPECT_EQ(ThinOnVoxels(p, select, 0.03), (std::vector<char>{0, 1, 0, 1, 1, 0}));
   EXPECT_EQ(ThinOnVoxels(p, select, 0.0), select);

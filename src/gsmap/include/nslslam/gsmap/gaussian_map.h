@@ -40,9 +40,9 @@ struct MapOptions {
   // The paper weights new and random keyframes' depth 0.1; 1.0 here: with 0.1 the map's rendered
   // depth stayed farther from the truth than its SGM input on 3 of the 8 presets (BENCHMARKS.md,
   // sixth session).
-  double depth_weight_new = 1.0;  // new or randomly sampled keyframes
-  int iterations_per_keyframe = 10;   // for each new keyframe before random ones
-  int prune_every = 200;              // optimisation steps
+  double depth_weight_new = 1.0;     // new or randomly sampled keyframes
+  int iterations_per_keyframe = 10;  // for each new keyframe before random ones
+  int prune_every = 200;             // optimisation steps
   double prune_opacity = 0.005;
   double prune_scale = 0.25;      // m
   int target_keyframes = 30;      // the tracking target: Gaussians of the latest keyframes...

@@ -1,8 +1,8 @@
 #pragma once
 // The optimised Gaussian map (gsmap) as the tracking target: a tracking::MapTarget whose
 // snapshots hold the Gaussians the latest keyframes see (GaussianMap::VisibleInLatestKeyframes),
-// at most one per voxel of MapOptions::target_voxel (means, covariances R diag(s^2) R^T normalised as tracking expects), built on the mapper's thread
-// and swapped in under a short lock.
+// at most one per voxel of MapOptions::target_voxel (means, covariances R diag(s^2) R^T normalised
+// as tracking expects), built on the mapper's thread and swapped in under a short lock.
 //
 // The mapper runs behind tracking: a keyframe queued now is seeded into the map only when the
 // mapper thread gets to it (after the optimisation step in progress). So that tracking never
