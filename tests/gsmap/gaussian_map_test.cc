@@ -197,6 +197,7 @@ TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly
   ThreadPool pool(2);
   MapOptions o;
   o.target_keyframes = 1;
+  o.target_voxel = 0;  // not thinned: the snapshot is every Gaussian the keyframe sees
   o.feedback = "hard";
   GaussianMap map(o);
   const auto& seq = D().seq;
@@ -217,6 +218,7 @@ TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly
     own_visible += visible[i] && map.owners()[i] == 1;
     other_visible += visible[i] && map.owners()[i] == 0;
   }
+  EXPECT_EQ(map.TargetSelection(), visible);
   EXPECT_EQ(snap.means.size(), n_visible);
   EXPECT_EQ(snap.covariances.size(), n_visible);
   EXPECT_GT(own_visible, owned_by_last * 9 / 10);
