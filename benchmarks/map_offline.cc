@@ -122,10 +122,7 @@ int Run(int argc, char** argv) {
   for (const gsmap::MapKeyframe& kf : map.keyframes()) {
     const gsmap::RenderView view{kf.camera, kf.world_from_cam.Inverse()};
     const gsmap::RenderOutput& out = raster.Forward(map.params(), view, pool);
-    double se = 0;
-    for (size_t k = 0; k < out.color.size(); ++k)
-      se += (out.color.data()[k].cwiseMax(0.0f).cwiseMin(1.0f) - kf.color.data()[k]).squaredNorm();
-    psnr += 10.0 * std::log10(1.0 / std::max(se / (3.0 * out.color.size()), 1e-12));
+    psnr += gsmap::Psnr(out.color, kf.color);
     ++keyframes;
     const ImageF32 surface =
         gsmap::SurfaceDepth(map.params(), view, raster.projected(), raster.options(), pool,

@@ -11,6 +11,15 @@
 namespace nsl::gsmap {
 namespace {
 
+// The voxel of edge 1 / inv holding p, 21 bits per axis (the seeding occupancy and the tracking
+// target's thinning share it).
+uint64_t PackedVoxelKey(const Vec3f& p, double inv) {
+  auto axis = [inv](float v) {
+    return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF;
+  };
+  return (axis(p.x()) << 42) | (axis(p.y()) << 21) | axis(p.z());
+}
+
 float Logit(double p) { return static_cast<float>(std::log(p / (1.0 - p))); }
 
 // Inverse variance of a structured-light depth observation up to a constant: the disparity noise
@@ -408,11 +417,7 @@ void GaussianMap::EvictImages() {
 }
 
 uint64_t GaussianMap::VoxelKey(const Vec3f& p) const {
-  const double inv = 1.0 / options_.occupancy_voxel;
-  auto axis = [&](float v) {
-    return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF;
-  };
-  return (axis(p.x()) << 42) | (axis(p.y()) << 21) | axis(p.z());
+  return PackedVoxelKey(p, 1.0 / options_.occupancy_voxel);
 }
 
 void GaussianMap::RebuildOccupancy() {
@@ -447,16 +452,11 @@ std::vector<char> GaussianMap::VisibleInLatestKeyframes(int n) const {
 std::vector<char> ThinOnVoxels(const GaussianParams& p, std::vector<char> select, double voxel) {
   if (!(voxel > 0)) return select;
   const double inv = 1.0 / voxel;
-  auto cell = [inv](float v) {
-    return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF;
-  };
   std::unordered_map<uint64_t, size_t> best;  // voxel -> the most opaque selected Gaussian
   best.reserve(p.size() / 4 + 1);
   for (size_t i = 0; i < p.size(); ++i) {
     if (!select[i]) continue;
-    const Vec3f& m = p.means[i];
-    const uint64_t key = (cell(m.x()) << 42) | (cell(m.y()) << 21) | cell(m.z());
-    const auto [it, inserted] = best.emplace(key, i);
+    const auto [it, inserted] = best.emplace(PackedVoxelKey(p.means[i], inv), i);
     if (inserted) continue;
     const size_t j = it->second;
     // Ties keep the lower index: the result does not depend on anything but the map.

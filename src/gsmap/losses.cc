@@ -1,5 +1,6 @@
 #include "nslslam/gsmap/losses.h"
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -145,6 +146,15 @@ double DepthL1Loss(const ImageF32& depth_sum, const ImageF32& alpha, const Depth
     if (grad_alpha) grad_alpha->data()[i] += -g * sgn * r / a;
   }
   return sum / static_cast<double>(count);
+}
+
+double Psnr(const Image<Vec3f>& render, const Image<Vec3f>& target) {
+  Require(render.SameSize(target) && render.size() > 0, "psnr: image sizes differ or are empty");
+  double se = 0;
+  for (size_t k = 0; k < render.size(); ++k)
+    se += (render.data()[k].cwiseMax(0.0f).cwiseMin(1.0f) - target.data()[k]).squaredNorm();
+  const double mse = se / (3.0 * static_cast<double>(render.size()));
+  return 10.0 * std::log10(1.0 / std::max(mse, 1e-12));
 }
 
 }  // namespace nsl::gsmap

@@ -191,12 +191,7 @@ MapQuality MeasureMapQuality(const gsmap::GaussianMap& g, ThreadPool& pool,
     if (!kf.has_images) continue;  // dropped to bound memory
     const gsmap::RenderView view{kf.camera, kf.world_from_cam.Inverse()};
     const gsmap::RenderOutput& out = raster.Forward(g.params(), view, pool);
-    double se = 0;
-    for (size_t k = 0; k < out.color.size(); ++k) {
-      se += (out.color.data()[k].cwiseMax(0.0f).cwiseMin(1.0f) - kf.color.data()[k]).squaredNorm();
-    }
-    const double mse = se / (3.0 * static_cast<double>(out.color.size()));
-    q.psnr += 10.0 * std::log10(1.0 / std::max(mse, 1e-12));
+    q.psnr += gsmap::Psnr(out.color, kf.color);
     q.ssim += 1.0 - gsmap::SsimLoss(out.color, kf.color, nullptr);
     q.depth_l1 += gsmap::DepthL1Loss(out.depth, out.alpha, kf.depth, nullptr, nullptr);
     ++q.keyframes;

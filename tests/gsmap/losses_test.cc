@@ -69,6 +69,17 @@ TEST(Losses, L1AndDepthGradients) {
   EXPECT_EQ(gd(3, 0), 0.0f);
 }
 
+// PSNR: known values, the rendering clamped to [0, 1], the 120 dB cap, and the size check.
+TEST(Losses, PsnrOfKnownImages) {
+  Image<Vec3f> target(4, 3, Vec3f::Constant(0.5f));
+  Image<Vec3f> render(4, 3, Vec3f::Constant(0.6f));
+  EXPECT_NEAR(Psnr(render, target), 20.0, 1e-4);  // mse 0.01
+  render.Reset(4, 3, Vec3f::Constant(2.0f));      // clamped to 1: mse 0.25
+  EXPECT_NEAR(Psnr(render, target), 10.0 * std::log10(4.0), 1e-4);
+  EXPECT_NEAR(Psnr(target, target), 120.0, 1e-9);
+  test::ExpectErrorContaining([&] { Psnr(Image<Vec3f>(2, 3, Vec3f::Zero()), target); }, {"psnr"});
+}
+
 TEST(Adam, FitsGaussiansToATargetRender) {
   // Render a target from known Gaussians, perturb colours and opacities, and fit them back with
   // the rasterizer's gradients of an L1 loss: the loss must fall substantially.

@@ -22,4 +22,8 @@ double DepthL1Loss(const ImageF32& depth_sum, const ImageF32& alpha, const Depth
                    ImageF32* grad_depth, ImageF32* grad_alpha, float weight = 1.0f,
                    float alpha_min = 0.05f);
 
+// PSNR (dB) of a rendering against its target, both in [0, 1]: the rendering is clamped to [0, 1]
+// first, and the mean squared error over pixels and channels is floored at 1e-12 (120 dB).
+double Psnr(const Image<Vec3f>& render, const Image<Vec3f>& target);
+
 }  // namespace nsl::gsmap
