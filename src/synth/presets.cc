@@ -26,6 +26,9 @@ constexpr RoomSpec kSpecs[] = {
     {"office4", 6.0f, 5.0f, 2.7f, 2, 3, 2, 4, 3, 3, 4, true},
 };
 
+// Depth (m) of the furniture-free bay in front of the large untextured wall.
+constexpr float kBayDepth = 1.6f;
+
 class Builder {
  public:
   Builder(const RoomSpec& spec, uint32_t seed) : spec_(spec), rng_(seed) {}
@@ -54,6 +57,11 @@ class Builder {
     scene_.AddQuad(pWD0, pWD0 + z, p0D0 + z, p0D0, wall_tex2, 6, 3);
     scene_.AddQuad(p0D0, p0D0 + z, p000 + z, p000, wall_tex, 6, 3);
     scene_.large_planes.emplace_back(Eigen::Vector3d(W - 0.01, 0, 0), Eigen::Vector3d(W, D, H));
+    // The bay in front of it stays bare: the plane segment's camera stands ~1.1 m from the wall
+    // and must see nothing but the wall and a strip of floor (a geometrically weak view). Only a
+    // stretch of the wall, so that the rest of the room near it keeps its furniture.
+    const float bay = std::min(D - 0.4f, 3.4f), y0 = U(0.2f, D - 0.2f - bay);
+    scene_.plane_bay = Box3(Eigen::Vector3d(W - kBayDepth, y0, 0), Eigen::Vector3d(W, y0 + bay, H));
 
     // Keep a central corridor free for the camera; furniture goes near the walls.
     for (int i = 0; i < spec_.shelves; ++i) PlaceShelf();
@@ -120,18 +128,20 @@ class Builder {
           case 2: x = 0.02f, y = U(0.05f, D - sy - 0.05f); break;
           default: x = W - sx - 0.02f, y = U(0.05f, D - sy - 0.05f); break;
         }
-        // The untextured wall (x = W) stays bare.
-        if (x + sx > W - 0.6f) continue;
       } else {
         x = U(0.3f, W - sx - 0.3f);
         y = U(0.3f, D - sy - 0.3f);
       }
+      // The untextured wall (x = W) stays bare, and so does the bay in front of it.
+      if (against_wall && x + sx > W - 0.6f) continue;
+      const Eigen::AlignedBox2f bay(scene_.plane_bay.min().head<2>().cast<float>(),
+                                    scene_.plane_bay.max().head<2>().cast<float>());
       if (x < 0 || y < 0 || x + sx > W || y + sy > D) continue;
       const Eigen::AlignedBox2f box(Eigen::Vector2f(x, y), Eigen::Vector2f(x + sx, y + sy));
       // Central free zone: an ellipse-ish rectangle of half the room.
       const Eigen::AlignedBox2f centre(Eigen::Vector2f(0.3f * W, 0.3f * D),
                                        Eigen::Vector2f(0.7f * W, 0.7f * D));
-      if (box.intersects(centre)) continue;
+      if (box.intersects(centre) || box.intersects(bay)) continue;
       bool ok = true;
       for (const auto& f : footprints_) {
         Eigen::AlignedBox2f grown = f;

@@ -11,6 +11,10 @@ namespace nsl::synth {
 namespace {
 
 constexpr double kDeg = M_PI / 180.0;
+// The field of view the plane segment is checked with: the presets' 75 degrees horizontal with a
+// margin, and a vertical extent that covers 16:9 and 4:3 images.
+constexpr double kPlaneCheckHfov = 79.0;
+constexpr double kPlaneCheckVfov = 62.0;
 
 struct Waypoint {
   Vec3 position;
@@ -126,19 +130,39 @@ class Planner {
     while ((tour() < budget || (need_plane && !plane_done)) && guard++ < 200) {
       const Waypoint prev = w.back();  // a copy: w grows below
       if (need_plane && !plane_done && (length >= 0.3 * budget || tour() >= 0.6 * budget)) {
-        // Two waypoints in front of the plane, facing it (it fills most of the view, with a strip
-        // of floor below), sliding along it: the geometrically weak views of real rooms.
+        // The geometrically weak views of real rooms: close to the plain wall, facing it, sliding
+        // along it, with a strip of (textured) floor at the bottom of the view and nothing else
+        // in sight. Depth alone leaves the slide (along the wall-floor line) unobserved; only the
+        // floor's texture pins it. Four collinear waypoints with one orientation, so that the
+        // spline between the middle two (the segment) is straight and does not turn.
         const Box3& plane = scene_.large_planes.front();
-        const double dist = U(2.0, 2.5);
+        const double dist = U(1.0, 1.25);
         const double x = plane.min().x() - dist;
-        const double y = U(scene_.room.min().y() + 1.0, scene_.room.max().y() - 1.5);
-        const double z = U(o_.min_height + 0.2, o_.max_height);
-        const Vec3 a(x, y, z), b(x, y + U(0.25, 0.4), z);
-        if (SegmentFree(prev.position, a) && SegmentFree(a, b)) {
-          const double yaw = Unwrap(U(-12, 12) * kDeg, prev.yaw), pitch = U(-20, -16) * kDeg;
+        // Inside the bare bay when the scene has one (the fan check below is the judge).
+        const Box3& bay = scene_.plane_bay;
+        const double y0 = bay.isEmpty() ? scene_.room.min().y() + 1.0 : bay.min().y() + 1.1;
+        const double y1 = bay.isEmpty() ? scene_.room.max().y() - 1.5 : bay.max().y() - 1.8;
+        const double y = U(y0, std::max(y0, y1));
+        const double z = U(o_.min_height, o_.min_height + 0.3);
+        const double lead = 0.15, slide = U(0.25, 0.4);
+        const Vec3 a0(x, y, z), a(x, y + lead, z), b(x, y + lead + slide, z),
+            b0(x, y + 2 * lead + slide, z);
+        // Pitch: the wall-floor line 11-15 degrees below the optical axis (about the lowest
+        // quarter of the image is floor at the presets' 75 degree field of view).
+        const double below = std::atan2(z - scene_.room.min().z(), dist);
+        const double yaw = Unwrap(U(-4, 4) * kDeg, prev.yaw), pitch = -(below - U(11, 15) * kDeg);
+        auto weak = [&](const Vec3& p) {
+          const ViewContent v = ViewContentOf(caster_, LookAt(p, p + Direction(yaw, pitch)),
+                                              kPlaneCheckHfov, kPlaneCheckVfov);
+          return v.other == 0 && v.floor >= 0.1 && v.floor <= 0.45;
+        };
+        if (weak(a0) && weak(b0) && weak(0.5 * (a + b)) && SegmentFree(prev.position, a0) &&
+            SegmentFree(a0, b0)) {
+          w.push_back({a0, yaw, pitch});
           w.push_back({a, yaw, pitch, true});
           w.push_back({b, yaw, pitch, true});
-          length += (a - prev.position).norm() + (b - a).norm();
+          w.push_back({b0, yaw, pitch});
+          length += (a0 - prev.position).norm() + (b0 - a0).norm();
           plane_done = true;
           continue;
         }
@@ -209,6 +233,38 @@ bool IsFree(const RayCaster& caster, const Vec3& p, double clearance) {
     if (grown.contains(p)) return false;
   }
   return true;
+}
+
+ViewContent ViewContentOf(const RayCaster& caster, const SE3& world_from_cam, double hfov_deg,
+                          double vfov_deg, int nx, int ny) {
+  Require(nx >= 2 && ny >= 2, "ViewContentOf: need at least 2 x 2 rays");
+  const Scene& scene = caster.scene();
+  const Mat3 R = world_from_cam.Rotation();
+  const Vec3 o = world_from_cam.Translation();
+  const double tx = std::tan(0.5 * hfov_deg * kDeg), ty = std::tan(0.5 * vfov_deg * kDeg);
+  int plane = 0, floor = 0, other = 0;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const double u = -1 + 2.0 * i / (nx - 1), v = -1 + 2.0 * j / (ny - 1);
+      const Vec3 dir = (R * Vec3(u * tx, v * ty, 1)).normalized();
+      const float t = caster.Cast(o.cast<float>(), dir.cast<float>());
+      if (!std::isfinite(t)) {
+        ++other;
+        continue;
+      }
+      const Vec3 hit = o + dir * static_cast<double>(t);
+      bool on_plane = false;
+      for (const Box3& b : scene.large_planes)
+        on_plane = on_plane || b.exteriorDistance(hit) < 0.02;
+      if (on_plane)
+        ++plane;
+      else if (hit.z() < scene.room.min().z() + 0.02)
+        ++floor;
+      else
+        ++other;
+    }
+  const double n = static_cast<double>(nx * ny);
+  return {plane / n, floor / n, other / n};
 }
 
 SE3 LookAt(const Vec3& position, const Vec3& target) {

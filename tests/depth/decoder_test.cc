@@ -11,6 +11,7 @@
 
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/sequence.h"
+#include "nslslam/synth/presets.h"
 #include "nslslam/synth/synthesizer.h"
 #include "test_util.h"
 
@@ -61,24 +62,36 @@ double FractionWithin(const io::Sequence& seq, int i, double tol, DepthDecoder& 
   return static_cast<double>(good) / gt;
 }
 
+// Every preset's first view at 424x240: how much of each view SGM recovers depends on what it
+// shows (projector shadows beside near objects, the left border the pattern does not reach), so
+// the bar is on the mean with a floor for each view. Measured when written: within 5 % 0.83-0.92
+// (mean 0.89), valid 0.84-0.94 (mean 0.91).
 TEST(DepthDecoder, SgmRecoversSyntheticProjectorDepth) {
   TempDir dir;
   ThreadPool pool(2);
-  synth::SynthOptions so;
-  so.preset = "office0";
-  so.frames = 2;
-  so.width = 424;
-  so.height = 240;
-  synth::Synthesize(so, dir / "seq", pool);
-  const io::Sequence seq = io::OpenSequence(dir / "seq");
   DepthOptions o;
   auto dec = CreateDepthDecoder("sgm", o, pool);
-  for (int i = 0; i < seq.size(); ++i) {
+  double sum_within = 0, sum_valid = 0;
+  int n = 0;
+  for (const std::string& preset : synth::PresetNames()) {
+    synth::SynthOptions so;
+    so.preset = preset;
+    so.frames = 1;
+    so.width = 424;
+    so.height = 240;
+    synth::Synthesize(so, dir / preset, pool);
+    const io::Sequence seq = io::OpenSequence(dir / preset);
     double valid = 0;
-    const double within = FractionWithin(seq, i, 0.05, *dec, &valid);
-    EXPECT_GE(within, 0.9) << "frame " << i << ", valid " << valid;
-    EXPECT_GE(valid, 0.9) << "frame " << i;
+    const double within = FractionWithin(seq, 0, 0.05, *dec, &valid);
+    std::printf("%s: within 5 %% %.3f, valid %.3f\n", preset.c_str(), within, valid);
+    EXPECT_GE(within, 0.78) << preset << ", valid " << valid;
+    EXPECT_GE(valid, 0.82) << preset;
+    sum_within += within;
+    sum_valid += valid;
+    ++n;
   }
+  EXPECT_GE(sum_within / n, 0.86);
+  EXPECT_GE(sum_valid / n, 0.88);
 }
 
 TEST(DepthDecoder, SgmRecoversSyntheticStereoDepth) {

@@ -95,6 +95,15 @@ TEST(TrajectoryGen, StaysInFreeSpaceWithinSpeedLimitsFacesThePlaneAndLoops) {
     const int mid = (t.plane_segment_begin + t.plane_segment_end) / 2;
     const Vec3 axis = t.poses[mid].world_from_cam.Rotation().col(2);
     EXPECT_GT(axis.x(), 0.8) << name;
+    // ... and see nothing but the plane and a strip of floor (a geometrically weak view: depth
+    // alone does not observe the slide along the wall-floor line), at the presets' 75 x 47 degree
+    // field of view, on every segment frame.
+    for (int f = t.plane_segment_begin; f < t.plane_segment_end; ++f) {
+      const ViewContent v = ViewContentOf(caster, t.poses[f].world_from_cam, 75.0, 47.0);
+      EXPECT_EQ(v.other, 0.0) << name << " frame " << f;
+      EXPECT_GT(v.floor, 0.1) << name << " frame " << f;
+      EXPECT_GT(v.plane, 0.5) << name << " frame " << f;
+    }
     // Deterministic.
     const GeneratedTrajectory t2 = GenerateTrajectory(caster, o);
     EXPECT_EQ(t2.poses.back().world_from_cam.Matrix(), t.poses.back().world_from_cam.Matrix());

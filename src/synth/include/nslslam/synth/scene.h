@@ -52,6 +52,9 @@ struct Scene {
   Box3 room;                         // the free-space bounds (inside the walls)
   std::vector<Box3> obstacles;       // furniture bounding boxes
   std::vector<Box3> large_planes;    // thin boxes around large untextured planes (for planning)
+  // A furniture-free volume in front of large_planes.front() where the trajectory's plane
+  // segment can see nothing but that plane and the floor (empty box: none, anywhere in front).
+  Box3 plane_bay;
 
   int AddMaterial(const Material& m);
   // Appends a triangle (counter-clockwise seen from the side its normal faces).

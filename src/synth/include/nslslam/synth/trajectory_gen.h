@@ -1,6 +1,7 @@
 #pragma once
 // Hand-held-like camera trajectories through a scene's free space: a smooth spline through
-// waypoints that look at content, with one segment facing the large untextured wall and a return
+// waypoints that look at content, with one segment facing the large untextured wall (close to it:
+// nothing but the wall and a strip of floor in view, a geometrically weak view) and a return
 // close to the starting viewpoint (a loop), time-parameterised under speed limits, plus a small
 // smooth jitter (hand tremor).
 
@@ -40,6 +41,15 @@ GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const Trajectory
 // it and outside every obstacle box grown by it; for user meshes, every one of 26 probe rays hits
 // the mesh (p is enclosed) and none closer than the clearance.
 bool IsFree(const RayCaster& caster, const Vec3& p, double clearance);
+
+// What an nx x ny fan of rays over a pinhole field of view (camera axes: x right, y down, z
+// forward) hits: fractions on the scene's large untextured planes, on the floor (within 2 cm of
+// the room's bottom) and on anything else (misses included).
+struct ViewContent {
+  double plane = 0, floor = 0, other = 0;
+};
+ViewContent ViewContentOf(const RayCaster& caster, const SE3& world_from_cam, double hfov_deg,
+                          double vfov_deg, int nx = 17, int ny = 11);
 
 // A camera pose at `position` looking at `target` with world +z up (camera y points down).
 SE3 LookAt(const Vec3& position, const Vec3& target);
