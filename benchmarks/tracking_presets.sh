@@ -71,6 +71,8 @@ print(json.dumps({'preset': p, 'anchors': a, 'frames': m['frames'],
   'plane_segment': seg, 'plane_segment_mean_error': sum(seg_err) / len(seg_err) if seg_err else None,
   'plane_segment_drift': sum(seg_drift) / len(seg_drift) if seg_drift else None,
   'degenerate_frames': sum(1 for f in fr if f.get('degenerate_directions', 0) > 0),
+  'weak_frames': m['tracking'].get('weak_frames'),
+  'plane_segment_weak_frames': sum(1 for f in fr[max(seg[0], 0):max(seg[1], 0)] if f.get('weak_view')),
   'plane_segment_degenerate_frames': sum(1 for f in fr[max(seg[0], 0):max(seg[1], 0)]
                                          if f.get('degenerate_directions', 0) > 0),
   'plane_segment_mean_anchor_count': (sum(f.get('anchor_count', 0) for f in fr[seg[0]:seg[1]]) /

@@ -40,6 +40,8 @@ nlohmann::json FrameJson(const tracking::TrackingResult& f) {
           {"alpha", f.alpha},
           {"fitness_error", f.fitness_error},
           {"degenerate_directions", f.degenerate_directions},
+          {"geo_weakest_ratio", f.geo_weakest_ratio},
+          {"weak_view", f.weak_view},
           {"keyframe", tracking::ToString(f.keyframe)},
           {"relocalized", f.relocalized},
           {"map_version", f.map_version},
@@ -123,6 +125,8 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   nlohmann::json tracking_summary = {{"frames", m.frames},
                                      {"lost_frames", m.lost_frames},
                                      {"lost_frame_indices", m.lost_frame_indices},
+                                     {"weak_frames", m.weak_frames},
+                                     {"weak_frame_indices", m.weak_frame_indices},
                                      {"keyframes", m.keyframes},
                                      {"status_counts", m.status_counts},
                                      {"aligned_frames", aligned},
@@ -220,9 +224,14 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
 
   if (m.lost_frames > 0)
     log::Warn("run: ", m.lost_frames, " of ", m.frames, " frames were LOST (see metrics.json)");
+  if (m.weak_frames > 0)
+    log::Warn("run: ", m.weak_frames, " of ", m.frames,
+              " frames were tracked in weak views: depth alone left a direction unobserved and no "
+              "anchors constrained it (weak_frame_indices in metrics.json)");
   nlohmann::json summary = {{"out", a.out},
                             {"frames", res.frames.size()},
                             {"lost_frames", m.lost_frames},
+                            {"weak_frames", m.weak_frames},
                             {"keyframes", m.keyframes},
                             {"gaussians", res.gaussians.size()},
                             {"reconstruction_points", res.reconstruction.size()},

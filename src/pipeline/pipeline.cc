@@ -82,6 +82,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
   for (const char* s : {"load", "depth", "tracking", "map", "reconstruction"})
     res.stage_seconds[s] = 0;
 
+  bool in_weak_view = false;  // the previous frame was a weak view (warn once per stretch)
   for (int i = 0; i < n; ++i) {
     auto t = Clock::now();
     const io::Frame frame = seq.Load(i, parts);
@@ -106,6 +107,11 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
       log::Warn("frame ", i, ": tracking LOST (", tr.reason,
                 "); continuing from the motion-model prediction");
     }
+    if (tr.ok() && tr.weak_view && !in_weak_view)
+      log::Warn("frame ", i,
+                ": weak view (depth alone leaves a direction unobserved and no anchors constrain "
+                "it); the pose may drift until the view improves");
+    in_weak_view = tr.ok() && tr.weak_view;
 
     if (tr.keyframe != tracking::KeyframeKind::kNone) {
       t = Clock::now();
@@ -251,7 +257,9 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
   for (const auto& f : r.frames) {
     ++m.status_counts[tracking::ToString(f.status)];
     if (f.status == tracking::TrackingStatus::kLost) m.lost_frame_indices.push_back(f.frame);
+    if (f.ok() && f.weak_view) m.weak_frame_indices.push_back(f.frame);
   }
+  m.weak_frames = static_cast<int>(m.weak_frame_indices.size());
   if (!seq.groundtruth.empty() && r.trajectory.size() >= 2) {
     m.has_groundtruth = true;
     eval::AteOptions o = ate;

@@ -394,6 +394,14 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
   for (const auto& p : source.points) spread += (p.cast<double>() - centroid).squaredNorm();
   spread = std::sqrt(spread / std::max<double>(1.0, static_cast<double>(source.size())));
   spread = std::max(spread, 1e-3);
+  // Eigen-directions of H are compared in a frame centred on the source cloud (at `pose`) with
+  // rotations scaled by its spread; P maps those coordinates to the world perturbation.
+  auto ScaledFrame = [&](const SE3& pose) {
+    Mat6 P = Mat6::Identity();
+    P.block<3, 3>(3, 0) = so3::Hat(pose * centroid);
+    P.leftCols<3>() /= spread;
+    return P;
+  };
   std::vector<int> hints(source.size(), -1);  // each point's latest correspondence
   Reduced last;                               // the latest linearisation, and its gate
   double last_gate = -1;
@@ -423,10 +431,7 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
         // Eigen-directions are compared in a frame centred on the source cloud with rotations
         // scaled by its spread (P maps those coordinates to the world perturbation), so that the
         // ratio does not depend on where the world origin is or on the unit of length.
-        const Vec3 c = T * centroid;
-        Mat6 P = Mat6::Identity();
-        P.block<3, 3>(3, 0) = so3::Hat(c);
-        P.leftCols<3>() /= spread;
+        const Mat6 P = ScaledFrame(T);
         const Mat6 Hs = P.transpose() * H * P;
         const Vec6 gs = P.transpose() * g;
         Eigen::SelfAdjointEigenSolver<Mat6> es(Hs);
@@ -471,6 +476,15 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
   res.fitness_rms = fin.sys.count ? std::sqrt(fin.sq_dist / fin.sys.count) : 0.0;
   res.mahalanobis = fin.sys.count ? fin.sys.error / fin.sys.count : 0.0;
   res.hessian = fin.sys.H;
+  {
+    // How weak the view is for depth alone: the dense term's weakest scaled eigenvalue over its
+    // largest, in the same frame as the degeneracy test (anchors not included).
+    const Mat6 P = ScaledFrame(T);
+    const Vec6 l =
+        Eigen::SelfAdjointEigenSolver<Mat6>(P.transpose() * fin.sys.H * P, Eigen::EigenvaluesOnly)
+            .eigenvalues();
+    res.geo_weakest_ratio = l(5) > 0 ? std::max(0.0, l(0)) / l(5) : 0.0;
+  }
   return res;
 }
 

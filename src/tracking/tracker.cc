@@ -87,6 +87,8 @@ void TrackingOptions::Validate() const {
   Require(min_source_points >= 10, "tracking.min_source_points must be at least 10");
   Require(max_correction_m > 0, "tracking.max_correction_m must be positive");
   Require(max_correction_deg > 0, "tracking.max_correction_deg must be positive");
+  Require(std::isfinite(weak_view_ratio) && weak_view_ratio >= 0 && weak_view_ratio < 1,
+          "tracking.weak_view_ratio must be in [0, 1), got ", weak_view_ratio);
 }
 
 void TrackerConfig::Validate() const {
@@ -302,6 +304,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   r.alpha = g.alpha;
   r.fitness_error = g.fitness_rms;
   r.degenerate_directions = g.degenerate_directions;
+  r.geo_weakest_ratio = g.geo_weakest_ratio;
 
   if (!g.world_from_source.AllFinite()) return lost("non-finite pose");
   if (g.correspondences < config_.gicp.min_correspondences)
@@ -317,6 +320,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
 
   r.status = TrackingStatus::kOk;
   r.world_from_cam = g.world_from_source;
+  r.weak_view = r.anchor_count == 0 && g.geo_weakest_ratio < config_.tracking.weak_view_ratio;
   if (g.inlier_ratio < config_.keyframes.overlap_threshold)
     r.keyframe = KeyframeKind::kTracking;
   else if (in.frame - last_mapping_keyframe_ >= config_.keyframes.mapping_interval)

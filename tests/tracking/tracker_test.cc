@@ -63,6 +63,9 @@ TEST(Tracker, TracksASmoothTrajectoryWithKeyframePolicy) {
       }
       ASSERT_EQ(r.status, TrackingStatus::kOk) << "frame " << i << ": " << r.reason;
       EXPECT_TRUE(r.reason.empty());
+      // The box room constrains every direction by depth alone.
+      EXPECT_FALSE(r.weak_view) << "frame " << i << ", ratio " << r.geo_weakest_ratio;
+      EXPECT_GT(r.geo_weakest_ratio, 0.003) << "frame " << i;
       if (r.keyframe == KeyframeKind::kMapping) ++mapping;
       if (r.keyframe == KeyframeKind::kTracking) {
         EXPECT_LT(r.inlier_ratio, 0.8);
@@ -105,6 +108,35 @@ TEST(Tracker, EmptyNanAndUnrelatedFramesAreLostAndTrackingRecovers) {
   const TrackingResult next = run.Frame(9, PoseAt(9));
   EXPECT_EQ(next.status, TrackingStatus::kOk);
   EXPECT_FALSE(next.relocalized);
+}
+
+// A flat wall filling the view: depth alone cannot tell a slide along it (three directions
+// unobserved). Without anchors every frame is OK (it matches the map) but reported as a weak view.
+TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {
+  Harness run(true);
+  const DepthImage wall(kCam.width, kCam.height, 1.0f);
+  EXPECT_EQ(run.Step(0, wall, nullptr).status, TrackingStatus::kInitialized);
+  for (int i = 1; i < 4; ++i) {
+    const TrackingResult r = run.Step(i, wall, nullptr);
+    ASSERT_EQ(r.status, TrackingStatus::kOk) << "frame " << i << ": " << r.reason;
+    EXPECT_EQ(r.anchor_count, 0);
+    EXPECT_LT(r.geo_weakest_ratio, 0.003) << "frame " << i;
+    EXPECT_TRUE(r.weak_view) << "frame " << i;
+    EXPECT_GT(r.degenerate_directions, 0) << "frame " << i;
+  }
+  // weak_view_ratio = 0 never reports; out-of-range values are refused.
+  Harness off(true);
+  off.config.tracking.weak_view_ratio = 0;
+  off.tracker = std::make_unique<Tracker>(kCam, off.config, *off.map, off.pool, PoseAt(0));
+  EXPECT_EQ(off.Step(0, wall, nullptr).status, TrackingStatus::kInitialized);
+  const TrackingResult r = off.Step(1, wall, nullptr);
+  EXPECT_EQ(r.status, TrackingStatus::kOk);
+  EXPECT_FALSE(r.weak_view);
+  TrackerConfig c;
+  c.tracking.weak_view_ratio = -1;
+  EXPECT_THROW(c.Validate(), Error);
+  c.tracking.weak_view_ratio = 1;
+  EXPECT_THROW(c.Validate(), Error);
 }
 
 TEST(KeyframeGaussianMap, VersionedWindowedSnapshots) {

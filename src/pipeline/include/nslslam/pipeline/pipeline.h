@@ -132,6 +132,8 @@ struct RunMetrics {
   int frames = 0, lost_frames = 0, keyframes = 0;
   std::map<std::string, int> status_counts;  // "initialized" / "ok" / "lost" -> frames
   std::vector<int> lost_frame_indices;
+  int weak_frames = 0;  // OK frames tracked in a weak view (TrackingResult::weak_view)
+  std::vector<int> weak_frame_indices;
 };
 
 // ATE (first-frame and se3) against the sequence's ground truth when it has one, reconstruction

@@ -116,6 +116,9 @@ struct GicpResult {
   int anchors_used = 0;
   int degenerate_directions = 0;  // of the last step's H (see GicpOptions::degeneracy_ratio)
   Mat6 hessian = Mat6::Zero();    // H_geo at the final pose (fine gate)
+  // Weakest over largest eigenvalue of that H_geo in the degeneracy test's scaled frame: near 0
+  // where depth alone leaves a direction unobserved (a lone plane, a wall and a floor).
+  double geo_weakest_ratio = 0;
 };
 
 struct AlignOptions {

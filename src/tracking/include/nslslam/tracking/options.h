@@ -189,6 +189,13 @@ struct TrackingOptions {
   int min_source_points = 100;    // fewer valid points: LOST
   double max_correction_m = 0.3;  // alignment moved this far from the prediction: LOST
   double max_correction_deg = 20.0;
+  // A frame is reported as a weak view when depth alone leaves a direction nearly unobserved
+  // (GicpResult::geo_weakest_ratio below this) and no anchor term constrained it: its pose is
+  // kept, but may drift in that direction. 0 = never. Measured on office0 (848x480): a wall with a
+  // strip of floor gives 0.0014 with exact depth and 0.0023-0.0026 with SGM depth (noise thickens
+  // the planes' covariances); most views with depth structure 0.01-0.3; the tests' box room down
+  // to 0.0035. The margin is thin: this is a report, it does not change the pose.
+  double weak_view_ratio = 0.003;
 
   void Validate() const;
   template <typename V>
@@ -202,6 +209,9 @@ struct TrackingOptions {
       "LOST when the alignment moved farther than this from the prediction (m)");
     v("max_correction_deg", max_correction_deg,
       "LOST when the alignment rotated more than this from the prediction (deg)");
+    v("weak_view_ratio", weak_view_ratio,
+      "report a frame as a weak view when the dense term's weakest scaled eigenvalue is below "
+      "this fraction of its largest and no anchors constrained it (0 = never)");
   }
 };
 

@@ -48,6 +48,10 @@ struct TrackingResult {
   double alpha = 0;               // the anchor weight of the last iteration
   double fitness_error = 0;       // RMS |T p - mu| over the fine-gate correspondences (m)
   int degenerate_directions = 0;  // unconstrained directions kept at the prediction (0..6)
+  double geo_weakest_ratio = 0;   // the dense term's conditioning (GicpResult::geo_weakest_ratio)
+  // OK, but depth alone left a direction nearly unobserved and no anchors constrained it
+  // (TrackingOptions::weak_view_ratio): the pose may drift in that direction.
+  bool weak_view = false;
   bool relocalized = false;       // this frame followed a LOST frame
   KeyframeKind keyframe = KeyframeKind::kNone;
   SE3 world_from_cam;
