@@ -119,6 +119,8 @@ class Builder {
   // outside the central free zone, not overlapping earlier footprints (with a gap).
   bool Place(float sx, float sy, bool against_wall, Eigen::Vector2f* lo, int walls = 4) {
     const float W = spec_.width, D = spec_.depth;
+    const Eigen::AlignedBox2f bay(scene_.plane_bay.min().head<2>().cast<float>(),
+                                  scene_.plane_bay.max().head<2>().cast<float>());
     for (int attempt = 0; attempt < 200; ++attempt) {
       float x, y;
       if (against_wall) {
@@ -134,8 +136,6 @@ class Builder {
       }
       // The untextured wall (x = W) stays bare, and so does the bay in front of it.
       if (against_wall && x + sx > W - 0.6f) continue;
-      const Eigen::AlignedBox2f bay(scene_.plane_bay.min().head<2>().cast<float>(),
-                                    scene_.plane_bay.max().head<2>().cast<float>());
       if (x < 0 || y < 0 || x + sx > W || y + sy > D) continue;
       const Eigen::AlignedBox2f box(Eigen::Vector2f(x, y), Eigen::Vector2f(x + sx, y + sy));
       // Central free zone: an ellipse-ish rectangle of half the room.

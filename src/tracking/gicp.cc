@@ -395,7 +395,8 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
   spread = std::sqrt(spread / std::max<double>(1.0, static_cast<double>(source.size())));
   spread = std::max(spread, 1e-3);
   // Eigen-directions of H are compared in a frame centred on the source cloud (at `pose`) with
-  // rotations scaled by its spread; P maps those coordinates to the world perturbation.
+  // rotations scaled by its spread (P maps those coordinates to the world perturbation), so that
+  // eigenvalue ratios do not depend on where the world origin is or on the unit of length.
   auto ScaledFrame = [&](const SE3& pose) {
     Mat6 P = Mat6::Identity();
     P.block<3, 3>(3, 0) = so3::Hat(pose * centroid);
@@ -428,9 +429,6 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
       if (o.degeneracy_ratio > 0) {
         // Degeneracy-aware step: directions the data barely constrains (a lone plane leaves three)
         // keep the initial guess (the motion model) instead of drifting with sampling noise.
-        // Eigen-directions are compared in a frame centred on the source cloud with rotations
-        // scaled by its spread (P maps those coordinates to the world perturbation), so that the
-        // ratio does not depend on where the world origin is or on the unit of length.
         const Mat6 P = ScaledFrame(T);
         const Mat6 Hs = P.transpose() * H * P;
         const Vec6 gs = P.transpose() * g;

@@ -133,10 +133,10 @@ TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {
   EXPECT_EQ(r.status, TrackingStatus::kOk);
   EXPECT_FALSE(r.weak_view);
   TrackerConfig c;
-  c.tracking.weak_view_ratio = -1;
-  EXPECT_THROW(c.Validate(), Error);
-  c.tracking.weak_view_ratio = 1;
-  EXPECT_THROW(c.Validate(), Error);
+  for (double bad : {-1.0, 1.0}) {
+    c.tracking.weak_view_ratio = bad;
+    test::ExpectErrorContaining([&] { c.Validate(); }, {"tracking.weak_view_ratio"});
+  }
 }
 
 TEST(KeyframeGaussianMap, VersionedWindowedSnapshots) {
