@@ -206,7 +206,6 @@ __attribute__((target("popcnt"))) void MatchRowsPopcnt(const BinaryRows& q, cons
   else
     MatchRowsImpl<0>(q, t, q0, q1, rows, cols);
 }
-bool HavePopcnt() { return __builtin_cpu_supports("popcnt"); }
 
 // 256-bit descriptors (ORB) with AVX-512 VPOPCNTDQ: eight train rows per step, from word planes
 // (plane w holds word w of every train row, padded to a multiple of 8 rows; the padding lanes are
@@ -278,13 +277,24 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void MatchRowsAvx512(
     rows[i] = rb;
   }
 }
-bool HaveAvx512Popcnt() {
-  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vpopcntdq");
-}
 #endif
 
+// The kernels MatchBinary runs (see BinaryMatchKernelName).
+enum class BinaryKernel { kScalar, kPopcnt, kAvx512 };
+
+BinaryKernel PickBinaryKernel(const std::string& name) {
+  Require(name == "auto" || name == "avx512" || name == "popcnt" || name == "scalar",
+          "anchors: unknown binary matching kernel '", name, "' (auto, avx512, popcnt, scalar)");
+  Require(BinaryMatchKernelAvailable(name), "anchors: the ", name,
+          " binary matching kernels are not available on this CPU/build");
+  const std::string pick = name == "auto" ? BinaryMatchKernelName() : name;
+  if (pick == "avx512") return BinaryKernel::kAvx512;
+  if (pick == "popcnt") return BinaryKernel::kPopcnt;
+  return BinaryKernel::kScalar;
+}
+
 std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, double ratio,
-                                      bool mutual, ThreadPool* pool) {
+                                      bool mutual, ThreadPool* pool, BinaryKernel kernel_set) {
   const BinaryRows bq(q), bt(t);
   constexpr int kBlock = 128;
   const int blocks = (bq.rows + kBlock - 1) / kBlock;
@@ -304,7 +314,7 @@ std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, 
       run(0, static_cast<size_t>(blocks));
   };
 #if defined(__x86_64__) && defined(__GNUC__)
-  if (bq.words == 4 && bt.rows > 0 && HaveAvx512Popcnt()) {
+  if (kernel_set == BinaryKernel::kAvx512 && bq.words == 4 && bt.rows > 0) {
     // Word planes of the train rows; per block of query rows its own column bests.
     const int padded = (bt.rows + 7) / 8 * 8;
     std::vector<uint64_t> planes(4 * static_cast<size_t>(padded), ~uint64_t{0});
@@ -330,7 +340,12 @@ std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, 
     using Kernel = void (*)(const BinaryRows&, const BinaryRows&, int, int, RowBest*, ColBest*);
     Kernel kernel = MatchRowsPortable;
 #if defined(__x86_64__) && defined(__GNUC__)
-    if (HavePopcnt()) kernel = MatchRowsPopcnt;
+    // The avx512 set hands other descriptor sizes to the popcnt one (where the CPU has it).
+    if (kernel_set == BinaryKernel::kPopcnt ||
+        (kernel_set == BinaryKernel::kAvx512 && BinaryMatchKernelAvailable("popcnt")))
+      kernel = MatchRowsPopcnt;
+#else
+    static_cast<void>(kernel_set);  // off x86 only the scalar set
 #endif
     for_blocks([&](size_t b, int q0, int q1) {
       kernel(bq, bt, q0, q1, rows.data(), &cols[b * static_cast<size_t>(bt.rows)]);
@@ -358,13 +373,30 @@ std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, 
 
 }  // namespace
 
+bool BinaryMatchKernelAvailable(const std::string& name) {
+  if (name == "scalar" || name == "auto") return true;
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (name == "popcnt") return __builtin_cpu_supports("popcnt");
+  if (name == "avx512")
+    return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vpopcntdq");
+#endif
+  return false;
+}
+
+std::string BinaryMatchKernelName() {
+  if (BinaryMatchKernelAvailable("avx512")) return "avx512";
+  if (BinaryMatchKernelAvailable("popcnt")) return "popcnt";
+  return "scalar";
+}
+
 std::vector<FeatureMatch> MatchFeatures(const FeatureSet& q, const FeatureSet& t, double ratio,
-                                        bool mutual, ThreadPool* pool) {
+                                        bool mutual, ThreadPool* pool, const std::string& kernel) {
+  const BinaryKernel kernel_set = PickBinaryKernel(kernel);
   std::vector<FeatureMatch> out;
   if (q.size() < 2 || t.size() < 2) return out;
   Require(q.binary == t.binary && q.descriptor_size == t.descriptor_size, "anchors: cannot match ",
           q.detector, " descriptors against ", t.detector);
-  if (q.binary) return MatchBinary(q, t, ratio, mutual, pool);
+  if (q.binary) return MatchBinary(q, t, ratio, mutual, pool, kernel_set);
   const cv::Mat dq = DescriptorMat(q), dt = DescriptorMat(t);
   cv::BFMatcher matcher(cv::NORM_L2);
   std::vector<std::vector<cv::DMatch>> knn;

@@ -7,8 +7,11 @@
 #include <array>
 #include <cmath>
 
+#include <iostream>
 #include <random>
 #include <set>
+#include <string>
+#include <vector>
 
 #include "scene_util.h"
 #include "test_util.h"
@@ -51,9 +54,18 @@ TEST(Anchors, FitRigidIsExactOnCleanPairs) {
   EXPECT_LT((T.Matrix() - truth.Matrix()).norm(), 1e-9);
 }
 
+// The binary matching kernels to test: the scalar reference always, the others where they run,
+// and "auto" (whichever the CPU picks by default).
+std::vector<std::string> BinaryKernels() {
+  std::vector<std::string> k;
+  for (const char* name : {"scalar", "popcnt", "avx512", "auto"})
+    if (BinaryMatchKernelAvailable(name)) k.push_back(name);
+  return k;
+}
+
 // Binary matching against a brute-force scan written out (ties to the smaller index), on random
 // 256-bit descriptors with many exact ties, several sizes (blocks of 128 query rows, train rows
-// not a multiple of 8), with and without a pool.
+// not a multiple of 8), with and without a pool, with every kernel set.
 TEST(Anchors, BinaryMatchingEqualsABruteForceScan) {
   std::mt19937_64 rng(11);
   auto make = [&](int n, int distinct) {
@@ -119,19 +131,100 @@ TEST(Anchors, BinaryMatchingEqualsABruteForceScan) {
       if (col_best[static_cast<size_t>(i1)] != i) continue;
       expected.push_back({i, i1, static_cast<float>(d1), 0.0f});
     }
-    for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
-      const auto got = MatchFeatures(q, t, 0.8, true, p);
-      ASSERT_EQ(got.size(), expected.size()) << nq << "x" << nt;
-      for (size_t k = 0; k < got.size(); ++k) {
-        EXPECT_EQ(got[k].query, expected[k].query);
-        EXPECT_EQ(got[k].train, expected[k].train);
-        EXPECT_EQ(got[k].distance, expected[k].distance);
+    for (const std::string& kernel : BinaryKernels())
+      for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+        const auto got = MatchFeatures(q, t, 0.8, true, p, kernel);
+        ASSERT_EQ(got.size(), expected.size()) << kernel << " " << nq << "x" << nt;
+        for (size_t k = 0; k < got.size(); ++k) {
+          EXPECT_EQ(got[k].query, expected[k].query) << kernel;
+          EXPECT_EQ(got[k].train, expected[k].train) << kernel;
+          EXPECT_EQ(got[k].distance, expected[k].distance) << kernel;
+        }
       }
-    }
     if (nq > 100) {
       EXPECT_GT(expected.size(), 0u);
     }
   }
+}
+
+// Every binary matching kernel this CPU/build runs gives exactly the scalar kernel's matches: the
+// same pairs, distances and confidences in the same order. Random descriptors of 256 bits (the
+// avx512 set's own), 512, 488 (AKAZE's 61 bytes: a padded last word), 128 and 24 bits, drawn from
+// small pools with sparse bits (many exact ties) plus noisy copies of train rows; ratios with
+// and without the mutual check (1.5 passes nearly every row, ties for the best included, so
+// every row's best index and both distances are compared); query counts around the 128-row
+// blocks, train counts not a multiple of 8; with and without a pool.
+TEST(Anchors, BinaryMatchingKernelsAgreeWithScalar) {
+  const std::vector<std::string> kernels = BinaryKernels();
+  std::string names;
+  for (const std::string& k : kernels) names += (names.empty() ? "" : " ") + k;
+  RecordProperty("kernels", names);
+  std::cout << "binary matching kernels tested: " << names << " (default "
+            << BinaryMatchKernelName() << ")\n";
+  std::mt19937_64 rng(23);
+  auto make = [&](int n, int bytes, int distinct) {
+    FeatureSet f;
+    f.detector = "orb";
+    f.binary = true;
+    f.descriptor_size = bytes;
+    std::vector<uint8_t> pool_desc(static_cast<size_t>(distinct) * static_cast<size_t>(bytes));
+    for (auto& b : pool_desc) b = static_cast<uint8_t>(rng() & rng());  // sparse bits
+    for (int i = 0; i < n; ++i) {
+      const size_t k = static_cast<size_t>(rng() % static_cast<uint64_t>(distinct));
+      f.binary_descriptors.insert(f.binary_descriptors.end(),
+                                  pool_desc.begin() + static_cast<std::ptrdiff_t>(k * bytes),
+                                  pool_desc.begin() + static_cast<std::ptrdiff_t>((k + 1) * bytes));
+      f.points.emplace_back(0.0f, 0.0f, 1.0f);
+      f.pixels.emplace_back(0.0f, 0.0f);
+    }
+    return f;
+  };
+  ThreadPool pool(2);
+  size_t compared = 0;
+  for (const int bytes : {32, 64, 61, 16, 3})
+    for (const auto& [nq, nt, distinct] :
+         {std::tuple{300, 261, 2000}, std::tuple{129, 7, 5}, std::tuple{257, 1031, 1200},
+          std::tuple{128, 9, 40}, std::tuple{2, 2, 2}, std::tuple{40, 1, 3}}) {
+      const FeatureSet t = make(nt, bytes, distinct);
+      FeatureSet q = make(nq, bytes, distinct);
+      for (int i = 0; i < nq; i += 2) {  // every other query row: a noisy copy of a train row
+        const size_t k = static_cast<size_t>(rng() % static_cast<uint64_t>(nt));
+        uint8_t* dst = &q.binary_descriptors[static_cast<size_t>(i) * static_cast<size_t>(bytes)];
+        std::copy_n(&t.binary_descriptors[k * static_cast<size_t>(bytes)], bytes, dst);
+        for (int f = static_cast<int>(rng() % 4); f > 0; --f)
+          dst[rng() % static_cast<uint64_t>(bytes)] ^= uint8_t(1u << (rng() % 8));
+      }
+      for (const double ratio : {0.8, 1.0, 1.5})
+        for (const bool mutual : {true, false}) {
+          const auto want = MatchFeatures(q, t, ratio, mutual, nullptr, "scalar");
+          if (nq > 100 && nt > 100) {
+            EXPECT_GT(want.size(), 0u) << bytes << " " << nq << "x" << nt;
+          }
+          for (const std::string& kernel : kernels)
+            for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+              SCOPED_TRACE(testing::Message()
+                           << kernel << " bytes " << bytes << " " << nq << "x" << nt << " ratio "
+                           << ratio << " mutual " << mutual << (p ? " pool" : ""));
+              const auto got = MatchFeatures(q, t, ratio, mutual, p, kernel);
+              ASSERT_EQ(got.size(), want.size());
+              for (size_t k = 0; k < got.size(); ++k) {
+                EXPECT_EQ(got[k].query, want[k].query) << k;
+                EXPECT_EQ(got[k].train, want[k].train) << k;
+                EXPECT_EQ(got[k].distance, want[k].distance) << k;
+                EXPECT_EQ(got[k].confidence, want[k].confidence) << k;
+              }
+              compared += got.size();
+            }
+        }
+    }
+  EXPECT_GT(compared, 1000u);
+  // Unknown names and kernels this CPU/build lacks are errors, not a silent fallback.
+  const FeatureSet a = make(4, 32, 4), b = make(4, 32, 4);
+  EXPECT_THROW(MatchFeatures(a, b, 0.8, true, nullptr, "avx3"), Error);
+  for (const char* name : {"popcnt", "avx512"})
+    if (!BinaryMatchKernelAvailable(name)) {
+      EXPECT_THROW(MatchFeatures(a, b, 0.8, true, nullptr, name), Error);
+    }
 }
 
 TEST(Anchors, OrbMatchesBetweenTwoViewsAreGeometricallyConsistent) {

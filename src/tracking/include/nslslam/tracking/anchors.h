@@ -54,12 +54,24 @@ struct FeatureMatch {
   float confidence = 0;  // 1 - best / second-best distance, in (0, 1]
 };
 
+// Which kernels compare binary descriptors in MatchFeatures by default: "avx512" (AVX-512 F and
+// VPOPCNTDQ, eight train rows per step) when the CPU has them, else "popcnt" (the POPCNT
+// instruction, which the x86-64 baseline lacks) when it has that, else "scalar" (portable
+// popcount; the reference). The avx512 set takes 256-bit descriptors (ORB) and hands other sizes
+// to the popcnt one. All give the same matches in the same order.
+std::string BinaryMatchKernelName();
+// Whether MatchFeatures can run the named kernels here ("auto" and "scalar" always).
+bool BinaryMatchKernelAvailable(const std::string& name);
+
 // Best matches query -> train passing the ratio test (best < ratio * second best), and, with
 // mutual, also the best match train -> query; ties go to the smaller index. Binary descriptors
 // are compared exhaustively by popcount (in parallel over query blocks when a pool is given),
-// float ones with OpenCV's brute-force matcher. Throws nsl::Error when the descriptor kinds differ.
+// float ones with OpenCV's brute-force matcher. kernel: "auto" | "avx512" | "popcnt" | "scalar",
+// the binary kernels (tests compare them; float descriptors ignore it). Throws nsl::Error when
+// the descriptor kinds differ, or for an unknown kernel or one this CPU/build cannot run.
 std::vector<FeatureMatch> MatchFeatures(const FeatureSet& query, const FeatureSet& train,
-                                        double ratio, bool mutual, ThreadPool* pool = nullptr);
+                                        double ratio, bool mutual, ThreadPool* pool = nullptr,
+                                        const std::string& kernel = "auto");
 
 // The same matching restricted to pairs whose pixels are close: query feature i and train
 // feature j are compared only when |query.pixels[i] - train_predicted[j]| <= radius, where
