@@ -72,7 +72,7 @@ void BM_TargetPrepare(benchmark::State& state) {
 }
 BENCHMARK(BM_TargetPrepare)->MeasureProcessCPUTime()->UseRealTime()->Unit(benchmark::kMillisecond);
 
-void BM_FeatureExtract(benchmark::State& state, const char* detector) {
+void BM_FeatureExtract(benchmark::State& state, tracking::Detector detector) {
   AnchorOptions o;
   o.detector = detector;
   FeatureExtractor fx(o);
@@ -80,15 +80,15 @@ void BM_FeatureExtract(benchmark::State& state, const char* detector) {
   for (auto _ : state) n = fx.Extract(TestFrames().ca, TestFrames().da, kCam).size();
   state.counters["features"] = static_cast<double>(n);
 }
-BENCHMARK_CAPTURE(BM_FeatureExtract, orb, "orb")
+BENCHMARK_CAPTURE(BM_FeatureExtract, orb, tracking::Detector::kOrb)
     ->MeasureProcessCPUTime()
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_FeatureExtract, akaze, "akaze")
+BENCHMARK_CAPTURE(BM_FeatureExtract, akaze, tracking::Detector::kAkaze)
     ->MeasureProcessCPUTime()
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_FeatureExtract, sift, "sift")
+BENCHMARK_CAPTURE(BM_FeatureExtract, sift, tracking::Detector::kSift)
     ->MeasureProcessCPUTime()
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);

@@ -62,8 +62,8 @@ inline tracking::PreparedCloud TargetCloud(int tgt_points, ThreadPool& pool) {
                                      &pool);
 }
 
-inline std::shared_ptr<tracking::MapSnapshot> Snapshot(const tracking::PreparedCloud& c) {
-  auto snap = std::make_shared<tracking::MapSnapshot>();
+inline std::shared_ptr<MapSnapshot> Snapshot(const tracking::PreparedCloud& c) {
+  auto snap = std::make_shared<MapSnapshot>();
   snap->version = 1;
   snap->gaussians.means = c.points;
   snap->gaussians.covariances = c.covariances;

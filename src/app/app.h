@@ -32,7 +32,7 @@ struct AppConfig {
   synth::SlModelOptions synth_sl;
   depth::DepthOptions depth;
   pipeline::PipelineOptions pipeline;
-  pipeline::MappingSwitch mapping;
+  pipeline::MapChoice mapping;
   gsmap::MapOptions map;
   gsmap::MapperOptions mapper;
   recon::FusionOptions fusion;

@@ -69,32 +69,45 @@ struct EvalArgs {
 }  // namespace
 
 void AddEvalCommand(CLI::App& app, Context& ctx) {
-  CLI::App* cmd = app.add_subcommand("eval", "evaluate trajectories, depth and reconstructions (JSON on stdout)");
+  CLI::App* cmd = app.add_subcommand(
+      "eval", "evaluate trajectories, depth and reconstructions (JSON on stdout)");
   cmd->require_subcommand(1);
   auto a = std::make_shared<EvalArgs>();
 
-  CLI::App* ate = cmd->add_subcommand("ate", "absolute trajectory error (TUM-compatible association)");
+  CLI::App* ate =
+      cmd->add_subcommand("ate", "absolute trajectory error (TUM-compatible association)");
   ate->add_option("--gt", a->gt, "ground-truth trajectory (TUM format)")->required();
   ate->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
   ate->add_option("--align", a->align, "first-frame | se3 | sim3 (default: eval.ate.align)");
-  ate->add_option("--max-dt", a->max_dt, "max timestamp difference in s (default: eval.ate.max_dt)");
+  ate->add_option("--max-dt", a->max_dt,
+                  "max timestamp difference in s (default: eval.ate.max_dt)");
   ate->callback([&ctx, a] {
     ctx.Prepare();
     eval::AteOptions o = ctx.config.ate;
-    if (!a->align.empty()) o.align = a->align;
+    if (!a->align.empty()) o.align = ParseNameOrFail<eval::Alignment>(a->align, "--align");
     if (a->max_dt >= 0) o.max_dt = a->max_dt;
     o.Validate();
     const Trajectory gt = io::ReadTumTrajectory(a->gt);
     const Trajectory est = io::ReadTumTrajectory(a->est);
     const eval::AteResult r = eval::ComputeAte(gt, est, o);
-    PrintJson({{"metric", "ate"},   {"align", r.align},   {"pairs", r.pairs},
-               {"rmse", r.rmse},    {"mean", r.mean},     {"median", r.median},
-               {"std", r.std},      {"min", r.min},       {"max", r.max},
-               {"scale", r.scale},  {"max_dt", o.max_dt}, {"gt_from_est", PoseJson(r.gt_from_est)},
-               {"gt_poses", gt.size()}, {"est_poses", est.size()}});
+    PrintJson({{"metric", "ate"},
+               {"align", ToName(r.align)},
+               {"pairs", r.pairs},
+               {"rmse", r.rmse},
+               {"mean", r.mean},
+               {"median", r.median},
+               {"std", r.std},
+               {"min", r.min},
+               {"max", r.max},
+               {"scale", r.scale},
+               {"max_dt", o.max_dt},
+               {"gt_from_est", PoseJson(r.gt_from_est)},
+               {"gt_poses", gt.size()},
+               {"est_poses", est.size()}});
   });
 
-  CLI::App* rpe = cmd->add_subcommand("rpe", "relative pose error over a fixed delta (TUM-compatible)");
+  CLI::App* rpe =
+      cmd->add_subcommand("rpe", "relative pose error over a fixed delta (TUM-compatible)");
   rpe->add_option("--gt", a->gt, "ground-truth trajectory (TUM format)")->required();
   rpe->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
   rpe->add_option("--delta", a->delta, "pair distance (default: eval.rpe.delta)");
@@ -128,12 +141,15 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
   gap->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
   gap->callback([&ctx, a] {
     ctx.Prepare();
-    const eval::ReferenceGapResult r = eval::ComputeReferenceGap(
-        io::ReadTumTrajectory(a->reference), io::ReadTumTrajectory(a->est),
-        ctx.config.reference_gap);
-    PrintJson({{"metric", "reference_gap"}, {"pairs", r.pairs},
-               {"mean_gap", r.mean_gap},    {"median_gap", r.median_gap},
-               {"max_gap", r.max_gap},      {"failure_gap_m", r.failure_gap_m},
+    const eval::ReferenceGapResult r =
+        eval::ComputeReferenceGap(io::ReadTumTrajectory(a->reference),
+                                  io::ReadTumTrajectory(a->est), ctx.config.reference_gap);
+    PrintJson({{"metric", "reference_gap"},
+               {"pairs", r.pairs},
+               {"mean_gap", r.mean_gap},
+               {"median_gap", r.median_gap},
+               {"max_gap", r.max_gap},
+               {"failure_gap_m", r.failure_gap_m},
                {"failed", r.failed}});
   });
 
@@ -145,14 +161,16 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
       ->required();
   depth->add_option("--scale", a->scale, "depth PNG units per metre (default: the sequence's)");
   depth->add_flag("--per-frame", a->per_frame, "include every frame's metrics in the JSON");
-  depth->add_option("--common-with", a->common_with,
-                    "another directory of depth PNGs (same scale): only pixels valid in both count, "
-                    "to compare two methods on the same support");
+  depth->add_option(
+      "--common-with", a->common_with,
+      "another directory of depth PNGs (same scale): only pixels valid in both count, "
+      "to compare two methods on the same support");
   depth->callback([&ctx, a] {
     ctx.Prepare();
     const io::Sequence seq = io::OpenSequence(a->sequence, ctx.config.sequence);
     const bool has_gt = seq.has(io::kDepthGt);
-    Require(has_gt || seq.has(io::kSensorDepth), a->sequence, ": sequence has no depth to compare with");
+    Require(has_gt || seq.has(io::kSensorDepth), a->sequence,
+            ": sequence has no depth to compare with");
     if (!has_gt) log::Warn(a->sequence, ": no depth_gt; comparing against sensor depth");
     Require(fs::is_directory(a->depth_dir), a->depth_dir, ": no such depth directory");
     const double scale = a->scale > 0 ? a->scale : seq.rig.depth_scale;
@@ -189,7 +207,8 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
     }
     Require(missing < seq.size(), a->depth_dir, ": no depth PNG for any of the ", seq.size(),
             " frames");
-    if (missing > 0) log::Warn(a->depth_dir, ": ", missing, " frames have no depth PNG (counted as invalid)");
+    if (missing > 0)
+      log::Warn(a->depth_dir, ": ", missing, " frames have no depth PNG (counted as invalid)");
     const eval::DepthSummary s = acc.Summary();
     nlohmann::json out = {{"metric", "depth"},
                           {"frames", s.frames},
@@ -206,7 +225,8 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
       "recon", "reconstruction precision/recall/F-score against a ground-truth mesh or cloud");
   recon->add_option("--gt", a->gt, "ground-truth PLY (mesh or point cloud)")->required();
   recon->add_option("--est", a->est, "estimated PLY (mesh or point cloud)")->required();
-  recon->add_option("--threshold", a->threshold, "match distance in m (default: eval.recon.threshold)");
+  recon->add_option("--threshold", a->threshold,
+                    "match distance in m (default: eval.recon.threshold)");
   recon->callback([&ctx, a] {
     ctx.Prepare();
     eval::ReconOptions o = ctx.config.recon;

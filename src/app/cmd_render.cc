@@ -5,8 +5,8 @@
 
 #include "app.h"
 #include "nslslam/core/log.h"
+#include "nslslam/gsmap/convert.h"
 #include "nslslam/gsmap/median_depth.h"
-#include "nslslam/gsmap/ply_convert.h"
 #include "nslslam/gsmap/rasterizer.h"
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/ply.h"

@@ -23,8 +23,6 @@ void SgmOptions::Validate() const {
   Require(std::isfinite(max_depth) && max_depth > min_depth,
           "depth.sgm.max_depth must be larger than depth.sgm.min_depth (", min_depth, "), got ",
           max_depth);
-  Require(census == "census" || census == "cs_census",
-          "depth.sgm.census must be census or cs_census, got '", census, "'");
   Require(census_width >= 1 && census_width % 2 == 1 && census_width <= 15,
           "depth.sgm.census_width must be odd and in [1, 15], got ", census_width);
   Require(census_height >= 1 && census_height % 2 == 1 && census_height <= 15,
@@ -58,7 +56,7 @@ void SgmOptions::Validate() const {
 
 int SgmOptions::CensusBits() const {
   const int n = census_width * census_height - 1;
-  return census == "cs_census" ? n / 2 : n;
+  return census == Census::kCentreSymmetric ? n / 2 : n;
 }
 
 DisparityRange DisparityRangeFor(double fx_b, double min_depth, double max_depth, int image_width) {
@@ -274,7 +272,7 @@ struct SgmMatcher::Impl {
           window.push_back(dy * row_stride + dx);
           mirrored.push_back(dy * row_stride - dx);
         }
-    if (o.census == "census") {
+    if (o.census == Census::kFull) {
       off_a = window;
       off_b.assign(window.size(), 0);
       off_a_flip = mirrored;

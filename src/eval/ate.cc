@@ -61,8 +61,8 @@ double Median(std::vector<double> v) {
 }
 
 // Shared by ComputeAte and ComputeReferenceGap; `what` and `gt_name` only shape messages.
-AteResult AteCore(const Trajectory& gt, const Trajectory& est, double max_dt,
-                  const std::string& align, double offset, const char* what, const char* gt_name) {
+AteResult AteCore(const Trajectory& gt, const Trajectory& est, double max_dt, Alignment align,
+                  double offset, const char* what, const char* gt_name) {
   CheckTrajectory(gt, gt_name);
   CheckTrajectory(est, "est");
   AteResult r;
@@ -80,13 +80,13 @@ AteResult AteCore(const Trajectory& gt, const Trajectory& est, double max_dt,
     pg.push_back(gt[static_cast<size_t>(m.a)].world_from_cam.Translation());
     pe.push_back(est[static_cast<size_t>(m.b)].world_from_cam.Translation());
   }
-  if (align == "first-frame") {
+  if (align == Alignment::kFirstFrame) {
     const auto& m0 = r.matches.front();
     r.gt_from_est = gt[static_cast<size_t>(m0.a)].world_from_cam *
                     est[static_cast<size_t>(m0.b)].world_from_cam.Inverse();
     r.scale = 1.0;
   } else {
-    const PositionAlignment al = AlignPositions(pg, pe, align == "sim3");
+    const PositionAlignment al = AlignPositions(pg, pe, align == Alignment::kSim3);
     r.gt_from_est = al.gt_from_est;
     r.scale = al.scale;
   }
@@ -250,8 +250,6 @@ PositionAlignment AlignPositions(const std::vector<Vec3>& gt, const std::vector<
 
 void AteOptions::Validate() const {
   Require(std::isfinite(max_dt) && max_dt > 0, "eval.ate.max_dt must be positive, got ", max_dt);
-  Require(align == "first-frame" || align == "se3" || align == "sim3",
-          "eval.ate.align must be one of first-frame, se3, sim3, got '", align, "'");
   Require(std::isfinite(offset), "eval.ate.offset must be finite, got ", offset);
 }
 
@@ -402,8 +400,8 @@ void ReferenceGapOptions::Validate() const {
 ReferenceGapResult ComputeReferenceGap(const Trajectory& reference, const Trajectory& est,
                                        const ReferenceGapOptions& options) {
   options.Validate();
-  const AteResult ate = AteCore(reference, est, options.max_dt, "first-frame", options.offset,
-                                "reference gap", "reference");
+  const AteResult ate = AteCore(reference, est, options.max_dt, Alignment::kFirstFrame,
+                                options.offset, "reference gap", "reference");
   ReferenceGapResult r;
   r.pairs = ate.pairs;
   r.mean_gap = ate.mean;

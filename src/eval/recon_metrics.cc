@@ -292,4 +292,32 @@ ReconResult ComputeReconMetrics(const TriangleMesh& est_mesh, const TriangleMesh
   return ComputeReconMetrics(est, gt, options, pool);
 }
 
+std::vector<char> SeenByViews(const std::vector<Vec3>& samples, const PinholeCamera& cam,
+                              size_t count, const std::function<DepthView(size_t)>& views,
+                              const VisibilityOptions& o, ThreadPool& pool) {
+  std::vector<char> seen(samples.size(), 0);
+  for (size_t i = 0; i < count; ++i) {
+    const DepthView view = views(i);
+    if (view.depth.empty()) continue;
+    Require(view.depth.SameSize(cam.width, cam.height), "visibility: view ", i, " depth is ",
+            view.depth.width(), "x", view.depth.height(), ", the camera ", cam.width, "x",
+            cam.height);
+    const SE3 cam_from_world = view.world_from_cam.Inverse();
+    pool.ParallelFor(samples.size(), [&](size_t b, size_t e) {
+      for (size_t k = b; k < e; ++k) {
+        if (seen[k]) continue;
+        const Vec3 pc = cam_from_world * samples[k];
+        if (pc.z() < o.min_depth) continue;
+        const Vec2 uv = cam.Project(pc);
+        const int u = static_cast<int>(std::lround(uv.x())),
+                  v = static_cast<int>(std::lround(uv.y()));
+        if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
+        const float z = view.depth(u, v);
+        if (z > 0 && std::abs(z - pc.z()) < std::max(o.tolerance, o.relative * pc.z())) seen[k] = 1;
+      }
+    });
+  }
+  return seen;
+}
+
 }  // namespace nsl::eval

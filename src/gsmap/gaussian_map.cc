@@ -6,21 +6,12 @@
 #include <unordered_map>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/voxel_key.h"
+#include "nslslam/gsmap/convert.h"
 #include "nslslam/gsmap/losses.h"
 
 namespace nsl::gsmap {
 namespace {
-
-// The voxel of edge 1 / inv holding p, 21 bits per axis (the seeding occupancy and the tracking
-// target's thinning share it).
-uint64_t PackedVoxelKey(const Vec3f& p, double inv) {
-  auto axis = [inv](float v) {
-    return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF;
-  };
-  return (axis(p.x()) << 42) | (axis(p.y()) << 21) | axis(p.z());
-}
-
-float Logit(double p) { return static_cast<float>(std::log(p / (1.0 - p))); }
 
 // Inverse variance of a structured-light depth observation up to a constant: the disparity noise
 // is constant, so sigma_z grows with z^2.
@@ -126,8 +117,6 @@ void MapOptions::Validate() const {
   Require(target_keyframes >= 1, "mapping.target_keyframes must be >= 1");
   Require(max_keyframe_images >= target_keyframes,
           "mapping.max_keyframe_images must be >= mapping.target_keyframes");
-  Require(feedback == "soft" || feedback == "hard" || feedback == "none",
-          "mapping.feedback must be soft, hard or none, got '", feedback, "'");
   Require(feedback_steps >= 0, "mapping.feedback_steps must be >= 0");
   lr.Validate("mapping.lr");
   feedback_lr.Validate("mapping.feedback_lr");
@@ -372,9 +361,10 @@ void GaussianMap::SetKeyframePose(int id, const SE3& world_from_cam, ThreadPool&
   const SE3 delta = world_from_cam * kf.world_from_cam.Inverse();
   kf.world_from_cam = world_from_cam;
   kf.backend_updated = true;
-  if (options_.feedback == "hard" || (options_.feedback == "soft" && !kf.has_images)) {
+  const Feedback fb = options_.feedback;
+  if (fb == Feedback::kHard || (fb == Feedback::kSoft && !kf.has_images)) {
     MoveRigidly(id, delta);
-  } else if (options_.feedback == "soft") {
+  } else if (fb == Feedback::kSoft) {
     for (int s = 0; s < options_.feedback_steps; ++s) {
       Step(kf, options_.depth_weight_updated, options_.feedback_lr, pool);
     }
@@ -417,7 +407,7 @@ void GaussianMap::EvictImages() {
 }
 
 uint64_t GaussianMap::VoxelKey(const Vec3f& p) const {
-  return PackedVoxelKey(p, 1.0 / options_.occupancy_voxel);
+  return VoxelKeyOf(p, 1.0 / options_.occupancy_voxel);
 }
 
 void GaussianMap::RebuildOccupancy() {
@@ -456,7 +446,7 @@ std::vector<char> ThinOnVoxels(const GaussianParams& p, std::vector<char> select
   best.reserve(p.size() / 4 + 1);
   for (size_t i = 0; i < p.size(); ++i) {
     if (!select[i]) continue;
-    const auto [it, inserted] = best.emplace(PackedVoxelKey(p.means[i], inv), i);
+    const auto [it, inserted] = best.emplace(VoxelKeyOf(p.means[i], inv), i);
     if (inserted) continue;
     const size_t j = it->second;
     // Ties keep the lower index: the result does not depend on anything but the map.
@@ -475,16 +465,17 @@ std::vector<char> GaussianMap::TargetSelection() const {
                       options_.target_voxel);
 }
 
-MapSnapshot GaussianMap::Snapshot(uint64_t version) const {
+MapSnapshot GaussianMap::Snapshot(uint64_t version, float eigen_floor) const {
   MapSnapshot s;
   s.version = version;
-  const std::vector<char> target = TargetSelection();
-  for (size_t i = 0; i < params_.size(); ++i) {
-    if (!target[i]) continue;
-    s.means.push_back(params_.means[i]);
-    s.covariances.push_back(Covariance(params_.rotations[i], params_.log_scales[i]));
-    s.colors.push_back(params_.colors[i]);
+  const size_t n = keyframes_.size();
+  const size_t window = static_cast<size_t>(std::max(0, options_.target_keyframes));
+  for (size_t k = n > window ? n - window : 0; k < n; ++k) {
+    s.keyframe_frames.push_back(keyframes_[k].frame_index);
+    s.keyframe_poses.push_back(keyframes_[k].world_from_cam);
   }
+  const std::vector<char> target = TargetSelection();
+  s.gaussians = ToGaussianSet(params_, eigen_floor, &target);
   return s;
 }
 

@@ -51,7 +51,7 @@ void Mapper::Publish() {
     s->version = version_;
     snap = std::move(s);
   } else {
-    snap = std::make_shared<const MapSnapshot>(map_.Snapshot(version_));
+    snap = std::make_shared<const MapSnapshot>(map_.Snapshot(version_, kDefaultEigenFloor));
   }
   std::lock_guard<std::mutex> lock(mutex_);
   snapshot_ = std::move(snap);

@@ -33,36 +33,39 @@ bool IsSectionPrefix(const std::vector<Section>& sections, const std::string& pr
   return false;
 }
 
-void SetValue(Field& f, const std::string& key, const std::string& text, const std::string& source) {
+void SetValue(Field& f, const std::string& key, const std::string& text,
+              const std::string& source) {
   const std::string where = source.empty() ? key : source + ": " + key;
   std::visit(
-      [&](auto* ptr) {
-        using T = std::remove_pointer_t<decltype(ptr)>;
-        if constexpr (std::is_same_v<T, std::string>) {
-          *ptr = text;
-        } else if constexpr (std::is_same_v<T, bool>) {
+      [&](auto& ref) {
+        using R = std::decay_t<decltype(ref)>;
+        if constexpr (std::is_same_v<R, EnumRef>) {
+          Require(ref.set(text), where, ": expected one of ", ref.choices, ", got '", text, "'");
+        } else if constexpr (std::is_same_v<R, std::string*>) {
+          *ref = text;
+        } else if constexpr (std::is_same_v<R, bool*>) {
           if (text == "true" || text == "1" || text == "yes" || text == "on") {
-            *ptr = true;
+            *ref = true;
           } else if (text == "false" || text == "0" || text == "no" || text == "off") {
-            *ptr = false;
+            *ref = false;
           } else {
             Fail(where, ": expected true or false, got '", text, "'");
           }
-        } else if constexpr (std::is_same_v<T, int>) {
+        } else if constexpr (std::is_same_v<R, int*>) {
           char* end = nullptr;
           errno = 0;
           const long v = std::strtol(text.c_str(), &end, 10);
           Require(!text.empty() && *end == '\0' && errno == 0 &&
                       v >= std::numeric_limits<int>::min() && v <= std::numeric_limits<int>::max(),
                   where, ": expected an integer, got '", text, "'");
-          *ptr = static_cast<int>(v);
+          *ref = static_cast<int>(v);
         } else {
           char* end = nullptr;
           errno = 0;
           const double v = std::strtod(text.c_str(), &end);
           Require(!text.empty() && *end == '\0' && errno == 0 && std::isfinite(v), where,
                   ": expected a number, got '", text, "'");
-          *ptr = v;
+          *ref = v;
         }
       },
       f.ref);
@@ -87,17 +90,19 @@ void Walk(const YAML::Node& node, const std::string& prefix, const std::string& 
 
 std::string Format(const FieldRef& ref) {
   return std::visit(
-      [](auto* ptr) -> std::string {
-        using T = std::remove_pointer_t<decltype(ptr)>;
-        if constexpr (std::is_same_v<T, std::string>) {
-          return "\"" + *ptr + "\"";
-        } else if constexpr (std::is_same_v<T, bool>) {
-          return *ptr ? "true" : "false";
-        } else if constexpr (std::is_same_v<T, int>) {
-          return std::to_string(*ptr);
+      [](const auto& alt) -> std::string {
+        using R = std::decay_t<decltype(alt)>;
+        if constexpr (std::is_same_v<R, EnumRef>) {
+          return alt.get();
+        } else if constexpr (std::is_same_v<R, std::string*>) {
+          return "\"" + *alt + "\"";
+        } else if constexpr (std::is_same_v<R, bool*>) {
+          return *alt ? "true" : "false";
+        } else if constexpr (std::is_same_v<R, int*>) {
+          return std::to_string(*alt);
         } else {
           std::ostringstream os;
-          os << std::setprecision(10) << *ptr;
+          os << std::setprecision(10) << *alt;
           return os.str();
         }
       },
@@ -133,8 +138,7 @@ void LoadYamlFile(const std::string& path, std::vector<Section>& sections) {
 
 void ApplyOverride(const std::string& assignment, std::vector<Section>& sections) {
   const size_t eq = assignment.find('=');
-  Require(eq != std::string::npos && eq > 0, "--set ", assignment,
-          ": expected section.key=value");
+  Require(eq != std::string::npos && eq > 0, "--set ", assignment, ": expected section.key=value");
   const std::string key = assignment.substr(0, eq);
   Field* f = FindField(sections, key);
   Require(f != nullptr, "--set: unknown key '", key, "'");

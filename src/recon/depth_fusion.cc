@@ -4,16 +4,9 @@
 #include <cmath>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/voxel_key.h"
 
 namespace nsl::recon {
-namespace {
-// 21 bits per axis, offset so that +-10 km at 1 cm fits... (2^20 voxels either side).
-constexpr int64_t kOffset = 1 << 20;
-uint64_t Key(int64_t x, int64_t y, int64_t z) {
-  return (static_cast<uint64_t>(x + kOffset) << 42) | (static_cast<uint64_t>(y + kOffset) << 21) |
-         static_cast<uint64_t>(z + kOffset);
-}
-}  // namespace
 
 void FusionOptions::Validate() const {
   Require(std::isfinite(voxel_size) && voxel_size >= 1e-4, "recon.voxel_size must be >= 1e-4 m");
@@ -30,7 +23,7 @@ void VoxelCloud::AddFrame(const DepthImage& depth, const ImageRgb8* rgb, const P
   Require(rgb == nullptr || rgb->SameSize(depth), "reconstruction: colour and depth sizes differ");
   Require(world_from_cam.AllFinite(), "reconstruction: pose is not finite");
   const double inv = 1.0 / options_.voxel_size;
-  const double limit = static_cast<double>(kOffset - 1);
+  const double limit = static_cast<double>(kVoxelKeyOffset - 1);
   for (int y = 0; y < cam.height; y += options_.stride) {
     for (int x = 0; x < cam.width; x += options_.stride) {
       const float z = depth(x, y);
@@ -38,9 +31,9 @@ void VoxelCloud::AddFrame(const DepthImage& depth, const ImageRgb8* rgb, const P
       const Vec3 p = world_from_cam * cam.Backproject(x, y, z);
       const Vec3 q = p * inv;
       if (std::abs(q.x()) > limit || std::abs(q.y()) > limit || std::abs(q.z()) > limit) continue;
-      Voxel& v = voxels_[Key(static_cast<int64_t>(std::floor(q.x())),
-                             static_cast<int64_t>(std::floor(q.y())),
-                             static_cast<int64_t>(std::floor(q.z())))];
+      Voxel& v = voxels_[PackVoxelKey(static_cast<int64_t>(std::floor(q.x())),
+                                      static_cast<int64_t>(std::floor(q.y())),
+                                      static_cast<int64_t>(std::floor(q.z())))];
       v.sum += p;
       if (rgb) {
         const Rgb8& c = (*rgb)(x, y);

@@ -25,21 +25,24 @@ struct FeatureExtractor::Impl {
 FeatureExtractor::FeatureExtractor(const AnchorOptions& options) : impl_(std::make_unique<Impl>()) {
   options.Validate();
   impl_->options = options;
-  if (options.detector == "orb") {
-    // OpenCV's defaults apart from the FAST threshold (the pyramid: 8 levels of 1.2).
-    auto orb = [&](int fast) {
-      return cv::ORB::create(options.max_keypoints, 1.2f, 8, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31,
-                             fast);
-    };
-    impl_->detector = orb(options.fast_threshold);
-    if (options.fast_threshold_low > 0 && options.fast_threshold_low < options.fast_threshold)
-      impl_->weak_texture_detector = orb(options.fast_threshold_low);
-  } else if (options.detector == "akaze") {
-    impl_->detector = cv::AKAZE::create();
-  } else if (options.detector == "sift") {
-    impl_->detector = cv::SIFT::create(options.max_keypoints);
-  } else {
-    Fail("tracking.anchor.detector must be orb, akaze or sift, got '", options.detector, "'");
+  switch (options.detector) {
+    case Detector::kOrb: {
+      // OpenCV's defaults apart from the FAST threshold (the pyramid: 8 levels of 1.2).
+      auto orb = [&](int fast) {
+        return cv::ORB::create(options.max_keypoints, 1.2f, 8, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31,
+                               fast);
+      };
+      impl_->detector = orb(options.fast_threshold);
+      if (options.fast_threshold_low > 0 && options.fast_threshold_low < options.fast_threshold)
+        impl_->weak_texture_detector = orb(options.fast_threshold_low);
+      break;
+    }
+    case Detector::kAkaze:
+      impl_->detector = cv::AKAZE::create();
+      break;
+    case Detector::kSift:
+      impl_->detector = cv::SIFT::create(options.max_keypoints);
+      break;
   }
 }
 
@@ -87,7 +90,7 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
   const float zmin = static_cast<float>(o.min_depth), zmax = static_cast<float>(o.max_depth);
   // cv::ORB's default pyramid (the detector is created with it): scale factor 1.2 per level,
   // KeyPoint::octave = the level. Other detectors' octaves mean other things: scale 1.
-  const bool orb_pyramid = o.detector == "orb";
+  const bool orb_pyramid = o.detector == Detector::kOrb;
   for (size_t i = 0; i < kps.size(); ++i) {
     const int u = static_cast<int>(std::lround(kps[i].pt.x));
     const int v = static_cast<int>(std::lround(kps[i].pt.y));
@@ -395,7 +398,7 @@ std::vector<FeatureMatch> MatchFeatures(const FeatureSet& q, const FeatureSet& t
   std::vector<FeatureMatch> out;
   if (q.size() < 2 || t.size() < 2) return out;
   Require(q.binary == t.binary && q.descriptor_size == t.descriptor_size, "anchors: cannot match ",
-          q.detector, " descriptors against ", t.detector);
+          ToName(q.detector), " descriptors against ", ToName(t.detector));
   if (q.binary) return MatchBinary(q, t, ratio, mutual, pool, kernel_set);
   const cv::Mat dq = DescriptorMat(q), dt = DescriptorMat(t);
   cv::BFMatcher matcher(cv::NORM_L2);
@@ -428,8 +431,8 @@ std::vector<FeatureMatch> MatchFeaturesGuided(const FeatureSet& q, const Feature
           t.size(), " train features");
   if (q.size() < 2 || t.size() < 2) return out;
   Require(q.binary && t.binary && q.descriptor_size == t.descriptor_size,
-          "anchors: guided matching needs equal binary descriptors (", q.detector, " vs ",
-          t.detector, ")");
+          "anchors: guided matching needs equal binary descriptors (", ToName(q.detector), " vs ",
+          ToName(t.detector), ")");
   const BinaryRows bq(q), bt(t);
   // Grid over the query pixels, cells of `radius`.
   const float r = static_cast<float>(std::max(radius, 1.0));

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/voxel_key.h"
 
 namespace nsl::tracking {
 namespace {
@@ -20,13 +21,6 @@ void ForBlocks(ThreadPool* pool, size_t n, size_t block, const Fn& fn) {
     pool->ParallelFor(blocks, run);
   else
     run(0, blocks);
-}
-
-Mat3f Clamped(const Mat3f& U, const Vec3f& l, float eigen_floor) {
-  Vec3f e;
-  if (!(l(1) > 1e-12f * std::max(1.0f, l(2))) || !l.allFinite()) return Mat3f::Identity();
-  for (int i = 0; i < 3; ++i) e(i) = std::clamp(l(i) / l(1), eigen_floor, 1.0f);
-  return U * e.asDiagonal() * U.transpose();
 }
 
 }  // namespace
@@ -49,22 +43,7 @@ Mat3f NormalizeCovariance(const Mat3f& raw, float eigen_floor, Mat3f* rotation, 
   const Vec3f l = es.eigenvalues().cwiseMax(0.0f);
   if (rotation) *rotation = U;
   if (sigmas) *sigmas = l.cwiseSqrt();
-  return Clamped(U, l, eigen_floor);
-}
-
-Mat3f NormalizedCovarianceFromScales(const Eigen::Quaternionf& rotation, const Vec3f& scales,
-                                     float eigen_floor) {
-  // Sort the axes by scale so that "middle" is well defined.
-  const Mat3f R = rotation.normalized().toRotationMatrix();
-  int idx[3] = {0, 1, 2};
-  std::sort(idx, idx + 3, [&](int a, int b) { return std::abs(scales(a)) < std::abs(scales(b)); });
-  Mat3f U;
-  Vec3f l;
-  for (int i = 0; i < 3; ++i) {
-    U.col(i) = R.col(idx[i]);
-    l(i) = scales(idx[i]) * scales(idx[i]);
-  }
-  return Clamped(U, l, eigen_floor);
+  return ClampedCovariance(U, l, eigen_floor);
 }
 
 void EstimateCovariances(PreparedCloud& c, int k, float eigen_floor, double neighbor_cell,
@@ -151,11 +130,7 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
                     (static_cast<float>(y) - static_cast<float>(cam.cy)) * fy * z, z);
       int s;
       if (voxel) {
-        const int64_t ix = static_cast<int64_t>(std::floor(p.x() * inv)) + (1 << 20);
-        const int64_t iy = static_cast<int64_t>(std::floor(p.y() * inv)) + (1 << 20);
-        const int64_t iz = static_cast<int64_t>(std::floor(p.z() * inv)) + (1 << 20);
-        const uint64_t key = (static_cast<uint64_t>(ix) << 42) | (static_cast<uint64_t>(iy) << 21) |
-                             static_cast<uint64_t>(iz);
+        const uint64_t key = VoxelKeyOf(p, inv);
         // Fibonacci hashing: the top bits of the product depend on every bit of the key (the
         // bits just above the 20th ignored x, and rows of voxels collided).
         uint64_t h = (key * 0x9E3779B97F4A7C15ULL) >> (64 - cap_bits);

@@ -1,20 +1,11 @@
 #include "nslslam/tracking/tracker.h"
 
-#include <chrono>
 #include <cmath>
 
 #include "nslslam/core/error.h"
-#include "nslslam/core/log.h"
+#include "nslslam/core/timer.h"
 
 namespace nsl::tracking {
-namespace {
-
-using Clock = std::chrono::steady_clock;
-double Ms(Clock::time_point since) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - since).count();
-}
-
-}  // namespace
 
 const char* ToString(TrackingStatus s) {
   switch (s) {
@@ -24,6 +15,24 @@ const char* ToString(TrackingStatus s) {
       return "ok";
     case TrackingStatus::kLost:
       return "lost";
+  }
+  return "?";
+}
+
+const char* ToString(LostReason r) {
+  switch (r) {
+    case LostReason::kNone:
+      return "none";
+    case LostReason::kTooFewDepthPoints:
+      return "too_few_depth_points";
+    case LostReason::kNonFinitePose:
+      return "non_finite_pose";
+    case LostReason::kTooFewCorrespondences:
+      return "too_few_correspondences";
+    case LostReason::kLowInlierRatio:
+      return "low_inlier_ratio";
+    case LostReason::kCorrectionTooLarge:
+      return "correction_too_large";
   }
   return "?";
 }
@@ -43,8 +52,6 @@ const char* ToString(KeyframeKind k) {
 }
 
 void AnchorOptions::Validate() const {
-  Require(detector == "orb" || detector == "akaze" || detector == "sift",
-          "tracking.anchor.detector must be orb, akaze or sift, got '", detector, "'");
   Require(max_keypoints >= 10 && max_keypoints <= 100000,
           "tracking.anchor.max_keypoints must be in [10, 100000]");
   Require(fast_threshold >= 1 && fast_threshold <= 255,
@@ -100,7 +107,7 @@ void TrackerConfig::Validate() const {
   keyframes.Validate();
 }
 
-Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const MapTarget& map,
+Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const Map& map,
                  ThreadPool& pool, const SE3& initial_pose)
     : camera_(camera), config_(config), map_(map), pool_(pool), initial_pose_(initial_pose) {
   camera_.Validate("tracking camera");
@@ -187,45 +194,71 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
   return out;
 }
 
+// The frame's way through tracking, as the paper's Sec. 3.3 reads: predict the pose, prepare the
+// source cloud (and the map's target), match the anchors, align, judge the alignment, and on
+// acceptance pick the keyframe and update the motion model.
 TrackingResult Tracker::Track(const TrackingInput& in) {
-  const auto t_all = Clock::now();
+  const Stopwatch total;
   Require(in.depth != nullptr, "tracking: frame ", in.frame, " has no depth");
   TrackingResult r;
   r.frame = in.frame;
   ++frames_;
-
-  SE3 pred = initial_pose_;
-  if (have_last_)
-    pred =
-        config_.tracking.constant_velocity && have_velocity_ ? last_pose_ * velocity_ : last_pose_;
-  r.predicted = pred;
+  r.predicted = Predict();
   r.relocalized = last_lost_;
 
+  const std::shared_ptr<const MapSnapshot> snap = map_.Snapshot();
+  PreparedFrame frame = PrepareFrame(in, snap, &r);
+  const int min_points = config_.tracking.min_source_points;
+  if (r.source_points < min_points) {
+    Lose(LostReason::kTooFewDepthPoints,
+         Str("only ", r.source_points, " valid depth points (< ", min_points, ")"), &r);
+  } else if (snap->gaussians.size() == 0) {
+    Initialize(frame, &r);  // the first usable frame defines the map
+  } else {
+    const AnchorMatch anchors = MatchAnchors(frame, &r);
+    const Stopwatch align;
+    r.alignment = Align(frame.source, anchors, r.predicted);
+    r.ms.align = align.Ms();
+    std::string detail;
+    const LostReason verdict = Judge(r, &detail);
+    if (verdict != LostReason::kNone)
+      Lose(verdict, std::move(detail), &r);
+    else
+      Accept(frame, &r);
+  }
+  r.ms.total = total.Ms();
+  return r;
+}
+
+SE3 Tracker::Predict() const {
+  if (!have_last_) return initial_pose_;
+  return config_.tracking.constant_velocity && have_velocity_ ? last_pose_ * velocity_ : last_pose_;
+}
+
+Tracker::PreparedFrame Tracker::PrepareFrame(const TrackingInput& in,
+                                             const std::shared_ptr<const MapSnapshot>& snap,
+                                             TrackingResult* r) {
   // Keypoint extraction (single-threaded in OpenCV) and the source and target preparation are
   // independent: with two or more threads they run side by side, the preparation on one thread
   // (its results do not depend on the thread count), so the second core is not idle during
   // extraction.
-  PreparedCloud src;
-  FeatureSet feats;
-  const std::shared_ptr<const MapSnapshot> snap = map_.Snapshot();
-  const bool anchors_on = config_.tracking.anchors && in.rgb != nullptr && extractor_;
+  PreparedFrame f;
+  f.anchors_on = config_.tracking.anchors && in.rgb != nullptr && extractor_;
   auto extract = [&] {
-    const auto t = Clock::now();
-    if (anchors_on) feats = extractor_->Extract(*in.rgb, *in.depth, camera_);
-    r.ms_anchors = Ms(t);
+    const Stopwatch t;
+    if (f.anchors_on) f.features = extractor_->Extract(*in.rgb, *in.depth, camera_);
+    r->ms.anchors = t.Ms();
   };
   auto prepare = [&](ThreadPool* pool) {
-    auto t = Clock::now();
-    src = PrepareDepthCloud(*in.depth, nullptr, camera_, config_.source, pool);
-    r.ms_source = Ms(t);
-    t = Clock::now();
-    if (!target_ || target_->version() != snap->version) {
-      std::vector<double> gates = config_.gicp.Gates(true);
-      target_ = std::make_unique<PreparedTarget>(snap, gates, pool);
-    }
-    r.ms_target = Ms(t);
+    Stopwatch t;
+    f.source = PrepareDepthCloud(*in.depth, nullptr, camera_, config_.source, pool);
+    r->ms.source = t.Ms();
+    t.Restart();
+    if (!target_ || target_->version() != snap->version)
+      target_ = std::make_unique<PreparedTarget>(snap, config_.gicp.Gates(true), pool);
+    r->ms.target = t.Ms();
   };
-  if (anchors_on && pool_.size() > 1) {
+  if (f.anchors_on && pool_.size() > 1) {
     pool_.ParallelFor(2, [&](size_t b, size_t e) {
       for (size_t j = b; j < e; ++j) {
         if (j == 0)
@@ -238,111 +271,120 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
     prepare(&pool_);
     extract();
   }
-  r.source_points = static_cast<int>(src.size());
-  r.map_version = snap->version;
+  r->source_points = static_cast<int>(f.source.size());
+  r->map_version = snap->version;
+  return f;
+}
 
-  auto lost = [&](std::string why) {
-    r.status = TrackingStatus::kLost;
-    r.reason = std::move(why);
-    r.world_from_cam = pred;
-    last_pose_ = pred;
-    have_last_ = true;
-    last_lost_ = true;
-    r.ms_total = Ms(t_all);
-    return r;
-  };
-  auto remember_keyframe = [&](const SE3& pose) {
-    if (!anchors_on) return;
-    keyframe_features_.push_back(KeyframeFeatures{in.frame, pose, std::move(feats)});
-    while (static_cast<int>(keyframe_features_.size()) > config_.anchor.keyframes)
-      keyframe_features_.erase(keyframe_features_.begin());
-  };
+void Tracker::Initialize(PreparedFrame& frame, TrackingResult* r) {
+  r->status = TrackingStatus::kInitialized;
+  r->alignment.converged = true;
+  r->alignment.inlier_ratio = 1.0;
+  r->world_from_cam = r->predicted;
+  r->keyframe = KeyframeKind::kFirst;
+  RememberKeyframe(r->frame, r->predicted, frame);
+  last_pose_ = r->predicted;
+  have_last_ = true;
+  last_lost_ = false;
+  last_mapping_keyframe_ = r->frame;
+}
 
-  const int min_points = config_.tracking.min_source_points;
-  if (r.source_points < min_points)
-    return lost(Str("only ", r.source_points, " valid depth points (< ", min_points, ")"));
+Tracker::AnchorMatch Tracker::MatchAnchors(const PreparedFrame& frame, TrackingResult* r) const {
+  const Stopwatch t;
+  AnchorMatch m;
+  if (frame.anchors_on && !keyframe_features_.empty())
+    m.anchors = MakeAnchors(frame.features, last_lost_ ? nullptr : &r->predicted,
+                            &r->anchor_candidates, &m.ransac);
+  r->ms.anchors += t.Ms();
+  return m;
+}
 
-  if (snap->gaussians.size() == 0) {
-    // The first usable frame defines the map.
-    r.status = TrackingStatus::kInitialized;
-    r.converged = true;
-    r.inlier_ratio = 1.0;
-    r.world_from_cam = pred;
-    r.keyframe = KeyframeKind::kFirst;
-    remember_keyframe(pred);
-    last_pose_ = pred;
-    have_last_ = true;
-    last_lost_ = false;
-    last_mapping_keyframe_ = in.frame;
-    r.ms_total = Ms(t_all);
-    return r;
-  }
-
-  std::vector<Anchor> anchors;
-  RansacResult ransac;
-  auto t = Clock::now();
-  if (anchors_on && !keyframe_features_.empty())
-    anchors = MakeAnchors(feats, last_lost_ ? nullptr : &pred, &r.anchor_candidates, &ransac);
-  r.ms_anchors += Ms(t);
-
-  SE3 init = pred;
-  if (last_lost_ && !anchors.empty()) init = ransac.b_from_a;  // re-localise from the anchors
+GicpResult Tracker::Align(const PreparedCloud& source, const AnchorMatch& m,
+                          const SE3& predicted) const {
+  // After a LOST frame, re-localise from the anchors' RANSAC pose when there is one.
+  const SE3 init = last_lost_ && !m.anchors.empty() ? m.ransac.b_from_a : predicted;
   AlignOptions ao;
   ao.gates = config_.gicp.Gates(last_lost_);
-  ao.use_anchors = !anchors.empty();
+  ao.use_anchors = !m.anchors.empty();
   ao.fixed_alpha = config_.anchor.fixed_alpha;
   ao.alpha_min = config_.anchor.alpha_min;
   ao.alpha_max = config_.anchor.alpha_max;
-  t = Clock::now();
-  const GicpResult g = AlignGicp(src, *target_, anchors, init, config_.gicp, ao, &pool_);
-  r.ms_align = Ms(t);
-  r.converged = g.converged;
-  r.iterations = g.iterations;
-  r.correspondences = g.correspondences;
-  r.inlier_ratio = g.inlier_ratio;
-  r.anchor_count = g.anchors_used;
-  r.alpha = g.alpha;
-  r.fitness_error = g.fitness_rms;
-  r.degenerate_directions = g.degenerate_directions;
-  r.geo_weakest_ratio = g.geo_weakest_ratio;
+  return AlignGicp(source, *target_, m.anchors, init, config_.gicp, ao, &pool_);
+}
 
-  if (!g.world_from_source.AllFinite()) return lost("non-finite pose");
-  if (g.correspondences < config_.gicp.min_correspondences)
-    return lost(Str("only ", g.correspondences, " correspondences (< ",
-                    config_.gicp.min_correspondences, ")"));
-  if (g.inlier_ratio < config_.tracking.min_inlier_ratio)
-    return lost(Str("inlier ratio ", g.inlier_ratio, " < ", config_.tracking.min_inlier_ratio));
-  const SE3 correction = pred.Inverse() * g.world_from_source;
+LostReason Tracker::Judge(const TrackingResult& r, std::string* detail) const {
+  const GicpResult& g = r.alignment;
+  if (!g.world_from_source.AllFinite()) {
+    *detail = "non-finite pose";
+    return LostReason::kNonFinitePose;
+  }
+  if (g.correspondences < config_.gicp.min_correspondences) {
+    *detail = Str("only ", g.correspondences, " correspondences (< ",
+                  config_.gicp.min_correspondences, ")");
+    return LostReason::kTooFewCorrespondences;
+  }
+  if (g.inlier_ratio < config_.tracking.min_inlier_ratio) {
+    *detail = Str("inlier ratio ", g.inlier_ratio, " < ", config_.tracking.min_inlier_ratio);
+    return LostReason::kLowInlierRatio;
+  }
+  // A correction the motion model cannot explain is not trusted, except when re-localising.
+  const SE3 correction = r.predicted.Inverse() * g.world_from_source;
+  const double deg = correction.AngleRad() * 180.0 / M_PI;
   if (!last_lost_ && (correction.TranslationNorm() > config_.tracking.max_correction_m ||
-                      correction.AngleRad() * 180.0 / M_PI > config_.tracking.max_correction_deg))
-    return lost(Str("correction from the prediction too large (", correction.TranslationNorm(),
-                    " m, ", correction.AngleRad() * 180.0 / M_PI, " deg)"));
+                      deg > config_.tracking.max_correction_deg)) {
+    *detail = Str("correction from the prediction too large (", correction.TranslationNorm(),
+                  " m, ", deg, " deg)");
+    return LostReason::kCorrectionTooLarge;
+  }
+  return LostReason::kNone;
+}
 
-  r.status = TrackingStatus::kOk;
-  r.world_from_cam = g.world_from_source;
-  r.weak_view = r.anchor_count == 0 && g.geo_weakest_ratio < config_.tracking.weak_view_ratio;
+void Tracker::Lose(LostReason reason, std::string detail, TrackingResult* r) {
+  // The pose is the prediction; it is never a keyframe; the next frame re-localises.
+  r->status = TrackingStatus::kLost;
+  r->lost_reason = reason;
+  r->lost_detail = std::move(detail);
+  r->world_from_cam = r->predicted;
+  last_pose_ = r->predicted;
+  have_last_ = true;
+  last_lost_ = true;
+}
+
+void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {
+  const GicpResult& g = r->alignment;
+  r->status = TrackingStatus::kOk;
+  r->world_from_cam = g.world_from_source;
+  r->weak_view = g.anchors_used == 0 && g.geo_weakest_ratio < config_.tracking.weak_view_ratio;
   if (g.inlier_ratio < config_.keyframes.overlap_threshold)
-    r.keyframe = KeyframeKind::kTracking;
-  else if (in.frame - last_mapping_keyframe_ >= config_.keyframes.mapping_interval)
-    r.keyframe = KeyframeKind::kMapping;
-  if (r.keyframe != KeyframeKind::kNone) {
-    last_mapping_keyframe_ = in.frame;
-    remember_keyframe(r.world_from_cam);
+    r->keyframe = KeyframeKind::kTracking;
+  else if (r->frame - last_mapping_keyframe_ >= config_.keyframes.mapping_interval)
+    r->keyframe = KeyframeKind::kMapping;
+  if (r->keyframe != KeyframeKind::kNone) {
+    last_mapping_keyframe_ = r->frame;
+    RememberKeyframe(r->frame, r->world_from_cam, frame);
   }
-  if (!last_lost_) {
-    if (g.degenerate_directions > 0 && have_velocity_) {
-      // Part of the motion was not observed (it is the prediction itself): do not feed it back
-      // as velocity; let the motion model decay towards standing still instead.
-      velocity_ = SE3::Exp(0.5 * velocity_.Log());
-    } else {
-      velocity_ = last_pose_.Inverse() * r.world_from_cam;
-    }
-    have_velocity_ = true;
-  }
-  last_pose_ = r.world_from_cam;
+  UpdateMotionModel(*r);
+  last_pose_ = r->world_from_cam;
   last_lost_ = false;
-  r.ms_total = Ms(t_all);
-  return r;
+}
+
+void Tracker::RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared) {
+  if (!prepared.anchors_on) return;
+  keyframe_features_.push_back(KeyframeFeatures{frame, pose, std::move(prepared.features)});
+  while (static_cast<int>(keyframe_features_.size()) > config_.anchor.keyframes)
+    keyframe_features_.erase(keyframe_features_.begin());
+}
+
+void Tracker::UpdateMotionModel(const TrackingResult& r) {
+  if (last_lost_) return;  // the motion since the last good pose is unknown
+  if (r.alignment.degenerate_directions > 0 && have_velocity_) {
+    // Part of the motion was not observed (it is the prediction itself): do not feed it back
+    // as velocity; let the motion model decay towards standing still instead.
+    velocity_ = SE3::Exp(0.5 * velocity_.Log());
+  } else {
+    velocity_ = last_pose_.Inverse() * r.world_from_cam;
+  }
+  have_velocity_ = true;
 }
 
 }  // namespace nsl::tracking

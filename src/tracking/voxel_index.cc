@@ -5,11 +5,12 @@
 #include <numeric>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/voxel_key.h"
 
 namespace nsl::tracking {
 namespace {
 
-constexpr int kCellLimit = 1 << 20;
+constexpr int kCellLimit = static_cast<int>(kVoxelKeyOffset);
 
 inline uint64_t Mix(uint64_t k) {
   k ^= k >> 33;
@@ -55,10 +56,7 @@ inline float SquaredDistance(const Vec3f& q, float x, float y, float z) {
 
 }  // namespace
 
-uint64_t VoxelHashIndex::Key(int x, int y, int z) {
-  return (static_cast<uint64_t>(x + kCellLimit) << 42) |
-         (static_cast<uint64_t>(y + kCellLimit) << 21) | static_cast<uint64_t>(z + kCellLimit);
-}
+uint64_t VoxelHashIndex::Key(int x, int y, int z) { return PackVoxelKey(x, y, z); }
 
 VoxelHashIndex::VoxelHashIndex(const std::vector<Vec3f>& points, double cell_size)
     : cell_(cell_size),

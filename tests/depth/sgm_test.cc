@@ -32,7 +32,7 @@ uint64_t NaiveCensus(const ImageU8& im, int x, int y, const SgmOptions& o) {
     for (int dx = -rx; dx <= rx; ++dx)
       if (dx != 0 || dy != 0) win.push_back({dx, dy});
   uint64_t code = 0;
-  if (o.census == "census") {
+  if (o.census == Census::kFull) {
     for (size_t i = 0; i < win.size(); ++i)
       if (at(x + win[i].first, y + win[i].second) < at(x, y)) code |= uint64_t{1} << i;
   } else {
@@ -159,7 +159,7 @@ TEST_P(SgmExact, AggregatedCostsAndDisparitiesMatchTheNaiveReference) {
   MakePair(97, 23, 7, &left, &right);
   SgmOptions o;
   o.paths = c.paths;
-  o.census = c.census;
+  o.census = *ParseName<Census>(c.census);
   o.speckle_size = 0;
   o.refine = false;  // the reference stops at the parabola (sgm_refine_test.cc has the rest)
   const DisparityRange r{3, 64};
@@ -377,7 +377,7 @@ TEST(Sgm, OptionsValidationNamesTheField) {
   EXPECT_NO_THROW(ok.Validate());
   expect_error([](SgmOptions& o) { o.min_depth = 0; }, "min_depth");
   expect_error([](SgmOptions& o) { o.max_depth = 0.1; }, "max_depth");
-  expect_error([](SgmOptions& o) { o.census = "sad"; }, "census");
+  EXPECT_FALSE(ParseName<Census>("sad").has_value());  // an enum: the config edge refuses names
   expect_error([](SgmOptions& o) { o.census_width = 8; }, "census_width");
   expect_error([](SgmOptions& o) { o.census_height = 0; }, "census_height");
   expect_error([](SgmOptions& o) { o.census_width = 11; }, "census_width");  // 76 bits

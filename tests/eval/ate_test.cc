@@ -264,10 +264,10 @@ TEST(Ate, Se3AlignmentRecoversTransformAndNoise) {
   const SE3 T(so3::Exp(Vec3(0.4, -0.2, 1.9)), Vec3(2.0, -1.0, 0.5));
   const SyntheticPair s = MakeAlignedPair(T, 1.0, 0.01);
   AteOptions opt;
-  opt.align = "se3";
+  opt.align = Alignment::kSe3;
   const AteResult r = ComputeAte(s.gt, s.est, opt);
   EXPECT_EQ(r.pairs, 300);
-  EXPECT_EQ(r.align, "se3");
+  EXPECT_EQ(r.align, Alignment::kSe3);
   EXPECT_EQ(r.scale, 1.0);
   EXPECT_LT(test::RotationDistanceRad(r.gt_from_est, T), 1e-10);
   EXPECT_LT((r.gt_from_est.Translation() - T.Translation()).norm(), 1e-10);
@@ -294,14 +294,14 @@ TEST(Ate, Sim3AlignmentRecoversScale) {
   const double scale = 2.7;
   const SyntheticPair s = MakeAlignedPair(T, scale, 0.01);
   AteOptions opt;
-  opt.align = "sim3";
+  opt.align = Alignment::kSim3;
   const AteResult r = ComputeAte(s.gt, s.est, opt);
   EXPECT_NEAR(r.scale, scale, 1e-10);
   EXPECT_LT(test::RotationDistanceRad(r.gt_from_est, T), 1e-10);
   EXPECT_LT((r.gt_from_est.Translation() - T.Translation()).norm(), 1e-9);
   for (size_t k = 0; k < r.errors.size(); ++k) EXPECT_NEAR(r.errors[k], s.noise[k].norm(), 1e-10);
   // A rigid alignment cannot explain the scale.
-  opt.align = "se3";
+  opt.align = Alignment::kSe3;
   const AteResult rigid = ComputeAte(s.gt, s.est, opt);
   EXPECT_EQ(rigid.scale, 1.0);
   EXPECT_GT(rigid.rmse, 10 * r.rmse);
@@ -319,7 +319,7 @@ TEST(Ate, FirstFrameAlignsTheFirstAssociatedPose) {
     est.push_back({gt[i].timestamp, X * SE3(g.Rotation(), g.Translation() + drift.back())});
   }
   AteOptions opt;
-  opt.align = "first-frame";
+  opt.align = Alignment::kFirstFrame;
   const AteResult r = ComputeAte(gt, est, opt);
   EXPECT_EQ(r.pairs, 190);
   EXPECT_EQ(r.matches.front().a, 10);
@@ -341,14 +341,14 @@ TEST(Ate, UnsortedInputGivesTheSameResult) {
   std::mt19937 rng(5);
   std::shuffle(gt.begin(), gt.end(), rng);
   std::shuffle(est.begin(), est.end(), rng);
-  for (const std::string align : {"first-frame", "se3", "sim3"}) {
+  for (const Alignment align : {Alignment::kFirstFrame, Alignment::kSe3, Alignment::kSim3}) {
     AteOptions opt;
     opt.align = align;
     const AteResult a = ComputeAte(s.gt, s.est, opt);
     const AteResult b = ComputeAte(gt, est, opt);
     EXPECT_EQ(a.pairs, b.pairs);
-    EXPECT_NEAR(a.rmse, b.rmse, 1e-12) << align;
-    EXPECT_NEAR(a.max, b.max, 1e-12) << align;
+    EXPECT_NEAR(a.rmse, b.rmse, 1e-12) << ToName(align);
+    EXPECT_NEAR(a.max, b.max, 1e-12) << ToName(align);
     // Matches index the shuffled inputs and still pair the same stamps.
     for (size_t k = 0; k < b.matches.size(); ++k) {
       EXPECT_EQ(gt[static_cast<size_t>(b.matches[k].a)].timestamp,
@@ -387,12 +387,12 @@ TEST(Ate, NeedsTwoPairs) {
   ExpectError([&] { ComputeAte(gt, one, AteOptions{}); },
               "at least 2 associated pose pairs, got 1");
   Trajectory two = {gt[3], gt[7]};
-  for (const std::string align : {"first-frame", "se3", "sim3"}) {
+  for (const Alignment align : {Alignment::kFirstFrame, Alignment::kSe3, Alignment::kSim3}) {
     AteOptions opt;
     opt.align = align;
     const AteResult r = ComputeAte(gt, two, opt);
     EXPECT_EQ(r.pairs, 2);
-    EXPECT_LT(r.max, 1e-9) << align;
+    EXPECT_LT(r.max, 1e-9) << ToName(align);
   }
   ExpectError([&] { ComputeAte(gt, {}, AteOptions{}); }, "got 0");
   ExpectError([&] { ComputeAte({}, gt, AteOptions{}); }, "got 0");
@@ -410,10 +410,13 @@ TEST(Ate, RejectsBadTrajectoriesAndOptions) {
   bad[5].timestamp = bad[2].timestamp;
   ExpectError([&] { ComputeAte(gt, bad, AteOptions{}); }, "est trajectory: repeated timestamp");
 
+  // The alignment is an enum: only its names convert (the config edge names the field).
+  EXPECT_FALSE(ParseName<Alignment>("sim2").has_value());
+  EXPECT_EQ(ParseName<Alignment>("first-frame"), Alignment::kFirstFrame);
+  EXPECT_STREQ(ToName(Alignment::kSim3), "sim3");
+  ExpectError([&] { ParseNameOrFail<Alignment>("sim2", "--align"); },
+              "--align must be one of first-frame | se3 | sim3, got 'sim2'");
   AteOptions opt;
-  opt.align = "sim2";
-  ExpectError([&] { ComputeAte(gt, gt, opt); }, "eval.ate.align must be one of");
-  opt = AteOptions{};
   opt.max_dt = 0;
   ExpectError([&] { ComputeAte(gt, gt, opt); }, "eval.ate.max_dt must be positive");
   opt = AteOptions{};
@@ -447,7 +450,7 @@ TEST(Options, VisitFieldsListsEveryField) {
   EXPECT_NO_THROW(rpe.Validate());
   EXPECT_NO_THROW(gap.Validate());
   EXPECT_EQ(ate.max_dt, 0.02);
-  EXPECT_EQ(ate.align, "se3");
+  EXPECT_EQ(ate.align, Alignment::kSe3);
   EXPECT_EQ(gap.failure_gap_m, 0.3);
 }
 
@@ -463,7 +466,7 @@ TEST(Ate, ReproducesTumEvaluateAteOnFreiburg1Xyz) {
   const Trajectory gt = io::ReadTumTrajectory(gt_path);
   const Trajectory est = io::ReadTumTrajectory(est_path);
   AteOptions opt;
-  opt.align = "se3";
+  opt.align = Alignment::kSe3;
   opt.max_dt = 0.02;
   const AteResult r = ComputeAte(gt, est, opt);
   EXPECT_EQ(r.pairs, 786);
@@ -476,10 +479,10 @@ TEST(Ate, ReproducesTumEvaluateAteOnFreiburg1Xyz) {
       "fr1_xyz ATE se3: pairs %d rmse %.7f mean %.7f median %.7f std %.7f min %.7f max %.7f\n",
       r.pairs, r.rmse, r.mean, r.median, r.std, r.min, r.max);
   // The other alignments are at least as bad as se3 on positions only where they should be.
-  opt.align = "sim3";
+  opt.align = Alignment::kSim3;
   const AteResult s = ComputeAte(gt, est, opt);
   EXPECT_LE(s.rmse, r.rmse + 1e-12);
-  opt.align = "first-frame";
+  opt.align = Alignment::kFirstFrame;
   const AteResult f = ComputeAte(gt, est, opt);
   EXPECT_GE(f.rmse, r.rmse);
   std::printf("fr1_xyz ATE sim3 rmse %.7f (scale %.6f), first-frame rmse %.7f\n", s.rmse, s.scale,

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "nslslam/io/config.h"
+
 #include <random>
 
 #include "nslslam/gsmap/median_depth.h"
@@ -198,7 +200,7 @@ TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly
   MapOptions o;
   o.target_keyframes = 1;
   o.target_voxel = 0;  // not thinned: the snapshot is every Gaussian the keyframe sees
-  o.feedback = "hard";
+  o.feedback = Feedback::kHard;
   GaussianMap map(o);
   const auto& seq = D().seq;
   for (int i : {0, 11}) {
@@ -207,7 +209,7 @@ TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly
   }
   size_t owned_by_last = 0;
   for (int owner : map.owners()) owned_by_last += owner == 1;
-  const MapSnapshot snap = map.Snapshot(7);
+  const MapSnapshot snap = map.Snapshot(7, kDefaultEigenFloor);
   EXPECT_EQ(snap.version, 7u);
   // The target is what the latest keyframe sees: nearly all it created, plus what keyframe 0
   // created in its view.
@@ -219,8 +221,9 @@ TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly
     other_visible += visible[i] && map.owners()[i] == 0;
   }
   EXPECT_EQ(map.TargetSelection(), visible);
-  EXPECT_EQ(snap.means.size(), n_visible);
-  EXPECT_EQ(snap.covariances.size(), n_visible);
+  EXPECT_EQ(snap.gaussians.size(), n_visible);
+  snap.gaussians.Validate();
+  EXPECT_EQ(snap.keyframe_frames, std::vector<int>{11});
   EXPECT_GT(own_visible, owned_by_last * 9 / 10);
   EXPECT_GT(other_visible, 0u) << "frames 0 and 11 overlap";
   // Hard feedback: keyframe 0 moves 10 cm along x; its Gaussians follow, the others stay.
@@ -236,9 +239,15 @@ TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly
     }
   }
   test::ExpectErrorContaining([&] { map.SetKeyframePose(9, moved, pool); }, {"keyframe 9"});
-  MapOptions bad;
-  bad.feedback = "sideways";
-  test::ExpectErrorContaining([&] { GaussianMap m(bad); }, {"mapping.feedback"});
+  // The feedback choice is an enum; the config edge accepts its names only.
+  MapOptions configured;
+  std::vector<config::Section> sections{config::MakeSection("mapping", configured)};
+  test::ExpectErrorContaining(
+      [&] { config::ApplyOverride("mapping.feedback=sideways", sections); },
+      {"mapping.feedback", "expected one of soft | hard | none", "'sideways'"});
+  config::ApplyOverride("mapping.feedback=none", sections);
+  EXPECT_EQ(configured.feedback, Feedback::kNone);
+  EXPECT_NE(config::DumpYaml(sections).find("feedback: none"), std::string::npos);
 }
 
 TEST(GaussianMap, KeyframeImagesAreBoundedAndEvictedKeyframesTakeFeedbackRigidly) {

@@ -44,8 +44,9 @@ TEST(Losses, SsimGradientMatchesFiniteDifferencesIncludingBorders) {
   Image<Vec3f> grad(23, 17, Vec3f::Zero());
   const double l = SsimLoss(x, y, &grad);
   EXPECT_GT(l, 0.5);  // unrelated images
-  CheckImageGradient("ssim", x, [&](const Image<Vec3f>& img) { return SsimLoss(img, y, nullptr); },
-                     grad, 1e-3, 2e-2);
+  CheckImageGradient(
+      "ssim", x, [&](const Image<Vec3f>& img) { return SsimLoss(img, y, nullptr); }, grad, 1e-3,
+      2e-2);
   EXPECT_NEAR(SsimLoss(y, y, nullptr), 0.0, 1e-5);
 }
 
@@ -53,13 +54,14 @@ TEST(Losses, L1AndDepthGradients) {
   const Image<Vec3f> x = RandomImage(9, 7, 3), y = RandomImage(9, 7, 4);
   Image<Vec3f> grad(9, 7, Vec3f::Zero());
   L1Loss(x, y, &grad, 0.8f);
-  CheckImageGradient("l1", x, [&](const Image<Vec3f>& img) { return 0.8 * L1Loss(img, y, nullptr); },
-                     grad, 1e-4, 1e-2);
+  CheckImageGradient(
+      "l1", x, [&](const Image<Vec3f>& img) { return 0.8 * L1Loss(img, y, nullptr); }, grad, 1e-4,
+      1e-2);
   ImageF32 d(4, 1), a(4, 1), gd(4, 1, 0.0f), ga(4, 1, 0.0f);
   DepthImage t(4, 1);
   d.pixels() = {1.0f, 0.9f, 2.0f, 0.01f};
-  a.pixels() = {1.0f, 0.5f, 1.0f, 0.01f};   // the last one is below alpha_min
-  t.pixels() = {1.5f, 1.5f, 0.0f, 1.0f};    // the third has no target
+  a.pixels() = {1.0f, 0.5f, 1.0f, 0.01f};  // the last one is below alpha_min
+  t.pixels() = {1.5f, 1.5f, 0.0f, 1.0f};   // the third has no target
   const double l = DepthL1Loss(d, a, t, &gd, &ga, 0.1f);
   EXPECT_NEAR(l, (0.5 + 0.3) / 2, 1e-6);  // mean depth 1.0 and 1.8 against 1.5
   EXPECT_NEAR(gd(0, 0), -0.1f / 2, 1e-7);
@@ -123,7 +125,7 @@ TEST(Adam, FitsGaussiansToATargetRender) {
 }  // namespace
 }  // namespace nsl::gsmap
 
-#include "nslslam/gsmap/ply_convert.h"
+#include "nslslam/gsmap/convert.h"
 
 namespace nsl::gsmap {
 namespace {

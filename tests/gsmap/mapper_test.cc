@@ -47,7 +47,7 @@ TEST(Mapper, AsyncMapperPublishesSnapshotsWhileAReaderPolls) {
     do {
       last = done;
       const auto s = mapper.Snapshot();
-      ASSERT_EQ(s->means.size(), s->covariances.size());
+      ASSERT_EQ(s->gaussians.means.size(), s->gaussians.covariances.size());
       max_version = std::max(max_version.load(), s->version);
       polling = true;
     } while (!last);

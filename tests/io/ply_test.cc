@@ -1,5 +1,7 @@
 #include "nslslam/io/ply.h"
 
+#include "nslslam/core/gaussians.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -366,10 +368,10 @@ TEST_F(PlyTest, GaussiansWithoutNormalsInFileAndPropertyOrderIndependent) {
 }
 
 TEST(PlyHelpers, ActivationAndShHelpers) {
-  EXPECT_FLOAT_EQ(Sigmoid(0.0f), 0.5f);
-  EXPECT_FLOAT_EQ(Logit(0.5f), 0.0f);
-  for (float p : {0.01f, 0.3f, 0.9f, 0.999f}) EXPECT_NEAR(Sigmoid(Logit(p)), p, 1e-6f);
-  EXPECT_TRUE(std::isinf(Logit(1.0f)));
+  EXPECT_FLOAT_EQ(nsl::Sigmoid(0.0f), 0.5f);
+  EXPECT_FLOAT_EQ(nsl::Logit(0.5f), 0.0f);
+  for (float p : {0.01f, 0.3f, 0.9f, 0.999f}) EXPECT_NEAR(nsl::Sigmoid(nsl::Logit(p)), p, 1e-6f);
+  EXPECT_TRUE(std::isinf(nsl::Logit(1.0f)));
   EXPECT_NEAR(kShC0, 0.5 / std::sqrt(std::acos(-1.0)), 1e-15);
   const Eigen::Vector3f rgb(0.5f, 0.0f, 1.0f);
   const Eigen::Vector3f dc = RgbToShDc(rgb);

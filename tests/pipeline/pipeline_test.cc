@@ -1,6 +1,8 @@
 #include "nslslam/pipeline/pipeline.h"
+#include "nslslam/gsmap/convert.h"
 #include "nslslam/pipeline/decoder_source.h"
-#include "nslslam/pipeline/gsmap_target.h"
+#include "nslslam/pipeline/optimized_gaussian_map.h"
+#include "nslslam/pipeline/run_report.h"
 
 #include <gtest/gtest.h>
 
@@ -91,7 +93,7 @@ TEST_F(PipelineTest, LostFramesAreReportedAndThePipelineContinues) {
   EXPECT_EQ(r.lost_frames, 2);
   EXPECT_EQ(r.frames[6].status, tracking::TrackingStatus::kLost);
   EXPECT_EQ(r.frames[7].status, tracking::TrackingStatus::kLost);
-  EXPECT_EQ(r.frames[8].status, tracking::TrackingStatus::kOk) << r.frames[8].reason;
+  EXPECT_EQ(r.frames[8].status, tracking::TrackingStatus::kOk) << r.frames[8].lost_detail;
   EXPECT_TRUE(r.frames[8].relocalized);
   const RunMetrics m = EvaluateRun(seq, r, eval::AteOptions(), eval::ReconOptions(), pool);
   EXPECT_EQ(m.lost_frame_indices, (std::vector<int>{6, 7}));
@@ -100,7 +102,7 @@ TEST_F(PipelineTest, LostFramesAreReportedAndThePipelineContinues) {
   EXPECT_LT(m.ate_first_frame.rmse, 0.02);
   EXPECT_TRUE(m.has_scene);
   EXPECT_GT(m.recon.precision, 0.9);
-  const io::GaussianCloud g = ToGaussianCloud(r.gaussians);
+  const io::GaussianCloud g = gsmap::ToGaussianCloud(r.gaussians);
   EXPECT_EQ(g.size(), r.gaussians.size());
   EXPECT_GT(g.size(), 100u);
 }
@@ -113,10 +115,10 @@ TEST_F(PipelineTest, QueuedKeyframesAreInTheTargetAtOnce) {
   mo.async = true;
   gsmap::MapOptions map_options;
   map_options.target_voxel = 0.1;  // coarse enough to thin this small map
-  GsMapTarget target(map_options, mo, tracking::MapOptions{}, 30, 1e-3, &pool);
+  OptimizedGaussianMap target(map_options, mo, tracking::DepthMapOptions{}, 30, 1e-3, &pool);
   EXPECT_EQ(target.Snapshot()->gaussians.size(), 0u);
   const io::Frame f = seq.Load(0, io::kRgb | io::kDepthGt);
-  target.AddKeyframe(0, f.depth_gt, f.rgb, seq.rig.rgb, *seq.GroundTruthPose(0));
+  target.InsertKeyframe({0, &f.depth_gt, &f.rgb, seq.rig.rgb, *seq.GroundTruthPose(0)});
   const auto snap = target.Snapshot();
   EXPECT_GT(snap->gaussians.size(), 100u);
   EXPECT_EQ(snap->gaussians.covariances.size(), snap->gaussians.size());
@@ -154,10 +156,11 @@ TEST_F(PipelineTest, TrackingAgainstTheAsyncMapperRunsConcurrently) {
   const PipelineResult r = RunPipeline(seq, *src, cfg, pool, cb);
   ASSERT_EQ(r.frames.size(), static_cast<size_t>(seq.size()));
   EXPECT_EQ(r.lost_frames, 0);
-  EXPECT_TRUE(r.optimized_map);
-  EXPECT_GT(r.map_quality.steps, 0u);
+  EXPECT_EQ(r.map_kind, MapKind::kOptimizedGaussians);
+  ASSERT_TRUE(r.map_quality.has_value());
+  EXPECT_GT(r.map_quality->steps, 0u);
   EXPECT_GT(r.gaussians.size(), 100u);
-  EXPECT_GE(r.map_quality.keyframes, 4);
+  EXPECT_GE(r.map_quality->keyframes, 4);
   // Tracking saw the map grow: later frames register against newer published versions.
   ASSERT_FALSE(versions.empty());
   EXPECT_GT(versions.back(), versions.front());

@@ -70,7 +70,7 @@ TEST(Anchors, BinaryMatchingEqualsABruteForceScan) {
   std::mt19937_64 rng(11);
   auto make = [&](int n, int distinct) {
     FeatureSet f;
-    f.detector = "orb";
+    f.detector = Detector::kOrb;
     f.binary = true;
     f.descriptor_size = 32;
     std::vector<std::array<uint64_t, 4>> pool_desc(static_cast<size_t>(distinct));
@@ -164,7 +164,7 @@ TEST(Anchors, BinaryMatchingKernelsAgreeWithScalar) {
   std::mt19937_64 rng(23);
   auto make = [&](int n, int bytes, int distinct) {
     FeatureSet f;
-    f.detector = "orb";
+    f.detector = Detector::kOrb;
     f.binary = true;
     f.descriptor_size = bytes;
     std::vector<uint8_t> pool_desc(static_cast<size_t>(distinct) * static_cast<size_t>(bytes));
@@ -359,9 +359,10 @@ TEST(Anchors, WeakTextureIsDetectedAgainAtTheLowFastThreshold) {
 }
 
 TEST(Anchors, BadDetectorIsAnError) {
-  AnchorOptions o;
-  o.detector = "surf";
-  test::ExpectErrorContaining([&] { FeatureExtractor f(o); }, {"tracking.anchor.detector", "surf"});
+  // The detector is an enum: only its names convert (the config edge names the field).
+  EXPECT_FALSE(ParseName<Detector>("surf").has_value());
+  EXPECT_EQ(ParseName<Detector>("akaze"), Detector::kAkaze);
+  EXPECT_EQ(ChoicesOf<Detector>(), "orb | akaze | sift");
   AnchorOptions low;
   low.fast_threshold_low = 30;
   test::ExpectErrorContaining([&] { FeatureExtractor f(low); },

@@ -1,5 +1,7 @@
 #include "nslslam/tracking/tracker.h"
 
+#include "nslslam/tracking/depth_keyframe_map.h"
+
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -25,11 +27,11 @@ struct Harness {
   test::BoxScene scene;
   ThreadPool pool{2};
   TrackerConfig config;
-  std::unique_ptr<KeyframeGaussianMap> map;
+  std::unique_ptr<DepthKeyframeMap> map;
   std::unique_ptr<Tracker> tracker;
   explicit Harness(bool anchors) {
     config.tracking.anchors = anchors;
-    map = std::make_unique<KeyframeGaussianMap>(config.map, config.keyframes.window, &pool);
+    map = std::make_unique<DepthKeyframeMap>(config.map, config.keyframes.window, &pool);
     tracker = std::make_unique<Tracker>(kCam, config, *map, pool, PoseAt(0));
   }
   TrackingResult Step(int frame, const DepthImage& depth, const ImageRgb8* rgb) {
@@ -38,7 +40,8 @@ struct Harness {
     in.depth = &depth;
     in.rgb = rgb;
     TrackingResult r = tracker->Track(in);
-    if (r.keyframe != KeyframeKind::kNone) map->AddKeyframe(frame, depth, rgb, kCam, r.world_from_cam);
+    if (r.keyframe != KeyframeKind::kNone)
+      map->InsertKeyframe({frame, &depth, rgb, kCam, r.world_from_cam});
     return r;
   }
   TrackingResult Frame(int i, const SE3& truth) {
@@ -61,25 +64,25 @@ TEST(Tracker, TracksASmoothTrajectoryWithKeyframePolicy) {
         EXPECT_EQ(r.keyframe, KeyframeKind::kFirst);
         continue;
       }
-      ASSERT_EQ(r.status, TrackingStatus::kOk) << "frame " << i << ": " << r.reason;
-      EXPECT_TRUE(r.reason.empty());
+      ASSERT_EQ(r.status, TrackingStatus::kOk) << "frame " << i << ": " << r.lost_detail;
+      EXPECT_TRUE(r.lost_detail.empty());
       // The box room constrains every direction by depth alone.
-      EXPECT_FALSE(r.weak_view) << "frame " << i << ", ratio " << r.geo_weakest_ratio;
-      EXPECT_GT(r.geo_weakest_ratio, 0.003) << "frame " << i;
+      EXPECT_FALSE(r.weak_view) << "frame " << i << ", ratio " << r.alignment.geo_weakest_ratio;
+      EXPECT_GT(r.alignment.geo_weakest_ratio, 0.003) << "frame " << i;
       if (r.keyframe == KeyframeKind::kMapping) ++mapping;
       if (r.keyframe == KeyframeKind::kTracking) {
-        EXPECT_LT(r.inlier_ratio, 0.8);
+        EXPECT_LT(r.alignment.inlier_ratio, 0.8);
       }
       if (anchors && i > 1) {
-        EXPECT_GE(r.anchor_count, 5) << i;
-        EXPECT_GE(r.alpha, 1e-3);
-        EXPECT_LE(r.alpha, 1e3);
+        EXPECT_GE(r.alignment.anchors_used, 5) << i;
+        EXPECT_GE(r.alignment.alpha, 1e-3);
+        EXPECT_LE(r.alignment.alpha, 1e3);
       }
       max_err = std::max(max_err, (PoseAt(i).Inverse() * r.world_from_cam).TranslationNorm());
     }
     EXPECT_LT(max_err, 0.01) << "anchors " << anchors;
     EXPECT_GE(mapping, 1);  // every 10 frames without another keyframe
-    EXPECT_GE(run.map->num_keyframes(), 3);
+    EXPECT_GE(run.map->Statistics().keyframes, 3);
   }
 }
 
@@ -89,7 +92,8 @@ TEST(Tracker, EmptyNanAndUnrelatedFramesAreLostAndTrackingRecovers) {
   // No depth at all.
   const TrackingResult empty = run.Step(5, DepthImage(kCam.width, kCam.height, 0.0f), nullptr);
   EXPECT_EQ(empty.status, TrackingStatus::kLost);
-  EXPECT_NE(empty.reason.find("valid depth points"), std::string::npos) << empty.reason;
+  EXPECT_EQ(empty.lost_reason, LostReason::kTooFewDepthPoints);
+  EXPECT_NE(empty.lost_detail.find("valid depth points"), std::string::npos) << empty.lost_detail;
   EXPECT_EQ(empty.keyframe, KeyframeKind::kNone);
   EXPECT_TRUE(empty.world_from_cam.AllFinite());
   // NaN depth is invalid depth.
@@ -98,12 +102,14 @@ TEST(Tracker, EmptyNanAndUnrelatedFramesAreLostAndTrackingRecovers) {
   EXPECT_EQ(nan.status, TrackingStatus::kLost);
   // A frame of something that is not in the map: a flat wall 0.5 m away, far from any surface.
   const TrackingResult other = run.Step(7, DepthImage(kCam.width, kCam.height, 0.5f), nullptr);
-  EXPECT_EQ(other.status, TrackingStatus::kLost) << other.inlier_ratio;
-  EXPECT_FALSE(other.reason.empty());
+  EXPECT_EQ(other.status, TrackingStatus::kLost) << other.alignment.inlier_ratio;
+  EXPECT_FALSE(other.lost_detail.empty());
+  EXPECT_NE(other.lost_reason, LostReason::kNone);
   // The real scene again: re-localised against the map.
   const TrackingResult back = run.Frame(8, PoseAt(8));
-  EXPECT_EQ(back.status, TrackingStatus::kOk) << back.reason;
+  EXPECT_EQ(back.status, TrackingStatus::kOk) << back.lost_detail;
   EXPECT_TRUE(back.relocalized);
+  EXPECT_EQ(back.lost_reason, LostReason::kNone);
   EXPECT_LT((PoseAt(8).Inverse() * back.world_from_cam).TranslationNorm(), 0.01);
   const TrackingResult next = run.Frame(9, PoseAt(9));
   EXPECT_EQ(next.status, TrackingStatus::kOk);
@@ -118,11 +124,11 @@ TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {
   EXPECT_EQ(run.Step(0, wall, nullptr).status, TrackingStatus::kInitialized);
   for (int i = 1; i < 4; ++i) {
     const TrackingResult r = run.Step(i, wall, nullptr);
-    ASSERT_EQ(r.status, TrackingStatus::kOk) << "frame " << i << ": " << r.reason;
-    EXPECT_EQ(r.anchor_count, 0);
-    EXPECT_LT(r.geo_weakest_ratio, 0.003) << "frame " << i;
+    ASSERT_EQ(r.status, TrackingStatus::kOk) << "frame " << i << ": " << r.lost_detail;
+    EXPECT_EQ(r.alignment.anchors_used, 0);
+    EXPECT_LT(r.alignment.geo_weakest_ratio, 0.003) << "frame " << i;
     EXPECT_TRUE(r.weak_view) << "frame " << i;
-    EXPECT_GT(r.degenerate_directions, 0) << "frame " << i;
+    EXPECT_GT(r.alignment.degenerate_directions, 0) << "frame " << i;
   }
   // weak_view_ratio = 0 never reports; out-of-range values are refused.
   Harness off(true);
@@ -139,10 +145,10 @@ TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {
   }
 }
 
-TEST(KeyframeGaussianMap, VersionedWindowedSnapshots) {
+TEST(DepthKeyframeMap, VersionedWindowedSnapshots) {
   ThreadPool pool(1);
-  MapOptions o;
-  KeyframeGaussianMap map(o, 3, &pool);
+  DepthMapOptions o;
+  DepthKeyframeMap map(o, 3, &pool);
   EXPECT_EQ(map.Version(), 0u);
   EXPECT_EQ(map.Snapshot()->gaussians.size(), 0u);
   const test::BoxScene scene;
@@ -150,7 +156,7 @@ TEST(KeyframeGaussianMap, VersionedWindowedSnapshots) {
   for (int i = 0; i < 5; ++i) {
     DepthImage d;
     scene.Render(kCam, PoseAt(10 * i), &d);
-    map.AddKeyframe(10 * i, d, nullptr, kCam, PoseAt(10 * i));
+    map.InsertKeyframe({10 * i, &d, nullptr, kCam, PoseAt(10 * i)});
     kept.push_back(map.Snapshot());
     EXPECT_EQ(map.Version(), static_cast<uint64_t>(i + 1));
   }
@@ -159,13 +165,57 @@ TEST(KeyframeGaussianMap, VersionedWindowedSnapshots) {
   const GaussianSet& g = kept.back()->gaussians;
   g.Validate();
   EXPECT_GT(g.size(), 100u);
-  EXPECT_EQ(map.num_keyframes(), 5);
-  EXPECT_GE(map.AllGaussians().size(), g.size());
+  EXPECT_EQ(map.Statistics().keyframes, 5);
+  EXPECT_GE(map.Gaussians().size(), g.size());
 }
 
-TEST(KeyframeGaussianMap, ReadersNeverSeeAPartialSnapshot) {
+TEST(DepthKeyframeMap, CorrectedKeyframePosesMoveTheirGaussiansRigidly) {
   ThreadPool pool(1);
-  KeyframeGaussianMap map(MapOptions(), 30, &pool);
+  DepthMapOptions o;
+  o.target_voxel = 0;  // keep every Gaussian, so that the two snapshots match one to one
+  DepthKeyframeMap map(o, 30, &pool);
+  const test::BoxScene scene;
+  for (int i = 0; i < 2; ++i) {
+    DepthImage d;
+    scene.Render(kCam, PoseAt(10 * i), &d);
+    map.InsertKeyframe({10 * i, &d, nullptr, kCam, PoseAt(10 * i)});
+  }
+  const auto before = map.Snapshot();
+  // Keyframe 10 (the newest, first in the snapshot) moves by delta; keyframe 0 stays.
+  const SE3 delta(so3::Exp(Vec3(0.01, -0.02, 0.03)), Vec3(0.05, 0.0, -0.02));
+  map.CorrectKeyframePoses({{10, delta * PoseAt(10)}});
+  const auto after = map.Snapshot();
+  EXPECT_EQ(after->version, before->version + 1);
+  ASSERT_EQ(after->keyframe_poses.size(), 2u);
+  EXPECT_LT((after->keyframe_poses[1].Inverse() * delta * PoseAt(10)).TranslationNorm(), 1e-12);
+  EXPECT_LT((after->keyframe_poses[0].Inverse() * PoseAt(0)).TranslationNorm(), 1e-12);
+  ASSERT_EQ(after->gaussians.size(), before->gaussians.size());
+  DepthImage d10;
+  scene.Render(kCam, PoseAt(10), &d10);
+  const size_t n10 = PrepareDepthCloud(d10, nullptr, kCam, o, &pool).size();
+  ASSERT_GT(n10, 100u);
+  ASSERT_LT(n10, before->gaussians.size());
+  double moved = 0, kept = 0;
+  for (size_t i = 0; i < before->gaussians.size(); ++i) {
+    const Vec3 b = before->gaussians.means[i].cast<double>();
+    const Vec3 a = after->gaussians.means[i].cast<double>();
+    if (i < n10)
+      moved = std::max(moved, (a - delta * b).norm());
+    else
+      kept = std::max(kept, (a - b).norm());
+  }
+  EXPECT_LT(moved, 1e-5);
+  EXPECT_EQ(kept, 0.0);
+  test::ExpectErrorContaining(
+      [&] {
+        map.CorrectKeyframePoses({{5, PoseAt(5)}});
+      },
+      {"frame 5", "no keyframe"});
+}
+
+TEST(DepthKeyframeMap, ReadersNeverSeeAPartialSnapshot) {
+  ThreadPool pool(1);
+  DepthKeyframeMap map(DepthMapOptions(), 30, &pool);
   const test::BoxScene scene;
   std::atomic<bool> done{false};
   std::atomic<int> bad{0};
@@ -180,7 +230,7 @@ TEST(KeyframeGaussianMap, ReadersNeverSeeAPartialSnapshot) {
   for (int i = 0; i < 6; ++i) {
     DepthImage d;
     scene.Render(kCam, PoseAt(5 * i), &d);
-    map.AddKeyframe(i, d, nullptr, kCam, PoseAt(5 * i));
+    map.InsertKeyframe({i, &d, nullptr, kCam, PoseAt(5 * i)});
   }
   done = true;
   reader.join();

@@ -27,20 +27,37 @@
 #include <string>
 #include <vector>
 
+#include "nslslam/core/enum_names.h"
 #include "nslslam/core/image.h"
 #include "nslslam/core/thread_pool.h"
 
 namespace nsl::depth {
 
+// The matching cost's census transform.
+enum class Census {
+  kFull,             // every window pixel against the centre
+  kCentreSymmetric,  // centre-symmetric pairs: half the bits
+};
+
+}  // namespace nsl::depth
+
+template <>
+struct nsl::EnumNames<nsl::depth::Census> {
+  static constexpr std::pair<depth::Census, const char*> kNames[] = {
+      {depth::Census::kFull, "census"}, {depth::Census::kCentreSymmetric, "cs_census"}};
+};
+
+namespace nsl::depth {
+
 struct SgmOptions {
-  double min_depth = 0.2;         // m; with max_depth and fx*B gives the disparity range
-  double max_depth = 10.0;        // m
-  std::string census = "census";  // census (full) | cs_census (centre-symmetric pairs)
-  int census_width = 9;           // odd; window width x height with at most 64 comparisons
-  int census_height = 7;          // odd
-  int p1 = 11;                    // penalty for a disparity change of 1 px
-  int p2 = 120;                   // penalty for larger changes; p1 < p2, p2 + census bits <= 255
-  int paths = 8;                  // 8 or 4
+  double min_depth = 0.2;   // m; with max_depth and fx*B gives the disparity range
+  double max_depth = 10.0;  // m
+  Census census = Census::kFull;
+  int census_width = 9;      // odd; window width x height with at most 64 comparisons
+  int census_height = 7;     // odd
+  int p1 = 11;               // penalty for a disparity change of 1 px
+  int p2 = 120;              // penalty for larger changes; p1 < p2, p2 + census bits <= 255
+  int paths = 8;             // 8 or 4
   double uniqueness = 0.05;  // best <= (1 - uniqueness) * second best (outside best +-1); 0 = off
   int lr_max_diff = 1;       // left-right check tolerance in px; < 0 = off
   int speckle_size = 150;    // connected regions smaller than this (px) are removed; 0 = off
@@ -63,7 +80,7 @@ struct SgmOptions {
   void VisitFields(V&& v) {
     v("min_depth", min_depth, "nearest depth searched (m); sets the largest disparity");
     v("max_depth", max_depth, "farthest depth searched (m); sets the smallest disparity");
-    v("census", census, "matching cost: census | cs_census (centre-symmetric)");
+    v("census", census, "matching cost: full census or centre-symmetric census");
     v("census_width", census_width, "census window width (odd)");
     v("census_height", census_height, "census window height (odd)");
     v("p1", p1, "SGM penalty for a 1 px disparity change");

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "nslslam/core/enum_names.h"
 #include "nslslam/core/se3.h"
 #include "nslslam/core/trajectory.h"
 
@@ -64,10 +65,29 @@ PositionAlignment AlignPositions(const std::vector<Vec3>& gt, const std::vector<
 // ---------------------------------------------------------------------------------------------
 // Absolute trajectory error
 
+// How the estimate is brought into the ground truth's frame before measuring.
+enum class Alignment {
+  kFirstFrame,  // the first associated pose (the paper's first-frame-aligned ATE)
+  kSe3,         // rigid Horn / Umeyama on positions
+  kSim3,        // Umeyama with scale
+};
+
+}  // namespace nsl::eval
+
+template <>
+struct nsl::EnumNames<nsl::eval::Alignment> {
+  static constexpr std::pair<eval::Alignment, const char*> kNames[] = {
+      {eval::Alignment::kFirstFrame, "first-frame"},
+      {eval::Alignment::kSe3, "se3"},
+      {eval::Alignment::kSim3, "sim3"}};
+};
+
+namespace nsl::eval {
+
 struct AteOptions {
-  double max_dt = 0.02;       // seconds
-  std::string align = "se3";  // first-frame | se3 | sim3
-  double offset = 0.0;        // seconds added to the estimate's timestamps
+  double max_dt = 0.02;
+  Alignment align = Alignment::kSe3;
+  double offset = 0.0;
 
   // Throws nsl::Error naming the field, e.g. "eval.ate.max_dt must be positive".
   void Validate() const;
@@ -83,10 +103,10 @@ struct AteOptions {
 
 struct AteResult {
   int pairs = 0;
-  std::string align;
+  Alignment align = Alignment::kSe3;
   // Statistics of `errors` (metres).
   double rmse = 0, mean = 0, median = 0, std = 0, min = 0, max = 0;
-  // aligned(p_est) = gt_from_est * (scale * p_est); scale is 1 unless align == "sim3".
+  // aligned(p_est) = gt_from_est * (scale * p_est); scale is 1 unless align is kSim3.
   double scale = 1.0;
   SE3 gt_from_est;
   // Associated pairs (a = gt index, b = est index, into the trajectories as given), by gt time.

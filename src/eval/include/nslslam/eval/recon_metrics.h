@@ -8,8 +8,11 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
+#include "nslslam/core/camera.h"
+#include "nslslam/core/image.h"
 #include "nslslam/core/se3.h"
 #include "nslslam/core/thread_pool.h"
 
@@ -113,5 +116,24 @@ ReconResult ComputeReconMetrics(const std::vector<Vec3>& est_points, const Trian
 // total area counts as an empty estimate (it is still checked for bad indices and vertices).
 ReconResult ComputeReconMetrics(const TriangleMesh& est_mesh, const TriangleMesh& gt_mesh,
                                 const ReconOptions& options, ThreadPool& pool);
+
+// The observed part of a scene, as evaluations cull a ground-truth mesh to what the cameras saw:
+// a surface sample is seen by a view when it lies in front of the camera (z > min_depth), projects
+// into its image, and agrees with that view's depth there within max(tolerance, relative x z),
+// i.e. nothing occludes it. The tolerance absorbs the depth images' quantisation and the
+// samples' distance to the pixel centre.
+struct VisibilityOptions {
+  double min_depth = 0.1;   // m
+  double tolerance = 0.03;  // m
+  double relative = 0.02;   // of the depth
+};
+struct DepthView {
+  SE3 world_from_cam;
+  DepthImage depth;  // metres, in `camera`
+};
+// Marks (1) the samples any of the views sees. `views` yields view k of `count`.
+std::vector<char> SeenByViews(const std::vector<Vec3>& samples, const PinholeCamera& camera,
+                              size_t count, const std::function<DepthView(size_t)>& views,
+                              const VisibilityOptions& options, ThreadPool& pool);
 
 }  // namespace nsl::eval

@@ -14,10 +14,31 @@
 #include <vector>
 
 #include "nslslam/core/camera.h"
+#include "nslslam/core/enum_names.h"
 #include "nslslam/core/image.h"
+#include "nslslam/core/map.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/gsmap/adam.h"
 #include "nslslam/gsmap/rasterizer.h"
+
+namespace nsl::gsmap {
+
+// How a backend-corrected keyframe pose reaches the map's Gaussians.
+enum class Feedback {
+  kSoft,  // re-optimise the keyframe's view with the feedback learning rates (the paper's choice)
+  kHard,  // move the keyframe's Gaussians rigidly with its pose
+  kNone,  // record the pose only
+};
+
+}  // namespace nsl::gsmap
+
+template <>
+struct nsl::EnumNames<nsl::gsmap::Feedback> {
+  static constexpr std::pair<gsmap::Feedback, const char*> kNames[] = {
+      {gsmap::Feedback::kSoft, "soft"},
+      {gsmap::Feedback::kHard, "hard"},
+      {gsmap::Feedback::kNone, "none"}};
+};
 
 namespace nsl::gsmap {
 
@@ -54,7 +75,7 @@ struct MapOptions {
   LearningRates lr{1.6e-6, 2.5e-3, 5e-2, 5e-3, 1e-4};
   LearningRates feedback_lr{5e-3, 2.5e-5, 5e-4, 5e-5, 1e-5};
   int feedback_steps = 5;
-  std::string feedback = "soft";  // soft | hard | none
+  Feedback feedback = Feedback::kSoft;
   int seed = 0;
 
   void Validate() const;
@@ -104,7 +125,7 @@ struct MapOptions {
     v("max_keyframe_images", max_keyframe_images,
       "keyframes whose colour and depth stay in memory for optimisation; beyond this a random "
       "keyframe older than the tracking window drops its images (its Gaussians and pose stay)");
-    v("feedback", feedback, "backend feedback: soft | hard | none");
+    v("feedback", feedback, "how backend pose corrections reach the Gaussians");
     v("feedback_steps", feedback_steps, "soft feedback: optimisation steps per updated keyframe");
   }
 };
@@ -127,15 +148,6 @@ struct MapKeyframe {
   // False once the images were dropped to bound memory (MapOptions::max_keyframe_images): the
   // keyframe is no longer optimised from, and soft feedback on it moves its Gaussians rigidly.
   bool has_images = true;
-};
-
-// What tracking registers against: means and world-frame covariances of the Gaussians of the
-// latest keyframes, with a version that increases with every publication.
-struct MapSnapshot {
-  uint64_t version = 0;
-  std::vector<Vec3f> means;
-  std::vector<Eigen::Matrix3f> covariances;
-  std::vector<Vec3f> colors;
 };
 
 struct MapStats {
@@ -167,7 +179,9 @@ class GaussianMap {
   // learning rates; hard: move its Gaussians rigidly; none: only record the pose.
   void SetKeyframePose(int keyframe_id, const SE3& world_from_cam, ThreadPool& pool);
 
-  MapSnapshot Snapshot(uint64_t version) const;
+  // The tracking target (TargetSelection) as a snapshot of the latest target_keyframes keyframes,
+  // covariances normalised with eigen_floor as tracking expects.
+  MapSnapshot Snapshot(uint64_t version, float eigen_floor) const;
   // Marks the Gaussians the latest `n` keyframes see: the mean projects into the keyframe's
   // image, in front of it, within max(3 cm, 3 %) of that keyframe's depth there. This (not the
   // keyframe that created a Gaussian) defines the tracking target, so revisited places, where new

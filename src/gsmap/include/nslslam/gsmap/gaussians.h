@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include "nslslam/core/gaussians.h"
 #include "nslslam/core/se3.h"
 
 namespace nsl::gsmap {
@@ -43,7 +44,5 @@ struct GaussianGrads {
 Eigen::Matrix3f QuatToRotation(const Vec4f& q);
 // World-frame covariance R diag(exp(2 log_scale)) R^T.
 Eigen::Matrix3f Covariance(const Vec4f& q, const Vec3f& log_scale);
-
-inline float Sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
 
 }  // namespace nsl::gsmap

@@ -4,19 +4,40 @@
 //
 // An options struct exposes its fields through
 //   template <typename V> void VisitFields(V&& v) { v("name", member, "help"); ... }
-// (member types: int, double, bool, std::string) and checks them in `void Validate() const`,
-// which throws nsl::Error naming "section.field". A Section binds a struct to its name (which may
-// be dotted, e.g. "eval.ate" = the YAML map eval: { ate: { ... } }).
+// (member types: int, double, bool, std::string, and enums with EnumNames, which read and write
+// as their names) and checks them in `void Validate() const`, which throws nsl::Error naming
+// "section.field". A Section binds a struct to its name (which may be dotted, e.g. "eval.ate" =
+// the YAML map eval: { ate: { ... } }).
 
 #include <functional>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <variant>
 #include <vector>
 
+#include "nslslam/core/enum_names.h"
+
 namespace nsl::config {
 
-using FieldRef = std::variant<int*, double*, bool*, std::string*>;
+// An enum member, read and written through its names.
+struct EnumRef {
+  std::function<std::string()> get;
+  std::function<bool(const std::string&)> set;  // false: not one of the names
+  std::string choices;                          // "a | b | c"
+  template <typename E>
+  static EnumRef Of(E* member) {
+    return EnumRef{[member] { return std::string(ToName(*member)); },
+                   [member](const std::string& text) {
+                     const std::optional<E> v = ParseName<E>(text);
+                     if (v) *member = *v;
+                     return v.has_value();
+                   },
+                   ChoicesOf<E>()};
+  }
+};
+
+using FieldRef = std::variant<int*, double*, bool*, std::string*, EnumRef>;
 
 struct Field {
   std::string name;
@@ -37,7 +58,14 @@ Section MakeSection(std::string name, Options& options, std::function<void()> va
   Section s;
   s.name = std::move(name);
   options.VisitFields([&s](const char* field, auto& member, const char* help) {
-    s.fields.push_back(Field{field, help, FieldRef(&member)});
+    using T = std::decay_t<decltype(member)>;
+    if constexpr (std::is_enum_v<T>) {
+      static_assert(HasEnumNames<T>::value, "an enum option needs EnumNames");
+      s.fields.push_back(Field{field, std::string(help) + " (" + ChoicesOf<T>() + ")",
+                               FieldRef(EnumRef::Of(&member))});
+    } else {
+      s.fields.push_back(Field{field, help, FieldRef(&member)});
+    }
   });
   s.validate = std::move(validate);
   return s;

@@ -80,9 +80,6 @@ struct GaussianCloud {
 // SH band-0 constant, 1 / (2 sqrt(pi)).
 inline constexpr double kShC0 = 0.28209479177387814;
 
-inline float Sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
-// Inverse of Sigmoid; p must be in (0, 1) (0 and 1 give -inf and +inf).
-inline float Logit(float p) { return std::log(p / (1.0f - p)); }
 // rgb = 0.5 + kShC0 * f_dc (per channel, in 0..1 for displayable colours; not clamped).
 inline Eigen::Vector3f ShDcToRgb(const Eigen::Vector3f& f_dc) {
   return (f_dc.cast<double>() * kShC0 + Eigen::Vector3d::Constant(0.5)).cast<float>();

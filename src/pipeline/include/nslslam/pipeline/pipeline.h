@@ -1,14 +1,17 @@
 #pragma once
-// The SLAM pipeline as a composition: depth source -> tracking -> map target -> reconstruction
-// -> evaluation, with callbacks and no GUI. Today it runs sequentially on the calling thread
-// (the map is the interim KeyframeGaussianMap, updated synchronously when tracking asks for a
-// keyframe); the mapping and backend threads of the design join later behind the same calls.
+// The SLAM pipeline as a composition: depth source -> tracking -> map -> reconstruction ->
+// evaluation, with callbacks and no GUI. Frames are loaded, decoded and tracked on the calling
+// thread; the map may work on its own thread behind the same calls (the optimised Gaussian map's
+// mapper). The stages of one frame are the named steps of RunPipeline (pipeline.cc).
 
 #include <functional>
 #include <map>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "nslslam/core/map.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/core/trajectory.h"
 #include "nslslam/eval/ate.h"
@@ -40,16 +43,23 @@ struct PipelineOptions {
   }
 };
 
-// The optimised Gaussian map (gsmap) as the tracking target; disabled, tracking uses the interim
-// keyframe map of module tracking. Off by default until the optimised map tracks at least as well
-// as the interim target on the presets (measured in BENCHMARKS.md).
-struct MappingSwitch {
+// Which Map tracking aligns against and the run exports.
+enum class MapKind {
+  kDepthKeyframes,      // tracking::DepthKeyframeMap: the keyframes' depth, unoptimised
+  kOptimizedGaussians,  // OptimizedGaussianMap: the photometric 3D Gaussian map (gsmap)
+};
+const char* ToString(MapKind kind);
+
+// mapping.enabled picks the optimised Gaussian map. Off by default: with ground-truth depth the
+// depth keyframes still track better on the presets (with SGM depth the optimised map does).
+struct MapChoice {
   bool enabled = false;
+  MapKind kind() const { return enabled ? MapKind::kOptimizedGaussians : MapKind::kDepthKeyframes; }
   void Validate() const {}
   template <typename V>
   void VisitFields(V&& v) {
     v("enabled", enabled,
-      "track against the optimised Gaussian map (false: the interim unoptimised keyframe map)");
+      "track against the optimised Gaussian map (false: the unoptimised depth keyframes)");
   }
 };
 
@@ -57,42 +67,20 @@ struct PipelineConfig {
   PipelineOptions pipeline;
   tracking::TrackerConfig tracker;
   recon::FusionOptions fusion;
-  MappingSwitch mapping;
+  MapChoice mapping;
   gsmap::MapOptions map;
   gsmap::MapperOptions mapper;
 };
 
-// How well the optimised map re-renders its keyframes (at mapping resolution).
-struct MapQuality {
-  int keyframes = 0;
-  double psnr = 0;      // dB, mean over keyframes
-  double ssim = 0;      // mean
-  double depth_l1 = 0;  // m, mean over keyframes of the masked mean |rendered - input depth|
-  size_t gaussians = 0;
-  uint64_t steps = 0;
-  // Against the sequence's ground-truth depth (when it has one), at the keyframes, downsampled
-  // like the map's keyframes, on the pixels where ground truth, the input depth and the rendered
-  // depth (alpha > 0.5) are all valid: does the map regularise the input depth's noise?
-  // The rendered depth is the strongest-surface depth (gsmap::SurfaceDepth); the median depth
-  // and the mean depth D / A of the compositing, which the optimisation uses, are given on the
-  // same pixels.
-  bool has_depth_gt = false;
-  double rendered_depth_mae = 0, rendered_depth_rmse = 0;  // m, rendered vs ground truth
-  double rendered_median_depth_mae = 0, rendered_median_depth_rmse = 0;  // m, median depth
-  double rendered_mean_depth_mae = 0, rendered_mean_depth_rmse = 0;      // m, mean depth D / A
-  double input_depth_mae = 0, input_depth_rmse = 0;  // m, input (e.g. SGM) vs ground truth
-  double compared_fraction = 0;                      // compared pixels / pixels with ground truth
-};
+// The map the configuration asks for (the factory every caller uses).
+std::unique_ptr<Map> CreateMap(const PipelineConfig& config, ThreadPool& pool);
 
 // The map's size over a run, sampled at every keyframe (and after the last frame): what shows
 // that memory stays bounded on long sequences.
 struct MapGrowthSample {
   int frame = 0;
-  size_t gaussians = 0;         // in the whole map (optimised map: as of its last publication)
-  size_t target_gaussians = 0;  // in the tracking target's current snapshot
-  int keyframes = 0;
-  int keyframes_with_images = 0;  // optimised map: keyframes whose images are still held
-  double rss_mb = 0;              // resident memory of the process (Linux; 0 elsewhere)
+  MapStatistics map;
+  double rss_mb = 0;  // resident memory of the process (Linux; 0 elsewhere)
 };
 
 struct PipelineCallbacks {
@@ -102,12 +90,12 @@ struct PipelineCallbacks {
 
 struct PipelineResult {
   std::string depth_source;
+  MapKind map_kind = MapKind::kDepthKeyframes;
   Trajectory trajectory;                         // world_from_rgb, one row per frame
   std::vector<tracking::TrackingResult> frames;  // one per frame
   io::PointCloud reconstruction;                 // voxel-downsampled reprojection
-  tracking::GaussianSet gaussians;               // the map's Gaussians
-  bool optimized_map = false;                    // gaussians come from the optimised map
-  MapQuality map_quality;                        // when optimized_map
+  GaussianSet gaussians;                         // the map's Gaussians
+  std::optional<MapQuality> map_quality;         // photometric maps
   int keyframes = 0;
   int lost_frames = 0;
   std::vector<MapGrowthSample> map_growth;
@@ -141,13 +129,5 @@ struct RunMetrics {
 RunMetrics EvaluateRun(const io::Sequence& sequence, const PipelineResult& result,
                        const eval::AteOptions& ate, const eval::ReconOptions& recon,
                        ThreadPool& pool);
-
-// How well the optimised map re-renders its keyframes; with `sequence` (having depth ground
-// truth) also how close its rendered depth is to the ground truth, next to the input depth's.
-MapQuality MeasureMapQuality(const gsmap::GaussianMap& map, ThreadPool& pool,
-                             const io::Sequence* sequence = nullptr);
-
-// The map's Gaussians in the 3DGS layout (log scales, logit opacities, SH DC colours).
-io::GaussianCloud ToGaussianCloud(const tracking::GaussianSet& gaussians);
 
 }  // namespace nsl::pipeline

@@ -20,7 +20,7 @@ namespace nsl::tracking {
 
 // Keypoints with depth of one image; descriptors row-major, one row per keypoint.
 struct FeatureSet {
-  std::string detector;
+  Detector detector = Detector::kOrb;
   std::vector<Eigen::Vector2f> pixels;
   std::vector<Eigen::Vector3f> points;  // camera frame
   // Pyramid scale of each keypoint (>= 1: its localisation error grows with it); ORB: 1.2^level,
@@ -35,7 +35,6 @@ struct FeatureSet {
 
 class FeatureExtractor {
  public:
-  // Throws nsl::Error for an unknown detector name.
   explicit FeatureExtractor(const AnchorOptions& options);
   ~FeatureExtractor();
   FeatureExtractor(const FeatureExtractor&) = delete;

@@ -1,18 +1,13 @@
 #pragma once
-// Clouds with per-point covariances, the currency of GICP.
-//
-// COVARIANCE REGULARISATION (both source points and map Gaussians, as GS-ICP SLAM does): with
-// the eigen-decomposition C = U diag(l0 <= l1 <= l2) U^T, the normalised covariance is
-// U diag(clamp(l_i / l1, floor, 1)) U^T: scale-free, the middle axis 1, a flat patch becomes
-// diag(floor, 1, 1) in its own frame (plane-to-plane GICP), and near-degenerate neighbourhoods
-// (l1 ~ 0: collinear or repeated points) become the identity. The floor (default 1e-3) bounds
-// the condition number of (C_t + R C_s R^T).
+// Clouds with per-point covariances, the currency of GICP. Source points and map Gaussians share
+// one covariance normalisation (core/gaussians.h; the floor defaults to 1e-3).
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <vector>
 
 #include "nslslam/core/camera.h"
+#include "nslslam/core/gaussians.h"
 #include "nslslam/core/image.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/tracking/options.h"
@@ -36,11 +31,6 @@ struct PreparedCloud {
 // rotation) and the metric std-devs sqrt(l_i) when asked.
 Mat3f NormalizeCovariance(const Mat3f& raw, float eigen_floor, Mat3f* rotation = nullptr,
                           Vec3f* sigmas = nullptr);
-// The same normalisation applied to a Gaussian given by rotation R and per-axis scales s
-// (covariance R diag(s^2) R^T): R diag(clamp(s_i^2 / s_mid^2, floor, 1)) R^T. This is what the
-// optimised Gaussian map will hand to tracking.
-Mat3f NormalizedCovarianceFromScales(const Eigen::Quaternionf& rotation, const Vec3f& scales,
-                                     float eigen_floor);
 
 // Covariances (and normals, scales, rotations) of `cloud.points` from their k nearest neighbours
 // (self included), in parallel. `viewpoint` orients the normals.

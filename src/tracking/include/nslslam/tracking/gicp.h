@@ -16,10 +16,10 @@
 #include <memory>
 #include <vector>
 
+#include "nslslam/core/map.h"
 #include "nslslam/core/se3.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/tracking/cloud.h"
-#include "nslslam/tracking/map_target.h"
 #include "nslslam/tracking/options.h"
 #include "nslslam/tracking/voxel_index.h"
 

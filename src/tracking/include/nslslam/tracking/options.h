@@ -6,6 +6,23 @@
 #include <string>
 #include <vector>
 
+#include "nslslam/core/enum_names.h"
+
+namespace nsl::tracking {
+
+// The keypoint detector and descriptor of the anchors (OpenCV).
+enum class Detector { kOrb, kAkaze, kSift };
+
+}  // namespace nsl::tracking
+
+template <>
+struct nsl::EnumNames<nsl::tracking::Detector> {
+  static constexpr std::pair<tracking::Detector, const char*> kNames[] = {
+      {tracking::Detector::kOrb, "orb"},
+      {tracking::Detector::kAkaze, "akaze"},
+      {tracking::Detector::kSift, "sift"}};
+};
+
 namespace nsl::tracking {
 
 // A depth frame turned into a cloud with per-point covariances: pixel-grid subsampling, then
@@ -41,10 +58,11 @@ struct SourceOptions : CloudOptions {
   void Validate() const { CloudOptions::Validate("tracking.source"); }
 };
 
-// The interim keyframe map: one Gaussian per downsampled keyframe point; the target snapshot is
-// the union of the latest keyframes, deduplicated on a voxel grid (newest keyframe wins).
-struct MapOptions : CloudOptions {
-  MapOptions() {
+// The depth keyframe map (DepthKeyframeMap): one Gaussian per downsampled keyframe point; the
+// snapshot is the union of the latest keyframes, deduplicated on a voxel grid (newest keyframe
+// wins).
+struct DepthMapOptions : CloudOptions {
+  DepthMapOptions() {
     voxel_size = 0.03;
     pixel_stride = 0;
     max_points = 60000;
@@ -94,7 +112,7 @@ struct GicpOptions {
 // Sparse term: RGB keypoints matched against the latest keyframes, RANSAC-filtered 3D-3D pairs,
 // E_anc = sum c_j |R a_j + t - b_j|^2, weighted by alpha = clip(tr H_geo / tr H_anc, ...).
 struct AnchorOptions {
-  std::string detector = "orb";  // orb | akaze | sift
+  Detector detector = Detector::kOrb;
   int max_keypoints = 2048;
   // ORB's FAST corner threshold (OpenCV's default 20). Blurry, low-contrast texture (a painted
   // wall seen from 1.3 m) yields almost no corners at 20: when a detection finds fewer than
@@ -131,7 +149,7 @@ struct AnchorOptions {
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
-    v("detector", detector, "keypoint detector/descriptor on the RGB image: orb | akaze | sift");
+    v("detector", detector, "keypoint detector/descriptor on the RGB image");
     v("max_keypoints", max_keypoints, "keypoints per image");
     v("fast_threshold", fast_threshold, "ORB: FAST corner threshold (intensity levels)");
     v("fast_threshold_low", fast_threshold_low,
@@ -219,7 +237,7 @@ struct TrackingOptions {
 struct TrackerConfig {
   TrackingOptions tracking;
   SourceOptions source;
-  MapOptions map;
+  DepthMapOptions map;
   GicpOptions gicp;
   AnchorOptions anchor;
   KeyframeOptions keyframes;

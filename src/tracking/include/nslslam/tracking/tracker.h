@@ -15,11 +15,11 @@
 
 #include "nslslam/core/camera.h"
 #include "nslslam/core/image.h"
+#include "nslslam/core/map.h"
 #include "nslslam/core/se3.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/tracking/anchors.h"
 #include "nslslam/tracking/gicp.h"
-#include "nslslam/tracking/map_target.h"
 #include "nslslam/tracking/options.h"
 
 namespace nsl::tracking {
@@ -31,34 +31,44 @@ enum class TrackingStatus {
 };
 const char* ToString(TrackingStatus status);
 
+// Why a frame is LOST: the judge's verdict on an alignment the data cannot support.
+enum class LostReason {
+  kNone,
+  kTooFewDepthPoints,      // fewer valid depth points than tracking.min_source_points
+  kNonFinitePose,          // the alignment produced a non-finite pose
+  kTooFewCorrespondences,  // fewer than tracking.gicp.min_correspondences at the fine gate
+  kLowInlierRatio,         // overlap with the map below tracking.min_inlier_ratio
+  kCorrectionTooLarge,     // moved farther from the prediction than tracking.max_correction_*
+};
+const char* ToString(LostReason reason);
+
 enum class KeyframeKind { kNone, kFirst, kTracking, kMapping };
 const char* ToString(KeyframeKind kind);
+
+// Wall time of the tracking stages of one frame (ms).
+struct TrackingTimes {
+  double source = 0, target = 0, anchors = 0, align = 0, total = 0;
+};
 
 struct TrackingResult {
   int frame = -1;
   TrackingStatus status = TrackingStatus::kLost;
-  std::string reason;  // why LOST (empty otherwise)
-  bool converged = false;
-  int iterations = 0;
+  LostReason lost_reason = LostReason::kNone;
+  std::string lost_detail;  // the LOST verdict with its numbers (empty otherwise)
+  // The alignment (GICP + anchors) as it came out; default when the frame was not aligned (too
+  // few depth points, the first frame). alignment.inlier_ratio is the overlap with the map.
+  GicpResult alignment;
   int source_points = 0;
-  int correspondences = 0;
-  double inlier_ratio = 0;        // == overlap with the map at the fine gate
-  int anchor_candidates = 0;      // 3D-3D matches before RANSAC
-  int anchor_count = 0;           // RANSAC inliers used in the solve (0 when the term is off)
-  double alpha = 0;               // the anchor weight of the last iteration
-  double fitness_error = 0;       // RMS |T p - mu| over the fine-gate correspondences (m)
-  int degenerate_directions = 0;  // unconstrained directions kept at the prediction (0..6)
-  double geo_weakest_ratio = 0;   // the dense term's conditioning (GicpResult::geo_weakest_ratio)
+  int anchor_candidates = 0;  // 3D-3D matches before RANSAC
   // OK, but depth alone left a direction nearly unobserved and no anchors constrained it
   // (TrackingOptions::weak_view_ratio): the pose may drift in that direction.
   bool weak_view = false;
-  bool relocalized = false;       // this frame followed a LOST frame
+  bool relocalized = false;  // this frame followed a LOST frame
   KeyframeKind keyframe = KeyframeKind::kNone;
   SE3 world_from_cam;
   SE3 predicted;  // the initial guess
   uint64_t map_version = 0;
-  // Wall time of the stages (ms).
-  double ms_source = 0, ms_target = 0, ms_anchors = 0, ms_align = 0, ms_total = 0;
+  TrackingTimes ms;
   bool ok() const { return status != TrackingStatus::kLost; }
 };
 
@@ -71,7 +81,7 @@ struct TrackingInput {
 class Tracker {
  public:
   // camera: the depth/RGB camera; initial_pose: world_from_cam of the first frame.
-  Tracker(const PinholeCamera& camera, const TrackerConfig& config, const MapTarget& map,
+  Tracker(const PinholeCamera& camera, const TrackerConfig& config, const Map& map,
           ThreadPool& pool, const SE3& initial_pose = SE3());
   ~Tracker();
   Tracker(const Tracker&) = delete;
@@ -89,6 +99,32 @@ class Tracker {
     SE3 world_from_cam;
     FeatureSet features;
   };
+  // What the frame brings to the alignment: its depth cloud, its keypoints, the map's target.
+  struct PreparedFrame {
+    PreparedCloud source;
+    FeatureSet features;
+    bool anchors_on = false;
+  };
+  struct AnchorMatch {
+    std::vector<Anchor> anchors;
+    RansacResult ransac;
+  };
+
+  // The steps of Track, in order.
+  SE3 Predict() const;
+  PreparedFrame PrepareFrame(const TrackingInput& in,
+                             const std::shared_ptr<const MapSnapshot>& snap, TrackingResult* r);
+  void Initialize(PreparedFrame& frame, TrackingResult* r);
+  AnchorMatch MatchAnchors(const PreparedFrame& frame, TrackingResult* r) const;
+  GicpResult Align(const PreparedCloud& source, const AnchorMatch& anchors,
+                   const SE3& predicted) const;
+  // The verdict on an alignment: kNone when the data supports it, else why not (and the detail).
+  LostReason Judge(const TrackingResult& r, std::string* detail) const;
+  void Lose(LostReason reason, std::string detail, TrackingResult* r);
+  void Accept(PreparedFrame& frame, TrackingResult* r);
+  void RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared);
+  void UpdateMotionModel(const TrackingResult& r);
+
   // predicted: world_from_cam expected for the current frame (guided matching), or null
   // (exhaustive matching).
   std::vector<Anchor> MakeAnchors(const FeatureSet& current, const SE3* predicted, int* candidates,
@@ -96,7 +132,7 @@ class Tracker {
 
   PinholeCamera camera_;
   TrackerConfig config_;
-  const MapTarget& map_;
+  const Map& map_;
   ThreadPool& pool_;
   SE3 initial_pose_;
   std::unique_ptr<FeatureExtractor> extractor_;

@@ -1,18 +1,14 @@
+#include "nslslam/tracking/depth_keyframe_map.h"
+
 #include <algorithm>
 #include <cmath>
 #include <unordered_set>
 
 #include "nslslam/core/error.h"
-#include "nslslam/tracking/map_target.h"
+#include "nslslam/core/voxel_key.h"
 
 namespace nsl::tracking {
 namespace {
-
-template <typename T>
-void RequireSize(const std::vector<T>& v, size_t n, const char* name) {
-  Require(v.empty() || v.size() == n, "gaussians: ", name, " has ", v.size(), " entries, means ",
-          n);
-}
 
 void Append(GaussianSet& g, const PreparedCloud& c, size_t i) {
   g.means.push_back(c.points[i]);
@@ -26,26 +22,13 @@ void Append(GaussianSet& g, const PreparedCloud& c, size_t i) {
 
 }  // namespace
 
-void GaussianSet::Validate() const {
-  const size_t n = means.size();
-  Require(covariances.size() == n, "gaussians: covariances has ", covariances.size(),
-          " entries, means ", n);
-  RequireSize(normals, n, "normals");
-  RequireSize(colors, n, "colors");
-  RequireSize(scales, n, "scales");
-  RequireSize(rotations, n, "rotations");
-  RequireSize(opacities, n, "opacities");
-  for (size_t i = 0; i < n; ++i)
-    Require(means[i].allFinite(), "gaussians: mean ", i, " is not finite");
-}
-
-void MapOptions::Validate() const {
+void DepthMapOptions::Validate() const {
   CloudOptions::Validate("tracking.map");
   Require(std::isfinite(target_voxel) && target_voxel >= 0 && target_voxel <= 1.0,
           "tracking.map.target_voxel must be in [0, 1] m");
 }
 
-KeyframeGaussianMap::KeyframeGaussianMap(const MapOptions& options, int window, ThreadPool* pool)
+DepthKeyframeMap::DepthKeyframeMap(const DepthMapOptions& options, int window, ThreadPool* pool)
     : options_(options),
       window_(window),
       pool_(pool),
@@ -54,19 +37,35 @@ KeyframeGaussianMap::KeyframeGaussianMap(const MapOptions& options, int window, 
   Require(window >= 1, "tracking.keyframes.window must be at least 1");
 }
 
-void KeyframeGaussianMap::AddKeyframe(int frame_index, const DepthImage& depth,
-                                      const ImageRgb8* rgb, const PinholeCamera& camera,
-                                      const SE3& world_from_cam) {
-  Require(world_from_cam.AllFinite(), "keyframe map: pose of frame ", frame_index,
+void DepthKeyframeMap::InsertKeyframe(const KeyframeInput& kf) {
+  Require(kf.depth != nullptr, "depth keyframe map: keyframe ", kf.frame, " has no depth");
+  Require(kf.world_from_cam.AllFinite(), "depth keyframe map: pose of frame ", kf.frame,
           " is not finite");
-  PreparedCloud cam = PrepareDepthCloud(depth, rgb, camera, options_, pool_);
+  PreparedCloud cam = PrepareDepthCloud(*kf.depth, kf.rgb, kf.camera, options_, pool_);
   std::lock_guard<std::mutex> lock(write_mutex_);
-  keyframes_.push_back(Keyframe{frame_index, world_from_cam, TransformCloud(cam, world_from_cam)});
-  const uint64_t version = Version() + 1;
+  keyframes_.push_back(
+      Keyframe{kf.frame, kf.world_from_cam, TransformCloud(cam, kf.world_from_cam)});
+  PublishLocked();
+}
 
+void DepthKeyframeMap::CorrectKeyframePoses(const std::vector<KeyframePose>& corrected) {
+  std::lock_guard<std::mutex> lock(write_mutex_);
+  for (const KeyframePose& c : corrected) {
+    Require(c.world_from_cam.AllFinite(), "depth keyframe map: corrected pose of frame ", c.frame,
+            " is not finite");
+    auto it = std::find_if(keyframes_.begin(), keyframes_.end(),
+                           [&](const Keyframe& k) { return k.frame == c.frame; });
+    Require(it != keyframes_.end(), "depth keyframe map: frame ", c.frame, " is no keyframe");
+    it->world = TransformCloud(it->world, c.world_from_cam * it->world_from_cam.Inverse());
+    it->world_from_cam = c.world_from_cam;
+  }
+  if (!corrected.empty()) PublishLocked();
+}
+
+void DepthKeyframeMap::PublishLocked() {
   // Build the next snapshot off to the side: newest keyframe first, one Gaussian per voxel.
   auto snap = std::make_shared<MapSnapshot>();
-  snap->version = version;
+  snap->version = Version() + 1;
   const size_t first =
       keyframes_.size() > static_cast<size_t>(window_) ? keyframes_.size() - window_ : 0;
   for (size_t k = first; k < keyframes_.size(); ++k) {
@@ -78,24 +77,29 @@ void KeyframeGaussianMap::AddKeyframe(int frame_index, const DepthImage& depth,
   snapshot_ = std::move(snap);
 }
 
-std::shared_ptr<const MapSnapshot> KeyframeGaussianMap::Snapshot() const {
+std::shared_ptr<const MapSnapshot> DepthKeyframeMap::Snapshot() const {
   std::lock_guard<std::mutex> lock(snapshot_mutex_);
   return snapshot_;
 }
 
-uint64_t KeyframeGaussianMap::Version() const { return Snapshot()->version; }
-
-int KeyframeGaussianMap::num_keyframes() const {
-  std::lock_guard<std::mutex> lock(write_mutex_);
-  return static_cast<int>(keyframes_.size());
+MapStatistics DepthKeyframeMap::Statistics() const {
+  MapStatistics s;
+  {
+    std::lock_guard<std::mutex> lock(write_mutex_);
+    s.keyframes = static_cast<int>(keyframes_.size());
+  }
+  s.keyframes_with_images = s.keyframes;
+  s.target_gaussians = Snapshot()->gaussians.size();
+  s.gaussians = s.target_gaussians;
+  return s;
 }
 
-GaussianSet KeyframeGaussianMap::AllGaussians() const {
+GaussianSet DepthKeyframeMap::Gaussians() const {
   std::lock_guard<std::mutex> lock(write_mutex_);
   return Merge(0);
 }
 
-GaussianSet KeyframeGaussianMap::Merge(size_t first) const {
+GaussianSet DepthKeyframeMap::Merge(size_t first) const {
   const double inv = options_.target_voxel > 0 ? 1.0 / options_.target_voxel : 0.0;
   std::unordered_set<uint64_t> used;
   size_t total = 0;
@@ -105,14 +109,7 @@ GaussianSet KeyframeGaussianMap::Merge(size_t first) const {
   for (size_t k = keyframes_.size(); k-- > first;) {
     const PreparedCloud& c = keyframes_[k].world;
     for (size_t i = 0; i < c.size(); ++i) {
-      if (inv > 0) {
-        const Vec3f& p = c.points[i];
-        auto cell = [inv](float v) {
-          return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20));
-        };
-        const uint64_t key = (cell(p.x()) << 42) | (cell(p.y()) << 21) | cell(p.z());
-        if (!used.insert(key).second) continue;
-      }
+      if (inv > 0 && !used.insert(VoxelKeyOf(c.points[i], inv)).second) continue;
       Append(g, c, i);
     }
   }

@@ -1,0 +1,206 @@
+#include "nslslam/pipeline/run_report.h"
+
+#include <algorithm>
+
+namespace nsl::pipeline {
+
+nlohmann::json ToJson(const tracking::TrackingResult& f) {
+  const Vec3& t = f.world_from_cam.Translation();
+  const tracking::GicpResult& g = f.alignment;
+  return {{"frame", f.frame},
+          {"status", tracking::ToString(f.status)},
+          {"lost_reason", tracking::ToString(f.lost_reason)},
+          {"reason", f.lost_detail},
+          {"converged", g.converged},
+          {"iterations", g.iterations},
+          {"source_points", f.source_points},
+          {"correspondences", g.correspondences},
+          {"inlier_ratio", g.inlier_ratio},
+          {"anchor_candidates", f.anchor_candidates},
+          {"anchor_count", g.anchors_used},
+          {"alpha", g.alpha},
+          {"fitness_error", g.fitness_rms},
+          {"degenerate_directions", g.degenerate_directions},
+          {"geo_weakest_ratio", g.geo_weakest_ratio},
+          {"weak_view", f.weak_view},
+          {"keyframe", tracking::ToString(f.keyframe)},
+          {"relocalized", f.relocalized},
+          {"map_version", f.map_version},
+          {"t", {t.x(), t.y(), t.z()}},
+          {"ms",
+           {{"source", f.ms.source},
+            {"target", f.ms.target},
+            {"anchors", f.ms.anchors},
+            {"align", f.ms.align},
+            {"total", f.ms.total}}}};
+}
+
+nlohmann::json ToJson(const eval::AteResult& r) {
+  return {{"rmse", r.rmse}, {"mean", r.mean},   {"median", r.median},
+          {"max", r.max},   {"pairs", r.pairs}, {"align", ToName(r.align)}};
+}
+
+nlohmann::json ToJson(const eval::ReconResult& r, const std::string& scope) {
+  return {{"precision", r.precision},
+          {"recall", r.recall},
+          {"fscore", r.fscore},
+          {"threshold", r.threshold},
+          {"accuracy_mean", r.accuracy_mean},
+          {"completion_mean", r.completion_mean},
+          {"est_points", r.est_points},
+          {"gt_points", r.gt_points},
+          {"scope", scope}};
+}
+
+nlohmann::json ToJson(const MapQuality& q) {
+  nlohmann::json j = {{"keyframes", q.keyframes},
+                      {"steps", q.steps},
+                      {"psnr", q.psnr},
+                      {"ssim", q.ssim},
+                      {"depth_l1", q.depth_l1}};
+  if (q.has_depth_gt) {
+    j["depth_vs_groundtruth"] = {{"rendered_mae", q.rendered_depth_mae},
+                                 {"rendered_rmse", q.rendered_depth_rmse},
+                                 {"rendered_median_mae", q.rendered_median_depth_mae},
+                                 {"rendered_median_rmse", q.rendered_median_depth_rmse},
+                                 {"rendered_mean_mae", q.rendered_mean_depth_mae},
+                                 {"rendered_mean_rmse", q.rendered_mean_depth_rmse},
+                                 {"input_mae", q.input_depth_mae},
+                                 {"input_rmse", q.input_depth_rmse},
+                                 {"compared_fraction", q.compared_fraction}};
+  }
+  return j;
+}
+
+RunReport::RunReport(const io::Sequence& sequence, const PipelineResult& result,
+                     const RunMetrics& metrics, bool anchors)
+    : sequence_(sequence), result_(result), metrics_(metrics), anchors_(anchors) {}
+
+nlohmann::json RunReport::TrackingSummary() const {
+  // Averages over the frames that were aligned (status ok).
+  double inl = 0, it = 0, anc = 0, alpha = 0, conv = 0;
+  int aligned = 0;
+  nlohmann::json status = nlohmann::json::array();
+  for (const auto& f : result_.frames) {
+    status.push_back(tracking::ToString(f.status));
+    if (f.status != tracking::TrackingStatus::kOk) continue;
+    ++aligned;
+    inl += f.alignment.inlier_ratio;
+    it += f.alignment.iterations;
+    anc += f.alignment.anchors_used;
+    alpha += f.alignment.alpha;
+    conv += f.alignment.converged ? 1 : 0;
+  }
+  const double na = std::max(1, aligned);
+  const RunMetrics& m = metrics_;
+  return {{"frames", m.frames},
+          {"lost_frames", m.lost_frames},
+          {"lost_frame_indices", m.lost_frame_indices},
+          {"weak_frames", m.weak_frames},
+          {"weak_frame_indices", m.weak_frame_indices},
+          {"keyframes", m.keyframes},
+          {"status_counts", m.status_counts},
+          {"aligned_frames", aligned},
+          {"converged_fraction", conv / na},
+          {"mean_inlier_ratio", inl / na},
+          {"mean_iterations", it / na},
+          {"mean_anchor_count", anc / na},
+          {"mean_alpha", alpha / na},
+          {"anchors", anchors_},
+          {"status", status}};
+}
+
+nlohmann::json RunReport::Metrics() const {
+  const RunMetrics& m = metrics_;
+  nlohmann::json j = {{"sequence", sequence_.root},
+                      {"format", sequence_.format},
+                      {"depth_source", result_.depth_source},
+                      {"frames", result_.frames.size()},
+                      {"tracking", TrackingSummary()}};
+  if (m.has_groundtruth) {
+    j["ate"] = {{"first_frame", ToJson(m.ate_first_frame)}, {"se3", ToJson(m.ate_se3)}};
+    j["ate_first_frame_rmse"] = m.ate_first_frame.rmse;
+    j["ate_se3_rmse"] = m.ate_se3.rmse;
+  }
+  if (m.has_scene) j["reconstruction"] = ToJson(m.recon, "whole scene.ply");
+  if (m.has_observed)
+    j["reconstruction_observed"] =
+        ToJson(m.recon_observed, "scene.ply samples seen by the ground-truth views");
+  const bool optimized = result_.map_kind == MapKind::kOptimizedGaussians;
+  j["map"] = {{"optimized", optimized},
+              {"kind", ToString(result_.map_kind)},
+              {"gaussians", result_.gaussians.size()}};
+  if (result_.map_quality) j["map"].update(ToJson(*result_.map_quality));
+  return j;
+}
+
+nlohmann::json RunReport::Frames() const {
+  nlohmann::json frames = nlohmann::json::array();
+  for (const auto& f : result_.frames) frames.push_back(ToJson(f));
+  return frames;
+}
+
+double RunReport::TrackingFps() const {
+  const double s =
+      result_.stage_seconds.count("tracking") ? result_.stage_seconds.at("tracking") : 0;
+  return static_cast<double>(result_.frames.size()) / std::max(s, 1e-9);
+}
+
+nlohmann::json RunReport::Timings(const RunTimes& times) const {
+  tracking::TrackingTimes sum;
+  for (const auto& f : result_.frames) {
+    sum.source += f.ms.source;
+    sum.target += f.ms.target;
+    sum.anchors += f.ms.anchors;
+    sum.align += f.ms.align;
+    sum.total += f.ms.total;
+  }
+  const double nf = std::max<double>(1, static_cast<double>(result_.frames.size()));
+  nlohmann::json j = {{"frames", result_.frames.size()},
+                      {"threads", times.threads},
+                      {"total_s", times.total_s},
+                      {"pipeline_s", result_.seconds},
+                      {"write_s", times.write_s},
+                      {"evaluation_s", times.evaluation_s},
+                      {"tracking_fps", TrackingFps()},
+                      {"tracking_ms_per_frame",
+                       {{"source", sum.source / nf},
+                        {"target", sum.target / nf},
+                        {"anchors", sum.anchors / nf},
+                        {"align", sum.align / nf},
+                        {"total", sum.total / nf}}}};
+  for (const auto& [stage, s] : result_.stage_seconds) j[stage + "_s"] = s;
+  j["peak_rss_mb"] = result_.peak_rss_mb;
+  nlohmann::json growth = nlohmann::json::array();
+  for (const MapGrowthSample& g : result_.map_growth) {
+    growth.push_back({{"frame", g.frame},
+                      {"gaussians", g.map.gaussians},
+                      {"target_gaussians", g.map.target_gaussians},
+                      {"keyframes", g.map.keyframes},
+                      {"keyframes_with_images", g.map.keyframes_with_images},
+                      {"rss_mb", g.rss_mb}});
+  }
+  j["map_growth"] = growth;
+  return j;
+}
+
+nlohmann::json RunReport::Summary(const std::string& out_dir) const {
+  const RunMetrics& m = metrics_;
+  nlohmann::json j = {{"out", out_dir},
+                      {"frames", result_.frames.size()},
+                      {"lost_frames", m.lost_frames},
+                      {"weak_frames", m.weak_frames},
+                      {"keyframes", m.keyframes},
+                      {"gaussians", result_.gaussians.size()},
+                      {"reconstruction_points", result_.reconstruction.size()},
+                      {"tracking_fps", TrackingFps()}};
+  if (m.has_groundtruth) {
+    j["ate_first_frame_rmse"] = m.ate_first_frame.rmse;
+    j["ate_se3_rmse"] = m.ate_se3.rmse;
+  }
+  if (m.has_scene) j["fscore"] = m.recon.fscore;
+  if (m.has_observed) j["fscore_observed"] = m.recon_observed.fscore;
+  return j;
+}
+
+}  // namespace nsl::pipeline

@@ -1,0 +1,56 @@
+#pragma once
+// The depth keyframe map: a Map (core/map.h) whose Gaussians are the keyframes' own depth points
+// (one per downsampled point, covariance from its k neighbours: DepthMapOptions), unoptimised.
+// The snapshot is the union of the latest `window` keyframes, deduplicated on a target_voxel
+// grid with the newest keyframe first. Every keyframe is kept for export and pose correction.
+// It works without colour, needs no mapper thread, and is the default tracking target.
+
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "nslslam/core/map.h"
+#include "nslslam/core/thread_pool.h"
+#include "nslslam/tracking/cloud.h"
+#include "nslslam/tracking/options.h"
+
+namespace nsl::tracking {
+
+class DepthKeyframeMap : public Map {
+ public:
+  DepthKeyframeMap(const DepthMapOptions& options, int window, ThreadPool* pool);
+
+  void InsertKeyframe(const KeyframeInput& keyframe) override;
+  std::shared_ptr<const MapSnapshot> Snapshot() const override;
+  // Each keyframe's Gaussians move rigidly with its pose.
+  void CorrectKeyframePoses(const std::vector<KeyframePose>& corrected) override;
+  // `gaussians` counts the current snapshot (the map holds no other deduplicated set).
+  MapStatistics Statistics() const override;
+  void Finish() override {}
+  // Every keyframe's Gaussians in the world frame, deduplicated like a snapshot.
+  GaussianSet Gaussians() const override;
+  std::optional<MapQuality> Quality(const GroundTruthDepth&, ThreadPool&) const override {
+    return std::nullopt;
+  }
+  const char* name() const override { return "depth keyframes"; }
+
+ private:
+  struct Keyframe {
+    int frame = 0;
+    SE3 world_from_cam;
+    PreparedCloud world;  // Gaussians in the world frame
+  };
+  // Builds and swaps in the next snapshot. Needs write_mutex_.
+  void PublishLocked();
+  // Union of keyframes_[first..], newest first, one Gaussian per target voxel. Needs write_mutex_.
+  GaussianSet Merge(size_t first) const;
+  DepthMapOptions options_;
+  int window_;
+  ThreadPool* pool_;
+  mutable std::mutex write_mutex_;  // serialises writers (and Gaussians)
+  std::vector<Keyframe> keyframes_;
+  mutable std::mutex snapshot_mutex_;  // guards only the pointer swap
+  std::shared_ptr<const MapSnapshot> snapshot_;
+};
+
+}  // namespace nsl::tracking
