@@ -60,6 +60,8 @@ struct Context {
 
 // Prints JSON on stdout (the contract: commands that report numbers print JSON).
 void PrintJson(const nlohmann::json& j);
+// Creates `path` and its parents, throwing nsl::Error naming it on failure.
+void CreateOutputDirectory(const std::string& path);
 // Writes JSON to a file, throwing nsl::Error on failure.
 void WriteJsonFile(const std::string& path, const nlohmann::json& j);
 

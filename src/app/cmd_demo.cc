@@ -1,14 +1,14 @@
 // nslslam demo: runs what exists end to end on built-in synthetic data and says what it did.
-// Today: synthesise a short structured-light sequence, read it back, decode its depth with SGM,
-// track, map and reconstruct, and evaluate against the ground truth. The backend and the neural
-// decoder join this chain as they land.
+// It synthesises a short structured-light sequence, reads it back, decodes its depth with SGM,
+// tracks, maps and reconstructs, and evaluates against the ground truth. The backend and the
+// neural decoder join this chain as they land.
 
-#include <chrono>
 #include <filesystem>
 #include <iostream>
 
 #include "app.h"
 #include "nslslam/core/log.h"
+#include "nslslam/core/timer.h"
 
 namespace fs = std::filesystem;
 
@@ -22,10 +22,6 @@ struct DemoArgs {
   std::string size = "424x240";
 };
 
-double Seconds(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-}
-
 }  // namespace
 
 void AddDemoCommand(CLI::App& app, Context& ctx) {
@@ -37,16 +33,14 @@ void AddDemoCommand(CLI::App& app, Context& ctx) {
   cmd->add_option("--frames", a->frames, "number of frames")->capture_default_str();
   cmd->callback([&ctx, a] {
     ctx.Prepare();
-    const auto t_all = std::chrono::steady_clock::now();
+    const Stopwatch total;
     ThreadPool pool(ctx.config.threads);
-    std::error_code ec;
-    fs::create_directories(a->out, ec);
-    Require(!ec, a->out, ": cannot create output directory (", ec.message(), ")");
+    CreateOutputDirectory(a->out);
     const std::string seq_dir = (fs::path(a->out) / "sequence").string();
     nlohmann::json timings, stages = nlohmann::json::array();
 
     // 1. Synthesis.
-    auto t = std::chrono::steady_clock::now();
+    Stopwatch t;
     synth::SynthOptions so = ctx.config.synth;
     so.sl = ctx.config.synth_sl;
     so.preset = a->preset;
@@ -54,7 +48,7 @@ void AddDemoCommand(CLI::App& app, Context& ctx) {
     so.width = 424;
     so.height = 240;
     const synth::SynthReport sr = synth::Synthesize(so, seq_dir, pool, ProgressLogger("synth"));
-    timings["synth_s"] = Seconds(t);
+    timings["synth_s"] = t.Seconds();
     stages.push_back("synth");
 
     // 2. Read it back through the sequence reader (format auto-detection).
@@ -63,19 +57,19 @@ void AddDemoCommand(CLI::App& app, Context& ctx) {
             sr.frames);
 
     // 3. The system on it: SGM depth from the IR frames, tracking, map, reconstruction, evaluation.
-    t = std::chrono::steady_clock::now();
+    t.Restart();
     RunRequest req;
     req.sequence = seq_dir;
     req.out = (fs::path(a->out) / "run").string();
     req.depth = "sgm";
     const nlohmann::json run = RunAndWrite(ctx, req);
-    timings["run_s"] = Seconds(t);
-    timings["total_s"] = Seconds(t_all);
+    timings["run_s"] = t.Seconds();
+    timings["total_s"] = total.Seconds();
     WriteJsonFile((fs::path(a->out) / "timings.json").string(), timings);
 
     std::cout << "nslslam demo finished in " << timings["total_s"].get<double>() << " s\n"
               << "  synthesised " << sr.frames << " frames of '" << a->preset << "' ("
-              << ToString(sr.rig.mode) << " mode, " << sr.rig.ir_left.width << "x"
+              << ToName(sr.rig.mode) << " mode, " << sr.rig.ir_left.width << "x"
               << sr.rig.ir_left.height << ", baseline " << sr.rig.baseline() << " m, beta "
               << sr.beta << ") into " << seq_dir << "\n"
               << "  read it back as format '" << seq.format << "'\n"

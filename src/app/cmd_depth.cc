@@ -5,6 +5,7 @@
 
 #include "app.h"
 #include "nslslam/core/log.h"
+#include "nslslam/core/timer.h"
 #include "nslslam/io/image_io.h"
 
 namespace fs = std::filesystem;
@@ -27,8 +28,7 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
   cmd->add_option("--sequence", a->sequence, "sequence directory (projector or stereo mode)")
       ->required();
   cmd->add_option("--decoder", a->decoder, "sgm | neural (default: depth.decoder)");
-  cmd->add_option("--out", a->out, "output directory for NNNNNN.png 16-bit depth maps")
-      ->required();
+  cmd->add_option("--out", a->out, "output directory for NNNNNN.png 16-bit depth maps")->required();
   cmd->add_option("--frames", a->frames, "decode at most N frames (0 = all)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--first", a->first, "first frame to decode")->check(CLI::NonNegativeNumber);
@@ -53,9 +53,7 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
     std::unique_ptr<depth::DepthDecoder> decoder = depth::CreateDepthDecoder(o.decoder, o, pool);
     const int end = a->frames > 0 ? std::min(seq.size(), a->first + a->frames) : seq.size();
     const int total = end - a->first;
-    std::error_code ec;
-    fs::create_directories(a->out, ec);
-    Require(fs::is_directory(a->out), a->out, ": cannot create the output directory");
+    CreateOutputDirectory(a->out);
     log::Info("depth: decoder ", decoder->name(), " (kernels ", depth::SgmKernelName(), ", ",
               pool.size(), " threads) on ", total, " frames of ", a->sequence);
     const auto progress = ProgressLogger("depth");
@@ -63,7 +61,7 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
     depth::DecodeResult result;
     double decode_ms = 0, valid = 0;
     size_t pixels = 0;
-    const auto start = std::chrono::steady_clock::now();
+    const Stopwatch wall_time;
     for (int i = a->first; i < end; ++i) {
       const io::Frame f = seq.Load(i, parts);
       depth::DecoderInput in;
@@ -79,8 +77,7 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
       io::WriteDepthPng((fs::path(a->out) / name).string(), result.depth_rgb, seq.rig.depth_scale);
       progress(i - a->first + 1, total);
     }
-    const double wall =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    const double wall = wall_time.Ms();
     PrintJson({{"command", "depth"},
                {"decoder", decoder->name()},
                {"kernels", depth::SgmKernelName()},

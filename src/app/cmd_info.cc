@@ -25,7 +25,7 @@ void AddInfoCommand(CLI::App& app, Context& ctx) {
     j["format"] = seq.format;
     j["root"] = seq.root;
     j["num_frames"] = seq.size();
-    j["mode"] = ToString(seq.rig.mode);
+    j["mode"] = ToName(seq.rig.mode);
     j["fps"] = seq.rig.fps;
     j["rgb"] = CameraJson(seq.rig.rgb);
     if (seq.rig.has_ir()) {
@@ -34,8 +34,10 @@ void AddInfoCommand(CLI::App& app, Context& ctx) {
       j["baseline_m"] = seq.rig.baseline();
     }
     nlohmann::json parts = nlohmann::json::array();
-    for (auto [p, name] : {std::pair{io::kIrLeft, "ir_left"}, {io::kIrRight, "ir_right"},
-                           {io::kRgb, "rgb"}, {io::kDepthGt, "depth_gt"},
+    for (auto [p, name] : {std::pair{io::kIrLeft, "ir_left"},
+                           {io::kIrRight, "ir_right"},
+                           {io::kRgb, "rgb"},
+                           {io::kDepthGt, "depth_gt"},
                            {io::kSensorDepth, "sensor_depth"}}) {
       if (seq.has(p)) parts.push_back(name);
     }

@@ -72,10 +72,8 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
     const gsmap::GaussianParams g = gsmap::FromGaussianCloud(io::ReadGaussians(a->gaussians));
     const Trajectory traj = io::ReadTumTrajectory(a->trajectory);
     Require(!traj.empty(), a->trajectory, ": no poses");
-    std::error_code ec;
-    fs::create_directories(fs::path(a->out) / "color", ec);
-    fs::create_directories(fs::path(a->out) / "depth", ec);
-    Require(!ec, a->out, ": cannot create output directories (", ec.message(), ")");
+    CreateOutputDirectory((fs::path(a->out) / "color").string());
+    CreateOutputDirectory((fs::path(a->out) / "depth").string());
     ThreadPool pool(ctx.config.threads);
     gsmap::Rasterizer raster;
     const auto progress = ProgressLogger("render");

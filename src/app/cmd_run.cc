@@ -39,9 +39,7 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
   pipeline::RegisterDecoderSources(&registry, ctx.config.depth);
   std::unique_ptr<pipeline::DepthSource> depth = registry.Create(cfg.pipeline.depth, seq, pool);
-  std::error_code ec;
-  fs::create_directories(a.out, ec);
-  Require(!ec, a.out, ": cannot create output directory (", ec.message(), ")");
+  CreateOutputDirectory(a.out);
   log::Info("run: ", seq.size(), " frames of ", seq.root, " (", seq.format, "), depth '",
             depth->name(), "', anchors ", cfg.tracker.tracking.anchors ? "on" : "off");
 

@@ -44,8 +44,8 @@ std::function<void(int, int)> ProgressLogger(const std::string& what) {
 }
 
 void AddSynthCommand(CLI::App& app, Context& ctx) {
-  CLI::App* cmd = app.add_subcommand(
-      "synth", "synthesise a structured-light sequence with exact ground truth");
+  CLI::App* cmd =
+      app.add_subcommand("synth", "synthesise a structured-light sequence with exact ground truth");
   auto a = std::make_shared<SynthArgs>();
   std::string presets;
   for (const auto& n : synth::PresetNames()) presets += (presets.empty() ? "" : ", ") + n;
@@ -73,22 +73,23 @@ void AddSynthCommand(CLI::App& app, Context& ctx) {
     o.seed = a->seed;
     o.frames = a->frames;
     if (a->fps > 0) o.fps = a->fps;
-    if (!a->mode.empty()) o.mode = a->mode;
+    if (!a->mode.empty()) o.mode = ParseNameOrFail<SlMode>(a->mode, "synth --mode");
     if (!a->pattern.empty()) o.pattern = a->pattern;
     if (!a->size.empty()) ParseSize(a->size, &o.width, &o.height);
     o.Validate();
     ThreadPool pool(ctx.config.threads);
     log::Info("synth: ", o.frames, " frames of ",
-              !o.mesh.empty() ? o.mesh : !o.from_replica.empty() ? o.from_replica
-                                     : !o.from_tum.empty()       ? o.from_tum
-                                                                 : o.preset,
-              " at ", o.width, "x", o.height, " (", o.mode, " mode) into ", a->out);
+              !o.mesh.empty()           ? o.mesh
+              : !o.from_replica.empty() ? o.from_replica
+              : !o.from_tum.empty()     ? o.from_tum
+                                        : o.preset,
+              " at ", o.width, "x", o.height, " (", ToName(o.mode), " mode) into ", a->out);
     const synth::SynthReport r = synth::Synthesize(o, a->out, pool, ProgressLogger("synth"));
     PrintJson({{"command", "synth"},
                {"out", a->out},
                {"frames", r.frames},
                {"skipped_frames", r.skipped_frames},
-               {"mode", ToString(r.rig.mode)},
+               {"mode", ToName(r.rig.mode)},
                {"width", r.rig.ir_left.width},
                {"height", r.rig.ir_left.height},
                {"baseline_m", r.rig.baseline()},

@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -78,6 +79,13 @@ nlohmann::json Sanitize(const nlohmann::json& j) {
 }  // namespace
 
 void PrintJson(const nlohmann::json& j) { std::cout << Sanitize(j).dump(2) << std::endl; }
+
+void CreateOutputDirectory(const std::string& path) {
+  std::error_code ec;
+  std::filesystem::create_directories(path, ec);
+  Require(!ec && std::filesystem::is_directory(path), path, ": cannot create output directory (",
+          ec ? ec.message() : "not a directory", ")");
+}
 
 void WriteJsonFile(const std::string& path, const nlohmann::json& j) {
   std::ofstream out(path);

@@ -6,22 +6,6 @@
 
 namespace nsl {
 
-std::string ToString(SlMode mode) {
-  switch (mode) {
-    case SlMode::kProjector: return "projector";
-    case SlMode::kStereo: return "stereo";
-    case SlMode::kNone: return "none";
-  }
-  return "none";
-}
-
-SlMode ParseSlMode(const std::string& name) {
-  if (name == "projector") return SlMode::kProjector;
-  if (name == "stereo") return SlMode::kStereo;
-  if (name == "none") return SlMode::kNone;
-  Fail("unknown mode '", name, "' (expected projector, stereo or none)");
-}
-
 void Rig::Validate() const {
   rgb.Validate("rig.rgb");
   Require(std::isfinite(depth_scale) && depth_scale > 0, "rig.depth_scale must be positive, got ",

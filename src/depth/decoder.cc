@@ -6,6 +6,7 @@
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
+#include "nslslam/core/timer.h"
 
 namespace nsl::depth {
 
@@ -16,7 +17,8 @@ void DepthOptions::Validate() const {
 }
 
 double RectifiedFxB(const Rig& rig) {
-  Require(rig.has_ir(), "depth: the sequence has no IR cameras (mode none); a decoder needs IR-left",
+  Require(rig.has_ir(),
+          "depth: the sequence has no IR cameras (mode none); a decoder needs IR-left",
           " and IR-right or a projector pattern");
   const SE3& t = rig.left_from_right;
   const Vec3 tr = t.Translation();
@@ -25,7 +27,8 @@ double RectifiedFxB(const Rig& rig) {
   const double rot = (t.Rotation() - Mat3::Identity()).norm();
   Require(rot < 1e-6 && std::abs(tr.y()) < 1e-6 * b + 1e-9 && std::abs(tr.z()) < 1e-6 * b + 1e-9 &&
               tr.x() > 0,
-          "depth: the rig is not rectified (ir_left_from_", rig.mode == SlMode::kStereo ? "ir_right" : "projector",
+          "depth: the rig is not rectified (ir_left_from_",
+          rig.mode == SlMode::kStereo ? "ir_right" : "projector",
           " must be a pure +x translation); rectify the images first");
   const PinholeCamera& l = rig.ir_left;
   const PinholeCamera& r = rig.right;
@@ -46,8 +49,8 @@ void DisparityToDepth(const ImageF32& disparity, double fx_b, DepthImage* depth)
 
 void RegisterDepthToRgb(const DepthImage& depth_ir, const Rig& rig, DepthImage* depth_rgb) {
   const SE3& T = rig.rgb_from_ir_left;
-  const bool same_pose = (T.Rotation() - Mat3::Identity()).norm() < 1e-9 &&
-                         T.Translation().norm() < 1e-9;
+  const bool same_pose =
+      (T.Rotation() - Mat3::Identity()).norm() < 1e-9 && T.Translation().norm() < 1e-9;
   if (same_pose && rig.rgb == rig.ir_left) {
     *depth_rgb = depth_ir;
     return;
@@ -64,7 +67,8 @@ void RegisterDepthToRgb(const DepthImage& depth_ir, const Rig& rig, DepthImage* 
       const Vec3 p = R * ir.Backproject(u, v, zr[u]) + t;
       if (p.z() <= 0) continue;
       const Vec2 uv = rgb.Project(p);
-      const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
+      const int x = static_cast<int>(std::lround(uv.x())),
+                y = static_cast<int>(std::lround(uv.y()));
       if (x < 0 || y < 0 || x >= rgb.width || y >= rgb.height) continue;
       float& dst = (*depth_rgb)(x, y);
       const float z = static_cast<float>(p.z());
@@ -87,7 +91,7 @@ class SgmDecoder : public DepthDecoder {
   }
 
   void Decode(const DecoderInput& input, DecodeResult* result) override {
-    const auto t0 = std::chrono::steady_clock::now();
+    const Stopwatch total;
     Require(input.rig != nullptr, "depth: decoder input has no rig");
     const Rig& rig = *input.rig;
     const double fx_b = RectifiedFxB(rig);
@@ -113,8 +117,7 @@ class SgmDecoder : public DepthDecoder {
     result->confidence = sgm_.confidence;
     DisparityToDepth(sgm_.disparity, fx_b, &result->depth);
     RegisterDepthToRgb(result->depth, rig, &result->depth_rgb);
-    result->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                     .count();
+    result->ms = total.Ms();
   }
 
  private:
@@ -128,8 +131,9 @@ std::unique_ptr<DepthDecoder> CreateDepthDecoder(const std::string& name,
                                                  const DepthOptions& options, ThreadPool& pool) {
   if (name == "sgm") return std::make_unique<SgmDecoder>(options, pool);
   if (name == "neural")
-    Fail("decoder 'neural' is not built yet (the neural structured-light decoder is a later "
-         "issue); use --decoder sgm");
+    Fail(
+        "decoder 'neural' is not built yet (the neural structured-light decoder is a later "
+        "issue); use --decoder sgm");
   Fail("unknown depth decoder '", name, "' (available: sgm; neural is not built yet)");
 }
 

@@ -13,6 +13,7 @@
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
+#include "nslslam/core/timer.h"
 #include "sgm_kernels.h"
 
 namespace nsl::depth {
@@ -99,11 +100,6 @@ std::string SgmKernelName() {
 }
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-double Ms(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double, std::milli>(b - a).count();
-}
 
 // A 64-byte aligned byte buffer with 64 readable bytes before and after, zeroed when sized.
 // Large ones (the cost volume and the row slots: hundreds of MB at 848x480 with 224 disparities)
@@ -752,16 +748,15 @@ void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out, const 
 
 void SgmMatcher::Match(const ImageU8& left, const ImageU8& right, const DisparityRange& range,
                        SgmResult* out) {
-  const auto t0 = Clock::now();
+  Stopwatch stage;
   SizeFor(left, right);
-  const auto t1 = Clock::now();
+  out->ms_census = stage.Ms();
+  stage.Restart();
   AggregateRows(range, out, &left, &right);  // the census runs inside, per row
-  const auto t2 = Clock::now();
+  out->ms_aggregate = stage.Ms();
+  stage.Restart();
   PostProcess(range, out, &left, &right);
-  const auto t3 = Clock::now();
-  out->ms_census = Ms(t0, t1);
-  out->ms_aggregate = Ms(t1, t2);
-  out->ms_post = Ms(t2, t3);
+  out->ms_post = stage.Ms();
 }
 
 }  // namespace nsl::depth

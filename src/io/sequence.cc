@@ -113,12 +113,18 @@ void EmitTransform(YAML::Emitter& out, const char* key, const SE3& T) {
 
 const char* PartDir(FramePart p) {
   switch (p) {
-    case kIrLeft: return "ir_left";
-    case kIrRight: return "ir_right";
-    case kRgb: return "rgb";
-    case kDepthGt: return "depth_gt";
-    case kSensorDepth: return "sensor_depth";
-    default: return "";
+    case kIrLeft:
+      return "ir_left";
+    case kIrRight:
+      return "ir_right";
+    case kRgb:
+      return "rgb";
+    case kDepthGt:
+      return "depth_gt";
+    case kSensorDepth:
+      return "sensor_depth";
+    default:
+      return "";
   }
 }
 
@@ -197,12 +203,18 @@ bool Sequence::has(FramePart part) const {
   if (frames.empty()) return false;
   const FrameFiles& f = frames.front();
   switch (part) {
-    case kIrLeft: return !f.ir_left.empty();
-    case kIrRight: return !f.ir_right.empty();
-    case kRgb: return !f.rgb.empty();
-    case kDepthGt: return !f.depth_gt.empty();
-    case kSensorDepth: return !f.sensor_depth.empty();
-    default: return false;
+    case kIrLeft:
+      return !f.ir_left.empty();
+    case kIrRight:
+      return !f.ir_right.empty();
+    case kRgb:
+      return !f.rgb.empty();
+    case kDepthGt:
+      return !f.depth_gt.empty();
+    case kSensorDepth:
+      return !f.sensor_depth.empty();
+    default:
+      return false;
   }
 }
 
@@ -262,8 +274,9 @@ Sequence OpenSequence(const std::string& dir, const SequenceOptions& options) {
   if (fmt == kFormatSl) return OpenSlSequence(dir, options);
   if (fmt == kFormatTum) return OpenTumRgbd(dir, options);
   if (fmt == kFormatReplica) return OpenReplica(dir, options);
-  Fail(dir, ": not a sequence (no sequence.yaml, no TUM rgb.txt + depth.txt, no Replica "
-            "results/ + traj.txt)");
+  Fail(dir,
+       ": not a sequence (no sequence.yaml, no TUM rgb.txt + depth.txt, no Replica "
+       "results/ + traj.txt)");
 }
 
 // ---- own SL format -----------------------------------------------------------------------------
@@ -289,11 +302,7 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
     Require(version == 1, w, ": unsupported version ", version, " (this build reads version 1)");
     Rig& rig = seq.rig;
     const std::string mode = GetString(doc, "mode", w);
-    try {
-      rig.mode = ParseSlMode(mode);
-    } catch (const Error& e) {
-      Fail(w, ": field 'mode': ", e.what());
-    }
+    rig.mode = ParseNameOrFail<SlMode>(mode, w + ": field 'mode'");
     rig.fps = GetDouble(doc, "fps", w);
     rig.depth_scale = GetDouble(doc, "depth_scale", w);
     rig.rgb = GetCamera(doc, "rgb", w);
@@ -340,12 +349,23 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
         Require(IsFile(file), file.string(), ": missing (sequence.yaml declares ", n, " frames)");
         std::string s = file.string();
         switch (p) {
-          case kIrLeft: f.ir_left = s; break;
-          case kIrRight: f.ir_right = s; break;
-          case kRgb: f.rgb = s; break;
-          case kDepthGt: f.depth_gt = s; break;
-          case kSensorDepth: f.sensor_depth = s; break;
-          default: break;
+          case kIrLeft:
+            f.ir_left = s;
+            break;
+          case kIrRight:
+            f.ir_right = s;
+            break;
+          case kRgb:
+            f.rgb = s;
+            break;
+          case kDepthGt:
+            f.depth_gt = s;
+            break;
+          case kSensorDepth:
+            f.sensor_depth = s;
+            break;
+          default:
+            break;
         }
       }
     }
@@ -438,8 +458,8 @@ Sequence OpenReplica(const std::string& dir, const SequenceOptions& options) {
       in >> j;
       const auto& c = j.at("camera");
       cam = PinholeCamera(c.at("fx").get<double>(), c.at("fy").get<double>(),
-                          c.at("cx").get<double>(), c.at("cy").get<double>(),
-                          c.at("w").get<int>(), c.at("h").get<int>());
+                          c.at("cx").get<double>(), c.at("cy").get<double>(), c.at("w").get<int>(),
+                          c.at("h").get<int>());
       scale = c.at("scale").get<double>();
     } catch (const nlohmann::json::exception& e) {
       Fail(p.string(), ": ", e.what());
@@ -534,17 +554,16 @@ void SlSequenceWriter::WriteFrame(const Frame& frame) {
   unsigned parts = 0;
   auto check = [&](bool present, FramePart p, int w, int h, int fw, int fh) {
     if (!present) return;
-    Require(fw == w && fh == h, dir_, ": frame ", frame.index, " ", PartDir(p), " is ", fw, "x",
-            fh, ", expected ", w, "x", h);
+    Require(fw == w && fh == h, dir_, ": frame ", frame.index, " ", PartDir(p), " is ", fw, "x", fh,
+            ", expected ", w, "x", h);
     parts |= p;
   };
   const Rig& r = rig_;
-  check(!frame.ir_left.empty(), kIrLeft, r.ir_left.width, r.ir_left.height,
-        frame.ir_left.width(), frame.ir_left.height());
+  check(!frame.ir_left.empty(), kIrLeft, r.ir_left.width, r.ir_left.height, frame.ir_left.width(),
+        frame.ir_left.height());
   check(!frame.ir_right.empty(), kIrRight, r.right.width, r.right.height, frame.ir_right.width(),
         frame.ir_right.height());
-  check(!frame.rgb.empty(), kRgb, r.rgb.width, r.rgb.height, frame.rgb.width(),
-        frame.rgb.height());
+  check(!frame.rgb.empty(), kRgb, r.rgb.width, r.rgb.height, frame.rgb.width(), frame.rgb.height());
   check(!frame.depth_gt.empty(), kDepthGt, r.rgb.width, r.rgb.height, frame.depth_gt.width(),
         frame.depth_gt.height());
   check(!frame.sensor_depth.empty(), kSensorDepth, r.rgb.width, r.rgb.height,
@@ -586,7 +605,7 @@ void SlSequenceWriter::Finish(const Trajectory& groundtruth, const Trajectory& r
   out << YAML::BeginMap;
   out << YAML::Key << "format" << YAML::Value << kFormatSl;
   out << YAML::Key << "version" << YAML::Value << 1;
-  out << YAML::Key << "mode" << YAML::Value << ToString(rig_.mode);
+  out << YAML::Key << "mode" << YAML::Value << ToName(rig_.mode);
   out << YAML::Key << "num_frames" << YAML::Value << next_;
   out << YAML::Key << "fps" << YAML::Value << rig_.fps;
   out << YAML::Key << "depth_scale" << YAML::Value << depth_scale_;
@@ -606,7 +625,8 @@ void SlSequenceWriter::Finish(const Trajectory& groundtruth, const Trajectory& r
   {
     std::ofstream f(tmp);
     Require(f.good(), tmp, ": cannot write");
-    f << "# nslslam structured-light sequence; see docs/sequence_format.md\n" << out.c_str() << "\n";
+    f << "# nslslam structured-light sequence; see docs/sequence_format.md\n"
+      << out.c_str() << "\n";
     Require(f.good(), tmp, ": write failed");
   }
   std::error_code ec;

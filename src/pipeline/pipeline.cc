@@ -176,16 +176,6 @@ class Run {
 
 }  // namespace
 
-const char* ToString(MapKind k) {
-  switch (k) {
-    case MapKind::kDepthKeyframes:
-      return "depth_keyframes";
-    case MapKind::kOptimizedGaussians:
-      return "optimized_gaussians";
-  }
-  return "?";
-}
-
 void PipelineOptions::Validate() const {
   Require(!depth.empty(), "pipeline.depth must name a depth source");
   Require(max_frames >= 0, "pipeline.max_frames must be >= 0");
@@ -235,7 +225,7 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
   m.lost_frames = r.lost_frames;
   m.keyframes = r.keyframes;
   for (const auto& f : r.frames) {
-    ++m.status_counts[tracking::ToString(f.status)];
+    ++m.status_counts[ToName(f.status)];
     if (f.status == tracking::TrackingStatus::kLost) m.lost_frame_indices.push_back(f.frame);
     if (f.ok() && f.weak_view) m.weak_frame_indices.push_back(f.frame);
   }

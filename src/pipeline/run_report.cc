@@ -8,8 +8,8 @@ nlohmann::json ToJson(const tracking::TrackingResult& f) {
   const Vec3& t = f.world_from_cam.Translation();
   const tracking::GicpResult& g = f.alignment;
   return {{"frame", f.frame},
-          {"status", tracking::ToString(f.status)},
-          {"lost_reason", tracking::ToString(f.lost_reason)},
+          {"status", ToName(f.status)},
+          {"lost_reason", ToName(f.lost_reason)},
           {"reason", f.lost_detail},
           {"converged", g.converged},
           {"iterations", g.iterations},
@@ -23,7 +23,7 @@ nlohmann::json ToJson(const tracking::TrackingResult& f) {
           {"degenerate_directions", g.degenerate_directions},
           {"geo_weakest_ratio", g.geo_weakest_ratio},
           {"weak_view", f.weak_view},
-          {"keyframe", tracking::ToString(f.keyframe)},
+          {"keyframe", ToName(f.keyframe)},
           {"relocalized", f.relocalized},
           {"map_version", f.map_version},
           {"t", {t.x(), t.y(), t.z()}},
@@ -82,7 +82,7 @@ nlohmann::json RunReport::TrackingSummary() const {
   int aligned = 0;
   nlohmann::json status = nlohmann::json::array();
   for (const auto& f : result_.frames) {
-    status.push_back(tracking::ToString(f.status));
+    status.push_back(ToName(f.status));
     if (f.status != tracking::TrackingStatus::kOk) continue;
     ++aligned;
     inl += f.alignment.inlier_ratio;
@@ -128,7 +128,7 @@ nlohmann::json RunReport::Metrics() const {
         ToJson(m.recon_observed, "scene.ply samples seen by the ground-truth views");
   const bool optimized = result_.map_kind == MapKind::kOptimizedGaussians;
   j["map"] = {{"optimized", optimized},
-              {"kind", ToString(result_.map_kind)},
+              {"kind", ToName(result_.map_kind)},
               {"gaussians", result_.gaussians.size()}};
   if (result_.map_quality) j["map"].update(ToJson(*result_.map_quality));
   return j;

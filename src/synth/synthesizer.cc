@@ -105,8 +105,8 @@ LitFunction ShadowRays(const RayCaster& caster, const GBuffer& g, const Vec3f& p
 void SynthOptions::Validate() const {
   Require(frames >= 1 && frames <= 1000000, "synth --frames must be in [1, 1000000], got ", frames);
   Require(std::isfinite(fps) && fps > 0, "synth --fps must be positive, got ", fps);
-  Require(mode == "projector" || mode == "stereo", "synth --mode must be projector or stereo, got '",
-          mode, "'");
+  Require(mode != SlMode::kNone, "synth --mode must be projector or stereo, got '", ToName(mode),
+          "'");
   Require(width >= 16 && height >= 16 && width <= 8192 && height <= 8192,
           "synth --size must be between 16x16 and 8192x8192, got ", width, "x", height);
   Require(hfov_deg > 10 && hfov_deg < 170, "synth.hfov_deg must be in (10, 170)");
@@ -134,7 +134,7 @@ Rig MakeSynthRig(const SynthOptions& o, const PinholeCamera* rgb_override) {
   rig.ir_left = rig.rgb;
   rig.rgb_from_ir_left = SE3();
   rig.right = rig.ir_left;
-  if (o.mode == "projector") {
+  if (o.mode == SlMode::kProjector) {
     rig.mode = SlMode::kProjector;
     rig.left_from_right = SE3::Trans(o.projector_baseline, 0, 0);
   } else {
@@ -185,13 +185,15 @@ ImageU8 ComposeView(const IrView& v, const SlModelOptions& sl, double* beta, std
 SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, ThreadPool& pool,
                                const std::function<void(int, int)>& progress) {
   const auto t0 = std::chrono::steady_clock::now();
-  Scene scene = o.mesh.empty() ? BuildPreset(o.preset, static_cast<uint32_t>(o.seed))
-                               : LoadMeshScene(o.mesh);
+  Scene scene =
+      o.mesh.empty() ? BuildPreset(o.preset, static_cast<uint32_t>(o.seed)) : LoadMeshScene(o.mesh);
   RayCaster caster(scene);
   TrajectoryOptions topt = o.trajectory;
   topt.frames = o.frames;
   topt.fps = o.fps;
-  topt.seed = static_cast<uint32_t>(o.seed) * 31u + static_cast<uint32_t>(std::hash<std::string>{}(o.mesh.empty() ? o.preset : o.mesh) & 0xFFFFu);
+  topt.seed =
+      static_cast<uint32_t>(o.seed) * 31u +
+      static_cast<uint32_t>(std::hash<std::string>{}(o.mesh.empty() ? o.preset : o.mesh) & 0xFFFFu);
   const GeneratedTrajectory traj = GenerateTrajectory(caster, topt);
 
   const SlSetup setup = MakeSetup(o, nullptr);
@@ -227,9 +229,9 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       const SE3 world_from_right = world_from_left * rig.left_from_right;
       const GBuffer gr = caster.Render(rig.right, world_from_right, pool);
       const ImageRgb8 rgb_r = Shade(gr, scene);
-      const IrView right = MakeIrView(rgb_r, gr.depth, rig.right, proj_from_right,
-                                      setup.projector, setup.pattern,
-                                      ShadowRays(caster, gr, proj_centre), o.sl, pool);
+      const IrView right =
+          MakeIrView(rgb_r, gr.depth, rig.right, proj_from_right, setup.projector, setup.pattern,
+                     ShadowRays(caster, gr, proj_centre), o.sl, pool);
       frame.ir_right = ComposeView(right, o.sl, &beta, noise_rng);
     }
     writer.WriteFrame(frame);
@@ -247,7 +249,7 @@ SynthReport SynthesizeConverted(const SynthOptions& o, const std::string& out, T
                                 const std::function<void(int, int)>& progress) {
   const auto t0 = std::chrono::steady_clock::now();
   // Without a mesh there is no right view to render: converted sequences are projector mode.
-  Require(o.mode == "projector", "synth: --from-replica/--from-tum need --mode projector");
+  Require(o.mode == SlMode::kProjector, "synth: --from-replica/--from-tum need --mode projector");
   const bool replica = !o.from_replica.empty();
   const io::Sequence src = replica ? io::OpenReplica(o.from_replica) : io::OpenTumRgbd(o.from_tum);
   Require(replica || src.has(io::kSensorDepth), src.root, ": needs depth images");
@@ -306,7 +308,8 @@ SynthReport SynthesizeConverted(const SynthOptions& o, const std::string& out, T
 SynthReport Synthesize(const SynthOptions& o, const std::string& out, ThreadPool& pool,
                        const std::function<void(int, int)>& progress) {
   o.Validate();
-  if (!o.from_replica.empty() || !o.from_tum.empty()) return SynthesizeConverted(o, out, pool, progress);
+  if (!o.from_replica.empty() || !o.from_tum.empty())
+    return SynthesizeConverted(o, out, pool, progress);
   return SynthesizeRendered(o, out, pool, progress);
 }
 

@@ -7,50 +7,6 @@
 
 namespace nsl::tracking {
 
-const char* ToString(TrackingStatus s) {
-  switch (s) {
-    case TrackingStatus::kInitialized:
-      return "initialized";
-    case TrackingStatus::kOk:
-      return "ok";
-    case TrackingStatus::kLost:
-      return "lost";
-  }
-  return "?";
-}
-
-const char* ToString(LostReason r) {
-  switch (r) {
-    case LostReason::kNone:
-      return "none";
-    case LostReason::kTooFewDepthPoints:
-      return "too_few_depth_points";
-    case LostReason::kNonFinitePose:
-      return "non_finite_pose";
-    case LostReason::kTooFewCorrespondences:
-      return "too_few_correspondences";
-    case LostReason::kLowInlierRatio:
-      return "low_inlier_ratio";
-    case LostReason::kCorrectionTooLarge:
-      return "correction_too_large";
-  }
-  return "?";
-}
-
-const char* ToString(KeyframeKind k) {
-  switch (k) {
-    case KeyframeKind::kNone:
-      return "none";
-    case KeyframeKind::kFirst:
-      return "first";
-    case KeyframeKind::kTracking:
-      return "tracking";
-    case KeyframeKind::kMapping:
-      return "mapping";
-  }
-  return "?";
-}
-
 void AnchorOptions::Validate() const {
   Require(max_keypoints >= 10 && max_keypoints <= 100000,
           "tracking.anchor.max_keypoints must be in [10, 100000]");

@@ -66,8 +66,9 @@ TEST(Rig, ValidateChecksModeSpecificFields) {
   EXPECT_DOUBLE_EQ(rig.baseline(), 0.08);
   rig.depth_scale = 0;
   EXPECT_THROW(rig.Validate(), Error);
-  EXPECT_EQ(ParseSlMode("stereo"), SlMode::kStereo);
-  EXPECT_THROW(ParseSlMode("laser"), Error);
+  EXPECT_EQ(ParseName<SlMode>("stereo"), SlMode::kStereo);
+  EXPECT_FALSE(ParseName<SlMode>("laser").has_value());
+  EXPECT_THROW(ParseNameOrFail<SlMode>("laser", "mode"), Error);
 }
 
 TEST(Image, IndexingIsRowMajor) {

@@ -102,7 +102,7 @@ TEST(DepthDecoder, SgmRecoversSyntheticStereoDepth) {
   so.frames = 1;
   so.width = 424;
   so.height = 240;
-  so.mode = "stereo";
+  so.mode = SlMode::kStereo;
   synth::Synthesize(so, dir / "seq", pool);
   const io::Sequence seq = io::OpenSequence(dir / "seq");
   DepthOptions o;
@@ -191,12 +191,12 @@ TEST(DepthCli, DecodesATinySequenceEndToEnd) {
   if (!fs::exists(NSL_BINARY)) GTEST_SKIP() << "nslslam is not built";
   TempDir dir;
   ASSERT_EQ(RunNsl("synth --preset room0 --frames 3 --size 212x120 --out " + (dir / "seq") +
-                " --log-level off"),
+                   " --log-level off"),
             0);
   std::string json;
   ASSERT_EQ(RunNsl("--threads 2 --log-level off depth --sequence " + (dir / "seq") +
-                    " --decoder sgm --out " + (dir / "depth") + " --frames 2",
-                &json),
+                       " --decoder sgm --out " + (dir / "depth") + " --frames 2",
+                   &json),
             0);
   EXPECT_NE(json.find("\"frames\": 2"), std::string::npos) << json;
   EXPECT_NE(json.find("valid_fraction"), std::string::npos);
@@ -208,23 +208,29 @@ TEST(DepthCli, DecodesATinySequenceEndToEnd) {
   const DepthImage d = io::ReadDepthPng(dir / "depth/000000.png", seq.rig.depth_scale);
   EXPECT_TRUE(d.SameSize(212, 120));
   ASSERT_EQ(RunNsl("--log-level off eval depth --sequence " + (dir / "seq") + " --depth " +
-                    (dir / "depth"),
-                &json),
+                       (dir / "depth"),
+                   &json),
             0);
   EXPECT_NE(json.find("rmse"), std::string::npos);
   // Bad input: one line naming the problem, exit 1.
-  EXPECT_EQ(RunNsl("depth --sequence " + (dir / "seq") + " --decoder neural --out " +
-                (dir / "x") + " 2>&1", &json), 1);
+  EXPECT_EQ(RunNsl("depth --sequence " + (dir / "seq") + " --decoder neural --out " + (dir / "x") +
+                       " 2>&1",
+                   &json),
+            1);
   EXPECT_NE(json.find("not built yet"), std::string::npos) << json;
-  EXPECT_EQ(RunNsl("depth --sequence " + (dir / "seq") + " --decoder foo --out " + (dir / "x") +
-                    " 2>&1", &json), 1);
+  EXPECT_EQ(
+      RunNsl("depth --sequence " + (dir / "seq") + " --decoder foo --out " + (dir / "x") + " 2>&1",
+             &json),
+      1);
   EXPECT_NE(json.find("foo"), std::string::npos) << json;
   fs::remove(dir / "seq/pattern.png");
   EXPECT_EQ(RunNsl("depth --sequence " + (dir / "seq") + " --out " + (dir / "x") + " 2>&1", &json),
             1);
   EXPECT_NE(json.find("pattern"), std::string::npos) << json;
   EXPECT_EQ(RunNsl("--set depth.sgm.p2=250 depth --sequence " + (dir / "seq") + " --out " +
-                    (dir / "x") + " 2>&1", &json), 1);
+                       (dir / "x") + " 2>&1",
+                   &json),
+            1);
   EXPECT_NE(json.find("depth.sgm.p2"), std::string::npos) << json;
 }
 

@@ -168,5 +168,99 @@ TEST_F(PipelineTest, TrackingAgainstTheAsyncMapperRunsConcurrently) {
   EXPECT_LT(m.ate_first_frame.rmse, 0.03);
 }
 
+// The backend's call: a corrected keyframe pose reaches the optimised map (the mapper applies
+// it to its keyframe) and the interim Gaussians of a keyframe the mapper has not seeded yet.
+TEST_F(PipelineTest, CorrectedKeyframePosesReachTheOptimisedMap) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  gsmap::MapperOptions mo;
+  mo.async = false;  // the mapper seeds in InsertKeyframe: nothing pending afterwards
+  mo.steps_per_keyframe = 1;
+  gsmap::MapOptions map_options;
+  map_options.feedback = gsmap::Feedback::kHard;  // Gaussians follow the pose rigidly
+  OptimizedGaussianMap map(map_options, mo, tracking::DepthMapOptions{}, 30, 1e-3, &pool);
+  for (int i : {0, 4}) {
+    const io::Frame f = seq.Load(i, io::kRgb | io::kDepthGt);
+    map.InsertKeyframe({i, &f.depth_gt, &f.rgb, seq.rig.rgb, *seq.GroundTruthPose(i)});
+  }
+  const uint64_t before = map.Version();
+  const SE3 corrected = SE3::Trans(0.05, 0, 0) * *seq.GroundTruthPose(4);
+  map.CorrectKeyframePoses({{4, corrected}});
+  test::ExpectErrorContaining(
+      [&] {
+        map.CorrectKeyframePoses({{3, corrected}});
+      },
+      {"frame 3", "no keyframe"});
+  map.Finish();
+  EXPECT_GT(map.Version(), before);
+  ASSERT_EQ(map.map().keyframes().size(), 2u);
+  EXPECT_LT((map.map().keyframes()[1].world_from_cam.Inverse() * corrected).TranslationNorm(),
+            1e-9);
+  EXPECT_LT((map.map().keyframes()[0].world_from_cam.Inverse() * *seq.GroundTruthPose(0))
+                .TranslationNorm(),
+            1e-9);
+  const MapStatistics st = map.Statistics();
+  EXPECT_EQ(st.keyframes, 2);
+  EXPECT_GT(st.gaussians, 100u);
+  EXPECT_EQ(map.Gaussians().size(), map.map().params().size());
+}
+
+// The factory: mapping.enabled picks the map; both speak the same interface.
+TEST_F(PipelineTest, CreateMapPicksTheMapTheConfigurationNames) {
+  ThreadPool pool(1);
+  PipelineConfig cfg;
+  EXPECT_EQ(cfg.mapping.kind(), MapKind::kDepthKeyframes);
+  EXPECT_STREQ(CreateMap(cfg, pool)->name(), "depth keyframes");
+  cfg.mapping.enabled = true;
+  EXPECT_EQ(cfg.mapping.kind(), MapKind::kOptimizedGaussians);
+  std::unique_ptr<Map> map = CreateMap(cfg, pool);
+  EXPECT_STREQ(map->name(), "optimised Gaussian map");
+  // A photometric map refuses a keyframe without colour, naming the frame.
+  const PinholeCamera cam(100, 100, 50, 30, 100, 60);
+  const DepthImage depth(cam.width, cam.height, 1.0f);
+  test::ExpectErrorContaining(
+      [&] {
+        map->InsertKeyframe({3, &depth, nullptr, cam, SE3()});
+      },
+      {"keyframe 3", "colour"});
+  map->Finish();
+}
+
+// RunReport: the JSON files' keys (the contract) and the per-frame LOST reason.
+TEST_F(PipelineTest, RunReportSerialisesTheRun) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  BlankingSource src({5});
+  PipelineConfig cfg;
+  const PipelineResult r = RunPipeline(seq, src, cfg, pool);
+  const RunMetrics m = EvaluateRun(seq, r, eval::AteOptions(), eval::ReconOptions(), pool);
+  const RunReport report(seq, r, m, cfg.tracker.tracking.anchors);
+  ASSERT_TRUE(report.has_metrics());
+  const nlohmann::json metrics = report.Metrics();
+  for (const char* k : {"ate", "ate_first_frame_rmse", "ate_se3_rmse", "reconstruction",
+                        "reconstruction_observed", "tracking", "map"})
+    EXPECT_TRUE(metrics.contains(k)) << k;
+  EXPECT_EQ(metrics["ate"]["first_frame"]["align"], "first-frame");
+  EXPECT_EQ(metrics["tracking"]["lost_frame_indices"], std::vector<int>{5});
+  EXPECT_EQ(metrics["map"]["kind"], "depth_keyframes");
+  EXPECT_FALSE(metrics["map"]["optimized"].get<bool>());
+  const nlohmann::json frames = report.Frames();
+  ASSERT_EQ(frames.size(), r.frames.size());
+  EXPECT_EQ(frames[5]["status"], "lost");
+  EXPECT_EQ(frames[5]["lost_reason"], "too_few_depth_points");
+  EXPECT_EQ(frames[6]["lost_reason"], "none");
+  EXPECT_EQ(frames[6]["relocalized"], true);
+  RunTimes times;
+  times.threads = 2;
+  const nlohmann::json timings = report.Timings(times);
+  for (const char* k : {"tracking_fps", "tracking_ms_per_frame", "map_growth", "peak_rss_mb",
+                        "load_s", "depth_s", "tracking_s", "map_s", "reconstruction_s"})
+    EXPECT_TRUE(timings.contains(k)) << k;
+  EXPECT_EQ(timings["map_growth"].size(), static_cast<size_t>(r.keyframes + 1));
+  const nlohmann::json summary = report.Summary("out");
+  EXPECT_EQ(summary["lost_frames"], 1);
+  EXPECT_EQ(summary["frames"], r.frames.size());
+}
+
 }  // namespace
 }  // namespace nsl::pipeline

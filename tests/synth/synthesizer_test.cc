@@ -20,7 +20,7 @@ namespace {
 namespace fs = std::filesystem;
 using test::TempDir;
 
-SynthOptions Small(const std::string& mode = "projector") {
+SynthOptions Small(SlMode mode = SlMode::kProjector) {
   SynthOptions o;
   o.preset = "office1";
   o.frames = 4;
@@ -86,7 +86,7 @@ TEST(Synthesizer, SequenceReadsBackWithExactGroundTruth) {
 TEST(Synthesizer, StereoModeWritesBothIrViews) {
   TempDir dir;
   ThreadPool pool(2);
-  Synthesize(Small("stereo"), dir / "s", pool);
+  Synthesize(Small(SlMode::kStereo), dir / "s", pool);
   const io::Sequence seq = io::OpenSequence(dir / "s");
   EXPECT_EQ(seq.rig.mode, SlMode::kStereo);
   EXPECT_NEAR(seq.rig.baseline(), 0.05, 1e-12);
@@ -100,8 +100,8 @@ TEST(Synthesizer, RejectsBadOptionsBeforeWritingAnything) {
   TempDir dir;
   ThreadPool pool(1);
   SynthOptions o = Small();
-  o.mode = "laser";
-  test::ExpectErrorContaining([&] { Synthesize(o, dir / "s", pool); }, {"--mode", "laser"});
+  o.mode = SlMode::kNone;
+  test::ExpectErrorContaining([&] { Synthesize(o, dir / "s", pool); }, {"--mode", "none"});
   o = Small();
   o.frames = 0;
   test::ExpectErrorContaining([&] { Synthesize(o, dir / "s", pool); }, {"--frames"});
@@ -150,9 +150,9 @@ TEST(Synthesizer, ConvertsAReplicaSequence) {
   EXPECT_EQ(seq.rig.rgb, cam);
   const io::Frame f = seq.Load(2);
   EXPECT_FALSE(f.ir_left.empty());
-  EXPECT_NEAR(f.depth_gt(50, 30), io::ReadDepthPng(rep + "/results/depth000002.png", 6553.5)(50, 30),
-              1e-3);
-  o.mode = "stereo";
+  EXPECT_NEAR(f.depth_gt(50, 30),
+              io::ReadDepthPng(rep + "/results/depth000002.png", 6553.5)(50, 30), 1e-3);
+  o.mode = SlMode::kStereo;
   test::ExpectErrorContaining([&] { Synthesize(o, dir / "sl2", pool); }, {"projector"});
 }
 
@@ -169,7 +169,8 @@ TEST(MeshLoader, ObjWithColoursAndTexturesAndErrors) {
   EXPECT_NEAR(s.Albedo(0, Vec3f(0.5f, 0.2f, 0), 0.3f, 0.3f).x(), 0.8f, 1e-6f);
   EXPECT_GT(s.Albedo(1, Vec3f(0.2f, 0.5f, 0), 0.3f, 0.3f).x(), 0.5f);  // red texture
   test::WriteText(dir / "bad.obj", "v 0 0 0\nv 1 0 0\nf 1 2 7\n");
-  test::ExpectErrorContaining([&] { LoadMeshScene(dir / "bad.obj"); }, {"bad.obj:3", "out of range"});
+  test::ExpectErrorContaining([&] { LoadMeshScene(dir / "bad.obj"); },
+                              {"bad.obj:3", "out of range"});
   test::WriteText(dir / "bad2.obj", "v 0 zero 0\n");
   test::ExpectErrorContaining([&] { LoadMeshScene(dir / "bad2.obj"); }, {"bad2.obj:1"});
   test::ExpectErrorContaining([&] { LoadMeshScene(dir / "m.stl"); }, {"m.stl"});
@@ -218,7 +219,8 @@ TEST(Synthesizer, ConvertsATumSequenceSkippingFramesWithoutGroundTruth) {
     depth << std::setprecision(12) << t + 0.002 << " depth/" << i << ".png\n";
   }
   // Ground truth starts after the first frame (as in real TUM sequences).
-  for (int k = 2; k < 20; ++k) gt << std::setprecision(12) << 100.0 + k * 0.01 << " 0 0 0 0 0 0 1\n";
+  for (int k = 2; k < 20; ++k)
+    gt << std::setprecision(12) << 100.0 + k * 0.01 << " 0 0 0 0 0 0 1\n";
   rgb.close();
   depth.close();
   gt.close();

@@ -12,24 +12,27 @@
 #include <string>
 
 #include "nslslam/core/camera.h"
+#include "nslslam/core/enum_names.h"
 #include "nslslam/core/se3.h"
 
 namespace nsl {
 
 enum class SlMode { kProjector, kStereo, kNone };
 
-std::string ToString(SlMode mode);
-// Throws nsl::Error for an unknown name ("projector", "stereo", "none").
-SlMode ParseSlMode(const std::string& name);
+template <>
+struct EnumNames<SlMode> {
+  static constexpr std::pair<SlMode, const char*> kNames[] = {
+      {SlMode::kProjector, "projector"}, {SlMode::kStereo, "stereo"}, {SlMode::kNone, "none"}};
+};
 
 struct Rig {
   SlMode mode = SlMode::kNone;
   PinholeCamera ir_left;
-  PinholeCamera right;           // IR-right (stereo) or projector (projector mode)
+  PinholeCamera right;  // IR-right (stereo) or projector (projector mode)
   PinholeCamera rgb;
-  SE3 left_from_right;           // ir_left_from_ir_right or ir_left_from_projector
+  SE3 left_from_right;  // ir_left_from_ir_right or ir_left_from_projector
   SE3 rgb_from_ir_left;
-  double depth_scale = 5000.0;   // depth PNG units per metre (TUM: 5000)
+  double depth_scale = 5000.0;  // depth PNG units per metre (TUM: 5000)
   double fps = 30.0;
 
   bool has_ir() const { return mode != SlMode::kNone; }

@@ -1,7 +1,7 @@
 #pragma once
 // One 64-bit key per voxel of a regular grid: three signed cell indices, each offset by 2^20 and
 // masked to 21 bits (cells -2^20 .. 2^20 - 1; at 1 cm voxels that is +-10 km). Every hashed
-// voxel grid in nslslam (map seeding, target thinning, reconstruction, the interim map, the
+// voxel grid in nslslam (map seeding, target thinning, reconstruction, the depth keyframe map, the
 // nearest-neighbour index) packs its keys here, so they agree and none overflows into its
 // neighbour's bits.
 

@@ -48,7 +48,17 @@ enum class MapKind {
   kDepthKeyframes,      // tracking::DepthKeyframeMap: the keyframes' depth, unoptimised
   kOptimizedGaussians,  // OptimizedGaussianMap: the photometric 3D Gaussian map (gsmap)
 };
-const char* ToString(MapKind kind);
+
+}  // namespace nsl::pipeline
+
+template <>
+struct nsl::EnumNames<nsl::pipeline::MapKind> {
+  static constexpr std::pair<pipeline::MapKind, const char*> kNames[] = {
+      {pipeline::MapKind::kDepthKeyframes, "depth_keyframes"},
+      {pipeline::MapKind::kOptimizedGaussians, "optimized_gaussians"}};
+};
+
+namespace nsl::pipeline {
 
 // mapping.enabled picks the optimised Gaussian map. Off by default: with ground-truth depth the
 // depth keyframes still track better on the presets (with SGM depth the optimised map does).

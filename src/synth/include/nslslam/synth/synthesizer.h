@@ -21,20 +21,20 @@ struct SynthOptions {
   int seed = 0;
   int frames = 300;
   double fps = 30.0;
-  std::string mode = "projector";  // projector | stereo
+  SlMode mode = SlMode::kProjector;  // projector or stereo
   int width = 848, height = 480;
-  double hfov_deg = 75.0;          // horizontal field of view of the IR/RGB cameras
+  double hfov_deg = 75.0;            // horizontal field of view of the IR/RGB cameras
   double projector_baseline = 0.08;  // projector mode: IR-left to projector (m)
   double stereo_baseline = 0.05;     // stereo mode: IR-left to IR-right (m); projector between
   double stereo_projector_fov_scale = 1.25;  // stereo projector's field of view vs the cameras'
-  std::string pattern = "d435";    // d435 | kinect | PNG file
+  std::string pattern = "d435";              // d435 | kinect | PNG file
   SlModelOptions sl;
-  TrajectoryOptions trajectory;    // frames/fps/seed are taken from the fields above
+  TrajectoryOptions trajectory;  // frames/fps/seed are taken from the fields above
 
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
-    v("mode", mode, "projector | stereo");
+    v("mode", mode, "projector (IR-left + the known pattern) or stereo (an IR pair)");
     v("hfov_deg", hfov_deg, "horizontal field of view of the cameras (deg)");
     v("projector_baseline", projector_baseline, "projector mode: IR-left to projector (m)");
     v("stereo_baseline", stereo_baseline, "stereo mode: IR-left to IR-right (m)");

@@ -29,7 +29,6 @@ enum class TrackingStatus {
   kOk,
   kLost,
 };
-const char* ToString(TrackingStatus status);
 
 // Why a frame is LOST: the judge's verdict on an alignment the data cannot support.
 enum class LostReason {
@@ -40,10 +39,38 @@ enum class LostReason {
   kLowInlierRatio,         // overlap with the map below tracking.min_inlier_ratio
   kCorrectionTooLarge,     // moved farther from the prediction than tracking.max_correction_*
 };
-const char* ToString(LostReason reason);
 
 enum class KeyframeKind { kNone, kFirst, kTracking, kMapping };
-const char* ToString(KeyframeKind kind);
+
+}  // namespace nsl::tracking
+
+template <>
+struct nsl::EnumNames<nsl::tracking::TrackingStatus> {
+  static constexpr std::pair<tracking::TrackingStatus, const char*> kNames[] = {
+      {tracking::TrackingStatus::kInitialized, "initialized"},
+      {tracking::TrackingStatus::kOk, "ok"},
+      {tracking::TrackingStatus::kLost, "lost"}};
+};
+template <>
+struct nsl::EnumNames<nsl::tracking::LostReason> {
+  static constexpr std::pair<tracking::LostReason, const char*> kNames[] = {
+      {tracking::LostReason::kNone, "none"},
+      {tracking::LostReason::kTooFewDepthPoints, "too_few_depth_points"},
+      {tracking::LostReason::kNonFinitePose, "non_finite_pose"},
+      {tracking::LostReason::kTooFewCorrespondences, "too_few_correspondences"},
+      {tracking::LostReason::kLowInlierRatio, "low_inlier_ratio"},
+      {tracking::LostReason::kCorrectionTooLarge, "correction_too_large"}};
+};
+template <>
+struct nsl::EnumNames<nsl::tracking::KeyframeKind> {
+  static constexpr std::pair<tracking::KeyframeKind, const char*> kNames[] = {
+      {tracking::KeyframeKind::kNone, "none"},
+      {tracking::KeyframeKind::kFirst, "first"},
+      {tracking::KeyframeKind::kTracking, "tracking"},
+      {tracking::KeyframeKind::kMapping, "mapping"}};
+};
+
+namespace nsl::tracking {
 
 // Wall time of the tracking stages of one frame (ms).
 struct TrackingTimes {
