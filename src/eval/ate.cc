@@ -9,6 +9,7 @@
 #include <Eigen/SVD>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/point_fit.h"
 
 namespace nsl::eval {
 namespace {
@@ -211,39 +212,11 @@ PositionAlignment AlignPositions(const std::vector<Vec3>& gt, const std::vector<
   Require(gt.size() == est.size(), "position alignment: ", gt.size(), " gt points but ", est.size(),
           " estimated points");
   Require(!gt.empty(), "position alignment: no points");
-  Vec3 mu_g = Vec3::Zero(), mu_e = Vec3::Zero();
-  for (size_t i = 0; i < gt.size(); ++i) {
+  for (size_t i = 0; i < gt.size(); ++i)
     Require(gt[i].allFinite() && est[i].allFinite(), "position alignment: point pair ", i,
             " is not finite");
-    mu_g += gt[i];
-    mu_e += est[i];
-  }
-  const double n = static_cast<double>(gt.size());
-  mu_g /= n;
-  mu_e /= n;
-  Mat3 H = Mat3::Zero();
-  double sigma2 = 0;
-  for (size_t i = 0; i < gt.size(); ++i) {
-    const Vec3 ce = est[i] - mu_e;
-    H += (gt[i] - mu_g) * ce.transpose();
-    sigma2 += ce.squaredNorm();
-  }
-  PositionAlignment out;
-  // Coincident estimated points: any rotation fits equally well.
-  if (sigma2 <= 1e-24 * n * (1.0 + mu_e.squaredNorm())) {
-    out.gt_from_est = SE3(Mat3::Identity(), mu_g - mu_e);
-    out.scale = 1.0;
-    return out;
-  }
-  Eigen::JacobiSVD<Mat3> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Mat3& U = svd.matrixU();
-  const Mat3& V = svd.matrixV();
-  Vec3 s(1, 1, 1);
-  if (U.determinant() * V.determinant() < 0) s[2] = -1;
-  const Mat3 R = U * s.asDiagonal() * V.transpose();
-  out.scale = with_scale ? svd.singularValues().dot(s) / sigma2 : 1.0;
-  out.gt_from_est = SE3(R, mu_g - out.scale * (R * mu_e));
-  return out;
+  const PointSetFit fit = FitPointSets(est, gt, nullptr, with_scale);
+  return PositionAlignment{fit.b_from_a, fit.scale};
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -13,6 +13,7 @@
 #include <opencv2/features2d.hpp>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/point_fit.h"
 
 namespace nsl::tracking {
 
@@ -499,21 +500,7 @@ std::vector<FeatureMatch> MatchFeaturesGuided(const FeatureSet& q, const Feature
 
 SE3 FitRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b, const std::vector<int>& idx) {
   if (idx.size() < 3) return SE3();
-  Vec3 ca = Vec3::Zero(), cb = Vec3::Zero();
-  for (int i : idx) {
-    ca += a[static_cast<size_t>(i)];
-    cb += b[static_cast<size_t>(i)];
-  }
-  ca /= static_cast<double>(idx.size());
-  cb /= static_cast<double>(idx.size());
-  Mat3 S = Mat3::Zero();
-  for (int i : idx)
-    S += (b[static_cast<size_t>(i)] - cb) * (a[static_cast<size_t>(i)] - ca).transpose();
-  Eigen::JacobiSVD<Mat3> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Mat3 D = Mat3::Identity();
-  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
-  const Mat3 R = svd.matrixU() * D * svd.matrixV().transpose();
-  return SE3(so3::Orthonormalize(R), cb - R * ca);
+  return FitPointSets(a, b, &idx, false).b_from_a;
 }
 
 RansacResult RansacRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b, double threshold,
