@@ -29,7 +29,7 @@ nlohmann::json DepthJson(const eval::DepthMetrics& m) {
 // A PLY with faces is a mesh, otherwise a point cloud.
 struct Geometry {
   bool is_mesh = false;
-  eval::TriangleMesh mesh;
+  TriangleMesh mesh;
   std::vector<Vec3> points;
 };
 
@@ -39,11 +39,8 @@ Geometry ReadGeometry(const std::string& path) {
   for (const auto& e : header.elements) has_faces |= (e.name == "face" && e.count > 0);
   Geometry g;
   if (has_faces) {
-    const io::TriangleMesh m = io::ReadTriangleMesh(path);
+    g.mesh = io::ReadTriangleMesh(path);
     g.is_mesh = true;
-    g.mesh.vertices.reserve(m.vertices.size());
-    for (const auto& v : m.vertices) g.mesh.vertices.push_back(v.cast<double>());
-    for (const auto& f : m.faces) g.mesh.faces.push_back({f[0], f[1], f[2]});
   } else {
     const io::PointCloud c = io::ReadPointCloud(path);
     g.points.reserve(c.points.size());

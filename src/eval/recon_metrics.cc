@@ -40,9 +40,9 @@ std::vector<double> CumulativeAreas(const TriangleMesh& mesh) {
               "mesh face ", f, " has vertex index ", face[static_cast<size_t>(c)], " outside [0, ",
               nv, ")");
     }
-    const Vec3& a = mesh.vertices[static_cast<size_t>(face[0])];
-    const Vec3& b = mesh.vertices[static_cast<size_t>(face[1])];
-    const Vec3& c = mesh.vertices[static_cast<size_t>(face[2])];
+    const Vec3 a = mesh.vertices[static_cast<size_t>(face[0])].cast<double>();
+    const Vec3 b = mesh.vertices[static_cast<size_t>(face[1])].cast<double>();
+    const Vec3 c = mesh.vertices[static_cast<size_t>(face[2])].cast<double>();
     total += 0.5 * (b - a).cross(c - a).norm();
     cum[f] = total;
   }
@@ -65,9 +65,9 @@ std::vector<Vec3> SampleWithAreas(const TriangleMesh& mesh, const std::vector<do
     const double r1 = std::sqrt(Uniform01(rng));
     const double r2 = Uniform01(rng);
     const auto& face = mesh.faces[f];
-    const Vec3& a = mesh.vertices[static_cast<size_t>(face[0])];
-    const Vec3& b = mesh.vertices[static_cast<size_t>(face[1])];
-    const Vec3& c = mesh.vertices[static_cast<size_t>(face[2])];
+    const Vec3 a = mesh.vertices[static_cast<size_t>(face[0])].cast<double>();
+    const Vec3 b = mesh.vertices[static_cast<size_t>(face[1])].cast<double>();
+    const Vec3 c = mesh.vertices[static_cast<size_t>(face[2])].cast<double>();
     out.push_back((1.0 - r1) * a + (r1 * (1.0 - r2)) * b + (r1 * r2) * c);
   }
   return out;

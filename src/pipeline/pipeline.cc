@@ -240,11 +240,7 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
   }
   if (seq.scene_mesh.empty()) return m;
   m.has_scene = true;
-  const io::TriangleMesh gt = io::ReadTriangleMesh(seq.scene_mesh);
-  eval::TriangleMesh mesh;
-  mesh.vertices.reserve(gt.vertices.size());
-  for (const auto& v : gt.vertices) mesh.vertices.push_back(v.cast<double>());
-  for (const auto& f : gt.faces) mesh.faces.push_back({f[0], f[1], f[2]});
+  const TriangleMesh mesh = io::ReadTriangleMesh(seq.scene_mesh);
   std::vector<Vec3> est;
   est.reserve(r.reconstruction.size());
   // The estimate lives in the ground truth's world when the run started at its first pose;

@@ -44,8 +44,8 @@ Image<Vec3f> LoadTexture(const std::string& file) {
   Image<Vec3f> tex(img.width(), img.height(), Vec3f::Zero());
   for (size_t i = 0; i < img.size(); ++i) {
     const Rgb8& p = img.data()[i];
-    tex.data()[i] = Vec3f(SrgbToLinear(p.r / 255.0f), SrgbToLinear(p.g / 255.0f),
-                          SrgbToLinear(p.b / 255.0f));
+    tex.data()[i] =
+        Vec3f(SrgbToLinear(p.r / 255.0f), SrgbToLinear(p.g / 255.0f), SrgbToLinear(p.b / 255.0f));
   }
   return tex;
 }
@@ -127,7 +127,8 @@ Scene LoadObj(const std::string& path) {
       pos.push_back(p);
       if (tok.size() >= 6) {
         Vec3f c = Vec3f::Zero();
-        for (int k = 0; k < 3; ++k) c[k] = static_cast<float>(io::ParseNumber(tok[3 + k], where, "colour"));
+        for (int k = 0; k < 3; ++k)
+          c[k] = static_cast<float>(io::ParseNumber(tok[3 + k], where, "colour"));
         col.push_back(c);
       }
     } else if (key == "vt") {
@@ -150,8 +151,10 @@ Scene LoadObj(const std::string& path) {
         vi.push_back(ParseIndex(t.substr(0, s1), static_cast<int>(pos.size()), where, "vertex"));
         if (s1 != std::string::npos) {
           const size_t s2 = t.find('/', s1 + 1);
-          const std::string vt = t.substr(s1 + 1, s2 == std::string::npos ? std::string::npos : s2 - s1 - 1);
-          ti.push_back(vt.empty() ? -1 : ParseIndex(vt, static_cast<int>(uv.size()), where, "texture"));
+          const std::string vt =
+              t.substr(s1 + 1, s2 == std::string::npos ? std::string::npos : s2 - s1 - 1);
+          ti.push_back(vt.empty() ? -1
+                                  : ParseIndex(vt, static_cast<int>(uv.size()), where, "texture"));
         } else {
           ti.push_back(-1);
         }
@@ -168,7 +171,8 @@ Scene LoadObj(const std::string& path) {
         const int32_t base = static_cast<int32_t>(scene.vertices.size());
         for (size_t c : corner) {
           scene.vertices.push_back(pos[vi[c]]);
-          scene.vertex_colors.push_back(col.size() == pos.size() ? col[vi[c]] : Vec3f(0.7f, 0.7f, 0.7f));
+          scene.vertex_colors.push_back(col.size() == pos.size() ? col[vi[c]]
+                                                                 : Vec3f(0.7f, 0.7f, 0.7f));
           if (textured) {
             Require(ti[c] >= 0, where, ": textured material needs texture coordinates");
             scene.vertex_uv.push_back(uv[ti[c]]);
@@ -190,7 +194,7 @@ Scene LoadMeshScene(const std::string& path) {
   for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (ext == ".obj") return LoadObj(path);
   Require(ext == ".ply", path, ": unsupported mesh format (expected .ply or .obj)");
-  const io::TriangleMesh m = io::ReadTriangleMesh(path);
+  const TriangleMesh m = io::ReadTriangleMesh(path);
   Scene scene;
   scene.vertices = m.vertices;
   scene.triangles = m.faces;

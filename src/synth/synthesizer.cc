@@ -53,8 +53,8 @@ ImageRgb8 Shade(const GBuffer& g, const Scene& scene) {
   return out;
 }
 
-io::TriangleMesh SceneToMesh(const Scene& scene) {
-  io::TriangleMesh m;
+TriangleMesh SceneToMesh(const Scene& scene) {
+  TriangleMesh m;
   m.vertices = scene.vertices;
   m.faces = scene.triangles;
   m.colors.resize(scene.vertices.size());

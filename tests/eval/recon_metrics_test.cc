@@ -118,7 +118,7 @@ TEST(PointKdTree, RejectsBadInput) {
 // ---------------------------------------------------------------------------------------------
 // Mesh sampling
 
-TriangleMesh UnitSquare(double z = 0.0, double x0 = 0.0, double x1 = 1.0) {
+TriangleMesh UnitSquare(float z = 0.0f, float x0 = 0.0f, float x1 = 1.0f) {
   TriangleMesh m;
   m.vertices = {{x0, 0, z}, {x1, 0, z}, {x1, 1, z}, {x0, 1, z}};
   m.faces = {{0, 1, 2}, {0, 2, 3}};
@@ -139,7 +139,7 @@ TEST(SampleMesh, DeterministicPerSeed) {
 TEST(SampleMesh, SamplesLieOnTheTriangleUniformly) {
   TriangleMesh m;
   const Vec3 A(1, 2, 3), B(3, 2, 4), C(1, 5, 2);
-  m.vertices = {A, B, C};
+  m.vertices = {A.cast<float>(), B.cast<float>(), C.cast<float>()};
   m.faces = {{0, 1, 2}};
   const auto s = SampleMeshUniform(m, 100000, 3);
   const Vec3 normal = (B - A).cross(C - A).normalized();

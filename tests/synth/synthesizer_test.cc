@@ -79,7 +79,7 @@ TEST(Synthesizer, SequenceReadsBackWithExactGroundTruth) {
     }
   }
   // scene.ply is the rendered geometry.
-  const io::TriangleMesh mesh = io::ReadTriangleMesh(seq.scene_mesh);
+  const TriangleMesh mesh = io::ReadTriangleMesh(seq.scene_mesh);
   EXPECT_EQ(mesh.faces.size(), scene.triangles.size());
 }
 
@@ -181,7 +181,7 @@ TEST(MeshLoader, UserMeshRendersAlongAPlannedTrajectory) {
   ThreadPool pool(2);
   // Write a preset as a PLY mesh and render it as a user mesh.
   const Scene scene = BuildPreset("office0", 1);
-  io::TriangleMesh m;
+  TriangleMesh m;
   m.vertices = scene.vertices;
   m.faces = scene.triangles;
   m.colors.assign(scene.vertices.size(), {180, 120, 60});

@@ -13,16 +13,11 @@
 
 #include "nslslam/core/camera.h"
 #include "nslslam/core/image.h"
+#include "nslslam/core/mesh.h"
 #include "nslslam/core/se3.h"
 #include "nslslam/core/thread_pool.h"
 
 namespace nsl::eval {
-
-// A triangle mesh: vertex positions and faces as vertex indices.
-struct TriangleMesh {
-  std::vector<Vec3> vertices;
-  std::vector<std::array<int, 3>> faces;
-};
 
 // Draws num_samples points uniformly by area from the mesh's surface (faces of zero area are
 // never drawn). Deterministic for a given seed on every platform (own mt19937_64-based draws,

@@ -29,6 +29,8 @@
 
 #include <Eigen/Core>
 
+#include "nslslam/core/mesh.h"
+
 namespace nsl::io {
 
 // ---------------------------------------------------------------------------------------------
@@ -40,14 +42,6 @@ struct PointCloud {
   std::vector<Eigen::Vector3f> normals;
   std::vector<std::array<uint8_t, 3>> colors;
   size_t size() const { return points.size(); }
-};
-
-// Indexed triangle mesh; normals and colours are per vertex (each empty or vertices.size()).
-struct TriangleMesh {
-  std::vector<Eigen::Vector3f> vertices;
-  std::vector<Eigen::Vector3f> normals;
-  std::vector<std::array<uint8_t, 3>> colors;
-  std::vector<std::array<int32_t, 3>> faces;
 };
 
 // A 3D Gaussian Splatting cloud in the RAW storage convention of the reference 3DGS
