@@ -63,14 +63,66 @@ struct EvalArgs {
   std::string common_with;
 };
 
-}  // namespace
+// `eval depth`: every frame's depth PNG in a->depth_dir against the sequence's ground truth (or
+// its sensor depth), optionally on the pixels another method also has.
+nlohmann::json EvalDepthDirectory(Context& ctx, const EvalArgs* a) {
+  const io::Sequence seq = io::OpenSequence(a->sequence, ctx.config.sequence);
+  const bool has_gt = seq.has(io::kDepthGt);
+  Require(has_gt || seq.has(io::kSensorDepth), a->sequence,
+          ": sequence has no depth to compare with");
+  if (!has_gt) log::Warn(a->sequence, ": no depth_gt; comparing against sensor depth");
+  Require(fs::is_directory(a->depth_dir), a->depth_dir, ": no such depth directory");
+  const double scale = a->scale > 0 ? a->scale : seq.rig.depth_scale;
+  eval::DepthMetricsAccumulator acc(ctx.config.depth_eval);
+  int missing = 0;
+  nlohmann::json frames = nlohmann::json::array();
+  for (int i = 0; i < seq.size(); ++i) {
+    const io::Frame f = seq.Load(i, has_gt ? io::kDepthGt : io::kSensorDepth);
+    const DepthImage& gt = has_gt ? f.depth_gt : f.sensor_depth;
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06d.png", i);
+    const std::string path = (fs::path(a->depth_dir) / name).string();
+    DepthImage est;
+    if (fs::exists(path)) {
+      est = io::ReadDepthPng(path, scale, {gt.width(), gt.height()});
+    } else {
+      ++missing;
+      est = DepthImage(gt.width(), gt.height(), 0.0f);  // a missing frame has no valid depth
+    }
+    if (!a->common_with.empty()) {
+      const std::string other = (fs::path(a->common_with) / name).string();
+      Require(fs::exists(other), other, ": missing (--common-with needs every frame)");
+      const DepthImage o = io::ReadDepthPng(other, scale, {gt.width(), gt.height()});
+      for (size_t k = 0; k < est.size(); ++k)
+        if (!(o.data()[k] > 0)) est.data()[k] = 0.0f;
+    }
+    const eval::DepthMetrics& m = acc.Add(gt, est);
+    if (a->per_frame) {
+      nlohmann::json j = DepthJson(m);
+      j["frame"] = i;
+      frames.push_back(j);
+    }
+    if ((i + 1) % 100 == 0) log::Info("eval depth: ", i + 1, "/", seq.size(), " frames");
+  }
+  Require(missing < seq.size(), a->depth_dir, ": no depth PNG for any of the ", seq.size(),
+          " frames");
+  if (missing > 0)
+    log::Warn(a->depth_dir, ": ", missing, " frames have no depth PNG (counted as invalid)");
+  const eval::DepthSummary s = acc.Summary();
+  nlohmann::json out = {{"metric", "depth"},
+                        {"frames", s.frames},
+                        {"missing_frames", missing},
+                        {"reference", has_gt ? "depth_gt" : "sensor_depth"},
+                        {"common_with", a->common_with},
+                        {"pooled", DepthJson(s.pooled)},
+                        {"frame_mean", DepthJson(s.frame_mean)}};
+  if (a->per_frame) out["per_frame"] = frames;
+  return out;
+}
 
-void AddEvalCommand(CLI::App& app, Context& ctx) {
-  CLI::App* cmd = app.add_subcommand(
-      "eval", "evaluate trajectories, depth and reconstructions (JSON on stdout)");
-  cmd->require_subcommand(1);
-  auto a = std::make_shared<EvalArgs>();
+using Args = std::shared_ptr<EvalArgs>;
 
+void AddAte(CLI::App* cmd, Context& ctx, const Args& a) {
   CLI::App* ate =
       cmd->add_subcommand("ate", "absolute trajectory error (TUM-compatible association)");
   ate->add_option("--gt", a->gt, "ground-truth trajectory (TUM format)")->required();
@@ -102,7 +154,9 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
                {"gt_poses", gt.size()},
                {"est_poses", est.size()}});
   });
+}
 
+void AddRpe(CLI::App* cmd, Context& ctx, const Args& a) {
   CLI::App* rpe =
       cmd->add_subcommand("rpe", "relative pose error over a fixed delta (TUM-compatible)");
   rpe->add_option("--gt", a->gt, "ground-truth trajectory (TUM format)")->required();
@@ -113,13 +167,14 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
     ctx.Prepare();
     eval::RpeOptions o = ctx.config.rpe;
     if (a->delta >= 0) o.delta = a->delta;
-    if (!a->delta_unit.empty()) o.delta_unit = a->delta_unit;
+    if (!a->delta_unit.empty())
+      o.delta_unit = ParseNameOrFail<eval::DeltaUnit>(a->delta_unit, "--delta-unit");
     o.Validate();
     const eval::RpeResult r =
         eval::ComputeRpe(io::ReadTumTrajectory(a->gt), io::ReadTumTrajectory(a->est), o);
     PrintJson({{"metric", "rpe"},
                {"delta", o.delta},
-               {"delta_unit", o.delta_unit},
+               {"delta_unit", ToName(o.delta_unit)},
                {"pairs", r.pairs},
                {"trans_rmse", r.trans_rmse},
                {"trans_mean", r.trans_mean},
@@ -130,7 +185,9 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
                {"rot_median_deg", r.rot_median_deg},
                {"rot_max_deg", r.rot_max_deg}});
   });
+}
 
+void AddGap(CLI::App* cmd, Context& ctx, const Args& a) {
   CLI::App* gap = cmd->add_subcommand(
       "gap", "mean gap to a reference trajectory after first-frame alignment (real sequences)");
   gap->add_option("--reference", a->reference, "reference trajectory, e.g. a T265 (TUM format)")
@@ -149,7 +206,9 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
                {"failure_gap_m", r.failure_gap_m},
                {"failed", r.failed}});
   });
+}
 
+void AddDepth(CLI::App* cmd, Context& ctx, const Args& a) {
   CLI::App* depth = cmd->add_subcommand(
       "depth", "depth metrics of estimated depth PNGs against a sequence's ground truth");
   depth->add_option("--sequence", a->sequence, "sequence directory (with depth ground truth)")
@@ -164,60 +223,11 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
       "to compare two methods on the same support");
   depth->callback([&ctx, a] {
     ctx.Prepare();
-    const io::Sequence seq = io::OpenSequence(a->sequence, ctx.config.sequence);
-    const bool has_gt = seq.has(io::kDepthGt);
-    Require(has_gt || seq.has(io::kSensorDepth), a->sequence,
-            ": sequence has no depth to compare with");
-    if (!has_gt) log::Warn(a->sequence, ": no depth_gt; comparing against sensor depth");
-    Require(fs::is_directory(a->depth_dir), a->depth_dir, ": no such depth directory");
-    const double scale = a->scale > 0 ? a->scale : seq.rig.depth_scale;
-    eval::DepthMetricsAccumulator acc(ctx.config.depth_eval);
-    int missing = 0;
-    nlohmann::json frames = nlohmann::json::array();
-    for (int i = 0; i < seq.size(); ++i) {
-      const io::Frame f = seq.Load(i, has_gt ? io::kDepthGt : io::kSensorDepth);
-      const DepthImage& gt = has_gt ? f.depth_gt : f.sensor_depth;
-      char name[32];
-      std::snprintf(name, sizeof(name), "%06d.png", i);
-      const std::string path = (fs::path(a->depth_dir) / name).string();
-      DepthImage est;
-      if (fs::exists(path)) {
-        est = io::ReadDepthPng(path, scale, {gt.width(), gt.height()});
-      } else {
-        ++missing;
-        est = DepthImage(gt.width(), gt.height(), 0.0f);  // a missing frame has no valid depth
-      }
-      if (!a->common_with.empty()) {
-        const std::string other = (fs::path(a->common_with) / name).string();
-        Require(fs::exists(other), other, ": missing (--common-with needs every frame)");
-        const DepthImage o = io::ReadDepthPng(other, scale, {gt.width(), gt.height()});
-        for (size_t k = 0; k < est.size(); ++k)
-          if (!(o.data()[k] > 0)) est.data()[k] = 0.0f;
-      }
-      const eval::DepthMetrics& m = acc.Add(gt, est);
-      if (a->per_frame) {
-        nlohmann::json j = DepthJson(m);
-        j["frame"] = i;
-        frames.push_back(j);
-      }
-      if ((i + 1) % 100 == 0) log::Info("eval depth: ", i + 1, "/", seq.size(), " frames");
-    }
-    Require(missing < seq.size(), a->depth_dir, ": no depth PNG for any of the ", seq.size(),
-            " frames");
-    if (missing > 0)
-      log::Warn(a->depth_dir, ": ", missing, " frames have no depth PNG (counted as invalid)");
-    const eval::DepthSummary s = acc.Summary();
-    nlohmann::json out = {{"metric", "depth"},
-                          {"frames", s.frames},
-                          {"missing_frames", missing},
-                          {"reference", has_gt ? "depth_gt" : "sensor_depth"},
-                          {"common_with", a->common_with},
-                          {"pooled", DepthJson(s.pooled)},
-                          {"frame_mean", DepthJson(s.frame_mean)}};
-    if (a->per_frame) out["per_frame"] = frames;
-    PrintJson(out);
+    PrintJson(EvalDepthDirectory(ctx, a.get()));
   });
+}
 
+void AddRecon(CLI::App* cmd, Context& ctx, const Args& a) {
   CLI::App* recon = cmd->add_subcommand(
       "recon", "reconstruction precision/recall/F-score against a ground-truth mesh or cloud");
   recon->add_option("--gt", a->gt, "ground-truth PLY (mesh or point cloud)")->required();
@@ -249,6 +259,20 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
                {"gt_is_mesh", gt.is_mesh},
                {"est_is_mesh", est.is_mesh}});
   });
+}
+
+}  // namespace
+
+void AddEvalCommand(CLI::App& app, Context& ctx) {
+  CLI::App* cmd = app.add_subcommand(
+      "eval", "evaluate trajectories, depth and reconstructions (JSON on stdout)");
+  cmd->require_subcommand(1);
+  const Args a = std::make_shared<EvalArgs>();
+  AddAte(cmd, ctx, a);
+  AddRpe(cmd, ctx, a);
+  AddGap(cmd, ctx, a);
+  AddDepth(cmd, ctx, a);
+  AddRecon(cmd, ctx, a);
 }
 
 }  // namespace nsl::app

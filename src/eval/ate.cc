@@ -235,8 +235,6 @@ AteResult ComputeAte(const Trajectory& gt, const Trajectory& est, const AteOptio
 
 void RpeOptions::Validate() const {
   Require(std::isfinite(delta) && delta > 0, "eval.rpe.delta must be positive, got ", delta);
-  Require(delta_unit == "s" || delta_unit == "f" || delta_unit == "m",
-          "eval.rpe.delta_unit must be one of s, f, m, got '", delta_unit, "'");
   Require(std::isfinite(max_dt) && max_dt >= 0,
           "eval.rpe.max_dt must be non-negative (0 = twice the median gt interval), got ", max_dt);
   Require(std::isfinite(offset), "eval.rpe.offset must be finite, got ", offset);
@@ -278,12 +276,12 @@ RpeResult ComputeRpe(const Trajectory& gt_in, const Trajectory& est_in, const Rp
   const size_t n = est.size();
 
   std::vector<double> index_est;
-  if (options.delta_unit == "s") {
+  if (options.delta_unit == DeltaUnit::kSeconds) {
     index_est = stamps_est;
-  } else if (options.delta_unit == "f") {
+  } else if (options.delta_unit == DeltaUnit::kFrames) {
     index_est.resize(n);
     for (size_t i = 0; i < n; ++i) index_est[i] = static_cast<double>(i);
-  } else {  // "m": distance travelled along the estimate
+  } else {  // metres: distance travelled along the estimate
     index_est.resize(n);
     index_est[0] = 0.0;
     for (size_t i = 1; i < n; ++i) {
@@ -342,7 +340,7 @@ RpeResult ComputeRpe(const Trajectory& gt_in, const Trajectory& est_in, const Rp
   r.pairs = static_cast<int>(r.pair_errors.size());
   Require(r.pairs >= 2, "RPE needs at least 2 pose pairs with ground truth, got ", r.pairs,
           " (gt: ", gt.size(), " poses, est: ", est.size(), " poses, delta ", options.delta, " ",
-          options.delta_unit, ", max gt gap ", max_gap, " s)");
+          ToName(options.delta_unit), ", max gt gap ", max_gap, " s)");
   const ErrorStats st = ComputeErrorStats(trans);
   r.trans_rmse = st.rmse;
   r.trans_mean = st.mean;

@@ -181,13 +181,13 @@ TEST(Rpe, FrameAndMetreUnits) {
   const Trajectory gt = Linear(300, 0.5, 0.0);
   const Trajectory est = Linear(300, 0.6, 0.0);
   RpeOptions opt;
-  opt.delta_unit = "f";
+  opt.delta_unit = DeltaUnit::kFrames;
   opt.delta = 10;
   RpeResult r = ComputeRpe(gt, est, opt);
   EXPECT_EQ(r.pairs, 300 - 11);
   EXPECT_NEAR(r.trans_rmse, 0.1 * 10 / 30.0, 1e-9);
   // The estimate moves 0.02 m per frame: 0.3 m is 15 frames.
-  opt.delta_unit = "m";
+  opt.delta_unit = DeltaUnit::kMetres;
   opt.delta = 0.3;
   r = ComputeRpe(gt, est, opt);
   EXPECT_EQ(r.pairs, 300 - 16);
@@ -224,8 +224,7 @@ TEST(Rpe, RejectsBadInput) {
   opt.delta = 0;
   ExpectError([&] { ComputeRpe(gt, gt, opt); }, "eval.rpe.delta must be positive");
   opt = RpeOptions{};
-  opt.delta_unit = "rad";
-  ExpectError([&] { ComputeRpe(gt, gt, opt); }, "eval.rpe.delta_unit must be one of s, f, m");
+  EXPECT_FALSE(ParseName<DeltaUnit>("rad").has_value());  // an enum: the config edge refuses it
   opt = RpeOptions{};
   opt.max_dt = -1;
   ExpectError([&] { ComputeRpe(gt, gt, opt); }, "eval.rpe.max_dt must be non-negative");

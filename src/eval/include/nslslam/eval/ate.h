@@ -136,18 +136,37 @@ AteResult ComputeAte(const Trajectory& gt, const Trajectory& est, const AteOptio
 // E = (est_j^-1 est_i)^-1 (gt_j^-1 gt_i); its translation norm and rotation angle
 // arccos(clamp((trace(R) - 1) / 2, -1, 1)) are the pair's errors.
 
+// What the RPE's pair distance delta counts.
+enum class DeltaUnit {
+  kSeconds,  // time between the two poses
+  kFrames,   // estimate rows between them
+  kMetres,   // distance travelled along the estimate between them
+};
+
+}  // namespace nsl::eval
+
+template <>
+struct nsl::EnumNames<nsl::eval::DeltaUnit> {
+  static constexpr std::pair<eval::DeltaUnit, const char*> kNames[] = {
+      {eval::DeltaUnit::kSeconds, "s"},
+      {eval::DeltaUnit::kFrames, "f"},
+      {eval::DeltaUnit::kMetres, "m"}};
+};
+
+namespace nsl::eval {
+
 struct RpeOptions {
   double delta = 1.0;
-  std::string delta_unit = "s";  // s | f (frames) | m (metres travelled by the estimate)
-  double max_dt = 0.0;           // seconds; 0 = twice the median gt interval (TUM)
-  double offset = 0.0;           // seconds added to the estimate's timestamps
+  DeltaUnit delta_unit = DeltaUnit::kSeconds;
+  double max_dt = 0.0;  // seconds; 0 = twice the median gt interval (TUM)
+  double offset = 0.0;  // seconds added to the estimate's timestamps
 
   // Throws nsl::Error naming the field, e.g. "eval.rpe.delta must be positive".
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
     v("delta", delta, "distance between the two poses of a pair, in delta_unit");
-    v("delta_unit", delta_unit, "unit of delta: s (seconds), f (frames), m (metres travelled)");
+    v("delta_unit", delta_unit, "unit of delta: seconds, frames or metres travelled");
     v("max_dt", max_dt,
       "largest gap (s) between an estimate stamp and its closest gt stamp; 0 = twice the median "
       "gt interval");
