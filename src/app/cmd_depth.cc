@@ -36,7 +36,7 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
     ctx.Prepare();
     depth::DepthOptions o = ctx.config.depth;
     if (!a->decoder.empty()) o.decoder = a->decoder;
-    o.Validate();
+    WithPrefix("depth", [&] { o.Validate(); });
     const io::Sequence seq = io::OpenSequence(a->sequence, ctx.config.sequence);
     Require(seq.rig.has_ir(), a->sequence, ": sequence has no IR images (format ", seq.format,
             ", mode none); nslslam depth needs ir_left/ and ir_right/ or pattern.png");

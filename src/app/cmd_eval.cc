@@ -135,7 +135,7 @@ void AddAte(CLI::App* cmd, Context& ctx, const Args& a) {
     eval::AteOptions o = ctx.config.ate;
     if (!a->align.empty()) o.align = ParseNameOrFail<eval::Alignment>(a->align, "--align");
     if (a->max_dt >= 0) o.max_dt = a->max_dt;
-    o.Validate();
+    WithPrefix("eval.ate", [&] { o.Validate(); });  // messages name the section's fields
     const Trajectory gt = io::ReadTumTrajectory(a->gt);
     const Trajectory est = io::ReadTumTrajectory(a->est);
     const eval::AteResult r = eval::ComputeAte(gt, est, o);
@@ -169,7 +169,7 @@ void AddRpe(CLI::App* cmd, Context& ctx, const Args& a) {
     if (a->delta >= 0) o.delta = a->delta;
     if (!a->delta_unit.empty())
       o.delta_unit = ParseNameOrFail<eval::DeltaUnit>(a->delta_unit, "--delta-unit");
-    o.Validate();
+    WithPrefix("eval.rpe", [&] { o.Validate(); });
     const eval::RpeResult r =
         eval::ComputeRpe(io::ReadTumTrajectory(a->gt), io::ReadTumTrajectory(a->est), o);
     PrintJson({{"metric", "rpe"},
@@ -238,7 +238,7 @@ void AddRecon(CLI::App* cmd, Context& ctx, const Args& a) {
     ctx.Prepare();
     eval::ReconOptions o = ctx.config.recon;
     if (a->threshold >= 0) o.threshold = a->threshold;
-    o.Validate();
+    WithPrefix("eval.recon", [&] { o.Validate(); });
     ThreadPool pool(ctx.config.threads);
     const Geometry gt = ReadGeometry(a->gt);
     const Geometry est = ReadGeometry(a->est);

@@ -27,7 +27,7 @@ pipeline::PipelineConfig PipelineConfigOf(const AppConfig& c, const RunRequest& 
   cfg.mapping = c.mapping;
   cfg.map = c.map;
   cfg.mapper = c.mapper;
-  cfg.pipeline.Validate();
+  WithPrefix("pipeline", [&] { cfg.pipeline.Validate(); });
   return cfg;
 }
 

@@ -7,7 +7,7 @@
 namespace nsl {
 
 void ThreadOptions::Validate() const {
-  Require(num_threads >= 0 && num_threads <= 1024, "threads.num_threads must be in [0, 1024], got ",
+  Require(num_threads >= 0 && num_threads <= 1024, "num_threads must be in [0, 1024], got ",
           num_threads);
 }
 

@@ -11,9 +11,9 @@
 namespace nsl::depth {
 
 void DepthOptions::Validate() const {
-  Require(decoder == "sgm" || decoder == "neural", "depth.decoder must be sgm or neural, got '",
-          decoder, "'");
-  sgm.Validate();
+  Require(decoder == "sgm" || decoder == "neural", "decoder must be sgm or neural, got '", decoder,
+          "'");
+  WithPrefix("sgm", [&] { sgm.Validate(); });
 }
 
 double RectifiedFxB(const Rig& rig) {

@@ -19,40 +19,37 @@
 namespace nsl::depth {
 
 void SgmOptions::Validate() const {
-  Require(std::isfinite(min_depth) && min_depth > 0, "depth.sgm.min_depth must be positive, got ",
-          min_depth);
+  Require(std::isfinite(min_depth) && min_depth > 0, "min_depth must be positive, got ", min_depth);
   Require(std::isfinite(max_depth) && max_depth > min_depth,
-          "depth.sgm.max_depth must be larger than depth.sgm.min_depth (", min_depth, "), got ",
-          max_depth);
+          "max_depth must be larger than min_depth (", min_depth, "), got ", max_depth);
   Require(census_width >= 1 && census_width % 2 == 1 && census_width <= 15,
-          "depth.sgm.census_width must be odd and in [1, 15], got ", census_width);
+          "census_width must be odd and in [1, 15], got ", census_width);
   Require(census_height >= 1 && census_height % 2 == 1 && census_height <= 15,
-          "depth.sgm.census_height must be odd and in [1, 15], got ", census_height);
+          "census_height must be odd and in [1, 15], got ", census_height);
   const int bits = CensusBits();
-  Require(bits >= 1 && bits <= 64, "depth.sgm.census_width x census_height gives ", bits,
+  Require(bits >= 1 && bits <= 64, "census_width x census_height gives ", bits,
           " census bits; must be in [1, 64]");
-  Require(p1 >= 0, "depth.sgm.p1 must be >= 0, got ", p1);
-  Require(p2 > p1, "depth.sgm.p2 must be larger than depth.sgm.p1 (", p1, "), got ", p2);
-  Require(p2 + bits <= 255, "depth.sgm.p2 must be <= ", 255 - bits, " (p2 + ", bits,
+  Require(p1 >= 0, "p1 must be >= 0, got ", p1);
+  Require(p2 > p1, "p2 must be larger than p1 (", p1, "), got ", p2);
+  Require(p2 + bits <= 255, "p2 must be <= ", 255 - bits, " (p2 + ", bits,
           " census bits must fit in 8 bits), got ", p2);
-  Require(paths == 8 || paths == 4, "depth.sgm.paths must be 8 or 4, got ", paths);
+  Require(paths == 8 || paths == 4, "paths must be 8 or 4, got ", paths);
   Require(std::isfinite(uniqueness) && uniqueness >= 0 && uniqueness < 1,
-          "depth.sgm.uniqueness must be in [0, 1), got ", uniqueness);
-  Require(lr_max_diff <= 64, "depth.sgm.lr_max_diff must be <= 64 (negative = off), got ",
-          lr_max_diff);
-  Require(speckle_size >= 0, "depth.sgm.speckle_size must be >= 0, got ", speckle_size);
+          "uniqueness must be in [0, 1), got ", uniqueness);
+  Require(lr_max_diff <= 64, "lr_max_diff must be <= 64 (negative = off), got ", lr_max_diff);
+  Require(speckle_size >= 0, "speckle_size must be >= 0, got ", speckle_size);
   Require(std::isfinite(speckle_max_diff) && speckle_max_diff >= 0,
-          "depth.sgm.speckle_max_diff must be >= 0, got ", speckle_max_diff);
+          "speckle_max_diff must be >= 0, got ", speckle_max_diff);
   Require(refine_width >= 1 && refine_width % 2 == 1 && refine_width <= 15,
-          "depth.sgm.refine_width must be odd and in [1, 15], got ", refine_width);
+          "refine_width must be odd and in [1, 15], got ", refine_width);
   Require(refine_height >= 1 && refine_height % 2 == 1 && refine_height <= 15,
-          "depth.sgm.refine_height must be odd and in [1, 15], got ", refine_height);
-  Require(refine_width * refine_height >= 3, "depth.sgm.refine_width x refine_height must cover ",
+          "refine_height must be odd and in [1, 15], got ", refine_height);
+  Require(refine_width * refine_height >= 3, "refine_width x refine_height must cover ",
           "at least 3 pixels (3 unknowns), got ", refine_width, "x", refine_height);
-  Require(refine_passes >= 1 && refine_passes <= 5,
-          "depth.sgm.refine_passes must be in [1, 5], got ", refine_passes);
+  Require(refine_passes >= 1 && refine_passes <= 5, "refine_passes must be in [1, 5], got ",
+          refine_passes);
   Require(std::isfinite(refine_min_fit) && refine_min_fit >= 0 && refine_min_fit < 1,
-          "depth.sgm.refine_min_fit must be in [0, 1), got ", refine_min_fit);
+          "refine_min_fit must be in [0, 1), got ", refine_min_fit);
 }
 
 int SgmOptions::CensusBits() const {

@@ -222,8 +222,8 @@ PositionAlignment AlignPositions(const std::vector<Vec3>& gt, const std::vector<
 // ---------------------------------------------------------------------------------------------
 
 void AteOptions::Validate() const {
-  Require(std::isfinite(max_dt) && max_dt > 0, "eval.ate.max_dt must be positive, got ", max_dt);
-  Require(std::isfinite(offset), "eval.ate.offset must be finite, got ", offset);
+  Require(std::isfinite(max_dt) && max_dt > 0, "max_dt must be positive, got ", max_dt);
+  Require(std::isfinite(offset), "offset must be finite, got ", offset);
 }
 
 AteResult ComputeAte(const Trajectory& gt, const Trajectory& est, const AteOptions& options) {
@@ -234,10 +234,10 @@ AteResult ComputeAte(const Trajectory& gt, const Trajectory& est, const AteOptio
 // ---------------------------------------------------------------------------------------------
 
 void RpeOptions::Validate() const {
-  Require(std::isfinite(delta) && delta > 0, "eval.rpe.delta must be positive, got ", delta);
+  Require(std::isfinite(delta) && delta > 0, "delta must be positive, got ", delta);
   Require(std::isfinite(max_dt) && max_dt >= 0,
-          "eval.rpe.max_dt must be non-negative (0 = twice the median gt interval), got ", max_dt);
-  Require(std::isfinite(offset), "eval.rpe.offset must be finite, got ", offset);
+          "max_dt must be non-negative (0 = twice the median gt interval), got ", max_dt);
+  Require(std::isfinite(offset), "offset must be finite, got ", offset);
 }
 
 int TumFindClosestIndex(const std::vector<double>& sorted, double t) {
@@ -361,11 +361,10 @@ RpeResult ComputeRpe(const Trajectory& gt_in, const Trajectory& est_in, const Rp
 // ---------------------------------------------------------------------------------------------
 
 void ReferenceGapOptions::Validate() const {
-  Require(std::isfinite(max_dt) && max_dt > 0, "eval.reference_gap.max_dt must be positive, got ",
-          max_dt);
-  Require(std::isfinite(failure_gap_m) && failure_gap_m > 0,
-          "eval.reference_gap.failure_gap_m must be positive, got ", failure_gap_m);
-  Require(std::isfinite(offset), "eval.reference_gap.offset must be finite, got ", offset);
+  Require(std::isfinite(max_dt) && max_dt > 0, "max_dt must be positive, got ", max_dt);
+  Require(std::isfinite(failure_gap_m) && failure_gap_m > 0, "failure_gap_m must be positive, got ",
+          failure_gap_m);
+  Require(std::isfinite(offset), "offset must be finite, got ", offset);
 }
 
 ReferenceGapResult ComputeReferenceGap(const Trajectory& reference, const Trajectory& est,

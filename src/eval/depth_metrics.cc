@@ -56,12 +56,12 @@ DepthMetrics FromSums(const detail::DepthSums& s) {
 }  // namespace
 
 void DepthMetricsOptions::Validate() const {
-  Require(std::isfinite(min_depth) && min_depth >= 0,
-          "eval.depth.min_depth must be non-negative, got ", min_depth);
+  Require(std::isfinite(min_depth) && min_depth >= 0, "min_depth must be non-negative, got ",
+          min_depth);
   Require(std::isfinite(max_depth) && max_depth >= 0,
-          "eval.depth.max_depth must be non-negative (0 = no upper bound), got ", max_depth);
-  Require(max_depth == 0 || max_depth > min_depth, "eval.depth.max_depth (", max_depth,
-          ") must exceed eval.depth.min_depth (", min_depth, ") or be 0");
+          "max_depth must be non-negative (0 = no upper bound), got ", max_depth);
+  Require(max_depth == 0 || max_depth > min_depth, "max_depth (", max_depth,
+          ") must exceed min_depth (", min_depth, ") or be 0");
 }
 
 DepthMetrics ComputeDepthMetrics(const DepthImage& gt, const DepthImage& est,

@@ -233,10 +233,9 @@ std::vector<double> NearestDistances(const PointKdTree& tree, const std::vector<
 // ---------------------------------------------------------------------------------------------
 
 void ReconOptions::Validate() const {
-  Require(std::isfinite(threshold) && threshold > 0, "eval.recon.threshold must be positive, got ",
-          threshold);
-  Require(mesh_samples >= 1, "eval.recon.mesh_samples must be at least 1, got ", mesh_samples);
-  Require(seed >= 0, "eval.recon.seed must be non-negative, got ", seed);
+  Require(std::isfinite(threshold) && threshold > 0, "threshold must be positive, got ", threshold);
+  Require(mesh_samples >= 1, "mesh_samples must be at least 1, got ", mesh_samples);
+  Require(seed >= 0, "seed must be non-negative, got ", seed);
 }
 
 ReconResult ComputeReconMetrics(const std::vector<Vec3>& est_points,

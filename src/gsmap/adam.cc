@@ -10,15 +10,14 @@ namespace {
 constexpr int kPer = 14;
 }
 
-void LearningRates::Validate(const char* section) const {
+void LearningRates::Validate() const {
   const std::pair<const char*, double> rates[] = {{"position", position},
                                                   {"appearance", appearance},
                                                   {"opacity", opacity},
                                                   {"scale", scale},
                                                   {"rotation", rotation}};
   for (const auto& [name, v] : rates) {
-    Require(std::isfinite(v) && v >= 0 && v < 10, section, ".", name, " must be in [0, 10), got ",
-            v);
+    Require(std::isfinite(v) && v >= 0 && v < 10, name, " must be in [0, 10), got ", v);
   }
 }
 

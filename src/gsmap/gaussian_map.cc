@@ -94,32 +94,32 @@ DepthImage DownsampleDepth(const DepthImage& depth, int f, double max_spread) {
 
 void MapOptions::Validate() const {
   Require(mapping_downsample >= 1 && mapping_downsample <= 16,
-          "mapping.mapping_downsample must be in [1, 16]");
-  Require(block_depth_spread > 0, "mapping.block_depth_spread must be positive");
-  Require(init_stride >= 1 && init_stride <= 64, "mapping.init_stride must be in [1, 64]");
-  Require(init_opacity > 0 && init_opacity < 1, "mapping.init_opacity must be in (0, 1)");
-  Require(explained_alpha > 0 && explained_alpha < 1, "mapping.explained_alpha must be in (0, 1)");
-  Require(explained_depth > 0, "mapping.explained_depth must be positive");
-  Require(max_depth > 0, "mapping.max_depth must be positive");
-  Require(occupancy_voxel > 0, "mapping.occupancy_voxel must be positive");
+          "mapping_downsample must be in [1, 16]");
+  Require(block_depth_spread > 0, "block_depth_spread must be positive");
+  Require(init_stride >= 1 && init_stride <= 64, "init_stride must be in [1, 64]");
+  Require(init_opacity > 0 && init_opacity < 1, "init_opacity must be in (0, 1)");
+  Require(explained_alpha > 0 && explained_alpha < 1, "explained_alpha must be in (0, 1)");
+  Require(explained_depth > 0, "explained_depth must be positive");
+  Require(max_depth > 0, "max_depth must be positive");
+  Require(occupancy_voxel > 0, "occupancy_voxel must be positive");
   Require(std::isfinite(target_voxel) && target_voxel >= 0 && target_voxel <= 1.0,
-          "mapping.target_voxel must be in [0, 1] m");
-  Require(fuse_gate > 0 && fuse_gate < 1, "mapping.fuse_gate must be in (0, 1)");
-  Require(fuse_gate_min >= 0, "mapping.fuse_gate_min must be >= 0");
-  Require(surface_tolerance > 0 && surface_tolerance < 1,
-          "mapping.surface_tolerance must be in (0, 1)");
-  Require(w_l1 >= 0 && w_ssim >= 0 && w_l1 + w_ssim > 0, "mapping.w_l1 / w_ssim must be >= 0");
-  Require(depth_weight_updated >= 0 && depth_weight_new >= 0, "mapping depth weights must be >= 0");
-  Require(iterations_per_keyframe >= 0, "mapping.iterations_per_keyframe must be >= 0");
-  Require(prune_every >= 1, "mapping.prune_every must be >= 1");
-  Require(prune_opacity >= 0 && prune_opacity < 1, "mapping.prune_opacity must be in [0, 1)");
-  Require(prune_scale > 0, "mapping.prune_scale must be positive");
-  Require(target_keyframes >= 1, "mapping.target_keyframes must be >= 1");
+          "target_voxel must be in [0, 1] m");
+  Require(fuse_gate > 0 && fuse_gate < 1, "fuse_gate must be in (0, 1)");
+  Require(fuse_gate_min >= 0, "fuse_gate_min must be >= 0");
+  Require(surface_tolerance > 0 && surface_tolerance < 1, "surface_tolerance must be in (0, 1)");
+  Require(w_l1 >= 0 && w_ssim >= 0 && w_l1 + w_ssim > 0, "w_l1 / w_ssim must be >= 0");
+  Require(depth_weight_updated >= 0 && depth_weight_new >= 0,
+          "depth_weight_updated and depth_weight_new must be >= 0");
+  Require(iterations_per_keyframe >= 0, "iterations_per_keyframe must be >= 0");
+  Require(prune_every >= 1, "prune_every must be >= 1");
+  Require(prune_opacity >= 0 && prune_opacity < 1, "prune_opacity must be in [0, 1)");
+  Require(prune_scale > 0, "prune_scale must be positive");
+  Require(target_keyframes >= 1, "target_keyframes must be >= 1");
   Require(max_keyframe_images >= target_keyframes,
-          "mapping.max_keyframe_images must be >= mapping.target_keyframes");
-  Require(feedback_steps >= 0, "mapping.feedback_steps must be >= 0");
-  lr.Validate("mapping.lr");
-  feedback_lr.Validate("mapping.feedback_lr");
+          "max_keyframe_images must be >= target_keyframes");
+  Require(feedback_steps >= 0, "feedback_steps must be >= 0");
+  WithPrefix("lr", [&] { lr.Validate(); });
+  WithPrefix("feedback_lr", [&] { feedback_lr.Validate(); });
 }
 
 GaussianMap::GaussianMap(const MapOptions& options)

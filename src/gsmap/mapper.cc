@@ -6,10 +6,10 @@
 namespace nsl::gsmap {
 
 void MapperOptions::Validate() const {
-  Require(threads >= 1 && threads <= 64, "mapping.threads must be in [1, 64]");
-  Require(steps_per_keyframe >= 0, "mapping.steps_per_keyframe must be >= 0");
-  Require(publish_every >= 1, "mapping.publish_every must be >= 1");
-  Require(final_steps >= 0, "mapping.final_steps must be >= 0");
+  Require(threads >= 1 && threads <= 64, "threads must be in [1, 64]");
+  Require(steps_per_keyframe >= 0, "steps_per_keyframe must be >= 0");
+  Require(publish_every >= 1, "publish_every must be >= 1");
+  Require(final_steps >= 0, "final_steps must be >= 0");
 }
 
 Mapper::Mapper(const MapOptions& map_options, const MapperOptions& options, PublishHook hook)

@@ -147,7 +147,7 @@ void ApplyOverride(const std::string& assignment, std::vector<Section>& sections
 
 void ValidateAll(const std::vector<Section>& sections) {
   for (const auto& s : sections)
-    if (s.validate) s.validate();
+    if (s.validate) WithPrefix(s.name, s.validate);
 }
 
 std::string DumpYaml(const std::vector<Section>& sections) {

@@ -189,12 +189,12 @@ void ReadOptionalTrajectory(const fs::path& file, Trajectory* out) {
 }  // namespace
 
 void SequenceOptions::Validate() const {
-  Require(std::isfinite(tum_max_dt) && tum_max_dt > 0, "sequence.tum_max_dt must be positive");
+  Require(std::isfinite(tum_max_dt) && tum_max_dt > 0, "tum_max_dt must be positive");
   Require(tum_camera == "auto" || tum_camera == "fr1" || tum_camera == "fr2" ||
               tum_camera == "fr3" || tum_camera == "ros",
-          "sequence.tum_camera must be auto, fr1, fr2, fr3 or ros, got '", tum_camera, "'");
-  Require(std::isfinite(replica_fps) && replica_fps > 0, "sequence.replica_fps must be positive");
-  Require(std::isfinite(gt_max_gap) && gt_max_gap > 0, "sequence.gt_max_gap must be positive");
+          "tum_camera must be auto, fr1, fr2, fr3 or ros, got '", tum_camera, "'");
+  Require(std::isfinite(replica_fps) && replica_fps > 0, "replica_fps must be positive");
+  Require(std::isfinite(gt_max_gap) && gt_max_gap > 0, "gt_max_gap must be positive");
 }
 
 // ---- Sequence ----------------------------------------------------------------------------------

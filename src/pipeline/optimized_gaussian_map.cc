@@ -62,7 +62,7 @@ OptimizedGaussianMap::OptimizedGaussianMap(const gsmap::MapOptions& map,
       optimized_(std::make_shared<MapSnapshot>()),
       snapshot_(std::make_shared<MapSnapshot>()) {
   interim_.Validate();
-  Require(window >= 1, "tracking.keyframes.window must be at least 1");
+  Require(window >= 1, "Gaussian map: the keyframe window must be at least 1, got ", window);
   gsmap::MapOptions m = map;
   m.target_keyframes = window;
   mapper_ = std::make_unique<gsmap::Mapper>(

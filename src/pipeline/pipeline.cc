@@ -177,8 +177,8 @@ class Run {
 }  // namespace
 
 void PipelineOptions::Validate() const {
-  Require(!depth.empty(), "pipeline.depth must name a depth source");
-  Require(max_frames >= 0, "pipeline.max_frames must be >= 0");
+  Require(!depth.empty(), "depth must name a depth source");
+  Require(max_frames >= 0, "max_frames must be >= 0");
 }
 
 std::unique_ptr<Map> CreateMap(const PipelineConfig& cfg, ThreadPool& pool) {

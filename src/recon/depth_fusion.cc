@@ -9,9 +9,9 @@
 namespace nsl::recon {
 
 void FusionOptions::Validate() const {
-  Require(std::isfinite(voxel_size) && voxel_size >= 1e-4, "recon.voxel_size must be >= 1e-4 m");
-  Require(min_depth >= 0 && max_depth > min_depth, "recon.max_depth must exceed recon.min_depth");
-  Require(stride >= 1 && stride <= 64, "recon.stride must be in [1, 64]");
+  Require(std::isfinite(voxel_size) && voxel_size >= 1e-4, "voxel_size must be >= 1e-4 m");
+  Require(min_depth >= 0 && max_depth > min_depth, "max_depth must exceed min_depth");
+  Require(stride >= 1 && stride <= 64, "stride must be in [1, 64]");
 }
 
 VoxelCloud::VoxelCloud(const FusionOptions& options) : options_(options) { options_.Validate(); }

@@ -12,15 +12,15 @@
 namespace nsl::synth {
 
 void SlModelOptions::Validate() const {
-  Require(std::isfinite(alpha) && alpha >= 0, "synth.sl.alpha must be non-negative");
-  Require(std::isfinite(gamma) && gamma > 0, "synth.sl.gamma must be positive");
-  Require(std::isfinite(eta) && eta >= 0, "synth.sl.eta must be non-negative");
-  Require(std::isfinite(beta) && beta >= 0, "synth.sl.beta must be non-negative (0 = calibrate)");
+  Require(std::isfinite(alpha) && alpha >= 0, "alpha must be non-negative");
+  Require(std::isfinite(gamma) && gamma > 0, "gamma must be positive");
+  Require(std::isfinite(eta) && eta >= 0, "eta must be non-negative");
+  Require(std::isfinite(beta) && beta >= 0, "beta must be non-negative (0 = calibrate)");
   Require(saturation_target >= 0 && saturation_target < 0.5,
-          "synth.sl.saturation_target must be in [0, 0.5)");
-  Require(retinex_sigma > 0, "synth.sl.retinex_sigma must be positive");
-  Require(blur_sigma >= 0 && blur_sigma < 10, "synth.sl.blur_sigma must be in [0, 10)");
-  Require(shot_noise >= 0 && read_noise >= 0, "synth.sl noise levels must be non-negative");
+          "saturation_target must be in [0, 0.5)");
+  Require(retinex_sigma > 0, "retinex_sigma must be positive");
+  Require(blur_sigma >= 0 && blur_sigma < 10, "blur_sigma must be in [0, 10)");
+  Require(shot_noise >= 0 && read_noise >= 0, "shot_noise and read_noise must be non-negative");
 }
 
 float SampleBilinear(const ImageF32& img, double u, double v) {
@@ -51,8 +51,7 @@ ImageF32 Luminance(const ImageRgb8& rgb) {
 
 ProjectorSample SampleProjector(const DepthImage& depth, const PinholeCamera& cam,
                                 const SE3& proj_from_cam, const PinholeCamera& proj,
-                                const ImageF32& pattern, const LitFunction& lit,
-                                ThreadPool* pool) {
+                                const ImageF32& pattern, const LitFunction& lit, ThreadPool* pool) {
   Require(depth.SameSize(cam.width, cam.height), "SampleProjector: depth is ", depth.width(), "x",
           depth.height(), ", camera is ", cam.width, "x", cam.height);
   Require(pattern.SameSize(proj.width, proj.height), "SampleProjector: pattern is ",
@@ -63,22 +62,23 @@ ProjectorSample SampleProjector(const DepthImage& depth, const PinholeCamera& ca
   s.u_p.Reset(cam.width, cam.height, -1.0f);
   s.v_p.Reset(cam.width, cam.height, -1.0f);
   auto rows = [&](size_t y0, size_t y1) {
-  for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
-    for (int x = 0; x < cam.width; ++x) {
-      const float z = depth(x, y);
-      if (!(z > 0)) continue;
-      const Vec3 xc = cam.Backproject(x, y, z);
-      const Vec3 xp = proj_from_cam * xc;
-      if (xp.z() <= 1e-6) continue;
-      const Vec2 uv = proj.Project(xp);
-      if (uv.x() < 0 || uv.y() < 0 || uv.x() > proj.width - 1 || uv.y() > proj.height - 1) continue;
-      if (lit && !lit(x, y, xc)) continue;
-      s.pattern(x, y) = SampleBilinear(pattern, uv.x(), uv.y());
-      s.zp(x, y) = static_cast<float>(xp.z());
-      s.u_p(x, y) = static_cast<float>(uv.x());
-      s.v_p(x, y) = static_cast<float>(uv.y());
+    for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
+      for (int x = 0; x < cam.width; ++x) {
+        const float z = depth(x, y);
+        if (!(z > 0)) continue;
+        const Vec3 xc = cam.Backproject(x, y, z);
+        const Vec3 xp = proj_from_cam * xc;
+        if (xp.z() <= 1e-6) continue;
+        const Vec2 uv = proj.Project(xp);
+        if (uv.x() < 0 || uv.y() < 0 || uv.x() > proj.width - 1 || uv.y() > proj.height - 1)
+          continue;
+        if (lit && !lit(x, y, xc)) continue;
+        s.pattern(x, y) = SampleBilinear(pattern, uv.x(), uv.y());
+        s.zp(x, y) = static_cast<float>(xp.z());
+        s.u_p(x, y) = static_cast<float>(uv.x());
+        s.v_p(x, y) = static_cast<float>(uv.y());
+      }
     }
-  }
   };
   if (pool) {
     pool->ParallelFor(static_cast<size_t>(cam.height), rows, 4);
@@ -119,8 +119,8 @@ ImageF32 ComposeIr(const ImageF32& ambient, const ImageF32& refl, const Projecto
   Require(ambient.SameSize(s.pattern) && refl.SameSize(s.pattern), "ComposeIr: size mismatch");
   ImageF32 out(ambient.width(), ambient.height());
   for (size_t i = 0; i < out.size(); ++i) {
-    const float v = ModelValue(ambient.data()[i], refl.data()[i], s.pattern.data()[i],
-                               s.zp.data()[i], beta, o);
+    const float v =
+        ModelValue(ambient.data()[i], refl.data()[i], s.pattern.data()[i], s.zp.data()[i], beta, o);
     out.data()[i] = std::clamp(v, 0.0f, 1.0f);
   }
   return out;
@@ -163,7 +163,8 @@ ImageU8 ApplySensor(const ImageF32& ir, const SlModelOptions& o, std::mt19937& r
     const float* row = blurred.ptr<float>(y);
     for (int x = 0; x < ir.width(); ++x) {
       float v = row[x];
-      if (o.shot_noise > 0) v += static_cast<float>(o.shot_noise) * std::sqrt(std::max(v, 0.0f)) * n01(rng);
+      if (o.shot_noise > 0)
+        v += static_cast<float>(o.shot_noise) * std::sqrt(std::max(v, 0.0f)) * n01(rng);
       if (o.read_noise > 0) v += static_cast<float>(o.read_noise) * n01(rng);
       out(x, y) = static_cast<uint8_t>(std::lround(255.0f * std::clamp(v, 0.0f, 1.0f)));
     }
@@ -175,8 +176,8 @@ LitFunction DepthMapVisibility(const DepthImage& depth, const PinholeCamera& cam
                                const SE3& proj_from_cam, const PinholeCamera& proj,
                                double tolerance) {
   // Splat every camera point into the projector's z-buffer (2x2 footprint to avoid pinholes).
-  auto zbuf = std::make_shared<ImageF32>(proj.width, proj.height,
-                                         std::numeric_limits<float>::infinity());
+  auto zbuf =
+      std::make_shared<ImageF32>(proj.width, proj.height, std::numeric_limits<float>::infinity());
   for (int y = 0; y < cam.height; ++y)
     for (int x = 0; x < cam.width; ++x) {
       const float z = depth(x, y);
@@ -184,7 +185,8 @@ LitFunction DepthMapVisibility(const DepthImage& depth, const PinholeCamera& cam
       const Vec3 xp = proj_from_cam * cam.Backproject(x, y, z);
       if (xp.z() <= 1e-6) continue;
       const Vec2 uv = proj.Project(xp);
-      const int u0 = static_cast<int>(std::floor(uv.x())), v0 = static_cast<int>(std::floor(uv.y()));
+      const int u0 = static_cast<int>(std::floor(uv.x())),
+                v0 = static_cast<int>(std::floor(uv.y()));
       for (int dv = 0; dv <= 1; ++dv)
         for (int du = 0; du <= 1; ++du) {
           const int u = u0 + du, v = v0 + dv;

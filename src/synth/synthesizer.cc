@@ -103,19 +103,19 @@ LitFunction ShadowRays(const RayCaster& caster, const GBuffer& g, const Vec3f& p
 }  // namespace
 
 void SynthOptions::Validate() const {
-  Require(frames >= 1 && frames <= 1000000, "synth --frames must be in [1, 1000000], got ", frames);
-  Require(std::isfinite(fps) && fps > 0, "synth --fps must be positive, got ", fps);
-  Require(mode != SlMode::kNone, "synth --mode must be projector or stereo, got '", ToName(mode),
+  Require(frames >= 1 && frames <= 1000000, "frames must be in [1, 1000000], got ", frames);
+  Require(std::isfinite(fps) && fps > 0, "fps must be positive, got ", fps);
+  Require(mode != SlMode::kNone, "mode must be projector or stereo, got '", ToName(mode),
           "'");
   Require(width >= 16 && height >= 16 && width <= 8192 && height <= 8192,
-          "synth --size must be between 16x16 and 8192x8192, got ", width, "x", height);
-  Require(hfov_deg > 10 && hfov_deg < 170, "synth.hfov_deg must be in (10, 170)");
+          "width x height must be between 16x16 and 8192x8192, got ", width, "x", height);
+  Require(hfov_deg > 10 && hfov_deg < 170, "hfov_deg must be in (10, 170)");
   Require(projector_baseline > 0.001 && projector_baseline < 1,
-          "synth.projector_baseline must be in (0.001, 1) m");
+          "projector_baseline must be in (0.001, 1) m");
   Require(stereo_baseline > 0.001 && stereo_baseline < 1,
-          "synth.stereo_baseline must be in (0.001, 1) m");
+          "stereo_baseline must be in (0.001, 1) m");
   Require(stereo_projector_fov_scale >= 1 && stereo_projector_fov_scale < 3,
-          "synth.stereo_projector_fov_scale must be in [1, 3)");
+          "stereo_projector_fov_scale must be in [1, 3)");
   const int sources = !mesh.empty() + !from_replica.empty() + !from_tum.empty();
   Require(sources <= 1, "synth: give at most one of --mesh, --from-replica, --from-tum");
   if (sources == 0) {
@@ -124,7 +124,7 @@ void SynthOptions::Validate() const {
       BuildPreset(preset, 0);  // throws the error that lists the known presets
     }
   }
-  sl.Validate();
+  WithPrefix("sl", [&] { sl.Validate(); });
 }
 
 Rig MakeSynthRig(const SynthOptions& o, const PinholeCamera* rgb_override) {

@@ -25,14 +25,14 @@ void ForBlocks(ThreadPool* pool, size_t n, size_t block, const Fn& fn) {
 
 }  // namespace
 
-void CloudOptions::Validate(const std::string& s) const {
-  Require(pixel_stride >= 0 && pixel_stride <= 64, s, ".pixel_stride must be in [0, 64]");
-  Require(std::isfinite(voxel_size) && voxel_size >= 0 && voxel_size <= 1.0, s,
-          ".voxel_size must be in [0, 1] m");
-  Require(max_points >= 10, s, ".max_points must be at least 10");
-  Require(neighbors >= 4 && neighbors <= 64, s, ".neighbors must be in [4, 64]");
-  Require(eigen_floor > 0 && eigen_floor <= 1, s, ".eigen_floor must be in (0, 1]");
-  Require(min_depth >= 0 && max_depth > min_depth, s, ".max_depth must exceed ", s, ".min_depth");
+void CloudOptions::Validate() const {
+  Require(pixel_stride >= 0 && pixel_stride <= 64, "pixel_stride must be in [0, 64]");
+  Require(std::isfinite(voxel_size) && voxel_size >= 0 && voxel_size <= 1.0,
+          "voxel_size must be in [0, 1] m");
+  Require(max_points >= 10, "max_points must be at least 10");
+  Require(neighbors >= 4 && neighbors <= 64, "neighbors must be in [4, 64]");
+  Require(eigen_floor > 0 && eigen_floor <= 1, "eigen_floor must be in (0, 1]");
+  Require(min_depth >= 0 && max_depth > min_depth, "max_depth must exceed min_depth");
 }
 
 Mat3f NormalizeCovariance(const Mat3f& raw, float eigen_floor, Mat3f* rotation, Vec3f* sigmas) {

@@ -23,9 +23,9 @@ void Append(GaussianSet& g, const PreparedCloud& c, size_t i) {
 }  // namespace
 
 void DepthMapOptions::Validate() const {
-  CloudOptions::Validate("tracking.map");
+  CloudOptions::Validate();
   Require(std::isfinite(target_voxel) && target_voxel >= 0 && target_voxel <= 1.0,
-          "tracking.map.target_voxel must be in [0, 1] m");
+          "target_voxel must be in [0, 1] m");
 }
 
 DepthKeyframeMap::DepthKeyframeMap(const DepthMapOptions& options, int window, ThreadPool* pool)
@@ -34,7 +34,7 @@ DepthKeyframeMap::DepthKeyframeMap(const DepthMapOptions& options, int window, T
       pool_(pool),
       snapshot_(std::make_shared<const MapSnapshot>()) {
   options_.Validate();
-  Require(window >= 1, "tracking.keyframes.window must be at least 1");
+  Require(window >= 1, "depth keyframe map: the keyframe window must be at least 1, got ", window);
 }
 
 void DepthKeyframeMap::InsertKeyframe(const KeyframeInput& kf) {

@@ -194,19 +194,17 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
 }  // namespace
 
 void GicpOptions::Validate() const {
-  Require(max_iterations >= 1 && max_iterations <= 1000,
-          "tracking.gicp.max_iterations must be in [1, 1000]");
+  Require(max_iterations >= 1 && max_iterations <= 1000, "max_iterations must be in [1, 1000]");
   Require(fine_gate > 0 && coarse_gate >= fine_gate && coarse_gate <= 5.0,
-          "tracking.gicp.coarse_gate must be in [fine_gate, 5] and fine_gate positive");
-  Require(levels >= 1 && levels <= 10, "tracking.gicp.levels must be in [1, 10]");
+          "coarse_gate must be in [fine_gate, 5] and fine_gate positive");
+  Require(levels >= 1 && levels <= 10, "levels must be in [1, 10]");
   Require(relocalize_gate >= coarse_gate && relocalize_gate <= 5.0,
-          "tracking.gicp.relocalize_gate must be in [coarse_gate, 5] m");
+          "relocalize_gate must be in [coarse_gate, 5] m");
   Require(rotation_eps > 0 && translation_eps > 0,
-          "tracking.gicp.rotation_eps and translation_eps must be positive");
-  Require(damping >= 0 && damping < 1, "tracking.gicp.damping must be in [0, 1)");
-  Require(degeneracy_ratio >= 0 && degeneracy_ratio < 1,
-          "tracking.gicp.degeneracy_ratio must be in [0, 1)");
-  Require(min_correspondences >= 6, "tracking.gicp.min_correspondences must be at least 6");
+          "rotation_eps and translation_eps must be positive");
+  Require(damping >= 0 && damping < 1, "damping must be in [0, 1)");
+  Require(degeneracy_ratio >= 0 && degeneracy_ratio < 1, "degeneracy_ratio must be in [0, 1)");
+  Require(min_correspondences >= 6, "min_correspondences must be at least 6");
 }
 
 std::vector<double> GicpOptions::Gates(bool relocalize) const {

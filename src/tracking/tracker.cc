@@ -8,59 +8,51 @@
 namespace nsl::tracking {
 
 void AnchorOptions::Validate() const {
-  Require(max_keypoints >= 10 && max_keypoints <= 100000,
-          "tracking.anchor.max_keypoints must be in [10, 100000]");
-  Require(fast_threshold >= 1 && fast_threshold <= 255,
-          "tracking.anchor.fast_threshold must be in [1, 255]");
+  Require(max_keypoints >= 10 && max_keypoints <= 100000, "max_keypoints must be in [10, 100000]");
+  Require(fast_threshold >= 1 && fast_threshold <= 255, "fast_threshold must be in [1, 255]");
   Require(fast_threshold_low >= 0 && fast_threshold_low <= fast_threshold,
-          "tracking.anchor.fast_threshold_low must be in [0, fast_threshold]");
+          "fast_threshold_low must be in [0, fast_threshold]");
   Require(min_keypoints >= 0 && min_keypoints <= max_keypoints,
-          "tracking.anchor.min_keypoints must be in [0, max_keypoints]");
-  Require(ratio > 0 && ratio <= 1, "tracking.anchor.ratio must be in (0, 1]");
-  Require(keyframes >= 1 && keyframes <= 30, "tracking.anchor.keyframes must be in [1, 30]");
-  Require(std::isfinite(search_radius) && search_radius >= 0,
-          "tracking.anchor.search_radius must be >= 0 pixels");
-  Require(min_matches >= 3, "tracking.anchor.min_matches must be at least 3");
-  Require(ransac_threshold > 0, "tracking.anchor.ransac_threshold must be positive");
-  Require(ransac_iterations >= 1, "tracking.anchor.ransac_iterations must be at least 1");
-  Require(fixed_alpha >= 0, "tracking.anchor.fixed_alpha must be >= 0 (0 = adaptive)");
-  Require(alpha_min > 0 && alpha_max >= alpha_min,
-          "tracking.anchor.alpha_max must be >= alpha_min > 0");
-  Require(min_depth >= 0 && max_depth > min_depth,
-          "tracking.anchor.max_depth must exceed tracking.anchor.min_depth");
-  Require(depth_noise_px >= 0, "tracking.anchor.depth_noise_px must be >= 0");
-  Require(keypoint_noise_px > 0, "tracking.anchor.keypoint_noise_px must be positive");
+          "min_keypoints must be in [0, max_keypoints]");
+  Require(ratio > 0 && ratio <= 1, "ratio must be in (0, 1]");
+  Require(keyframes >= 1 && keyframes <= 30, "keyframes must be in [1, 30]");
+  Require(std::isfinite(search_radius) && search_radius >= 0, "search_radius must be >= 0 pixels");
+  Require(min_matches >= 3, "min_matches must be at least 3");
+  Require(ransac_threshold > 0, "ransac_threshold must be positive");
+  Require(ransac_iterations >= 1, "ransac_iterations must be at least 1");
+  Require(fixed_alpha >= 0, "fixed_alpha must be >= 0 (0 = adaptive)");
+  Require(alpha_min > 0 && alpha_max >= alpha_min, "alpha_max must be >= alpha_min > 0");
+  Require(min_depth >= 0 && max_depth > min_depth, "max_depth must exceed min_depth");
+  Require(depth_noise_px >= 0, "depth_noise_px must be >= 0");
+  Require(keypoint_noise_px > 0, "keypoint_noise_px must be positive");
   Require(std::isfinite(keypoint_noise_scale_power) && keypoint_noise_scale_power >= 0 &&
               keypoint_noise_scale_power <= 4,
-          "tracking.anchor.keypoint_noise_scale_power must be in [0, 4], got ",
-          keypoint_noise_scale_power);
-  Require(baseline >= 0, "tracking.anchor.baseline must be >= 0");
+          "keypoint_noise_scale_power must be in [0, 4], got ", keypoint_noise_scale_power);
+  Require(baseline >= 0, "baseline must be >= 0");
 }
 
 void KeyframeOptions::Validate() const {
-  Require(overlap_threshold >= 0 && overlap_threshold <= 1,
-          "tracking.keyframes.overlap_threshold must be in [0, 1]");
-  Require(mapping_interval >= 1, "tracking.keyframes.mapping_interval must be at least 1");
-  Require(window >= 1 && window <= 1000, "tracking.keyframes.window must be in [1, 1000]");
+  Require(overlap_threshold >= 0 && overlap_threshold <= 1, "overlap_threshold must be in [0, 1]");
+  Require(mapping_interval >= 1, "mapping_interval must be at least 1");
+  Require(window >= 1 && window <= 1000, "window must be in [1, 1000]");
 }
 
 void TrackingOptions::Validate() const {
-  Require(min_inlier_ratio >= 0 && min_inlier_ratio <= 1,
-          "tracking.min_inlier_ratio must be in [0, 1]");
-  Require(min_source_points >= 10, "tracking.min_source_points must be at least 10");
-  Require(max_correction_m > 0, "tracking.max_correction_m must be positive");
-  Require(max_correction_deg > 0, "tracking.max_correction_deg must be positive");
+  Require(min_inlier_ratio >= 0 && min_inlier_ratio <= 1, "min_inlier_ratio must be in [0, 1]");
+  Require(min_source_points >= 10, "min_source_points must be at least 10");
+  Require(max_correction_m > 0, "max_correction_m must be positive");
+  Require(max_correction_deg > 0, "max_correction_deg must be positive");
   Require(std::isfinite(weak_view_ratio) && weak_view_ratio >= 0 && weak_view_ratio < 1,
-          "tracking.weak_view_ratio must be in [0, 1), got ", weak_view_ratio);
+          "weak_view_ratio must be in [0, 1), got ", weak_view_ratio);
 }
 
 void TrackerConfig::Validate() const {
-  tracking.Validate();
-  source.Validate();
-  map.Validate();
-  gicp.Validate();
-  anchor.Validate();
-  keyframes.Validate();
+  WithPrefix("tracking", [&] { tracking.Validate(); });
+  WithPrefix("source", [&] { source.Validate(); });
+  WithPrefix("map", [&] { map.Validate(); });
+  WithPrefix("gicp", [&] { gicp.Validate(); });
+  WithPrefix("anchor", [&] { anchor.Validate(); });
+  WithPrefix("keyframes", [&] { keyframes.Validate(); });
 }
 
 Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const Map& map,

@@ -25,9 +25,10 @@ TEST(ThreadPool, ParallelForCoversEveryIndexOnce) {
 
 TEST(ThreadPool, RethrowsChunkErrors) {
   ThreadPool pool(3);
-  EXPECT_THROW(pool.ParallelFor(100, [](size_t b, size_t) {
-    if (b > 50) throw Error("boom");
-  }),
+  EXPECT_THROW(pool.ParallelFor(100,
+                                [](size_t b, size_t) {
+                                  if (b > 50) throw Error("boom");
+                                }),
                Error);
   // Still usable afterwards.
   std::atomic<int> n{0};
@@ -56,7 +57,7 @@ TEST(ThreadOptions, ValidateNamesField) {
     o.Validate();
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("threads.num_threads"), std::string::npos);
+    EXPECT_EQ(std::string(e.what()).rfind("num_threads must be", 0), 0u) << e.what();
   }
 }
 

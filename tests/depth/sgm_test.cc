@@ -370,7 +370,7 @@ TEST(Sgm, OptionsValidationNamesTheField) {
       o.Validate();
       ADD_FAILURE() << "no error for " << field;
     } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find("depth.sgm." + field), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).rfind(field + " ", 0), 0u) << e.what();
     }
   };
   SgmOptions ok;

@@ -418,10 +418,10 @@ TEST(Ate, RejectsBadTrajectoriesAndOptions) {
               "--align must be one of first-frame | se3 | sim3, got 'sim2'");
   AteOptions opt;
   opt.max_dt = 0;
-  ExpectError([&] { ComputeAte(gt, gt, opt); }, "eval.ate.max_dt must be positive");
+  ExpectError([&] { ComputeAte(gt, gt, opt); }, "max_dt must be positive");
   opt = AteOptions{};
   opt.offset = INFINITY;
-  ExpectError([&] { opt.Validate(); }, "eval.ate.offset must be finite");
+  ExpectError([&] { opt.Validate(); }, "offset must be finite");
 }
 
 struct FieldCollector {

@@ -108,16 +108,16 @@ TEST(DepthMetrics, RejectsSizeMismatchAndBadOptions) {
               "ground truth is 4x2 but the estimate is 3x2");
   DepthMetricsOptions opt;
   opt.min_depth = -1;
-  ExpectError([&] { opt.Validate(); }, "eval.depth.min_depth must be non-negative");
+  ExpectError([&] { opt.Validate(); }, "min_depth must be non-negative");
   opt = DepthMetricsOptions{};
   opt.max_depth = NAN;
-  ExpectError([&] { opt.Validate(); }, "eval.depth.max_depth must be non-negative");
+  ExpectError([&] { opt.Validate(); }, "max_depth must be non-negative");
   opt = DepthMetricsOptions{};
   opt.min_depth = 2;
   opt.max_depth = 1;
   ExpectError([&] { ComputeDepthMetrics(Gt1(), Est1(), opt); },
-              "eval.depth.max_depth (1) must exceed eval.depth.min_depth (2)");
-  ExpectError([&] { DepthMetricsAccumulator acc(opt); }, "eval.depth.max_depth");
+              "max_depth (1) must exceed min_depth (2)");
+  ExpectError([&] { DepthMetricsAccumulator acc(opt); }, "max_depth");
 }
 
 TEST(DepthMetricsAccumulator, PooledAndFrameMean) {

@@ -329,14 +329,13 @@ TEST(ReconMetrics, RejectsBadInputAndOptions) {
               "ground-truth point 2 is not finite");
   ReconOptions opt;
   opt.threshold = 0;
-  ExpectError([&] { ComputeReconMetrics(ok, ok, opt, pool); },
-              "eval.recon.threshold must be positive");
+  ExpectError([&] { ComputeReconMetrics(ok, ok, opt, pool); }, "threshold must be positive");
   opt = ReconOptions{};
   opt.mesh_samples = 0;
-  ExpectError([&] { opt.Validate(); }, "eval.recon.mesh_samples must be at least 1");
+  ExpectError([&] { opt.Validate(); }, "mesh_samples must be at least 1");
   opt = ReconOptions{};
   opt.seed = -3;
-  ExpectError([&] { opt.Validate(); }, "eval.recon.seed must be non-negative");
+  ExpectError([&] { opt.Validate(); }, "seed must be non-negative");
 }
 
 struct FieldNames {

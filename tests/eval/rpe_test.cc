@@ -222,12 +222,12 @@ TEST(Rpe, RejectsBadInput) {
   ExpectError([&] { ComputeRpe(gt, Linear(31, 0.5, 0), RpeOptions{}); }, "got 0");
   RpeOptions opt;
   opt.delta = 0;
-  ExpectError([&] { ComputeRpe(gt, gt, opt); }, "eval.rpe.delta must be positive");
+  ExpectError([&] { ComputeRpe(gt, gt, opt); }, "delta must be positive");
   opt = RpeOptions{};
   EXPECT_FALSE(ParseName<DeltaUnit>("rad").has_value());  // an enum: the config edge refuses it
   opt = RpeOptions{};
   opt.max_dt = -1;
-  ExpectError([&] { ComputeRpe(gt, gt, opt); }, "eval.rpe.max_dt must be non-negative");
+  ExpectError([&] { ComputeRpe(gt, gt, opt); }, "max_dt must be non-negative");
   Trajectory bad = gt;
   bad[7].world_from_cam = SE3(Quat::Identity(), Vec3(INFINITY, 0, 0));
   ExpectError([&] { ComputeRpe(gt, bad, RpeOptions{}); }, "est trajectory: pose 7");
@@ -296,12 +296,10 @@ TEST(ReferenceGap, RejectsBadInput) {
               "reference gap needs at least 2 associated pose pairs, got 0");
   ReferenceGapOptions opt;
   opt.failure_gap_m = 0;
-  ExpectError([&] { ComputeReferenceGap(ref, ref, opt); },
-              "eval.reference_gap.failure_gap_m must be positive");
+  ExpectError([&] { ComputeReferenceGap(ref, ref, opt); }, "failure_gap_m must be positive");
   opt = ReferenceGapOptions{};
   opt.max_dt = -0.1;
-  ExpectError([&] { ComputeReferenceGap(ref, ref, opt); },
-              "eval.reference_gap.max_dt must be positive");
+  ExpectError([&] { ComputeReferenceGap(ref, ref, opt); }, "max_dt must be positive");
   Trajectory bad = ref;
   bad[2].timestamp = NAN;
   ExpectError([&] { ComputeReferenceGap(bad, ref, ReferenceGapOptions{}); },

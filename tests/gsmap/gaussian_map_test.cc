@@ -288,7 +288,8 @@ TEST(GaussianMap, KeyframeImagesAreBoundedAndEvictedKeyframesTakeFeedbackRigidly
   }
   MapOptions bad;
   bad.max_keyframe_images = 0;
-  test::ExpectErrorContaining([&] { GaussianMap m(bad); }, {"mapping.max_keyframe_images"});
+  test::ExpectErrorContaining([&] { GaussianMap m(bad); },
+                              {"max_keyframe_images must be >= target_keyframes"});
 }
 
 // The tracking target keeps the most opaque selected Gaussian of each voxel.

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
+#include <string>
+
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/io/sequence.h"
 #include "test_util.h"
@@ -17,8 +20,8 @@ struct DemoOptions {
   bool enabled = true;
   std::string mode = "soft";
   void Validate() const {
-    Require(iterations > 0, "demo.inner.iterations must be positive, got ", iterations);
-    Require(mode == "soft" || mode == "hard", "demo.inner.mode must be soft or hard");
+    Require(iterations > 0, "iterations must be positive, got ", iterations);
+    Require(mode == "soft" || mode == "hard", "mode must be soft or hard");
   }
   template <typename V>
   void VisitFields(V&& v) {
@@ -65,8 +68,9 @@ TEST(Config, DumpIsLoadableAndRoundTrips) {
 
 TEST(Config, UnknownKeysAndBadValuesAreNamed) {
   Fixture f;
-  ExpectErrorContaining([&] { LoadYamlText("demo:\n  inner:\n    nope: 1\n", "c.yaml", f.sections); },
-                        {"c.yaml", "unknown key", "demo.inner.nope"});
+  ExpectErrorContaining(
+      [&] { LoadYamlText("demo:\n  inner:\n    nope: 1\n", "c.yaml", f.sections); },
+      {"c.yaml", "unknown key", "demo.inner.nope"});
   ExpectErrorContaining([&] { LoadYamlText("tracking:\n  x: 1\n", "c.yaml", f.sections); },
                         {"c.yaml", "unknown section", "tracking"});
   ExpectErrorContaining(
@@ -82,7 +86,7 @@ TEST(Config, UnknownKeysAndBadValuesAreNamed) {
   ExpectErrorContaining([&] { LoadYamlText("demo: [1, 2\n", "c.yaml", f.sections); },
                         {"c.yaml", "invalid YAML"});
   ApplyOverride("demo.inner.iterations=-1", f.sections);
-  ExpectErrorContaining([&] { ValidateAll(f.sections); }, {"demo.inner.iterations"});
+  ExpectErrorContaining([&] { ValidateAll(f.sections); }, {"demo.inner.iterations must be"});
   ExpectErrorContaining([&] { LoadYamlFile("/nonexistent/c.yaml", f.sections); },
                         {"/nonexistent/c.yaml"});
 }
@@ -90,7 +94,62 @@ TEST(Config, UnknownKeysAndBadValuesAreNamed) {
 TEST(Config, SequenceOptionsValidateNamesFields) {
   io::SequenceOptions o;
   o.tum_max_dt = 0;
-  ExpectErrorContaining([&] { o.Validate(); }, {"sequence.tum_max_dt"});
+  ExpectErrorContaining([&] { o.Validate(); }, {"tum_max_dt must be positive"});
+}
+
+// A validator names its fields relative to its struct, an aggregate adds the member's name, and
+// ValidateAll the section's: the message names the field as the user writes it.
+struct AnchorLike {
+  int max_keypoints = 2048;
+  void Validate() const {
+    Require(max_keypoints >= 10 && max_keypoints <= 100000,
+            "max_keypoints must be in [10, 100000]");
+  }
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("max_keypoints", max_keypoints, "keypoints per image");
+  }
+};
+
+struct TrackerLike {  // binds its own field and validates its member too (as depth and depth.sgm)
+  bool anchors = true;
+  AnchorLike anchor;
+  void Validate() const {
+    WithPrefix("anchor", [&] { anchor.Validate(); });
+  }
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("anchors", anchors, "use the anchor term");
+  }
+};
+
+TEST(Config, ValidateAllPrefixesTheSectionName) {
+  auto message = [](const std::function<void()>& validate) {
+    try {
+      validate();
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  AnchorLike anchor;
+  std::vector<Section> flat{MakeSection("tracking.anchor", anchor)};
+  EXPECT_EQ(message([&] { ValidateAll(flat); }), "no error");
+  ApplyOverride("tracking.anchor.max_keypoints=5", flat);
+  EXPECT_EQ(message([&] { anchor.Validate(); }), "max_keypoints must be in [10, 100000]");
+  EXPECT_EQ(message([&] { ValidateAll(flat); }),
+            "tracking.anchor.max_keypoints must be in [10, 100000]");
+
+  // The parent section's check reaches the member first, with the same name.
+  TrackerLike tracker;
+  std::vector<Section> nested{MakeSection("tracking", tracker),
+                              MakeSection("tracking.anchor", tracker.anchor)};
+  ApplyOverride("tracking.anchor.max_keypoints=5", nested);
+  EXPECT_EQ(message([&] { tracker.Validate(); }), "anchor.max_keypoints must be in [10, 100000]");
+  EXPECT_EQ(message([&] { ValidateAll(nested); }),
+            "tracking.anchor.max_keypoints must be in [10, 100000]");
+  EXPECT_EQ(message([&] { ValidateAll({nested[1]}); }),
+            "tracking.anchor.max_keypoints must be in [10, 100000]");
 }
 
 }  // namespace

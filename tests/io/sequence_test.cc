@@ -228,7 +228,7 @@ TEST(TumRgbd, ReadsAssociatedFramesIntrinsicsAndGroundTruth) {
   o.tum_camera = "fr3";
   EXPECT_DOUBLE_EQ(OpenSequence(root, o).rig.rgb.fx, 535.4);
   o.tum_camera = "kinect9";
-  ExpectErrorContaining([&] { OpenSequence(root, o); }, {"sequence.tum_camera", "kinect9"});
+  ExpectErrorContaining([&] { OpenSequence(root, o); }, {"tum_camera must be", "kinect9"});
 }
 
 TEST(TumRgbd, RejectsBadLists) {

@@ -36,7 +36,7 @@ TEST(VoxelCloud, RejectsMismatchedInput) {
                               {"10x10", "64x48"});
   FusionOptions o;
   o.voxel_size = 0;
-  test::ExpectErrorContaining([&] { VoxelCloud c(o); }, {"recon.voxel_size"});
+  test::ExpectErrorContaining([&] { VoxelCloud c(o); }, {"voxel_size must be"});
 }
 
 }  // namespace

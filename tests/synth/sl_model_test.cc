@@ -109,8 +109,8 @@ TEST(SlModel, BetaCalibrationKeepsSaturationLowAndContrastHigh) {
   ImageRgb8 rgb(cam.width, cam.height);
   for (size_t i = 0; i < rgb.size(); ++i) {
     const Vec3f a = v.g.albedo.data()[i] * 255.0f;
-    rgb.data()[i] = Rgb8{static_cast<uint8_t>(a.x()), static_cast<uint8_t>(a.y()),
-                         static_cast<uint8_t>(a.z())};
+    rgb.data()[i] =
+        Rgb8{static_cast<uint8_t>(a.x()), static_cast<uint8_t>(a.y()), static_cast<uint8_t>(a.z())};
   }
   const ImageF32 lum = Luminance(rgb);
   const ImageF32 refl = RetinexReflectance(lum, o.retinex_sigma);
@@ -132,7 +132,8 @@ TEST(SlModel, BetaCalibrationKeepsSaturationLowAndContrastHigh) {
 TEST(SlModel, RetinexSeparatesReflectanceFromSmoothIllumination) {
   ImageF32 lum(64, 64);
   for (int y = 0; y < 64; ++y)
-    for (int x = 0; x < 64; ++x) lum(x, y) = (0.2f + 0.6f * x / 63.0f) * ((x / 8 + y / 8) % 2 ? 1.0f : 0.5f);
+    for (int x = 0; x < 64; ++x)
+      lum(x, y) = (0.2f + 0.6f * x / 63.0f) * ((x / 8 + y / 8) % 2 ? 1.0f : 0.5f);
   const ImageF32 r = RetinexReflectance(lum, 12.0);
   // Neighbouring squares differ by the albedo ratio (2x) regardless of the illumination ramp,
   // which the luminance ratio still contains.
@@ -141,7 +142,7 @@ TEST(SlModel, RetinexSeparatesReflectanceFromSmoothIllumination) {
   EXPECT_GT(std::abs(lum(44, 4) / lum(52, 4) - 2.0), 0.15);
   SlModelOptions o;
   o.alpha = -1;
-  test::ExpectErrorContaining([&] { o.Validate(); }, {"synth.sl.alpha"});
+  test::ExpectErrorContaining([&] { o.Validate(); }, {"alpha must be non-negative"});
 }
 
 TEST(SlModel, DepthMapVisibilityMatchesRayCastShadowsMostly) {

@@ -101,10 +101,11 @@ TEST(Synthesizer, RejectsBadOptionsBeforeWritingAnything) {
   ThreadPool pool(1);
   SynthOptions o = Small();
   o.mode = SlMode::kNone;
-  test::ExpectErrorContaining([&] { Synthesize(o, dir / "s", pool); }, {"--mode", "none"});
+  test::ExpectErrorContaining([&] { Synthesize(o, dir / "s", pool); },
+                              {"mode must be projector or stereo", "none"});
   o = Small();
   o.frames = 0;
-  test::ExpectErrorContaining([&] { Synthesize(o, dir / "s", pool); }, {"--frames"});
+  test::ExpectErrorContaining([&] { Synthesize(o, dir / "s", pool); }, {"frames must be in"});
   o = Small();
   o.preset = "attic";
   test::ExpectErrorContaining([&] { Synthesize(o, dir / "s", pool); }, {"attic"});

@@ -365,8 +365,7 @@ TEST(Anchors, BadDetectorIsAnError) {
   EXPECT_EQ(ChoicesOf<Detector>(), "orb | akaze | sift");
   AnchorOptions low;
   low.fast_threshold_low = 30;
-  test::ExpectErrorContaining([&] { FeatureExtractor f(low); },
-                              {"tracking.anchor.fast_threshold_low"});
+  test::ExpectErrorContaining([&] { FeatureExtractor f(low); }, {"fast_threshold_low must be"});
 }
 
 }  // namespace

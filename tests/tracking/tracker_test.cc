@@ -141,8 +141,11 @@ TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {
   TrackerConfig c;
   for (double bad : {-1.0, 1.0}) {
     c.tracking.weak_view_ratio = bad;
-    test::ExpectErrorContaining([&] { c.Validate(); }, {"tracking.weak_view_ratio"});
+    test::ExpectErrorContaining([&] { c.Validate(); }, {"tracking.weak_view_ratio must be"});
   }
+  c = TrackerConfig{};
+  c.anchor.max_keypoints = 5;  // each member's messages carry its name
+  test::ExpectErrorContaining([&] { c.Validate(); }, {"anchor.max_keypoints must be"});
 }
 
 TEST(DepthKeyframeMap, VersionedWindowedSnapshots) {

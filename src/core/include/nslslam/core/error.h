@@ -37,4 +37,18 @@ void Require(bool cond, Args&&... args) {
   if (!cond) Fail(std::forward<Args>(args)...);
 }
 
+// Runs f() and rethrows an nsl::Error from it as "prefix.<message>" (unchanged for an empty
+// prefix). Validators name fields relative to their struct ("max_keypoints must be ..."); an
+// aggregate adds its member's name and the config layer the section's
+// ("tracking.anchor.max_keypoints must be ...").
+template <typename F>
+void WithPrefix(const std::string& prefix, F&& f) {
+  try {
+    std::forward<F>(f)();
+  } catch (const Error& e) {
+    if (prefix.empty()) throw;
+    throw Error(prefix + "." + e.what());
+  }
+}
+
 }  // namespace nsl

@@ -73,7 +73,7 @@ struct SgmOptions {
   double refine_min_fit = 0.6;  // R^2 of the fit below this invalidates the pixel; 0 = keep
   bool hole_filling = false;    // fill invalid pixels along rows from the farther neighbour
 
-  // Throws nsl::Error naming "depth.sgm.<field>".
+  // Throws nsl::Error naming the field, e.g. "p1 must be >= 0, got -1".
   void Validate() const;
   int CensusBits() const;
   template <typename V>

@@ -89,7 +89,7 @@ struct AteOptions {
   Alignment align = Alignment::kSe3;
   double offset = 0.0;
 
-  // Throws nsl::Error naming the field, e.g. "eval.ate.max_dt must be positive".
+  // Throws nsl::Error naming the field, e.g. "max_dt must be positive".
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
@@ -161,7 +161,7 @@ struct RpeOptions {
   double max_dt = 0.0;  // seconds; 0 = twice the median gt interval (TUM)
   double offset = 0.0;  // seconds added to the estimate's timestamps
 
-  // Throws nsl::Error naming the field, e.g. "eval.rpe.delta must be positive".
+  // Throws nsl::Error naming the field, e.g. "delta must be positive".
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
@@ -210,7 +210,7 @@ struct ReferenceGapOptions {
   double failure_gap_m = 0.3;  // metres
   double offset = 0.0;         // seconds added to the estimate's timestamps
 
-  // Throws nsl::Error naming the field, e.g. "eval.reference_gap.failure_gap_m must be positive".
+  // Throws nsl::Error naming the field, e.g. "failure_gap_m must be positive".
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {

@@ -21,7 +21,7 @@ struct DepthMetricsOptions {
   double min_depth = 0.0;  // metres, exclusive lower bound for valid ground truth
   double max_depth = 0.0;  // metres, inclusive upper bound; 0 = no upper bound
 
-  // Throws nsl::Error naming the field, e.g. "eval.depth.min_depth must be non-negative".
+  // Throws nsl::Error naming the field, e.g. "min_depth must be non-negative".
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {

@@ -76,7 +76,7 @@ struct ReconOptions {
   int mesh_samples = 200000;  // points drawn from each mesh
   int seed = 0;               // mesh sampling seed (the estimate mesh uses seed + 1)
 
-  // Throws nsl::Error naming the field, e.g. "eval.recon.threshold must be positive".
+  // Throws nsl::Error naming the field, e.g. "threshold must be positive".
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {

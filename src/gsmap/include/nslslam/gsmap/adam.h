@@ -16,7 +16,7 @@ struct LearningRates {
   double opacity = 5e-2;
   double scale = 5e-3;
   double rotation = 1e-3;
-  void Validate(const char* section) const;
+  void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
     v("position", position, "learning rate of the means");

@@ -5,9 +5,12 @@
 // An options struct exposes its fields through
 //   template <typename V> void VisitFields(V&& v) { v("name", member, "help"); ... }
 // (member types: int, double, bool, std::string, and enums with EnumNames, which read and write
-// as their names) and checks them in `void Validate() const`, which throws nsl::Error naming
-// "section.field". A Section binds a struct to its name (which may be dotted, e.g. "eval.ate" =
-// the YAML map eval: { ate: { ... } }).
+// as their names) and checks them in `void Validate() const`, which throws nsl::Error naming the
+// field relative to the struct ("max_dt must be positive"); a struct holding others prefixes
+// their messages with the member's name (WithPrefix in core/error.h: "sgm.p1 must be ..."), and
+// ValidateAll with the section's, so the user reads the field as written ("eval.ate.max_dt").
+// A Section binds a struct to its name (which may be dotted, e.g. "eval.ate" = the YAML map
+// eval: { ate: { ... } }).
 
 #include <functional>
 #include <string>
@@ -51,8 +54,8 @@ struct Section {
   std::function<void()> validate;
 };
 
-// Binds options to a section with its own check (for an options struct shared by several
-// sections, whose Validate takes the section name).
+// Binds options to a section with its own check instead of options.Validate() (its messages are
+// prefixed with the section name like Validate's).
 template <typename Options>
 Section MakeSection(std::string name, Options& options, std::function<void()> validate) {
   Section s;
@@ -83,7 +86,8 @@ void LoadYamlText(const std::string& text, const std::string& source,
 void LoadYamlFile(const std::string& path, std::vector<Section>& sections);
 // Applies "section.key=value" (as given to --set).
 void ApplyOverride(const std::string& assignment, std::vector<Section>& sections);
-// Runs every section's Validate().
+// Runs every section's check, prefixing its message with the section name:
+// "tracking.anchor.max_keypoints must be in [10, 100000]".
 void ValidateAll(const std::vector<Section>& sections);
 // The effective configuration as YAML, with each field's help as a comment.
 std::string DumpYaml(const std::vector<Section>& sections);

@@ -38,8 +38,7 @@ struct CloudOptions {
   double min_depth = 0.1;     // m
   double max_depth = 8.0;     // m
 
-  // `section` names the config section in messages ("tracking.source").
-  void Validate(const std::string& section) const;
+  void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
     v("pixel_stride", pixel_stride, "pixel step in x and y; 0 = auto (width / 212)");
@@ -55,7 +54,6 @@ struct CloudOptions {
 
 struct SourceOptions : CloudOptions {
   SourceOptions() { voxel_size = 0.05; }
-  void Validate() const { CloudOptions::Validate("tracking.source"); }
 };
 
 // The depth keyframe map (DepthKeyframeMap): one Gaussian per downsampled keyframe point; the
