@@ -15,7 +15,7 @@
 namespace nsl {
 
 struct ThreadOptions {
-  int num_threads = 0;  // 0 = all hardware threads
+  int num_threads = 0;
   void Validate() const;
   int Resolved() const;  // the actual count (>= 1)
   template <typename V>

@@ -16,7 +16,8 @@
 namespace nsl::depth {
 
 struct DepthOptions {
-  std::string decoder = "sgm";  // sgm | neural (a later issue)
+  // neural: a later issue (not built yet).
+  std::string decoder = "sgm";
   SgmOptions sgm;
   void Validate() const;
   template <typename V>
@@ -26,9 +27,9 @@ struct DepthOptions {
 };
 
 struct DecoderInput {
-  const Rig* rig = nullptr;       // mode, cameras, extrinsics (rectified: pure +x translation)
+  const Rig* rig = nullptr;  // mode, cameras, extrinsics (rectified: pure +x translation)
   const ImageU8* ir_left = nullptr;
-  const ImageU8* right = nullptr; // IR-right (stereo) or the pattern (projector)
+  const ImageU8* right = nullptr;  // IR-right (stereo) or the pattern (projector)
 };
 
 struct DecodeResult {

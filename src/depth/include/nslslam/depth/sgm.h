@@ -50,28 +50,28 @@ struct nsl::EnumNames<nsl::depth::Census> {
 namespace nsl::depth {
 
 struct SgmOptions {
-  double min_depth = 0.2;   // m; with max_depth and fx*B gives the disparity range
-  double max_depth = 10.0;  // m
+  double min_depth = 0.2;
+  double max_depth = 10.0;
   Census census = Census::kFull;
-  int census_width = 9;      // odd; window width x height with at most 64 comparisons
-  int census_height = 7;     // odd
-  int p1 = 11;               // penalty for a disparity change of 1 px
-  int p2 = 120;              // penalty for larger changes; p1 < p2, p2 + census bits <= 255
-  int paths = 8;             // 8 or 4
-  double uniqueness = 0.05;  // best <= (1 - uniqueness) * second best (outside best +-1); 0 = off
-  int lr_max_diff = 1;       // left-right check tolerance in px; < 0 = off
-  int speckle_size = 150;    // connected regions smaller than this (px) are removed; 0 = off
-  double speckle_max_diff = 1.0;  // px: neighbours closer than this belong to one region
-  bool subpixel = true;           // parabola fit around the winner
+  int census_width = 9;
+  int census_height = 7;
+  int p1 = 11;
+  int p2 = 120;
+  int paths = 8;
+  double uniqueness = 0.05;
+  int lr_max_diff = 1;
+  int speckle_size = 150;
+  double speckle_max_diff = 1.0;
+  bool subpixel = true;
   // Intensity refinement after the parabola (and speckle removal): a local affine fit of the
   // left window to the linearly interpolated right one, solved for the sub-pixel shift (see
   // SgmMatcher::Refine). Census costs lock the parabola towards whole pixels; this does not.
   bool refine = true;
-  int refine_width = 7;         // odd, <= 15: window width (px)
-  int refine_height = 5;        // odd, <= 15
-  int refine_passes = 2;        // Gauss-Newton passes, 1..5
-  double refine_min_fit = 0.6;  // R^2 of the fit below this invalidates the pixel; 0 = keep
-  bool hole_filling = false;    // fill invalid pixels along rows from the farther neighbour
+  int refine_width = 7;
+  int refine_height = 5;
+  int refine_passes = 2;
+  double refine_min_fit = 0.6;
+  bool hole_filling = false;
 
   // Throws nsl::Error naming the field, e.g. "p1 must be >= 0, got -1".
   void Validate() const;
@@ -81,19 +81,21 @@ struct SgmOptions {
     v("min_depth", min_depth, "nearest depth searched (m); sets the largest disparity");
     v("max_depth", max_depth, "farthest depth searched (m); sets the smallest disparity");
     v("census", census, "matching cost: full census or centre-symmetric census");
-    v("census_width", census_width, "census window width (odd)");
+    v("census_width", census_width,
+      "census window width (odd; width x height gives at most 64 comparisons)");
     v("census_height", census_height, "census window height (odd)");
     v("p1", p1, "SGM penalty for a 1 px disparity change");
-    v("p2", p2, "SGM penalty for larger disparity changes (p2 + census bits <= 255)");
+    v("p2", p2, "SGM penalty for larger disparity changes (p1 < p2, p2 + census bits <= 255)");
     v("paths", paths, "aggregation paths: 8 or 4");
-    v("uniqueness", uniqueness, "uniqueness ratio: best <= (1 - u) * second best; 0 = off");
+    v("uniqueness", uniqueness,
+      "uniqueness ratio: best <= (1 - u) * second best outside best +-1; 0 = off");
     v("lr_max_diff", lr_max_diff, "left-right check tolerance (px); negative = off");
     v("speckle_size", speckle_size, "remove connected regions smaller than this (px); 0 = off");
     v("speckle_max_diff", speckle_max_diff, "max disparity step inside a speckle region (px)");
     v("subpixel", subpixel, "sub-pixel refinement by a parabola fit");
     v("refine", refine, "intensity refinement of the sub-pixel disparity (affine window fit)");
-    v("refine_width", refine_width, "refinement window width (odd, <= 15)");
-    v("refine_height", refine_height, "refinement window height (odd, <= 15)");
+    v("refine_width", refine_width, "refinement window width (px; odd, <= 15)");
+    v("refine_height", refine_height, "refinement window height (px; odd, <= 15)");
     v("refine_passes", refine_passes, "refinement Gauss-Newton passes (1..5)");
     v("refine_min_fit", refine_min_fit,
       "refinement: pixels whose fit explains less than this share of the window variance (R^2) "

@@ -158,8 +158,9 @@ namespace nsl::eval {
 struct RpeOptions {
   double delta = 1.0;
   DeltaUnit delta_unit = DeltaUnit::kSeconds;
-  double max_dt = 0.0;  // seconds; 0 = twice the median gt interval (TUM)
-  double offset = 0.0;  // seconds added to the estimate's timestamps
+  // 0 (twice the median gt interval) is what TUM's RPE tool uses.
+  double max_dt = 0.0;
+  double offset = 0.0;
 
   // Throws nsl::Error naming the field, e.g. "delta must be positive".
   void Validate() const;
@@ -206,9 +207,9 @@ int TumFindClosestIndex(const std::vector<double>& sorted, double t);
 // failed when the mean gap exceeds failure_gap_m (the paper: 0.3 m).
 
 struct ReferenceGapOptions {
-  double max_dt = 0.02;        // seconds
-  double failure_gap_m = 0.3;  // metres
-  double offset = 0.0;         // seconds added to the estimate's timestamps
+  double max_dt = 0.02;
+  double failure_gap_m = 0.3;
+  double offset = 0.0;
 
   // Throws nsl::Error naming the field, e.g. "failure_gap_m must be positive".
   void Validate() const;

@@ -18,8 +18,8 @@
 namespace nsl::eval {
 
 struct DepthMetricsOptions {
-  double min_depth = 0.0;  // metres, exclusive lower bound for valid ground truth
-  double max_depth = 0.0;  // metres, inclusive upper bound; 0 = no upper bound
+  double min_depth = 0.0;
+  double max_depth = 0.0;
 
   // Throws nsl::Error naming the field, e.g. "min_depth must be non-negative".
   void Validate() const;

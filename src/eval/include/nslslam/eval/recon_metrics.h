@@ -72,9 +72,9 @@ std::vector<double> NearestDistances(const PointKdTree& tree, const std::vector<
                                      ThreadPool& pool);
 
 struct ReconOptions {
-  double threshold = 0.05;    // metres
-  int mesh_samples = 200000;  // points drawn from each mesh
-  int seed = 0;               // mesh sampling seed (the estimate mesh uses seed + 1)
+  double threshold = 0.05;
+  int mesh_samples = 200000;
+  int seed = 0;
 
   // Throws nsl::Error naming the field, e.g. "threshold must be positive".
   void Validate() const;

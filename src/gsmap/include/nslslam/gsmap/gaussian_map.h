@@ -43,35 +43,38 @@ struct nsl::EnumNames<nsl::gsmap::Feedback> {
 namespace nsl::gsmap {
 
 struct MapOptions {
-  int mapping_downsample = 2;        // mapping resolution = input / this
-  double block_depth_spread = 0.05;  // downsampled depth: invalid where a block spans more
-  int init_stride = 2;               // pixel step (at mapping resolution) for new Gaussians
-  double init_opacity = 0.1;         // GS-ICP SLAM's initial opacity
-  bool edge_aware_seeding = true;    // new Gaussians near a depth edge get smaller footprints
-  double explained_alpha = 0.6;      // a pixel is explained when rendered alpha exceeds this...
-  double explained_depth = 0.05;     // ...and the mean rendered depth is within this fraction of z
-  double max_depth = 8.0;            // m; farther depth does not seed Gaussians
-  double occupancy_voxel = 0.01;     // m; at most one seeded Gaussian per voxel of this size
-  bool fuse_depth = true;            // explained keyframe depth refines the Gaussians (see Fuse)
-  double fuse_gate = 0.03;           // fusion: |observed - Gaussian depth| below this fraction...
-  double fuse_gate_min = 0.02;       // ...or below this (m), whichever is larger
-  double surface_tolerance = 0.015;  // rendered depth: layers within this x depth are one surface
+  int mapping_downsample = 2;
+  double block_depth_spread = 0.05;
+  int init_stride = 2;
+  // GS-ICP SLAM's initial opacity.
+  double init_opacity = 0.1;
+  bool edge_aware_seeding = true;
+  double explained_alpha = 0.6;
+  double explained_depth = 0.05;
+  double max_depth = 8.0;
+  double occupancy_voxel = 0.01;
+  // See GaussianMap::Fuse. On by default: with SGM depth it brought the map's rendered depth from
+  // 5.6 to 4.7 mm MAE on office0; without it office1 and office2 tracked better (ATE 1.3-1.5
+  // against 2.0-2.2 mm) but rendered depth 1.9-2.8 mm farther from the truth.
+  bool fuse_depth = true;
+  double fuse_gate = 0.03;
+  double fuse_gate_min = 0.02;
+  double surface_tolerance = 0.015;
   double w_l1 = 0.8, w_ssim = 0.2;
-  double depth_weight_updated = 1.0;  // backend-updated keyframes
+  double depth_weight_updated = 1.0;
   // The paper weights new and random keyframes' depth 0.1; 1.0 here: with 0.1 the map's rendered
-  // depth stayed farther from the truth than its SGM input on 3 of the 8 presets (BENCHMARKS.md,
-  // sixth session).
-  double depth_weight_new = 1.0;     // new or randomly sampled keyframes
-  int iterations_per_keyframe = 10;  // for each new keyframe before random ones
-  int prune_every = 200;             // optimisation steps
+  // depth stayed farther from the truth than its SGM input on 3 of the 8 presets.
+  double depth_weight_new = 1.0;
+  int iterations_per_keyframe = 10;
+  int prune_every = 200;
   double prune_opacity = 0.005;
-  double prune_scale = 0.25;      // m
-  int target_keyframes = 30;      // the tracking target: Gaussians of the latest keyframes...
-  double target_voxel = 0.02;     // ...at most one per voxel of this size (m; 0 = all)
-  int max_keyframe_images = 150;  // keyframes whose images stay in memory (bounds memory)
+  double prune_scale = 0.25;
+  int target_keyframes = 30;
+  double target_voxel = 0.02;
+  int max_keyframe_images = 150;
   // The paper's mapping rates except rotation: 1e-4 instead of 1e-3. Rotations learnt from colour
-  // tilt the flat Gaussians off the surface (BENCHMARKS.md, fifth session: with ground-truth depth
-  // the rendered depth's median error was 2.97 mm at 1e-3 and 0.38 mm at 0).
+  // tilt the flat Gaussians off the surface: with ground-truth depth the rendered depth's median
+  // error was 2.97 mm at 1e-3 and 0.38 mm at 0.
   LearningRates lr{1.6e-6, 2.5e-3, 5e-2, 5e-3, 1e-4};
   LearningRates feedback_lr{5e-3, 2.5e-5, 5e-4, 5e-5, 1e-5};
   int feedback_steps = 5;
@@ -100,8 +103,7 @@ struct MapOptions {
     v("fuse_depth", fuse_depth,
       "a new keyframe's depth moves the Gaussians it sees along its viewing rays to the "
       "inverse-variance weighted mean of all their depth observations (weight 1/z^4, the "
-      "structured-light noise model); false: keyframe depth only seeds new Gaussians "
-      "(BENCHMARKS.md, fifth session, compares both)");
+      "structured-light noise model); false: keyframe depth only seeds new Gaussians");
     v("fuse_gate", fuse_gate, "fusion: largest |observed - Gaussian depth| as a fraction of depth");
     v("fuse_gate_min", fuse_gate_min, "fusion: the gate is at least this (m)");
     v("surface_tolerance", surface_tolerance,
@@ -112,9 +114,9 @@ struct MapOptions {
     v("w_ssim", w_ssim, "weight of the colour 1 - SSIM loss");
     v("depth_weight_updated", depth_weight_updated, "depth L1 weight, backend-updated keyframes");
     v("depth_weight_new", depth_weight_new,
-      "depth L1 weight, new or random keyframes (the paper: 0.1; see BENCHMARKS.md, sixth "
-      "session)");
-    v("iterations_per_keyframe", iterations_per_keyframe, "optimisation steps per new keyframe");
+      "depth L1 weight, new or random keyframes (the paper: 0.1)");
+    v("iterations_per_keyframe", iterations_per_keyframe,
+      "optimisation steps per new keyframe, before random ones");
     v("prune_every", prune_every, "prune every this many steps");
     v("prune_opacity", prune_opacity, "prune Gaussians with opacity below this");
     v("prune_scale", prune_scale, "prune Gaussians larger than this (m)");

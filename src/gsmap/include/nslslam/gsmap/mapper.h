@@ -17,11 +17,11 @@
 namespace nsl::gsmap {
 
 struct MapperOptions {
-  bool async = true;            // own thread; false = run in PushKeyframe / Finish (reproducible)
-  int threads = 1;              // threads of the mapper's own pool
-  int steps_per_keyframe = 10;  // synchronous mode: steps run after each keyframe
-  int publish_every = 5;        // publish a snapshot every this many steps
-  int final_steps = 0;          // Finish(): extra steps before returning
+  bool async = true;
+  int threads = 1;
+  int steps_per_keyframe = 10;
+  int publish_every = 5;
+  int final_steps = 0;
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {

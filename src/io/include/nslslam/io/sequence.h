@@ -19,16 +19,19 @@
 namespace nsl::io {
 
 struct SequenceOptions {
-  double tum_max_dt = 0.02;      // rgb/depth timestamp association (TUM associate.py default)
-  std::string tum_camera = "auto";  // auto (from the folder name) | fr1 | fr2 | fr3 | ros
-  double replica_fps = 30.0;     // Replica has no timestamps: t = index / fps
-  double gt_max_gap = 0.1;       // ground-truth interpolation needs samples this close (s)
+  // The default of TUM's associate.py.
+  double tum_max_dt = 0.02;
+  std::string tum_camera = "auto";
+  // Replica has no timestamps: frame i is stamped i / replica_fps.
+  double replica_fps = 30.0;
+  double gt_max_gap = 0.1;
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
     v("tum_max_dt", tum_max_dt, "TUM RGB-D: max rgb/depth timestamp difference (s)");
-    v("tum_camera", tum_camera, "TUM RGB-D intrinsics: auto | fr1 | fr2 | fr3 | ros");
-    v("replica_fps", replica_fps, "Replica: frame rate used for timestamps");
+    v("tum_camera", tum_camera,
+      "TUM RGB-D intrinsics: auto (from the folder name) | fr1 | fr2 | fr3 | ros");
+    v("replica_fps", replica_fps, "Replica: frame rate used for timestamps (Hz)");
     v("gt_max_gap", gt_max_gap, "max gap between ground-truth samples to interpolate a pose (s)");
   }
 };
@@ -45,11 +48,11 @@ enum FramePart : unsigned {
 struct Frame {
   int index = 0;
   double timestamp = 0.0;
-  ImageU8 ir_left;         // empty when absent or not requested
-  ImageU8 ir_right;        // stereo mode
+  ImageU8 ir_left;   // empty when absent or not requested
+  ImageU8 ir_right;  // stereo mode
   ImageRgb8 rgb;
-  DepthImage depth_gt;     // metres, RGB frame, 0 = none
-  DepthImage sensor_depth; // metres, RGB frame, 0 = none
+  DepthImage depth_gt;      // metres, RGB frame, 0 = none
+  DepthImage sensor_depth;  // metres, RGB frame, 0 = none
 };
 
 struct FrameFiles {
@@ -63,7 +66,7 @@ class Sequence {
   std::string root;
   Rig rig;
   std::vector<FrameFiles> frames;
-  double depth_gt_scale = 5000.0;      // PNG units per metre
+  double depth_gt_scale = 5000.0;  // PNG units per metre
   double sensor_depth_scale = 5000.0;
   Trajectory groundtruth;  // world_from_rgb, as in the file (may be denser than the frames)
   Trajectory reference;    // optional reference tracker (e.g. T265)

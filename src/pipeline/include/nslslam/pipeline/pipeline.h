@@ -26,10 +26,10 @@
 namespace nsl::pipeline {
 
 struct PipelineOptions {
-  std::string depth = "gt";          // depth source: gt | sensor | sgm | neural (when built)
-  bool start_at_groundtruth = true;  // first pose = ground truth of frame 0 when it exists
-  int max_frames = 0;                // 0 = all frames
-  bool reconstruct_lost = false;     // also reproject LOST frames into reconstruction.ply
+  std::string depth = "gt";
+  bool start_at_groundtruth = true;
+  int max_frames = 0;
+  bool reconstruct_lost = false;
 
   void Validate() const;
   template <typename V>

@@ -16,17 +16,18 @@
 namespace nsl::recon {
 
 struct FusionOptions {
-  double voxel_size = 0.01;  // m
-  double min_depth = 0.1;    // m
-  double max_depth = 8.0;    // m; farther depth is less reliable and skipped
-  int stride = 1;            // use every stride-th pixel in x and y
+  double voxel_size = 0.01;
+  double min_depth = 0.1;
+  // Farther depth is less reliable.
+  double max_depth = 8.0;
+  int stride = 1;
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
     v("voxel_size", voxel_size, "voxel edge of the downsampled reconstruction (m)");
     v("min_depth", min_depth, "ignore depth below this (m)");
     v("max_depth", max_depth, "ignore depth above this (m)");
-    v("stride", stride, "pixel step when back-projecting");
+    v("stride", stride, "pixel step in x and y when back-projecting");
   }
 };
 

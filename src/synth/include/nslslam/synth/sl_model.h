@@ -20,39 +20,41 @@
 namespace nsl::synth {
 
 struct SlModelOptions {
-  double alpha = 0.3;             // ambient weight
-  double gamma = 1.0;             // exposure gain
-  double eta = 0.02;              // attenuation 1 / (1 + eta z_p^2), z_p in metres
-  double beta = 0.0;              // pattern gain; 0 = calibrate on the reference frame
-  double saturation_target = 0.01;  // fraction of saturated pixels allowed by the calibration
-  bool retinex = true;            // false: R = 1 (for tests of the geometry)
-  double retinex_sigma = 12.0;    // px, Gaussian in the log domain
-  double blur_sigma = 0.5;        // px, camera optics (0 = off)
-  double shot_noise = 0.015;      // std of the signal-dependent noise at full scale: s * sqrt(v)
-  double read_noise = 0.004;      // std of the additive noise
-  bool quantize = true;           // 8-bit output (always true for files; false keeps floats)
+  double alpha = 0.3;
+  double gamma = 1.0;
+  double eta = 0.02;
+  double beta = 0.0;
+  double saturation_target = 0.01;
+  // Off only in tests of the geometry.
+  bool retinex = true;
+  double retinex_sigma = 12.0;
+  double blur_sigma = 0.5;
+  double shot_noise = 0.015;
+  double read_noise = 0.004;
+  bool quantize = true;  // 8-bit output (always true for files; false keeps floats)
 
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
     v("alpha", alpha, "ambient weight alpha");
     v("gamma", gamma, "exposure gain gamma");
-    v("eta", eta, "attenuation eta in 1/(1 + eta z_p^2)");
+    v("eta", eta, "attenuation eta in 1/(1 + eta z_p^2), z_p in m");
     v("beta", beta, "pattern gain beta; 0 = calibrate on the first frame");
     v("saturation_target", saturation_target, "saturated-pixel fraction the calibration allows");
     v("retinex", retinex, "reflectance from a Retinex decomposition (false: R = 1)");
     v("retinex_sigma", retinex_sigma, "Retinex Gaussian sigma in the log domain (px)");
     v("blur_sigma", blur_sigma, "optics blur sigma (px), 0 = off");
-    v("shot_noise", shot_noise, "signal-dependent noise std at full scale");
+    v("shot_noise", shot_noise,
+      "signal-dependent noise std at full scale (s * sqrt(v) at intensity v)");
     v("read_noise", read_noise, "additive read noise std");
   }
 };
 
 // What the projector contributes to one IR view.
 struct ProjectorSample {
-  ImageF32 pattern;  // P(pi_p) in [0, 1]; 0 where unlit (outside the projector or occluded)
-  ImageF32 zp;       // z of the point in the projector frame (m); 0 where unlit
-  ImageF32 u_p, v_p; // the projector pixel coordinates pi_p (for tests and diagnostics)
+  ImageF32 pattern;   // P(pi_p) in [0, 1]; 0 where unlit (outside the projector or occluded)
+  ImageF32 zp;        // z of the point in the projector frame (m); 0 where unlit
+  ImageF32 u_p, v_p;  // the projector pixel coordinates pi_p (for tests and diagnostics)
 };
 
 // `lit(x, y, x_c)` says whether the point x_c (camera frame) of pixel (x, y) is seen by the
@@ -68,7 +70,7 @@ ProjectorSample SampleProjector(const DepthImage& depth, const PinholeCamera& ca
 // Bilinear sample with integer pixel centres; 0 outside the image.
 float SampleBilinear(const ImageF32& image, double u, double v);
 
-ImageF32 ToFloat(const ImageU8& image);  // /255
+ImageF32 ToFloat(const ImageU8& image);    // /255
 ImageF32 Luminance(const ImageRgb8& rgb);  // Rec. 601 luma in [0, 1]
 ImageF32 RetinexReflectance(const ImageF32& luminance, double sigma);
 

@@ -21,13 +21,13 @@ struct SynthOptions {
   int seed = 0;
   int frames = 300;
   double fps = 30.0;
-  SlMode mode = SlMode::kProjector;  // projector or stereo
+  SlMode mode = SlMode::kProjector;
   int width = 848, height = 480;
-  double hfov_deg = 75.0;            // horizontal field of view of the IR/RGB cameras
-  double projector_baseline = 0.08;  // projector mode: IR-left to projector (m)
-  double stereo_baseline = 0.05;     // stereo mode: IR-left to IR-right (m); projector between
+  double hfov_deg = 75.0;
+  double projector_baseline = 0.08;
+  double stereo_baseline = 0.05;
   double stereo_projector_fov_scale = 1.25;  // stereo projector's field of view vs the cameras'
-  std::string pattern = "d435";              // d435 | kinect | PNG file
+  std::string pattern = "d435";
   SlModelOptions sl;
   TrajectoryOptions trajectory;  // frames/fps/seed are taken from the fields above
 
@@ -37,7 +37,8 @@ struct SynthOptions {
     v("mode", mode, "projector (IR-left + the known pattern) or stereo (an IR pair)");
     v("hfov_deg", hfov_deg, "horizontal field of view of the cameras (deg)");
     v("projector_baseline", projector_baseline, "projector mode: IR-left to projector (m)");
-    v("stereo_baseline", stereo_baseline, "stereo mode: IR-left to IR-right (m)");
+    v("stereo_baseline", stereo_baseline,
+      "stereo mode: IR-left to IR-right (m); the projector sits between them");
     v("pattern", pattern, "d435 | kinect | path to a PNG pattern");
     v("fps", fps, "frame rate (Hz)");
   }

@@ -30,18 +30,18 @@ namespace nsl::tracking {
 // NormalizeCovariance in cloud.h). Used twice: for the tracked (source) frame and for the
 // Gaussians the interim map makes from each keyframe.
 struct CloudOptions {
-  int pixel_stride = 0;       // take every n-th pixel in x and y; 0 = auto (width / 212, >= 1)
-  double voxel_size = 0.05;   // m; 0 = no voxel averaging
-  int max_points = 20000;     // more points than this are thinned by a regular step
-  int neighbors = 10;         // k for the covariance (the point itself included)
-  double eigen_floor = 1e-3;  // normalised eigenvalues are clamped to [eigen_floor, 1]
-  double min_depth = 0.1;     // m
-  double max_depth = 8.0;     // m
+  int pixel_stride = 0;
+  double voxel_size = 0.05;
+  int max_points = 20000;
+  int neighbors = 10;
+  double eigen_floor = 1e-3;
+  double min_depth = 0.1;
+  double max_depth = 8.0;
 
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
-    v("pixel_stride", pixel_stride, "pixel step in x and y; 0 = auto (width / 212)");
+    v("pixel_stride", pixel_stride, "pixel step in x and y; 0 = auto (width / 212, at least 1)");
     v("voxel_size", voxel_size, "voxel edge for averaging the back-projected points (m); 0 = off");
     v("max_points", max_points, "upper bound on the points kept (regular thinning above it)");
     v("neighbors", neighbors, "k nearest neighbours for each point's covariance (self included)");
@@ -65,7 +65,7 @@ struct DepthMapOptions : CloudOptions {
     pixel_stride = 0;
     max_points = 60000;
   }
-  double target_voxel = 0.03;  // m: one Gaussian per voxel of this size in the snapshot
+  double target_voxel = 0.03;
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
@@ -77,16 +77,17 @@ struct DepthMapOptions : CloudOptions {
 
 // Dense term: GICP, E_geo = sum r^T (C_t + R C_s R^T)^-1 r, r = R p_s + t - mu_t.
 struct GicpOptions {
-  int max_iterations = 15;          // per gating level
-  double coarse_gate = 0.12;        // m: correspondence gate of the first level
-  double fine_gate = 0.03;          // m: gate of the last level (also the overlap distance)
-  int levels = 3;                   // gates are geometric from coarse_gate to fine_gate
-  double relocalize_gate = 0.30;    // m: an extra first level after a LOST frame
-  double rotation_eps = 1e-4;       // rad: converged when the update is below both
-  double translation_eps = 1e-4;    // m
-  double damping = 1e-6;            // Levenberg damping, relative to trace(H) / 6
-  double degeneracy_ratio = 0.002;  // eigen-directions of H below this x the largest keep the guess
-  int min_correspondences = 30;     // fewer: the alignment is not trustworthy
+  int max_iterations = 15;
+  double coarse_gate = 0.12;
+  double fine_gate = 0.03;
+  int levels = 3;
+  double relocalize_gate = 0.30;
+  double rotation_eps = 1e-4;
+  double translation_eps = 1e-4;
+  double damping = 1e-6;
+  double degeneracy_ratio = 0.002;
+  // Below this the alignment is not trustworthy.
+  int min_correspondences = 30;
 
   void Validate() const;
   std::vector<double> Gates(bool relocalize) const;  // the gating schedule, coarse to fine
@@ -118,17 +119,19 @@ struct AnchorOptions {
   int fast_threshold = 20;
   int fast_threshold_low = 5;
   int min_keypoints = 256;
-  double ratio = 0.8;              // Lowe's ratio test on the two best matches
-  bool mutual = true;              // keep only mutual best matches
-  int keyframes = 3;               // match against this many latest keyframes
-  double search_radius = 0;        // px: guided matching window around the predicted pixel; 0 = all
-  int min_matches = 5;             // the term is used only with at least this many RANSAC inliers
-  double ransac_threshold = 0.05;  // m: 3D-3D inlier distance
+  // Lowe's ratio test.
+  double ratio = 0.8;
+  bool mutual = true;
+  int keyframes = 3;
+  double search_radius = 0;
+  int min_matches = 5;
+  double ransac_threshold = 0.05;
   int ransac_iterations = 128;
-  double fixed_alpha = 0.0;  // > 0: use this alpha instead of the adaptive one (ablation)
+  // For ablations.
+  double fixed_alpha = 0.0;
   double alpha_min = 1e-3;
   double alpha_max = 1e3;
-  double min_depth = 0.1;  // m: keypoints need valid depth in this range
+  double min_depth = 0.1;
   double max_depth = 8.0;
   // Depth-noise model of the anchors (0 = off: isotropic weights, as the paper). A keypoint's 3D
   // point has lateral std z * keypoint_noise_px / f and depth std z^2 * depth_noise_px / (f B)
@@ -139,10 +142,9 @@ struct AnchorOptions {
   // (room2, SGM: 14 cm ATE after 40 frames, 1.5 cm with the model) dragged the pose.
   double depth_noise_px = 0.2;
   double keypoint_noise_px = 0.5;
-  // Keypoint std x (pyramid scale)^power; 0 = the same for every level. 0.5 measured best of
-  // 0 / 0.5 / 1 / 2 on office1 and office2 with SGM depth (BENCHMARKS.md, fourth session).
+  // 0.5 measured best of 0 / 0.5 / 1 / 2 on office1 and office2 with SGM depth.
   double keypoint_noise_scale_power = 0.5;
-  double baseline = 0.0;  // m; 0 = the pipeline takes the rig's (7.5 cm for RGB-D without IR)
+  double baseline = 0.0;
 
   void Validate() const;
   template <typename V>
@@ -183,9 +185,9 @@ struct AnchorOptions {
 };
 
 struct KeyframeOptions {
-  double overlap_threshold = 0.8;  // tracking keyframe when the overlap falls below this
-  int mapping_interval = 10;       // mapping keyframe every n frames
-  int window = 30;                 // the target holds the latest n keyframes
+  double overlap_threshold = 0.8;
+  int mapping_interval = 10;
+  int window = 30;
 
   void Validate() const;
   template <typename V>
@@ -199,11 +201,11 @@ struct KeyframeOptions {
 };
 
 struct TrackingOptions {
-  bool anchors = true;            // the sparse anchor term (false: GICP only)
-  bool constant_velocity = true;  // initial guess from the last inter-frame motion
-  double min_inlier_ratio = 0.3;  // fraction of source points matched at the fine gate
-  int min_source_points = 100;    // fewer valid points: LOST
-  double max_correction_m = 0.3;  // alignment moved this far from the prediction: LOST
+  bool anchors = true;
+  bool constant_velocity = true;
+  double min_inlier_ratio = 0.3;
+  int min_source_points = 100;
+  double max_correction_m = 0.3;
   double max_correction_deg = 20.0;
   // A frame is reported as a weak view when depth alone leaves a direction nearly unobserved
   // (GicpResult::geo_weakest_ratio below this) and no anchor term constrained it: its pose is
