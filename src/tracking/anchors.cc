@@ -161,6 +161,24 @@ struct ColBest {
   int i = -1;
 };
 
+// The matches of the first `n` query rows: Lowe's ratio test on each row's two best distances,
+// the mutual check against each train column's best, confidence 1 - d1 / d2.
+std::vector<FeatureMatch> SelectMatches(const std::vector<RowBest>& rows,
+                                        const std::vector<ColBest>& cols, int n, double ratio,
+                                        bool mutual) {
+  std::vector<FeatureMatch> out;
+  for (int i = 0; i < n; ++i) {
+    const RowBest& rb = rows[static_cast<size_t>(i)];
+    if (rb.i1 < 0 || rb.d2 == std::numeric_limits<int>::max()) continue;
+    const float d1 = static_cast<float>(rb.d1), d2 = static_cast<float>(rb.d2);
+    if (!(d1 < ratio * d2)) continue;
+    if (mutual && cols[static_cast<size_t>(rb.i1)].i != i) continue;
+    const float conf = d2 > 0 ? 1.0f - d1 / d2 : 1.0f;
+    out.push_back(FeatureMatch{i, rb.i1, d1, std::clamp(conf, 1e-3f, 1.0f)});
+  }
+  return out;
+}
+
 template <int kWords>
 __attribute__((always_inline)) inline int Hamming(const uint64_t* a, const uint64_t* b, int words) {
   int d = 0;
@@ -362,17 +380,7 @@ std::vector<FeatureMatch> MatchBinary(const FeatureSet& q, const FeatureSet& t, 
           cols[static_cast<size_t>(b) * static_cast<size_t>(bt.rows) + static_cast<size_t>(j)];
       if (c.d < cols[static_cast<size_t>(j)].d) cols[static_cast<size_t>(j)] = c;
     }
-  std::vector<FeatureMatch> out;
-  for (int i = 0; i < bq.rows; ++i) {
-    const RowBest& rb = rows[static_cast<size_t>(i)];
-    if (rb.i1 < 0 || rb.d2 == std::numeric_limits<int>::max()) continue;
-    const float d1 = static_cast<float>(rb.d1), d2 = static_cast<float>(rb.d2);
-    if (!(d1 < ratio * d2)) continue;
-    if (mutual && cols[static_cast<size_t>(rb.i1)].i != i) continue;
-    const float conf = d2 > 0 ? 1.0f - d1 / d2 : 1.0f;
-    out.push_back(FeatureMatch{i, rb.i1, d1, std::clamp(conf, 1e-3f, 1.0f)});
-  }
-  return out;
+  return SelectMatches(rows, cols, bq.rows, ratio, mutual);
 }
 
 }  // namespace
@@ -486,16 +494,7 @@ std::vector<FeatureMatch> MatchFeaturesGuided(const FeatureSet& q, const Feature
         }
       }
   }
-  for (int i = 0; i < bq.rows; ++i) {
-    const RowBest& rb = rows[static_cast<size_t>(i)];
-    if (rb.i1 < 0 || rb.d2 == std::numeric_limits<int>::max()) continue;
-    const float d1 = static_cast<float>(rb.d1), d2 = static_cast<float>(rb.d2);
-    if (!(d1 < ratio * d2)) continue;
-    if (mutual && cols[static_cast<size_t>(rb.i1)].i != i) continue;
-    const float conf = d2 > 0 ? 1.0f - d1 / d2 : 1.0f;
-    out.push_back(FeatureMatch{i, rb.i1, d1, std::clamp(conf, 1e-3f, 1.0f)});
-  }
-  return out;
+  return SelectMatches(rows, cols, bq.rows, ratio, mutual);
 }
 
 SE3 FitRigid(const std::vector<Vec3>& a, const std::vector<Vec3>& b, const std::vector<int>& idx) {
