@@ -16,7 +16,7 @@
 namespace nsl::depth {
 
 struct DepthOptions {
-  // neural: a later issue (not built yet).
+  // neural: not built yet (CreateDepthDecoder refuses it by name).
   std::string decoder = "sgm";
   SgmOptions sgm;
   void Validate() const;

@@ -28,7 +28,7 @@ namespace nsl::tracking {
 // A depth frame turned into a cloud with per-point covariances: pixel-grid subsampling, then
 // voxel averaging, then covariances from the k nearest neighbours, normalised (see
 // NormalizeCovariance in cloud.h). Used twice: for the tracked (source) frame and for the
-// Gaussians the interim map makes from each keyframe.
+// Gaussians the depth keyframe map makes from each keyframe.
 struct CloudOptions {
   int pixel_stride = 0;
   double voxel_size = 0.05;
