@@ -95,8 +95,8 @@ struct AteOptions {
   void VisitFields(V&& v) {
     v("max_dt", max_dt, "largest timestamp difference (s) for associating gt and estimate poses");
     v("align", align,
-      "alignment before measuring: first-frame (first associated pose), se3 (rigid Horn/Umeyama "
-      "on positions), sim3 (Umeyama with scale)");
+      "alignment before measuring: the first associated pose, rigid Horn/Umeyama on positions, "
+      "or Umeyama with scale");
     v("offset", offset, "time offset (s) added to the estimate's timestamps");
   }
 };
