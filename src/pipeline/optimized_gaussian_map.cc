@@ -63,6 +63,10 @@ OptimizedGaussianMap::OptimizedGaussianMap(const gsmap::MapOptions& map,
       snapshot_(std::make_shared<MapSnapshot>()) {
   interim_.Validate();
   Require(window >= 1, "Gaussian map: the keyframe window must be at least 1, got ", window);
+  // The tracking target is the latest `window` keyframes, and those must keep their images.
+  Require(window <= map.max_keyframe_images, "Gaussian map: the keyframe window (", window,
+          ", tracking.keyframes.window) exceeds mapping.max_keyframe_images (",
+          map.max_keyframe_images, ")");
   gsmap::MapOptions m = map;
   m.target_keyframes = window;
   mapper_ = std::make_unique<gsmap::Mapper>(

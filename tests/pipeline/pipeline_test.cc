@@ -213,6 +213,10 @@ TEST_F(PipelineTest, CreateMapPicksTheMapTheConfigurationNames) {
   EXPECT_STREQ(CreateMap(cfg, pool)->name(), "depth keyframes");
   cfg.mapping.enabled = true;
   EXPECT_EQ(cfg.mapping.kind(), MapKind::kOptimizedGaussians);
+  cfg.tracker.keyframes.window = cfg.map.max_keyframe_images + 1;  // the window names itself
+  test::ExpectErrorContaining([&] { CreateMap(cfg, pool); },
+                              {"tracking.keyframes.window", "mapping.max_keyframe_images"});
+  cfg.tracker.keyframes.window = PipelineConfig().tracker.keyframes.window;
   std::unique_ptr<Map> map = CreateMap(cfg, pool);
   EXPECT_STREQ(map->name(), "optimised Gaussian map");
   // A photometric map refuses a keyframe without colour, naming the frame.
