@@ -8,6 +8,7 @@
 #include <iomanip>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
 
 namespace nsl::io {
 
@@ -66,11 +67,24 @@ Trajectory ReadTumTrajectory(const std::string& path) {
   std::stable_sort(traj.begin(), traj.end(), [](const StampedPose& a, const StampedPose& b) {
     return a.timestamp < b.timestamp;
   });
-  for (size_t i = 1; i < traj.size(); ++i) {
-    Require(traj[i].timestamp != traj[i - 1].timestamp, path, ": repeated timestamp ",
-            std::setprecision(17), traj[i].timestamp);
+  // A repeated timestamp keeps its later row, as TUM's associate.py / evaluate_ate.py read a
+  // file into a dict (TUM's own fr2/desk groundtruth.txt repeats 1311868229.5760).
+  Trajectory unique;
+  unique.reserve(traj.size());
+  int repeated = 0;
+  double first_repeated = 0;
+  for (const StampedPose& p : traj) {
+    if (!unique.empty() && unique.back().timestamp == p.timestamp) {
+      if (repeated++ == 0) first_repeated = p.timestamp;
+      unique.back() = p;  // stable sort: p came later in the file
+    } else {
+      unique.push_back(p);
+    }
   }
-  return traj;
+  if (repeated > 0)
+    log::Warn(path, ": ", repeated, " repeated timestamp(s), the first ", std::setprecision(17),
+              first_repeated, "; the later row of each is kept, as TUM's tools read it");
+  return unique;
 }
 
 void WriteTumTrajectory(const std::string& path, const Trajectory& trajectory,

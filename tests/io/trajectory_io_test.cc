@@ -51,8 +51,14 @@ TEST(TrajectoryIo, RejectsMalformedRowsNamingFileAndLine) {
   ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "tz", "not finite"});
   test::WriteText(p, "1 0 0 0 0 0 0 0\n");
   ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "zero norm"});
-  test::WriteText(p, "1 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n");
-  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt", "repeated timestamp"});
+  // A repeated timestamp keeps the later row (TUM's tools read the file into a dict).
+  test::WriteText(p, "2 5 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n3 0 0 0 0 0 0 1\n1 2 0 0 0 0 0 1\n");
+  const Trajectory dup = ReadTumTrajectory(p);
+  ASSERT_EQ(dup.size(), 3u);
+  EXPECT_EQ(dup[0].timestamp, 1.0);
+  EXPECT_EQ(dup[0].world_from_cam.Translation().x(), 2.0);
+  EXPECT_EQ(dup[1].timestamp, 2.0);
+  EXPECT_EQ(dup[2].timestamp, 3.0);
   test::WriteText(p, "1 0 0 0 0 0 0 1e999\n");
   ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "qw"});
 }

@@ -10,7 +10,8 @@
 namespace nsl::io {
 
 // Throws nsl::Error naming the file and line for a missing file, a row without 8 numbers, a
-// non-finite value, a zero quaternion or a repeated timestamp. Rows are returned sorted by time.
+// non-finite value or a zero quaternion. Rows are returned sorted by time. A repeated timestamp
+// keeps the later row in file order, as TUM's evaluation tools read it, and logs a warning.
 Trajectory ReadTumTrajectory(const std::string& path);
 // Writes with full precision; throws nsl::Error if the file cannot be written.
 void WriteTumTrajectory(const std::string& path, const Trajectory& trajectory,
