@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/trajectory_io.h"
 
@@ -164,6 +165,11 @@ PinholeCamera TumCamera(const std::string& which, const std::string& dir_name) {
     if (dir_name.find("freiburg1") != std::string::npos) w = "fr1";
     if (dir_name.find("freiburg2") != std::string::npos) w = "fr2";
     if (dir_name.find("freiburg3") != std::string::npos) w = "fr3";
+    // Another camera in the TUM layout (a RealSense recording) would be tracked with wrong
+    // intrinsics without a word: say that they are a guess.
+    if (w == "ros")
+      log::Warn(dir_name, ": no freiburg1/2/3 in the folder name, so the intrinsics are a guess ",
+                "(TUM's ROS default, fx = fy = 525, 640x480); set sequence.tum_camera if wrong");
   }
   // Intrinsics published with the TUM RGB-D benchmark (depth registered to colour, 640x480).
   if (w == "fr1") return PinholeCamera(517.3, 516.5, 318.6, 255.3, 640, 480);

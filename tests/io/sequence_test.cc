@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "nslslam/core/log.h"
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/trajectory_io.h"
 #include "test_util.h"
@@ -229,6 +230,29 @@ TEST(TumRgbd, ReadsAssociatedFramesIntrinsicsAndGroundTruth) {
   EXPECT_DOUBLE_EQ(OpenSequence(root, o).rig.rgb.fx, 535.4);
   o.tum_camera = "kinect9";
   ExpectErrorContaining([&] { OpenSequence(root, o); }, {"tum_camera must be", "kinect9"});
+}
+
+TEST(TumRgbd, GuessedIntrinsicsAreAWarning) {
+  TempDir dir;
+  const std::string fr1 = WriteTum(dir);
+  const std::string other = dir / "my_realsense_room";
+  fs::rename(fr1, other);
+  std::vector<std::string> warnings;
+  log::SetSink(
+      [&](log::Level l, const std::string& m) {
+        if (l == log::Level::kWarn) warnings.push_back(m);
+      },
+      log::Level::kInfo);
+  const Sequence seq = OpenSequence(other);
+  SequenceOptions fr2;
+  fr2.tum_camera = "fr2";
+  const Sequence given = OpenSequence(other, fr2);
+  log::SetSink(nullptr);
+  EXPECT_DOUBLE_EQ(seq.rig.rgb.fx, 525.0);
+  EXPECT_DOUBLE_EQ(given.rig.rgb.fx, 520.9);
+  ASSERT_EQ(warnings.size(), 1u);  // the given intrinsics are no guess
+  EXPECT_NE(warnings[0].find("my_realsense_room"), std::string::npos) << warnings[0];
+  EXPECT_NE(warnings[0].find("sequence.tum_camera"), std::string::npos) << warnings[0];
 }
 
 TEST(TumRgbd, RejectsBadLists) {

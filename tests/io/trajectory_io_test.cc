@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "nslslam/core/log.h"
+
 #include "test_util.h"
 
 namespace nsl::io {
@@ -53,7 +55,12 @@ TEST(TrajectoryIo, RejectsMalformedRowsNamingFileAndLine) {
   ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "zero norm"});
   // A repeated timestamp keeps the later row (TUM's tools read the file into a dict).
   test::WriteText(p, "2 5 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n3 0 0 0 0 0 0 1\n1 2 0 0 0 0 0 1\n");
+  std::vector<std::string> warnings;
+  log::SetSink([&](log::Level, const std::string& m) { warnings.push_back(m); }, log::Level::kWarn);
   const Trajectory dup = ReadTumTrajectory(p);
+  log::SetSink(nullptr);
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find("bad.txt: 1 repeated timestamp"), std::string::npos) << warnings[0];
   ASSERT_EQ(dup.size(), 3u);
   EXPECT_EQ(dup[0].timestamp, 1.0);
   EXPECT_EQ(dup[0].world_from_cam.Translation().x(), 2.0);
