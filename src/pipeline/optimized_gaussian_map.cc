@@ -12,33 +12,6 @@
 namespace nsl::pipeline {
 namespace {
 
-// The interim Gaussians of a keyframe: its depth points with neighbour covariances.
-GaussianSet InterimGaussians(const tracking::PreparedCloud& world) {
-  GaussianSet g;
-  for (size_t i = 0; i < world.size(); ++i) {
-    g.means.push_back(world.points[i]);
-    g.covariances.push_back(world.covariances[i]);
-    g.colors.push_back(i < world.colors.size() ? world.colors[i] : tracking::Vec3f::Constant(0.5f));
-    g.scales.push_back(world.scales[i]);
-    g.rotations.push_back(world.rotations[i]);
-    g.opacities.push_back(0.9f);
-  }
-  return g;
-}
-
-// Moves Gaussians rigidly by T (world frame).
-void MoveRigidly(GaussianSet& g, const SE3& T) {
-  const Eigen::Matrix3f R = T.Rotation().cast<float>();
-  const Eigen::Vector3f t = T.Translation().cast<float>();
-  const Eigen::Quaternionf q = T.Quaternion().cast<float>();
-  for (size_t i = 0; i < g.size(); ++i) {
-    g.means[i] = R * g.means[i] + t;
-    g.covariances[i] = R * g.covariances[i] * R.transpose();
-    if (i < g.rotations.size()) g.rotations[i] = (q * g.rotations[i]).normalized();
-    if (i < g.normals.size()) g.normals[i] = R * g.normals[i];
-  }
-}
-
 struct ErrorSum {
   double abs = 0, sq = 0;
   void Add(double e) {
@@ -97,7 +70,9 @@ void OptimizedGaussianMap::PublishLocked() {
   for (const Pending& p : pending_) {
     s->keyframe_frames.push_back(p.frame);
     s->keyframe_poses.push_back(p.world_from_cam);
-    s->gaussians.Append(p.gaussians);
+    // The optimised Gaussians carry no normals, so the interim ones leave theirs out.
+    for (size_t i = 0; i < p.world.size(); ++i)
+      tracking::AppendAsGaussian(p.world, i, /*with_normals=*/false, &s->gaussians);
   }
   snapshot_ = std::move(s);
 }
@@ -110,10 +85,10 @@ void OptimizedGaussianMap::InsertKeyframe(const KeyframeInput& kf) {
   Require(kf.world_from_cam.AllFinite(), "Gaussian map: pose of frame ", kf.frame,
           " is not finite");
   // The interim Gaussians of this keyframe, on the caller's thread, before the mapper sees it.
-  const tracking::PreparedCloud world = tracking::TransformCloud(
-      tracking::PrepareDepthCloud(*kf.depth, kf.rgb, kf.camera, interim_, pool_),
-      kf.world_from_cam);
-  Pending p{kf.frame, kf.world_from_cam, InterimGaussians(world)};
+  Pending p{kf.frame, kf.world_from_cam,
+            tracking::TransformCloud(
+                tracking::PrepareDepthCloud(*kf.depth, kf.rgb, kf.camera, interim_, pool_),
+                kf.world_from_cam)};
   {
     std::lock_guard<std::mutex> lock(mutex_);
     pending_.push_back(std::move(p));
@@ -138,7 +113,7 @@ void OptimizedGaussianMap::CorrectKeyframePoses(const std::vector<KeyframePose>&
     std::lock_guard<std::mutex> lock(mutex_);
     for (Pending& p : pending_) {
       if (p.frame != c.frame) continue;
-      MoveRigidly(p.gaussians, c.world_from_cam * p.world_from_cam.Inverse());
+      p.world = tracking::TransformCloud(p.world, c.world_from_cam * p.world_from_cam.Inverse());
       p.world_from_cam = c.world_from_cam;
     }
   }

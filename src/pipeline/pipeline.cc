@@ -38,6 +38,9 @@ tracking::TrackerConfig TrackerConfigFor(const io::Sequence& seq, tracking::Trac
   return c;
 }
 
+// The frame's colour image, or null when the sequence has none.
+const ImageRgb8* RgbOf(const io::Frame& frame) { return frame.rgb.empty() ? nullptr : &frame.rgb; }
+
 SE3 InitialPose(const io::Sequence& seq, const PipelineOptions& o) {
   if (o.start_at_groundtruth) {
     if (const auto gt = seq.GroundTruthPose(0)) return *gt;
@@ -85,7 +88,7 @@ class Run {
     tracking::TrackingInput in;
     in.frame = i;
     in.depth = &depth;
-    in.rgb = frame.rgb.empty() ? nullptr : &frame.rgb;
+    in.rgb = RgbOf(frame);
     tracking::TrackingResult r = tracker_.Track(in);
     res_.stage_seconds["tracking"] += t.Seconds();
     return r;
@@ -110,8 +113,7 @@ class Run {
                       const io::Frame& frame) {
     if (r.keyframe == tracking::KeyframeKind::kNone) return;
     const Stopwatch t;
-    map_->InsertKeyframe(
-        {r.frame, &depth, frame.rgb.empty() ? nullptr : &frame.rgb, cam_, r.world_from_cam});
+    map_->InsertKeyframe({r.frame, &depth, RgbOf(frame), cam_, r.world_from_cam});
     ++res_.keyframes;
     res_.stage_seconds["map"] += t.Seconds();
     SampleGrowth(r.frame);
@@ -121,7 +123,7 @@ class Run {
                    const io::Frame& frame) {
     if (!r.ok() && !cfg_.pipeline.reconstruct_lost) return;
     const Stopwatch t;
-    cloud_.AddFrame(depth, frame.rgb.empty() ? nullptr : &frame.rgb, cam_, r.world_from_cam);
+    cloud_.AddFrame(depth, RgbOf(frame), cam_, r.world_from_cam);
     res_.stage_seconds["reconstruction"] += t.Seconds();
   }
 

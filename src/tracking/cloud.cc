@@ -200,4 +200,14 @@ PreparedCloud TransformCloud(const PreparedCloud& c, const SE3& T) {
   return out;
 }
 
+void AppendAsGaussian(const PreparedCloud& c, size_t i, bool with_normals, GaussianSet* out) {
+  out->means.push_back(c.points[i]);
+  out->covariances.push_back(c.covariances[i]);
+  if (with_normals) out->normals.push_back(c.normals[i]);
+  out->colors.push_back(i < c.colors.size() ? c.colors[i] : Vec3f::Constant(0.5f));
+  out->scales.push_back(c.scales[i]);
+  out->rotations.push_back(c.rotations[i]);
+  out->opacities.push_back(0.9f);
+}
+
 }  // namespace nsl::tracking

@@ -8,20 +8,6 @@
 #include "nslslam/core/voxel_key.h"
 
 namespace nsl::tracking {
-namespace {
-
-void Append(GaussianSet& g, const PreparedCloud& c, size_t i) {
-  g.means.push_back(c.points[i]);
-  g.covariances.push_back(c.covariances[i]);
-  g.normals.push_back(c.normals[i]);
-  g.colors.push_back(i < c.colors.size() ? c.colors[i] : Vec3f::Constant(0.5f));
-  g.scales.push_back(c.scales[i]);
-  g.rotations.push_back(c.rotations[i]);
-  g.opacities.push_back(0.9f);
-}
-
-}  // namespace
-
 void DepthMapOptions::Validate() const {
   CloudOptions::Validate();
   Require(std::isfinite(target_voxel) && target_voxel >= 0 && target_voxel <= 1.0,
@@ -110,7 +96,7 @@ GaussianSet DepthKeyframeMap::Merge(size_t first) const {
     const PreparedCloud& c = keyframes_[k].world;
     for (size_t i = 0; i < c.size(); ++i) {
       if (inv > 0 && !used.insert(VoxelKeyOf(c.points[i], inv)).second) continue;
-      Append(g, c, i);
+      AppendAsGaussian(c, i, /*with_normals=*/true, &g);
     }
   }
   return g;

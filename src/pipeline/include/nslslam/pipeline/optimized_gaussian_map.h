@@ -17,6 +17,7 @@
 
 #include "nslslam/core/map.h"
 #include "nslslam/gsmap/mapper.h"
+#include "nslslam/tracking/cloud.h"
 #include "nslslam/tracking/options.h"
 
 namespace nsl::pipeline {
@@ -52,7 +53,7 @@ class OptimizedGaussianMap : public Map {
   struct Pending {
     int frame = 0;
     SE3 world_from_cam;
-    GaussianSet gaussians;  // world frame
+    tracking::PreparedCloud world;  // its depth points with neighbour covariances, world frame
   };
   void Build(const gsmap::GaussianMap& map);
   void PublishLocked();  // needs mutex_: optimised part + pending keyframes -> snapshot_

@@ -47,4 +47,9 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
 // Point cloud in another frame: points, covariances and normals transformed by T.
 PreparedCloud TransformCloud(const PreparedCloud& cloud, const SE3& T);
 
+// Appends point i of `cloud` to `out` as a Gaussian: its covariance, scales and rotation, grey
+// where the cloud has no colour, opacity 0.9; with_normals also appends its normal (leave it out
+// where the Gaussians join others that have none).
+void AppendAsGaussian(const PreparedCloud& cloud, size_t i, bool with_normals, GaussianSet* out);
+
 }  // namespace nsl::tracking
