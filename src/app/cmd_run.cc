@@ -17,6 +17,8 @@ namespace fs = std::filesystem;
 
 namespace nsl::app {
 
+namespace {
+
 pipeline::PipelineConfig PipelineConfigOf(const AppConfig& c, const RunRequest& a) {
   pipeline::PipelineConfig cfg;
   cfg.pipeline = c.pipeline;
@@ -30,6 +32,8 @@ pipeline::PipelineConfig PipelineConfigOf(const AppConfig& c, const RunRequest& 
   WithPrefix("pipeline", [&] { cfg.pipeline.Validate(); });
   return cfg;
 }
+
+}  // namespace
 
 nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   const Stopwatch total;
