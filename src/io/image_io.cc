@@ -22,7 +22,8 @@ cv::Mat Decode(const std::string& path) {
   Require(std::filesystem::is_regular_file(path, ec), path, ": no such image file");
   std::ifstream in(path, std::ios::binary);
   Require(in.good(), path, ": cannot open image file");
-  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                             std::istreambuf_iterator<char>());
   Require(!bytes.empty(), path, ": image file is empty");
   // PNG: check the signature and the IEND chunk ourselves; libpng may return a partially decoded
   // image for a truncated file.
@@ -30,9 +31,9 @@ cv::Mat Decode(const std::string& path) {
   const bool is_png = bytes.size() >= 8 && std::memcmp(bytes.data(), kPngSig, 8) == 0;
   if (is_png) {
     static const uint8_t kIend[8] = {'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
-    Require(bytes.size() >= 8 + 12 + 12 &&
-                std::memcmp(bytes.data() + bytes.size() - 8, kIend, 8) == 0,
-            path, ": truncated or corrupt PNG (no IEND chunk at the end)");
+    Require(
+        bytes.size() >= 8 + 12 + 12 && std::memcmp(bytes.data() + bytes.size() - 8, kIend, 8) == 0,
+        path, ": truncated or corrupt PNG (no IEND chunk at the end)");
   }
   cv::Mat mat;
   try {
@@ -52,10 +53,14 @@ void CheckSize(const std::string& path, const cv::Mat& m, ImageSize expected) {
 
 std::string DepthName(int depth) {
   switch (depth) {
-    case CV_8U: return "8-bit";
-    case CV_16U: return "16-bit";
-    case CV_32F: return "32-bit float";
-    default: return "unsupported bit depth";
+    case CV_8U:
+      return "8-bit";
+    case CV_16U:
+      return "16-bit";
+    case CV_32F:
+      return "32-bit float";
+    default:
+      return "unsupported bit depth";
   }
 }
 
@@ -112,10 +117,17 @@ ImageRgb8 ReadRgb8(const std::string& path, ImageSize expected) {
   Require(m.depth() == CV_8U, path, ": expected an 8-bit colour image, got ", DepthName(m.depth()));
   cv::Mat rgb;
   switch (m.channels()) {
-    case 1: cv::cvtColor(m, rgb, cv::COLOR_GRAY2RGB); break;
-    case 3: cv::cvtColor(m, rgb, cv::COLOR_BGR2RGB); break;
-    case 4: cv::cvtColor(m, rgb, cv::COLOR_BGRA2RGB); break;
-    default: Fail(path, ": unsupported channel count ", m.channels());
+    case 1:
+      cv::cvtColor(m, rgb, cv::COLOR_GRAY2RGB);
+      break;
+    case 3:
+      cv::cvtColor(m, rgb, cv::COLOR_BGR2RGB);
+      break;
+    case 4:
+      cv::cvtColor(m, rgb, cv::COLOR_BGRA2RGB);
+      break;
+    default:
+      Fail(path, ": unsupported channel count ", m.channels());
   }
   CheckSize(path, rgb, expected);
   return FromMat<Rgb8>(rgb);
@@ -130,12 +142,16 @@ ImageU16 ReadGray16(const std::string& path, ImageSize expected) {
   return FromMat<uint16_t>(m);
 }
 
-DepthImage ReadDepthPng(const std::string& path, double scale, ImageSize expected) {
+DepthImage ReadDepthPng(const std::string& path, double scale, ImageSize expected,
+                        uint16_t missing) {
   Require(std::isfinite(scale) && scale > 0, path, ": depth scale must be positive, got ", scale);
   const ImageU16 raw = ReadGray16(path, expected);
   DepthImage depth(raw.width(), raw.height());
   const float inv = static_cast<float>(1.0 / scale);
-  for (size_t i = 0; i < raw.size(); ++i) depth.data()[i] = static_cast<float>(raw.data()[i]) * inv;
+  for (size_t i = 0; i < raw.size(); ++i) {
+    const uint16_t v = raw.data()[i];
+    depth.data()[i] = missing != 0 && v == missing ? 0.0f : static_cast<float>(v) * inv;
+  }
   return depth;
 }
 

@@ -10,6 +10,7 @@
 #include <iomanip>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <sstream>
 
 #include "nslslam/core/error.h"
@@ -25,6 +26,7 @@ namespace {
 constexpr const char* kFormatSl = "nslslam-sl";
 constexpr const char* kFormatTum = "tum-rgbd";
 constexpr const char* kFormatReplica = "replica";
+constexpr const char* kFormat7Scenes = "7scenes";
 
 bool IsFile(const fs::path& p) {
   std::error_code ec;
@@ -158,25 +160,177 @@ std::vector<StampedFile> ReadTumList(const fs::path& path) {
   return rows;
 }
 
-PinholeCamera TumCamera(const std::string& which, const std::string& dir_name) {
-  std::string w = which;
-  if (w == "auto") {
-    w = "ros";
-    if (dir_name.find("freiburg1") != std::string::npos) w = "fr1";
-    if (dir_name.find("freiburg2") != std::string::npos) w = "fr2";
-    if (dir_name.find("freiburg3") != std::string::npos) w = "fr3";
-    // Another camera in the TUM layout (a RealSense recording) would be tracked with wrong
-    // intrinsics without a word: say that they are a guess.
-    if (w == "ros")
-      log::Warn(dir_name, ": no freiburg1/2/3 in the folder name, so the intrinsics are a guess ",
-                "(TUM's ROS default, fx = fy = 525, 640x480); set sequence.tum_camera if wrong");
+// Numbers separated by spaces or commas ("525 525 319.5 239.5"), as given in `field`.
+std::vector<double> ParseNumberList(std::string text, const std::string& field) {
+  std::replace(text.begin(), text.end(), ',', ' ');
+  std::vector<double> out;
+  for (const std::string& f : SplitTumLine(text)) {
+    const double v = ParseNumber(f, field, "value");
+    Require(std::isfinite(v), field, ": '", f, "' is not a finite number");
+    out.push_back(v);
   }
+  return out;
+}
+
+// "fx fy cx cy" for a camera of the given size.
+PinholeCamera ParseIntrinsics(const std::string& text, const std::string& field, int width,
+                              int height) {
+  const std::vector<double> k = ParseNumberList(text, field);
+  Require(k.size() == 4, field, ": expected 'fx fy cx cy', got ", k.size(), " numbers");
+  PinholeCamera cam(k[0], k[1], k[2], k[3], width, height);
+  cam.Validate(field);
+  return cam;
+}
+
+// "tx ty tz" or "tx ty tz rx ry rz" (metres, axis-angle radians).
+SE3 ParseTranslationRotation(const std::string& text, const std::string& field) {
+  const std::vector<double> v = ParseNumberList(text, field);
+  Require(v.size() == 3 || v.size() == 6, field, ": expected 'tx ty tz [rx ry rz]', got ", v.size(),
+          " numbers");
+  const Vec3 t(v[0], v[1], v[2]);
+  const Vec3 r = v.size() == 6 ? Vec3(v[3], v[4], v[5]) : Vec3::Zero();
+  return SE3(so3::Exp(r), t);
+}
+
+enum class TumPreset { kFr1, kFr2, kFr3, kRos };
+
+PinholeCamera TumPresetCamera(TumPreset p) {
   // Intrinsics published with the TUM RGB-D benchmark (depth registered to colour, 640x480).
-  if (w == "fr1") return PinholeCamera(517.3, 516.5, 318.6, 255.3, 640, 480);
-  if (w == "fr2") return PinholeCamera(520.9, 521.0, 325.1, 249.7, 640, 480);
-  if (w == "fr3") return PinholeCamera(535.4, 539.2, 320.1, 247.6, 640, 480);
-  if (w == "ros") return PinholeCamera(525.0, 525.0, 319.5, 239.5, 640, 480);
-  Fail("sequence.tum_camera must be auto, fr1, fr2, fr3 or ros, got '", which, "'");
+  switch (p) {
+    case TumPreset::kFr1:
+      return PinholeCamera(517.3, 516.5, 318.6, 255.3, 640, 480);
+    case TumPreset::kFr2:
+      return PinholeCamera(520.9, 521.0, 325.1, 249.7, 640, 480);
+    case TumPreset::kFr3:
+      return PinholeCamera(535.4, 539.2, 320.1, 247.6, 640, 480);
+    case TumPreset::kRos:
+      break;
+  }
+  return PinholeCamera(525.0, 525.0, 319.5, 239.5, 640, 480);
+}
+
+std::optional<TumPreset> ParseTumPreset(const std::string& which) {
+  if (which == "fr1") return TumPreset::kFr1;
+  if (which == "fr2") return TumPreset::kFr2;
+  if (which == "fr3") return TumPreset::kFr3;
+  if (which == "ros") return TumPreset::kRos;
+  return std::nullopt;
+}
+
+// The camera named by sequence.tum_camera, or by the folder name when it is "auto".
+PinholeCamera TumCamera(const std::string& which, const std::string& dir_name) {
+  if (which != "auto") {
+    const auto p = ParseTumPreset(which);
+    Require(p.has_value(), "sequence.tum_camera must be auto, fr1, fr2, fr3 or ros, got '", which,
+            "'");
+    return TumPresetCamera(*p);
+  }
+  if (dir_name.find("freiburg1") != std::string::npos) return TumPresetCamera(TumPreset::kFr1);
+  if (dir_name.find("freiburg2") != std::string::npos) return TumPresetCamera(TumPreset::kFr2);
+  if (dir_name.find("freiburg3") != std::string::npos) return TumPresetCamera(TumPreset::kFr3);
+  // Another camera in the TUM layout (a RealSense recording) would be tracked with wrong
+  // intrinsics without a word: say that they are a guess.
+  log::Warn(dir_name, ": no freiburg1/2/3 in the folder name and no calibration.yaml, so the ",
+            "intrinsics are a guess (TUM's ROS default, fx = fy = 525, 640x480); give ",
+            "sequence.intrinsics, sequence.calibration or sequence.tum_camera");
+  return TumPresetCamera(TumPreset::kRos);
+}
+
+// An ORB-SLAM-style camera file (OpenCV FileStorage YAML, as ORB-SLAM2/3 ship for TUM and
+// RealSense): Camera.fx/fy/cx/cy (ORB-SLAM3: Camera1.*), optional Camera.width/height and
+// DepthMapFactor (depth PNG units per metre).
+struct Calibration {
+  PinholeCamera camera;
+  std::optional<double> depth_scale;
+};
+
+Calibration ReadCalibration(const std::string& path, int image_width, int image_height) {
+  cv::FileStorage storage;
+  try {
+    storage.open(path, cv::FileStorage::READ);
+  } catch (const cv::Exception& e) {
+    Fail(path, ": cannot parse (", e.msg, ")");
+  }
+  Require(storage.isOpened(), path, ": cannot open or parse");
+  auto number = [&](std::initializer_list<const char*> keys) -> std::optional<double> {
+    for (const char* k : keys) {
+      const cv::FileNode n = storage[k];
+      if (n.empty()) continue;
+      Require(n.isReal() || n.isInt(), path, ": field '", k, "' must be a number");
+      const double v = static_cast<double>(n);
+      Require(std::isfinite(v), path, ": field '", k, "' is not finite");
+      return v;
+    }
+    return std::nullopt;
+  };
+  auto required = [&](const char* key, const char* key3) {
+    const auto v = number({key, key3});
+    Require(v.has_value(), path, ": missing field '", key, "'");
+    return *v;
+  };
+  Calibration c;
+  const double fx = required("Camera.fx", "Camera1.fx"), fy = required("Camera.fy", "Camera1.fy");
+  const double cx = required("Camera.cx", "Camera1.cx"), cy = required("Camera.cy", "Camera1.cy");
+  const int w = static_cast<int>(number({"Camera.width"}).value_or(image_width));
+  const int h = static_cast<int>(number({"Camera.height"}).value_or(image_height));
+  c.camera = PinholeCamera(fx, fy, cx, cy, w, h);
+  c.camera.Validate(path);
+  c.depth_scale = number({"DepthMapFactor"});
+  if (c.depth_scale) {
+    Require(*c.depth_scale > 0, path, ": field 'DepthMapFactor' must be positive");
+  }
+  return c;
+}
+
+// Width and height of an image file (read once when a reader needs the camera's size).
+ImageSize SizeOf(const std::string& path, bool depth = false) {
+  if (depth) {
+    const ImageU16 im = ReadGray16(path);
+    return {im.width(), im.height()};
+  }
+  const ImageRgb8 im = ReadRgb8(path);
+  return {im.width(), im.height()};
+}
+
+// Colour from another camera sampled at each depth pixel: back-project with the depth, move into
+// the colour camera, project, interpolate bilinearly. Where the depth has a hole the frame's median
+// depth stands in, so that the image stays continuous for feature detection (such pixels have no
+// depth, so nothing is measured at them).
+ImageRgb8 WarpRgbToDepth(const ImageRgb8& rgb, const PinholeCamera& rgb_cam,
+                         const SE3& rgb_from_depth, const DepthImage& depth,
+                         const PinholeCamera& depth_cam) {
+  std::vector<float> valid;
+  valid.reserve(depth.size() / 4);
+  for (size_t i = 0; i < depth.size(); i += 7)
+    if (depth.data()[i] > 0) valid.push_back(depth.data()[i]);
+  float fill = 2.0f;
+  if (!valid.empty()) {
+    std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
+    fill = valid[valid.size() / 2];
+  }
+  ImageRgb8 out(depth_cam.width, depth_cam.height, Rgb8{0, 0, 0});
+  const Mat3 R = rgb_from_depth.Rotation();
+  const Vec3 t = rgb_from_depth.Translation();
+  for (int v = 0; v < depth_cam.height; ++v) {
+    for (int u = 0; u < depth_cam.width; ++u) {
+      const float z = depth(u, v) > 0 ? depth(u, v) : fill;
+      const Vec3 p = R * depth_cam.Backproject(u, v, z) + t;
+      if (p.z() <= 1e-6) continue;
+      const Vec2 uv = rgb_cam.Project(p);
+      const double x = uv.x(), y = uv.y();
+      if (!(x >= 0 && y >= 0 && x <= rgb.width() - 1 && y <= rgb.height() - 1)) continue;
+      const int x0 = std::min(static_cast<int>(x), rgb.width() - 2);
+      const int y0 = std::min(static_cast<int>(y), rgb.height() - 2);
+      const double ax = x - x0, ay = y - y0;
+      auto mix = [&](uint8_t Rgb8::*c) {
+        const double top = (1 - ax) * rgb(x0, y0).*c + ax * rgb(x0 + 1, y0).*c;
+        const double bot = (1 - ax) * rgb(x0, y0 + 1).*c + ax * rgb(x0 + 1, y0 + 1).*c;
+        return static_cast<uint8_t>(std::lround((1 - ay) * top + ay * bot));
+      };
+      out(u, v) = Rgb8{mix(&Rgb8::r), mix(&Rgb8::g), mix(&Rgb8::b)};
+    }
+  }
+  return out;
 }
 
 // The parts every reader fills the same way.
@@ -196,11 +350,13 @@ void ReadOptionalTrajectory(const fs::path& file, Trajectory* out) {
 
 void SequenceOptions::Validate() const {
   Require(std::isfinite(tum_max_dt) && tum_max_dt > 0, "tum_max_dt must be positive");
-  Require(tum_camera == "auto" || tum_camera == "fr1" || tum_camera == "fr2" ||
-              tum_camera == "fr3" || tum_camera == "ros",
+  Require(tum_camera == "auto" || ParseTumPreset(tum_camera).has_value(),
           "tum_camera must be auto, fr1, fr2, fr3 or ros, got '", tum_camera, "'");
   Require(std::isfinite(replica_fps) && replica_fps > 0, "replica_fps must be positive");
   Require(std::isfinite(gt_max_gap) && gt_max_gap > 0, "gt_max_gap must be positive");
+  if (!intrinsics.empty()) ParseIntrinsics(intrinsics, "intrinsics", 640, 480);
+  ParseIntrinsics(sevenscenes_rgb_camera, "sevenscenes_rgb_camera", 640, 480);
+  ParseTranslationRotation(sevenscenes_rgb_from_depth, "sevenscenes_rgb_from_depth");
 }
 
 // ---- Sequence ----------------------------------------------------------------------------------
@@ -255,12 +411,22 @@ Frame Sequence::Load(int i, unsigned parts) const {
   if ((parts & kIrRight) && !f.ir_right.empty()) {
     fr.ir_right = ReadGray8(f.ir_right, {rig.right.width, rig.right.height});
   }
-  if ((parts & kRgb) && !f.rgb.empty()) fr.rgb = ReadRgb8(f.rgb, rgb_size);
   if ((parts & kDepthGt) && !f.depth_gt.empty()) {
     fr.depth_gt = ReadDepthPng(f.depth_gt, depth_gt_scale, rgb_size);
   }
-  if ((parts & kSensorDepth) && !f.sensor_depth.empty()) {
-    fr.sensor_depth = ReadDepthPng(f.sensor_depth, sensor_depth_scale, rgb_size);
+  // Warping colour needs the depth it is registered with, even when depth was not asked for.
+  const bool warp = (parts & kRgb) && !f.rgb.empty() && rgb_warp.has_value();
+  if (((parts & kSensorDepth) || warp) && !f.sensor_depth.empty()) {
+    fr.sensor_depth =
+        ReadDepthPng(f.sensor_depth, sensor_depth_scale, rgb_size, sensor_depth_missing);
+  }
+  if (warp) {
+    const ImageRgb8 raw = ReadRgb8(f.rgb, {rgb_warp->camera.width, rgb_warp->camera.height});
+    const DepthImage& z = fr.sensor_depth.empty() ? fr.depth_gt : fr.sensor_depth;
+    fr.rgb = WarpRgbToDepth(raw, rgb_warp->camera, rgb_warp->rgb_from_depth, z, rig.rgb);
+    if (!(parts & kSensorDepth)) fr.sensor_depth = DepthImage();
+  } else if ((parts & kRgb) && !f.rgb.empty()) {
+    fr.rgb = ReadRgb8(f.rgb, rgb_size);
   }
   return fr;
 }
@@ -269,6 +435,8 @@ std::string DetectSequenceFormat(const std::string& dir) {
   const fs::path d(dir);
   if (IsFile(d / "sequence.yaml")) return kFormatSl;
   if (IsFile(d / "rgb.txt") && IsFile(d / "depth.txt")) return kFormatTum;
+  if (IsFile(d / "frame-000000.depth.png") && IsFile(d / "frame-000000.pose.txt"))
+    return kFormat7Scenes;
   if (IsDir(d / "results") && IsFile(d / "traj.txt")) return kFormatReplica;
   return "";
 }
@@ -279,10 +447,11 @@ Sequence OpenSequence(const std::string& dir, const SequenceOptions& options) {
   const std::string fmt = DetectSequenceFormat(dir);
   if (fmt == kFormatSl) return OpenSlSequence(dir, options);
   if (fmt == kFormatTum) return OpenTumRgbd(dir, options);
+  if (fmt == kFormat7Scenes) return OpenSevenScenes(dir, options);
   if (fmt == kFormatReplica) return OpenReplica(dir, options);
   Fail(dir,
-       ": not a sequence (no sequence.yaml, no TUM rgb.txt + depth.txt, no Replica "
-       "results/ + traj.txt)");
+       ": not a sequence (no sequence.yaml, no TUM rgb.txt + depth.txt, no 7-Scenes "
+       "frame-000000.depth.png + .pose.txt, no Replica results/ + traj.txt)");
 }
 
 // ---- own SL format -----------------------------------------------------------------------------
@@ -396,13 +565,30 @@ Sequence OpenTumRgbd(const std::string& dir, const SequenceOptions& options) {
   const fs::path root = fs::absolute(dir);
   Sequence seq = NewSequence(kFormatTum, root, options);
   seq.rig.mode = SlMode::kNone;
-  seq.rig.rgb = TumCamera(options.tum_camera, root.filename().string());
   seq.rig.depth_scale = 5000.0;
   seq.sensor_depth_scale = 5000.0;
   const auto rgb = ReadTumList(root / "rgb.txt");
   const auto depth = ReadTumList(root / "depth.txt");
   Require(!rgb.empty(), (root / "rgb.txt").string(), ": no entries");
   Require(!depth.empty(), (root / "depth.txt").string(), ": no entries");
+  // Intrinsics, most specific first: sequence.intrinsics, a calibration file, tum_camera or the
+  // folder name (a guess, with a warning, when nothing names the camera).
+  std::string calibration = options.calibration;
+  if (calibration.empty() && IsFile(root / "calibration.yaml"))
+    calibration = (root / "calibration.yaml").string();
+  if (!options.intrinsics.empty() || !calibration.empty()) {
+    const ImageSize size = SizeOf((root / rgb.front().file).string());
+    if (!calibration.empty()) {
+      const Calibration c = ReadCalibration(calibration, size.width, size.height);
+      seq.rig.rgb = c.camera;
+      if (c.depth_scale) seq.rig.depth_scale = seq.sensor_depth_scale = *c.depth_scale;
+    }
+    if (!options.intrinsics.empty())
+      seq.rig.rgb =
+          ParseIntrinsics(options.intrinsics, "sequence.intrinsics", size.width, size.height);
+  } else {
+    seq.rig.rgb = TumCamera(options.tum_camera, root.filename().string());
+  }
   // Greedy association by smallest time difference, as TUM's associate.py.
   struct Cand {
     double diff;
@@ -444,6 +630,109 @@ Sequence OpenTumRgbd(const std::string& dir, const SequenceOptions& options) {
   return seq;
 }
 
+// ---- Microsoft 7-Scenes -------------------------------------------------------------------------
+
+namespace {
+
+std::string SevenScenesFile(const fs::path& root, int i, const char* suffix) {
+  char buf[48];
+  std::snprintf(buf, sizeof(buf), "frame-%06d.%s", i, suffix);
+  return (root / buf).string();
+}
+
+// A pose file: a row-major 4x4 camera-to-world of the depth camera; nullopt when it holds
+// non-finite values (the dataset's mark for a frame KinectFusion could not place).
+std::optional<SE3> ReadSevenScenesPose(const std::string& path) {
+  std::ifstream in(path);
+  Require(in.good(), path, ": cannot open");
+  std::vector<std::string> words;
+  std::string w;
+  while (in >> w) words.push_back(w);
+  Require(words.size() == 16, path, ": expected 16 numbers (row-major 4x4), got ", words.size());
+  Mat4 m;
+  for (int k = 0; k < 16; ++k) m(k / 4, k % 4) = ParseNumber(words[k], path, Str("entry ", k));
+  if (!m.allFinite()) return std::nullopt;
+  // KinectFusion's rotations are orthonormal to about 1e-4 only (accumulated in float): accept
+  // and orthonormalise what is close to a rotation, refuse what is not.
+  const Mat3 R = m.topLeftCorner<3, 3>();
+  const double off = (R * R.transpose() - Mat3::Identity()).cwiseAbs().maxCoeff();
+  Require(off < 1e-2 && R.determinant() > 0, path,
+          ": the rotation block is not a rotation (|R R^T - I| = ", off, ")");
+  Require((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() < 1e-6, path,
+          ": the last row is not [0 0 0 1]");
+  return SE3(so3::Orthonormalize(R), m.topRightCorner<3, 1>());
+}
+
+}  // namespace
+
+Sequence OpenSevenScenes(const std::string& dir, const SequenceOptions& options) {
+  options.Validate();
+  const fs::path root = fs::absolute(dir);
+  Sequence seq = NewSequence(kFormat7Scenes, root, options);
+  seq.rig.mode = SlMode::kNone;
+  // 30 Hz, no timestamps; depth in millimetres with 65535 for no depth.
+  seq.rig.fps = 30.0;
+  seq.rig.depth_scale = seq.sensor_depth_scale = 1000.0;
+  seq.sensor_depth_missing = 65535;
+
+  int n = 0;
+  while (IsFile(SevenScenesFile(root, n, "depth.png"))) ++n;
+  Require(n > 0, seq.root, ": no frame-000000.depth.png");
+  const ImageSize size = SizeOf(SevenScenesFile(root, 0, "depth.png"), true);
+  // The dataset's published depth intrinsics, also in camera-intrinsics.txt when it is there.
+  seq.rig.rgb = PinholeCamera(585.0, 585.0, 320.0, 240.0, size.width, size.height);
+  const fs::path k_file = root / "camera-intrinsics.txt";
+  if (IsFile(k_file)) {
+    std::ifstream in(k_file);
+    std::vector<double> k;
+    std::string w;
+    while (in >> w) k.push_back(ParseNumber(w, k_file.string(), "entry"));
+    Require(k.size() == 9, k_file.string(), ": expected a 3x3 matrix, got ", k.size(), " numbers");
+    seq.rig.rgb = PinholeCamera(k[0], k[4], k[2], k[5], size.width, size.height);
+    seq.rig.rgb.Validate(k_file.string());
+  }
+  if (!options.intrinsics.empty())
+    seq.rig.rgb =
+        ParseIntrinsics(options.intrinsics, "sequence.intrinsics", size.width, size.height);
+
+  const char* colour_ext =
+      IsFile(SevenScenesFile(root, 0, "color.png")) ? "color.png" : "color.jpg";
+  const bool has_colour = IsFile(SevenScenesFile(root, 0, colour_ext));
+  int unplaced = 0;
+  for (int i = 0; i < n; ++i) {
+    FrameFiles f;
+    f.timestamp = i / seq.rig.fps;
+    f.sensor_depth = SevenScenesFile(root, i, "depth.png");
+    if (has_colour && options.sevenscenes_rgb != RgbRegistration::kDrop) {
+      f.rgb = SevenScenesFile(root, i, colour_ext);
+      Require(IsFile(f.rgb), f.rgb, ": missing (frame-000000 has colour)");
+    }
+    const std::string pose = SevenScenesFile(root, i, "pose.txt");
+    if (IsFile(pose)) {
+      if (const auto T = ReadSevenScenesPose(pose))
+        seq.groundtruth.push_back({f.timestamp, *T});
+      else
+        ++unplaced;
+    }
+    seq.frames.push_back(f);
+  }
+  if (unplaced > 0)
+    log::Warn(seq.root, ": ", unplaced, " pose files hold non-finite values; those frames have ",
+              "no ground truth");
+  if (has_colour && options.sevenscenes_rgb == RgbRegistration::kWarp) {
+    const ImageSize c = SizeOf(SevenScenesFile(root, 0, colour_ext));
+    seq.rgb_warp =
+        Sequence::RgbWarp{ParseIntrinsics(options.sevenscenes_rgb_camera,
+                                          "sequence.sevenscenes_rgb_camera", c.width, c.height),
+                          ParseTranslationRotation(options.sevenscenes_rgb_from_depth,
+                                                   "sequence.sevenscenes_rgb_from_depth")};
+  }
+  if (has_colour && options.sevenscenes_rgb == RgbRegistration::kAsIs)
+    log::Warn(seq.root, ": colour is used as if registered to depth (sequence.sevenscenes_rgb = ",
+              "as_is); it comes from another camera");
+  return seq;
+}
+
 // ---- Replica (NICE-SLAM release) ---------------------------------------------------------------
 
 Sequence OpenReplica(const std::string& dir, const SequenceOptions& options) {
@@ -475,6 +764,8 @@ Sequence OpenReplica(const std::string& dir, const SequenceOptions& options) {
     break;
   }
   seq.rig.rgb = cam;
+  if (!options.intrinsics.empty())
+    seq.rig.rgb = ParseIntrinsics(options.intrinsics, "sequence.intrinsics", cam.width, cam.height);
   seq.rig.depth_scale = scale;
   seq.depth_gt_scale = scale;
 

@@ -23,8 +23,10 @@ ImageU8 ReadGray8(const std::string& path, ImageSize expected = {}, bool allow_c
 ImageRgb8 ReadRgb8(const std::string& path, ImageSize expected = {});
 // 16-bit single channel, raw values.
 ImageU16 ReadGray16(const std::string& path, ImageSize expected = {});
-// 16-bit depth PNG -> metres (value / scale).
-DepthImage ReadDepthPng(const std::string& path, double scale, ImageSize expected = {});
+// 16-bit depth PNG -> metres (value / scale). 0, and `missing` when not 0 (7-Scenes writes
+// 65535), mean no depth.
+DepthImage ReadDepthPng(const std::string& path, double scale, ImageSize expected = {},
+                        uint16_t missing = 0);
 
 void WriteGray8(const std::string& path, const ImageU8& image);
 void WriteRgb8(const std::string& path, const ImageRgb8& image);

@@ -1,6 +1,7 @@
 #pragma once
-// Sequences: the own structured-light format (docs/sequence_format.md), TUM RGB-D and Replica as
-// released with NICE-SLAM. OpenSequence() detects which one a directory holds.
+// Sequences: the own structured-light format (docs/sequence_format.md), TUM RGB-D, Microsoft
+// 7-Scenes and Replica as released with NICE-SLAM. OpenSequence() detects which one a directory
+// holds.
 //
 // All formats reduce to one Sequence: a rig, a list of frames (timestamp + file names), optional
 // ground truth (world_from_rgb), an optional reference trajectory, the projector pattern
@@ -12,9 +13,31 @@
 #include <string>
 #include <vector>
 
+#include "nslslam/core/enum_names.h"
 #include "nslslam/core/image.h"
 #include "nslslam/core/rig.h"
 #include "nslslam/core/trajectory.h"
+
+namespace nsl::io {
+
+// What to do with a colour image that is not registered to the depth camera (7-Scenes: two
+// cameras, no published extrinsic). Anchors and the map read colour at depth pixels, so an
+// unregistered image must be warped into the depth camera or not used at all.
+enum class RgbRegistration {
+  kWarp,  // reproject colour into the depth camera through rgb_camera and rgb_from_depth
+  kDrop,  // no colour: tracking on depth alone (no anchors), an uncoloured map
+  kAsIs,  // use the colour image as if it were registered (the error is the cameras' offset)
+};
+
+}  // namespace nsl::io
+
+template <>
+struct nsl::EnumNames<nsl::io::RgbRegistration> {
+  static constexpr std::pair<io::RgbRegistration, const char*> kNames[] = {
+      {io::RgbRegistration::kWarp, "warp"},
+      {io::RgbRegistration::kDrop, "drop"},
+      {io::RgbRegistration::kAsIs, "as_is"}};
+};
 
 namespace nsl::io {
 
@@ -25,6 +48,18 @@ struct SequenceOptions {
   // Replica has no timestamps: frame i is stamped i / replica_fps.
   double replica_fps = 30.0;
   double gt_max_gap = 0.1;
+  // "fx fy cx cy" of the depth camera of an RGB-D sequence (TUM, 7-Scenes, Replica), "" = the
+  // dataset's own; overrides tum_camera and a calibration file.
+  std::string intrinsics;
+  // An ORB-SLAM-style camera YAML for a TUM-layout folder (Camera.fx/fy/cx/cy, optional
+  // Camera.width/height and DepthMapFactor); "" = <dir>/calibration.yaml when it exists.
+  std::string calibration;
+  RgbRegistration sevenscenes_rgb = RgbRegistration::kWarp;
+  // The 7-Scenes colour camera "fx fy cx cy" and its pose relative to the depth camera
+  // "tx ty tz [rx ry rz]" (metres, axis-angle radians). Kinect v1 values: no extrinsic was
+  // published with the dataset.
+  std::string sevenscenes_rgb_camera = "525 525 320 240";
+  std::string sevenscenes_rgb_from_depth = "0.025 0 0";
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
@@ -33,6 +68,15 @@ struct SequenceOptions {
       "TUM RGB-D intrinsics: auto (from the folder name) | fr1 | fr2 | fr3 | ros");
     v("replica_fps", replica_fps, "Replica: frame rate used for timestamps (Hz)");
     v("gt_max_gap", gt_max_gap, "max gap between ground-truth samples to interpolate a pose (s)");
+    v("intrinsics", intrinsics,
+      "RGB-D depth camera 'fx fy cx cy' (px), overriding the dataset's; empty = the dataset's");
+    v("calibration", calibration,
+      "TUM layout: ORB-SLAM-style camera YAML (Camera.fx ...); empty = <dir>/calibration.yaml");
+    v("sevenscenes_rgb", sevenscenes_rgb, "7-Scenes: colour not registered to depth");
+    v("sevenscenes_rgb_camera", sevenscenes_rgb_camera,
+      "7-Scenes: colour camera 'fx fy cx cy' (px) for warp");
+    v("sevenscenes_rgb_from_depth", sevenscenes_rgb_from_depth,
+      "7-Scenes: colour camera from depth camera 'tx ty tz [rx ry rz]' (m, rad) for warp");
   }
 };
 
@@ -62,12 +106,19 @@ struct FrameFiles {
 
 class Sequence {
  public:
-  std::string format;  // "nslslam-sl" | "tum-rgbd" | "replica"
+  std::string format;  // "nslslam-sl" | "tum-rgbd" | "7scenes" | "replica"
   std::string root;
   Rig rig;
   std::vector<FrameFiles> frames;
   double depth_gt_scale = 5000.0;  // PNG units per metre
   double sensor_depth_scale = 5000.0;
+  uint16_t sensor_depth_missing = 0;  // a raw value that also means no depth (7-Scenes: 65535)
+  // Colour from another camera, warped into the depth camera on Load (7-Scenes with warp).
+  struct RgbWarp {
+    PinholeCamera camera;
+    SE3 rgb_from_depth;
+  };
+  std::optional<RgbWarp> rgb_warp;
   Trajectory groundtruth;  // world_from_rgb, as in the file (may be denser than the frames)
   Trajectory reference;    // optional reference tracker (e.g. T265)
   ImageU8 pattern;         // projector mode
@@ -83,13 +134,15 @@ class Sequence {
   Frame Load(int i, unsigned parts = kAllParts) const;
 };
 
-// Detects the format (sequence.yaml | rgb.txt + depth.txt | results/ + traj.txt) and opens it.
+// Detects the format (sequence.yaml | rgb.txt + depth.txt | frame-000000.depth.png +
+// frame-000000.pose.txt | results/ + traj.txt) and opens it.
 // Throws nsl::Error naming the directory or file at fault.
 Sequence OpenSequence(const std::string& dir, const SequenceOptions& options = {});
 Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options = {});
 Sequence OpenTumRgbd(const std::string& dir, const SequenceOptions& options = {});
+Sequence OpenSevenScenes(const std::string& dir, const SequenceOptions& options = {});
 Sequence OpenReplica(const std::string& dir, const SequenceOptions& options = {});
-// "nslslam-sl", "tum-rgbd", "replica", or "" when nothing is recognised.
+// "nslslam-sl", "tum-rgbd", "7scenes", "replica", or "" when nothing is recognised.
 std::string DetectSequenceFormat(const std::string& dir);
 
 // Writes a sequence in the own format. The directory is created; an existing sequence.yaml is
