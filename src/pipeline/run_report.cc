@@ -1,6 +1,7 @@
 #include "nslslam/pipeline/run_report.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace nsl::pipeline {
 
@@ -25,6 +26,7 @@ nlohmann::json ToJson(const tracking::TrackingResult& f) {
           {"weak_view", f.weak_view},
           {"keyframe", ToName(f.keyframe)},
           {"relocalized", f.relocalized},
+          {"retracked", f.retracked},
           {"map_version", f.map_version},
           {"t", {t.x(), t.y(), t.z()}},
           {"ms",
@@ -79,12 +81,18 @@ RunReport::RunReport(const io::Sequence& sequence, const PipelineResult& result,
 nlohmann::json RunReport::TrackingSummary() const {
   // Averages over the frames that were aligned (status ok).
   double inl = 0, it = 0, anc = 0, alpha = 0, conv = 0;
-  int aligned = 0;
+  // The largest correction an accepted frame applied to its motion-model prediction.
+  double max_m = 0, max_deg = 0;
+  int aligned = 0, retracked = 0;
   nlohmann::json status = nlohmann::json::array();
   for (const auto& f : result_.frames) {
     status.push_back(ToName(f.status));
     if (f.status != tracking::TrackingStatus::kOk) continue;
     ++aligned;
+    retracked += f.retracked.empty() ? 0 : 1;
+    const SE3 correction = f.predicted.Inverse() * f.world_from_cam;
+    max_m = std::max(max_m, correction.TranslationNorm());
+    max_deg = std::max(max_deg, correction.AngleRad() * 180.0 / M_PI);
     inl += f.alignment.inlier_ratio;
     it += f.alignment.iterations;
     anc += f.alignment.anchors_used;
@@ -106,6 +114,9 @@ nlohmann::json RunReport::TrackingSummary() const {
           {"mean_iterations", it / na},
           {"mean_anchor_count", anc / na},
           {"mean_alpha", alpha / na},
+          {"retracked_frames", retracked},
+          {"max_applied_correction_m", max_m},
+          {"max_applied_correction_deg", max_deg},
           {"anchors", anchors_},
           {"status", status}};
 }

@@ -186,6 +186,23 @@ PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
   return c;
 }
 
+void SetDepthNoiseWeights(const GicpOptions& o, PreparedCloud& c) {
+  c.weights.clear();
+  if (o.depth_noise == DepthNoise::kNone || c.size() == 0) return;
+  auto sigma = [&](double z) {
+    return o.noise_sigma0 + o.noise_k * (z - o.noise_z0) * (z - o.noise_z0);
+  };
+  double mean_z = 0;
+  for (const Vec3f& p : c.points) mean_z += p.z();
+  mean_z /= static_cast<double>(c.size());
+  const double ref = sigma(mean_z);
+  c.weights.resize(c.size());
+  for (size_t i = 0; i < c.size(); ++i) {
+    const double s = sigma(c.points[i].z());
+    c.weights[i] = static_cast<float>(ref * ref / (s * s));
+  }
+}
+
 PreparedCloud TransformCloud(const PreparedCloud& c, const SE3& T) {
   PreparedCloud out = c;
   const Mat3f R = T.Rotation().cast<float>();

@@ -49,7 +49,7 @@ void DepthKeyframeMap::CorrectKeyframePoses(const std::vector<KeyframePose>& cor
 }
 
 void DepthKeyframeMap::PublishLocked() {
-  // Build the next snapshot off to the side: newest keyframe first, one Gaussian per voxel.
+  // Build the next snapshot off to the side: one Gaussian per voxel (options_.keep).
   auto snap = std::make_shared<MapSnapshot>();
   snap->version = Version() + 1;
   const size_t first =
@@ -92,7 +92,10 @@ GaussianSet DepthKeyframeMap::Merge(size_t first) const {
   for (size_t k = first; k < keyframes_.size(); ++k) total += keyframes_[k].world.size();
   used.reserve(total);
   GaussianSet g;
-  for (size_t k = keyframes_.size(); k-- > first;) {
+  const size_t n = keyframes_.size() - first;
+  for (size_t step = 0; step < n; ++step) {
+    const size_t k =
+        options_.keep == KeepInVoxel::kNewest ? keyframes_.size() - 1 - step : first + step;
     const PreparedCloud& c = keyframes_[k].world;
     for (size_t i = 0; i < c.size(); ++i) {
       if (inv > 0 && !used.insert(VoxelKeyOf(c.points[i], inv)).second) continue;

@@ -177,6 +177,8 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
       const size_t j = static_cast<size_t>(nb.index);
       double m[6];
       if (!Weight(tgt.covariances[j], src.covariances[i], R, m)) continue;
+      if (!src.weights.empty())
+        for (double& x : m) x *= src.weights[i];
       const Vec3f& mu = tgt.means[j];
       const double r[3] = {q[0] - mu.x(), q[1] - mu.y(), q[2] - mu.z()};
       acc.Add(q, r, m);
@@ -205,6 +207,10 @@ void GicpOptions::Validate() const {
   Require(damping >= 0 && damping < 1, "damping must be in [0, 1)");
   Require(degeneracy_ratio >= 0 && degeneracy_ratio < 1, "degeneracy_ratio must be in [0, 1)");
   Require(min_correspondences >= 6, "min_correspondences must be at least 6");
+  Require(std::isfinite(noise_sigma0) && noise_sigma0 > 0, "noise_sigma0 must be positive");
+  Require(std::isfinite(noise_k) && noise_k >= 0, "noise_k must be non-negative");
+  Require(std::isfinite(noise_z0) && noise_z0 >= 0 && noise_z0 < 10,
+          "noise_z0 must be in [0, 10) m");
 }
 
 std::vector<double> GicpOptions::Gates(bool relocalize) const {
@@ -333,6 +339,8 @@ LinearSystem LinearizeGeo(const PreparedCloud& source, const GaussianSet& target
     const size_t i = static_cast<size_t>(c.source), j = static_cast<size_t>(c.target);
     double m[6];
     if (!Weight(target.covariances[j], source.covariances[i], R, m)) continue;
+    if (!source.weights.empty())
+      for (double& x : m) x *= source.weights[i];
     const Vec3 q = T * source.points[i].cast<double>();
     const Vec3 r = q - target.means[j].cast<double>();
     acc.Add(q.data(), r.data(), m);

@@ -165,10 +165,14 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   } else {
     const AnchorMatch anchors = MatchAnchors(frame, &r);
     const Stopwatch align;
-    r.alignment = Align(frame.source, anchors, r.predicted);
-    r.ms.align = align.Ms();
+    // After a LOST frame, re-localise from the anchors' RANSAC pose when there is one.
+    const SE3 start =
+        last_lost_ && !anchors.anchors.empty() ? anchors.ransac.b_from_a : r.predicted;
+    r.alignment = Align(frame.source, anchors, start, /*use_anchors=*/true);
     std::string detail;
-    const LostReason verdict = Judge(r, &detail);
+    LostReason verdict = Judge(r.alignment, start, &detail);
+    if (verdict == LostReason::kCorrectionTooLarge) verdict = Retrack(frame, anchors, &r, &detail);
+    r.ms.align = align.Ms();
     if (verdict != LostReason::kNone)
       Lose(verdict, std::move(detail), &r);
     else
@@ -200,6 +204,7 @@ Tracker::PreparedFrame Tracker::PrepareFrame(const TrackingInput& in,
   auto prepare = [&](ThreadPool* pool) {
     Stopwatch t;
     f.source = PrepareDepthCloud(*in.depth, nullptr, camera_, config_.source, pool);
+    SetDepthNoiseWeights(config_.gicp, f.source);
     r->ms.source = t.Ms();
     t.Restart();
     if (!target_ || target_->version() != snap->version)
@@ -247,21 +252,49 @@ Tracker::AnchorMatch Tracker::MatchAnchors(const PreparedFrame& frame, TrackingR
   return m;
 }
 
-GicpResult Tracker::Align(const PreparedCloud& source, const AnchorMatch& m,
-                          const SE3& predicted) const {
-  // After a LOST frame, re-localise from the anchors' RANSAC pose when there is one.
-  const SE3 init = last_lost_ && !m.anchors.empty() ? m.ransac.b_from_a : predicted;
+GicpResult Tracker::Align(const PreparedCloud& source, const AnchorMatch& m, const SE3& init,
+                          bool use_anchors) const {
   AlignOptions ao;
   ao.gates = config_.gicp.Gates(last_lost_);
-  ao.use_anchors = !m.anchors.empty();
+  ao.use_anchors = use_anchors && !m.anchors.empty();
   ao.fixed_alpha = config_.anchor.fixed_alpha;
   ao.alpha_min = config_.anchor.alpha_min;
   ao.alpha_max = config_.anchor.alpha_max;
   return AlignGicp(source, *target_, m.anchors, init, config_.gicp, ao, &pool_);
 }
 
-LostReason Tracker::Judge(const TrackingResult& r, std::string* detail) const {
-  const GicpResult& g = r.alignment;
+LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& anchors,
+                            TrackingResult* r, std::string* detail) {
+  // A correction too large for the motion model has two usual causes: the constant-velocity
+  // guess overshot (the camera stopped or turned back) or wrong anchors pulled the pose. Try the
+  // alternatives in turn (the last pose, then the dense term alone); the first one the data
+  // supports, judged against its own start, is kept.
+  struct Attempt {
+    const char* name;
+    SE3 start;
+    bool use_anchors;
+  };
+  const bool had_anchors = !anchors.anchors.empty();
+  std::vector<Attempt> attempts = {{"the last pose", last_pose_, true}};
+  if (had_anchors) {
+    attempts.push_back({"the prediction without anchors", r->predicted, false});
+    attempts.push_back({"the last pose without anchors", last_pose_, false});
+  }
+  for (const Attempt& a : attempts) {
+    GicpResult g = Align(frame.source, anchors, a.start, a.use_anchors);
+    std::string why;
+    if (Judge(g, a.start, &why) != LostReason::kNone) continue;
+    r->alignment = std::move(g);
+    r->retracked = a.name;
+    return LostReason::kNone;
+  }
+  *detail += "; re-tracking from the last pose";
+  if (had_anchors) *detail += " and without anchors";
+  *detail += " did not help";
+  return LostReason::kCorrectionTooLarge;
+}
+
+LostReason Tracker::Judge(const GicpResult& g, const SE3& start, std::string* detail) const {
   if (!g.world_from_source.AllFinite()) {
     *detail = "non-finite pose";
     return LostReason::kNonFinitePose;
@@ -275,13 +308,16 @@ LostReason Tracker::Judge(const TrackingResult& r, std::string* detail) const {
     *detail = Str("inlier ratio ", g.inlier_ratio, " < ", config_.tracking.min_inlier_ratio);
     return LostReason::kLowInlierRatio;
   }
-  // A correction the motion model cannot explain is not trusted, except when re-localising.
-  const SE3 correction = r.predicted.Inverse() * g.world_from_source;
+  // A correction the start cannot explain is not trusted. After LOST frames the camera may have
+  // moved for as many frames without a measurement: the bound grows with them.
+  const SE3 correction = start.Inverse() * g.world_from_source;
   const double deg = correction.AngleRad() * 180.0 / M_PI;
-  if (!last_lost_ && (correction.TranslationNorm() > config_.tracking.max_correction_m ||
-                      deg > config_.tracking.max_correction_deg)) {
-    *detail = Str("correction from the prediction too large (", correction.TranslationNorm(),
-                  " m, ", deg, " deg)");
+  const double scale = 1.0 + lost_streak_;
+  const double max_m = scale * config_.tracking.max_correction_m;
+  const double max_deg = std::min(180.0, scale * config_.tracking.max_correction_deg);
+  if (correction.TranslationNorm() > max_m || deg > max_deg) {
+    *detail = Str("correction from the start too large (", correction.TranslationNorm(), " m, ",
+                  deg, " deg; at most ", max_m, " m, ", max_deg, " deg)");
     return LostReason::kCorrectionTooLarge;
   }
   return LostReason::kNone;
@@ -296,6 +332,7 @@ void Tracker::Lose(LostReason reason, std::string detail, TrackingResult* r) {
   last_pose_ = r->predicted;
   have_last_ = true;
   last_lost_ = true;
+  ++lost_streak_;
 }
 
 void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {
@@ -314,6 +351,7 @@ void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {
   UpdateMotionModel(*r);
   last_pose_ = r->world_from_cam;
   last_lost_ = false;
+  lost_streak_ = 0;
 }
 
 void Tracker::RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared) {

@@ -9,6 +9,25 @@
 namespace nsl::tracking {
 namespace {
 
+// sigma(z) = 1.2 mm + 1.9 mm/m^2 (z - 0.4)^2; weights relative to sigma at the mean depth.
+TEST(Cloud, DepthNoiseWeightsFallWithTheSquareOfTheNoise) {
+  PreparedCloud c;
+  c.points = {Vec3f(0, 0, 1.0f), Vec3f(0.1f, 0, 3.0f)};
+  GicpOptions o;
+  SetDepthNoiseWeights(o, c);
+  EXPECT_TRUE(c.weights.empty());  // none: every point alike
+  o.depth_noise = DepthNoise::kQuadratic;
+  SetDepthNoiseWeights(o, c);
+  ASSERT_EQ(c.weights.size(), 2u);
+  auto sigma = [](double z) { return 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4); };
+  const double ref = sigma(2.0);
+  EXPECT_NEAR(c.weights[0], ref * ref / (sigma(1.0) * sigma(1.0)), 1e-5);
+  EXPECT_NEAR(c.weights[1], ref * ref / (sigma(3.0) * sigma(3.0)), 1e-5);
+  EXPECT_GT(c.weights[0], 8 * c.weights[1]);
+  o.noise_sigma0 = 0;
+  test::ExpectErrorContaining([&] { o.Validate(); }, {"noise_sigma0"});
+}
+
 TEST(Cloud, PlaneGetsPlaneToPlaneCovariance) {
   const PinholeCamera cam(100, 100, 49.5, 39.5, 100, 80);
   DepthImage depth(100, 80, 2.0f);

@@ -79,6 +79,20 @@ TEST(Gicp, GeoGradientMatchesFiniteDifferences) {
     const double em = LinearizeGeo(pr.source, pr.target, pr.pairs, SE3::Exp(-d) * T, T).error;
     EXPECT_NEAR((ep - em) / (2 * h), 2 * s.g(k), 1e-5 * (1 + std::abs(s.g(k)))) << k;
   }
+  // Per-point weights (the depth-noise model) scale each point's term: the gradient still matches.
+  Problem weighted = pr;
+  for (size_t i = 0; i < weighted.source.size(); ++i)
+    weighted.source.weights.push_back(0.2f + 0.05f * static_cast<float>(i));
+  const LinearSystem sw = LinearizeGeo(weighted.source, weighted.target, weighted.pairs, T, T);
+  EXPECT_GT(std::abs(sw.error - s.error), 1e-3 * s.error);
+  for (int k = 0; k < 6; ++k) {
+    Vec6 d = Vec6::Zero();
+    d(k) = h;
+    const auto& w = weighted;
+    const double ep = LinearizeGeo(w.source, w.target, w.pairs, SE3::Exp(d) * T, T).error;
+    const double em = LinearizeGeo(w.source, w.target, w.pairs, SE3::Exp(-d) * T, T).error;
+    EXPECT_NEAR((ep - em) / (2 * h), 2 * sw.g(k), 1e-5 * (1 + std::abs(sw.g(k)))) << k;
+  }
   // The Gauss-Newton Hessian equals the second derivative of the frozen-weight model up to the
   // residual-curvature term; along a direction the quadratic model must agree to first order.
   for (int trial = 0; trial < 3; ++trial) {

@@ -116,6 +116,50 @@ TEST(Tracker, EmptyNanAndUnrelatedFramesAreLostAndTrackingRecovers) {
   EXPECT_FALSE(next.relocalized);
 }
 
+// The camera reverses: the constant-velocity guess overshoots by twice the step, more than the
+// correction a frame may apply. The frame is re-tracked from the last pose (a correction of one
+// step from there) instead of being LOST or taking the large correction.
+TEST(Tracker, ACorrectionTooLargeForThePredictionIsRetrackedFromTheLastPose) {
+  for (bool anchors : {false, true}) {
+    Harness run(anchors);
+    run.config.tracking.max_correction_m = 0.012;
+    run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, PoseAt(0));
+    auto truth = [](int i) {
+      const int x = i <= 5 ? i : 10 - i;  // out for 5 frames, then back
+      return SE3::Trans(0.008 * x, 0, 0) * PoseAt(0);
+    };
+    int retracked = 0;
+    for (int i = 0; i < 9; ++i) {
+      const TrackingResult r = run.Frame(i, truth(i));
+      ASSERT_TRUE(r.ok()) << "anchors " << anchors << ", frame " << i << ": " << r.lost_detail;
+      EXPECT_LT((truth(i).Inverse() * r.world_from_cam).TranslationNorm(), 0.003) << i;
+      // What a frame applies to the start it kept stays within the bound.
+      if (!r.retracked.empty()) {
+        ++retracked;
+        EXPECT_EQ(i, 6) << r.retracked;
+        EXPECT_EQ(r.retracked, "the last pose");
+      }
+    }
+    EXPECT_EQ(retracked, 1) << "anchors " << anchors;
+  }
+  // Without the last pose to fall back to (it is the prediction), a correction beyond the bound
+  // is refused: LOST, with what was tried in the detail.
+  Harness run(false);
+  run.config.tracking.max_correction_m = 0.012;
+  run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, PoseAt(0));
+  ASSERT_TRUE(run.Frame(0, PoseAt(0)).ok());
+  const TrackingResult jump = run.Frame(1, SE3::Trans(0.02, 0, 0) * PoseAt(0));
+  EXPECT_EQ(jump.status, TrackingStatus::kLost);
+  EXPECT_EQ(jump.lost_reason, LostReason::kCorrectionTooLarge);
+  EXPECT_NE(jump.lost_detail.find("re-tracking"), std::string::npos) << jump.lost_detail;
+  EXPECT_LT((jump.world_from_cam.Inverse() * PoseAt(0)).TranslationNorm(), 1e-12);
+  // The bound grows with the frames lost: the next frame (two frame-steps of motion allowed)
+  // re-localises.
+  const TrackingResult back = run.Frame(2, SE3::Trans(0.02, 0, 0) * PoseAt(0));
+  EXPECT_TRUE(back.ok()) << back.lost_detail;
+  EXPECT_TRUE(back.relocalized);
+}
+
 // A flat wall filling the view: depth alone cannot tell a slide along it (three directions
 // unobserved). Without anchors every frame is OK (it matches the map) but reported as a weak view.
 TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {
@@ -170,6 +214,27 @@ TEST(DepthKeyframeMap, VersionedWindowedSnapshots) {
   EXPECT_GT(g.size(), 100u);
   EXPECT_EQ(map.Statistics().keyframes, 5);
   EXPECT_GE(map.Gaussians().size(), g.size());
+}
+
+// Two keyframes of the same wall, the second 5 mm nearer: where they overlap a voxel keeps the
+// newest keyframe's Gaussian by default and the oldest one's with keep = oldest.
+TEST(DepthKeyframeMap, OverlappingKeyframesKeepTheNewestOrTheOldest) {
+  ThreadPool pool(1);
+  for (KeepInVoxel keep : {KeepInVoxel::kNewest, KeepInVoxel::kOldest}) {
+    DepthMapOptions o;
+    o.keep = keep;
+    DepthKeyframeMap map(o, 30, &pool);
+    for (int k = 0; k < 2; ++k) {
+      const DepthImage wall(kCam.width, kCam.height, 1.0f - 0.005f * k);
+      map.InsertKeyframe({k, &wall, nullptr, kCam, SE3()});
+    }
+    const GaussianSet& g = map.Snapshot()->gaussians;
+    ASSERT_GT(g.size(), 50u);
+    const float want = keep == KeepInVoxel::kNewest ? 0.995f : 1.0f;
+    int kept = 0;
+    for (const Vec3f& m : g.means) kept += std::abs(m.z() - want) < 1e-4f ? 1 : 0;
+    EXPECT_GT(kept, 0.95 * g.size()) << ToName(keep);
+  }
 }
 
 TEST(DepthKeyframeMap, CorrectedKeyframePosesMoveTheirGaussiansRigidly) {

@@ -24,6 +24,7 @@ struct PreparedCloud {
   std::vector<Vec3f> colors;       // linear 0..1 RGB when an image was given, else empty
   std::vector<Vec3f> scales;       // metric std-dev along U's columns (ascending), for export
   std::vector<Eigen::Quaternionf> rotations;  // U as a rotation, for export
+  std::vector<float> weights;  // GICP weight of each point (a source's noise model); empty = 1
   size_t size() const { return points.size(); }
 };
 
@@ -43,6 +44,10 @@ void EstimateCovariances(PreparedCloud& cloud, int neighbors, float eigen_floor,
 PreparedCloud PrepareDepthCloud(const DepthImage& depth, const ImageRgb8* rgb,
                                 const PinholeCamera& camera, const CloudOptions& options,
                                 ThreadPool* pool);
+
+// Sets cloud.weights from the depth-noise model (points in the camera frame); clears them for
+// DepthNoise::kNone.
+void SetDepthNoiseWeights(const GicpOptions& options, PreparedCloud& cloud);
 
 // Point cloud in another frame: points, covariances and normals transformed by T.
 PreparedCloud TransformCloud(const PreparedCloud& cloud, const SE3& T);

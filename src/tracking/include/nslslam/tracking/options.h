@@ -13,7 +13,30 @@ namespace nsl::tracking {
 // The keypoint detector and descriptor of the anchors (OpenCV).
 enum class Detector { kOrb, kAkaze, kSift };
 
+// Which keyframe's point a voxel of the depth map's snapshot keeps where several overlap.
+enum class KeepInVoxel {
+  kNewest,  // the latest keyframe: the map follows the most recent view of the surface
+  kOldest,  // the earliest in the window: later keyframes only add surface not yet seen
+};
+
+// How the dense term weights a source point by its depth.
+enum class DepthNoise {
+  kNone,       // every point alike (the paper's GICP)
+  kQuadratic,  // by 1 / sigma(z)^2 with sigma growing with z^2 (structured light, Kinect)
+};
+
 }  // namespace nsl::tracking
+
+template <>
+struct nsl::EnumNames<nsl::tracking::KeepInVoxel> {
+  static constexpr std::pair<tracking::KeepInVoxel, const char*> kNames[] = {
+      {tracking::KeepInVoxel::kNewest, "newest"}, {tracking::KeepInVoxel::kOldest, "oldest"}};
+};
+template <>
+struct nsl::EnumNames<nsl::tracking::DepthNoise> {
+  static constexpr std::pair<tracking::DepthNoise, const char*> kNames[] = {
+      {tracking::DepthNoise::kNone, "none"}, {tracking::DepthNoise::kQuadratic, "quadratic"}};
+};
 
 template <>
 struct nsl::EnumNames<nsl::tracking::Detector> {
@@ -66,12 +89,14 @@ struct DepthMapOptions : CloudOptions {
     max_points = 60000;
   }
   double target_voxel = 0.03;
+  KeepInVoxel keep = KeepInVoxel::kNewest;
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
     CloudOptions::VisitFields(v);
     v("target_voxel", target_voxel,
-      "snapshot deduplication voxel (m): one Gaussian per voxel, newest keyframe first; 0 = off");
+      "snapshot deduplication voxel (m): one Gaussian per voxel; 0 = off");
+    v("keep", keep, "which keyframe's Gaussian a voxel keeps where keyframes overlap");
   }
 };
 
@@ -88,6 +113,14 @@ struct GicpOptions {
   double degeneracy_ratio = 0.002;
   // Below this the alignment is not trustworthy.
   int min_correspondences = 30;
+  // The depth-noise weighting of source points: sigma(z) = noise_sigma0 + noise_k (z - noise_z0)^2
+  // (Nguyen et al. 2012 for the Kinect v1: 1.2 mm + 1.9 mm/m^2 (z - 0.4 m)^2); each point's
+  // weight is sigma(mean z)^2 / sigma(z)^2, so the weights average about 1 and alpha keeps its
+  // scale.
+  DepthNoise depth_noise = DepthNoise::kNone;
+  double noise_sigma0 = 0.0012;
+  double noise_k = 0.0019;
+  double noise_z0 = 0.4;
 
   void Validate() const;
   std::vector<double> Gates(bool relocalize) const;  // the gating schedule, coarse to fine
@@ -105,6 +138,10 @@ struct GicpOptions {
       "directions of H with eigenvalue below this fraction of the largest are not updated (they "
       "keep the motion-model guess); 0 = plain Gauss-Newton");
     v("min_correspondences", min_correspondences, "fewer correspondences: LOST");
+    v("depth_noise", depth_noise, "weight source points by their depth noise");
+    v("noise_sigma0", noise_sigma0, "depth noise: std at noise_z0 (m)");
+    v("noise_k", noise_k, "depth noise: growth of the std with (z - noise_z0)^2 (1/m)");
+    v("noise_z0", noise_z0, "depth noise: depth of the smallest std (m)");
   }
 };
 

@@ -7,7 +7,9 @@
 // points, too few correspondences, a low inlier ratio, a non-finite or implausibly large
 // correction) is reported as kLost with a reason; its pose is the motion-model prediction, it is
 // never made a keyframe, and the next frame re-localises against the map with a wider first gate
-// (and from the anchors' RANSAC pose when they have one).
+// (and from the anchors' RANSAC pose when they have one). A correction too large for the start it
+// came from is never applied: the frame is first re-tracked from the last pose and without the
+// anchors, and is LOST only when none of those is supported either.
 
 #include <memory>
 #include <string>
@@ -91,6 +93,9 @@ struct TrackingResult {
   // (TrackingOptions::weak_view_ratio): the pose may drift in that direction.
   bool weak_view = false;
   bool relocalized = false;  // this frame followed a LOST frame
+  // The alignment from the prediction proposed a correction too large to trust and this start
+  // was kept instead ("the last pose", "the prediction without anchors", ...); empty otherwise.
+  std::string retracked;
   KeyframeKind keyframe = KeyframeKind::kNone;
   SE3 world_from_cam;
   SE3 predicted;  // the initial guess
@@ -143,10 +148,15 @@ class Tracker {
                              const std::shared_ptr<const MapSnapshot>& snap, TrackingResult* r);
   void Initialize(PreparedFrame& frame, TrackingResult* r);
   AnchorMatch MatchAnchors(const PreparedFrame& frame, TrackingResult* r) const;
-  GicpResult Align(const PreparedCloud& source, const AnchorMatch& anchors,
-                   const SE3& predicted) const;
-  // The verdict on an alignment: kNone when the data supports it, else why not (and the detail).
-  LostReason Judge(const TrackingResult& r, std::string* detail) const;
+  GicpResult Align(const PreparedCloud& source, const AnchorMatch& anchors, const SE3& start,
+                   bool use_anchors) const;
+  // The verdict on an alignment from `start`: kNone when the data supports it, else why not (and
+  // the detail).
+  LostReason Judge(const GicpResult& alignment, const SE3& start, std::string* detail) const;
+  // After a too-large correction: aligns again from the other starts; kNone and r->alignment set
+  // when one is accepted, else kCorrectionTooLarge with `detail` extended.
+  LostReason Retrack(const PreparedFrame& frame, const AnchorMatch& anchors, TrackingResult* r,
+                     std::string* detail);
   void Lose(LostReason reason, std::string detail, TrackingResult* r);
   void Accept(PreparedFrame& frame, TrackingResult* r);
   void RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared);
@@ -167,6 +177,7 @@ class Tracker {
   std::vector<KeyframeFeatures> keyframe_features_;
   int frames_ = 0;
   bool have_last_ = false, have_velocity_ = false, last_lost_ = false;
+  int lost_streak_ = 0;  // LOST frames since the last accepted one
   SE3 last_pose_;
   SE3 velocity_;  // cam_{k-1}_from_cam_k of the last tracked motion
   int last_mapping_keyframe_ = 0;
