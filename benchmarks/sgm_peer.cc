@@ -71,10 +71,10 @@ int SgbmDepth(const std::map<std::string, std::string>& a) {
   const int frames = a.count("--frames") ? std::stoi(a.at("--frames")) : 0;
   cv::setNumThreads(a.count("--threads") ? std::stoi(a.at("--threads")) : 2);
   const io::Sequence seq = io::OpenSequence(seq_dir);
-  const double fx_b = depth::RectifiedFxB(seq.rig);
+  const depth::StereoGeometry geometry = depth::RectifiedGeometry(seq.rig);
   const depth::SgmOptions so;
   const depth::DisparityRange r =
-      depth::DisparityRangeFor(fx_b, so.min_depth, so.max_depth, seq.rig.ir_left.width);
+      depth::DisparityRangeFor(geometry, so.min_depth, so.max_depth, seq.rig.ir_left.width);
   auto sgbm = MakeSgbm(r.min, r.count, mode);
   fs::create_directories(out);
   const bool stereo = seq.rig.mode == SlMode::kStereo;
@@ -87,7 +87,7 @@ int SgbmDepth(const std::map<std::string, std::string>& a) {
     const auto t0 = Clock::now();
     sgbm->compute(Wrap(f.ir_left), Wrap(stereo ? f.ir_right : seq.pattern), d16);
     ms += std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-    depth::DisparityToDepth(ToFloat(d16, r.min), fx_b, &z);
+    depth::DisparityToDepth(ToFloat(d16, r.min), geometry, &z);
     depth::RegisterDepthToRgb(z, seq.rig, &z_rgb);
     for (float v : z_rgb.pixels()) valid += v > 0;
     pixels += static_cast<double>(z_rgb.size());

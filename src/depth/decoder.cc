@@ -16,7 +16,7 @@ void DepthOptions::Validate() const {
   WithPrefix("sgm", [&] { sgm.Validate(); });
 }
 
-double RectifiedFxB(const Rig& rig) {
+StereoGeometry RectifiedGeometry(const Rig& rig) {
   Require(rig.has_ir(),
           "depth: the sequence has no IR cameras (mode none); a decoder needs IR-left",
           " and IR-right or a projector pattern");
@@ -36,15 +36,26 @@ double RectifiedFxB(const Rig& rig) {
               std::abs(l.cy - r.cy) < 1e-6 && l.height == r.height,
           "depth: IR-left and the ", rig.mode == SlMode::kStereo ? "IR-right camera" : "projector",
           " must share fx, fy, cy and height (rectified)");
-  return l.fx * b;
+  // cx may differ (a rectification that keeps both images' full field of view shifts one
+  // principal point): the offset enters z = fx * B / (d + cx_right - cx_left).
+  StereoGeometry g;
+  g.fx_b = l.fx * b;
+  g.cx_offset = r.cx - l.cx;
+  return g;
 }
 
-void DisparityToDepth(const ImageF32& disparity, double fx_b, DepthImage* depth) {
+void DisparityToDepth(const ImageF32& disparity, const StereoGeometry& geometry,
+                      DepthImage* depth) {
   if (!depth->SameSize(disparity)) depth->Reset(disparity.width(), disparity.height(), 0.0f);
-  const float f = static_cast<float>(fx_b);
+  const float f = static_cast<float>(geometry.fx_b);
+  const float offset = static_cast<float>(geometry.cx_offset);
   const float* d = disparity.data();
   float* z = depth->data();
-  for (size_t i = 0; i < disparity.size(); ++i) z[i] = d[i] > 0.0f ? f / d[i] : 0.0f;
+  for (size_t i = 0; i < disparity.size(); ++i) {
+    // 0 is the invalid marker even where the offset would make it a valid disparity.
+    const float s = d[i] + offset;
+    z[i] = d[i] != 0.0f && s > 0.0f ? f / s : 0.0f;
+  }
 }
 
 void RegisterDepthToRgb(const DepthImage& depth_ir, const Rig& rig, DepthImage* depth_rgb) {
@@ -94,7 +105,7 @@ class SgmDecoder : public DepthDecoder {
     const Stopwatch total;
     Require(input.rig != nullptr, "depth: decoder input has no rig");
     const Rig& rig = *input.rig;
-    const double fx_b = RectifiedFxB(rig);
+    const StereoGeometry geometry = RectifiedGeometry(rig);
     const char* right_name = rig.mode == SlMode::kStereo ? "IR-right image" : "projector pattern";
     Require(input.ir_left != nullptr && !input.ir_left->empty(),
             "depth: decoder input has no IR-left image");
@@ -108,21 +119,43 @@ class SgmDecoder : public DepthDecoder {
     Require(right.SameSize(left), "depth: the ", right_name, " is ", right.width(), "x",
             right.height(), ", IR-left is ", left.width(), "x", left.height(),
             " (the decoder needs one rectified size)");
-    const SgmOptions& o = matcher_.options();
-    const DisparityRange range = DisparityRangeFor(fx_b, o.min_depth, o.max_depth, left.width());
+    const DisparityRange range = RangeFor(geometry, left.width());
     matcher_.Match(left, right, range, &sgm_);
     log::Debug("sgm: ", range.count, " disparities from ", range.min, ", census ", sgm_.ms_census,
                " ms, aggregation ", sgm_.ms_aggregate, " ms, post ", sgm_.ms_post, " ms");
     result->disparity = sgm_.disparity;
     result->confidence = sgm_.confidence;
-    DisparityToDepth(sgm_.disparity, fx_b, &result->depth);
+    DisparityToDepth(sgm_.disparity, geometry, &result->depth);
     RegisterDepthToRgb(result->depth, rig, &result->depth_rgb);
     result->ms = total.Ms();
   }
 
  private:
+  // The range of the last geometry and width: a sequence keeps one rig, so its warnings (range
+  // clipped, far depths out of reach) are logged once, not on every frame.
+  const DisparityRange& RangeFor(const StereoGeometry& g, int width) {
+    if (!has_range_ || g.fx_b != range_geometry_.fx_b || g.cx_offset != range_geometry_.cx_offset ||
+        width != range_width_) {
+      const SgmOptions& o = matcher_.options();
+      // The depth range is configured as depth.sgm.min_depth / max_depth: the prefix names them.
+      try {
+        range_ = DisparityRangeFor(g, o.min_depth, o.max_depth, width);
+      } catch (const Error& e) {
+        Fail("depth.sgm: ", e.what());
+      }
+      range_geometry_ = g;
+      range_width_ = width;
+      has_range_ = true;
+    }
+    return range_;
+  }
+
   SgmMatcher matcher_;
   SgmResult sgm_;
+  bool has_range_ = false;
+  StereoGeometry range_geometry_;
+  int range_width_ = 0;
+  DisparityRange range_;
 };
 
 }  // namespace

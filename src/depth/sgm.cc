@@ -57,20 +57,41 @@ int SgmOptions::CensusBits() const {
   return census == Census::kCentreSymmetric ? n / 2 : n;
 }
 
-DisparityRange DisparityRangeFor(double fx_b, double min_depth, double max_depth, int image_width) {
-  Require(std::isfinite(fx_b) && fx_b > 0, "disparity range: fx * baseline must be positive, got ",
-          fx_b);
+DisparityRange DisparityRangeFor(const StereoGeometry& g, double min_depth, double max_depth,
+                                 int image_width) {
+  Require(std::isfinite(g.fx_b) && g.fx_b > 0,
+          "disparity range: fx * baseline must be positive, got ", g.fx_b);
+  Require(std::isfinite(g.cx_offset), "disparity range: cx_right - cx_left must be finite, got ",
+          g.cx_offset);
   Require(min_depth > 0 && max_depth > min_depth, "disparity range: bad depth range [", min_depth,
           ", ", max_depth, "]");
   Require(image_width >= 32, "disparity range: image width ", image_width, " is below 32");
+  const double d_near = g.Disparity(min_depth), d_far = g.Disparity(max_depth);
+  // The matcher searches from d = 0 at the lowest and its winner-take-all drops the first
+  // disparity of the range (the true one likely lies outside), so 1 px is the smallest disparity
+  // it can report; a principal-point offset can push a whole depth range below that.
+  Require(d_near > 1, "disparity range: depths ", min_depth, "..", max_depth,
+          " m need disparities ", d_far, "..", d_near, " px (z = ", g.fx_b, " / (d + ", g.cx_offset,
+          "), cx_right - cx_left = ", g.cx_offset,
+          " px), but the matcher finds disparities above 1 px only, i.e. depths below ",
+          g.Depth(1.0), " m: lower min_depth or check the cameras' cx");
+  Require(d_far < image_width - 1, "disparity range: depths ", min_depth, "..", max_depth,
+          " m need disparities ", d_far, "..", d_near, " px (cx_right - cx_left = ", g.cx_offset,
+          " px), beyond the image width ", image_width,
+          ": raise max_depth or check the cameras' cx");
   DisparityRange r;
-  r.min = std::max(0, static_cast<int>(std::floor(fx_b / max_depth)));
-  const int dmax = static_cast<int>(std::ceil(fx_b / min_depth));
+  r.min = std::max(0, static_cast<int>(std::floor(d_far)));
+  if (d_far < 0) {
+    log::Warn("sgm: depths beyond ", g.fx_b / g.cx_offset, " m have disparities <= 0 (cx_right - ",
+              "cx_left = ", g.cx_offset, " px), which the matcher does not search: the farthest ",
+              "depth searched is ", g.Depth(1.0), " m, not ", max_depth, " m");
+  }
+  const int dmax = static_cast<int>(std::ceil(d_near));
   int count = (dmax - r.min + 1 + 31) / 32 * 32;
   const int limit = std::min(256, image_width / 32 * 32);
   if (count > limit) {
     log::Warn("sgm: disparity range ", r.min, "..", dmax, " clipped to ", limit,
-              " disparities: nearest depth searched is ", fx_b / (r.min + limit - 1), " m");
+              " disparities: nearest depth searched is ", g.Depth(r.min + limit - 1), " m");
     count = limit;
   }
   if (r.min + count > image_width) r.min = std::max(0, image_width - count);

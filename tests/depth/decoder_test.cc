@@ -5,13 +5,16 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/sequence.h"
+#include "nslslam/synth/pattern.h"
 #include "nslslam/synth/presets.h"
+#include "nslslam/synth/sl_model.h"
 #include "nslslam/synth/synthesizer.h"
 #include "test_util.h"
 
@@ -140,6 +143,135 @@ TEST(DepthDecoder, RejectsBadInputNamingIt) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("rectified"), std::string::npos);
   }
+}
+
+// A rig whose right camera's principal point sits 20 px right of IR-left's (Middlebury's doffs):
+// z = fx * B / (d + 20).
+TEST(DepthDecoder, PrincipalPointOffsetEntersDepth) {
+  Rig rig;
+  rig.mode = SlMode::kStereo;
+  rig.ir_left = PinholeCamera(250, 250, 159.5, 79.5, 320, 160);
+  rig.right = rig.ir_left;
+  rig.right.cx += 20;
+  rig.rgb = rig.ir_left;
+  rig.left_from_right = SE3::Trans(0.08, 0, 0);
+  const StereoGeometry g = RectifiedGeometry(rig);
+  EXPECT_DOUBLE_EQ(g.fx_b, 20.0);
+  EXPECT_DOUBLE_EQ(g.cx_offset, 20.0);
+  ImageF32 disparity(6, 1, 0.0f);
+  const float d[6] = {10.0f, 22.55f, 0.0f, -5.0f, -20.0f, -30.0f};
+  std::copy(d, d + 6, disparity.data());
+  DepthImage z;
+  DisparityToDepth(disparity, g, &z);
+  EXPECT_NEAR(z(0, 0), 20.0 / 30.0, 1e-6);
+  EXPECT_NEAR(z(1, 0), 20.0 / 42.55, 1e-6);
+  EXPECT_EQ(z(2, 0), 0.0f);                 // 0 stays the invalid marker
+  EXPECT_NEAR(z(3, 0), 20.0 / 15.0, 1e-6);  // d + offset > 0: valid
+  EXPECT_EQ(z(4, 0), 0.0f);                 // d + offset = 0: at infinity
+  EXPECT_EQ(z(5, 0), 0.0f);                 // behind the cameras
+  for (int i = 0; i < 6; ++i) {
+    if (z(i, 0) > 0) {
+      EXPECT_NEAR(g.Disparity(z(i, 0)), d[i], 1e-4);
+    }
+    EXPECT_NEAR(g.Depth(d[i]), z(i, 0), 1e-6);
+  }
+  // Without the offset the same disparity means another depth: what the old z = fx * B / d gave.
+  DisparityToDepth(disparity, StereoGeometry{20.0, 0.0}, &z);
+  EXPECT_NEAR(z(0, 0), 2.0, 1e-6);
+  EXPECT_EQ(z(3, 0), 0.0f);
+}
+
+// A fronto-parallel plane at depth z, rendered through each camera's own intrinsics by the
+// synthesiser's projector model (so the disparity formula under test plays no part), for a rig
+// whose right camera (IR-right, or the projector) has cx_right = cx_left + cx_offset.
+struct PlaneFrame {
+  Rig rig;
+  ImageU8 left, right;
+};
+
+PlaneFrame MakePlaneFrame(SlMode mode, double cx_offset, double z) {
+  const int w = 320, h = 160;
+  PlaneFrame p;
+  p.rig.mode = mode;
+  p.rig.ir_left = PinholeCamera(250, 250, 159.5, 79.5, w, h);
+  p.rig.right = p.rig.ir_left;
+  p.rig.right.cx += cx_offset;
+  p.rig.rgb = p.rig.ir_left;
+  p.rig.left_from_right = SE3::Trans(0.08, 0, 0);
+  const ImageU8 dots8 = synth::GenerateDotPattern(w, h, 3);
+  const ImageF32 dots = synth::ToFloat(dots8);
+  const DepthImage plane(w, h, static_cast<float>(z));
+  auto view = [&](const PinholeCamera& cam, const SE3& proj_from_cam, const PinholeCamera& proj) {
+    const synth::ProjectorSample s =
+        synth::SampleProjector(plane, cam, proj_from_cam, proj, dots, {});
+    ImageU8 out(w, h);
+    for (size_t i = 0; i < out.size(); ++i)
+      out.data()[i] = static_cast<uint8_t>(std::lround(30.0f + 200.0f * s.pattern.data()[i]));
+    return out;
+  };
+  if (mode == SlMode::kProjector) {
+    p.left = view(p.rig.ir_left, p.rig.left_from_right.Inverse(), p.rig.right);
+    p.right = dots8;
+  } else {
+    // The projector half-way between the IR cameras, a little wider than they are.
+    const PinholeCamera projector(200, 200, 159.5, 79.5, w, h);
+    const SE3 proj_from_left = SE3::Trans(0.04, 0, 0).Inverse();
+    p.left = view(p.rig.ir_left, proj_from_left, projector);
+    p.right = view(p.rig.right, proj_from_left * p.rig.left_from_right, projector);
+  }
+  return p;
+}
+
+// Fraction of the pixels right of `x0` (the left border has no match) whose decoded depth is
+// within `tol` (relative) of the plane's.
+double PlaneWithin(SlMode mode, double cx_offset, double z, double tol) {
+  const PlaneFrame p = MakePlaneFrame(mode, cx_offset, z);
+  ThreadPool pool(2);
+  auto dec = CreateDepthDecoder("sgm", DepthOptions{}, pool);
+  const DecodeResult r = dec->Decode(DecoderInput{&p.rig, &p.left, &p.right});
+  const int x0 = 70;  // beyond the largest disparity here (62.6 px) and the census window
+  size_t n = 0, good = 0;
+  for (int y = 4; y < r.depth_rgb.height() - 4; ++y)
+    for (int x = x0; x < r.depth_rgb.width() - 5; ++x) {
+      ++n;
+      good += std::abs(r.depth_rgb(x, y) - z) <= tol * z;
+    }
+  return static_cast<double>(good) / n;
+}
+
+class PlaneOffset : public ::testing::TestWithParam<SlMode> {};
+
+// The plane at 0.47 m (fx * B / z = 42.55 px): the decoded depth is as good with the right
+// principal point 20 px to either side as with equal ones (the old z = fx * B / d put the +20
+// plane at 0.89 m). Measured when written: within 0.5 % 0.999 (projector) and 0.987-0.988
+// (stereo), the same with and without the offset.
+TEST_P(PlaneOffset, DecodedPlaneKeepsItsDepth) {
+  const SlMode mode = GetParam();
+  const double z = 0.47, tol = 0.005;
+  const double equal = PlaneWithin(mode, 0.0, z, tol);
+  EXPECT_GE(equal, 0.95);
+  for (const double offset : {20.0, -20.0}) {
+    const double within = PlaneWithin(mode, offset, z, tol);
+    std::printf("%s, cx_right - cx_left = %+.0f: within 0.5 %% %.3f (equal cx %.3f)\n",
+                ToName(mode), offset, within, equal);
+    EXPECT_GE(within, 0.95) << "cx_right - cx_left = " << offset;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Modes, PlaneOffset, ::testing::Values(SlMode::kProjector, SlMode::kStereo),
+                         [](const auto& p) { return std::string(ToName(p.param)); });
+
+// fx * B = 20 and cx_right - cx_left = 150: 0.2..10 m would need disparities -148..-50 px, none of
+// which the matcher searches.
+TEST(DepthDecoder, RefusesADepthRangeTheOffsetPutsOutOfReach) {
+  const PlaneFrame p = MakePlaneFrame(SlMode::kStereo, 150.0, 0.47);
+  ThreadPool pool(1);
+  auto dec = CreateDepthDecoder("sgm", DepthOptions{}, pool);
+  test::ExpectErrorContaining(
+      [&] {
+        dec->Decode(DecoderInput{&p.rig, &p.left, &p.right});
+      },
+      {"cx_right - cx_left = 150", "min_depth", "0.2..10 m"});
 }
 
 TEST(DepthDecoder, RegistrationIntoAnotherRgbCamera) {

@@ -9,6 +9,7 @@
 
 #include "nslslam/core/error.h"
 #include "nslslam/depth/sgm.h"
+#include "test_util.h"
 
 namespace nsl::depth {
 namespace {
@@ -398,15 +399,42 @@ TEST(Sgm, OptionsValidationNamesTheField) {
 
 TEST(Sgm, DisparityRangeFromDepthRange) {
   // fx * B = 44.2: 10 m -> 4.42 px, 0.2 m -> 221 px.
-  const DisparityRange r = DisparityRangeFor(44.2, 0.2, 10.0, 848);
+  const DisparityRange r = DisparityRangeFor({44.2, 0.0}, 0.2, 10.0, 848);
   EXPECT_EQ(r.min, 4);
   EXPECT_EQ(r.count % 32, 0);
   EXPECT_GE(r.max(), 221);
   EXPECT_LT(r.max(), 221 + 32);
-  const DisparityRange clipped = DisparityRangeFor(200.0, 0.2, 10.0, 848);  // 20..1000 px
+  const DisparityRange clipped = DisparityRangeFor({200.0, 0.0}, 0.2, 10.0, 848);  // 20..1000 px
   EXPECT_EQ(clipped.count, 256);
   EXPECT_EQ(clipped.min, 20);
-  EXPECT_THROW(DisparityRangeFor(-1, 0.2, 10, 848), Error);
+  EXPECT_THROW(DisparityRangeFor({-1, 0.0}, 0.2, 10, 848), Error);
+  EXPECT_THROW(DisparityRangeFor({44.2, std::nan("")}, 0.2, 10, 848), Error);
+}
+
+// cx_right - cx_left = c shifts every disparity by -c: d = fx * B / z - c.
+TEST(Sgm, DisparityRangeShiftsByThePrincipalPointOffset) {
+  // c = -20: 24.42..241 px.
+  const DisparityRange lower = DisparityRangeFor({44.2, -20.0}, 0.2, 10.0, 848);
+  EXPECT_EQ(lower.min, 24);
+  EXPECT_GE(lower.max(), 241);
+  EXPECT_LT(lower.max(), 241 + 32);
+  // c = +20: -15.58..201 px; the matcher searches from 0 (depths beyond 44.2 / 20 m are lost).
+  const DisparityRange higher = DisparityRangeFor({44.2, 20.0}, 0.2, 10.0, 848);
+  EXPECT_EQ(higher.min, 0);
+  EXPECT_GE(higher.max(), 201);
+  EXPECT_LT(higher.max(), 201 + 32);
+  // c = +300: every depth of 0.2..10 m has a disparity below 0 -> refused, naming the offset.
+  test::ExpectErrorContaining(
+      [] {
+        DisparityRangeFor({44.2, 300.0}, 0.2, 10.0, 848);
+      },
+      {"cx_right - cx_left = 300", "min_depth", "0.2..10 m"});
+  // c = -900: every disparity lies beyond the 848 px image.
+  test::ExpectErrorContaining(
+      [] {
+        DisparityRangeFor({44.2, -900.0}, 0.2, 10.0, 848);
+      },
+      {"cx_right - cx_left = -900", "image width 848"});
 }
 
 }  // namespace

@@ -7,7 +7,10 @@
 //   IR-right.
 // - mode kNone: an RGB-D sequence without IR (TUM RGB-D, Replica); only `rgb` is meaningful.
 // Depth maps (ground truth, sensor, decoded-and-registered) are in the RGB camera frame, and
-// trajectories hold world_from_rgb. Disparity is in IR-left pixels: z = fx_ir * baseline / d.
+// trajectories hold world_from_rgb. Disparity d = u_left - u_right is in IR-left pixels:
+// z = fx_ir * baseline / (d + right.cx - ir_left.cx). The principal points of a rectified pair may
+// sit at different columns (Middlebury's `doffs` = cx_right - cx_left); a disparity is valid where
+// d + right.cx - ir_left.cx > 0 (depth/stereo_geometry.h).
 
 #include <string>
 

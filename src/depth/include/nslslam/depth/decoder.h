@@ -1,9 +1,9 @@
 #pragma once
 // Structured-light depth decoders: rectified IR-left + a right image (IR-right in stereo mode, the
 // known pattern as the projector's virtual rectified view in projector mode) -> disparity in
-// IR-left pixels, confidence, metric depth z = fx * B / d in the IR-left frame, and that depth
-// registered into the RGB camera. Invalid pixels are 0 everywhere; nothing is guessed unless
-// hole filling is asked for.
+// IR-left pixels, confidence, metric depth z = fx * B / (d + cx_right - cx_left) in the IR-left
+// frame (stereo_geometry.h), and that depth registered into the RGB camera. Invalid pixels are 0
+// everywhere; nothing is guessed unless hole filling is asked for.
 
 #include <memory>
 #include <string>
@@ -12,6 +12,7 @@
 #include "nslslam/core/rig.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/depth/sgm.h"
+#include "nslslam/depth/stereo_geometry.h"
 
 namespace nsl::depth {
 
@@ -54,12 +55,14 @@ class DepthDecoder {
 std::unique_ptr<DepthDecoder> CreateDepthDecoder(const std::string& name,
                                                  const DepthOptions& options, ThreadPool& pool);
 
-// Checks that the rig is a rectified IR pair (or IR + projector) the decoders understand and
-// returns fx * baseline. Throws nsl::Error naming the problem.
-double RectifiedFxB(const Rig& rig);
+// Checks that the rig is a rectified IR pair (or IR + projector) the decoders understand (pure +x
+// translation; equal fx, fy, cy and height; cx may differ) and returns fx * baseline and
+// cx_right - cx_left. Throws nsl::Error naming the problem.
+StereoGeometry RectifiedGeometry(const Rig& rig);
 
-// Disparity (IR-left px) -> depth z = fx_b / d; 0 stays 0.
-void DisparityToDepth(const ImageF32& disparity, double fx_b, DepthImage* depth);
+// Disparity (IR-left px) -> depth z = fx_b / (d + cx_offset); 0 stays 0, and so does every d
+// with d + cx_offset <= 0 (or NaN).
+void DisparityToDepth(const ImageF32& disparity, const StereoGeometry& geometry, DepthImage* depth);
 
 // Depth in IR-left -> depth in the RGB camera: the same image when the cameras coincide,
 // otherwise a forward warp with a z-buffer (nearest pixel, no hole filling).

@@ -30,6 +30,7 @@
 #include "nslslam/core/enum_names.h"
 #include "nslslam/core/image.h"
 #include "nslslam/core/thread_pool.h"
+#include "nslslam/depth/stereo_geometry.h"
 
 namespace nsl::depth {
 
@@ -110,9 +111,14 @@ struct DisparityRange {
   int count = 0;
   int max() const { return min + count - 1; }
 };
-// From a depth range and fx * baseline (pixels * metres). Clamps to the image width and to 256
-// disparities (raising the nearest depth, with a log warning).
-DisparityRange DisparityRangeFor(double fx_times_baseline, double min_depth, double max_depth,
+// From a depth range and the rig's geometry: disparities fx_b / z - cx_offset for z in
+// [min_depth, max_depth], so a principal-point offset shifts the whole range by -cx_offset. The
+// matcher searches d >= 0 only: where the far end needs disparities below 0 (cx_offset > 0) the
+// range starts at 0, lowering the farthest depth searched (a log warning). Clamps to the image
+// width and to 256 disparities (raising the nearest depth, a log warning). Throws nsl::Error when
+// no depth of the range has a disparity the matcher can find (all of them <= 1 px, or all beyond
+// the image width), naming the depth range and the offset.
+DisparityRange DisparityRangeFor(const StereoGeometry& geometry, double min_depth, double max_depth,
                                  int image_width);
 
 struct SgmResult {
