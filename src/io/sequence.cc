@@ -345,10 +345,15 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
     Require(parts & kRgb || parts & kIrLeft, w, ": neither rgb/ nor ir_left/ exists");
     if (rig.has_ir()) Require(parts & kIrLeft, w, ": mode ", mode, " needs ir_left/");
     if (rig.mode == SlMode::kStereo) Require(parts & kIrRight, w, ": stereo mode needs ir_right/");
+    // Optional per-frame timestamps (a sequence converted from TUM keeps the source's, so its
+    // ground truth lines up with TUM's own); without the file frame i is at i / fps.
+    const fs::path stamps_file = root / "timestamps.txt";
+    std::vector<double> stamps;
+    if (IsFile(stamps_file)) stamps = ReadTimestampFile(stamps_file.string(), n);
     seq.frames.resize(n);
     for (int i = 0; i < n; ++i) {
       FrameFiles& f = seq.frames[i];
-      f.timestamp = i / rig.fps;
+      f.timestamp = stamps.empty() ? i / rig.fps : stamps[i];
       for (FramePart p : kParts) {
         if (!(parts & p)) continue;
         const fs::path file = root / PartDir(p) / FrameName(i);
@@ -535,7 +540,7 @@ SlSequenceWriter::SlSequenceWriter(std::string dir, Rig rig, double depth_scale)
     Require(ours, dir_, ": directory exists and is not an nslslam sequence; refusing to overwrite");
     for (FramePart p : kParts) fs::remove_all(root / PartDir(p), ec);
     for (const char* f : {"sequence.yaml", "sequence.yaml.tmp", "groundtruth.txt", "reference.txt",
-                          "pattern.png", "scene.ply"}) {
+                          "timestamps.txt", "pattern.png", "scene.ply"}) {
       fs::remove(root / f, ec);
     }
   }
@@ -557,6 +562,12 @@ void SlSequenceWriter::WritePattern(const ImageU8& pattern) {
 void SlSequenceWriter::WriteFrame(const Frame& frame) {
   Require(frame.index == next_, dir_, ": frames must be written in order; expected ", next_,
           ", got ", frame.index);
+  Require(std::isfinite(frame.timestamp), dir_, ": frame ", frame.index,
+          " has a non-finite timestamp");
+  Require(next_ == 0 || frame.timestamp > timestamps_.back(), dir_, ": frame ", frame.index,
+          " has timestamp ", std::setprecision(17), frame.timestamp, ", not after frame ",
+          next_ - 1, "'s ", next_ > 0 ? timestamps_.back() : 0.0,
+          " (timestamps must increase strictly)");
   unsigned parts = 0;
   auto check = [&](bool present, FramePart p, int w, int h, int fw, int fh) {
     if (!present) return;
@@ -591,6 +602,7 @@ void SlSequenceWriter::WriteFrame(const Frame& frame) {
   if (parts & kRgb) WriteRgb8(path(kRgb), frame.rgb);
   if (parts & kDepthGt) WriteDepthPng(path(kDepthGt), frame.depth_gt, depth_scale_);
   if (parts & kSensorDepth) WriteDepthPng(path(kSensorDepth), frame.sensor_depth, depth_scale_);
+  timestamps_.push_back(frame.timestamp);
   ++next_;
 }
 
@@ -599,10 +611,28 @@ void SlSequenceWriter::Finish(const Trajectory& groundtruth, const Trajectory& r
   Require(rig_.mode != SlMode::kProjector || has_pattern_, dir_,
           ": projector mode needs WritePattern() before Finish()");
   const fs::path root(dir_);
+  // timestamps.txt only where the frames are not at i / fps (what a reader assumes without it):
+  // rendered sequences keep exactly the files they had, and the reader computes the same
+  // i / fps from the fps written below, so nothing is lost.
+  bool uniform = true;
+  for (int i = 0; i < next_; ++i) uniform = uniform && timestamps_[i] == i / rig_.fps;
+  if (!uniform) {
+    WriteTimestampFile((root / "timestamps.txt").string(), timestamps_,
+                       "nslslam sequence: per-frame timestamps, frame 0 first");
+  }
   if (!groundtruth.empty()) {
     Require(static_cast<int>(groundtruth.size()) == next_, dir_, ": ground truth has ",
             groundtruth.size(), " poses for ", next_, " frames");
-    WriteTumTrajectory((root / "groundtruth.txt").string(), groundtruth, "world_from_rgb");
+    // One row per frame at the frame's own timestamp, so groundtruth.txt and the frames agree
+    // exactly; a pose stamped elsewhere belongs to another frame (the caller's bug).
+    Trajectory rows = groundtruth;
+    for (int i = 0; i < next_; ++i) {
+      Require(std::abs(rows[i].timestamp - timestamps_[i]) <= 1e-6, dir_, ": ground-truth pose ", i,
+              " is stamped ", std::setprecision(17), rows[i].timestamp, ", frame ", i, " ",
+              timestamps_[i], " (groundtruth.txt has one row per frame, at its timestamp)");
+      rows[i].timestamp = timestamps_[i];
+    }
+    WriteTumTrajectory((root / "groundtruth.txt").string(), rows, "world_from_rgb");
   }
   if (!reference.empty()) WriteTumTrajectory((root / "reference.txt").string(), reference);
 

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <iomanip>
+#include <system_error>
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
@@ -100,6 +102,53 @@ void WriteTumTrajectory(const std::string& path, const Trajectory& trajectory,
     out << std::fixed << std::setprecision(6) << p.timestamp << std::defaultfloat
         << std::setprecision(10) << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q.x()
         << ' ' << q.y() << ' ' << q.z() << ' ' << q.w() << '\n';
+  }
+  Require(out.good(), path, ": write failed");
+}
+
+std::vector<double> ReadTimestampFile(const std::string& path, int expected_count) {
+  std::ifstream in(path);
+  Require(in.good(), path, ": cannot open timestamp file");
+  std::vector<double> stamps;
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const auto fields = SplitTumLine(line);
+    if (fields.empty()) continue;
+    const std::string where = Str(path, ":", line_no);
+    Require(fields.size() == 1, where, ": expected one timestamp per line, got ", fields.size(),
+            " fields");
+    const double t = ParseNumber(fields[0], where, "timestamp");
+    Require(std::isfinite(t), where, ": timestamp is not finite");
+    // Frames are stored in time order, so a timestamp at or before the previous one means the
+    // file belongs to another sequence or was edited by hand.
+    Require(stamps.empty() || t > stamps.back(), where, ": timestamp ", std::setprecision(17), t,
+            " is not after the previous one (", stamps.empty() ? 0.0 : stamps.back(),
+            "); timestamps must increase strictly");
+    Require(expected_count < 0 || static_cast<int>(stamps.size()) < expected_count, where,
+            ": more than ", expected_count, " timestamps (one per frame)");
+    stamps.push_back(t);
+  }
+  Require(!in.bad(), path, ": read error");
+  Require(expected_count < 0 || static_cast<int>(stamps.size()) == expected_count, path, ": ",
+          stamps.size(), " timestamps for ", expected_count, " frames (one per frame)");
+  return stamps;
+}
+
+void WriteTimestampFile(const std::string& path, const std::vector<double>& timestamps,
+                        const std::string& header_comment) {
+  std::ofstream out(path);
+  Require(out.good(), path, ": cannot open for writing");
+  if (!header_comment.empty()) out << "# " << header_comment << "\n";
+  out << "# timestamp (s), one line per frame\n";
+  char buf[64];
+  for (const double t : timestamps) {
+    // Shortest round-trip form: TUM's 1305031102.175304 stays as it is, and reads back exactly.
+    const std::to_chars_result r = std::to_chars(buf, buf + sizeof(buf), t);
+    Require(r.ec == std::errc(), path, ": cannot format timestamp ", t);
+    out.write(buf, r.ptr - buf);
+    out << '\n';
   }
   Require(out.good(), path, ": write failed");
 }

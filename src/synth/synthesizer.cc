@@ -105,8 +105,7 @@ LitFunction ShadowRays(const RayCaster& caster, const GBuffer& g, const Vec3f& p
 void SynthOptions::Validate() const {
   Require(frames >= 1 && frames <= 1000000, "frames must be in [1, 1000000], got ", frames);
   Require(std::isfinite(fps) && fps > 0, "fps must be positive, got ", fps);
-  Require(mode != SlMode::kNone, "mode must be projector or stereo, got '", ToName(mode),
-          "'");
+  Require(mode != SlMode::kNone, "mode must be projector or stereo, got '", ToName(mode), "'");
   Require(width >= 16 && height >= 16 && width <= 8192 && height <= 8192,
           "width x height must be between 16x16 and 8192x8192, got ", width, "x", height);
   Require(hfov_deg > 10 && hfov_deg < 170, "hfov_deg must be in (10, 170)");
@@ -217,6 +216,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     const SE3& world_from_left = traj.poses[f].world_from_cam;
     io::Frame frame;
     frame.index = f;
+    frame.timestamp = f / o.fps;
     const GBuffer g = caster.Render(rig.ir_left, world_from_left, pool);
     frame.rgb = Shade(g, scene);
     frame.depth_gt = g.depth;
@@ -235,7 +235,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       frame.ir_right = ComposeView(right, o.sl, &beta, noise_rng);
     }
     writer.WriteFrame(frame);
-    gt.push_back({f / o.fps, world_from_left * rig.rgb_from_ir_left.Inverse()});
+    gt.push_back({frame.timestamp, world_from_left * rig.rgb_from_ir_left.Inverse()});
     if (progress) progress(f + 1, o.frames);
   }
   writer.Finish(gt);
@@ -282,6 +282,10 @@ SynthReport SynthesizeConverted(const SynthOptions& o, const std::string& out, T
     const io::Frame in = src.Load(i, io::kRgb | io::kDepthGt | io::kSensorDepth);
     io::Frame frame;
     frame.index = written;
+    // The source's own timestamp (TUM's rgb.txt time, Replica's i / replica_fps), so that the
+    // written sequence still lines up with the source's ground truth and tools (evo, TUM's
+    // evaluate_ate.py); frames without a pose are skipped, so the index alone would not do.
+    frame.timestamp = in.timestamp;
     frame.rgb = in.rgb;
     frame.depth_gt = replica ? in.depth_gt : in.sensor_depth;
     const IrView left = MakeIrView(
@@ -291,7 +295,7 @@ SynthReport SynthesizeConverted(const SynthOptions& o, const std::string& out, T
         o.sl, pool);
     frame.ir_left = ComposeView(left, o.sl, &beta, noise_rng);
     writer.WriteFrame(frame);
-    gt.push_back({written / rig.fps, *pose});
+    gt.push_back({frame.timestamp, *pose});
     ++written;
     if (progress) progress(i + 1, n);
   }

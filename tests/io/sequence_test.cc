@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <vector>
 
 #include "nslslam/core/log.h"
 #include "nslslam/io/image_io.h"
@@ -30,6 +32,7 @@ Rig ProjectorRig(int w, int h) {
 Frame MakeFrame(int i, const Rig& rig, bool stereo) {
   Frame f;
   f.index = i;
+  f.timestamp = i / rig.fps;
   const int w = rig.rgb.width, h = rig.rgb.height;
   f.ir_left = ImageU8(w, h);
   f.rgb = ImageRgb8(w, h);
@@ -127,6 +130,88 @@ TEST(SlSequence, WriterRejectsBadFrames) {
   ExpectErrorContaining([&] { w.WriteFrame(f); }, {"rgb", "5x5", "12x8"});
   w.WriteFrame(MakeFrame(0, rig, false));
   ExpectErrorContaining([&] { w.Finish(MakeGt(1, 30)); }, {"WritePattern"});
+}
+
+// Non-uniform timestamps (TUM's, with a gap where a frame was dropped) survive the round trip
+// exactly, through timestamps.txt, and groundtruth.txt is stamped with them.
+TEST(SlSequence, NonUniformTimestampsRoundTrip) {
+  TempDir dir;
+  const Rig rig = ProjectorRig(12, 8);
+  const std::vector<double> stamps = {1305031102.175304, 1305031102.211214, 1305031102.243211,
+                                      1305031102.3112, 1305031102.343152};
+  const int n = static_cast<int>(stamps.size());
+  Trajectory gt = MakeGt(n, rig.fps);
+  {
+    SlSequenceWriter w(dir / "seq", rig);
+    w.WritePattern(ImageU8(12, 8, 7));
+    for (int i = 0; i < n; ++i) {
+      Frame f = MakeFrame(i, rig, false);
+      f.timestamp = stamps[i];
+      w.WriteFrame(f);
+      gt[i].timestamp = stamps[i];
+    }
+    w.Finish(gt);
+  }
+  EXPECT_TRUE(fs::exists(dir / "seq/timestamps.txt"));
+  const Sequence seq = OpenSequence(dir / "seq");
+  ASSERT_EQ(seq.size(), n);
+  ASSERT_EQ(seq.groundtruth.size(), stamps.size());
+  for (int i = 0; i < n; ++i) {
+    EXPECT_NEAR(seq.frames[i].timestamp, stamps[i], 1e-9) << i;
+    EXPECT_NEAR(seq.Load(i, kRgb).timestamp, stamps[i], 1e-9) << i;
+    EXPECT_NEAR(seq.groundtruth[i].timestamp, stamps[i], 1e-9) << i;
+    const auto pose = seq.GroundTruthPose(i);
+    ASSERT_TRUE(pose.has_value()) << i;
+    EXPECT_LT((pose->Matrix() - gt[i].world_from_cam.Matrix()).norm(), 1e-8) << i;
+  }
+  // Frames at i / fps write no timestamps.txt (the files of a rendered sequence stay as they
+  // were), and rewriting the folder removes the old one.
+  const std::string uniform = WriteSl(dir, false);
+  EXPECT_FALSE(fs::exists(dir / "seq/timestamps.txt"));
+  EXPECT_DOUBLE_EQ(OpenSequence(uniform).frames[2].timestamp, 2 / 30.0);
+}
+
+TEST(SlSequence, CorruptTimestampsFileIsRefusedNamingIt) {
+  TempDir dir;
+  const std::string root = WriteSl(dir, false);  // 3 frames
+  const std::string file = root + "/timestamps.txt";
+  auto expect = [&](const std::string& text, std::initializer_list<std::string> needles) {
+    test::WriteText(file, text);
+    ExpectErrorContaining([&] { OpenSequence(root); }, needles);
+  };
+  expect("0.1\n0.2\n", {"timestamps.txt", "2 timestamps for 3 frames"});
+  expect("# t\n0.1\n0.2\n0.3\n0.4\n", {"timestamps.txt:5", "more than 3"});
+  expect("0.1\n0.3\n0.2\n", {"timestamps.txt:3", "not after"});
+  expect("0.1\n0.1\n0.2\n", {"timestamps.txt:2", "not after"});
+  expect("0.1\nnan\n0.3\n", {"timestamps.txt:2", "not finite"});
+  expect("0.1\ninf\n0.3\n", {"timestamps.txt:2", "not finite"});
+  expect("0.1\n0.2 x\n0.3\n", {"timestamps.txt:2", "one timestamp per line"});
+  expect("0.1\nabc\n0.3\n", {"timestamps.txt:2", "not a number"});
+  expect("", {"timestamps.txt", "0 timestamps for 3 frames"});
+  // Comments and blank lines are skipped.
+  test::WriteText(file, "# comment\n\n100.5\n100.75\n101\n");
+  ASSERT_NO_THROW(OpenSequence(root));
+  EXPECT_DOUBLE_EQ(OpenSequence(root).frames[1].timestamp, 100.75);
+}
+
+TEST(SlSequence, WriterRejectsBadTimestamps) {
+  TempDir dir;
+  Rig rig = ProjectorRig(12, 8);
+  SlSequenceWriter w(dir / "s", rig);
+  w.WritePattern(ImageU8(12, 8, 7));
+  Frame f = MakeFrame(0, rig, false);
+  f.timestamp = std::nan("");
+  ExpectErrorContaining([&] { w.WriteFrame(f); }, {"frame 0", "non-finite timestamp"});
+  f.timestamp = 5.0;
+  w.WriteFrame(f);
+  f = MakeFrame(1, rig, false);
+  f.timestamp = 5.0;
+  ExpectErrorContaining([&] { w.WriteFrame(f); }, {"frame 1", "not after frame 0"});
+  f.timestamp = 5.5;
+  w.WriteFrame(f);
+  // A pose stamped at another time than its frame is refused, naming both.
+  ExpectErrorContaining([&] { w.Finish(MakeGt(2, 30)); },
+                        {"ground-truth pose 0", "frame 0", "one row per frame"});
 }
 
 void ExpectYamlError(const std::string& root, const std::string& from, const std::string& to,

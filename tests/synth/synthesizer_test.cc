@@ -9,6 +9,7 @@
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/ply.h"
 #include "nslslam/io/sequence.h"
+#include "nslslam/io/trajectory_io.h"
 #include "nslslam/synth/mesh_loader.h"
 #include "nslslam/synth/presets.h"
 #include "nslslam/synth/raycaster.h"
@@ -239,6 +240,55 @@ TEST(Synthesizer, ConvertsATumSequenceSkippingFramesWithoutGroundTruth) {
   int bright = 0;
   for (auto v : f.ir_left.pixels()) bright += v > 150;
   EXPECT_GT(bright, 1000);
+}
+
+// A TUM sequence's frames come at irregular times (here with a dropped frame); the converted
+// sequence keeps them, so its groundtruth.txt rows sit at the source's times and agree with the
+// source's groundtruth.txt there (what evo or TUM's evaluate_ate.py pair up).
+TEST(Synthesizer, ConvertedTumSequenceKeepsTheSourceTimestamps) {
+  TempDir dir;
+  ThreadPool pool(2);
+  const std::string tum = dir / "rgbd_dataset_freiburg1_stamps";
+  fs::create_directories(tum + "/rgb");
+  fs::create_directories(tum + "/depth");
+  const double t0 = 1305031102.175304;
+  const double offsets[5] = {0.0, 0.033112, 0.068911, 0.134208, 0.167101};
+  std::ofstream rgb(tum + "/rgb.txt"), depth(tum + "/depth.txt"), gt(tum + "/groundtruth.txt");
+  for (int i = 0; i < 5; ++i) {
+    io::WriteRgb8(tum + Str("/rgb/", i, ".png"), ImageRgb8(640, 480, Rgb8{120, 100, 90}));
+    io::WriteGray16(tum + Str("/depth/", i, ".png"), ImageU16(640, 480, 10000));
+    rgb << std::setprecision(16) << t0 + offsets[i] << " rgb/" << i << ".png\n";
+    depth << std::setprecision(16) << t0 + offsets[i] + 0.003 << " depth/" << i << ".png\n";
+  }
+  // Ground truth every 10 ms from after the first frame, moving 0.5 m/s along x.
+  for (int k = 2; k < 20; ++k)
+    gt << std::setprecision(16) << t0 + k * 0.01 << " " << 0.5 * k * 0.01 << " 0 0 0 0 0 1\n";
+  rgb.close();
+  depth.close();
+  gt.close();
+  SynthOptions o;
+  o.from_tum = tum;
+  const SynthReport r = Synthesize(o, dir / "sl", pool);
+  ASSERT_EQ(r.frames, 4);
+  EXPECT_EQ(r.skipped_frames, 1);
+  EXPECT_TRUE(fs::exists(dir / "sl/timestamps.txt"));
+  const io::Sequence src = io::OpenSequence(tum);
+  const io::Sequence seq = io::OpenSequence(dir / "sl");
+  ASSERT_EQ(seq.size(), 4);
+  const Trajectory rows = io::ReadTumTrajectory(dir / "sl/groundtruth.txt");
+  ASSERT_EQ(rows.size(), 4u);
+  for (int k = 0; k < 4; ++k) {
+    const double t = t0 + offsets[k + 1];  // frame 0 had no pose
+    EXPECT_NEAR(seq.frames[k].timestamp, src.frames[k + 1].timestamp, 1e-9) << k;
+    EXPECT_NEAR(seq.frames[k].timestamp, t, 1e-6) << k;
+    EXPECT_NEAR(rows[k].timestamp, t, 1e-6) << k;
+    // The source ground truth at that time: x = 0.5 m/s * (t - t0).
+    EXPECT_NEAR(rows[k].world_from_cam.Translation().x(), 0.5 * offsets[k + 1], 1e-6) << k;
+    const auto pose = seq.GroundTruthPose(k);
+    const auto want = src.GroundTruthPose(k + 1);
+    ASSERT_TRUE(pose && want) << k;
+    EXPECT_LT((pose->Matrix() - want->Matrix()).norm(), 1e-6) << k;
+  }
 }
 
 }  // namespace

@@ -100,9 +100,12 @@ class SlSequenceWriter {
   SlSequenceWriter(std::string dir, Rig rig, double depth_scale = 5000.0);
   const std::string& dir() const { return dir_; }
   void WritePattern(const ImageU8& pattern);
-  // Frames must come in order 0, 1, 2, ...; sizes must match the rig's cameras.
+  // Frames must come in order 0, 1, 2, ...; sizes must match the rig's cameras. frame.timestamp
+  // must be finite and increase strictly from frame to frame (i / fps for a uniform sequence).
   void WriteFrame(const Frame& frame);
-  // Writes groundtruth.txt (one row per frame), reference.txt (if given) and sequence.yaml.
+  // Writes timestamps.txt (only when some frame is not at i / fps), groundtruth.txt (one row per
+  // frame, stamped with the frame's timestamp; each pose's own stamp must agree within 1e-6 s),
+  // reference.txt (if given) and sequence.yaml.
   void Finish(const Trajectory& groundtruth, const Trajectory& reference = {});
 
  private:
@@ -112,6 +115,7 @@ class SlSequenceWriter {
   int next_ = 0;
   unsigned parts_ = 0;
   bool has_pattern_ = false;
+  std::vector<double> timestamps_;  // of the frames written so far
 };
 
 }  // namespace nsl::io

@@ -4,6 +4,7 @@
 // The on-disk quaternion order is x y z w; in memory it is Eigen's (see core/se3.h).
 
 #include <string>
+#include <vector>
 
 #include "nslslam/core/trajectory.h"
 
@@ -15,6 +16,16 @@ namespace nsl::io {
 Trajectory ReadTumTrajectory(const std::string& path);
 // Writes with full precision; throws nsl::Error if the file cannot be written.
 void WriteTumTrajectory(const std::string& path, const Trajectory& trajectory,
+                        const std::string& header_comment = "");
+
+// Per-frame timestamps (a sequence's timestamps.txt): one number of seconds per line, frame i on
+// the i-th line that is not blank or a '#' comment. Throws nsl::Error naming the file and line for
+// a line without exactly one number, a non-finite value or a timestamp not above the one before,
+// and, when expected_count >= 0, for more or fewer than expected_count timestamps.
+std::vector<double> ReadTimestampFile(const std::string& path, int expected_count = -1);
+// Writes each timestamp as the shortest decimal that reads back to the same double (so a
+// round trip is exact); throws nsl::Error if the file cannot be written.
+void WriteTimestampFile(const std::string& path, const std::vector<double>& timestamps,
                         const std::string& header_comment = "");
 
 // Splits a TUM-style text line into fields (spaces, tabs, commas); empty for blank/comment lines.
