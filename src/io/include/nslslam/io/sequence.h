@@ -55,11 +55,14 @@ struct SequenceOptions {
   // Camera.width/height and DepthMapFactor); "" = <dir>/calibration.yaml when it exists.
   std::string calibration;
   RgbRegistration sevenscenes_rgb = RgbRegistration::kWarp;
-  // The 7-Scenes colour camera "fx fy cx cy" and its pose relative to the depth camera
-  // "tx ty tz [rx ry rz]" (metres, axis-angle radians). Kinect v1 values: no extrinsic was
-  // published with the dataset.
+  // The 7-Scenes colour camera "fx fy cx cy" and the transform rgb_from_depth "tx ty tz
+  // [rx ry rz]" (metres, axis-angle radians). No extrinsic was published with the dataset: these
+  // are the Kinect v1's nominal values (colour fx 525; the colour camera sits 2.5 cm to the
+  // depth camera's +x, so a depth-frame point is at x - 0.025 in the colour frame). Measured on
+  // redkitchen (1000 frames, ATE se3): 3.2 cm with these, 4.4 cm with +0.025, 3.9 cm with 0,
+  // 6.6 cm with colour fx 585, 6.6 cm unwarped (as_is), 6.0 cm without colour (drop).
   std::string sevenscenes_rgb_camera = "525 525 320 240";
-  std::string sevenscenes_rgb_from_depth = "0.025 0 0";
+  std::string sevenscenes_rgb_from_depth = "-0.025 0 0";
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
