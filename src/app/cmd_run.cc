@@ -61,7 +61,7 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   io::WriteGaussians((out / "gaussians.ply").string(), gsmap::ToGaussianCloud(res.gaussians));
   t.Restart();
   const pipeline::RunMetrics m =
-      pipeline::EvaluateRun(seq, res, ctx.config.ate, ctx.config.recon, pool);
+      pipeline::EvaluateRun(seq, res, ctx.config.ate, ctx.config.rpe, ctx.config.recon, pool);
   times.evaluation_s = t.Seconds();
 
   const pipeline::RunReport report(seq, res, m, cfg.tracker.tracking.anchors);

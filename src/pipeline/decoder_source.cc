@@ -14,7 +14,8 @@ class DecoderSource : public DepthSource {
             " needs IR images (this sequence has mode 'none'; use --depth gt or sensor)");
     Require(seq.has(io::kIrLeft), seq.root, ": --depth ", name, " needs ir_left/");
     if (seq.rig.mode == SlMode::kStereo) {
-      Require(seq.has(io::kIrRight), seq.root, ": --depth ", name, " needs ir_right/ in stereo mode");
+      Require(seq.has(io::kIrRight), seq.root, ": --depth ", name,
+              " needs ir_right/ in stereo mode");
     } else {
       Require(!seq.pattern.empty(), seq.root, ": --depth ", name, " needs pattern.png");
     }

@@ -25,11 +25,12 @@ class SequenceDepth : public DepthSource {
 };
 
 DepthSourceFactory SequencePart(const std::string& name, io::FramePart part, const char* folder) {
-  return [name, part, folder](const io::Sequence& seq, ThreadPool&) -> std::unique_ptr<DepthSource> {
-    Require(seq.has(part), seq.root, ": --depth ", name, " needs ", folder,
-            " depth, which this ", seq.format, " sequence does not have");
-    return std::make_unique<SequenceDepth>(name, part);
-  };
+  return
+      [name, part, folder](const io::Sequence& seq, ThreadPool&) -> std::unique_ptr<DepthSource> {
+        Require(seq.has(part), seq.root, ": --depth ", name, " needs ", folder,
+                " depth, which this ", seq.format, " sequence does not have");
+        return std::make_unique<SequenceDepth>(name, part);
+      };
 }
 
 }  // namespace
@@ -79,11 +80,15 @@ std::unique_ptr<DepthSource> DepthSourceRegistry::Create(const std::string& name
   std::string avail;
   for (const auto& e : entries_) avail += (avail.empty() ? "" : ", ") + e.name;
   if (name == "sgm")
-    Fail("depth source 'sgm' is not built in this build (the SGM decoder of module "
-         "nslslam::depth is not part of it); available: ", avail);
+    Fail(
+        "depth source 'sgm' is not built in this build (the SGM decoder of module "
+        "nslslam::depth is not part of it); available: ",
+        avail);
   if (name == "neural")
-    Fail("depth source 'neural' is not built in this build (the neural decoder of module "
-         "nslslam::depth_neural is not part of it); available: ", avail);
+    Fail(
+        "depth source 'neural' is not built in this build (the neural decoder of module "
+        "nslslam::depth_neural is not part of it); available: ",
+        avail);
   Fail("unknown depth source '", name, "'; available: ", avail);
 }
 

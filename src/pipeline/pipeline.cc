@@ -220,8 +220,8 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
 }
 
 RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
-                       const eval::AteOptions& ate, const eval::ReconOptions& recon,
-                       ThreadPool& pool) {
+                       const eval::AteOptions& ate, const eval::RpeOptions& rpe,
+                       const eval::ReconOptions& recon, ThreadPool& pool) {
   RunMetrics m;
   m.frames = static_cast<int>(r.frames.size());
   m.lost_frames = r.lost_frames;
@@ -239,6 +239,20 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
     m.ate_first_frame = eval::ComputeAte(seq.groundtruth, r.trajectory, o);
     o.align = eval::Alignment::kSe3;
     m.ate_se3 = eval::ComputeAte(seq.groundtruth, r.trajectory, o);
+    // A run shorter than two pairs of the RPE's delta has no RPE (not an error).
+    const double span = r.trajectory.back().timestamp - r.trajectory.front().timestamp;
+    const bool long_enough = rpe.delta_unit != eval::DeltaUnit::kSeconds || span > 2 * rpe.delta;
+    if (long_enough && r.trajectory.size() > 2) {
+      try {
+        m.rpe = eval::ComputeRpe(seq.groundtruth, r.trajectory, rpe);
+        m.rpe.pair_errors.clear();
+        m.has_rpe = true;
+        m.rpe_delta = rpe.delta;
+        m.rpe_delta_unit = rpe.delta_unit;
+      } catch (const Error& e) {
+        log::Info("no RPE for this run: ", e.what());
+      }
+    }
   }
   if (seq.scene_mesh.empty()) return m;
   m.has_scene = true;

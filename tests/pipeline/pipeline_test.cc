@@ -95,11 +95,21 @@ TEST_F(PipelineTest, LostFramesAreReportedAndThePipelineContinues) {
   EXPECT_EQ(r.frames[7].status, tracking::TrackingStatus::kLost);
   EXPECT_EQ(r.frames[8].status, tracking::TrackingStatus::kOk) << r.frames[8].lost_detail;
   EXPECT_TRUE(r.frames[8].relocalized);
-  const RunMetrics m = EvaluateRun(seq, r, eval::AteOptions(), eval::ReconOptions(), pool);
+  const RunMetrics m =
+      EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
   EXPECT_EQ(m.lost_frame_indices, (std::vector<int>{6, 7}));
   EXPECT_EQ(m.status_counts.at("lost"), 2);
   EXPECT_TRUE(m.has_groundtruth);
   EXPECT_LT(m.ate_first_frame.rmse, 0.02);
+  EXPECT_FALSE(m.has_rpe) << "the sequence is shorter than two 1 s pairs";
+  eval::RpeOptions rpe;
+  rpe.delta = 2;
+  rpe.delta_unit = eval::DeltaUnit::kFrames;
+  const RunMetrics with_rpe =
+      EvaluateRun(seq, r, eval::AteOptions(), rpe, eval::ReconOptions(), pool);
+  ASSERT_TRUE(with_rpe.has_rpe);
+  EXPECT_GT(with_rpe.rpe.pairs, 5);
+  EXPECT_LT(with_rpe.rpe.trans_rmse, 0.02);
   EXPECT_TRUE(m.has_scene);
   EXPECT_GT(m.recon.precision, 0.9);
   const io::GaussianCloud g = gsmap::ToGaussianCloud(r.gaussians);
@@ -164,7 +174,8 @@ TEST_F(PipelineTest, TrackingAgainstTheAsyncMapperRunsConcurrently) {
   // Tracking saw the map grow: later frames register against newer published versions.
   ASSERT_FALSE(versions.empty());
   EXPECT_GT(versions.back(), versions.front());
-  const RunMetrics m = EvaluateRun(seq, r, eval::AteOptions(), eval::ReconOptions(), pool);
+  const RunMetrics m =
+      EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
   EXPECT_LT(m.ate_first_frame.rmse, 0.03);
 }
 
@@ -237,7 +248,8 @@ TEST_F(PipelineTest, RunReportSerialisesTheRun) {
   BlankingSource src({5});
   PipelineConfig cfg;
   const PipelineResult r = RunPipeline(seq, src, cfg, pool);
-  const RunMetrics m = EvaluateRun(seq, r, eval::AteOptions(), eval::ReconOptions(), pool);
+  const RunMetrics m =
+      EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
   const RunReport report(seq, r, m, cfg.tracker.tracking.anchors);
   ASSERT_TRUE(report.has_metrics());
   const nlohmann::json metrics = report.Metrics();

@@ -123,6 +123,10 @@ PipelineResult RunPipeline(const io::Sequence& sequence, DepthSource& depth,
 struct RunMetrics {
   bool has_groundtruth = false;
   eval::AteResult ate_first_frame, ate_se3;
+  bool has_rpe = false;  // the trajectory spans at least two pairs of eval.rpe's delta
+  eval::RpeResult rpe;
+  double rpe_delta = 0;
+  eval::DeltaUnit rpe_delta_unit = eval::DeltaUnit::kSeconds;
   bool has_scene = false;
   eval::ReconResult recon;  // against the whole scene surface
   bool has_observed = false;
@@ -134,10 +138,10 @@ struct RunMetrics {
   std::vector<int> weak_frame_indices;
 };
 
-// ATE (first-frame and se3) against the sequence's ground truth when it has one, reconstruction
-// P/R/F against scene.ply when it has one, and the tracking status summary.
+// ATE (first-frame and se3) and RPE against the sequence's ground truth when it has one,
+// reconstruction P/R/F against scene.ply when it has one, and the tracking status summary.
 RunMetrics EvaluateRun(const io::Sequence& sequence, const PipelineResult& result,
-                       const eval::AteOptions& ate, const eval::ReconOptions& recon,
-                       ThreadPool& pool);
+                       const eval::AteOptions& ate, const eval::RpeOptions& rpe,
+                       const eval::ReconOptions& recon, ThreadPool& pool);
 
 }  // namespace nsl::pipeline
