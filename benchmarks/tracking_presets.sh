@@ -6,7 +6,8 @@
 # Environment: DEPTH=gt|sgm (default gt), ANCHORS="true false" (modes to run), PRESETS="room0 ..."
 # (default all 8), EXTRA="--set key=value ..." (more run options), TAG=name (suffix of the JSON),
 # RUN_DIR=dir (keep the run outputs there; default a temporary folder), NSL=binary (default
-# build/bin/nslslam).
+# build/bin/nslslam), SYNTH_EXTRA="--realism handheld" (more synth options; give the tier its own
+# SEQ_CACHE_DIR).
 # Sequences are synthesised into SEQ_CACHE_DIR/<preset> unless they already exist there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,13 +19,14 @@ DEPTH=${DEPTH:-gt}
 ANCHORS=${ANCHORS:-true false}
 PRESETS=${PRESETS:-room0 room1 room2 office0 office1 office2 office3 office4}
 EXTRA=${EXTRA:-}
+SYNTH_EXTRA=${SYNTH_EXTRA:-}
 RESULT=benchmarks/results/tracking_presets$([ "$DEPTH" = gt ] || echo "_$DEPTH")${TAG:+_$TAG}.json
 if [ -n "${RUN_DIR:-}" ]; then OUT=$RUN_DIR; mkdir -p "$OUT"; else OUT=$(mktemp -d); trap 'rm -rf "$OUT"' EXIT; fi
 rows=()
 for p in $PRESETS; do
   if [ ! -f "$CACHE/$p/sequence.yaml" ]; then
     "$NSL" --threads "$THREADS" --log-level warn synth --preset "$p" --frames "$FRAMES" \
-      --size 848x480 --out "$CACHE/$p" > "$CACHE/$p.json"
+      --size 848x480 $SYNTH_EXTRA --out "$CACHE/$p" > "$CACHE/$p.json"
   fi
   for anchors in $ANCHORS; do
     "$NSL" --threads "$THREADS" --log-level warn run --sequence "$CACHE/$p" --depth "$DEPTH" \
@@ -64,7 +66,10 @@ if seg_err:
                      for i in range(s0, min(seg[1], len(fr)))]
 print(json.dumps({'preset': p, 'anchors': a, 'frames': m['frames'],
   'ate_first_frame_rmse': m['ate']['first_frame']['rmse'], 'ate_se3_rmse': m['ate']['se3']['rmse'],
-  'fscore': m['reconstruction']['fscore'], 'precision': m['reconstruction']['precision'],
+  'fscore': m['reconstruction']['fscore'],
+  'retracked_frames': m['tracking'].get('retracked_frames'),
+  'max_applied_correction_m': m['tracking'].get('max_applied_correction_m'),
+  'rpe_trans_rmse': m.get('rpe', {}).get('trans_rmse'), 'rpe_rot_rmse_deg': m.get('rpe', {}).get('rot_rmse_deg'), 'precision': m['reconstruction']['precision'],
   'recall': m['reconstruction']['recall'],
   'fscore_observed': m.get('reconstruction_observed', {}).get('fscore'), 'lost_frames': m['tracking']['lost_frames'],
   'keyframes': m['tracking']['keyframes'], 'mean_anchor_count': m['tracking']['mean_anchor_count'],
@@ -89,6 +94,7 @@ printf '%s\n' "${rows[@]}" | python3 -c "
 import json, sys, datetime
 rows = [json.loads(l) for l in sys.stdin if l.strip()]
 print(json.dumps({'benchmark': 'tracking_presets', 'size': '848x480', 'depth': '$DEPTH', 'extra': '$EXTRA',
+  'synth_extra': '$SYNTH_EXTRA',
   'threads': $THREADS, 'frames': $FRAMES, 'date': datetime.date.today().isoformat(), 'rows': rows}, indent=2))
 " > "$RESULT"
 python3 - "$RESULT" <<'PY'
