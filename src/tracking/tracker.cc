@@ -266,9 +266,9 @@ GicpResult Tracker::Align(const PreparedCloud& source, const AnchorMatch& m, con
 LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& anchors,
                             TrackingResult* r, std::string* detail) {
   // A correction too large for the motion model has two usual causes: the constant-velocity
-  // guess overshot (the camera stopped or turned back) or wrong anchors pulled the pose. Try the
-  // alternatives in turn (the last pose, then the dense term alone); the first one the data
-  // supports, judged against its own start, is kept.
+  // guess overshot or missed (the camera stopped, turned back or turned fast) or wrong anchors
+  // pulled the pose. Try the alternatives in turn (the last pose, the anchors' RANSAC pose, then
+  // the dense term alone); the first one the data supports, judged against its own start, is kept.
   struct Attempt {
     const char* name;
     SE3 start;
@@ -276,6 +276,12 @@ LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& ancho
   };
   const bool had_anchors = !anchors.anchors.empty();
   std::vector<Attempt> attempts = {{"the last pose", last_pose_, true}};
+  // The anchors' own RANSAC pose: a start that does not depend on the motion model (a fast turn
+  // the prediction missed), when it lies within a frame's bound of the last pose (a RANSAC pose
+  // farther than the camera can move is not evidence of motion).
+  if (had_anchors && anchors.ransac.ok &&
+      WithinCorrectionBound(last_pose_, anchors.ransac.b_from_a))
+    attempts.push_back({"the anchors' RANSAC pose", anchors.ransac.b_from_a, true});
   if (had_anchors) {
     attempts.push_back({"the prediction without anchors", r->predicted, false});
     attempts.push_back({"the last pose without anchors", last_pose_, false});
@@ -308,19 +314,25 @@ LostReason Tracker::Judge(const GicpResult& g, const SE3& start, std::string* de
     *detail = Str("inlier ratio ", g.inlier_ratio, " < ", config_.tracking.min_inlier_ratio);
     return LostReason::kLowInlierRatio;
   }
-  // A correction the start cannot explain is not trusted. After LOST frames the camera may have
-  // moved for as many frames without a measurement: the bound grows with them.
-  const SE3 correction = start.Inverse() * g.world_from_source;
+  // A correction the start cannot explain is not trusted.
+  if (!WithinCorrectionBound(start, g.world_from_source, detail))
+    return LostReason::kCorrectionTooLarge;
+  return LostReason::kNone;
+}
+
+bool Tracker::WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail) const {
+  // After LOST frames the camera may have moved for as many frames without a measurement: the
+  // bound grows with them.
+  const SE3 correction = from.Inverse() * to;
   const double deg = correction.AngleRad() * 180.0 / M_PI;
   const double scale = 1.0 + lost_streak_;
   const double max_m = scale * config_.tracking.max_correction_m;
   const double max_deg = std::min(180.0, scale * config_.tracking.max_correction_deg);
-  if (correction.TranslationNorm() > max_m || deg > max_deg) {
+  const bool ok = correction.TranslationNorm() <= max_m && deg <= max_deg;
+  if (!ok && detail)
     *detail = Str("correction from the start too large (", correction.TranslationNorm(), " m, ",
                   deg, " deg; at most ", max_m, " m, ", max_deg, " deg)");
-    return LostReason::kCorrectionTooLarge;
-  }
-  return LostReason::kNone;
+  return ok;
 }
 
 void Tracker::Lose(LostReason reason, std::string detail, TrackingResult* r) {

@@ -153,6 +153,9 @@ class Tracker {
   // The verdict on an alignment from `start`: kNone when the data supports it, else why not (and
   // the detail).
   LostReason Judge(const GicpResult& alignment, const SE3& start, std::string* detail) const;
+  // Whether `to` is within tracking.max_correction_* of `from` (scaled by the frames lost since the
+  // last accepted one); writes the verdict's detail when not and detail is given.
+  bool WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail = nullptr) const;
   // After a too-large correction: aligns again from the other starts; kNone and r->alignment set
   // when one is accepted, else kCorrectionTooLarge with `detail` extended.
   LostReason Retrack(const PreparedFrame& frame, const AnchorMatch& anchors, TrackingResult* r,
