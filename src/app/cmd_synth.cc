@@ -13,7 +13,7 @@ namespace nsl::app {
 namespace {
 
 struct SynthArgs {
-  std::string preset = "room0", mesh, from_replica, from_tum, out, size, pattern, mode;
+  std::string preset = "room0", mesh, from_replica, from_tum, out, size, pattern, mode, realism;
   int seed = 0, frames = 300;
   double fps = 0;
 };
@@ -61,6 +61,11 @@ void AddSynthCommand(CLI::App& app, Context& ctx) {
   cmd->add_option("--mode", a->mode, "projector | stereo (default: synth.mode)");
   cmd->add_option("--size", a->size, "image size WIDTHxHEIGHT (default 848x480)");
   cmd->add_option("--pattern", a->pattern, "d435 | kinect | PNG file (default: synth.pattern)");
+  cmd->add_option("--realism", a->realism,
+                  ChoicesOf<synth::Realism>() +
+                      ": easy = clean, handheld = hand-held motion, motion blur, the real D435 dot "
+                      "density, sensor and calibration errors (section synth.handheld; default: "
+                      "synth.realism)");
   cmd->add_option("--out", a->out, "output sequence directory")->required();
   cmd->callback([&ctx, a] {
     ctx.Prepare();
@@ -75,6 +80,8 @@ void AddSynthCommand(CLI::App& app, Context& ctx) {
     if (a->fps > 0) o.fps = a->fps;
     if (!a->mode.empty()) o.mode = ParseNameOrFail<SlMode>(a->mode, "synth --mode");
     if (!a->pattern.empty()) o.pattern = a->pattern;
+    if (!a->realism.empty())
+      o.realism = ParseNameOrFail<synth::Realism>(a->realism, "synth --realism");
     if (!a->size.empty()) ParseSize(a->size, &o.width, &o.height);
     o.Validate();
     ThreadPool pool(ctx.config.threads);
@@ -83,13 +90,16 @@ void AddSynthCommand(CLI::App& app, Context& ctx) {
               : !o.from_replica.empty() ? o.from_replica
               : !o.from_tum.empty()     ? o.from_tum
                                         : o.preset,
-              " at ", o.width, "x", o.height, " (", ToName(o.mode), " mode) into ", a->out);
+              " at ", o.width, "x", o.height, " (", ToName(o.mode), " mode, ", ToName(o.realism),
+              " realism) into ", a->out);
     const synth::SynthReport r = synth::Synthesize(o, a->out, pool, ProgressLogger("synth"));
     PrintJson({{"command", "synth"},
                {"out", a->out},
                {"frames", r.frames},
                {"skipped_frames", r.skipped_frames},
                {"mode", ToName(r.rig.mode)},
+               {"realism", ToName(o.realism)},
+               {"fast_turns", r.fast_turns},
                {"width", r.rig.ir_left.width},
                {"height", r.rig.ir_left.height},
                {"baseline_m", r.rig.baseline()},

@@ -25,6 +25,7 @@ std::vector<config::Section> AppConfig::Sections() {
           config::MakeSection("eval.reference_gap", reference_gap),
           config::MakeSection("synth", synth),
           config::MakeSection("synth.sl", synth_sl),
+          config::MakeSection("synth.handheld", synth.handheld),
           config::MakeSection("depth", depth),
           config::MakeSection("depth.sgm", depth.sgm),
           config::MakeSection("pipeline", pipeline),

@@ -20,7 +20,7 @@ ImageU8 GenerateDotPattern(int width, int height, uint32_t seed, double spacing,
   const int r = static_cast<int>(std::ceil(3 * sigma));
   for (double gy = 0; gy < height; gy += spacing) {
     for (double gx = 0; gx < width; gx += spacing) {
-      if (u(rng) < 0.12) continue;  // some gaps, as in real projectors
+      if (u(rng) < kDotGapFraction) continue;  // some gaps, as in real projectors
       const double cx = gx + spacing * (u(rng) - 0.5) * 0.9;
       const double cy = gy + spacing * (u(rng) - 0.5) * 0.9;
       const double amp = 0.55 + 0.45 * u(rng);
@@ -31,7 +31,8 @@ ImageU8 GenerateDotPattern(int width, int height, uint32_t seed, double spacing,
         for (int x = x0 - r; x <= x0 + r + 1; ++x) {
           if (x < 0 || x >= width) continue;
           const double d2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
-          acc[static_cast<size_t>(y) * width + x] += static_cast<float>(amp * std::exp(-0.5 * d2 / (s * s)));
+          acc[static_cast<size_t>(y) * width + x] +=
+              static_cast<float>(amp * std::exp(-0.5 * d2 / (s * s)));
         }
       }
     }
@@ -41,6 +42,12 @@ ImageU8 GenerateDotPattern(int width, int height, uint32_t seed, double spacing,
     out.data()[i] = static_cast<uint8_t>(std::lround(255.0 * std::min(1.0f, acc[i])));
   }
   return out;
+}
+
+ImageU8 GenerateDotPatternWithSpacing(int width, int height, uint32_t seed, double spacing,
+                                      double sigma) {
+  Require(std::isfinite(spacing) && spacing >= 2, "pattern spacing must be >= 2 px, got ", spacing);
+  return GenerateDotPattern(width, height, seed, spacing * std::sqrt(1.0 - kDotGapFraction), sigma);
 }
 
 ImageU8 GenerateSpeckle(int width, int height, uint32_t seed) {
@@ -73,7 +80,8 @@ ImageU8 FitPattern(const ImageU8& p, int width, int height) {
     return v < n ? v : period - 1 - v;
   };
   for (int y = 0; y < height; ++y)
-    for (int x = 0; x < width; ++x) out(x, y) = p(mirror(x + ox, p.width()), mirror(y + oy, p.height()));
+    for (int x = 0; x < width; ++x)
+      out(x, y) = p(mirror(x + ox, p.width()), mirror(y + oy, p.height()));
   return out;
 }
 

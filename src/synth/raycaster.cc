@@ -35,11 +35,11 @@ RayCaster::RayCaster(const Scene& scene) : scene_(scene), impl_(std::make_unique
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
   RTCGeometry geom = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
   auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
-                                                         RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                                                         scene_.vertices.size()));
+                                                        RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                        scene_.vertices.size()));
   auto* t = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0,
-                                                            RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
-                                                            scene_.triangles.size()));
+                                                           RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
+                                                           scene_.triangles.size()));
   CheckDevice(impl_->device, "buffer allocation");
   for (size_t i = 0; i < scene_.vertices.size(); ++i)
     for (int k = 0; k < 3; ++k) v[3 * i + k] = scene_.vertices[i][k];
@@ -106,8 +106,8 @@ bool RayCaster::Occluded(const Vec3f& a, const Vec3f& b, float eps) const {
   return ray.tfar < 0;  // Embree sets tfar = -inf on a hit
 }
 
-GBuffer RayCaster::Render(const PinholeCamera& cam, const SE3& world_from_cam,
-                          ThreadPool& pool) const {
+GBuffer RayCaster::Render(const PinholeCamera& cam, const SE3& world_from_cam, ThreadPool& pool,
+                          bool with_albedo) const {
   cam.Validate("render camera");
   const int W = cam.width, H = cam.height;
   GBuffer g;
@@ -166,7 +166,7 @@ GBuffer RayCaster::Render(const PinholeCamera& cam, const SE3& world_from_cam,
               g.triangle(x, y) = tri;
               g.point(x, y) = p;
               g.normal(x, y) = n;
-              g.albedo(x, y) = scene_.Albedo(tri, p, rh.hit.u[k], rh.hit.v[k]);
+              if (with_albedo) g.albedo(x, y) = scene_.Albedo(tri, p, rh.hit.u[k], rh.hit.v[k]);
             }
           }
         }

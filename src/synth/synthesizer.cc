@@ -29,14 +29,15 @@ uint8_t ToSrgb8(float linear) {
   return static_cast<uint8_t>(std::lround(255.0f * s));
 }
 
-// Diffuse shading: ambient + two ceiling lights with distance fall-off.
-ImageRgb8 Shade(const GBuffer& g, const Scene& scene) {
+// Diffuse shading: ambient + two ceiling lights with distance fall-off (linear RGB; 0 where
+// nothing is hit).
+Image<Vec3f> ShadeLinear(const GBuffer& g, const Scene& scene) {
   const Box3& r = scene.room;
   const Vec3f c = r.center().cast<float>();
   const float top = static_cast<float>(r.max().z()) - 0.3f;
   const Vec3f lights[2] = {Vec3f(c.x() - 0.25f * static_cast<float>(r.sizes().x()), c.y(), top),
                            Vec3f(c.x() + 0.25f * static_cast<float>(r.sizes().x()), c.y(), top)};
-  ImageRgb8 out(g.depth.width(), g.depth.height());
+  Image<Vec3f> out(g.depth.width(), g.depth.height(), Vec3f::Zero());
   for (size_t i = 0; i < out.size(); ++i) {
     if (g.triangle.data()[i] < 0) continue;
     const Vec3f& p = g.point.data()[i];
@@ -47,7 +48,15 @@ ImageRgb8 Shade(const GBuffer& g, const Scene& scene) {
       const float dist2 = d.squaredNorm();
       shade += 0.45f * std::max(0.0f, n.dot(d) / std::sqrt(dist2)) / (1.0f + 0.06f * dist2);
     }
-    const Vec3f a = g.albedo.data()[i] * shade;
+    out.data()[i] = g.albedo.data()[i] * shade;
+  }
+  return out;
+}
+
+ImageRgb8 ToSrgb(const Image<Vec3f>& linear) {
+  ImageRgb8 out(linear.width(), linear.height());
+  for (size_t i = 0; i < out.size(); ++i) {
+    const Vec3f& a = linear.data()[i];
     out.data()[i] = Rgb8{ToSrgb8(a.x()), ToSrgb8(a.y()), ToSrgb8(a.z())};
   }
   return out;
@@ -102,6 +111,45 @@ LitFunction ShadowRays(const RayCaster& caster, const GBuffer& g, const Vec3f& p
 
 }  // namespace
 
+void HandheldOptions::Validate() const {
+  auto in = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; };
+  Require(in(max_speed, 0.05, 5), "max_speed must be in [0.05, 5] m/s, got ", max_speed);
+  Require(nominal_speed > 0 && nominal_speed <= max_speed,
+          "nominal_speed must be in (0, max_speed], got ", nominal_speed);
+  Require(in(max_angular_speed_deg, 10, 720), "max_angular_speed_deg must be in [10, 720], got ",
+          max_angular_speed_deg);
+  Require(in(jitter_position, 0, 0.05), "jitter_position must be in [0, 0.05] m, got ",
+          jitter_position);
+  Require(in(jitter_rotation_deg, 0, 5), "jitter_rotation_deg must be in [0, 5], got ",
+          jitter_rotation_deg);
+  Require(in(jitter_max_hz, 0.4, 30), "jitter_max_hz must be in [0.4, 30], got ", jitter_max_hz);
+  Require(in(fast_turn_rate_hz, 0, 5), "fast_turn_rate_hz must be in [0, 5], got ",
+          fast_turn_rate_hz);
+  Require(std::isfinite(fast_turn_peak_deg_s) && fast_turn_peak_deg_s > 0 &&
+              fast_turn_peak_deg_s < max_angular_speed_deg,
+          "fast_turn_peak_deg_s must be in (0, max_angular_speed_deg), got ", fast_turn_peak_deg_s);
+  Require(in(fast_turn_deg, 1, 120), "fast_turn_deg must be in [1, 120], got ", fast_turn_deg);
+  Require(in(dot_spacing_px, 2, 50), "dot_spacing_px must be in [2, 50], got ", dot_spacing_px);
+  Require(in(dot_sigma_px, 0.2, 10), "dot_sigma_px must be in [0.2, 10], got ", dot_sigma_px);
+  // Odd: one sub-frame sits at the frame's time (its render is the ground truth and the others'
+  // texture source). Each one is a ray cast: more than 7 takes synthesis far below 5 frames/s.
+  Require(subframes >= 1 && subframes <= 7 && subframes % 2 == 1,
+          "subframes must be odd and in [1, 7], got ", subframes);
+  Require(in(exposure_ms, 0, 100), "exposure_ms must be in [0, 100], got ", exposure_ms);
+  Require(in(rgb_time_offset_ms, -100, 100), "rgb_time_offset_ms must be in [-100, 100], got ",
+          rgb_time_offset_ms);
+  Require(in(gain, 0.05, 4), "gain must be in [0.05, 4], got ", gain);
+  Require(in(gain_drift, 0, 0.9), "gain_drift must be in [0, 0.9], got ", gain_drift);
+  Require(in(gain_step, 0, 0.9), "gain_step must be in [0, 0.9], got ", gain_step);
+  Require(in(gain_steps_hz, 0, 10), "gain_steps_hz must be in [0, 10], got ", gain_steps_hz);
+  Require(in(read_noise, 0, 0.5), "read_noise must be in [0, 0.5], got ", read_noise);
+  Require(in(alpha, 0, 4), "alpha must be in [0, 4], got ", alpha);
+  Require(in(calibration_error, 0, 0.1), "calibration_error must be in [0, 0.1], got ",
+          calibration_error);
+  Require(in(dark_fraction, 0, 1), "dark_fraction must be in [0, 1], got ", dark_fraction);
+  Require(in(dark_reflectance, 0, 1), "dark_reflectance must be in [0, 1], got ", dark_reflectance);
+}
+
 void SynthOptions::Validate() const {
   Require(frames >= 1 && frames <= 1000000, "frames must be in [1, 1000000], got ", frames);
   Require(std::isfinite(fps) && fps > 0, "fps must be positive, got ", fps);
@@ -123,7 +171,24 @@ void SynthOptions::Validate() const {
       BuildPreset(preset, 0);  // throws the error that lists the known presets
     }
   }
+  Require(realism == Realism::kEasy || (from_replica.empty() && from_tum.empty()),
+          "synth.realism handheld needs a rendered scene (a preset or --mesh): converted "
+          "sequences keep their own motion and camera");
   WithPrefix("sl", [&] { sl.Validate(); });
+  WithPrefix("handheld", [&] { handheld.Validate(); });
+}
+
+TrajectoryOptions HandheldTrajectory(const HandheldOptions& h, TrajectoryOptions t) {
+  t.nominal_speed = h.nominal_speed;
+  t.max_speed = h.max_speed;
+  t.max_angular_speed_deg = h.max_angular_speed_deg;
+  t.jitter_position = h.jitter_position;
+  t.jitter_rotation_deg = h.jitter_rotation_deg;
+  t.jitter_max_hz = h.jitter_max_hz;
+  t.fast_turn_rate_hz = h.fast_turn_rate_hz;
+  t.fast_turn_peak_deg_s = h.fast_turn_peak_deg_s;
+  t.fast_turn_deg = h.fast_turn_deg;
+  return t;
 }
 
 Rig MakeSynthRig(const SynthOptions& o, const PinholeCamera* rgb_override) {
@@ -168,8 +233,16 @@ SlSetup MakeSetup(const SynthOptions& o, const PinholeCamera* rgb_override) {
     left_from_proj = SE3::Trans(0.5 * o.stereo_baseline, 0, 0);
   }
   s.proj_from_left = left_from_proj.Inverse();
-  s.pattern8 = MakePattern(o.pattern, s.projector.width, s.projector.height,
-                           static_cast<uint32_t>(o.seed) + 1u);
+  const uint32_t pattern_seed = static_cast<uint32_t>(o.seed) + 1u;
+  if (o.realism == Realism::kHandheld && o.pattern == "d435") {
+    // The real projector's density and dot size, given at 848 px and scaled to this width.
+    const double scale = s.projector.width / 848.0;
+    s.pattern8 = GenerateDotPatternWithSpacing(s.projector.width, s.projector.height, pattern_seed,
+                                               std::max(2.0, o.handheld.dot_spacing_px * scale),
+                                               std::max(0.2, o.handheld.dot_sigma_px * scale));
+  } else {
+    s.pattern8 = MakePattern(o.pattern, s.projector.width, s.projector.height, pattern_seed);
+  }
   s.pattern = ToFloat(s.pattern8);
   return s;
 }
@@ -181,9 +254,73 @@ ImageU8 ComposeView(const IrView& v, const SlModelOptions& sl, double* beta, std
   return ApplySensor(ComposeIr(v.ambient, v.reflectance, v.sample, *beta, sl), sl, rng);
 }
 
+// Auto-exposure of one camera: gain(t) = mean * (1 + drift * slow(t)) * level(t), slow(t) two
+// sines with periods of 5-20 s, level(t) piecewise constant, redrawn at Poisson steps.
+class AutoExposure {
+ public:
+  AutoExposure() = default;  // gain 1
+  AutoExposure(const HandheldOptions& h, double duration, uint32_t seed)
+      : mean_(h.gain), drift_(h.gain_drift) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u01(0, 1);
+    for (int k = 0; k < 2; ++k) {
+      freq_[k] = 1.0 / (5.0 + 15.0 * u01(rng));
+      phase_[k] = 2 * M_PI * u01(rng);
+    }
+    if (h.gain_steps_hz > 0 && h.gain_step > 0) {
+      std::exponential_distribution<double> gap(h.gain_steps_hz);
+      for (double t = gap(rng); t < duration + 1.0; t += gap(rng))
+        steps_.push_back({t, 1.0 + h.gain_step * (2 * u01(rng) - 1)});
+    }
+  }
+  float operator()(double t) const {
+    double level = 1.0;
+    for (const auto& [at, value] : steps_)
+      if (at <= t) level = value;
+    const double slow = 0.5 * (std::sin(2 * M_PI * freq_[0] * t + phase_[0]) +
+                               std::sin(2 * M_PI * freq_[1] * t + phase_[1]));
+    return static_cast<float>(mean_ * (1.0 + drift_ * slow) * level);
+  }
+
+ private:
+  double mean_ = 1.0, drift_ = 0.0;
+  double freq_[2] = {}, phase_[2] = {};
+  std::vector<std::pair<double, double>> steps_;
+};
+
+// The calibration a user of the sequence would have: every camera's focal lengths and the
+// baseline off by `error` (relative, signs from the seed); the principal points are kept.
+Rig MiscalibratedRig(const Rig& rig, double error, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> coin(0, 1);
+  const double focal = 1.0 + (coin(rng) ? error : -error);
+  const double base = 1.0 + (coin(rng) ? error : -error);
+  Rig out = rig;
+  for (PinholeCamera* c : {&out.ir_left, &out.right, &out.rgb}) {
+    c->fx *= focal;
+    c->fy *= focal;
+  }
+  out.left_from_right =
+      SE3(rig.left_from_right.Rotation(), rig.left_from_right.Translation() * base);
+  return out;
+}
+
+// Per material, the factor its IR reflectance (projector and ambient) is scaled by.
+std::vector<float> MaterialIrReflectance(const Scene& scene, const HandheldOptions& h,
+                                         uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u01(0, 1);
+  std::vector<float> out(scene.materials.size(), 1.0f);
+  for (float& f : out)
+    if (u01(rng) < h.dark_fraction) f = static_cast<float>(h.dark_reflectance);
+  return out;
+}
+
 SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, ThreadPool& pool,
                                const std::function<void(int, int)>& progress) {
   const auto t0 = std::chrono::steady_clock::now();
+  const bool handheld = o.realism == Realism::kHandheld;
+  const HandheldOptions& hh = o.handheld;
   Scene scene =
       o.mesh.empty() ? BuildPreset(o.preset, static_cast<uint32_t>(o.seed)) : LoadMeshScene(o.mesh);
   RayCaster caster(scene);
@@ -193,47 +330,177 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   topt.seed =
       static_cast<uint32_t>(o.seed) * 31u +
       static_cast<uint32_t>(std::hash<std::string>{}(o.mesh.empty() ? o.preset : o.mesh) & 0xFFFFu);
+  SlModelOptions sl = o.sl;
+  if (handheld) {
+    topt = HandheldTrajectory(hh, topt);
+    sl.read_noise = hh.read_noise;
+    sl.alpha = hh.alpha;
+  }
   const GeneratedTrajectory traj = GenerateTrajectory(caster, topt);
 
   const SlSetup setup = MakeSetup(o, nullptr);
-  const Rig& rig = setup.rig;
+  const Rig& rig = setup.rig;  // rendered with
+  const uint32_t seed = static_cast<uint32_t>(o.seed);
+  const Rig written =
+      handheld ? MiscalibratedRig(rig, hh.calibration_error, seed * 53u + 11u) : rig;
   const SE3 proj_from_right = setup.proj_from_left * rig.left_from_right;
   const Vec3 left_proj_centre = setup.proj_from_left.Inverse().Translation();
 
-  io::SlSequenceWriter writer(out, rig);
+  // The tier's timing: sub-frame offsets within the exposure (box filter: evenly spaced mid-
+  // points), the colour camera's clock offset, and both cameras' auto-exposure.
+  const int subframes = handheld ? hh.subframes : 1;
+  std::vector<double> sub_dt(subframes, 0.0);
+  for (int k = 0; k < subframes; ++k)
+    sub_dt[k] = (handheld ? 1e-3 * hh.exposure_ms : 0.0) * ((k + 0.5) / subframes - 0.5);
+  const double rgb_offset = handheld ? 1e-3 * hh.rgb_time_offset_ms : 0.0;
+  const double duration = o.frames / o.fps;
+  const AutoExposure ir_gain =
+      handheld ? AutoExposure(hh, duration, seed * 61u + 1u) : AutoExposure();
+  const AutoExposure rgb_gain =
+      handheld ? AutoExposure(hh, duration, seed * 61u + 2u) : AutoExposure();
+  const std::vector<float> material_ir =
+      handheld ? MaterialIrReflectance(scene, hh, seed * 67u + 5u) : std::vector<float>();
+
+  io::SlSequenceWriter writer(out, written);
   if (rig.mode == SlMode::kProjector) writer.WritePattern(setup.pattern8);
   io::WriteTriangleMesh((fs::path(out) / "scene.ply").string(), SceneToMesh(scene), true);
 
   SynthReport report;
-  report.rig = rig;
+  report.rig = written;
+  report.rendered_rig = rig;
   report.plane_segment_begin = traj.plane_segment_begin;
   report.plane_segment_end = traj.plane_segment_end;
   report.loop_frame = traj.loop_frame;
-  double beta = o.sl.beta;
+  report.fast_turns = traj.fast_turns;
+  double beta = sl.beta;
   std::mt19937 noise_rng(static_cast<uint32_t>(o.seed) * 7u + 3u);
+
+  // Bilinear sample of `img` at (u, v), clamped to the image (a warp's fallback at the border).
+  auto sample_clamped = [](const auto& img, double u, double v) {
+    const double uc = std::clamp(u, 0.0, img.width() - 1.0),
+                 vc = std::clamp(v, 0.0, img.height() - 1.0);
+    const int x0 = std::min(static_cast<int>(uc), std::max(0, img.width() - 2));
+    const int y0 = std::min(static_cast<int>(vc), std::max(0, img.height() - 2));
+    const int x1 = std::min(x0 + 1, img.width() - 1), y1 = std::min(y0 + 1, img.height() - 1);
+    const float fx = static_cast<float>(uc - x0), fy = static_cast<float>(vc - y0);
+    const auto a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
+    const auto b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
+    return a + fy * (b - a);
+  };
+  // Resamples centre-view images (scene-attached: ambient, reflectance, colour) into a sub-frame
+  // posed centre_from_sub, through the sub-frame's depth: the motion blur of the texture. The
+  // projector moves with the camera, so the dots are not warped but sampled anew.
+  auto warp = [&](auto* image, const DepthImage& depth, const PinholeCamera& cam,
+                  const SE3& centre_from_sub) {
+    const auto src = *image;
+    pool.ParallelFor(
+        static_cast<size_t>(cam.height),
+        [&](size_t y0, size_t y1) {
+          for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y)
+            for (int x = 0; x < cam.width; ++x) {
+              const float z = depth(x, y);
+              if (!(z > 0)) continue;
+              const Vec3 xc = centre_from_sub * cam.Backproject(x, y, z);
+              if (xc.z() <= 1e-6) continue;
+              const Vec2 uv = cam.Project(xc);
+              (*image)(x, y) = sample_clamped(src, uv.x(), uv.y());
+            }
+        },
+        4);
+  };
+  // One camera's exposure: the sub-frames' noise-free IR summed. The centre sub-frame (at the
+  // frame's time) is a full render; the others are geometry-only renders whose ambient and
+  // reflectance are the centre's warped, with the pattern sampled at their own geometry. beta
+  // is calibrated on the first view.
+  struct Exposure {
+    ImageF32 sum;
+    GBuffer centre;
+    Image<Vec3f> centre_linear;
+  };
+  auto expose_camera = [&](double t, const PinholeCamera& cam, const SE3& left_from_cam,
+                           const SE3& proj_from_cam) {
+    Exposure e;
+    const SE3 centre_pose = traj.pose_at(t) * left_from_cam;
+    e.centre = caster.Render(cam, centre_pose, pool);
+    e.centre_linear = ShadeLinear(e.centre, scene);
+    const Vec3f centre_proj =
+        (centre_pose * left_from_cam.Inverse() * left_proj_centre).cast<float>();
+    IrView v =
+        MakeIrView(ToSrgb(e.centre_linear), e.centre.depth, cam, proj_from_cam, setup.projector,
+                   setup.pattern, ShadowRays(caster, e.centre, centre_proj), sl, pool);
+    if (!material_ir.empty()) {
+      for (size_t i = 0; i < e.centre.triangle.size(); ++i) {
+        const int32_t tri = e.centre.triangle.data()[i];
+        const int32_t m = tri < 0 ? -1 : scene.triangle_material[tri];
+        if (m < 0) continue;
+        v.ambient.data()[i] *= material_ir[m];
+        v.reflectance.data()[i] *= material_ir[m];
+      }
+    }
+    if (beta <= 0) beta = CalibrateBeta(v.ambient, v.reflectance, v.sample, sl);
+    e.sum = ComposeIr(v.ambient, v.reflectance, v.sample, beta, sl);
+    for (int k = 0; k < subframes; ++k) {
+      if (k == subframes / 2) continue;  // the centre (sub_dt 0)
+      const SE3 world_from_left = traj.pose_at(t + sub_dt[k]);
+      const SE3 pose = world_from_left * left_from_cam;
+      const GBuffer g = caster.Render(cam, pose, pool, /*with_albedo=*/false);
+      ImageF32 ambient = v.ambient, reflectance = v.reflectance;
+      const SE3 centre_from_sub = centre_pose.Inverse() * pose;
+      warp(&ambient, g.depth, cam, centre_from_sub);
+      warp(&reflectance, g.depth, cam, centre_from_sub);
+      const Vec3f proj_centre = (world_from_left * left_proj_centre).cast<float>();
+      const ProjectorSample sample =
+          SampleProjector(g.depth, cam, proj_from_cam, setup.projector, setup.pattern,
+                          ShadowRays(caster, g, proj_centre), &pool);
+      const ImageF32 ir = ComposeIr(ambient, reflectance, sample, beta, sl);
+      for (size_t i = 0; i < ir.size(); ++i) e.sum.data()[i] += ir.data()[i];
+    }
+    return e;
+  };
+  // The mean of the sub-frames times the exposure gain (x 1 / 1 leaves one sub-frame exact).
+  auto finish = [&](ImageF32 sum, float gain) {
+    const float w = gain / static_cast<float>(subframes);
+    for (size_t i = 0; i < sum.size(); ++i) sum.data()[i] *= w;
+    return sum;
+  };
+
   Trajectory gt;
   for (int f = 0; f < o.frames; ++f) {
+    const double t = f / o.fps;  // mid-exposure: the ground truth's time
     const SE3& world_from_left = traj.poses[f].world_from_cam;
     io::Frame frame;
     frame.index = f;
-    frame.timestamp = f / o.fps;
-    const GBuffer g = caster.Render(rig.ir_left, world_from_left, pool);
-    frame.rgb = Shade(g, scene);
-    frame.depth_gt = g.depth;
-    const Vec3f proj_centre = (world_from_left * left_proj_centre).cast<float>();
-    const IrView left =
-        MakeIrView(frame.rgb, g.depth, rig.ir_left, setup.proj_from_left, setup.projector,
-                   setup.pattern, ShadowRays(caster, g, proj_centre), o.sl, pool);
-    frame.ir_left = ComposeView(left, o.sl, &beta, noise_rng);
-    if (rig.mode == SlMode::kStereo) {
-      const SE3 world_from_right = world_from_left * rig.left_from_right;
-      const GBuffer gr = caster.Render(rig.right, world_from_right, pool);
-      const ImageRgb8 rgb_r = Shade(gr, scene);
-      const IrView right =
-          MakeIrView(rgb_r, gr.depth, rig.right, proj_from_right, setup.projector, setup.pattern,
-                     ShadowRays(caster, gr, proj_centre), o.sl, pool);
-      frame.ir_right = ComposeView(right, o.sl, &beta, noise_rng);
+    frame.timestamp = t;
+    Exposure left = expose_camera(t, rig.ir_left, SE3(), setup.proj_from_left);
+    frame.depth_gt = left.centre.depth;
+    ImageF32 right_sum;
+    if (rig.mode == SlMode::kStereo)
+      right_sum = expose_camera(t, rig.right, rig.left_from_right, proj_from_right).sum;
+    // The colour camera coincides with IR-left; with a clock offset it is its own render. Its
+    // other sub-frames are its centre warped through the centre's depth (the colour camera has
+    // no geometry render of its own at those instants; the texture moves a few pixels at most).
+    const double tc = t + rgb_offset;
+    GBuffer rgb_g;
+    if (rgb_offset != 0.0) rgb_g = caster.Render(rig.rgb, traj.pose_at(tc), pool);
+    const GBuffer& rgb_centre = rgb_offset != 0.0 ? rgb_g : left.centre;
+    const Image<Vec3f> rgb_lin =
+        rgb_offset != 0.0 ? ShadeLinear(rgb_g, scene) : std::move(left.centre_linear);
+    Image<Vec3f> rgb_sum = rgb_lin;
+    const SE3 world_from_rgb = traj.pose_at(tc);
+    for (int k = 0; k < subframes; ++k) {
+      if (k == subframes / 2) continue;
+      Image<Vec3f> sub = rgb_lin;
+      warp(&sub, rgb_centre.depth, rig.rgb,
+           world_from_rgb.Inverse() * traj.pose_at(tc + sub_dt[k]));
+      for (size_t i = 0; i < sub.size(); ++i) rgb_sum.data()[i] += sub.data()[i];
     }
+    const float rgb_w = rgb_gain(tc) / static_cast<float>(subframes);
+    for (size_t i = 0; i < rgb_sum.size(); ++i) rgb_sum.data()[i] *= rgb_w;
+    frame.rgb = ToSrgb(rgb_sum);
+    const float gain = ir_gain(t);
+    frame.ir_left = ApplySensor(finish(std::move(left.sum), gain), sl, noise_rng);
+    if (rig.mode == SlMode::kStereo)
+      frame.ir_right = ApplySensor(finish(std::move(right_sum), gain), sl, noise_rng);
     writer.WriteFrame(frame);
     gt.push_back({frame.timestamp, world_from_left * rig.rgb_from_ir_left.Inverse()});
     if (progress) progress(f + 1, o.frames);
@@ -268,6 +535,7 @@ SynthReport SynthesizeConverted(const SynthOptions& o, const std::string& out, T
   }
   SynthReport report;
   report.rig = rig;
+  report.rendered_rig = rig;
   double beta = o.sl.beta;
   std::mt19937 noise_rng(static_cast<uint32_t>(o.seed) * 7u + 3u);
   Trajectory gt;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <optional>
 #include <random>
 
@@ -111,14 +112,17 @@ class Planner {
     // visit it and still come back within the limits of a 10 s sequence, looking sideways (along
     // the wall, +-y) at textured content: facing the plane later is a turn of about 90 degrees.
     const Box3& room = scene_.room;
-    const double near_plane = scene_.large_planes.empty() ? room.min().x() + 0.3 * room.sizes().x()
-                                                          : scene_.large_planes.front().min().x() - 2.8;
-    auto start = RandomFreePoint(std::max(room.min().x(), near_plane),
-                                 std::max(room.min().x(), near_plane) + std::min(1.4, 0.4 * room.sizes().x()));
+    const double near_plane = scene_.large_planes.empty()
+                                  ? room.min().x() + 0.3 * room.sizes().x()
+                                  : scene_.large_planes.front().min().x() - 2.8;
+    auto start = RandomFreePoint(
+        std::max(room.min().x(), near_plane),
+        std::max(room.min().x(), near_plane) + std::min(1.4, 0.4 * room.sizes().x()));
     if (!start) return std::nullopt;
     const double side = U(0, 1) < 0.5 ? 0.5 * M_PI : -0.5 * M_PI;
-    auto v0 = scene_.large_planes.empty() ? RandomView(*start, U(-M_PI, M_PI), M_PI)
-                                          : RandomView(*start, side + 0.2 * (side > 0 ? 1 : -1), 35 * kDeg);
+    auto v0 = scene_.large_planes.empty()
+                  ? RandomView(*start, U(-M_PI, M_PI), M_PI)
+                  : RandomView(*start, side + 0.2 * (side > 0 ? 1 : -1), 35 * kDeg);
     if (!v0) return std::nullopt;
     w.push_back({*start, v0->first, v0->second});
     double length = 0;
@@ -199,6 +203,51 @@ struct DenseSample {
   bool plane = false;
 };
 
+struct FastTurn {
+  double start = 0, length = 0, angle = 0;  // s, s, rad (signed)
+};
+
+// The time-parameterised spline plus fast turns and tremor, evaluable at any time.
+struct Path {
+  std::vector<DenseSample> dense;
+  std::vector<FastTurn> turns;
+  double freq[6][3] = {}, phase[6][3] = {};
+  double jitter_rotation = 0, jitter_position = 0;
+
+  // The dense interval [j, j + 1] holding t: the first j with dense[j + 1].time >= t, at most
+  // the last interval.
+  size_t Interval(double t) const {
+    if (dense.size() < 2) return 0;
+    const auto it = std::lower_bound(dense.begin() + 1, dense.end(), t,
+                                     [](const DenseSample& d, double v) { return d.time < v; });
+    return std::min(static_cast<size_t>(it - dense.begin()) - 1, dense.size() - 2);
+  }
+  bool PlaneAt(double t) const { return dense[Interval(t)].plane; }
+
+  SE3 PoseAt(double t) const {
+    const size_t j = Interval(t);
+    const DenseSample& a = dense[j];
+    const DenseSample& b = dense[std::min(j + 1, dense.size() - 1)];
+    const double s = b.time > a.time ? std::clamp((t - a.time) / (b.time - a.time), 0.0, 1.0) : 0.0;
+    const Vec3 p = a.position + s * (b.position - a.position);
+    const Quat q = a.rotation.slerp(s, b.rotation);
+    Vec6 jit;
+    for (int ax = 0; ax < 6; ++ax) {
+      double v = 0;
+      for (int k = 0; k < 3; ++k) v += std::sin(2 * M_PI * freq[ax][k] * t + phase[ax][k]) / 3;
+      jit[ax] = v * (ax < 3 ? jitter_rotation : jitter_position);
+    }
+    SE3 pose = SE3(q, p);
+    for (const FastTurn& turn : turns) {
+      if (t <= turn.start || t >= turn.start + turn.length) continue;
+      const double w = std::sin(M_PI * (t - turn.start) / turn.length);
+      // About the camera's y axis (down): a glance sideways, the position unchanged.
+      pose = pose * SE3::Rot(Vec3(0, turn.angle * w * w, 0));
+    }
+    return pose * SE3::Exp(jit);
+  }
+};
+
 }  // namespace
 
 void TrajectoryOptions::Validate() const {
@@ -209,6 +258,16 @@ void TrajectoryOptions::Validate() const {
   Require(max_angular_speed_deg > 0, "trajectory max_angular_speed_deg must be positive");
   Require(clearance >= 0, "trajectory clearance must be non-negative");
   Require(min_height < max_height, "trajectory min_height must be below max_height");
+  Require(std::isfinite(jitter_max_hz) && jitter_max_hz >= 0.4 && jitter_max_hz <= 30,
+          "trajectory jitter_max_hz must be in [0.4, 30], got ", jitter_max_hz);
+  Require(std::isfinite(fast_turn_rate_hz) && fast_turn_rate_hz >= 0 && fast_turn_rate_hz <= 5,
+          "trajectory fast_turn_rate_hz must be in [0, 5], got ", fast_turn_rate_hz);
+  Require(fast_turn_rate_hz == 0 ||
+              (fast_turn_peak_deg_s > 0 && fast_turn_peak_deg_s < max_angular_speed_deg),
+          "trajectory fast_turn_peak_deg_s must be in (0, max_angular_speed_deg), got ",
+          fast_turn_peak_deg_s);
+  Require(fast_turn_rate_hz == 0 || (fast_turn_deg > 0 && fast_turn_deg <= 120),
+          "trajectory fast_turn_deg must be in (0, 120], got ", fast_turn_deg);
 }
 
 bool IsFree(const RayCaster& caster, const Vec3& p, double clearance) {
@@ -320,10 +379,11 @@ GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const Trajectory
       ++fail_dense;
       continue;
     }
-    dense.push_back({w.back().position,
-                     LookAt(w.back().position, w.back().position + Direction(w.back().yaw, w.back().pitch))
-                         .Quaternion(),
-                     0, false});
+    dense.push_back(
+        {w.back().position,
+         LookAt(w.back().position, w.back().position + Direction(w.back().yaw, w.back().pitch))
+             .Quaternion(),
+         0, false});
     // Time-parameterise at the nominal speed and the planning angular rate.
     for (size_t i = 1; i < dense.size(); ++i) {
       const double dp = (dense[i].position - dense[i - 1].position).norm();
@@ -335,8 +395,8 @@ GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const Trajectory
     // still hold with a margin. A tour too long for the sequence is planned shorter; for short
     // sequences (or when that keeps failing) it is played at its natural pace and cut.
     const double speedup = natural / std::max(duration, 1e-9);
-    const double max_speedup = std::min(0.9 * o.max_speed / o.nominal_speed,
-                                        0.9 * o.max_angular_speed_deg * kDeg / omega);
+    const double max_speedup =
+        std::min(0.9 * o.max_speed / o.nominal_speed, 0.9 * o.max_angular_speed_deg * kDeg / omega);
     double scale = 1.0;
     if (o.frames <= 1) {
       scale = 0.0;
@@ -350,30 +410,40 @@ GeneratedTrajectory GenerateTrajectory(const RayCaster& caster, const Trajectory
     for (auto& d : dense) d.time *= scale;
 
     GeneratedTrajectory out;
+    auto path = std::make_shared<Path>();
+    path->dense = std::move(dense);
     std::mt19937 jrng(o.seed * 97u + 5u);
-    std::uniform_real_distribution<double> uf(0.4, 2.5), up(0, 2 * M_PI);
-    double freq[6][3], phase[6][3];
+    std::uniform_real_distribution<double> uf(0.4, o.jitter_max_hz), up(0, 2 * M_PI);
     for (int a = 0; a < 6; ++a)
-      for (int k = 0; k < 3; ++k) freq[a][k] = uf(jrng), phase[a][k] = up(jrng);
-    size_t j = 0;
+      for (int k = 0; k < 3; ++k) path->freq[a][k] = uf(jrng), path->phase[a][k] = up(jrng);
+    path->jitter_rotation = o.jitter_rotation_deg * kDeg;
+    path->jitter_position = o.jitter_position;
+    // Fast turns get their own generator, drawn afresh per attempt: an attempt whose turns land
+    // on a fast stretch of the path (over the limit) is retried with other turn times. The plane
+    // segment keeps its steady view.
+    if (o.fast_turn_rate_hz > 0 && duration > 0) {
+      double plane0 = 1e30, plane1 = -1e30;
+      for (const DenseSample& d : path->dense)
+        if (d.plane) plane0 = std::min(plane0, d.time), plane1 = std::max(plane1, d.time);
+      std::mt19937 trng(o.seed * 131u + 17u + static_cast<uint32_t>(attempt) * 7919u);
+      std::exponential_distribution<double> gap(o.fast_turn_rate_hz);
+      std::uniform_real_distribution<double> u01(0, 1);
+      for (double t0 = 0.5 + gap(trng); t0 < duration;) {
+        const double amp = o.fast_turn_deg * kDeg * (0.5 + 0.5 * u01(trng));
+        // amp * sin^2(pi s / T) peaks at amp * pi / T.
+        const double len = amp * M_PI / (o.fast_turn_peak_deg_s * kDeg);
+        const bool clear = t0 + len < plane0 - 0.2 || t0 > plane1 + 0.2;
+        if (t0 + len < duration && clear)
+          path->turns.push_back({t0, len, u01(trng) < 0.5 ? -amp : amp});
+        t0 += len + gap(trng);
+      }
+    }
+    out.fast_turns = static_cast<int>(path->turns.size());
+    out.pose_at = [path](double t) { return path->PoseAt(t); };
     for (int f = 0; f < o.frames; ++f) {
       const double t = f / o.fps;
-      while (j + 2 < dense.size() && dense[j + 1].time < t) ++j;
-      const DenseSample& a = dense[j];
-      const DenseSample& b = dense[std::min(j + 1, dense.size() - 1)];
-      const double s =
-          b.time > a.time ? std::clamp((t - a.time) / (b.time - a.time), 0.0, 1.0) : 0.0;
-      const Vec3 p = a.position + s * (b.position - a.position);
-      const Quat q = a.rotation.slerp(s, b.rotation);
-      Vec6 jit;
-      for (int ax = 0; ax < 6; ++ax) {
-        double v = 0;
-        for (int k = 0; k < 3; ++k) v += std::sin(2 * M_PI * freq[ax][k] * t + phase[ax][k]) / 3;
-        jit[ax] = v * (ax < 3 ? o.jitter_rotation_deg * kDeg : o.jitter_position);
-      }
-      const SE3 pose = SE3(q, p) * SE3::Exp(jit);
-      out.poses.push_back({t, pose});
-      if (a.plane) {
+      out.poses.push_back({t, path->PoseAt(t)});
+      if (path->PlaneAt(t)) {
         if (out.plane_segment_begin < 0) out.plane_segment_begin = f;
         out.plane_segment_end = f + 1;
       }

@@ -13,6 +13,13 @@ namespace nsl::synth {
 // varying brightness, dark background.
 ImageU8 GenerateDotPattern(int width, int height, uint32_t seed, double spacing = 4.0,
                            double sigma = 0.7);
+// The fraction of GenerateDotPattern's lattice cells left without a dot.
+constexpr double kDotGapFraction = 0.12;
+// GenerateDotPattern with one dot per `spacing`^2 px on average (the spacing as one measures it
+// on a pattern: the square root of the area per dot, gaps included), i.e. a lattice pitch of
+// spacing * sqrt(1 - kDotGapFraction).
+ImageU8 GenerateDotPatternWithSpacing(int width, int height, uint32_t seed, double spacing,
+                                      double sigma);
 // Kinect-like speckle: 3x3 cells each holding one bright pixel at a pseudo-random position,
 // some cells empty, with a 3x3-periodic bright registration dot every 9th cell.
 ImageU8 GenerateSpeckle(int width, int height, uint32_t seed);

@@ -12,11 +12,11 @@ namespace nsl::synth {
 
 // Per-pixel result of casting one ray through each pixel centre of a camera.
 struct GBuffer {
-  DepthImage depth;                 // z along the optical axis (m), 0 = no hit
-  Image<int32_t> triangle;          // hit triangle, -1 = none
-  Image<Vec3f> albedo;              // linear RGB albedo at the hit
-  Image<Vec3f> normal;              // world-frame unit normal facing the camera
-  Image<Vec3f> point;               // world-frame hit point
+  DepthImage depth;         // z along the optical axis (m), 0 = no hit
+  Image<int32_t> triangle;  // hit triangle, -1 = none
+  Image<Vec3f> albedo;      // linear RGB albedo at the hit
+  Image<Vec3f> normal;      // world-frame unit normal facing the camera
+  Image<Vec3f> point;       // world-frame hit point
 };
 
 class RayCaster {
@@ -29,8 +29,11 @@ class RayCaster {
 
   const Scene& scene() const { return scene_; }
 
-  // Casts a ray through every pixel centre of `camera` posed at world_from_cam.
-  GBuffer Render(const PinholeCamera& camera, const SE3& world_from_cam, ThreadPool& pool) const;
+  // Casts a ray through every pixel centre of `camera` posed at world_from_cam. Without
+  // `with_albedo` the albedo stays zero: the procedural textures are most of a render's cost, and
+  // geometry-only renders (motion-blur sub-frames) do not need them.
+  GBuffer Render(const PinholeCamera& camera, const SE3& world_from_cam, ThreadPool& pool,
+                 bool with_albedo = true) const;
   // Distance along the unit direction to the first hit, or +inf.
   float Cast(const Vec3f& origin, const Vec3f& unit_dir, int32_t* triangle = nullptr) const;
   // True when the open segment between a and b hits the scene (shrunk by `eps` at both ends).

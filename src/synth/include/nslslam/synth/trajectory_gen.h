@@ -6,6 +6,7 @@
 // smooth jitter (hand tremor).
 
 #include <cstdint>
+#include <functional>
 
 #include "nslslam/core/trajectory.h"
 #include "nslslam/synth/raycaster.h"
@@ -15,23 +16,35 @@ namespace nsl::synth {
 struct TrajectoryOptions {
   int frames = 300;
   double fps = 30.0;
-  double nominal_speed = 0.25;       // m/s, typical walking-with-camera pace
-  double max_speed = 0.5;            // m/s, never exceeded
-  double max_angular_speed_deg = 60; // deg/s, never exceeded
-  double clearance = 0.35;           // m kept from walls and furniture
+  double nominal_speed = 0.25;                // m/s, typical walking-with-camera pace
+  double max_speed = 0.5;                     // m/s, never exceeded
+  double max_angular_speed_deg = 60;          // deg/s, never exceeded
+  double clearance = 0.35;                    // m kept from walls and furniture
   double min_height = 0.9, max_height = 1.7;  // camera height range (m)
-  double jitter_position = 0.002;    // m (amplitude)
-  double jitter_rotation_deg = 0.15; // deg (amplitude)
+  double jitter_position = 0.002;             // m (amplitude)
+  double jitter_rotation_deg = 0.15;          // deg (amplitude)
+  double jitter_max_hz = 2.5;  // tremor frequencies are drawn from [0.4, jitter_max_hz]
+  // Occasional fast turns (a hand-held glance away and back, about the camera's vertical axis):
+  // their mean rate (per second, 0 = none), peak angular speed and largest amplitude; each turn's
+  // amplitude is drawn from [0.5, 1] x fast_turn_deg and its duration set so it peaks at the rate.
+  double fast_turn_rate_hz = 0.0;
+  double fast_turn_peak_deg_s = 150.0;
+  double fast_turn_deg = 50.0;
   uint32_t seed = 0;
 
   void Validate() const;
 };
 
 struct GeneratedTrajectory {
-  Trajectory poses;               // world_from_cam (OpenCV camera axes), t = i / fps
-  int plane_segment_begin = -1;   // frames [begin, end) face the large untextured plane
+  Trajectory poses;              // world_from_cam (OpenCV camera axes), t = i / fps
+  int plane_segment_begin = -1;  // frames [begin, end) face the large untextured plane
   int plane_segment_end = -1;
-  int loop_frame = -1;            // a late frame whose viewpoint is close to frame 0's
+  int loop_frame = -1;  // a late frame whose viewpoint is close to frame 0's
+  int fast_turns = 0;   // fast turns in the trajectory
+  // The continuous path (spline, turns and tremor) at any time t in seconds; poses[i] is its
+  // sample at i / fps. Sub-frame renders (motion blur, a colour camera's time offset) use it;
+  // outside [0, duration] it holds the end poses of the spline (the tremor goes on).
+  std::function<SE3(double)> pose_at;
 };
 
 // Throws nsl::Error if no collision-free trajectory is found for the scene.
