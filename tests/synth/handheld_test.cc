@@ -177,6 +177,8 @@ TEST(Handheld, PatternHasTheRealD435Spacing) {
   // The easy tier's pattern is about twice as dense.
   const double easy = MeasuredSpacing(MakePattern("d435", 848, 480, 7));
   EXPECT_LT(easy, 6.0);
+  RecordProperty("handheld_spacing_px", std::to_string(s));
+  RecordProperty("easy_spacing_px", std::to_string(easy));
   // And the synthesiser's pattern.png at 848 wide is the handheld one.
   TempDir dir;
   ThreadPool pool(2);
