@@ -14,6 +14,7 @@ cd "$(dirname "$0")/.."
 FRAMES=${1:-300}
 THREADS=${2:-2}
 CACHE=${3:-$(mktemp -d)}
+mkdir -p "$CACHE"
 NSL=${NSL:-build/bin/nslslam}
 DEPTH=${DEPTH:-gt}
 ANCHORS=${ANCHORS:-true false}
