@@ -37,6 +37,18 @@ nlohmann::json ToJson(const tracking::TrackingResult& f) {
             {"total", f.ms.total}}}};
 }
 
+namespace {
+nlohmann::json RpeJson(const RunMetrics& m) {
+  return {{"pairs", m.rpe.pairs},
+          {"delta", m.rpe_delta},
+          {"delta_unit", ToName(m.rpe_delta_unit)},
+          {"trans_rmse", m.rpe.trans_rmse},
+          {"trans_median", m.rpe.trans_median},
+          {"rot_rmse_deg", m.rpe.rot_rmse_deg},
+          {"rot_median_deg", m.rpe.rot_median_deg}};
+}
+}  // namespace
+
 nlohmann::json ToJson(const eval::AteResult& r) {
   return {{"rmse", r.rmse}, {"mean", r.mean},   {"median", r.median},
           {"max", r.max},   {"pairs", r.pairs}, {"align", ToName(r.align)}};
@@ -133,14 +145,7 @@ nlohmann::json RunReport::Metrics() const {
     j["ate_first_frame_rmse"] = m.ate_first_frame.rmse;
     j["ate_se3_rmse"] = m.ate_se3.rmse;
   }
-  if (m.has_rpe)
-    j["rpe"] = {{"pairs", m.rpe.pairs},
-                {"delta", m.rpe_delta},
-                {"delta_unit", ToName(m.rpe_delta_unit)},
-                {"trans_rmse", m.rpe.trans_rmse},
-                {"trans_median", m.rpe.trans_median},
-                {"rot_rmse_deg", m.rpe.rot_rmse_deg},
-                {"rot_median_deg", m.rpe.rot_median_deg}};
+  if (m.has_rpe) j["rpe"] = RpeJson(m);
   if (m.has_scene) j["reconstruction"] = ToJson(m.recon, "whole scene.ply");
   if (m.has_observed)
     j["reconstruction_observed"] =
@@ -217,14 +222,7 @@ nlohmann::json RunReport::Summary(const std::string& out_dir) const {
     j["ate_first_frame_rmse"] = m.ate_first_frame.rmse;
     j["ate_se3_rmse"] = m.ate_se3.rmse;
   }
-  if (m.has_rpe)
-    j["rpe"] = {{"pairs", m.rpe.pairs},
-                {"delta", m.rpe_delta},
-                {"delta_unit", ToName(m.rpe_delta_unit)},
-                {"trans_rmse", m.rpe.trans_rmse},
-                {"trans_median", m.rpe.trans_median},
-                {"rot_rmse_deg", m.rpe.rot_rmse_deg},
-                {"rot_median_deg", m.rpe.rot_median_deg}};
+  if (m.has_rpe) j["rpe"] = RpeJson(m);
   if (m.has_scene) j["fscore"] = m.recon.fscore;
   if (m.has_observed) j["fscore_observed"] = m.recon_observed.fscore;
   return j;
