@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "nslslam/core/depth_warp.h"
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
 #include "nslslam/core/timer.h"
@@ -66,26 +67,7 @@ void RegisterDepthToRgb(const DepthImage& depth_ir, const Rig& rig, DepthImage* 
     *depth_rgb = depth_ir;
     return;
   }
-  const PinholeCamera& ir = rig.ir_left;
-  const PinholeCamera& rgb = rig.rgb;
-  depth_rgb->Reset(rgb.width, rgb.height, 0.0f);
-  const Mat3 R = T.Rotation();
-  const Vec3 t = T.Translation();
-  for (int v = 0; v < depth_ir.height(); ++v) {
-    const float* zr = depth_ir.row(v);
-    for (int u = 0; u < depth_ir.width(); ++u) {
-      if (!(zr[u] > 0.0f)) continue;
-      const Vec3 p = R * ir.Backproject(u, v, zr[u]) + t;
-      if (p.z() <= 0) continue;
-      const Vec2 uv = rgb.Project(p);
-      const int x = static_cast<int>(std::lround(uv.x())),
-                y = static_cast<int>(std::lround(uv.y()));
-      if (x < 0 || y < 0 || x >= rgb.width || y >= rgb.height) continue;
-      float& dst = (*depth_rgb)(x, y);
-      const float z = static_cast<float>(p.z());
-      if (dst == 0.0f || z < dst) dst = z;  // z-buffer: the nearest surface wins
-    }
-  }
+  WarpDepth(depth_ir, rig.ir_left, T, rig.rgb, depth_rgb);
 }
 
 namespace {

@@ -8,11 +8,13 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <iterator>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <sstream>
 
+#include "nslslam/core/depth_warp.h"
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
 #include "nslslam/io/image_io.h"
@@ -27,6 +29,7 @@ constexpr const char* kFormatSl = "nslslam-sl";
 constexpr const char* kFormatTum = "tum-rgbd";
 constexpr const char* kFormatReplica = "replica";
 constexpr const char* kFormat7Scenes = "7scenes";
+constexpr const char* kFormatRealSense = "realsense";
 
 bool IsFile(const fs::path& p) {
   std::error_code ec;
@@ -417,8 +420,15 @@ Frame Sequence::Load(int i, unsigned parts) const {
   // Warping colour needs the depth it is registered with, even when depth was not asked for.
   const bool warp = (parts & kRgb) && !f.rgb.empty() && rgb_warp.has_value();
   if (((parts & kSensorDepth) || warp) && !f.sensor_depth.empty()) {
-    fr.sensor_depth =
-        ReadDepthPng(f.sensor_depth, sensor_depth_scale, rgb_size, sensor_depth_missing);
+    if (sensor_depth_warp) {
+      const PinholeCamera& cam = sensor_depth_warp->camera;
+      const DepthImage raw = ReadDepthPng(f.sensor_depth, sensor_depth_scale,
+                                          {cam.width, cam.height}, sensor_depth_missing);
+      WarpDepth(raw, cam, sensor_depth_warp->rgb_from_depth, rig.rgb, &fr.sensor_depth);
+    } else {
+      fr.sensor_depth =
+          ReadDepthPng(f.sensor_depth, sensor_depth_scale, rgb_size, sensor_depth_missing);
+    }
   }
   if (warp) {
     const ImageRgb8 raw = ReadRgb8(f.rgb, {rgb_warp->camera.width, rgb_warp->camera.height});
@@ -438,6 +448,13 @@ std::string DetectSequenceFormat(const std::string& dir) {
   if (IsFile(d / "frame-000000.depth.png") && IsFile(d / "frame-000000.pose.txt"))
     return kFormat7Scenes;
   if (IsDir(d / "results") && IsFile(d / "traj.txt")) return kFormatReplica;
+  // Last: an own-format sequence also has ir_left/ (and ir_right/ in stereo mode), but its
+  // sequence.yaml is recognised first; one whose writer has not finished has no sequence.yaml yet,
+  // and its depth_gt/ or sensor_depth/ tell it from a recording (which has depth/).
+  if (IsDir(d / "ir_left") && IsDir(d / "ir_right") && !IsDir(d / "depth_gt") &&
+      !IsDir(d / "sensor_depth"))
+    return kFormatRealSense;
+  if (IsFile(d / "left.png")) return kFormatRealSense;
   return "";
 }
 
@@ -449,9 +466,11 @@ Sequence OpenSequence(const std::string& dir, const SequenceOptions& options) {
   if (fmt == kFormatTum) return OpenTumRgbd(dir, options);
   if (fmt == kFormat7Scenes) return OpenSevenScenes(dir, options);
   if (fmt == kFormatReplica) return OpenReplica(dir, options);
+  if (fmt == kFormatRealSense) return OpenRealSense(dir, options);
   Fail(dir,
        ": not a sequence (no sequence.yaml, no TUM rgb.txt + depth.txt, no 7-Scenes "
-       "frame-000000.depth.png + .pose.txt, no Replica results/ + traj.txt)");
+       "frame-000000.depth.png + .pose.txt, no Replica results/ + traj.txt, no RealSense "
+       "ir_left/ + ir_right/ or left.png)");
 }
 
 // ---- own SL format -----------------------------------------------------------------------------
@@ -812,6 +831,261 @@ Sequence OpenReplica(const std::string& dir, const SequenceOptions& options) {
   }
   const fs::path mesh = root.parent_path() / (root.filename().string() + "_mesh.ply");
   if (IsFile(mesh)) seq.scene_mesh = mesh.string();
+  return seq;
+}
+
+// ---- RealSense recordings ----------------------------------------------------------------------
+
+namespace {
+
+// A RealSense calibration (docs/sequence_format.md), read with cv::FileStorage so that a file with
+// OpenCV's %YAML:1.0 header reads as well as plain YAML. Unknown fields are refused: a misspelt
+// optional one (depth_scal) would otherwise leave its default in place without a word.
+struct RealSenseCalibration {
+  PinholeCamera ir_left, ir_right;
+  double baseline = 0.0;
+  double depth_scale = 1000.0;
+  double fps = 30.0;
+  std::optional<PinholeCamera> rgb;
+  SE3 rgb_from_ir_left;
+};
+
+// `field` of `node` as a number, nullopt when absent; `name` is its full name for messages.
+std::optional<double> OptionalNumber(const cv::FileNode& node, const char* field,
+                                     const std::string& path, const std::string& name) {
+  const cv::FileNode n = node[field];
+  if (n.empty()) return std::nullopt;
+  Require(n.isReal() || n.isInt(), path, ": field '", name, "' must be a number");
+  const double v = n.real();
+  Require(std::isfinite(v), path, ": field '", name, "' is not finite");
+  return v;
+}
+
+double RequiredNumber(const cv::FileNode& node, const char* field, const std::string& path,
+                      const std::string& name) {
+  const std::optional<double> v = OptionalNumber(node, field, path, name);
+  Require(v.has_value(), path, ": missing field '", name, "'");
+  return *v;
+}
+
+void RefuseUnknownFields(const cv::FileNode& map, std::initializer_list<const char*> known,
+                         const std::string& path, const std::string& prefix) {
+  std::string list;
+  for (const char* k : known) list += list.empty() ? k : Str(", ", k);
+  for (cv::FileNodeIterator it = map.begin(); it != map.end(); ++it) {
+    const std::string name = (*it).name();
+    bool ok = false;
+    for (const char* k : known) ok = ok || name == k;
+    Require(ok, path, ": unknown field '", prefix, name, "' (known: ", list, ")");
+  }
+}
+
+// {width, height, fx, fy, cx, cy}, and cx_right when `cx_right` is given (the IR pair).
+PinholeCamera CalibrationCamera(const cv::FileNode& root, const char* key, const std::string& path,
+                                std::optional<double>* cx_right = nullptr) {
+  const cv::FileNode c = root[key];
+  Require(!c.empty(), path, ": missing field '", key, "' (a map {width, height, fx, fy, cx, cy})");
+  Require(c.isMap(), path, ": field '", key, "' must be a map {width, height, fx, fy, cx, cy}");
+  const std::string k = key;
+  if (cx_right != nullptr) {
+    RefuseUnknownFields(c, {"width", "height", "fx", "fy", "cx", "cy", "cx_right"}, path, k + ".");
+    *cx_right = OptionalNumber(c, "cx_right", path, k + ".cx_right");
+  } else {
+    RefuseUnknownFields(c, {"width", "height", "fx", "fy", "cx", "cy"}, path, k + ".");
+  }
+  auto size = [&](const char* f) {
+    const double v = RequiredNumber(c, f, path, k + "." + f);
+    Require(v == std::floor(v) && v >= 1 && v <= 65536, path, ": field '", k, ".", f,
+            "' must be a whole number of pixels in [1, 65536], got ", v);
+    return static_cast<int>(v);
+  };
+  const int w = size("width"), h = size("height");
+  PinholeCamera cam(
+      RequiredNumber(c, "fx", path, k + ".fx"), RequiredNumber(c, "fy", path, k + ".fy"),
+      RequiredNumber(c, "cx", path, k + ".cx"), RequiredNumber(c, "cy", path, k + ".cy"), w, h);
+  cam.Validate(path + ": " + k);
+  return cam;
+}
+
+// OpenCV's parse errors carry "(line): what" where the function name would be; the line counts
+// from the text FileStorage was given, `header_lines` more than the file's.
+std::string ParseError(const cv::Exception& e, int header_lines) {
+  std::string what = e.func;
+  const size_t close = what.find("): ");
+  if (what.size() > 1 && what[0] == '(' && close != std::string::npos) {
+    try {
+      const int line = std::stoi(what.substr(1, close - 1)) - header_lines;
+      what = Str("line ", line, ": ", what.substr(close + 3));
+    } catch (const std::exception&) {
+      // not a line number: keep OpenCV's text
+    }
+  } else {
+    what = e.err;
+  }
+  std::replace(what.begin(), what.end(), '\n', ' ');
+  return what;
+}
+
+RealSenseCalibration ReadRealSenseCalibration(const std::string& path) {
+  Require(IsFile(path), path, ": no such calibration file");
+  std::ifstream in(path, std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  Require(!in.bad(), path, ": cannot read");
+  // OpenCV 4's FileStorage refuses a YAML file without its "%YAML:1.0" first line; plain YAML is
+  // given one, in memory (which also keeps OpenCV from logging about files on its own).
+  const int header_lines = text.rfind("%YAML", 0) == 0 ? 0 : 1;
+  if (header_lines > 0) text = "%YAML:1.0\n" + text;
+  cv::FileStorage storage;
+  try {
+    storage.open(text,
+                 cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+  } catch (const cv::Exception& e) {
+    Fail(path, ": cannot parse as YAML (", ParseError(e, header_lines), ")");
+  }
+  Require(storage.isOpened(), path, ": cannot parse as YAML");
+  const cv::FileNode root = storage.root();
+  Require(root.isMap(), path, ": expected a YAML map (ir, baseline, ...)");
+  RefuseUnknownFields(root, {"ir", "baseline", "depth_scale", "fps", "rgb", "rgb_from_ir_left"},
+                      path, "");
+  RealSenseCalibration c;
+  std::optional<double> cx_right;
+  c.ir_left = CalibrationCamera(root, "ir", path, &cx_right);
+  c.ir_right = c.ir_left;
+  if (cx_right) c.ir_right.cx = *cx_right;
+  c.baseline = RequiredNumber(root, "baseline", path, "baseline");
+  Require(c.baseline > 0, path, ": field 'baseline' must be positive (metres), got ", c.baseline);
+  // The D4xx baselines are 50-95 mm: a value in millimetres would scale every depth by 1000.
+  Require(c.baseline < 1.0, path, ": field 'baseline' is ", c.baseline,
+          " m; it is in metres (a RealSense D435 has 0.05)");
+  c.depth_scale = OptionalNumber(root, "depth_scale", path, "depth_scale").value_or(1000.0);
+  Require(c.depth_scale > 0, path, ": field 'depth_scale' must be positive (units per metre), got ",
+          c.depth_scale);
+  c.fps = OptionalNumber(root, "fps", path, "fps").value_or(30.0);
+  Require(c.fps > 0, path, ": field 'fps' must be positive, got ", c.fps);
+  const bool has_rgb = !root["rgb"].empty(), has_extrinsic = !root["rgb_from_ir_left"].empty();
+  Require(has_rgb == has_extrinsic, path, ": field '", has_rgb ? "rgb_from_ir_left" : "rgb",
+          "' is missing (a colour camera needs both 'rgb' and 'rgb_from_ir_left')");
+  if (has_rgb) {
+    c.rgb = CalibrationCamera(root, "rgb", path);
+    const cv::FileNode t = root["rgb_from_ir_left"];
+    Require(t.isSeq() && t.size() == 16, path,
+            ": field 'rgb_from_ir_left' must be a list of 16 numbers (row-major 4x4)");
+    Mat4 m;
+    for (int i = 0; i < 16; ++i) {
+      const cv::FileNode e = t[i];
+      Require(e.isReal() || e.isInt(), path, ": field 'rgb_from_ir_left[", i,
+              "]' must be a number");
+      m(i / 4, i % 4) = e.real();
+    }
+    try {
+      c.rgb_from_ir_left = SE3::FromMatrix(m);
+    } catch (const Error& e) {
+      Fail(path, ": field 'rgb_from_ir_left': ", e.what());
+    }
+  }
+  return c;
+}
+
+}  // namespace
+
+Sequence OpenRealSense(const std::string& dir, const SequenceOptions& options) {
+  options.Validate();
+  const fs::path root = fs::absolute(dir);
+  Sequence seq = NewSequence(kFormatRealSense, root, options);
+  // The frames first: a folder that is no recording is named as such before its calibration.
+  const bool multi = IsDir(root / "ir_left");
+  bool has_rgb = false;
+  std::vector<double> stamps;  // from timestamps.txt; empty = frame i at i / fps
+  if (multi) {
+    const fs::path left = root / "ir_left";
+    int n = 0;
+    while (IsFile(left / FrameName(n))) ++n;
+    Require(n > 0, (left / FrameName(0)).string(), ": missing (ir_left/ holds the frames from ",
+            FrameName(0), ")");
+    // A gap would silently end the recording early: every image in ir_left/ must be counted.
+    int images = 0;
+    std::error_code ec;
+    for (const fs::directory_entry& e : fs::directory_iterator(left, ec))
+      images += e.path().extension() == ".png" ? 1 : 0;
+    Require(images == n, (left / FrameName(n)).string(), ": missing (ir_left/ holds ", images,
+            " images; frames are numbered from 000000 without gaps)");
+    const bool has_depth = IsDir(root / "depth");
+    has_rgb = IsDir(root / "rgb");
+    Require(IsDir(root / "ir_right"), (root / "ir_right").string(),
+            ": missing (a stereo recording needs ir_right/ beside ir_left/)");
+    const fs::path stamps_file = root / "timestamps.txt";
+    if (IsFile(stamps_file)) stamps = ReadTimestampFile(stamps_file.string(), n);
+    for (int i = 0; i < n; ++i) {
+      FrameFiles f;
+      auto need = [&](const char* folder) {
+        const fs::path p = root / folder / FrameName(i);
+        Require(IsFile(p), p.string(), ": missing (ir_left/ holds ", n, " frames)");
+        return p.string();
+      };
+      f.ir_left = (left / FrameName(i)).string();
+      f.ir_right = need("ir_right");
+      if (has_depth) f.sensor_depth = need("depth");
+      if (has_rgb) f.rgb = need("rgb");
+      seq.frames.push_back(f);
+    }
+  } else {
+    FrameFiles f;
+    f.ir_left = (root / "left.png").string();
+    f.ir_right = (root / "right.png").string();
+    Require(IsFile(f.ir_left), seq.root, ": not a RealSense recording (no ir_left/, no left.png)");
+    Require(IsFile(f.ir_right), f.ir_right, ": missing (left.png needs its stereo partner)");
+    if (IsFile(root / "camera_depth_mm.png"))
+      f.sensor_depth = (root / "camera_depth_mm.png").string();
+    seq.frames.push_back(f);
+  }
+
+  std::string calibration = options.calibration;
+  if (calibration.empty()) {
+    calibration = (root / "calibration.yaml").string();
+    Require(IsFile(calibration), seq.root,
+            ": a RealSense recording needs its calibration: give sequence.calibration=<file> or "
+            "put calibration.yaml in the folder (docs/sequence_format.md)");
+  }
+  const RealSenseCalibration c = ReadRealSenseCalibration(calibration);
+  Rig& rig = seq.rig;
+  rig.mode = SlMode::kStereo;
+  rig.ir_left = c.ir_left;
+  rig.right = c.ir_right;
+  rig.left_from_right = SE3::Trans(c.baseline, 0, 0);
+  rig.depth_scale = seq.sensor_depth_scale = c.depth_scale;
+  rig.fps = c.fps;
+  if (has_rgb) {
+    Require(c.rgb.has_value(), calibration, ": missing field 'rgb' (the recording has rgb/; ",
+            "give the colour camera and rgb_from_ir_left)");
+    rig.rgb = *c.rgb;
+    rig.rgb_from_ir_left = c.rgb_from_ir_left;
+    // The camera's depth is in IR-left; the sequence's depth maps are in the RGB camera.
+    seq.sensor_depth_warp = Sequence::DepthWarp{c.ir_left, c.rgb_from_ir_left};
+  } else {
+    // No colour: IR-left is the RGB frame (depth maps and trajectories are in it).
+    rig.rgb = rig.ir_left;
+    rig.rgb_from_ir_left = SE3();
+  }
+  try {
+    rig.Validate();
+  } catch (const Error& e) {
+    Fail(calibration, ": ", e.what());
+  }
+  for (size_t i = 0; i < seq.frames.size(); ++i)
+    seq.frames[i].timestamp = stamps.empty() ? static_cast<double>(i) / rig.fps : stamps[i];
+  // The calibration comes from elsewhere: a size that does not match it is the likeliest mistake,
+  // so check it here (Load checks every image against the cameras too).
+  const FrameFiles& f0 = seq.frames.front();
+  const ImageSize ir = SizeOf(f0.ir_left);
+  Require(ir.width == rig.ir_left.width && ir.height == rig.ir_left.height, f0.ir_left,
+          ": image is ", ir.width, "x", ir.height, " but ", calibration, " gives ir ",
+          rig.ir_left.width, "x", rig.ir_left.height);
+  if (has_rgb) {
+    const ImageSize rgb = SizeOf(f0.rgb);
+    Require(rgb.width == rig.rgb.width && rgb.height == rig.rgb.height, f0.rgb, ": image is ",
+            rgb.width, "x", rgb.height, " but ", calibration, " gives rgb ", rig.rgb.width, "x",
+            rig.rgb.height);
+  }
   return seq;
 }
 

@@ -4,6 +4,7 @@
 
 #include <sys/wait.h>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -157,6 +158,65 @@ TEST(Cli, SynthInfoAndEvalDepthEndToEnd) {
   std::filesystem::resize_file(seq + "/depth_gt/000001.png", 40);
   ExpectCleanFailure(Nsl("eval depth --sequence " + seq + " --depth " + seq + "/depth_gt", dir),
                      "000001.png");
+}
+
+// A RealSense-layout folder (ir_left/, ir_right/, depth/) of a fronto-parallel random-dot plane
+// at a constant 10 px disparity: fx * B = 64 * 0.05 = 3.2 px m, so z = 0.32 m; its calibration
+// lives outside the folder.
+std::string WriteRealSenseFolder(const test::TempDir& dir, std::string* calibration) {
+  const std::string root = dir / "rs";
+  for (const char* d : {"ir_left", "ir_right", "depth"})
+    std::filesystem::create_directories(root + "/" + d);
+  constexpr int kW = 128, kH = 64, kDisparity = 10;
+  uint32_t state = 12345;
+  auto next = [&] {
+    state = state * 1664525u + 1013904223u;
+    return static_cast<uint8_t>(state >> 24);
+  };
+  for (int i = 0; i < 2; ++i) {
+    ImageU8 right(kW, kH), left(kW, kH);
+    for (uint8_t& v : right.pixels()) v = next();
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) left(x, y) = x >= kDisparity ? right(x - kDisparity, y) : next();
+    char name[16];
+    std::snprintf(name, sizeof(name), "/%06d.png", i);
+    io::WriteGray8(root + "/ir_left" + name, left);
+    io::WriteGray8(root + "/ir_right" + name, right);
+    io::WriteGray16(root + "/depth" + name, ImageU16(kW, kH, 320));
+  }
+  *calibration = dir / "rs_calibration.yaml";
+  test::WriteText(*calibration,
+                  "ir: {width: 128, height: 64, fx: 64, fy: 64, cx: 63.5, cy: 31.5}\n"
+                  "baseline: 0.05\n");
+  return root;
+}
+
+TEST(Cli, DepthOnARealSenseFolder) {
+  test::TempDir dir;
+  std::string calibration;
+  const std::string root = WriteRealSenseFolder(dir, &calibration);
+  const std::string out = dir / "decoded";
+  CmdResult r = Nsl("--log-level warn depth --sequence " + root +
+                        " --set sequence.calibration=" + calibration + " --out " + out,
+                    dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["frames"], 2);
+  EXPECT_DOUBLE_EQ(j["depth_scale"].get<double>(), 1000.0);
+  EXPECT_GT(j["valid_fraction"].get<double>(), 0.6);
+  const DepthImage z = io::ReadDepthPng(out + "/000001.png", 1000.0, {128, 64});
+  int near = 0, valid = 0;
+  for (int y = 8; y < 56; ++y)
+    for (int x = 30; x < 120; ++x) {
+      if (!(z(x, y) > 0)) continue;
+      ++valid;
+      near += std::abs(z(x, y) - 0.32f) < 0.0015f;
+    }
+  EXPECT_GT(valid, 48 * 90 * 9 / 10);
+  EXPECT_GT(near, valid * 95 / 100);
+  // Without the calibration the reader says how to give it.
+  ExpectCleanFailure(Nsl("depth --sequence " + root + " --out " + out, dir),
+                     "sequence.calibration");
 }
 
 }  // namespace

@@ -1,7 +1,7 @@
 #pragma once
 // Sequences: the own structured-light format (docs/sequence_format.md), TUM RGB-D, Microsoft
-// 7-Scenes and Replica as released with NICE-SLAM. OpenSequence() detects which one a directory
-// holds.
+// 7-Scenes, Replica as released with NICE-SLAM and RealSense stereo-IR recordings with a
+// calibration file. OpenSequence() detects which one a directory holds.
 //
 // All formats reduce to one Sequence: a rig, a list of frames (timestamp + file names), optional
 // ground truth (world_from_rgb), an optional reference trajectory, the projector pattern
@@ -51,8 +51,10 @@ struct SequenceOptions {
   // "fx fy cx cy" of the depth camera of an RGB-D sequence (TUM, 7-Scenes, Replica), "" = the
   // dataset's own; overrides tum_camera and a calibration file.
   std::string intrinsics;
-  // An ORB-SLAM-style camera YAML for a TUM-layout folder (Camera.fx/fy/cx/cy, optional
+  // A TUM-layout folder: an ORB-SLAM-style camera YAML (Camera.fx/fy/cx/cy, optional
   // Camera.width/height and DepthMapFactor); "" = <dir>/calibration.yaml when it exists.
+  // A RealSense recording: its calibration (ir, baseline, ...; docs/sequence_format.md), required;
+  // "" = <dir>/calibration.yaml.
   std::string calibration;
   RgbRegistration sevenscenes_rgb = RgbRegistration::kWarp;
   // The 7-Scenes colour camera "fx fy cx cy" and the transform rgb_from_depth "tx ty tz
@@ -74,7 +76,8 @@ struct SequenceOptions {
     v("intrinsics", intrinsics,
       "RGB-D depth camera 'fx fy cx cy' (px), overriding the dataset's; empty = the dataset's");
     v("calibration", calibration,
-      "TUM layout: ORB-SLAM-style camera YAML (Camera.fx ...); empty = <dir>/calibration.yaml");
+      "TUM layout: ORB-SLAM-style camera YAML (Camera.fx ...); RealSense layout: its calibration "
+      "(ir, baseline, ...); empty = <dir>/calibration.yaml");
     v("sevenscenes_rgb", sevenscenes_rgb, "7-Scenes: colour not registered to depth");
     v("sevenscenes_rgb_camera", sevenscenes_rgb_camera,
       "7-Scenes: colour camera 'fx fy cx cy' (px) for warp");
@@ -109,7 +112,7 @@ struct FrameFiles {
 
 class Sequence {
  public:
-  std::string format;  // "nslslam-sl" | "tum-rgbd" | "7scenes" | "replica"
+  std::string format;  // "nslslam-sl" | "tum-rgbd" | "7scenes" | "replica" | "realsense"
   std::string root;
   Rig rig;
   std::vector<FrameFiles> frames;
@@ -122,6 +125,13 @@ class Sequence {
     SE3 rgb_from_depth;
   };
   std::optional<RgbWarp> rgb_warp;
+  // Sensor depth recorded in another camera than the RGB one (a RealSense's depth/ is in IR-left),
+  // forward-warped into the RGB camera on Load as the decoders register theirs (core/depth_warp.h).
+  struct DepthWarp {
+    PinholeCamera camera;  // of the depth PNGs
+    SE3 rgb_from_depth;
+  };
+  std::optional<DepthWarp> sensor_depth_warp;
   Trajectory groundtruth;  // world_from_rgb, as in the file (may be denser than the frames)
   Trajectory reference;    // optional reference tracker (e.g. T265)
   ImageU8 pattern;         // projector mode
@@ -138,14 +148,18 @@ class Sequence {
 };
 
 // Detects the format (sequence.yaml | rgb.txt + depth.txt | frame-000000.depth.png +
-// frame-000000.pose.txt | results/ + traj.txt) and opens it.
+// frame-000000.pose.txt | results/ + traj.txt | ir_left/ + ir_right/ or left.png) and opens it.
 // Throws nsl::Error naming the directory or file at fault.
 Sequence OpenSequence(const std::string& dir, const SequenceOptions& options = {});
 Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options = {});
 Sequence OpenTumRgbd(const std::string& dir, const SequenceOptions& options = {});
 Sequence OpenSevenScenes(const std::string& dir, const SequenceOptions& options = {});
 Sequence OpenReplica(const std::string& dir, const SequenceOptions& options = {});
-// "nslslam-sl", "tum-rgbd", "7scenes", "replica", or "" when nothing is recognised.
+// A RealSense stereo-IR recording (mode stereo): ir_left/ + ir_right/ + optional depth/, rgb/ and
+// timestamps.txt, or one pair left.png + right.png + optional camera_depth_mm.png; the
+// calibration from options.calibration or <dir>/calibration.yaml (docs/sequence_format.md).
+Sequence OpenRealSense(const std::string& dir, const SequenceOptions& options = {});
+// "nslslam-sl", "tum-rgbd", "7scenes", "replica", "realsense", or "" when nothing is recognised.
 std::string DetectSequenceFormat(const std::string& dir);
 
 // Writes a sequence in the own format. The directory is created; an existing sequence.yaml is
