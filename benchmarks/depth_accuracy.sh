@@ -2,17 +2,20 @@
 # Depth accuracy of nslslam's SGM vs OpenCV's StereoSGBM on the 8 synthetic presets (projector
 # mode, 848x480), same frames, same disparity range. Writes benchmarks/results/depth_sgm_accuracy.json.
 #   benchmarks/depth_accuracy.sh [FRAMES=20] [WORK=/tmp/nsl_depth_accuracy] [MODES="3way sgbm hh"]
-# Needs a build with -DNSL_BUILD_BENCHMARKS=ON (build/bin/nslslam, build/bin/sgm_peer).
+#   [PRESETS="room0 ... office4"] [OUT=benchmarks/results/depth_sgm_accuracy.json]
+# Needs a build with -DNSL_BUILD_BENCHMARKS=ON (build/bin/nslslam, build/bin/sgm_peer); with
+# MODES="" (nslslam's SGM alone) build/bin/nslslam is enough.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FRAMES=${1:-20}
 WORK=${2:-/tmp/nsl_depth_accuracy}
-MODES=${MODES:-3way sgbm hh}
+MODES=${MODES-3way sgbm hh}
+PRESETS=${PRESETS:-room0 room1 room2 office0 office1 office2 office3 office4}
 NSL=build/bin/nslslam
 PEER=build/bin/sgm_peer
-OUT=benchmarks/results/depth_sgm_accuracy.json
+OUT=${OUT:-benchmarks/results/depth_sgm_accuracy.json}
 mkdir -p "$WORK" benchmarks/results
-for p in room0 room1 room2 office0 office1 office2 office3 office4; do
+for p in $PRESETS; do
   S=$WORK/$p/seq
   [ -s $S/sequence.yaml ] || $NSL --log-level warn synth --preset $p --frames $FRAMES --size 848x480 --out $S >/dev/null
   $NSL --threads 2 --log-level warn depth --sequence $S --decoder sgm --out $WORK/$p/sgm > $WORK/$p/sgm.run.json
@@ -26,11 +29,10 @@ for p in room0 room1 room2 office0 office1 office2 office3 office4; do
   done
   echo "$p done" >&2
 done
-python3 - "$WORK" "$FRAMES" "$MODES" > $OUT <<'PY'
+python3 - "$WORK" "$FRAMES" "$MODES" "$PRESETS" > $OUT <<'PY'
 import json, sys
-work, frames, modes = sys.argv[1], int(sys.argv[2]), sys.argv[3].split()
-presets = "room0 room1 room2 office0 office1 office2 office3 office4".split()
-keys = ["rmse", "mae", "absrel", "delta_105", "valid_fraction"]
+work, frames, modes, presets = sys.argv[1], int(sys.argv[2]), sys.argv[3].split(), sys.argv[4].split()
+keys = ["rmse", "mae", "median_abs_error", "absrel", "delta_105", "valid_fraction"]
 out = {"frames_per_preset": frames, "size": "848x480", "mode": "projector", "metric": "pooled over frames",
        "methods": {}}
 for meth in ["sgm"] + ["cv_" + m for m in modes]:

@@ -9,6 +9,7 @@ function(nsl_add_test name)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     NSL_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
+    NSL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     NSL_BINARY="${CMAKE_BINARY_DIR}/bin/nslslam")
   nsl_target_defaults(${name})
   set(env "")
@@ -49,7 +50,8 @@ nsl_add_test(test_gsmap SOURCES ${GSMAP_TESTS} DEPS nslslam::gsmap nslslam::synt
 target_compile_options(test_gsmap PRIVATE -ffp-contract=off)
 
 file(GLOB DEPTH_TESTS CONFIGURE_DEPENDS depth/*_test.cc)
-nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::io nslslam::synth)
+nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::io nslslam::synth
+  nslslam::eval)
 
 file(GLOB TRACKING_TESTS CONFIGURE_DEPENDS tracking/*_test.cc)
 nsl_add_test(test_tracking SOURCES ${TRACKING_TESTS} DEPS nslslam::tracking)

@@ -39,6 +39,8 @@ inline void WriteText(const std::string& path, const std::string& text) {
 }
 
 inline std::string SharedDir() { return NSL_SHARED_DIR; }
+// The repository root (files the project ships, e.g. docs/examples/).
+inline std::string SourceDir() { return NSL_SOURCE_DIR; }
 inline bool Exists(const std::string& p) { return std::filesystem::exists(p); }
 
 // Expects `fn` to throw nsl::Error whose message contains every needle.

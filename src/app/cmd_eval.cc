@@ -20,10 +20,15 @@ nlohmann::json PoseJson(const SE3& T) {
 }
 
 nlohmann::json DepthJson(const eval::DepthMetrics& m) {
-  return {{"rmse", m.rmse},           {"mae", m.mae},
-          {"absrel", m.absrel},       {"delta_105", m.delta_105},
-          {"delta_125", m.delta_125}, {"valid_fraction", m.valid_fraction},
-          {"count", m.count},         {"gt_count", m.gt_count}};
+  return {{"rmse", m.rmse},
+          {"mae", m.mae},
+          {"median_abs_error", m.median_abs_error},
+          {"absrel", m.absrel},
+          {"delta_105", m.delta_105},
+          {"delta_125", m.delta_125},
+          {"valid_fraction", m.valid_fraction},
+          {"count", m.count},
+          {"gt_count", m.gt_count}};
 }
 
 // A PLY with faces is a mesh, otherwise a point cloud.

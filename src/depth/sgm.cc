@@ -50,6 +50,9 @@ void SgmOptions::Validate() const {
           refine_passes);
   Require(std::isfinite(refine_min_fit) && refine_min_fit >= 0 && refine_min_fit < 1,
           "refine_min_fit must be in [0, 1), got ", refine_min_fit);
+  Require(
+      std::isfinite(refine_max_residual) && refine_max_residual >= 0 && refine_max_residual <= 255,
+      "refine_max_residual must be in [0, 255] grey levels, got ", refine_max_residual);
 }
 
 int SgmOptions::CensusBits() const {
@@ -693,11 +696,17 @@ void SgmMatcher::Refine(const ImageU8& left, const ImageU8& right, SgmResult* ou
   }
   kernels::RefineParams rp;
   rp.width = w;
+  rp.height = h;
   rp.stride = stride;
   rp.rx = options_.refine_width / 2;
   rp.ry = options_.refine_height / 2;
   rp.passes = options_.refine_passes;
   rp.min_fit = options_.refine_min_fit;
+  rp.max_residual = options_.refine_max_residual;
+  rp.wide_rx = RefineWideRadius(rp.rx);
+  rp.wide_ry = RefineWideRadius(rp.ry);
+  // The wide window must stand out from the flat one: twice its residual bound in contrast.
+  rp.wide_min_variance = 4.0 * rp.max_residual * rp.max_residual;
   const int ry = rp.ry;
   pool_.ParallelFor(
       static_cast<size_t>(h),
@@ -714,21 +723,26 @@ void SgmMatcher::Refine(const ImageU8& left, const ImageU8& right, SgmResult* ou
         }
       },
       32);
-  std::atomic<int> rejected{0};
+  std::atomic<int> rejected{0}, kept{0};
   const float* fl0 = m.fleft.data() + pad;
   const float* fr0 = m.fright.data() + pad;
   pool_.ParallelFor(
       static_cast<size_t>(std::max(0, h - 2 * ry)),
       [&](size_t b, size_t e) {
-        int local = 0;
+        kernels::RefineCounts local;
         for (size_t i = b; i < e; ++i) {
           const int y = static_cast<int>(i) + ry;
-          local += m.k->refine_row(rp, fl0, fr0, y, out->disparity.row(y), out->confidence.row(y));
+          const kernels::RefineCounts c =
+              m.k->refine_row(rp, fl0, fr0, y, out->disparity.row(y), out->confidence.row(y));
+          local.rejected += c.rejected;
+          local.kept += c.kept;
         }
-        rejected.fetch_add(local, std::memory_order_relaxed);
+        rejected.fetch_add(local.rejected, std::memory_order_relaxed);
+        kept.fetch_add(local.kept, std::memory_order_relaxed);
       },
       16);
   out->refine_rejected = rejected.load();
+  out->refine_kept = kept.load();
 }
 
 void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out, const ImageU8* left,
@@ -746,6 +760,7 @@ void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out, const 
   }
   impl_->bands_labelled = false;
   out->refine_rejected = 0;
+  out->refine_kept = 0;
   if (options_.refine && left != nullptr && right != nullptr) Refine(*left, *right, out);
   if (options_.hole_filling) {
     // Bounded invalid runs along rows take the farther (smaller) of the two bounding disparities.

@@ -54,10 +54,22 @@ struct WtaParams {
 // floats with at least 32 zero floats before and after each row's `width` pixels.
 // The matcher fills it from SgmOptions (the defaults live there).
 struct RefineParams {
-  int width = 0, stride = 0;
+  int width = 0, height = 0, stride = 0;
   int rx = 0, ry = 0;  // window (2 rx + 1) x (2 ry + 1), 2 rx + 1 <= 16
   int passes = 0;
-  double min_fit = 0;  // R^2 below this invalidates the pixel
+  double min_fit = 0;  // R^2 below this fails the fit
+  // A failed fit in a flat window (RMS residual below max_residual) keeps the plain disparity
+  // where the wide window around it ((2 wide_rx + 1) x (2 wide_ry + 1), 2 wide_rx + 1 <= 16) has
+  // a variance of at least wide_min_variance and fits at the plain disparity with R^2 >= min_fit.
+  double max_residual = 0;
+  int wide_rx = 0, wide_ry = 0;
+  double wide_min_variance = 0;
+};
+
+// What RefineRow did besides refining.
+struct RefineCounts {
+  int rejected = 0;  // failed fits made invalid
+  int kept = 0;      // failed fits that kept the plain disparity
 };
 
 struct Kernels {
@@ -91,11 +103,12 @@ struct Kernels {
   // registers hold both) hides the latency of the horizontal path.
   void (*pass_pair)(const Params& p, bool compute_cost, int xstep, int parity,
                     const PairRow rows[2], PassBuffers& bufs);
-  // Refines the valid disparities of row y (ry <= y < height - ry) in place; invalidates (0) the
-  // pixels whose fit is poor. Returns how many it invalidated. left / right point at pixel
-  // (0, 0) of the padded float images.
-  int (*refine_row)(const RefineParams& p, const float* left, const float* right, int y,
-                    float* disparity, float* confidence);
+  // Refines the valid disparities of row y (ry <= y < height - ry) in place; where the fit
+  // fails, keeps the plain disparity (a flat window that the wide window explains) or
+  // invalidates (0) the pixel. Returns the counts. left / right point at pixel (0, 0) of the
+  // padded float images.
+  RefineCounts (*refine_row)(const RefineParams& p, const float* left, const float* right, int y,
+                             float* disparity, float* confidence);
 };
 
 const Kernels& ScalarKernels();

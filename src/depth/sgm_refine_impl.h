@@ -12,6 +12,17 @@
 // clamped to half a pixel. R' at u is the central difference R(u + 1/2) - R(u - 1/2) of the
 // interpolated row (continuous in u, unlike the slope of one cell). The fit quality is the
 // coefficient of determination R^2 of the last pass.
+//
+// A fit fails where R^2 < min_fit, where it moves d by more than 1 px, or where no positive gain
+// explains the window. R^2 alone cannot tell a wrong match from a flat window: between the dots
+// of real IR the window holds next to no signal, so even the right disparity explains little of
+// it (on a D435i pair that test dropped the pixels between the dots, a lattice of holes). So a
+// failed fit whose RMS residual at the plain disparity (the first pass) is below max_residual
+// grey levels, a flat window, is tested again at the scale of the dots: one fit at the plain
+// disparity over a wide window (about twice as wide and tall). Where that window has contrast
+// and fits, the plain disparity stays; otherwise (a flat window inside a textureless region,
+// where SGM had nothing to match either, or contrast the match does not explain) the pixel
+// becomes invalid, as every failed fit did before (SgmOptions::refine_max_residual).
 
 namespace refine_detail {
 
@@ -47,7 +58,11 @@ NSL_SGM_INLINE VF Gather(const float* base, VI idx) {
 
 struct Pass {
   VF step, fit;
-  VI inside;  // -1 where the window stays inside the right image
+  // Mean squared residual (grey levels^2): of the fit, or the window's variance where no fit
+  // with a positive gain exists.
+  VF residual;
+  VF variance;  // of the left window (grey levels^2)
+  VI inside;    // -1 where the window stays inside the right image
 };
 
 // One pass for the lanes' pixels (x0 + l, y) at disparities d; only the lanes in `active` count
@@ -74,6 +89,8 @@ NSL_SGM_INLINE Pass FitPass(const RefineParams& p, const float* left, const floa
   if (ref < 0) {  // nothing to fit
     out.step = Splat(0.0f);
     out.fit = Splat(0.0f);
+    out.residual = Splat(0.0f);
+    out.variance = Splat(0.0f);
     return out;
   }
   shift = live ? shift : SplatI(ref);
@@ -143,18 +160,28 @@ NSL_SGM_INLINE Pass FitPass(const RefineParams& p, const float* left, const floa
   t = t < -0.5f ? Splat(-0.5f) : t;
   t = t > 0.5f ? Splat(0.5f) : t;
   out.step = t;
-  out.fit = good ? (a * clr + c * cls) / (cll > 0.0f ? cll : Splat(1.0f)) : Splat(0.0f);
+  const VF explained = good ? a * clr + c * cls : Splat(0.0f);
+  out.fit = good ? explained / (cll > 0.0f ? cll : Splat(1.0f)) : Splat(0.0f);
+  const VF unexplained = cll - explained;
+  out.residual = (unexplained > 0.0f ? unexplained : Splat(0.0f)) * inv_n;
+  out.variance = (cll > 0.0f ? cll : Splat(0.0f)) * inv_n;
   return out;
 }
 
 }  // namespace refine_detail
 
-int RefineRow(const RefineParams& p, const float* left, const float* right, int y, float* disparity,
-              float* confidence) {
+RefineCounts RefineRow(const RefineParams& p, const float* left, const float* right, int y,
+                       float* disparity, float* confidence) {
   using namespace refine_detail;
   const int rx = p.rx;
   const float min_fit = static_cast<float>(p.min_fit);
-  int rejected = 0;
+  const float max_residual2 = static_cast<float>(p.max_residual * p.max_residual);
+  const float wide_min_variance = static_cast<float>(p.wide_min_variance);
+  RefineParams wide = p;
+  wide.rx = p.wide_rx;
+  wide.ry = p.wide_ry;
+  const bool wide_rows = max_residual2 > 0 && y - p.wide_ry >= 0 && y + p.wide_ry < p.height;
+  RefineCounts counts;
   for (int x0 = rx; x0 < p.width - rx; x0 += kLanes) {
     const int lanes = MinI(kLanes, p.width - rx - x0);
     VF d0;
@@ -166,9 +193,10 @@ int RefineRow(const RefineParams& p, const float* left, const float* right, int 
     if (!any) continue;
     VF d = d0;
     VI inside = SplatI(-1), diverged = SplatI(0);
-    VF fit{};
+    VF fit{}, residual0{};
     for (int pass = 0; pass < p.passes; ++pass) {
       const Pass r = FitPass(p, left, right, x0, y, d, (d0 > 0.0f) & inside & ~diverged);
+      if (pass == 0) residual0 = r.residual;
       inside &= r.inside;
       // Lanes stop moving once they left the image or diverged.
       const VI moving = inside & ~diverged;
@@ -178,16 +206,34 @@ int RefineRow(const RefineParams& p, const float* left, const float* right, int 
       dd = dd < 0.0f ? -dd : dd;
       diverged |= dd > 1.0f;
     }
+    const VI failed = (d0 > 0.0f) & inside & (diverged | ~(fit >= min_fit) | ~(d > 0.0f));
+    VI flat = failed & (residual0 < max_residual2);
+    // A flat window supported by the dots around it keeps the plain disparity: the wide window
+    // must lie in the image (both images' rows, the left one's columns), have contrast and fit.
+    VI supported = SplatI(0);
+    bool any_flat = false;
+    for (int l = 0; l < lanes; ++l) any_flat |= flat[l] != 0;
+    if (any_flat && wide_rows) {
+      VI xi;
+      for (int l = 0; l < kLanes; ++l) xi[l] = x0 + l;
+      flat &= (xi - p.wide_rx >= 0) & (xi + p.wide_rx <= p.width - 1);
+      const Pass w = FitPass(wide, left, right, x0, y, d0, flat);
+      supported = flat & w.inside & (w.variance >= wide_min_variance) & (w.fit >= min_fit);
+    }
     for (int l = 0; l < lanes; ++l) {
       if (!(d0[l] > 0.0f) || !inside[l]) continue;  // invalid, or no window: stays as it is
-      if (diverged[l] || !(fit[l] >= min_fit) || !(d[l] > 0.0f)) {
+      if (failed[l]) {
+        if (supported[l]) {  // a flat window between dots: the plain disparity stays
+          ++counts.kept;
+          continue;
+        }
         disparity[x0 + l] = 0.0f;
         confidence[x0 + l] = 0.0f;
-        ++rejected;
+        ++counts.rejected;
         continue;
       }
       disparity[x0 + l] = d[l];
     }
   }
-  return rejected;
+  return counts;
 }

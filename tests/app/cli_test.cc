@@ -182,7 +182,11 @@ std::string WriteRealSenseFolder(const test::TempDir& dir, std::string* calibrat
     std::snprintf(name, sizeof(name), "/%06d.png", i);
     io::WriteGray8(root + "/ir_left" + name, left);
     io::WriteGray8(root + "/ir_right" + name, right);
-    io::WriteGray16(root + "/depth" + name, ImageU16(kW, kH, 320));
+    // The camera's depth: 320 mm, none in the first 30 columns.
+    ImageU16 camera(kW, kH, 320);
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < 30; ++x) camera(x, y) = 0;
+    io::WriteGray16(root + "/depth" + name, camera);
   }
   *calibration = dir / "rs_calibration.yaml";
   test::WriteText(*calibration,
@@ -214,6 +218,17 @@ TEST(Cli, DepthOnARealSenseFolder) {
     }
   EXPECT_GT(valid, 48 * 90 * 9 / 10);
   EXPECT_GT(near, valid * 95 / 100);
+  // Against the camera's depth (no depth_gt): valid_fraction over the pixels where the camera has
+  // depth, and the median |dz|.
+  r = Nsl("--log-level error eval depth --sequence " + root +
+              " --set sequence.calibration=" + calibration + " --depth " + out,
+          dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto e = nlohmann::json::parse(r.out);
+  EXPECT_EQ(e["reference"], "sensor_depth");
+  EXPECT_EQ(e["pooled"]["gt_count"], 2 * (128 - 30) * 64);
+  EXPECT_GT(e["pooled"]["valid_fraction"].get<double>(), 0.8);
+  EXPECT_LE(e["pooled"]["median_abs_error"].get<double>(), 0.0005);  // within a millimetre step
   // Without the calibration the reader says how to give it.
   ExpectCleanFailure(Nsl("depth --sequence " + root + " --out " + out, dir),
                      "sequence.calibration");

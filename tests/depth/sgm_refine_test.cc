@@ -49,49 +49,67 @@ bool Solve3(double A[3][3], double b[3], double x[3]) {
   return true;
 }
 
-// One pixel; returns false where the window leaves the image.
-bool RefPixel(const ImageU8& L, const ImageU8& R, int x, int y, double d0, const SgmOptions& o,
-              double* d_out, double* fit_out, bool* diverged) {
-  const int rx = o.refine_width / 2, ry = o.refine_height / 2, w = L.width();
-  double d = d0, fit = 0;
-  *diverged = false;
-  for (int pass = 0; pass < o.refine_passes; ++pass) {
-    const double u = x - d;
-    const int i0 = static_cast<int>(std::floor(u));
-    if (i0 - rx - 1 < 0 || i0 + rx + 2 > w - 1) return false;
-    double A[3][3] = {}, g[3] = {}, sl = 0, sll = 0, n = 0;
+// One pass of the model at disparity d over a (2 rx + 1) x (2 ry + 1) window; false where the
+// window leaves the right image. step: the clamped shift; fit: R^2 (0 without a fit with a
+// positive gain); residual: the mean squared residual (the variance without such a fit);
+// variance: the left window's.
+struct RefPass {
+  double step = 0, fit = 0, residual = 0, variance = 0;
+};
+bool RefFit(const ImageU8& L, const ImageU8& R, int x, int y, double d, int rx, int ry,
+            RefPass* out) {
+  const double u = x - d;
+  const int i0 = static_cast<int>(std::floor(u));
+  if (i0 - rx - 1 < 0 || i0 + rx + 2 > L.width() - 1) return false;
+  double A[3][3] = {}, g[3] = {}, sl = 0, sll = 0, n = 0;
+  for (int j = -ry; j <= ry; ++j)
+    for (int i = -rx; i <= rx; ++i) {
+      const double v = Interp(R, y + j, u + i);
+      const double s = Interp(R, y + j, u + i + 0.5) - Interp(R, y + j, u + i - 0.5);
+      const double basis[3] = {v, -s, 1.0};
+      const double l = L(x + i, y + j);
+      for (int p = 0; p < 3; ++p) {
+        g[p] += basis[p] * l;
+        for (int q = 0; q < 3; ++q) A[p][q] += basis[p] * basis[q];
+      }
+      sl += l;
+      sll += l * l;
+      n += 1;
+    }
+  double sol[3];
+  *out = RefPass();
+  const double var = sll - sl * sl / n;
+  out->variance = out->residual = var / n;
+  if (var > 0 && Solve3(A, g, sol) && sol[0] > 0.02) {
+    out->step = std::clamp(sol[1] / sol[0], -0.5, 0.5);
+    // R^2 = 1 - residual / variance.
+    double res = 0;
     for (int j = -ry; j <= ry; ++j)
       for (int i = -rx; i <= rx; ++i) {
         const double v = Interp(R, y + j, u + i);
         const double s = Interp(R, y + j, u + i + 0.5) - Interp(R, y + j, u + i - 0.5);
-        const double basis[3] = {v, -s, 1.0};
-        const double l = L(x + i, y + j);
-        for (int p = 0; p < 3; ++p) {
-          g[p] += basis[p] * l;
-          for (int q = 0; q < 3; ++q) A[p][q] += basis[p] * basis[q];
-        }
-        sl += l;
-        sll += l * l;
-        n += 1;
+        const double e = L(x + i, y + j) - (sol[0] * v - sol[1] * s + sol[2]);
+        res += e * e;
       }
-    double sol[3];
-    double step = 0;
-    fit = 0;
-    const double var = sll - sl * sl / n;
-    if (var > 0 && Solve3(A, g, sol) && sol[0] > 0.02) {
-      step = std::clamp(sol[1] / sol[0], -0.5, 0.5);
-      // R^2 = 1 - residual / variance.
-      double res = 0;
-      for (int j = -ry; j <= ry; ++j)
-        for (int i = -rx; i <= rx; ++i) {
-          const double v = Interp(R, y + j, u + i);
-          const double s = Interp(R, y + j, u + i + 0.5) - Interp(R, y + j, u + i - 0.5);
-          const double e = L(x + i, y + j) - (sol[0] * v - sol[1] * s + sol[2]);
-          res += e * e;
-        }
-      fit = 1.0 - res / var;
-    }
-    d += step;
+    out->fit = 1.0 - res / var;
+    out->residual = res / n;
+  }
+  return true;
+}
+
+// One pixel; returns false where the window leaves the image. residual0: the first pass's mean
+// squared residual.
+bool RefPixel(const ImageU8& L, const ImageU8& R, int x, int y, double d0, const SgmOptions& o,
+              double* d_out, double* fit_out, bool* diverged, double* residual0) {
+  const int rx = o.refine_width / 2, ry = o.refine_height / 2;
+  double d = d0, fit = 0;
+  *diverged = false;
+  for (int pass = 0; pass < o.refine_passes; ++pass) {
+    RefPass r;
+    if (!RefFit(L, R, x, y, d, rx, ry, &r)) return false;
+    fit = r.fit;
+    if (pass == 0) *residual0 = r.residual;
+    d += r.step;
     if (std::fabs(d - d0) > 1.0) {
       *diverged = true;
       break;
@@ -100,6 +118,21 @@ bool RefPixel(const ImageU8& L, const ImageU8& R, int x, int y, double d0, const
   *d_out = d;
   *fit_out = fit;
   return true;
+}
+
+// Whether a failed fit in a flat window keeps its plain disparity d0: the wide window lies in the
+// image, has contrast and fits at d0. `margin` > 0 when a value sits within float rounding of a
+// threshold (the decision may then fall either way).
+bool RefWideSupport(const ImageU8& L, const ImageU8& R, int x, int y, double d0,
+                    const SgmOptions& o, bool* ambiguous) {
+  const int rx = RefineWideRadius(o.refine_width / 2), ry = RefineWideRadius(o.refine_height / 2);
+  if (y - ry < 0 || y + ry >= L.height() || x - rx < 0 || x + rx > L.width() - 1) return false;
+  RefPass r;
+  if (!RefFit(L, R, x, y, d0, rx, ry, &r)) return false;
+  const double min_var = 4.0 * o.refine_max_residual * o.refine_max_residual;
+  *ambiguous = std::fabs(r.fit - o.refine_min_fit) < 1e-3 ||
+               std::fabs(r.variance - min_var) < 1e-3 * min_var;
+  return r.variance >= min_var && r.fit >= o.refine_min_fit;
 }
 
 // A rendered dot pattern (Gaussian dots of sigma 0.8 px at random sub-pixel centres) as the right
@@ -150,8 +183,53 @@ Scene MakeScene(int w, int h, uint32_t seed, double d0, double gx, double gy) {
   return s;
 }
 
-TEST(SgmRefine, KernelsMatchTheDoubleReference) {
-  const Scene s = MakeScene(160, 40, 3, 20.2, 0.011, 0.006);
+// Dim real IR with the emitter on, as the D435i pair shows its far wall at 1280x720: sparse dots
+// (one per 10 x 10 px, 5 px across) of 15-40 grey levels over a flat background of 18, noise of
+// 0.3 grey levels; a slanted plane. The windows between the dots hold next to no signal.
+Scene MakeDimScene(int w, int h, uint32_t seed, double d0, double gx, double gy) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  std::normal_distribution<double> noise(0.0, 0.3);
+  struct Dot {
+    double x, y, a;
+  };
+  std::vector<Dot> dots;
+  for (int i = 0; i < (w + 20) * (h + 8) / 100; ++i)
+    dots.push_back({uni(rng) * (w + 20) - 10, uni(rng) * (h + 8) - 4, 15 + 25 * uni(rng)});
+  std::vector<std::vector<int>> by_row(static_cast<size_t>(h));
+  for (size_t i = 0; i < dots.size(); ++i)
+    for (int y = std::max(0, static_cast<int>(dots[i].y) - 6);
+         y <= std::min(h - 1, static_cast<int>(dots[i].y) + 6); ++y)
+      by_row[static_cast<size_t>(y)].push_back(static_cast<int>(i));
+  auto pattern = [&](double u, int y) {
+    double v = 18.0;
+    for (int i : by_row[static_cast<size_t>(y)]) {
+      const Dot& d = dots[static_cast<size_t>(i)];
+      const double dx = u - d.x, dy = y - d.y;
+      if (std::fabs(dx) > 7) continue;
+      v += d.a * std::exp(-(dx * dx + dy * dy) / (2 * 1.5 * 1.5));
+    }
+    return v;
+  };
+  auto to8 = [](double v) { return static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L)); };
+  Scene s;
+  s.right.Reset(w, h, 0);
+  s.left.Reset(w, h, 0);
+  s.d_true.assign(static_cast<size_t>(w) * h, 0.0);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      s.right(x, y) = to8(pattern(x, y) + noise(rng));
+      const double d = d0 + gx * x + gy * y;
+      s.d_true[static_cast<size_t>(y) * w + x] = d;
+      s.left(x, y) = to8(0.95 * pattern(x - d, y) + 1 + noise(rng));
+    }
+  return s;
+}
+
+// Every kernel set against the reference on one scene, with 1 and 2 threads; refined values
+// within `tolerance` px. Returns how many failed fits keep the plain disparity by default.
+size_t CompareKernelsWithReference(const Scene& s, double tolerance) {
+  size_t kept_by_default = 0;
   ThreadPool pool(2);
   SgmOptions o;
   o.refine = false;
@@ -161,66 +239,115 @@ TEST(SgmRefine, KernelsMatchTheDoubleReference) {
   o.refine = true;
   const int w = s.left.width(), h = s.left.height();
   const int rx = o.refine_width / 2, ry = o.refine_height / 2;
-  // The reference for every pixel the kernels refine (rows ry .. h - ry, columns rx .. w - rx).
-  std::vector<double> ref_d(static_cast<size_t>(w) * h, -1), ref_fit(ref_d.size(), 0);
-  std::vector<int> ref_state(ref_d.size(), 0);  // 0 untouched, 1 valid, 2 invalidated
-  size_t ambiguous = 0, refined = 0, invalidated = 0;
-  std::vector<bool> skip(ref_d.size(), false);
-  for (int y = ry; y < h - ry; ++y)
-    for (int x = rx; x < w - rx; ++x) {
-      const size_t i = static_cast<size_t>(y) * w + x;
-      const double d0 = sgm.disparity(x, y);
-      if (!(d0 > 0)) continue;
-      double d = 0, fit = 0;
-      bool diverged = false;
-      if (!RefPixel(s.left, s.right, x, y, d0, o, &d, &fit, &diverged)) continue;
-      ref_d[i] = d;
-      ref_fit[i] = fit;
-      ref_state[i] = diverged || fit < o.refine_min_fit ? 2 : 1;
-      // Pixels on a decision boundary may fall either way in float.
-      if (std::fabs(fit - o.refine_min_fit) < 1e-3 || std::fabs(std::fabs(d - d0) - 1.0) < 1e-3) {
-        skip[i] = true;
-        ++ambiguous;
-      }
-      refined += ref_state[i] == 1;
-      invalidated += ref_state[i] == 2;
-    }
-  ASSERT_GT(refined, 3000u);  // the case is not trivial
-  EXPECT_LT(ambiguous, refined / 100);
-  for (const char* kernel : {"scalar", "sse2", "avx2", "avx512"}) {
-    if (!SgmKernelAvailable(kernel)) continue;
-    for (int threads : {1, 2}) {
-      ThreadPool tp(threads);
-      SgmMatcher m(o, tp, kernel);
-      SgmResult r = sgm;
-      m.Refine(s.left, s.right, &r);
-      size_t bad_state = 0, bad_value = 0, invalid = 0;
-      double max_err = 0;
-      for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-          const size_t i = static_cast<size_t>(y) * w + x;
-          const float got = r.disparity(x, y);
-          invalid += sgm.disparity(x, y) > 0 && got == 0.0f;
-          if (got == 0.0f) {
-            EXPECT_EQ(r.confidence(x, y), 0.0f);
-          }
-          if (skip[i]) continue;
-          if (ref_state[i] == 0) {  // no window: the SGM value stays
-            bad_state += got != sgm.disparity(x, y);
-            continue;
-          }
-          if ((ref_state[i] == 1) != (got > 0.0f)) {
-            ++bad_state;
-            continue;
-          }
-          if (ref_state[i] == 1) {
-            max_err = std::max(max_err, std::fabs(got - ref_d[i]));
-            bad_value += std::fabs(got - ref_d[i]) > 2e-3;
-          }
+  // Every failed fit invalid (0), the default, and a larger bound (whose wide windows then need
+  // more contrast).
+  const double by_default = o.refine_max_residual;
+  for (double max_residual : {0.0, by_default, 3.0}) {
+    SCOPED_TRACE(max_residual);
+    o.refine_max_residual = max_residual;
+    // The reference for every pixel the kernels refine (rows ry .. h - ry, columns rx .. w - rx).
+    std::vector<double> ref_d(static_cast<size_t>(w) * h, -1);
+    enum State { kUntouched, kRefined, kInvalidated, kKept };
+    std::vector<State> ref_state(ref_d.size(), kUntouched);
+    size_t ambiguous = 0, refined = 0, invalidated = 0, kept = 0;
+    std::vector<bool> skip(ref_d.size(), false);
+    for (int y = ry; y < h - ry; ++y)
+      for (int x = rx; x < w - rx; ++x) {
+        const size_t i = static_cast<size_t>(y) * w + x;
+        const double d0 = sgm.disparity(x, y);
+        if (!(d0 > 0)) continue;
+        double d = 0, fit = 0, residual0 = 0;
+        bool diverged = false;
+        if (!RefPixel(s.left, s.right, x, y, d0, o, &d, &fit, &diverged, &residual0)) continue;
+        ref_d[i] = d;
+        const double max2 = max_residual * max_residual;
+        bool wide_ambiguous = false;
+        if (!diverged && fit >= o.refine_min_fit && d > 0) {
+          ref_state[i] = kRefined;
+        } else if (residual0 < max2 &&
+                   RefWideSupport(s.left, s.right, x, y, d0, o, &wide_ambiguous)) {
+          ref_state[i] = kKept;
+        } else {
+          ref_state[i] = kInvalidated;
         }
-      EXPECT_EQ(bad_state, 0u) << kernel << " " << threads;
-      EXPECT_EQ(bad_value, 0u) << kernel << " " << threads << " max error " << max_err;
-      EXPECT_EQ(static_cast<size_t>(r.refine_rejected), invalid) << kernel;
+        // Pixels on a decision boundary may fall either way in float.
+        if (std::fabs(fit - o.refine_min_fit) < 1e-3 || std::fabs(std::fabs(d - d0) - 1.0) < 1e-3 ||
+            (max2 > 0 && std::fabs(residual0 - max2) < 1e-3 * max2) || wide_ambiguous) {
+          skip[i] = true;
+          ++ambiguous;
+          continue;
+        }
+        refined += ref_state[i] == kRefined;
+        invalidated += ref_state[i] == kInvalidated;
+        kept += ref_state[i] == kKept;
+      }
+    EXPECT_GT(refined, 2000u);  // the case is not trivial
+    if (refined <= 2000u) return 0;
+    // Flat windows often move by exactly 2 x 0.5 px, on the divergence boundary.
+    EXPECT_LT(ambiguous, (refined + invalidated + kept) / 10);
+    EXPECT_GT(invalidated + kept, 50u);
+    if (max_residual == 0.0) {
+      EXPECT_EQ(kept, 0u);
+    }
+    if (max_residual == by_default) kept_by_default = kept;
+    for (const char* kernel : {"scalar", "sse2", "avx2", "avx512"}) {
+      if (!SgmKernelAvailable(kernel)) continue;
+      for (int threads : {1, 2}) {
+        ThreadPool tp(threads);
+        SgmMatcher m(o, tp, kernel);
+        SgmResult r = sgm;
+        m.Refine(s.left, s.right, &r);
+        size_t bad_state = 0, bad_value = 0, invalid = 0;
+        double max_err = 0;
+        for (int y = 0; y < h; ++y)
+          for (int x = 0; x < w; ++x) {
+            const size_t i = static_cast<size_t>(y) * w + x;
+            const float got = r.disparity(x, y);
+            invalid += sgm.disparity(x, y) > 0 && got == 0.0f;
+            if (got == 0.0f) {
+              EXPECT_EQ(r.confidence(x, y), 0.0f);
+            }
+            if (skip[i]) continue;
+            switch (ref_state[i]) {
+              case kUntouched:  // no window: the SGM value stays
+              case kKept:       // a flat window: the plain disparity stays
+                bad_state += got != sgm.disparity(x, y);
+                break;
+              case kInvalidated:
+                bad_state += got != 0.0f;
+                break;
+              case kRefined:
+                if (!(got > 0.0f)) {
+                  ++bad_state;
+                  break;
+                }
+                max_err = std::max(max_err, std::fabs(got - ref_d[i]));
+                bad_value += std::fabs(got - ref_d[i]) > tolerance;
+                break;
+            }
+          }
+        EXPECT_EQ(bad_state, 0u) << kernel << " " << threads;
+        EXPECT_EQ(bad_value, 0u) << kernel << " " << threads << " max error " << max_err;
+        EXPECT_EQ(static_cast<size_t>(r.refine_rejected), invalid) << kernel;
+        EXPECT_NEAR(static_cast<double>(r.refine_kept), static_cast<double>(kept),
+                    static_cast<double>(ambiguous))
+            << kernel;
+      }
+    }
+  }
+  return kept_by_default;
+}
+
+TEST(SgmRefine, KernelsMatchTheDoubleReference) {
+  // Bright dots with noise (few fits fail), and dim sparse dots (many fail, most in flat windows).
+  for (const bool dim : {false, true}) {
+    SCOPED_TRACE(dim ? "dim dots" : "bright dots");
+    const Scene s = dim ? MakeDimScene(160, 40, 5, 20.2, 0.011, 0.006)
+                        : MakeScene(160, 40, 3, 20.2, 0.011, 0.006);
+    // Flat windows amplify float rounding in the refined value.
+    const size_t kept = CompareKernelsWithReference(s, dim ? 5e-3 : 2e-3);
+    if (dim) {
+      EXPECT_GT(kept, 100u);  // the flat-window path is exercised
     }
   }
 }
@@ -270,6 +397,57 @@ TEST(SgmRefine, RemovesPixelLockingOnSubPixelDisparities) {
   EXPECT_LT(eb.mae, 0.5 * ea.mae);
   EXPECT_LT(eb.max_phase_bias, 0.03) << "parabola " << ea.max_phase_bias;
   EXPECT_GT(ea.max_phase_bias, 2 * eb.max_phase_bias);  // the census parabola locks
+}
+
+TEST(SgmRefine, FlatWindowsBetweenDimDotsKeepThePlainDisparity) {
+  const Scene s = MakeDimScene(320, 120, 11, 30.3, 0.0123, 0.0071);
+  ThreadPool pool(2);
+  const int w = s.left.width(), h = s.left.height();
+  struct Outcome {
+    size_t valid = 0;
+    double mae = 0, median = 0;
+  };
+  auto decode = [&](bool refine, double max_residual, SgmResult* r) {
+    SgmOptions o;
+    o.refine = refine;
+    o.refine_max_residual = max_residual;
+    SgmMatcher m(o, pool);
+    m.Match(s.left, s.right, {0, 64}, r);
+    Outcome out;
+    std::vector<double> err;
+    for (int y = 0; y < h; ++y)
+      for (int x = 48; x < w; ++x) {  // the left border has no match
+        const float d = r->disparity(x, y);
+        if (!(d > 0)) continue;
+        err.push_back(std::fabs(d - s.d_true[static_cast<size_t>(y) * w + x]));
+      }
+    out.valid = err.size();
+    for (double e : err) out.mae += e;
+    out.mae /= std::max<size_t>(1, err.size());
+    std::nth_element(err.begin(), err.begin() + static_cast<ptrdiff_t>(err.size() / 2), err.end());
+    out.median = err.empty() ? 0.0 : err[err.size() / 2];
+    return out;
+  };
+  SgmResult plain_r, old_r, new_r;
+  const Outcome plain = decode(false, 0.0, &plain_r);
+  const Outcome old = decode(true, 0.0, &old_r);  // every failed fit invalid
+  const Outcome now = decode(true, SgmOptions().refine_max_residual, &new_r);
+  const size_t pixels = static_cast<size_t>(w - 48) * h;
+  ASSERT_GT(plain.valid, pixels * 3 / 4) << "SGM itself must cover the plane";
+  // The case: the fit test alone drops the windows between the dots.
+  EXPECT_LT(old.valid, plain.valid * 8 / 10) << old.valid << " of " << plain.valid;
+  // Flat windows between dots keep the plain disparity: the valid share does not collapse ...
+  EXPECT_GT(now.valid, plain.valid * 85 / 100) << now.valid << " of " << plain.valid;
+  EXPECT_GT(new_r.refine_kept, 0);
+  // ... and accuracy holds: no worse than the plain disparities, the refined ones still better.
+  EXPECT_LT(now.mae, 0.7 * plain.mae) << "plain " << plain.mae;
+  EXPECT_LT(now.median, 0.1) << "plain " << plain.median;
+  // Where the fit succeeds nothing changes: every pixel the fit test alone kept is the same.
+  size_t changed = 0;
+  for (size_t i = 0; i < old_r.disparity.size(); ++i)
+    changed +=
+        old_r.disparity.data()[i] > 0 && new_r.disparity.data()[i] != old_r.disparity.data()[i];
+  EXPECT_EQ(changed, 0u);
 }
 
 TEST(SgmRefine, PoorFitsBecomeInvalidNotGuesses) {

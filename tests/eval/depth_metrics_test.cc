@@ -2,8 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
+#include <utility>
+#include <vector>
 
 #include "test_util.h"
 
@@ -39,10 +43,80 @@ TEST(DepthMetrics, HandComputedFrame) {
   EXPECT_EQ(m.count, 3);
   EXPECT_DOUBLE_EQ(m.rmse, std::sqrt(0.125 / 3));
   EXPECT_DOUBLE_EQ(m.mae, 0.5 / 3);
-  EXPECT_DOUBLE_EQ(m.absrel, 0.125);       // (0.25 + 0 + 0.125) / 3
-  EXPECT_DOUBLE_EQ(m.delta_105, 1.0 / 3);  // ratios 1.25, 1, 1.125
-  EXPECT_DOUBLE_EQ(m.delta_125, 2.0 / 3);  // 1.25 is not < 1.25
+  EXPECT_DOUBLE_EQ(m.absrel, 0.125);           // (0.25 + 0 + 0.125) / 3
+  EXPECT_DOUBLE_EQ(m.delta_105, 1.0 / 3);      // ratios 1.25, 1, 1.125
+  EXPECT_DOUBLE_EQ(m.delta_125, 2.0 / 3);      // 1.25 is not < 1.25
+  EXPECT_DOUBLE_EQ(m.median_abs_error, 0.25);  // errors 0.25, 0, 0.25
   EXPECT_DOUBLE_EQ(m.valid_fraction, 0.5);
+}
+
+// The naive definition: every |e - g| over the pixels valid in both, sorted, the middle value (the
+// mean of the two middle ones for an even count).
+double NaiveMedian(const std::vector<std::pair<DepthImage, DepthImage>>& frames) {
+  std::vector<double> err;
+  for (const auto& [gt, est] : frames)
+    for (size_t k = 0; k < gt.size(); ++k) {
+      const double g = gt.data()[k], e = est.data()[k];
+      if (std::isfinite(g) && g > 0 && std::isfinite(e) && e > 0) err.push_back(std::abs(e - g));
+    }
+  if (err.empty()) return 0.0;
+  std::sort(err.begin(), err.end());
+  const size_t n = err.size();
+  return n % 2 == 1 ? err[n / 2] : 0.5 * (err[n / 2 - 1] + err[n / 2]);
+}
+
+// A frame of random depths with holes in both and errors of a few millimetres (and a few gross).
+std::pair<DepthImage, DepthImage> RandomFrame(int w, int h, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> z(0.3f, 4.0f), u(0.0f, 1.0f);
+  std::normal_distribution<float> n(0.0f, 0.004f);
+  DepthImage gt(w, h), est(w, h);
+  for (size_t k = 0; k < gt.size(); ++k) {
+    gt.data()[k] = u(rng) < 0.1f ? 0.0f : z(rng);
+    est.data()[k] = u(rng) < 0.15f ? 0.0f : gt.data()[k] + n(rng) + (u(rng) < 0.02f ? 0.5f : 0.0f);
+  }
+  return {gt, est};
+}
+
+TEST(DepthMetrics, MedianAbsErrorIsTheNaiveMedian) {
+  // Even count: errors 0.5, 0.25, 1, 2 -> (0.5 + 1) / 2.
+  DepthMetrics m = ComputeDepthMetrics(Make(4, 1, {1, 2, 3, 4}), Make(4, 1, {1.5f, 2.25f, 4, 6}));
+  EXPECT_EQ(m.count, 4);
+  EXPECT_DOUBLE_EQ(m.median_abs_error, 0.75);
+  // Odd and even counts of random frames: exactly the naive value.
+  for (const auto& [w, h] : {std::pair{101, 37}, std::pair{64, 48}}) {
+    const auto f = RandomFrame(w, h, static_cast<uint32_t>(w));
+    m = ComputeDepthMetrics(f.first, f.second);
+    EXPECT_EQ(m.median_abs_error, NaiveMedian({f})) << w << "x" << h << ", count " << m.count;
+    EXPECT_GT(m.median_abs_error, 0.001);
+  }
+  EXPECT_EQ(ComputeDepthMetrics(Make(2, 1, {1, 1}), Make(2, 1, {0, 0})).median_abs_error, 0.0);
+}
+
+TEST(DepthMetricsAccumulator, PooledMedianOverFrames) {
+  std::vector<std::pair<DepthImage, DepthImage>> frames;
+  DepthMetricsAccumulator acc;
+  double mean_of_medians = 0;
+  for (uint32_t i = 0; i < 3; ++i) {
+    frames.push_back(RandomFrame(90, 60, 7 + i));
+    const DepthMetrics& f = acc.Add(frames.back().first, frames.back().second);
+    EXPECT_EQ(f.median_abs_error, NaiveMedian({frames.back()}));
+    mean_of_medians += f.median_abs_error / 3;
+  }
+  const DepthSummary s = acc.Summary();
+  // Pooled over all pixels of all frames, from 0.1 %-wide bins: within 0.05 % of the naive value.
+  const double naive = NaiveMedian(frames);
+  EXPECT_NEAR(s.pooled.median_abs_error, naive, 5e-4 * naive);
+  EXPECT_DOUBLE_EQ(s.frame_mean.median_abs_error, mean_of_medians);
+  // One frame: the exact value.
+  DepthMetricsAccumulator one;
+  one.Add(frames[0].first, frames[0].second);
+  EXPECT_EQ(one.Summary().pooled.median_abs_error, NaiveMedian({frames[0]}));
+  // Exact estimates: errors of 0 fall in the bin below 1 um, which stands for 0.
+  DepthMetricsAccumulator perfect;
+  perfect.Add(frames[0].first, frames[0].first);
+  perfect.Add(frames[1].first, frames[1].first);
+  EXPECT_EQ(perfect.Summary().pooled.median_abs_error, 0.0);
 }
 
 TEST(DepthMetrics, RatioUsesBothDirections) {

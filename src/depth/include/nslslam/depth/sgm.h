@@ -9,7 +9,9 @@
 //                 - min_j L_r(p-r, j),   L_r = C at the first pixel of a path,
 //   S(p, k) = sum_r L_r(p, k) -> winner-take-all (lowest k on ties) -> uniqueness ratio,
 //   left-right consistency check, sub-pixel parabola, speckle removal, then (on floats) the
-//   intensity refinement of the sub-pixel disparity, which also invalidates poor fits.
+//   intensity refinement of the sub-pixel disparity, which also invalidates the pixels whose
+//   window it cannot explain (a flat window between dots that a wider window explains keeps the
+//   plain disparity instead).
 // Disparity k counts from dmin: d = dmin + k. A cost for a right pixel outside the image is the
 // census bit count (the largest possible cost). Every L_r fits in 8 bits because P2 + bits <= 255
 // (Validate() enforces it), so the fast kernels aggregate 32 disparities per AVX2 instruction
@@ -22,6 +24,7 @@
 // reaches it second. Speckle removal then runs on one band of rows per thread, the regions joined
 // across the bands afterwards.
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -72,6 +75,17 @@ struct SgmOptions {
   int refine_height = 5;
   int refine_passes = 2;
   double refine_min_fit = 0.6;
+  // Where the fit fails (R^2 < refine_min_fit, a move beyond 1 px, no positive gain) in a flat
+  // window, one whose RMS residual at the plain disparity is below this many grey levels, the fit
+  // is tried again at the plain disparity over a wide window (RefineWideRadius: 15 x 11 for
+  // 7 x 5): where that window has contrast (an RMS of at least twice this) and fits (R^2 >=
+  // refine_min_fit), the plain disparity stays. Between the dots of real IR a window holds next
+  // to no signal (0.5-1 grey level RMS on the D435i pair), so no disparity reaches
+  // refine_min_fit there and the fit test alone left a lattice of holes; the wide window holds
+  // the dots that made SGM's match. Inside a textureless region (a projector shadow, a rendered
+  // wall) the wide window is flat as well, and the pixel is invalid, as is every failed fit in a
+  // window with contrast. 0 = every failed fit is invalid (the behaviour before this option).
+  double refine_max_residual = 1.5;
   bool hole_filling = false;
 
   // Throws nsl::Error naming the field, e.g. "p1 must be >= 0, got -1".
@@ -99,11 +113,19 @@ struct SgmOptions {
     v("refine_height", refine_height, "refinement window height (px; odd, <= 15)");
     v("refine_passes", refine_passes, "refinement Gauss-Newton passes (1..5)");
     v("refine_min_fit", refine_min_fit,
-      "refinement: pixels whose fit explains less than this share of the window variance (R^2) "
-      "are invalid; 0 = keep all");
+      "refinement: a fit that explains less than this share of the window variance (R^2) "
+      "fails; 0 = none fails on R^2");
+    v("refine_max_residual", refine_max_residual,
+      "refinement: a failed fit in a flat window (RMS residual below this, grey levels) keeps the "
+      "plain disparity where a wide window fits; else the pixel is invalid; 0 = always invalid");
     v("hole_filling", hole_filling, "fill invalid pixels from the farther row neighbour (a guess)");
   }
 };
+
+// The wide window of the refinement's flat-window test (SgmOptions::refine_max_residual): radius
+// 2 r + 1 for a refinement window of radius r, at most 7 (7 x 5 -> 15 x 11), so that it reaches
+// the dots around a flat window.
+inline int RefineWideRadius(int r) { return std::min(7, 2 * r + 1); }
 
 // The searched disparities d in [min, min + count): count is a multiple of 32, at most 256.
 struct DisparityRange {
@@ -128,6 +150,7 @@ struct SgmResult {
   // Match: ms_census is the set-up only (the census runs inside the aggregation, per row).
   double ms_census = 0, ms_aggregate = 0, ms_post = 0;
   int refine_rejected = 0;  // pixels the intensity refinement invalidated
+  int refine_kept = 0;      // pixels whose fit failed that kept the plain disparity
 };
 
 // Which kernels run: "avx512" when the CPU has AVX-512 F and BW, else "avx2" when it has AVX2
@@ -165,9 +188,11 @@ class SgmMatcher {
                    const ImageU8* right = nullptr);
   // The intensity refinement alone, in place on out's disparity and confidence: per valid pixel,
   // refine_passes Gauss-Newton passes of L(x+i, y+j) = a * R(x+i-d, y+j) + b over the window
-  // (R linearly interpolated along its row), each moving d by at most 0.5 px; pixels the fit
-  // moves by more than 1 px, or whose R^2 is below refine_min_fit, become invalid; pixels whose
-  // window leaves the image keep their disparity.
+  // (R linearly interpolated along its row), each moving d by at most 0.5 px. The fit fails for
+  // pixels it moves by more than 1 px or whose R^2 is below refine_min_fit: they keep the plain
+  // disparity where the first pass's RMS residual is below refine_max_residual and the wide
+  // window fits (SgmOptions::refine_max_residual), else become invalid. Pixels whose window
+  // leaves the image keep their disparity.
   void Refine(const ImageU8& left, const ImageU8& right, SgmResult* out);
   // The matching cost alone (every row, in parallel), for the micro-benchmarks; after Census.
   void CostOnly(const DisparityRange& range);
