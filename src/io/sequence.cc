@@ -247,14 +247,48 @@ struct Calibration {
   std::optional<double> depth_scale;
 };
 
-Calibration ReadCalibration(const std::string& path, int image_width, int image_height) {
+// OpenCV's parse errors carry "(line): what" where the function name would be; the line counts
+// from the text FileStorage was given, `header_lines` more than the file's.
+std::string ParseError(const cv::Exception& e, int header_lines) {
+  std::string what = e.func;
+  const size_t close = what.find("): ");
+  if (what.size() > 1 && what[0] == '(' && close != std::string::npos) {
+    try {
+      const int line = std::stoi(what.substr(1, close - 1)) - header_lines;
+      what = Str("line ", line, ": ", what.substr(close + 3));
+    } catch (const std::exception&) {
+      // not a line number: keep OpenCV's text
+    }
+  } else {
+    what = e.err;
+  }
+  std::replace(what.begin(), what.end(), '\n', ' ');
+  return what;
+}
+
+// A YAML file for cv::FileStorage. OpenCV 4's FileStorage refuses a YAML file without its
+// "%YAML:1.0" first line; plain YAML is given one, in memory (which also keeps OpenCV from logging
+// about files on its own).
+cv::FileStorage OpenYaml(const std::string& path) {
+  Require(IsFile(path), path, ": no such calibration file");
+  std::ifstream in(path, std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  Require(!in.bad(), path, ": cannot read");
+  const int header_lines = text.rfind("%YAML", 0) == 0 ? 0 : 1;
+  if (header_lines > 0) text = "%YAML:1.0\n" + text;
   cv::FileStorage storage;
   try {
-    storage.open(path, cv::FileStorage::READ);
+    storage.open(text,
+                 cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
   } catch (const cv::Exception& e) {
-    Fail(path, ": cannot parse (", e.msg, ")");
+    Fail(path, ": cannot parse as YAML (", ParseError(e, header_lines), ")");
   }
-  Require(storage.isOpened(), path, ": cannot open or parse");
+  Require(storage.isOpened(), path, ": cannot parse as YAML");
+  return storage;
+}
+
+Calibration ReadCalibration(const std::string& path, int image_width, int image_height) {
+  cv::FileStorage storage = OpenYaml(path);
   auto number = [&](std::initializer_list<const char*> keys) -> std::optional<double> {
     for (const char* k : keys) {
       const cv::FileNode n = storage[k];
@@ -907,42 +941,8 @@ PinholeCamera CalibrationCamera(const cv::FileNode& root, const char* key, const
   return cam;
 }
 
-// OpenCV's parse errors carry "(line): what" where the function name would be; the line counts
-// from the text FileStorage was given, `header_lines` more than the file's.
-std::string ParseError(const cv::Exception& e, int header_lines) {
-  std::string what = e.func;
-  const size_t close = what.find("): ");
-  if (what.size() > 1 && what[0] == '(' && close != std::string::npos) {
-    try {
-      const int line = std::stoi(what.substr(1, close - 1)) - header_lines;
-      what = Str("line ", line, ": ", what.substr(close + 3));
-    } catch (const std::exception&) {
-      // not a line number: keep OpenCV's text
-    }
-  } else {
-    what = e.err;
-  }
-  std::replace(what.begin(), what.end(), '\n', ' ');
-  return what;
-}
-
 RealSenseCalibration ReadRealSenseCalibration(const std::string& path) {
-  Require(IsFile(path), path, ": no such calibration file");
-  std::ifstream in(path, std::ios::binary);
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  Require(!in.bad(), path, ": cannot read");
-  // OpenCV 4's FileStorage refuses a YAML file without its "%YAML:1.0" first line; plain YAML is
-  // given one, in memory (which also keeps OpenCV from logging about files on its own).
-  const int header_lines = text.rfind("%YAML", 0) == 0 ? 0 : 1;
-  if (header_lines > 0) text = "%YAML:1.0\n" + text;
-  cv::FileStorage storage;
-  try {
-    storage.open(text,
-                 cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-  } catch (const cv::Exception& e) {
-    Fail(path, ": cannot parse as YAML (", ParseError(e, header_lines), ")");
-  }
-  Require(storage.isOpened(), path, ": cannot parse as YAML");
+  cv::FileStorage storage = OpenYaml(path);
   const cv::FileNode root = storage.root();
   Require(root.isMap(), path, ": expected a YAML map (ir, baseline, ...)");
   RefuseUnknownFields(root, {"ir", "baseline", "depth_scale", "fps", "rgb", "rgb_from_ir_left"},

@@ -213,9 +213,9 @@ TEST(TumRgbd, CalibrationFileGivesIntrinsicsAndDepthScale) {
   SequenceOptions o;
   o.intrinsics = "70 70 32 24";
   EXPECT_DOUBLE_EQ(OpenSequence(root, o).rig.rgb.fx, 70.0);
-  // ORB-SLAM3 names the camera Camera1.
+  // ORB-SLAM3 names the camera Camera1; plain YAML without OpenCV's header reads too.
   test::WriteText(dir / "orbslam3.yaml",
-                  "%YAML:1.0\nCamera1.fx: 50\nCamera1.fy: 50\nCamera1.cx: 31.5\nCamera1.cy: 23.5\n"
+                  "Camera1.fx: 50\nCamera1.fy: 50\nCamera1.cx: 31.5\nCamera1.cy: 23.5\n"
                   "Camera.width: 64\nCamera.height: 48\n");
   o = SequenceOptions();
   o.calibration = dir / "orbslam3.yaml";
