@@ -287,17 +287,31 @@ cv::FileStorage OpenYaml(const std::string& path) {
   return storage;
 }
 
+// `field` of `node` as a number, nullopt when absent; `name` is its full name for messages.
+std::optional<double> OptionalNumber(const cv::FileNode& node, const char* field,
+                                     const std::string& path, const std::string& name) {
+  const cv::FileNode n = node[field];
+  if (n.empty()) return std::nullopt;
+  Require(n.isReal() || n.isInt(), path, ": field '", name, "' must be a number");
+  const double v = n.real();
+  Require(std::isfinite(v), path, ": field '", name, "' is not finite");
+  return v;
+}
+
+double RequiredNumber(const cv::FileNode& node, const char* field, const std::string& path,
+                      const std::string& name) {
+  const std::optional<double> v = OptionalNumber(node, field, path, name);
+  Require(v.has_value(), path, ": missing field '", name, "'");
+  return *v;
+}
+
 Calibration ReadCalibration(const std::string& path, int image_width, int image_height) {
   cv::FileStorage storage = OpenYaml(path);
+  const cv::FileNode root = storage.root();
+  // The first of `keys` present (ORB-SLAM3 names the camera Camera1).
   auto number = [&](std::initializer_list<const char*> keys) -> std::optional<double> {
-    for (const char* k : keys) {
-      const cv::FileNode n = storage[k];
-      if (n.empty()) continue;
-      Require(n.isReal() || n.isInt(), path, ": field '", k, "' must be a number");
-      const double v = static_cast<double>(n);
-      Require(std::isfinite(v), path, ": field '", k, "' is not finite");
-      return v;
-    }
+    for (const char* k : keys)
+      if (const std::optional<double> v = OptionalNumber(root, k, path, k)) return v;
     return std::nullopt;
   };
   auto required = [&](const char* key, const char* key3) {
@@ -698,17 +712,23 @@ std::string SevenScenesFile(const fs::path& root, int i, const char* suffix) {
   return (root / buf).string();
 }
 
+// Every whitespace-separated number of a small text file (7-Scenes' matrices), in order.
+std::vector<double> ReadNumbers(const std::string& path) {
+  std::ifstream in(path);
+  Require(in.good(), path, ": cannot open");
+  std::vector<double> out;
+  std::string w;
+  while (in >> w) out.push_back(ParseNumber(w, path, Str("entry ", out.size())));
+  return out;
+}
+
 // A pose file: a row-major 4x4 camera-to-world of the depth camera; nullopt when it holds
 // non-finite values (the dataset's mark for a frame KinectFusion could not place).
 std::optional<SE3> ReadSevenScenesPose(const std::string& path) {
-  std::ifstream in(path);
-  Require(in.good(), path, ": cannot open");
-  std::vector<std::string> words;
-  std::string w;
-  while (in >> w) words.push_back(w);
-  Require(words.size() == 16, path, ": expected 16 numbers (row-major 4x4), got ", words.size());
+  const std::vector<double> v = ReadNumbers(path);
+  Require(v.size() == 16, path, ": expected 16 numbers (row-major 4x4), got ", v.size());
   Mat4 m;
-  for (int k = 0; k < 16; ++k) m(k / 4, k % 4) = ParseNumber(words[k], path, Str("entry ", k));
+  for (int k = 0; k < 16; ++k) m(k / 4, k % 4) = v[k];
   if (!m.allFinite()) return std::nullopt;
   // KinectFusion's rotations are orthonormal to about 1e-4 only (accumulated in float): accept
   // and orthonormalise what is close to a rotation, refuse what is not.
@@ -741,10 +761,7 @@ Sequence OpenSevenScenes(const std::string& dir, const SequenceOptions& options)
   seq.rig.rgb = PinholeCamera(585.0, 585.0, 320.0, 240.0, size.width, size.height);
   const fs::path k_file = root / "camera-intrinsics.txt";
   if (IsFile(k_file)) {
-    std::ifstream in(k_file);
-    std::vector<double> k;
-    std::string w;
-    while (in >> w) k.push_back(ParseNumber(w, k_file.string(), "entry"));
+    const std::vector<double> k = ReadNumbers(k_file.string());
     Require(k.size() == 9, k_file.string(), ": expected a 3x3 matrix, got ", k.size(), " numbers");
     seq.rig.rgb = PinholeCamera(k[0], k[4], k[2], k[5], size.width, size.height);
     seq.rig.rgb.Validate(k_file.string());
@@ -779,11 +796,11 @@ Sequence OpenSevenScenes(const std::string& dir, const SequenceOptions& options)
               "no ground truth");
   if (has_colour && options.sevenscenes_rgb == RgbRegistration::kWarp) {
     const ImageSize c = SizeOf(SevenScenesFile(root, 0, colour_ext));
-    seq.rgb_warp =
-        Sequence::RgbWarp{ParseIntrinsics(options.sevenscenes_rgb_camera,
-                                          "sequence.sevenscenes_rgb_camera", c.width, c.height),
-                          ParseTranslationRotation(options.sevenscenes_rgb_from_depth,
-                                                   "sequence.sevenscenes_rgb_from_depth")};
+    seq.rgb_warp = Sequence::Unregistered{
+        ParseIntrinsics(options.sevenscenes_rgb_camera, "sequence.sevenscenes_rgb_camera", c.width,
+                        c.height),
+        ParseTranslationRotation(options.sevenscenes_rgb_from_depth,
+                                 "sequence.sevenscenes_rgb_from_depth")};
   }
   if (has_colour && options.sevenscenes_rgb == RgbRegistration::kAsIs)
     log::Warn(seq.root, ": colour is used as if registered to depth (sequence.sevenscenes_rgb = ",
@@ -883,24 +900,6 @@ struct RealSenseCalibration {
   std::optional<PinholeCamera> rgb;
   SE3 rgb_from_ir_left;
 };
-
-// `field` of `node` as a number, nullopt when absent; `name` is its full name for messages.
-std::optional<double> OptionalNumber(const cv::FileNode& node, const char* field,
-                                     const std::string& path, const std::string& name) {
-  const cv::FileNode n = node[field];
-  if (n.empty()) return std::nullopt;
-  Require(n.isReal() || n.isInt(), path, ": field '", name, "' must be a number");
-  const double v = n.real();
-  Require(std::isfinite(v), path, ": field '", name, "' is not finite");
-  return v;
-}
-
-double RequiredNumber(const cv::FileNode& node, const char* field, const std::string& path,
-                      const std::string& name) {
-  const std::optional<double> v = OptionalNumber(node, field, path, name);
-  Require(v.has_value(), path, ": missing field '", name, "'");
-  return *v;
-}
 
 void RefuseUnknownFields(const cv::FileNode& map, std::initializer_list<const char*> known,
                          const std::string& path, const std::string& prefix) {
@@ -1060,7 +1059,7 @@ Sequence OpenRealSense(const std::string& dir, const SequenceOptions& options) {
     rig.rgb = *c.rgb;
     rig.rgb_from_ir_left = c.rgb_from_ir_left;
     // The camera's depth is in IR-left; the sequence's depth maps are in the RGB camera.
-    seq.sensor_depth_warp = Sequence::DepthWarp{c.ir_left, c.rgb_from_ir_left};
+    seq.sensor_depth_warp = Sequence::Unregistered{c.ir_left, c.rgb_from_ir_left};
   } else {
     // No colour: IR-left is the RGB frame (depth maps and trajectories are in it).
     rig.rgb = rig.ir_left;

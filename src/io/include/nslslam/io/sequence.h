@@ -119,19 +119,17 @@ class Sequence {
   double depth_gt_scale = 5000.0;  // PNG units per metre
   double sensor_depth_scale = 5000.0;
   uint16_t sensor_depth_missing = 0;  // a raw value that also means no depth (7-Scenes: 65535)
-  // Colour from another camera, warped into the depth camera on Load (7-Scenes with warp).
-  struct RgbWarp {
+  // Images recorded by a camera other than the rig's RGB one, registered on Load: `camera` is the
+  // camera whose files they are, rgb_from_depth the colour camera from the depth camera.
+  struct Unregistered {
     PinholeCamera camera;
     SE3 rgb_from_depth;
   };
-  std::optional<RgbWarp> rgb_warp;
+  // Colour from another camera, warped into the depth camera (7-Scenes with warp).
+  std::optional<Unregistered> rgb_warp;
   // Sensor depth recorded in another camera than the RGB one (a RealSense's depth/ is in IR-left),
-  // forward-warped into the RGB camera on Load as the decoders register theirs (core/depth_warp.h).
-  struct DepthWarp {
-    PinholeCamera camera;  // of the depth PNGs
-    SE3 rgb_from_depth;
-  };
-  std::optional<DepthWarp> sensor_depth_warp;
+  // forward-warped into the RGB camera as the decoders register theirs (core/depth_warp.h).
+  std::optional<Unregistered> sensor_depth_warp;
   Trajectory groundtruth;  // world_from_rgb, as in the file (may be denser than the frames)
   Trajectory reference;    // optional reference tracker (e.g. T265)
   ImageU8 pattern;         // projector mode
