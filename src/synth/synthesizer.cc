@@ -457,8 +457,9 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     }
     return e;
   };
-  // The mean of the sub-frames times the exposure gain (x 1 / 1 leaves one sub-frame exact).
-  auto finish = [&](ImageF32 sum, float gain) {
+  // The mean of the sub-frames (IR or linear colour) times the exposure gain (x 1 / 1 leaves one
+  // sub-frame exact).
+  auto finish = [&](auto sum, float gain) {
     const float w = gain / static_cast<float>(subframes);
     for (size_t i = 0; i < sum.size(); ++i) sum.data()[i] *= w;
     return sum;
@@ -480,13 +481,13 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     // other sub-frames are its centre warped through the centre's depth (the colour camera has
     // no geometry render of its own at those instants; the texture moves a few pixels at most).
     const double tc = t + rgb_offset;
+    const SE3 world_from_rgb = traj.pose_at(tc);
     GBuffer rgb_g;
-    if (rgb_offset != 0.0) rgb_g = caster.Render(rig.rgb, traj.pose_at(tc), pool);
+    if (rgb_offset != 0.0) rgb_g = caster.Render(rig.rgb, world_from_rgb, pool);
     const GBuffer& rgb_centre = rgb_offset != 0.0 ? rgb_g : left.centre;
     const Image<Vec3f> rgb_lin =
         rgb_offset != 0.0 ? ShadeLinear(rgb_g, scene) : std::move(left.centre_linear);
     Image<Vec3f> rgb_sum = rgb_lin;
-    const SE3 world_from_rgb = traj.pose_at(tc);
     for (int k = 0; k < subframes; ++k) {
       if (k == subframes / 2) continue;
       Image<Vec3f> sub = rgb_lin;
@@ -494,9 +495,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
            world_from_rgb.Inverse() * traj.pose_at(tc + sub_dt[k]));
       for (size_t i = 0; i < sub.size(); ++i) rgb_sum.data()[i] += sub.data()[i];
     }
-    const float rgb_w = rgb_gain(tc) / static_cast<float>(subframes);
-    for (size_t i = 0; i < rgb_sum.size(); ++i) rgb_sum.data()[i] *= rgb_w;
-    frame.rgb = ToSrgb(rgb_sum);
+    frame.rgb = ToSrgb(finish(std::move(rgb_sum), rgb_gain(tc)));
     const float gain = ir_gain(t);
     frame.ir_left = ApplySensor(finish(std::move(left.sum), gain), sl, noise_rng);
     if (rig.mode == SlMode::kStereo)
