@@ -152,7 +152,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   r.frame = in.frame;
   ++frames_;
   r.predicted = Predict();
-  r.relocalized = last_lost_;
+  r.relocalized = Relocalizing();
 
   const std::shared_ptr<const MapSnapshot> snap = map_.Snapshot();
   PreparedFrame frame = PrepareFrame(in, snap, &r);
@@ -167,11 +167,12 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
     const Stopwatch align;
     // After a LOST frame, re-localise from the anchors' RANSAC pose when there is one.
     const SE3 start =
-        last_lost_ && !anchors.anchors.empty() ? anchors.ransac.b_from_a : r.predicted;
+        Relocalizing() && !anchors.anchors.empty() ? anchors.ransac.b_from_a : r.predicted;
     r.alignment = Align(frame.source, anchors, start, /*use_anchors=*/true);
     std::string detail;
     LostReason verdict = Judge(r.alignment, start, &detail);
-    if (verdict == LostReason::kCorrectionTooLarge) verdict = Retrack(frame, anchors, &r, &detail);
+    if (verdict == LostReason::kCorrectionTooLarge)
+      verdict = Retrack(frame, anchors, start, &r, &detail);
     r.ms.align = align.Ms();
     if (verdict != LostReason::kNone)
       Lose(verdict, std::move(detail), &r);
@@ -238,7 +239,7 @@ void Tracker::Initialize(PreparedFrame& frame, TrackingResult* r) {
   RememberKeyframe(r->frame, r->predicted, frame);
   last_pose_ = r->predicted;
   have_last_ = true;
-  last_lost_ = false;
+  lost_streak_ = 0;
   last_mapping_keyframe_ = r->frame;
 }
 
@@ -246,7 +247,7 @@ Tracker::AnchorMatch Tracker::MatchAnchors(const PreparedFrame& frame, TrackingR
   const Stopwatch t;
   AnchorMatch m;
   if (frame.anchors_on && !keyframe_features_.empty())
-    m.anchors = MakeAnchors(frame.features, last_lost_ ? nullptr : &r->predicted,
+    m.anchors = MakeAnchors(frame.features, Relocalizing() ? nullptr : &r->predicted,
                             &r->anchor_candidates, &m.ransac);
   r->ms.anchors += t.Ms();
   return m;
@@ -255,7 +256,7 @@ Tracker::AnchorMatch Tracker::MatchAnchors(const PreparedFrame& frame, TrackingR
 GicpResult Tracker::Align(const PreparedCloud& source, const AnchorMatch& m, const SE3& init,
                           bool use_anchors) const {
   AlignOptions ao;
-  ao.gates = config_.gicp.Gates(last_lost_);
+  ao.gates = config_.gicp.Gates(Relocalizing());
   ao.use_anchors = use_anchors && !m.anchors.empty();
   ao.fixed_alpha = config_.anchor.fixed_alpha;
   ao.alpha_min = config_.anchor.alpha_min;
@@ -264,7 +265,7 @@ GicpResult Tracker::Align(const PreparedCloud& source, const AnchorMatch& m, con
 }
 
 LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& anchors,
-                            TrackingResult* r, std::string* detail) {
+                            const SE3& first_start, TrackingResult* r, std::string* detail) {
   // A correction too large for the motion model has two usual causes: the constant-velocity
   // guess overshot or missed (the camera stopped, turned back or turned fast) or wrong anchors
   // pulled the pose. Try the alternatives in turn (the last pose, the anchors' RANSAC pose, then
@@ -287,6 +288,10 @@ LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& ancho
     attempts.push_back({"the last pose without anchors", last_pose_, false});
   }
   for (const Attempt& a : attempts) {
+    // The alignment is deterministic: the first one again (from the last pose when it is the
+    // prediction, with no velocity or after a LOST frame) would give its verdict again.
+    const bool same_terms = (a.use_anchors && had_anchors) == had_anchors;
+    if (same_terms && a.start.Matrix() == first_start.Matrix()) continue;
     GicpResult g = Align(frame.source, anchors, a.start, a.use_anchors);
     std::string why;
     if (Judge(g, a.start, &why) != LostReason::kNone) continue;
@@ -343,7 +348,6 @@ void Tracker::Lose(LostReason reason, std::string detail, TrackingResult* r) {
   r->world_from_cam = r->predicted;
   last_pose_ = r->predicted;
   have_last_ = true;
-  last_lost_ = true;
   ++lost_streak_;
 }
 
@@ -362,7 +366,6 @@ void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {
   }
   UpdateMotionModel(*r);
   last_pose_ = r->world_from_cam;
-  last_lost_ = false;
   lost_streak_ = 0;
 }
 
@@ -374,7 +377,7 @@ void Tracker::RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepar
 }
 
 void Tracker::UpdateMotionModel(const TrackingResult& r) {
-  if (last_lost_) return;  // the motion since the last good pose is unknown
+  if (Relocalizing()) return;  // the motion since the last good pose is unknown
   if (r.alignment.degenerate_directions > 0 && have_velocity_) {
     // Part of the motion was not observed (it is the prediction itself): do not feed it back
     // as velocity; let the motion model decay towards standing still instead.

@@ -158,8 +158,10 @@ class Tracker {
   bool WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail = nullptr) const;
   // After a too-large correction: aligns again from the other starts; kNone and r->alignment set
   // when one is accepted, else kCorrectionTooLarge with `detail` extended.
-  LostReason Retrack(const PreparedFrame& frame, const AnchorMatch& anchors, TrackingResult* r,
-                     std::string* detail);
+  LostReason Retrack(const PreparedFrame& frame, const AnchorMatch& anchors, const SE3& first_start,
+                     TrackingResult* r, std::string* detail);
+  // The last frame was LOST: this one re-localises (wider gate, exhaustive matching).
+  bool Relocalizing() const { return lost_streak_ > 0; }
   void Lose(LostReason reason, std::string detail, TrackingResult* r);
   void Accept(PreparedFrame& frame, TrackingResult* r);
   void RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared);
@@ -179,7 +181,7 @@ class Tracker {
   std::unique_ptr<PreparedTarget> target_;
   std::vector<KeyframeFeatures> keyframe_features_;
   int frames_ = 0;
-  bool have_last_ = false, have_velocity_ = false, last_lost_ = false;
+  bool have_last_ = false, have_velocity_ = false;
   int lost_streak_ = 0;  // LOST frames since the last accepted one
   SE3 last_pose_;
   SE3 velocity_;  // cam_{k-1}_from_cam_k of the last tracked motion
