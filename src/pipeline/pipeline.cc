@@ -89,6 +89,7 @@ class Run {
     in.frame = i;
     in.depth = &depth;
     in.rgb = RgbOf(frame);
+    in.timestamp = frame.timestamp;
     tracking::TrackingResult r = tracker_.Track(in);
     res_.stage_seconds["tracking"] += t.Seconds();
     return r;

@@ -27,6 +27,7 @@ nlohmann::json ToJson(const tracking::TrackingResult& f) {
           {"keyframe", ToName(f.keyframe)},
           {"relocalized", f.relocalized},
           {"retracked", f.retracked},
+          {"rgb_time_offset_ms", f.rgb_time_offset_ms},
           {"map_version", f.map_version},
           {"t", {t.x(), t.y(), t.z()}},
           {"ms",
@@ -129,6 +130,9 @@ nlohmann::json RunReport::TrackingSummary() const {
           {"retracked_frames", retracked},
           {"max_applied_correction_m", max_m},
           {"max_applied_correction_deg", max_deg},
+          // The colour-depth time offset the last frame used (estimated on line by default).
+          {"rgb_time_offset_ms",
+           result_.frames.empty() ? 0.0 : result_.frames.back().rgb_time_offset_ms},
           {"anchors", anchors_},
           {"status", status}};
 }

@@ -50,7 +50,7 @@ FeatureExtractor::FeatureExtractor(const AnchorOptions& options) : impl_(std::ma
 FeatureExtractor::~FeatureExtractor() = default;
 
 FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& depth,
-                                     const PinholeCamera& cam) {
+                                     const PinholeCamera& cam, const SE3& depth_from_rgb) {
   Require(rgb.SameSize(depth) && depth.SameSize(cam.width, cam.height),
           "anchors: colour, depth and camera sizes differ");
   const AnchorOptions& o = impl_->options;
@@ -92,9 +92,31 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
   // cv::ORB's default pyramid (the detector is created with it): scale factor 1.2 per level,
   // KeyPoint::octave = the level. Other detectors' octaves mean other things: scale 1.
   const bool orb_pyramid = o.detector == Detector::kOrb;
+  const bool moved = !depth_from_rgb.Matrix().isIdentity(0.0);
+  const Mat3 R = depth_from_rgb.Rotation();
+  const Vec3 origin = depth_from_rgb.Translation();
+  auto inside = [&](const Eigen::Vector2d& p) {
+    return p.x() >= 1 && p.y() >= 1 && p.x() <= cam.width - 2 && p.y() <= cam.height - 2;
+  };
   for (size_t i = 0; i < kps.size(); ++i) {
-    const int u = static_cast<int>(std::lround(kps[i].pt.x));
-    const int v = static_cast<int>(std::lround(kps[i].pt.y));
+    // Where the keypoint's ray meets the depth image.
+    Eigen::Vector2d at(kps[i].pt.x, kps[i].pt.y);
+    if (moved) {
+      const Vec3 ray = R * cam.Backproject(at.x(), at.y(), 1.0);
+      if (!(ray.z() > 1e-6)) continue;
+      at = cam.Project(ray);
+      if (!inside(at)) continue;
+      // The ray's point at the depth found there, seen from the depth camera.
+      const float z0 =
+          depth(static_cast<int>(std::lround(at.x())), static_cast<int>(std::lround(at.y())));
+      if (!(z0 > 0)) continue;
+      const Vec3 p = origin + ((z0 - origin.z()) / ray.z()) * ray;
+      if (!(p.z() > 1e-3)) continue;
+      at = cam.Project(p);
+      if (!inside(at)) continue;
+    }
+    const int u = static_cast<int>(std::lround(at.x()));
+    const int v = static_cast<int>(std::lround(at.y()));
     if (u < 1 || v < 1 || u >= cam.width - 1 || v >= cam.height - 1) continue;
     const float z = depth(u, v);
     if (!(z > zmin && z < zmax)) continue;
@@ -109,7 +131,7 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
     fs.pixels.emplace_back(kps[i].pt.x, kps[i].pt.y);
     fs.scales.push_back(orb_pyramid ? static_cast<float>(std::pow(1.2, std::max(0, kps[i].octave)))
                                     : 1.0f);
-    fs.points.push_back(cam.Backproject(kps[i].pt.x, kps[i].pt.y, z).cast<float>());
+    fs.points.push_back(cam.Backproject(at.x(), at.y(), z).cast<float>());
     const cv::Mat row = desc.row(static_cast<int>(i));
     if (fs.binary)
       fs.binary_descriptors.insert(fs.binary_descriptors.end(), row.ptr<uint8_t>(),

@@ -1,8 +1,10 @@
 #include "nslslam/tracking/tracker.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
 #include "nslslam/core/timer.h"
 
 namespace nsl::tracking {
@@ -29,6 +31,13 @@ void AnchorOptions::Validate() const {
               keypoint_noise_scale_power <= 4,
           "keypoint_noise_scale_power must be in [0, 4], got ", keypoint_noise_scale_power);
   Require(baseline >= 0, "baseline must be >= 0");
+  Require(std::isfinite(max_rgb_time_offset_ms) && max_rgb_time_offset_ms >= 0 &&
+              max_rgb_time_offset_ms <= 1000,
+          "max_rgb_time_offset_ms must be in [0, 1000], got ", max_rgb_time_offset_ms);
+  Require(
+      std::isfinite(rgb_time_offset_ms) && std::abs(rgb_time_offset_ms) <= max_rgb_time_offset_ms,
+      "rgb_time_offset_ms must be finite and within +-max_rgb_time_offset_ms, got ",
+      rgb_time_offset_ms);
 }
 
 void KeyframeOptions::Validate() const {
@@ -64,13 +73,16 @@ Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const
   if (config_.anchor.baseline == 0) config_.anchor.baseline = 0.075;
   Require(initial_pose.AllFinite(), "tracking: initial pose is not finite");
   if (config_.tracking.anchors) extractor_ = std::make_unique<FeatureExtractor>(config_.anchor);
+  rgb_time_offset_ = config_.anchor.rgb_time_offset_ms * 1e-3;
 }
 
 Tracker::~Tracker() = default;
 
 std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predicted,
-                                         int* candidates, RansacResult* ransac) const {
+                                         int* candidates, RansacResult* ransac,
+                                         std::vector<AnchorSource>* sources) const {
   std::vector<Vec3> a, b;
+  std::vector<AnchorSource> from;
   std::vector<double> c;
   std::vector<Mat3> cov_b;      // world-frame covariance of b (noise model on)
   std::vector<double> scale_a;  // pyramid scale of a's keypoint
@@ -88,7 +100,8 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
   };
   const bool guided = predicted != nullptr && o.search_radius > 0 && cur.binary;
   std::vector<Eigen::Vector2f> where;
-  for (const auto& kf : keyframe_features_) {
+  for (size_t kfi = 0; kfi < keyframe_features_.size(); ++kfi) {
+    const KeyframeFeatures& kf = keyframe_features_[kfi];
     std::vector<FeatureMatch> matches;
     if (guided) {
       // Where the prediction puts each keyframe feature in the current image.
@@ -104,6 +117,7 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
     }
     for (const FeatureMatch& m : matches) {
       a.push_back(cur.points[static_cast<size_t>(m.query)].cast<double>());
+      from.push_back({m.query, static_cast<int>(kfi), m.train});
       const Vec3 b_cam = kf.features.points[static_cast<size_t>(m.train)].cast<double>();
       b.push_back(kf.world_from_cam * b_cam);
       c.push_back(m.confidence);
@@ -138,6 +152,7 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
       if (!an.has_info) an.info = Mat3::Identity();
     }
     out.push_back(an);
+    sources->push_back(from[k]);
   }
   return out;
 }
@@ -151,6 +166,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   TrackingResult r;
   r.frame = in.frame;
   ++frames_;
+  timestamp_ = in.timestamp;
   r.predicted = Predict();
   r.relocalized = Relocalizing();
 
@@ -174,10 +190,12 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
     if (verdict == LostReason::kCorrectionTooLarge)
       verdict = Retrack(frame, anchors, start, &r, &detail);
     r.ms.align = align.Ms();
-    if (verdict != LostReason::kNone)
+    if (verdict != LostReason::kNone) {
       Lose(verdict, std::move(detail), &r);
-    else
+    } else {
+      EstimateRgbTimeOffset(frame, anchors, start, r.alignment.world_from_source);
       Accept(frame, &r);
+    }
   }
   r.ms.total = total.Ms();
   return r;
@@ -197,9 +215,14 @@ Tracker::PreparedFrame Tracker::PrepareFrame(const TrackingInput& in,
   // extraction.
   PreparedFrame f;
   f.anchors_on = config_.tracking.anchors && in.rgb != nullptr && extractor_;
+  r->rgb_time_offset_ms = rgb_time_offset_ * 1e3;
+  f.twist = Twist();
+  // cam_t_from_cam_{t + offset}: the motion model's motion over the offset.
+  if (f.twist) f.depth_from_rgb = SE3::Exp(rgb_time_offset_ * *f.twist);
+  const SE3 depth_from_rgb = f.depth_from_rgb;
   auto extract = [&] {
     const Stopwatch t;
-    if (f.anchors_on) f.features = extractor_->Extract(*in.rgb, *in.depth, camera_);
+    if (f.anchors_on) f.features = extractor_->Extract(*in.rgb, *in.depth, camera_, depth_from_rgb);
     r->ms.anchors = t.Ms();
   };
   auto prepare = [&](ThreadPool* pool) {
@@ -238,6 +261,7 @@ void Tracker::Initialize(PreparedFrame& frame, TrackingResult* r) {
   r->keyframe = KeyframeKind::kFirst;
   RememberKeyframe(r->frame, r->predicted, frame);
   last_pose_ = r->predicted;
+  last_timestamp_ = timestamp_;
   have_last_ = true;
   lost_streak_ = 0;
   last_mapping_keyframe_ = r->frame;
@@ -248,7 +272,7 @@ Tracker::AnchorMatch Tracker::MatchAnchors(const PreparedFrame& frame, TrackingR
   AnchorMatch m;
   if (frame.anchors_on && !keyframe_features_.empty())
     m.anchors = MakeAnchors(frame.features, Relocalizing() ? nullptr : &r->predicted,
-                            &r->anchor_candidates, &m.ransac);
+                            &r->anchor_candidates, &m.ransac, &m.sources);
   r->ms.anchors += t.Ms();
   return m;
 }
@@ -347,6 +371,7 @@ void Tracker::Lose(LostReason reason, std::string detail, TrackingResult* r) {
   r->lost_detail = std::move(detail);
   r->world_from_cam = r->predicted;
   last_pose_ = r->predicted;
+  last_timestamp_ = timestamp_;
   have_last_ = true;
   ++lost_streak_;
 }
@@ -366,18 +391,21 @@ void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {
   }
   UpdateMotionModel(*r);
   last_pose_ = r->world_from_cam;
+  last_timestamp_ = timestamp_;
   lost_streak_ = 0;
 }
 
 void Tracker::RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared) {
   if (!prepared.anchors_on) return;
-  keyframe_features_.push_back(KeyframeFeatures{frame, pose, std::move(prepared.features)});
+  keyframe_features_.push_back(KeyframeFeatures{frame, pose, std::move(prepared.features),
+                                                prepared.depth_from_rgb, prepared.twist});
   while (static_cast<int>(keyframe_features_.size()) > config_.anchor.keyframes)
     keyframe_features_.erase(keyframe_features_.begin());
 }
 
 void Tracker::UpdateMotionModel(const TrackingResult& r) {
   if (Relocalizing()) return;  // the motion since the last good pose is unknown
+  const bool first_velocity = !have_velocity_;
   if (r.alignment.degenerate_directions > 0 && have_velocity_) {
     // Part of the motion was not observed (it is the prediction itself): do not feed it back
     // as velocity; let the motion model decay towards standing still instead.
@@ -385,7 +413,83 @@ void Tracker::UpdateMotionModel(const TrackingResult& r) {
   } else {
     velocity_ = last_pose_.Inverse() * r.world_from_cam;
   }
+  velocity_seconds_ = timestamp_ - last_timestamp_;
   have_velocity_ = true;
+  // The first keyframe had no motion model: the motion right after it is the best guess of how
+  // its colour exposure moved.
+  if (first_velocity && !keyframe_features_.empty() && !keyframe_features_.front().twist)
+    keyframe_features_.front().twist = Twist();
+}
+
+std::optional<Vec6> Tracker::Twist() const {
+  if (!have_velocity_ || Relocalizing() ||
+      !(velocity_seconds_ > 0 && std::isfinite(velocity_seconds_)))
+    return std::nullopt;
+  return Vec6(velocity_.Log() / velocity_seconds_);
+}
+
+void Tracker::EstimateRgbTimeOffset(const PreparedFrame& frame, const AnchorMatch& m,
+                                    const SE3& start, const SE3& world_from_cam) {
+  const double seconds = timestamp_ - last_timestamp_;
+  if (!config_.anchor.estimate_rgb_time_offset || m.anchors.empty() || Relocalizing() ||
+      !have_last_ || !(seconds > 0 && std::isfinite(seconds)))
+    return;
+  // Only rotation tells the offset from noise: a frame turning slower than this says little.
+  constexpr double kMinRate = 40.0 * M_PI / 180.0;  // rad/s
+  const SE3 motion = last_pose_.Inverse() * world_from_cam;
+  if (motion.AngleRad() / seconds < kMinRate) return;
+  // The colour camera at the frame's time plus an offset moves along this frame's motion.
+  const Vec6 xi = motion.Log() / seconds;
+  // Residuals against the depth alone, aligned from the same start: the pose that the anchors
+  // helped fit has already absorbed part of their offset (to one frame's anchors an offset
+  // looks like a pose error).
+  const GicpResult dense = Align(frame.source, m, start, /*use_anchors=*/false);
+  std::string why;
+  if (Judge(dense, start, &why) != LostReason::kNone) return;
+  const SE3& pose = dense.world_from_source;
+  auto residual = [&](const AnchorSource& src, double offset, Vec2* out) {
+    const KeyframeFeatures& kf = keyframe_features_[static_cast<size_t>(src.keyframe)];
+    if (!kf.twist) return false;  // how its colour exposure moved is unknown
+    // The keyframe's point as seen from its colour exposure (fixed: the colour pixel and the
+    // range were measured), placed with that exposure's pose for this offset.
+    const Vec3 in_rgb = kf.depth_from_rgb.Inverse() *
+                        kf.features.points[static_cast<size_t>(src.train)].cast<double>();
+    const Vec3 world = kf.world_from_cam * SE3::Exp(offset * *kf.twist) * in_rgb;
+    const Vec3 p = (pose * SE3::Exp(offset * xi)).Inverse() * world;
+    if (!(p.z() > 1e-3)) return false;
+    *out =
+        frame.features.pixels[static_cast<size_t>(src.query)].cast<double>() - camera_.Project(p);
+    return true;
+  };
+  constexpr double kStep = 1e-3;     // s, central differences
+  constexpr double kHuber = 2.0;     // px
+  constexpr double kOutlier = 10.0;  // px: a residual this large is not an offset's doing
+  double information = 0, gradient = 0;
+  for (const AnchorSource& src : m.sources) {
+    Vec2 r0, rp, rm;
+    if (!residual(src, rgb_time_offset_, &r0) || !residual(src, rgb_time_offset_ + kStep, &rp) ||
+        !residual(src, rgb_time_offset_ - kStep, &rm))
+      continue;
+    const double e = r0.norm();
+    if (e > kOutlier) continue;
+    const double w = e > kHuber ? kHuber / e : 1.0;
+    const Vec2 J = (rp - rm) / (2 * kStep);
+    information += w * J.squaredNorm();
+    gradient += w * J.dot(r0);
+  }
+  if (!(information > 0)) return;
+  // This frame's estimate (one Gauss-Newton step: the residuals are nearly linear in the offset),
+  // weighed by its information into the running mean.
+  // Enough to know the offset to 2 ms with residuals of 1 px.
+  constexpr double kMinInformation = 1.0 / (2e-3 * 2e-3);
+  const double frame_estimate = rgb_time_offset_ - gradient / information;
+  log::Debug("rgb time offset: frame ", frames_, " rate ", motion.AngleRad() / seconds * 57.3,
+             " deg/s, estimate ", frame_estimate * 1e3, " ms, information ", information);
+  offset_information_ += information;
+  offset_weighted_sum_ += information * frame_estimate;
+  if (offset_information_ < kMinInformation) return;
+  const double bound = config_.anchor.max_rgb_time_offset_ms * 1e-3;
+  rgb_time_offset_ = std::clamp(offset_weighted_sum_ / offset_information_, -bound, bound);
 }
 
 }  // namespace nsl::tracking

@@ -266,6 +266,44 @@ TEST(Anchors, OrbMatchesBetweenTwoViewsAreGeometricallyConsistent) {
   EXPECT_LT((pb.Inverse() * r.b_from_a).TranslationNorm(), 0.02);
 }
 
+// The colour image is exposed after the depth (unsynchronised streams): a keypoint's point is
+// read where its ray, moved by the camera's motion in between, meets the depth image.
+TEST(Anchors, KeypointsOfALaterColourImageAreReadAlongTheirMovedRay) {
+  const test::BoxScene scene;
+  const PinholeCamera cam(300, 300, 159.5, 119.5, 320, 240);
+  const SE3 depth_pose = SE3::Trans(0.1, 0, -0.5);
+  // 15 ms of a 120 deg/s turn and 0.8 m/s sideways.
+  const SE3 depth_from_rgb = SE3::Exp((Vec6() << 0.012, 0.0, 0.0, 0.0, 0.0314, 0.0).finished());
+  DepthImage depth, unused;
+  ImageRgb8 rgb;
+  scene.Render(cam, depth_pose, &depth);
+  scene.Render(cam, depth_pose * depth_from_rgb, &unused, &rgb);
+  FeatureExtractor orb{AnchorOptions()};
+  // Median distance of the features' points (depth camera) to the surface point each colour
+  // pixel sees.
+  auto median_error = [&](const FeatureSet& fs) {
+    std::vector<double> e;
+    const SE3 world_from_rgb = depth_pose * depth_from_rgb;
+    for (size_t i = 0; i < fs.size(); ++i) {
+      const Vec3 ray = world_from_rgb.Rotation() *
+                       cam.Backproject(fs.pixels[i].x(), fs.pixels[i].y(), 1.0).normalized();
+      Vec3 hit;
+      if (!std::isfinite(scene.Cast(world_from_rgb.Translation(), ray, &hit))) continue;
+      e.push_back((depth_pose * fs.points[i].cast<double>() - hit).norm());
+    }
+    EXPECT_GT(e.size(), 50u);
+    std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
+    return e[e.size() / 2];
+  };
+  const FeatureSet moved = orb.Extract(rgb, depth, cam, depth_from_rgb);
+  const FeatureSet naive = orb.Extract(rgb, depth, cam);
+  ASSERT_GT(moved.size(), 50u);
+  EXPECT_EQ(moved.pixels.size(), moved.size());
+  const double with = median_error(moved), without = median_error(naive);
+  EXPECT_LT(with, 0.01) << "without the motion: " << without;
+  EXPECT_GT(without, 5 * with);
+}
+
 TEST(Anchors, GuidedMatchingWithAWideWindowEqualsExhaustive) {
   const test::BoxScene scene;
   const PinholeCamera cam(300, 300, 159.5, 119.5, 320, 240);

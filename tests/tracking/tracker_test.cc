@@ -192,6 +192,46 @@ TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {
   test::ExpectErrorContaining([&] { c.Validate(); }, {"anchor.max_keypoints must be"});
 }
 
+// A camera that turns back and forth at up to 115 deg/s while its colour clock runs late: the
+// colour image of frame i is exposed `offset` seconds after its depth. The tracker estimates the
+// offset from the turning frames and tracks as it does with synchronised streams; with
+// synchronised streams the estimate stays near zero.
+TEST(Tracker, EstimatesTheColourDepthTimeOffsetOfATurningCamera) {
+  const double fps = 30;
+  auto pose = [](double t) {
+    return SE3(so3::Exp(Vec3(0.05 * std::sin(3 * t), 0.5 * std::sin(4 * t), 0.0)),
+               Vec3(0.3 * std::sin(t), 0.05 * std::sin(2 * t), -0.3 + 0.1 * t));
+  };
+  for (double offset : {0.015, 0.0}) {
+    Harness run(true);
+    double max_err = 0;
+    TrackingResult last;
+    for (int i = 0; i < 45; ++i) {
+      const double t = i / fps;
+      DepthImage depth, unused;
+      ImageRgb8 rgb;
+      run.scene.Render(kCam, pose(t), &depth);
+      run.scene.Render(kCam, pose(t + offset), &unused, &rgb);
+      TrackingInput in;
+      in.frame = i;
+      in.depth = &depth;
+      in.rgb = &rgb;
+      in.timestamp = t;
+      if (i == 0) {
+        // The harness starts at PoseAt(0); this trajectory starts elsewhere.
+        run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, pose(0));
+      }
+      last = run.tracker->Track(in);
+      if (last.keyframe != KeyframeKind::kNone)
+        run.map->InsertKeyframe({i, &depth, &rgb, kCam, last.world_from_cam});
+      ASSERT_TRUE(last.ok()) << "frame " << i << ": " << last.lost_detail;
+      max_err = std::max(max_err, (pose(t).Inverse() * last.world_from_cam).TranslationNorm());
+    }
+    EXPECT_NEAR(last.rgb_time_offset_ms, offset * 1e3, 3.0);
+    EXPECT_LT(max_err, 0.01) << "offset " << offset;
+  }
+}
+
 TEST(DepthKeyframeMap, VersionedWindowedSnapshots) {
   ThreadPool pool(1);
   DepthMapOptions o;

@@ -21,7 +21,7 @@ namespace nsl::tracking {
 // Keypoints with depth of one image; descriptors row-major, one row per keypoint.
 struct FeatureSet {
   Detector detector = Detector::kOrb;
-  std::vector<Eigen::Vector2f> pixels;
+  std::vector<Eigen::Vector2f> pixels;  // in the colour image
   std::vector<Eigen::Vector3f> points;  // camera frame
   // Pyramid scale of each keypoint (>= 1: its localisation error grows with it); ORB: 1.2^level,
   // other detectors 1.
@@ -40,7 +40,12 @@ class FeatureExtractor {
   FeatureExtractor(const FeatureExtractor&) = delete;
   FeatureExtractor& operator=(const FeatureExtractor&) = delete;
   // Keypoints of the RGB image that have valid, locally smooth depth (3x3 spread < 5 % of z).
-  FeatureSet Extract(const ImageRgb8& rgb, const DepthImage& depth, const PinholeCamera& camera);
+  // depth_from_rgb: the depth instant's camera from the colour exposure's (the two streams are
+  // taken at different times): a keypoint's depth is read where its ray, so moved, meets the
+  // depth image (one fixed-point step from the rotated ray), and its point is that depth
+  // pixel's. pixels keep the colour image's coordinates.
+  FeatureSet Extract(const ImageRgb8& rgb, const DepthImage& depth, const PinholeCamera& camera,
+                     const SE3& depth_from_rgb = SE3());
 
  private:
   struct Impl;

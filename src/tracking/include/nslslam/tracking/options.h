@@ -182,6 +182,16 @@ struct AnchorOptions {
   // 0.5 measured best of 0 / 0.5 / 1 / 2 on office1 and office2 with SGM depth.
   double keypoint_noise_scale_power = 0.5;
   double baseline = 0.0;
+  // Colour and depth taken at different instants (unsynchronised streams, a colour clock that
+  // runs late): keypoints are found in a colour image exposed rgb_time_offset_ms after the depth
+  // (negative: before) while their 3D points come from the depth image. Each keypoint's ray is
+  // rotated back to the depth instant with the motion model's angular velocity before its depth
+  // is read. With estimate_rgb_time_offset the offset is estimated on line from the anchors'
+  // reprojection residuals of accepted frames (only rotation makes it observable), starting from
+  // rgb_time_offset_ms and bounded by max_rgb_time_offset_ms.
+  double rgb_time_offset_ms = 0.0;
+  bool estimate_rgb_time_offset = true;
+  double max_rgb_time_offset_ms = 50.0;
 
   void Validate() const;
   template <typename V>
@@ -218,6 +228,13 @@ struct AnchorOptions {
       "per level); 0 = the same for every level");
     v("baseline", baseline,
       "baseline (m) of the noise model; 0 = the rig's (7.5 cm for RGB-D sequences without IR)");
+    v("rgb_time_offset_ms", rgb_time_offset_ms,
+      "colour exposure time minus depth time (ms): keypoint rays are rotated back to the depth "
+      "instant with the motion model (the start value when estimated)");
+    v("estimate_rgb_time_offset", estimate_rgb_time_offset,
+      "estimate the colour-depth time offset on line from the anchors of accepted frames");
+    v("max_rgb_time_offset_ms", max_rgb_time_offset_ms,
+      "bound on the estimated colour-depth time offset (ms)");
   }
 };
 

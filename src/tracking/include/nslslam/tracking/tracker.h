@@ -11,7 +11,9 @@
 // came from is never applied: the frame is first re-tracked from the last pose and without the
 // anchors, and is LOST only when none of those is supported either.
 
+#include <cmath>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -96,6 +98,9 @@ struct TrackingResult {
   // The alignment from the prediction proposed a correction too large to trust and this start
   // was kept instead ("the last pose", "the prediction without anchors", ...); empty otherwise.
   std::string retracked;
+  // The colour-depth time offset this frame's keypoints were compensated with (ms; see
+  // AnchorOptions::rgb_time_offset_ms), as estimated up to the previous frame.
+  double rgb_time_offset_ms = 0;
   KeyframeKind keyframe = KeyframeKind::kNone;
   SE3 world_from_cam;
   SE3 predicted;  // the initial guess
@@ -108,6 +113,9 @@ struct TrackingInput {
   int frame = 0;
   const DepthImage* depth = nullptr;  // required (metres, RGB camera)
   const ImageRgb8* rgb = nullptr;     // needed for anchors; optional otherwise
+  // Seconds: turns the motion model's per-frame motion into a rate for the colour-depth time
+  // offset; non-finite (unknown) leaves keypoints uncompensated.
+  double timestamp = NAN;
 };
 
 class Tracker {
@@ -130,15 +138,27 @@ class Tracker {
     int frame = 0;
     SE3 world_from_cam;
     FeatureSet features;
+    // How its keypoints were compensated for the colour-depth time offset: the depth camera from
+    // the colour exposure then, and the camera's twist (per second, cam_{k-1}_from_cam_k; the
+    // first keyframe's comes from the next frame's motion).
+    SE3 depth_from_rgb;
+    std::optional<Vec6> twist;
   };
   // What the frame brings to the alignment: its depth cloud, its keypoints, the map's target.
   struct PreparedFrame {
     PreparedCloud source;
     FeatureSet features;
     bool anchors_on = false;
+    SE3 depth_from_rgb;  // as in KeyframeFeatures
+    std::optional<Vec6> twist;
+  };
+  // Where an anchor came from: the current keypoint and the keyframe's.
+  struct AnchorSource {
+    int query = -1, keyframe = -1, train = -1;
   };
   struct AnchorMatch {
     std::vector<Anchor> anchors;
+    std::vector<AnchorSource> sources;  // one per anchor
     RansacResult ransac;
   };
 
@@ -166,11 +186,19 @@ class Tracker {
   void Accept(PreparedFrame& frame, TrackingResult* r);
   void RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared);
   void UpdateMotionModel(const TrackingResult& r);
+  // The motion model's twist per second (nullopt when unknown).
+  std::optional<Vec6> Twist() const;
+  // One Gauss-Newton step on the time offset from a turning frame's anchors before it is accepted
+  // at `world_from_cam`: the reprojection residuals of the keyframes' points, each keyframe's and
+  // the current colour camera moved along its own twist by the offset, at the pose the depth
+  // alone gives; folded into an information-weighted mean.
+  void EstimateRgbTimeOffset(const PreparedFrame& frame, const AnchorMatch& anchors,
+                             const SE3& start, const SE3& world_from_cam);
 
   // predicted: world_from_cam expected for the current frame (guided matching), or null
-  // (exhaustive matching).
+  // (exhaustive matching). sources: where each returned anchor came from.
   std::vector<Anchor> MakeAnchors(const FeatureSet& current, const SE3* predicted, int* candidates,
-                                  RansacResult* ransac) const;
+                                  RansacResult* ransac, std::vector<AnchorSource>* sources) const;
 
   PinholeCamera camera_;
   TrackerConfig config_;
@@ -184,8 +212,12 @@ class Tracker {
   bool have_last_ = false, have_velocity_ = false;
   int lost_streak_ = 0;  // LOST frames since the last accepted one
   SE3 last_pose_;
-  SE3 velocity_;  // cam_{k-1}_from_cam_k of the last tracked motion
+  SE3 velocity_;                   // cam_{k-1}_from_cam_k of the last tracked motion
+  double velocity_seconds_ = NAN;  // the time velocity_ took (NaN: unknown)
+  double last_timestamp_ = NAN, timestamp_ = NAN;  // of last_pose_ and of the current frame
   int last_mapping_keyframe_ = 0;
+  // Colour-depth time offset (s) and its estimate's information and weighted sum.
+  double rgb_time_offset_ = 0, offset_information_ = 0, offset_weighted_sum_ = 0;
 };
 
 }  // namespace nsl::tracking
