@@ -43,6 +43,7 @@ add_subdirectory(src/eval)
 add_subdirectory(src/recon)
 add_subdirectory(src/gsmap)
 add_subdirectory(src/tracking)
+add_subdirectory(src/backend)
 add_subdirectory(src/pipeline)
 add_subdirectory(src/app)
 

@@ -14,6 +14,7 @@ PACKAGES=(
   libtbb-dev
   libnanoflann-dev
   libembree-dev
+  libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 
