@@ -53,6 +53,15 @@ void SgmOptions::Validate() const {
   Require(
       std::isfinite(refine_max_residual) && refine_max_residual >= 0 && refine_max_residual <= 255,
       "refine_max_residual must be in [0, 255] grey levels, got ", refine_max_residual);
+  Require(smooth_radius >= 1 && smooth_radius <= 8, "smooth_radius must be in [1, 8], got ",
+          smooth_radius);
+  Require(smooth_step >= 1 && smooth_radius % smooth_step == 0,
+          "smooth_step must be >= 1 and divide smooth_radius (", smooth_radius, "), got ",
+          smooth_step);
+  Require(std::isfinite(smooth_max_diff) && smooth_max_diff > 0,
+          "smooth_max_diff must be positive (px), got ", smooth_max_diff);
+  Require(std::isfinite(smooth_min_share) && smooth_min_share > 0 && smooth_min_share <= 1,
+          "smooth_min_share must be in (0, 1], got ", smooth_min_share);
 }
 
 int SgmOptions::CensusBits() const {
@@ -226,6 +235,7 @@ struct SgmMatcher::Impl {
   // Refine: both images as floats, rows of width + 2 kFloatPad floats, kFloatPad zeros each side.
   static constexpr int kFloatPad = 32;
   std::vector<float> fleft, fright;
+  std::vector<float> fsmooth;  // Smooth: a copy of the disparities, padded the same way
 
   int stride = 0;         // padded image rows: width + 2 rx
   Buffer pass_pad[2][2];  // fused decode: per pass, padded copies of both images
@@ -745,6 +755,41 @@ void SgmMatcher::Refine(const ImageU8& left, const ImageU8& right, SgmResult* ou
   out->refine_kept = kept.load();
 }
 
+void SgmMatcher::Smooth(SgmResult* out) {
+  Impl& m = *impl_;
+  const int w = out->disparity.width(), h = out->disparity.height();
+  const int pad = Impl::kFloatPad;  // >= radius (8) + 16 lanes
+  const int stride = w + 2 * pad;
+  const size_t n = static_cast<size_t>(stride) * h;
+  if (m.fsmooth.size() != n) m.fsmooth.assign(n, 0.0f);  // the pads stay zero
+  kernels::SmoothParams sp;
+  sp.width = w;
+  sp.height = h;
+  sp.stride = stride;
+  sp.radius = options_.smooth_radius;
+  sp.step = options_.smooth_step;
+  sp.max_diff = static_cast<float>(options_.smooth_max_diff);
+  const int k = sp.radius / sp.step;
+  sp.min_count = static_cast<int>(std::ceil(options_.smooth_min_share * (2 * k + 1) * (2 * k + 1)));
+  float* copy0 = m.fsmooth.data() + pad;
+  pool_.ParallelFor(
+      static_cast<size_t>(h),
+      [&](size_t b, size_t e) {
+        for (size_t y = b; y < e; ++y)
+          std::memcpy(copy0 + y * static_cast<size_t>(stride),
+                      out->disparity.row(static_cast<int>(y)),
+                      sizeof(float) * static_cast<size_t>(w));
+      },
+      32);
+  pool_.ParallelFor(
+      static_cast<size_t>(h),
+      [&](size_t b, size_t e) {
+        for (size_t y = b; y < e; ++y)
+          m.k->smooth_row(sp, copy0, static_cast<int>(y), out->disparity.row(static_cast<int>(y)));
+      },
+      16);
+}
+
 void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out, const ImageU8* left,
                              const ImageU8* right) {
   (void)range;
@@ -762,6 +807,7 @@ void SgmMatcher::PostProcess(const DisparityRange& range, SgmResult* out, const 
   out->refine_rejected = 0;
   out->refine_kept = 0;
   if (options_.refine && left != nullptr && right != nullptr) Refine(*left, *right, out);
+  if (options_.smooth) Smooth(out);
   if (options_.hole_filling) {
     // Bounded invalid runs along rows take the farther (smaller) of the two bounding disparities.
     for (int y = 0; y < h; ++y) {

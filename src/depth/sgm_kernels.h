@@ -66,6 +66,16 @@ struct RefineParams {
   double wide_min_variance = 0;
 };
 
+// The plane smoothing (sgm_smooth_impl.h) of the disparities: a copy of them in padded rows of
+// `stride` floats with at least radius + 16 zero floats before and after each row's `width`
+// pixels. The matcher fills it from SgmOptions (the defaults live there).
+struct SmoothParams {
+  int width = 0, height = 0, stride = 0;
+  int radius = 0, step = 1;  // samples every `step` px in a (2 radius + 1)^2 window; step | radius
+  float max_diff = 0;        // inliers: valid and within this of the centre (px)
+  int min_count = 0;         // inliers the plane needs
+};
+
 // What RefineRow did besides refining.
 struct RefineCounts {
   int rejected = 0;  // failed fits made invalid
@@ -109,6 +119,9 @@ struct Kernels {
   // padded float images.
   RefineCounts (*refine_row)(const RefineParams& p, const float* left, const float* right, int y,
                              float* disparity, float* confidence);
+  // Smooths the valid disparities of row y: `in` points at pixel (0, 0) of the padded copy of
+  // the disparities, `out` at row y of the result (only its smoothed pixels are written).
+  void (*smooth_row)(const SmoothParams& p, const float* in, int y, float* out);
 };
 
 const Kernels& ScalarKernels();

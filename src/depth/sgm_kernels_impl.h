@@ -1142,11 +1142,13 @@ void WtaRow(const WtaParams& p, uint16_t* sum, uint16_t* scratch, float* dispari
 }
 
 #include "sgm_refine_impl.h"
+#include "sgm_smooth_impl.h"
 
 }  // namespace
 
 const Kernels& Get() {
-  static const Kernels k = {NSL_SGM_NAME, CensusRow, CostRow, PassRow, WtaRow, PassPair, RefineRow};
+  static const Kernels k = {NSL_SGM_NAME, CensusRow, CostRow,   PassRow,
+                            WtaRow,       PassPair,  RefineRow, SmoothRow};
   return k;
 }
 

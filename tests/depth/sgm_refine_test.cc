@@ -233,6 +233,7 @@ size_t CompareKernelsWithReference(const Scene& s, double tolerance) {
   ThreadPool pool(2);
   SgmOptions o;
   o.refine = false;
+  o.smooth = false;  // the refinement's input: the plain disparities
   SgmMatcher coarse(o, pool, "scalar");
   SgmResult sgm;
   coarse.Match(s.left, s.right, {0, 64}, &sgm);
@@ -383,6 +384,7 @@ TEST(SgmRefine, RemovesPixelLockingOnSubPixelDisparities) {
   };
   SgmOptions o;
   o.refine = false;
+  o.smooth = false;  // the parabola, then the refinement alone
   SgmMatcher parabola(o, pool);
   SgmResult a;
   parabola.Match(s.left, s.right, {0, 64}, &a);
@@ -390,13 +392,20 @@ TEST(SgmRefine, RemovesPixelLockingOnSubPixelDisparities) {
   SgmMatcher refined(o, pool);
   SgmResult b;
   refined.Match(s.left, s.right, {0, 64}, &b);
-  const Err ea = measure(a), eb = measure(b);
+  SgmMatcher smoothed(SgmOptions{}, pool);  // the defaults: refined, then smoothed
+  SgmResult c;
+  smoothed.Match(s.left, s.right, {0, 64}, &c);
+  const Err ea = measure(a), eb = measure(b), ec = measure(c);
   ASSERT_GT(ea.n, static_cast<size_t>(w * h / 2));
   EXPECT_GT(eb.n, ea.n * 9 / 10);  // the fit test removes few pixels here
   EXPECT_LT(eb.mae, 0.06) << "parabola " << ea.mae;
   EXPECT_LT(eb.mae, 0.5 * ea.mae);
   EXPECT_LT(eb.max_phase_bias, 0.03) << "parabola " << ea.max_phase_bias;
   EXPECT_GT(ea.max_phase_bias, 2 * eb.max_phase_bias);  // the census parabola locks
+  // The plane smoothing keeps the pixels and lowers the error further, with no phase bias.
+  EXPECT_EQ(ec.n, eb.n);
+  EXPECT_LT(ec.mae, 0.8 * eb.mae) << "refined " << eb.mae;
+  EXPECT_LT(ec.max_phase_bias, 0.03) << "refined " << eb.max_phase_bias;
 }
 
 TEST(SgmRefine, FlatWindowsBetweenDimDotsKeepThePlainDisparity) {
@@ -411,6 +420,7 @@ TEST(SgmRefine, FlatWindowsBetweenDimDotsKeepThePlainDisparity) {
     SgmOptions o;
     o.refine = refine;
     o.refine_max_residual = max_residual;
+    o.smooth = false;  // the refinement alone
     SgmMatcher m(o, pool);
     m.Match(s.left, s.right, {0, 64}, r);
     Outcome out;

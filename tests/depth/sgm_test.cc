@@ -162,7 +162,9 @@ TEST_P(SgmExact, AggregatedCostsAndDisparitiesMatchTheNaiveReference) {
   o.paths = c.paths;
   o.census = *ParseName<Census>(c.census);
   o.speckle_size = 0;
-  o.refine = false;  // the reference stops at the parabola (sgm_refine_test.cc has the rest)
+  // The reference stops at the parabola (sgm_refine_test.cc and sgm_smooth_test.cc have the rest).
+  o.refine = false;
+  o.smooth = false;
   const DisparityRange r{3, 64};
   const Naive ref = RunNaive(left, right, r, o);
   ThreadPool pool(c.threads);
@@ -213,7 +215,9 @@ TEST(Sgm, KernelsAgreeOnALargerFrame) {
   ImageU8 left, right;
   MakePair(320, 90, 3, &left, &right);
   SgmOptions o;
-  o.refine = false;  // integers and the parabola agree exactly; the refinement to float rounding
+  // Integers and the parabola agree exactly; the refinement and the smoothing to float rounding.
+  o.refine = false;
+  o.smooth = false;
   ThreadPool pool(2);
   for (const char* kernel : {"auto", "avx2", "avx512"}) {
     if (!SgmKernelAvailable(kernel)) continue;
@@ -283,6 +287,7 @@ TEST(Sgm, BandedSpeckleRemovalMatchesOneBfs) {
     }
   SgmOptions o;
   o.speckle_size = 40;
+  o.smooth = false;  // speckle removal alone
   std::vector<float> expected = d;
   NaiveSpeckles(w, h, o.speckle_size, static_cast<float>(o.speckle_max_diff), &expected);
   size_t removed = 0, kept = 0;

@@ -11,7 +11,8 @@
 //   left-right consistency check, sub-pixel parabola, speckle removal, then (on floats) the
 //   intensity refinement of the sub-pixel disparity, which also invalidates the pixels whose
 //   window it cannot explain (a flat window between dots that a wider window explains keeps the
-//   plain disparity instead).
+//   plain disparity instead), then a plane smoothing of the sub-pixel disparities among the
+//   neighbours close to each pixel's own (it changes values only, never which pixels are valid).
 // Disparity k counts from dmin: d = dmin + k. A cost for a right pixel outside the image is the
 // census bit count (the largest possible cost). Every L_r fits in 8 bits because P2 + bits <= 255
 // (Validate() enforces it), so the fast kernels aggregate 32 disparities per AVX2 instruction
@@ -86,6 +87,21 @@ struct SgmOptions {
   // wall) the wide window is flat as well, and the pixel is invalid, as is every failed fit in a
   // window with contrast. 0 = every failed fit is invalid (the behaviour before this option).
   double refine_max_residual = 1.5;
+  // Plane smoothing after the refinement: each valid disparity c becomes the value at its pixel
+  // of a least-squares plane through the valid disparities within smooth_max_diff of c, sampled
+  // every smooth_step px in the (2 smooth_radius + 1)^2 window around it (9 x 9 sampled 5 x 5 by
+  // default), where at least smooth_min_share of the samples are such inliers (else c stays; a
+  // plane that would move c by more than smooth_max_diff is not taken either). The refinement's
+  // window is small against the dots (a 7 x 5 window holds about one D435 dot), so neighbouring
+  // disparities scatter by 0.1-0.3 px; the plane averages them within a surface and, through
+  // the inlier bound, not across a step of more than smooth_max_diff. Sampling every second pixel
+  // keeps nearly all of the gain at a third of the cost (neighbouring refinement windows overlap).
+  // It never changes which pixels are valid.
+  bool smooth = true;
+  int smooth_radius = 4;
+  int smooth_step = 2;
+  double smooth_max_diff = 1.5;
+  double smooth_min_share = 0.3;
   bool hole_filling = false;
 
   // Throws nsl::Error naming the field, e.g. "p1 must be >= 0, got -1".
@@ -118,6 +134,15 @@ struct SgmOptions {
     v("refine_max_residual", refine_max_residual,
       "refinement: a failed fit in a flat window (RMS residual below this, grey levels) keeps the "
       "plain disparity where a wide window fits; else the pixel is invalid; 0 = always invalid");
+    v("smooth", smooth,
+      "plane smoothing of the sub-pixel disparities among the neighbours within smooth_max_diff");
+    v("smooth_radius", smooth_radius,
+      "smoothing window radius (px, 1..8; a multiple of smooth_step)");
+    v("smooth_step", smooth_step, "smoothing: sample every this many px of the window (>= 1)");
+    v("smooth_max_diff", smooth_max_diff,
+      "smoothing: a sample is an inlier within this of the centre's disparity (px, > 0)");
+    v("smooth_min_share", smooth_min_share,
+      "smoothing: the share of the window's samples that must be inliers, else unchanged (0..1]");
     v("hole_filling", hole_filling, "fill invalid pixels from the farther row neighbour (a guess)");
   }
 };
@@ -183,7 +208,8 @@ class SgmMatcher {
   void Census(const ImageU8& left, const ImageU8& right);
   void Aggregate(const DisparityRange& range, SgmResult* out);
   // Speckle removal; then, given the images (Match passes them) and with options.refine, the
-  // intensity refinement (Refine); then hole filling when enabled.
+  // intensity refinement (Refine); then the plane smoothing (Smooth) when enabled; then hole
+  // filling when enabled.
   void PostProcess(const DisparityRange& range, SgmResult* out, const ImageU8* left = nullptr,
                    const ImageU8* right = nullptr);
   // The intensity refinement alone, in place on out's disparity and confidence: per valid pixel,
@@ -194,6 +220,9 @@ class SgmMatcher {
   // window fits (SgmOptions::refine_max_residual), else become invalid. Pixels whose window
   // leaves the image keep their disparity.
   void Refine(const ImageU8& left, const ImageU8& right, SgmResult* out);
+  // The plane smoothing alone, in place on out's disparity (SgmOptions::smooth_radius and the
+  // fields after it): values change, validity and confidence do not.
+  void Smooth(SgmResult* out);
   // The matching cost alone (every row, in parallel), for the micro-benchmarks; after Census.
   void CostOnly(const DisparityRange& range);
 
