@@ -108,7 +108,9 @@ void BM_SgmAggregate(benchmark::State& state, int paths, const char* kernel) {
 
 void BM_SgmPost(benchmark::State& state) {
   const Frame& f = GetFrame(static_cast<int>(state.range(0)));
-  SgmMatcher m(Options(8), Pool());
+  SgmOptions o = Options(8);
+  o.smooth = false;  // speckle removal alone (without the images PostProcess does not refine)
+  SgmMatcher m(o, Pool());
   SgmResult r;
   const DisparityRange range = Range(static_cast<int>(state.range(1)));
   m.Census(f.left, f.right);
@@ -128,6 +130,7 @@ void BM_SgmRefine(benchmark::State& state) {
   const Frame& f = GetFrame(static_cast<int>(state.range(0)));
   SgmOptions o = Options(8);
   o.refine = false;
+  o.smooth = false;
   SgmMatcher m(o, Pool());
   SgmResult r;
   m.Match(f.left, f.right, Range(static_cast<int>(state.range(1))), &r);
@@ -142,17 +145,37 @@ void BM_SgmRefine(benchmark::State& state) {
   SetLabel(state, "refine " + m.kernel());
 }
 
+// The plane smoothing alone, on the refined disparities of a decode without it.
+void BM_SgmSmooth(benchmark::State& state) {
+  const Frame& f = GetFrame(static_cast<int>(state.range(0)));
+  SgmOptions o = Options(8);
+  o.smooth = false;
+  SgmMatcher coarse(o, Pool());
+  SgmResult r;
+  coarse.Match(f.left, f.right, Range(static_cast<int>(state.range(1))), &r);
+  const SgmResult before = r;
+  SgmMatcher m(Options(8), Pool());
+  for (auto _ : state) {
+    state.PauseTiming();
+    r.disparity = before.disparity;
+    state.ResumeTiming();
+    m.Smooth(&r);
+  }
+  SetLabel(state, "smooth " + m.kernel());
+}
+
 void BM_SgmFull(benchmark::State& state, int paths, bool refine) {
   const Frame& f = GetFrame(static_cast<int>(state.range(0)));
   SgmOptions o = Options(paths);
   o.refine = refine;
+  o.smooth = refine;
   SgmMatcher m(o, Pool());
   SgmResult r;
   const DisparityRange range = Range(static_cast<int>(state.range(1)));
   m.Match(f.left, f.right, range, &r);
   for (auto _ : state) m.Match(f.left, f.right, range, &r);
   SetLabel(state, "ours " + std::to_string(paths) + "-path " + m.kernel() +
-                      (refine ? "" : " no refinement"));
+                      (refine ? "" : " no refinement or smoothing"));
 }
 
 void BM_OpenCv(benchmark::State& state, int mode, const char* name) {
@@ -184,6 +207,7 @@ BENCHMARK_CAPTURE(BM_SgmAggregate, p8_sse2, 8, "sse2")->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_SgmAggregate, p4_auto, 4, "auto")->Apply(Sizes);
 BENCHMARK(BM_SgmPost)->Apply(Sizes);
 BENCHMARK(BM_SgmRefine)->Apply(Sizes);
+BENCHMARK(BM_SgmSmooth)->Apply(Sizes);
 // The race: ours and OpenCV's three modes, interleaved per size.
 BENCHMARK_CAPTURE(BM_SgmFull, p8, 8, true)->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_SgmFull, p8_norefine, 8, false)->Apply(Sizes);

@@ -165,19 +165,24 @@ int Stereo(const std::map<std::string, std::string>& a) {
     const ImageU8 left = io::ReadGray8(pr.left, {}, true);
     const ImageU8 right = io::ReadGray8(pr.right, {}, true);
     std::cout << "  \"" << pr.name << "\": {\n    \"disparities\": " << pr.count << ",\n";
-    // Ours with the defaults (intensity refinement, fits below R^2 0.6 invalid), with the
-    // refinement keeping every pixel, and with the parabola only.
+    // Ours with the defaults (intensity refinement, fits below R^2 0.6 invalid, plane
+    // smoothing), without the smoothing, with the refinement keeping every pixel, and with the
+    // parabola only (neither refined nor smoothed).
     struct Variant {
       const char* name;
       bool refine;
       double min_fit;
+      bool smooth;
     };
-    for (const Variant& v : {Variant{"ours_sgm8", true, depth::SgmOptions{}.refine_min_fit},
-                             Variant{"ours_sgm8_refine_keep_all", true, 0.0},
-                             Variant{"ours_sgm8_parabola_only", false, 0.0}}) {
+    const double min_fit = depth::SgmOptions{}.refine_min_fit;
+    for (const Variant& v : {Variant{"ours_sgm8", true, min_fit, true},
+                             Variant{"ours_sgm8_no_smooth", true, min_fit, false},
+                             Variant{"ours_sgm8_refine_keep_all", true, 0.0, true},
+                             Variant{"ours_sgm8_parabola_only", false, 0.0, false}}) {
       depth::SgmOptions o;
       o.refine = v.refine;
       o.refine_min_fit = v.min_fit;
+      o.smooth = v.smooth;
       depth::SgmMatcher m(o, pool);
       depth::SgmResult r;
       m.Match(left, right, {0, pr.count}, &r);

@@ -15,14 +15,13 @@
 namespace nsl::depth {
 namespace {
 
-TEST(RealPair, D435iEmitterOnAgreesWithTheCameraDepth) {
-  const std::string dir = test::SharedDir() + "/data/real/d435i_pair/emitter_on";
-  if (!test::Exists(dir + "/left.png")) GTEST_SKIP() << dir << " is not there";
+// Decodes the pair in `dir` with the default options and compares with the camera's depth.
+eval::DepthMetrics DecodeAgainstTheCamera(const std::string& dir) {
   io::SequenceOptions so;
   so.calibration = test::SourceDir() + "/docs/examples/d435i_calibration.yaml";
   const io::Sequence seq = io::OpenSequence(dir, so);
-  ASSERT_EQ(seq.format, "realsense");
-  ASSERT_TRUE(seq.has(io::kSensorDepth));
+  EXPECT_EQ(seq.format, "realsense");
+  EXPECT_TRUE(seq.has(io::kSensorDepth));
   // The scene spans about 0.3-3 m: at fx * B = 32.1 px m that is 10.7-107 px of disparity.
   const DepthOptions o;
   const StereoGeometry g = RectifiedGeometry(seq.rig);
@@ -35,12 +34,33 @@ TEST(RealPair, D435iEmitterOnAgreesWithTheCameraDepth) {
   const std::unique_ptr<DepthDecoder> decoder = CreateDepthDecoder("sgm", o, pool);
   const io::Frame f = seq.Load(0);
   const DecodeResult r = decoder->Decode({&seq.rig, &f.ir_left, &f.ir_right});
-  const eval::DepthMetrics m = eval::ComputeDepthMetrics(f.sensor_depth, r.depth_rgb);
-  // Measured: 0.906 of the camera's pixels, median |dz| 6.1 mm (before flat windows between the
+  return eval::ComputeDepthMetrics(f.sensor_depth, r.depth_rgb);
+}
+
+TEST(RealPair, D435iEmitterOnAgreesWithTheCameraDepth) {
+  const std::string dir = test::SharedDir() + "/data/real/d435i_pair/emitter_on";
+  if (!test::Exists(dir + "/left.png")) GTEST_SKIP() << dir << " is not there";
+  const eval::DepthMetrics m = DecodeAgainstTheCamera(dir);
+  // Measured: 0.906 of the camera's pixels, median |dz| 3.64 mm, MAE 15.3 mm (without the plane
+  // smoothing, depth.sgm.smooth=false: 0.906, 6.1 mm, 22.5 mm; before flat windows between the
   // dots kept the plain disparity: 0.868 and 5.9 mm, with holes between the dots).
   EXPECT_GT(m.gt_count, 700000);
   EXPECT_GT(m.valid_fraction, 0.89) << "median |dz| " << m.median_abs_error;
-  EXPECT_LT(m.median_abs_error, 0.007) << "valid " << m.valid_fraction;
+  EXPECT_LT(m.median_abs_error, 0.0045) << "valid " << m.valid_fraction;
+  EXPECT_LT(m.mae, 0.018) << "valid " << m.valid_fraction;
+}
+
+TEST(RealPair, D435iEmitterOffAgreesWithTheCameraDepth) {
+  // Passive: no dots, so SGM finds less (the camera's own decoder covers more of it).
+  const std::string dir = test::SharedDir() + "/data/real/d435i_pair/emitter_off";
+  if (!test::Exists(dir + "/left.png")) GTEST_SKIP() << dir << " is not there";
+  const eval::DepthMetrics m = DecodeAgainstTheCamera(dir);
+  // Measured: 0.634 of the camera's pixels, median |dz| 4.27 mm, MAE 17.4 mm (without the plane
+  // smoothing: 0.634, 6.5 mm, 24.2 mm).
+  EXPECT_GT(m.gt_count, 690000);
+  EXPECT_GT(m.valid_fraction, 0.62) << "median |dz| " << m.median_abs_error;
+  EXPECT_LT(m.median_abs_error, 0.005) << "valid " << m.valid_fraction;
+  EXPECT_LT(m.mae, 0.020) << "valid " << m.valid_fraction;
 }
 
 }  // namespace
