@@ -8,7 +8,8 @@
 // max_diff of c. A least-squares plane d = c + p0 + p1 m + p2 n through the inliers (3x3 normal
 // equations, solved by Cramer's rule in the offsets' units) replaces c by c + p0, where the
 // inliers number at least min_count, the plane is determined (det > 1e-3 of the product of its
-// diagonal) and |p0| <= max_diff. Elsewhere c stays. Invalid pixels stay invalid.
+// diagonal), |p0| <= max_diff and c + p0 > 0 (a valid pixel stays valid). Elsewhere c stays.
+// Invalid pixels stay invalid.
 
 namespace smooth_detail {
 
@@ -65,8 +66,9 @@ void SmoothRow(const SmoothParams& p, const float* in, int y, float* out) {
     const VI ok = (c > 0.0f) & (s1 >= min_count) & (det > 1e-3f * s1 * sxx * syy);
     const VF p0 = ok ? num / (ok ? det : Splat(1.0f)) : Splat(0.0f);
     const VF ap0 = p0 < 0.0f ? -p0 : p0;
-    const VI take = ok & (ap0 <= max_diff);
+    const VF smoothed = c + p0;
+    const VI take = ok & (ap0 <= max_diff) & (smoothed > 0.0f);  // a valid pixel stays valid
     for (int l = 0; l < lanes; ++l)
-      if (take[l]) out[x0 + l] = c[l] + p0[l];
+      if (take[l]) out[x0 + l] = smoothed[l];
   }
 }

@@ -18,9 +18,10 @@ namespace {
 // ---- the reference: SgmMatcher::Smooth in double, the plane solved by Gaussian elimination
 // (the kernels use Cramer's rule in float) ----
 struct RefOut {
-  double value = 0;        // the new disparity (the old one where unchanged)
-  bool changed = false;    // the plane was taken
-  bool ambiguous = false;  // a decision lies within float rounding of a threshold
+  double value = 0;          // the new disparity (the old one where unchanged)
+  bool changed = false;      // the plane was taken
+  bool ambiguous = false;    // a decision lies within float rounding of a threshold
+  bool nonpositive = false;  // unchanged because the plane reaches 0 or below at the pixel
 };
 
 RefOut RefSmooth(const ImageF32& d, int x, int y, const SgmOptions& o) {
@@ -82,6 +83,11 @@ RefOut RefSmooth(const ImageF32& d, int x, int y, const SgmOptions& o) {
   }
   if (std::fabs(std::fabs(p[0]) - tau) < 1e-4) out.ambiguous = true;
   if (std::fabs(p[0]) > tau) return out;
+  if (std::fabs(c + p[0]) < 1e-4) out.ambiguous = true;
+  if (!(c + p[0] > 0)) {  // a valid pixel stays valid
+    out.nonpositive = true;
+    return out;
+  }
   out.value = c + p[0];
   out.changed = true;
   return out;
@@ -94,7 +100,8 @@ struct Field {
   std::vector<double> truth;
 };
 
-Field MakeField(int w, int h, uint32_t seed, double step, double sigma, double holes) {
+Field MakeField(int w, int h, uint32_t seed, double step, double sigma, double holes,
+                double base = 20.3) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, sigma);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
@@ -104,12 +111,32 @@ Field MakeField(int w, int h, uint32_t seed, double step, double sigma, double h
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       const double t =
-          x < w / 2 ? 20.3 + 0.031 * x + 0.017 * y : 20.3 + step + 0.052 * x - 0.011 * y;
+          x < w / 2 ? base + 0.031 * x + 0.017 * y : base + step + 0.052 * x - 0.011 * y;
       f.truth[static_cast<size_t>(y) * w + x] = t;
       if (uni(rng) < holes) continue;
       double v = t + noise(rng);
       if (uni(rng) < 0.01) v += 4.0 * (uni(rng) - 0.5) * 2.0;  // gross outliers
-      f.d(x, y) = static_cast<float>(std::max(0.5, v));
+      if (v > 0) f.d(x, y) = static_cast<float>(v);            // else invalid
+    }
+  return f;
+}
+
+// A steep ramp through 0 (0.25 px per column, noise 0.08 px, a few holes): the disparities
+// just right of the crossing are tiny, and a plane through their neighbours (all on one side:
+// the left ones are not valid) can reach 0 or below at them.
+Field MakeRamp(int w, int h, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, 0.08);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  Field f;
+  f.d.Reset(w, h, 0.0f);
+  f.truth.assign(static_cast<size_t>(w) * h, 0.0);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const double t = 0.25 * (x - w / 3.0) + 0.01 * y;
+      f.truth[static_cast<size_t>(y) * w + x] = t;
+      const double v = t + noise(rng);
+      if (v > 0 && uni(rng) > 0.05) f.d(x, y) = static_cast<float>(v);
     }
   return f;
 }
@@ -183,6 +210,15 @@ TEST(SgmSmooth, KernelsMatchTheDoubleReference) {
     o.Validate();
     CompareKernelsWithReference(MakeField(101, 37, 2 + c.radius, 2.5, 0.2, c.holes), o);
   }
+  // Disparities near 0: where the plane reaches 0 or below the disparity stays as it was (the
+  // reference counts those pixels), and no valid pixel becomes invalid.
+  SCOPED_TRACE("near zero");
+  const Field ramp = MakeRamp(157, 23, 9);
+  size_t nonpositive = 0;
+  for (int y = 0; y < 23; ++y)
+    for (int x = 0; x < 157; ++x) nonpositive += RefSmooth(ramp.d, x, y, defaults).nonpositive;
+  EXPECT_GT(nonpositive, 0u);  // the case occurs
+  CompareKernelsWithReference(ramp, defaults);
 }
 
 TEST(SgmSmooth, AveragesWithinASurfaceNotAcrossAStep) {

@@ -91,12 +91,12 @@ struct SgmOptions {
   // of a least-squares plane through the valid disparities within smooth_max_diff of c, sampled
   // every smooth_step px in the (2 smooth_radius + 1)^2 window around it (9 x 9 sampled 5 x 5 by
   // default), where at least smooth_min_share of the samples are such inliers (else c stays; a
-  // plane that would move c by more than smooth_max_diff is not taken either). The refinement's
-  // window is small against the dots (a 7 x 5 window holds about one D435 dot), so neighbouring
-  // disparities scatter by 0.1-0.3 px; the plane averages them within a surface and, through
-  // the inlier bound, not across a step of more than smooth_max_diff. Sampling every second pixel
-  // keeps nearly all of the gain at a third of the cost (neighbouring refinement windows overlap).
-  // It never changes which pixels are valid.
+  // plane that would move c by more than smooth_max_diff, or to 0 or below, is not taken either).
+  // The refinement's window is small against the dots (a 7 x 5 window holds about one D435 dot), so
+  // neighbouring disparities scatter by 0.1-0.3 px; the plane averages them within a surface and,
+  // through the inlier bound, not across a step of more than smooth_max_diff. Sampling every second
+  // pixel keeps nearly all of the gain at a third of the cost (neighbouring refinement windows
+  // overlap). It never changes which pixels are valid.
   bool smooth = true;
   int smooth_radius = 4;
   int smooth_step = 2;
