@@ -8,7 +8,6 @@
 #include <random>
 #include <vector>
 
-#include "nslslam/core/error.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/depth/sgm.h"
 
@@ -250,28 +249,6 @@ TEST(SgmSmooth, AveragesWithinASurfaceNotAcrossAStep) {
   for (size_t i = 0; i < f.d.size(); ++i) {
     EXPECT_EQ(r.disparity.data()[i] > 0, f.d.data()[i] > 0);
     EXPECT_EQ(r.confidence.data()[i], 1.0f);
-  }
-}
-
-TEST(SgmSmooth, OptionsAreChecked) {
-  auto bad = [](auto set) {
-    SgmOptions o;
-    set(o);
-    EXPECT_THROW(o.Validate(), Error);
-  };
-  bad([](SgmOptions& o) { o.smooth_radius = 0; });
-  bad([](SgmOptions& o) { o.smooth_radius = 9; });
-  bad([](SgmOptions& o) { o.smooth_step = 3; });  // does not divide 4
-  bad([](SgmOptions& o) { o.smooth_step = 0; });
-  bad([](SgmOptions& o) { o.smooth_max_diff = 0; });
-  bad([](SgmOptions& o) { o.smooth_min_share = 0; });
-  bad([](SgmOptions& o) { o.smooth_min_share = 1.5; });
-  try {
-    SgmOptions o;
-    o.smooth_step = 3;
-    o.Validate();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("smooth_step"), std::string::npos) << e.what();
   }
 }
 

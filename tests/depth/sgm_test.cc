@@ -400,6 +400,13 @@ TEST(Sgm, OptionsValidationNamesTheField) {
   expect_error([](SgmOptions& o) { o.refine_passes = 0; }, "refine_passes");
   expect_error([](SgmOptions& o) { o.refine_min_fit = 1.0; }, "refine_min_fit");
   expect_error([](SgmOptions& o) { o.refine_min_fit = std::nan(""); }, "refine_min_fit");
+  expect_error([](SgmOptions& o) { o.smooth_radius = 0; }, "smooth_radius");
+  expect_error([](SgmOptions& o) { o.smooth_radius = 9; }, "smooth_radius");
+  expect_error([](SgmOptions& o) { o.smooth_step = 0; }, "smooth_step");
+  expect_error([](SgmOptions& o) { o.smooth_step = 3; }, "smooth_step");  // does not divide 4
+  expect_error([](SgmOptions& o) { o.smooth_max_diff = 0; }, "smooth_max_diff");
+  expect_error([](SgmOptions& o) { o.smooth_min_share = 0; }, "smooth_min_share");
+  expect_error([](SgmOptions& o) { o.smooth_min_share = 1.5; }, "smooth_min_share");
 }
 
 TEST(Sgm, DisparityRangeFromDepthRange) {
