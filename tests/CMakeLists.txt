@@ -61,7 +61,7 @@ target_compile_options(test_tracking PRIVATE -ffp-contract=off)
 nsl_add_test(test_pipeline SOURCES pipeline/pipeline_test.cc DEPS nslslam::pipeline nslslam::synth)
 
 file(GLOB BACKEND_TESTS CONFIGURE_DEPENDS backend/*_test.cc)
-nsl_add_test(test_backend SOURCES ${BACKEND_TESTS} DEPS nslslam::backend)
+nsl_add_test(test_backend SOURCES ${BACKEND_TESTS} DEPS nslslam::backend nslslam::tracking)
 # The factor tests check the Ceres cost functions themselves (private to the module).
 find_package(Ceres 2.0 REQUIRED)
 target_link_libraries(test_backend PRIVATE Ceres::ceres)

@@ -37,6 +37,7 @@ struct AppConfig {
   gsmap::MapperOptions mapper;
   recon::FusionOptions fusion;
   tracking::TrackerConfig tracker;
+  backend::BackendOptions backend;
 
   std::vector<config::Section> Sections();
 };

@@ -29,6 +29,7 @@ pipeline::PipelineConfig PipelineConfigOf(const AppConfig& c, const RunRequest& 
   cfg.mapping = c.mapping;
   cfg.map = c.map;
   cfg.mapper = c.mapper;
+  cfg.backend = c.backend;
   WithPrefix("pipeline", [&] { cfg.pipeline.Validate(); });
   return cfg;
 }

@@ -40,7 +40,8 @@ std::vector<config::Section> AppConfig::Sections() {
           config::MakeSection("tracking.map", tracker.map),
           config::MakeSection("tracking.gicp", tracker.gicp),
           config::MakeSection("tracking.anchor", tracker.anchor),
-          config::MakeSection("tracking.keyframes", tracker.keyframes)};
+          config::MakeSection("tracking.keyframes", tracker.keyframes),
+          config::MakeSection("backend", backend)};
 }
 
 void InstallLogger(const std::string& level_name);

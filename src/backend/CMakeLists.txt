@@ -3,5 +3,5 @@ find_package(Ceres 2.0 REQUIRED)
 file(GLOB BACKEND_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 nsl_add_module(backend
   SOURCES ${BACKEND_SOURCES}
-  PUBLIC_DEPS nslslam::core
+  PUBLIC_DEPS nslslam::core nslslam::tracking
   PRIVATE_DEPS Ceres::ceres)

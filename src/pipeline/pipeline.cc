@@ -63,7 +63,8 @@ class Run {
         cloud_(cfg.fusion) {
     res_.depth_source = depth.name();
     res_.map_kind = cfg.mapping.kind();
-    for (const char* s : {"load", "depth", "tracking", "map", "reconstruction"})
+    if (cfg.backend.enabled) backend_ = std::make_unique<backend::Backend>(cam_, cfg.backend);
+    for (const char* s : {"load", "depth", "tracking", "map", "backend", "reconstruction"})
       res_.stage_seconds[s] = 0;
   }
 
@@ -120,6 +121,20 @@ class Run {
     SampleGrowth(r.frame);
   }
 
+  // Backend keyframes come from accepted frames with colour (its features are ORB on RGB).
+  void Backend(const tracking::TrackingResult& r, const DepthImage& depth, const io::Frame& frame) {
+    if (!backend_ || !r.ok()) return;
+    if (frame.rgb.empty()) {
+      if (!warned_no_rgb_)
+        log::Warn("backend: frame ", r.frame, " has no colour; the backend skips such frames");
+      warned_no_rgb_ = true;
+      return;
+    }
+    const Stopwatch t;
+    backend_->AddFrame(r.frame, r.world_from_cam, frame.rgb, depth);
+    res_.stage_seconds["backend"] += t.Seconds();
+  }
+
   void Reconstruct(const tracking::TrackingResult& r, const DepthImage& depth,
                    const io::Frame& frame) {
     if (!r.ok() && !cfg_.pipeline.reconstruct_lost) return;
@@ -137,6 +152,14 @@ class Run {
   // Extracts the reconstruction, finishes the map, exports its Gaussians and measures it.
   PipelineResult Finish(int last_frame, const Stopwatch& run) {
     Stopwatch t;
+    if (backend_) {
+      // Every frame along the backend's keyframes.
+      res_.tracked_trajectory = res_.trajectory;
+      for (size_t k = 0; k < res_.trajectory.size(); ++k)
+        res_.trajectory[k].world_from_cam =
+            backend_->Corrected(res_.frames[k].frame, res_.tracked_trajectory[k].world_from_cam);
+      res_.backend = backend_->Statistics();
+    }
     cloud_.Extract(&res_.reconstruction.points, &res_.reconstruction.colors);
     res_.stage_seconds["reconstruction"] += t.Seconds();
     t.Restart();
@@ -173,6 +196,8 @@ class Run {
   std::unique_ptr<Map> map_;
   tracking::Tracker tracker_;
   recon::VoxelCloud cloud_;
+  std::unique_ptr<backend::Backend> backend_;
+  bool warned_no_rgb_ = false;
   PipelineResult res_;
   bool in_weak_view_ = false;  // the previous frame was a weak view (warn once per stretch)
 };
@@ -213,6 +238,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
     tracking::TrackingResult r = run.Track(i, depth, frame);
     run.ReportTracking(r);
     run.InsertKeyframe(r, depth, frame);
+    run.Backend(r, depth, frame);
     run.Reconstruct(r, depth, frame);
     run.Record(frame, std::move(r), cb);
     if (cb.progress) cb.progress(i + 1, n);

@@ -159,6 +159,20 @@ nlohmann::json RunReport::Metrics() const {
               {"kind", ToName(result_.map_kind)},
               {"gaussians", result_.gaussians.size()}};
   if (result_.map_quality) j["map"].update(ToJson(*result_.map_quality));
+  j["backend"] = {{"enabled", result_.backend.has_value()}};
+  if (result_.backend) {
+    const backend::BackendStatistics& b = *result_.backend;
+    std::vector<double> ms = b.solve_ms;
+    std::sort(ms.begin(), ms.end());
+    j["backend"].update({{"keyframes", b.keyframes},
+                         {"landmarks", b.landmarks},
+                         {"observations", b.observations},
+                         {"verified_pairs", b.verified_pairs},
+                         {"rejected_pairs", b.rejected_pairs},
+                         {"solves", b.solves},
+                         {"solve_ms_median", ms.empty() ? 0.0 : ms[ms.size() / 2]},
+                         {"solve_ms_max", ms.empty() ? 0.0 : ms.back()}});
+  }
   return j;
 }
 

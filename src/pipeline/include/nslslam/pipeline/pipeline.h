@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "nslslam/backend/backend.h"
 #include "nslslam/core/map.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/core/trajectory.h"
@@ -80,6 +81,7 @@ struct PipelineConfig {
   MapChoice mapping;
   gsmap::MapOptions map;
   gsmap::MapperOptions mapper;
+  backend::BackendOptions backend;
 };
 
 // The map the configuration asks for (the factory every caller uses).
@@ -101,7 +103,10 @@ struct PipelineCallbacks {
 struct PipelineResult {
   std::string depth_source;
   MapKind map_kind = MapKind::kDepthKeyframes;
-  Trajectory trajectory;                         // world_from_rgb, one row per frame
+  Trajectory trajectory;  // world_from_rgb, one row per frame
+  // The front end's poses when the backend corrected `trajectory` (empty otherwise).
+  Trajectory tracked_trajectory;
+  std::optional<backend::BackendStatistics> backend;
   std::vector<tracking::TrackingResult> frames;  // one per frame
   io::PointCloud reconstruction;                 // voxel-downsampled reprojection
   GaussianSet gaussians;                         // the map's Gaussians

@@ -1,0 +1,198 @@
+#include "nslslam/backend/backend.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "nslslam/core/error.h"
+#include "nslslam/core/timer.h"
+
+namespace nsl::backend {
+
+void BackendOptions::Validate() const {
+  Require(min_frames >= 1, "min_frames must be at least 1, got ", min_frames);
+  Require(std::isfinite(min_translation_m) && min_translation_m >= 0,
+          "min_translation_m must be >= 0");
+  Require(std::isfinite(min_rotation_deg) && min_rotation_deg >= 0,
+          "min_rotation_deg must be >= 0");
+  Require(window >= 2 && window <= 1000, "window must be in [2, 1000], got ", window);
+  Require(match_keyframes >= 1 && match_keyframes <= 50, "match_keyframes must be in [1, 50]");
+  Require(min_inliers >= 3, "min_inliers must be at least 3");
+  Require(ransac_threshold > 0, "ransac_threshold must be positive");
+  Require(ransac_iterations >= 1, "ransac_iterations must be at least 1");
+  Require(match_ratio > 0 && match_ratio <= 1, "match_ratio must be in (0, 1]");
+  Require(odometry_sigma_m > 0 && odometry_sigma_rad > 0, "odometry sigmas must be positive");
+  WithPrefix("ba", [&] { ba.Validate(); });
+}
+
+struct Backend::Keyframe {
+  int frame = -1;
+  SE3 tracked;    // world_from_cam from the front end
+  SE3 optimised;  // world_from_cam after the latest bundle adjustment that moved it
+  tracking::FeatureSet features;
+  std::vector<int> landmark;  // per feature, -1 = none
+};
+
+Backend::Backend(const PinholeCamera& camera, const BackendOptions& options)
+    : camera_(camera), options_(options), extractor_(tracking::AnchorOptions()) {
+  camera_.Validate("backend camera");
+  WithPrefix("backend", [&] { options_.Validate(); });
+}
+
+Backend::~Backend() = default;
+
+bool Backend::IsKeyframe(int frame, const SE3& pose) const {
+  if (keyframes_.empty()) return true;
+  const Keyframe& last = *keyframes_.back();
+  if (frame - last.frame < options_.min_frames) return false;
+  const SE3 motion = last.tracked.Inverse() * pose;
+  return motion.TranslationNorm() >= options_.min_translation_m ||
+         motion.AngleRad() * 180.0 / M_PI >= options_.min_rotation_deg;
+}
+
+bool Backend::AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb,
+                       const DepthImage& depth) {
+  Require(keyframes_.empty() || frame > keyframes_.back()->frame, "backend: frame ", frame,
+          " after frame ", keyframes_.empty() ? -1 : keyframes_.back()->frame);
+  if (!IsKeyframe(frame, world_from_cam)) return false;
+  auto kf = std::make_unique<Keyframe>();
+  kf->frame = frame;
+  kf->tracked = world_from_cam;
+  // Until it is optimised, a keyframe keeps the correction of the one before it.
+  kf->optimised = keyframes_.empty() ? world_from_cam
+                                     : keyframes_.back()->optimised *
+                                           keyframes_.back()->tracked.Inverse() * world_from_cam;
+  kf->features = extractor_.Extract(rgb, depth, camera_);
+  kf->landmark.assign(kf->features.size(), -1);
+  keyframes_.push_back(std::move(kf));
+  ++stats_.keyframes;
+  Connect(keyframes_.size() - 1);
+  OptimiseWindow();
+  return true;
+}
+
+void Backend::Connect(size_t k) {
+  Keyframe& cur = *keyframes_[k];
+  const size_t first = k > static_cast<size_t>(options_.match_keyframes)
+                           ? k - static_cast<size_t>(options_.match_keyframes)
+                           : 0;
+  for (size_t j = k; j-- > first;) {
+    Keyframe& old = *keyframes_[j];
+    const std::vector<tracking::FeatureMatch> matches =
+        tracking::MatchFeatures(cur.features, old.features, options_.match_ratio, true);
+    std::vector<Vec3> a, b;
+    for (const auto& m : matches) {
+      a.push_back(cur.features.points[static_cast<size_t>(m.query)].cast<double>());
+      b.push_back(old.optimised * old.features.points[static_cast<size_t>(m.train)].cast<double>());
+    }
+    if (static_cast<int>(a.size()) < options_.min_inliers) {
+      ++stats_.rejected_pairs;
+      continue;
+    }
+    const tracking::RansacResult r =
+        tracking::RansacRigid(a, b, options_.ransac_threshold, options_.ransac_iterations,
+                              static_cast<uint64_t>(cur.frame) * 131 + j);
+    if (!r.ok || static_cast<int>(r.inliers.size()) < options_.min_inliers) {
+      ++stats_.rejected_pairs;
+      continue;
+    }
+    ++stats_.verified_pairs;
+    for (int i : r.inliers) {
+      const auto& m = matches[static_cast<size_t>(i)];
+      int& lq = cur.landmark[static_cast<size_t>(m.query)];
+      int& lt = old.landmark[static_cast<size_t>(m.train)];
+      if (lq >= 0) continue;  // already tied to a landmark through a newer keyframe
+      if (lt < 0) {
+        lt = static_cast<int>(landmarks_.size());
+        landmarks_.push_back(b[static_cast<size_t>(i)]);
+        ++stats_.landmarks;
+        ++stats_.observations;
+      }
+      lq = lt;
+      ++stats_.observations;
+    }
+  }
+}
+
+void Backend::OptimiseWindow() {
+  const size_t n = keyframes_.size();
+  if (n < 2) return;
+  const size_t start = n > static_cast<size_t>(options_.window) ? n - options_.window : 0;
+  // The window's landmarks, and every keyframe that sees one (older ones held fixed).
+  std::map<int, int> landmark_index;  // global -> problem
+  for (size_t k = start; k < n; ++k)
+    for (int l : keyframes_[k]->landmark)
+      if (l >= 0) landmark_index.emplace(l, 0);
+  BaProblem p;
+  p.camera = camera_;
+  for (auto& [global, local] : landmark_index) {
+    local = static_cast<int>(p.landmarks.size());
+    p.landmarks.push_back(landmarks_[static_cast<size_t>(global)]);
+  }
+  std::vector<size_t> keyframe_of;  // problem keyframe -> backend keyframe
+  for (size_t k = 0; k < n; ++k) {
+    const Keyframe& kf = *keyframes_[k];
+    const bool in_window = k >= start;
+    std::vector<BaObservation> obs;
+    for (size_t f = 0; f < kf.landmark.size(); ++f) {
+      const auto it = landmark_index.find(kf.landmark[f]);
+      if (kf.landmark[f] < 0 || it == landmark_index.end()) continue;
+      BaObservation o;
+      o.keyframe = static_cast<int>(keyframe_of.size());
+      o.landmark = it->second;
+      o.pixel = kf.features.pixels[f].cast<double>();
+      o.range = kf.features.points[f].cast<double>().norm();
+      obs.push_back(o);
+    }
+    if (!in_window && obs.empty()) continue;
+    keyframe_of.push_back(k);
+    p.poses.push_back(kf.optimised);
+    // The first keyframe holds the gauge; so do the older ones outside the window.
+    p.fixed.push_back(!in_window || k == 0);
+    p.observations.insert(p.observations.end(), obs.begin(), obs.end());
+  }
+  // Odometry between consecutive window keyframes, as the front end tracked them.
+  for (size_t i = 0; i + 1 < keyframe_of.size(); ++i) {
+    const size_t a = keyframe_of[i], b = keyframe_of[i + 1];
+    if (a < start || b != a + 1) continue;
+    const SE3 z = keyframes_[a]->tracked.Inverse() * keyframes_[b]->tracked;
+    Mat6 s = Mat6::Zero();
+    const double sr = options_.odometry_sigma_rad * std::max(1.0, z.AngleRad() / 0.1);
+    const double st = options_.odometry_sigma_m * std::max(1.0, z.TranslationNorm() / 0.1);
+    s.diagonal() << 1 / sr, 1 / sr, 1 / sr, 1 / st, 1 / st, 1 / st;
+    p.relative_poses.push_back({static_cast<int>(i), static_cast<int>(i + 1), z, s});
+  }
+  // Without an older fixed keyframe the window's first holds the gauge.
+  if (std::none_of(p.fixed.begin(), p.fixed.end(), [](bool f) { return f; })) p.fixed[0] = true;
+  const BaResult r = SolveBundleAdjustment(p, options_.ba);
+  ++stats_.solves;
+  stats_.solve_ms.push_back(r.seconds * 1e3);
+  for (size_t i = 0; i < keyframe_of.size(); ++i)
+    if (!p.fixed[i]) keyframes_[keyframe_of[i]]->optimised = r.poses[i];
+  for (const auto& [global, local] : landmark_index)
+    landmarks_[static_cast<size_t>(global)] = r.landmarks[static_cast<size_t>(local)];
+}
+
+SE3 Backend::Corrected(int frame, const SE3& tracked) const {
+  // The latest keyframe at or before the frame.
+  auto it =
+      std::upper_bound(keyframes_.begin(), keyframes_.end(), frame,
+                       [](int f, const std::unique_ptr<Keyframe>& k) { return f < k->frame; });
+  if (it == keyframes_.begin()) return tracked;
+  const Keyframe& ref = **std::prev(it);
+  return ref.optimised * ref.tracked.Inverse() * tracked;
+}
+
+std::vector<int> Backend::KeyframeFrames() const {
+  std::vector<int> out;
+  for (const auto& k : keyframes_) out.push_back(k->frame);
+  return out;
+}
+
+std::vector<SE3> Backend::KeyframePoses() const {
+  std::vector<SE3> out;
+  for (const auto& k : keyframes_) out.push_back(k->optimised);
+  return out;
+}
+
+}  // namespace nsl::backend

@@ -1,0 +1,112 @@
+#pragma once
+// The windowed backend (the paper's Sec. 3.4): backend keyframes chosen by frame gap and motion,
+// their ORB keypoints matched to the latest backend keyframes and verified geometrically
+// (RANSAC on the 3D-3D pairs), landmarks built from matched observations and their depth and
+// extended as tracks across keyframes, and a bundle adjustment over the latest `window`
+// keyframes (older keyframes that see the window's landmarks are held fixed) with relative-pose
+// factors from the front end between consecutive keyframes.
+//
+// This class is synchronous: AddFrame does the work of a keyframe in the caller's thread.
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "nslslam/backend/bundle_adjustment.h"
+#include "nslslam/core/camera.h"
+#include "nslslam/core/image.h"
+#include "nslslam/core/se3.h"
+#include "nslslam/tracking/anchors.h"
+
+namespace nsl::backend {
+
+struct BackendOptions {
+  bool enabled = false;
+  // Backend keyframe: at least min_frames after the last one and at least min_translation_m or
+  // min_rotation_deg of motion from it (the paper's 5 frames, 0.08 m, 20 deg).
+  int min_frames = 5;
+  double min_translation_m = 0.08;
+  double min_rotation_deg = 20.0;
+  int window = 20;                 // keyframes optimised together
+  int match_keyframes = 4;         // each new keyframe is matched to this many previous ones
+  int min_inliers = 12;            // RANSAC inliers for a verified keyframe pair
+  double ransac_threshold = 0.05;  // m, 3D-3D
+  int ransac_iterations = 256;
+  double match_ratio = 0.8;
+  // Front-end odometry between consecutive keyframes: its standard deviation per metre and per
+  // radian of the relative motion, plus a floor (the front end's drift grows with the motion).
+  double odometry_sigma_m = 0.01;
+  double odometry_sigma_rad = 0.005;
+  BaOptions ba;
+
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("enabled", enabled, "run the windowed bundle adjustment backend");
+    v("min_frames", min_frames, "backend keyframe: at least this many frames after the last");
+    v("min_translation_m", min_translation_m, "backend keyframe: or this much translation (m)");
+    v("min_rotation_deg", min_rotation_deg, "backend keyframe: or this much rotation (deg)");
+    v("window", window, "keyframes optimised together");
+    v("match_keyframes", match_keyframes, "a new keyframe is matched to this many previous ones");
+    v("min_inliers", min_inliers, "RANSAC inliers for a verified keyframe pair");
+    v("ransac_threshold", ransac_threshold, "RANSAC inlier distance, 3D-3D (m)");
+    v("ransac_iterations", ransac_iterations, "RANSAC hypotheses per keyframe pair");
+    v("match_ratio", match_ratio, "descriptor ratio test");
+    v("odometry_sigma_m", odometry_sigma_m, "odometry factor: translation std (m)");
+    v("odometry_sigma_rad", odometry_sigma_rad, "odometry factor: rotation std (rad)");
+    v("ba_max_iterations", ba.max_iterations, "bundle adjustment: solver iterations");
+    v("ba_loss", ba.loss, "bundle adjustment: robust loss (huber | cauchy)");
+    v("ba_pixel_sigma", ba.pixel_sigma, "bundle adjustment: keypoint noise (px)");
+    v("ba_loss_scale", ba.loss_scale, "bundle adjustment: robust loss scale (sigmas)");
+    v("ba_range_sigma_1m", ba.range_sigma_1m,
+      "bundle adjustment: depth range noise at 1 m (m; grows with r^2)");
+  }
+};
+
+struct BackendStatistics {
+  int keyframes = 0;
+  int landmarks = 0;
+  int observations = 0;
+  int verified_pairs = 0;
+  int rejected_pairs = 0;
+  int solves = 0;
+  std::vector<double> solve_ms;
+};
+
+class Backend {
+ public:
+  Backend(const PinholeCamera& camera, const BackendOptions& options);
+  ~Backend();
+  Backend(const Backend&) = delete;
+  Backend& operator=(const Backend&) = delete;
+
+  // Offers a tracked frame; returns true when it became a backend keyframe (then its features
+  // were extracted and the window optimised). Frames must come in order.
+  bool AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb,
+                const DepthImage& depth);
+
+  // Every frame's pose along the backend: the reference (latest earlier) keyframe's optimised
+  // pose composed with the frame's tracked pose relative to that keyframe's tracked pose.
+  SE3 Corrected(int frame, const SE3& tracked_world_from_cam) const;
+  // The keyframes' frames and optimised poses, in order.
+  std::vector<int> KeyframeFrames() const;
+  std::vector<SE3> KeyframePoses() const;
+  const BackendStatistics& Statistics() const { return stats_; }
+
+ private:
+  struct Keyframe;
+  bool IsKeyframe(int frame, const SE3& pose) const;
+  void Connect(size_t k);
+  void OptimiseWindow();
+
+  PinholeCamera camera_;
+  BackendOptions options_;
+  tracking::FeatureExtractor extractor_;
+  std::vector<std::unique_ptr<Keyframe>> keyframes_;
+  std::vector<Vec3> landmarks_;
+  BackendStatistics stats_;
+};
+
+}  // namespace nsl::backend
