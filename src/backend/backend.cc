@@ -22,6 +22,7 @@ void BackendOptions::Validate() const {
   Require(ransac_iterations >= 1, "ransac_iterations must be at least 1");
   Require(match_ratio > 0 && match_ratio <= 1, "match_ratio must be in (0, 1]");
   Require(odometry_sigma_m > 0 && odometry_sigma_rad > 0, "odometry sigmas must be positive");
+  Require(max_queue >= 1 && max_queue <= 1000, "max_queue must be in [1, 1000], got ", max_queue);
   WithPrefix("ba", [&] { ba.Validate(); });
 }
 
@@ -37,38 +38,127 @@ Backend::Backend(const PinholeCamera& camera, const BackendOptions& options)
     : camera_(camera), options_(options), extractor_(tracking::AnchorOptions()) {
   camera_.Validate("backend camera");
   WithPrefix("backend", [&] { options_.Validate(); });
+  if (options_.threaded) thread_ = std::thread([this] { Loop(); });
 }
 
-Backend::~Backend() = default;
+Backend::~Backend() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+    queue_.clear();
+  }
+  changed_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
 
 bool Backend::IsKeyframe(int frame, const SE3& pose) const {
-  if (keyframes_.empty()) return true;
-  const Keyframe& last = *keyframes_.back();
-  if (frame - last.frame < options_.min_frames) return false;
-  const SE3 motion = last.tracked.Inverse() * pose;
+  if (last_keyframe_frame_ < 0) return true;
+  if (frame - last_keyframe_frame_ < options_.min_frames) return false;
+  const SE3 motion = last_keyframe_pose_.Inverse() * pose;
   return motion.TranslationNorm() >= options_.min_translation_m ||
          motion.AngleRad() * 180.0 / M_PI >= options_.min_rotation_deg;
 }
 
 bool Backend::AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb,
                        const DepthImage& depth) {
-  Require(keyframes_.empty() || frame > keyframes_.back()->frame, "backend: frame ", frame,
-          " after frame ", keyframes_.empty() ? -1 : keyframes_.back()->frame);
+  Require(!finished_, "backend: AddFrame after Finish");
+  Require(frame > last_frame_, "backend: frame ", frame, " after frame ", last_frame_);
+  RethrowFailure();
+  last_frame_ = frame;
   if (!IsKeyframe(frame, world_from_cam)) return false;
+  last_keyframe_frame_ = frame;
+  last_keyframe_pose_ = world_from_cam;
+  Job job{frame, world_from_cam, rgb, depth};
+  if (!options_.threaded) {
+    Process(std::move(job));
+    return true;
+  }
+  {
+    std::unique_lock<std::mutex> lock(mutex_);
+    if (static_cast<int>(queue_.size()) >= options_.max_queue) {
+      const Stopwatch wait;
+      changed_.wait(lock, [&] {
+        return static_cast<int>(queue_.size()) < options_.max_queue || failure_ != nullptr;
+      });
+      caller_wait_ms_ += wait.Ms();
+    }
+    queue_.push_back(std::move(job));
+  }
+  changed_.notify_all();
+  RethrowFailure();
+  return true;
+}
+
+void Backend::Loop() {
+  for (;;) {
+    Job job;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      changed_.wait(lock, [&] { return stop_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // stopped and drained
+      job = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    changed_.notify_all();
+    try {
+      Process(std::move(job));
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      failure_ = std::current_exception();
+      queue_.clear();
+      stop_ = true;
+      changed_.notify_all();
+      return;
+    }
+  }
+}
+
+void Backend::RethrowFailure() {
+  std::exception_ptr f;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    f = failure_;
+  }
+  if (f) std::rethrow_exception(f);
+}
+
+void Backend::Finish() {
+  if (finished_) return;
+  finished_ = true;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;  // the thread drains the queue before it stops
+  }
+  changed_.notify_all();
+  if (thread_.joinable()) thread_.join();
+  stats_.caller_wait_ms = caller_wait_ms_;
+  RethrowFailure();
+}
+
+void Backend::RequireFinished(const char* what) const {
+  Require(finished_, "backend: ", what, " before Finish");
+}
+
+const BackendStatistics& Backend::Statistics() const {
+  RequireFinished("Statistics");
+  return stats_;
+}
+
+void Backend::Process(Job job) {
   auto kf = std::make_unique<Keyframe>();
-  kf->frame = frame;
-  kf->tracked = world_from_cam;
+  kf->frame = job.frame;
+  kf->tracked = job.world_from_cam;
+  const SE3& world_from_cam = job.world_from_cam;
   // Until it is optimised, a keyframe keeps the correction of the one before it.
   kf->optimised = keyframes_.empty() ? world_from_cam
                                      : keyframes_.back()->optimised *
                                            keyframes_.back()->tracked.Inverse() * world_from_cam;
-  kf->features = extractor_.Extract(rgb, depth, camera_);
+  kf->features = extractor_.Extract(job.rgb, job.depth, camera_);
   kf->landmark.assign(kf->features.size(), -1);
   keyframes_.push_back(std::move(kf));
   ++stats_.keyframes;
   Connect(keyframes_.size() - 1);
   OptimiseWindow();
-  return true;
 }
 
 void Backend::Connect(size_t k) {
@@ -174,6 +264,7 @@ void Backend::OptimiseWindow() {
 }
 
 SE3 Backend::Corrected(int frame, const SE3& tracked) const {
+  RequireFinished("Corrected");
   // The latest keyframe at or before the frame.
   auto it =
       std::upper_bound(keyframes_.begin(), keyframes_.end(), frame,
@@ -184,12 +275,14 @@ SE3 Backend::Corrected(int frame, const SE3& tracked) const {
 }
 
 std::vector<int> Backend::KeyframeFrames() const {
+  RequireFinished("KeyframeFrames");
   std::vector<int> out;
   for (const auto& k : keyframes_) out.push_back(k->frame);
   return out;
 }
 
 std::vector<SE3> Backend::KeyframePoses() const {
+  RequireFinished("KeyframePoses");
   std::vector<SE3> out;
   for (const auto& k : keyframes_) out.push_back(k->optimised);
   return out;

@@ -153,6 +153,9 @@ class Run {
   PipelineResult Finish(int last_frame, const Stopwatch& run) {
     Stopwatch t;
     if (backend_) {
+      const Stopwatch b;
+      backend_->Finish();
+      res_.stage_seconds["backend"] += b.Seconds();
       // Every frame along the backend's keyframes.
       res_.tracked_trajectory = res_.trajectory;
       for (size_t k = 0; k < res_.trajectory.size(); ++k)

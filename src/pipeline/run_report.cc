@@ -171,7 +171,8 @@ nlohmann::json RunReport::Metrics() const {
                          {"rejected_pairs", b.rejected_pairs},
                          {"solves", b.solves},
                          {"solve_ms_median", ms.empty() ? 0.0 : ms[ms.size() / 2]},
-                         {"solve_ms_max", ms.empty() ? 0.0 : ms.back()}});
+                         {"solve_ms_max", ms.empty() ? 0.0 : ms.back()},
+                         {"caller_wait_ms", b.caller_wait_ms}});
   }
   return j;
 }

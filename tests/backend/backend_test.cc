@@ -23,10 +23,17 @@ std::vector<SE3> Drifting(int n) {
   return out;
 }
 
-TEST(Backend, KeyframesFollowThePolicyAndBundleAdjustmentRemovesDrift) {
+// Threaded (with a queue of one keyframe, so that the tracker side waits and the two threads
+// interleave; TSan checks it in CI) and in the caller's thread: the same keyframes, the same
+// drift removed.
+class BackendRun : public ::testing::TestWithParam<bool> {};
+
+TEST_P(BackendRun, KeyframesFollowThePolicyAndBundleAdjustmentRemovesDrift) {
   const test::BoxScene scene;
   BackendOptions o;
   o.enabled = true;
+  o.threaded = GetParam();
+  o.max_queue = 1;
   Backend backend(kCam, o);
   const int n = 40;
   const std::vector<SE3> tracked = Drifting(n);
@@ -37,6 +44,10 @@ TEST(Backend, KeyframesFollowThePolicyAndBundleAdjustmentRemovesDrift) {
     scene.Render(kCam, Truth(i), &d, &c);
     if (backend.AddFrame(i, tracked[static_cast<size_t>(i)], c, d)) keyframes.push_back(i);
   }
+  EXPECT_THROW(backend.Statistics(), Error);  // results are read after Finish
+  backend.Finish();
+  backend.Finish();  // idempotent
+  EXPECT_THROW(backend.AddFrame(n, SE3(), ImageRgb8(), DepthImage()), Error);
   ASSERT_GE(keyframes.size(), 4u);
   EXPECT_EQ(keyframes.front(), 0);
   for (size_t k = 1; k < keyframes.size(); ++k) {
@@ -62,6 +73,23 @@ TEST(Backend, KeyframesFollowThePolicyAndBundleAdjustmentRemovesDrift) {
   }
   EXPECT_GT(tracked_err, 0.04);
   EXPECT_LT(corrected_err, 0.4 * tracked_err) << "tracked " << tracked_err;
+}
+
+INSTANTIATE_TEST_SUITE_P(ThreadedAndNot, BackendRun, ::testing::Bool());
+
+// A keyframe the backend's thread cannot process (colour and depth sizes differ) fails there; the
+// caller sees the error at the next AddFrame or at Finish, not a silent stop.
+TEST(Backend, AFailureOnTheBackendThreadReachesTheCaller) {
+  Backend b(kCam, BackendOptions());
+  DepthImage d(kCam.width, kCam.height, 1.0f);
+  ImageRgb8 wrong(kCam.width / 2, kCam.height);
+  EXPECT_TRUE(b.AddFrame(0, SE3(), wrong, d));
+  try {
+    b.Finish();
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("sizes differ"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Backend, BadOptionsAndOutOfOrderFramesAreErrors) {

@@ -6,12 +6,23 @@
 // keyframes (older keyframes that see the window's landmarks are held fixed) with relative-pose
 // factors from the front end between consecutive keyframes.
 //
-// This class is synchronous: AddFrame does the work of a keyframe in the caller's thread.
+// THREADING. AddFrame decides in the caller's thread whether the frame is a backend keyframe (a
+// cheap test of frame gap and motion) and, when it is, copies its images into a queue; the
+// backend's own thread extracts the features, connects the keyframe and solves the window, so
+// tracking does not wait for a solve (only when `max_queue` keyframes are already waiting).
+// Finish drains the queue and stops the thread; the results (Corrected, KeyframePoses,
+// Statistics) are read after it. A failure on the backend's thread is rethrown by the next
+// AddFrame or Finish. With `threaded` false everything runs inside AddFrame (tests, debugging).
 
+#include <condition_variable>
 #include <cstdint>
+#include <deque>
+#include <exception>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "nslslam/backend/bundle_adjustment.h"
@@ -40,6 +51,8 @@ struct BackendOptions {
   double odometry_sigma_m = 0.01;
   double odometry_sigma_rad = 0.005;
   BaOptions ba;
+  bool threaded = true;
+  int max_queue = 8;  // keyframes waiting for the backend's thread before AddFrame waits
 
   void Validate() const;
   template <typename V>
@@ -62,6 +75,8 @@ struct BackendOptions {
     v("ba_loss_scale", ba.loss_scale, "bundle adjustment: robust loss scale (sigmas)");
     v("ba_range_sigma_1m", ba.range_sigma_1m,
       "bundle adjustment: depth range noise at 1 m (m; grows with r^2)");
+    v("threaded", threaded, "solve on the backend's own thread (false: inside the caller)");
+    v("max_queue", max_queue, "keyframes waiting for the backend's thread before tracking waits");
   }
 };
 
@@ -73,6 +88,7 @@ struct BackendStatistics {
   int rejected_pairs = 0;
   int solves = 0;
   std::vector<double> solve_ms;
+  double caller_wait_ms = 0;  // time AddFrame waited for a full queue
 };
 
 class Backend {
@@ -82,31 +98,57 @@ class Backend {
   Backend(const Backend&) = delete;
   Backend& operator=(const Backend&) = delete;
 
-  // Offers a tracked frame; returns true when it became a backend keyframe (then its features
-  // were extracted and the window optimised). Frames must come in order.
+  // Offers a tracked frame; returns true when it became a backend keyframe (queued for the
+  // backend's thread, or processed at once when not threaded). Frames must come in order.
   bool AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb,
                 const DepthImage& depth);
+  // Processes every queued keyframe and stops the thread (idempotent).
+  void Finish();
 
-  // Every frame's pose along the backend: the reference (latest earlier) keyframe's optimised
-  // pose composed with the frame's tracked pose relative to that keyframe's tracked pose.
+  // After Finish (throws nsl::Error before): every frame's pose along the backend: the reference
+  // (latest earlier) keyframe's optimised pose composed with the frame's tracked pose relative to
+  // that keyframe's tracked pose.
   SE3 Corrected(int frame, const SE3& tracked_world_from_cam) const;
   // The keyframes' frames and optimised poses, in order.
   std::vector<int> KeyframeFrames() const;
   std::vector<SE3> KeyframePoses() const;
-  const BackendStatistics& Statistics() const { return stats_; }
+  const BackendStatistics& Statistics() const;
 
  private:
   struct Keyframe;
+  struct Job {
+    int frame = -1;
+    SE3 world_from_cam;
+    ImageRgb8 rgb;
+    DepthImage depth;
+  };
   bool IsKeyframe(int frame, const SE3& pose) const;
+  void Process(Job job);  // the backend's thread (or the caller's when not threaded)
   void Connect(size_t k);
   void OptimiseWindow();
+  void Loop();
+  void RethrowFailure();
+  void RequireFinished(const char* what) const;
 
   PinholeCamera camera_;
   BackendOptions options_;
+  // The caller's side: the last keyframe as AddFrame decided it.
+  int last_frame_ = -1, last_keyframe_frame_ = -1;
+  SE3 last_keyframe_pose_;
+  bool finished_ = false;
+  // The backend thread's side (read by the caller only after Finish).
   tracking::FeatureExtractor extractor_;
   std::vector<std::unique_ptr<Keyframe>> keyframes_;
   std::vector<Vec3> landmarks_;
   BackendStatistics stats_;
+  // The queue between the two.
+  std::mutex mutex_;  // guards queue_, stop_, failure_, caller_wait_ms_
+  std::condition_variable changed_;
+  std::deque<Job> queue_;
+  bool stop_ = false;
+  std::exception_ptr failure_;
+  double caller_wait_ms_ = 0;
+  std::thread thread_;
 };
 
 }  // namespace nsl::backend
