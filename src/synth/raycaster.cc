@@ -106,16 +106,71 @@ bool RayCaster::Occluded(const Vec3f& a, const Vec3f& b, float eps) const {
   return ray.tfar < 0;  // Embree sets tfar = -inf on a hit
 }
 
+void RayCaster::OccludedFrom(const Vec3f& a, const Vec3f* b, int n, float eps,
+                             uint8_t* occluded) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(64) RTCRay16 ray;  // Embree requires the packet and its mask aligned
+  alignas(64) int valid[16];
+  for (int i0 = 0; i0 < n; i0 += 16) {
+    int active = 0;
+    for (int k = 0; k < 16; ++k) {
+      const int i = i0 + k;
+      valid[k] = 0;
+      if (i >= n) continue;
+      // As Occluded(): a segment shorter than 2 eps is free.
+      const Vec3f d = b[i] - a;
+      const float len = d.norm();
+      occluded[i] = 0;
+      if (len <= 2 * eps) continue;
+      valid[k] = -1;
+      ++active;
+      ray.org_x[k] = a.x();
+      ray.org_y[k] = a.y();
+      ray.org_z[k] = a.z();
+      ray.dir_x[k] = d.x() / len;
+      ray.dir_y[k] = d.y() / len;
+      ray.dir_z[k] = d.z() / len;
+      ray.tnear[k] = eps;
+      ray.tfar[k] = len - eps;
+      ray.mask[k] = 0xFFFFFFFFu;
+      ray.flags[k] = 0;
+      ray.time[k] = 0;
+      ray.id[k] = static_cast<unsigned>(k);
+    }
+    if (active == 0) continue;
+    rtcOccluded16(valid, impl_->scene, &ctx, &ray);
+    for (int k = 0; k < 16; ++k)
+      if (valid[k]) occluded[i0 + k] = ray.tfar[k] < 0 ? 1 : 0;  // tfar = -inf on a hit
+  }
+}
+
 GBuffer RayCaster::Render(const PinholeCamera& cam, const SE3& world_from_cam, ThreadPool& pool,
                           bool with_albedo) const {
+  GBuffer g;
+  RenderInto(cam, world_from_cam, pool, with_albedo ? kAllParts : kAllParts & ~kAlbedo, &g);
+  if (!with_albedo) g.albedo.Reset(cam.width, cam.height, Vec3f::Zero());
+  return g;
+}
+
+void RayCaster::RenderInto(const PinholeCamera& cam, const SE3& world_from_cam, ThreadPool& pool,
+                           unsigned parts, GBuffer* out) const {
   cam.Validate("render camera");
   const int W = cam.width, H = cam.height;
-  GBuffer g;
-  g.depth.Reset(W, H, 0.0f);
-  g.triangle.Reset(W, H, -1);
-  g.albedo.Reset(W, H, Vec3f::Zero());
-  g.normal.Reset(W, H, Vec3f::Zero());
-  g.point.Reset(W, H, Vec3f::Zero());
+  GBuffer& g = *out;
+  const bool want_depth = parts & kDepth, want_triangle = parts & kTriangle,
+             want_point = parts & kPoint, want_normal = parts & kNormal,
+             want_albedo = parts & kAlbedo;
+  // Sized here, filled below: every pixel of a wanted image is written (hit or miss).
+  auto size = [W, H](auto& image, bool wanted, auto fill) {
+    if (wanted && !image.SameSize(W, H)) image.Reset(W, H, fill);
+  };
+  size(g.depth, want_depth, 0.0f);
+  size(g.triangle, want_triangle, int32_t{-1});
+  size(g.point, want_point, Vec3f::Zero().eval());
+  size(g.normal, want_normal, Vec3f::Zero().eval());
+  size(g.albedo, want_albedo, Vec3f::Zero().eval());
   const Eigen::Matrix3f R = world_from_cam.Rotation().cast<float>();
   const Vec3f o = world_from_cam.Translation().cast<float>();
   // Coherent 4x4 ray packets, one row of tiles per task.
@@ -155,24 +210,33 @@ GBuffer RayCaster::Render(const PinholeCamera& cam, const SE3& world_from_cam, T
             }
             rtcIntersect16(valid, impl_->scene, &ctx, &rh);
             for (int k = 0; k < 16; ++k) {
-              if (!valid[k] || rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+              if (!valid[k]) continue;
               const int x = tx + (k & 3), y = 4 * ty + (k >> 2);
+              if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) {
+                if (want_depth) g.depth(x, y) = 0.0f;
+                if (want_triangle) g.triangle(x, y) = -1;
+                if (want_point) g.point(x, y) = Vec3f::Zero();
+                if (want_normal) g.normal(x, y) = Vec3f::Zero();
+                if (want_albedo) g.albedo(x, y) = Vec3f::Zero();
+                continue;
+              }
               const int32_t tri = static_cast<int32_t>(rh.hit.primID[k]);
               const float z = rh.ray.tfar[k];
               const Vec3f p = o + z * dirs[k];
-              Vec3f n = impl_->normals[static_cast<size_t>(tri)];
-              if (n.dot(dirs[k]) > 0) n = -n;
-              g.depth(x, y) = z;
-              g.triangle(x, y) = tri;
-              g.point(x, y) = p;
-              g.normal(x, y) = n;
-              if (with_albedo) g.albedo(x, y) = scene_.Albedo(tri, p, rh.hit.u[k], rh.hit.v[k]);
+              if (want_depth) g.depth(x, y) = z;
+              if (want_triangle) g.triangle(x, y) = tri;
+              if (want_point) g.point(x, y) = p;
+              if (want_normal) {
+                Vec3f n = impl_->normals[static_cast<size_t>(tri)];
+                if (n.dot(dirs[k]) > 0) n = -n;
+                g.normal(x, y) = n;
+              }
+              if (want_albedo) g.albedo(x, y) = scene_.Albedo(tri, p, rh.hit.u[k], rh.hit.v[k]);
             }
           }
         }
       },
       2);
-  return g;
 }
 
 }  // namespace nsl::synth

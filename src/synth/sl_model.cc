@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <opencv2/imgproc.hpp>
@@ -88,39 +89,46 @@ ProjectorSample SampleProjector(const DepthImage& depth, const PinholeCamera& ca
   return s;
 }
 
-ImageF32 RetinexReflectance(const ImageF32& lum, double sigma) {
+namespace {
+// fn(y0, y1) over the rows, on `pool` when given.
+void ForRows(int height, ThreadPool* pool, const std::function<void(size_t, size_t)>& fn) {
+  if (pool) {
+    pool->ParallelFor(static_cast<size_t>(height), fn, 4);
+  } else {
+    fn(0, static_cast<size_t>(height));
+  }
+}
+}  // namespace
+
+ImageF32 RetinexReflectance(const ImageF32& lum, double sigma, ThreadPool* pool) {
   constexpr float kEps = 1.0f / 255.0f;
   cv::Mat log_i(lum.height(), lum.width(), CV_32F);
-  for (int y = 0; y < lum.height(); ++y) {
-    float* row = log_i.ptr<float>(y);
-    for (int x = 0; x < lum.width(); ++x) row[x] = std::log(lum(x, y) + kEps);
-  }
+  ForRows(lum.height(), pool, [&](size_t y0, size_t y1) {
+    for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
+      float* row = log_i.ptr<float>(y);
+      for (int x = 0; x < lum.width(); ++x) row[x] = std::log(lum(x, y) + kEps);
+    }
+  });
   cv::Mat log_l;
   cv::GaussianBlur(log_i, log_l, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT);
   ImageF32 r(lum.width(), lum.height());
-  for (int y = 0; y < lum.height(); ++y) {
-    const float* li = log_i.ptr<float>(y);
-    const float* ll = log_l.ptr<float>(y);
-    for (int x = 0; x < lum.width(); ++x) r(x, y) = std::min(4.0f, std::exp(li[x] - ll[x]));
-  }
+  ForRows(lum.height(), pool, [&](size_t y0, size_t y1) {
+    for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
+      const float* li = log_i.ptr<float>(y);
+      const float* ll = log_l.ptr<float>(y);
+      for (int x = 0; x < lum.width(); ++x) r(x, y) = std::min(4.0f, std::exp(li[x] - ll[x]));
+    }
+  });
   return r;
 }
-
-namespace {
-inline float ModelValue(float ambient, float refl, float p, float zp, double beta,
-                        const SlModelOptions& o) {
-  const double pat = p > 0 ? beta * p * refl / (1.0 + o.eta * zp * zp) : 0.0;
-  return static_cast<float>(o.gamma * (o.alpha * ambient + pat));
-}
-}  // namespace
 
 ImageF32 ComposeIr(const ImageF32& ambient, const ImageF32& refl, const ProjectorSample& s,
                    double beta, const SlModelOptions& o) {
   Require(ambient.SameSize(s.pattern) && refl.SameSize(s.pattern), "ComposeIr: size mismatch");
   ImageF32 out(ambient.width(), ambient.height());
   for (size_t i = 0; i < out.size(); ++i) {
-    const float v =
-        ModelValue(ambient.data()[i], refl.data()[i], s.pattern.data()[i], s.zp.data()[i], beta, o);
+    const float v = IrModelValue(ambient.data()[i], refl.data()[i], s.pattern.data()[i],
+                                 s.zp.data()[i], beta, o);
     out.data()[i] = std::clamp(v, 0.0f, 1.0f);
   }
   return out;
@@ -133,8 +141,8 @@ double CalibrateBeta(const ImageF32& ambient, const ImageF32& refl, const Projec
   auto saturated = [&](double beta) {
     size_t count = 0;
     for (size_t i = 0; i < n; ++i) {
-      if (ModelValue(ambient.data()[i], refl.data()[i], s.pattern.data()[i], s.zp.data()[i], beta,
-                     o) >= 1.0f) {
+      if (IrModelValue(ambient.data()[i], refl.data()[i], s.pattern.data()[i], s.zp.data()[i], beta,
+                       o) >= 1.0f) {
         ++count;
       }
     }
@@ -169,6 +177,50 @@ ImageU8 ApplySensor(const ImageF32& ir, const SlModelOptions& o, std::mt19937& r
       out(x, y) = static_cast<uint8_t>(std::lround(255.0f * std::clamp(v, 0.0f, 1.0f)));
     }
   }
+  return out;
+}
+
+void DrawSensorNoise(int width, int height, const SlModelOptions& o, std::mt19937& rng,
+                     SensorNoise* out) {
+  const size_t n = static_cast<size_t>(width) * static_cast<size_t>(height);
+  out->shot.resize(o.shot_noise > 0 ? n : 0);
+  out->read.resize(o.read_noise > 0 ? n : 0);
+  std::normal_distribution<float> n01(0.0f, 1.0f);  // one per image, as ApplySensor
+  for (size_t i = 0; i < n; ++i) {
+    if (o.shot_noise > 0) out->shot[i] = n01(rng);
+    if (o.read_noise > 0) out->read[i] = n01(rng);
+  }
+}
+
+ImageU8 ApplySensor(const ImageF32& ir, const SlModelOptions& o, const SensorNoise& noise,
+                    ThreadPool* pool) {
+  const size_t n = ir.size();
+  Require(noise.shot.size() == (o.shot_noise > 0 ? n : 0) &&
+              noise.read.size() == (o.read_noise > 0 ? n : 0),
+          "ApplySensor: the noise draws are not for a ", ir.width(), "x", ir.height(), " image");
+  cv::Mat m(ir.height(), ir.width(), CV_32F, const_cast<float*>(ir.data()));
+  cv::Mat blurred;
+  if (o.blur_sigma > 0) {
+    cv::GaussianBlur(m, blurred, cv::Size(0, 0), o.blur_sigma, o.blur_sigma, cv::BORDER_REFLECT);
+  } else {
+    blurred = m.clone();
+  }
+  ImageU8 out(ir.width(), ir.height());
+  ForRows(ir.height(), pool, [&](size_t y0, size_t y1) {
+    for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y) {
+      const float* row = blurred.ptr<float>(y);
+      const size_t base = static_cast<size_t>(y) * static_cast<size_t>(ir.width());
+      for (int x = 0; x < ir.width(); ++x) {
+        float v = row[x];
+        if (o.shot_noise > 0)
+          v += static_cast<float>(o.shot_noise) * std::sqrt(std::max(v, 0.0f)) *
+               noise.shot[base + static_cast<size_t>(x)];
+        if (o.read_noise > 0)
+          v += static_cast<float>(o.read_noise) * noise.read[base + static_cast<size_t>(x)];
+        out(x, y) = static_cast<uint8_t>(std::lround(255.0f * std::clamp(v, 0.0f, 1.0f)));
+      }
+    }
+  });
   return out;
 }
 

@@ -30,36 +30,49 @@ uint8_t ToSrgb8(float linear) {
 }
 
 // Diffuse shading: ambient + two ceiling lights with distance fall-off (linear RGB; 0 where
-// nothing is hit).
-Image<Vec3f> ShadeLinear(const GBuffer& g, const Scene& scene) {
+// nothing is hit). Needs the render's triangle, point, normal and albedo; rows in parallel.
+void ShadeLinear(const GBuffer& g, const Scene& scene, ThreadPool& pool, Image<Vec3f>* out) {
   const Box3& r = scene.room;
   const Vec3f c = r.center().cast<float>();
   const float top = static_cast<float>(r.max().z()) - 0.3f;
   const Vec3f lights[2] = {Vec3f(c.x() - 0.25f * static_cast<float>(r.sizes().x()), c.y(), top),
                            Vec3f(c.x() + 0.25f * static_cast<float>(r.sizes().x()), c.y(), top)};
-  Image<Vec3f> out(g.depth.width(), g.depth.height(), Vec3f::Zero());
-  for (size_t i = 0; i < out.size(); ++i) {
-    if (g.triangle.data()[i] < 0) continue;
-    const Vec3f& p = g.point.data()[i];
-    const Vec3f& n = g.normal.data()[i];
-    float shade = 0.35f;
-    for (const Vec3f& l : lights) {
-      const Vec3f d = l - p;
-      const float dist2 = d.squaredNorm();
-      shade += 0.45f * std::max(0.0f, n.dot(d) / std::sqrt(dist2)) / (1.0f + 0.06f * dist2);
-    }
-    out.data()[i] = g.albedo.data()[i] * shade;
-  }
-  return out;
+  const int W = g.triangle.width(), H = g.triangle.height();
+  if (!out->SameSize(W, H)) out->Reset(W, H, Vec3f::Zero());
+  pool.ParallelFor(
+      static_cast<size_t>(H),
+      [&](size_t y0, size_t y1) {
+        for (size_t i = y0 * W; i < y1 * W; ++i) {
+          if (g.triangle.data()[i] < 0) {
+            out->data()[i] = Vec3f::Zero();
+            continue;
+          }
+          const Vec3f& p = g.point.data()[i];
+          const Vec3f& n = g.normal.data()[i];
+          float shade = 0.35f;
+          for (const Vec3f& l : lights) {
+            const Vec3f d = l - p;
+            const float dist2 = d.squaredNorm();
+            shade += 0.45f * std::max(0.0f, n.dot(d) / std::sqrt(dist2)) / (1.0f + 0.06f * dist2);
+          }
+          out->data()[i] = g.albedo.data()[i] * shade;
+        }
+      },
+      4);
 }
 
-ImageRgb8 ToSrgb(const Image<Vec3f>& linear) {
-  ImageRgb8 out(linear.width(), linear.height());
-  for (size_t i = 0; i < out.size(); ++i) {
-    const Vec3f& a = linear.data()[i];
-    out.data()[i] = Rgb8{ToSrgb8(a.x()), ToSrgb8(a.y()), ToSrgb8(a.z())};
-  }
-  return out;
+// Bilinear sample of `img` at (u, v), clamped to the image (a warp's fallback at the border).
+template <typename Img>
+typename Img::Pixel SampleClamped(const Img& img, double u, double v) {
+  const double uc = std::clamp(u, 0.0, img.width() - 1.0),
+               vc = std::clamp(v, 0.0, img.height() - 1.0);
+  const int x0 = std::min(static_cast<int>(uc), std::max(0, img.width() - 2));
+  const int y0 = std::min(static_cast<int>(vc), std::max(0, img.height() - 2));
+  const int x1 = std::min(x0 + 1, img.width() - 1), y1 = std::min(y0 + 1, img.height() - 1);
+  const float fx = static_cast<float>(uc - x0), fy = static_cast<float>(vc - y0);
+  const auto a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
+  const auto b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
+  return a + fy * (b - a);
 }
 
 TriangleMesh SceneToMesh(const Scene& scene) {
@@ -101,12 +114,6 @@ IrView MakeIrView(const ImageRgb8& rgb, const DepthImage& depth, const PinholeCa
   }
   v.sample = SampleProjector(depth, cam, proj_from_cam, proj, pattern, lit, &pool);
   return v;
-}
-
-LitFunction ShadowRays(const RayCaster& caster, const GBuffer& g, const Vec3f& proj_centre) {
-  return [&caster, &g, proj_centre](int x, int y, const Eigen::Vector3d&) {
-    return !caster.Occluded(proj_centre, g.point(x, y), 2e-3f);
-  };
 }
 
 }  // namespace
@@ -375,96 +382,176 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   double beta = sl.beta;
   std::mt19937 noise_rng(static_cast<uint32_t>(o.seed) * 7u + 3u);
 
-  // Bilinear sample of `img` at (u, v), clamped to the image (a warp's fallback at the border).
-  auto sample_clamped = [](const auto& img, double u, double v) {
-    const double uc = std::clamp(u, 0.0, img.width() - 1.0),
-                 vc = std::clamp(v, 0.0, img.height() - 1.0);
-    const int x0 = std::min(static_cast<int>(uc), std::max(0, img.width() - 2));
-    const int y0 = std::min(static_cast<int>(vc), std::max(0, img.height() - 2));
-    const int x1 = std::min(x0 + 1, img.width() - 1), y1 = std::min(y0 + 1, img.height() - 1);
-    const float fx = static_cast<float>(uc - x0), fy = static_cast<float>(vc - y0);
-    const auto a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
-    const auto b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
-    return a + fy * (b - a);
+  // The tier's motion blur as seen from the centre sub-frame: a sub-frame's pixel with depth z
+  // shows the centre's scene-attached images (ambient, reflectance, colour) at
+  // cam.Project(centre_from_sub * x_c), sampled bilinearly and clamped to the image; a pixel
+  // without depth, or whose point is behind the centre camera, keeps the centre's own value.
+  // The projector moves with the camera, so the dots are not warped but sampled anew.
+  struct Warp {
+    const PinholeCamera& cam;
+    SE3 centre_from_sub;
+    // True (and the centre image's coordinates in *uv) when pixel (x, y) at depth z is warped.
+    bool At(int x, int y, float z, Vec2* uv) const {
+      if (!(z > 0)) return false;
+      const Vec3 xc = centre_from_sub * cam.Backproject(x, y, z);
+      if (xc.z() <= 1e-6) return false;
+      *uv = cam.Project(xc);
+      return true;
+    }
   };
-  // Resamples centre-view images (scene-attached: ambient, reflectance, colour) into a sub-frame
-  // posed centre_from_sub, through the sub-frame's depth: the motion blur of the texture. The
-  // projector moves with the camera, so the dots are not warped but sampled anew.
-  auto warp = [&](auto* image, const DepthImage& depth, const PinholeCamera& cam,
-                  const SE3& centre_from_sub) {
-    const auto src = *image;
+  // The pattern term of one row of a view (SampleProjector with ray-traced projector shadows:
+  // a shadow ray from the projector centre to the rendered point, 2 mm short at both ends). A
+  // shadow ray is cast only where the pattern sample is non-zero: where it is zero the model's
+  // pattern term is zero lit or not (IrModelValue), so zp is left 0 there.
+  struct ShadowScratch {
+    std::vector<int> x;
+    std::vector<Vec3f> point;
+    std::vector<float> p, zp;
+    std::vector<uint8_t> occluded;
+  };
+  auto lit_pattern_row = [&](int y, const GBuffer& g, const PinholeCamera& cam,
+                             const SE3& proj_from_cam, const Vec3f& proj_centre, ShadowScratch* s,
+                             float* pattern_row, float* zp_row) {
+    const PinholeCamera& proj = setup.projector;
+    const size_t W = static_cast<size_t>(cam.width);
+    if (s->x.size() < W) {
+      s->x.resize(W);
+      s->point.resize(W);
+      s->p.resize(W);
+      s->zp.resize(W);
+      s->occluded.resize(W);
+    }
+    int n = 0;
+    for (int x = 0; x < cam.width; ++x) {
+      pattern_row[x] = 0.0f;
+      zp_row[x] = 0.0f;
+      const float z = g.depth(x, y);
+      if (!(z > 0)) continue;
+      const Vec3 xp = proj_from_cam * cam.Backproject(x, y, z);
+      if (xp.z() <= 1e-6) continue;
+      const Vec2 uv = proj.Project(xp);
+      if (uv.x() < 0 || uv.y() < 0 || uv.x() > proj.width - 1 || uv.y() > proj.height - 1) continue;
+      const float p = SampleBilinear(setup.pattern, uv.x(), uv.y());
+      if (!(p > 0)) continue;
+      s->x[n] = x;
+      s->point[n] = g.point(x, y);
+      s->p[n] = p;
+      s->zp[n] = static_cast<float>(xp.z());
+      ++n;
+    }
+    caster.OccludedFrom(proj_centre, s->point.data(), n, 2e-3f, s->occluded.data());
+    for (int i = 0; i < n; ++i) {
+      if (s->occluded[i]) continue;
+      pattern_row[s->x[i]] = s->p[i];
+      zp_row[s->x[i]] = s->zp[i];
+    }
+  };
+  auto rows = [&](int height, const std::function<void(int, int)>& fn) {
     pool.ParallelFor(
-        static_cast<size_t>(cam.height),
-        [&](size_t y0, size_t y1) {
-          for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y)
-            for (int x = 0; x < cam.width; ++x) {
-              const float z = depth(x, y);
-              if (!(z > 0)) continue;
-              const Vec3 xc = centre_from_sub * cam.Backproject(x, y, z);
-              if (xc.z() <= 1e-6) continue;
-              const Vec2 uv = cam.Project(xc);
-              (*image)(x, y) = sample_clamped(src, uv.x(), uv.y());
-            }
-        },
-        4);
+        static_cast<size_t>(height),
+        [&](size_t y0, size_t y1) { fn(static_cast<int>(y0), static_cast<int>(y1)); }, 4);
   };
-  // One camera's exposure: the sub-frames' noise-free IR summed. The centre sub-frame (at the
-  // frame's time) is a full render; the others are geometry-only renders whose ambient and
-  // reflectance are the centre's warped, with the pattern sampled at their own geometry. beta
-  // is calibrated on the first view.
+  // One camera's exposure: the sub-frames' noise-free IR summed into `sum`. The centre sub-frame
+  // (at the frame's time) is a full render; the others are geometry-only renders whose ambient
+  // and reflectance are the centre's warped, with the pattern sampled at their own geometry.
+  // beta is calibrated on the first view. The images are kept from frame to frame (no
+  // allocation per frame).
   struct Exposure {
-    ImageF32 sum;
-    GBuffer centre;
+    GBuffer centre, sub;
     Image<Vec3f> centre_linear;
+    ImageF32 ambient, reflectance;
+    ProjectorSample sample;  // the centre's pattern and zp
+    ImageF32 sum;
   };
   auto expose_camera = [&](double t, const PinholeCamera& cam, const SE3& left_from_cam,
-                           const SE3& proj_from_cam) {
-    Exposure e;
+                           const SE3& proj_from_cam, Exposure* e) {
+    const int W = cam.width, H = cam.height;
     const SE3 centre_pose = traj.pose_at(t) * left_from_cam;
-    e.centre = caster.Render(cam, centre_pose, pool);
-    e.centre_linear = ShadeLinear(e.centre, scene);
+    caster.RenderInto(cam, centre_pose, pool, RayCaster::kAllParts, &e->centre);
+    ShadeLinear(e->centre, scene, pool, &e->centre_linear);
+    // The ambient is the luminance of the 8-bit sRGB view.
+    if (!e->ambient.SameSize(W, H)) e->ambient.Reset(W, H);
+    rows(H, [&](int y0, int y1) {
+      for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
+        const Vec3f& a = e->centre_linear.data()[i];
+        const Rgb8 p{ToSrgb8(a.x()), ToSrgb8(a.y()), ToSrgb8(a.z())};
+        e->ambient.data()[i] = (0.299f * p.r + 0.587f * p.g + 0.114f * p.b) / 255.0f;
+      }
+    });
+    if (sl.retinex) {
+      e->reflectance = RetinexReflectance(e->ambient, sl.retinex_sigma, &pool);
+    } else if (!e->reflectance.SameSize(W, H)) {
+      e->reflectance.Reset(W, H, 1.0f);
+    }
     const Vec3f centre_proj =
         (centre_pose * left_from_cam.Inverse() * left_proj_centre).cast<float>();
-    IrView v =
-        MakeIrView(ToSrgb(e.centre_linear), e.centre.depth, cam, proj_from_cam, setup.projector,
-                   setup.pattern, ShadowRays(caster, e.centre, centre_proj), sl, pool);
-    if (!material_ir.empty()) {
-      for (size_t i = 0; i < e.centre.triangle.size(); ++i) {
-        const int32_t tri = e.centre.triangle.data()[i];
-        const int32_t m = tri < 0 ? -1 : scene.triangle_material[tri];
-        if (m < 0) continue;
-        v.ambient.data()[i] *= material_ir[m];
-        v.reflectance.data()[i] *= material_ir[m];
-      }
+    if (!e->sample.pattern.SameSize(W, H)) {
+      e->sample.pattern.Reset(W, H);
+      e->sample.zp.Reset(W, H);
     }
-    if (beta <= 0) beta = CalibrateBeta(v.ambient, v.reflectance, v.sample, sl);
-    e.sum = ComposeIr(v.ambient, v.reflectance, v.sample, beta, sl);
+    if (!e->sum.SameSize(W, H)) e->sum.Reset(W, H);
+    auto compose_centre = [&](int y0, int y1) {
+      for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
+        e->sum.data()[i] =
+            std::clamp(IrModelValue(e->ambient.data()[i], e->reflectance.data()[i],
+                                    e->sample.pattern.data()[i], e->sample.zp.data()[i], beta, sl),
+                       0.0f, 1.0f);
+      }
+    };
+    const bool calibrate = beta <= 0;
+    rows(H, [&](int y0, int y1) {
+      ShadowScratch scratch;
+      for (int y = y0; y < y1; ++y) {
+        if (!material_ir.empty()) {
+          for (size_t i = static_cast<size_t>(y) * W; i < static_cast<size_t>(y + 1) * W; ++i) {
+            const int32_t tri = e->centre.triangle.data()[i];
+            const int32_t m = tri < 0 ? -1 : scene.triangle_material[tri];
+            if (m < 0) continue;
+            e->ambient.data()[i] *= material_ir[m];
+            e->reflectance.data()[i] *= material_ir[m];
+          }
+        }
+        lit_pattern_row(y, e->centre, cam, proj_from_cam, centre_proj, &scratch,
+                        e->sample.pattern.row(y), e->sample.zp.row(y));
+        if (!calibrate) compose_centre(y, y + 1);
+      }
+    });
+    if (calibrate) {
+      beta = CalibrateBeta(e->ambient, e->reflectance, e->sample, sl);
+      rows(H, compose_centre);
+    }
     for (int k = 0; k < subframes; ++k) {
       if (k == subframes / 2) continue;  // the centre (sub_dt 0)
       const SE3 world_from_left = traj.pose_at(t + sub_dt[k]);
       const SE3 pose = world_from_left * left_from_cam;
-      const GBuffer g = caster.Render(cam, pose, pool, /*with_albedo=*/false);
-      ImageF32 ambient = v.ambient, reflectance = v.reflectance;
-      const SE3 centre_from_sub = centre_pose.Inverse() * pose;
-      warp(&ambient, g.depth, cam, centre_from_sub);
-      warp(&reflectance, g.depth, cam, centre_from_sub);
+      caster.RenderInto(cam, pose, pool, RayCaster::kDepth | RayCaster::kPoint, &e->sub);
+      const Warp warp{cam, centre_pose.Inverse() * pose};
       const Vec3f proj_centre = (world_from_left * left_proj_centre).cast<float>();
-      const ProjectorSample sample =
-          SampleProjector(g.depth, cam, proj_from_cam, setup.projector, setup.pattern,
-                          ShadowRays(caster, g, proj_centre), &pool);
-      const ImageF32 ir = ComposeIr(ambient, reflectance, sample, beta, sl);
-      for (size_t i = 0; i < ir.size(); ++i) e.sum.data()[i] += ir.data()[i];
+      rows(H, [&](int y0, int y1) {
+        ShadowScratch scratch;
+        std::vector<float> pattern(static_cast<size_t>(W)), zp(static_cast<size_t>(W));
+        for (int y = y0; y < y1; ++y) {
+          lit_pattern_row(y, e->sub, cam, proj_from_cam, proj_centre, &scratch, pattern.data(),
+                          zp.data());
+          for (int x = 0; x < W; ++x) {
+            float ambient = e->ambient(x, y), reflectance = e->reflectance(x, y);
+            Vec2 uv;
+            if (warp.At(x, y, e->sub.depth(x, y), &uv)) {
+              ambient = SampleClamped(e->ambient, uv.x(), uv.y());
+              reflectance = SampleClamped(e->reflectance, uv.x(), uv.y());
+            }
+            e->sum(x, y) += std::clamp(
+                IrModelValue(ambient, reflectance, pattern[x], zp[x], beta, sl), 0.0f, 1.0f);
+          }
+        }
+      });
     }
-    return e;
-  };
-  // The mean of the sub-frames (IR or linear colour) times the exposure gain (x 1 / 1 leaves one
-  // sub-frame exact).
-  auto finish = [&](auto sum, float gain) {
-    const float w = gain / static_cast<float>(subframes);
-    for (size_t i = 0; i < sum.size(); ++i) sum.data()[i] *= w;
-    return sum;
   };
 
+  Exposure left, right;
+  GBuffer rgb_g;
+  Image<Vec3f> rgb_lin;
+  SensorNoise noise;
   Trajectory gt;
   for (int f = 0; f < o.frames; ++f) {
     const double t = f / o.fps;  // mid-exposure: the ground truth's time
@@ -472,34 +559,54 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     io::Frame frame;
     frame.index = f;
     frame.timestamp = t;
-    Exposure left = expose_camera(t, rig.ir_left, SE3(), setup.proj_from_left);
+    expose_camera(t, rig.ir_left, SE3(), setup.proj_from_left, &left);
     frame.depth_gt = left.centre.depth;
-    ImageF32 right_sum;
     if (rig.mode == SlMode::kStereo)
-      right_sum = expose_camera(t, rig.right, rig.left_from_right, proj_from_right).sum;
+      expose_camera(t, rig.right, rig.left_from_right, proj_from_right, &right);
     // The colour camera coincides with IR-left; with a clock offset it is its own render. Its
     // other sub-frames are its centre warped through the centre's depth (the colour camera has
     // no geometry render of its own at those instants; the texture moves a few pixels at most).
+    // The sub-frames are averaged and scaled by the exposure gain (x 1 / 1 leaves one sub-frame
+    // exact).
     const double tc = t + rgb_offset;
     const SE3 world_from_rgb = traj.pose_at(tc);
-    GBuffer rgb_g;
-    if (rgb_offset != 0.0) rgb_g = caster.Render(rig.rgb, world_from_rgb, pool);
-    const GBuffer& rgb_centre = rgb_offset != 0.0 ? rgb_g : left.centre;
-    const Image<Vec3f> rgb_lin =
-        rgb_offset != 0.0 ? ShadeLinear(rgb_g, scene) : std::move(left.centre_linear);
-    Image<Vec3f> rgb_sum = rgb_lin;
-    for (int k = 0; k < subframes; ++k) {
-      if (k == subframes / 2) continue;
-      Image<Vec3f> sub = rgb_lin;
-      warp(&sub, rgb_centre.depth, rig.rgb,
-           world_from_rgb.Inverse() * traj.pose_at(tc + sub_dt[k]));
-      for (size_t i = 0; i < sub.size(); ++i) rgb_sum.data()[i] += sub.data()[i];
+    if (rgb_offset != 0.0) {
+      caster.RenderInto(rig.rgb, world_from_rgb, pool, RayCaster::kAllParts, &rgb_g);
+      ShadeLinear(rgb_g, scene, pool, &rgb_lin);
     }
-    frame.rgb = ToSrgb(finish(std::move(rgb_sum), rgb_gain(tc)));
-    const float gain = ir_gain(t);
-    frame.ir_left = ApplySensor(finish(std::move(left.sum), gain), sl, noise_rng);
-    if (rig.mode == SlMode::kStereo)
-      frame.ir_right = ApplySensor(finish(std::move(right_sum), gain), sl, noise_rng);
+    const DepthImage& rgb_depth = rgb_offset != 0.0 ? rgb_g.depth : left.centre.depth;
+    const Image<Vec3f>& lin = rgb_offset != 0.0 ? rgb_lin : left.centre_linear;
+    std::vector<Warp> rgb_warps;
+    for (int k = 0; k < subframes; ++k)
+      if (k != subframes / 2)
+        rgb_warps.push_back({rig.rgb, world_from_rgb.Inverse() * traj.pose_at(tc + sub_dt[k])});
+    const float rgb_w = rgb_gain(tc) / static_cast<float>(subframes);
+    frame.rgb.Reset(rig.rgb.width, rig.rgb.height);
+    rows(rig.rgb.height, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y)
+        for (int x = 0; x < rig.rgb.width; ++x) {
+          const Vec3f& own = lin(x, y);
+          Vec3f sum = own;
+          for (const Warp& w : rgb_warps) {
+            Vec2 uv;
+            sum += w.At(x, y, rgb_depth(x, y), &uv) ? SampleClamped(lin, uv.x(), uv.y()) : own;
+          }
+          sum *= rgb_w;
+          frame.rgb(x, y) = Rgb8{ToSrgb8(sum.x()), ToSrgb8(sum.y()), ToSrgb8(sum.z())};
+        }
+    });
+    const float ir_w = ir_gain(t) / static_cast<float>(subframes);
+    auto finish_ir = [&](Exposure* e) {
+      rows(e->sum.height(), [&](int y0, int y1) {
+        for (size_t i = static_cast<size_t>(y0) * e->sum.width();
+             i < static_cast<size_t>(y1) * e->sum.width(); ++i)
+          e->sum.data()[i] *= ir_w;
+      });
+      DrawSensorNoise(e->sum.width(), e->sum.height(), sl, noise_rng, &noise);
+      return ApplySensor(e->sum, sl, noise, &pool);
+    };
+    frame.ir_left = finish_ir(&left);
+    if (rig.mode == SlMode::kStereo) frame.ir_right = finish_ir(&right);
     writer.WriteFrame(frame);
     gt.push_back({frame.timestamp, world_from_left * rig.rgb_from_ir_left.Inverse()});
     if (progress) progress(f + 1, o.frames);

@@ -12,6 +12,7 @@
 #include <functional>
 #include <random>
 #include <string>
+#include <vector>
 
 #include "nslslam/core/camera.h"
 #include "nslslam/core/image.h"
@@ -72,7 +73,16 @@ float SampleBilinear(const ImageF32& image, double u, double v);
 
 ImageF32 ToFloat(const ImageU8& image);    // /255
 ImageF32 Luminance(const ImageRgb8& rgb);  // Rec. 601 luma in [0, 1]
-ImageF32 RetinexReflectance(const ImageF32& luminance, double sigma);
+// Rows in parallel on `pool` when given (the same values).
+ImageF32 RetinexReflectance(const ImageF32& luminance, double sigma, ThreadPool* pool = nullptr);
+
+// The model's value at one pixel before clipping: gamma * (alpha * ambient + beta * p * refl /
+// (1 + eta * zp^2)), the pattern term 0 where p is 0 (unlit).
+inline float IrModelValue(float ambient, float refl, float p, float zp, double beta,
+                          const SlModelOptions& o) {
+  const double pat = p > 0 ? beta * p * refl / (1.0 + o.eta * zp * zp) : 0.0;
+  return static_cast<float>(o.gamma * (o.alpha * ambient + pat));
+}
 
 // The noise-free model value per pixel (clipped to [0, 1]).
 ImageF32 ComposeIr(const ImageF32& ambient, const ImageF32& reflectance,
@@ -82,6 +92,18 @@ double CalibrateBeta(const ImageF32& ambient, const ImageF32& reflectance,
                      const ProjectorSample& sample, const SlModelOptions& options);
 // Optics blur, shot + read noise, quantisation to 8 bits.
 ImageU8 ApplySensor(const ImageF32& ir, const SlModelOptions& options, std::mt19937& rng);
+
+// The standard normal draws ApplySensor takes from `rng` for a width x height image, in its
+// order (per pixel the shot noise's, then the read noise's; those of a zero noise are not drawn).
+struct SensorNoise {
+  std::vector<float> shot, read;  // per pixel, empty when that noise is off
+};
+void DrawSensorNoise(int width, int height, const SlModelOptions& options, std::mt19937& rng,
+                     SensorNoise* out);
+// ApplySensor with the draws taken beforehand (DrawSensorNoise on the same rng state gives the
+// same bytes as ApplySensor); rows in parallel on `pool` when given.
+ImageU8 ApplySensor(const ImageF32& ir, const SlModelOptions& options, const SensorNoise& noise,
+                    ThreadPool* pool = nullptr);
 
 // A projector z-buffer built from a depth map (for sequences without a mesh, e.g. Replica):
 // lit(x, y, x_c) is true when x_c is within `tolerance` (relative) of the nearest surface the
