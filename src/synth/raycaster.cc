@@ -183,6 +183,7 @@ void RayCaster::RenderInto(const PinholeCamera& cam, const SE3& world_from_cam, 
         ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
         alignas(64) RTCRayHit16 rh;  // Embree requires the packet and its mask aligned
         alignas(64) int valid[16];
+        NoiseCache noise;  // the texture lattice cells this task's pixels share
         for (int ty = static_cast<int>(ty0); ty < static_cast<int>(ty1); ++ty) {
           for (int tx = 0; tx < W; tx += 4) {
             Vec3f dirs[16];
@@ -231,7 +232,8 @@ void RayCaster::RenderInto(const PinholeCamera& cam, const SE3& world_from_cam, 
                 if (n.dot(dirs[k]) > 0) n = -n;
                 g.normal(x, y) = n;
               }
-              if (want_albedo) g.albedo(x, y) = scene_.Albedo(tri, p, rh.hit.u[k], rh.hit.v[k]);
+              if (want_albedo)
+                g.albedo(x, y) = scene_.Albedo(tri, p, rh.hit.u[k], rh.hit.v[k], &noise);
             }
           }
         }

@@ -7,32 +7,47 @@
 namespace nsl::synth {
 namespace {
 
-uint32_t Hash(int32_t x, int32_t y, int32_t z, uint32_t seed) {
-  uint32_t h = seed * 0x9E3779B1u;
-  h ^= static_cast<uint32_t>(x) * 0x85EBCA77u;
-  h = (h << 13) | (h >> 19);
-  h ^= static_cast<uint32_t>(y) * 0xC2B2AE3Du;
-  h = (h << 17) | (h >> 15);
-  h ^= static_cast<uint32_t>(z) * 0x27D4EB2Fu;
+// The lattice hash, in stages: h(x, y, z) = Finish(Rotl17(Rotl13(seed * A ^ x * B) ^ y * C) ^ z *
+// D).
+constexpr uint32_t kHashA = 0x9E3779B1u, kHashB = 0x85EBCA77u, kHashC = 0xC2B2AE3Du,
+                   kHashD = 0x27D4EB2Fu;
+inline uint32_t HashX(int32_t x, uint32_t seed) {
+  uint32_t h = seed * kHashA;
+  h ^= static_cast<uint32_t>(x) * kHashB;
+  return (h << 13) | (h >> 19);
+}
+inline uint32_t HashXY(uint32_t hx, int32_t y) {
+  const uint32_t h = hx ^ static_cast<uint32_t>(y) * kHashC;
+  return (h << 17) | (h >> 15);
+}
+inline float LatticeValue(uint32_t hxy, int32_t z) {
+  uint32_t h = hxy ^ static_cast<uint32_t>(z) * kHashD;
   h ^= h >> 16;
   h *= 0x7FEB352Du;
   h ^= h >> 15;
   h *= 0x846CA68Bu;
   h ^= h >> 16;
-  return h;
+  return static_cast<float>(h & 0xFFFFFFu) / static_cast<float>(0xFFFFFF);
 }
 
-float Lattice(int32_t x, int32_t y, int32_t z, uint32_t seed) {
-  return static_cast<float>(Hash(x, y, z, seed) & 0xFFFFFFu) / static_cast<float>(0xFFFFFF);
+// The 8 lattice values of a cell, corner (i, j, k) at [4 i + 2 j + k].
+void LatticeCell(int32_t x, int32_t y, int32_t z, uint32_t seed, float* c) {
+  for (int i = 0; i < 2; ++i) {
+    const uint32_t hx = HashX(x + i, seed);
+    for (int j = 0; j < 2; ++j) {
+      const uint32_t hxy = HashXY(hx, y + j);
+      for (int k = 0; k < 2; ++k) c[4 * i + 2 * j + k] = LatticeValue(hxy, z + k);
+    }
+  }
 }
 
 float Smooth(float t) { return t * t * (3.0f - 2.0f * t); }
 
-float Fbm(const Vec3f& p, uint32_t seed, int octaves) {
+float Fbm(const Vec3f& p, uint32_t seed, int octaves, NoiseCache* cache) {
   float sum = 0, amp = 0.5f, norm = 0;
   Vec3f q = p;
   for (int o = 0; o < octaves; ++o) {
-    sum += amp * ValueNoise3(q, seed + 101u * static_cast<uint32_t>(o));
+    sum += amp * ValueNoise3(q, seed + 101u * static_cast<uint32_t>(o), cache);
     norm += amp;
     amp *= 0.5f;
     q *= 2.03f;
@@ -44,42 +59,64 @@ Vec3f Mix(const Vec3f& a, const Vec3f& b, float t) { return a + (b - a) * t; }
 
 }  // namespace
 
-float ValueNoise3(const Vec3f& p, uint32_t seed) {
+const float* NoiseCache::Cell(int32_t x, int32_t y, int32_t z, uint32_t seed) {
+  const uint32_t slot = (static_cast<uint32_t>(x) * kHashB + static_cast<uint32_t>(y) * kHashC +
+                         static_cast<uint32_t>(z) * kHashD + seed * kHashA) >>
+                        25;  // 128 entries
+  Entry& e = entries_[slot];
+  if (!e.valid || e.x != x || e.y != y || e.z != z || e.seed != seed) {
+    LatticeCell(x, y, z, seed, e.c);
+    e.x = x;
+    e.y = y;
+    e.z = z;
+    e.seed = seed;
+    e.valid = true;
+  }
+  return e.c;
+}
+
+float ValueNoise3(const Vec3f& p, uint32_t seed, NoiseCache* cache) {
   const float fx = std::floor(p.x()), fy = std::floor(p.y()), fz = std::floor(p.z());
   const int32_t x = static_cast<int32_t>(fx), y = static_cast<int32_t>(fy),
                 z = static_cast<int32_t>(fz);
   const float tx = Smooth(p.x() - fx), ty = Smooth(p.y() - fy), tz = Smooth(p.z() - fz);
-  float c[2][2][2];
-  for (int i = 0; i < 2; ++i)
-    for (int j = 0; j < 2; ++j)
-      for (int k = 0; k < 2; ++k) c[i][j][k] = Lattice(x + i, y + j, z + k, seed);
+  float own[8];
+  const float* c = own;
+  if (cache) {
+    c = cache->Cell(x, y, z, seed);
+  } else {
+    LatticeCell(x, y, z, seed, own);
+  }
   auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
-  const float x00 = lerp(c[0][0][0], c[1][0][0], tx), x10 = lerp(c[0][1][0], c[1][1][0], tx);
-  const float x01 = lerp(c[0][0][1], c[1][0][1], tx), x11 = lerp(c[0][1][1], c[1][1][1], tx);
+  const float x00 = lerp(c[0], c[4], tx), x10 = lerp(c[2], c[6], tx);
+  const float x01 = lerp(c[1], c[5], tx), x11 = lerp(c[3], c[7], tx);
   return lerp(lerp(x00, x10, ty), lerp(x01, x11, ty), tz);
 }
 
-Vec3f EvaluateTexture(const Material& m, const Vec3f& p) {
+Vec3f EvaluateTexture(const Material& m, const Vec3f& p, NoiseCache* cache) {
   const Vec3f q = p / std::max(m.scale, 1e-4f);
   switch (m.kind) {
-    case TextureKind::kSolid: return m.color_a;
-    case TextureKind::kNoise: return Mix(m.color_a, m.color_b, Fbm(q, m.seed, 4));
+    case TextureKind::kSolid:
+      return m.color_a;
+    case TextureKind::kNoise:
+      return Mix(m.color_a, m.color_b, Fbm(q, m.seed, 4, cache));
     case TextureKind::kChecker: {
       const int s = static_cast<int>(std::floor(q.x() + 1e-4f)) +
                     static_cast<int>(std::floor(q.y() + 1e-4f)) +
                     static_cast<int>(std::floor(q.z() + 1e-4f));
       const Vec3f base = (s & 1) ? m.color_a : m.color_b;
-      return base * (0.85f + 0.3f * Fbm(q * 4.0f, m.seed, 2));
+      return base * (0.85f + 0.3f * Fbm(q * 4.0f, m.seed, 2, cache));
     }
     case TextureKind::kStripes: {
-      const float w = q.x() + 0.8f * q.y() + 2.5f * Fbm(q * 0.5f, m.seed, 3);
+      const float w = q.x() + 0.8f * q.y() + 2.5f * Fbm(q * 0.5f, m.seed, 3, cache);
       const float t = 0.5f + 0.5f * std::sin(6.2831853f * w);
       return Mix(m.color_a, m.color_b, t * t);
     }
-    case TextureKind::kImage: return m.color_a;  // sampled by Scene::Albedo with UVs
+    case TextureKind::kImage:
+      return m.color_a;  // sampled by Scene::Albedo with UVs
     case TextureKind::kBlotches: {
-      const float n = Fbm(q, m.seed, 3);
-      const float n2 = ValueNoise3(q * 2.7f, m.seed + 7u);
+      const float n = Fbm(q, m.seed, 3, cache);
+      const float n2 = ValueNoise3(q * 2.7f, m.seed + 7u, cache);
       Vec3f c = n > 0.5f ? m.color_a : m.color_b;
       if (n2 > 0.72f) c = Vec3f(1.0f, 1.0f, 1.0f) - c * 0.8f;
       return c;
@@ -121,9 +158,8 @@ void Scene::AddQuad(const Vec3f& a, const Vec3f& b, const Vec3f& c, const Vec3f&
 }
 
 void Scene::AddBox(const Vec3f& lo, const Vec3f& hi, int material, bool obstacle) {
-  const Vec3f p[8] = {{lo.x(), lo.y(), lo.z()}, {hi.x(), lo.y(), lo.z()},
-                      {hi.x(), hi.y(), lo.z()}, {lo.x(), hi.y(), lo.z()},
-                      {lo.x(), lo.y(), hi.z()}, {hi.x(), lo.y(), hi.z()},
+  const Vec3f p[8] = {{lo.x(), lo.y(), lo.z()}, {hi.x(), lo.y(), lo.z()}, {hi.x(), hi.y(), lo.z()},
+                      {lo.x(), hi.y(), lo.z()}, {lo.x(), lo.y(), hi.z()}, {hi.x(), lo.y(), hi.z()},
                       {hi.x(), hi.y(), hi.z()}, {lo.x(), hi.y(), hi.z()}};
   AddQuad(p[0], p[3], p[2], p[1], material);  // bottom (normal -z)
   AddQuad(p[4], p[5], p[6], p[7], material);  // top (+z)
@@ -167,7 +203,8 @@ void Scene::AddSphere(const Vec3f& c, float r, int material, int rings, int segm
       if (i < rings - 1) AddTriangle(b, cc, d, material);
     }
   if (obstacle) {
-    obstacles.emplace_back((c - Vec3f(r, r, r)).cast<double>(), (c + Vec3f(r, r, r)).cast<double>());
+    obstacles.emplace_back((c - Vec3f(r, r, r)).cast<double>(),
+                           (c + Vec3f(r, r, r)).cast<double>());
   }
 }
 
@@ -176,7 +213,7 @@ Vec3f Scene::TriangleNormal(int tri) const {
   return (vertices[t[1]] - vertices[t[0]]).cross(vertices[t[2]] - vertices[t[0]]).normalized();
 }
 
-Vec3f Scene::Albedo(int tri, const Vec3f& p, float u, float v) const {
+Vec3f Scene::Albedo(int tri, const Vec3f& p, float u, float v, NoiseCache* cache) const {
   const int m = triangle_material[tri];
   const auto& t = triangles[tri];
   if (m >= 0 && materials[m].kind == TextureKind::kImage) {
@@ -196,7 +233,7 @@ Vec3f Scene::Albedo(int tri, const Vec3f& p, float u, float v) const {
     return (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x0 + 1, y0)) +
            ay * ((1 - ax) * at(x0, y0 + 1) + ax * at(x0 + 1, y0 + 1));
   }
-  if (m >= 0) return EvaluateTexture(materials[m], p);
+  if (m >= 0) return EvaluateTexture(materials[m], p, cache);
   return (1 - u - v) * vertex_colors[t[0]] + u * vertex_colors[t[1]] + v * vertex_colors[t[2]];
 }
 

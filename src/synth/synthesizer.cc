@@ -15,6 +15,7 @@
 #include "nslslam/synth/pattern.h"
 #include "nslslam/synth/presets.h"
 #include "nslslam/synth/raycaster.h"
+#include "nslslam/synth/srgb.h"
 
 namespace fs = std::filesystem;
 
@@ -22,12 +23,6 @@ namespace nsl::synth {
 namespace {
 
 constexpr double kDeg = M_PI / 180.0;
-
-uint8_t ToSrgb8(float linear) {
-  const float c = std::clamp(linear, 0.0f, 1.0f);
-  const float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
-  return static_cast<uint8_t>(std::lround(255.0f * s));
-}
 
 // Diffuse shading: ambient + two ceiling lights with distance fall-off (linear RGB; 0 where
 // nothing is hit). Needs the render's triangle, point, normal and albedo; rows in parallel.
@@ -84,7 +79,7 @@ TriangleMesh SceneToMesh(const Scene& scene) {
     for (int k = 0; k < 3; ++k) {
       const int v = scene.triangles[t][k];
       const Vec3f a = scene.Albedo(static_cast<int>(t), scene.vertices[v], k == 1, k == 2);
-      m.colors[v] = {ToSrgb8(a.x()), ToSrgb8(a.y()), ToSrgb8(a.z())};
+      m.colors[v] = {LinearToSrgb8(a.x()), LinearToSrgb8(a.y()), LinearToSrgb8(a.z())};
     }
   }
   return m;
@@ -381,6 +376,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   report.fast_turns = traj.fast_turns;
   double beta = sl.beta;
   std::mt19937 noise_rng(static_cast<uint32_t>(o.seed) * 7u + 3u);
+  const Srgb8Encoder srgb8;
 
   // The tier's motion blur as seen from the centre sub-frame: a sub-frame's pixel with depth z
   // shows the centre's scene-attached images (ambient, reflectance, colour) at
@@ -474,7 +470,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     rows(H, [&](int y0, int y1) {
       for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
         const Vec3f& a = e->centre_linear.data()[i];
-        const Rgb8 p{ToSrgb8(a.x()), ToSrgb8(a.y()), ToSrgb8(a.z())};
+        const Rgb8 p{srgb8(a.x()), srgb8(a.y()), srgb8(a.z())};
         e->ambient.data()[i] = (0.299f * p.r + 0.587f * p.g + 0.114f * p.b) / 255.0f;
       }
     });
@@ -592,7 +588,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
             sum += w.At(x, y, rgb_depth(x, y), &uv) ? SampleClamped(lin, uv.x(), uv.y()) : own;
           }
           sum *= rgb_w;
-          frame.rgb(x, y) = Rgb8{ToSrgb8(sum.x()), ToSrgb8(sum.y()), ToSrgb8(sum.z())};
+          frame.rgb(x, y) = Rgb8{srgb8(sum.x()), srgb8(sum.y()), srgb8(sum.z())};
         }
     });
     const float ir_w = ir_gain(t) / static_cast<float>(subframes);
