@@ -1124,6 +1124,10 @@ void SlSequenceWriter::WritePattern(const ImageU8& pattern) {
 }
 
 void SlSequenceWriter::WriteFrame(const Frame& frame) {
+  for (const auto& job : WriteFrameJobs(frame)) job();
+}
+
+std::vector<std::function<void()>> SlSequenceWriter::WriteFrameJobs(const Frame& frame) {
   Require(frame.index == next_, dir_, ": frames must be written in order; expected ", next_,
           ", got ", frame.index);
   Require(std::isfinite(frame.timestamp), dir_, ": frame ", frame.index,
@@ -1161,13 +1165,22 @@ void SlSequenceWriter::WriteFrame(const Frame& frame) {
     fs::create_directories(root / PartDir(p), ec);
     return (root / PartDir(p) / FrameName(frame.index)).string();
   };
-  if (parts & kIrLeft) WriteGray8(path(kIrLeft), frame.ir_left);
-  if (parts & kIrRight) WriteGray8(path(kIrRight), frame.ir_right);
-  if (parts & kRgb) WriteRgb8(path(kRgb), frame.rgb);
-  if (parts & kDepthGt) WriteDepthPng(path(kDepthGt), frame.depth_gt, depth_scale_);
-  if (parts & kSensorDepth) WriteDepthPng(path(kSensorDepth), frame.sensor_depth, depth_scale_);
+  std::vector<std::function<void()>> jobs;
+  const double scale = depth_scale_;
+  if (parts & kIrLeft)
+    jobs.push_back([&frame, p = path(kIrLeft)] { WriteGray8(p, frame.ir_left); });
+  if (parts & kIrRight)
+    jobs.push_back([&frame, p = path(kIrRight)] { WriteGray8(p, frame.ir_right); });
+  if (parts & kRgb) jobs.push_back([&frame, p = path(kRgb)] { WriteRgb8(p, frame.rgb); });
+  if (parts & kDepthGt)
+    jobs.push_back(
+        [&frame, p = path(kDepthGt), scale] { WriteDepthPng(p, frame.depth_gt, scale); });
+  if (parts & kSensorDepth)
+    jobs.push_back(
+        [&frame, p = path(kSensorDepth), scale] { WriteDepthPng(p, frame.sensor_depth, scale); });
   timestamps_.push_back(frame.timestamp);
   ++next_;
+  return jobs;
 }
 
 void SlSequenceWriter::Finish(const Trajectory& groundtruth, const Trajectory& reference) {

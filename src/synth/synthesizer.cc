@@ -1,6 +1,7 @@
 #include "nslslam/synth/synthesizer.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -447,6 +448,33 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
         static_cast<size_t>(height),
         [&](size_t y0, size_t y1) { fn(static_cast<int>(y0), static_cast<int>(y1)); }, 4);
   };
+  // Serial jobs that need not wait for the rows (writing the previous frame's files, drawing
+  // this frame's sensor noise: each in order from frame to frame, since every frame's pattern
+  // pass runs them all). The next pattern pass runs them on whichever of the pool's threads is
+  // free, beside its rows: items are the jobs, then blocks of 4 rows, taken in that order from a
+  // shared counter. What a job or a row computes does not depend on the thread.
+  std::vector<std::function<void()>> side_jobs;
+  auto rows_with_side_jobs = [&](int height, const std::function<void(int, int)>& fn) {
+    std::vector<std::function<void()>> jobs;
+    jobs.swap(side_jobs);
+    constexpr int kBlock = 4;
+    const size_t blocks = static_cast<size_t>((height + kBlock - 1) / kBlock);
+    const size_t items = jobs.size() + blocks;
+    std::atomic<size_t> next{0};
+    pool.ParallelFor(
+        static_cast<size_t>(pool.size()),
+        [&](size_t, size_t) {
+          for (size_t i = next++; i < items; i = next++) {
+            if (i < jobs.size()) {
+              jobs[i]();
+            } else {
+              const int y0 = static_cast<int>(i - jobs.size()) * kBlock;
+              fn(y0, std::min(height, y0 + kBlock));
+            }
+          }
+        },
+        1);
+  };
   // One camera's exposure: the sub-frames' noise-free IR summed into `sum`. The centre sub-frame
   // (at the frame's time) is a full render; the others are geometry-only renders whose ambient
   // and reflectance are the centre's warped, with the pattern sampled at their own geometry.
@@ -495,7 +523,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       }
     };
     const bool calibrate = beta <= 0;
-    rows(H, [&](int y0, int y1) {
+    rows_with_side_jobs(H, [&](int y0, int y1) {
       ShadowScratch scratch;
       for (int y = y0; y < y1; ++y) {
         if (!material_ir.empty()) {
@@ -547,7 +575,8 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   Exposure left, right;
   GBuffer rgb_g;
   Image<Vec3f> rgb_lin;
-  SensorNoise noise;
+  SensorNoise noise_left, noise_right;
+  io::Frame previous;  // the last frame, while its files are written
   Trajectory gt;
   for (int f = 0; f < o.frames; ++f) {
     const double t = f / o.fps;  // mid-exposure: the ground truth's time
@@ -555,6 +584,12 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     io::Frame frame;
     frame.index = f;
     frame.timestamp = t;
+    // The sensor noise's draws, left image first, as ApplySensor would take them.
+    side_jobs.push_back([&] {
+      DrawSensorNoise(rig.ir_left.width, rig.ir_left.height, sl, noise_rng, &noise_left);
+      if (rig.mode == SlMode::kStereo)
+        DrawSensorNoise(rig.right.width, rig.right.height, sl, noise_rng, &noise_right);
+    });
     expose_camera(t, rig.ir_left, SE3(), setup.proj_from_left, &left);
     frame.depth_gt = left.centre.depth;
     if (rig.mode == SlMode::kStereo)
@@ -592,21 +627,22 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
         }
     });
     const float ir_w = ir_gain(t) / static_cast<float>(subframes);
-    auto finish_ir = [&](Exposure* e) {
+    auto finish_ir = [&](Exposure* e, const SensorNoise& noise) {
       rows(e->sum.height(), [&](int y0, int y1) {
         for (size_t i = static_cast<size_t>(y0) * e->sum.width();
              i < static_cast<size_t>(y1) * e->sum.width(); ++i)
           e->sum.data()[i] *= ir_w;
       });
-      DrawSensorNoise(e->sum.width(), e->sum.height(), sl, noise_rng, &noise);
       return ApplySensor(e->sum, sl, noise, &pool);
     };
-    frame.ir_left = finish_ir(&left);
-    if (rig.mode == SlMode::kStereo) frame.ir_right = finish_ir(&right);
-    writer.WriteFrame(frame);
-    gt.push_back({frame.timestamp, world_from_left * rig.rgb_from_ir_left.Inverse()});
+    frame.ir_left = finish_ir(&left, noise_left);
+    if (rig.mode == SlMode::kStereo) frame.ir_right = finish_ir(&right, noise_right);
+    previous = std::move(frame);
+    for (auto& job : writer.WriteFrameJobs(previous)) side_jobs.push_back(std::move(job));
+    gt.push_back({previous.timestamp, world_from_left * rig.rgb_from_ir_left.Inverse()});
     if (progress) progress(f + 1, o.frames);
   }
+  rows_with_side_jobs(0, [](int, int) {});  // the last frame's files
   writer.Finish(gt);
   report.frames = o.frames;
   report.beta = beta;

@@ -8,6 +8,7 @@
 // (projector mode) and the ground-truth surface (scene.ply) when present. Images are read lazily
 // by Load(); every failure names the file.
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -171,6 +172,12 @@ class SlSequenceWriter {
   // Frames must come in order 0, 1, 2, ...; sizes must match the rig's cameras. frame.timestamp
   // must be finite and increase strictly from frame to frame (i / fps for a uniform sequence).
   void WriteFrame(const Frame& frame);
+  // WriteFrame in two steps, for a caller that encodes the images on its own threads: this
+  // checks and records the frame as WriteFrame does (so the next frame may follow at once) and
+  // returns one job per image file, independent of each other (any order, any thread; together
+  // they write what WriteFrame writes). `frame` must outlive the jobs, and all of them must have
+  // run before Finish.
+  std::vector<std::function<void()>> WriteFrameJobs(const Frame& frame);
   // Writes timestamps.txt (only when some frame is not at i / fps), groundtruth.txt (one row per
   // frame, stamped with the frame's timestamp; each pose's own stamp must agree within 1e-6 s),
   // reference.txt (if given) and sequence.yaml.
