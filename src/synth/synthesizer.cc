@@ -57,17 +57,50 @@ void ShadeLinear(const GBuffer& g, const Scene& scene, ThreadPool& pool, Image<V
       4);
 }
 
-// Bilinear sample of `img` at (u, v), clamped to the image (a warp's fallback at the border).
-template <typename Img>
-typename Img::Pixel SampleClamped(const Img& img, double u, double v) {
-  const double uc = std::clamp(u, 0.0, img.width() - 1.0),
-               vc = std::clamp(v, 0.0, img.height() - 1.0);
-  const int x0 = std::min(static_cast<int>(uc), std::max(0, img.width() - 2));
-  const int y0 = std::min(static_cast<int>(vc), std::max(0, img.height() - 2));
+// PinholeCamera::Backproject with its per-column and per-row factors from tables (the same
+// values: (u - cx) / fx * z).
+struct Backprojector {
+  std::vector<double> col, row;
+  explicit Backprojector(const PinholeCamera& c) : col(c.width), row(c.height) {
+    for (int x = 0; x < c.width; ++x) col[x] = (x - c.cx) / c.fx;
+    for (int y = 0; y < c.height; ++y) row[y] = (y - c.cy) / c.fy;
+  }
+  Vec3 At(int x, int y, float z) const {
+    const double zd = z;
+    return Vec3(col[x] * zd, row[y] * zd, zd);
+  }
+};
+
+// A bilinear sample at (u, v), clamped to a width x height image (a warp's fallback at the
+// border); one position for several images of that size.
+struct ClampedBilinear {
+  int x0, y0, x1, y1;
+  float fx, fy;
+  ClampedBilinear(int width, int height, double u, double v) {
+    const double uc = std::clamp(u, 0.0, width - 1.0), vc = std::clamp(v, 0.0, height - 1.0);
+    x0 = std::min(static_cast<int>(uc), std::max(0, width - 2));
+    y0 = std::min(static_cast<int>(vc), std::max(0, height - 2));
+    x1 = std::min(x0 + 1, width - 1);
+    y1 = std::min(y0 + 1, height - 1);
+    fx = static_cast<float>(uc - x0);
+    fy = static_cast<float>(vc - y0);
+  }
+  template <typename Img>
+  typename Img::Pixel operator()(const Img& img) const {
+    const typename Img::Pixel a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
+    const typename Img::Pixel b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
+    return a + fy * (b - a);
+  }
+};
+
+// SampleBilinear for a (u, v) inside the image (checked by the caller), inline.
+inline float SampleBilinearInside(const ImageF32& img, double u, double v) {
+  const int x0 = std::min(static_cast<int>(u), img.width() - 2 < 0 ? 0 : img.width() - 2);
+  const int y0 = std::min(static_cast<int>(v), img.height() - 2 < 0 ? 0 : img.height() - 2);
   const int x1 = std::min(x0 + 1, img.width() - 1), y1 = std::min(y0 + 1, img.height() - 1);
-  const float fx = static_cast<float>(uc - x0), fy = static_cast<float>(vc - y0);
-  const auto a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
-  const auto b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
+  const float fx = static_cast<float>(u - x0), fy = static_cast<float>(v - y0);
+  const float a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
+  const float b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
   return a + fy * (b - a);
 }
 
@@ -384,34 +417,23 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   // cam.Project(centre_from_sub * x_c), sampled bilinearly and clamped to the image; a pixel
   // without depth, or whose point is behind the centre camera, keeps the centre's own value.
   // The projector moves with the camera, so the dots are not warped but sampled anew.
-  struct Warp {
-    const PinholeCamera& cam;
-    SE3 centre_from_sub;
-    // True (and the centre image's coordinates in *uv) when pixel (x, y) at depth z is warped.
-    bool At(int x, int y, float z, Vec2* uv) const {
-      if (!(z > 0)) return false;
-      const Vec3 xc = centre_from_sub * cam.Backproject(x, y, z);
-      if (xc.z() <= 1e-6) return false;
-      *uv = cam.Project(xc);
-      return true;
-    }
-  };
   // The pattern term of one row of a view (SampleProjector with ray-traced projector shadows:
   // a shadow ray from the projector centre to the rendered point, 2 mm short at both ends). A
   // shadow ray is cast only where the pattern sample is non-zero: where it is zero the model's
-  // pattern term is zero lit or not (IrModelValue), so zp is left 0 there.
+  // pattern term is zero lit or not (IrModelValue), so zp is left 0 there. `with_point(x, x_c)`
+  // is called for each pixel with depth, x_c its point in the camera frame.
   struct ShadowScratch {
     std::vector<int> x;
     std::vector<Vec3f> point;
     std::vector<float> p, zp;
     std::vector<uint8_t> occluded;
   };
-  auto lit_pattern_row = [&](int y, const GBuffer& g, const PinholeCamera& cam,
+  auto lit_pattern_row = [&](int y, const GBuffer& g, const Backprojector& bp,
                              const SE3& proj_from_cam, const Vec3f& proj_centre, ShadowScratch* s,
-                             float* pattern_row, float* zp_row) {
+                             float* pattern_row, float* zp_row, auto&& with_point) {
     const PinholeCamera& proj = setup.projector;
-    const size_t W = static_cast<size_t>(cam.width);
-    if (s->x.size() < W) {
+    const int W = g.depth.width();
+    if (s->x.size() < static_cast<size_t>(W)) {
       s->x.resize(W);
       s->point.resize(W);
       s->p.resize(W);
@@ -419,16 +441,19 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       s->occluded.resize(W);
     }
     int n = 0;
-    for (int x = 0; x < cam.width; ++x) {
+    const float* depth = g.depth.row(y);
+    for (int x = 0; x < W; ++x) {
       pattern_row[x] = 0.0f;
       zp_row[x] = 0.0f;
-      const float z = g.depth(x, y);
+      const float z = depth[x];
       if (!(z > 0)) continue;
-      const Vec3 xp = proj_from_cam * cam.Backproject(x, y, z);
+      const Vec3 xc = bp.At(x, y, z);
+      with_point(x, xc);
+      const Vec3 xp = proj_from_cam * xc;
       if (xp.z() <= 1e-6) continue;
       const Vec2 uv = proj.Project(xp);
       if (uv.x() < 0 || uv.y() < 0 || uv.x() > proj.width - 1 || uv.y() > proj.height - 1) continue;
-      const float p = SampleBilinear(setup.pattern, uv.x(), uv.y());
+      const float p = SampleBilinearInside(setup.pattern, uv.x(), uv.y());
       if (!(p > 0)) continue;
       s->x[n] = x;
       s->point[n] = g.point(x, y);
@@ -490,6 +515,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   auto expose_camera = [&](double t, const PinholeCamera& cam, const SE3& left_from_cam,
                            const SE3& proj_from_cam, Exposure* e) {
     const int W = cam.width, H = cam.height;
+    const Backprojector bp(cam);
     const SE3 centre_pose = traj.pose_at(t) * left_from_cam;
     caster.RenderInto(cam, centre_pose, pool, RayCaster::kAllParts, &e->centre);
     ShadeLinear(e->centre, scene, pool, &e->centre_linear);
@@ -535,8 +561,8 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
             e->reflectance.data()[i] *= material_ir[m];
           }
         }
-        lit_pattern_row(y, e->centre, cam, proj_from_cam, centre_proj, &scratch,
-                        e->sample.pattern.row(y), e->sample.zp.row(y));
+        lit_pattern_row(y, e->centre, bp, proj_from_cam, centre_proj, &scratch,
+                        e->sample.pattern.row(y), e->sample.zp.row(y), [](int, const Vec3&) {});
         if (!calibrate) compose_centre(y, y + 1);
       }
     });
@@ -549,30 +575,38 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       const SE3 world_from_left = traj.pose_at(t + sub_dt[k]);
       const SE3 pose = world_from_left * left_from_cam;
       caster.RenderInto(cam, pose, pool, RayCaster::kDepth | RayCaster::kPoint, &e->sub);
-      const Warp warp{cam, centre_pose.Inverse() * pose};
+      // The sub-frame's pixel with depth shows the centre's ambient and reflectance at
+      // cam.Project(centre_from_sub * x_c), sampled bilinearly and clamped to the image; a pixel
+      // without depth, or whose point is behind the centre camera, keeps the centre's own value.
+      // The projector moves with the camera, so the dots are not warped but sampled anew.
+      const SE3 centre_from_sub = centre_pose.Inverse() * pose;
       const Vec3f proj_centre = (world_from_left * left_proj_centre).cast<float>();
       rows(H, [&](int y0, int y1) {
         ShadowScratch scratch;
-        std::vector<float> pattern(static_cast<size_t>(W)), zp(static_cast<size_t>(W));
+        std::vector<float> pattern(W), zp(W), ambient(W), reflectance(W);
         for (int y = y0; y < y1; ++y) {
-          lit_pattern_row(y, e->sub, cam, proj_from_cam, proj_centre, &scratch, pattern.data(),
-                          zp.data());
-          for (int x = 0; x < W; ++x) {
-            float ambient = e->ambient(x, y), reflectance = e->reflectance(x, y);
-            Vec2 uv;
-            if (warp.At(x, y, e->sub.depth(x, y), &uv)) {
-              ambient = SampleClamped(e->ambient, uv.x(), uv.y());
-              reflectance = SampleClamped(e->reflectance, uv.x(), uv.y());
-            }
-            e->sum(x, y) += std::clamp(
-                IrModelValue(ambient, reflectance, pattern[x], zp[x], beta, sl), 0.0f, 1.0f);
-          }
+          std::copy(e->ambient.row(y), e->ambient.row(y) + W, ambient.begin());
+          std::copy(e->reflectance.row(y), e->reflectance.row(y) + W, reflectance.begin());
+          lit_pattern_row(y, e->sub, bp, proj_from_cam, proj_centre, &scratch, pattern.data(),
+                          zp.data(), [&](int x, const Vec3& xc) {
+                            const Vec3 xw = centre_from_sub * xc;
+                            if (xw.z() <= 1e-6) return;
+                            const Vec2 uv = cam.Project(xw);
+                            const ClampedBilinear at(W, H, uv.x(), uv.y());
+                            ambient[x] = at(e->ambient);
+                            reflectance[x] = at(e->reflectance);
+                          });
+          float* sum = e->sum.row(y);
+          for (int x = 0; x < W; ++x)
+            sum[x] += std::clamp(
+                IrModelValue(ambient[x], reflectance[x], pattern[x], zp[x], beta, sl), 0.0f, 1.0f);
         }
       });
     }
   };
 
   Exposure left, right;
+  const Backprojector rgb_bp(rig.rgb);
   GBuffer rgb_g;
   Image<Vec3f> rgb_lin;
   SensorNoise noise_left, noise_right;
@@ -607,20 +641,34 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     }
     const DepthImage& rgb_depth = rgb_offset != 0.0 ? rgb_g.depth : left.centre.depth;
     const Image<Vec3f>& lin = rgb_offset != 0.0 ? rgb_lin : left.centre_linear;
-    std::vector<Warp> rgb_warps;
+    // The colour sub-frames: the centre's colour at cam.Project(rgb_from_sub * x_c) as for the
+    // IR ones, through the colour centre's depth.
+    std::vector<SE3> rgb_from_sub;
     for (int k = 0; k < subframes; ++k)
       if (k != subframes / 2)
-        rgb_warps.push_back({rig.rgb, world_from_rgb.Inverse() * traj.pose_at(tc + sub_dt[k])});
+        rgb_from_sub.push_back(world_from_rgb.Inverse() * traj.pose_at(tc + sub_dt[k]));
     const float rgb_w = rgb_gain(tc) / static_cast<float>(subframes);
-    frame.rgb.Reset(rig.rgb.width, rig.rgb.height);
-    rows(rig.rgb.height, [&](int y0, int y1) {
+    const PinholeCamera& rc = rig.rgb;
+    frame.rgb.Reset(rc.width, rc.height);
+    rows(rc.height, [&](int y0, int y1) {
       for (int y = y0; y < y1; ++y)
-        for (int x = 0; x < rig.rgb.width; ++x) {
+        for (int x = 0; x < rc.width; ++x) {
           const Vec3f& own = lin(x, y);
           Vec3f sum = own;
-          for (const Warp& w : rgb_warps) {
-            Vec2 uv;
-            sum += w.At(x, y, rgb_depth(x, y), &uv) ? SampleClamped(lin, uv.x(), uv.y()) : own;
+          const float z = rgb_depth(x, y);
+          if (!rgb_from_sub.empty() && z > 0) {
+            const Vec3 xc = rgb_bp.At(x, y, z);
+            for (const SE3& t_cs : rgb_from_sub) {
+              const Vec3 xw = t_cs * xc;
+              if (xw.z() <= 1e-6) {
+                sum += own;
+                continue;
+              }
+              const Vec2 uv = rc.Project(xw);
+              sum += ClampedBilinear(rc.width, rc.height, uv.x(), uv.y())(lin);
+            }
+          } else {
+            for (size_t k = 0; k < rgb_from_sub.size(); ++k) sum += own;
           }
           sum *= rgb_w;
           frame.rgb(x, y) = Rgb8{srgb8(sum.x()), srgb8(sum.y()), srgb8(sum.z())};
