@@ -1,6 +1,10 @@
 #include "nslslam/synth/scene.h"
 
 #include <cmath>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#include <xmmintrin.h>
+#endif
 
 #include "nslslam/core/error.h"
 
@@ -43,16 +47,100 @@ void LatticeCell(int32_t x, int32_t y, int32_t z, uint32_t seed, float* c) {
 
 float Smooth(float t) { return t * t * (3.0f - 2.0f * t); }
 
-float Fbm(const Vec3f& p, uint32_t seed, int octaves, NoiseCache* cache) {
-  float sum = 0, amp = 0.5f, norm = 0;
-  Vec3f q = p;
+// n <= 4 value-noise samples at once, lane l at q[l] with seed[l]: ValueNoise3's values, each
+// lane's arithmetic being ValueNoise3's (IEEE single precision, in its order) four lanes wide.
+void ValueNoise3x4(const Vec3f* q, const uint32_t* seed, int n, NoiseCache* cache, float* out) {
+#if defined(__SSE2__)
+  const Vec3f& q0 = q[0];
+  const Vec3f& q1 = q[n > 1 ? 1 : 0];  // unused lanes repeat lane 0
+  const Vec3f& q2 = q[n > 2 ? 2 : 0];
+  const Vec3f& q3 = q[n > 3 ? 3 : 0];
+  // std::floor as the compiler inlines it: truncate, step down where that rounded up, keep the
+  // sign (-0 stays -0); |x| >= 2^23 (integral) and NaN pass through.
+  auto floor4 = [](__m128 x) {
+    const __m128 sign = _mm_set1_ps(-0.0f);
+    const __m128 pass = _mm_cmpnlt_ps(_mm_andnot_ps(sign, x), _mm_set1_ps(8388608.0f));
+    __m128 t = _mm_cvtepi32_ps(_mm_cvttps_epi32(x));
+    t = _mm_sub_ps(t, _mm_and_ps(_mm_cmpnle_ps(t, x), _mm_set1_ps(1.0f)));
+    t = _mm_or_ps(t, _mm_and_ps(x, sign));
+    return _mm_or_ps(_mm_and_ps(pass, x), _mm_andnot_ps(pass, t));
+  };
+  auto smooth4 = [](__m128 t) {
+    return _mm_mul_ps(_mm_mul_ps(t, t),
+                      _mm_sub_ps(_mm_set1_ps(3.0f), _mm_mul_ps(_mm_set1_ps(2.0f), t)));
+  };
+  auto lerp4 = [](__m128 a, __m128 b, __m128 t) {
+    return _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), t));
+  };
+  const __m128 x = _mm_set_ps(q3.x(), q2.x(), q1.x(), q0.x());
+  const __m128 y = _mm_set_ps(q3.y(), q2.y(), q1.y(), q0.y());
+  const __m128 z = _mm_set_ps(q3.z(), q2.z(), q1.z(), q0.z());
+  const __m128 fx = floor4(x), fy = floor4(y), fz = floor4(z);
+  alignas(16) int32_t ix[4], iy[4], iz[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(ix), _mm_cvttps_epi32(fx));
+  _mm_store_si128(reinterpret_cast<__m128i*>(iy), _mm_cvttps_epi32(fy));
+  _mm_store_si128(reinterpret_cast<__m128i*>(iz), _mm_cvttps_epi32(fz));
+  const __m128 tx = smooth4(_mm_sub_ps(x, fx)), ty = smooth4(_mm_sub_ps(y, fy)),
+               tz = smooth4(_mm_sub_ps(z, fz));
+  // Each lane's 8 corners as two vectors (read before the next lane's lookup, which may replace
+  // the cache entry), transposed to one vector per corner.
+  __m128 lo[4], hi[4];
+  for (int l = 0; l < 4; ++l) {
+    const uint32_t sd = seed[l < n ? l : 0];
+    if (cache) {
+      const float* cc = cache->Cell(ix[l], iy[l], iz[l], sd);
+      lo[l] = _mm_loadu_ps(cc);
+      hi[l] = _mm_loadu_ps(cc + 4);
+    } else {
+      float c[8];
+      LatticeCell(ix[l], iy[l], iz[l], sd, c);
+      lo[l] = _mm_loadu_ps(c);
+      hi[l] = _mm_loadu_ps(c + 4);
+    }
+  }
+  _MM_TRANSPOSE4_PS(lo[0], lo[1], lo[2], lo[3]);  // lo[k]: corner k of every lane
+  _MM_TRANSPOSE4_PS(hi[0], hi[1], hi[2], hi[3]);  // hi[k]: corner 4 + k
+  auto c = [&](int k) { return k < 4 ? lo[k] : hi[k - 4]; };
+  const __m128 x00 = lerp4(c(0), c(4), tx), x10 = lerp4(c(2), c(6), tx);
+  const __m128 x01 = lerp4(c(1), c(5), tx), x11 = lerp4(c(3), c(7), tx);
+  alignas(16) float r[4];
+  _mm_store_ps(r, lerp4(lerp4(x00, x10, ty), lerp4(x01, x11, ty), tz));
+  for (int l = 0; l < n; ++l) out[l] = r[l];
+#else
+  for (int l = 0; l < n; ++l) out[l] = ValueNoise3(q[l], seed[l], cache);
+#endif
+}
+
+// The octaves' points and seeds (lane o: p * 2.03^o, seed + 101 o, the 2.03 applied o times).
+void Octaves(const Vec3f& p, uint32_t seed, int octaves, Vec3f* q, uint32_t* seeds) {
+  Vec3f v = p;
   for (int o = 0; o < octaves; ++o) {
-    sum += amp * ValueNoise3(q, seed + 101u * static_cast<uint32_t>(o), cache);
+    q[o] = v;
+    seeds[o] = seed + 101u * static_cast<uint32_t>(o);
+    v *= 2.03f;
+  }
+}
+
+// The octaves' values summed with weights 1/2, 1/4, ..., normalised (in the order of the loop
+// that evaluates one octave after the other).
+float FbmSum(const float* values, int octaves) {
+  float sum = 0, amp = 0.5f, norm = 0;
+  for (int o = 0; o < octaves; ++o) {
+    sum += amp * values[o];
     norm += amp;
     amp *= 0.5f;
-    q *= 2.03f;
   }
   return sum / norm;
+}
+
+// Fractal noise with up to 4 octaves, evaluated four lanes wide.
+float Fbm(const Vec3f& p, uint32_t seed, int octaves, NoiseCache* cache) {
+  Vec3f q[4];
+  uint32_t seeds[4];
+  float values[4];
+  Octaves(p, seed, octaves, q, seeds);
+  ValueNoise3x4(q, seeds, octaves, cache, values);
+  return FbmSum(values, octaves);
 }
 
 Vec3f Mix(const Vec3f& a, const Vec3f& b, float t) { return a + (b - a) * t; }
@@ -115,8 +203,16 @@ Vec3f EvaluateTexture(const Material& m, const Vec3f& p, NoiseCache* cache) {
     case TextureKind::kImage:
       return m.color_a;  // sampled by Scene::Albedo with UVs
     case TextureKind::kBlotches: {
-      const float n = Fbm(q, m.seed, 3, cache);
-      const float n2 = ValueNoise3(q * 2.7f, m.seed + 7u, cache);
+      // Fbm(q, seed, 3) and ValueNoise3(2.7 q, seed + 7) in one four-lane evaluation.
+      Vec3f lanes[4];
+      uint32_t seeds[4];
+      float values[4];
+      Octaves(q, m.seed, 3, lanes, seeds);
+      lanes[3] = q * 2.7f;
+      seeds[3] = m.seed + 7u;
+      ValueNoise3x4(lanes, seeds, 4, cache, values);
+      const float n = FbmSum(values, 3);
+      const float n2 = values[3];
       Vec3f c = n > 0.5f ? m.color_a : m.color_b;
       if (n2 > 0.72f) c = Vec3f(1.0f, 1.0f, 1.0f) - c * 0.8f;
       return c;
