@@ -4,6 +4,9 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iterator>
 #include <vector>
 
 #include "nslslam/core/log.h"
@@ -107,6 +110,45 @@ TEST(SlSequence, WriteThenReadBackIsIdentical) {
     const Frame only_rgb = seq.Load(1, kRgb);
     EXPECT_TRUE(only_rgb.ir_left.empty());
     EXPECT_FALSE(only_rgb.rgb.empty());
+  }
+}
+
+TEST(SlSequence, FrameJobsWriteWhatWriteFrameWrites) {
+  for (bool stereo : {false, true}) {
+    TempDir dir;
+    const std::string a = WriteSl(dir, stereo);
+    Rig rig = ProjectorRig(12, 8);
+    if (stereo) {
+      rig.mode = SlMode::kStereo;
+      rig.left_from_right = SE3::Trans(0.05, 0, 0);
+    }
+    const std::string b = dir / "jobs";
+    SlSequenceWriter w(b, rig);
+    if (!stereo) {
+      ImageU8 pattern(12, 8);
+      for (size_t k = 0; k < pattern.size(); ++k) pattern.data()[k] = (k * 37) % 256;
+      w.WritePattern(pattern);
+    }
+    std::vector<Frame> frames;
+    for (int i = 0; i < 3; ++i) frames.push_back(MakeFrame(i, rig, stereo));
+    std::vector<std::function<void()>> jobs;
+    for (const Frame& f : frames)  // all frames recorded first, the files written afterwards
+      for (auto& job : w.WriteFrameJobs(f)) jobs.push_back(std::move(job));
+    EXPECT_EQ(jobs.size(), stereo ? 12u : 9u);  // IR (x2 in stereo), colour, depth per frame
+    for (auto it = jobs.rbegin(); it != jobs.rend(); ++it) (*it)();  // any order
+    w.Finish(MakeGt(3, rig.fps));
+    size_t files = 0;
+    for (const auto& e : fs::recursive_directory_iterator(a)) {
+      if (!e.is_regular_file()) continue;
+      const fs::path rel = fs::relative(e.path(), a);
+      std::ifstream fa(e.path(), std::ios::binary), fb(fs::path(b) / rel, std::ios::binary);
+      ASSERT_TRUE(fb.good()) << rel;
+      const std::string da((std::istreambuf_iterator<char>(fa)), {}),
+          db((std::istreambuf_iterator<char>(fb)), {});
+      EXPECT_EQ(da, db) << rel;
+      ++files;
+    }
+    EXPECT_GE(files, 10u);
   }
 }
 
