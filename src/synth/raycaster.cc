@@ -173,6 +173,10 @@ void RayCaster::RenderInto(const PinholeCamera& cam, const SE3& world_from_cam, 
   size(g.albedo, want_albedo, Vec3f::Zero().eval());
   const Eigen::Matrix3f R = world_from_cam.Rotation().cast<float>();
   const Vec3f o = world_from_cam.Translation().cast<float>();
+  // The camera-frame direction's x per column and y per row.
+  std::vector<float> dir_x(static_cast<size_t>(W) + 3), dir_y(static_cast<size_t>(H) + 3);
+  for (int x = 0; x < W + 3; ++x) dir_x[x] = static_cast<float>((x - cam.cx) / cam.fx);
+  for (int y = 0; y < H + 3; ++y) dir_y[y] = static_cast<float>((y - cam.cy) / cam.fy);
   // Coherent 4x4 ray packets, one row of tiles per task.
   const int tiles_y = (H + 3) / 4;
   pool.ParallelFor(
@@ -191,8 +195,7 @@ void RayCaster::RenderInto(const PinholeCamera& cam, const SE3& world_from_cam, 
               const int x = tx + (k & 3), y = 4 * ty + (k >> 2);
               valid[k] = (x < W && y < H) ? -1 : 0;
               // Direction with unit z in the camera frame: the hit distance t is the depth z.
-              const Vec3f dc(static_cast<float>((x - cam.cx) / cam.fx),
-                             static_cast<float>((y - cam.cy) / cam.fy), 1.0f);
+              const Vec3f dc(dir_x[x], dir_y[y], 1.0f);
               dirs[k] = R * dc;
               rh.ray.org_x[k] = o.x();
               rh.ray.org_y[k] = o.y();

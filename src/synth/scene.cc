@@ -150,7 +150,7 @@ Vec3f Mix(const Vec3f& a, const Vec3f& b, float t) { return a + (b - a) * t; }
 const float* NoiseCache::Cell(int32_t x, int32_t y, int32_t z, uint32_t seed) {
   const uint32_t slot = (static_cast<uint32_t>(x) * kHashB + static_cast<uint32_t>(y) * kHashC +
                          static_cast<uint32_t>(z) * kHashD + seed * kHashA) >>
-                        25;  // 128 entries
+                        23;  // 512 entries
   Entry& e = entries_[slot];
   if (!e.valid || e.x != x || e.y != y || e.z != z || e.seed != seed) {
     LatticeCell(x, y, z, seed, e.c);

@@ -50,7 +50,7 @@ class NoiseCache {
     bool valid = false;
     float c[8] = {};
   };
-  std::array<Entry, 128> entries_;
+  std::array<Entry, 512> entries_;
 };
 
 // An axis-aligned obstacle the camera must keep away from.
