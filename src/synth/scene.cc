@@ -147,20 +147,14 @@ Vec3f Mix(const Vec3f& a, const Vec3f& b, float t) { return a + (b - a) * t; }
 
 }  // namespace
 
-const float* NoiseCache::Cell(int32_t x, int32_t y, int32_t z, uint32_t seed) {
-  const uint32_t slot = (static_cast<uint32_t>(x) * kHashB + static_cast<uint32_t>(y) * kHashC +
-                         static_cast<uint32_t>(z) * kHashD + seed * kHashA) >>
-                        23;  // 512 entries
-  Entry& e = entries_[slot];
-  if (!e.valid || e.x != x || e.y != y || e.z != z || e.seed != seed) {
-    LatticeCell(x, y, z, seed, e.c);
-    e.x = x;
-    e.y = y;
-    e.z = z;
-    e.seed = seed;
-    e.valid = true;
-  }
-  return e.c;
+const float* NoiseCache::Fill(Entry* e, int32_t x, int32_t y, int32_t z, uint32_t seed) {
+  LatticeCell(x, y, z, seed, e->c);
+  e->x = x;
+  e->y = y;
+  e->z = z;
+  e->seed = seed;
+  e->valid = true;
+  return e->c;
 }
 
 float ValueNoise3(const Vec3f& p, uint32_t seed, NoiseCache* cache) {
@@ -213,9 +207,12 @@ Vec3f EvaluateTexture(const Material& m, const Vec3f& p, NoiseCache* cache) {
       ValueNoise3x4(lanes, seeds, 4, cache, values);
       const float n = FbmSum(values, 3);
       const float n2 = values[3];
-      Vec3f c = n > 0.5f ? m.color_a : m.color_b;
-      if (n2 > 0.72f) c = Vec3f(1.0f, 1.0f, 1.0f) - c * 0.8f;
-      return c;
+      // Both colours and their inverses computed, one selected (no branch on the noise).
+      const Vec3f base = n > 0.5f ? m.color_a : m.color_b;
+      const Vec3f inverse = Vec3f(1.0f, 1.0f, 1.0f) - base * 0.8f;
+      const bool flip = n2 > 0.72f;
+      return Vec3f(flip ? inverse.x() : base.x(), flip ? inverse.y() : base.y(),
+                   flip ? inverse.z() : base.z());
     }
   }
   return m.color_a;

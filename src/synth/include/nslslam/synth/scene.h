@@ -41,16 +41,25 @@ struct Material {
 class NoiseCache {
  public:
   // The 8 lattice values of cell (x, y, z) for `seed`, corner (i, j, k) at [4 i + 2 j + k].
-  const float* Cell(int32_t x, int32_t y, int32_t z, uint32_t seed);
+  const float* Cell(int32_t x, int32_t y, int32_t z, uint32_t seed) {
+    Entry& e =
+        entries_[(static_cast<uint32_t>(x) * 0x85EBCA77u + static_cast<uint32_t>(y) * 0xC2B2AE3Du +
+                  static_cast<uint32_t>(z) * 0x27D4EB2Fu + seed * 0x9E3779B1u) >>
+                 (32 - kLogEntries)];
+    if (e.valid && e.x == x && e.y == y && e.z == z && e.seed == seed) return e.c;
+    return Fill(&e, x, y, z, seed);
+  }
 
  private:
+  static constexpr int kLogEntries = 9;
   struct Entry {
     int32_t x = 0, y = 0, z = 0;
     uint32_t seed = 0;
     bool valid = false;
     float c[8] = {};
   };
-  std::array<Entry, 512> entries_;
+  const float* Fill(Entry* e, int32_t x, int32_t y, int32_t z, uint32_t seed);
+  std::array<Entry, 1u << kLogEntries> entries_;
 };
 
 // An axis-aligned obstacle the camera must keep away from.
