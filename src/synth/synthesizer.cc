@@ -14,6 +14,7 @@
 #include "nslslam/io/sequence.h"
 #include "nslslam/synth/mesh_loader.h"
 #include "nslslam/synth/pattern.h"
+#include "nslslam/synth/point_rows.h"
 #include "nslslam/synth/presets.h"
 #include "nslslam/synth/raycaster.h"
 #include "nslslam/synth/srgb.h"
@@ -422,50 +423,76 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   // shadow ray is cast only where the pattern sample is non-zero: where it is zero the model's
   // pattern term is zero lit or not (IrModelValue), so zp is left 0 there. `with_point(x, x_c)`
   // is called for each pixel with depth, x_c its point in the camera frame.
-  struct ShadowScratch {
-    std::vector<int> x;
-    std::vector<Vec3f> point;
-    std::vector<float> p, zp;
+  // A row's camera-frame points and their images under one transform at a time, as arrays
+  // (point_rows.h: the point-by-point values, two at a time), plus the row's shadow rays.
+  struct RowScratch {
+    std::vector<double> x, y, z;           // Backproject of each pixel (z 0: no depth)
+    std::vector<double> tx, ty, tz, u, v;  // the points transformed, and projected
+    std::vector<int> lit_x;                // shadow-ray candidates: pixel, point, p, zp
+    std::vector<Vec3f> lit_point;
+    std::vector<float> lit_p, lit_zp;
     std::vector<uint8_t> occluded;
+    void Resize(size_t w) {
+      if (x.size() >= w) return;
+      for (auto* a : {&x, &y, &z, &tx, &ty, &tz, &u, &v}) a->resize(w);
+      lit_x.resize(w);
+      lit_point.resize(w);
+      lit_p.resize(w);
+      lit_zp.resize(w);
+      occluded.resize(w);
+    }
   };
-  auto lit_pattern_row = [&](int y, const GBuffer& g, const Backprojector& bp,
-                             const SE3& proj_from_cam, const Vec3f& proj_centre, ShadowScratch* s,
-                             float* pattern_row, float* zp_row, auto&& with_point) {
+  auto backproject_row = [](int y, const DepthImage& depth, const Backprojector& bp,
+                            RowScratch* s) {
+    const size_t W = static_cast<size_t>(depth.width());
+    s->Resize(W);
+    const float* d = depth.row(y);
+    const double ry = bp.row[y];
+    for (size_t x = 0; x < W; ++x) {
+      const double z = d[x];
+      s->x[x] = bp.col[x] * z;
+      s->y[x] = ry * z;
+      s->z[x] = z;
+    }
+  };
+  auto transform_row = [](const SE3& T, const PinholeCamera& c, size_t W, RowScratch* s) {
+    TransformPoints(T, W, s->x.data(), s->y.data(), s->z.data(), s->tx.data(), s->ty.data(),
+                    s->tz.data());
+    ProjectPoints(c, W, s->tx.data(), s->ty.data(), s->tz.data(), s->u.data(), s->v.data());
+  };
+  // The pattern term of one row of a view (SampleProjector with ray-traced projector shadows:
+  // a shadow ray from the projector centre to the rendered point, 2 mm short at both ends), from
+  // the row's points in `s` (backproject_row). A shadow ray is cast only where the pattern
+  // sample is non-zero: where it is zero the model's pattern term is zero lit or not
+  // (IrModelValue), so zp is left 0 there.
+  auto lit_pattern_row = [&](int y, const GBuffer& g, const SE3& proj_from_cam,
+                             const Vec3f& proj_centre, RowScratch* s, float* pattern_row,
+                             float* zp_row) {
     const PinholeCamera& proj = setup.projector;
     const int W = g.depth.width();
-    if (s->x.size() < static_cast<size_t>(W)) {
-      s->x.resize(W);
-      s->point.resize(W);
-      s->p.resize(W);
-      s->zp.resize(W);
-      s->occluded.resize(W);
-    }
+    transform_row(proj_from_cam, proj, static_cast<size_t>(W), s);
     int n = 0;
     const float* depth = g.depth.row(y);
     for (int x = 0; x < W; ++x) {
       pattern_row[x] = 0.0f;
       zp_row[x] = 0.0f;
-      const float z = depth[x];
-      if (!(z > 0)) continue;
-      const Vec3 xc = bp.At(x, y, z);
-      with_point(x, xc);
-      const Vec3 xp = proj_from_cam * xc;
-      if (xp.z() <= 1e-6) continue;
-      const Vec2 uv = proj.Project(xp);
-      if (uv.x() < 0 || uv.y() < 0 || uv.x() > proj.width - 1 || uv.y() > proj.height - 1) continue;
-      const float p = SampleBilinearInside(setup.pattern, uv.x(), uv.y());
+      if (!(depth[x] > 0)) continue;
+      if (s->tz[x] <= 1e-6) continue;
+      const double u = s->u[x], v = s->v[x];
+      if (u < 0 || v < 0 || u > proj.width - 1 || v > proj.height - 1) continue;
+      const float p = SampleBilinearInside(setup.pattern, u, v);
       if (!(p > 0)) continue;
-      s->x[n] = x;
-      s->point[n] = g.point(x, y);
-      s->p[n] = p;
-      s->zp[n] = static_cast<float>(xp.z());
+      s->lit_x[n] = x;
+      s->lit_point[n] = g.point(x, y);
+      s->lit_p[n] = p;
+      s->lit_zp[n] = static_cast<float>(s->tz[x]);
       ++n;
     }
-    caster.OccludedFrom(proj_centre, s->point.data(), n, 2e-3f, s->occluded.data());
+    caster.OccludedFrom(proj_centre, s->lit_point.data(), n, 2e-3f, s->occluded.data());
     for (int i = 0; i < n; ++i) {
       if (s->occluded[i]) continue;
-      pattern_row[s->x[i]] = s->p[i];
-      zp_row[s->x[i]] = s->zp[i];
+      pattern_row[s->lit_x[i]] = s->lit_p[i];
+      zp_row[s->lit_x[i]] = s->lit_zp[i];
     }
   };
   auto rows = [&](int height, const std::function<void(int, int)>& fn) {
@@ -550,7 +577,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     };
     const bool calibrate = beta <= 0;
     rows_with_side_jobs(H, [&](int y0, int y1) {
-      ShadowScratch scratch;
+      RowScratch scratch;
       for (int y = y0; y < y1; ++y) {
         if (!material_ir.empty()) {
           for (size_t i = static_cast<size_t>(y) * W; i < static_cast<size_t>(y + 1) * W; ++i) {
@@ -561,8 +588,9 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
             e->reflectance.data()[i] *= material_ir[m];
           }
         }
-        lit_pattern_row(y, e->centre, bp, proj_from_cam, centre_proj, &scratch,
-                        e->sample.pattern.row(y), e->sample.zp.row(y), [](int, const Vec3&) {});
+        backproject_row(y, e->centre.depth, bp, &scratch);
+        lit_pattern_row(y, e->centre, proj_from_cam, centre_proj, &scratch,
+                        e->sample.pattern.row(y), e->sample.zp.row(y));
         if (!calibrate) compose_centre(y, y + 1);
       }
     });
@@ -582,24 +610,27 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       const SE3 centre_from_sub = centre_pose.Inverse() * pose;
       const Vec3f proj_centre = (world_from_left * left_proj_centre).cast<float>();
       rows(H, [&](int y0, int y1) {
-        ShadowScratch scratch;
-        std::vector<float> pattern(W), zp(W), ambient(W), reflectance(W);
+        RowScratch scratch;
+        std::vector<float> pattern(W), zp(W);
         for (int y = y0; y < y1; ++y) {
-          std::copy(e->ambient.row(y), e->ambient.row(y) + W, ambient.begin());
-          std::copy(e->reflectance.row(y), e->reflectance.row(y) + W, reflectance.begin());
-          lit_pattern_row(y, e->sub, bp, proj_from_cam, proj_centre, &scratch, pattern.data(),
-                          zp.data(), [&](int x, const Vec3& xc) {
-                            const Vec3 xw = centre_from_sub * xc;
-                            if (xw.z() <= 1e-6) return;
-                            const Vec2 uv = cam.Project(xw);
-                            const ClampedBilinear at(W, H, uv.x(), uv.y());
-                            ambient[x] = at(e->ambient);
-                            reflectance[x] = at(e->reflectance);
-                          });
+          backproject_row(y, e->sub.depth, bp, &scratch);
+          lit_pattern_row(y, e->sub, proj_from_cam, proj_centre, &scratch, pattern.data(),
+                          zp.data());
+          transform_row(centre_from_sub, cam, static_cast<size_t>(W), &scratch);
+          const float* depth = e->sub.depth.row(y);
+          const float* own_ambient = e->ambient.row(y);
+          const float* own_reflectance = e->reflectance.row(y);
           float* sum = e->sum.row(y);
-          for (int x = 0; x < W; ++x)
-            sum[x] += std::clamp(
-                IrModelValue(ambient[x], reflectance[x], pattern[x], zp[x], beta, sl), 0.0f, 1.0f);
+          for (int x = 0; x < W; ++x) {
+            float ambient = own_ambient[x], reflectance = own_reflectance[x];
+            if (depth[x] > 0 && scratch.tz[x] > 1e-6) {
+              const ClampedBilinear at(W, H, scratch.u[x], scratch.v[x]);
+              ambient = at(e->ambient);
+              reflectance = at(e->reflectance);
+            }
+            sum[x] += std::clamp(IrModelValue(ambient, reflectance, pattern[x], zp[x], beta, sl),
+                                 0.0f, 1.0f);
+          }
         }
       });
     }
@@ -651,28 +682,30 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     const PinholeCamera& rc = rig.rgb;
     frame.rgb.Reset(rc.width, rc.height);
     rows(rc.height, [&](int y0, int y1) {
-      for (int y = y0; y < y1; ++y)
-        for (int x = 0; x < rc.width; ++x) {
-          const Vec3f& own = lin(x, y);
-          Vec3f sum = own;
-          const float z = rgb_depth(x, y);
-          if (!rgb_from_sub.empty() && z > 0) {
-            const Vec3 xc = rgb_bp.At(x, y, z);
-            for (const SE3& t_cs : rgb_from_sub) {
-              const Vec3 xw = t_cs * xc;
-              if (xw.z() <= 1e-6) {
-                sum += own;
-                continue;
-              }
-              const Vec2 uv = rc.Project(xw);
-              sum += ClampedBilinear(rc.width, rc.height, uv.x(), uv.y())(lin);
+      const size_t W = static_cast<size_t>(rc.width);
+      RowScratch scratch;
+      std::vector<Vec3f> sum(W);
+      for (int y = y0; y < y1; ++y) {
+        const float* depth = rgb_depth.row(y);
+        const Vec3f* own = lin.row(y);
+        std::copy(own, own + W, sum.begin());
+        if (!rgb_from_sub.empty()) backproject_row(y, rgb_depth, rgb_bp, &scratch);
+        for (const SE3& t_cs : rgb_from_sub) {
+          transform_row(t_cs, rc, W, &scratch);
+          for (size_t x = 0; x < W; ++x) {
+            if (depth[x] > 0 && scratch.tz[x] > 1e-6) {
+              sum[x] += ClampedBilinear(rc.width, rc.height, scratch.u[x], scratch.v[x])(lin);
+            } else {
+              sum[x] += own[x];
             }
-          } else {
-            for (size_t k = 0; k < rgb_from_sub.size(); ++k) sum += own;
           }
-          sum *= rgb_w;
-          frame.rgb(x, y) = Rgb8{srgb8(sum.x()), srgb8(sum.y()), srgb8(sum.z())};
         }
+        Rgb8* rgb_row = frame.rgb.row(y);
+        for (size_t x = 0; x < W; ++x) {
+          const Vec3f v = sum[x] * rgb_w;
+          rgb_row[x] = Rgb8{srgb8(v.x()), srgb8(v.y()), srgb8(v.z())};
+        }
+      }
     });
     const float ir_w = ir_gain(t) / static_cast<float>(subframes);
     auto finish_ir = [&](Exposure* e, const SensorNoise& noise) {
