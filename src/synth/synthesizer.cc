@@ -27,36 +27,39 @@ namespace {
 constexpr double kDeg = M_PI / 180.0;
 
 // Diffuse shading: ambient + two ceiling lights with distance fall-off (linear RGB; 0 where
-// nothing is hit). Needs the render's triangle, point, normal and albedo; rows in parallel.
-void ShadeLinear(const GBuffer& g, const Scene& scene, ThreadPool& pool, Image<Vec3f>* out) {
-  const Box3& r = scene.room;
-  const Vec3f c = r.center().cast<float>();
-  const float top = static_cast<float>(r.max().z()) - 0.3f;
-  const Vec3f lights[2] = {Vec3f(c.x() - 0.25f * static_cast<float>(r.sizes().x()), c.y(), top),
-                           Vec3f(c.x() + 0.25f * static_cast<float>(r.sizes().x()), c.y(), top)};
-  const int W = g.triangle.width(), H = g.triangle.height();
-  if (!out->SameSize(W, H)) out->Reset(W, H, Vec3f::Zero());
-  pool.ParallelFor(
-      static_cast<size_t>(H),
-      [&](size_t y0, size_t y1) {
-        for (size_t i = y0 * W; i < y1 * W; ++i) {
-          if (g.triangle.data()[i] < 0) {
-            out->data()[i] = Vec3f::Zero();
-            continue;
-          }
-          const Vec3f& p = g.point.data()[i];
-          const Vec3f& n = g.normal.data()[i];
-          float shade = 0.35f;
-          for (const Vec3f& l : lights) {
-            const Vec3f d = l - p;
-            const float dist2 = d.squaredNorm();
-            shade += 0.45f * std::max(0.0f, n.dot(d) / std::sqrt(dist2)) / (1.0f + 0.06f * dist2);
-          }
-          out->data()[i] = g.albedo.data()[i] * shade;
-        }
-      },
-      4);
-}
+// nothing is hit). Needs the render's triangle, point, normal and albedo.
+class Shader {
+ public:
+  explicit Shader(const Scene& scene) {
+    const Box3& r = scene.room;
+    const Vec3f c = r.center().cast<float>();
+    const float top = static_cast<float>(r.max().z()) - 0.3f;
+    lights_[0] = Vec3f(c.x() - 0.25f * static_cast<float>(r.sizes().x()), c.y(), top);
+    lights_[1] = Vec3f(c.x() + 0.25f * static_cast<float>(r.sizes().x()), c.y(), top);
+  }
+  // Rows [y0, y1) of `out`, which has the render's size.
+  void Rows(const GBuffer& g, int y0, int y1, Image<Vec3f>* out) const {
+    const size_t W = static_cast<size_t>(g.triangle.width());
+    for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
+      if (g.triangle.data()[i] < 0) {
+        out->data()[i] = Vec3f::Zero();
+        continue;
+      }
+      const Vec3f& p = g.point.data()[i];
+      const Vec3f& n = g.normal.data()[i];
+      float shade = 0.35f;
+      for (const Vec3f& l : lights_) {
+        const Vec3f d = l - p;
+        const float dist2 = d.squaredNorm();
+        shade += 0.45f * std::max(0.0f, n.dot(d) / std::sqrt(dist2)) / (1.0f + 0.06f * dist2);
+      }
+      out->data()[i] = g.albedo.data()[i] * shade;
+    }
+  }
+
+ private:
+  Vec3f lights_[2];
+};
 
 // PinholeCamera::Backproject with its per-column and per-row factors from tables (the same
 // values: (u - cx) / fx * z).
@@ -412,6 +415,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   double beta = sl.beta;
   std::mt19937 noise_rng(static_cast<uint32_t>(o.seed) * 7u + 3u);
   const Srgb8Encoder srgb8;
+  const Shader shader(scene);
 
   // The tier's motion blur as seen from the centre sub-frame: a sub-frame's pixel with depth z
   // shows the centre's scene-attached images (ambient, reflectance, colour) at
@@ -540,15 +544,16 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     ImageF32 sum;
   };
   auto expose_camera = [&](double t, const PinholeCamera& cam, const SE3& left_from_cam,
-                           const SE3& proj_from_cam, Exposure* e) {
+                           const SE3& proj_from_cam, float finish, Exposure* e) {
     const int W = cam.width, H = cam.height;
     const Backprojector bp(cam);
     const SE3 centre_pose = traj.pose_at(t) * left_from_cam;
     caster.RenderInto(cam, centre_pose, pool, RayCaster::kAllParts, &e->centre);
-    ShadeLinear(e->centre, scene, pool, &e->centre_linear);
-    // The ambient is the luminance of the 8-bit sRGB view.
+    // The shaded colour, and the ambient: the luminance of its 8-bit sRGB view.
+    if (!e->centre_linear.SameSize(W, H)) e->centre_linear.Reset(W, H, Vec3f::Zero());
     if (!e->ambient.SameSize(W, H)) e->ambient.Reset(W, H);
     rows(H, [&](int y0, int y1) {
+      shader.Rows(e->centre, y0, y1, &e->centre_linear);
       for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
         const Vec3f& a = e->centre_linear.data()[i];
         const Rgb8 p{srgb8(a.x()), srgb8(a.y()), srgb8(a.z())};
@@ -567,12 +572,14 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       e->sample.zp.Reset(W, H);
     }
     if (!e->sum.SameSize(W, H)) e->sum.Reset(W, H);
+    // The last pass that adds to the sum also scales it by `finish` (mean times gain).
     auto compose_centre = [&](int y0, int y1) {
       for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
-        e->sum.data()[i] =
+        const float v =
             std::clamp(IrModelValue(e->ambient.data()[i], e->reflectance.data()[i],
                                     e->sample.pattern.data()[i], e->sample.zp.data()[i], beta, sl),
                        0.0f, 1.0f);
+        e->sum.data()[i] = subframes == 1 ? v * finish : v;
       }
     };
     const bool calibrate = beta <= 0;
@@ -608,6 +615,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       // without depth, or whose point is behind the centre camera, keeps the centre's own value.
       // The projector moves with the camera, so the dots are not warped but sampled anew.
       const SE3 centre_from_sub = centre_pose.Inverse() * pose;
+      const bool last = k == subframes - 1;
       const Vec3f proj_centre = (world_from_left * left_proj_centre).cast<float>();
       rows(H, [&](int y0, int y1) {
         RowScratch scratch;
@@ -628,8 +636,9 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
               ambient = at(e->ambient);
               reflectance = at(e->reflectance);
             }
-            sum[x] += std::clamp(IrModelValue(ambient, reflectance, pattern[x], zp[x], beta, sl),
-                                 0.0f, 1.0f);
+            const float v = std::clamp(
+                IrModelValue(ambient, reflectance, pattern[x], zp[x], beta, sl), 0.0f, 1.0f);
+            sum[x] = last ? (sum[x] + v) * finish : sum[x] + v;
           }
         }
       });
@@ -655,10 +664,12 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       if (rig.mode == SlMode::kStereo)
         DrawSensorNoise(rig.right.width, rig.right.height, sl, noise_rng, &noise_right);
     });
-    expose_camera(t, rig.ir_left, SE3(), setup.proj_from_left, &left);
+    // The IR exposures' mean times the gain, applied by the last pass over each sum.
+    const float ir_w = ir_gain(t) / static_cast<float>(subframes);
+    expose_camera(t, rig.ir_left, SE3(), setup.proj_from_left, ir_w, &left);
     frame.depth_gt = left.centre.depth;
     if (rig.mode == SlMode::kStereo)
-      expose_camera(t, rig.right, rig.left_from_right, proj_from_right, &right);
+      expose_camera(t, rig.right, rig.left_from_right, proj_from_right, ir_w, &right);
     // The colour camera coincides with IR-left; with a clock offset it is its own render. Its
     // other sub-frames are its centre warped through the centre's depth (the colour camera has
     // no geometry render of its own at those instants; the texture moves a few pixels at most).
@@ -668,7 +679,9 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     const SE3 world_from_rgb = traj.pose_at(tc);
     if (rgb_offset != 0.0) {
       caster.RenderInto(rig.rgb, world_from_rgb, pool, RayCaster::kAllParts, &rgb_g);
-      ShadeLinear(rgb_g, scene, pool, &rgb_lin);
+      if (!rgb_lin.SameSize(rig.rgb.width, rig.rgb.height))
+        rgb_lin.Reset(rig.rgb.width, rig.rgb.height, Vec3f::Zero());
+      rows(rig.rgb.height, [&](int y0, int y1) { shader.Rows(rgb_g, y0, y1, &rgb_lin); });
     }
     const DepthImage& rgb_depth = rgb_offset != 0.0 ? rgb_g.depth : left.centre.depth;
     const Image<Vec3f>& lin = rgb_offset != 0.0 ? rgb_lin : left.centre_linear;
@@ -707,13 +720,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
         }
       }
     });
-    const float ir_w = ir_gain(t) / static_cast<float>(subframes);
     auto finish_ir = [&](Exposure* e, const SensorNoise& noise) {
-      rows(e->sum.height(), [&](int y0, int y1) {
-        for (size_t i = static_cast<size_t>(y0) * e->sum.width();
-             i < static_cast<size_t>(y1) * e->sum.width(); ++i)
-          e->sum.data()[i] *= ir_w;
-      });
       return ApplySensor(e->sum, sl, noise, &pool);
     };
     frame.ir_left = finish_ir(&left, noise_left);
