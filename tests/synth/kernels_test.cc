@@ -10,6 +10,7 @@
 #include <random>
 #include <vector>
 
+#include "nslslam/synth/point_rows.h"
 #include "nslslam/synth/presets.h"
 #include "nslslam/synth/raycaster.h"
 #include "nslslam/synth/scene.h"
@@ -54,6 +55,36 @@ TEST(RayCaster, PacketShadowRaysAreTheSingleRaysResults) {
   }
   EXPECT_GT(blocked, 1000);  // the test sees both outcomes
   EXPECT_LT(blocked, traced - 1000);
+}
+
+TEST(PointRows, ArraysGiveThePointByPointTransformAndProjection) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  const PinholeCamera cam(431.2, 433.9, 211.5, 119.5, 424, 240);
+  const size_t n = 1001;  // odd: the vector loop's scalar tail too
+  std::vector<double> x(n), y(n), z(n), tx(n), ty(n), tz(n), pu(n), pv(n);
+  for (int trial = 0; trial < 20; ++trial) {
+    Vec6 xi;
+    for (int k = 0; k < 6; ++k) xi[k] = (trial == 0 ? 0.0 : 0.7) * u(rng);
+    const SE3 T = trial == 1 ? SE3::Trans(0.08, 0, 0).Inverse() : SE3::Exp(xi);
+    for (size_t i = 0; i < n; ++i) {
+      x[i] = 3 * u(rng);
+      y[i] = 2 * u(rng);
+      z[i] = i % 97 == 0 ? 0.0 : 0.3 + 4 * std::abs(u(rng));  // some pixels without depth
+    }
+    TransformPoints(T, n, x.data(), y.data(), z.data(), tx.data(), ty.data(), tz.data());
+    ProjectPoints(cam, n, tx.data(), ty.data(), tz.data(), pu.data(), pv.data());
+    for (size_t i = 0; i < n; ++i) {
+      const Vec3 want = T * Vec3(x[i], y[i], z[i]);
+      ASSERT_EQ(tx[i], want.x()) << trial << " " << i;
+      ASSERT_EQ(ty[i], want.y());
+      ASSERT_EQ(tz[i], want.z());
+      if (want.z() <= 1e-6) continue;
+      const Vec2 uv = cam.Project(want);
+      ASSERT_EQ(pu[i], uv.x());
+      ASSERT_EQ(pv[i], uv.y());
+    }
+  }
 }
 
 TEST(RayCaster, RenderIntoWritesTheAskedPartsExactlyAsRender) {
