@@ -417,16 +417,6 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   const Srgb8Encoder srgb8;
   const Shader shader(scene);
 
-  // The tier's motion blur as seen from the centre sub-frame: a sub-frame's pixel with depth z
-  // shows the centre's scene-attached images (ambient, reflectance, colour) at
-  // cam.Project(centre_from_sub * x_c), sampled bilinearly and clamped to the image; a pixel
-  // without depth, or whose point is behind the centre camera, keeps the centre's own value.
-  // The projector moves with the camera, so the dots are not warped but sampled anew.
-  // The pattern term of one row of a view (SampleProjector with ray-traced projector shadows:
-  // a shadow ray from the projector centre to the rendered point, 2 mm short at both ends). A
-  // shadow ray is cast only where the pattern sample is non-zero: where it is zero the model's
-  // pattern term is zero lit or not (IrModelValue), so zp is left 0 there. `with_point(x, x_c)`
-  // is called for each pixel with depth, x_c its point in the camera frame.
   // A row's camera-frame points and their images under one transform at a time, as arrays
   // (point_rows.h: the point-by-point values, two at a time), plus the row's shadow rays.
   struct RowScratch {
