@@ -158,26 +158,9 @@ double CalibrateBeta(const ImageF32& ambient, const ImageF32& refl, const Projec
 }
 
 ImageU8 ApplySensor(const ImageF32& ir, const SlModelOptions& o, std::mt19937& rng) {
-  cv::Mat m(ir.height(), ir.width(), CV_32F, const_cast<float*>(ir.data()));
-  cv::Mat blurred;
-  if (o.blur_sigma > 0) {
-    cv::GaussianBlur(m, blurred, cv::Size(0, 0), o.blur_sigma, o.blur_sigma, cv::BORDER_REFLECT);
-  } else {
-    blurred = m.clone();
-  }
-  std::normal_distribution<float> n01(0.0f, 1.0f);
-  ImageU8 out(ir.width(), ir.height());
-  for (int y = 0; y < ir.height(); ++y) {
-    const float* row = blurred.ptr<float>(y);
-    for (int x = 0; x < ir.width(); ++x) {
-      float v = row[x];
-      if (o.shot_noise > 0)
-        v += static_cast<float>(o.shot_noise) * std::sqrt(std::max(v, 0.0f)) * n01(rng);
-      if (o.read_noise > 0) v += static_cast<float>(o.read_noise) * n01(rng);
-      out(x, y) = static_cast<uint8_t>(std::lround(255.0f * std::clamp(v, 0.0f, 1.0f)));
-    }
-  }
-  return out;
+  SensorNoise noise;
+  DrawSensorNoise(ir.width(), ir.height(), o, rng, &noise);
+  return ApplySensor(ir, o, noise);
 }
 
 void DrawSensorNoise(int width, int height, const SlModelOptions& o, std::mt19937& rng,

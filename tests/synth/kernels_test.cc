@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -263,24 +264,46 @@ TEST(Srgb, TableEncoderIsThePowCurve) {
   EXPECT_EQ(LinearToSrgb8(1.0f), 255);
 }
 
-TEST(SlModel, PreDrawnSensorNoiseGivesApplySensorsBytes) {
+// ApplySensor's noise as first written, without the blur: each pixel's draws taken as they are
+// applied (shot, then read).
+ImageU8 NoiseInline(const ImageF32& ir, const SlModelOptions& o, std::mt19937& rng) {
+  std::normal_distribution<float> n01(0.0f, 1.0f);
+  ImageU8 out(ir.width(), ir.height());
+  for (int y = 0; y < ir.height(); ++y)
+    for (int x = 0; x < ir.width(); ++x) {
+      float v = ir(x, y);
+      if (o.shot_noise > 0)
+        v += static_cast<float>(o.shot_noise) * std::sqrt(std::max(v, 0.0f)) * n01(rng);
+      if (o.read_noise > 0) v += static_cast<float>(o.read_noise) * n01(rng);
+      out(x, y) = static_cast<uint8_t>(std::lround(255.0f * std::clamp(v, 0.0f, 1.0f)));
+    }
+  return out;
+}
+
+TEST(SlModel, PreDrawnSensorNoiseGivesTheInlineDrawsBytes) {
   ThreadPool pool(2);
-  for (int variant = 0; variant < 3; ++variant) {
+  for (int variant = 0; variant < 4; ++variant) {
     SlModelOptions o;
     if (variant == 1) o.shot_noise = 0;
     if (variant == 2) o.read_noise = 0.03;
-    const int w = 33, h = 17;  // odd pixel count: the last pair's second draw is dropped
+    if (variant != 3) o.blur_sigma = 0;  // the reference has no blur; variant 3 checks the pool
+    const int w = 33, h = 17;            // odd pixel count: the last pair's second draw is dropped
     ImageF32 ir(w, h);
     for (int i = 0; i < w * h; ++i) ir.data()[i] = 0.5f + 0.5f * std::sin(0.37f * i);
-    std::mt19937 a(77), b(77);
+    std::mt19937 a(77), b(77), c(77);
     for (int frame = 0; frame < 3; ++frame) {
-      const ImageU8 want = ApplySensor(ir, o, a);
       SensorNoise noise;
       DrawSensorNoise(w, h, o, b, &noise);
-      EXPECT_EQ(ApplySensor(ir, o, noise, &pool), want) << variant << " " << frame;
-      EXPECT_EQ(ApplySensor(ir, o, noise), want);
+      const ImageU8 pooled = ApplySensor(ir, o, noise, &pool);
+      EXPECT_EQ(ApplySensor(ir, o, c), pooled) << variant << " " << frame;
+      if (variant != 3) {
+        EXPECT_EQ(NoiseInline(ir, o, a), pooled) << variant << " " << frame;
+      }
     }
-    EXPECT_EQ(a, b);  // the generator is left where ApplySensor leaves it
+    if (variant != 3) {
+      EXPECT_EQ(a, b);  // the generator is left where the inline draws leave it
+    }
+    EXPECT_EQ(b, c);
   }
 }
 
