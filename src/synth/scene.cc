@@ -1,88 +1,218 @@
 #include "nslslam/synth/scene.h"
 
 #include <cmath>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#include <xmmintrin.h>
+#endif
 
 #include "nslslam/core/error.h"
 
 namespace nsl::synth {
 namespace {
 
-uint32_t Hash(int32_t x, int32_t y, int32_t z, uint32_t seed) {
-  uint32_t h = seed * 0x9E3779B1u;
-  h ^= static_cast<uint32_t>(x) * 0x85EBCA77u;
-  h = (h << 13) | (h >> 19);
-  h ^= static_cast<uint32_t>(y) * 0xC2B2AE3Du;
-  h = (h << 17) | (h >> 15);
-  h ^= static_cast<uint32_t>(z) * 0x27D4EB2Fu;
+// The lattice hash, in stages: h(x, y, z) = Finish(Rotl17(Rotl13(seed * A ^ x * B) ^ y * C) ^ z *
+// D).
+constexpr uint32_t kHashA = 0x9E3779B1u, kHashB = 0x85EBCA77u, kHashC = 0xC2B2AE3Du,
+                   kHashD = 0x27D4EB2Fu;
+inline uint32_t HashX(int32_t x, uint32_t seed) {
+  uint32_t h = seed * kHashA;
+  h ^= static_cast<uint32_t>(x) * kHashB;
+  return (h << 13) | (h >> 19);
+}
+inline uint32_t HashXY(uint32_t hx, int32_t y) {
+  const uint32_t h = hx ^ static_cast<uint32_t>(y) * kHashC;
+  return (h << 17) | (h >> 15);
+}
+inline float LatticeValue(uint32_t hxy, int32_t z) {
+  uint32_t h = hxy ^ static_cast<uint32_t>(z) * kHashD;
   h ^= h >> 16;
   h *= 0x7FEB352Du;
   h ^= h >> 15;
   h *= 0x846CA68Bu;
   h ^= h >> 16;
-  return h;
+  return static_cast<float>(h & 0xFFFFFFu) / static_cast<float>(0xFFFFFF);
 }
 
-float Lattice(int32_t x, int32_t y, int32_t z, uint32_t seed) {
-  return static_cast<float>(Hash(x, y, z, seed) & 0xFFFFFFu) / static_cast<float>(0xFFFFFF);
+// The 8 lattice values of a cell, corner (i, j, k) at [4 i + 2 j + k].
+void LatticeCell(int32_t x, int32_t y, int32_t z, uint32_t seed, float* c) {
+  for (int i = 0; i < 2; ++i) {
+    const uint32_t hx = HashX(x + i, seed);
+    for (int j = 0; j < 2; ++j) {
+      const uint32_t hxy = HashXY(hx, y + j);
+      for (int k = 0; k < 2; ++k) c[4 * i + 2 * j + k] = LatticeValue(hxy, z + k);
+    }
+  }
 }
 
 float Smooth(float t) { return t * t * (3.0f - 2.0f * t); }
 
-float Fbm(const Vec3f& p, uint32_t seed, int octaves) {
-  float sum = 0, amp = 0.5f, norm = 0;
-  Vec3f q = p;
+// n <= 4 value-noise samples at once, lane l at q[l] with seed[l]: ValueNoise3's values, each
+// lane's arithmetic being ValueNoise3's (IEEE single precision, in its order) four lanes wide.
+void ValueNoise3x4(const Vec3f* q, const uint32_t* seed, int n, NoiseCache* cache, float* out) {
+#if defined(__SSE2__)
+  const Vec3f& q0 = q[0];
+  const Vec3f& q1 = q[n > 1 ? 1 : 0];  // unused lanes repeat lane 0
+  const Vec3f& q2 = q[n > 2 ? 2 : 0];
+  const Vec3f& q3 = q[n > 3 ? 3 : 0];
+  // std::floor as the compiler inlines it: truncate, step down where that rounded up, keep the
+  // sign (-0 stays -0); |x| >= 2^23 (integral) and NaN pass through.
+  auto floor4 = [](__m128 x) {
+    const __m128 sign = _mm_set1_ps(-0.0f);
+    const __m128 pass = _mm_cmpnlt_ps(_mm_andnot_ps(sign, x), _mm_set1_ps(8388608.0f));
+    __m128 t = _mm_cvtepi32_ps(_mm_cvttps_epi32(x));
+    t = _mm_sub_ps(t, _mm_and_ps(_mm_cmpnle_ps(t, x), _mm_set1_ps(1.0f)));
+    t = _mm_or_ps(t, _mm_and_ps(x, sign));
+    return _mm_or_ps(_mm_and_ps(pass, x), _mm_andnot_ps(pass, t));
+  };
+  auto smooth4 = [](__m128 t) {
+    return _mm_mul_ps(_mm_mul_ps(t, t),
+                      _mm_sub_ps(_mm_set1_ps(3.0f), _mm_mul_ps(_mm_set1_ps(2.0f), t)));
+  };
+  auto lerp4 = [](__m128 a, __m128 b, __m128 t) {
+    return _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), t));
+  };
+  const __m128 x = _mm_set_ps(q3.x(), q2.x(), q1.x(), q0.x());
+  const __m128 y = _mm_set_ps(q3.y(), q2.y(), q1.y(), q0.y());
+  const __m128 z = _mm_set_ps(q3.z(), q2.z(), q1.z(), q0.z());
+  const __m128 fx = floor4(x), fy = floor4(y), fz = floor4(z);
+  alignas(16) int32_t ix[4], iy[4], iz[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(ix), _mm_cvttps_epi32(fx));
+  _mm_store_si128(reinterpret_cast<__m128i*>(iy), _mm_cvttps_epi32(fy));
+  _mm_store_si128(reinterpret_cast<__m128i*>(iz), _mm_cvttps_epi32(fz));
+  const __m128 tx = smooth4(_mm_sub_ps(x, fx)), ty = smooth4(_mm_sub_ps(y, fy)),
+               tz = smooth4(_mm_sub_ps(z, fz));
+  // Each lane's 8 corners as two vectors (read before the next lane's lookup, which may replace
+  // the cache entry), transposed to one vector per corner.
+  __m128 lo[4], hi[4];
+  for (int l = 0; l < 4; ++l) {
+    const uint32_t sd = seed[l < n ? l : 0];
+    if (cache) {
+      const float* cc = cache->Cell(ix[l], iy[l], iz[l], sd);
+      lo[l] = _mm_loadu_ps(cc);
+      hi[l] = _mm_loadu_ps(cc + 4);
+    } else {
+      float c[8];
+      LatticeCell(ix[l], iy[l], iz[l], sd, c);
+      lo[l] = _mm_loadu_ps(c);
+      hi[l] = _mm_loadu_ps(c + 4);
+    }
+  }
+  _MM_TRANSPOSE4_PS(lo[0], lo[1], lo[2], lo[3]);  // lo[k]: corner k of every lane
+  _MM_TRANSPOSE4_PS(hi[0], hi[1], hi[2], hi[3]);  // hi[k]: corner 4 + k
+  auto c = [&](int k) { return k < 4 ? lo[k] : hi[k - 4]; };
+  const __m128 x00 = lerp4(c(0), c(4), tx), x10 = lerp4(c(2), c(6), tx);
+  const __m128 x01 = lerp4(c(1), c(5), tx), x11 = lerp4(c(3), c(7), tx);
+  alignas(16) float r[4];
+  _mm_store_ps(r, lerp4(lerp4(x00, x10, ty), lerp4(x01, x11, ty), tz));
+  for (int l = 0; l < n; ++l) out[l] = r[l];
+#else
+  for (int l = 0; l < n; ++l) out[l] = ValueNoise3(q[l], seed[l], cache);
+#endif
+}
+
+// The octaves' points and seeds (lane o: p * 2.03^o, seed + 101 o, the 2.03 applied o times).
+void Octaves(const Vec3f& p, uint32_t seed, int octaves, Vec3f* q, uint32_t* seeds) {
+  Vec3f v = p;
   for (int o = 0; o < octaves; ++o) {
-    sum += amp * ValueNoise3(q, seed + 101u * static_cast<uint32_t>(o));
+    q[o] = v;
+    seeds[o] = seed + 101u * static_cast<uint32_t>(o);
+    v *= 2.03f;
+  }
+}
+
+// The octaves' values summed with weights 1/2, 1/4, ..., normalised (in the order of the loop
+// that evaluates one octave after the other).
+float FbmSum(const float* values, int octaves) {
+  float sum = 0, amp = 0.5f, norm = 0;
+  for (int o = 0; o < octaves; ++o) {
+    sum += amp * values[o];
     norm += amp;
     amp *= 0.5f;
-    q *= 2.03f;
   }
   return sum / norm;
+}
+
+// Fractal noise with up to 4 octaves, evaluated four lanes wide.
+float Fbm(const Vec3f& p, uint32_t seed, int octaves, NoiseCache* cache) {
+  Vec3f q[4];
+  uint32_t seeds[4];
+  float values[4];
+  Octaves(p, seed, octaves, q, seeds);
+  ValueNoise3x4(q, seeds, octaves, cache, values);
+  return FbmSum(values, octaves);
 }
 
 Vec3f Mix(const Vec3f& a, const Vec3f& b, float t) { return a + (b - a) * t; }
 
 }  // namespace
 
-float ValueNoise3(const Vec3f& p, uint32_t seed) {
+const float* NoiseCache::Fill(Entry* e, int32_t x, int32_t y, int32_t z, uint32_t seed) {
+  LatticeCell(x, y, z, seed, e->c);
+  e->x = x;
+  e->y = y;
+  e->z = z;
+  e->seed = seed;
+  e->valid = true;
+  return e->c;
+}
+
+float ValueNoise3(const Vec3f& p, uint32_t seed, NoiseCache* cache) {
   const float fx = std::floor(p.x()), fy = std::floor(p.y()), fz = std::floor(p.z());
   const int32_t x = static_cast<int32_t>(fx), y = static_cast<int32_t>(fy),
                 z = static_cast<int32_t>(fz);
   const float tx = Smooth(p.x() - fx), ty = Smooth(p.y() - fy), tz = Smooth(p.z() - fz);
-  float c[2][2][2];
-  for (int i = 0; i < 2; ++i)
-    for (int j = 0; j < 2; ++j)
-      for (int k = 0; k < 2; ++k) c[i][j][k] = Lattice(x + i, y + j, z + k, seed);
+  float own[8];
+  const float* c = own;
+  if (cache) {
+    c = cache->Cell(x, y, z, seed);
+  } else {
+    LatticeCell(x, y, z, seed, own);
+  }
   auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
-  const float x00 = lerp(c[0][0][0], c[1][0][0], tx), x10 = lerp(c[0][1][0], c[1][1][0], tx);
-  const float x01 = lerp(c[0][0][1], c[1][0][1], tx), x11 = lerp(c[0][1][1], c[1][1][1], tx);
+  const float x00 = lerp(c[0], c[4], tx), x10 = lerp(c[2], c[6], tx);
+  const float x01 = lerp(c[1], c[5], tx), x11 = lerp(c[3], c[7], tx);
   return lerp(lerp(x00, x10, ty), lerp(x01, x11, ty), tz);
 }
 
-Vec3f EvaluateTexture(const Material& m, const Vec3f& p) {
+Vec3f EvaluateTexture(const Material& m, const Vec3f& p, NoiseCache* cache) {
   const Vec3f q = p / std::max(m.scale, 1e-4f);
   switch (m.kind) {
-    case TextureKind::kSolid: return m.color_a;
-    case TextureKind::kNoise: return Mix(m.color_a, m.color_b, Fbm(q, m.seed, 4));
+    case TextureKind::kSolid:
+      return m.color_a;
+    case TextureKind::kNoise:
+      return Mix(m.color_a, m.color_b, Fbm(q, m.seed, 4, cache));
     case TextureKind::kChecker: {
       const int s = static_cast<int>(std::floor(q.x() + 1e-4f)) +
                     static_cast<int>(std::floor(q.y() + 1e-4f)) +
                     static_cast<int>(std::floor(q.z() + 1e-4f));
       const Vec3f base = (s & 1) ? m.color_a : m.color_b;
-      return base * (0.85f + 0.3f * Fbm(q * 4.0f, m.seed, 2));
+      return base * (0.85f + 0.3f * Fbm(q * 4.0f, m.seed, 2, cache));
     }
     case TextureKind::kStripes: {
-      const float w = q.x() + 0.8f * q.y() + 2.5f * Fbm(q * 0.5f, m.seed, 3);
+      const float w = q.x() + 0.8f * q.y() + 2.5f * Fbm(q * 0.5f, m.seed, 3, cache);
       const float t = 0.5f + 0.5f * std::sin(6.2831853f * w);
       return Mix(m.color_a, m.color_b, t * t);
     }
-    case TextureKind::kImage: return m.color_a;  // sampled by Scene::Albedo with UVs
+    case TextureKind::kImage:
+      return m.color_a;  // sampled by Scene::Albedo with UVs
     case TextureKind::kBlotches: {
-      const float n = Fbm(q, m.seed, 3);
-      const float n2 = ValueNoise3(q * 2.7f, m.seed + 7u);
-      Vec3f c = n > 0.5f ? m.color_a : m.color_b;
-      if (n2 > 0.72f) c = Vec3f(1.0f, 1.0f, 1.0f) - c * 0.8f;
-      return c;
+      // Fbm(q, seed, 3) and ValueNoise3(2.7 q, seed + 7) in one four-lane evaluation.
+      Vec3f lanes[4];
+      uint32_t seeds[4];
+      float values[4];
+      Octaves(q, m.seed, 3, lanes, seeds);
+      lanes[3] = q * 2.7f;
+      seeds[3] = m.seed + 7u;
+      ValueNoise3x4(lanes, seeds, 4, cache, values);
+      const float n = FbmSum(values, 3);
+      const float n2 = values[3];
+      // Both colours and their inverses computed, one selected (no branch on the noise).
+      const Vec3f base = n > 0.5f ? m.color_a : m.color_b;
+      const Vec3f inverse = Vec3f(1.0f, 1.0f, 1.0f) - base * 0.8f;
+      const bool flip = n2 > 0.72f;
+      return Vec3f(flip ? inverse.x() : base.x(), flip ? inverse.y() : base.y(),
+                   flip ? inverse.z() : base.z());
     }
   }
   return m.color_a;
@@ -121,9 +251,8 @@ void Scene::AddQuad(const Vec3f& a, const Vec3f& b, const Vec3f& c, const Vec3f&
 }
 
 void Scene::AddBox(const Vec3f& lo, const Vec3f& hi, int material, bool obstacle) {
-  const Vec3f p[8] = {{lo.x(), lo.y(), lo.z()}, {hi.x(), lo.y(), lo.z()},
-                      {hi.x(), hi.y(), lo.z()}, {lo.x(), hi.y(), lo.z()},
-                      {lo.x(), lo.y(), hi.z()}, {hi.x(), lo.y(), hi.z()},
+  const Vec3f p[8] = {{lo.x(), lo.y(), lo.z()}, {hi.x(), lo.y(), lo.z()}, {hi.x(), hi.y(), lo.z()},
+                      {lo.x(), hi.y(), lo.z()}, {lo.x(), lo.y(), hi.z()}, {hi.x(), lo.y(), hi.z()},
                       {hi.x(), hi.y(), hi.z()}, {lo.x(), hi.y(), hi.z()}};
   AddQuad(p[0], p[3], p[2], p[1], material);  // bottom (normal -z)
   AddQuad(p[4], p[5], p[6], p[7], material);  // top (+z)
@@ -167,7 +296,8 @@ void Scene::AddSphere(const Vec3f& c, float r, int material, int rings, int segm
       if (i < rings - 1) AddTriangle(b, cc, d, material);
     }
   if (obstacle) {
-    obstacles.emplace_back((c - Vec3f(r, r, r)).cast<double>(), (c + Vec3f(r, r, r)).cast<double>());
+    obstacles.emplace_back((c - Vec3f(r, r, r)).cast<double>(),
+                           (c + Vec3f(r, r, r)).cast<double>());
   }
 }
 
@@ -176,7 +306,7 @@ Vec3f Scene::TriangleNormal(int tri) const {
   return (vertices[t[1]] - vertices[t[0]]).cross(vertices[t[2]] - vertices[t[0]]).normalized();
 }
 
-Vec3f Scene::Albedo(int tri, const Vec3f& p, float u, float v) const {
+Vec3f Scene::Albedo(int tri, const Vec3f& p, float u, float v, NoiseCache* cache) const {
   const int m = triangle_material[tri];
   const auto& t = triangles[tri];
   if (m >= 0 && materials[m].kind == TextureKind::kImage) {
@@ -196,7 +326,7 @@ Vec3f Scene::Albedo(int tri, const Vec3f& p, float u, float v) const {
     return (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x0 + 1, y0)) +
            ay * ((1 - ax) * at(x0, y0 + 1) + ax * at(x0 + 1, y0 + 1));
   }
-  if (m >= 0) return EvaluateTexture(materials[m], p);
+  if (m >= 0) return EvaluateTexture(materials[m], p, cache);
   return (1 - u - v) * vertex_colors[t[0]] + u * vertex_colors[t[1]] + v * vertex_colors[t[2]];
 }
 

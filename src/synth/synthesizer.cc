@@ -1,6 +1,7 @@
 #include "nslslam/synth/synthesizer.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -13,8 +14,10 @@
 #include "nslslam/io/sequence.h"
 #include "nslslam/synth/mesh_loader.h"
 #include "nslslam/synth/pattern.h"
+#include "nslslam/synth/point_rows.h"
 #include "nslslam/synth/presets.h"
 #include "nslslam/synth/raycaster.h"
+#include "nslslam/synth/srgb.h"
 
 namespace fs = std::filesystem;
 
@@ -23,43 +26,86 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
-uint8_t ToSrgb8(float linear) {
-  const float c = std::clamp(linear, 0.0f, 1.0f);
-  const float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
-  return static_cast<uint8_t>(std::lround(255.0f * s));
-}
-
 // Diffuse shading: ambient + two ceiling lights with distance fall-off (linear RGB; 0 where
-// nothing is hit).
-Image<Vec3f> ShadeLinear(const GBuffer& g, const Scene& scene) {
-  const Box3& r = scene.room;
-  const Vec3f c = r.center().cast<float>();
-  const float top = static_cast<float>(r.max().z()) - 0.3f;
-  const Vec3f lights[2] = {Vec3f(c.x() - 0.25f * static_cast<float>(r.sizes().x()), c.y(), top),
-                           Vec3f(c.x() + 0.25f * static_cast<float>(r.sizes().x()), c.y(), top)};
-  Image<Vec3f> out(g.depth.width(), g.depth.height(), Vec3f::Zero());
-  for (size_t i = 0; i < out.size(); ++i) {
-    if (g.triangle.data()[i] < 0) continue;
-    const Vec3f& p = g.point.data()[i];
-    const Vec3f& n = g.normal.data()[i];
-    float shade = 0.35f;
-    for (const Vec3f& l : lights) {
-      const Vec3f d = l - p;
-      const float dist2 = d.squaredNorm();
-      shade += 0.45f * std::max(0.0f, n.dot(d) / std::sqrt(dist2)) / (1.0f + 0.06f * dist2);
+// nothing is hit). Needs the render's triangle, point, normal and albedo.
+class Shader {
+ public:
+  explicit Shader(const Scene& scene) {
+    const Box3& r = scene.room;
+    const Vec3f c = r.center().cast<float>();
+    const float top = static_cast<float>(r.max().z()) - 0.3f;
+    lights_[0] = Vec3f(c.x() - 0.25f * static_cast<float>(r.sizes().x()), c.y(), top);
+    lights_[1] = Vec3f(c.x() + 0.25f * static_cast<float>(r.sizes().x()), c.y(), top);
+  }
+  // Rows [y0, y1) of `out`, which has the render's size.
+  void Rows(const GBuffer& g, int y0, int y1, Image<Vec3f>* out) const {
+    const size_t W = static_cast<size_t>(g.triangle.width());
+    for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
+      if (g.triangle.data()[i] < 0) {
+        out->data()[i] = Vec3f::Zero();
+        continue;
+      }
+      const Vec3f& p = g.point.data()[i];
+      const Vec3f& n = g.normal.data()[i];
+      float shade = 0.35f;
+      for (const Vec3f& l : lights_) {
+        const Vec3f d = l - p;
+        const float dist2 = d.squaredNorm();
+        shade += 0.45f * std::max(0.0f, n.dot(d) / std::sqrt(dist2)) / (1.0f + 0.06f * dist2);
+      }
+      out->data()[i] = g.albedo.data()[i] * shade;
     }
-    out.data()[i] = g.albedo.data()[i] * shade;
   }
-  return out;
-}
 
-ImageRgb8 ToSrgb(const Image<Vec3f>& linear) {
-  ImageRgb8 out(linear.width(), linear.height());
-  for (size_t i = 0; i < out.size(); ++i) {
-    const Vec3f& a = linear.data()[i];
-    out.data()[i] = Rgb8{ToSrgb8(a.x()), ToSrgb8(a.y()), ToSrgb8(a.z())};
+ private:
+  Vec3f lights_[2];
+};
+
+// PinholeCamera::Backproject with its per-column and per-row factors from tables (the same
+// values: (u - cx) / fx * z).
+struct Backprojector {
+  std::vector<double> col, row;
+  explicit Backprojector(const PinholeCamera& c) : col(c.width), row(c.height) {
+    for (int x = 0; x < c.width; ++x) col[x] = (x - c.cx) / c.fx;
+    for (int y = 0; y < c.height; ++y) row[y] = (y - c.cy) / c.fy;
   }
-  return out;
+  Vec3 At(int x, int y, float z) const {
+    const double zd = z;
+    return Vec3(col[x] * zd, row[y] * zd, zd);
+  }
+};
+
+// A bilinear sample at (u, v), clamped to a width x height image (a warp's fallback at the
+// border); one position for several images of that size.
+struct ClampedBilinear {
+  int x0, y0, x1, y1;
+  float fx, fy;
+  ClampedBilinear(int width, int height, double u, double v) {
+    const double uc = std::clamp(u, 0.0, width - 1.0), vc = std::clamp(v, 0.0, height - 1.0);
+    x0 = std::min(static_cast<int>(uc), std::max(0, width - 2));
+    y0 = std::min(static_cast<int>(vc), std::max(0, height - 2));
+    x1 = std::min(x0 + 1, width - 1);
+    y1 = std::min(y0 + 1, height - 1);
+    fx = static_cast<float>(uc - x0);
+    fy = static_cast<float>(vc - y0);
+  }
+  template <typename Img>
+  typename Img::Pixel operator()(const Img& img) const {
+    const typename Img::Pixel a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
+    const typename Img::Pixel b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
+    return a + fy * (b - a);
+  }
+};
+
+// SampleBilinear for a (u, v) inside the image (checked by the caller), inline.
+inline float SampleBilinearInside(const ImageF32& img, double u, double v) {
+  const int x0 = std::min(static_cast<int>(u), img.width() - 2 < 0 ? 0 : img.width() - 2);
+  const int y0 = std::min(static_cast<int>(v), img.height() - 2 < 0 ? 0 : img.height() - 2);
+  const int x1 = std::min(x0 + 1, img.width() - 1), y1 = std::min(y0 + 1, img.height() - 1);
+  const float fx = static_cast<float>(u - x0), fy = static_cast<float>(v - y0);
+  const float a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
+  const float b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
+  return a + fy * (b - a);
 }
 
 TriangleMesh SceneToMesh(const Scene& scene) {
@@ -71,7 +117,7 @@ TriangleMesh SceneToMesh(const Scene& scene) {
     for (int k = 0; k < 3; ++k) {
       const int v = scene.triangles[t][k];
       const Vec3f a = scene.Albedo(static_cast<int>(t), scene.vertices[v], k == 1, k == 2);
-      m.colors[v] = {ToSrgb8(a.x()), ToSrgb8(a.y()), ToSrgb8(a.z())};
+      m.colors[v] = {LinearToSrgb8(a.x()), LinearToSrgb8(a.y()), LinearToSrgb8(a.z())};
     }
   }
   return m;
@@ -101,12 +147,6 @@ IrView MakeIrView(const ImageRgb8& rgb, const DepthImage& depth, const PinholeCa
   }
   v.sample = SampleProjector(depth, cam, proj_from_cam, proj, pattern, lit, &pool);
   return v;
-}
-
-LitFunction ShadowRays(const RayCaster& caster, const GBuffer& g, const Vec3f& proj_centre) {
-  return [&caster, &g, proj_centre](int x, int y, const Eigen::Vector3d&) {
-    return !caster.Occluded(proj_centre, g.point(x, y), 2e-3f);
-  };
 }
 
 }  // namespace
@@ -374,97 +414,233 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   report.fast_turns = traj.fast_turns;
   double beta = sl.beta;
   std::mt19937 noise_rng(static_cast<uint32_t>(o.seed) * 7u + 3u);
+  const Srgb8Encoder srgb8;
+  const Shader shader(scene);
 
-  // Bilinear sample of `img` at (u, v), clamped to the image (a warp's fallback at the border).
-  auto sample_clamped = [](const auto& img, double u, double v) {
-    const double uc = std::clamp(u, 0.0, img.width() - 1.0),
-                 vc = std::clamp(v, 0.0, img.height() - 1.0);
-    const int x0 = std::min(static_cast<int>(uc), std::max(0, img.width() - 2));
-    const int y0 = std::min(static_cast<int>(vc), std::max(0, img.height() - 2));
-    const int x1 = std::min(x0 + 1, img.width() - 1), y1 = std::min(y0 + 1, img.height() - 1);
-    const float fx = static_cast<float>(uc - x0), fy = static_cast<float>(vc - y0);
-    const auto a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
-    const auto b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
-    return a + fy * (b - a);
+  // A row's camera-frame points and their images under one transform at a time, as arrays
+  // (point_rows.h: the point-by-point values, two at a time), plus the row's shadow rays.
+  struct RowScratch {
+    std::vector<double> x, y, z;           // Backproject of each pixel (z 0: no depth)
+    std::vector<double> tx, ty, tz, u, v;  // the points transformed, and projected
+    std::vector<int> lit_x;                // shadow-ray candidates: pixel, point, p, zp
+    std::vector<Vec3f> lit_point;
+    std::vector<float> lit_p, lit_zp;
+    std::vector<uint8_t> occluded;
+    void Resize(size_t w) {
+      if (x.size() >= w) return;
+      for (auto* a : {&x, &y, &z, &tx, &ty, &tz, &u, &v}) a->resize(w);
+      lit_x.resize(w);
+      lit_point.resize(w);
+      lit_p.resize(w);
+      lit_zp.resize(w);
+      occluded.resize(w);
+    }
   };
-  // Resamples centre-view images (scene-attached: ambient, reflectance, colour) into a sub-frame
-  // posed centre_from_sub, through the sub-frame's depth: the motion blur of the texture. The
-  // projector moves with the camera, so the dots are not warped but sampled anew.
-  auto warp = [&](auto* image, const DepthImage& depth, const PinholeCamera& cam,
-                  const SE3& centre_from_sub) {
-    const auto src = *image;
+  auto backproject_row = [](int y, const DepthImage& depth, const Backprojector& bp,
+                            RowScratch* s) {
+    const size_t W = static_cast<size_t>(depth.width());
+    s->Resize(W);
+    const float* d = depth.row(y);
+    const double ry = bp.row[y];
+    for (size_t x = 0; x < W; ++x) {
+      const double z = d[x];
+      s->x[x] = bp.col[x] * z;
+      s->y[x] = ry * z;
+      s->z[x] = z;
+    }
+  };
+  auto transform_row = [](const SE3& T, const PinholeCamera& c, size_t W, RowScratch* s) {
+    TransformPoints(T, W, s->x.data(), s->y.data(), s->z.data(), s->tx.data(), s->ty.data(),
+                    s->tz.data());
+    ProjectPoints(c, W, s->tx.data(), s->ty.data(), s->tz.data(), s->u.data(), s->v.data());
+  };
+  // The pattern term of one row of a view (SampleProjector with ray-traced projector shadows:
+  // a shadow ray from the projector centre to the rendered point, 2 mm short at both ends), from
+  // the row's points in `s` (backproject_row). A shadow ray is cast only where the pattern
+  // sample is non-zero: where it is zero the model's pattern term is zero lit or not
+  // (IrModelValue), so zp is left 0 there.
+  auto lit_pattern_row = [&](int y, const GBuffer& g, const SE3& proj_from_cam,
+                             const Vec3f& proj_centre, RowScratch* s, float* pattern_row,
+                             float* zp_row) {
+    const PinholeCamera& proj = setup.projector;
+    const int W = g.depth.width();
+    transform_row(proj_from_cam, proj, static_cast<size_t>(W), s);
+    int n = 0;
+    const float* depth = g.depth.row(y);
+    for (int x = 0; x < W; ++x) {
+      pattern_row[x] = 0.0f;
+      zp_row[x] = 0.0f;
+      if (!(depth[x] > 0)) continue;
+      if (s->tz[x] <= 1e-6) continue;
+      const double u = s->u[x], v = s->v[x];
+      if (u < 0 || v < 0 || u > proj.width - 1 || v > proj.height - 1) continue;
+      const float p = SampleBilinearInside(setup.pattern, u, v);
+      if (!(p > 0)) continue;
+      s->lit_x[n] = x;
+      s->lit_point[n] = g.point(x, y);
+      s->lit_p[n] = p;
+      s->lit_zp[n] = static_cast<float>(s->tz[x]);
+      ++n;
+    }
+    caster.OccludedFrom(proj_centre, s->lit_point.data(), n, 2e-3f, s->occluded.data());
+    for (int i = 0; i < n; ++i) {
+      if (s->occluded[i]) continue;
+      pattern_row[s->lit_x[i]] = s->lit_p[i];
+      zp_row[s->lit_x[i]] = s->lit_zp[i];
+    }
+  };
+  auto rows = [&](int height, const std::function<void(int, int)>& fn) {
     pool.ParallelFor(
-        static_cast<size_t>(cam.height),
-        [&](size_t y0, size_t y1) {
-          for (int y = static_cast<int>(y0); y < static_cast<int>(y1); ++y)
-            for (int x = 0; x < cam.width; ++x) {
-              const float z = depth(x, y);
-              if (!(z > 0)) continue;
-              const Vec3 xc = centre_from_sub * cam.Backproject(x, y, z);
-              if (xc.z() <= 1e-6) continue;
-              const Vec2 uv = cam.Project(xc);
-              (*image)(x, y) = sample_clamped(src, uv.x(), uv.y());
-            }
-        },
-        4);
+        static_cast<size_t>(height),
+        [&](size_t y0, size_t y1) { fn(static_cast<int>(y0), static_cast<int>(y1)); }, 4);
   };
-  // One camera's exposure: the sub-frames' noise-free IR summed. The centre sub-frame (at the
-  // frame's time) is a full render; the others are geometry-only renders whose ambient and
-  // reflectance are the centre's warped, with the pattern sampled at their own geometry. beta
-  // is calibrated on the first view.
+  // Serial jobs that need not wait for the rows (writing the previous frame's files, drawing
+  // this frame's sensor noise: each in order from frame to frame, since every frame's pattern
+  // pass runs them all). The next pattern pass runs them on whichever of the pool's threads is
+  // free, beside its rows: items are the jobs, then blocks of 4 rows, taken in that order from a
+  // shared counter. What a job or a row computes does not depend on the thread.
+  std::vector<std::function<void()>> side_jobs;
+  auto rows_with_side_jobs = [&](int height, const std::function<void(int, int)>& fn) {
+    std::vector<std::function<void()>> jobs;
+    jobs.swap(side_jobs);
+    constexpr int kBlock = 4;
+    const size_t blocks = static_cast<size_t>((height + kBlock - 1) / kBlock);
+    const size_t items = jobs.size() + blocks;
+    std::atomic<size_t> next{0};
+    pool.ParallelFor(
+        static_cast<size_t>(pool.size()),
+        [&](size_t, size_t) {
+          for (size_t i = next++; i < items; i = next++) {
+            if (i < jobs.size()) {
+              jobs[i]();
+            } else {
+              const int y0 = static_cast<int>(i - jobs.size()) * kBlock;
+              fn(y0, std::min(height, y0 + kBlock));
+            }
+          }
+        },
+        1);
+  };
+  // One camera's exposure: the sub-frames' noise-free IR summed into `sum`. The centre sub-frame
+  // (at the frame's time) is a full render; the others are geometry-only renders whose ambient
+  // and reflectance are the centre's warped, with the pattern sampled at their own geometry.
+  // beta is calibrated on the first view. The images are kept from frame to frame (no
+  // allocation per frame).
   struct Exposure {
-    ImageF32 sum;
-    GBuffer centre;
+    GBuffer centre, sub;
     Image<Vec3f> centre_linear;
+    ImageF32 ambient, reflectance;
+    ProjectorSample sample;  // the centre's pattern and zp
+    ImageF32 sum;
   };
   auto expose_camera = [&](double t, const PinholeCamera& cam, const SE3& left_from_cam,
-                           const SE3& proj_from_cam) {
-    Exposure e;
+                           const SE3& proj_from_cam, float finish, Exposure* e) {
+    const int W = cam.width, H = cam.height;
+    const Backprojector bp(cam);
     const SE3 centre_pose = traj.pose_at(t) * left_from_cam;
-    e.centre = caster.Render(cam, centre_pose, pool);
-    e.centre_linear = ShadeLinear(e.centre, scene);
+    caster.RenderInto(cam, centre_pose, pool, RayCaster::kAllParts, &e->centre);
+    // The shaded colour, and the ambient: the luminance of its 8-bit sRGB view.
+    if (!e->centre_linear.SameSize(W, H)) e->centre_linear.Reset(W, H, Vec3f::Zero());
+    if (!e->ambient.SameSize(W, H)) e->ambient.Reset(W, H);
+    rows(H, [&](int y0, int y1) {
+      shader.Rows(e->centre, y0, y1, &e->centre_linear);
+      for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
+        const Vec3f& a = e->centre_linear.data()[i];
+        const Rgb8 p{srgb8(a.x()), srgb8(a.y()), srgb8(a.z())};
+        e->ambient.data()[i] = (0.299f * p.r + 0.587f * p.g + 0.114f * p.b) / 255.0f;
+      }
+    });
+    if (sl.retinex) {
+      e->reflectance = RetinexReflectance(e->ambient, sl.retinex_sigma, &pool);
+    } else if (!e->reflectance.SameSize(W, H)) {
+      e->reflectance.Reset(W, H, 1.0f);
+    }
     const Vec3f centre_proj =
         (centre_pose * left_from_cam.Inverse() * left_proj_centre).cast<float>();
-    IrView v =
-        MakeIrView(ToSrgb(e.centre_linear), e.centre.depth, cam, proj_from_cam, setup.projector,
-                   setup.pattern, ShadowRays(caster, e.centre, centre_proj), sl, pool);
-    if (!material_ir.empty()) {
-      for (size_t i = 0; i < e.centre.triangle.size(); ++i) {
-        const int32_t tri = e.centre.triangle.data()[i];
-        const int32_t m = tri < 0 ? -1 : scene.triangle_material[tri];
-        if (m < 0) continue;
-        v.ambient.data()[i] *= material_ir[m];
-        v.reflectance.data()[i] *= material_ir[m];
-      }
+    if (!e->sample.pattern.SameSize(W, H)) {
+      e->sample.pattern.Reset(W, H);
+      e->sample.zp.Reset(W, H);
     }
-    if (beta <= 0) beta = CalibrateBeta(v.ambient, v.reflectance, v.sample, sl);
-    e.sum = ComposeIr(v.ambient, v.reflectance, v.sample, beta, sl);
+    if (!e->sum.SameSize(W, H)) e->sum.Reset(W, H);
+    // The last pass that adds to the sum also scales it by `finish` (mean times gain).
+    auto compose_centre = [&](int y0, int y1) {
+      for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
+        const float v =
+            std::clamp(IrModelValue(e->ambient.data()[i], e->reflectance.data()[i],
+                                    e->sample.pattern.data()[i], e->sample.zp.data()[i], beta, sl),
+                       0.0f, 1.0f);
+        e->sum.data()[i] = subframes == 1 ? v * finish : v;
+      }
+    };
+    const bool calibrate = beta <= 0;
+    rows_with_side_jobs(H, [&](int y0, int y1) {
+      RowScratch scratch;
+      for (int y = y0; y < y1; ++y) {
+        if (!material_ir.empty()) {
+          for (size_t i = static_cast<size_t>(y) * W; i < static_cast<size_t>(y + 1) * W; ++i) {
+            const int32_t tri = e->centre.triangle.data()[i];
+            const int32_t m = tri < 0 ? -1 : scene.triangle_material[tri];
+            if (m < 0) continue;
+            e->ambient.data()[i] *= material_ir[m];
+            e->reflectance.data()[i] *= material_ir[m];
+          }
+        }
+        backproject_row(y, e->centre.depth, bp, &scratch);
+        lit_pattern_row(y, e->centre, proj_from_cam, centre_proj, &scratch,
+                        e->sample.pattern.row(y), e->sample.zp.row(y));
+        if (!calibrate) compose_centre(y, y + 1);
+      }
+    });
+    if (calibrate) {
+      beta = CalibrateBeta(e->ambient, e->reflectance, e->sample, sl);
+      rows(H, compose_centre);
+    }
     for (int k = 0; k < subframes; ++k) {
       if (k == subframes / 2) continue;  // the centre (sub_dt 0)
       const SE3 world_from_left = traj.pose_at(t + sub_dt[k]);
       const SE3 pose = world_from_left * left_from_cam;
-      const GBuffer g = caster.Render(cam, pose, pool, /*with_albedo=*/false);
-      ImageF32 ambient = v.ambient, reflectance = v.reflectance;
+      caster.RenderInto(cam, pose, pool, RayCaster::kDepth | RayCaster::kPoint, &e->sub);
+      // The sub-frame's pixel with depth shows the centre's ambient and reflectance at
+      // cam.Project(centre_from_sub * x_c), sampled bilinearly and clamped to the image; a pixel
+      // without depth, or whose point is behind the centre camera, keeps the centre's own value.
+      // The projector moves with the camera, so the dots are not warped but sampled anew.
       const SE3 centre_from_sub = centre_pose.Inverse() * pose;
-      warp(&ambient, g.depth, cam, centre_from_sub);
-      warp(&reflectance, g.depth, cam, centre_from_sub);
+      const bool last = k == subframes - 1;
       const Vec3f proj_centre = (world_from_left * left_proj_centre).cast<float>();
-      const ProjectorSample sample =
-          SampleProjector(g.depth, cam, proj_from_cam, setup.projector, setup.pattern,
-                          ShadowRays(caster, g, proj_centre), &pool);
-      const ImageF32 ir = ComposeIr(ambient, reflectance, sample, beta, sl);
-      for (size_t i = 0; i < ir.size(); ++i) e.sum.data()[i] += ir.data()[i];
+      rows(H, [&](int y0, int y1) {
+        RowScratch scratch;
+        std::vector<float> pattern(W), zp(W);
+        for (int y = y0; y < y1; ++y) {
+          backproject_row(y, e->sub.depth, bp, &scratch);
+          lit_pattern_row(y, e->sub, proj_from_cam, proj_centre, &scratch, pattern.data(),
+                          zp.data());
+          transform_row(centre_from_sub, cam, static_cast<size_t>(W), &scratch);
+          const float* depth = e->sub.depth.row(y);
+          const float* own_ambient = e->ambient.row(y);
+          const float* own_reflectance = e->reflectance.row(y);
+          float* sum = e->sum.row(y);
+          for (int x = 0; x < W; ++x) {
+            float ambient = own_ambient[x], reflectance = own_reflectance[x];
+            if (depth[x] > 0 && scratch.tz[x] > 1e-6) {
+              const ClampedBilinear at(W, H, scratch.u[x], scratch.v[x]);
+              ambient = at(e->ambient);
+              reflectance = at(e->reflectance);
+            }
+            const float v = std::clamp(
+                IrModelValue(ambient, reflectance, pattern[x], zp[x], beta, sl), 0.0f, 1.0f);
+            sum[x] = last ? (sum[x] + v) * finish : sum[x] + v;
+          }
+        }
+      });
     }
-    return e;
-  };
-  // The mean of the sub-frames (IR or linear colour) times the exposure gain (x 1 / 1 leaves one
-  // sub-frame exact).
-  auto finish = [&](auto sum, float gain) {
-    const float w = gain / static_cast<float>(subframes);
-    for (size_t i = 0; i < sum.size(); ++i) sum.data()[i] *= w;
-    return sum;
   };
 
+  Exposure left, right;
+  const Backprojector rgb_bp(rig.rgb);
+  GBuffer rgb_g;
+  Image<Vec3f> rgb_lin;
+  SensorNoise noise_left, noise_right;
+  io::Frame previous;  // the last frame, while its files are written
   Trajectory gt;
   for (int f = 0; f < o.frames; ++f) {
     const double t = f / o.fps;  // mid-exposure: the ground truth's time
@@ -472,38 +648,79 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     io::Frame frame;
     frame.index = f;
     frame.timestamp = t;
-    Exposure left = expose_camera(t, rig.ir_left, SE3(), setup.proj_from_left);
+    // The sensor noise's draws, left image first, as ApplySensor would take them.
+    side_jobs.push_back([&] {
+      DrawSensorNoise(rig.ir_left.width, rig.ir_left.height, sl, noise_rng, &noise_left);
+      if (rig.mode == SlMode::kStereo)
+        DrawSensorNoise(rig.right.width, rig.right.height, sl, noise_rng, &noise_right);
+    });
+    // The IR exposures' mean times the gain, applied by the last pass over each sum.
+    const float ir_w = ir_gain(t) / static_cast<float>(subframes);
+    expose_camera(t, rig.ir_left, SE3(), setup.proj_from_left, ir_w, &left);
     frame.depth_gt = left.centre.depth;
-    ImageF32 right_sum;
     if (rig.mode == SlMode::kStereo)
-      right_sum = expose_camera(t, rig.right, rig.left_from_right, proj_from_right).sum;
+      expose_camera(t, rig.right, rig.left_from_right, proj_from_right, ir_w, &right);
     // The colour camera coincides with IR-left; with a clock offset it is its own render. Its
     // other sub-frames are its centre warped through the centre's depth (the colour camera has
     // no geometry render of its own at those instants; the texture moves a few pixels at most).
+    // The sub-frames are averaged and scaled by the exposure gain (x 1 / 1 leaves one sub-frame
+    // exact).
     const double tc = t + rgb_offset;
     const SE3 world_from_rgb = traj.pose_at(tc);
-    GBuffer rgb_g;
-    if (rgb_offset != 0.0) rgb_g = caster.Render(rig.rgb, world_from_rgb, pool);
-    const GBuffer& rgb_centre = rgb_offset != 0.0 ? rgb_g : left.centre;
-    const Image<Vec3f> rgb_lin =
-        rgb_offset != 0.0 ? ShadeLinear(rgb_g, scene) : std::move(left.centre_linear);
-    Image<Vec3f> rgb_sum = rgb_lin;
-    for (int k = 0; k < subframes; ++k) {
-      if (k == subframes / 2) continue;
-      Image<Vec3f> sub = rgb_lin;
-      warp(&sub, rgb_centre.depth, rig.rgb,
-           world_from_rgb.Inverse() * traj.pose_at(tc + sub_dt[k]));
-      for (size_t i = 0; i < sub.size(); ++i) rgb_sum.data()[i] += sub.data()[i];
+    if (rgb_offset != 0.0) {
+      caster.RenderInto(rig.rgb, world_from_rgb, pool, RayCaster::kAllParts, &rgb_g);
+      if (!rgb_lin.SameSize(rig.rgb.width, rig.rgb.height))
+        rgb_lin.Reset(rig.rgb.width, rig.rgb.height, Vec3f::Zero());
+      rows(rig.rgb.height, [&](int y0, int y1) { shader.Rows(rgb_g, y0, y1, &rgb_lin); });
     }
-    frame.rgb = ToSrgb(finish(std::move(rgb_sum), rgb_gain(tc)));
-    const float gain = ir_gain(t);
-    frame.ir_left = ApplySensor(finish(std::move(left.sum), gain), sl, noise_rng);
-    if (rig.mode == SlMode::kStereo)
-      frame.ir_right = ApplySensor(finish(std::move(right_sum), gain), sl, noise_rng);
-    writer.WriteFrame(frame);
-    gt.push_back({frame.timestamp, world_from_left * rig.rgb_from_ir_left.Inverse()});
+    const DepthImage& rgb_depth = rgb_offset != 0.0 ? rgb_g.depth : left.centre.depth;
+    const Image<Vec3f>& lin = rgb_offset != 0.0 ? rgb_lin : left.centre_linear;
+    // The colour sub-frames: the centre's colour at cam.Project(rgb_from_sub * x_c) as for the
+    // IR ones, through the colour centre's depth.
+    std::vector<SE3> rgb_from_sub;
+    for (int k = 0; k < subframes; ++k)
+      if (k != subframes / 2)
+        rgb_from_sub.push_back(world_from_rgb.Inverse() * traj.pose_at(tc + sub_dt[k]));
+    const float rgb_w = rgb_gain(tc) / static_cast<float>(subframes);
+    const PinholeCamera& rc = rig.rgb;
+    frame.rgb.Reset(rc.width, rc.height);
+    rows(rc.height, [&](int y0, int y1) {
+      const size_t W = static_cast<size_t>(rc.width);
+      RowScratch scratch;
+      std::vector<Vec3f> sum(W);
+      for (int y = y0; y < y1; ++y) {
+        const float* depth = rgb_depth.row(y);
+        const Vec3f* own = lin.row(y);
+        std::copy(own, own + W, sum.begin());
+        if (!rgb_from_sub.empty()) backproject_row(y, rgb_depth, rgb_bp, &scratch);
+        for (const SE3& t_cs : rgb_from_sub) {
+          transform_row(t_cs, rc, W, &scratch);
+          for (size_t x = 0; x < W; ++x) {
+            if (depth[x] > 0 && scratch.tz[x] > 1e-6) {
+              sum[x] += ClampedBilinear(rc.width, rc.height, scratch.u[x], scratch.v[x])(lin);
+            } else {
+              sum[x] += own[x];
+            }
+          }
+        }
+        Rgb8* rgb_row = frame.rgb.row(y);
+        for (size_t x = 0; x < W; ++x) {
+          const Vec3f v = sum[x] * rgb_w;
+          rgb_row[x] = Rgb8{srgb8(v.x()), srgb8(v.y()), srgb8(v.z())};
+        }
+      }
+    });
+    auto finish_ir = [&](Exposure* e, const SensorNoise& noise) {
+      return ApplySensor(e->sum, sl, noise, &pool);
+    };
+    frame.ir_left = finish_ir(&left, noise_left);
+    if (rig.mode == SlMode::kStereo) frame.ir_right = finish_ir(&right, noise_right);
+    previous = std::move(frame);
+    for (auto& job : writer.WriteFrameJobs(previous)) side_jobs.push_back(std::move(job));
+    gt.push_back({previous.timestamp, world_from_left * rig.rgb_from_ir_left.Inverse()});
     if (progress) progress(f + 1, o.frames);
   }
+  rows_with_side_jobs(0, [](int, int) {});  // the last frame's files
   writer.Finish(gt);
   report.frames = o.frames;
   report.beta = beta;
