@@ -123,7 +123,10 @@ void Backend::RethrowFailure() {
 }
 
 void Backend::Finish() {
-  if (finished_) return;
+  if (finished_) {
+    RethrowFailure();  // a failure stays reported
+    return;
+  }
   finished_ = true;
   {
     std::lock_guard<std::mutex> lock(mutex_);

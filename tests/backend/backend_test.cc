@@ -83,13 +83,17 @@ TEST(Backend, AFailureOnTheBackendThreadReachesTheCaller) {
   Backend b(kCam, BackendOptions());
   DepthImage d(kCam.width, kCam.height, 1.0f);
   ImageRgb8 wrong(kCam.width / 2, kCam.height);
-  EXPECT_TRUE(b.AddFrame(0, SE3(), wrong, d));
+  // The thread may fail before AddFrame returns (AddFrame rethrows) or after (Finish does).
+  bool thrown = false;
   try {
+    b.AddFrame(0, SE3(), wrong, d);
     b.Finish();
-    FAIL() << "no error";
   } catch (const Error& e) {
+    thrown = true;
     EXPECT_NE(std::string(e.what()).find("sizes differ"), std::string::npos) << e.what();
   }
+  EXPECT_TRUE(thrown);
+  EXPECT_THROW(b.Finish(), Error);  // the failure stays reported
 }
 
 TEST(Backend, BadOptionsAndOutOfOrderFramesAreErrors) {

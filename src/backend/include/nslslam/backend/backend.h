@@ -102,7 +102,8 @@ class Backend {
   // backend's thread, or processed at once when not threaded). Frames must come in order.
   bool AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb,
                 const DepthImage& depth);
-  // Processes every queued keyframe and stops the thread (idempotent).
+  // Processes every queued keyframe and stops the thread (idempotent; a failure of the backend's
+  // thread is rethrown by every call).
   void Finish();
 
   // After Finish (throws nsl::Error before): every frame's pose along the backend: the reference
