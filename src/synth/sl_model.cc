@@ -26,13 +26,7 @@ void SlModelOptions::Validate() const {
 
 float SampleBilinear(const ImageF32& img, double u, double v) {
   if (!(u >= 0 && v >= 0 && u <= img.width() - 1 && v <= img.height() - 1)) return 0.0f;
-  const int x0 = std::min(static_cast<int>(u), img.width() - 2 < 0 ? 0 : img.width() - 2);
-  const int y0 = std::min(static_cast<int>(v), img.height() - 2 < 0 ? 0 : img.height() - 2);
-  const int x1 = std::min(x0 + 1, img.width() - 1), y1 = std::min(y0 + 1, img.height() - 1);
-  const float fx = static_cast<float>(u - x0), fy = static_cast<float>(v - y0);
-  const float a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
-  const float b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
-  return a + fy * (b - a);
+  return SampleBilinearInside(img, u, v);
 }
 
 ImageF32 ToFloat(const ImageU8& image) {

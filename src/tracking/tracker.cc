@@ -219,10 +219,10 @@ Tracker::PreparedFrame Tracker::PrepareFrame(const TrackingInput& in,
   f.twist = Twist();
   // cam_t_from_cam_{t + offset}: the motion model's motion over the offset.
   if (f.twist) f.depth_from_rgb = SE3::Exp(rgb_time_offset_ * *f.twist);
-  const SE3 depth_from_rgb = f.depth_from_rgb;
   auto extract = [&] {
     const Stopwatch t;
-    if (f.anchors_on) f.features = extractor_->Extract(*in.rgb, *in.depth, camera_, depth_from_rgb);
+    if (f.anchors_on)
+      f.features = extractor_->Extract(*in.rgb, *in.depth, camera_, f.depth_from_rgb);
     r->ms.anchors = t.Ms();
   };
   auto prepare = [&](ThreadPool* pool) {
@@ -483,8 +483,9 @@ void Tracker::EstimateRgbTimeOffset(const PreparedFrame& frame, const AnchorMatc
   // Enough to know the offset to 2 ms with residuals of 1 px.
   constexpr double kMinInformation = 1.0 / (2e-3 * 2e-3);
   const double frame_estimate = rgb_time_offset_ - gradient / information;
-  log::Debug("rgb time offset: frame ", frames_, " rate ", motion.AngleRad() / seconds * 57.3,
-             " deg/s, estimate ", frame_estimate * 1e3, " ms, information ", information);
+  log::Debug("rgb time offset: frame ", frames_, " rate ",
+             motion.AngleRad() / seconds * 180.0 / M_PI, " deg/s, estimate ", frame_estimate * 1e3,
+             " ms, information ", information);
   offset_information_ += information;
   offset_weighted_sum_ += information * frame_estimate;
   if (offset_information_ < kMinInformation) return;

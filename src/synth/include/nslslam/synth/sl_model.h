@@ -8,6 +8,7 @@
 // Pixels the projector cannot see (occluded along the projector ray) receive no pattern.
 // Sensor effects (optics blur, shot and read noise, 8-bit quantisation) are applied after.
 
+#include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <random>
@@ -70,6 +71,16 @@ ProjectorSample SampleProjector(const DepthImage& depth, const PinholeCamera& ca
 
 // Bilinear sample with integer pixel centres; 0 outside the image.
 float SampleBilinear(const ImageF32& image, double u, double v);
+// The same for a (u, v) the caller has checked is inside the image: the hot loops' inline form.
+inline float SampleBilinearInside(const ImageF32& img, double u, double v) {
+  const int x0 = std::min(static_cast<int>(u), img.width() - 2 < 0 ? 0 : img.width() - 2);
+  const int y0 = std::min(static_cast<int>(v), img.height() - 2 < 0 ? 0 : img.height() - 2);
+  const int x1 = std::min(x0 + 1, img.width() - 1), y1 = std::min(y0 + 1, img.height() - 1);
+  const float fx = static_cast<float>(u - x0), fy = static_cast<float>(v - y0);
+  const float a = img(x0, y0) + fx * (img(x1, y0) - img(x0, y0));
+  const float b = img(x0, y1) + fx * (img(x1, y1) - img(x0, y1));
+  return a + fy * (b - a);
+}
 
 ImageF32 ToFloat(const ImageU8& image);    // /255
 ImageF32 Luminance(const ImageRgb8& rgb);  // Rec. 601 luma in [0, 1]
