@@ -206,6 +206,10 @@ void GicpOptions::Validate() const {
           "rotation_eps and translation_eps must be positive");
   Require(damping >= 0 && damping < 1, "damping must be in [0, 1)");
   Require(degeneracy_ratio >= 0 && degeneracy_ratio < 1, "degeneracy_ratio must be in [0, 1)");
+  Require(std::isfinite(motion_prior_ratio) && motion_prior_ratio >= 0 && motion_prior_ratio < 1,
+          "motion_prior_ratio must be in [0, 1)");
+  Require(motion_prior_ratio == 0 || degeneracy_ratio > 0,
+          "motion_prior_ratio needs degeneracy_ratio > 0 (the scaled eigen-step)");
   Require(min_correspondences >= 6, "min_correspondences must be at least 6");
   Require(std::isfinite(noise_sigma0) && noise_sigma0 > 0, "noise_sigma0 must be positive");
   Require(std::isfinite(noise_k) && noise_k >= 0, "noise_k must be non-negative");
@@ -348,10 +352,16 @@ LinearSystem LinearizeGeo(const PreparedCloud& source, const GaussianSet& target
   return acc.Finish();
 }
 
-LinearSystem LinearizeAnchors(const std::vector<Anchor>& anchors, const SE3& T) {
+SE3 AnchorExposure::ExposureAt(const SE3& world_from_cam) const {
+  return world_from_cam * SE3::Exp(gain * (world_from_reference.Inverse() * world_from_cam).Log());
+}
+
+LinearSystem LinearizeAnchors(const std::vector<Anchor>& anchors, const SE3& T,
+                              const AnchorExposure* exposure) {
   Accumulator acc;
-  const Mat3 R = T.Rotation();
-  const Vec3 t = T.Translation();
+  const SE3 X = exposure ? exposure->ExposureAt(T) * exposure->rgb_from_depth : T;
+  const Mat3 R = X.Rotation();
+  const Vec3 t = X.Translation();
   for (const auto& a : anchors) {
     const Vec3 q = R * a.a + t;
     const Vec3 r = q - a.b;
@@ -359,7 +369,13 @@ LinearSystem LinearizeAnchors(const std::vector<Anchor>& anchors, const SE3& T) 
     const double m[6] = {W(0, 0), W(0, 1), W(0, 2), W(1, 1), W(1, 2), W(2, 2)};
     acc.Add(q.data(), r.data(), m);
   }
-  return acc.Finish();
+  LinearSystem s = acc.Finish();
+  if (exposure) {
+    const double k = 1.0 + exposure->gain;
+    s.H *= k * k;
+    s.g *= k;
+  }
+  return s;
 }
 
 double AdaptiveAlpha(const Mat6& H_geo, const Mat6& H_anc, double lo, double hi) {
@@ -423,9 +439,12 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
       Mat6 H = geo.sys.H;
       Vec6 g = geo.sys.g;
       if (use_anchors) {
-        const LinearSystem anc = LinearizeAnchors(anchors, T);
-        res.alpha = a.fixed_alpha > 0 ? a.fixed_alpha
-                                      : AdaptiveAlpha(geo.sys.H, anc.H, a.alpha_min, a.alpha_max);
+        const LinearSystem anc = LinearizeAnchors(anchors, T, a.exposure ? &*a.exposure : nullptr);
+        // The weight balances the two terms as for points seen at the depth's instant.
+        const double k = a.exposure ? 1.0 + a.exposure->gain : 1.0;
+        res.alpha = a.fixed_alpha > 0
+                        ? a.fixed_alpha
+                        : AdaptiveAlpha(geo.sys.H, anc.H / (k * k), a.alpha_min, a.alpha_max);
         H += res.alpha * anc.H;
         g += res.alpha * anc.g;
         res.anchors_used = anc.count;
@@ -442,6 +461,10 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
         const Vec6 l = es.eigenvalues();
         const Mat6& V = es.eigenvectors();
         const double lambda_s = o.damping * std::max(Hs.trace() / 6.0, 1e-12);
+        // The prior adds p I to Hs (same eigenvectors) and p times the offset from the start.
+        // Anchors constrain what depth leaves; the prior stands in for them only without.
+        const double p = use_anchors ? 0.0 : o.motion_prior_ratio * std::max(l(5), 0.0);
+        const Vec6 gp = p > 0 ? Vec6(gs + p * (P.inverse() * (T * initial.Inverse()).Log())) : gs;
         Vec6 ds = Vec6::Zero();
         int degenerate = 0;
         for (int k = 0; k < 6; ++k) {
@@ -449,7 +472,7 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
             ++degenerate;
             continue;
           }
-          ds -= (V.col(k).dot(gs) / (l(k) + lambda_s)) * V.col(k);
+          ds -= (V.col(k).dot(gp) / (l(k) + p + lambda_s)) * V.col(k);
         }
         delta = P * ds;
         res.degenerate_directions = degenerate;

@@ -184,7 +184,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
     // After a LOST frame, re-localise from the anchors' RANSAC pose when there is one.
     const SE3 start =
         Relocalizing() && !anchors.anchors.empty() ? anchors.ransac.b_from_a : r.predicted;
-    r.alignment = Align(frame.source, anchors, start, /*use_anchors=*/true);
+    r.alignment = Align(frame, anchors, start, /*use_anchors=*/true);
     std::string detail;
     LostReason verdict = Judge(r.alignment, start, &detail);
     if (verdict == LostReason::kCorrectionTooLarge)
@@ -219,6 +219,9 @@ Tracker::PreparedFrame Tracker::PrepareFrame(const TrackingInput& in,
   f.twist = Twist();
   // cam_t_from_cam_{t + offset}: the motion model's motion over the offset.
   if (f.twist) f.depth_from_rgb = SE3::Exp(rgb_time_offset_ * *f.twist);
+  const double seconds = timestamp_ - last_timestamp_;
+  if (f.twist && rgb_time_offset_ != 0 && seconds > 0 && std::isfinite(seconds))
+    f.exposure = AnchorExposure{last_pose_, rgb_time_offset_ / seconds, f.depth_from_rgb.Inverse()};
   auto extract = [&] {
     const Stopwatch t;
     if (f.anchors_on)
@@ -277,7 +280,7 @@ Tracker::AnchorMatch Tracker::MatchAnchors(const PreparedFrame& frame, TrackingR
   return m;
 }
 
-GicpResult Tracker::Align(const PreparedCloud& source, const AnchorMatch& m, const SE3& init,
+GicpResult Tracker::Align(const PreparedFrame& frame, const AnchorMatch& m, const SE3& init,
                           bool use_anchors) const {
   AlignOptions ao;
   ao.gates = config_.gicp.Gates(Relocalizing());
@@ -285,7 +288,8 @@ GicpResult Tracker::Align(const PreparedCloud& source, const AnchorMatch& m, con
   ao.fixed_alpha = config_.anchor.fixed_alpha;
   ao.alpha_min = config_.anchor.alpha_min;
   ao.alpha_max = config_.anchor.alpha_max;
-  return AlignGicp(source, *target_, m.anchors, init, config_.gicp, ao, &pool_);
+  ao.exposure = frame.exposure;
+  return AlignGicp(frame.source, *target_, m.anchors, init, config_.gicp, ao, &pool_);
 }
 
 LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& anchors,
@@ -316,7 +320,7 @@ LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& ancho
     // prediction, with no velocity or after a LOST frame) would give its verdict again.
     const bool same_terms = (a.use_anchors && had_anchors) == had_anchors;
     if (same_terms && a.start.Matrix() == first_start.Matrix()) continue;
-    GicpResult g = Align(frame.source, anchors, a.start, a.use_anchors);
+    GicpResult g = Align(frame, anchors, a.start, a.use_anchors);
     std::string why;
     if (Judge(g, a.start, &why) != LostReason::kNone) continue;
     r->alignment = std::move(g);
@@ -387,12 +391,26 @@ void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {
     r->keyframe = KeyframeKind::kMapping;
   if (r->keyframe != KeyframeKind::kNone) {
     last_mapping_keyframe_ = r->frame;
+    if (frame.exposure) SettleExposure(r->world_from_cam, frame);
     RememberKeyframe(r->frame, r->world_from_cam, frame);
   }
   UpdateMotionModel(*r);
   last_pose_ = r->world_from_cam;
   last_timestamp_ = timestamp_;
   lost_streak_ = 0;
+}
+
+void Tracker::SettleExposure(const SE3& world_from_cam, PreparedFrame& frame) const {
+  // The keyframe's points are read by later frames as fixed: place them with the motion the
+  // accepted pose implies rather than the motion model's guess.
+  const AnchorExposure& e = *frame.exposure;
+  const SE3 depth_from_rgb = world_from_cam.Inverse() * e.ExposureAt(world_from_cam);
+  const Eigen::Matrix4f move = (depth_from_rgb * e.rgb_from_depth).Matrix().cast<float>();
+  for (Eigen::Vector3f& p : frame.features.points)
+    p = move.topLeftCorner<3, 3>() * p + move.topRightCorner<3, 1>();
+  frame.depth_from_rgb = depth_from_rgb;
+  frame.twist = Vec6((e.world_from_reference.Inverse() * world_from_cam).Log() /
+                     (timestamp_ - last_timestamp_));
 }
 
 void Tracker::RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared) {
@@ -443,7 +461,7 @@ void Tracker::EstimateRgbTimeOffset(const PreparedFrame& frame, const AnchorMatc
   // Residuals against the depth alone, aligned from the same start: the pose that the anchors
   // helped fit has already absorbed part of their offset (to one frame's anchors an offset
   // looks like a pose error).
-  const GicpResult dense = Align(frame.source, m, start, /*use_anchors=*/false);
+  const GicpResult dense = Align(frame, m, start, /*use_anchors=*/false);
   std::string why;
   if (Judge(dense, start, &why) != LostReason::kNone) return;
   const SE3& pose = dense.world_from_source;

@@ -128,6 +128,44 @@ TEST(Gicp, AnchorGradientMatchesFiniteDifferences) {
   ExpectAnchorGradientMatchesFiniteDifferences(pr.anchors, T, s);
 }
 
+// With the colour exposure tied to the pose, the error is that of the points moved to the exposure
+// at T; the gradient is first order in the frame's motion: exact along translations when the frame
+// does not turn, otherwise within a few per cent of the gradient's scale (a 2 cm, 1.7 deg step).
+TEST(Gicp, AnchorsSeenAtAnotherInstantMoveWithThePose) {
+  const Problem pr = MakeProblem(14);
+  std::mt19937 rng(6);
+  const SE3 T = SE3::Exp(RandomTangent(rng, 0.2));
+  for (const bool turning : {false, true}) {
+    Vec6 motion;
+    motion << (turning ? Vec3(0.02, -0.015, 0.01) : Vec3::Zero()), Vec3(0.01, 0.02, -0.005);
+    AnchorExposure e;
+    e.world_from_reference = T * SE3::Exp(-motion);
+    e.gain = 0.6;
+    e.rgb_from_depth = SE3::Exp(0.3 * motion).Inverse();
+    const LinearSystem s = LinearizeAnchors(pr.anchors, T, &e);
+    const SE3 X = e.ExposureAt(T) * e.rgb_from_depth;
+    double e_direct = 0;
+    for (const auto& a : pr.anchors) e_direct += a.c * (X * a.a - a.b).squaredNorm();
+    EXPECT_NEAR(s.error, e_direct, 1e-9 * e_direct);
+    const double h = 1e-6;
+    for (int k = 0; k < 6; ++k) {
+      Vec6 d = Vec6::Zero();
+      d(k) = h;
+      const double ep = LinearizeAnchors(pr.anchors, SE3::Exp(d) * T, &e).error;
+      const double em = LinearizeAnchors(pr.anchors, SE3::Exp(-d) * T, &e).error;
+      const double tol =
+          turning || k < 3 ? 0.02 * s.g.cwiseAbs().maxCoeff() : 1e-5 * (1 + std::abs(s.g(k)));
+      EXPECT_NEAR((ep - em) / (2 * h), 2 * s.g(k), tol) << k << (turning ? " turning" : "");
+    }
+    // Gain 0 is the fixed point.
+    e.gain = 0;
+    e.rgb_from_depth = SE3();
+    const LinearSystem fixed = LinearizeAnchors(pr.anchors, T, &e);
+    const LinearSystem plain = LinearizeAnchors(pr.anchors, T);
+    EXPECT_LT((fixed.g - plain.g).norm(), 1e-9 * (1 + plain.g.norm()));
+  }
+}
+
 // With the depth-noise model an anchor's residual is weighted by c * info: the error and the
 // gradient are those of r^T (c info) r.
 TEST(Gicp, AnisotropicAnchorWeightsMatchTheirErrorAndFiniteDifferences) {
@@ -185,6 +223,8 @@ TEST(Gicp, RecoversKnownTransformBetweenTwoDepthFrames) {
   const PreparedCloud source = PrepareDepthCloud(db, nullptr, kCam, source_opts, &pool);
   ASSERT_GT(source.size(), 500u);
   GicpOptions go;
+  // The start is not a motion model's prediction here: no prior towards it.
+  go.motion_prior_ratio = 0;
   AlignOptions ao;
   ao.gates = go.Gates(false);
   const PreparedTarget prepared(SnapshotFrom(target), ao.gates);

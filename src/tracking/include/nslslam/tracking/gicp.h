@@ -14,6 +14,7 @@
 // fixed blocks, so results do not depend on the thread count.
 
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "nslslam/core/map.h"
@@ -98,7 +99,23 @@ Vec3 GicpResidual(const SE3& T, const Vec3& p, const Vec3& mu, Mat36* jacobian);
 LinearSystem LinearizeGeo(const PreparedCloud& source, const GaussianSet& target,
                           const std::vector<Correspondence>& pairs, const SE3& T,
                           const SE3& weights_at);
-LinearSystem LinearizeAnchors(const std::vector<Anchor>& anchors, const SE3& T);
+// When the anchors' keypoints were exposed at another instant than the depth (a colour camera
+// `offset` seconds late), where that exposure was depends on the pose being solved: at pose T it
+// is T * Exp(gain * log(reference^-1 T)) with gain = offset / frame interval (the frame's own
+// motion since the previous one, carried over the offset). The anchors' points were placed with a
+// guess of that motion (rgb_from_depth inverts it); solving with the motion tied to T removes the
+// guess's error from the pose, where a fixed guess feeds it back through the motion model.
+struct AnchorExposure {
+  SE3 world_from_reference;  // the previous frame's pose
+  double gain = 0;
+  SE3 rgb_from_depth;  // the inverse of the depth_from_rgb the anchors' points were placed with
+  // Where the keypoints were seen, for the camera at `world_from_cam` (as world_from_cam).
+  SE3 ExposureAt(const SE3& world_from_cam) const;
+};
+// The anchors' system at T. With an exposure, each point is moved to the exposure at T and the
+// Jacobian is the first-order one of the moved point, (1 + gain) times the fixed point's.
+LinearSystem LinearizeAnchors(const std::vector<Anchor>& anchors, const SE3& T,
+                              const AnchorExposure* exposure = nullptr);
 // alpha = clip(tr H_geo / tr H_anc, lo, hi); lo when tr H_anc is 0.
 double AdaptiveAlpha(const Mat6& H_geo, const Mat6& H_anc, double lo, double hi);
 
@@ -126,6 +143,7 @@ struct AlignOptions {
   bool use_anchors = false;
   double fixed_alpha = 0.0;  // > 0: use it
   double alpha_min = 1e-3, alpha_max = 1e3;
+  std::optional<AnchorExposure> exposure;  // the anchors' keypoints seen at another instant
 };
 
 // Aligns the source (camera frame) to the target from `initial` (world_from_source).

@@ -111,6 +111,10 @@ struct GicpOptions {
   double translation_eps = 1e-4;
   double damping = 1e-6;
   double degeneracy_ratio = 0.002;
+  // A prior towards the start (the motion model) of this fraction of H's largest eigenvalue, in
+  // the degeneracy test's scaled frame: directions the data constrains far less than that stay
+  // near the start (a wall and a floor leave their common line to it), the others barely move.
+  double motion_prior_ratio = 0.003;
   // Below this the alignment is not trustworthy.
   int min_correspondences = 30;
   // The depth-noise weighting of source points: sigma(z) = noise_sigma0 + noise_k (z - noise_z0)^2
@@ -137,6 +141,9 @@ struct GicpOptions {
     v("degeneracy_ratio", degeneracy_ratio,
       "directions of H with eigenvalue below this fraction of the largest are not updated (they "
       "keep the motion-model guess); 0 = plain Gauss-Newton");
+    v("motion_prior_ratio", motion_prior_ratio,
+      "prior towards the start, as a fraction of H's largest scaled eigenvalue (needs "
+      "degeneracy_ratio > 0); 0 = none");
     v("min_correspondences", min_correspondences, "fewer correspondences: LOST");
     v("depth_noise", depth_noise, "weight source points by their depth noise");
     v("noise_sigma0", noise_sigma0, "depth noise: std at noise_z0 (m)");

@@ -151,6 +151,9 @@ class Tracker {
     bool anchors_on = false;
     SE3 depth_from_rgb;  // as in KeyframeFeatures
     std::optional<Vec6> twist;
+    // The colour exposure's motion tied to the pose being solved (a non-zero offset and a motion
+    // model); the accepted pose replaces the guess in depth_from_rgb, twist and the points.
+    std::optional<AnchorExposure> exposure;
   };
   // Where an anchor came from: the current keypoint and the keyframe's.
   struct AnchorSource {
@@ -167,8 +170,10 @@ class Tracker {
   PreparedFrame PrepareFrame(const TrackingInput& in,
                              const std::shared_ptr<const MapSnapshot>& snap, TrackingResult* r);
   void Initialize(PreparedFrame& frame, TrackingResult* r);
+  // Re-places an accepted frame's anchor points with the exposure at its pose.
+  void SettleExposure(const SE3& world_from_cam, PreparedFrame& frame) const;
   AnchorMatch MatchAnchors(const PreparedFrame& frame, TrackingResult* r) const;
-  GicpResult Align(const PreparedCloud& source, const AnchorMatch& anchors, const SE3& start,
+  GicpResult Align(const PreparedFrame& frame, const AnchorMatch& anchors, const SE3& start,
                    bool use_anchors) const;
   // The verdict on an alignment from `start`: kNone when the data supports it, else why not (and
   // the detail).
