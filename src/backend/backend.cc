@@ -6,6 +6,7 @@
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/timer.h"
+#include "nslslam/tracking/gicp.h"
 
 namespace nsl::backend {
 
@@ -23,6 +24,19 @@ void BackendOptions::Validate() const {
   Require(match_ratio > 0 && match_ratio <= 1, "match_ratio must be in (0, 1]");
   Require(odometry_sigma_m > 0 && odometry_sigma_rad > 0, "odometry sigmas must be positive");
   Require(max_queue >= 1 && max_queue <= 1000, "max_queue must be in [1, 1000], got ", max_queue);
+  Require(loop_min_gap >= 1, "loop_min_gap must be at least 1");
+  Require(std::isfinite(loop_radius_m) && loop_radius_m > 0, "loop_radius_m must be positive");
+  Require(std::isfinite(loop_max_angle_deg) && loop_max_angle_deg > 0 && loop_max_angle_deg <= 180,
+          "loop_max_angle_deg must be in (0, 180]");
+  Require(loop_candidates >= 1, "loop_candidates must be at least 1");
+  Require(loop_min_inliers >= 3, "loop_min_inliers must be at least 3");
+  Require(loop_max_correction_m > 0 && loop_max_correction_deg > 0,
+          "loop_max_correction_m and loop_max_correction_deg must be positive");
+  Require(loop_sigma_m > 0 && loop_sigma_rad > 0, "loop sigmas must be positive");
+  Require(loop_refine_min_overlap >= 0 && loop_refine_min_overlap <= 1,
+          "loop_refine_min_overlap must be in [0, 1]");
+  Require(loop_refine_max_m > 0, "loop_refine_max_m must be positive");
+  WithPrefix("loop_cloud", [&] { loop_cloud.Validate(); });
   WithPrefix("ba", [&] { ba.Validate(); });
 }
 
@@ -31,7 +45,8 @@ struct Backend::Keyframe {
   SE3 tracked;    // world_from_cam from the front end
   SE3 optimised;  // world_from_cam after the latest bundle adjustment that moved it
   tracking::FeatureSet features;
-  std::vector<int> landmark;  // per feature, -1 = none
+  std::vector<int> landmark;      // per feature, -1 = none
+  tracking::PreparedCloud cloud;  // camera frame, for loop refinement
 };
 
 Backend::Backend(const PinholeCamera& camera, const BackendOptions& options)
@@ -158,10 +173,128 @@ void Backend::Process(Job job) {
                                            keyframes_.back()->tracked.Inverse() * world_from_cam;
   kf->features = extractor_.Extract(job.rgb, job.depth, camera_);
   kf->landmark.assign(kf->features.size(), -1);
+  if (options_.loop_closure && options_.loop_refine)
+    kf->cloud =
+        tracking::PrepareDepthCloud(job.depth, nullptr, camera_, options_.loop_cloud, nullptr);
   keyframes_.push_back(std::move(kf));
   ++stats_.keyframes;
   Connect(keyframes_.size() - 1);
-  OptimiseWindow();
+  if (options_.loop_closure && DetectLoop(keyframes_.size() - 1)) OptimisePoseGraph();
+  if (options_.window_ba) OptimiseWindow();
+}
+
+bool Backend::DetectLoop(size_t k) {
+  const Keyframe& cur = *keyframes_[k];
+  if (k < static_cast<size_t>(options_.loop_min_gap)) return false;
+  // Candidates by pose: the nearest old keyframes that look the same way.
+  std::vector<std::pair<double, size_t>> near;
+  for (size_t j = 0; j + static_cast<size_t>(options_.loop_min_gap) <= k; ++j) {
+    const SE3 rel = keyframes_[j]->optimised.Inverse() * cur.optimised;
+    if (rel.TranslationNorm() <= options_.loop_radius_m &&
+        rel.AngleRad() * 180.0 / M_PI <= options_.loop_max_angle_deg)
+      near.emplace_back(rel.TranslationNorm(), j);
+  }
+  std::sort(near.begin(), near.end());
+  if (near.size() > static_cast<size_t>(options_.loop_candidates))
+    near.resize(static_cast<size_t>(options_.loop_candidates));
+  bool found = false;
+  for (const auto& [distance, j] : near) {
+    const Keyframe& old = *keyframes_[j];
+    ++stats_.loop_candidates;
+    const std::vector<tracking::FeatureMatch> matches =
+        tracking::MatchFeatures(cur.features, old.features, options_.match_ratio, true);
+    if (static_cast<int>(matches.size()) < options_.loop_min_inliers) continue;
+    std::vector<Vec3> a, b;  // in each keyframe's camera
+    for (const auto& m : matches) {
+      a.push_back(cur.features.points[static_cast<size_t>(m.query)].cast<double>());
+      b.push_back(old.features.points[static_cast<size_t>(m.train)].cast<double>());
+    }
+    const tracking::RansacResult r =
+        tracking::RansacRigid(a, b, options_.ransac_threshold, options_.ransac_iterations,
+                              static_cast<uint64_t>(cur.frame) * 977 + j);
+    if (!r.ok || static_cast<int>(r.inliers.size()) < options_.loop_min_inliers) continue;
+    SE3 old_from_cur = r.b_from_a;
+    if (options_.loop_refine) {
+      const std::optional<SE3> refined = RefineLoop(old, cur, r.b_from_a);
+      if (!refined) {
+        ++stats_.loops_unrefined;
+        continue;
+      }
+      old_from_cur = *refined;
+    }
+    // The measured relative pose against the current estimate of it.
+    const SE3 estimate = old.optimised.Inverse() * cur.optimised;
+    const SE3 change = estimate.Inverse() * old_from_cur;
+    if (change.TranslationNorm() > options_.loop_max_correction_m ||
+        change.AngleRad() * 180.0 / M_PI > options_.loop_max_correction_deg) {
+      ++stats_.loops_refused;
+      continue;
+    }
+    loops_.push_back(LoopEdge{j, k, old_from_cur});
+    ++stats_.loops;
+    found = true;
+  }
+  return found;
+}
+
+std::optional<SE3> Backend::RefineLoop(const Keyframe& old, const Keyframe& cur,
+                                       const SE3& old_from_cur) const {
+  if (old.cloud.size() == 0 || cur.cloud.size() == 0) return std::nullopt;
+  auto snapshot = std::make_shared<MapSnapshot>();
+  snapshot->version = 1;
+  snapshot->gaussians.means = old.cloud.points;
+  snapshot->gaussians.covariances = old.cloud.covariances;
+  tracking::GicpOptions go;
+  go.motion_prior_ratio = 0;  // the start is RANSAC's, not a motion model's
+  tracking::AlignOptions ao;
+  ao.gates = go.Gates(false);
+  const tracking::PreparedTarget target(snapshot, ao.gates);
+  const tracking::GicpResult g =
+      tracking::AlignGicp(cur.cloud, target, {}, old_from_cur, go, ao, nullptr);
+  if (!g.world_from_source.AllFinite() || g.inlier_ratio < options_.loop_refine_min_overlap ||
+      g.correspondences < go.min_correspondences)
+    return std::nullopt;
+  if ((old_from_cur.Inverse() * g.world_from_source).TranslationNorm() > options_.loop_refine_max_m)
+    return std::nullopt;
+  return g.world_from_source;
+}
+
+BaRelativePose Backend::Odometry(size_t a, size_t b, int ia, int ib) const {
+  // The front end drifts with the motion: the noise grows with the relative pose (floors at 0.1 m
+  // and 0.1 rad).
+  const SE3 z = keyframes_[a]->tracked.Inverse() * keyframes_[b]->tracked;
+  const double sr = options_.odometry_sigma_rad * std::max(1.0, z.AngleRad() / 0.1);
+  const double st = options_.odometry_sigma_m * std::max(1.0, z.TranslationNorm() / 0.1);
+  Mat6 s = Mat6::Zero();
+  s.diagonal() << 1 / sr, 1 / sr, 1 / sr, 1 / st, 1 / st, 1 / st;
+  return BaRelativePose{ia, ib, z, s};
+}
+
+void Backend::OptimisePoseGraph() {
+  // All keyframes, odometry between consecutive ones and every loop; the first holds the gauge.
+  BaProblem p;
+  p.camera = camera_;
+  for (const auto& kf : keyframes_) p.poses.push_back(kf->optimised);
+  p.fixed.assign(keyframes_.size(), false);
+  p.fixed[0] = true;
+  for (size_t k = 0; k + 1 < keyframes_.size(); ++k)
+    p.relative_poses.push_back(Odometry(k, k + 1, static_cast<int>(k), static_cast<int>(k + 1)));
+  Mat6 loop_info = Mat6::Zero();
+  loop_info.diagonal() << Vec3::Constant(1 / options_.loop_sigma_rad),
+      Vec3::Constant(1 / options_.loop_sigma_m);
+  for (const LoopEdge& l : loops_)
+    p.relative_poses.push_back(
+        {static_cast<int>(l.i), static_cast<int>(l.j), l.i_from_j, loop_info});
+  const BaResult r = SolveBundleAdjustment(p, options_.ba);
+  stats_.pose_graph_ms.push_back(r.seconds * 1e3);
+  // Landmarks move with the keyframe that created them.
+  std::vector<SE3> correction(keyframes_.size());
+  for (size_t k = 0; k < keyframes_.size(); ++k) {
+    correction[k] = r.poses[k] * keyframes_[k]->optimised.Inverse();
+    keyframes_[k]->optimised = r.poses[k];
+  }
+  for (size_t l = 0; l < landmarks_.size(); ++l)
+    landmarks_[l] = correction[landmark_owner_[l]] * landmarks_[l];
 }
 
 void Backend::Connect(size_t k) {
@@ -198,6 +331,7 @@ void Backend::Connect(size_t k) {
       if (lt < 0) {
         lt = static_cast<int>(landmarks_.size());
         landmarks_.push_back(b[static_cast<size_t>(i)]);
+        landmark_owner_.push_back(j);
         ++stats_.landmarks;
         ++stats_.observations;
       }
@@ -237,23 +371,19 @@ void Backend::OptimiseWindow() {
       o.range = kf.features.points[f].cast<double>().norm();
       obs.push_back(o);
     }
-    if (!in_window && obs.empty()) continue;
+    // The keyframe just before the window stays in it (fixed) for its odometry to the window.
+    if (!in_window && obs.empty() && k + 1 != start) continue;
     keyframe_of.push_back(k);
     p.poses.push_back(kf.optimised);
     // The first keyframe holds the gauge; so do the older ones outside the window.
     p.fixed.push_back(!in_window || k == 0);
     p.observations.insert(p.observations.end(), obs.begin(), obs.end());
   }
-  // Odometry between consecutive window keyframes, as the front end tracked them.
+  // Odometry into and between the window's keyframes, as the front end tracked them.
   for (size_t i = 0; i + 1 < keyframe_of.size(); ++i) {
     const size_t a = keyframe_of[i], b = keyframe_of[i + 1];
-    if (a < start || b != a + 1) continue;
-    const SE3 z = keyframes_[a]->tracked.Inverse() * keyframes_[b]->tracked;
-    Mat6 s = Mat6::Zero();
-    const double sr = options_.odometry_sigma_rad * std::max(1.0, z.AngleRad() / 0.1);
-    const double st = options_.odometry_sigma_m * std::max(1.0, z.TranslationNorm() / 0.1);
-    s.diagonal() << 1 / sr, 1 / sr, 1 / sr, 1 / st, 1 / st, 1 / st;
-    p.relative_poses.push_back({static_cast<int>(i), static_cast<int>(i + 1), z, s});
+    if (b < start || b != a + 1) continue;
+    p.relative_poses.push_back(Odometry(a, b, static_cast<int>(i), static_cast<int>(i + 1)));
   }
   // Without an older fixed keyframe the window's first holds the gauge.
   if (std::none_of(p.fixed.begin(), p.fixed.end(), [](bool f) { return f; })) p.fixed[0] = true;

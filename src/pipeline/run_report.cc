@@ -172,7 +172,15 @@ nlohmann::json RunReport::Metrics() const {
                          {"solves", b.solves},
                          {"solve_ms_median", ms.empty() ? 0.0 : ms[ms.size() / 2]},
                          {"solve_ms_max", ms.empty() ? 0.0 : ms.back()},
-                         {"caller_wait_ms", b.caller_wait_ms}});
+                         {"caller_wait_ms", b.caller_wait_ms},
+                         {"loop_candidates", b.loop_candidates},
+                         {"loops", b.loops},
+                         {"loops_refused", b.loops_refused},
+                         {"pose_graph_solves", b.pose_graph_ms.size()},
+                         {"pose_graph_ms_max", b.pose_graph_ms.empty()
+                                                   ? 0.0
+                                                   : *std::max_element(b.pose_graph_ms.begin(),
+                                                                       b.pose_graph_ms.end())}});
   }
   return j;
 }

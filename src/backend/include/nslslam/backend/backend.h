@@ -30,6 +30,8 @@
 #include "nslslam/core/image.h"
 #include "nslslam/core/se3.h"
 #include "nslslam/tracking/anchors.h"
+#include "nslslam/tracking/cloud.h"
+#include "nslslam/tracking/options.h"
 
 namespace nsl::backend {
 
@@ -40,6 +42,7 @@ struct BackendOptions {
   int min_frames = 5;
   double min_translation_m = 0.08;
   double min_rotation_deg = 20.0;
+  bool window_ba = false;          // the windowed bundle adjustment after each keyframe
   int window = 20;                 // keyframes optimised together
   int match_keyframes = 4;         // each new keyframe is matched to this many previous ones
   int min_inliers = 12;            // RANSAC inliers for a verified keyframe pair
@@ -51,6 +54,30 @@ struct BackendOptions {
   double odometry_sigma_m = 0.01;
   double odometry_sigma_rad = 0.005;
   BaOptions ba;
+  // Loop closure beyond the window: keyframes at least loop_min_gap keyframes older whose
+  // optimised pose lies within loop_radius_m and loop_max_angle_deg of the new one are candidates
+  // (the nearest loop_candidates); a candidate whose ORB matches give at least loop_min_inliers
+  // RANSAC inliers and a relative pose within loop_max_correction_* of the current estimate is a
+  // loop: a relative-pose factor, then a pose graph over all keyframes. The correction bound is
+  // what tells a revisit from a repeated structure elsewhere (the same furniture one step over).
+  bool loop_closure = true;
+  int loop_min_gap = 20;
+  double loop_radius_m = 1.0;
+  double loop_max_angle_deg = 45.0;
+  int loop_candidates = 3;
+  int loop_min_inliers = 40;
+  double loop_max_correction_m = 0.5;
+  double loop_max_correction_deg = 20.0;
+  double loop_sigma_m = 0.03;
+  double loop_sigma_rad = 0.01;
+  // The RANSAC pose of a loop is refined by GICP between the two keyframes' depth clouds (the
+  // keypoints' depth is the least reliable depth there is: corners sit on edges); a refinement
+  // with less overlap than this, or moving farther than loop_refine_max_m from RANSAC, refuses the
+  // loop. false keeps the RANSAC pose.
+  bool loop_refine = true;
+  double loop_refine_min_overlap = 0.3;
+  double loop_refine_max_m = 0.1;
+  tracking::CloudOptions loop_cloud;
   bool threaded = true;
   int max_queue = 8;  // keyframes waiting for the backend's thread before AddFrame waits
 
@@ -61,6 +88,7 @@ struct BackendOptions {
     v("min_frames", min_frames, "backend keyframe: at least this many frames after the last");
     v("min_translation_m", min_translation_m, "backend keyframe: or this much translation (m)");
     v("min_rotation_deg", min_rotation_deg, "backend keyframe: or this much rotation (deg)");
+    v("window_ba", window_ba, "bundle-adjust the latest keyframes after each new one");
     v("window", window, "keyframes optimised together");
     v("match_keyframes", match_keyframes, "a new keyframe is matched to this many previous ones");
     v("min_inliers", min_inliers, "RANSAC inliers for a verified keyframe pair");
@@ -75,6 +103,24 @@ struct BackendOptions {
     v("ba_loss_scale", ba.loss_scale, "bundle adjustment: robust loss scale (sigmas)");
     v("ba_range_sigma_1m", ba.range_sigma_1m,
       "bundle adjustment: depth range noise at 1 m (m; grows with r^2)");
+    v("loop_closure", loop_closure, "close loops beyond the window with a pose graph");
+    v("loop_min_gap", loop_min_gap, "loop candidates: at least this many keyframes older");
+    v("loop_radius_m", loop_radius_m, "loop candidates: within this distance (m)");
+    v("loop_max_angle_deg", loop_max_angle_deg, "loop candidates: within this rotation (deg)");
+    v("loop_candidates", loop_candidates, "loop candidates verified per keyframe (nearest)");
+    v("loop_min_inliers", loop_min_inliers, "RANSAC inliers for a verified loop");
+    v("loop_max_correction_m", loop_max_correction_m,
+      "a loop moving the relative pose by more than this is refused (m)");
+    v("loop_max_correction_deg", loop_max_correction_deg,
+      "a loop moving the relative pose by more than this is refused (deg)");
+    v("loop_sigma_m", loop_sigma_m, "loop factor: translation std (m)");
+    v("loop_sigma_rad", loop_sigma_rad, "loop factor: rotation std (rad)");
+    v("loop_refine", loop_refine, "refine a loop's pose by GICP between the keyframes' depth");
+    v("loop_refine_min_overlap", loop_refine_min_overlap,
+      "loop refinement: least fraction of points with a correspondence");
+    v("loop_refine_max_m", loop_refine_max_m,
+      "loop refinement: a refined pose farther than this from RANSAC refuses the loop (m)");
+    v("loop_cloud_voxel", loop_cloud.voxel_size, "loop refinement: depth cloud voxel (m)");
     v("threaded", threaded, "solve on the backend's own thread (false: inside the caller)");
     v("max_queue", max_queue, "keyframes waiting for the backend's thread before tracking waits");
   }
@@ -88,6 +134,11 @@ struct BackendStatistics {
   int rejected_pairs = 0;
   int solves = 0;
   std::vector<double> solve_ms;
+  int loop_candidates = 0;  // candidates verified
+  int loops = 0;            // accepted
+  int loops_refused = 0;    // verified geometrically but beyond the correction bound
+  int loops_unrefined = 0;  // refused by the depth refinement
+  std::vector<double> pose_graph_ms;
   double caller_wait_ms = 0;  // time AddFrame waited for a full queue
 };
 
@@ -126,7 +177,15 @@ class Backend {
   bool IsKeyframe(int frame, const SE3& pose) const;
   void Process(Job job);  // the backend's thread (or the caller's when not threaded)
   void Connect(size_t k);
+  // Verifies loop candidates for keyframe k; true when a loop factor was added.
+  bool DetectLoop(size_t k);
+  void OptimisePoseGraph();
+  // GICP of cur's depth cloud against old's from RANSAC's old_from_cur; nullopt when refused.
+  std::optional<SE3> RefineLoop(const Keyframe& old, const Keyframe& cur,
+                                const SE3& old_from_cur) const;
   void OptimiseWindow();
+  // The front end's relative motion between keyframes a < b as a factor (problem indices ia, ib).
+  BaRelativePose Odometry(size_t a, size_t b, int ia, int ib) const;
   void Loop();
   void RethrowFailure();
   void RequireFinished(const char* what) const;
@@ -141,6 +200,12 @@ class Backend {
   tracking::FeatureExtractor extractor_;
   std::vector<std::unique_ptr<Keyframe>> keyframes_;
   std::vector<Vec3> landmarks_;
+  std::vector<size_t> landmark_owner_;  // the keyframe whose observation created it
+  struct LoopEdge {
+    size_t i, j;  // keyframes, i older
+    SE3 i_from_j;
+  };
+  std::vector<LoopEdge> loops_;
   BackendStatistics stats_;
   // The queue between the two.
   std::mutex mutex_;  // guards queue_, stop_, failure_, caller_wait_ms_
