@@ -176,6 +176,7 @@ nlohmann::json RunReport::Metrics() const {
                          {"loop_candidates", b.loop_candidates},
                          {"loops", b.loops},
                          {"loops_refused", b.loops_refused},
+                         {"loops_unrefined", b.loops_unrefined},
                          {"pose_graph_solves", b.pose_graph_ms.size()},
                          {"pose_graph_ms_max", b.pose_graph_ms.empty()
                                                    ? 0.0
