@@ -5,6 +5,7 @@
 #include <map>
 
 #include "nslslam/core/error.h"
+#include "nslslam/core/log.h"
 #include "nslslam/core/timer.h"
 #include "nslslam/tracking/gicp.h"
 
@@ -36,6 +37,8 @@ void BackendOptions::Validate() const {
   Require(loop_refine_min_overlap >= 0 && loop_refine_min_overlap <= 1,
           "loop_refine_min_overlap must be in [0, 1]");
   Require(loop_refine_max_m > 0, "loop_refine_max_m must be positive");
+  Require(loop_refine_min_weakest >= 0 && loop_refine_min_weakest < 1,
+          "loop_refine_min_weakest must be in [0, 1)");
   WithPrefix("loop_cloud", [&] { loop_cloud.Validate(); });
   WithPrefix("ba", [&] { ba.Validate(); });
 }
@@ -231,6 +234,10 @@ bool Backend::DetectLoop(size_t k) {
       continue;
     }
     loops_.push_back(LoopEdge{j, k, old_from_cur});
+    const Eigen::Quaterniond q(old_from_cur.Rotation());
+    log::Debug("backend: loop ", old.frame, " ", cur.frame, " ", old_from_cur.Translation().x(),
+               " ", old_from_cur.Translation().y(), " ", old_from_cur.Translation().z(), " ", q.x(),
+               " ", q.y(), " ", q.z(), " ", q.w(), " change ", change.TranslationNorm(), " m");
     ++stats_.loops;
     found = true;
   }
@@ -251,8 +258,11 @@ std::optional<SE3> Backend::RefineLoop(const Keyframe& old, const Keyframe& cur,
   const tracking::PreparedTarget target(snapshot, ao.gates);
   const tracking::GicpResult g =
       tracking::AlignGicp(cur.cloud, target, {}, old_from_cur, go, ao, nullptr);
+  log::Debug("backend: loop refinement ", old.frame, " ", cur.frame, " weakest ",
+             g.geo_weakest_ratio, " overlap ", g.inlier_ratio);
   if (!g.world_from_source.AllFinite() || g.inlier_ratio < options_.loop_refine_min_overlap ||
-      g.correspondences < go.min_correspondences)
+      g.correspondences < go.min_correspondences ||
+      g.geo_weakest_ratio < options_.loop_refine_min_weakest)
     return std::nullopt;
   if ((old_from_cur.Inverse() * g.world_from_source).TranslationNorm() > options_.loop_refine_max_m)
     return std::nullopt;

@@ -31,6 +31,7 @@
 #include "nslslam/core/se3.h"
 #include "nslslam/tracking/anchors.h"
 #include "nslslam/tracking/cloud.h"
+#include "nslslam/tracking/gicp.h"
 #include "nslslam/tracking/options.h"
 
 namespace nsl::backend {
@@ -77,6 +78,10 @@ struct BackendOptions {
   bool loop_refine = true;
   double loop_refine_min_overlap = 0.3;
   double loop_refine_max_m = 0.1;
+  // GICP slides along what depth leaves weakly observed (a wall and a floor leave their common
+  // line): a refinement whose weakest direction is below this fraction of its strongest
+  // (GicpResult::geo_weakest_ratio) refuses the loop.
+  double loop_refine_min_weakest = 0.02;
   tracking::CloudOptions loop_cloud;
   bool threaded = true;
   int max_queue = 8;  // keyframes waiting for the backend's thread before AddFrame waits
@@ -120,6 +125,8 @@ struct BackendOptions {
       "loop refinement: least fraction of points with a correspondence");
     v("loop_refine_max_m", loop_refine_max_m,
       "loop refinement: a refined pose farther than this from RANSAC refuses the loop (m)");
+    v("loop_refine_min_weakest", loop_refine_min_weakest,
+      "loop refinement: least weakest/strongest eigenvalue ratio of its depth alignment");
     v("loop_cloud_voxel", loop_cloud.voxel_size, "loop refinement: depth cloud voxel (m)");
     v("threaded", threaded, "solve on the backend's own thread (false: inside the caller)");
     v("max_queue", max_queue, "keyframes waiting for the backend's thread before tracking waits");
