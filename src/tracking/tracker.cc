@@ -350,6 +350,12 @@ LostReason Tracker::Judge(const GicpResult& g, const SE3& start, std::string* de
   // A correction the start cannot explain is not trusted.
   if (!WithinCorrectionBound(start, g.world_from_source, detail))
     return LostReason::kCorrectionTooLarge;
+  // Nor a pose farther from the last one than the camera moves in a frame: a start that is itself
+  // far off (a motion model fed by a sliding pose) would otherwise carry every pose after it away.
+  if (have_last_ && !WithinCorrectionBound(last_pose_, g.world_from_source, detail)) {
+    *detail = "motion from the last pose too large: " + *detail;
+    return LostReason::kCorrectionTooLarge;
+  }
   return LostReason::kNone;
 }
 

@@ -160,6 +160,26 @@ TEST(Tracker, ACorrectionTooLargeForThePredictionIsRetrackedFromTheLastPose) {
   EXPECT_TRUE(back.relocalized);
 }
 
+// A camera that speeds up to twice the per-frame bound in one frame: the alignment from the
+// prediction finds it within the bound of the prediction, but it moved farther from the last pose
+// than a frame allows, and re-tracking from the last pose cannot reach it either: LOST, and the
+// next frame re-localises with the bound grown.
+TEST(Tracker, APoseFartherFromTheLastOneThanTheBoundIsNotAccepted) {
+  Harness run(false);
+  run.config.tracking.max_correction_m = 0.012;
+  run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, PoseAt(0));
+  const double x[] = {0.0, 0.008, 0.016, 0.030, 0.038};
+  auto truth = [&](int i) { return SE3::Trans(x[i], 0, 0) * PoseAt(0); };
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(run.Frame(i, truth(i)).ok()) << i;
+  const TrackingResult fast = run.Frame(3, truth(3));
+  EXPECT_EQ(fast.status, TrackingStatus::kLost);
+  EXPECT_EQ(fast.lost_reason, LostReason::kCorrectionTooLarge);
+  EXPECT_NE(fast.lost_detail.find("from the last pose"), std::string::npos) << fast.lost_detail;
+  const TrackingResult back = run.Frame(4, truth(4));
+  EXPECT_TRUE(back.ok()) << back.lost_detail;
+  EXPECT_LT((truth(4).Inverse() * back.world_from_cam).TranslationNorm(), 0.003);
+}
+
 // A flat wall filling the view: depth alone cannot tell a slide along it (three directions
 // unobserved). Without anchors every frame is OK (it matches the map) but reported as a weak view.
 TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {
