@@ -352,14 +352,14 @@ LostReason Tracker::Judge(const GicpResult& g, const SE3& start, std::string* de
     return LostReason::kCorrectionTooLarge;
   // Nor a pose farther from the last one than the camera moves in a frame: a start that is itself
   // far off (a motion model fed by a sliding pose) would otherwise carry every pose after it away.
-  if (have_last_ && !WithinCorrectionBound(last_pose_, g.world_from_source, detail)) {
-    *detail = "motion from the last pose too large: " + *detail;
+  if (have_last_ &&
+      !WithinCorrectionBound(last_pose_, g.world_from_source, detail, "motion from the last pose"))
     return LostReason::kCorrectionTooLarge;
-  }
   return LostReason::kNone;
 }
 
-bool Tracker::WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail) const {
+bool Tracker::WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail,
+                                    const char* what) const {
   // After LOST frames the camera may have moved for as many frames without a measurement: the
   // bound grows with them.
   const SE3 correction = from.Inverse() * to;
@@ -369,8 +369,8 @@ bool Tracker::WithinCorrectionBound(const SE3& from, const SE3& to, std::string*
   const double max_deg = std::min(180.0, scale * config_.tracking.max_correction_deg);
   const bool ok = correction.TranslationNorm() <= max_m && deg <= max_deg;
   if (!ok && detail)
-    *detail = Str("correction from the start too large (", correction.TranslationNorm(), " m, ",
-                  deg, " deg; at most ", max_m, " m, ", max_deg, " deg)");
+    *detail = Str(what, " too large (", correction.TranslationNorm(), " m, ", deg, " deg; at most ",
+                  max_m, " m, ", max_deg, " deg)");
   return ok;
 }
 

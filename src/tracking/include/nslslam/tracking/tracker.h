@@ -175,12 +175,13 @@ class Tracker {
   AnchorMatch MatchAnchors(const PreparedFrame& frame, TrackingResult* r) const;
   GicpResult Align(const PreparedFrame& frame, const AnchorMatch& anchors, const SE3& start,
                    bool use_anchors) const;
-  // The verdict on an alignment from `start`: kNone when the data supports it, else why not (and
-  // the detail).
+  // The verdict on an alignment from `start`: kNone when the data supports it and it lies within
+  // the bound of both `start` and the last pose, else why not (and the detail).
   LostReason Judge(const GicpResult& alignment, const SE3& start, std::string* detail) const;
   // Whether `to` is within tracking.max_correction_* of `from` (scaled by the frames lost since the
   // last accepted one); writes the verdict's detail when not and detail is given.
-  bool WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail = nullptr) const;
+  bool WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail = nullptr,
+                             const char* what = "correction from the start") const;
   // After a too-large correction: aligns again from the other starts; kNone and r->alignment set
   // when one is accepted, else kCorrectionTooLarge with `detail` extended.
   LostReason Retrack(const PreparedFrame& frame, const AnchorMatch& anchors, const SE3& first_start,
