@@ -4,6 +4,9 @@
 #include <cmath>
 #include <map>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
 #include "nslslam/core/timer.h"
@@ -217,13 +220,14 @@ bool Backend::DetectLoop(size_t k) {
                               static_cast<uint64_t>(cur.frame) * 977 + j);
     if (!r.ok || static_cast<int>(r.inliers.size()) < options_.loop_min_inliers) continue;
     SE3 old_from_cur = r.b_from_a;
+    std::optional<tracking::GicpResult> refined;
     if (options_.loop_refine) {
-      const std::optional<SE3> refined = RefineLoop(old, cur, r.b_from_a);
+      refined = RefineLoop(old, cur, r.b_from_a);
       if (!refined) {
         ++stats_.loops_unrefined;
         continue;
       }
-      old_from_cur = *refined;
+      old_from_cur = refined->world_from_source;
     }
     // The measured relative pose against the current estimate of it.
     const SE3 estimate = old.optimised.Inverse() * cur.optimised;
@@ -233,7 +237,7 @@ bool Backend::DetectLoop(size_t k) {
       ++stats_.loops_refused;
       continue;
     }
-    loops_.push_back(LoopEdge{j, k, old_from_cur});
+    loops_.push_back(LoopEdge{j, k, old_from_cur, LoopInformation(refined ? &*refined : nullptr)});
     const Eigen::Quaterniond q(old_from_cur.Rotation());
     log::Debug("backend: loop ", old.frame, " ", cur.frame, " ", old_from_cur.Translation().x(),
                " ", old_from_cur.Translation().y(), " ", old_from_cur.Translation().z(), " ", q.x(),
@@ -244,8 +248,8 @@ bool Backend::DetectLoop(size_t k) {
   return found;
 }
 
-std::optional<SE3> Backend::RefineLoop(const Keyframe& old, const Keyframe& cur,
-                                       const SE3& old_from_cur) const {
+std::optional<tracking::GicpResult> Backend::RefineLoop(const Keyframe& old, const Keyframe& cur,
+                                                        const SE3& old_from_cur) const {
   if (old.cloud.size() == 0 || cur.cloud.size() == 0) return std::nullopt;
   auto snapshot = std::make_shared<MapSnapshot>();
   snapshot->version = 1;
@@ -266,7 +270,28 @@ std::optional<SE3> Backend::RefineLoop(const Keyframe& old, const Keyframe& cur,
     return std::nullopt;
   if ((old_from_cur.Inverse() * g.world_from_source).TranslationNorm() > options_.loop_refine_max_m)
     return std::nullopt;
-  return g.world_from_source;
+  return g;
+}
+
+Mat6 Backend::LoopInformation(const tracking::GicpResult* refined) const {
+  Mat6 fixed = Mat6::Zero();
+  fixed.diagonal() << Vec3::Constant(1 / options_.loop_sigma_rad),
+      Vec3::Constant(1 / options_.loop_sigma_m);
+  if (!refined || !options_.loop_hessian_information) return fixed;
+  // GICP's Hessian is over a left perturbation of old_from_cur (old's frame); the loop factor's
+  // error is a right one (cur's frame): delta = Ad(Z) eps.
+  const Mat6 ad = refined->world_from_source.Adjoint();
+  const Mat6 h = ad.transpose() * refined->hessian * ad;
+  const double best =
+      Eigen::SelfAdjointEigenSolver<Mat3>(h.bottomRightCorner<3, 3>(), Eigen::EigenvaluesOnly)
+          .eigenvalues()(2);
+  if (!(best > 0) || !h.allFinite()) return fixed;
+  // A floor far below the fixed sigmas keeps it positive definite.
+  Mat6 info = h / (best * options_.loop_sigma_m * options_.loop_sigma_m);
+  info.diagonal() += 1e-4 * fixed.diagonal().cwiseAbs2();
+  const Eigen::LLT<Mat6> llt(info);
+  if (llt.info() != Eigen::Success) return fixed;
+  return llt.matrixU();
 }
 
 BaRelativePose Backend::Odometry(size_t a, size_t b, int ia, int ib) const {
@@ -289,12 +314,9 @@ void Backend::OptimisePoseGraph() {
   p.fixed[0] = true;
   for (size_t k = 0; k + 1 < keyframes_.size(); ++k)
     p.relative_poses.push_back(Odometry(k, k + 1, static_cast<int>(k), static_cast<int>(k + 1)));
-  Mat6 loop_info = Mat6::Zero();
-  loop_info.diagonal() << Vec3::Constant(1 / options_.loop_sigma_rad),
-      Vec3::Constant(1 / options_.loop_sigma_m);
   for (const LoopEdge& l : loops_)
     p.relative_poses.push_back(
-        {static_cast<int>(l.i), static_cast<int>(l.j), l.i_from_j, loop_info});
+        {static_cast<int>(l.i), static_cast<int>(l.j), l.i_from_j, l.sqrt_information});
   const BaResult r = SolveBundleAdjustment(p, options_.ba);
   stats_.pose_graph_ms.push_back(r.seconds * 1e3);
   // Landmarks move with the keyframe that created them.

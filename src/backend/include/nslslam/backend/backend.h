@@ -81,7 +81,11 @@ struct BackendOptions {
   // GICP slides along what depth leaves weakly observed (a wall and a floor leave their common
   // line): a refinement whose weakest direction is below this fraction of its strongest
   // (GicpResult::geo_weakest_ratio) refuses the loop.
-  double loop_refine_min_weakest = 0.02;
+  double loop_refine_min_weakest = 0.0;
+  // A refined loop's information is its depth alignment's Hessian, scaled so that its best
+  // constrained translation has loop_sigma_m: directions the depth leaves weak stay weak (a wall
+  // and a floor say nothing along their common line). false: the fixed loop sigmas.
+  bool loop_hessian_information = true;
   tracking::CloudOptions loop_cloud;
   bool threaded = true;
   int max_queue = 8;  // keyframes waiting for the backend's thread before AddFrame waits
@@ -127,6 +131,8 @@ struct BackendOptions {
       "loop refinement: a refined pose farther than this from RANSAC refuses the loop (m)");
     v("loop_refine_min_weakest", loop_refine_min_weakest,
       "loop refinement: least weakest/strongest eigenvalue ratio of its depth alignment");
+    v("loop_hessian_information", loop_hessian_information,
+      "weight a refined loop by its depth alignment's Hessian (false: the fixed sigmas)");
     v("loop_cloud_voxel", loop_cloud.voxel_size, "loop refinement: depth cloud voxel (m)");
     v("threaded", threaded, "solve on the backend's own thread (false: inside the caller)");
     v("max_queue", max_queue, "keyframes waiting for the backend's thread before tracking waits");
@@ -188,8 +194,10 @@ class Backend {
   bool DetectLoop(size_t k);
   void OptimisePoseGraph();
   // GICP of cur's depth cloud against old's from RANSAC's old_from_cur; nullopt when refused.
-  std::optional<SE3> RefineLoop(const Keyframe& old, const Keyframe& cur,
-                                const SE3& old_from_cur) const;
+  std::optional<tracking::GicpResult> RefineLoop(const Keyframe& old, const Keyframe& cur,
+                                                 const SE3& old_from_cur) const;
+  // A loop factor's square-root information: fixed sigmas, or its refinement's Hessian.
+  Mat6 LoopInformation(const tracking::GicpResult* refined) const;
   void OptimiseWindow();
   // The front end's relative motion between keyframes a < b as a factor (problem indices ia, ib).
   BaRelativePose Odometry(size_t a, size_t b, int ia, int ib) const;
@@ -211,6 +219,7 @@ class Backend {
   struct LoopEdge {
     size_t i, j;  // keyframes, i older
     SE3 i_from_j;
+    Mat6 sqrt_information;
   };
   std::vector<LoopEdge> loops_;
   BackendStatistics stats_;
