@@ -171,5 +171,43 @@ TEST(Backend, RepeatedStructureElsewhereIsNotALoop) {
   EXPECT_GT((tracked.back().Inverse() * fooled.corrected.back()).TranslationNorm(), 0.1);
 }
 
+// A keyframe the backend's thread cannot process (colour and depth sizes differ) fails there; the
+// caller sees the error at the next AddFrame or at Finish, not a silent stop.
+TEST(Backend, AFailureOnTheBackendThreadReachesTheCaller) {
+  Backend b(kCam, BackendOptions());
+  DepthImage d(kCam.width, kCam.height, 1.0f);
+  ImageRgb8 wrong(kCam.width / 2, kCam.height);
+  // The thread may fail before AddFrame returns (AddFrame rethrows) or after (Finish does).
+  bool thrown = false;
+  try {
+    b.AddFrame(0, SE3(), wrong, d);
+    b.Finish();
+  } catch (const Error& e) {
+    thrown = true;
+    EXPECT_NE(std::string(e.what()).find("sizes differ"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(thrown);
+  EXPECT_THROW(b.Finish(), Error);  // the failure stays reported
+}
+
+TEST(Backend, BadOptionsAndOutOfOrderFramesAreErrors) {
+  BackendOptions o;
+  o.window = 1;
+  EXPECT_THROW(Backend(kCam, o), Error);
+  o = BackendOptions();
+  o.ba.pixel_sigma = -1;
+  try {
+    Backend b(kCam, o);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("backend.ba"), std::string::npos) << e.what();
+  }
+  Backend b(kCam, BackendOptions());
+  DepthImage d(kCam.width, kCam.height, 1.0f);
+  ImageRgb8 c(kCam.width, kCam.height);
+  EXPECT_TRUE(b.AddFrame(3, SE3(), c, d));
+  EXPECT_THROW(b.AddFrame(2, SE3(), c, d), Error);
+}
+
 }  // namespace
 }  // namespace nsl::backend
