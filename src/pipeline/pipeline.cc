@@ -126,7 +126,7 @@ class Run {
     if (!backend_ || !r.ok()) return;
     if (frame.rgb.empty()) {
       if (!warned_no_rgb_)
-        log::Warn("backend: frame ", r.frame, " has no colour; the backend skips such frames");
+        log::Info("backend: frame ", r.frame, " has no colour; the backend skips such frames");
       warned_no_rgb_ = true;
       return;
     }

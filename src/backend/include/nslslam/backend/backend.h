@@ -37,7 +37,7 @@
 namespace nsl::backend {
 
 struct BackendOptions {
-  bool enabled = false;
+  bool enabled = true;
   // Backend keyframe: at least min_frames after the last one and at least min_translation_m or
   // min_rotation_deg of motion from it (the paper's 5 frames, 0.08 m, 20 deg).
   int min_frames = 5;
