@@ -251,15 +251,11 @@ bool Backend::DetectLoop(size_t k) {
 std::optional<tracking::GicpResult> Backend::RefineLoop(const Keyframe& old, const Keyframe& cur,
                                                         const SE3& old_from_cur) const {
   if (old.cloud.size() == 0 || cur.cloud.size() == 0) return std::nullopt;
-  auto snapshot = std::make_shared<MapSnapshot>();
-  snapshot->version = 1;
-  snapshot->gaussians.means = old.cloud.points;
-  snapshot->gaussians.covariances = old.cloud.covariances;
   tracking::GicpOptions go;
   go.motion_prior_ratio = 0;  // the start is RANSAC's, not a motion model's
   tracking::AlignOptions ao;
   ao.gates = go.Gates(false);
-  const tracking::PreparedTarget target(snapshot, ao.gates);
+  const tracking::PreparedTarget target(tracking::CloudSnapshot(old.cloud), ao.gates);
   const tracking::GicpResult g =
       tracking::AlignGicp(cur.cloud, target, {}, old_from_cur, go, ao, nullptr);
   log::Debug("backend: loop refinement ", old.frame, " ", cur.frame, " weakest ",

@@ -195,6 +195,14 @@ Reduced Reduce(const PreparedCloud& src, const PreparedTarget& target, const SE3
 
 }  // namespace
 
+std::shared_ptr<const MapSnapshot> CloudSnapshot(const PreparedCloud& cloud) {
+  auto snapshot = std::make_shared<MapSnapshot>();
+  snapshot->version = 1;
+  snapshot->gaussians.means = cloud.points;
+  snapshot->gaussians.covariances = cloud.covariances;
+  return snapshot;
+}
+
 void GicpOptions::Validate() const {
   Require(max_iterations >= 1 && max_iterations <= 1000, "max_iterations must be in [1, 1000]");
   Require(fine_gate > 0 && coarse_gate >= fine_gate && coarse_gate <= 5.0,

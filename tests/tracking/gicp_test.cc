@@ -195,14 +195,6 @@ TEST(Gicp, AdaptiveAlphaIsClippedTraceRatio) {
   EXPECT_DOUBLE_EQ(AdaptiveAlpha(Hg, Mat6::Zero(), 1e-3, 1e3), 1e-3);
 }
 
-std::shared_ptr<MapSnapshot> SnapshotFrom(const PreparedCloud& world) {
-  auto snap = std::make_shared<MapSnapshot>();
-  snap->version = 1;
-  snap->gaussians.means = world.points;
-  snap->gaussians.covariances = world.covariances;
-  return snap;
-}
-
 TEST(Gicp, RecoversKnownTransformBetweenTwoDepthFrames) {
   const test::BoxScene scene;
   const SE3 pose_a = SE3::Trans(0.1, 0.0, -0.2);
@@ -227,7 +219,7 @@ TEST(Gicp, RecoversKnownTransformBetweenTwoDepthFrames) {
   go.motion_prior_ratio = 0;
   AlignOptions ao;
   ao.gates = go.Gates(false);
-  const PreparedTarget prepared(SnapshotFrom(target), ao.gates);
+  const PreparedTarget prepared(CloudSnapshot(target), ao.gates);
   // Start from pose_a (the motion is unknown to the solver).
   const GicpResult r = AlignGicp(source, prepared, {}, pose_a, go, ao, &pool);
   const SE3 err = pose_b.Inverse() * r.world_from_source;
@@ -318,7 +310,7 @@ TEST(Gicp, AnchorsFixTheFreeDirectionsOfAPlane) {
   GicpOptions go;
   AlignOptions ao;
   ao.gates = go.Gates(false);
-  const PreparedTarget prepared(SnapshotFrom(target), ao.gates);
+  const PreparedTarget prepared(CloudSnapshot(target), ao.gates);
   const GicpResult plain = AlignGicp(source, prepared, {}, SE3(), go, ao, &pool);
   // Without anchors the in-plane error stays (about the full 9.4 cm of in-plane motion).
   EXPECT_GT((truth.Inverse() * plain.world_from_source).TranslationNorm(), 0.05);

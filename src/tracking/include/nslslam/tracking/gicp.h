@@ -37,6 +37,10 @@ struct Anchor {
   Mat3 info = Mat3::Identity();
 };
 
+// A point cloud as a snapshot (version 1) of Gaussians at its points with its covariances: a
+// target for aligning one cloud to another.
+std::shared_ptr<const MapSnapshot> CloudSnapshot(const PreparedCloud& cloud);
+
 // A snapshot prepared for correspondence search: one voxel index per gate (cell = gate, so a
 // query visits at most 8 cells), and each Gaussian's kLocalNeighbors nearest other Gaussians (a
 // hint close to the query settles its search from that list alone; see Nearest).
