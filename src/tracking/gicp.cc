@@ -379,7 +379,7 @@ LinearSystem LinearizeAnchors(const std::vector<Anchor>& anchors, const SE3& T,
   }
   LinearSystem s = acc.Finish();
   if (exposure) {
-    const double k = 1.0 + exposure->gain;
+    const double k = exposure->JacobianScale();
     s.H *= k * k;
     s.g *= k;
   }
@@ -449,7 +449,7 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
       if (use_anchors) {
         const LinearSystem anc = LinearizeAnchors(anchors, T, a.exposure ? &*a.exposure : nullptr);
         // The weight balances the two terms as for points seen at the depth's instant.
-        const double k = a.exposure ? 1.0 + a.exposure->gain : 1.0;
+        const double k = a.exposure ? a.exposure->JacobianScale() : 1.0;
         res.alpha = a.fixed_alpha > 0
                         ? a.fixed_alpha
                         : AdaptiveAlpha(geo.sys.H, anc.H / (k * k), a.alpha_min, a.alpha_max);

@@ -115,6 +115,8 @@ struct AnchorExposure {
   SE3 rgb_from_depth;  // the inverse of the depth_from_rgb the anchors' points were placed with
   // Where the keypoints were seen, for the camera at `world_from_cam` (as world_from_cam).
   SE3 ExposureAt(const SE3& world_from_cam) const;
+  // How much faster the moved points follow T than fixed ones (first order).
+  double JacobianScale() const { return 1.0 + gain; }
 };
 // The anchors' system at T. With an exposure, each point is moved to the exposure at T and the
 // Jacobian is the first-order one of the moved point, (1 + gain) times the fixed point's.
