@@ -40,8 +40,6 @@ void BackendOptions::Validate() const {
   Require(loop_refine_min_overlap >= 0 && loop_refine_min_overlap <= 1,
           "loop_refine_min_overlap must be in [0, 1]");
   Require(loop_refine_max_m > 0, "loop_refine_max_m must be positive");
-  Require(loop_refine_min_weakest >= 0 && loop_refine_min_weakest < 1,
-          "loop_refine_min_weakest must be in [0, 1)");
   WithPrefix("loop_cloud", [&] { loop_cloud.Validate(); });
   WithPrefix("ba", [&] { ba.Validate(); });
 }
@@ -261,8 +259,7 @@ std::optional<tracking::GicpResult> Backend::RefineLoop(const Keyframe& old, con
   log::Debug("backend: loop refinement ", old.frame, " ", cur.frame, " weakest ",
              g.geo_weakest_ratio, " overlap ", g.inlier_ratio);
   if (!g.world_from_source.AllFinite() || g.inlier_ratio < options_.loop_refine_min_overlap ||
-      g.correspondences < go.min_correspondences ||
-      g.geo_weakest_ratio < options_.loop_refine_min_weakest)
+      g.correspondences < go.min_correspondences)
     return std::nullopt;
   if ((old_from_cur.Inverse() * g.world_from_source).TranslationNorm() > options_.loop_refine_max_m)
     return std::nullopt;

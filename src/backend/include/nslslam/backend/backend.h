@@ -78,10 +78,6 @@ struct BackendOptions {
   bool loop_refine = true;
   double loop_refine_min_overlap = 0.3;
   double loop_refine_max_m = 0.1;
-  // GICP slides along what depth leaves weakly observed (a wall and a floor leave their common
-  // line): a refinement whose weakest direction is below this fraction of its strongest
-  // (GicpResult::geo_weakest_ratio) refuses the loop.
-  double loop_refine_min_weakest = 0.0;
   // A refined loop's information is its depth alignment's Hessian, scaled so that its best
   // constrained translation has loop_sigma_m: directions the depth leaves weak stay weak (a wall
   // and a floor say nothing along their common line). false: the fixed loop sigmas.
@@ -129,8 +125,6 @@ struct BackendOptions {
       "loop refinement: least fraction of points with a correspondence");
     v("loop_refine_max_m", loop_refine_max_m,
       "loop refinement: a refined pose farther than this from RANSAC refuses the loop (m)");
-    v("loop_refine_min_weakest", loop_refine_min_weakest,
-      "loop refinement: least weakest/strongest eigenvalue ratio of its depth alignment");
     v("loop_hessian_information", loop_hessian_information,
       "weight a refined loop by its depth alignment's Hessian (false: the fixed sigmas)");
     v("loop_cloud_voxel", loop_cloud.voxel_size, "loop refinement: depth cloud voxel (m)");
