@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# nsl_add_test(NAME SOURCES ... DEPS ...): one GoogleTest executable per module.
+#nsl_add_test(NAME SOURCES... DEPS...) : one GoogleTest executable per module.
 function(nsl_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
@@ -14,7 +14,7 @@ function(nsl_add_test name)
   nsl_target_defaults(${name})
   set(env "")
   if(NSL_TSAN)
-    # Third-party suppressions only (see tsan.supp); any report in our code fails the test.
+#Third - party suppressions only(see tsan.supp); any report in our code fails the test.
     set(env "TSAN_OPTIONS=halt_on_error=1 suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
   endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900 ENVIRONMENT "${env}")
@@ -58,7 +58,7 @@ nsl_add_test(test_tracking SOURCES ${TRACKING_TESTS} DEPS nslslam::tracking)
 # The brute-force references use the inline SquaredDistanceF, which must round as in the library.
 target_compile_options(test_tracking PRIVATE -ffp-contract=off)
 
-nsl_add_test(test_pipeline SOURCES pipeline/pipeline_test.cc DEPS nslslam::pipeline nslslam::synth)
+nsl_add_test(test_pipeline SOURCES pipeline/pipeline_test.cc pipeline/feedback_test.cc DEPS nslslam::pipeline nslslam::synth)
 
 file(GLOB BACKEND_TESTS CONFIGURE_DEPENDS backend/*_test.cc)
 nsl_add_test(test_backend SOURCES ${BACKEND_TESTS} DEPS nslslam::backend nslslam::tracking)

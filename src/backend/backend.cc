@@ -40,6 +40,9 @@ void BackendOptions::Validate() const {
   Require(loop_refine_min_overlap >= 0 && loop_refine_min_overlap <= 1,
           "loop_refine_min_overlap must be in [0, 1]");
   Require(loop_refine_max_m > 0, "loop_refine_max_m must be positive");
+  Require(std::isfinite(feedback_min_m) && feedback_min_m >= 0 && std::isfinite(feedback_min_deg) &&
+              feedback_min_deg >= 0,
+          "feedback_min_m and feedback_min_deg must be >= 0");
   WithPrefix("loop_cloud", [&] { loop_cloud.Validate(); });
   WithPrefix("ba", [&] { ba.Validate(); });
 }
@@ -54,7 +57,10 @@ struct Backend::Keyframe {
 };
 
 Backend::Backend(const PinholeCamera& camera, const BackendOptions& options)
-    : camera_(camera), options_(options), extractor_(tracking::AnchorOptions()) {
+    : camera_(camera),
+      options_(options),
+      extractor_(tracking::AnchorOptions()),
+      corrections_(std::make_shared<KeyframeCorrections>()) {
   camera_.Validate("backend camera");
   WithPrefix("backend", [&] { options_.Validate(); });
   if (options_.threaded) thread_ = std::thread([this] { Loop(); });
@@ -183,8 +189,43 @@ void Backend::Process(Job job) {
   keyframes_.push_back(std::move(kf));
   ++stats_.keyframes;
   Connect(keyframes_.size() - 1);
-  if (options_.loop_closure && DetectLoop(keyframes_.size() - 1)) OptimisePoseGraph();
-  if (options_.window_ba) OptimiseWindow();
+  bool moved = false;
+  if (options_.loop_closure && DetectLoop(keyframes_.size() - 1)) {
+    OptimisePoseGraph();
+    moved = true;
+  }
+  if (options_.window_ba && keyframes_.size() >= 2) {
+    OptimiseWindow();
+    moved = true;
+  }
+  PublishCorrections(moved);
+}
+
+void Backend::PublishCorrections(bool moved) {
+  auto c = std::make_shared<KeyframeCorrections>();
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    c->version = corrections_->version + (moved ? 1 : 0);
+  }
+  for (const auto& kf : keyframes_) {
+    c->frames.push_back(kf->frame);
+    c->tracked.push_back(kf->tracked);
+    c->optimised.push_back(kf->optimised);
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  corrections_ = std::move(c);
+}
+
+std::shared_ptr<const KeyframeCorrections> Backend::Corrections() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return corrections_;
+}
+
+SE3 KeyframeCorrections::Corrected(int frame, const SE3& tracked_world_from_cam) const {
+  const auto it = std::upper_bound(frames.begin(), frames.end(), frame);
+  if (it == frames.begin()) return tracked_world_from_cam;
+  const size_t k = static_cast<size_t>(std::prev(it) - frames.begin());
+  return optimised[k] * tracked[k].Inverse() * tracked_world_from_cam;
 }
 
 bool Backend::DetectLoop(size_t k) {
@@ -423,13 +464,7 @@ void Backend::OptimiseWindow() {
 
 SE3 Backend::Corrected(int frame, const SE3& tracked) const {
   RequireFinished("Corrected");
-  // The latest keyframe at or before the frame.
-  auto it =
-      std::upper_bound(keyframes_.begin(), keyframes_.end(), frame,
-                       [](int f, const std::unique_ptr<Keyframe>& k) { return f < k->frame; });
-  if (it == keyframes_.begin()) return tracked;
-  const Keyframe& ref = **std::prev(it);
-  return ref.optimised * ref.tracked.Inverse() * tracked;
+  return Corrections()->Corrected(frame, tracked);
 }
 
 std::vector<int> Backend::KeyframeFrames() const {

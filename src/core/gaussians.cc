@@ -33,6 +33,16 @@ void GaussianSet::Validate() const {
     Require(means[i].allFinite(), "gaussians: mean ", i, " is not finite");
 }
 
+void GaussianSet::Transform(const SE3& new_from_old) {
+  const Eigen::Matrix3f R = new_from_old.Rotation().cast<float>();
+  const Eigen::Vector3f t = new_from_old.Translation().cast<float>();
+  const Eigen::Quaternionf q(R);
+  for (Eigen::Vector3f& m : means) m = R * m + t;
+  for (Eigen::Matrix3f& c : covariances) c = R * c * R.transpose();
+  for (Eigen::Vector3f& n : normals) n = R * n;
+  for (Eigen::Quaternionf& r : rotations) r = q * r;
+}
+
 void GaussianSet::Append(const GaussianSet& o) {
   AppendTo(means, o.means);
   AppendTo(covariances, o.covariances);

@@ -119,6 +119,27 @@ void OptimizedGaussianMap::CorrectKeyframePoses(const std::vector<KeyframePose>&
   }
   if (corrected.empty()) return;
   std::lock_guard<std::mutex> lock(mutex_);
+  // Until the mapper publishes the corrected Gaussians, the optimised part of the snapshot moves
+  // with the correction of its newest keyframe: the tracking window's keyframes move nearly
+  // together, and tracking continues from a pose corrected the same way.
+  for (size_t k = optimized_->keyframe_frames.size(); k-- > 0;) {
+    const int frame = optimized_->keyframe_frames[k];
+    const auto c = std::find_if(corrected.begin(), corrected.end(),
+                                [&](const KeyframePose& p) { return p.frame == frame; });
+    if (c == corrected.end()) continue;
+    auto moved = std::make_shared<MapSnapshot>(*optimized_);
+    const SE3 delta = c->world_from_cam * moved->keyframe_poses[k].Inverse();
+    moved->gaussians.Transform(delta);
+    for (size_t j = 0; j < moved->keyframe_poses.size(); ++j) {
+      const auto cj = std::find_if(corrected.begin(), corrected.end(), [&](const KeyframePose& p) {
+        return p.frame == moved->keyframe_frames[j];
+      });
+      moved->keyframe_poses[j] =
+          cj != corrected.end() ? cj->world_from_cam : delta * moved->keyframe_poses[j];
+    }
+    optimized_ = std::move(moved);
+    break;
+  }
   PublishLocked();
 }
 

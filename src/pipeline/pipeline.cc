@@ -7,6 +7,7 @@
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
 #include "nslslam/core/timer.h"
+#include "nslslam/pipeline/feedback.h"
 #include "nslslam/pipeline/optimized_gaussian_map.h"
 #include "nslslam/tracking/depth_keyframe_map.h"
 
@@ -60,10 +61,15 @@ class Run {
         map_(CreateMap(cfg, pool)),
         tracker_(cam_, TrackerConfigFor(seq, cfg.tracker), *map_, pool,
                  InitialPose(seq, cfg.pipeline)),
-        cloud_(cfg.fusion) {
+        cloud_(cfg.fusion),
+        feedback_(cfg.backend.feedback_min_m, cfg.backend.feedback_min_deg) {
     res_.depth_source = depth.name();
     res_.map_kind = cfg.mapping.kind();
-    if (cfg.backend.enabled) backend_ = std::make_unique<backend::Backend>(cam_, cfg.backend);
+    if (cfg.backend.enabled) {
+      backend_ = std::make_unique<backend::Backend>(cam_, cfg.backend);
+      res_.feedback = cfg.backend.feedback;
+      segments_.emplace(cfg.fusion);
+    }
     for (const char* s : {"load", "depth", "tracking", "map", "backend", "reconstruction"})
       res_.stage_seconds[s] = 0;
   }
@@ -116,6 +122,7 @@ class Run {
     if (r.keyframe == tracking::KeyframeKind::kNone) return;
     const Stopwatch t;
     map_->InsertKeyframe({r.frame, &depth, RgbOf(frame), cam_, r.world_from_cam});
+    feedback_.AddMapKeyframe(r.frame, r.world_from_cam);
     ++res_.keyframes;
     res_.stage_seconds["map"] += t.Seconds();
     SampleGrowth(r.frame);
@@ -131,20 +138,43 @@ class Run {
       return;
     }
     const Stopwatch t;
-    backend_->AddFrame(r.frame, r.world_from_cam, frame.rgb, depth);
+    const SE3 odometry = Odometry(r);
+    if (backend_->AddFrame(r.frame, odometry, frame.rgb, depth))
+      segments_->StartSegment(r.frame, odometry);
     res_.stage_seconds["backend"] += t.Seconds();
+  }
+
+  // Backend corrections reach tracking through the map (backend.feedback soft | hard): after a
+  // solve that moved keyframes, the map's keyframes go to their poses along the backend and the
+  // tracker continues from its own corrected pose (FeedbackLedger).
+  void Feedback() {
+    if (!backend_ || cfg_.backend.feedback == Feedback::kNone) return;
+    const tracking::TrackingResult& r = res_.frames.back();
+    const std::optional<FeedbackLedger::Correction> c =
+        feedback_.Take(*backend_->Corrections(), r.frame, r.world_from_cam);
+    if (!c) return;
+    const Stopwatch t;
+    map_->CorrectKeyframePoses(c->keyframes);
+    tracker_.CorrectPoses(c->new_world_from_old, c->keyframes);
+    ++res_.feedback_events;
+    res_.feedback_keyframes += static_cast<int>(c->keyframes.size());
+    res_.stage_seconds["map"] += t.Seconds();
   }
 
   void Reconstruct(const tracking::TrackingResult& r, const DepthImage& depth,
                    const io::Frame& frame) {
     if (!r.ok() && !cfg_.pipeline.reconstruct_lost) return;
     const Stopwatch t;
-    cloud_.AddFrame(depth, RgbOf(frame), cam_, r.world_from_cam);
+    if (segments_)
+      segments_->AddFrame(depth, RgbOf(frame), cam_, Odometry(r));
+    else
+      cloud_.AddFrame(depth, RgbOf(frame), cam_, r.world_from_cam);
     res_.stage_seconds["reconstruction"] += t.Seconds();
   }
 
   void Record(const io::Frame& frame, tracking::TrackingResult r, const PipelineCallbacks& cb) {
     res_.trajectory.push_back(StampedPose{frame.timestamp, r.world_from_cam});
+    if (backend_) odometry_.push_back(Odometry(r));
     if (cb.on_frame) cb.on_frame(r);
     res_.frames.push_back(std::move(r));
   }
@@ -156,11 +186,13 @@ class Run {
       const Stopwatch b;
       backend_->Finish();
       res_.stage_seconds["backend"] += b.Seconds();
-      // Every frame along the backend's keyframes.
+      // Every frame along the backend's keyframes, and its depth with it.
       res_.tracked_trajectory = res_.trajectory;
+      const std::shared_ptr<const backend::KeyframeCorrections> c = backend_->Corrections();
       for (size_t k = 0; k < res_.trajectory.size(); ++k)
-        res_.trajectory[k].world_from_cam =
-            backend_->Corrected(res_.frames[k].frame, res_.tracked_trajectory[k].world_from_cam);
+        res_.trajectory[k].world_from_cam = c->Corrected(res_.frames[k].frame, odometry_[k]);
+      cloud_ = segments_->Place(
+          [&](int key, const SE3& world_from_key) { return c->Corrected(key, world_from_key); });
       res_.backend = backend_->Statistics();
     }
     cloud_.Extract(&res_.reconstruction.points, &res_.reconstruction.colors);
@@ -199,7 +231,14 @@ class Run {
   std::unique_ptr<Map> map_;
   tracking::Tracker tracker_;
   recon::VoxelCloud cloud_;
+  SE3 Odometry(const tracking::TrackingResult& r) const {
+    return feedback_.Odometry(r.world_from_cam);
+  }
+
   std::unique_ptr<backend::Backend> backend_;
+  std::optional<recon::SegmentedCloud> segments_;  // with the backend: follows its corrections
+  FeedbackLedger feedback_;
+  std::vector<SE3> odometry_;  // with the backend: each frame's odometry (FeedbackLedger)
   bool warned_no_rgb_ = false;
   PipelineResult res_;
   bool in_weak_view_ = false;  // the previous frame was a weak view (warn once per stretch)
@@ -217,9 +256,12 @@ std::unique_ptr<Map> CreateMap(const PipelineConfig& cfg, ThreadPool& pool) {
   switch (cfg.mapping.kind()) {
     case MapKind::kDepthKeyframes:
       return std::make_unique<tracking::DepthKeyframeMap>(cfg.tracker.map, window, &pool);
-    case MapKind::kOptimizedGaussians:
-      return std::make_unique<OptimizedGaussianMap>(cfg.map, cfg.mapper, cfg.tracker.map, window,
+    case MapKind::kOptimizedGaussians: {
+      gsmap::MapOptions map = cfg.map;
+      map.feedback = cfg.backend.feedback;  // the one place the choice is configured
+      return std::make_unique<OptimizedGaussianMap>(map, cfg.mapper, cfg.tracker.map, window,
                                                     cfg.tracker.source.eigen_floor, &pool);
+    }
   }
   Fail("mapping: unknown map kind");
 }
@@ -244,6 +286,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
     run.Backend(r, depth, frame);
     run.Reconstruct(r, depth, frame);
     run.Record(frame, std::move(r), cb);
+    run.Feedback();
     if (cb.progress) cb.progress(i + 1, n);
   }
   return run.Finish(n - 1, total);

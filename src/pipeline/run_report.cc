@@ -177,6 +177,9 @@ nlohmann::json RunReport::Metrics() const {
                          {"loops", b.loops},
                          {"loops_refused", b.loops_refused},
                          {"loops_unrefined", b.loops_unrefined},
+                         {"feedback", ToName(result_.feedback)},
+                         {"feedback_events", result_.feedback_events},
+                         {"feedback_keyframes", result_.feedback_keyframes},
                          {"pose_graph_solves", b.pose_graph_ms.size()},
                          {"pose_graph_ms_max", b.pose_graph_ms.empty()
                                                    ? 0.0

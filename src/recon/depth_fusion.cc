@@ -22,37 +22,92 @@ void VoxelCloud::AddFrame(const DepthImage& depth, const ImageRgb8* rgb, const P
           depth.height(), ", camera is ", cam.width, "x", cam.height);
   Require(rgb == nullptr || rgb->SameSize(depth), "reconstruction: colour and depth sizes differ");
   Require(world_from_cam.AllFinite(), "reconstruction: pose is not finite");
-  const double inv = 1.0 / options_.voxel_size;
-  const double limit = static_cast<double>(kVoxelKeyOffset - 1);
   for (int y = 0; y < cam.height; y += options_.stride) {
     for (int x = 0; x < cam.width; x += options_.stride) {
       const float z = depth(x, y);
       if (!(z > options_.min_depth && z < options_.max_depth)) continue;
       const Vec3 p = world_from_cam * cam.Backproject(x, y, z);
-      const Vec3 q = p * inv;
-      if (std::abs(q.x()) > limit || std::abs(q.y()) > limit || std::abs(q.z()) > limit) continue;
-      Voxel& v = voxels_[PackVoxelKey(static_cast<int64_t>(std::floor(q.x())),
-                                      static_cast<int64_t>(std::floor(q.y())),
-                                      static_cast<int64_t>(std::floor(q.z())))];
-      v.sum += p;
+      Voxel* v = VoxelAt(p);
+      if (!v) continue;
+      v->sum += p;
       if (rgb) {
         const Rgb8& c = (*rgb)(x, y);
-        v.color += Eigen::Vector3d(c.r, c.g, c.b);
+        v->color += Eigen::Vector3d(c.r, c.g, c.b);
       }
-      ++v.count;
+      ++v->count;
     }
   }
 }
 
-void VoxelCloud::Extract(std::vector<Eigen::Vector3f>* points,
-                         std::vector<std::array<uint8_t, 3>>* colors) const {
+VoxelCloud::Voxel* VoxelCloud::VoxelAt(const Vec3& p) {
+  const Vec3 q = p / options_.voxel_size;
+  const double limit = static_cast<double>(kVoxelKeyOffset - 1);
+  if (!(std::abs(q.x()) <= limit && std::abs(q.y()) <= limit && std::abs(q.z()) <= limit))
+    return nullptr;
+  return &voxels_[PackVoxelKey(static_cast<int64_t>(std::floor(q.x())),
+                               static_cast<int64_t>(std::floor(q.y())),
+                               static_cast<int64_t>(std::floor(q.z())))];
+}
+
+void VoxelCloud::AddPoints(const std::vector<FusedPoint>& points, const SE3& world_from_points) {
+  Require(world_from_points.AllFinite(), "reconstruction: pose is not finite");
+  for (const FusedPoint& f : points) {
+    const Vec3 p = world_from_points * f.mean.cast<double>();
+    Voxel* v = VoxelAt(p);
+    if (!v) continue;
+    v->sum += f.count * p;
+    v->color += f.count * f.color.cast<double>();
+    v->count += f.count;
+  }
+}
+
+std::vector<uint64_t> VoxelCloud::SortedKeys() const {
   std::vector<uint64_t> keys;
   keys.reserve(voxels_.size());
   for (const auto& kv : voxels_) keys.push_back(kv.first);
   std::sort(keys.begin(), keys.end());
+  return keys;
+}
+
+std::vector<FusedPoint> VoxelCloud::Points() const {
+  std::vector<FusedPoint> out;
+  out.reserve(voxels_.size());
+  for (uint64_t k : SortedKeys()) {
+    const Voxel& v = voxels_.at(k);
+    out.push_back({(v.sum / v.count).cast<float>(), (v.color / v.count).cast<float>(), v.count});
+  }
+  return out;
+}
+
+SegmentedCloud::SegmentedCloud(const FusionOptions& options)
+    : options_(options), open_cloud_(options) {}
+
+void SegmentedCloud::StartSegment(int key, const SE3& world_from_key) {
+  Require(world_from_key.AllFinite(), "reconstruction: segment pose is not finite");
+  open_.points = open_cloud_.Points();
+  if (!open_.points.empty()) closed_.push_back(std::move(open_));
+  open_ = Segment{key, world_from_key, {}};
+  open_cloud_ = VoxelCloud(options_);
+}
+
+void SegmentedCloud::AddFrame(const DepthImage& depth, const ImageRgb8* rgb,
+                              const PinholeCamera& camera, const SE3& world_from_cam) {
+  open_cloud_.AddFrame(depth, rgb, camera, open_.world_from_key.Inverse() * world_from_cam);
+}
+
+VoxelCloud SegmentedCloud::Place(
+    const std::function<SE3(int key, const SE3& world_from_key)>& place) const {
+  VoxelCloud out(options_);
+  for (const Segment& s : closed_) out.AddPoints(s.points, place(s.key, s.world_from_key));
+  out.AddPoints(open_cloud_.Points(), place(open_.key, open_.world_from_key));
+  return out;
+}
+
+void VoxelCloud::Extract(std::vector<Eigen::Vector3f>* points,
+                         std::vector<std::array<uint8_t, 3>>* colors) const {
   points->clear();
   if (colors) colors->clear();
-  for (uint64_t k : keys) {
+  for (uint64_t k : SortedKeys()) {
     const Voxel& v = voxels_.at(k);
     points->push_back((v.sum / v.count).cast<float>());
     if (colors) {

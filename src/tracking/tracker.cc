@@ -406,6 +406,16 @@ void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {
   lost_streak_ = 0;
 }
 
+void Tracker::CorrectPoses(const SE3& new_world_from_old,
+                           const std::vector<KeyframePose>& keyframes) {
+  Require(new_world_from_old.AllFinite(), "tracker: the world correction is not finite");
+  last_pose_ = new_world_from_old * last_pose_;
+  initial_pose_ = new_world_from_old * initial_pose_;
+  for (KeyframeFeatures& kf : keyframe_features_)
+    for (const KeyframePose& c : keyframes)
+      if (c.frame == kf.frame) kf.world_from_cam = c.world_from_cam;
+}
+
 void Tracker::SettleExposure(const SE3& world_from_cam, PreparedFrame& frame) const {
   // The keyframe's points are read by later frames as fixed: place them with the motion the
   // accepted pose implies rather than the motion model's guess.

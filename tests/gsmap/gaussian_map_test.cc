@@ -2,8 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include "nslslam/io/config.h"
-
 #include <random>
 
 #include "nslslam/gsmap/median_depth.h"
@@ -239,15 +237,6 @@ TEST(GaussianMap, SnapshotHoldsTheLatestKeyframesAndHardFeedbackMovesThemRigidly
     }
   }
   test::ExpectErrorContaining([&] { map.SetKeyframePose(9, moved, pool); }, {"keyframe 9"});
-  // The feedback choice is an enum; the config edge accepts its names only.
-  MapOptions configured;
-  std::vector<config::Section> sections{config::MakeSection("mapping", configured)};
-  test::ExpectErrorContaining(
-      [&] { config::ApplyOverride("mapping.feedback=sideways", sections); },
-      {"mapping.feedback", "expected one of soft | hard | none", "'sideways'"});
-  config::ApplyOverride("mapping.feedback=none", sections);
-  EXPECT_EQ(configured.feedback, Feedback::kNone);
-  EXPECT_NE(config::DumpYaml(sections).find("feedback: none"), std::string::npos);
 }
 
 TEST(GaussianMap, KeyframeImagesAreBoundedAndEvictedKeyframesTakeFeedbackRigidly) {

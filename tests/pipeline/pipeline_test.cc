@@ -188,7 +188,7 @@ TEST_F(PipelineTest, CorrectedKeyframePosesReachTheOptimisedMap) {
   mo.async = false;  // the mapper seeds in InsertKeyframe: nothing pending afterwards
   mo.steps_per_keyframe = 1;
   gsmap::MapOptions map_options;
-  map_options.feedback = gsmap::Feedback::kHard;  // Gaussians follow the pose rigidly
+  map_options.feedback = Feedback::kHard;  // Gaussians follow the pose rigidly
   OptimizedGaussianMap map(map_options, mo, tracking::DepthMapOptions{}, 30, 1e-3, &pool);
   for (int i : {0, 4}) {
     const io::Frame f = seq.Load(i, io::kRgb | io::kDepthGt);

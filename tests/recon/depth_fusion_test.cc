@@ -39,5 +39,57 @@ TEST(VoxelCloud, RejectsMismatchedInput) {
   test::ExpectErrorContaining([&] { VoxelCloud c(o); }, {"voxel_size must be"});
 }
 
+// A slanted wall seen from poses that turn about their keyframe (pure translations by whole
+// voxels, so that moving a segment maps voxels onto voxels): each segment placed at its key's
+// corrected pose gives the cloud fused directly along the corrected trajectory.
+TEST(SegmentedCloud, SegmentsPlacedAtCorrectedKeysMatchFusionAlongTheCorrectedPoses) {
+  const PinholeCamera cam(50, 50, 31.5, 23.5, 64, 48);
+  DepthImage depth(64, 48);
+  ImageRgb8 rgb(64, 48);
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x) {
+      depth(x, y) = 2.013f + 0.011f * x + 0.007f * y;
+      rgb(x, y) = Rgb8{static_cast<uint8_t>(4 * x), static_cast<uint8_t>(5 * y), 77};
+    }
+  FusionOptions o;
+  o.voxel_size = 0.05;
+  const SE3 key_a = SE3::Trans(0.10, 0, 0), key_b = SE3::Trans(0.35, -0.05, 0.2);
+  const std::vector<SE3> in_a = {SE3(), SE3::Exp((Vec6() << 0, 0.03, 0, 0.01, 0, 0).finished())};
+  const std::vector<SE3> in_b = {SE3(), SE3::Exp((Vec6() << 0.02, 0, 0.01, 0, 0.02, 0).finished())};
+  // The backend moves key b by whole voxels and leaves key a.
+  const SE3 corrected_b = SE3::Trans(0.15, 0.05, -0.10) * key_b;
+  SegmentedCloud segments(o);
+  VoxelCloud tracked(o), corrected(o);
+  segments.StartSegment(0, key_a);
+  for (const SE3& rel : in_a) {
+    segments.AddFrame(depth, &rgb, cam, key_a * rel);
+    tracked.AddFrame(depth, &rgb, cam, key_a * rel);
+    corrected.AddFrame(depth, &rgb, cam, key_a * rel);
+  }
+  segments.StartSegment(7, key_b);
+  for (const SE3& rel : in_b) {
+    segments.AddFrame(depth, &rgb, cam, key_b * rel);
+    tracked.AddFrame(depth, &rgb, cam, key_b * rel);
+    corrected.AddFrame(depth, &rgb, cam, corrected_b * rel);
+  }
+  const auto expect_same = [](const VoxelCloud& a, const VoxelCloud& b) {
+    const std::vector<FusedPoint> pa = a.Points(), pb = b.Points();
+    ASSERT_EQ(pa.size(), pb.size());
+    for (size_t i = 0; i < pa.size(); ++i) {
+      EXPECT_LT((pa[i].mean - pb[i].mean).norm(), 1e-5f) << i;
+      EXPECT_LT((pa[i].color - pb[i].color).norm(), 1e-3f) << i;
+      EXPECT_EQ(pa[i].count, pb[i].count) << i;
+    }
+  };
+  const auto as_tracked = [](int, const SE3& world_from_key) { return world_from_key; };
+  expect_same(segments.Place(as_tracked), tracked);
+  const VoxelCloud placed = segments.Place([&](int key, const SE3& world_from_key) {
+    EXPECT_TRUE(key == 0 || key == 7) << key;
+    return key == 7 ? corrected_b : world_from_key;
+  });
+  expect_same(placed, corrected);
+  EXPECT_NE(placed.Points().size(), 0u);
+}
+
 }  // namespace
 }  // namespace nsl::recon

@@ -28,6 +28,7 @@
 #include "nslslam/backend/bundle_adjustment.h"
 #include "nslslam/core/camera.h"
 #include "nslslam/core/image.h"
+#include "nslslam/core/map.h"
 #include "nslslam/core/se3.h"
 #include "nslslam/tracking/anchors.h"
 #include "nslslam/tracking/cloud.h"
@@ -38,6 +39,13 @@ namespace nsl::backend {
 
 struct BackendOptions {
   bool enabled = true;
+  // How corrections reach tracking during the run: through the map's keyframes (soft | hard, the
+  // map's policy for its Gaussians; see core/map.h) and the tracker's pose, or only the final
+  // trajectory (none). Keyframes that moved less than feedback_min_m and feedback_min_deg are
+  // left where they are.
+  Feedback feedback = Feedback::kSoft;
+  double feedback_min_m = 0.002;
+  double feedback_min_deg = 0.1;
   // Backend keyframe: at least min_frames after the last one and at least min_translation_m or
   // min_rotation_deg of motion from it (the paper's 5 frames, 0.08 m, 20 deg).
   int min_frames = 5;
@@ -90,6 +98,9 @@ struct BackendOptions {
   template <typename V>
   void VisitFields(V&& v) {
     v("enabled", enabled, "run the windowed bundle adjustment backend");
+    v("feedback", feedback, "how corrections reach tracking: soft | hard (through the map) | none");
+    v("feedback_min_m", feedback_min_m, "feedback: keyframes moved less than this stay (m)");
+    v("feedback_min_deg", feedback_min_deg, "feedback: keyframes turned less than this stay (deg)");
     v("min_frames", min_frames, "backend keyframe: at least this many frames after the last");
     v("min_translation_m", min_translation_m, "backend keyframe: or this much translation (m)");
     v("min_rotation_deg", min_rotation_deg, "backend keyframe: or this much rotation (deg)");
@@ -149,6 +160,19 @@ struct BackendStatistics {
   double caller_wait_ms = 0;  // time AddFrame waited for a full queue
 };
 
+// The backend's keyframes as of its latest published state, from which every frame's pose along
+// the backend is composed.
+struct KeyframeCorrections {
+  uint64_t version = 0;        // grows with every solve that moved keyframes (0: none yet)
+  std::vector<int> frames;     // in order
+  std::vector<SE3> tracked;    // world_from_cam as AddFrame gave it
+  std::vector<SE3> optimised;  // world_from_cam after the latest solve
+  // The frame's pose along the backend: its reference (latest, not later) keyframe's optimised
+  // pose composed with the frame's tracked pose relative to that keyframe's tracked pose; the
+  // tracked pose itself before the first keyframe.
+  SE3 Corrected(int frame, const SE3& tracked_world_from_cam) const;
+};
+
 class Backend {
  public:
   Backend(const PinholeCamera& camera, const BackendOptions& options);
@@ -164,9 +188,11 @@ class Backend {
   // thread is rethrown by every call).
   void Finish();
 
-  // After Finish (throws nsl::Error before): every frame's pose along the backend: the reference
-  // (latest earlier) keyframe's optimised pose composed with the frame's tracked pose relative to
-  // that keyframe's tracked pose.
+  // The keyframes the backend has processed so far, as of its latest solve (any thread, any time;
+  // never null). What feedback reads during the run.
+  std::shared_ptr<const KeyframeCorrections> Corrections() const;
+  // After Finish (throws nsl::Error before): every frame's pose along the backend
+  // (KeyframeCorrections::Corrected over all keyframes).
   SE3 Corrected(int frame, const SE3& tracked_world_from_cam) const;
   // The keyframes' frames and optimised poses, in order.
   std::vector<int> KeyframeFrames() const;
@@ -196,6 +222,8 @@ class Backend {
   // The front end's relative motion between keyframes a < b as a factor (problem indices ia, ib).
   BaRelativePose Odometry(size_t a, size_t b, int ia, int ib) const;
   void Loop();
+  // Publishes the keyframes' poses for Corrections(); moved: a solve changed them.
+  void PublishCorrections(bool moved);
   void RethrowFailure();
   void RequireFinished(const char* what) const;
 
@@ -218,7 +246,8 @@ class Backend {
   std::vector<LoopEdge> loops_;
   BackendStatistics stats_;
   // The queue between the two.
-  std::mutex mutex_;  // guards queue_, stop_, failure_, caller_wait_ms_
+  mutable std::mutex mutex_;  // guards queue_, stop_, failure_, caller_wait_ms_, corrections_
+  std::shared_ptr<const KeyframeCorrections> corrections_;
   std::condition_variable changed_;
   std::deque<Job> queue_;
   bool stop_ = false;

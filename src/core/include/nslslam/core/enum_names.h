@@ -3,9 +3,9 @@
 // files, --set, the command line, JSON). An enum gets its names by one specialisation:
 //
 //   enum class Feedback { kSoft, kHard, kNone };
-//   template <> struct EnumNames<gsmap::Feedback> {
-//     static constexpr std::pair<gsmap::Feedback, const char*> kNames[] = {
-//         {gsmap::Feedback::kSoft, "soft"}, ...};
+//   template <> struct EnumNames<Feedback> {
+//     static constexpr std::pair<Feedback, const char*> kNames[] = {
+//         {Feedback::kSoft, "soft"}, ...};
 //   };
 //
 // and then ToName / ParseName / ChoicesOf convert, and the config layer binds such a member as a

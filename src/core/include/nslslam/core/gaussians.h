@@ -19,6 +19,8 @@
 #include <cmath>
 #include <vector>
 
+#include "nslslam/core/se3.h"
+
 namespace nsl {
 
 // The floor of the normalisation unless a caller sets its own (tracking.source.eigen_floor).
@@ -37,6 +39,8 @@ struct GaussianSet {
   void Validate() const;
   // Appends `other` (both must fill the same optional arrays).
   void Append(const GaussianSet& other);
+  // Moves every Gaussian rigidly: means, covariances, normals and rotations.
+  void Transform(const SE3& new_from_old);
 };
 
 // The normalisation above of eigenvectors U (columns, ascending eigenvalues) and eigenvalues l.

@@ -20,11 +20,25 @@
 #include <vector>
 
 #include "nslslam/core/camera.h"
+#include "nslslam/core/enum_names.h"
 #include "nslslam/core/gaussians.h"
 #include "nslslam/core/image.h"
 #include "nslslam/core/se3.h"
 
 namespace nsl {
+
+// How a backend-corrected keyframe pose reaches the map's Gaussians (backend.feedback).
+enum class Feedback {
+  kSoft,  // re-optimise the keyframe's view with the feedback learning rates (the paper's choice)
+  kHard,  // move the keyframe's Gaussians rigidly with its pose
+  kNone,  // corrections reach only the final trajectory: the map is never told
+};
+
+template <>
+struct EnumNames<Feedback> {
+  static constexpr std::pair<Feedback, const char*> kNames[] = {
+      {Feedback::kSoft, "soft"}, {Feedback::kHard, "hard"}, {Feedback::kNone, "none"}};
+};
 
 // What tracking registers against: the Gaussians of the map's latest keyframes.
 struct MapSnapshot {

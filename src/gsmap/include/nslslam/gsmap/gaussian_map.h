@@ -23,25 +23,6 @@
 
 namespace nsl::gsmap {
 
-// How a backend-corrected keyframe pose reaches the map's Gaussians.
-enum class Feedback {
-  kSoft,  // re-optimise the keyframe's view with the feedback learning rates (the paper's choice)
-  kHard,  // move the keyframe's Gaussians rigidly with its pose
-  kNone,  // record the pose only
-};
-
-}  // namespace nsl::gsmap
-
-template <>
-struct nsl::EnumNames<nsl::gsmap::Feedback> {
-  static constexpr std::pair<gsmap::Feedback, const char*> kNames[] = {
-      {gsmap::Feedback::kSoft, "soft"},
-      {gsmap::Feedback::kHard, "hard"},
-      {gsmap::Feedback::kNone, "none"}};
-};
-
-namespace nsl::gsmap {
-
 struct MapOptions {
   int mapping_downsample = 2;
   double block_depth_spread = 0.05;
@@ -78,6 +59,8 @@ struct MapOptions {
   LearningRates lr{1.6e-6, 2.5e-3, 5e-2, 5e-3, 1e-4};
   LearningRates feedback_lr{5e-3, 2.5e-5, 5e-4, 5e-5, 1e-5};
   int feedback_steps = 5;
+  // How a corrected keyframe's Gaussians follow it: set from backend.feedback by the pipeline
+  // (the one place the choice is configured), so it is no field of the mapping section.
   Feedback feedback = Feedback::kSoft;
   int seed = 0;
 
@@ -127,7 +110,6 @@ struct MapOptions {
     v("max_keyframe_images", max_keyframe_images,
       "keyframes whose colour and depth stay in memory for optimisation; beyond this a random "
       "keyframe older than the tracking window drops its images (its Gaussians and pose stay)");
-    v("feedback", feedback, "how backend pose corrections reach the Gaussians");
     v("feedback_steps", feedback_steps, "soft feedback: optimisation steps per updated keyframe");
   }
 };

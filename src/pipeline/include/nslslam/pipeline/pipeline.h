@@ -113,6 +113,10 @@ struct PipelineResult {
   std::optional<MapQuality> map_quality;         // photometric maps
   int keyframes = 0;
   int lost_frames = 0;
+  // How backend corrections reached the map during the run (backend.feedback), how often, and
+  // how many keyframes they moved in all.
+  Feedback feedback = Feedback::kNone;
+  int feedback_events = 0, feedback_keyframes = 0;
   std::vector<MapGrowthSample> map_growth;
   double peak_rss_mb = 0;                       // high-water mark of the process (Linux)
   std::map<std::string, double> stage_seconds;  // load, depth, tracking, map, reconstruction

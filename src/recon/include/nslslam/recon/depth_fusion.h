@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <unordered_map>
 #include <vector>
 
@@ -31,13 +32,24 @@ struct FusionOptions {
   }
 };
 
+// An occupied voxel's averaged point and colour with the number of samples behind them.
+struct FusedPoint {
+  Eigen::Vector3f mean;
+  Eigen::Vector3f color;  // 0..255
+  uint32_t count = 0;
+};
+
 class VoxelCloud {
  public:
   explicit VoxelCloud(const FusionOptions& options = {});
   // Adds one frame. rgb may be null; otherwise it must have the depth's size.
   void AddFrame(const DepthImage& depth, const ImageRgb8* rgb, const PinholeCamera& camera,
                 const SE3& world_from_cam);
+  // Adds averaged points (weighted by their counts) moved by world_from_points.
+  void AddPoints(const std::vector<FusedPoint>& points, const SE3& world_from_points);
   size_t size() const { return voxels_.size(); }
+  // The averaged points, in a deterministic (voxel key) order.
+  std::vector<FusedPoint> Points() const;
   // Averaged points and colours, in a deterministic (voxel key) order.
   void Extract(std::vector<Eigen::Vector3f>* points,
                std::vector<std::array<uint8_t, 3>>* colors) const;
@@ -48,8 +60,39 @@ class VoxelCloud {
     Eigen::Vector3d color = Eigen::Vector3d::Zero();
     uint32_t count = 0;
   };
+  // The voxel holding p (null beyond the key range).
+  Voxel* VoxelAt(const Vec3& p);
+  std::vector<uint64_t> SortedKeys() const;
   FusionOptions options_;
   std::unordered_map<uint64_t, Voxel> voxels_;
+};
+
+// A reconstruction that can follow a corrected trajectory: frames are fused relative to their
+// segment's key pose (a backend keyframe's tracked pose), and at the end each segment is placed
+// at its key's corrected pose, so every frame lands where the final trajectory puts it (a frame's
+// pose along the backend is its keyframe's corrected pose composed with its tracked pose relative
+// to that keyframe). Closed segments keep only their averaged points.
+class SegmentedCloud {
+ public:
+  explicit SegmentedCloud(const FusionOptions& options = {});
+  // Closes the open segment and starts one keyed `key` at world_from_key (frames before the first
+  // segment belong to key -1 at the identity).
+  void StartSegment(int key, const SE3& world_from_key);
+  void AddFrame(const DepthImage& depth, const ImageRgb8* rgb, const PinholeCamera& camera,
+                const SE3& world_from_cam);
+  // Every segment placed at place(key, world_from_key) and fused into one cloud.
+  VoxelCloud Place(const std::function<SE3(int key, const SE3& world_from_key)>& place) const;
+
+ private:
+  struct Segment {
+    int key = -1;
+    SE3 world_from_key;
+    std::vector<FusedPoint> points;
+  };
+  FusionOptions options_;
+  std::vector<Segment> closed_;
+  Segment open_;
+  VoxelCloud open_cloud_;
 };
 
 }  // namespace nsl::recon

@@ -131,6 +131,11 @@ class Tracker {
   // result.world_from_cam (the tracker keeps that keyframe's features for anchors).
   TrackingResult Track(const TrackingInput& input);
 
+  // Backend feedback between frames: the map's keyframes moved to `keyframes` (the tracker's
+  // anchor keyframes among them follow) and the world of the tracked poses moved by
+  // new_world_from_old, so that the next frame is predicted where the corrected map expects it.
+  void CorrectPoses(const SE3& new_world_from_old, const std::vector<KeyframePose>& keyframes);
+
   const TrackerConfig& config() const { return config_; }
 
  private:
