@@ -104,7 +104,8 @@ struct PipelineResult {
   std::string depth_source;
   MapKind map_kind = MapKind::kDepthKeyframes;
   Trajectory trajectory;  // world_from_rgb, one row per frame
-  // The front end's poses when the backend corrected `trajectory` (empty otherwise).
+  // The front end's poses when the backend corrected `trajectory` (empty otherwise), as the
+  // tracker reported them: with feedback, in the world each correction moved it to.
   Trajectory tracked_trajectory;
   std::optional<backend::BackendStatistics> backend;
   std::vector<tracking::TrackingResult> frames;  // one per frame
