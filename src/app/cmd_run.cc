@@ -1,5 +1,6 @@
 // nslslam run: the SLAM pipeline on a sequence (depth source -> tracking -> map -> reconstruction
-// -> evaluation). Writes trajectory.txt, reconstruction.ply, gaussians.ply, timings.json,
+// -> evaluation). Writes trajectory.txt, reconstruction.ply (and with recon.mesh
+// reconstruction_mesh.ply), gaussians.ply, timings.json,
 // metrics.json (when ground truth exists) and tracking_frames.json; prints a JSON summary.
 
 #include <filesystem>
@@ -59,6 +60,9 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   io::WriteTumTrajectory((out / "trajectory.txt").string(), res.trajectory,
                          "nslslam run: world_from_rgb, depth " + res.depth_source);
   io::WritePointCloud((out / "reconstruction.ply").string(), res.reconstruction, true);
+  if (res.reconstruction_mesh)
+    io::WriteTriangleMesh((out / "reconstruction_mesh.ply").string(), *res.reconstruction_mesh,
+                          true);
   io::WriteGaussians((out / "gaussians.ply").string(), gsmap::ToGaussianCloud(res.gaussians));
   t.Restart();
   const pipeline::RunMetrics m =

@@ -196,6 +196,7 @@ class Run {
       res_.backend = backend_->Statistics();
     }
     cloud_.Extract(&res_.reconstruction.points, &res_.reconstruction.colors);
+    if (cfg_.fusion.mesh) res_.reconstruction_mesh = Mesh();
     res_.stage_seconds["reconstruction"] += t.Seconds();
     t.Restart();
     map_->Finish();
@@ -215,6 +216,22 @@ class Run {
   }
 
  private:
+  // The TSDF mesh along the final trajectory: every reconstructed frame's depth once more.
+  TriangleMesh Mesh() {
+    recon::TsdfOptions o = cfg_.fusion.tsdf;
+    o.min_depth = cfg_.fusion.min_depth;
+    o.max_depth = cfg_.fusion.max_depth;
+    recon::TsdfVolume tsdf(o);
+    for (size_t k = 0; k < res_.frames.size(); ++k) {
+      const tracking::TrackingResult& r = res_.frames[k];
+      if (!r.ok() && !cfg_.pipeline.reconstruct_lost) continue;
+      const io::Frame frame = Load(r.frame);
+      const DepthImage depth = Depth(frame, r.frame);
+      tsdf.Integrate(depth, RgbOf(frame), cam_, res_.trajectory[k].world_from_cam);
+    }
+    return tsdf.ExtractMesh();
+  }
+
   void SampleGrowth(int frame) {
     MapGrowthSample g;
     g.frame = frame;

@@ -159,6 +159,9 @@ nlohmann::json RunReport::Metrics() const {
               {"kind", ToName(result_.map_kind)},
               {"gaussians", result_.gaussians.size()}};
   if (result_.map_quality) j["map"].update(ToJson(*result_.map_quality));
+  if (result_.reconstruction_mesh)
+    j["reconstruction_mesh"] = {{"vertices", result_.reconstruction_mesh->vertices.size()},
+                                {"faces", result_.reconstruction_mesh->faces.size()}};
   j["backend"] = {{"enabled", result_.backend.has_value()}};
   if (result_.backend) {
     const backend::BackendStatistics& b = *result_.backend;

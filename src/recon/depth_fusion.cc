@@ -12,6 +12,7 @@ void FusionOptions::Validate() const {
   Require(std::isfinite(voxel_size) && voxel_size >= 1e-4, "voxel_size must be >= 1e-4 m");
   Require(min_depth >= 0 && max_depth > min_depth, "max_depth must exceed min_depth");
   Require(stride >= 1 && stride <= 64, "stride must be in [1, 64]");
+  if (mesh) tsdf.Validate();
 }
 
 VoxelCloud::VoxelCloud(const FusionOptions& options) : options_(options) { options_.Validate(); }

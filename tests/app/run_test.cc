@@ -26,10 +26,10 @@ class RunCli : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new test::TempDir();
-    ASSERT_EQ(Sh("--threads 2 synth --preset room1 --frames 20 --size 212x120 --out " +
-                     (*dir_ / "seq"),
-                 *dir_ / "synth.log"),
-              0)
+    ASSERT_EQ(
+        Sh("--threads 2 synth --preset room1 --frames 20 --size 212x120 --out " + (*dir_ / "seq"),
+           *dir_ / "synth.log"),
+        0)
         << Slurp(*dir_ / "synth.log");
   }
   static void TearDownTestSuite() {
@@ -71,8 +71,8 @@ TEST_F(RunCli, DepthGtWritesEveryFileWithSaneAte) {
 
 TEST_F(RunCli, AnchorsOffAndFrameLimitViaConfig) {
   const std::string out = *dir_ / "run_noanc";
-  ASSERT_EQ(Sh("--threads 2 run --sequence " + (*dir_ / "seq") +
-                   " --out " + out + " --frames 8 --set tracking.anchors=false",
+  ASSERT_EQ(Sh("--threads 2 run --sequence " + (*dir_ / "seq") + " --out " + out +
+                   " --frames 8 --set tracking.anchors=false",
                *dir_ / "noanc.log"),
             0)
       << Slurp(*dir_ / "noanc.log");
@@ -80,6 +80,25 @@ TEST_F(RunCli, AnchorsOffAndFrameLimitViaConfig) {
   EXPECT_EQ(m["frames"].get<int>(), 8);
   EXPECT_FALSE(m["tracking"]["anchors"].get<bool>());
   EXPECT_EQ(m["tracking"]["mean_anchor_count"].get<double>(), 0.0);
+}
+
+TEST_F(RunCli, TheTsdfMeshIsWrittenOnRequestAndItsOptionsAreChecked) {
+  const std::string out = *dir_ / "run_mesh";
+  ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") + " --out " + out +
+                   " --frames 8 --set recon.mesh=true --set recon.mesh_voxel_size=0.03",
+               *dir_ / "mesh.log"),
+            0)
+      << Slurp(*dir_ / "mesh.log");
+  const auto m = nlohmann::json::parse(Slurp(out + "/metrics.json"));
+  EXPECT_GT(m["reconstruction_mesh"]["faces"].get<int>(), 1000);
+  const std::string header = Slurp(out + "/reconstruction_mesh.ply").substr(0, 1000);
+  EXPECT_NE(header.find("element face"), std::string::npos) << header;
+  const std::string log = *dir_ / "mesh_bad.log";
+  EXPECT_EQ(Sh("run --sequence " + (*dir_ / "seq") + " --out " + (*dir_ / "mesh_bad") +
+                   " --set recon.mesh=true --set recon.mesh_truncation=0.001",
+               log),
+            1);
+  EXPECT_NE(Slurp(log).find("recon.mesh_truncation"), std::string::npos) << Slurp(log);
 }
 
 TEST_F(RunCli, SgmDepthRunsAndBadInputFailsWithOneLine) {
@@ -90,7 +109,8 @@ TEST_F(RunCli, SgmDepthRunsAndBadInputFailsWithOneLine) {
             0)
       << Slurp(log);
   EXPECT_TRUE(std::filesystem::exists(*dir_ / "sgm/trajectory.txt"));
-  EXPECT_EQ(Sh("run --sequence " + (*dir_ / "seq") + " --depth neural --out " + (*dir_ / "x"), log), 1);
+  EXPECT_EQ(Sh("run --sequence " + (*dir_ / "seq") + " --depth neural --out " + (*dir_ / "x"), log),
+            1);
   const std::string err = Slurp(log);
   EXPECT_NE(err.find("not built in this build"), std::string::npos) << err;
   EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;

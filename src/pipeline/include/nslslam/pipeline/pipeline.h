@@ -110,6 +110,7 @@ struct PipelineResult {
   std::optional<backend::BackendStatistics> backend;
   std::vector<tracking::TrackingResult> frames;  // one per frame
   io::PointCloud reconstruction;                 // voxel-downsampled reprojection
+  std::optional<TriangleMesh> reconstruction_mesh;  // recon.mesh: the TSDF mesh
   GaussianSet gaussians;                         // the map's Gaussians
   std::optional<MapQuality> map_quality;         // photometric maps
   int keyframes = 0;

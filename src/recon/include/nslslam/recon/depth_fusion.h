@@ -13,6 +13,7 @@
 #include "nslslam/core/camera.h"
 #include "nslslam/core/image.h"
 #include "nslslam/core/se3.h"
+#include "nslslam/recon/tsdf.h"
 
 namespace nsl::recon {
 
@@ -22,6 +23,10 @@ struct FusionOptions {
   // Farther depth is less reliable.
   double max_depth = 8.0;
   int stride = 1;
+  // The optional TSDF mesh (reconstruction_mesh.ply), integrated after the run along the final
+  // trajectory: a second pass over the depth.
+  bool mesh = false;
+  TsdfOptions tsdf;
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
@@ -29,6 +34,11 @@ struct FusionOptions {
     v("min_depth", min_depth, "ignore depth below this (m)");
     v("max_depth", max_depth, "ignore depth above this (m)");
     v("stride", stride, "pixel step in x and y when back-projecting");
+    v("mesh", mesh,
+      "also write a TSDF mesh (reconstruction_mesh.ply; a second pass over the depth)");
+    v("mesh_voxel_size", tsdf.voxel_size, "TSDF mesh: voxel edge (m)");
+    v("mesh_truncation", tsdf.truncation, "TSDF mesh: truncation distance (m)");
+    v("mesh_stride", tsdf.stride, "TSDF mesh: pixel step of the integrated rays");
   }
 };
 
