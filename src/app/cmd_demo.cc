@@ -84,7 +84,7 @@ void AddDemoCommand(CLI::App& app, Context& ctx) {
       std::cout << "  reconstruction F-score at 5 cm vs scene.ply (whole scene): "
                 << run["fscore"].get<double>() << "\n";
     }
-    std::cout << "  not built yet: backend feedback into the map, neural decoder, report.html\n"
+    std::cout << "  not built yet: neural decoder, report.html\n"
               << "  outputs (trajectory.txt, reconstruction.ply, gaussians.ply, metrics.json, "
                  "timings.json) in "
               << req.out << "\n";
