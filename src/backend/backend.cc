@@ -81,7 +81,7 @@ bool Backend::IsKeyframe(int frame, const SE3& pose) const {
   if (frame - last_keyframe_frame_ < options_.min_frames) return false;
   const SE3 motion = last_keyframe_pose_.Inverse() * pose;
   return motion.TranslationNorm() >= options_.min_translation_m ||
-         motion.AngleRad() * 180.0 / M_PI >= options_.min_rotation_deg;
+         motion.AngleDeg() >= options_.min_rotation_deg;
 }
 
 bool Backend::AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb,
@@ -235,8 +235,7 @@ bool Backend::DetectLoop(size_t k) {
   std::vector<std::pair<double, size_t>> near;
   for (size_t j = 0; j + static_cast<size_t>(options_.loop_min_gap) <= k; ++j) {
     const SE3 rel = keyframes_[j]->optimised.Inverse() * cur.optimised;
-    if (rel.TranslationNorm() <= options_.loop_radius_m &&
-        rel.AngleRad() * 180.0 / M_PI <= options_.loop_max_angle_deg)
+    if (rel.Within(options_.loop_radius_m, options_.loop_max_angle_deg))
       near.emplace_back(rel.TranslationNorm(), j);
   }
   std::sort(near.begin(), near.end());
@@ -271,8 +270,7 @@ bool Backend::DetectLoop(size_t k) {
     // The measured relative pose against the current estimate of it.
     const SE3 estimate = old.optimised.Inverse() * cur.optimised;
     const SE3 change = estimate.Inverse() * old_from_cur;
-    if (change.TranslationNorm() > options_.loop_max_correction_m ||
-        change.AngleRad() * 180.0 / M_PI > options_.loop_max_correction_deg) {
+    if (!change.Within(options_.loop_max_correction_m, options_.loop_max_correction_deg)) {
       ++stats_.loops_refused;
       continue;
     }

@@ -16,7 +16,7 @@ std::optional<FeedbackLedger::Correction> FeedbackLedger::Take(
   for (MapKeyframe& k : keyframes_) {
     const SE3 corrected = corrections.Corrected(k.frame, k.odometry);
     const SE3 change = k.world_from_cam.Inverse() * corrected;
-    if (change.TranslationNorm() < min_m_ && change.AngleRad() * 180.0 / M_PI < min_deg_) continue;
+    if (change.TranslationNorm() < min_m_ && change.AngleDeg() < min_deg_) continue;
     k.world_from_cam = corrected;
     out.keyframes.push_back({k.frame, corrected});
   }

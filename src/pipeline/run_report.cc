@@ -105,7 +105,7 @@ nlohmann::json RunReport::TrackingSummary() const {
     retracked += f.retracked.empty() ? 0 : 1;
     const SE3 correction = f.predicted.Inverse() * f.world_from_cam;
     max_m = std::max(max_m, correction.TranslationNorm());
-    max_deg = std::max(max_deg, correction.AngleRad() * 180.0 / M_PI);
+    max_deg = std::max(max_deg, correction.AngleDeg());
     inl += f.alignment.inlier_ratio;
     it += f.alignment.iterations;
     anc += f.alignment.anchors_used;

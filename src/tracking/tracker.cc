@@ -363,14 +363,13 @@ bool Tracker::WithinCorrectionBound(const SE3& from, const SE3& to, std::string*
   // After LOST frames the camera may have moved for as many frames without a measurement: the
   // bound grows with them.
   const SE3 correction = from.Inverse() * to;
-  const double deg = correction.AngleRad() * 180.0 / M_PI;
   const double scale = 1.0 + lost_streak_;
   const double max_m = scale * config_.tracking.max_correction_m;
   const double max_deg = std::min(180.0, scale * config_.tracking.max_correction_deg);
-  const bool ok = correction.TranslationNorm() <= max_m && deg <= max_deg;
+  const bool ok = correction.Within(max_m, max_deg);
   if (!ok && detail)
-    *detail = Str(what, " too large (", correction.TranslationNorm(), " m, ", deg, " deg; at most ",
-                  max_m, " m, ", max_deg, " deg)");
+    *detail = Str(what, " too large (", correction.TranslationNorm(), " m, ", correction.AngleDeg(),
+                  " deg; at most ", max_m, " m, ", max_deg, " deg)");
   return ok;
 }
 

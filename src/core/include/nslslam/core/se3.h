@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cmath>
 
 namespace nsl {
 
@@ -76,6 +77,11 @@ class SE3 {
   // Rotation angle in radians and translation norm of this transform.
   double AngleRad() const;
   double TranslationNorm() const { return t_.norm(); }
+  double AngleDeg() const { return AngleRad() * (180.0 / M_PI); }
+  // Whether this motion is within max_m of translation and max_deg of rotation (both inclusive).
+  bool Within(double max_m, double max_deg) const {
+    return TranslationNorm() <= max_m && AngleDeg() <= max_deg;
+  }
   bool AllFinite() const { return q_.coeffs().allFinite() && t_.allFinite(); }
 
  private:
