@@ -8,6 +8,7 @@
 # Usage: benchmarks/same_behaviour.sh BASE_BINARY NEW_BINARY [FRAMES] [WORK_DIR]
 #   (defaults 120 frames and a temporary folder; sequences are synthesised with BASE_BINARY into
 #   WORK_DIR/seq unless they exist, so the same WORK_DIR reuses them)
+# MAP_PRESETS: the presets of the map runs (default room0 and office0 where PRESETS has them).
 # Keys only the new binary writes (listed in NEW_KEYS, default "lost_reason kind") are ignored.
 set -euo pipefail
 BASE=${1:?base binary}
@@ -16,6 +17,9 @@ FRAMES=${3:-120}
 WORK=${4:-$(mktemp -d)}
 NEW_KEYS=${NEW_KEYS:-lost_reason kind}
 PRESETS=${PRESETS:-room0 room1 room2 office0 office1 office2 office3 office4}
+# The synchronous optimised-map runs: room0 and office0 where PRESETS has them, else its first.
+MAP_PRESETS=${MAP_PRESETS:-$(for p in $PRESETS; do case $p in room0|office0) echo "$p" ;; esac; done)}
+MAP_PRESETS=${MAP_PRESETS:-${PRESETS%% *}}
 mkdir -p "$WORK/seq"
 for p in $PRESETS; do
   [ -f "$WORK/seq/$p/sequence.yaml" ] || "$BASE" --threads 1 --log-level warn synth --preset "$p" \
@@ -28,14 +32,14 @@ run_all() {  # binary tag
         --out "$WORK/$2/$d/$p" > /dev/null
     done
   done
-  for p in room0 office0; do
+  for p in $MAP_PRESETS; do
     "$1" --threads 1 --log-level warn run --sequence "$WORK/seq/$p" --depth gt --frames 60 \
       --set mapping.enabled=true --set mapping.mapper.async=false --out "$WORK/$2/map/$p" > /dev/null
   done
 }
 run_all "$BASE" base
 run_all "$NEW" new
-python3 - "$WORK" "$NEW_KEYS" <<'PY'
+PRESETS_RUN="$PRESETS $MAP_PRESETS" python3 - "$WORK" "$NEW_KEYS" <<'PY'
 import filecmp, json, os, sys
 work, new_keys = sys.argv[1], sys.argv[2].split()
 def strip(x):
@@ -56,7 +60,11 @@ def diffs(a, b, path=""):
 bad = 0
 for kind in ("gt", "sgm", "map"):
     root = os.path.join(work, "base", kind)
+    # Only this run's presets: a reused WORK_DIR may hold others from earlier runs.
+    wanted = set(os.environ.get("PRESETS_RUN", "").split())
     for p in sorted(os.listdir(root)):
+        if wanted and p not in wanted:
+            continue
         a, b = os.path.join(root, p), os.path.join(work, "new", kind, p)
         for f in ("trajectory.txt", "gaussians.ply", "reconstruction.ply"):
             if not filecmp.cmp(os.path.join(a, f), os.path.join(b, f), shallow=False):
