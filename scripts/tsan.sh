@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # ThreadSanitizer check of nslslam's concurrent code: the thread pool, the asynchronous mapper,
-# the backend's thread, and the pipeline with tracking and mapping running concurrently. Builds into build-tsan/.
+# the backend's thread, and the pipeline with tracking, mapping and the backend's feedback running
+# concurrently. Builds into build-tsan/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DNSL_TSAN=ON >/dev/null
 cmake --build build-tsan --parallel "$(nproc)" --target test_core test_gsmap test_pipeline test_backend
 ctest --test-dir build-tsan --output-on-failure --parallel "$(nproc)" --timeout 900 \
-  -R '^(ThreadPool|Mapper)\.|^PipelineTest\.(QueuedKeyframes|TrackingAgainstTheAsyncMapper)|^ThreadedAndNot/BackendRun\.|^Backend\.(AFailure|ALoop)'
+  -R '^(ThreadPool|Mapper)\.|^PipelineTest\.(QueuedKeyframes|TrackingAgainstTheAsyncMapper|BackendFeedback)|^ThreadedAndNot/BackendRun\.|^Backend\.(AFailure|ALoop)'

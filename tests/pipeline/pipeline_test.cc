@@ -179,6 +179,52 @@ TEST_F(PipelineTest, TrackingAgainstTheAsyncMapperRunsConcurrently) {
   EXPECT_LT(m.ate_first_frame.rmse, 0.03);
 }
 
+// The whole loop of the paper's system on its threads: tracking against the asynchronous mapper,
+// the backend closing loops on its own thread, and its corrections reaching the map and the
+// tracker (feedback) while both run. Every frame is a backend keyframe and loops are allowed four
+// keyframes apart, so a 16-frame sequence closes some; every correction counts as a move.
+TEST_F(PipelineTest, BackendFeedbackReachesTheMapWhileTrackingAndMappingRun) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  DepthSourceRegistry reg = DepthSourceRegistry::WithBuiltins();
+  const auto src = reg.Create("gt", seq, pool);
+  for (const Feedback feedback : {Feedback::kSoft, Feedback::kHard, Feedback::kNone}) {
+    PipelineConfig cfg;
+    cfg.mapping.enabled = true;
+    cfg.mapper.async = true;
+    cfg.mapper.threads = 2;
+    cfg.mapper.final_steps = 5;
+    cfg.tracker.keyframes.mapping_interval = 2;
+    cfg.backend.enabled = true;
+    cfg.backend.feedback = feedback;
+    cfg.backend.min_frames = 1;
+    cfg.backend.min_translation_m = 0;
+    cfg.backend.min_rotation_deg = 0;
+    cfg.backend.loop_min_gap = 4;
+    cfg.backend.loop_min_inliers = 12;
+    cfg.backend.feedback_min_m = 0;
+    cfg.backend.feedback_min_deg = 0;
+    const PipelineResult r = RunPipeline(seq, *src, cfg, pool, {});
+    const std::string what = ToName(feedback);
+    ASSERT_EQ(r.frames.size(), static_cast<size_t>(seq.size())) << what;
+    ASSERT_TRUE(r.backend.has_value()) << what;
+    EXPECT_EQ(r.feedback, feedback);
+    EXPECT_GE(r.backend->loops, 1) << what;
+    if (feedback == Feedback::kNone) {
+      EXPECT_EQ(r.feedback_events, 0);
+    } else {
+      EXPECT_GE(r.feedback_events, 1) << what;
+      EXPECT_GE(r.feedback_keyframes, 1) << what;
+    }
+    EXPECT_EQ(r.lost_frames, 0) << what;
+    ASSERT_EQ(r.tracked_trajectory.size(), r.trajectory.size()) << what;
+    const RunMetrics m =
+        EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
+    EXPECT_LT(m.ate_first_frame.rmse, 0.03) << what;
+    EXPECT_GT(m.recon.precision, 0.8) << what;
+  }
+}
+
 // The backend's call: a corrected keyframe pose reaches the optimised map (the mapper applies
 // it to its keyframe) and the interim Gaussians of a keyframe the mapper has not seeded yet.
 TEST_F(PipelineTest, CorrectedKeyframePosesReachTheOptimisedMap) {
