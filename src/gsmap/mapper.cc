@@ -1,5 +1,8 @@
 #include "nslslam/gsmap/mapper.h"
 
+#include <algorithm>
+#include <vector>
+
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
 
@@ -61,23 +64,26 @@ void Mapper::Publish() {
 void Mapper::Loop() {
   int since_publish = 0;
   while (true) {
-    Command cmd;
-    bool have = false;
+    // The next command, or the run of pose corrections at the queue's front: a backend solve
+    // sends many at once, and one publication after all of them is what tracking needs.
+    std::vector<Command> cmds;
     {
       std::unique_lock<std::mutex> lock(mutex_);
       if (queue_.empty() && map_.keyframes().empty()) {
         cv_.wait(lock, [&] { return stop_ || !queue_.empty(); });
       }
       if (stop_ && queue_.empty()) return;
-      if (!queue_.empty()) {
-        cmd = std::move(queue_.front());
+      while (!queue_.empty()) {
+        const bool pose = !queue_.front().keyframe;
+        if (!cmds.empty() && (!pose || cmds.front().keyframe)) break;
+        cmds.push_back(std::move(queue_.front()));
         queue_.pop_front();
-        have = true;
+        if (!pose) break;
       }
     }
     try {
-      if (have) {
-        Apply(cmd);
+      if (!cmds.empty()) {
+        for (Command& cmd : cmds) Apply(cmd);
         Publish();
         since_publish = 0;
       } else {
@@ -139,8 +145,16 @@ void Mapper::SetKeyframePose(int keyframe_id, const SE3& world_from_cam) {
     return;
   }
   {
+    // A correction still waiting for the same keyframe is replaced: only the latest pose counts,
+    // and soft feedback then optimises the keyframe's view once instead of once per correction.
     std::lock_guard<std::mutex> lock(mutex_);
-    queue_.push_back(std::move(c));
+    const auto waiting = std::find_if(queue_.begin(), queue_.end(), [&](const Command& q) {
+      return !q.keyframe && q.pose_id == keyframe_id;
+    });
+    if (waiting != queue_.end())
+      waiting->pose = c.pose;
+    else
+      queue_.push_back(std::move(c));
   }
   cv_.notify_all();
 }

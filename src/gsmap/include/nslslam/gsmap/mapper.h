@@ -54,7 +54,8 @@ class Mapper {
 
   // Queues a keyframe; returns its keyframe id (ids are given in push order).
   int PushKeyframe(MapperKeyframe keyframe);
-  // Queues a corrected keyframe pose (backend feedback).
+  // Queues a corrected keyframe pose (backend feedback); replaces a correction of the same
+  // keyframe that is still waiting.
   void SetKeyframePose(int keyframe_id, const SE3& world_from_cam);
   // The latest published snapshot (never null; empty before the first keyframe). With a
   // PublishHook the hook builds the tracking snapshot and this one carries only the version.
