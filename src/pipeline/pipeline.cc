@@ -1,5 +1,6 @@
 #include "nslslam/pipeline/pipeline.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -165,9 +166,10 @@ class Run {
                    const io::Frame& frame) {
     if (!r.ok() && !cfg_.pipeline.reconstruct_lost) return;
     const Stopwatch t;
-    if (segments_)
+    if (segments_) {
       segments_->AddFrame(depth, RgbOf(frame), cam_, Odometry(r));
-    else
+      segment_of_.emplace_back(r.frame, segments_->key());
+    } else
       cloud_.AddFrame(depth, RgbOf(frame), cam_, r.world_from_cam);
     res_.stage_seconds["reconstruction"] += t.Seconds();
   }
@@ -193,6 +195,7 @@ class Run {
         res_.trajectory[k].world_from_cam = c->Corrected(res_.frames[k].frame, odometry_[k]);
       cloud_ = segments_->Place(
           [&](int key, const SE3& world_from_key) { return c->Corrected(key, world_from_key); });
+      ReadDroppedSegmentsAgain();
       res_.backend = backend_->Statistics();
     }
     cloud_.Extract(&res_.reconstruction.points, &res_.reconstruction.colors);
@@ -216,6 +219,31 @@ class Run {
   }
 
  private:
+  // Frames whose segment was dropped to bound memory are fused once more at their final poses.
+  void ReadDroppedSegmentsAgain() {
+    int again = 0;
+    for (const auto& [frame_index, key] : segment_of_) {
+      if (!segments_->Dropped(key)) continue;
+      const size_t k = FrameSlot(frame_index);
+      const io::Frame frame = Load(frame_index);
+      const DepthImage depth = Depth(frame, frame_index);
+      cloud_.AddFrame(depth, RgbOf(frame), cam_, res_.trajectory[k].world_from_cam);
+      ++again;
+    }
+    if (again > 0)
+      log::Info("reconstruction: ", again, " frames read again to place them along the final ",
+                "trajectory (their segments exceeded recon.segment_memory_mb)");
+  }
+  // The index in res_.frames of a recorded frame.
+  size_t FrameSlot(int frame_index) const {
+    const auto it =
+        std::lower_bound(res_.frames.begin(), res_.frames.end(), frame_index,
+                         [](const tracking::TrackingResult& r, int f) { return r.frame < f; });
+    Require(it != res_.frames.end() && it->frame == frame_index, "pipeline: frame ", frame_index,
+            " was not recorded");
+    return static_cast<size_t>(it - res_.frames.begin());
+  }
+
   // The TSDF mesh along the final trajectory: every reconstructed frame's depth once more.
   TriangleMesh Mesh() {
     recon::TsdfOptions o = cfg_.fusion.tsdf;
@@ -256,6 +284,7 @@ class Run {
   std::optional<recon::SegmentedCloud> segments_;  // with the backend: follows its corrections
   FeedbackLedger feedback_;
   std::vector<SE3> odometry_;  // with the backend: each frame's odometry (FeedbackLedger)
+  std::vector<std::pair<int, int>> segment_of_;  // with the backend: (frame, its segment's key)
   bool warned_no_rgb_ = false;
   PipelineResult res_;
   bool in_weak_view_ = false;  // the previous frame was a weak view (warn once per stretch)

@@ -12,6 +12,8 @@ void FusionOptions::Validate() const {
   Require(std::isfinite(voxel_size) && voxel_size >= 1e-4, "voxel_size must be >= 1e-4 m");
   Require(min_depth >= 0 && max_depth > min_depth, "max_depth must exceed min_depth");
   Require(stride >= 1 && stride <= 64, "stride must be in [1, 64]");
+  Require(std::isfinite(segment_memory_mb) && segment_memory_mb >= 0,
+          "segment_memory_mb must be >= 0");
   if (mesh) tsdf.Validate();
 }
 
@@ -86,9 +88,23 @@ SegmentedCloud::SegmentedCloud(const FusionOptions& options)
 void SegmentedCloud::StartSegment(int key, const SE3& world_from_key) {
   Require(world_from_key.AllFinite(), "reconstruction: segment pose is not finite");
   open_.points = open_cloud_.Points();
-  if (!open_.points.empty()) closed_.push_back(std::move(open_));
+  if (!open_.points.empty()) {
+    closed_points_ += open_.points.size();
+    closed_.push_back(std::move(open_));
+  }
+  const double max_points = options_.segment_memory_mb * 1e6 / sizeof(FusedPoint);
+  while (first_kept_ < closed_.size() && static_cast<double>(closed_points_) > max_points) {
+    Segment& old = closed_[first_kept_++];
+    closed_points_ -= old.points.size();
+    old.points = {};
+    dropped_.push_back(old.key);
+  }
   open_ = Segment{key, world_from_key, {}};
   open_cloud_ = VoxelCloud(options_);
+}
+
+bool SegmentedCloud::Dropped(int key) const {
+  return std::find(dropped_.begin(), dropped_.end(), key) != dropped_.end();
 }
 
 void SegmentedCloud::AddFrame(const DepthImage& depth, const ImageRgb8* rgb,
@@ -99,7 +115,8 @@ void SegmentedCloud::AddFrame(const DepthImage& depth, const ImageRgb8* rgb,
 VoxelCloud SegmentedCloud::Place(
     const std::function<SE3(int key, const SE3& world_from_key)>& place) const {
   VoxelCloud out(options_);
-  for (const Segment& s : closed_) out.AddPoints(s.points, place(s.key, s.world_from_key));
+  for (size_t i = first_kept_; i < closed_.size(); ++i)
+    out.AddPoints(closed_[i].points, place(closed_[i].key, closed_[i].world_from_key));
   out.AddPoints(open_cloud_.Points(), place(open_.key, open_.world_from_key));
   return out;
 }

@@ -225,6 +225,36 @@ TEST_F(PipelineTest, BackendFeedbackReachesTheMapWhileTrackingAndMappingRun) {
   }
 }
 
+// With the backend the reconstruction is fused per backend keyframe; segments dropped to bound
+// memory are read again at the end, and the cloud comes out the same (up to where the voxel
+// means of a segment fall).
+TEST_F(PipelineTest, ReconstructionSegmentsBeyondTheMemoryBudgetAreReadAgain) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  DepthSourceRegistry reg = DepthSourceRegistry::WithBuiltins();
+  const auto src = reg.Create("gt", seq, pool);
+  std::vector<size_t> sizes;
+  std::vector<double> precision;
+  for (const double budget : {512.0, 0.0}) {
+    PipelineConfig cfg;
+    cfg.backend.min_frames = 1;
+    cfg.backend.min_translation_m = 0;
+    cfg.backend.min_rotation_deg = 0;
+    cfg.fusion.voxel_size = 0.05;
+    cfg.fusion.segment_memory_mb = budget;
+    const PipelineResult r = RunPipeline(seq, *src, cfg, pool, {});
+    ASSERT_TRUE(r.backend.has_value());
+    EXPECT_GE(r.backend->keyframes, 10);
+    sizes.push_back(r.reconstruction.size());
+    const RunMetrics m =
+        EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
+    precision.push_back(m.recon.precision);
+  }
+  EXPECT_NEAR(static_cast<double>(sizes[1]), static_cast<double>(sizes[0]), 0.05 * sizes[0]);
+  EXPECT_GT(precision[0], 0.9);
+  EXPECT_NEAR(precision[1], precision[0], 0.02);
+}
+
 // The backend's call: a corrected keyframe pose reaches the optimised map (the mapper applies
 // it to its keyframe) and the interim Gaussians of a keyframe the mapper has not seeded yet.
 TEST_F(PipelineTest, CorrectedKeyframePosesReachTheOptimisedMap) {

@@ -91,5 +91,36 @@ TEST(SegmentedCloud, SegmentsPlacedAtCorrectedKeysMatchFusionAlongTheCorrectedPo
   EXPECT_NE(placed.Points().size(), 0u);
 }
 
+// Beyond its memory the oldest closed segments are dropped (the caller reads their frames again);
+// the open segment and the newer ones stay.
+TEST(SegmentedCloud, SegmentsBeyondTheMemoryBudgetAreDroppedOldestFirst) {
+  const PinholeCamera cam(50, 50, 31.5, 23.5, 64, 48);
+  FusionOptions o;
+  o.voxel_size = 0.05;
+  o.segment_memory_mb = 2.5 * 64 * 48 * sizeof(FusedPoint) / 1e6;  // room for about two frames
+  SegmentedCloud segments(o);
+  const DepthImage depth(64, 48, 2.0f);
+  for (int key = 0; key < 5; ++key) {
+    segments.StartSegment(key, SE3::Trans(3.0 * key, 0, 0));  // disjoint walls: no shared voxels
+    segments.AddFrame(depth, nullptr, cam, SE3::Trans(3.0 * key, 0, 0));
+  }
+  size_t one = 0;
+  {
+    VoxelCloud single(o);
+    single.AddFrame(depth, nullptr, cam, SE3());
+    one = single.size();
+  }
+  ASSERT_LT(2 * one * sizeof(FusedPoint), o.segment_memory_mb * 1e6);  // two closed ones fit
+  EXPECT_FALSE(segments.Dropped(4));                                   // open
+  EXPECT_FALSE(segments.Dropped(3));
+  int dropped = 0;
+  for (int key = 0; key < 3; ++key) dropped += segments.Dropped(key) ? 1 : 0;
+  EXPECT_GE(dropped, 1);
+  EXPECT_TRUE(segments.Dropped(0));
+  const VoxelCloud placed =
+      segments.Place([](int, const SE3& world_from_key) { return world_from_key; });
+  EXPECT_EQ(placed.size(), (5 - dropped) * one);
+}
+
 }  // namespace
 }  // namespace nsl::recon

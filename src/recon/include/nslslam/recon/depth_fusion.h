@@ -27,6 +27,9 @@ struct FusionOptions {
   // trajectory: a second pass over the depth.
   bool mesh = false;
   TsdfOptions tsdf;
+  // With the backend: the memory the per-keyframe segments may hold (SegmentedCloud); the oldest
+  // segments beyond it are dropped and their frames read again at the end.
+  double segment_memory_mb = 512;
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
@@ -39,6 +42,8 @@ struct FusionOptions {
     v("mesh_voxel_size", tsdf.voxel_size, "TSDF mesh: voxel edge (m)");
     v("mesh_truncation", tsdf.truncation, "TSDF mesh: truncation distance (m)");
     v("mesh_stride", tsdf.stride, "TSDF mesh: pixel step of the integrated rays");
+    v("segment_memory_mb", segment_memory_mb,
+      "with the backend: memory for per-keyframe segments; older ones are re-read at the end (MB)");
   }
 };
 
@@ -81,10 +86,15 @@ class VoxelCloud {
 // segment's key pose (a backend keyframe's tracked pose), and at the end each segment is placed
 // at its key's corrected pose, so every frame lands where the final trajectory puts it (a frame's
 // pose along the backend is its keyframe's corrected pose composed with its tracked pose relative
-// to that keyframe). Closed segments keep only their averaged points.
+// to that keyframe). Closed segments keep only their averaged points, within
+// FusionOptions::segment_memory_mb: beyond it the oldest are dropped (Dropped), and their frames
+// must be fused again at their final poses by the caller.
 class SegmentedCloud {
  public:
   explicit SegmentedCloud(const FusionOptions& options = {});
+  int key() const { return open_.key; }  // the open segment's
+  // Whether the segment `key` was dropped to bound memory.
+  bool Dropped(int key) const;
   // Closes the open segment and starts one keyed `key` at world_from_key (frames before the first
   // segment belong to key -1 at the identity).
   void StartSegment(int key, const SE3& world_from_key);
@@ -100,7 +110,10 @@ class SegmentedCloud {
     std::vector<FusedPoint> points;
   };
   FusionOptions options_;
-  std::vector<Segment> closed_;
+  std::vector<Segment> closed_;  // oldest first; dropped ones hold no points
+  std::vector<int> dropped_;
+  size_t closed_points_ = 0;
+  size_t first_kept_ = 0;  // closed_[i] for i < first_kept_ are dropped
   Segment open_;
   VoxelCloud open_cloud_;
 };
