@@ -19,7 +19,7 @@ FRAMES=${1:-120}
 THREADS=${2:-2}
 CACHE=${3:-$(mktemp -d)}
 NSL=${NSL:-build/bin/nslslam}
-TIERS=${TIERS:-easy handheld}
+TIERS=${TIERS-easy handheld}  # TIERS="" runs the real sequences only
 ROWS=${ROWS:-1 2 3 4 5}
 TARGET=${TARGET:-gaussian}
 DEPTH=${DEPTH:-sgm}
@@ -95,12 +95,10 @@ for tier in $TIERS; do
   done
 done
 if [ "$REAL" = 1 ] && [ -d "$SHARED/real" ]; then
-  for seq in "$SHARED"/real/*/; do
-    seq=${seq%/}
+  # shellcheck source=benchmarks/real_sequences.sh
+  . benchmarks/real_sequences.sh
+  for seq in $(real_sequences "$SHARED" "$NSL"); do
     name=$(basename "$seq")
-    info=$("$NSL" --log-level error info --sequence "$seq" 2>/dev/null) || continue
-    gt=$(echo "$info" | python3 -c "import json,sys; print(json.load(sys.stdin).get('groundtruth_poses', 0))")
-    [ "$gt" -gt 0 ] || continue
     for row in $ROWS; do
       run_one real "$name" "$seq" sensor "$row" "--set recon.stride=8 --set recon.voxel_size=0.05"
     done

@@ -23,12 +23,10 @@ PRESETS_TOO=${PRESETS_TOO:-1}
 if [ ! -d "$SHARED/real" ]; then echo "real_data.sh: $SHARED/real not found" >&2; exit 2; fi
 if [ -n "${RUN_DIR:-}" ]; then OUT=$RUN_DIR; mkdir -p "$OUT"; else OUT=$(mktemp -d); trap 'rm -rf "$OUT"' EXIT; fi
 rows=()
-for seq in "$SHARED"/real/*/; do
-  seq=${seq%/}
+# shellcheck source=benchmarks/real_sequences.sh
+. benchmarks/real_sequences.sh
+for seq in $(real_sequences "$SHARED" "$NSL"); do
   name=$(basename "$seq")
-  info=$("$NSL" --log-level error info --sequence "$seq" 2>/dev/null) || continue
-  gt=$(echo "$info" | python3 -c "import json,sys; print(json.load(sys.stdin).get('groundtruth_poses', 0))")
-  [ "$gt" -gt 0 ] || continue
   for anchors in $ANCHORS; do
     "$NSL" --threads "$THREADS" --log-level warn run --sequence "$seq" --depth sensor \
       --out "$OUT/$name-$anchors" --set tracking.anchors=$anchors \
