@@ -168,7 +168,7 @@ class Run {
     const Stopwatch t;
     if (segments_) {
       segments_->AddFrame(depth, RgbOf(frame), cam_, Odometry(r));
-      segment_of_.emplace_back(r.frame, segments_->key());
+      segment_of_.emplace_back(res_.frames.size(), segments_->key());  // Record comes next
     } else
       cloud_.AddFrame(depth, RgbOf(frame), cam_, r.world_from_cam);
     res_.stage_seconds["reconstruction"] += t.Seconds();
@@ -195,11 +195,10 @@ class Run {
         res_.trajectory[k].world_from_cam = c->Corrected(res_.frames[k].frame, odometry_[k]);
       cloud_ = segments_->Place(
           [&](int key, const SE3& world_from_key) { return c->Corrected(key, world_from_key); });
-      ReadDroppedSegmentsAgain();
       res_.backend = backend_->Statistics();
     }
+    ReadDepthAgain();
     cloud_.Extract(&res_.reconstruction.points, &res_.reconstruction.colors);
-    if (cfg_.fusion.mesh) res_.reconstruction_mesh = Mesh();
     res_.stage_seconds["reconstruction"] += t.Seconds();
     t.Restart();
     map_->Finish();
@@ -219,45 +218,43 @@ class Run {
   }
 
  private:
-  // Frames whose segment was dropped to bound memory are fused once more at their final poses.
-  void ReadDroppedSegmentsAgain() {
+  // What needs frames' depth once more along the final trajectory, in one pass: the frames whose
+  // reconstruction segment was dropped to bound memory (fused again at their final poses) and the
+  // TSDF mesh (recon.mesh, every reconstructed frame).
+  void ReadDepthAgain() {
+    std::vector<char> refuse(res_.frames.size(), 0);
+    if (segments_)
+      for (const auto& [slot, key] : segment_of_)
+        if (segments_->Dropped(key)) refuse[slot] = 1;
+    std::optional<recon::TsdfVolume> tsdf;
+    if (cfg_.fusion.mesh) {
+      recon::TsdfOptions o = cfg_.fusion.tsdf;
+      o.min_depth = cfg_.fusion.min_depth;
+      o.max_depth = cfg_.fusion.max_depth;
+      tsdf.emplace(o);
+    }
     int again = 0;
-    for (const auto& [frame_index, key] : segment_of_) {
-      if (!segments_->Dropped(key)) continue;
-      const size_t k = FrameSlot(frame_index);
-      const io::Frame frame = Load(frame_index);
-      const DepthImage depth = Depth(frame, frame_index);
-      cloud_.AddFrame(depth, RgbOf(frame), cam_, res_.trajectory[k].world_from_cam);
-      ++again;
+    for (size_t k = 0; k < res_.frames.size(); ++k) {
+      const tracking::TrackingResult& r = res_.frames[k];
+      const bool mesh = tsdf && (r.ok() || cfg_.pipeline.reconstruct_lost);
+      if (!refuse[k] && !mesh) continue;
+      const io::Frame frame = Load(r.frame);
+      const DepthImage depth = Depth(frame, r.frame);
+      const SE3& world_from_cam = res_.trajectory[k].world_from_cam;
+      if (refuse[k]) {
+        cloud_.AddFrame(depth, RgbOf(frame), cam_, world_from_cam);
+        ++again;
+      }
+      if (mesh) tsdf->Integrate(depth, RgbOf(frame), cam_, world_from_cam);
     }
     if (again > 0)
       log::Info("reconstruction: ", again, " frames read again to place them along the final ",
                 "trajectory (their segments exceeded recon.segment_memory_mb)");
-  }
-  // The index in res_.frames of a recorded frame.
-  size_t FrameSlot(int frame_index) const {
-    const auto it =
-        std::lower_bound(res_.frames.begin(), res_.frames.end(), frame_index,
-                         [](const tracking::TrackingResult& r, int f) { return r.frame < f; });
-    Require(it != res_.frames.end() && it->frame == frame_index, "pipeline: frame ", frame_index,
-            " was not recorded");
-    return static_cast<size_t>(it - res_.frames.begin());
+    if (tsdf) res_.reconstruction_mesh = tsdf->ExtractMesh();
   }
 
-  // The TSDF mesh along the final trajectory: every reconstructed frame's depth once more.
-  TriangleMesh Mesh() {
-    recon::TsdfOptions o = cfg_.fusion.tsdf;
-    o.min_depth = cfg_.fusion.min_depth;
-    o.max_depth = cfg_.fusion.max_depth;
-    recon::TsdfVolume tsdf(o);
-    for (size_t k = 0; k < res_.frames.size(); ++k) {
-      const tracking::TrackingResult& r = res_.frames[k];
-      if (!r.ok() && !cfg_.pipeline.reconstruct_lost) continue;
-      const io::Frame frame = Load(r.frame);
-      const DepthImage depth = Depth(frame, r.frame);
-      tsdf.Integrate(depth, RgbOf(frame), cam_, res_.trajectory[k].world_from_cam);
-    }
-    return tsdf.ExtractMesh();
+  SE3 Odometry(const tracking::TrackingResult& r) const {
+    return feedback_.Odometry(r.world_from_cam);
   }
 
   void SampleGrowth(int frame) {
@@ -276,15 +273,12 @@ class Run {
   std::unique_ptr<Map> map_;
   tracking::Tracker tracker_;
   recon::VoxelCloud cloud_;
-  SE3 Odometry(const tracking::TrackingResult& r) const {
-    return feedback_.Odometry(r.world_from_cam);
-  }
-
   std::unique_ptr<backend::Backend> backend_;
   std::optional<recon::SegmentedCloud> segments_;  // with the backend: follows its corrections
   FeedbackLedger feedback_;
   std::vector<SE3> odometry_;  // with the backend: each frame's odometry (FeedbackLedger)
-  std::vector<std::pair<int, int>> segment_of_;  // with the backend: (frame, its segment's key)
+  // With the backend: (slot in res_.frames, its segment's key) of each reconstructed frame.
+  std::vector<std::pair<size_t, int>> segment_of_;
   bool warned_no_rgb_ = false;
   PipelineResult res_;
   bool in_weak_view_ = false;  // the previous frame was a weak view (warn once per stretch)
