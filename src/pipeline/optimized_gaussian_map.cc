@@ -122,20 +122,20 @@ void OptimizedGaussianMap::CorrectKeyframePoses(const std::vector<KeyframePose>&
   // Until the mapper publishes the corrected Gaussians, the optimised part of the snapshot moves
   // with the correction of its newest keyframe: the tracking window's keyframes move nearly
   // together, and tracking continues from a pose corrected the same way.
+  const auto correction_of = [&](int frame) -> const SE3* {
+    for (const KeyframePose& c : corrected)
+      if (c.frame == frame) return &c.world_from_cam;
+    return nullptr;
+  };
   for (size_t k = optimized_->keyframe_frames.size(); k-- > 0;) {
-    const int frame = optimized_->keyframe_frames[k];
-    const auto c = std::find_if(corrected.begin(), corrected.end(),
-                                [&](const KeyframePose& p) { return p.frame == frame; });
-    if (c == corrected.end()) continue;
+    const SE3* newest = correction_of(optimized_->keyframe_frames[k]);
+    if (!newest) continue;
     auto moved = std::make_shared<MapSnapshot>(*optimized_);
-    const SE3 delta = c->world_from_cam * moved->keyframe_poses[k].Inverse();
+    const SE3 delta = *newest * moved->keyframe_poses[k].Inverse();
     moved->gaussians.Transform(delta);
     for (size_t j = 0; j < moved->keyframe_poses.size(); ++j) {
-      const auto cj = std::find_if(corrected.begin(), corrected.end(), [&](const KeyframePose& p) {
-        return p.frame == moved->keyframe_frames[j];
-      });
-      moved->keyframe_poses[j] =
-          cj != corrected.end() ? cj->world_from_cam : delta * moved->keyframe_poses[j];
+      const SE3* c = correction_of(moved->keyframe_frames[j]);
+      moved->keyframe_poses[j] = c ? *c : delta * moved->keyframe_poses[j];
     }
     optimized_ = std::move(moved);
     break;
