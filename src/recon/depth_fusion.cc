@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "frame_checks.h"
 #include "nslslam/core/error.h"
 #include "nslslam/core/voxel_key.h"
 
@@ -21,10 +22,7 @@ VoxelCloud::VoxelCloud(const FusionOptions& options) : options_(options) { optio
 
 void VoxelCloud::AddFrame(const DepthImage& depth, const ImageRgb8* rgb, const PinholeCamera& cam,
                           const SE3& world_from_cam) {
-  Require(depth.SameSize(cam.width, cam.height), "reconstruction: depth is ", depth.width(), "x",
-          depth.height(), ", camera is ", cam.width, "x", cam.height);
-  Require(rgb == nullptr || rgb->SameSize(depth), "reconstruction: colour and depth sizes differ");
-  Require(world_from_cam.AllFinite(), "reconstruction: pose is not finite");
+  RequireFrameInput("reconstruction", depth, rgb, cam, world_from_cam);
   for (int y = 0; y < cam.height; y += options_.stride) {
     for (int x = 0; x < cam.width; x += options_.stride) {
       const float z = depth(x, y);

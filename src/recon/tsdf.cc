@@ -5,13 +5,14 @@
 #include <cmath>
 #include <unordered_set>
 
+#include "frame_checks.h"
 #include "nslslam/core/error.h"
 #include "nslslam/core/voxel_key.h"
 
 namespace nsl::recon {
 namespace {
 
-using Cell = Eigen::Matrix<int64_t, 3, 1>;
+using Cell = VoxelCell;
 
 bool InKeyRange(const Cell& c) {
   const int64_t limit = kVoxelKeyOffset - 1;
@@ -51,10 +52,7 @@ TsdfVolume::TsdfVolume(const TsdfOptions& options) : options_(options) { options
 
 void TsdfVolume::Integrate(const DepthImage& depth, const ImageRgb8* rgb, const PinholeCamera& cam,
                            const SE3& world_from_cam) {
-  Require(depth.SameSize(cam.width, cam.height), "mesh: depth is ", depth.width(), "x",
-          depth.height(), ", camera is ", cam.width, "x", cam.height);
-  Require(rgb == nullptr || rgb->SameSize(depth), "mesh: colour and depth sizes differ");
-  Require(world_from_cam.AllFinite(), "mesh: pose is not finite");
+  RequireFrameInput("mesh", depth, rgb, cam, world_from_cam);
   const double v = options_.voxel_size, trunc = options_.truncation;
   colored_ = colored_ || rgb != nullptr;
   // Allocate: the voxels within the band along the strided pixels' rays.
@@ -111,12 +109,7 @@ TriangleMesh TsdfVolume::ExtractMesh() const {
   std::vector<std::pair<uint64_t, Cell>> origins;
   origins.reserve(voxels_.size());
   for (const auto& kv : voxels_) {
-    const uint64_t k = kv.first;
-    constexpr uint64_t kMask = (uint64_t{1} << 21) - 1;
-    const Cell c(static_cast<int64_t>((k >> 42) & kMask) - kVoxelKeyOffset,
-                 static_cast<int64_t>((k >> 21) & kMask) - kVoxelKeyOffset,
-                 static_cast<int64_t>(k & kMask) - kVoxelKeyOffset);
-    origins.emplace_back(k, c);
+    origins.emplace_back(kv.first, UnpackVoxelKey(kv.first));
   }
   std::sort(origins.begin(), origins.end(),
             [](const auto& a, const auto& b) { return a.first < b.first; });

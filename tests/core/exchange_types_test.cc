@@ -77,6 +77,9 @@ TEST(VoxelKey, CellsPackInto21BitsAndNeighboursDiffer) {
   EXPECT_EQ((PackVoxelKey(hi, lo, 0) >> 21) & ((1u << 21) - 1), 0u);
   // A point's voxel: floor of the coordinate over the edge, negative coordinates included.
   EXPECT_EQ(VoxelKeyOf(Eigen::Vector3f(0.015f, -0.001f, 0.0f), 100.0), PackVoxelKey(1, -1, 0));
+  // Unpacking gives the cells back, at the range's ends too.
+  for (const VoxelCell& c : {VoxelCell(0, 0, 0), VoxelCell(-3, 7, -1), VoxelCell(hi, lo, hi)})
+    EXPECT_EQ(UnpackVoxelKey(PackVoxelKey(c.x(), c.y(), c.z())), c);
 }
 
 TEST(GaussianSet, ValidateNamesTheArrayAndAppendConcatenates) {

@@ -20,6 +20,15 @@ inline uint64_t PackVoxelKey(int64_t x, int64_t y, int64_t z) {
          (static_cast<uint64_t>(z + kVoxelKeyOffset) & kMask);
 }
 
+// The cell indices a key was packed from.
+using VoxelCell = Eigen::Matrix<int64_t, 3, 1>;
+inline VoxelCell UnpackVoxelKey(uint64_t key) {
+  constexpr uint64_t kMask = (uint64_t{1} << 21) - 1;
+  return VoxelCell(static_cast<int64_t>((key >> 42) & kMask) - kVoxelKeyOffset,
+                   static_cast<int64_t>((key >> 21) & kMask) - kVoxelKeyOffset,
+                   static_cast<int64_t>(key & kMask) - kVoxelKeyOffset);
+}
+
 // The key of the voxel (edge 1 / inv_voxel) that holds p.
 inline uint64_t VoxelKeyOf(const Eigen::Vector3f& p, double inv_voxel) {
   auto cell = [inv_voxel](float v) { return static_cast<int64_t>(std::floor(v * inv_voxel)); };
