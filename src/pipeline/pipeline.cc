@@ -123,7 +123,8 @@ class Run {
     if (r.keyframe == tracking::KeyframeKind::kNone) return;
     const Stopwatch t;
     map_->InsertKeyframe({r.frame, &depth, RgbOf(frame), cam_, r.world_from_cam});
-    feedback_.AddMapKeyframe(r.frame, r.world_from_cam);
+    if (backend_ && cfg_.backend.feedback != Feedback::kNone)
+      feedback_.AddMapKeyframe(r.frame, r.world_from_cam);
     ++res_.keyframes;
     res_.stage_seconds["map"] += t.Seconds();
     SampleGrowth(r.frame);
