@@ -13,18 +13,23 @@
 #include "nslslam/core/error.h"
 
 namespace nsl::config {
-namespace {
 
-Field* FindField(std::vector<Section>& sections, const std::string& key) {
+const Field* FindField(const std::vector<Section>& sections, const std::string& key) {
   const size_t dot = key.rfind('.');
   if (dot == std::string::npos) return nullptr;
   const std::string section = key.substr(0, dot), name = key.substr(dot + 1);
-  for (auto& s : sections) {
+  for (const auto& s : sections) {
     if (s.name != section) continue;
-    for (auto& f : s.fields)
+    for (const auto& f : s.fields)
       if (f.name == name) return &f;
   }
   return nullptr;
+}
+
+namespace {
+
+Field* FindMutableField(std::vector<Section>& sections, const std::string& key) {
+  return const_cast<Field*>(FindField(sections, key));
 }
 
 bool IsSectionPrefix(const std::vector<Section>& sections, const std::string& prefix) {
@@ -81,7 +86,7 @@ void Walk(const YAML::Node& node, const std::string& prefix, const std::string& 
       Walk(kv.second, key, source, sections);
       continue;
     }
-    Field* f = FindField(sections, key);
+    Field* f = FindMutableField(sections, key);
     Require(f != nullptr, source, ": unknown key '", key, "'");
     Require(kv.second.IsScalar(), source, ": ", key, ": expected a scalar value");
     SetValue(*f, key, kv.second.Scalar(), source);
@@ -139,10 +144,14 @@ void LoadYamlFile(const std::string& path, std::vector<Section>& sections) {
 void ApplyOverride(const std::string& assignment, std::vector<Section>& sections) {
   const size_t eq = assignment.find('=');
   Require(eq != std::string::npos && eq > 0, "--set ", assignment, ": expected section.key=value");
-  const std::string key = assignment.substr(0, eq);
-  Field* f = FindField(sections, key);
-  Require(f != nullptr, "--set: unknown key '", key, "'");
-  SetValue(*f, key, assignment.substr(eq + 1), "--set");
+  SetField(assignment.substr(0, eq), assignment.substr(eq + 1), "--set", sections);
+}
+
+void SetField(const std::string& key, const std::string& text, const std::string& source,
+              std::vector<Section>& sections) {
+  Field* f = FindMutableField(sections, key);
+  Require(f != nullptr, source, ": unknown key '", key, "'");
+  SetValue(*f, key, text, source);
 }
 
 void ValidateAll(const std::vector<Section>& sections) {

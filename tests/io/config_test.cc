@@ -91,6 +91,23 @@ TEST(Config, UnknownKeysAndBadValuesAreNamed) {
                         {"/nonexistent/c.yaml"});
 }
 
+// SetField is --set with the caller's name for the source (a command's flag).
+TEST(Config, SetFieldNamesItsSource) {
+  Fixture f;
+  SetField("demo.inner.threshold", "0.25", "--threshold", f.sections);
+  EXPECT_DOUBLE_EQ(f.demo.threshold, 0.25);
+  for (const char* bad : {"nan", "inf", "-inf", "abc", ""})
+    ExpectErrorContaining([&] { SetField("demo.inner.threshold", bad, "--threshold", f.sections); },
+                          {"--threshold: demo.inner.threshold: expected a number"});
+  ExpectErrorContaining([&] { SetField("demo.inner.nope", "1", "--nope", f.sections); },
+                        {"--nope: unknown key 'demo.inner.nope'"});
+  const Field* field = FindField(f.sections, "demo.inner.iterations");
+  ASSERT_NE(field, nullptr);
+  EXPECT_EQ(field->name, "iterations");
+  EXPECT_EQ(FindField(f.sections, "demo.inner.nope"), nullptr);
+  EXPECT_EQ(FindField(f.sections, "iterations"), nullptr);
+}
+
 TEST(Config, SequenceOptionsValidateNamesFields) {
   io::SequenceOptions o;
   o.tum_max_dt = 0;

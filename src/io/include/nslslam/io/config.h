@@ -86,6 +86,12 @@ void LoadYamlText(const std::string& text, const std::string& source,
 void LoadYamlFile(const std::string& path, std::vector<Section>& sections);
 // Applies "section.key=value" (as given to --set).
 void ApplyOverride(const std::string& assignment, std::vector<Section>& sections);
+// Sets the field `key` ("section.name") from `text` as --set does, with messages that begin with
+// `source`: "<source>: unknown key 'a.b'", "<source>: a.b: expected a number, got 'abc'".
+void SetField(const std::string& key, const std::string& text, const std::string& source,
+              std::vector<Section>& sections);
+// The field `key` ("section.name") names, or nullptr.
+const Field* FindField(const std::vector<Section>& sections, const std::string& key);
 // Runs every section's check, prefixing its message with the section name:
 // "tracking.anchor.max_keypoints must be in [10, 100000]".
 void ValidateAll(const std::vector<Section>& sections);
