@@ -42,22 +42,45 @@ struct AppConfig {
   std::vector<config::Section> Sections();
 };
 
-// Options every command accepts (--config, --set, --threads, --log-level).
+// A command's flag that stands for one config field (AddConfigFlag), as given.
+struct ConfigFlag {
+  std::string flag;   // "--max-dt"
+  std::string key;    // "eval.ate.max_dt"
+  std::string value;  // the text given
+};
+
+// Options every command accepts (--config, --set, --threads, --log-level), and the command's
+// config flags that were given.
 struct GlobalFlags {
   std::string config_file;
   std::vector<std::string> sets;
   int threads = -1;  // -1 = keep the config's value
   std::string log_level = "info";
+  std::vector<ConfigFlag> config_flags;
 };
 
 struct Context {
   GlobalFlags flags;
   AppConfig config;
-  // Applies --config, then --set, then --threads to `config`, and validates it.
+  // Applies --config, then --set, then --threads to `config` and validates it, then applies the
+  // command's config flags one by one, validating after each so that an error names the flag.
   void ResolveConfig();
   // What every command does first: install the logger, resolve the config.
   void Prepare();
 };
+
+// Adds `flag` to `cmd` as a shorthand for `--set key=VALUE` (e.g. eval ate --max-dt for
+// eval.ate.max_dt): when given, its value overrides the field after --config and --set (so the
+// command reads it from ctx.config) and is parsed and validated like --set's; a bad value fails
+// with a message naming the flag: "--max-dt: eval.ate.max_dt must be positive, got -1". Throws
+// nsl::Error for a key no config section declares (a programming error).
+CLI::Option* AddConfigFlag(CLI::App* cmd, Context& ctx, const std::string& flag,
+                           const std::string& key, const std::string& help);
+
+// A CLI11 check for a numeric flag without a config field: the value must be a finite number for
+// which `ok` holds, described by `what` ("positive", "in [0, 1)"). Unlike CLI::PositiveNumber and
+// CLI::Range it rejects NaN and infinities. The message reads "--flag: must be <what>, got 'v'".
+CLI::Validator FiniteNumber(const std::string& what, std::function<bool(double)> ok);
 
 // Prints JSON on stdout (the contract: commands that report numbers print JSON).
 void PrintJson(const nlohmann::json& j);
@@ -80,7 +103,6 @@ void AddRunCommand(CLI::App& app, Context& ctx);
 // gaussians.ply, tracking_frames.json, timings.json and metrics.json, returns the summary.
 struct RunRequest {
   std::string sequence, out, depth;
-  int frames = -1;
 };
 nlohmann::json RunAndWrite(Context& ctx, const RunRequest& request);
 

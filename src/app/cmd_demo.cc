@@ -34,6 +34,13 @@ void AddDemoCommand(CLI::App& app, Context& ctx) {
   cmd->callback([&ctx, a] {
     ctx.Prepare();
     const Stopwatch total;
+    synth::SynthOptions so = ctx.config.synth;
+    so.sl = ctx.config.synth_sl;
+    so.preset = a->preset;
+    so.frames = a->frames;
+    so.width = 424;
+    so.height = 240;
+    so.Validate();  // bad flags fail before anything is written
     ThreadPool pool(ctx.config.threads);
     CreateOutputDirectory(a->out);
     const std::string seq_dir = (fs::path(a->out) / "sequence").string();
@@ -41,12 +48,6 @@ void AddDemoCommand(CLI::App& app, Context& ctx) {
 
     // 1. Synthesis.
     Stopwatch t;
-    synth::SynthOptions so = ctx.config.synth;
-    so.sl = ctx.config.synth_sl;
-    so.preset = a->preset;
-    so.frames = a->frames;
-    so.width = 424;
-    so.height = 240;
     const synth::SynthReport sr = synth::Synthesize(so, seq_dir, pool, ProgressLogger("synth"));
     timings["synth_s"] = t.Seconds();
     stages.push_back("synth");

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <limits>
 
 #include "app.h"
 #include "nslslam/core/log.h"
@@ -29,9 +30,9 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
       ->required();
   cmd->add_option("--decoder", a->decoder, "sgm | neural (default: depth.decoder)");
   cmd->add_option("--out", a->out, "output directory for NNNNNN.png 16-bit depth maps")->required();
-  cmd->add_option("--frames", a->frames, "decode at most N frames (0 = all)")
-      ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--first", a->first, "first frame to decode")->check(CLI::NonNegativeNumber);
+  const CLI::Range non_negative(0, std::numeric_limits<int>::max());
+  cmd->add_option("--frames", a->frames, "decode at most N frames (0 = all)")->check(non_negative);
+  cmd->add_option("--first", a->first, "first frame to decode")->check(non_negative);
   cmd->callback([&ctx, a] {
     ctx.Prepare();
     depth::DepthOptions o = ctx.config.depth;

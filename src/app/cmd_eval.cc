@@ -19,14 +19,16 @@ nlohmann::json PoseJson(const SE3& T) {
   return {{"t", {t.x(), t.y(), t.z()}}, {"q_xyzw", {q.x(), q.y(), q.z(), q.w()}}};
 }
 
+// Metrics that were not measured (no pixel valid in both, or no valid ground truth) are null.
 nlohmann::json DepthJson(const eval::DepthMetrics& m) {
-  return {{"rmse", m.rmse},
-          {"mae", m.mae},
-          {"median_abs_error", m.median_abs_error},
-          {"absrel", m.absrel},
-          {"delta_105", m.delta_105},
-          {"delta_125", m.delta_125},
-          {"valid_fraction", m.valid_fraction},
+  const auto measured = [&m](double v) { return m.measured() ? nlohmann::json(v) : nullptr; };
+  return {{"rmse", measured(m.rmse)},
+          {"mae", measured(m.mae)},
+          {"median_abs_error", measured(m.median_abs_error)},
+          {"absrel", measured(m.absrel)},
+          {"delta_105", measured(m.delta_105)},
+          {"delta_125", measured(m.delta_125)},
+          {"valid_fraction", m.gt_count > 0 ? nlohmann::json(m.valid_fraction) : nullptr},
           {"count", m.count},
           {"gt_count", m.gt_count}};
 }
@@ -54,15 +56,21 @@ Geometry ReadGeometry(const std::string& path) {
   return g;
 }
 
-std::vector<Vec3> AsPoints(const Geometry& g, const eval::ReconOptions& o, uint64_t seed) {
+// The points of `g` read from `path` (a mesh sampled by area); errors name the file.
+std::vector<Vec3> AsPoints(const Geometry& g, const std::string& path, const eval::ReconOptions& o,
+                           uint64_t seed) {
   if (!g.is_mesh) return g.points;
-  return eval::SampleMeshUniform(g.mesh, o.mesh_samples, seed);
+  try {
+    return eval::SampleMeshUniform(g.mesh, o.mesh_samples, seed);
+  } catch (const Error& e) {
+    Fail(path, ": ", e.what());
+  }
 }
 
 struct EvalArgs {
   std::string gt, est, sequence, depth_dir, reference;
   std::string align;
-  double max_dt = -1, delta = -1, scale = 0, threshold = -1;
+  double scale = 0;  // 0: the sequence's (a given --scale is positive)
   std::string delta_unit;
   bool per_frame = false;
   std::string common_with;
@@ -114,6 +122,13 @@ nlohmann::json EvalDepthDirectory(Context& ctx, const EvalArgs* a) {
   if (missing > 0)
     log::Warn(a->depth_dir, ": ", missing, " frames have no depth PNG (counted as invalid)");
   const eval::DepthSummary s = acc.Summary();
+  const char* reference = has_gt ? "depth_gt" : "sensor depth";
+  Require(s.pooled.gt_count > 0, a->sequence, ": its ", reference,
+          " has no valid pixel (see eval.depth.min_depth, max_depth); nothing to measure");
+  Require(s.pooled.measured(), a->depth_dir, ": no valid depth at any of the ", s.pooled.gt_count,
+          " pixels where ", a->sequence, " has ", reference,
+          a->common_with.empty() ? "" : " (on the support of --common-with " + a->common_with + ")",
+          "; nothing to measure");
   nlohmann::json out = {{"metric", "depth"},
                         {"frames", s.frames},
                         {"missing_frames", missing},
@@ -127,23 +142,33 @@ nlohmann::json EvalDepthDirectory(Context& ctx, const EvalArgs* a) {
 
 using Args = std::shared_ptr<EvalArgs>;
 
+// Runs the comparison of trajectory `est` with `reference`; an nsl::Error from it (e.g. too few
+// associated poses) is rethrown naming both files.
+template <typename F>
+auto Comparing(const std::string& est, const std::string& reference, F&& compare) {
+  try {
+    return std::forward<F>(compare)();
+  } catch (const Error& e) {
+    Fail(est, " vs ", reference, ": ", e.what());
+  }
+}
+
 void AddAte(CLI::App* cmd, Context& ctx, const Args& a) {
   CLI::App* ate =
       cmd->add_subcommand("ate", "absolute trajectory error (TUM-compatible association)");
   ate->add_option("--gt", a->gt, "ground-truth trajectory (TUM format)")->required();
   ate->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
   ate->add_option("--align", a->align, "first-frame | se3 | sim3 (default: eval.ate.align)");
-  ate->add_option("--max-dt", a->max_dt,
-                  "max timestamp difference in s (default: eval.ate.max_dt)");
+  AddConfigFlag(ate, ctx, "--max-dt", "eval.ate.max_dt",
+                "max timestamp difference in s (default: eval.ate.max_dt)");
   ate->callback([&ctx, a] {
     ctx.Prepare();
     eval::AteOptions o = ctx.config.ate;
     if (!a->align.empty()) o.align = ParseNameOrFail<eval::Alignment>(a->align, "--align");
-    if (a->max_dt >= 0) o.max_dt = a->max_dt;
-    WithPrefix("eval.ate", [&] { o.Validate(); });  // messages name the section's fields
     const Trajectory gt = io::ReadTumTrajectory(a->gt);
     const Trajectory est = io::ReadTumTrajectory(a->est);
-    const eval::AteResult r = eval::ComputeAte(gt, est, o);
+    const eval::AteResult r =
+        Comparing(a->est, a->gt, [&] { return eval::ComputeAte(gt, est, o); });
     PrintJson({{"metric", "ate"},
                {"align", ToName(r.align)},
                {"pairs", r.pairs},
@@ -166,17 +191,17 @@ void AddRpe(CLI::App* cmd, Context& ctx, const Args& a) {
       cmd->add_subcommand("rpe", "relative pose error over a fixed delta (TUM-compatible)");
   rpe->add_option("--gt", a->gt, "ground-truth trajectory (TUM format)")->required();
   rpe->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
-  rpe->add_option("--delta", a->delta, "pair distance (default: eval.rpe.delta)");
+  AddConfigFlag(rpe, ctx, "--delta", "eval.rpe.delta", "pair distance (default: eval.rpe.delta)");
   rpe->add_option("--delta-unit", a->delta_unit, "s | f | m (default: eval.rpe.delta_unit)");
   rpe->callback([&ctx, a] {
     ctx.Prepare();
     eval::RpeOptions o = ctx.config.rpe;
-    if (a->delta >= 0) o.delta = a->delta;
     if (!a->delta_unit.empty())
       o.delta_unit = ParseNameOrFail<eval::DeltaUnit>(a->delta_unit, "--delta-unit");
-    WithPrefix("eval.rpe", [&] { o.Validate(); });
+    const Trajectory gt = io::ReadTumTrajectory(a->gt);
+    const Trajectory est = io::ReadTumTrajectory(a->est);
     const eval::RpeResult r =
-        eval::ComputeRpe(io::ReadTumTrajectory(a->gt), io::ReadTumTrajectory(a->est), o);
+        Comparing(a->est, a->gt, [&] { return eval::ComputeRpe(gt, est, o); });
     PrintJson({{"metric", "rpe"},
                {"delta", o.delta},
                {"delta_unit", ToName(o.delta_unit)},
@@ -200,9 +225,11 @@ void AddGap(CLI::App* cmd, Context& ctx, const Args& a) {
   gap->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
   gap->callback([&ctx, a] {
     ctx.Prepare();
-    const eval::ReferenceGapResult r =
-        eval::ComputeReferenceGap(io::ReadTumTrajectory(a->reference),
-                                  io::ReadTumTrajectory(a->est), ctx.config.reference_gap);
+    const Trajectory reference = io::ReadTumTrajectory(a->reference);
+    const Trajectory est = io::ReadTumTrajectory(a->est);
+    const eval::ReferenceGapResult r = Comparing(a->est, a->reference, [&] {
+      return eval::ComputeReferenceGap(reference, est, ctx.config.reference_gap);
+    });
     PrintJson({{"metric", "reference_gap"},
                {"pairs", r.pairs},
                {"mean_gap", r.mean_gap},
@@ -220,7 +247,8 @@ void AddDepth(CLI::App* cmd, Context& ctx, const Args& a) {
       ->required();
   depth->add_option("--depth", a->depth_dir, "directory of NNNNNN.png 16-bit depth maps")
       ->required();
-  depth->add_option("--scale", a->scale, "depth PNG units per metre (default: the sequence's)");
+  depth->add_option("--scale", a->scale, "depth PNG units per metre (default: the sequence's)")
+      ->check(FiniteNumber("positive", [](double v) { return v > 0; }));
   depth->add_flag("--per-frame", a->per_frame, "include every frame's metrics in the JSON");
   depth->add_option(
       "--common-with", a->common_with,
@@ -237,19 +265,19 @@ void AddRecon(CLI::App* cmd, Context& ctx, const Args& a) {
       "recon", "reconstruction precision/recall/F-score against a ground-truth mesh or cloud");
   recon->add_option("--gt", a->gt, "ground-truth PLY (mesh or point cloud)")->required();
   recon->add_option("--est", a->est, "estimated PLY (mesh or point cloud)")->required();
-  recon->add_option("--threshold", a->threshold,
-                    "match distance in m (default: eval.recon.threshold)");
+  AddConfigFlag(recon, ctx, "--threshold", "eval.recon.threshold",
+                "match distance in m (default: eval.recon.threshold)");
   recon->callback([&ctx, a] {
     ctx.Prepare();
-    eval::ReconOptions o = ctx.config.recon;
-    if (a->threshold >= 0) o.threshold = a->threshold;
-    WithPrefix("eval.recon", [&] { o.Validate(); });
+    const eval::ReconOptions& o = ctx.config.recon;
     ThreadPool pool(ctx.config.threads);
     const Geometry gt = ReadGeometry(a->gt);
     const Geometry est = ReadGeometry(a->est);
-    const std::vector<Vec3> gt_pts = AsPoints(gt, o, static_cast<uint64_t>(o.seed));
-    const std::vector<Vec3> est_pts = AsPoints(est, o, static_cast<uint64_t>(o.seed) + 1);
+    const std::vector<Vec3> gt_pts = AsPoints(gt, a->gt, o, static_cast<uint64_t>(o.seed));
+    const std::vector<Vec3> est_pts = AsPoints(est, a->est, o, static_cast<uint64_t>(o.seed) + 1);
+    Require(!gt_pts.empty(), a->gt, ": the ground truth has no points; nothing to measure against");
     const eval::ReconResult r = eval::ComputeReconMetrics(est_pts, gt_pts, o, pool);
+    Require(r.measured(), a->est, ": the estimate has no points; nothing to measure");
     PrintJson({{"metric", "recon"},
                {"threshold", r.threshold},
                {"precision", r.precision},

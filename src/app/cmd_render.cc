@@ -60,7 +60,8 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
       ->check(CLI::IsMember({"surface", "median", "mean"}));
   cmd->add_option("--min-alpha", a->min_alpha,
                   "mean depth is written where the rendered alpha exceeds this")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(FiniteNumber("in [0, 1)", [](double v) { return v >= 0 && v < 1; }));
   cmd->add_option("--out", a->out, "output directory (color/ and depth/ inside)")->required();
   cmd->callback([&ctx, a] {
     ctx.Prepare();

@@ -24,7 +24,6 @@ pipeline::PipelineConfig PipelineConfigOf(const AppConfig& c, const RunRequest& 
   pipeline::PipelineConfig cfg;
   cfg.pipeline = c.pipeline;
   if (!a.depth.empty()) cfg.pipeline.depth = a.depth;
-  if (a.frames >= 0) cfg.pipeline.max_frames = a.frames;
   cfg.tracker = c.tracker;
   cfg.fusion = c.fusion;
   cfg.mapping = c.mapping;
@@ -77,6 +76,10 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   times.total_s = total.Seconds();
   WriteJsonFile((out / "timings.json").string(), report.Timings(times));
 
+  if (m.has_scene && !m.recon.measured())
+    log::Warn(
+        "run: the reconstruction is empty: precision, recall and F-score are 0, accuracy "
+        "and completion not measured (null in metrics.json)");
   if (m.lost_frames > 0)
     log::Warn("run: ", m.lost_frames, " of ", m.frames, " frames were LOST (see metrics.json)");
   if (m.weak_frames > 0)
@@ -95,8 +98,8 @@ void AddRunCommand(CLI::App& app, Context& ctx) {
   cmd->add_option("--out", a->out, "output directory")->required();
   cmd->add_option("--depth", a->depth,
                   "depth source: gt | sensor | sgm | neural (default: pipeline.depth)");
-  cmd->add_option("--frames", a->frames, "process at most N frames (default: pipeline.max_frames)")
-      ->check(CLI::Range(0, 100000000));
+  AddConfigFlag(cmd, ctx, "--frames", "pipeline.max_frames",
+                "process at most N frames (default: pipeline.max_frames)");
   cmd->callback([&ctx, a] {
     ctx.Prepare();
     PrintJson(RunAndWrite(ctx, *a));

@@ -15,7 +15,6 @@ namespace {
 struct SynthArgs {
   std::string preset = "room0", mesh, from_replica, from_tum, out, size, pattern, mode, realism;
   int seed = 0, frames = 300;
-  double fps = 0;
 };
 
 void ParseSize(const std::string& s, int* w, int* h) {
@@ -57,7 +56,7 @@ void AddSynthCommand(CLI::App& app, Context& ctx) {
   cmd->add_option("--seed", a->seed, "random seed (scene, trajectory, pattern, noise)")
       ->capture_default_str();
   cmd->add_option("--frames", a->frames, "number of frames")->capture_default_str();
-  cmd->add_option("--fps", a->fps, "frame rate (default: synth.fps)");
+  AddConfigFlag(cmd, ctx, "--fps", "synth.fps", "frame rate (default: synth.fps)");
   cmd->add_option("--mode", a->mode, "projector | stereo (default: synth.mode)");
   cmd->add_option("--size", a->size, "image size WIDTHxHEIGHT (default 848x480)");
   cmd->add_option("--pattern", a->pattern, "d435 | kinect | PNG file (default: synth.pattern)");
@@ -77,7 +76,6 @@ void AddSynthCommand(CLI::App& app, Context& ctx) {
     o.from_tum = a->from_tum;
     o.seed = a->seed;
     o.frames = a->frames;
-    if (a->fps > 0) o.fps = a->fps;
     if (!a->mode.empty()) o.mode = ParseNameOrFail<SlMode>(a->mode, "synth --mode");
     if (!a->pattern.empty()) o.pattern = a->pattern;
     if (!a->realism.empty())

@@ -3,11 +3,14 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <variant>
 
 #include "app.h"
 #include "nslslam/core/error.h"
@@ -57,6 +60,45 @@ void Context::ResolveConfig() {
   for (const auto& s : flags.sets) config::ApplyOverride(s, sections);
   if (flags.threads >= 0) config.threads.num_threads = flags.threads;
   config::ValidateAll(sections);
+  for (const ConfigFlag& f : flags.config_flags) {
+    config::SetField(f.key, f.value, f.flag, sections);
+    try {
+      config::ValidateAll(sections);  // valid before this flag: a failure is the flag's
+    } catch (const Error& e) {
+      Fail(f.flag, ": ", e.what());
+    }
+  }
+}
+
+CLI::Option* AddConfigFlag(CLI::App* cmd, Context& ctx, const std::string& flag,
+                           const std::string& key, const std::string& help) {
+  const std::vector<config::Section> sections = ctx.config.Sections();
+  const config::Field* field = config::FindField(sections, key);
+  Require(field != nullptr, flag, ": no config field '", key, "'");
+  const char* type = std::holds_alternative<int*>(field->ref)      ? "INT"
+                     : std::holds_alternative<double*>(field->ref) ? "FLOAT"
+                                                                   : "TEXT";
+  return cmd
+      ->add_option_function<std::string>(
+          flag,
+          [&ctx, flag, key](const std::string& value) {
+            ctx.flags.config_flags.push_back({flag, key, value});
+          },
+          help)
+      ->type_name(type);
+}
+
+CLI::Validator FiniteNumber(const std::string& what, std::function<bool(double)> ok) {
+  return CLI::Validator(
+      [what, ok](std::string& text) -> std::string {
+        char* end = nullptr;
+        errno = 0;
+        const double v = std::strtod(text.c_str(), &end);
+        if (text.empty() || *end != '\0' || errno != 0 || !std::isfinite(v) || !ok(v))
+          return "must be " + what + ", got '" + text + "'";
+        return std::string();
+      },
+      what);
 }
 
 namespace {

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "nslslam/io/image_io.h"
 #include "test_util.h"
@@ -158,6 +159,206 @@ TEST(Cli, SynthInfoAndEvalDepthEndToEnd) {
   std::filesystem::resize_file(seq + "/depth_gt/000001.png", 40);
   ExpectCleanFailure(Nsl("eval depth --sequence " + seq + " --depth " + seq + "/depth_gt", dir),
                      "000001.png");
+}
+
+// Two TUM trajectories 0.1 s apart in time over 5 s (gt.txt, est.txt), est shifted by `dt` s.
+void WriteTrajectories(const test::TempDir& dir, double dt) {
+  std::string gt, est;
+  for (int i = 0; i < 50; ++i) {
+    gt += Str(i * 0.1, " ", 0.1 * i, " 0 0 0 0 0 1\n");
+    est += Str(i * 0.1 + dt, " ", 0.1 * i, " 0.01 0 0 0 0 1\n");
+  }
+  test::WriteText(dir / "gt.txt", gt);
+  test::WriteText(dir / "est.txt", est);
+}
+
+// An ASCII point-cloud PLY.
+void WritePointPly(const std::string& path, const std::vector<std::array<double, 3>>& points) {
+  std::string ply = Str("ply\nformat ascii 1.0\nelement vertex ", points.size(),
+                        "\nproperty float x\nproperty float y\nproperty float z\nend_header\n");
+  for (const auto& p : points) ply += Str(p[0], " ", p[1], " ", p[2], "\n");
+  test::WriteText(path, ply);
+}
+
+// A flag's value always overrides the option (no "if positive" fallback to the default), so a
+// negative, NaN or infinite value fails like --set's, naming the flag and the field.
+TEST(Cli, NumericFlagsRejectNegativeNanAndInfinity) {
+  test::TempDir dir;
+  WriteTrajectories(dir, 0.001);
+  const std::string traj = " --gt " + dir / "gt.txt" + " --est " + dir / "est.txt";
+  for (const char* v : {"-1", "0", "nan", "inf", "-inf", "abc"}) {
+    SCOPED_TRACE(v);
+    const std::string value = std::string("=") + v;  // "--flag=-inf": not read as short flags
+    ExpectCleanFailure(Nsl("eval ate" + traj + " --max-dt" + value, dir),
+                       "--max-dt: eval.ate.max_dt");
+    ExpectCleanFailure(Nsl("eval rpe" + traj + " --delta-unit f --delta" + value, dir),
+                       "--delta: eval.rpe.delta");
+    ExpectCleanFailure(Nsl("eval recon --gt " + dir / "gt.ply" + " --est " + dir / "gt.ply" +
+                               " --threshold" + value,
+                           dir),
+                       "--threshold: eval.recon.threshold");
+    ExpectCleanFailure(
+        Nsl("eval depth --sequence " + dir / "seq" + " --depth " + dir / "d" + " --scale" + value,
+            dir),
+        "--scale");
+    ExpectCleanFailure(
+        Nsl("synth --preset room1 --frames 2 --size 64x48 --out " + dir / "s" + " --fps" + value,
+            dir),
+        "--fps: synth.fps");
+    if (std::string(v) != "0") {  // 0 is a valid --min-alpha
+      ExpectCleanFailure(
+          Nsl("render --gaussians " + dir / "g.ply" + " --trajectory " + dir / "gt.txt" +
+                  " --camera 64,48,50,50,31.5,23.5 --out " + dir / "r" + " --min-alpha" + value,
+              dir),
+          "--min-alpha");
+    }
+    EXPECT_FALSE(test::Exists(dir / "s")) << "synth wrote before failing";
+    EXPECT_FALSE(test::Exists(dir / "r")) << "render wrote before failing";
+  }
+  // The flags' other bounds (a min-alpha of 1 or more is never exceeded).
+  for (const char* v : {"1", "1.5"}) {
+    ExpectCleanFailure(
+        Nsl("render --gaussians " + dir / "g.ply" + " --trajectory " + dir / "gt.txt" +
+                " --camera 64,48,50,50,31.5,23.5 --out " + dir / "r" + " --min-alpha " + v,
+            dir),
+        "--min-alpha");
+  }
+  // Integer flags: negative counts, and what does not parse as an integer.
+  for (const char* v : {"-1", "nan", "inf", "1.5"}) {
+    SCOPED_TRACE(v);
+    const std::string value = std::string("=") + v;  // "--flag=-inf": not read as short flags
+    ExpectCleanFailure(
+        Nsl("run --sequence " + dir / "seq" + " --out " + dir / "o" + " --frames" + value, dir),
+        "--frames");
+    ExpectCleanFailure(
+        Nsl("depth --sequence " + dir / "seq" + " --out " + dir / "o" + " --frames" + value, dir),
+        "--frames");
+    ExpectCleanFailure(
+        Nsl("depth --sequence " + dir / "seq" + " --out " + dir / "o" + " --first" + value, dir),
+        "--first");
+    ExpectCleanFailure(Nsl("--threads" + value + " config dump", dir), "--threads");
+    ExpectCleanFailure(
+        Nsl("synth --preset room1 --size 64x48 --out " + dir / "s" + " --frames" + value, dir),
+        "frames");
+    ExpectCleanFailure(Nsl("demo --out " + dir / "demo" + " --frames" + value, dir), "frames");
+    EXPECT_FALSE(test::Exists(dir / "o")) << "wrote before failing";
+    EXPECT_FALSE(test::Exists(dir / "demo")) << "demo wrote before failing";
+  }
+  ExpectCleanFailure(
+      Nsl("run --sequence " + dir / "seq" + " --out " + dir / "o" + " --frames -1", dir),
+      "--frames: pipeline.max_frames must be >= 0");
+  ExpectCleanFailure(Nsl("synth --preset room1 --frames 0 --size 64x48 --out " + dir / "s", dir),
+                     "frames must be in [1, 1000000], got 0");
+  ExpectCleanFailure(Nsl("demo --out " + dir / "demo" + " --frames -5", dir),
+                     "frames must be in [1, 1000000], got -5");
+  ExpectCleanFailure(Nsl("synth --preset room1 --size 0x0 --out " + dir / "s", dir),
+                     "width x height");
+  // The examples of the report, with the messages they give now.
+  ExpectCleanFailure(Nsl("eval ate" + traj + " --max-dt -1", dir),
+                     "--max-dt: eval.ate.max_dt must be positive, got -1");
+  ExpectCleanFailure(Nsl("eval rpe" + traj + " --delta -3 --delta-unit f", dir),
+                     "--delta: eval.rpe.delta must be positive, got -3");
+  ExpectCleanFailure(
+      Nsl("eval recon --gt " + dir / "gt.ply" + " --est " + dir / "gt.ply" + " --threshold nan",
+          dir),
+      "--threshold: eval.recon.threshold: expected a number, got 'nan'");
+  ExpectCleanFailure(
+      Nsl("eval depth --sequence " + dir / "seq" + " --depth " + dir / "d" + " --scale -5000", dir),
+      "--scale: must be positive, got '-5000'");
+  ExpectCleanFailure(Nsl("synth --preset room1 --out " + dir / "s" + " --fps -30", dir),
+                     "--fps: synth.fps must be positive, got -30");
+  ExpectCleanFailure(
+      Nsl("render --gaussians " + dir / "g.ply" + " --trajectory " + dir / "gt.txt" +
+              " --camera 64,48,50,50,31.5,23.5 --out " + dir / "r" + " --min-alpha -5",
+          dir),
+      "--min-alpha: must be in [0, 1), got '-5'");
+}
+
+// A given flag overrides --config and --set; a valid one is used as given.
+TEST(Cli, ConfigFlagsOverrideTheConfig) {
+  test::TempDir dir;
+  WriteTrajectories(dir, 0.001);
+  const std::string traj = " --gt " + dir / "gt.txt" + " --est " + dir / "est.txt";
+  CmdResult r = Nsl("--set eval.ate.max_dt=0.5 eval ate" + traj + " --max-dt 0.005", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(r.out)["max_dt"].get<double>(), 0.005);
+  r = Nsl("--set eval.ate.max_dt=0.5 eval ate" + traj, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(r.out)["max_dt"].get<double>(), 0.5);
+  r = Nsl("eval rpe" + traj + " --delta 3 --delta-unit f", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(r.out)["delta"].get<double>(), 3.0);
+  WritePointPly(dir / "a.ply", {{0, 0, 0}, {1, 0, 0}});
+  WritePointPly(dir / "b.ply", {{0, 0, 0}, {1.05, 0, 0}});
+  r = Nsl("eval recon --gt " + dir / "a.ply" + " --est " + dir / "b.ply" + " --threshold 0.1", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_DOUBLE_EQ(j["threshold"].get<double>(), 0.1);
+  EXPECT_DOUBLE_EQ(j["precision"].get<double>(), 1.0);
+  // A bad --set still fails when a flag would override the same field.
+  ExpectCleanFailure(Nsl("--set eval.ate.max_dt=-1 eval ate" + traj + " --max-dt 0.01", dir),
+                     "eval.ate.max_dt must be positive");
+}
+
+// With nothing to measure the evaluations fail naming the file, instead of printing perfect
+// (zero-error) metrics.
+TEST(Cli, EvaluationsOfNothingFailNamingTheFile) {
+  test::TempDir dir;
+  const std::string seq = dir / "seq";
+  CmdResult r =
+      Nsl("--log-level warn synth --preset room1 --frames 2 --size 64x48 --out " + seq, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  // Depth: PNGs without a valid pixel.
+  std::filesystem::create_directories(dir / "empty");
+  std::filesystem::create_directories(dir / "half");
+  for (int i = 0; i < 2; ++i) {
+    char name[16];
+    std::snprintf(name, sizeof(name), "/%06d.png", i);
+    io::WriteDepthPng(dir / "empty" + name, DepthImage(64, 48, 0.0f), 5000.0);
+    std::filesystem::copy_file(seq + "/depth_gt" + name, dir / "half" + name);
+  }
+  io::WriteDepthPng(dir / "half/000001.png", DepthImage(64, 48, 0.0f), 5000.0);
+  ExpectCleanFailure(Nsl("eval depth --sequence " + seq + " --depth " + dir / "empty", dir),
+                     dir / "empty" + ": no valid depth at any of the");
+  ExpectCleanFailure(Nsl("eval depth --sequence " + seq + " --depth " + seq +
+                             "/depth_gt --common-with " + dir / "empty",
+                         dir),
+                     "--common-with " + dir / "empty");
+  ExpectCleanFailure(Nsl("--set eval.depth.min_depth=1000 eval depth --sequence " + seq +
+                             " --depth " + seq + "/depth_gt",
+                         dir),
+                     seq + ": its depth_gt has no valid pixel");
+  // A frame without valid pixels among measured ones: its metrics are null, not 0.
+  r = Nsl("eval depth --per-frame --sequence " + seq + " --depth " + dir / "half", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto d = nlohmann::json::parse(r.out);
+  ASSERT_EQ(d["per_frame"].size(), 2u);
+  EXPECT_DOUBLE_EQ(d["per_frame"][0]["rmse"].get<double>(), 0.0);
+  EXPECT_EQ(d["per_frame"][1]["count"], 0);
+  for (const char* k : {"rmse", "mae", "median_abs_error", "absrel", "delta_105", "delta_125"})
+    EXPECT_TRUE(d["per_frame"][1][k].is_null()) << k;
+  EXPECT_DOUBLE_EQ(d["per_frame"][1]["valid_fraction"].get<double>(), 0.0);
+  EXPECT_NEAR(d["pooled"]["valid_fraction"].get<double>(), 0.5, 0.05);
+
+  // Reconstruction: an estimate or a ground truth without points.
+  WritePointPly(dir / "pts.ply", {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}});
+  WritePointPly(dir / "none.ply", {});
+  ExpectCleanFailure(Nsl("eval recon --gt " + dir / "pts.ply" + " --est " + dir / "none.ply", dir),
+                     dir / "none.ply" + ": the estimate has no points");
+  ExpectCleanFailure(Nsl("eval recon --gt " + dir / "none.ply" + " --est " + dir / "pts.ply", dir),
+                     dir / "none.ply" + ": the ground truth has no points");
+  r = Nsl("eval recon --gt " + dir / "pts.ply" + " --est " + dir / "pts.ply", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(r.out)["fscore"].get<double>(), 1.0);
+
+  // Trajectories without associated poses (the estimate 100 s later).
+  WriteTrajectories(dir, 100.0);
+  const std::string traj = " --gt " + dir / "gt.txt" + " --est " + dir / "est.txt";
+  ExpectCleanFailure(Nsl("eval ate" + traj, dir), dir / "est.txt vs " + dir / "gt.txt");
+  ExpectCleanFailure(Nsl("eval rpe" + traj, dir), dir / "est.txt vs " + dir / "gt.txt");
+  ExpectCleanFailure(
+      Nsl("eval gap --reference " + dir / "gt.txt" + " --est " + dir / "est.txt", dir),
+      dir / "est.txt vs " + dir / "gt.txt");
 }
 
 // A RealSense-layout folder (ir_left/, ir_right/, depth/) of a fronto-parallel random-dot plane

@@ -151,6 +151,7 @@ TEST(DepthMetrics, EmptyCasesReportZerosNotNaN) {
   DepthMetrics m = ComputeDepthMetrics(Make(2, 1, {0, kNaN}), Make(2, 1, {1, 1}));
   EXPECT_EQ(m.gt_count, 0);
   EXPECT_EQ(m.count, 0);
+  EXPECT_FALSE(m.measured());
   ExpectAllFinite(m);
   EXPECT_EQ(m.rmse, 0.0);
   EXPECT_EQ(m.valid_fraction, 0.0);
@@ -158,7 +159,10 @@ TEST(DepthMetrics, EmptyCasesReportZerosNotNaN) {
   m = ComputeDepthMetrics(Make(2, 1, {1, 2}), Make(2, 1, {0, -1}));
   EXPECT_EQ(m.gt_count, 2);
   EXPECT_EQ(m.count, 0);
+  EXPECT_FALSE(m.measured());
   ExpectAllFinite(m);
+  // One pixel in both: measured.
+  EXPECT_TRUE(ComputeDepthMetrics(Make(2, 1, {1, 2}), Make(2, 1, {0, 2})).measured());
   EXPECT_EQ(m.valid_fraction, 0.0);
   // Empty images.
   m = ComputeDepthMetrics(DepthImage(), DepthImage());
@@ -241,6 +245,7 @@ TEST(DepthMetricsAccumulator, EmptyAccumulatorIsAllZero) {
   const DepthSummary s = DepthMetricsAccumulator().Summary();
   EXPECT_EQ(s.frames, 0);
   EXPECT_EQ(s.pooled.count, 0);
+  EXPECT_FALSE(s.pooled.measured());
   ExpectAllFinite(s.pooled);
   ExpectAllFinite(s.frame_mean);
 }

@@ -294,6 +294,8 @@ TEST(ReconMetrics, EmptyEstimateAndEmptyGroundTruth) {
   const std::vector<Vec3> gt = {{0, 0, 0}, {1, 0, 0}};
   const ReconResult r = ComputeReconMetrics(std::vector<Vec3>{}, gt, ReconOptions{}, pool);
   EXPECT_EQ(r.est_points, 0);
+  EXPECT_FALSE(r.measured());
+  EXPECT_TRUE(ComputeReconMetrics(gt, gt, ReconOptions{}, pool).measured());
   EXPECT_EQ(r.gt_points, 2);
   EXPECT_EQ(r.precision, 0.0);
   EXPECT_EQ(r.recall, 0.0);

@@ -9,8 +9,9 @@
 //   median_abs_error = the median of |e - g| (the mean of the two middle values when N_both is
 //   even): robust to the few gross errors that dominate rmse and mae on real data,
 //   valid_fraction = N_both / N_gt (the share of valid ground truth that the estimate covers).
-// Undefined values are reported as 0, never NaN: with count == 0 every error metric is 0, and with
-// gt_count == 0 valid_fraction is 0 as well. Check the counts before reading the metrics.
+// Undefined values are reported as 0, never NaN: with count == 0 (measured() is false: nothing
+// was measured) every error metric is 0, and with gt_count == 0 valid_fraction is 0 as well.
+// Check measured() and the counts before reading the metrics.
 
 #include <cstdint>
 #include <vector>
@@ -39,6 +40,9 @@ struct DepthMetrics {
   double delta_105 = 0, delta_125 = 0;   // fractions in [0, 1]
   double median_abs_error = 0;           // metres
   double valid_fraction = 0;             // N_both / N_gt
+
+  // Whether any pixel was valid in both (count > 0); the error metrics are undefined otherwise.
+  bool measured() const { return count > 0; }
 };
 
 namespace detail {

@@ -97,6 +97,10 @@ struct ReconResult {
   double threshold = 0;
   int est_points = 0;
   int gt_points = 0;
+
+  // Whether there was an estimate to measure (est_points > 0). Without one precision, recall and
+  // fscore are 0 and the accuracy and completion statistics are undefined (reported as 0).
+  bool measured() const { return est_points > 0; }
 };
 
 // Compares point sets. An empty estimate gives precision = recall = fscore = 0; an empty ground
