@@ -346,7 +346,19 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
     if (f.ok() && f.weak_view) m.weak_frame_indices.push_back(f.frame);
   }
   m.weak_frames = static_cast<int>(m.weak_frame_indices.size());
+  size_t gt_pairs = 0;
   if (!seq.groundtruth.empty() && r.trajectory.size() >= 2) {
+    std::vector<double> gt_stamps, est_stamps;
+    for (const auto& p : seq.groundtruth) gt_stamps.push_back(p.timestamp);
+    for (const auto& p : r.trajectory) est_stamps.push_back(p.timestamp);
+    gt_pairs = eval::AssociateTimestamps(gt_stamps, est_stamps, ate.max_dt, ate.offset).size();
+    m.groundtruth_unmatched = gt_pairs < 2;
+    if (m.groundtruth_unmatched)
+      log::Warn("run: no ATE: ", gt_pairs, " of the ", r.trajectory.size(),
+                " poses associate with a ground-truth pose (eval.ate.max_dt ", ate.max_dt,
+                " s, offset ", ate.offset, " s)");
+  }
+  if (gt_pairs >= 2) {
     m.has_groundtruth = true;
     eval::AteOptions o = ate;
     o.align = eval::Alignment::kFirstFrame;

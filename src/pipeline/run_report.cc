@@ -56,23 +56,27 @@ nlohmann::json ToJson(const eval::AteResult& r) {
 }
 
 nlohmann::json ToJson(const eval::ReconResult& r, const std::string& scope) {
+  // Without estimated points the distances were not measured (null); P, R and F are 0.
+  const auto measured = [&r](double v) { return r.measured() ? nlohmann::json(v) : nullptr; };
   return {{"precision", r.precision},
           {"recall", r.recall},
           {"fscore", r.fscore},
           {"threshold", r.threshold},
-          {"accuracy_mean", r.accuracy_mean},
-          {"completion_mean", r.completion_mean},
+          {"accuracy_mean", measured(r.accuracy_mean)},
+          {"completion_mean", measured(r.completion_mean)},
           {"est_points", r.est_points},
           {"gt_points", r.gt_points},
           {"scope", scope}};
 }
 
 nlohmann::json ToJson(const MapQuality& q) {
+  // Without a keyframe to render nothing was measured (null).
+  const auto measured = [&q](double v) { return q.keyframes > 0 ? nlohmann::json(v) : nullptr; };
   nlohmann::json j = {{"keyframes", q.keyframes},
                       {"steps", q.steps},
-                      {"psnr", q.psnr},
-                      {"ssim", q.ssim},
-                      {"depth_l1", q.depth_l1}};
+                      {"psnr", measured(q.psnr)},
+                      {"ssim", measured(q.ssim)},
+                      {"depth_l1", measured(q.depth_l1)}};
   if (q.has_depth_gt) {
     j["depth_vs_groundtruth"] = {{"rendered_mae", q.rendered_depth_mae},
                                  {"rendered_rmse", q.rendered_depth_rmse},
@@ -148,6 +152,8 @@ nlohmann::json RunReport::Metrics() const {
     j["ate"] = {{"first_frame", ToJson(m.ate_first_frame)}, {"se3", ToJson(m.ate_se3)}};
     j["ate_first_frame_rmse"] = m.ate_first_frame.rmse;
     j["ate_se3_rmse"] = m.ate_se3.rmse;
+  } else if (m.groundtruth_unmatched) {
+    j["ate"] = nullptr;  // ground truth without associated poses: not measured
   }
   if (m.has_rpe) j["rpe"] = RpeJson(m);
   if (m.has_scene) j["reconstruction"] = ToJson(m.recon, "whole scene.ply");

@@ -60,6 +60,7 @@ TEST_F(RunCli, DepthGtWritesEveryFileWithSaneAte) {
   EXPECT_EQ(m["tracking"]["lost_frames"].get<int>(), 0);
   EXPECT_EQ(m["tracking"]["status"].size(), 20u);
   EXPECT_GT(m["reconstruction"]["precision"].get<double>(), 0.9);
+  EXPECT_TRUE(m["reconstruction"]["accuracy_mean"].is_number());
   const auto t = nlohmann::json::parse(Slurp(out + "/timings.json"));
   for (const char* k : {"load_s", "depth_s", "tracking_s", "map_s", "reconstruction_s", "total_s"})
     EXPECT_TRUE(t.contains(k)) << k;
@@ -99,6 +100,48 @@ TEST_F(RunCli, TheTsdfMeshIsWrittenOnRequestAndItsOptionsAreChecked) {
                log),
             1);
   EXPECT_NE(Slurp(log).find("recon.mesh_truncation"), std::string::npos) << Slurp(log);
+}
+
+// A run whose reconstruction is empty (all depth outside recon's range) succeeds, but its
+// metrics.json does not report the distances of nothing as perfect: they are null.
+TEST_F(RunCli, AnEmptyReconstructionIsNotMeasured) {
+  const std::string out = *dir_ / "run_empty";
+  const std::string log = *dir_ / "empty.log";
+  ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") + " --out " + out +
+                   " --frames 4 --set recon.min_depth=50 --set recon.max_depth=60",
+               log),
+            0)
+      << Slurp(log);
+  EXPECT_NE(Slurp(log).find("reconstruction is empty"), std::string::npos) << Slurp(log);
+  const auto m = nlohmann::json::parse(Slurp(out + "/metrics.json"));
+  for (const char* scope : {"reconstruction", "reconstruction_observed"}) {
+    if (!m.contains(scope)) continue;
+    const auto& r = m[scope];
+    EXPECT_EQ(r["est_points"], 0) << scope;
+    EXPECT_TRUE(r["accuracy_mean"].is_null()) << scope;
+    EXPECT_TRUE(r["completion_mean"].is_null()) << scope;
+    EXPECT_DOUBLE_EQ(r["precision"].get<double>(), 0.0) << scope;
+    EXPECT_DOUBLE_EQ(r["fscore"].get<double>(), 0.0) << scope;
+  }
+  EXPECT_TRUE(m.contains("reconstruction"));
+}
+
+// Ground truth that none of the run's poses associate with (the estimate's stamps shifted by
+// eval.ate.offset): the run succeeds and metrics.json says the ATE was not measured.
+TEST_F(RunCli, GroundTruthWithoutAssociatedPosesGivesNoAte) {
+  const std::string out = *dir_ / "run_unmatched";
+  const std::string log = *dir_ / "unmatched.log";
+  ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") + " --out " + out +
+                   " --frames 4 --set eval.ate.offset=100",
+               log),
+            0)
+      << Slurp(log);
+  EXPECT_NE(Slurp(log).find("no ATE"), std::string::npos) << Slurp(log);
+  const auto m = nlohmann::json::parse(Slurp(out + "/metrics.json"));
+  ASSERT_TRUE(m.contains("ate"));
+  EXPECT_TRUE(m["ate"].is_null());
+  EXPECT_FALSE(m.contains("ate_first_frame_rmse"));
+  EXPECT_FALSE(m.contains("rpe"));
 }
 
 TEST_F(RunCli, SgmDepthRunsAndBadInputFailsWithOneLine) {

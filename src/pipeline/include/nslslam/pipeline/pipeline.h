@@ -132,7 +132,10 @@ PipelineResult RunPipeline(const io::Sequence& sequence, DepthSource& depth,
                            const PipelineCallbacks& callbacks = {});
 
 struct RunMetrics {
-  bool has_groundtruth = false;
+  bool has_groundtruth = false;  // ATE measured (the run's poses associate with ground truth)
+  // The sequence has ground truth, but fewer than 2 of the run's poses associate with it
+  // (eval.ate.max_dt, offset): no ATE and no RPE, which the report says instead of failing.
+  bool groundtruth_unmatched = false;
   eval::AteResult ate_first_frame, ate_se3;
   bool has_rpe = false;  // the trajectory spans at least two pairs of eval.rpe's delta
   eval::RpeResult rpe;

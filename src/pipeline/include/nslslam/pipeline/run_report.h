@@ -32,7 +32,9 @@ class RunReport {
             bool anchors);
 
   // metrics.json is written only when there is something to evaluate against.
-  bool has_metrics() const { return metrics_.has_groundtruth || metrics_.has_scene; }
+  bool has_metrics() const {
+    return metrics_.has_groundtruth || metrics_.groundtruth_unmatched || metrics_.has_scene;
+  }
   nlohmann::json Metrics() const;
   nlohmann::json Frames() const;
   nlohmann::json Timings(const RunTimes& times) const;
