@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <unordered_map>
+#include <unordered_set>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -21,6 +23,9 @@ void BackendOptions::Validate() const {
   Require(std::isfinite(min_rotation_deg) && min_rotation_deg >= 0,
           "min_rotation_deg must be >= 0");
   Require(window >= 2 && window <= 1000, "window must be in [2, 1000], got ", window);
+  Require(window_max_landmarks >= 10, "window_max_landmarks must be at least 10, got ",
+          window_max_landmarks);
+  Require(window_iterations >= 1, "window_iterations must be at least 1, got ", window_iterations);
   Require(match_keyframes >= 1 && match_keyframes <= 50, "match_keyframes must be in [1, 50]");
   Require(min_inliers >= 3, "min_inliers must be at least 3");
   Require(ransac_threshold > 0, "ransac_threshold must be positive");
@@ -411,9 +416,7 @@ void Backend::OptimiseWindow() {
   const size_t start = n > static_cast<size_t>(options_.window) ? n - options_.window : 0;
   // The window's landmarks, and every keyframe that sees one (older ones held fixed).
   std::map<int, int> landmark_index;  // global -> problem
-  for (size_t k = start; k < n; ++k)
-    for (int l : keyframes_[k]->landmark)
-      if (l >= 0) landmark_index.emplace(l, 0);
+  for (int l : WindowLandmarks(start)) landmark_index.emplace(l, 0);
   BaProblem p;
   p.camera = camera_;
   for (auto& [global, local] : landmark_index) {
@@ -451,13 +454,63 @@ void Backend::OptimiseWindow() {
   }
   // Without an older fixed keyframe the window's first holds the gauge.
   if (std::none_of(p.fixed.begin(), p.fixed.end(), [](bool f) { return f; })) p.fixed[0] = true;
-  const BaResult r = SolveBundleAdjustment(p, options_.ba);
+  BaOptions bo = options_.ba;
+  bo.max_iterations = options_.window_iterations;
+  const BaResult r = SolveBundleAdjustment(p, bo);
+  log::Debug("backend: window ", keyframe_of.size(), " keyframes ", p.landmarks.size(),
+             " landmarks ", p.observations.size(), " observations ", r.iterations, " iterations ",
+             r.seconds * 1e3, " ms");
   ++stats_.solves;
   stats_.solve_ms.push_back(r.seconds * 1e3);
+  stats_.solve_landmarks.push_back(static_cast<int>(p.landmarks.size()));
   for (size_t i = 0; i < keyframe_of.size(); ++i)
     if (!p.fixed[i]) keyframes_[keyframe_of[i]]->optimised = r.poses[i];
   for (const auto& [global, local] : landmark_index)
     landmarks_[static_cast<size_t>(global)] = r.landmarks[static_cast<size_t>(local)];
+}
+
+std::vector<int> Backend::WindowLandmarks(size_t start) const {
+  const size_t n = keyframes_.size();
+  std::unordered_map<int, int> track;  // landmark -> observations in all keyframes
+  for (size_t k = start; k < n; ++k)
+    for (int l : keyframes_[k]->landmark)
+      if (l >= 0) track.emplace(l, 0);
+  const size_t cap = static_cast<size_t>(options_.window_max_landmarks);
+  std::vector<int> out;
+  if (track.size() <= cap) {
+    for (const auto& [l, count] : track) out.push_back(l);
+    std::sort(out.begin(), out.end());
+    return out;
+  }
+  for (const auto& kf : keyframes_)
+    for (int l : kf->landmark)
+      if (const auto it = track.find(l); l >= 0 && it != track.end()) ++it->second;
+  // Each window keyframe offers its landmarks, longest tracks first (newest on a tie); they take
+  // turns so that every keyframe keeps its share.
+  std::vector<std::vector<int>> offers;
+  for (size_t k = start; k < n; ++k) {
+    std::vector<int> own;
+    for (int l : keyframes_[k]->landmark)
+      if (l >= 0) own.push_back(l);
+    std::sort(own.begin(), own.end(), [&](int a, int b) {
+      const int ta = track.at(a), tb = track.at(b);
+      return ta != tb ? ta > tb : a > b;
+    });
+    offers.push_back(std::move(own));
+  }
+  std::unordered_set<int> taken;
+  for (size_t turn = 0; out.size() < cap; ++turn) {
+    bool any = false;
+    for (const auto& own : offers) {
+      if (turn >= own.size()) continue;
+      any = true;
+      if (taken.insert(own[turn]).second) out.push_back(own[turn]);
+      if (out.size() == cap) break;
+    }
+    if (!any) break;
+  }
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 SE3 Backend::Corrected(int frame, const SE3& tracked) const {

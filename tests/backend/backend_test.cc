@@ -79,6 +79,40 @@ TEST_P(BackendRun, KeyframesFollowThePolicyAndBundleAdjustmentRemovesDrift) {
 
 INSTANTIATE_TEST_SUITE_P(ThreadedAndNot, BackendRun, ::testing::Bool());
 
+// The window's solve keeps at most window_max_landmarks landmarks, shared over its keyframes, and
+// still removes the drift.
+TEST(Backend, TheWindowKeepsItsLandmarkBudgetAndStillRemovesDrift) {
+  const test::BoxScene scene;
+  BackendOptions o;
+  o.window_ba = true;
+  o.loop_closure = false;
+  o.threaded = false;
+  o.window_max_landmarks = 60;
+  Backend backend(kCam, o);
+  const int n = 40;
+  const std::vector<SE3> tracked = Drifting(n);
+  for (int i = 0; i < n; ++i) {
+    DepthImage d;
+    ImageRgb8 c;
+    scene.Render(kCam, Truth(i), &d, &c);
+    backend.AddFrame(i, tracked[static_cast<size_t>(i)], c, d);
+  }
+  backend.Finish();
+  const BackendStatistics& st = backend.Statistics();
+  ASSERT_GE(st.solves, 3);
+  EXPECT_GT(st.landmarks, 3 * o.window_max_landmarks);  // the cap is what limits the solves
+  for (int l : st.solve_landmarks) EXPECT_LE(l, o.window_max_landmarks);
+  EXPECT_EQ(st.solve_landmarks.back(), o.window_max_landmarks);
+  double tracked_err = 0, corrected_err = 0;
+  for (int i = 0; i < n; ++i) {
+    const SE3& t = tracked[static_cast<size_t>(i)];
+    tracked_err = std::max(tracked_err, (Truth(i).Inverse() * t).TranslationNorm());
+    corrected_err =
+        std::max(corrected_err, (Truth(i).Inverse() * backend.Corrected(i, t)).TranslationNorm());
+  }
+  EXPECT_LT(corrected_err, 0.4 * tracked_err) << "tracked " << tracked_err;
+}
+
 // A camera that turns 1.25 times around the box room on a small circle, tracked with a drift of
 // 0.11 deg and 1 mm per frame: when it faces the first keyframes' walls again, the loop is found
 // and the pose graph takes out most of the drift accumulated since.

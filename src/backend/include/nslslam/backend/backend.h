@@ -51,8 +51,12 @@ struct BackendOptions {
   int min_frames = 5;
   double min_translation_m = 0.08;
   double min_rotation_deg = 20.0;
-  bool window_ba = false;          // the windowed bundle adjustment after each keyframe
-  int window = 20;                 // keyframes optimised together
+  bool window_ba = false;  // the windowed bundle adjustment after each keyframe
+  int window = 20;         // keyframes optimised together
+  // The window's solve stays cheap: at most window_max_landmarks landmarks (shared out evenly over
+  // the window's keyframes, the longest tracks first) and window_iterations solver iterations.
+  int window_max_landmarks = 600;
+  int window_iterations = 5;
   int match_keyframes = 4;         // each new keyframe is matched to this many previous ones
   int min_inliers = 12;            // RANSAC inliers for a verified keyframe pair
   double ransac_threshold = 0.05;  // m, 3D-3D
@@ -106,6 +110,9 @@ struct BackendOptions {
     v("min_rotation_deg", min_rotation_deg, "backend keyframe: or this much rotation (deg)");
     v("window_ba", window_ba, "bundle-adjust the latest keyframes after each new one");
     v("window", window, "keyframes optimised together");
+    v("window_max_landmarks", window_max_landmarks,
+      "window BA: at most this many landmarks (longest tracks, shared over the keyframes)");
+    v("window_iterations", window_iterations, "window BA: solver iterations");
     v("match_keyframes", match_keyframes, "a new keyframe is matched to this many previous ones");
     v("min_inliers", min_inliers, "RANSAC inliers for a verified keyframe pair");
     v("ransac_threshold", ransac_threshold, "RANSAC inlier distance, 3D-3D (m)");
@@ -152,10 +159,11 @@ struct BackendStatistics {
   int rejected_pairs = 0;
   int solves = 0;
   std::vector<double> solve_ms;
-  int loop_candidates = 0;  // candidates verified
-  int loops = 0;            // accepted
-  int loops_refused = 0;    // verified geometrically but beyond the correction bound
-  int loops_unrefined = 0;  // refused by the depth refinement
+  std::vector<int> solve_landmarks;  // landmarks in each window solve
+  int loop_candidates = 0;           // candidates verified
+  int loops = 0;                     // accepted
+  int loops_refused = 0;             // verified geometrically but beyond the correction bound
+  int loops_unrefined = 0;           // refused by the depth refinement
   std::vector<double> pose_graph_ms;
   double caller_wait_ms = 0;  // time AddFrame waited for a full queue
 };
@@ -219,6 +227,8 @@ class Backend {
   // A loop factor's square-root information: fixed sigmas, or its refinement's Hessian.
   Mat6 LoopInformation(const tracking::GicpResult* refined) const;
   void OptimiseWindow();
+  // The window's landmarks (keyframes [start, end)): every one, or window_max_landmarks of them.
+  std::vector<int> WindowLandmarks(size_t start) const;
   // The front end's relative motion between keyframes a < b as a factor (problem indices ia, ib).
   BaRelativePose Odometry(size_t a, size_t b, int ia, int ib) const;
   void Loop();
