@@ -94,11 +94,17 @@ void SegmentedCloud::StartSegment(int key, const SE3& world_from_key) {
   while (first_kept_ < closed_.size() && static_cast<double>(closed_points_) > max_points) {
     Segment& old = closed_[first_kept_++];
     closed_points_ -= old.points.size();
-    old.points = {};
+    std::vector<FusedPoint>().swap(old.points);  // `= {}` would keep the capacity
     dropped_.push_back(old.key);
   }
   open_ = Segment{key, world_from_key, {}};
   open_cloud_ = VoxelCloud(options_);
+}
+
+size_t SegmentedCloud::ClosedBytes() const {
+  size_t bytes = 0;
+  for (const Segment& s : closed_) bytes += s.points.capacity() * sizeof(FusedPoint);
+  return bytes;
 }
 
 bool SegmentedCloud::Dropped(int key) const {

@@ -103,7 +103,10 @@ TEST(SegmentedCloud, SegmentsBeyondTheMemoryBudgetAreDroppedOldestFirst) {
   for (int key = 0; key < 5; ++key) {
     segments.StartSegment(key, SE3::Trans(3.0 * key, 0, 0));  // disjoint walls: no shared voxels
     segments.AddFrame(depth, nullptr, cam, SE3::Trans(3.0 * key, 0, 0));
+    // Dropped segments give their memory back.
+    EXPECT_LE(static_cast<double>(segments.ClosedBytes()), o.segment_memory_mb * 1e6) << key;
   }
+  EXPECT_GT(segments.ClosedBytes(), 0u);
   size_t one = 0;
   {
     VoxelCloud single(o);

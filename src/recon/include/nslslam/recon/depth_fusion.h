@@ -95,6 +95,8 @@ class SegmentedCloud {
   int key() const { return open_.key; }  // the open segment's
   // Whether the segment `key` was dropped to bound memory.
   bool Dropped(int key) const;
+  // The memory the closed segments hold (what segment_memory_mb bounds).
+  size_t ClosedBytes() const;
   // Closes the open segment and starts one keyed `key` at world_from_key (frames before the first
   // segment belong to key -1 at the identity).
   void StartSegment(int key, const SE3& world_from_key);
