@@ -126,6 +126,7 @@ struct BackendOptions {
     v("ba_loss_scale", ba.loss_scale, "bundle adjustment: robust loss scale (sigmas)");
     v("ba_range_sigma_1m", ba.range_sigma_1m,
       "bundle adjustment: depth range noise at 1 m (m; grows with r^2)");
+    v("ba_threads", ba.threads, "bundle adjustment: solver threads");
     v("loop_closure", loop_closure, "close loops beyond the window with a pose graph");
     v("loop_min_gap", loop_min_gap, "loop candidates: at least this many keyframes older");
     v("loop_radius_m", loop_radius_m, "loop candidates: within this distance (m)");
