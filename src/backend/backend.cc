@@ -54,9 +54,10 @@ void BackendOptions::Validate() const {
 
 struct Backend::Keyframe {
   int frame = -1;
-  SE3 tracked;    // world_from_cam from the front end
-  SE3 optimised;  // world_from_cam after the latest bundle adjustment that moved it
-  tracking::FeatureSet features;
+  SE3 tracked;                    // world_from_cam from the front end
+  SE3 optimised;                  // world_from_cam after the latest bundle adjustment that moved it
+  tracking::FeatureSet features;  // points at the depth instant, pixels of the colour exposure
+  SE3 rgb_from_cam;               // the colour exposure from the depth instant
   std::vector<int> landmark;      // per feature, -1 = none
   tracking::PreparedCloud cloud;  // camera frame, for loop refinement
 };
@@ -90,15 +91,16 @@ bool Backend::IsKeyframe(int frame, const SE3& pose) const {
 }
 
 bool Backend::AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb,
-                       const DepthImage& depth) {
+                       const DepthImage& depth, const SE3& depth_from_rgb) {
   Require(!finished_, "backend: AddFrame after Finish");
+  Require(depth_from_rgb.AllFinite(), "backend: frame ", frame, ": depth_from_rgb is not finite");
   Require(frame > last_frame_, "backend: frame ", frame, " after frame ", last_frame_);
   RethrowFailure();
   last_frame_ = frame;
   if (!IsKeyframe(frame, world_from_cam)) return false;
   last_keyframe_frame_ = frame;
   last_keyframe_pose_ = world_from_cam;
-  Job job{frame, world_from_cam, rgb, depth};
+  Job job{frame, world_from_cam, rgb, depth, depth_from_rgb};
   if (!options_.threaded) {
     Process(std::move(job));
     return true;
@@ -186,7 +188,8 @@ void Backend::Process(Job job) {
   kf->optimised = keyframes_.empty() ? world_from_cam
                                      : keyframes_.back()->optimised *
                                            keyframes_.back()->tracked.Inverse() * world_from_cam;
-  kf->features = extractor_.Extract(job.rgb, job.depth, camera_);
+  kf->features = extractor_.Extract(job.rgb, job.depth, camera_, job.depth_from_rgb);
+  kf->rgb_from_cam = job.depth_from_rgb.Inverse();
   kf->landmark.assign(kf->features.size(), -1);
   if (options_.loop_closure && options_.loop_refine)
     kf->cloud =
@@ -435,6 +438,8 @@ void Backend::OptimiseWindow() {
       o.keyframe = static_cast<int>(keyframe_of.size());
       o.landmark = it->second;
       o.pixel = kf.features.pixels[f].cast<double>();
+      if (f < kf.features.scales.size()) o.pixel_scale = kf.features.scales[f];
+      o.rgb_from_cam = kf.rgb_from_cam;
       o.range = kf.features.points[f].cast<double>().norm();
       obs.push_back(o);
     }

@@ -32,7 +32,10 @@ void CheckProblem(const BaProblem& p) {
     Require(o.keyframe >= 0 && o.keyframe < n && o.landmark >= 0 && o.landmark < m,
             "bundle adjustment: observation of landmark ", o.landmark, " by keyframe ", o.keyframe,
             " out of range");
-    Require(o.pixel.allFinite(), "bundle adjustment: a non-finite pixel");
+    Require(o.pixel.allFinite() && o.rgb_from_cam.AllFinite(),
+            "bundle adjustment: a non-finite pixel or pixel camera");
+    Require(std::isfinite(o.pixel_scale) && o.pixel_scale > 0,
+            "bundle adjustment: pixel_scale must be positive, got ", o.pixel_scale);
   }
   for (const BaRelativePose& r : p.relative_poses) {
     Require(r.i >= 0 && r.i < n && r.j >= 0 && r.j < n && r.i != r.j,
@@ -77,8 +80,9 @@ BaResult SolveBundleAdjustment(const BaProblem& p, const BaOptions& o) {
   std::vector<bool> used(n, false);
   for (const BaObservation& ob : p.observations) {
     double* L = &landmarks[static_cast<size_t>(3 * ob.landmark)];
-    problem.AddResidualBlock(new ReprojectionCost(p.camera, ob.pixel, o.pixel_sigma), MakeLoss(o),
-                             pose(ob.keyframe), L);
+    problem.AddResidualBlock(
+        new ReprojectionCost(p.camera, ob.pixel, o.pixel_sigma * ob.pixel_scale, ob.rgb_from_cam),
+        MakeLoss(o), pose(ob.keyframe), L);
     if (std::isfinite(ob.range) && ob.range > 0) {
       const double sigma = o.range_sigma_1m * std::max(ob.range * ob.range, 0.01);
       problem.AddResidualBlock(new RangeCost(ob.range, sigma), MakeLoss(o), pose(ob.keyframe), L);

@@ -98,15 +98,21 @@ bool Se3Manifold::MinusJacobian(const double*, double* jacobian) const {
   return true;
 }
 
-ReprojectionCost::ReprojectionCost(const PinholeCamera& camera, const Vec2& pixel, double sigma_px)
-    : camera_(camera), pixel_(pixel), inv_sigma_(1.0 / sigma_px) {}
+ReprojectionCost::ReprojectionCost(const PinholeCamera& camera, const Vec2& pixel, double sigma_px,
+                                   const SE3& rgb_from_cam)
+    : camera_(camera),
+      pixel_(pixel),
+      inv_sigma_(1.0 / sigma_px),
+      rgb_from_cam_r_(rgb_from_cam.Rotation()),
+      rgb_from_cam_t_(rgb_from_cam.Translation()) {}
 
 bool ReprojectionCost::Evaluate(double const* const* parameters, double* residuals,
                                 double** jacobians) const {
   const SE3 T = PoseFromParams(parameters[0]);
   const Eigen::Map<const Vec3> L(parameters[1]);
-  const Mat3 Rt = T.Rotation().transpose();
-  const Vec3 p = Rt * (L - T.Translation());
+  // The landmark in the pose's camera, then in the camera that took the pixel.
+  const Mat3 Rt = rgb_from_cam_r_ * T.Rotation().transpose();
+  const Vec3 p = Rt * (L - T.Translation()) + rgb_from_cam_t_;
   if (!(p.z() > 1e-6)) {
     // Behind the camera: no gradient points back to a valid projection; let the robust loss
     // see a large, constant residual.
@@ -127,7 +133,7 @@ bool ReprojectionCost::Evaluate(double const* const* parameters, double* residua
   const RowMat23 JpRt = inv_sigma_ * Jp * Rt;
   if (jacobians[0]) {
     Eigen::Map<RowMat27> J(jacobians[0]);
-    J.leftCols<3>() = JpRt * so3::Hat(L);  // p' = R^T (L - t - upsilon - omega x L)
+    J.leftCols<3>() = JpRt * so3::Hat(L);  // p' = A R^T (L - t - upsilon - omega x L) + a
     J.middleCols<3>(3) = -JpRt;
     J.col(6).setZero();
   }

@@ -36,11 +36,14 @@ class Se3Manifold final : public ceres::Manifold {
   bool MinusJacobian(const double* x, double* jacobian) const override;
 };
 
-// A landmark L (world) seen at `pixel` by the camera at pose T: (pi(T^-1 L) - pixel) / sigma.
-// Behind the camera the residual is a large constant with zero Jacobians.
+// A landmark L (world) seen at `pixel` by the camera at pose T: (pi(A T^-1 L) - pixel) / sigma,
+// where A = rgb_from_cam places the camera that took the pixel relative to the pose's (the colour
+// exposure relative to the depth instant; identity when they coincide). Behind the camera the
+// residual is a large constant with zero Jacobians.
 class ReprojectionCost final : public ceres::SizedCostFunction<2, kPoseSize, 3> {
  public:
-  ReprojectionCost(const PinholeCamera& camera, const Vec2& pixel, double sigma_px);
+  ReprojectionCost(const PinholeCamera& camera, const Vec2& pixel, double sigma_px,
+                   const SE3& rgb_from_cam = SE3());
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override;
 
@@ -48,6 +51,8 @@ class ReprojectionCost final : public ceres::SizedCostFunction<2, kPoseSize, 3> 
   PinholeCamera camera_;
   Vec2 pixel_;
   double inv_sigma_;
+  Mat3 rgb_from_cam_r_;
+  Vec3 rgb_from_cam_t_;
 };
 
 // The depth's range to a landmark: (|T^-1 L| - range) / sigma.

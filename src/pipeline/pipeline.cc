@@ -141,7 +141,7 @@ class Run {
     }
     const Stopwatch t;
     const SE3 odometry = Odometry(r);
-    if (backend_->AddFrame(r.frame, odometry, frame.rgb, depth))
+    if (backend_->AddFrame(r.frame, odometry, frame.rgb, depth, r.depth_from_rgb))
       segments_->StartSegment(r.frame, odometry);
     res_.stage_seconds["backend"] += t.Seconds();
   }

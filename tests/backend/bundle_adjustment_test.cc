@@ -101,6 +101,29 @@ TEST(BundleAdjustment, TheRobustLossIgnoresGrossOutliers) {
   }
 }
 
+// Keypoints from coarse pyramid levels are located less precisely and weigh less: one keyframe's
+// observations of half the landmarks are 4 px off; with their scale 8 the pose stays near the
+// truth, weighted like the rest it moves.
+TEST(BundleAdjustment, CoarseKeypointsWeighLess) {
+  Scene s(4, 200, 0.0, 0.0, 5);
+  s.problem.fixed.assign(s.poses.size(), false);
+  s.problem.fixed[0] = s.problem.fixed[1] = true;
+  for (BaObservation& o : s.problem.observations)
+    if (o.keyframe == 3 && o.landmark % 2 == 0) o.pixel += Vec2(4, 0);
+  auto error = [&](double scale) {
+    BaProblem p = s.problem;
+    for (BaObservation& o : p.observations)
+      if (o.keyframe == 3 && o.landmark % 2 == 0) o.pixel_scale = scale;
+    BaOptions opt;
+    opt.loss_scale = 100;  // no robust down-weighting: the scale alone decides
+    const BaResult r = SolveBundleAdjustment(p, opt);
+    return (s.poses[3].Inverse() * r.poses[3]).TranslationNorm();
+  };
+  const double equal = error(1.0), coarse = error(8.0);
+  EXPECT_GT(equal, 0.002);
+  EXPECT_LT(coarse, 0.25 * equal) << "equal " << equal;
+}
+
 // A pose graph: a loop of keyframes with drifting odometry and one loop-closure edge; the loop
 // pulls the far end back.
 TEST(BundleAdjustment, APoseGraphWithALoopClosureRemovesDrift) {
@@ -144,6 +167,9 @@ TEST(BundleAdjustment, BadInputIsAnError) {
   EXPECT_THROW(SolveBundleAdjustment(p, BaOptions()), Error);
   p = s.problem;
   p.fixed = {true};
+  EXPECT_THROW(SolveBundleAdjustment(p, BaOptions()), Error);
+  p = s.problem;
+  p.observations[0].pixel_scale = 0;
   EXPECT_THROW(SolveBundleAdjustment(p, BaOptions()), Error);
   BaOptions o;
   o.pixel_sigma = 0;

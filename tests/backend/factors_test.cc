@@ -116,7 +116,30 @@ TEST(Factors, ReprojectionJacobiansMatchFiniteDifferences) {
     const Vec3 L = T * Vec3(0.3 * (i % 3 - 1), -0.2, 1.0 + 0.3 * i);
     const ReprojectionCost cost(cam, Vec2(300, 200), 1.5);
     ExpectJacobiansMatch(cost, {Params(T), {L.x(), L.y(), L.z()}}, {true, false}, 1e-5);
+    // The pixel taken by a camera moved from the pose's (a colour exposure 15 ms later).
+    const SE3 rgb_from_cam =
+        SE3::Exp((Vec6() << 0.03, -0.02, 0.01, 0.004, 0.002, -0.003).finished());
+    const ReprojectionCost moved(cam, Vec2(300, 200), 1.5, rgb_from_cam);
+    ExpectJacobiansMatch(moved, {Params(T), {L.x(), L.y(), L.z()}}, {true, false}, 1e-5);
   }
+}
+
+TEST(Factors, ReprojectionFromAMovedCameraProjectsThroughIt) {
+  const PinholeCamera cam(525, 520, 319.5, 239.5, 640, 480);
+  const SE3 T = SE3::Trans(0.1, 0.2, -0.3);
+  const SE3 rgb_from_cam = SE3::Exp((Vec6() << 0.02, 0.01, 0.0, 0.01, 0.0, 0.0).finished());
+  const Vec3 L(0.4, -0.1, 2.0);
+  const Vec2 px = cam.Project(rgb_from_cam * (T.Inverse() * L));
+  const ReprojectionCost cost(cam, px, 1.0, rgb_from_cam);
+  const std::vector<double> pose = Params(T), landmark = {L.x(), L.y(), L.z()};
+  const double* params[] = {pose.data(), landmark.data()};
+  double r[2];
+  ASSERT_TRUE(cost.Evaluate(params, r, nullptr));
+  EXPECT_NEAR(r[0], 0, 1e-9);
+  EXPECT_NEAR(r[1], 0, 1e-9);
+  const ReprojectionCost plain(cam, px, 1.0);
+  ASSERT_TRUE(plain.Evaluate(params, r, nullptr));
+  EXPECT_GT(std::hypot(r[0], r[1]), 5.0);  // the move is several pixels
 }
 
 TEST(Factors, RangeJacobiansMatchFiniteDifferences) {

@@ -249,6 +249,14 @@ TEST(Tracker, EstimatesTheColourDepthTimeOffsetOfATurningCamera) {
     }
     EXPECT_NEAR(last.rgb_time_offset_ms, offset * 1e3, 3.0);
     EXPECT_LT(max_err, 0.01) << "offset " << offset;
+    // The last frame's colour exposure relative to its depth instant (what the backend uses): the
+    // camera's true motion over the offset, 1.6 deg at this frame for 15 ms.
+    const double t = 44 / fps;
+    const SE3 truth = pose(t).Inverse() * pose(t + offset);
+    EXPECT_LT((truth.Inverse() * last.depth_from_rgb).AngleDeg(), 0.4) << "offset " << offset;
+    if (offset > 0) {
+      EXPECT_GT(truth.AngleDeg(), 1.0);
+    }
   }
 }
 

@@ -191,8 +191,11 @@ class Backend {
 
   // Offers a tracked frame; returns true when it became a backend keyframe (queued for the
   // backend's thread, or processed at once when not threaded). Frames must come in order.
-  bool AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb,
-                const DepthImage& depth);
+  // depth_from_rgb: the depth instant's camera (world_from_cam's) from the colour exposure's, as
+  // the front end estimated it (TrackingResult::depth_from_rgb): keypoints are placed and
+  // reprojected with it.
+  bool AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb, const DepthImage& depth,
+                const SE3& depth_from_rgb = SE3());
   // Processes every queued keyframe and stops the thread (idempotent; a failure of the backend's
   // thread is rethrown by every call).
   void Finish();
@@ -215,6 +218,7 @@ class Backend {
     SE3 world_from_cam;
     ImageRgb8 rgb;
     DepthImage depth;
+    SE3 depth_from_rgb;
   };
   bool IsKeyframe(int frame, const SE3& pose) const;
   void Process(Job job);  // the backend's thread (or the caller's when not threaded)

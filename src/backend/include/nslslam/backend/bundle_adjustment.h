@@ -22,6 +22,12 @@ enum class RobustLoss { kHuber, kCauchy };
 struct BaObservation {
   int keyframe = -1, landmark = -1;
   Vec2 pixel = Vec2::Zero();
+  // The keypoint's localisation noise in units of BaOptions::pixel_sigma (its pyramid scale: a
+  // keypoint found at a coarser level is located that much less precisely).
+  double pixel_scale = 1.0;
+  // The camera that took the pixel relative to the keyframe's pose (the colour exposure relative
+  // to the depth instant, world_from_cam's time); identity when they coincide.
+  SE3 rgb_from_cam;
   double range = NAN;  // m from the keyframe's camera centre (depth); NaN = none
 };
 

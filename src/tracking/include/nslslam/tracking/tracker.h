@@ -104,6 +104,10 @@ struct TrackingResult {
   KeyframeKind keyframe = KeyframeKind::kNone;
   SE3 world_from_cam;
   SE3 predicted;  // the initial guess
+  // The depth instant's camera (world_from_cam's) from the colour exposure's: the motion over the
+  // colour-depth time offset that the accepted pose implies (identity without an offset or a
+  // motion model). What the backend places and reprojects this frame's keypoints with.
+  SE3 depth_from_rgb;
   uint64_t map_version = 0;
   TrackingTimes ms;
   bool ok() const { return status != TrackingStatus::kLost; }
@@ -175,6 +179,8 @@ class Tracker {
   PreparedFrame PrepareFrame(const TrackingInput& in,
                              const std::shared_ptr<const MapSnapshot>& snap, TrackingResult* r);
   void Initialize(PreparedFrame& frame, TrackingResult* r);
+  // depth_from_rgb of a frame with an exposure (frame.exposure) accepted at world_from_cam.
+  SE3 ExposureAt(const SE3& world_from_cam, const PreparedFrame& frame) const;
   // Re-places an accepted frame's anchor points with the exposure at its pose.
   void SettleExposure(const SE3& world_from_cam, PreparedFrame& frame) const;
   AnchorMatch MatchAnchors(const PreparedFrame& frame, TrackingResult* r) const;
