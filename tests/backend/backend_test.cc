@@ -79,6 +79,49 @@ TEST_P(BackendRun, KeyframesFollowThePolicyAndBundleAdjustmentRemovesDrift) {
 
 INSTANTIATE_TEST_SUITE_P(ThreadedAndNot, BackendRun, ::testing::Bool());
 
+// The colour image exposed after the depth, from a camera 1.7 deg and 4 mm on: given the front
+// end's depth_from_rgb, the keypoints are read where their rays meet the depth and reprojected
+// from the exposure, and the window removes the drift; read as if simultaneous it does worse.
+TEST(Backend, KeypointsOfALateColourExposureArePlacedWithItsMotion) {
+  const test::BoxScene scene;
+  const SE3 depth_from_rgb = SE3::Exp((Vec6() << 0.0, 0.03, 0.0, 0.004, 0.0, 0.0).finished());
+  auto run = [&](const SE3& given) {
+    BackendOptions o;
+    o.window_ba = true;
+    o.loop_closure = false;
+    o.threaded = false;
+    Backend backend(kCam, o);
+    const int n = 40;
+    const std::vector<SE3> tracked = Drifting(n);
+    for (int i = 0; i < n; ++i) {
+      DepthImage d, unused;
+      ImageRgb8 c;
+      scene.Render(kCam, Truth(i), &d);
+      scene.Render(kCam, Truth(i) * depth_from_rgb, &unused, &c);
+      backend.AddFrame(i, tracked[static_cast<size_t>(i)], c, d, given);
+    }
+    backend.Finish();
+    double err = 0;
+    for (int i = 0; i < n; ++i) {
+      const SE3& t = tracked[static_cast<size_t>(i)];
+      err = std::max(err, (Truth(i).Inverse() * backend.Corrected(i, t)).TranslationNorm());
+    }
+    return err;
+  };
+  double tracked_err = 0;
+  const std::vector<SE3> tracked = Drifting(40);
+  for (int i = 0; i < 40; ++i)
+    tracked_err = std::max(
+        tracked_err, (Truth(i).Inverse() * tracked[static_cast<size_t>(i)]).TranslationNorm());
+  const double with = run(depth_from_rgb), without = run(SE3());
+  EXPECT_LT(with, 0.4 * tracked_err) << "tracked " << tracked_err;
+  EXPECT_LT(with, without) << "tracked " << tracked_err;
+  EXPECT_THROW(
+      Backend(kCam, BackendOptions())
+          .AddFrame(0, SE3(), ImageRgb8(), DepthImage(), SE3(Quat::Identity(), Vec3(NAN, 0, 0))),
+      Error);
+}
+
 // The window's solve keeps at most window_max_landmarks landmarks, shared over its keyframes, and
 // still removes the drift.
 TEST(Backend, TheWindowKeepsItsLandmarkBudgetAndStillRemovesDrift) {
