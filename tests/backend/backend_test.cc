@@ -23,6 +23,33 @@ std::vector<SE3> Drifting(int n) {
   return out;
 }
 
+// Feeds the drifting track: frame i's depth rendered at Truth(i), its colour from the camera
+// depth_from_rgb further on, and `given` as the front end's estimate of that motion.
+void FeedDrifting(Backend& backend, const std::vector<SE3>& tracked, const SE3& depth_from_rgb,
+                  const SE3& given) {
+  const test::BoxScene scene;
+  for (size_t i = 0; i < tracked.size(); ++i) {
+    const int f = static_cast<int>(i);
+    DepthImage d, unused;
+    ImageRgb8 c;
+    scene.Render(kCam, Truth(f), &d);
+    scene.Render(kCam, Truth(f) * depth_from_rgb, &unused, &c);
+    backend.AddFrame(f, tracked[i], c, d, given);
+  }
+  backend.Finish();
+}
+
+// The largest position error of the poses along the backend (corrected) or as tracked.
+double MaxError(const std::vector<SE3>& tracked, const Backend* corrected) {
+  double e = 0;
+  for (size_t i = 0; i < tracked.size(); ++i) {
+    const int f = static_cast<int>(i);
+    const SE3 pose = corrected ? corrected->Corrected(f, tracked[i]) : tracked[i];
+    e = std::max(e, (Truth(f).Inverse() * pose).TranslationNorm());
+  }
+  return e;
+}
+
 // Threaded (with a queue of one keyframe, so that the tracker side waits and the two threads
 // interleave; TSan checks it in CI) and in the caller's thread: the same keyframes, the same
 // drift removed.
@@ -65,16 +92,9 @@ TEST_P(BackendRun, KeyframesFollowThePolicyAndBundleAdjustmentRemovesDrift) {
   EXPECT_GE(st.verified_pairs, static_cast<int>(keyframes.size()) - 1);
   EXPECT_EQ(st.solves, static_cast<int>(keyframes.size()) - 1);
   // The drift of the front end is gone from the backend's trajectory.
-  double tracked_err = 0, corrected_err = 0;
-  for (int i = 0; i < n; ++i) {
-    tracked_err = std::max(
-        tracked_err, (Truth(i).Inverse() * tracked[static_cast<size_t>(i)]).TranslationNorm());
-    corrected_err = std::max(
-        corrected_err, (Truth(i).Inverse() * backend.Corrected(i, tracked[static_cast<size_t>(i)]))
-                           .TranslationNorm());
-  }
+  const double tracked_err = MaxError(tracked, nullptr);
   EXPECT_GT(tracked_err, 0.04);
-  EXPECT_LT(corrected_err, 0.4 * tracked_err) << "tracked " << tracked_err;
+  EXPECT_LT(MaxError(tracked, &backend), 0.4 * tracked_err) << "tracked " << tracked_err;
 }
 
 INSTANTIATE_TEST_SUITE_P(ThreadedAndNot, BackendRun, ::testing::Bool());
@@ -83,36 +103,18 @@ INSTANTIATE_TEST_SUITE_P(ThreadedAndNot, BackendRun, ::testing::Bool());
 // end's depth_from_rgb, the keypoints are read where their rays meet the depth and reprojected
 // from the exposure, and the window removes the drift; read as if simultaneous it does worse.
 TEST(Backend, KeypointsOfALateColourExposureArePlacedWithItsMotion) {
-  const test::BoxScene scene;
   const SE3 depth_from_rgb = SE3::Exp((Vec6() << 0.0, 0.03, 0.0, 0.004, 0.0, 0.0).finished());
+  const std::vector<SE3> tracked = Drifting(40);
   auto run = [&](const SE3& given) {
     BackendOptions o;
     o.window_ba = true;
     o.loop_closure = false;
     o.threaded = false;
     Backend backend(kCam, o);
-    const int n = 40;
-    const std::vector<SE3> tracked = Drifting(n);
-    for (int i = 0; i < n; ++i) {
-      DepthImage d, unused;
-      ImageRgb8 c;
-      scene.Render(kCam, Truth(i), &d);
-      scene.Render(kCam, Truth(i) * depth_from_rgb, &unused, &c);
-      backend.AddFrame(i, tracked[static_cast<size_t>(i)], c, d, given);
-    }
-    backend.Finish();
-    double err = 0;
-    for (int i = 0; i < n; ++i) {
-      const SE3& t = tracked[static_cast<size_t>(i)];
-      err = std::max(err, (Truth(i).Inverse() * backend.Corrected(i, t)).TranslationNorm());
-    }
-    return err;
+    FeedDrifting(backend, tracked, depth_from_rgb, given);
+    return MaxError(tracked, &backend);
   };
-  double tracked_err = 0;
-  const std::vector<SE3> tracked = Drifting(40);
-  for (int i = 0; i < 40; ++i)
-    tracked_err = std::max(
-        tracked_err, (Truth(i).Inverse() * tracked[static_cast<size_t>(i)]).TranslationNorm());
+  const double tracked_err = MaxError(tracked, nullptr);
   const double with = run(depth_from_rgb), without = run(SE3());
   EXPECT_LT(with, 0.4 * tracked_err) << "tracked " << tracked_err;
   EXPECT_LT(with, without) << "tracked " << tracked_err;
@@ -125,35 +127,21 @@ TEST(Backend, KeypointsOfALateColourExposureArePlacedWithItsMotion) {
 // The window's solve keeps at most window_max_landmarks landmarks, shared over its keyframes, and
 // still removes the drift.
 TEST(Backend, TheWindowKeepsItsLandmarkBudgetAndStillRemovesDrift) {
-  const test::BoxScene scene;
   BackendOptions o;
   o.window_ba = true;
   o.loop_closure = false;
   o.threaded = false;
   o.window_max_landmarks = 60;
   Backend backend(kCam, o);
-  const int n = 40;
-  const std::vector<SE3> tracked = Drifting(n);
-  for (int i = 0; i < n; ++i) {
-    DepthImage d;
-    ImageRgb8 c;
-    scene.Render(kCam, Truth(i), &d, &c);
-    backend.AddFrame(i, tracked[static_cast<size_t>(i)], c, d);
-  }
-  backend.Finish();
+  const std::vector<SE3> tracked = Drifting(40);
+  FeedDrifting(backend, tracked, SE3(), SE3());
   const BackendStatistics& st = backend.Statistics();
   ASSERT_GE(st.solves, 3);
   EXPECT_GT(st.landmarks, 3 * o.window_max_landmarks);  // the cap is what limits the solves
   for (int l : st.solve_landmarks) EXPECT_LE(l, o.window_max_landmarks);
   EXPECT_EQ(st.solve_landmarks.back(), o.window_max_landmarks);
-  double tracked_err = 0, corrected_err = 0;
-  for (int i = 0; i < n; ++i) {
-    const SE3& t = tracked[static_cast<size_t>(i)];
-    tracked_err = std::max(tracked_err, (Truth(i).Inverse() * t).TranslationNorm());
-    corrected_err =
-        std::max(corrected_err, (Truth(i).Inverse() * backend.Corrected(i, t)).TranslationNorm());
-  }
-  EXPECT_LT(corrected_err, 0.4 * tracked_err) << "tracked " << tracked_err;
+  const double tracked_err = MaxError(tracked, nullptr);
+  EXPECT_LT(MaxError(tracked, &backend), 0.4 * tracked_err) << "tracked " << tracked_err;
 }
 
 // A camera that turns 1.25 times around the box room on a small circle, tracked with a drift of
