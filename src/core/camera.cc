@@ -9,10 +9,18 @@ namespace nsl {
 void PinholeCamera::Validate(const std::string& name) const {
   Require(std::isfinite(fx) && fx > 0, name, ".fx must be a positive number, got ", fx);
   Require(std::isfinite(fy) && fy > 0, name, ".fy must be a positive number, got ", fy);
-  Require(std::isfinite(cx), name, ".cx must be finite");
-  Require(std::isfinite(cy), name, ".cy must be finite");
   Require(width > 0 && width <= 65536, name, ".width must be in [1, 65536], got ", width);
   Require(height > 0 && height <= 65536, name, ".height must be in [1, 65536], got ", height);
+  Require(static_cast<int64_t>(width) * height <= kMaxPixels, name, ": ", width, "x", height,
+          " is more than ", kMaxPixels, " pixels");
+  // A principal point beyond an image's width of the image, or a focal length of more than 100
+  // image widths, is a unit or typing error, not a camera.
+  Require(std::isfinite(cx) && cx >= -width && cx <= 2.0 * width, name, ".cx must be in [", -width,
+          ", ", 2 * width, "], got ", cx);
+  Require(std::isfinite(cy) && cy >= -height && cy <= 2.0 * height, name, ".cy must be in [",
+          -height, ", ", 2 * height, "], got ", cy);
+  Require(fx <= 100.0 * width, name, ".fx must be at most 100 image widths, got ", fx);
+  Require(fy <= 100.0 * height, name, ".fy must be at most 100 image heights, got ", fy);
 }
 
 Mat3 PinholeCamera::K() const {

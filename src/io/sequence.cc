@@ -40,6 +40,20 @@ bool IsDir(const fs::path& p) {
   return fs::is_directory(p, ec);
 }
 
+// The frame files of a per-frame folder must be exactly the n that sequence.yaml declares: one
+// more would be silently ignored.
+void RequireNoExtraFrames(const fs::path& dir, int n, const std::string& yaml) {
+  int count = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string stem = e.path().stem().string();
+    if (e.path().extension() == ".png" && !stem.empty() &&
+        std::all_of(stem.begin(), stem.end(), [](char c) { return c >= '0' && c <= '9'; }))
+      ++count;
+  }
+  Require(count == n, dir.string(), ": ", count, " frame files, but ", yaml, " declares ", n,
+          " (num_frames)");
+}
+
 std::string FrameName(int i, const char* ext = ".png") {
   char buf[32];
   std::snprintf(buf, sizeof(buf), "%06d%s", i, ext);
@@ -581,6 +595,9 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
     Require(parts & kRgb || parts & kIrLeft, w, ": neither rgb/ nor ir_left/ exists");
     if (rig.has_ir()) Require(parts & kIrLeft, w, ": mode ", mode, " needs ir_left/");
     if (rig.mode == SlMode::kStereo) Require(parts & kIrRight, w, ": stereo mode needs ir_right/");
+    if (!(parts & kRgb))
+      log::Warn(w, ": no rgb/, so the frames have no colour: no anchors, no backend keyframes and ",
+                "an uncoloured reconstruction");
     // Optional per-frame timestamps (a sequence converted from TUM keeps the source's, so its
     // ground truth lines up with TUM's own); without the file frame i is at i / fps.
     const fs::path stamps_file = root / "timestamps.txt";
@@ -594,6 +611,7 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
         if (!(parts & p)) continue;
         const fs::path file = root / PartDir(p) / FrameName(i);
         Require(IsFile(file), file.string(), ": missing (sequence.yaml declares ", n, " frames)");
+        if (i + 1 == n) RequireNoExtraFrames(root / PartDir(p), n, w);
         std::string s = file.string();
         switch (p) {
           case kIrLeft:

@@ -5,6 +5,7 @@
 #include "nslslam/core/error.h"
 #include "nslslam/core/image.h"
 #include "nslslam/core/rig.h"
+#include "test_util.h"
 
 namespace nsl {
 namespace {
@@ -50,6 +51,19 @@ TEST(PinholeCamera, ValidateNamesTheField) {
   }
   cam = PinholeCamera(600, 600, 100, 100, 0, 200);
   EXPECT_THROW(cam.Validate(), Error);
+  // Values that parse but are no camera.
+  const PinholeCamera ok(600, 600, 100, 100, 200, 200);
+  auto bad = [&](auto change, const char* field) {
+    PinholeCamera c = ok;
+    change(c);
+    test::ExpectErrorContaining([&] { c.Validate("rig.rgb"); }, {std::string("rig.rgb") + field});
+  };
+  bad([](PinholeCamera& c) { c.cx = 1e300; }, ".cx");
+  bad([](PinholeCamera& c) { c.cy = -201; }, ".cy");
+  bad([](PinholeCamera& c) { c.fx = 1e7; }, ".fx");
+  bad([](PinholeCamera& c) { c.fy = NAN; }, ".fy");
+  bad([](PinholeCamera& c) { c.width = c.height = 60000; }, ": 60000x60000");
+  EXPECT_NO_THROW(PinholeCamera(600, 600, -150, 350, 200, 200).Validate());
 }
 
 TEST(Rig, ValidateChecksModeSpecificFields) {

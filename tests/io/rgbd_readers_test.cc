@@ -156,26 +156,29 @@ TEST(SevenScenes, DepthOnlyFolderAndOverriddenIntrinsics) {
 TEST(SevenScenes, BadPoseFilesAreNamedAndUnplacedFramesWarn) {
   TempDir dir;
   const std::string root = WriteSevenScenes(dir);
+  SequenceOptions o;
+  o.sevenscenes_rgb_camera = "30 30 19.5 14.5";  // the test's colour size
   test::WriteText(SevenName(root, 1, "pose.txt"),
                   "inf inf inf inf\ninf inf inf inf\ninf inf inf inf\n0 0 0 1\n");
   {
     Warnings w;
-    const Sequence seq = OpenSequence(root);
+    const Sequence seq = OpenSequence(root, o);
     EXPECT_EQ(seq.groundtruth.size(), 2u);
     ASSERT_EQ(w.lines.size(), 1u);
     EXPECT_NE(w.lines[0].find("non-finite"), std::string::npos) << w.lines[0];
   }
+  // The default colour camera (640x480's) does not fit this colour size.
+  ExpectErrorContaining([&] { OpenSequence(root); }, {"sevenscenes_rgb_camera.cx"});
   test::WriteText(SevenName(root, 1, "pose.txt"), "1 0 0 0\n0 1 0 0\n0 0 1 0\n");
-  ExpectErrorContaining([&] { OpenSequence(root); }, {"frame-000001.pose.txt", "16 numbers"});
+  ExpectErrorContaining([&] { OpenSequence(root, o); }, {"frame-000001.pose.txt", "16 numbers"});
   test::WriteText(SevenName(root, 1, "pose.txt"), "1 0 0 0\n0 2 0 0\n0 0 1 0\n0 0 0 1\n");
-  ExpectErrorContaining([&] { OpenSequence(root); }, {"frame-000001.pose.txt", "rotation"});
+  ExpectErrorContaining([&] { OpenSequence(root, o); }, {"frame-000001.pose.txt", "rotation"});
   test::WriteText(root + "/camera-intrinsics.txt", "30 0 19.5\n");
-  ExpectErrorContaining([&] { OpenSequence(root); }, {"camera-intrinsics.txt", "3x3"});
+  ExpectErrorContaining([&] { OpenSequence(root, o); }, {"camera-intrinsics.txt", "3x3"});
   fs::remove(SevenName(root, 2, "color.png"));
   test::WriteText(root + "/camera-intrinsics.txt", "30 0 19.5\n0 30 14.5\n0 0 1\n");
   test::WriteText(SevenName(root, 1, "pose.txt"), "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n");
-  ExpectErrorContaining([&] { OpenSequence(root); }, {"frame-000002.color.png", "missing"});
-  SequenceOptions o;
+  ExpectErrorContaining([&] { OpenSequence(root, o); }, {"frame-000002.color.png", "missing"});
   o.sevenscenes_rgb_from_depth = "0 0";
   ExpectErrorContaining([&] { OpenSequence(root, o); }, {"sevenscenes_rgb_from_depth"});
 }

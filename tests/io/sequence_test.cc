@@ -275,6 +275,8 @@ TEST(SlSequence, MalformedYamlNamesTheField) {
   const std::string root = WriteSl(dir, false);
   ExpectYamlError(root, "mode: projector", "mode: laser", {"sequence.yaml", "mode", "laser"});
   ExpectYamlError(root, "num_frames: 3", "num_frames: 4", {"000003.png", "missing"});
+  ExpectYamlError(root, "num_frames: 3", "num_frames: 2",
+                  {"3 frame files", "sequence.yaml declares 2", "num_frames"});
   ExpectYamlError(root, "num_frames: 3", "num_frames: three", {"sequence.yaml", "num_frames"});
   ExpectYamlError(root, "num_frames: 3", "", {"sequence.yaml", "num_frames"});
   ExpectYamlError(root, "fx: 50", "fx: -50", {"sequence.yaml", "fx"});

@@ -16,12 +16,17 @@ struct PinholeCamera {
   PinholeCamera(double fx_, double fy_, double cx_, double cy_, int w, int h)
       : fx(fx_), fy(fy_), cx(cx_), cy(cy_), width(w), height(h) {}
 
-  // Throws nsl::Error naming the bad field (prefixed with `name`, e.g. "rgb.fx").
+  // Throws nsl::Error naming the bad field (prefixed with `name`, e.g. "rgb.fx"): sizes up to
+  // 65536 and kMaxPixels, cx and cy within an image size of the image, fx and fy positive and at
+  // most 100 image sizes.
   void Validate(const std::string& name = "camera") const;
+  static constexpr int64_t kMaxPixels = int64_t{1} << 27;
 
   Mat3 K() const;
   // Pixel of a point in this camera's frame (requires p.z() > 0 to be meaningful).
-  Vec2 Project(const Vec3& p) const { return Vec2(fx * p.x() / p.z() + cx, fy * p.y() / p.z() + cy); }
+  Vec2 Project(const Vec3& p) const {
+    return Vec2(fx * p.x() / p.z() + cx, fy * p.y() / p.z() + cy);
+  }
   // Point at depth z (along the optical axis, not along the ray) for pixel (u, v).
   Vec3 Backproject(double u, double v, double z) const {
     return Vec3((u - cx) / fx * z, (v - cy) / fy * z, z);
