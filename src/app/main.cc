@@ -121,7 +121,10 @@ nlohmann::json Sanitize(const nlohmann::json& j) {
 
 }  // namespace
 
-void PrintJson(const nlohmann::json& j) { std::cout << Sanitize(j).dump(2) << std::endl; }
+void PrintJson(const nlohmann::json& j) {
+  std::cout << Sanitize(j).dump(2) << std::endl;
+  Require(static_cast<bool>(std::cout), "stdout: the JSON result could not be written");
+}
 
 void CreateOutputDirectory(const std::string& path) {
   std::error_code ec;
@@ -208,14 +211,22 @@ int main(int argc, char** argv) {
   AddDemoCommand(app, ctx);
   AddRunCommand(app, ctx);
 
+  // Whatever went to stdout (help, JSON, YAML) must have arrived: a full disk or a closed pipe is
+  // an error, not a success.
+  const auto written = [](int code) {
+    std::cout.flush();
+    if (code != 0 || std::cout) return code;
+    std::cerr << "nslslam: error: stdout: write failed" << std::endl;
+    return 1;
+  };
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
+    return written(app.exit(e));
   } catch (const CLI::CallForAllHelp& e) {
-    return app.exit(e);
+    return written(app.exit(e));
   } catch (const CLI::CallForVersion& e) {
-    return app.exit(e);
+    return written(app.exit(e));
   } catch (const CLI::ParseError& e) {
     app.exit(e);
     return 2;
@@ -226,5 +237,5 @@ int main(int argc, char** argv) {
     std::cerr << "nslslam: internal error: " << e.what() << std::endl;
     return 3;
   }
-  return 0;
+  return written(0);
 }

@@ -300,6 +300,24 @@ TEST(Cli, ConfigFlagsOverrideTheConfig) {
                      "eval.ate.max_dt must be positive");
 }
 
+// Output that cannot be written is an error, not a success.
+TEST(Cli, StdoutWriteErrorsAreErrors) {
+  if (!std::filesystem::exists("/dev/full")) GTEST_SKIP() << "no /dev/full";
+  test::TempDir dir;
+  const std::string err = dir / "stderr.txt";
+  test::WriteText(dir / "t.txt", "0 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n2 2 0 0 0 0 0 1\n");
+  for (const std::string& args : std::vector<std::string>{
+           "config dump", "--help", "eval ate --gt " + dir / "t.txt" + " --est " + dir / "t.txt"}) {
+    const int status =
+        std::system((std::string(NSL_BINARY) + " " + args + " >/dev/full 2>" + err).c_str());
+    ASSERT_TRUE(WIFEXITED(status)) << args;
+    EXPECT_EQ(WEXITSTATUS(status), 1) << args;
+    std::ifstream in(err);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_NE(text.find("stdout"), std::string::npos) << args << ": " << text;
+  }
+}
+
 // With nothing to measure the evaluations fail naming the file, instead of printing perfect
 // (zero-error) metrics.
 TEST(Cli, EvaluationsOfNothingFailNamingTheFile) {
