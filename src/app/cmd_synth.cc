@@ -54,6 +54,7 @@ void AddSynthCommand(CLI::App& app, Context& ctx) {
                   "turn a Replica sequence (NICE-SLAM release) into Replica-SL");
   cmd->add_option("--from-tum", a->from_tum, "turn a TUM RGB-D sequence into SL");
   cmd->add_option("--seed", a->seed, "random seed (scene, trajectory, pattern, noise)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_option("--frames", a->frames, "number of frames")->capture_default_str();
   AddConfigFlag(cmd, ctx, "--fps", "synth.fps", "frame rate (default: synth.fps)");

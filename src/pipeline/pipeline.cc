@@ -70,6 +70,11 @@ class Run {
       backend_ = std::make_unique<backend::Backend>(cam_, cfg.backend);
       res_.feedback = cfg.backend.feedback;
       segments_.emplace(cfg.fusion);
+      if (cfg.backend.window_ba && cfg.backend.feedback != Feedback::kNone)
+        log::Warn("backend: the window BA with ", ToName(cfg.backend.feedback),
+                  " feedback has cost accuracy on every sequence measured so far (BENCHMARKS.md,",
+                  " \"Backend: BA window\"); backend.feedback=none keeps its corrections out of "
+                  "tracking");
     }
     for (const char* s : {"load", "depth", "tracking", "map", "backend", "reconstruction"})
       res_.stage_seconds[s] = 0;

@@ -241,6 +241,9 @@ TEST(Cli, NumericFlagsRejectNegativeNanAndInfinity) {
         Nsl("synth --preset room1 --size 64x48 --out " + dir / "s" + " --frames" + value, dir),
         "frames");
     ExpectCleanFailure(Nsl("demo --out " + dir / "demo" + " --frames" + value, dir), "frames");
+    ExpectCleanFailure(
+        Nsl("synth --preset room1 --size 64x48 --out " + dir / "s" + " --seed" + value, dir),
+        "--seed");
     EXPECT_FALSE(test::Exists(dir / "o")) << "wrote before failing";
     EXPECT_FALSE(test::Exists(dir / "demo")) << "demo wrote before failing";
   }
