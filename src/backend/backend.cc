@@ -484,7 +484,6 @@ std::vector<int> Backend::WindowLandmarks(size_t start) const {
   std::vector<int> out;
   if (track.size() <= cap) {
     for (const auto& [l, count] : track) out.push_back(l);
-    std::sort(out.begin(), out.end());
     return out;
   }
   for (const auto& kf : keyframes_)
@@ -514,7 +513,6 @@ std::vector<int> Backend::WindowLandmarks(size_t start) const {
     }
     if (!any) break;
   }
-  std::sort(out.begin(), out.end());
   return out;
 }
 

@@ -611,7 +611,6 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
         if (!(parts & p)) continue;
         const fs::path file = root / PartDir(p) / FrameName(i);
         Require(IsFile(file), file.string(), ": missing (sequence.yaml declares ", n, " frames)");
-        if (i + 1 == n) RequireNoExtraFrames(root / PartDir(p), n, w);
         std::string s = file.string();
         switch (p) {
           case kIrLeft:
@@ -634,6 +633,8 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
         }
       }
     }
+    for (FramePart p : kParts)
+      if (parts & p) RequireNoExtraFrames(root / PartDir(p), n, w);
     if (rig.mode == SlMode::kProjector) {
       std::string pattern = "pattern.png";
       if (doc["pattern"]) pattern = GetString(doc, "pattern", w);

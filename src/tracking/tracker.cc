@@ -397,7 +397,7 @@ void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {
   r->depth_from_rgb = frame.exposure ? ExposureAt(r->world_from_cam, frame) : frame.depth_from_rgb;
   if (r->keyframe != KeyframeKind::kNone) {
     last_mapping_keyframe_ = r->frame;
-    if (frame.exposure) SettleExposure(r->world_from_cam, frame);
+    if (frame.exposure) SettleExposure(r->world_from_cam, r->depth_from_rgb, frame);
     RememberKeyframe(r->frame, r->world_from_cam, frame);
   }
   UpdateMotionModel(*r);
@@ -420,11 +420,11 @@ SE3 Tracker::ExposureAt(const SE3& world_from_cam, const PreparedFrame& frame) c
   return world_from_cam.Inverse() * frame.exposure->ExposureAt(world_from_cam);
 }
 
-void Tracker::SettleExposure(const SE3& world_from_cam, PreparedFrame& frame) const {
+void Tracker::SettleExposure(const SE3& world_from_cam, const SE3& depth_from_rgb,
+                             PreparedFrame& frame) const {
   // The keyframe's points are read by later frames as fixed: place them with the motion the
   // accepted pose implies rather than the motion model's guess.
   const AnchorExposure& e = *frame.exposure;
-  const SE3 depth_from_rgb = ExposureAt(world_from_cam, frame);
   const Eigen::Matrix4f move = (depth_from_rgb * e.rgb_from_depth).Matrix().cast<float>();
   for (Eigen::Vector3f& p : frame.features.points)
     p = move.topLeftCorner<3, 3>() * p + move.topRightCorner<3, 1>();

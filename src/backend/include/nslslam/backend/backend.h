@@ -232,7 +232,8 @@ class Backend {
   // A loop factor's square-root information: fixed sigmas, or its refinement's Hessian.
   Mat6 LoopInformation(const tracking::GicpResult* refined) const;
   void OptimiseWindow();
-  // The window's landmarks (keyframes [start, end)): every one, or window_max_landmarks of them.
+  // The window's landmarks (keyframes [start, end)): every one, or window_max_landmarks of them;
+  // in no particular order.
   std::vector<int> WindowLandmarks(size_t start) const;
   // The front end's relative motion between keyframes a < b as a factor (problem indices ia, ib).
   BaRelativePose Odometry(size_t a, size_t b, int ia, int ib) const;

@@ -181,8 +181,10 @@ class Tracker {
   void Initialize(PreparedFrame& frame, TrackingResult* r);
   // depth_from_rgb of a frame with an exposure (frame.exposure) accepted at world_from_cam.
   SE3 ExposureAt(const SE3& world_from_cam, const PreparedFrame& frame) const;
-  // Re-places an accepted frame's anchor points with the exposure at its pose.
-  void SettleExposure(const SE3& world_from_cam, PreparedFrame& frame) const;
+  // Re-places an accepted frame's anchor points with the exposure at its pose (depth_from_rgb:
+  // ExposureAt(world_from_cam, frame)).
+  void SettleExposure(const SE3& world_from_cam, const SE3& depth_from_rgb,
+                      PreparedFrame& frame) const;
   AnchorMatch MatchAnchors(const PreparedFrame& frame, TrackingResult* r) const;
   GicpResult Align(const PreparedFrame& frame, const AnchorMatch& anchors, const SE3& start,
                    bool use_anchors) const;
