@@ -2,6 +2,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -157,6 +158,16 @@ GBuffer RayCaster::Render(const PinholeCamera& cam, const SE3& world_from_cam, T
 void RayCaster::RenderInto(const PinholeCamera& cam, const SE3& world_from_cam, ThreadPool& pool,
                            unsigned parts, GBuffer* out) const {
   cam.Validate("render camera");
+  RenderRowsInto(cam, std::vector<SE3>(static_cast<size_t>(cam.height), world_from_cam), pool,
+                 parts, out);
+}
+
+void RayCaster::RenderRowsInto(const PinholeCamera& cam,
+                               const std::vector<SE3>& world_from_cam_rows, ThreadPool& pool,
+                               unsigned parts, GBuffer* out) const {
+  cam.Validate("render camera");
+  Require(world_from_cam_rows.size() == static_cast<size_t>(cam.height),
+          "RenderRowsInto: ", world_from_cam_rows.size(), " row poses for ", cam.height, " rows");
   const int W = cam.width, H = cam.height;
   GBuffer& g = *out;
   const bool want_depth = parts & kDepth, want_triangle = parts & kTriangle,
@@ -171,8 +182,12 @@ void RayCaster::RenderInto(const PinholeCamera& cam, const SE3& world_from_cam, 
   size(g.point, want_point, Vec3f::Zero().eval());
   size(g.normal, want_normal, Vec3f::Zero().eval());
   size(g.albedo, want_albedo, Vec3f::Zero().eval());
-  const Eigen::Matrix3f R = world_from_cam.Rotation().cast<float>();
-  const Vec3f o = world_from_cam.Translation().cast<float>();
+  std::vector<Eigen::Matrix3f> row_R(static_cast<size_t>(H));
+  std::vector<Vec3f> row_o(static_cast<size_t>(H));
+  for (int y = 0; y < H; ++y) {
+    row_R[y] = world_from_cam_rows[y].Rotation().cast<float>();
+    row_o[y] = world_from_cam_rows[y].Translation().cast<float>();
+  }
   // The camera-frame direction's x per column and y per row.
   std::vector<float> dir_x(static_cast<size_t>(W) + 3), dir_y(static_cast<size_t>(H) + 3);
   for (int x = 0; x < W + 3; ++x) dir_x[x] = static_cast<float>((x - cam.cx) / cam.fx);
@@ -196,7 +211,9 @@ void RayCaster::RenderInto(const PinholeCamera& cam, const SE3& world_from_cam, 
               valid[k] = (x < W && y < H) ? -1 : 0;
               // Direction with unit z in the camera frame: the hit distance t is the depth z.
               const Vec3f dc(dir_x[x], dir_y[y], 1.0f);
-              dirs[k] = R * dc;
+              const int ry = std::min(y, H - 1);  // rows past the image are not cast
+              const Vec3f& o = row_o[ry];
+              dirs[k] = row_R[ry] * dc;
               rh.ray.org_x[k] = o.x();
               rh.ray.org_y[k] = o.y();
               rh.ray.org_z[k] = o.z();
@@ -226,7 +243,7 @@ void RayCaster::RenderInto(const PinholeCamera& cam, const SE3& world_from_cam, 
               }
               const int32_t tri = static_cast<int32_t>(rh.hit.primID[k]);
               const float z = rh.ray.tfar[k];
-              const Vec3f p = o + z * dirs[k];
+              const Vec3f p = row_o[y] + z * dirs[k];
               if (want_depth) g.depth(x, y) = z;
               if (want_triangle) g.triangle(x, y) = tri;
               if (want_point) g.point(x, y) = p;

@@ -26,38 +26,84 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
-// Diffuse shading: ambient + two ceiling lights with distance fall-off (linear RGB; 0 where
-// nothing is hit). Needs the render's triangle, point, normal and albedo.
+// A glossy material's lobe: the specular share `ks` of its reflection goes into a normalised
+// Blinn-Phong lobe around the mirror direction ((e + 8) / 8 times a diffuse reflection's value at
+// its peak), the rest is diffuse. ks 0: a matte material.
+struct Gloss {
+  float ks = 0.0f, exponent = 1.0f;
+  // The reflection towards `to_eye` of light arriving from `to_light` (unit vectors) relative to
+  // a matte surface's.
+  float Factor(const Vec3f& n, const Vec3f& to_light, const Vec3f& to_eye) const {
+    if (ks <= 0.0f) return 1.0f;
+    const Vec3f h = (to_light + to_eye).normalized();
+    const float c = std::max(0.0f, n.dot(h));
+    return (1.0f - ks) + ks * (exponent + 8.0f) / 8.0f * std::pow(c, exponent);
+  }
+};
+
+// Shading: ambient + two ceiling lights with distance fall-off (linear RGB; 0 where nothing is
+// hit), glossy where the material is (per material; empty: all matte). Needs the render's
+// triangle, point, normal and albedo, and for glossy materials the eye (camera centre) of each
+// row.
 class Shader {
  public:
-  explicit Shader(const Scene& scene) {
+  Shader(const Scene& scene, std::vector<Gloss> material_gloss)
+      : scene_(scene), gloss_(std::move(material_gloss)) {
     const Box3& r = scene.room;
     const Vec3f c = r.center().cast<float>();
     const float top = static_cast<float>(r.max().z()) - 0.3f;
     lights_[0] = Vec3f(c.x() - 0.25f * static_cast<float>(r.sizes().x()), c.y(), top);
     lights_[1] = Vec3f(c.x() + 0.25f * static_cast<float>(r.sizes().x()), c.y(), top);
   }
-  // Rows [y0, y1) of `out`, which has the render's size.
-  void Rows(const GBuffer& g, int y0, int y1, Image<Vec3f>* out) const {
+  const Gloss* GlossOf(int32_t tri) const {
+    if (gloss_.empty() || tri < 0) return nullptr;
+    const int32_t m = scene_.triangle_material[tri];
+    return m < 0 || gloss_[m].ks <= 0.0f ? nullptr : &gloss_[m];
+  }
+  // Rows [y0, y1) of `out`, which has the render's size; eyes[y]: row y's camera centre.
+  void Rows(const GBuffer& g, int y0, int y1, const std::vector<Vec3f>& eyes,
+            Image<Vec3f>* out) const {
     const size_t W = static_cast<size_t>(g.triangle.width());
-    for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
-      if (g.triangle.data()[i] < 0) {
-        out->data()[i] = Vec3f::Zero();
-        continue;
+    for (int y = y0; y < y1; ++y) {
+      for (size_t i = static_cast<size_t>(y) * W; i < static_cast<size_t>(y + 1) * W; ++i) {
+        const int32_t tri = g.triangle.data()[i];
+        if (tri < 0) {
+          out->data()[i] = Vec3f::Zero();
+          continue;
+        }
+        const Vec3f& p = g.point.data()[i];
+        const Vec3f& n = g.normal.data()[i];
+        const Gloss* gloss = GlossOf(tri);
+        float shade = 0.35f, highlight = 0.0f;
+        Vec3f to_eye = Vec3f::Zero();
+        if (gloss) {
+          shade *= 1.0f - gloss->ks;
+          to_eye = (eyes[y] - p).normalized();
+        }
+        for (const Vec3f& l : lights_) {
+          const Vec3f d = l - p;
+          const float dist2 = d.squaredNorm();
+          const float light =
+              0.45f * std::max(0.0f, n.dot(d) / std::sqrt(dist2)) / (1.0f + 0.06f * dist2);
+          if (!gloss) {
+            shade += light;
+            continue;
+          }
+          // The lobe minus its diffuse part: the diffuse share scales the albedo, the specular
+          // highlight is white (a dielectric's).
+          const float f = gloss->Factor(n, d / std::sqrt(dist2), to_eye);
+          shade += light * (1.0f - gloss->ks);
+          highlight += light * (f - (1.0f - gloss->ks));
+        }
+        out->data()[i] = g.albedo.data()[i] * shade;
+        if (gloss) out->data()[i] += Vec3f::Constant(highlight);
       }
-      const Vec3f& p = g.point.data()[i];
-      const Vec3f& n = g.normal.data()[i];
-      float shade = 0.35f;
-      for (const Vec3f& l : lights_) {
-        const Vec3f d = l - p;
-        const float dist2 = d.squaredNorm();
-        shade += 0.45f * std::max(0.0f, n.dot(d) / std::sqrt(dist2)) / (1.0f + 0.06f * dist2);
-      }
-      out->data()[i] = g.albedo.data()[i] * shade;
     }
   }
 
  private:
+  const Scene& scene_;
+  std::vector<Gloss> gloss_;
   Vec3f lights_[2];
 };
 
@@ -177,6 +223,14 @@ void HandheldOptions::Validate() const {
           calibration_error);
   Require(in(dark_fraction, 0, 1), "dark_fraction must be in [0, 1], got ", dark_fraction);
   Require(in(dark_reflectance, 0, 1), "dark_reflectance must be in [0, 1], got ", dark_reflectance);
+  Require(in(rgb_rolling_shutter_ms, 0, 100), "rgb_rolling_shutter_ms must be in [0, 100], got ",
+          rgb_rolling_shutter_ms);
+  Require(in(ir_rolling_shutter_ms, 0, 100), "ir_rolling_shutter_ms must be in [0, 100], got ",
+          ir_rolling_shutter_ms);
+  Require(in(glossy_fraction, 0, 1), "glossy_fraction must be in [0, 1], got ", glossy_fraction);
+  Require(in(glossy_specular, 0, 1), "glossy_specular must be in [0, 1], got ", glossy_specular);
+  Require(in(glossy_exponent, 1, 1000), "glossy_exponent must be in [1, 1000], got ",
+          glossy_exponent);
 }
 
 void SynthOptions::Validate() const {
@@ -345,6 +399,24 @@ std::vector<float> MaterialIrReflectance(const Scene& scene, const HandheldOptio
   return out;
 }
 
+std::vector<Gloss> MaterialGloss(const Scene& scene, const HandheldOptions& h, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u01(0, 1);
+  std::vector<Gloss> out(scene.materials.size());
+  for (Gloss& g : out) {
+    if (u01(rng) >= h.glossy_fraction) continue;
+    g.ks = static_cast<float>(h.glossy_specular);
+    g.exponent = static_cast<float>(h.glossy_exponent);
+  }
+  return out;
+}
+
+// The time of row y of an image of `height` rows read out over `readout` seconds, relative to
+// the frame's time (the middle of the readout).
+double RowTime(int y, int height, double readout) {
+  return readout == 0.0 ? 0.0 : readout * ((y + 0.5) / height - 0.5);
+}
+
 SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, ThreadPool& pool,
                                const std::function<void(int, int)>& progress) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -389,6 +461,8 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
       handheld ? AutoExposure(hh, duration, seed * 61u + 2u) : AutoExposure();
   const std::vector<float> material_ir =
       handheld ? MaterialIrReflectance(scene, hh, seed * 67u + 5u) : std::vector<float>();
+  const double ir_readout = handheld ? 1e-3 * hh.ir_rolling_shutter_ms : 0.0;
+  const double rgb_readout = handheld ? 1e-3 * hh.rgb_rolling_shutter_ms : 0.0;
 
   io::SlSequenceWriter writer(out, written);
   if (rig.mode == SlMode::kProjector) writer.WritePattern(setup.pattern8);
@@ -404,7 +478,28 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   double beta = sl.beta;
   std::mt19937 noise_rng(static_cast<uint32_t>(o.seed) * 7u + 3u);
   const Srgb8Encoder srgb8;
-  const Shader shader(scene);
+  const Shader shader(scene,
+                      handheld ? MaterialGloss(scene, hh, seed * 71u + 9u) : std::vector<Gloss>());
+  // Per row of an image: the camera's pose at the row's time (rolling shutter) and its centre.
+  struct RowPoses {
+    std::vector<SE3> world_from_left, world_from_cam;
+    std::vector<Vec3f> eyes;
+  };
+  auto row_poses = [&](double t, int height, double readout, const SE3& left_from_cam,
+                       RowPoses* r) {
+    for (auto* v : {&r->world_from_left, &r->world_from_cam}) v->resize(height);
+    r->eyes.resize(static_cast<size_t>(height));
+    for (int y = 0; y < height; ++y) {
+      if (readout == 0.0 && y > 0) {
+        r->world_from_left[y] = r->world_from_left[0];
+        r->world_from_cam[y] = r->world_from_cam[0];
+      } else {
+        r->world_from_left[y] = traj.pose_at(t + RowTime(y, height, readout));
+        r->world_from_cam[y] = r->world_from_left[y] * left_from_cam;
+      }
+      r->eyes[y] = r->world_from_cam[y].Translation().cast<float>();
+    }
+  };
 
   // A row's camera-frame points and their images under one transform at a time, as arrays
   // (point_rows.h: the point-by-point values, two at a time), plus the row's shadow rays.
@@ -516,23 +611,26 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   // beta is calibrated on the first view. The images are kept from frame to frame (no
   // allocation per frame).
   struct Exposure {
+    RowPoses centre_rows, sub_rows;
     GBuffer centre, sub;
     Image<Vec3f> centre_linear;
     ImageF32 ambient, reflectance;
     ProjectorSample sample;  // the centre's pattern and zp
     ImageF32 sum;
   };
-  auto expose_camera = [&](double t, const PinholeCamera& cam, const SE3& left_from_cam,
-                           const SE3& proj_from_cam, float finish, Exposure* e) {
+  auto expose_camera = [&](double t, double readout, const PinholeCamera& cam,
+                           const SE3& left_from_cam, const SE3& proj_from_cam, float finish,
+                           Exposure* e) {
     const int W = cam.width, H = cam.height;
     const Backprojector bp(cam);
-    const SE3 centre_pose = traj.pose_at(t) * left_from_cam;
-    caster.RenderInto(cam, centre_pose, pool, RayCaster::kAllParts, &e->centre);
+    row_poses(t, H, readout, left_from_cam, &e->centre_rows);
+    const std::vector<SE3>& centre_pose = e->centre_rows.world_from_cam;
+    caster.RenderRowsInto(cam, centre_pose, pool, RayCaster::kAllParts, &e->centre);
     // The shaded colour, and the ambient: the luminance of its 8-bit sRGB view.
     if (!e->centre_linear.SameSize(W, H)) e->centre_linear.Reset(W, H, Vec3f::Zero());
     if (!e->ambient.SameSize(W, H)) e->ambient.Reset(W, H);
     rows(H, [&](int y0, int y1) {
-      shader.Rows(e->centre, y0, y1, &e->centre_linear);
+      shader.Rows(e->centre, y0, y1, e->centre_rows.eyes, &e->centre_linear);
       for (size_t i = static_cast<size_t>(y0) * W; i < static_cast<size_t>(y1) * W; ++i) {
         const Vec3f& a = e->centre_linear.data()[i];
         const Rgb8 p{srgb8(a.x()), srgb8(a.y()), srgb8(a.z())};
@@ -544,8 +642,10 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     } else if (!e->reflectance.SameSize(W, H)) {
       e->reflectance.Reset(W, H, 1.0f);
     }
-    const Vec3f centre_proj =
-        (centre_pose * left_from_cam.Inverse() * left_proj_centre).cast<float>();
+    const SE3 cam_from_left = left_from_cam.Inverse();
+    std::vector<Vec3f> centre_proj(static_cast<size_t>(H));
+    for (int y = 0; y < H; ++y)
+      centre_proj[y] = (centre_pose[y] * cam_from_left * left_proj_centre).cast<float>();
     if (!e->sample.pattern.SameSize(W, H)) {
       e->sample.pattern.Reset(W, H);
       e->sample.zp.Reset(W, H);
@@ -572,10 +672,18 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
             if (m < 0) continue;
             e->ambient.data()[i] *= material_ir[m];
             e->reflectance.data()[i] *= material_ir[m];
+            // A glossy surface sends the projector's light into its lobe: the dots facing the
+            // camera (the projector sits beside it) flare, the others fade.
+            if (const Gloss* gloss = shader.GlossOf(tri)) {
+              const Vec3f& p = e->centre.point.data()[i];
+              e->reflectance.data()[i] *=
+                  gloss->Factor(e->centre.normal.data()[i], (centre_proj[y] - p).normalized(),
+                                (e->centre_rows.eyes[y] - p).normalized());
+            }
           }
         }
         backproject_row(y, e->centre.depth, bp, &scratch);
-        lit_pattern_row(y, e->centre, proj_from_cam, centre_proj, &scratch,
+        lit_pattern_row(y, e->centre, proj_from_cam, centre_proj[y], &scratch,
                         e->sample.pattern.row(y), e->sample.zp.row(y));
         if (!calibrate) compose_centre(y, y + 1);
       }
@@ -586,24 +694,28 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     }
     for (int k = 0; k < subframes; ++k) {
       if (k == subframes / 2) continue;  // the centre (sub_dt 0)
-      const SE3 world_from_left = traj.pose_at(t + sub_dt[k]);
-      const SE3 pose = world_from_left * left_from_cam;
-      caster.RenderInto(cam, pose, pool, RayCaster::kDepth | RayCaster::kPoint, &e->sub);
+      row_poses(t + sub_dt[k], H, readout, left_from_cam, &e->sub_rows);
+      const std::vector<SE3>& pose = e->sub_rows.world_from_cam;
+      caster.RenderRowsInto(cam, pose, pool, RayCaster::kDepth | RayCaster::kPoint, &e->sub);
       // The sub-frame's pixel with depth shows the centre's ambient and reflectance at
       // cam.Project(centre_from_sub * x_c), sampled bilinearly and clamped to the image; a pixel
       // without depth, or whose point is behind the centre camera, keeps the centre's own value.
       // The projector moves with the camera, so the dots are not warped but sampled anew.
-      const SE3 centre_from_sub = centre_pose.Inverse() * pose;
+      std::vector<SE3> centre_from_sub(static_cast<size_t>(H));
+      std::vector<Vec3f> proj_centre(static_cast<size_t>(H));
+      for (int y = 0; y < H; ++y) {
+        centre_from_sub[y] = centre_pose[y].Inverse() * pose[y];
+        proj_centre[y] = (e->sub_rows.world_from_left[y] * left_proj_centre).cast<float>();
+      }
       const bool last = k == subframes - 1;
-      const Vec3f proj_centre = (world_from_left * left_proj_centre).cast<float>();
       rows(H, [&](int y0, int y1) {
         RowScratch scratch;
         std::vector<float> pattern(W), zp(W);
         for (int y = y0; y < y1; ++y) {
           backproject_row(y, e->sub.depth, bp, &scratch);
-          lit_pattern_row(y, e->sub, proj_from_cam, proj_centre, &scratch, pattern.data(),
+          lit_pattern_row(y, e->sub, proj_from_cam, proj_centre[y], &scratch, pattern.data(),
                           zp.data());
-          transform_row(centre_from_sub, cam, static_cast<size_t>(W), &scratch);
+          transform_row(centre_from_sub[y], cam, static_cast<size_t>(W), &scratch);
           const float* depth = e->sub.depth.row(y);
           const float* own_ambient = e->ambient.row(y);
           const float* own_reflectance = e->reflectance.row(y);
@@ -627,6 +739,7 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   Exposure left, right;
   const Backprojector rgb_bp(rig.rgb);
   GBuffer rgb_g;
+  RowPoses rgb_rows;
   Image<Vec3f> rgb_lin;
   SensorNoise noise_left, noise_right;
   io::Frame previous;  // the last frame, while its files are written
@@ -645,33 +758,39 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
     });
     // The IR exposures' mean times the gain, applied by the last pass over each sum.
     const float ir_w = ir_gain(t) / static_cast<float>(subframes);
-    expose_camera(t, rig.ir_left, SE3(), setup.proj_from_left, ir_w, &left);
+    expose_camera(t, ir_readout, rig.ir_left, SE3(), setup.proj_from_left, ir_w, &left);
     frame.depth_gt = left.centre.depth;
     if (rig.mode == SlMode::kStereo)
-      expose_camera(t, rig.right, rig.left_from_right, proj_from_right, ir_w, &right);
-    // The colour camera coincides with IR-left; with a clock offset it is its own render. Its
-    // other sub-frames are its centre warped through the centre's depth (the colour camera has
-    // no geometry render of its own at those instants; the texture moves a few pixels at most).
-    // The sub-frames are averaged and scaled by the exposure gain (x 1 / 1 leaves one sub-frame
-    // exact).
+      expose_camera(t, ir_readout, rig.right, rig.left_from_right, proj_from_right, ir_w, &right);
+    // The colour camera coincides with IR-left; with a clock offset or its own rolling shutter
+    // it is its own render. Its other sub-frames are its centre warped through the centre's depth
+    // (the colour camera has no geometry render of its own at those instants; the texture moves
+    // a few pixels at most). The sub-frames are averaged and scaled by the exposure gain (x 1 / 1
+    // leaves one sub-frame exact).
     const double tc = t + rgb_offset;
-    const SE3 world_from_rgb = traj.pose_at(tc);
-    if (rgb_offset != 0.0) {
-      caster.RenderInto(rig.rgb, world_from_rgb, pool, RayCaster::kAllParts, &rgb_g);
-      if (!rgb_lin.SameSize(rig.rgb.width, rig.rgb.height))
-        rgb_lin.Reset(rig.rgb.width, rig.rgb.height, Vec3f::Zero());
-      rows(rig.rgb.height, [&](int y0, int y1) { shader.Rows(rgb_g, y0, y1, &rgb_lin); });
-    }
-    const DepthImage& rgb_depth = rgb_offset != 0.0 ? rgb_g.depth : left.centre.depth;
-    const Image<Vec3f>& lin = rgb_offset != 0.0 ? rgb_lin : left.centre_linear;
-    // The colour sub-frames: the centre's colour at cam.Project(rgb_from_sub * x_c) as for the
-    // IR ones, through the colour centre's depth.
-    std::vector<SE3> rgb_from_sub;
-    for (int k = 0; k < subframes; ++k)
-      if (k != subframes / 2)
-        rgb_from_sub.push_back(world_from_rgb.Inverse() * traj.pose_at(tc + sub_dt[k]));
-    const float rgb_w = rgb_gain(tc) / static_cast<float>(subframes);
     const PinholeCamera& rc = rig.rgb;
+    const bool own_rgb = rgb_offset != 0.0 || rgb_readout != ir_readout;
+    if (own_rgb) {
+      row_poses(tc, rc.height, rgb_readout, SE3(), &rgb_rows);
+      caster.RenderRowsInto(rc, rgb_rows.world_from_cam, pool, RayCaster::kAllParts, &rgb_g);
+      if (!rgb_lin.SameSize(rc.width, rc.height)) rgb_lin.Reset(rc.width, rc.height, Vec3f::Zero());
+      rows(rc.height, [&](int y0, int y1) { shader.Rows(rgb_g, y0, y1, rgb_rows.eyes, &rgb_lin); });
+    }
+    const RowPoses& world_from_rgb = own_rgb ? rgb_rows : left.centre_rows;
+    const DepthImage& rgb_depth = own_rgb ? rgb_g.depth : left.centre.depth;
+    const Image<Vec3f>& lin = own_rgb ? rgb_lin : left.centre_linear;
+    // The colour sub-frames: the centre's colour at cam.Project(rgb_from_sub * x_c) as for the
+    // IR ones, through the colour centre's depth; with a rolling shutter row y's sub-frames are
+    // at its own time. rgb_from_sub[k' * height + y] for the k'-th non-centre sub-frame.
+    const int sub_rows = rgb_readout == 0.0 ? 1 : rc.height;
+    std::vector<SE3> rgb_from_sub;
+    for (int k = 0; k < subframes; ++k) {
+      if (k == subframes / 2) continue;
+      for (int y = 0; y < sub_rows; ++y)
+        rgb_from_sub.push_back(world_from_rgb.world_from_cam[y].Inverse() *
+                               traj.pose_at(tc + RowTime(y, rc.height, rgb_readout) + sub_dt[k]));
+    }
+    const float rgb_w = rgb_gain(tc) / static_cast<float>(subframes);
     frame.rgb.Reset(rc.width, rc.height);
     rows(rc.height, [&](int y0, int y1) {
       const size_t W = static_cast<size_t>(rc.width);
@@ -682,7 +801,8 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
         const Vec3f* own = lin.row(y);
         std::copy(own, own + W, sum.begin());
         if (!rgb_from_sub.empty()) backproject_row(y, rgb_depth, rgb_bp, &scratch);
-        for (const SE3& t_cs : rgb_from_sub) {
+        for (size_t k = 0; k < rgb_from_sub.size(); k += static_cast<size_t>(sub_rows)) {
+          const SE3& t_cs = rgb_from_sub[k + (sub_rows == 1 ? 0 : static_cast<size_t>(y))];
           transform_row(t_cs, rc, W, &scratch);
           for (size_t x = 0; x < W; ++x) {
             if (depth[x] > 0 && scratch.tz[x] > 1e-6) {

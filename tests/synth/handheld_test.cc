@@ -289,5 +289,105 @@ TEST(Handheld, DarkMaterialsReflectLessIr) {
   EXPECT_NEAR(mb / ma, 0.3, 0.08);
 }
 
+// The share of pixels of row y that are equal in two images.
+template <typename Im>
+double RowAgreement(const Im& a, const Im& b, int y) {
+  int same = 0;
+  for (int x = 0; x < a.width(); ++x) same += a(x, y) == b(x, y);
+  return static_cast<double>(same) / a.width();
+}
+
+// With a readout of R, row y is exposed at t + R ((y + 0.5) / H - 0.5). At 60 rows and 30 frames/s
+// a readout of 67.8 ms puts the last row one frame period late and the first one frame early,
+// so those rows are the neighbouring frames' rows of a global-shutter sequence.
+TEST(Handheld, RollingShutterExposesEachRowAtItsOwnTime) {
+  TempDir dir;
+  ThreadPool pool(2);
+  SynthOptions global = Quiet();
+  global.frames = 5;
+  global.handheld.subframes = 1;
+  global.handheld.rgb_time_offset_ms = 0;
+  global.handheld.rgb_rolling_shutter_ms = 0;
+  global.handheld.ir_rolling_shutter_ms = 0;
+  const double readout_ms = 1000.0 / global.fps / (59.5 / 60 - 0.5);
+  SynthOptions rgb_rolls = global;
+  rgb_rolls.handheld.rgb_rolling_shutter_ms = readout_ms;
+  SynthOptions ir_rolls = global;
+  ir_rolls.handheld.ir_rolling_shutter_ms = readout_ms;
+  Synthesize(global, dir / "g", pool);
+  Synthesize(rgb_rolls, dir / "c", pool);
+  Synthesize(ir_rolls, dir / "i", pool);
+  const io::Sequence g = io::OpenSequence(dir / "g");
+  const io::Sequence c = io::OpenSequence(dir / "c");
+  const io::Sequence i = io::OpenSequence(dir / "i");
+  for (int f : {1, 2, 3}) {
+    const io::Frame prev = g.Load(f - 1), now = g.Load(f), next = g.Load(f + 1);
+    const io::Frame fc = c.Load(f), fi = i.Load(f);
+    // The colour camera rolls: IR and depth are the global shutter's.
+    EXPECT_EQ(fc.ir_left, now.ir_left) << f;
+    EXPECT_EQ(fc.depth_gt, now.depth_gt) << f;
+    EXPECT_GT(RowAgreement(fc.rgb, next.rgb, 59), 0.95) << f;
+    EXPECT_GT(RowAgreement(fc.rgb, prev.rgb, 0), 0.95) << f;
+    EXPECT_LT(RowAgreement(fc.rgb, now.rgb, 59), 0.9) << f;
+    // The IR camera rolls: its image and the ground-truth depth of each row are the row's instant
+    // (to rounding of the times), the colour image stays global.
+    EXPECT_EQ(fi.rgb, now.rgb) << f;
+    int close = 0, w = fi.depth_gt.width();
+    for (int x = 0; x < w; ++x)
+      close += std::abs(fi.depth_gt(x, 59) - next.depth_gt(x, 59)) <= 1e-4f * next.depth_gt(x, 59);
+    EXPECT_GT(close, 0.95 * w) << f;
+    // The IR image's ambient term has a Retinex reflectance smoothed over rows of other times.
+    auto row_diff = [](const ImageU8& a, const ImageU8& b, int y) {
+      double sum = 0;
+      for (int x = 0; x < a.width(); ++x) sum += std::abs(a(x, y) - b(x, y));
+      return sum / a.width();
+    };
+    EXPECT_LT(row_diff(fi.ir_left, next.ir_left, 59), 0.2 * row_diff(fi.ir_left, now.ir_left, 59))
+        << f;
+    EXPECT_LT(RowAgreement(fi.depth_gt, now.depth_gt, 59), 0.5) << f;
+    // The pose is still the frame's time (the middle of the readout).
+    EXPECT_EQ(i.GroundTruthPose(f)->Matrix(), g.GroundTruthPose(f)->Matrix());
+  }
+}
+
+TEST(Handheld, GlossyMaterialsFlareAtTheirLobeAndFadeElsewhere) {
+  TempDir dir;
+  ThreadPool pool(2);
+  SynthOptions matte = Quiet();
+  matte.frames = 1;
+  matte.handheld.glossy_fraction = 0;
+  SynthOptions glossy = matte;
+  glossy.handheld.glossy_fraction = 1;
+  glossy.handheld.glossy_specular = 0.5;
+  glossy.handheld.glossy_exponent = 20;
+  Synthesize(matte, dir / "m", pool);
+  Synthesize(glossy, dir / "g", pool);
+  const io::Frame m = io::OpenSequence(dir / "m").Load(0);
+  const io::Frame g = io::OpenSequence(dir / "g").Load(0);
+  EXPECT_EQ(m.depth_gt, g.depth_gt);  // the geometry is the same
+  // IR: a matte surface keeps all of the reflection diffuse; a glossy one sends half of it into
+  // the lobe, so most pixels get darker and those whose lobe points at the camera flare.
+  size_t darker = 0, flare = 0, n = 0;
+  for (size_t k = 0; k < m.ir_left.size(); ++k) {
+    const int a = m.ir_left.data()[k], b = g.ir_left.data()[k];
+    if (a < 20) continue;
+    ++n;
+    darker += b < 0.85 * a;
+    flare += b > 1.5 * a;
+  }
+  EXPECT_GT(darker, n / 2);
+  EXPECT_GT(flare, n / 200);
+  // Colour: white highlights of the room's lights on top of a darker diffuse part.
+  size_t highlights = 0, dimmer = 0;
+  for (size_t k = 0; k < m.rgb.size(); ++k) {
+    const Rgb8 a = m.rgb.data()[k], b = g.rgb.data()[k];
+    const int sa = a.r + a.g + a.b, sb = b.r + b.g + b.b;
+    dimmer += sb < sa;
+    highlights += sb > sa + 60;
+  }
+  EXPECT_GT(dimmer, m.rgb.size() / 2);
+  EXPECT_GT(highlights, m.rgb.size() / 500);
+}
+
 }  // namespace
 }  // namespace nsl::synth

@@ -119,6 +119,31 @@ TEST(RayCaster, RenderIntoWritesTheAskedPartsExactlyAsRender) {
   EXPECT_EQ(g.depth.data()[0], 0.0f);
 }
 
+TEST(RayCaster, RenderRowsIntoGivesEachRowItsOwnPose) {
+  RoomView v;
+  const SE3 other = v.pose * SE3::Exp((Vec6() << 0.05, -0.02, 0.03, 0.02, 0.04, -0.01).finished());
+  const GBuffer a = v.caster.Render(v.cam, v.pose, v.pool);
+  const GBuffer b = v.caster.Render(v.cam, other, v.pool);
+  // Rows alternate in blocks of 3 (not the caster's 4-row tiles), so that tiles mix poses.
+  std::vector<SE3> rows(static_cast<size_t>(v.cam.height));
+  for (int y = 0; y < v.cam.height; ++y) rows[y] = (y / 3) % 2 ? other : v.pose;
+  GBuffer g;
+  v.caster.RenderRowsInto(v.cam, rows, v.pool, RayCaster::kAllParts, &g);
+  for (int y = 0; y < v.cam.height; ++y) {
+    const GBuffer& want = (y / 3) % 2 ? b : a;
+    for (int x = 0; x < v.cam.width; ++x) {
+      ASSERT_EQ(g.depth(x, y), want.depth(x, y)) << x << " " << y;
+      ASSERT_EQ(g.triangle(x, y), want.triangle(x, y));
+      ASSERT_EQ(g.point(x, y), want.point(x, y));
+      ASSERT_EQ(g.normal(x, y), want.normal(x, y));
+      ASSERT_EQ(g.albedo(x, y), want.albedo(x, y));
+    }
+  }
+  EXPECT_NE(a.depth, b.depth);
+  rows.pop_back();
+  EXPECT_THROW(v.caster.RenderRowsInto(v.cam, rows, v.pool, RayCaster::kDepth, &g), Error);
+}
+
 // The value noise and textures as first written: one octave after the other, scalar.
 namespace reference {
 uint32_t Hash(int32_t x, int32_t y, int32_t z, uint32_t seed) {

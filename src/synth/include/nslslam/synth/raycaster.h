@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <vector>
 
 #include "nslslam/core/camera.h"
 #include "nslslam/core/image.h"
@@ -49,6 +50,10 @@ class RayCaster {
   };
   void RenderInto(const PinholeCamera& camera, const SE3& world_from_cam, ThreadPool& pool,
                   unsigned parts, GBuffer* out) const;
+  // RenderInto with a pose per image row (a rolling shutter: row y is exposed at its own time):
+  // world_from_cam_rows has camera.height entries. Equal poses give RenderInto's bytes.
+  void RenderRowsInto(const PinholeCamera& camera, const std::vector<SE3>& world_from_cam_rows,
+                      ThreadPool& pool, unsigned parts, GBuffer* out) const;
   // Distance along the unit direction to the first hit, or +inf.
   float Cast(const Vec3f& origin, const Vec3f& unit_dir, int32_t* triangle = nullptr) const;
   // True when the open segment between a and b hits the scene (shrunk by `eps` at both ends).

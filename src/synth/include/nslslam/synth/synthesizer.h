@@ -70,6 +70,18 @@ struct HandheldOptions {
   // the projector's (and ambient) IR.
   double dark_fraction = 0.25;
   double dark_reflectance = 0.3;
+  // Rolling shutter: an image's rows are exposed one after another over this readout time, row y
+  // at the frame's time + readout * ((y + 0.5) / height - 0.5). The D435's colour camera rolls;
+  // its IR imagers have a global shutter (0), a Kinect's or a D415's roll.
+  double rgb_rolling_shutter_ms = 20.0;
+  double ir_rolling_shutter_ms = 0.0;
+  // Glossy materials: this fraction of the materials reflects `glossy_specular` of the light in a
+  // normalised Blinn-Phong lobe of exponent `glossy_exponent`: highlights of the room's lights in
+  // colour and IR that move with the view, saturated dots where a surface faces the projector,
+  // fainter dots elsewhere.
+  double glossy_fraction = 0.15;
+  double glossy_specular = 0.5;
+  double glossy_exponent = 50;
 
   void Validate() const;
   template <typename V>
@@ -98,6 +110,14 @@ struct HandheldOptions {
       "relative error of the written focal lengths and baseline");
     v("dark_fraction", dark_fraction, "fraction of materials that are dark in IR");
     v("dark_reflectance", dark_reflectance, "IR reflectance factor of the dark materials");
+    v("rgb_rolling_shutter_ms", rgb_rolling_shutter_ms,
+      "colour camera row readout time, first to last row (ms; 0 = global shutter)");
+    v("ir_rolling_shutter_ms", ir_rolling_shutter_ms,
+      "IR camera row readout time, first to last row (ms; 0 = global shutter)");
+    v("glossy_fraction", glossy_fraction, "fraction of materials that are glossy");
+    v("glossy_specular", glossy_specular,
+      "share of a glossy material's reflection that is specular");
+    v("glossy_exponent", glossy_exponent, "Blinn-Phong exponent of the glossy lobe");
   }
 };
 
