@@ -67,6 +67,9 @@ struct Context {
   void ResolveConfig();
   // What every command does first: install the logger, resolve the config.
   void Prepare();
+  // The exit status of a command that ended without an error but did not do all its work (run:
+  // 128 + the signal that interrupted it).
+  int exit_code = 0;
 };
 
 // Adds `flag` to `cmd` as a shorthand for `--set key=VALUE` (e.g. eval ate --max-dt for
@@ -86,8 +89,15 @@ CLI::Validator FiniteNumber(const std::string& what, std::function<bool(double)>
 void PrintJson(const nlohmann::json& j);
 // Creates `path` and its parents, throwing nsl::Error naming it on failure.
 void CreateOutputDirectory(const std::string& path);
-// Writes JSON to a file, throwing nsl::Error on failure.
+// Writes JSON to a file (io::WriteFileAtomically), throwing nsl::Error on failure.
 void WriteJsonFile(const std::string& path, const nlohmann::json& j);
+// What a command calls before it writes into `dir`: removes the files an earlier run of it left
+// there, those `owned` accepts and their temporaries (io::RemoveOutputs), so that none of them
+// poses as a file of this run. Other files stay.
+void RemovePreviousOutputs(const std::string& dir,
+                           const std::function<bool(const std::string&)>& owned);
+// NNNNNN.png, six digits or more: the per-frame files of depth and render.
+bool IsFrameFileName(const std::string& name);
 
 // Subcommand registrars. Each adds its subcommand to `app` and sets its callback.
 void AddEvalCommand(CLI::App& app, Context& ctx);
@@ -99,10 +109,14 @@ void AddRenderCommand(CLI::App& app, Context& ctx);
 void AddDepthCommand(CLI::App& app, Context& ctx);
 void AddRunCommand(CLI::App& app, Context& ctx);
 
-// `nslslam run` on one sequence: runs the pipeline, writes trajectory.txt, reconstruction.ply,
-// gaussians.ply, tracking_frames.json, timings.json and metrics.json, returns the summary.
+// `nslslam run` on one sequence: removes the files of an earlier run from `out`, runs the
+// pipeline, writes trajectory.txt, reconstruction.ply, gaussians.ply, tracking_frames.json,
+// timings.json and metrics.json ("complete" says whether the run finished; see README.md),
+// returns the summary.
 struct RunRequest {
   std::string sequence, out, depth;
+  // Asked after each frame; true ends the run there with partial outputs (complete false).
+  std::function<bool()> stop;
 };
 nlohmann::json RunAndWrite(Context& ctx, const RunRequest& request);
 

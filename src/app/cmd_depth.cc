@@ -29,7 +29,11 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
   cmd->add_option("--sequence", a->sequence, "sequence directory (projector or stereo mode)")
       ->required();
   cmd->add_option("--decoder", a->decoder, "sgm | neural (default: depth.decoder)");
-  cmd->add_option("--out", a->out, "output directory for NNNNNN.png 16-bit depth maps")->required();
+  cmd->add_option(
+         "--out", a->out,
+         "output directory for NNNNNN.png 16-bit depth maps (the NNNNNN.png of an earlier run "
+         "there are removed first)")
+      ->required();
   const CLI::Range non_negative(0, std::numeric_limits<int>::max());
   cmd->add_option("--frames", a->frames, "decode at most N frames (0 = all)")->check(non_negative);
   cmd->add_option("--first", a->first, "first frame to decode")->check(non_negative);
@@ -55,6 +59,9 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
     const int end = a->frames > 0 ? std::min(seq.size(), a->first + a->frames) : seq.size();
     const int total = end - a->first;
     CreateOutputDirectory(a->out);
+    // Every frame file goes, not only those this run writes: a frame of an earlier run would
+    // pose as one of this run's, and hide a frame that this run failed to decode.
+    RemovePreviousOutputs(a->out, IsFrameFileName);
     log::Info("depth: decoder ", decoder->name(), " (kernels ", depth::SgmKernelName(), ", ",
               pool.size(), " threads) on ", total, " frames of ", a->sequence);
     const auto progress = ProgressLogger("depth");

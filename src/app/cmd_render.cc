@@ -73,8 +73,10 @@ void AddRenderCommand(CLI::App& app, Context& ctx) {
     const gsmap::GaussianParams g = gsmap::FromGaussianCloud(io::ReadGaussians(a->gaussians));
     const Trajectory traj = io::ReadTumTrajectory(a->trajectory);
     Require(!traj.empty(), a->trajectory, ": no poses");
-    CreateOutputDirectory((fs::path(a->out) / "color").string());
-    CreateOutputDirectory((fs::path(a->out) / "depth").string());
+    for (const char* sub : {"color", "depth"}) {
+      CreateOutputDirectory((fs::path(a->out) / sub).string());
+      RemovePreviousOutputs((fs::path(a->out) / sub).string(), IsFrameFileName);
+    }
     ThreadPool pool(ctx.config.threads);
     gsmap::Rasterizer raster;
     const auto progress = ProgressLogger("render");

@@ -1,8 +1,12 @@
 // nslslam run: the SLAM pipeline on a sequence (depth source -> tracking -> map -> reconstruction
 // -> evaluation). Writes trajectory.txt, reconstruction.ply (and with recon.mesh
-// reconstruction_mesh.ply), gaussians.ply, timings.json,
-// metrics.json (when ground truth exists) and tracking_frames.json; prints a JSON summary.
+// reconstruction_mesh.ply), gaussians.ply, timings.json, tracking_frames.json and metrics.json
+// (the run's status, "complete", and the evaluation where the sequence has ground truth); prints
+// a JSON summary. SIGINT / SIGTERM stop the run at the next frame with partial outputs.
 
+#include <array>
+#include <atomic>
+#include <csignal>
 #include <filesystem>
 
 #include "app.h"
@@ -34,23 +38,76 @@ pipeline::PipelineConfig PipelineConfigOf(const AppConfig& c, const RunRequest& 
   return cfg;
 }
 
-}  // namespace
+// Every file a run writes: what a rerun removes before it starts.
+constexpr const char* kRunOutputs[] = {
+    "trajectory.txt", "reconstruction.ply",   "reconstruction_mesh.ply",
+    "gaussians.ply",  "tracking_frames.json", "timings.json",
+    "metrics.json"};
 
-nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
-  const Stopwatch total;
-  const pipeline::PipelineConfig cfg = PipelineConfigOf(ctx.config, a);
-  ThreadPool pool(ctx.config.threads);
-  const io::Sequence seq = io::OpenSequence(a.sequence, ctx.config.sequence);
-  pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
-  pipeline::RegisterDecoderSources(&registry, ctx.config.depth);
-  std::unique_ptr<pipeline::DepthSource> depth = registry.Create(cfg.pipeline.depth, seq, pool);
-  CreateOutputDirectory(a.out);
+bool IsRunOutput(const std::string& name) {
+  for (const char* f : kRunOutputs)
+    if (name == f) return true;
+  return false;
+}
+
+// The signal (SIGINT, SIGTERM) that asked the run to stop, 0 while none did. The handler may run
+// on any of the process's threads while the frame loop reads it on its own: a lock-free atomic
+// is safe for both, a plain variable for neither.
+std::atomic<int> stop_signal{0};
+static_assert(ATOMIC_INT_LOCK_FREE == 2, "the signal handler needs a lock-free atomic int");
+
+void RecordStopSignal(int signal) {
+  int none = 0;
+  stop_signal.compare_exchange_strong(none, signal);
+}
+
+// While alive, SIGINT and SIGTERM ask the run to stop at the next frame boundary; the same
+// signal again ends the process at once (SA_RESETHAND restores the default action), for a run
+// that does not stop soon enough. A signal the process ignores (a background job's SIGINT) stays
+// ignored.
+class StopOnSignals {
+ public:
+  StopOnSignals() {
+    struct sigaction stop {};
+    stop.sa_handler = RecordStopSignal;
+    sigemptyset(&stop.sa_mask);
+    stop.sa_flags = SA_RESETHAND | SA_RESTART;
+    stop_signal.store(0);
+    for (size_t k = 0; k < kSignals.size(); ++k) {
+      sigaction(kSignals[k], nullptr, &previous_[k]);
+      if (previous_[k].sa_handler != SIG_IGN) sigaction(kSignals[k], &stop, nullptr);
+    }
+  }
+  ~StopOnSignals() {
+    for (size_t k = 0; k < kSignals.size(); ++k) sigaction(kSignals[k], &previous_[k], nullptr);
+  }
+  StopOnSignals(const StopOnSignals&) = delete;
+  StopOnSignals& operator=(const StopOnSignals&) = delete;
+
+  static bool Requested() { return stop_signal.load() != 0; }
+  static int Signal() { return stop_signal.load(); }
+
+ private:
+  static constexpr std::array<int, 2> kSignals = {SIGINT, SIGTERM};
+  std::array<struct sigaction, 2> previous_{};
+};
+
+// The run proper, once its folder holds the "running" record.
+nlohmann::json RunPipelineAndWrite(Context& ctx, const RunRequest& a,
+                                   const pipeline::PipelineConfig& cfg, const io::Sequence& seq,
+                                   pipeline::DepthSource& depth, ThreadPool& pool,
+                                   const Stopwatch& total) {
   log::Info("run: ", seq.size(), " frames of ", seq.root, " (", seq.format, "), depth '",
-            depth->name(), "', anchors ", cfg.tracker.tracking.anchors ? "on" : "off");
+            depth.name(), "', anchors ", cfg.tracker.tracking.anchors ? "on" : "off");
 
   pipeline::PipelineCallbacks cb;
   cb.progress = ProgressLogger("run");
-  const pipeline::PipelineResult res = pipeline::RunPipeline(seq, *depth, cfg, pool, cb);
+  cb.stop = a.stop;
+  const pipeline::PipelineResult res = pipeline::RunPipeline(seq, depth, cfg, pool, cb);
+  if (res.stopped_early)
+    log::Warn("run: stopped after ", res.frames.size(), " of ", seq.size(),
+              " frames on request; writing the partial outputs (metrics.json \"complete\": "
+              "false)");
 
   pipeline::RunTimes times;
   times.threads = static_cast<int>(pool.size());
@@ -71,10 +128,11 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   const pipeline::RunReport report(seq, res, m, cfg.tracker.tracking.anchors);
   t.Restart();
   WriteJsonFile((out / "tracking_frames.json").string(), report.Frames());
-  if (report.has_metrics()) WriteJsonFile((out / "metrics.json").string(), report.Metrics());
   times.write_s = t.Seconds();
   times.total_s = total.Seconds();
   WriteJsonFile((out / "timings.json").string(), report.Timings(times));
+  // Last: it replaces the "running" record only once every other file is in place.
+  WriteJsonFile((out / "metrics.json").string(), report.Metrics());
 
   if (m.has_scene && !m.recon.measured())
     log::Warn(
@@ -87,6 +145,35 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
               " frames were tracked in weak views: depth alone left a direction unobserved and no "
               "anchors constrained it (weak_frame_indices in metrics.json)");
   return report.Summary(a.out);
+}
+
+}  // namespace
+
+nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
+  const Stopwatch total;
+  const pipeline::PipelineConfig cfg = PipelineConfigOf(ctx.config, a);
+  ThreadPool pool(ctx.config.threads);
+  const io::Sequence seq = io::OpenSequence(a.sequence, ctx.config.sequence);
+  pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
+  pipeline::RegisterDecoderSources(&registry, ctx.config.depth);
+  std::unique_ptr<pipeline::DepthSource> depth = registry.Create(cfg.pipeline.depth, seq, pool);
+  CreateOutputDirectory(a.out);
+  const fs::path out(a.out);
+  RemovePreviousOutputs(a.out, IsRunOutput);
+  // Until it is replaced by the finished run's, this record says that the run did not finish.
+  const std::string metrics_path = (out / "metrics.json").string();
+  WriteJsonFile(metrics_path, pipeline::RunReport::Unfinished(seq.root, "running"));
+  try {
+    return RunPipelineAndWrite(ctx, a, cfg, seq, *depth, pool, total);
+  } catch (const std::exception& e) {
+    try {
+      WriteJsonFile(metrics_path, pipeline::RunReport::Unfinished(seq.root, "error", e.what()));
+    } catch (const Error&) {
+      // The "running" record stays, which marks the run as unfinished all the same; the error
+      // that stopped the run is the one to report.
+    }
+    throw;
+  }
 }
 
 void AddRunCommand(CLI::App& app, Context& ctx) {
@@ -102,7 +189,17 @@ void AddRunCommand(CLI::App& app, Context& ctx) {
                 "process at most N frames (default: pipeline.max_frames)");
   cmd->callback([&ctx, a] {
     ctx.Prepare();
-    PrintJson(RunAndWrite(ctx, *a));
+    const StopOnSignals signals;
+    RunRequest request = *a;
+    request.stop = StopOnSignals::Requested;
+    const nlohmann::json summary = RunAndWrite(ctx, request);
+    PrintJson(summary);
+    if (!summary.value("complete", true)) {
+      const int signal = StopOnSignals::Signal();
+      ctx.exit_code = 128 + signal;
+      log::Warn("run: interrupted by ", signal == SIGINT ? "SIGINT" : "SIGTERM", "; exit status ",
+                ctx.exit_code);
+    }
   });
 }
 

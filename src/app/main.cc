@@ -3,11 +3,11 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <variant>
@@ -15,6 +15,7 @@
 #include "app.h"
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
+#include "nslslam/io/atomic_file.h"
 
 namespace nsl::app {
 
@@ -134,10 +135,19 @@ void CreateOutputDirectory(const std::string& path) {
 }
 
 void WriteJsonFile(const std::string& path, const nlohmann::json& j) {
-  std::ofstream out(path);
-  Require(out.good(), path, ": cannot open for writing");
-  out << Sanitize(j).dump(2) << "\n";
-  Require(out.good(), path, ": write failed");
+  io::WriteFileAtomically(path, Sanitize(j).dump(2) + "\n");
+}
+
+void RemovePreviousOutputs(const std::string& dir,
+                           const std::function<bool(const std::string&)>& owned) {
+  const int removed = io::RemoveOutputs(dir, owned);
+  if (removed > 0) log::Info(dir, ": removed ", removed, " files of an earlier run");
+}
+
+bool IsFrameFileName(const std::string& name) {
+  const size_t digits = name.size() - std::min<size_t>(name.size(), 4);
+  return digits >= 6 && name.compare(digits, 4, ".png") == 0 &&
+         name.find_first_not_of("0123456789") == digits;
 }
 
 namespace {
@@ -237,5 +247,5 @@ int main(int argc, char** argv) {
     std::cerr << "nslslam: internal error: " << e.what() << std::endl;
     return 3;
   }
-  return written(0);
+  return written(ctx.exit_code);
 }

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "nslslam/core/error.h"
+#include "nslslam/io/atomic_file.h"
 
 namespace nsl::io {
 namespace {
@@ -71,19 +72,24 @@ Image<T> FromMat(const cv::Mat& m) {
   return img;
 }
 
+// Encodes in memory (the format from the extension) and writes through AtomicFile: a failed
+// write never leaves a truncated image under the final name.
 void Encode(const std::string& path, const cv::Mat& m) {
   const auto parent = std::filesystem::path(path).parent_path();
   std::error_code ec;
   if (!parent.empty() && !std::filesystem::exists(parent, ec)) {
     Fail(path, ": directory does not exist");
   }
+  std::vector<uint8_t> bytes;
   bool ok = false;
   try {
-    ok = cv::imwrite(path, m);
+    ok = cv::imencode(std::filesystem::path(path).extension().string(), m, bytes);
   } catch (const cv::Exception& e) {
-    Fail(path, ": cannot write image (", e.err, ")");
+    Fail(path, ": cannot encode image (", e.err, ")");
   }
-  Require(ok, path, ": cannot write image");
+  Require(ok, path, ": cannot encode image");
+  WriteFileAtomically(path,
+                      std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 struct QuietOpenCv {

@@ -12,6 +12,7 @@
 #include <system_error>
 
 #include "nslslam/core/error.h"
+#include "nslslam/io/atomic_file.h"
 
 namespace nsl::io {
 namespace {
@@ -159,9 +160,8 @@ void WritePfmChannels(const std::string& path, const std::vector<ImageF32>& chan
     Require(c.SameSize(width, height), path, ": PFM channels differ in size: ", c.width(), "x",
             c.height(), " vs ", width, "x", height);
   }
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  Require(out.is_open(), path, ": cannot open for writing");
-  out << (channels.size() == 1 ? "Pf" : "PF") << '\n' << width << ' ' << height << "\n-1\n";
+  AtomicFile out(path);
+  out.Write(Str(channels.size() == 1 ? "Pf" : "PF", '\n', width, ' ', height, "\n-1\n"));
   const bool little = HostIsLittleEndian();
   std::vector<unsigned char> row(static_cast<size_t>(width) * channels.size() * 4);
   for (int y = height - 1; y >= 0; --y) {
@@ -174,10 +174,9 @@ void WritePfmChannels(const std::string& path, const std::vector<ImageF32>& chan
         p += 4;
       }
     }
-    out.write(reinterpret_cast<const char*>(row.data()), static_cast<std::streamsize>(row.size()));
+    out.Write(row.data(), row.size());
   }
-  out.close();
-  Require(!out.fail(), path, ": write failed");
+  out.Commit();
 }
 
 void WritePfm(const std::string& path, const ImageF32& image) {

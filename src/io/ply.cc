@@ -11,6 +11,7 @@
 #include <system_error>
 
 #include "nslslam/core/error.h"
+#include "nslslam/io/atomic_file.h"
 
 namespace nsl::io {
 namespace {
@@ -757,9 +758,7 @@ struct VertexLayout {
 
 class PlyWriter {
  public:
-  PlyWriter(const std::string& path, bool binary) : path_(path), binary_(binary) {
-    out_.open(path, std::ios::binary | std::ios::trunc);
-    Require(out_.is_open(), path, ": cannot open for writing");
+  PlyWriter(const std::string& path, bool binary) : binary_(binary), file_(path) {
     little_ = HostIsLittleEndian();
   }
 
@@ -803,8 +802,7 @@ class PlyWriter {
   }
   void Finish() {
     Flush();
-    out_.close();
-    Require(!out_.fail(), path_, ": write failed");
+    file_.Commit();
   }
 
  private:
@@ -820,15 +818,13 @@ class PlyWriter {
     buf_.append(reinterpret_cast<const char*>(b), 4);
   }
   void Flush() {
-    out_.write(buf_.data(), static_cast<std::streamsize>(buf_.size()));
-    Require(out_.good(), path_, ": write failed");
+    file_.Write(buf_);
     buf_.clear();
   }
 
-  std::string path_;
   bool binary_;
   bool little_ = true;
-  std::ofstream out_;
+  AtomicFile file_;
   std::string buf_;
 };
 

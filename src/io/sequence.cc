@@ -17,6 +17,7 @@
 #include "nslslam/core/depth_warp.h"
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
+#include "nslslam/io/atomic_file.h"
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/trajectory_io.h"
 
@@ -1122,10 +1123,12 @@ SlSequenceWriter::SlSequenceWriter(std::string dir, Rig rig, double depth_scale)
     for (FramePart p : kParts) ours = ours || IsDir(root / PartDir(p));
     Require(ours, dir_, ": directory exists and is not an nslslam sequence; refusing to overwrite");
     for (FramePart p : kParts) fs::remove_all(root / PartDir(p), ec);
-    for (const char* f : {"sequence.yaml", "sequence.yaml.tmp", "groundtruth.txt", "reference.txt",
-                          "timestamps.txt", "pattern.png", "scene.ply"}) {
-      fs::remove(root / f, ec);
-    }
+    RemoveOutputs(dir_, [](const std::string& name) {
+      for (const char* f : {"sequence.yaml", "sequence.yaml.tmp", "groundtruth.txt",
+                            "reference.txt", "timestamps.txt", "pattern.png", "scene.ply"})
+        if (name == f) return true;
+      return false;
+    });
   }
   fs::create_directories(dir_, ec);
   Require(!ec && IsDir(dir_), dir_, ": cannot create directory (", ec.message(), ")");
@@ -1253,17 +1256,9 @@ void SlSequenceWriter::Finish(const Trajectory& groundtruth, const Trajectory& r
     if (proj) out << YAML::Key << "pattern" << YAML::Value << "pattern.png";
   }
   out << YAML::EndMap;
-  const std::string tmp = (root / "sequence.yaml.tmp").string();
-  {
-    std::ofstream f(tmp);
-    Require(f.good(), tmp, ": cannot write");
-    f << "# nslslam structured-light sequence; see docs/sequence_format.md\n"
-      << out.c_str() << "\n";
-    Require(f.good(), tmp, ": write failed");
-  }
-  std::error_code ec;
-  fs::rename(tmp, root / "sequence.yaml", ec);
-  Require(!ec, dir_, ": cannot finalise sequence.yaml (", ec.message(), ")");
+  WriteFileAtomically(
+      (root / "sequence.yaml").string(),
+      Str("# nslslam structured-light sequence; see docs/sequence_format.md\n", out.c_str(), "\n"));
 }
 
 }  // namespace nsl::io

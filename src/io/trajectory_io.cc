@@ -7,10 +7,12 @@
 #include <cstdlib>
 #include <fstream>
 #include <iomanip>
+#include <sstream>
 #include <system_error>
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
+#include "nslslam/io/atomic_file.h"
 
 namespace nsl::io {
 
@@ -91,8 +93,8 @@ Trajectory ReadTumTrajectory(const std::string& path) {
 
 void WriteTumTrajectory(const std::string& path, const Trajectory& trajectory,
                         const std::string& header_comment) {
-  std::ofstream out(path);
-  Require(out.good(), path, ": cannot open for writing");
+  AtomicFile file(path);
+  std::ostringstream out;
   if (!header_comment.empty()) out << "# " << header_comment << "\n";
   out << "# timestamp tx ty tz qx qy qz qw\n";
   out << std::setprecision(9);
@@ -103,7 +105,8 @@ void WriteTumTrajectory(const std::string& path, const Trajectory& trajectory,
         << std::setprecision(10) << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q.x()
         << ' ' << q.y() << ' ' << q.z() << ' ' << q.w() << '\n';
   }
-  Require(out.good(), path, ": write failed");
+  file.Write(out.str());
+  file.Commit();
 }
 
 std::vector<double> ReadTimestampFile(const std::string& path, int expected_count) {
@@ -138,8 +141,8 @@ std::vector<double> ReadTimestampFile(const std::string& path, int expected_coun
 
 void WriteTimestampFile(const std::string& path, const std::vector<double>& timestamps,
                         const std::string& header_comment) {
-  std::ofstream out(path);
-  Require(out.good(), path, ": cannot open for writing");
+  AtomicFile file(path);
+  std::ostringstream out;
   if (!header_comment.empty()) out << "# " << header_comment << "\n";
   out << "# timestamp (s), one line per frame\n";
   char buf[64];
@@ -150,7 +153,8 @@ void WriteTimestampFile(const std::string& path, const std::vector<double>& time
     out.write(buf, r.ptr - buf);
     out << '\n';
   }
-  Require(out.good(), path, ": write failed");
+  file.Write(out.str());
+  file.Commit();
 }
 
 }  // namespace nsl::io

@@ -323,6 +323,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
       cfg.pipeline.max_frames > 0 ? std::min(cfg.pipeline.max_frames, seq.size()) : seq.size();
   Require(n >= 1, seq.root, ": the sequence has no frames");
   Run run(seq, depth_source, cfg, pool);
+  int last = n - 1;
   for (int i = 0; i < n; ++i) {
     const io::Frame frame = run.Load(i);
     const DepthImage depth = run.Depth(frame, i);
@@ -334,8 +335,14 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
     run.Record(frame, std::move(r), cb);
     run.Feedback();
     if (cb.progress) cb.progress(i + 1, n);
+    if (i < last && cb.stop && cb.stop()) {
+      last = i;
+      break;
+    }
   }
-  return run.Finish(n - 1, total);
+  PipelineResult result = run.Finish(last, total);
+  result.stopped_early = last < n - 1;
+  return result;
 }
 
 RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,

@@ -143,11 +143,10 @@ nlohmann::json RunReport::TrackingSummary() const {
 
 nlohmann::json RunReport::Metrics() const {
   const RunMetrics& m = metrics_;
-  nlohmann::json j = {{"sequence", sequence_.root},
-                      {"format", sequence_.format},
-                      {"depth_source", result_.depth_source},
-                      {"frames", result_.frames.size()},
-                      {"tracking", TrackingSummary()}};
+  nlohmann::json j = {{"complete", !result_.stopped_early}, {"sequence", sequence_.root},
+                      {"format", sequence_.format},         {"depth_source", result_.depth_source},
+                      {"frames", result_.frames.size()},    {"tracking", TrackingSummary()}};
+  if (result_.stopped_early) j["stopped"] = "interrupted";
   if (m.has_groundtruth) {
     j["ate"] = {{"first_frame", ToJson(m.ate_first_frame)}, {"se3", ToJson(m.ate_se3)}};
     j["ate_first_frame_rmse"] = m.ate_first_frame.rmse;
@@ -195,6 +194,13 @@ nlohmann::json RunReport::Metrics() const {
                                                    : *std::max_element(b.pose_graph_ms.begin(),
                                                                        b.pose_graph_ms.end())}});
   }
+  return j;
+}
+
+nlohmann::json RunReport::Unfinished(const std::string& sequence, const std::string& stopped,
+                                     const std::string& error) {
+  nlohmann::json j = {{"complete", false}, {"stopped", stopped}, {"sequence", sequence}};
+  if (!error.empty()) j["error"] = error;
   return j;
 }
 
@@ -251,6 +257,7 @@ nlohmann::json RunReport::Timings(const RunTimes& times) const {
 nlohmann::json RunReport::Summary(const std::string& out_dir) const {
   const RunMetrics& m = metrics_;
   nlohmann::json j = {{"out", out_dir},
+                      {"complete", !result_.stopped_early},
                       {"frames", result_.frames.size()},
                       {"lost_frames", m.lost_frames},
                       {"weak_frames", m.weak_frames},

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -159,6 +160,55 @@ TEST(Cli, SynthInfoAndEvalDepthEndToEnd) {
   std::filesystem::resize_file(seq + "/depth_gt/000001.png", 40);
   ExpectCleanFailure(Nsl("eval depth --sequence " + seq + " --depth " + seq + "/depth_gt", dir),
                      "000001.png");
+}
+
+std::vector<std::string> FileNames(const std::string& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+// `depth` into the folder of an earlier decode: no frame of the earlier one stays, whether this
+// decode covers fewer frames or fails half way, so `eval depth` counts the frames it lacks.
+TEST(Cli, DepthLeavesNoFrameOfAnEarlierDecode) {
+  test::TempDir dir;
+  const std::string seq = dir / "seq", out = dir / "depth";
+  ASSERT_EQ(
+      Nsl("--log-level warn synth --preset room1 --frames 6 --size 64x48 --out " + seq, dir).code,
+      0);
+  // The earlier decode's frames (ground truth, which eval depth would score as perfect), the
+  // temporary of a killed decode and a file of the user's.
+  const auto plant_earlier_decode = [&] {
+    std::filesystem::create_directories(out);
+    for (const char* f : {"000000.png", "000003.png", "000005.png"})
+      std::filesystem::copy_file(seq + "/depth_gt/" + f, out + "/" + f,
+                                 std::filesystem::copy_options::overwrite_existing);
+    test::WriteText(out + "/.000004.png.tmp-999", "partial");
+    test::WriteText(out + "/notes.txt", "the user's");
+  };
+  const auto missing_frames = [&] {
+    const CmdResult r = Nsl("eval depth --sequence " + seq + " --depth " + out, dir);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return r.code == 0 ? nlohmann::json::parse(r.out)["missing_frames"].get<int>() : -1;
+  };
+  plant_earlier_decode();
+  CmdResult r =
+      Nsl("--threads 2 depth --sequence " + seq + " --decoder sgm --frames 2 --out " + out, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(FileNames(out), (std::vector<std::string>{"000000.png", "000001.png", "notes.txt"}));
+  EXPECT_EQ(missing_frames(), 4);
+
+  // A decode that fails at frame 3 (a truncated IR image) leaves frames 0 to 2 of its own.
+  plant_earlier_decode();
+  std::filesystem::resize_file(seq + "/ir_left/000003.png", 40);
+  r = Nsl("--threads 2 --log-level warn depth --sequence " + seq + " --decoder sgm --out " + out,
+          dir);
+  ExpectCleanFailure(r, "ir_left/000003.png");
+  EXPECT_EQ(FileNames(out),
+            (std::vector<std::string>{"000000.png", "000001.png", "000002.png", "notes.txt"}));
+  EXPECT_EQ(missing_frames(), 3);
 }
 
 // Two TUM trajectories 0.1 s apart in time over 5 s (gt.txt, est.txt), est shifted by `dt` s.

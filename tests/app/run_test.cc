@@ -1,10 +1,17 @@
 // End-to-end checks of `nslslam run` on a tiny synthetic sequence.
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <chrono>
+#include <csignal>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <thread>
+#include <vector>
 
 #include "test_util.h"
 
@@ -20,6 +27,23 @@ int Sh(const std::string& args, const std::string& log) {
 std::string Slurp(const std::string& p) {
   std::ifstream in(p);
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+int TrajectoryRows(const std::string& path) {
+  int rows = 0;
+  std::ifstream traj(path);
+  for (std::string line; std::getline(traj, line);)
+    if (!line.empty() && line[0] != '#') ++rows;
+  return rows;
+}
+
+// The files of `dir` whose names start with a dot: AtomicFile's temporaries, which a run that
+// ended (finished, failed or interrupted) must not leave behind.
+std::vector<std::string> HiddenFiles(const std::string& dir) {
+  std::vector<std::string> hidden;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().filename().string()[0] == '.') hidden.push_back(e.path().filename().string());
+  return hidden;
 }
 
 class RunCli : public ::testing::Test {
@@ -55,6 +79,9 @@ TEST_F(RunCli, DepthGtWritesEveryFileWithSaneAte) {
     if (!line.empty() && line[0] != '#') ++rows;
   EXPECT_EQ(rows, 20);
   const auto m = nlohmann::json::parse(Slurp(out + "/metrics.json"));
+  EXPECT_TRUE(m["complete"].get<bool>());
+  EXPECT_FALSE(m.contains("stopped"));
+  EXPECT_TRUE(HiddenFiles(out).empty());
   EXPECT_LT(m["ate_first_frame_rmse"].get<double>(), 0.02);
   EXPECT_LT(m["ate"]["se3"]["rmse"].get<double>(), 0.02);
   EXPECT_EQ(m["tracking"]["lost_frames"].get<int>(), 0);
@@ -142,6 +169,120 @@ TEST_F(RunCli, GroundTruthWithoutAssociatedPosesGivesNoAte) {
   EXPECT_TRUE(m["ate"].is_null());
   EXPECT_FALSE(m.contains("ate_first_frame_rmse"));
   EXPECT_FALSE(m.contains("rpe"));
+}
+
+// A rerun into the folder of an earlier run leaves none of the earlier run's files (here the mesh
+// that only the earlier run wrote, and the temporary of a killed one), and none of the user's
+// files goes.
+TEST_F(RunCli, ARerunLeavesNoFileOfTheEarlierRun) {
+  const std::string out = *dir_ / "rerun";
+  ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") + " --out " + out +
+                   " --frames 6 --set recon.mesh=true",
+               *dir_ / "first.log"),
+            0)
+      << Slurp(*dir_ / "first.log");
+  ASSERT_TRUE(test::Exists(out + "/reconstruction_mesh.ply"));
+  test::WriteText(out + "/.gaussians.ply.tmp-12345", "remains of a killed run");
+  test::WriteText(out + "/notes.txt", "the user's");
+  ASSERT_EQ(Sh("--threads 2 run --sequence " + (*dir_ / "seq") + " --out " + out + " --frames 4",
+               *dir_ / "second.log"),
+            0)
+      << Slurp(*dir_ / "second.log");
+  EXPECT_FALSE(test::Exists(out + "/reconstruction_mesh.ply"));
+  EXPECT_TRUE(HiddenFiles(out).empty());
+  EXPECT_EQ(Slurp(out + "/notes.txt"), "the user's");
+  EXPECT_EQ(TrajectoryRows(out + "/trajectory.txt"), 4);
+  const auto m = nlohmann::json::parse(Slurp(out + "/metrics.json"));
+  EXPECT_TRUE(m["complete"].get<bool>());
+  EXPECT_EQ(m["frames"].get<int>(), 4);
+  EXPECT_FALSE(m.contains("reconstruction_mesh"));
+  EXPECT_NE(Slurp(*dir_ / "second.log").find("removed 8 files of an earlier run"),
+            std::string::npos)
+      << Slurp(*dir_ / "second.log");
+}
+
+// A write that fails half way (here: the file-size limit, as a full disk would) fails the run
+// naming the file; no truncated file stays under its name, the earlier run's files are gone,
+// and metrics.json says that the run did not complete, and why.
+TEST_F(RunCli, AFailedWriteLeavesNoTruncatedFileAndMarksTheRun) {
+  const std::string out = *dir_ / "full";
+  ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") + " --out " + out,
+               *dir_ / "full_first.log"),
+            0);
+  test::WriteText(out + "/notes.txt", "the user's");
+  // Ignored, SIGXFSZ no longer ends the process: the write beyond 64 KiB fails instead.
+  const std::string cmd = "bash -c \"trap '' XFSZ; ulimit -f 64; exec " + std::string(NSL_BINARY) +
+                          " --threads 2 run --sequence " + (*dir_ / "seq") + " --out " + out +
+                          " --frames 8\" >" + (*dir_ / "full.log") + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1) << Slurp(*dir_ / "full.log");
+  const std::string log = Slurp(*dir_ / "full.log");
+  EXPECT_NE(log.find("reconstruction.ply: write failed"), std::string::npos) << log;
+  EXPECT_EQ(TrajectoryRows(out + "/trajectory.txt"), 8);  // written before the failure: new
+  for (const char* f :
+       {"reconstruction.ply", "gaussians.ply", "tracking_frames.json", "timings.json"})
+    EXPECT_FALSE(test::Exists(out + "/" + f)) << f;
+  EXPECT_TRUE(HiddenFiles(out).empty());
+  EXPECT_EQ(Slurp(out + "/notes.txt"), "the user's");
+  const auto m = nlohmann::json::parse(Slurp(out + "/metrics.json"));
+  EXPECT_FALSE(m["complete"].get<bool>());
+  EXPECT_EQ(m["stopped"], "error");
+  EXPECT_NE(m["error"].get<std::string>().find("reconstruction.ply"), std::string::npos);
+}
+
+// SIGINT and SIGTERM during a run stop it at the next frame: the outputs hold the frames so far,
+// metrics.json says the run is partial, and the exit status is 128 + the signal.
+TEST(RunSignals, AnInterruptedRunWritesItsFramesSoFarAndSaysSo) {
+  test::TempDir dir;
+  constexpr int kFrames = 240;
+  ASSERT_EQ(Sh("--threads 2 synth --preset room1 --frames " + std::to_string(kFrames) +
+                   " --size 160x96 --out " + (dir / "seq"),
+               dir / "synth.log"),
+            0)
+      << Slurp(dir / "synth.log");
+  for (const int signal : {SIGINT, SIGTERM}) {
+    const std::string out = dir / ("run" + std::to_string(signal)), log = out + ".log";
+    const std::vector<std::string> args = {NSL_BINARY,  "--threads", "2",  "run",   "--sequence",
+                                           dir / "seq", "--depth",   "gt", "--out", out};
+    std::vector<char*> argv;
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    const pid_t pid = fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      dup2(fd, 1);
+      dup2(fd, 2);
+      // The test runner may ignore these; the run must see them as a user's terminal sends them.
+      std::signal(SIGINT, SIG_DFL);
+      std::signal(SIGTERM, SIG_DFL);
+      execv(NSL_BINARY, argv.data());
+      _exit(127);
+    }
+    // The first progress line (a tenth of the frames): well before the last frame.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    const std::string progress = "run: " + std::to_string(kFrames / 10) + "/";
+    while (Slurp(log).find(progress) == std::string::npos &&
+           std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    kill(pid, signal);
+    int status = 0;
+    ASSERT_EQ(waitpid(pid, &status, 0), pid);
+    ASSERT_TRUE(WIFEXITED(status)) << Slurp(log);
+    EXPECT_EQ(WEXITSTATUS(status), 128 + signal) << Slurp(log);
+    const int rows = TrajectoryRows(out + "/trajectory.txt");
+    EXPECT_GE(rows, kFrames / 10);
+    EXPECT_LT(rows, kFrames) << "the run ended before the signal arrived";
+    const auto m = nlohmann::json::parse(Slurp(out + "/metrics.json"));
+    EXPECT_FALSE(m["complete"].get<bool>());
+    EXPECT_EQ(m["stopped"], "interrupted");
+    EXPECT_EQ(m["frames"].get<int>(), rows);
+    EXPECT_TRUE(m.contains("ate_first_frame_rmse"));  // the frames so far are evaluated
+    for (const char* f : {"reconstruction.ply", "gaussians.ply", "timings.json"})
+      EXPECT_TRUE(test::Exists(out + "/" + f)) << f;
+    EXPECT_TRUE(HiddenFiles(out).empty());
+  }
 }
 
 TEST_F(RunCli, SgmDepthRunsAndBadInputFailsWithOneLine) {

@@ -317,6 +317,32 @@ TEST_F(PipelineTest, CreateMapPicksTheMapTheConfigurationNames) {
   map->Finish();
 }
 
+// The caller's stop callback ends the run at a frame boundary; the result and its report hold
+// the frames so far and say that the run stopped early.
+TEST_F(PipelineTest, TheStopCallbackEndsTheRunAfterTheFrameItAnswers) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  BlankingSource src({});
+  PipelineConfig cfg;
+  PipelineCallbacks cb;
+  int asked = 0;
+  cb.stop = [&asked] { return ++asked == 5; };
+  const PipelineResult r = RunPipeline(seq, src, cfg, pool, cb);
+  EXPECT_TRUE(r.stopped_early);
+  EXPECT_EQ(r.frames.size(), 5u);
+  EXPECT_EQ(r.trajectory.size(), 5u);
+  const RunMetrics m =
+      EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
+  const nlohmann::json metrics = RunReport(seq, r, m, true).Metrics();
+  EXPECT_FALSE(metrics["complete"].get<bool>());
+  EXPECT_EQ(metrics["stopped"], "interrupted");
+  EXPECT_EQ(metrics["frames"], 5);
+  // Never asked after the last frame: a run that is done is complete.
+  cb.stop = [] { return true; };
+  cfg.pipeline.max_frames = 1;
+  EXPECT_FALSE(RunPipeline(seq, src, cfg, pool, cb).stopped_early);
+}
+
 // RunReport: the JSON files' keys (the contract) and the per-frame LOST reason.
 TEST_F(PipelineTest, RunReportSerialisesTheRun) {
   const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
@@ -327,8 +353,9 @@ TEST_F(PipelineTest, RunReportSerialisesTheRun) {
   const RunMetrics m =
       EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
   const RunReport report(seq, r, m, cfg.tracker.tracking.anchors);
-  ASSERT_TRUE(report.has_metrics());
   const nlohmann::json metrics = report.Metrics();
+  EXPECT_TRUE(metrics["complete"].get<bool>());
+  EXPECT_FALSE(metrics.contains("stopped"));
   for (const char* k : {"ate", "ate_first_frame_rmse", "ate_se3_rmse", "reconstruction",
                         "reconstruction_observed", "tracking", "map"})
     EXPECT_TRUE(metrics.contains(k)) << k;

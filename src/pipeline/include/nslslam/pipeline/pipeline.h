@@ -98,6 +98,9 @@ struct MapGrowthSample {
 struct PipelineCallbacks {
   std::function<void(const tracking::TrackingResult&)> on_frame;  // after each frame
   std::function<void(int, int)> progress;                         // (done, total)
+  // Asked after each frame but the last: true ends the frame loop there (the caller's
+  // interruption, e.g. a signal), and the run finishes on the frames so far (stopped_early).
+  std::function<bool()> stop;
 };
 
 struct PipelineResult {
@@ -108,11 +111,11 @@ struct PipelineResult {
   // tracker reported them: with feedback, in the world each correction moved it to.
   Trajectory tracked_trajectory;
   std::optional<backend::BackendStatistics> backend;
-  std::vector<tracking::TrackingResult> frames;  // one per frame
-  io::PointCloud reconstruction;                 // voxel-downsampled reprojection
+  std::vector<tracking::TrackingResult> frames;     // one per frame
+  io::PointCloud reconstruction;                    // voxel-downsampled reprojection
   std::optional<TriangleMesh> reconstruction_mesh;  // recon.mesh: the TSDF mesh
-  GaussianSet gaussians;                         // the map's Gaussians
-  std::optional<MapQuality> map_quality;         // photometric maps
+  GaussianSet gaussians;                            // the map's Gaussians
+  std::optional<MapQuality> map_quality;            // photometric maps
   int keyframes = 0;
   int lost_frames = 0;
   // How backend corrections reached the map during the run (backend.feedback), how often, and
@@ -123,6 +126,7 @@ struct PipelineResult {
   double peak_rss_mb = 0;                       // high-water mark of the process (Linux)
   std::map<std::string, double> stage_seconds;  // load, depth, tracking, map, reconstruction
   double seconds = 0;                           // whole run
+  bool stopped_early = false;  // callbacks.stop ended the run before the sequence's last frame
 };
 
 // Runs the pipeline over the sequence. Throws nsl::Error for bad input (missing depth parts,

@@ -31,11 +31,15 @@ class RunReport {
   RunReport(const io::Sequence& sequence, const PipelineResult& result, const RunMetrics& metrics,
             bool anchors);
 
-  // metrics.json is written only when there is something to evaluate against.
-  bool has_metrics() const {
-    return metrics_.has_groundtruth || metrics_.groundtruth_unmatched || metrics_.has_scene;
-  }
+  // metrics.json: "complete" true, or false with "stopped": "interrupted" when the caller
+  // stopped the run early (PipelineResult::stopped_early); the evaluation where the sequence has
+  // something to evaluate against.
   nlohmann::json Metrics() const;
+  // metrics.json of a run without a result: "complete" false and "stopped" `stopped` ("running":
+  // written before the first frame, so that a run that dies leaves it; "error", with `error`,
+  // the message).
+  static nlohmann::json Unfinished(const std::string& sequence, const std::string& stopped,
+                                   const std::string& error = "");
   nlohmann::json Frames() const;
   nlohmann::json Timings(const RunTimes& times) const;
   nlohmann::json Summary(const std::string& out_dir) const;
