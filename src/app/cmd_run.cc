@@ -4,9 +4,9 @@
 // (the run's status, "complete", and the evaluation where the sequence has ground truth); prints
 // a JSON summary. SIGINT / SIGTERM stop the run at the next frame with partial outputs.
 
+#include <signal.h>
 #include <array>
 #include <atomic>
-#include <csignal>
 #include <filesystem>
 
 #include "app.h"

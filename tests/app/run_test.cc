@@ -235,7 +235,7 @@ TEST_F(RunCli, AFailedWriteLeavesNoTruncatedFileAndMarksTheRun) {
 // metrics.json says the run is partial, and the exit status is 128 + the signal.
 TEST(RunSignals, AnInterruptedRunWritesItsFramesSoFarAndSaysSo) {
   test::TempDir dir;
-  constexpr int kFrames = 240;
+  constexpr int kFrames = 200;
   ASSERT_EQ(Sh("--threads 2 synth --preset room1 --frames " + std::to_string(kFrames) +
                    " --size 160x96 --out " + (dir / "seq"),
                dir / "synth.log"),
@@ -243,8 +243,12 @@ TEST(RunSignals, AnInterruptedRunWritesItsFramesSoFarAndSaysSo) {
       << Slurp(dir / "synth.log");
   for (const int signal : {SIGINT, SIGTERM}) {
     const std::string out = dir / ("run" + std::to_string(signal)), log = out + ".log";
-    const std::vector<std::string> args = {NSL_BINARY,  "--threads", "2",  "run",   "--sequence",
-                                           dir / "seq", "--depth",   "gt", "--out", out};
+    // Fewer mesh samples: the evaluation of the frames so far is part of what is checked, not
+    // its precision.
+    const std::vector<std::string> args = {
+        NSL_BINARY, "--threads",  "2",         "--set",   "eval.recon.mesh_samples=20000",
+        "run",      "--sequence", dir / "seq", "--depth", "gt",
+        "--out",    out};
     std::vector<char*> argv;
     for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
     argv.push_back(nullptr);
