@@ -14,6 +14,24 @@ namespace fs = std::filesystem;
 namespace nsl::app {
 namespace {
 
+// The earlier decode's frame files are removed before decoding: --out must not be a folder the
+// sequence's own frames are read from, or its images would go.
+void RefuseSequenceFolder(const io::Sequence& seq, const std::string& out) {
+  std::error_code ec;
+  const fs::path dir = fs::weakly_canonical(out, ec);
+  if (ec) return;  // the output folder's own check names the problem
+  auto same = [&](const std::string& folder) {
+    std::error_code e;
+    return !folder.empty() && fs::weakly_canonical(folder, e) == dir && !e;
+  };
+  Require(!same(seq.root), "--out ", out, ": is the sequence's own folder; choose another");
+  for (const io::FrameFiles* f : {&seq.frames.front(), &seq.frames.back()})
+    for (const std::string* file :
+         {&f->ir_left, &f->ir_right, &f->rgb, &f->depth_gt, &f->sensor_depth})
+      Require(file->empty() || !same(fs::path(*file).parent_path().string()), "--out ", out,
+              ": holds the sequence's own frames; choose another folder");
+}
+
 struct DepthArgs {
   std::string sequence, out, decoder;
   int frames = 0;
@@ -58,6 +76,7 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
     std::unique_ptr<depth::DepthDecoder> decoder = depth::CreateDepthDecoder(o.decoder, o, pool);
     const int end = a->frames > 0 ? std::min(seq.size(), a->first + a->frames) : seq.size();
     const int total = end - a->first;
+    RefuseSequenceFolder(seq, a->out);
     CreateOutputDirectory(a->out);
     // Every frame file goes, not only those this run writes: a frame of an earlier run would
     // pose as one of this run's, and hide a frame that this run failed to decode.

@@ -209,6 +209,14 @@ TEST(Cli, DepthLeavesNoFrameOfAnEarlierDecode) {
   EXPECT_EQ(FileNames(out),
             (std::vector<std::string>{"000000.png", "000001.png", "000002.png", "notes.txt"}));
   EXPECT_EQ(missing_frames(), 3);
+
+  // The sequence's own frame folders are never an output: their frames would be removed.
+  for (const char* own : {"/depth_gt", "/ir_left", "/depth_gt/../rgb", ""}) {
+    r = Nsl("--log-level warn depth --sequence " + seq + " --decoder sgm --out " + seq + own, dir);
+    ExpectCleanFailure(r, "--out");
+  }
+  EXPECT_TRUE(std::filesystem::exists(seq + "/depth_gt/000005.png"));
+  EXPECT_TRUE(std::filesystem::exists(seq + "/rgb/000005.png"));
 }
 
 // Two TUM trajectories 0.1 s apart in time over 5 s (gt.txt, est.txt), est shifted by `dt` s.
