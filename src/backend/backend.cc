@@ -91,7 +91,8 @@ bool Backend::IsKeyframe(int frame, const SE3& pose) const {
 }
 
 bool Backend::AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb,
-                       const DepthImage& depth, const SE3& depth_from_rgb) {
+                       const DepthImage& depth, const SE3& depth_from_rgb,
+                       const tracking::RollingShutter& rgb_shutter) {
   Require(!finished_, "backend: AddFrame after Finish");
   Require(depth_from_rgb.AllFinite(), "backend: frame ", frame, ": depth_from_rgb is not finite");
   Require(frame > last_frame_, "backend: frame ", frame, " after frame ", last_frame_);
@@ -100,7 +101,7 @@ bool Backend::AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rg
   if (!IsKeyframe(frame, world_from_cam)) return false;
   last_keyframe_frame_ = frame;
   last_keyframe_pose_ = world_from_cam;
-  Job job{frame, world_from_cam, rgb, depth, depth_from_rgb};
+  Job job{frame, world_from_cam, rgb, depth, depth_from_rgb, rgb_shutter};
   if (!options_.threaded) {
     Process(std::move(job));
     return true;
@@ -188,7 +189,8 @@ void Backend::Process(Job job) {
   kf->optimised = keyframes_.empty() ? world_from_cam
                                      : keyframes_.back()->optimised *
                                            keyframes_.back()->tracked.Inverse() * world_from_cam;
-  kf->features = extractor_.Extract(job.rgb, job.depth, camera_, job.depth_from_rgb);
+  kf->features =
+      extractor_.Extract(job.rgb, job.depth, camera_, job.depth_from_rgb, job.rgb_shutter);
   kf->rgb_from_cam = job.depth_from_rgb.Inverse();
   kf->landmark.assign(kf->features.size(), -1);
   if (options_.loop_closure && options_.loop_refine)

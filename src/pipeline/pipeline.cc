@@ -146,7 +146,7 @@ class Run {
     }
     const Stopwatch t;
     const SE3 odometry = Odometry(r);
-    if (backend_->AddFrame(r.frame, odometry, frame.rgb, depth, r.depth_from_rgb))
+    if (backend_->AddFrame(r.frame, odometry, frame.rgb, depth, r.depth_from_rgb, r.rgb_shutter))
       segments_->StartSegment(r.frame, odometry);
     res_.stage_seconds["backend"] += t.Seconds();
   }

@@ -49,8 +49,14 @@ FeatureExtractor::FeatureExtractor(const AnchorOptions& options) : impl_(std::ma
 
 FeatureExtractor::~FeatureExtractor() = default;
 
+SE3 RollingShutter::MiddleFromRow(double y, int height) const {
+  if (!active()) return SE3();
+  return SE3::Exp(readout * ((y + 0.5) / height - 0.5) * *twist);
+}
+
 FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& depth,
-                                     const PinholeCamera& cam, const SE3& depth_from_rgb) {
+                                     const PinholeCamera& cam, const SE3& depth_from_rgb,
+                                     const RollingShutter& shutter) {
   Require(rgb.SameSize(depth) && depth.SameSize(cam.width, cam.height),
           "anchors: colour, depth and camera sizes differ");
   const AnchorOptions& o = impl_->options;
@@ -92,9 +98,9 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
   // cv::ORB's default pyramid (the detector is created with it): scale factor 1.2 per level,
   // KeyPoint::octave = the level. Other detectors' octaves mean other things: scale 1.
   const bool orb_pyramid = o.detector == Detector::kOrb;
-  const bool moved = !depth_from_rgb.Matrix().isIdentity(0.0);
-  const Mat3 R = depth_from_rgb.Rotation();
-  const Vec3 origin = depth_from_rgb.Translation();
+  const bool rolls = shutter.active();
+  const bool moved = rolls || !depth_from_rgb.Matrix().isIdentity(0.0);
+  const SE3 rgb_from_depth = depth_from_rgb.Inverse();
   auto inside = [&](const Eigen::Vector2d& p) {
     return p.x() >= 1 && p.y() >= 1 && p.x() <= cam.width - 2 && p.y() <= cam.height - 2;
   };
@@ -102,6 +108,10 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
     // Where the keypoint's ray meets the depth image.
     Eigen::Vector2d at(kps[i].pt.x, kps[i].pt.y);
     if (moved) {
+      const SE3 depth_from_row =
+          rolls ? depth_from_rgb * shutter.MiddleFromRow(at.y(), cam.height) : depth_from_rgb;
+      const Mat3 R = depth_from_row.Rotation();
+      const Vec3 origin = depth_from_row.Translation();
       const Vec3 ray = R * cam.Backproject(at.x(), at.y(), 1.0);
       if (!(ray.z() > 1e-6)) continue;
       at = cam.Project(ray);
@@ -128,10 +138,17 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
         hi = std::max(hi, w);
       }
     if (!(lo > 0) || hi - lo > 0.05f * z) continue;  // depth edge or hole: unreliable
-    fs.pixels.emplace_back(kps[i].pt.x, kps[i].pt.y);
+    const Vec3 point = cam.Backproject(at.x(), at.y(), z);
+    if (rolls) {
+      const Vec3 in_middle = rgb_from_depth * point;
+      if (!(in_middle.z() > 1e-3)) continue;
+      fs.pixels.push_back(cam.Project(in_middle).cast<float>());
+    } else {
+      fs.pixels.emplace_back(kps[i].pt.x, kps[i].pt.y);
+    }
     fs.scales.push_back(orb_pyramid ? static_cast<float>(std::pow(1.2, std::max(0, kps[i].octave)))
                                     : 1.0f);
-    fs.points.push_back(cam.Backproject(at.x(), at.y(), z).cast<float>());
+    fs.points.push_back(point.cast<float>());
     const cv::Mat row = desc.row(static_cast<int>(i));
     if (fs.binary)
       fs.binary_descriptors.insert(fs.binary_descriptors.end(), row.ptr<uint8_t>(),

@@ -34,6 +34,9 @@ void AnchorOptions::Validate() const {
   Require(std::isfinite(max_rgb_time_offset_ms) && max_rgb_time_offset_ms >= 0 &&
               max_rgb_time_offset_ms <= 1000,
           "max_rgb_time_offset_ms must be in [0, 1000], got ", max_rgb_time_offset_ms);
+  Require(std::isfinite(rgb_rolling_shutter_ms) && rgb_rolling_shutter_ms >= 0 &&
+              rgb_rolling_shutter_ms <= 100,
+          "rgb_rolling_shutter_ms must be in [0, 100], got ", rgb_rolling_shutter_ms);
   Require(
       std::isfinite(rgb_time_offset_ms) && std::abs(rgb_time_offset_ms) <= max_rgb_time_offset_ms,
       "rgb_time_offset_ms must be finite and within +-max_rgb_time_offset_ms, got ",
@@ -222,10 +225,12 @@ Tracker::PreparedFrame Tracker::PrepareFrame(const TrackingInput& in,
   const double seconds = timestamp_ - last_timestamp_;
   if (f.twist && rgb_time_offset_ != 0 && seconds > 0 && std::isfinite(seconds))
     f.exposure = AnchorExposure{last_pose_, rgb_time_offset_ / seconds, f.depth_from_rgb.Inverse()};
+  r->rgb_shutter = RollingShutter{config_.anchor.rgb_rolling_shutter_ms * 1e-3, f.twist};
   auto extract = [&] {
     const Stopwatch t;
     if (f.anchors_on)
-      f.features = extractor_->Extract(*in.rgb, *in.depth, camera_, f.depth_from_rgb);
+      f.features =
+          extractor_->Extract(*in.rgb, *in.depth, camera_, f.depth_from_rgb, r->rgb_shutter);
     r->ms.anchors = t.Ms();
   };
   auto prepare = [&](ThreadPool* pool) {

@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include <iostream>
+#include <map>
 #include <random>
 #include <set>
 #include <string>
@@ -302,6 +303,59 @@ TEST(Anchors, KeypointsOfALaterColourImageAreReadAlongTheirMovedRay) {
   const double with = median_error(moved), without = median_error(naive);
   EXPECT_LT(with, 0.01) << "without the motion: " << without;
   EXPECT_GT(without, 5 * with);
+}
+
+// A rolling shutter: row y of the colour image is exposed by the camera at
+// MiddleFromRow(y) from the middle row's. The keypoints come back as those of a global-shutter
+// image at the middle row's instant: each pixel where the middle camera sees the surface point
+// the keypoint shows, and the point that surface point.
+TEST(Anchors, KeypointsOfARollingShutterAreMovedToTheMiddleRow) {
+  const test::BoxScene scene;
+  const PinholeCamera cam(300, 300, 159.5, 119.5, 320, 240);
+  const SE3 depth_pose = SE3::Trans(0.1, 0, -0.5);
+  // 120 deg/s about the vertical axis and 0.8 m/s sideways, read out over 30 ms.
+  const RollingShutter shutter{0.03, (Vec6() << 0.0, 2.09, 0.0, 0.8, 0.0, 0.0).finished()};
+  DepthImage depth, unused;
+  ImageRgb8 rgb;
+  scene.Render(cam, depth_pose, &depth);
+  auto row_camera = [&](double y) { return depth_pose * shutter.MiddleFromRow(y, cam.height); };
+  scene.RenderRows(
+      cam, [&](int y) { return row_camera(y); }, &unused, &rgb);
+  FeatureExtractor orb{AnchorOptions()};
+  const FeatureSet rolled = orb.Extract(rgb, depth, cam, SE3(), shutter);
+  const FeatureSet naive = orb.Extract(rgb, depth, cam);
+  // The same detections in both: the naive set keeps each keypoint's pixel in the image.
+  std::map<std::string, size_t> naive_of;
+  for (size_t i = 0; i < naive.size(); ++i)
+    naive_of[std::string(naive.binary_descriptors.begin() + 32 * i,
+                         naive.binary_descriptors.begin() + 32 * (i + 1))] = i;
+  std::vector<double> pixel_error, point_error, naive_pixel_error;
+  for (size_t i = 0; i < rolled.size(); ++i) {
+    const auto it = naive_of.find(std::string(rolled.binary_descriptors.begin() + 32 * i,
+                                              rolled.binary_descriptors.begin() + 32 * (i + 1)));
+    if (it == naive_of.end()) continue;
+    const Eigen::Vector2f raw = naive.pixels[it->second];
+    // What the keypoint shows: the surface point its row's camera sees at its pixel.
+    const SE3 at_row = row_camera(raw.y());
+    Vec3 hit;
+    const Vec3 ray = at_row.Rotation() * cam.Backproject(raw.x(), raw.y(), 1.0).normalized();
+    if (!std::isfinite(scene.Cast(at_row.Translation(), ray, &hit))) continue;
+    const Vec2 want = cam.Project(depth_pose.Inverse() * hit);
+    pixel_error.push_back((rolled.pixels[i].cast<double>() - want).norm());
+    point_error.push_back((depth_pose * rolled.points[i].cast<double>() - hit).norm());
+    naive_pixel_error.push_back((raw.cast<double>() - want).norm());
+  }
+  ASSERT_GT(pixel_error.size(), 50u);
+  auto median = [](std::vector<double> e) {
+    std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
+    return e[e.size() / 2];
+  };
+  EXPECT_LT(median(pixel_error), 0.6);
+  EXPECT_LT(median(point_error), 0.01);
+  EXPECT_GT(median(naive_pixel_error), 5 * median(pixel_error));
+  // Without a twist (no motion model yet) the shutter is global.
+  const FeatureSet still = orb.Extract(rgb, depth, cam, SE3(), RollingShutter{0.03, std::nullopt});
+  EXPECT_EQ(still.pixels, naive.pixels);
 }
 
 TEST(Anchors, GuidedMatchingWithAWideWindowEqualsExhaustive) {

@@ -73,11 +73,19 @@ struct BoxScene {
 
   void Render(const PinholeCamera& cam, const SE3& world_from_cam, DepthImage* depth,
               ImageRgb8* rgb = nullptr) const {
+    RenderRows(
+        cam, [&](int) { return world_from_cam; }, depth, rgb);
+  }
+  // Render with a pose per image row (a rolling shutter).
+  template <typename PoseOfRow>
+  void RenderRows(const PinholeCamera& cam, const PoseOfRow& world_from_cam_at_row,
+                  DepthImage* depth, ImageRgb8* rgb = nullptr) const {
     depth->Reset(cam.width, cam.height, 0.0f);
     if (rgb) rgb->Reset(cam.width, cam.height);
-    const Mat3 R = world_from_cam.Rotation();
-    const Vec3 o = world_from_cam.Translation();
-    for (int y = 0; y < cam.height; ++y)
+    for (int y = 0; y < cam.height; ++y) {
+      const SE3 world_from_cam = world_from_cam_at_row(y);
+      const Mat3 R = world_from_cam.Rotation();
+      const Vec3 o = world_from_cam.Translation();
       for (int x = 0; x < cam.width; ++x) {
         const Vec3 ray_cam = cam.Backproject(x, y, 1.0);
         const Vec3 d = (R * ray_cam).normalized();
@@ -91,6 +99,7 @@ struct BoxScene {
           (*rgb)(x, y) = Rgb8{g, static_cast<uint8_t>(255 - g), g};
         }
       }
+    }
   }
 };
 

@@ -193,9 +193,11 @@ class Backend {
   // backend's thread, or processed at once when not threaded). Frames must come in order.
   // depth_from_rgb: the depth instant's camera (world_from_cam's) from the colour exposure's, as
   // the front end estimated it (TrackingResult::depth_from_rgb): keypoints are placed and
-  // reprojected with it.
+  // reprojected with it. rgb_shutter: the colour camera's rolling shutter over the frame
+  // (TrackingResult::rgb_shutter); keypoints are moved to the middle row's instant with it.
   bool AddFrame(int frame, const SE3& world_from_cam, const ImageRgb8& rgb, const DepthImage& depth,
-                const SE3& depth_from_rgb = SE3());
+                const SE3& depth_from_rgb = SE3(),
+                const tracking::RollingShutter& rgb_shutter = {});
   // Processes every queued keyframe and stops the thread (idempotent; a failure of the backend's
   // thread is rethrown by every call).
   void Finish();
@@ -219,6 +221,7 @@ class Backend {
     ImageRgb8 rgb;
     DepthImage depth;
     SE3 depth_from_rgb;
+    tracking::RollingShutter rgb_shutter;
   };
   bool IsKeyframe(int frame, const SE3& pose) const;
   void Process(Job job);  // the backend's thread (or the caller's when not threaded)

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,19 @@ struct FeatureSet {
   size_t size() const { return points.size(); }
 };
 
+// A colour camera's rolling shutter: its rows were exposed one after another over `readout`
+// seconds, row y at readout ((y + 0.5) / height - 0.5) after the middle of the image, while the
+// camera moved with `twist` (its motion per second in its own frame, SE3::Log's order). Without
+// a readout or a twist the shutter is treated as global.
+struct RollingShutter {
+  double readout = 0;  // s
+  std::optional<Vec6> twist;
+  bool active() const { return readout != 0 && twist.has_value(); }
+  // cam_middle_from_cam_row: the camera that exposed image row y (continuous) seen from the one
+  // that exposed the middle of the image.
+  SE3 MiddleFromRow(double y, int height) const;
+};
+
 class FeatureExtractor {
  public:
   explicit FeatureExtractor(const AnchorOptions& options);
@@ -43,9 +57,12 @@ class FeatureExtractor {
   // depth_from_rgb: the depth instant's camera from the colour exposure's (the two streams are
   // taken at different times): a keypoint's depth is read where its ray, so moved, meets the
   // depth image (one fixed-point step from the rotated ray), and its point is that depth
-  // pixel's. pixels keep the colour image's coordinates.
+  // pixel's. pixels keep the colour image's coordinates. With an active rolling shutter each
+  // keypoint's ray starts from the camera that exposed its row (depth_from_rgb *
+  // MiddleFromRow), and its pixel is where its point is seen from the middle row's camera: the
+  // keypoints are those of a global-shutter image exposed at the middle of the readout.
   FeatureSet Extract(const ImageRgb8& rgb, const DepthImage& depth, const PinholeCamera& camera,
-                     const SE3& depth_from_rgb = SE3());
+                     const SE3& depth_from_rgb = SE3(), const RollingShutter& shutter = {});
 
  private:
   struct Impl;

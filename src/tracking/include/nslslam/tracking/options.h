@@ -199,6 +199,10 @@ struct AnchorOptions {
   double rgb_time_offset_ms = 0.0;
   bool estimate_rgb_time_offset = true;
   double max_rgb_time_offset_ms = 50.0;
+  // The colour camera's rolling shutter: its rows are read out over this time, first to last
+  // (0: a global shutter). Each keypoint is moved to the middle row's instant with the motion
+  // model (FeatureExtractor::Extract).
+  double rgb_rolling_shutter_ms = 0.0;
 
   void Validate() const;
   template <typename V>
@@ -240,6 +244,8 @@ struct AnchorOptions {
       "instant with the motion model (the start value when estimated)");
     v("estimate_rgb_time_offset", estimate_rgb_time_offset,
       "estimate the colour-depth time offset on line from the anchors of accepted frames");
+    v("rgb_rolling_shutter_ms", rgb_rolling_shutter_ms,
+      "colour camera row readout time, first to last row (ms; 0 = global shutter)");
     v("max_rgb_time_offset_ms", max_rgb_time_offset_ms,
       "bound on the estimated colour-depth time offset (ms)");
   }

@@ -108,6 +108,9 @@ struct TrackingResult {
   // colour-depth time offset that the accepted pose implies (identity without an offset or a
   // motion model). What the backend places and reprojects this frame's keypoints with.
   SE3 depth_from_rgb;
+  // The colour camera's rolling shutter over this frame: its readout and the motion model's
+  // twist that the keypoints were moved to the middle row with (what the backend extracts with).
+  RollingShutter rgb_shutter;
   uint64_t map_version = 0;
   TrackingTimes ms;
   bool ok() const { return status != TrackingStatus::kLost; }
