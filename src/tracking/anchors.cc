@@ -146,6 +146,7 @@ FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& dep
     } else {
       fs.pixels.emplace_back(kps[i].pt.x, kps[i].pt.y);
     }
+    fs.detected.emplace_back(kps[i].pt.x, kps[i].pt.y);
     fs.scales.push_back(orb_pyramid ? static_cast<float>(std::pow(1.2, std::max(0, kps[i].octave)))
                                     : 1.0f);
     fs.points.push_back(point.cast<float>());

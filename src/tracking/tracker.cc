@@ -34,9 +34,13 @@ void AnchorOptions::Validate() const {
   Require(std::isfinite(max_rgb_time_offset_ms) && max_rgb_time_offset_ms >= 0 &&
               max_rgb_time_offset_ms <= 1000,
           "max_rgb_time_offset_ms must be in [0, 1000], got ", max_rgb_time_offset_ms);
+  Require(std::isfinite(max_rgb_rolling_shutter_ms) && max_rgb_rolling_shutter_ms >= 0 &&
+              max_rgb_rolling_shutter_ms <= 100,
+          "max_rgb_rolling_shutter_ms must be in [0, 100], got ", max_rgb_rolling_shutter_ms);
   Require(std::isfinite(rgb_rolling_shutter_ms) && rgb_rolling_shutter_ms >= 0 &&
-              rgb_rolling_shutter_ms <= 100,
-          "rgb_rolling_shutter_ms must be in [0, 100], got ", rgb_rolling_shutter_ms);
+              rgb_rolling_shutter_ms <= max_rgb_rolling_shutter_ms,
+          "rgb_rolling_shutter_ms must be in [0, max_rgb_rolling_shutter_ms], got ",
+          rgb_rolling_shutter_ms);
   Require(
       std::isfinite(rgb_time_offset_ms) && std::abs(rgb_time_offset_ms) <= max_rgb_time_offset_ms,
       "rgb_time_offset_ms must be finite and within +-max_rgb_time_offset_ms, got ",
@@ -77,6 +81,7 @@ Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const
   Require(initial_pose.AllFinite(), "tracking: initial pose is not finite");
   if (config_.tracking.anchors) extractor_ = std::make_unique<FeatureExtractor>(config_.anchor);
   rgb_time_offset_ = config_.anchor.rgb_time_offset_ms * 1e-3;
+  rgb_readout_ = config_.anchor.rgb_rolling_shutter_ms * 1e-3;
 }
 
 Tracker::~Tracker() = default;
@@ -225,12 +230,12 @@ Tracker::PreparedFrame Tracker::PrepareFrame(const TrackingInput& in,
   const double seconds = timestamp_ - last_timestamp_;
   if (f.twist && rgb_time_offset_ != 0 && seconds > 0 && std::isfinite(seconds))
     f.exposure = AnchorExposure{last_pose_, rgb_time_offset_ / seconds, f.depth_from_rgb.Inverse()};
-  r->rgb_shutter = RollingShutter{config_.anchor.rgb_rolling_shutter_ms * 1e-3, f.twist};
+  f.shutter = RollingShutter{rgb_readout_, f.twist};
+  r->rgb_shutter = f.shutter;
   auto extract = [&] {
     const Stopwatch t;
     if (f.anchors_on)
-      f.features =
-          extractor_->Extract(*in.rgb, *in.depth, camera_, f.depth_from_rgb, r->rgb_shutter);
+      f.features = extractor_->Extract(*in.rgb, *in.depth, camera_, f.depth_from_rgb, f.shutter);
     r->ms.anchors = t.Ms();
   };
   auto prepare = [&](ThreadPool* pool) {
@@ -441,7 +446,8 @@ void Tracker::SettleExposure(const SE3& world_from_cam, const SE3& depth_from_rg
 void Tracker::RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared) {
   if (!prepared.anchors_on) return;
   keyframe_features_.push_back(KeyframeFeatures{frame, pose, std::move(prepared.features),
-                                                prepared.depth_from_rgb, prepared.twist});
+                                                prepared.depth_from_rgb, prepared.twist,
+                                                prepared.shutter});
   while (static_cast<int>(keyframe_features_.size()) > config_.anchor.keyframes)
     keyframe_features_.erase(keyframe_features_.begin());
 }
@@ -474,8 +480,12 @@ std::optional<Vec6> Tracker::Twist() const {
 void Tracker::EstimateRgbTimeOffset(const PreparedFrame& frame, const AnchorMatch& m,
                                     const SE3& start, const SE3& world_from_cam) {
   const double seconds = timestamp_ - last_timestamp_;
-  if (!config_.anchor.estimate_rgb_time_offset || m.anchors.empty() || Relocalizing() ||
-      !have_last_ || !(seconds > 0 && std::isfinite(seconds)))
+  const AnchorOptions& o = config_.anchor;
+  // Which of (offset, readout) are estimated.
+  const bool free[2] = {o.estimate_rgb_time_offset, o.estimate_rgb_rolling_shutter};
+  if ((!free[0] && !free[1]) || m.anchors.empty() || Relocalizing() || !have_last_ ||
+      !(seconds > 0 && std::isfinite(seconds)) ||
+      frame.features.detected.size() != frame.features.size())
     return;
   // Only rotation tells the offset from noise: a frame turning slower than this says little.
   constexpr double kMinRate = 40.0 * M_PI / 180.0;  // rad/s
@@ -490,50 +500,81 @@ void Tracker::EstimateRgbTimeOffset(const PreparedFrame& frame, const AnchorMatc
   std::string why;
   if (Judge(dense, start, &why) != LostReason::kNone) return;
   const SE3& pose = dense.world_from_source;
-  auto residual = [&](const AnchorSource& src, double offset, Vec2* out) {
+  const int height = camera_.height;
+  // A keypoint of row y was exposed offset + readout ((y + 0.5) / height - 0.5) after the depth.
+  auto row_share = [height](float row) { return (row + 0.5) / height - 0.5; };
+  const Vec2 now(rgb_time_offset_, rgb_readout_);
+  auto residual = [&](const AnchorSource& src, const Vec2& x, Vec2* out) {
     const KeyframeFeatures& kf = keyframe_features_[static_cast<size_t>(src.keyframe)];
     if (!kf.twist) return false;  // how its colour exposure moved is unknown
-    // The keyframe's point as seen from its colour exposure (fixed: the colour pixel and the
-    // range were measured), placed with that exposure's pose for this offset.
-    const Vec3 in_rgb = kf.depth_from_rgb.Inverse() *
-                        kf.features.points[static_cast<size_t>(src.train)].cast<double>();
-    const Vec3 world = kf.world_from_cam * SE3::Exp(offset * *kf.twist) * in_rgb;
-    const Vec3 p = (pose * SE3::Exp(offset * xi)).Inverse() * world;
+    if (kf.features.detected.size() != kf.features.size()) return false;
+    const size_t k = static_cast<size_t>(src.train), q = static_cast<size_t>(src.query);
+    // The keyframe's point as seen from the colour camera that exposed its row (fixed: the
+    // colour pixel and the range were measured), placed with that camera's pose for (offset,
+    // readout).
+    const float kf_row = kf.features.detected[k].y();
+    const Vec3 in_row = kf.shutter.MiddleFromRow(kf_row, height).Inverse() *
+                        (kf.depth_from_rgb.Inverse() * kf.features.points[k].cast<double>());
+    const Vec3 world =
+        kf.world_from_cam * SE3::Exp((x(0) + x(1) * row_share(kf_row)) * *kf.twist) * in_row;
+    // Seen from the camera that exposed the current keypoint's row, at its detected pixel.
+    const Eigen::Vector2f& detected = frame.features.detected[q];
+    const Vec3 p =
+        (pose * SE3::Exp((x(0) + x(1) * row_share(detected.y())) * xi)).Inverse() * world;
     if (!(p.z() > 1e-3)) return false;
-    *out =
-        frame.features.pixels[static_cast<size_t>(src.query)].cast<double>() - camera_.Project(p);
+    *out = detected.cast<double>() - camera_.Project(p);
     return true;
   };
   constexpr double kStep = 1e-3;     // s, central differences
   constexpr double kHuber = 2.0;     // px
   constexpr double kOutlier = 10.0;  // px: a residual this large is not an offset's doing
-  double information = 0, gradient = 0;
+  Eigen::Matrix2d information = Eigen::Matrix2d::Zero();
+  Vec2 gradient = Vec2::Zero();
   for (const AnchorSource& src : m.sources) {
-    Vec2 r0, rp, rm;
-    if (!residual(src, rgb_time_offset_, &r0) || !residual(src, rgb_time_offset_ + kStep, &rp) ||
-        !residual(src, rgb_time_offset_ - kStep, &rm))
-      continue;
+    Vec2 r0;
+    if (!residual(src, now, &r0)) continue;
     const double e = r0.norm();
     if (e > kOutlier) continue;
+    Eigen::Matrix2d J = Eigen::Matrix2d::Zero();  // d residual / d (offset, readout)
+    bool ok = true;
+    for (int j = 0; j < 2 && ok; ++j) {
+      if (!free[j]) continue;
+      Vec2 rp, rm;
+      ok = residual(src, now + kStep * Vec2::Unit(j), &rp) &&
+           residual(src, now - kStep * Vec2::Unit(j), &rm);
+      J.col(j) = (rp - rm) / (2 * kStep);
+    }
+    if (!ok) continue;
     const double w = e > kHuber ? kHuber / e : 1.0;
-    const Vec2 J = (rp - rm) / (2 * kStep);
-    information += w * J.squaredNorm();
-    gradient += w * J.dot(r0);
+    information += w * J.transpose() * J;
+    gradient += w * J.transpose() * r0;
   }
-  if (!(information > 0)) return;
-  // This frame's estimate (one Gauss-Newton step: the residuals are nearly linear in the offset),
+  // A fixed parameter keeps its value: unit information and no gradient in its row.
+  for (int j = 0; j < 2; ++j)
+    if (!free[j]) {
+      information.row(j).setZero();
+      information.col(j).setZero();
+      information(j, j) = 1.0;
+      gradient(j) = 0.0;
+    }
+  if (!(information.determinant() > 0)) return;
+  // This frame's estimate (one Gauss-Newton step: the residuals are nearly linear in both),
   // weighed by its information into the running mean.
-  // Enough to know the offset to 2 ms with residuals of 1 px.
+  const Vec2 frame_estimate = now - information.ldlt().solve(gradient);
+  log::Debug("rgb exposure: frame ", frames_, " rate ", motion.AngleRad() / seconds * 180.0 / M_PI,
+             " deg/s, offset ", frame_estimate(0) * 1e3, " ms, readout ", frame_estimate(1) * 1e3,
+             " ms");
+  exposure_information_ += information;
+  exposure_weighted_sum_ += information * frame_estimate;
+  // Enough to know a parameter to 2 ms with residuals of 1 px.
   constexpr double kMinInformation = 1.0 / (2e-3 * 2e-3);
-  const double frame_estimate = rgb_time_offset_ - gradient / information;
-  log::Debug("rgb time offset: frame ", frames_, " rate ",
-             motion.AngleRad() / seconds * 180.0 / M_PI, " deg/s, estimate ", frame_estimate * 1e3,
-             " ms, information ", information);
-  offset_information_ += information;
-  offset_weighted_sum_ += information * frame_estimate;
-  if (offset_information_ < kMinInformation) return;
-  const double bound = config_.anchor.max_rgb_time_offset_ms * 1e-3;
-  rgb_time_offset_ = std::clamp(offset_weighted_sum_ / offset_information_, -bound, bound);
+  const Vec2 mean = exposure_information_.ldlt().solve(exposure_weighted_sum_);
+  if (free[0] && exposure_information_(0, 0) >= kMinInformation) {
+    const double bound = o.max_rgb_time_offset_ms * 1e-3;
+    rgb_time_offset_ = std::clamp(mean(0), -bound, bound);
+  }
+  if (free[1] && exposure_information_(1, 1) >= kMinInformation)
+    rgb_readout_ = std::clamp(mean(1), 0.0, o.max_rgb_rolling_shutter_ms * 1e-3);
 }
 
 }  // namespace nsl::tracking

@@ -260,6 +260,46 @@ TEST(Tracker, EstimatesTheColourDepthTimeOffsetOfATurningCamera) {
   }
 }
 
+// The same turning camera with a rolling-shutter colour camera: row y of frame i's colour image
+// is exposed offset + readout ((y + 0.5) / H - 0.5) after its depth. The tracker estimates both
+// from the turning frames; with a global shutter the readout estimate stays near zero.
+TEST(Tracker, EstimatesTheColourReadoutOfARollingShutter) {
+  const double fps = 30;
+  auto pose = [](double t) {
+    return SE3(so3::Exp(Vec3(0.4 * std::sin(3 * t), 0.1 * std::sin(4 * t), 0.0)),
+               Vec3(0.3 * std::sin(t), 0.05 * std::sin(2 * t), -0.3 + 0.1 * t));
+  };
+  for (const auto& [offset, readout] : {std::pair{0.01, 0.025}, std::pair{0.01, 0.0}}) {
+    Harness run(true);
+    double max_err = 0;
+    TrackingResult last;
+    for (int i = 0; i < 60; ++i) {
+      const double t = i / fps;
+      DepthImage depth, unused;
+      ImageRgb8 rgb;
+      run.scene.Render(kCam, pose(t), &depth);
+      run.scene.RenderRows(
+          kCam, [&](int y) { return pose(t + offset + readout * ((y + 0.5) / kCam.height - 0.5)); },
+          &unused, &rgb);
+      TrackingInput in;
+      in.frame = i;
+      in.depth = &depth;
+      in.rgb = &rgb;
+      in.timestamp = t;
+      if (i == 0)
+        run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, pose(0));
+      last = run.tracker->Track(in);
+      if (last.keyframe != KeyframeKind::kNone)
+        run.map->InsertKeyframe({i, &depth, &rgb, kCam, last.world_from_cam});
+      ASSERT_TRUE(last.ok()) << "frame " << i << ": " << last.lost_detail;
+      max_err = std::max(max_err, (pose(t).Inverse() * last.world_from_cam).TranslationNorm());
+    }
+    EXPECT_NEAR(last.rgb_shutter.readout * 1e3, readout * 1e3, 5.0) << "readout " << readout;
+    EXPECT_NEAR(last.rgb_time_offset_ms, offset * 1e3, 3.0) << "readout " << readout;
+    EXPECT_LT(max_err, 0.01) << "readout " << readout;
+  }
+}
+
 TEST(DepthKeyframeMap, VersionedWindowedSnapshots) {
   ThreadPool pool(1);
   DepthMapOptions o;

@@ -23,6 +23,9 @@ namespace nsl::tracking {
 struct FeatureSet {
   Detector detector = Detector::kOrb;
   std::vector<Eigen::Vector2f> pixels;  // in the colour image
+  // Where each keypoint was detected in the image (pixels, unless a rolling shutter moved them
+  // to the middle row's instant); its y is the row that exposed it.
+  std::vector<Eigen::Vector2f> detected;
   std::vector<Eigen::Vector3f> points;  // camera frame
   // Pyramid scale of each keypoint (>= 1: its localisation error grows with it); ORB: 1.2^level,
   // other detectors 1.

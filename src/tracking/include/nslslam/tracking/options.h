@@ -201,8 +201,12 @@ struct AnchorOptions {
   double max_rgb_time_offset_ms = 50.0;
   // The colour camera's rolling shutter: its rows are read out over this time, first to last
   // (0: a global shutter). Each keypoint is moved to the middle row's instant with the motion
-  // model (FeatureExtractor::Extract).
+  // model (FeatureExtractor::Extract). With estimate_rgb_rolling_shutter it is estimated on line
+  // together with the time offset (the same residuals: a readout makes the offset depend on the
+  // row), starting from rgb_rolling_shutter_ms and bounded by max_rgb_rolling_shutter_ms.
   double rgb_rolling_shutter_ms = 0.0;
+  bool estimate_rgb_rolling_shutter = true;
+  double max_rgb_rolling_shutter_ms = 40.0;
 
   void Validate() const;
   template <typename V>
@@ -245,7 +249,12 @@ struct AnchorOptions {
     v("estimate_rgb_time_offset", estimate_rgb_time_offset,
       "estimate the colour-depth time offset on line from the anchors of accepted frames");
     v("rgb_rolling_shutter_ms", rgb_rolling_shutter_ms,
-      "colour camera row readout time, first to last row (ms; 0 = global shutter)");
+      "colour camera row readout time, first to last row (ms; 0 = global shutter; the start "
+      "value when estimated)");
+    v("estimate_rgb_rolling_shutter", estimate_rgb_rolling_shutter,
+      "estimate the colour readout time on line from the anchors (with the time offset)");
+    v("max_rgb_rolling_shutter_ms", max_rgb_rolling_shutter_ms,
+      "bound on the estimated colour readout time (ms)");
     v("max_rgb_time_offset_ms", max_rgb_time_offset_ms,
       "bound on the estimated colour-depth time offset (ms)");
   }

@@ -155,6 +155,8 @@ class Tracker {
     // first keyframe's comes from the next frame's motion).
     SE3 depth_from_rgb;
     std::optional<Vec6> twist;
+    // The rolling shutter its keypoints were moved to the middle row with.
+    RollingShutter shutter;
   };
   // What the frame brings to the alignment: its depth cloud, its keypoints, the map's target.
   struct PreparedFrame {
@@ -163,6 +165,7 @@ class Tracker {
     bool anchors_on = false;
     SE3 depth_from_rgb;  // as in KeyframeFeatures
     std::optional<Vec6> twist;
+    RollingShutter shutter;  // as in KeyframeFeatures
     // The colour exposure's motion tied to the pose being solved (a non-zero offset and a motion
     // model); the accepted pose replaces the guess in depth_from_rgb, twist and the points.
     std::optional<AnchorExposure> exposure;
@@ -238,8 +241,11 @@ class Tracker {
   double velocity_seconds_ = NAN;  // the time velocity_ took (NaN: unknown)
   double last_timestamp_ = NAN, timestamp_ = NAN;  // of last_pose_ and of the current frame
   int last_mapping_keyframe_ = 0;
-  // Colour-depth time offset (s) and its estimate's information and weighted sum.
-  double rgb_time_offset_ = 0, offset_information_ = 0, offset_weighted_sum_ = 0;
+  // Colour-depth time offset and colour readout (s), and their estimate's information and
+  // information-weighted sum (offset, readout).
+  double rgb_time_offset_ = 0, rgb_readout_ = 0;
+  Eigen::Matrix2d exposure_information_ = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d exposure_weighted_sum_ = Eigen::Vector2d::Zero();
 };
 
 }  // namespace nsl::tracking
