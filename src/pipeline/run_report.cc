@@ -28,6 +28,7 @@ nlohmann::json ToJson(const tracking::TrackingResult& f) {
           {"relocalized", f.relocalized},
           {"retracked", f.retracked},
           {"rgb_time_offset_ms", f.rgb_time_offset_ms},
+          {"rgb_rolling_shutter_ms", f.rgb_shutter.readout * 1e3},
           {"map_version", f.map_version},
           {"t", {t.x(), t.y(), t.z()}},
           {"ms",
@@ -137,6 +138,9 @@ nlohmann::json RunReport::TrackingSummary() const {
           // The colour-depth time offset the last frame used (estimated on line by default).
           {"rgb_time_offset_ms",
            result_.frames.empty() ? 0.0 : result_.frames.back().rgb_time_offset_ms},
+          // And the colour camera's readout time (estimated on line by default).
+          {"rgb_rolling_shutter_ms",
+           result_.frames.empty() ? 0.0 : result_.frames.back().rgb_shutter.readout * 1e3},
           {"anchors", anchors_},
           {"status", status}};
 }
