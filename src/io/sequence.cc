@@ -561,6 +561,8 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
     const std::string mode = GetString(doc, "mode", w);
     rig.mode = ParseNameOrFail<SlMode>(mode, w + ": field 'mode'");
     rig.fps = GetDouble(doc, "fps", w);
+    if (doc["rgb_rolling_shutter_ms"])
+      rig.rgb_readout_ms = GetDouble(doc, "rgb_rolling_shutter_ms", w);
     rig.depth_scale = GetDouble(doc, "depth_scale", w);
     rig.rgb = GetCamera(doc, "rgb", w);
     rig.rgb_from_ir_left = SE3();
@@ -1243,6 +1245,8 @@ void SlSequenceWriter::Finish(const Trajectory& groundtruth, const Trajectory& r
   out << YAML::Key << "mode" << YAML::Value << ToName(rig_.mode);
   out << YAML::Key << "num_frames" << YAML::Value << next_;
   out << YAML::Key << "fps" << YAML::Value << rig_.fps;
+  if (rig_.rgb_readout_ms > 0)
+    out << YAML::Key << "rgb_rolling_shutter_ms" << YAML::Value << rig_.rgb_readout_ms;
   out << YAML::Key << "depth_scale" << YAML::Value << depth_scale_;
   EmitCamera(out, "rgb", rig_.rgb);
   if (rig_.has_ir()) {

@@ -36,6 +36,7 @@ tracking::TrackerConfig TrackerConfigFor(const io::Sequence& seq, tracking::Trac
     // Kinect-like 7.5 cm, the sensor those datasets were recorded with or modelled on.
     c.anchor.baseline = seq.rig.has_ir() ? seq.rig.baseline() : 0.075;
   }
+  if (c.anchor.rgb_rolling_shutter_ms < 0) c.anchor.rgb_rolling_shutter_ms = seq.rig.rgb_readout_ms;
   c.Validate();
   return c;
 }

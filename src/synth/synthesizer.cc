@@ -442,8 +442,9 @@ SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, Th
   const SlSetup setup = MakeSetup(o, nullptr);
   const Rig& rig = setup.rig;  // rendered with
   const uint32_t seed = static_cast<uint32_t>(o.seed);
-  const Rig written =
-      handheld ? MiscalibratedRig(rig, hh.calibration_error, seed * 53u + 11u) : rig;
+  Rig written = handheld ? MiscalibratedRig(rig, hh.calibration_error, seed * 53u + 11u) : rig;
+  // The colour camera's readout is part of what a user's calibration says (a datasheet value).
+  if (handheld) written.rgb_readout_ms = hh.rgb_rolling_shutter_ms;
   const SE3 proj_from_right = setup.proj_from_left * rig.left_from_right;
   const Vec3 left_proj_centre = setup.proj_from_left.Inverse().Translation();
 

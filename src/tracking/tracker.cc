@@ -37,9 +37,10 @@ void AnchorOptions::Validate() const {
   Require(std::isfinite(max_rgb_rolling_shutter_ms) && max_rgb_rolling_shutter_ms >= 0 &&
               max_rgb_rolling_shutter_ms <= 100,
           "max_rgb_rolling_shutter_ms must be in [0, 100], got ", max_rgb_rolling_shutter_ms);
-  Require(std::isfinite(rgb_rolling_shutter_ms) && rgb_rolling_shutter_ms >= 0 &&
-              rgb_rolling_shutter_ms <= max_rgb_rolling_shutter_ms,
-          "rgb_rolling_shutter_ms must be in [0, max_rgb_rolling_shutter_ms], got ",
+  Require(rgb_rolling_shutter_ms == -1 ||
+              (std::isfinite(rgb_rolling_shutter_ms) && rgb_rolling_shutter_ms >= 0 &&
+               rgb_rolling_shutter_ms <= 100),
+          "rgb_rolling_shutter_ms must be -1 (the sequence's) or in [0, 100], got ",
           rgb_rolling_shutter_ms);
   Require(
       std::isfinite(rgb_time_offset_ms) && std::abs(rgb_time_offset_ms) <= max_rgb_time_offset_ms,
@@ -81,7 +82,7 @@ Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const
   Require(initial_pose.AllFinite(), "tracking: initial pose is not finite");
   if (config_.tracking.anchors) extractor_ = std::make_unique<FeatureExtractor>(config_.anchor);
   rgb_time_offset_ = config_.anchor.rgb_time_offset_ms * 1e-3;
-  rgb_readout_ = config_.anchor.rgb_rolling_shutter_ms * 1e-3;
+  rgb_readout_ = std::max(0.0, config_.anchor.rgb_rolling_shutter_ms) * 1e-3;
 }
 
 Tracker::~Tracker() = default;

@@ -285,7 +285,32 @@ TEST(SlSequence, MalformedYamlNamesTheField) {
   ExpectYamlError(root, "version: 1", "version: 2", {"sequence.yaml", "version"});
   ExpectYamlError(root, "baseline: 0.08", "baseline: 0.05", {"sequence.yaml", "baseline"});
   ExpectYamlError(root, "mode: projector", "mode: [", {"sequence.yaml", "YAML"});
+  ExpectYamlError(root, "fps: 30", "fps: 30\nrgb_rolling_shutter_ms: -5",
+                  {"sequence.yaml", "rgb_readout_ms"});
+  ExpectYamlError(root, "fps: 30", "fps: 30\nrgb_rolling_shutter_ms: slow",
+                  {"sequence.yaml", "rgb_rolling_shutter_ms"});
   EXPECT_NO_THROW(OpenSequence(root));
+}
+
+// The colour camera's rolling-shutter readout is optional in sequence.yaml (0: a global shutter)
+// and written only when there is one.
+TEST(SlSequence, TheColourReadoutRoundTrips) {
+  TempDir dir;
+  Rig rig = ProjectorRig(12, 8);
+  rig.rgb_readout_ms = 18.5;
+  {
+    SlSequenceWriter w(dir / "rs", rig);
+    w.WritePattern(ImageU8(12, 8, 100));
+    w.WriteFrame(MakeFrame(0, rig, false));
+    w.Finish(MakeGt(1, 30));
+  }
+  EXPECT_DOUBLE_EQ(OpenSequence(dir / "rs").rig.rgb_readout_ms, 18.5);
+  const std::string root = WriteSl(dir, false);
+  EXPECT_EQ(OpenSequence(root).rig.rgb_readout_ms, 0.0);
+  std::ifstream yaml(root + "/sequence.yaml");
+  const std::string text((std::istreambuf_iterator<char>(yaml)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("fps"), std::string::npos);
+  EXPECT_EQ(text.find("rgb_rolling_shutter_ms"), std::string::npos);
 }
 
 TEST(SlSequence, BadFilesAreReportedWithTheirNames) {

@@ -348,6 +348,9 @@ TEST(Handheld, RollingShutterExposesEachRowAtItsOwnTime) {
     // The pose is still the frame's time (the middle of the readout).
     EXPECT_EQ(i.GroundTruthPose(f)->Matrix(), g.GroundTruthPose(f)->Matrix());
   }
+  // sequence.yaml says what the colour camera's readout is, as a calibration would.
+  EXPECT_NEAR(c.rig.rgb_readout_ms, readout_ms, 1e-9);
+  EXPECT_EQ(g.rig.rgb_readout_ms, 0.0);
 }
 
 TEST(Handheld, GlossyMaterialsFlareAtTheirLobeAndFadeElsewhere) {

@@ -286,8 +286,10 @@ TEST(Tracker, EstimatesTheColourReadoutOfARollingShutter) {
       in.depth = &depth;
       in.rgb = &rgb;
       in.timestamp = t;
-      if (i == 0)
+      if (i == 0) {
+        run.config.anchor.estimate_rgb_rolling_shutter = true;
         run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, pose(0));
+      }
       last = run.tracker->Track(in);
       if (last.keyframe != KeyframeKind::kNone)
         run.map->InsertKeyframe({i, &depth, &rgb, kCam, last.world_from_cam});

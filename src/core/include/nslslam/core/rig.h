@@ -37,6 +37,9 @@ struct Rig {
   SE3 rgb_from_ir_left;
   double depth_scale = 5000.0;  // depth PNG units per metre (TUM: 5000)
   double fps = 30.0;
+  // The colour camera's rolling shutter: its rows are read out over this time, first to last
+  // (ms; 0 = a global shutter).
+  double rgb_readout_ms = 0.0;
 
   bool has_ir() const { return mode != SlMode::kNone; }
   double baseline() const { return left_from_right.Translation().norm(); }

@@ -200,12 +200,16 @@ struct AnchorOptions {
   bool estimate_rgb_time_offset = true;
   double max_rgb_time_offset_ms = 50.0;
   // The colour camera's rolling shutter: its rows are read out over this time, first to last
-  // (0: a global shutter). Each keypoint is moved to the middle row's instant with the motion
-  // model (FeatureExtractor::Extract). With estimate_rgb_rolling_shutter it is estimated on line
+  // (0: a global shutter; -1: the sequence's, sequence.yaml's rgb_rolling_shutter_ms, 0 where it
+  // gives none: a camera's readout is a property of the sensor, like its intrinsics). Each
+  // keypoint is moved to the middle row's instant with the motion model
+  // (FeatureExtractor::Extract). With estimate_rgb_rolling_shutter it is estimated on line
   // together with the time offset (the same residuals: a readout makes the offset depend on the
-  // row), starting from rgb_rolling_shutter_ms and bounded by max_rgb_rolling_shutter_ms.
-  double rgb_rolling_shutter_ms = 0.0;
-  bool estimate_rgb_rolling_shutter = true;
+  // row), starting from this value and bounded by max_rgb_rolling_shutter_ms; off by default:
+  // on the hand-held tier its estimates wandered (office1 8.2 cm, office2 47 cm against 1.3 and
+  // 6.9 with the true readout given).
+  double rgb_rolling_shutter_ms = -1.0;
+  bool estimate_rgb_rolling_shutter = false;
   double max_rgb_rolling_shutter_ms = 40.0;
 
   void Validate() const;
@@ -249,8 +253,8 @@ struct AnchorOptions {
     v("estimate_rgb_time_offset", estimate_rgb_time_offset,
       "estimate the colour-depth time offset on line from the anchors of accepted frames");
     v("rgb_rolling_shutter_ms", rgb_rolling_shutter_ms,
-      "colour camera row readout time, first to last row (ms; 0 = global shutter; the start "
-      "value when estimated)");
+      "colour camera row readout time, first to last row (ms; 0 = global shutter, -1 = the "
+      "sequence's; the start value when estimated)");
     v("estimate_rgb_rolling_shutter", estimate_rgb_rolling_shutter,
       "estimate the colour readout time on line from the anchors (with the time offset)");
     v("max_rgb_rolling_shutter_ms", max_rgb_rolling_shutter_ms,
