@@ -1,7 +1,11 @@
 # Shared compile settings for nslslam's own targets (never applied to third-party code).
 
 set(NSL_SANITIZER_FLAGS "")
-if(NSL_ASAN)
+if(NSL_BUILD_FUZZERS)
+  # libFuzzer's coverage in every library a fuzz target links; the targets add -fsanitize=fuzzer.
+  set(NSL_SANITIZER_FLAGS -fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                          -fno-sanitize-recover=undefined)
+elseif(NSL_ASAN)
   set(NSL_SANITIZER_FLAGS -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
 elseif(NSL_TSAN)
   set(NSL_SANITIZER_FLAGS -fsanitize=thread -fno-omit-frame-pointer)

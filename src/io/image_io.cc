@@ -1,6 +1,8 @@
 #include "nslslam/io/image_io.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -15,6 +17,51 @@
 namespace nsl::io {
 namespace {
 
+constexpr uint8_t kPngSig[8] = {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
+
+uint32_t BigEndian(const uint8_t* p, int bytes) {
+  uint32_t v = 0;
+  for (int i = 0; i < bytes; ++i) v = (v << 8) | p[i];
+  return v;
+}
+
+// Width and height from the header (a PNG's IHDR chunk, a JPEG's frame marker), so that a corrupt
+// size is refused before the decoder allocates for it.
+ImageSize HeaderSize(const std::string& path, const std::vector<uint8_t>& b, bool is_png) {
+  if (is_png) {
+    Require(b.size() >= 24 && std::memcmp(b.data() + 12, "IHDR", 4) == 0, path,
+            ": corrupt PNG (IHDR is not the first chunk)");
+    return {static_cast<int>(std::min<uint32_t>(BigEndian(b.data() + 16, 4), INT32_MAX)),
+            static_cast<int>(std::min<uint32_t>(BigEndian(b.data() + 20, 4), INT32_MAX))};
+  }
+  // The markers before the frame, read as libjpeg reads them: bytes other than 0xFF and 0xFF fill
+  // bytes are skipped, standalone markers have no length.
+  size_t i = 2;
+  while (i + 1 < b.size()) {
+    if (b[i] != 0xFF || b[i + 1] == 0xFF) {
+      ++i;
+      continue;
+    }
+    const uint8_t m = b[i + 1];
+    if (m == 0x01 || (m >= 0xD0 && m <= 0xD8)) {
+      i += 2;
+      continue;
+    }
+    if (m == 0xD9 || m == 0xDA) break;  // end of image or scan data before any frame
+    Require(i + 4 <= b.size(), path, ": truncated JPEG (marker without a length)");
+    const size_t length = BigEndian(b.data() + i + 2, 2);
+    Require(length >= 2, path, ": corrupt JPEG (marker length ", length, ")");
+    const bool frame = m >= 0xC0 && m <= 0xCF && m != 0xC4 && m != 0xC8 && m != 0xCC;
+    if (frame) {
+      Require(i + 9 <= b.size(), path, ": truncated JPEG (frame header)");
+      return {static_cast<int>(BigEndian(b.data() + i + 7, 2)),
+              static_cast<int>(BigEndian(b.data() + i + 5, 2))};
+    }
+    i += 2 + length;
+  }
+  Fail(path, ": corrupt JPEG (no frame header)");
+}
+
 // Reads the whole file ourselves, so that a missing file and a corrupt file get distinct messages
 // and OpenCV never touches the filesystem.
 cv::Mat Decode(const std::string& path) {
@@ -27,7 +74,6 @@ cv::Mat Decode(const std::string& path) {
   Require(!bytes.empty(), path, ": image file is empty");
   // PNG: check the signature and the IEND chunk ourselves; libpng may return a partially decoded
   // image for a truncated file.
-  static const uint8_t kPngSig[8] = {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
   const bool is_png = bytes.size() >= 8 && std::memcmp(bytes.data(), kPngSig, 8) == 0;
   if (is_png) {
     static const uint8_t kIend[8] = {'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
@@ -35,6 +81,16 @@ cv::Mat Decode(const std::string& path) {
         bytes.size() >= 8 + 12 + 12 && std::memcmp(bytes.data() + bytes.size() - 8, kIend, 8) == 0,
         path, ": truncated or corrupt PNG (no IEND chunk at the end)");
   }
+  // Only the formats the datasets use: OpenCV would also decode a dozen others, each allocating
+  // whatever size its header declares.
+  const bool is_jpeg =
+      bytes.size() >= 3 && bytes[0] == 0xFF && bytes[1] == 0xD8 && bytes[2] == 0xFF;
+  Require(is_png || is_jpeg, path, ": not a PNG or JPEG file");
+  const ImageSize size = HeaderSize(path, bytes, is_png);
+  Require(size.width > 0 && size.height > 0 &&
+              static_cast<uint64_t>(size.width) * static_cast<uint64_t>(size.height) <= kMaxPixels,
+          path, ": image size ", size.width, "x", size.height, " is empty or over the ", kMaxPixels,
+          " pixels this reader accepts (corrupt header?)");
   cv::Mat mat;
   try {
     mat = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);

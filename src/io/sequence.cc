@@ -603,9 +603,10 @@ Sequence OpenSlSequence(const std::string& dir, const SequenceOptions& options) 
     const fs::path stamps_file = root / "timestamps.txt";
     std::vector<double> stamps;
     if (IsFile(stamps_file)) stamps = ReadTimestampFile(stamps_file.string(), n);
-    seq.frames.resize(n);
+    // Grown frame by frame: a corrupt num_frames then fails on the first missing file instead of
+    // allocating for all of them.
     for (int i = 0; i < n; ++i) {
-      FrameFiles& f = seq.frames[i];
+      FrameFiles& f = seq.frames.emplace_back();
       f.timestamp = stamps.empty() ? i / rig.fps : stamps[i];
       for (FramePart p : kParts) {
         if (!(parts & p)) continue;

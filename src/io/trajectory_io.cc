@@ -62,7 +62,10 @@ Trajectory ReadTumTrajectory(const std::string& path) {
       Require(std::isfinite(v[i]), where, ": ", kNames[i], " is not finite");
     }
     const Quat q(v[7], v[4], v[5], v[6]);  // disk x y z w -> Eigen (w, x, y, z)
-    Require(q.norm() > 1e-6, where, ": quaternion has zero norm");
+    const double norm = q.norm();
+    Require(norm > 1e-6, where, ": quaternion has zero norm");
+    // Components near 1e154 overflow the norm, and normalising by it would give a zero rotation.
+    Require(std::isfinite(norm), where, ": quaternion norm is not finite (components too large)");
     traj.push_back({v[0], SE3(q, Vec3(v[1], v[2], v[3]))});
   }
   Require(!in.bad(), path, ": read error");

@@ -1,14 +1,19 @@
 #pragma once
 // Image files (PNG for IR/pattern/depth, PNG or JPEG for colour), read through OpenCV.
-// Every reader throws nsl::Error naming the file for a missing, truncated or undecodable file, an
-// unexpected bit depth or channel count, or a size other than the expected one (when given).
+// Every reader throws nsl::Error naming the file for a missing, truncated or undecodable file, a
+// format other than PNG and JPEG, an unexpected bit depth or channel count, a size over
+// kMaxPixels (refused before decoding) or other than the expected one (when given).
 // Depth PNGs are 16-bit with `scale` units per metre; 0 means no depth.
 
+#include <cstdint>
 #include <string>
 
 #include "nslslam/core/image.h"
 
 namespace nsl::io {
+
+// The largest image the readers accept (8192 x 4096; sensors here are 1280 x 720 at most).
+inline constexpr uint64_t kMaxPixels = uint64_t{1} << 25;
 
 // Expected size; {0, 0} accepts any size.
 struct ImageSize {

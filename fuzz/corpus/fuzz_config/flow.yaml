@@ -1,0 +1,1 @@
+outer: {count: -1, enabled: maybe}
