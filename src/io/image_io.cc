@@ -85,7 +85,7 @@ cv::Mat Decode(const std::string& path) {
   // whatever size its header declares.
   const bool is_jpeg =
       bytes.size() >= 3 && bytes[0] == 0xFF && bytes[1] == 0xD8 && bytes[2] == 0xFF;
-  Require(is_png || is_jpeg, path, ": not a PNG or JPEG file");
+  Require(is_png || is_jpeg, path, ": cannot decode image (not a PNG or JPEG file)");
   const ImageSize size = HeaderSize(path, bytes, is_png);
   Require(size.width > 0 && size.height > 0 &&
               static_cast<uint64_t>(size.width) * static_cast<uint64_t>(size.height) <= kMaxPixels,

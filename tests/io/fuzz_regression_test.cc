@@ -1,5 +1,5 @@
-// Inputs found by the fuzz targets (fuzz/, scripts/fuzz.sh): each must be refused with nsl::Error
-// naming the file and the field, where it crashed or allocated without bound before.
+// Inputs that crashed the fuzz targets (fuzz/, scripts/fuzz.sh) by allocating what a corrupt
+// header declared: each must now be refused with nsl::Error naming the file and the field.
 
 #include <gtest/gtest.h>
 

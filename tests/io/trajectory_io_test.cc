@@ -54,15 +54,12 @@ TEST(TrajectoryIo, RejectsMalformedRowsNamingFileAndLine) {
   test::WriteText(p, "1 0 0 0 0 0 0 0\n");
   ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "zero norm"});
   // Finite components whose norm overflows would normalise to a zero rotation.
-  test::WriteText(p, "1 0 0 0 0 0 0 1e200
-");
-  ExpectErrorContaining([&] {
-    ReadTumTrajectory(p); }, {"bad.txt:1", "norm is not finite"});
+  test::WriteText(p, "1 0 0 0 0 0 0 1e200\n");
+  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "norm is not finite"});
   // A repeated timestamp keeps the later row (TUM's tools read the file into a dict).
   test::WriteText(p, "2 5 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n3 0 0 0 0 0 0 1\n1 2 0 0 0 0 0 1\n");
   std::vector<std::string> warnings;
-  log::SetSink([&](log::Level, const std::string& m) {
-    warnings.push_back(m); }, log::Level::kWarn);
+  log::SetSink([&](log::Level, const std::string& m) { warnings.push_back(m); }, log::Level::kWarn);
   const Trajectory dup = ReadTumTrajectory(p);
   log::SetSink(nullptr);
   ASSERT_EQ(warnings.size(), 1u);
@@ -73,8 +70,7 @@ TEST(TrajectoryIo, RejectsMalformedRowsNamingFileAndLine) {
   EXPECT_EQ(dup[1].timestamp, 2.0);
   EXPECT_EQ(dup[2].timestamp, 3.0);
   test::WriteText(p, "1 0 0 0 0 0 0 1e999\n");
-  ExpectErrorContaining([&] {
-    ReadTumTrajectory(p); }, {"bad.txt:1", "qw"});
+  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "qw"});
 }
 
 }  // namespace
