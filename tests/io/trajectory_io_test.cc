@@ -53,6 +53,9 @@ TEST(TrajectoryIo, RejectsMalformedRowsNamingFileAndLine) {
   ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "tz", "not finite"});
   test::WriteText(p, "1 0 0 0 0 0 0 0\n");
   ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "zero norm"});
+  // Finite components whose norm overflows would normalise to a zero rotation.
+  test::WriteText(p, "1 0 0 0 0 0 0 1e200\n");
+  ExpectErrorContaining([&] { ReadTumTrajectory(p); }, {"bad.txt:1", "norm is not finite"});
   // A repeated timestamp keeps the later row (TUM's tools read the file into a dict).
   test::WriteText(p, "2 5 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n3 0 0 0 0 0 0 1\n1 2 0 0 0 0 0 1\n");
   std::vector<std::string> warnings;
