@@ -285,7 +285,10 @@ struct TrackingOptions {
   bool constant_velocity = true;
   double min_inlier_ratio = 0.3;
   int min_source_points = 100;
-  double max_correction_m = 0.3;
+  // A frame moves at most ~3.3 cm at the hand-held tier's 1 m/s; the largest correction a good
+  // alignment applied was 3.3 cm on 7-Scenes and 2.6-6.8 cm on the hand-held tier (300 frames),
+  // while 0.3 accepted a 29 cm slide along a glossy wall (room0, 150 frames: 7.51 -> 0.77 cm).
+  double max_correction_m = 0.15;
   double max_correction_deg = 20.0;
   // A frame is reported as a weak view when depth alone leaves a direction nearly unobserved
   // (GicpResult::geo_weakest_ratio below this) and no anchor term constrained it: its pose is
