@@ -212,93 +212,85 @@ TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {
   test::ExpectErrorContaining([&] { c.Validate(); }, {"anchor.max_keypoints must be"});
 }
 
+// A turning camera tracked at 30 frames/s whose colour image of frame i is exposed later than
+// its depth: row y at offset + readout ((y + 0.5) / H - 0.5) (readout 0: a global shutter).
+struct TurningRun {
+  TrackingResult last;
+  double max_error_m = 0;  // of the tracked positions
+};
+template <typename PoseAt>
+TurningRun TrackTurningCamera(const PoseAt& pose, double offset, double readout, int frames,
+                              const TrackerConfig& config) {
+  Harness run(true);
+  run.config = config;
+  run.config.tracking.anchors = true;
+  TurningRun out;
+  for (int i = 0; i < frames; ++i) {
+    const double t = i / 30.0;
+    DepthImage depth, unused;
+    ImageRgb8 rgb;
+    run.scene.Render(kCam, pose(t), &depth);
+    run.scene.RenderRows(
+        kCam, [&](int y) { return pose(t + offset + readout * ((y + 0.5) / kCam.height - 0.5)); },
+        &unused, &rgb);
+    TrackingInput in;
+    in.frame = i;
+    in.depth = &depth;
+    in.rgb = &rgb;
+    in.timestamp = t;
+    // The harness starts at PoseAt(0); this trajectory starts elsewhere.
+    if (i == 0)
+      run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, pose(0));
+    out.last = run.tracker->Track(in);
+    if (out.last.keyframe != KeyframeKind::kNone)
+      run.map->InsertKeyframe({i, &depth, &rgb, kCam, out.last.world_from_cam});
+    EXPECT_TRUE(out.last.ok()) << "frame " << i << ": " << out.last.lost_detail;
+    if (!out.last.ok()) break;
+    out.max_error_m =
+        std::max(out.max_error_m, (pose(t).Inverse() * out.last.world_from_cam).TranslationNorm());
+  }
+  return out;
+}
+
 // A camera that turns back and forth at up to 115 deg/s while its colour clock runs late: the
 // colour image of frame i is exposed `offset` seconds after its depth. The tracker estimates the
 // offset from the turning frames and tracks as it does with synchronised streams; with
 // synchronised streams the estimate stays near zero.
 TEST(Tracker, EstimatesTheColourDepthTimeOffsetOfATurningCamera) {
-  const double fps = 30;
   auto pose = [](double t) {
     return SE3(so3::Exp(Vec3(0.05 * std::sin(3 * t), 0.5 * std::sin(4 * t), 0.0)),
                Vec3(0.3 * std::sin(t), 0.05 * std::sin(2 * t), -0.3 + 0.1 * t));
   };
   for (double offset : {0.015, 0.0}) {
-    Harness run(true);
-    double max_err = 0;
-    TrackingResult last;
-    for (int i = 0; i < 45; ++i) {
-      const double t = i / fps;
-      DepthImage depth, unused;
-      ImageRgb8 rgb;
-      run.scene.Render(kCam, pose(t), &depth);
-      run.scene.Render(kCam, pose(t + offset), &unused, &rgb);
-      TrackingInput in;
-      in.frame = i;
-      in.depth = &depth;
-      in.rgb = &rgb;
-      in.timestamp = t;
-      if (i == 0) {
-        // The harness starts at PoseAt(0); this trajectory starts elsewhere.
-        run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, pose(0));
-      }
-      last = run.tracker->Track(in);
-      if (last.keyframe != KeyframeKind::kNone)
-        run.map->InsertKeyframe({i, &depth, &rgb, kCam, last.world_from_cam});
-      ASSERT_TRUE(last.ok()) << "frame " << i << ": " << last.lost_detail;
-      max_err = std::max(max_err, (pose(t).Inverse() * last.world_from_cam).TranslationNorm());
-    }
-    EXPECT_NEAR(last.rgb_time_offset_ms, offset * 1e3, 3.0);
-    EXPECT_LT(max_err, 0.01) << "offset " << offset;
+    const TurningRun run = TrackTurningCamera(pose, offset, 0.0, 45, TrackerConfig());
+    EXPECT_NEAR(run.last.rgb_time_offset_ms, offset * 1e3, 3.0);
+    EXPECT_LT(run.max_error_m, 0.01) << "offset " << offset;
     // The last frame's colour exposure relative to its depth instant (what the backend uses): the
     // camera's true motion over the offset, 1.6 deg at this frame for 15 ms.
-    const double t = 44 / fps;
+    const double t = 44 / 30.0;
     const SE3 truth = pose(t).Inverse() * pose(t + offset);
-    EXPECT_LT((truth.Inverse() * last.depth_from_rgb).AngleDeg(), 0.4) << "offset " << offset;
+    EXPECT_LT((truth.Inverse() * run.last.depth_from_rgb).AngleDeg(), 0.4) << "offset " << offset;
     if (offset > 0) {
       EXPECT_GT(truth.AngleDeg(), 1.0);
     }
   }
 }
 
-// The same turning camera with a rolling-shutter colour camera: row y of frame i's colour image
-// is exposed offset + readout ((y + 0.5) / H - 0.5) after its depth. The tracker estimates both
-// from the turning frames; with a global shutter the readout estimate stays near zero.
+// The same with a rolling-shutter colour camera. The tracker estimates the readout with the
+// offset from the turning frames (an option, off by default); with a global shutter the readout
+// estimate stays near zero.
 TEST(Tracker, EstimatesTheColourReadoutOfARollingShutter) {
-  const double fps = 30;
   auto pose = [](double t) {
     return SE3(so3::Exp(Vec3(0.4 * std::sin(3 * t), 0.1 * std::sin(4 * t), 0.0)),
                Vec3(0.3 * std::sin(t), 0.05 * std::sin(2 * t), -0.3 + 0.1 * t));
   };
+  TrackerConfig config;
+  config.anchor.estimate_rgb_rolling_shutter = true;
   for (const auto& [offset, readout] : {std::pair{0.01, 0.025}, std::pair{0.01, 0.0}}) {
-    Harness run(true);
-    double max_err = 0;
-    TrackingResult last;
-    for (int i = 0; i < 60; ++i) {
-      const double t = i / fps;
-      DepthImage depth, unused;
-      ImageRgb8 rgb;
-      run.scene.Render(kCam, pose(t), &depth);
-      run.scene.RenderRows(
-          kCam, [&](int y) { return pose(t + offset + readout * ((y + 0.5) / kCam.height - 0.5)); },
-          &unused, &rgb);
-      TrackingInput in;
-      in.frame = i;
-      in.depth = &depth;
-      in.rgb = &rgb;
-      in.timestamp = t;
-      if (i == 0) {
-        run.config.anchor.estimate_rgb_rolling_shutter = true;
-        run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, pose(0));
-      }
-      last = run.tracker->Track(in);
-      if (last.keyframe != KeyframeKind::kNone)
-        run.map->InsertKeyframe({i, &depth, &rgb, kCam, last.world_from_cam});
-      ASSERT_TRUE(last.ok()) << "frame " << i << ": " << last.lost_detail;
-      max_err = std::max(max_err, (pose(t).Inverse() * last.world_from_cam).TranslationNorm());
-    }
-    EXPECT_NEAR(last.rgb_shutter.readout * 1e3, readout * 1e3, 5.0) << "readout " << readout;
-    EXPECT_NEAR(last.rgb_time_offset_ms, offset * 1e3, 3.0) << "readout " << readout;
-    EXPECT_LT(max_err, 0.01) << "readout " << readout;
+    const TurningRun run = TrackTurningCamera(pose, offset, readout, 60, config);
+    EXPECT_NEAR(run.last.rgb_shutter.readout * 1e3, readout * 1e3, 5.0) << "readout " << readout;
+    EXPECT_NEAR(run.last.rgb_time_offset_ms, offset * 1e3, 3.0) << "readout " << readout;
+    EXPECT_LT(run.max_error_m, 0.01) << "readout " << readout;
   }
 }
 
