@@ -117,7 +117,12 @@ nlohmann::json RunReport::TrackingSummary() const {
     alpha += f.alignment.alpha;
     conv += f.alignment.converged ? 1 : 0;
   }
-  const double na = std::max(1, aligned);
+  // Nothing aligned (a one-frame run, every frame LOST): the averages and the largest correction
+  // are not measured, so they are null rather than 0.
+  auto over_aligned = [aligned](double v, bool mean) -> nlohmann::json {
+    if (aligned == 0) return nullptr;
+    return mean ? v / aligned : v;
+  };
   const RunMetrics& m = metrics_;
   return {{"frames", m.frames},
           {"lost_frames", m.lost_frames},
@@ -127,14 +132,14 @@ nlohmann::json RunReport::TrackingSummary() const {
           {"keyframes", m.keyframes},
           {"status_counts", m.status_counts},
           {"aligned_frames", aligned},
-          {"converged_fraction", conv / na},
-          {"mean_inlier_ratio", inl / na},
-          {"mean_iterations", it / na},
-          {"mean_anchor_count", anc / na},
-          {"mean_alpha", alpha / na},
+          {"converged_fraction", over_aligned(conv, true)},
+          {"mean_inlier_ratio", over_aligned(inl, true)},
+          {"mean_iterations", over_aligned(it, true)},
+          {"mean_anchor_count", over_aligned(anc, true)},
+          {"mean_alpha", over_aligned(alpha, true)},
           {"retracked_frames", retracked},
-          {"max_applied_correction_m", max_m},
-          {"max_applied_correction_deg", max_deg},
+          {"max_applied_correction_m", over_aligned(max_m, false)},
+          {"max_applied_correction_deg", over_aligned(max_deg, false)},
           // The colour-depth time offset the last frame used (estimated on line by default).
           {"rgb_time_offset_ms",
            result_.frames.empty() ? 0.0 : result_.frames.back().rgb_time_offset_ms},

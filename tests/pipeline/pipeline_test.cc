@@ -379,6 +379,20 @@ TEST_F(PipelineTest, RunReportSerialisesTheRun) {
   const nlohmann::json summary = report.Summary("out");
   EXPECT_EQ(summary["lost_frames"], 1);
   EXPECT_EQ(summary["frames"], r.frames.size());
+  EXPECT_GT(metrics["tracking"]["mean_inlier_ratio"].get<double>(), 0.5);
+
+  // A run in which no frame was aligned (the first frame only initialises) has no averages.
+  cfg.pipeline.max_frames = 1;
+  const PipelineResult one = RunPipeline(seq, src, cfg, pool);
+  const nlohmann::json t = RunReport(seq, one,
+                                     EvaluateRun(seq, one, eval::AteOptions(), eval::RpeOptions(),
+                                                 eval::ReconOptions(), pool),
+                                     true)
+                               .Metrics()["tracking"];
+  EXPECT_EQ(t["aligned_frames"], 0);
+  for (const char* k : {"mean_inlier_ratio", "mean_iterations", "mean_anchor_count", "mean_alpha",
+                        "converged_fraction", "max_applied_correction_m"})
+    EXPECT_TRUE(t[k].is_null()) << k;
 }
 
 }  // namespace
