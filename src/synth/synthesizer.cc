@@ -414,7 +414,7 @@ std::vector<Gloss> MaterialGloss(const Scene& scene, const HandheldOptions& h, u
 // The time of row y of an image of `height` rows read out over `readout` seconds, relative to
 // the frame's time (the middle of the readout).
 double RowTime(int y, int height, double readout) {
-  return readout == 0.0 ? 0.0 : readout * ((y + 0.5) / height - 0.5);
+  return readout == 0.0 ? 0.0 : readout * RollingShutterRowShare(y, height);
 }
 
 SynthReport SynthesizeRendered(const SynthOptions& o, const std::string& out, ThreadPool& pool,

@@ -51,7 +51,7 @@ FeatureExtractor::~FeatureExtractor() = default;
 
 SE3 RollingShutter::MiddleFromRow(double y, int height) const {
   if (!active()) return SE3();
-  return SE3::Exp(readout * ((y + 0.5) / height - 0.5) * *twist);
+  return SE3::Exp(readout * RollingShutterRowShare(y, height) * *twist);
 }
 
 FeatureSet FeatureExtractor::Extract(const ImageRgb8& rgb, const DepthImage& depth,

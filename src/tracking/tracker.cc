@@ -502,8 +502,8 @@ void Tracker::EstimateRgbTimeOffset(const PreparedFrame& frame, const AnchorMatc
   if (Judge(dense, start, &why) != LostReason::kNone) return;
   const SE3& pose = dense.world_from_source;
   const int height = camera_.height;
-  // A keypoint of row y was exposed offset + readout ((y + 0.5) / height - 0.5) after the depth.
-  auto row_share = [height](float row) { return (row + 0.5) / height - 0.5; };
+  // A keypoint of row y was exposed offset + readout RollingShutterRowShare(y) after the depth.
+  auto row_share = [height](float row) { return RollingShutterRowShare(row, height); };
   const Vec2 now(rgb_time_offset_, rgb_readout_);
   auto residual = [&](const AnchorSource& src, const Vec2& x, Vec2* out) {
     const KeyframeFeatures& kf = keyframe_features_[static_cast<size_t>(src.keyframe)];

@@ -28,6 +28,11 @@ struct EnumNames<SlMode> {
       {SlMode::kProjector, "projector"}, {SlMode::kStereo, "stereo"}, {SlMode::kNone, "none"}};
 };
 
+// A rolling shutter's convention (Rig::rgb_readout_ms, synthesis, tracking): image row y
+// (continuous, pixel centres at integers) of an image of `height` rows is exposed this share of
+// the readout time after the middle of the image (-0.5 at the top edge, +0.5 at the bottom).
+inline double RollingShutterRowShare(double y, int height) { return (y + 0.5) / height - 0.5; }
+
 struct Rig {
   SlMode mode = SlMode::kNone;
   PinholeCamera ir_left;

@@ -13,6 +13,7 @@
 
 #include "nslslam/core/camera.h"
 #include "nslslam/core/image.h"
+#include "nslslam/core/rig.h"
 #include "nslslam/core/se3.h"
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/tracking/options.h"
