@@ -45,6 +45,7 @@ std::vector<config::Section> AppConfig::Sections() {
           config::MakeSection("tracking.gicp", tracker.gicp),
           config::MakeSection("tracking.anchor", tracker.anchor),
           config::MakeSection("tracking.keyframes", tracker.keyframes),
+          config::MakeSection("tracking.relocalize", tracker.relocalize),
           config::MakeSection("backend", backend)};
 }
 

@@ -188,6 +188,34 @@ class Run {
     res_.frames.push_back(std::move(r));
   }
 
+  // When the frame just recorded ended a LOST stretch by re-localising, the stretch's poses (the
+  // motion model's extrapolation) are interpolated between the poses on either side of it by
+  // timestamp: the best estimate of where the camera went, as the frames stay reported LOST.
+  void BridgeLostFrames() {
+    const size_t end = res_.frames.size() - 1;
+    if (!res_.frames[end].ok() || !res_.frames[end].relocalized) return;
+    size_t begin = end;
+    while (begin > 0 && res_.frames[begin - 1].status == tracking::TrackingStatus::kLost) --begin;
+    if (begin == end || begin == 0) return;  // no stretch, or nothing tracked before it
+    const size_t before = begin - 1;
+    const double t0 = res_.trajectory[before].timestamp, t1 = res_.trajectory[end].timestamp;
+    for (size_t k = begin; k < end; ++k) {
+      const double s = t1 > t0
+                           ? (res_.trajectory[k].timestamp - t0) / (t1 - t0)
+                           : static_cast<double>(k - before) / static_cast<double>(end - before);
+      SE3& pose = res_.trajectory[k].world_from_cam;
+      pose = Interpolate(res_.trajectory[before].world_from_cam,
+                         res_.trajectory[end].world_from_cam, s);
+      res_.frames[k].world_from_cam = pose;
+      res_.frames[k].bridged = true;
+      if (backend_) odometry_[k] = Interpolate(odometry_[before], odometry_[end], s);
+    }
+    res_.bridged_frames += static_cast<int>(end - begin);
+    log::Info("frames ", res_.frames[begin].frame, "-", res_.frames[end - 1].frame,
+              ": LOST poses interpolated between frames ", res_.frames[before].frame, " and ",
+              res_.frames[end].frame, " (tracking re-localised)");
+  }
+
   // Extracts the reconstruction, finishes the map, exports its Gaussians and measures it.
   PipelineResult Finish(int last_frame, const Stopwatch& run) {
     Stopwatch t;
@@ -334,6 +362,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
     run.Backend(r, depth, frame);
     run.Reconstruct(r, depth, frame);
     run.Record(frame, std::move(r), cb);
+    run.BridgeLostFrames();
     run.Feedback();
     if (cb.progress) cb.progress(i + 1, n);
     if (i < last && cb.stop && cb.stop()) {
@@ -353,7 +382,9 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
   m.frames = static_cast<int>(r.frames.size());
   m.lost_frames = r.lost_frames;
   m.keyframes = r.keyframes;
+  m.bridged_frames = r.bridged_frames;
   for (const auto& f : r.frames) {
+    if (f.ok() && f.relocalized) ++m.relocalized_frames;
     ++m.status_counts[ToName(f.status)];
     if (f.status == tracking::TrackingStatus::kLost) m.lost_frame_indices.push_back(f.frame);
     if (f.ok() && f.weak_view) m.weak_frame_indices.push_back(f.frame);

@@ -26,6 +26,7 @@ nlohmann::json ToJson(const tracking::TrackingResult& f) {
           {"weak_view", f.weak_view},
           {"keyframe", ToName(f.keyframe)},
           {"relocalized", f.relocalized},
+          {"bridged", f.bridged},
           {"retracked", f.retracked},
           {"rgb_time_offset_ms", f.rgb_time_offset_ms},
           {"rgb_rolling_shutter_ms", f.rgb_shutter.readout * 1e3},
@@ -108,9 +109,13 @@ nlohmann::json RunReport::TrackingSummary() const {
     if (f.status != tracking::TrackingStatus::kOk) continue;
     ++aligned;
     retracked += f.retracked.empty() ? 0 : 1;
+    // A re-localised frame's pose was measured against the keyframes, not a correction of the
+    // prediction (which after a loss or a jump is far off by construction).
     const SE3 correction = f.predicted.Inverse() * f.world_from_cam;
-    max_m = std::max(max_m, correction.TranslationNorm());
-    max_deg = std::max(max_deg, correction.AngleDeg());
+    if (!f.relocalized) {
+      max_m = std::max(max_m, correction.TranslationNorm());
+      max_deg = std::max(max_deg, correction.AngleDeg());
+    }
     inl += f.alignment.inlier_ratio;
     it += f.alignment.iterations;
     anc += f.alignment.anchors_used;
@@ -127,6 +132,8 @@ nlohmann::json RunReport::TrackingSummary() const {
   return {{"frames", m.frames},
           {"lost_frames", m.lost_frames},
           {"lost_frame_indices", m.lost_frame_indices},
+          {"relocalized_frames", m.relocalized_frames},
+          {"bridged_frames", m.bridged_frames},
           {"weak_frames", m.weak_frames},
           {"weak_frame_indices", m.weak_frame_indices},
           {"keyframes", m.keyframes},

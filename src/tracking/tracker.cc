@@ -63,6 +63,16 @@ void TrackingOptions::Validate() const {
           "weak_view_ratio must be in [0, 1), got ", weak_view_ratio);
 }
 
+void RelocalizeOptions::Validate() const {
+  Require(keyframes >= 0 && keyframes <= 10000, "keyframes must be in [0, 10000], got ", keyframes);
+  Require(candidates >= 1 && candidates <= 50, "candidates must be in [1, 50], got ", candidates);
+  Require(min_inliers >= 6, "min_inliers must be at least 6, got ", min_inliers);
+  Require(ransac_iterations >= 1 && ransac_iterations <= 100000,
+          "ransac_iterations must be in [1, 100000], got ", ransac_iterations);
+  Require(max_predicted_frames >= 0, "max_predicted_frames must be >= 0, got ",
+          max_predicted_frames);
+}
+
 void TrackerConfig::Validate() const {
   WithPrefix("tracking", [&] { tracking.Validate(); });
   WithPrefix("source", [&] { source.Validate(); });
@@ -70,6 +80,7 @@ void TrackerConfig::Validate() const {
   WithPrefix("gicp", [&] { gicp.Validate(); });
   WithPrefix("anchor", [&] { anchor.Validate(); });
   WithPrefix("keyframes", [&] { keyframes.Validate(); });
+  WithPrefix("relocalize", [&] { relocalize.Validate(); });
 }
 
 Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const Map& map,
@@ -87,8 +98,18 @@ Tracker::Tracker(const PinholeCamera& camera, const TrackerConfig& config, const
 
 Tracker::~Tracker() = default;
 
+std::vector<size_t> Tracker::AnchorKeyframes() const {
+  std::vector<size_t> out;
+  const size_t n = keyframe_features_.size();
+  const size_t count = std::min(n, static_cast<size_t>(config_.anchor.keyframes));
+  for (size_t k = n - count; k < n; ++k) out.push_back(k);
+  return out;
+}
+
 std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predicted,
-                                         int* candidates, RansacResult* ransac,
+                                         const std::vector<size_t>& keyframes, int min_inliers,
+                                         int ransac_iterations, int* candidates,
+                                         RansacResult* ransac,
                                          std::vector<AnchorSource>* sources) const {
   std::vector<Vec3> a, b;
   std::vector<AnchorSource> from;
@@ -109,7 +130,7 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
   };
   const bool guided = predicted != nullptr && o.search_radius > 0 && cur.binary;
   std::vector<Eigen::Vector2f> where;
-  for (size_t kfi = 0; kfi < keyframe_features_.size(); ++kfi) {
+  for (size_t kfi : keyframes) {
     const KeyframeFeatures& kf = keyframe_features_[kfi];
     std::vector<FeatureMatch> matches;
     if (guided) {
@@ -141,11 +162,10 @@ std::vector<Anchor> Tracker::MakeAnchors(const FeatureSet& cur, const SE3* predi
   }
   *candidates = static_cast<int>(a.size());
   std::vector<Anchor> out;
-  if (static_cast<int>(a.size()) < config_.anchor.min_matches) return out;
-  *ransac = RansacRigid(a, b, config_.anchor.ransac_threshold, config_.anchor.ransac_iterations,
+  if (static_cast<int>(a.size()) < min_inliers) return out;
+  *ransac = RansacRigid(a, b, config_.anchor.ransac_threshold, ransac_iterations,
                         static_cast<uint64_t>(frames_));
-  if (!ransac->ok || static_cast<int>(ransac->inliers.size()) < config_.anchor.min_matches)
-    return out;
+  if (!ransac->ok || static_cast<int>(ransac->inliers.size()) < min_inliers) return out;
   // The current frame's points are rotated into the world with the prediction (or the RANSAC
   // pose after a LOST frame): close enough for a weight.
   const SE3 cur_pose = predicted != nullptr ? *predicted : ransac->b_from_a;
@@ -188,14 +208,33 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   } else if (snap->gaussians.size() == 0) {
     Initialize(frame, &r);  // the first usable frame defines the map
   } else {
-    const AnchorMatch anchors = MatchAnchors(frame, &r);
+    AnchorMatch anchors = MatchAnchors(frame, &r);
     const Stopwatch align;
-    // After a LOST frame, re-localise from the anchors' RANSAC pose when there is one.
+    // After a LOST frame, re-localise from the anchors' RANSAC pose when there is one, and against
+    // the earlier keyframes when the latest ones do not support a pose.
+    if (Relocalizing()) {
+      if (static_cast<int>(anchors.anchors.size()) >= config_.relocalize.min_inliers) {
+        anchors.relocalization = CanRelocalize();
+      } else {
+        const Stopwatch t;
+        if (std::optional<AnchorMatch> found = Relocalize(frame)) anchors = std::move(*found);
+        r.ms.anchors += t.Ms();
+      }
+    }
     const SE3 start =
         Relocalizing() && !anchors.anchors.empty() ? anchors.ransac.b_from_a : r.predicted;
-    r.alignment = Align(frame, anchors, start, /*use_anchors=*/true);
     std::string detail;
-    LostReason verdict = Judge(r.alignment, start, &detail);
+    LostReason verdict = LostReason::kNone;
+    if (LongLoss() && !anchors.relocalization) {
+      // After a long loss the prediction carries no information: only evidence ends it.
+      verdict = LostReason::kNotRelocalized;
+      detail = Str("lost for ", lost_streak_, " frames and not re-localised (",
+                   anchors.anchors.size(), " RANSAC inliers against the keyframes, fewer than ",
+                   config_.relocalize.min_inliers, ")");
+    } else {
+      r.alignment = Align(frame, anchors, start, /*use_anchors=*/true);
+      verdict = Judge(r.alignment, start, &detail, anchors.relocalization);
+    }
     if (verdict == LostReason::kCorrectionTooLarge)
       verdict = Retrack(frame, anchors, start, &r, &detail);
     r.ms.align = align.Ms();
@@ -285,9 +324,41 @@ Tracker::AnchorMatch Tracker::MatchAnchors(const PreparedFrame& frame, TrackingR
   const Stopwatch t;
   AnchorMatch m;
   if (frame.anchors_on && !keyframe_features_.empty())
-    m.anchors = MakeAnchors(frame.features, Relocalizing() ? nullptr : &r->predicted,
-                            &r->anchor_candidates, &m.ransac, &m.sources);
+    m.anchors =
+        MakeAnchors(frame.features, Relocalizing() ? nullptr : &r->predicted, AnchorKeyframes(),
+                    config_.anchor.min_matches, config_.anchor.ransac_iterations,
+                    &r->anchor_candidates, &m.ransac, &m.sources);
   r->ms.anchors += t.Ms();
+  return m;
+}
+
+std::optional<Tracker::AnchorMatch> Tracker::Relocalize(const PreparedFrame& frame) const {
+  const RelocalizeOptions& o = config_.relocalize;
+  if (o.keyframes == 0 || !frame.anchors_on || keyframe_features_.empty()) return std::nullopt;
+  // Rank the keyframes by their exhaustive descriptor matches; verify the best together (their
+  // points are all in the world frame, so keyframes that see the same place support one pose).
+  std::vector<std::pair<size_t, size_t>> ranked;  // (matches, keyframe)
+  for (size_t k = 0; k < keyframe_features_.size(); ++k) {
+    const size_t matches = MatchFeatures(frame.features, keyframe_features_[k].features,
+                                         config_.anchor.ratio, config_.anchor.mutual, &pool_)
+                               .size();
+    if (static_cast<int>(matches) >= o.min_inliers / 2) ranked.emplace_back(matches, k);
+  }
+  std::sort(ranked.begin(), ranked.end(), std::greater<>());
+  if (ranked.size() > static_cast<size_t>(o.candidates)) ranked.resize(o.candidates);
+  std::vector<size_t> candidates;
+  for (const auto& [matches, k] : ranked) candidates.push_back(k);
+  std::sort(candidates.begin(), candidates.end());
+  if (candidates.empty()) return std::nullopt;
+  AnchorMatch m;
+  int matches = 0;
+  m.anchors = MakeAnchors(frame.features, nullptr, candidates, o.min_inliers, o.ransac_iterations,
+                          &matches, &m.ransac, &m.sources);
+  log::Debug("tracking: re-localisation against ", candidates.size(), " of ",
+             keyframe_features_.size(), " keyframes (best ", ranked.front().first,
+             " matches): ", matches, " matches, ", m.ransac.inliers.size(), " RANSAC inliers");
+  if (m.anchors.empty()) return std::nullopt;
+  m.relocalization = true;
   return m;
 }
 
@@ -313,6 +384,7 @@ LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& ancho
     const char* name;
     SE3 start;
     bool use_anchors;
+    bool relocalize = false;  // start from Relocalize's pose with its anchors (found on demand)
   };
   const bool had_anchors = !anchors.anchors.empty();
   std::vector<Attempt> attempts = {{"the last pose", last_pose_, true}};
@@ -322,20 +394,37 @@ LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& ancho
   if (had_anchors && anchors.ransac.ok &&
       WithinCorrectionBound(last_pose_, anchors.ransac.b_from_a))
     attempts.push_back({"the anchors' RANSAC pose", anchors.ransac.b_from_a, true});
+  // The camera may have jumped (frames dropped, a moved sensor): a pose the earlier keyframes
+  // support, before the anchors are given up (they would otherwise be outvoted by a dense
+  // alignment that found a wrong surface within the bound).
+  if (frame.anchors_on && !anchors.relocalization)
+    attempts.push_back({"a re-localisation against earlier keyframes", SE3(), true, true});
   if (had_anchors) {
     attempts.push_back({"the prediction without anchors", r->predicted, false});
     attempts.push_back({"the last pose without anchors", last_pose_, false});
   }
   for (const Attempt& a : attempts) {
+    const AnchorMatch* terms = &anchors;
+    std::optional<AnchorMatch> found;
+    SE3 start = a.start;
+    if (a.relocalize) {
+      const Stopwatch t;
+      found = Relocalize(frame);
+      r->ms.anchors += t.Ms();
+      if (!found) continue;
+      terms = &*found;
+      start = found->ransac.b_from_a;
+    }
     // The alignment is deterministic: the first one again (from the last pose when it is the
     // prediction, with no velocity or after a LOST frame) would give its verdict again.
-    const bool same_terms = (a.use_anchors && had_anchors) == had_anchors;
-    if (same_terms && a.start.Matrix() == first_start.Matrix()) continue;
-    GicpResult g = Align(frame, anchors, a.start, a.use_anchors);
+    const bool same_terms = !a.relocalize && (a.use_anchors && had_anchors) == had_anchors;
+    if (same_terms && start.Matrix() == first_start.Matrix()) continue;
+    GicpResult g = Align(frame, *terms, start, a.use_anchors);
     std::string why;
-    if (Judge(g, a.start, &why) != LostReason::kNone) continue;
+    if (Judge(g, start, &why, a.relocalize) != LostReason::kNone) continue;
     r->alignment = std::move(g);
     r->retracked = a.name;
+    r->relocalized = r->relocalized || a.relocalize;
     return LostReason::kNone;
   }
   *detail += "; re-tracking from the last pose";
@@ -344,7 +433,8 @@ LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& ancho
   return LostReason::kCorrectionTooLarge;
 }
 
-LostReason Tracker::Judge(const GicpResult& g, const SE3& start, std::string* detail) const {
+LostReason Tracker::Judge(const GicpResult& g, const SE3& start, std::string* detail,
+                          bool relocalized_start) const {
   if (!g.world_from_source.AllFinite()) {
     *detail = "non-finite pose";
     return LostReason::kNonFinitePose;
@@ -358,23 +448,26 @@ LostReason Tracker::Judge(const GicpResult& g, const SE3& start, std::string* de
     *detail = Str("inlier ratio ", g.inlier_ratio, " < ", config_.tracking.min_inlier_ratio);
     return LostReason::kLowInlierRatio;
   }
-  // A correction the start cannot explain is not trusted.
-  if (!WithinCorrectionBound(start, g.world_from_source, detail))
+  // A correction the start cannot explain is not trusted. A re-localised start measured this
+  // frame: its bound does not grow with the frames lost.
+  if (!WithinCorrectionBound(start, g.world_from_source, detail, "correction from the start",
+                             /*aged=*/!relocalized_start))
     return LostReason::kCorrectionTooLarge;
   // Nor a pose farther from the last one than the camera moves in a frame: a start that is itself
   // far off (a motion model fed by a sliding pose) would otherwise carry every pose after it away.
-  if (have_last_ &&
+  // A re-localised start is evidence of its own: the camera may have jumped from the last pose.
+  if (have_last_ && !relocalized_start &&
       !WithinCorrectionBound(last_pose_, g.world_from_source, detail, "motion from the last pose"))
     return LostReason::kCorrectionTooLarge;
   return LostReason::kNone;
 }
 
 bool Tracker::WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail,
-                                    const char* what) const {
+                                    const char* what, bool aged) const {
   // After LOST frames the camera may have moved for as many frames without a measurement: the
   // bound grows with them.
   const SE3 correction = from.Inverse() * to;
-  const double scale = 1.0 + lost_streak_;
+  const double scale = aged ? 1.0 + lost_streak_ : 1.0;
   const double max_m = scale * config_.tracking.max_correction_m;
   const double max_deg = std::min(180.0, scale * config_.tracking.max_correction_deg);
   const bool ok = correction.Within(max_m, max_deg);
@@ -449,12 +542,17 @@ void Tracker::RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepar
   keyframe_features_.push_back(KeyframeFeatures{frame, pose, std::move(prepared.features),
                                                 prepared.depth_from_rgb, prepared.twist,
                                                 prepared.shutter});
-  while (static_cast<int>(keyframe_features_.size()) > config_.anchor.keyframes)
+  const int keep = std::max(config_.anchor.keyframes, config_.relocalize.keyframes);
+  while (static_cast<int>(keyframe_features_.size()) > keep)
     keyframe_features_.erase(keyframe_features_.begin());
 }
 
 void Tracker::UpdateMotionModel(const TrackingResult& r) {
   if (Relocalizing()) return;  // the motion since the last good pose is unknown
+  if (r.relocalized) {
+    have_velocity_ = false;  // a jump, not a velocity: the next frame is predicted standing still
+    return;
+  }
   const bool first_velocity = !have_velocity_;
   if (r.alignment.degenerate_directions > 0 && have_velocity_) {
     // Part of the motion was not observed (it is the prediction itself): do not feed it back

@@ -117,6 +117,51 @@ TEST_F(PipelineTest, LostFramesAreReportedAndThePipelineContinues) {
   EXPECT_GT(g.size(), 100u);
 }
 
+// A blackout of 12 frames (a covered lens, a decoder that failed), four times longer than the
+// motion model may bridge on its own: the frames are LOST, the first frame after it is
+// re-localised against the keyframes, the lost poses are interpolated across the gap, and the
+// run's ATE stays within twice the uninterrupted run's (the reliability bar).
+TEST(PipelineBlackout, ABlackoutIsRelocalisedAndBridgedWithinTwiceTheUninterruptedAte) {
+  test::TempDir dir;
+  synth::SynthOptions o;
+  o.preset = "office1";
+  o.frames = 48;
+  o.width = 212;
+  o.height = 120;
+  ThreadPool pool(2);
+  synth::Synthesize(o, dir / "seq", pool);
+  const io::Sequence seq = io::OpenSequence(dir / "seq");
+  PipelineConfig cfg;
+  cfg.backend.threaded = false;  // the same backend solves in both runs
+  std::vector<int> blackout;
+  for (int i = 16; i < 28; ++i) blackout.push_back(i);
+  BlankingSource none({}), dark(blackout);
+  const PipelineResult base = RunPipeline(seq, none, cfg, pool);
+  const PipelineResult r = RunPipeline(seq, dark, cfg, pool);
+  ASSERT_EQ(r.lost_frames, 12);
+  for (int i : blackout) {
+    EXPECT_EQ(r.frames[i].status, tracking::TrackingStatus::kLost) << i;
+    EXPECT_TRUE(r.frames[i].bridged) << i;
+  }
+  // Beyond the motion model's frames only a re-localisation ends the loss (depth-less frames are
+  // LOST for their own reason first).
+  EXPECT_EQ(r.frames[27].lost_reason, tracking::LostReason::kTooFewDepthPoints);
+  EXPECT_TRUE(r.frames[28].ok()) << r.frames[28].lost_detail;
+  EXPECT_TRUE(r.frames[28].relocalized);
+  EXPECT_EQ(r.bridged_frames, 12);
+  const RunMetrics mb =
+      EvaluateRun(seq, base, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
+  const RunMetrics m =
+      EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
+  EXPECT_EQ(m.bridged_frames, 12);
+  EXPECT_GE(m.relocalized_frames, 1);
+  EXPECT_LT(m.ate_se3.rmse, 2 * mb.ate_se3.rmse + 1e-3)
+      << "blackout " << m.ate_se3.rmse << " m, uninterrupted " << mb.ate_se3.rmse << " m";
+  // The camera moved during the blackout: holding the last pose would not have scored this.
+  const SE3 moved = (*seq.GroundTruthPose(15)).Inverse() * *seq.GroundTruthPose(28);
+  EXPECT_GT(moved.TranslationNorm(), 5 * m.ate_se3.rmse) << moved.TranslationNorm();
+}
+
 // A keyframe is in the tracking target the moment it is queued, before the mapper thread seeds it.
 TEST_F(PipelineTest, QueuedKeyframesAreInTheTargetAtOnce) {
   const io::Sequence seq = io::OpenSequence(*dir_ / "seq");

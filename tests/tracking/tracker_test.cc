@@ -180,6 +180,53 @@ TEST(Tracker, APoseFartherFromTheLastOneThanTheBoundIsNotAccepted) {
   EXPECT_LT((truth(4).Inverse() * back.world_from_cam).TranslationNorm(), 0.003);
 }
 
+// The camera jumps back to where it was 32 frames earlier (frames the sensor dropped): 0.45 m and
+// 13 deg from the last pose, three times what a frame may move. The alignment from the prediction
+// is refused, and the frame is re-localised against the earlier keyframes instead of being taken
+// to a wrong surface within the bound; tracking goes on from there. With re-localisation off the
+// jump is LOST, never accepted wrongly.
+TEST(Tracker, AJumpBackToAnEarlierPlaceIsRelocalisedAgainstEarlierKeyframes) {
+  auto truth = [](int i) {
+    return SE3(so3::Exp(Vec3(0.0, 0.007 * i, 0.0)), Vec3(0.014 * i, 0.0, -0.3 + 0.004 * i));
+  };
+  for (const int keyframes : {100, 0}) {
+    Harness run(true);
+    run.config.relocalize.keyframes = keyframes;
+    run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, truth(0));
+    for (int i = 0; i < 40; ++i) {
+      const TrackingResult r = run.Frame(i, truth(i));
+      ASSERT_TRUE(r.ok()) << "frame " << i << ": " << r.lost_detail;
+      ASSERT_LT((truth(i).Inverse() * r.world_from_cam).TranslationNorm(), 0.01) << i;
+    }
+    const SE3 jump = truth(39).Inverse() * truth(7);
+    ASSERT_GT(jump.TranslationNorm(), 3 * run.config.tracking.max_correction_m);
+    int recovered = -1;
+    for (int k = 0; k < 5; ++k) {
+      const TrackingResult r = run.Frame(40 + k, truth(7 + k));
+      const double err = (truth(7 + k).Inverse() * r.world_from_cam).TranslationNorm();
+      if (r.ok()) {
+        // Never a wrong pose passed off as tracked.
+        EXPECT_LT(err, 0.01) << "keyframes " << keyframes << ", frame " << 40 + k << ", "
+                             << r.retracked;
+        if (recovered < 0) {
+          recovered = k;
+          EXPECT_TRUE(r.relocalized);
+        }
+      } else {
+        EXPECT_EQ(r.lost_reason, LostReason::kCorrectionTooLarge) << r.lost_detail;
+      }
+    }
+    if (keyframes > 0) {
+      EXPECT_EQ(recovered, 0) << "the jump frame itself is re-localised";
+    } else {
+      EXPECT_NE(recovered, 0) << "without the history the jump cannot be accepted";
+    }
+  }
+  TrackerConfig c;
+  c.relocalize.min_inliers = 2;
+  test::ExpectErrorContaining([&] { c.Validate(); }, {"relocalize.min_inliers must be"});
+}
+
 // A flat wall filling the view: depth alone cannot tell a slide along it (three directions
 // unobserved). Without anchors every frame is OK (it matches the map) but reported as a weak view.
 TEST(Tracker, AFlatWallWithoutAnchorsIsReportedAsAWeakView) {

@@ -118,6 +118,7 @@ struct PipelineResult {
   std::optional<MapQuality> map_quality;            // photometric maps
   int keyframes = 0;
   int lost_frames = 0;
+  int bridged_frames = 0;  // LOST frames whose poses were interpolated after re-localisation
   // How backend corrections reached the map during the run (backend.feedback), how often, and
   // how many keyframes they moved in all.
   Feedback feedback = Feedback::kNone;
@@ -150,6 +151,7 @@ struct RunMetrics {
   bool has_observed = false;
   eval::ReconResult recon_observed;  // against the part of it the ground-truth views saw
   int frames = 0, lost_frames = 0, keyframes = 0;
+  int bridged_frames = 0, relocalized_frames = 0;
   std::map<std::string, int> status_counts;  // "initialized" / "ok" / "lost" -> frames
   std::vector<int> lost_frame_indices;
   int weak_frames = 0;  // OK frames tracked in a weak view (TrackingResult::weak_view)

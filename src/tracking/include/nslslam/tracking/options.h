@@ -316,6 +316,43 @@ struct TrackingOptions {
   }
 };
 
+// Re-localisation against earlier keyframes (a blackout, a covered lens, frames dropped by the
+// sensor): the current keypoints are matched exhaustively against the keyframes of a longer
+// history than the anchors', the candidates with the most matches are verified together by 3D-3D
+// RANSAC, and a pose with enough inliers starts the alignment. Such a pose is independent of the
+// motion model, so it may lie farther from the last pose than a frame's motion bound: it is tried
+// after a LOST frame, and when the alignment from the prediction proposed a correction too large
+// (the camera jumped), before the alignments that drop the anchors.
+struct RelocalizeOptions {
+  int keyframes = 100;  // ~1000 frames at a keyframe per 10; ~13 MB of ORB features
+  int candidates = 4;
+  // Chance matches rarely pass a 5 cm 3D-3D RANSAC in numbers, and the dense alignment from the
+  // pose must agree as well. A 1 s jump on the hand-held tier (office0) had 24 inliers, and its
+  // pose was right to 1.4 cm.
+  int min_inliers = 20;
+  int ransac_iterations = 512;
+  // A frame after up to this many LOST frames may still be aligned from the motion model's
+  // prediction (a short dropout: the bound grows with each frame lost); after more, only a
+  // re-localised pose ends the loss. On the hand-held tier a 1 s blackout ended in a 0.67 m
+  // wrong pose from the prediction (room1) before this rule.
+  int max_predicted_frames = 3;
+
+  void Validate() const;
+  template <typename V>
+  void VisitFields(V&& v) {
+    v("keyframes", keyframes,
+      "keyframes whose features are kept to re-localise against (0 = off: after a LOST frame only "
+      "the anchors' latest keyframes are matched, and a jump stays LOST)");
+    v("candidates", candidates,
+      "keyframes with the most descriptor matches verified together by RANSAC");
+    v("min_inliers", min_inliers,
+      "RANSAC inliers a re-localised pose needs (it may lie beyond the motion bound)");
+    v("ransac_iterations", ransac_iterations, "RANSAC hypotheses of a re-localisation");
+    v("max_predicted_frames", max_predicted_frames,
+      "after more LOST frames than this only a re-localised pose ends the loss (with anchors)");
+  }
+};
+
 // Everything the tracker needs, in one place.
 struct TrackerConfig {
   TrackingOptions tracking;
@@ -324,6 +361,7 @@ struct TrackerConfig {
   GicpOptions gicp;
   AnchorOptions anchor;
   KeyframeOptions keyframes;
+  RelocalizeOptions relocalize;
   void Validate() const;
 };
 

@@ -42,6 +42,7 @@ enum class LostReason {
   kTooFewCorrespondences,  // fewer than tracking.gicp.min_correspondences at the fine gate
   kLowInlierRatio,         // overlap with the map below tracking.min_inlier_ratio
   kCorrectionTooLarge,     // moved farther from the prediction than tracking.max_correction_*
+  kNotRelocalized,  // lost for longer than relocalize.max_predicted_frames and not re-localised
 };
 
 enum class KeyframeKind { kNone, kFirst, kTracking, kMapping };
@@ -63,7 +64,8 @@ struct nsl::EnumNames<nsl::tracking::LostReason> {
       {tracking::LostReason::kNonFinitePose, "non_finite_pose"},
       {tracking::LostReason::kTooFewCorrespondences, "too_few_correspondences"},
       {tracking::LostReason::kLowInlierRatio, "low_inlier_ratio"},
-      {tracking::LostReason::kCorrectionTooLarge, "correction_too_large"}};
+      {tracking::LostReason::kCorrectionTooLarge, "correction_too_large"},
+      {tracking::LostReason::kNotRelocalized, "not_relocalized"}};
 };
 template <>
 struct nsl::EnumNames<nsl::tracking::KeyframeKind> {
@@ -94,7 +96,12 @@ struct TrackingResult {
   // OK, but depth alone left a direction nearly unobserved and no anchors constrained it
   // (TrackingOptions::weak_view_ratio): the pose may drift in that direction.
   bool weak_view = false;
-  bool relocalized = false;  // this frame followed a LOST frame
+  // This frame followed a LOST frame, or its pose came from re-localising against earlier
+  // keyframes (TrackerConfig::relocalize) after the camera jumped.
+  bool relocalized = false;
+  // LOST, and its pose was interpolated between the poses around the loss once tracking recovered
+  // (set by the pipeline; the motion model's extrapolation until then).
+  bool bridged = false;
   // The alignment from the prediction proposed a correction too large to trust and this start
   // was kept instead ("the last pose", "the prediction without anchors", ...); empty otherwise.
   std::string retracked;
@@ -178,6 +185,9 @@ class Tracker {
     std::vector<Anchor> anchors;
     std::vector<AnchorSource> sources;  // one per anchor
     RansacResult ransac;
+    // Exhaustive matches against the history's best keyframes (Relocalize): the RANSAC pose is
+    // evidence of its own, independent of the motion model.
+    bool relocalization = false;
   };
 
   // The steps of Track, in order.
@@ -192,21 +202,37 @@ class Tracker {
   void SettleExposure(const SE3& world_from_cam, const SE3& depth_from_rgb,
                       PreparedFrame& frame) const;
   AnchorMatch MatchAnchors(const PreparedFrame& frame, TrackingResult* r) const;
+  // Matches the frame's keypoints exhaustively against the remembered keyframes, verifies the
+  // candidates with the most matches by RANSAC; nullopt unless tracking.relocalize.min_inliers
+  // agree.
+  std::optional<AnchorMatch> Relocalize(const PreparedFrame& frame) const;
   GicpResult Align(const PreparedFrame& frame, const AnchorMatch& anchors, const SE3& start,
                    bool use_anchors) const;
   // The verdict on an alignment from `start`: kNone when the data supports it and it lies within
-  // the bound of both `start` and the last pose, else why not (and the detail).
-  LostReason Judge(const GicpResult& alignment, const SE3& start, std::string* detail) const;
+  // the bound of both `start` and the last pose (of `start` alone when the start is a
+  // re-localisation), else why not (and the detail).
+  LostReason Judge(const GicpResult& alignment, const SE3& start, std::string* detail,
+                   bool relocalized_start = false) const;
   // Whether `to` is within tracking.max_correction_* of `from` (scaled by the frames lost since the
   // last accepted one); writes the verdict's detail when not and detail is given.
+  // aged: the bound grows with the frames lost (a start that is a prediction); false for a start
+  // measured in this frame.
   bool WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail = nullptr,
-                             const char* what = "correction from the start") const;
+                             const char* what = "correction from the start",
+                             bool aged = true) const;
   // After a too-large correction: aligns again from the other starts; kNone and r->alignment set
   // when one is accepted, else kCorrectionTooLarge with `detail` extended.
   LostReason Retrack(const PreparedFrame& frame, const AnchorMatch& anchors, const SE3& first_start,
                      TrackingResult* r, std::string* detail);
   // The last frame was LOST: this one re-localises (wider gate, exhaustive matching).
   bool Relocalizing() const { return lost_streak_ > 0; }
+  // Whether a LOST stretch can end by re-localisation (anchors and relocalize.keyframes on).
+  bool CanRelocalize() const { return extractor_ != nullptr && config_.relocalize.keyframes > 0; }
+  // Lost for longer than a short dropout of a moving camera (relocalize.max_predicted_frames) while
+  // re-localisation is possible: the prediction no longer bounds the pose.
+  bool LongLoss() const {
+    return CanRelocalize() && lost_streak_ > config_.relocalize.max_predicted_frames;
+  }
   void Lose(LostReason reason, std::string detail, TrackingResult* r);
   void Accept(PreparedFrame& frame, TrackingResult* r);
   void RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared);
@@ -221,9 +247,14 @@ class Tracker {
                              const SE3& start, const SE3& world_from_cam);
 
   // predicted: world_from_cam expected for the current frame (guided matching), or null
-  // (exhaustive matching). sources: where each returned anchor came from.
-  std::vector<Anchor> MakeAnchors(const FeatureSet& current, const SE3* predicted, int* candidates,
-                                  RansacResult* ransac, std::vector<AnchorSource>* sources) const;
+  // (exhaustive matching). keyframes: indices into keyframe_features_ to match against.
+  // sources: where each returned anchor came from.
+  std::vector<Anchor> MakeAnchors(const FeatureSet& current, const SE3* predicted,
+                                  const std::vector<size_t>& keyframes, int min_inliers,
+                                  int ransac_iterations, int* candidates, RansacResult* ransac,
+                                  std::vector<AnchorSource>* sources) const;
+  // The latest tracking.anchor.keyframes of the remembered keyframes (indices).
+  std::vector<size_t> AnchorKeyframes() const;
 
   PinholeCamera camera_;
   TrackerConfig config_;
@@ -232,6 +263,8 @@ class Tracker {
   SE3 initial_pose_;
   std::unique_ptr<FeatureExtractor> extractor_;
   std::unique_ptr<PreparedTarget> target_;
+  // The latest keyframes' features, oldest first: the anchors match the last
+  // tracking.anchor.keyframes, a re-localisation all of them (tracking.relocalize.keyframes).
   std::vector<KeyframeFeatures> keyframe_features_;
   int frames_ = 0;
   bool have_last_ = false, have_velocity_ = false;
