@@ -205,7 +205,8 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("--set", ctx.flags.sets, "override one config value: section.key=value")
       ->type_name("KEY=VALUE");
-  app.add_option("--threads", ctx.flags.threads, "worker threads (0 = all cores)")
+  app.add_option("--threads", ctx.flags.threads,
+                 "worker threads (0 = all cores; 1 = one thread in all, reproducible)")
       ->check(CLI::Range(0, 1024));
   app.add_option("--log-level", ctx.flags.log_level, "debug | info | warn | error | off")
       ->capture_default_str();

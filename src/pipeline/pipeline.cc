@@ -51,6 +51,11 @@ SE3 InitialPose(const io::Sequence& seq, const PipelineOptions& o) {
   return SE3();
 }
 
+// A one-thread pool runs the whole pipeline in the caller's thread: the backend solves inside
+// AddFrame and the mapper steps after each keyframe, so that what reaches tracking does not
+// depend on timing and two runs give byte-identical outputs (but for the timings).
+bool Reproducible(const ThreadPool& pool) { return pool.size() == 1; }
+
 // One run over a sequence: the stages a frame passes through, each timed into stage_seconds.
 class Run {
  public:
@@ -68,7 +73,9 @@ class Run {
     res_.depth_source = depth.name();
     res_.map_kind = cfg.mapping.kind();
     if (cfg.backend.enabled) {
-      backend_ = std::make_unique<backend::Backend>(cam_, cfg.backend);
+      backend::BackendOptions backend = cfg.backend;
+      backend.threaded = backend.threaded && !Reproducible(pool);
+      backend_ = std::make_unique<backend::Backend>(cam_, backend);
       res_.feedback = cfg.backend.feedback;
       segments_.emplace(cfg.fusion);
       if (cfg.backend.window_ba && cfg.backend.feedback != Feedback::kNone)
@@ -334,7 +341,9 @@ std::unique_ptr<Map> CreateMap(const PipelineConfig& cfg, ThreadPool& pool) {
     case MapKind::kOptimizedGaussians: {
       gsmap::MapOptions map = cfg.map;
       map.feedback = cfg.backend.feedback;  // the one place the choice is configured
-      return std::make_unique<OptimizedGaussianMap>(map, cfg.mapper, cfg.tracker.map, window,
+      gsmap::MapperOptions mapper = cfg.mapper;
+      mapper.async = mapper.async && !Reproducible(pool);
+      return std::make_unique<OptimizedGaussianMap>(map, mapper, cfg.tracker.map, window,
                                                     cfg.tracker.source.eigen_floor, &pool);
     }
   }

@@ -110,6 +110,40 @@ TEST_F(RunCli, AnchorsOffAndFrameLimitViaConfig) {
   EXPECT_EQ(m["tracking"]["mean_anchor_count"].get<double>(), 0.0);
 }
 
+// With one thread the whole run (the backend's solves, the optimised map's mapper) happens in
+// the caller's thread: two runs write the same bytes, but for the timings (timings.json and each
+// frame's "ms" in tracking_frames.json).
+TEST_F(RunCli, OneThreadGivesByteIdenticalOutputs) {
+  for (const std::string extra : {"", " --set mapping.enabled=true"}) {
+    std::vector<std::string> outs;
+    for (int k = 0; k < 2; ++k) {
+      outs.push_back(*dir_ / ("run_det" + std::to_string(k)));
+      ASSERT_EQ(Sh("--threads 1 run --sequence " + (*dir_ / "seq") + " --out " + outs.back() +
+                       " --depth sgm --frames 12" + extra,
+                   *dir_ / "det.log"),
+                0)
+          << Slurp(*dir_ / "det.log");
+    }
+    int compared = 0;
+    for (const auto& e : std::filesystem::directory_iterator(outs[0])) {
+      const std::string name = e.path().filename().string();
+      if (name == "timings.json") continue;
+      std::string a = Slurp(outs[0] + "/" + name), b = Slurp(outs[1] + "/" + name);
+      if (name == "tracking_frames.json") {
+        auto ja = nlohmann::json::parse(a), jb = nlohmann::json::parse(b);
+        for (auto* j : {&ja, &jb})
+          for (auto& f : *j) f.erase("ms");
+        a = ja.dump();
+        b = jb.dump();
+      }
+      EXPECT_FALSE(a.empty()) << name;
+      EXPECT_TRUE(a == b) << name << " differs between two one-thread runs" << extra;
+      ++compared;
+    }
+    EXPECT_GE(compared, 5) << extra;  // trajectory, metrics, frames, reconstruction, Gaussians
+  }
+}
+
 TEST_F(RunCli, TheTsdfMeshIsWrittenOnRequestAndItsOptionsAreChecked) {
   const std::string out = *dir_ / "run_mesh";
   ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") + " --out " + out +

@@ -20,7 +20,9 @@ struct ThreadOptions {
   int Resolved() const;  // the actual count (>= 1)
   template <typename V>
   void VisitFields(V&& v) {
-    v("num_threads", num_threads, "worker threads; 0 = all hardware threads");
+    v("num_threads", num_threads,
+      "worker threads; 0 = all hardware threads; 1 = the whole run in one thread (the backend "
+      "and the mapper too): two runs give byte-identical outputs but for their timings");
   }
 };
 
