@@ -218,6 +218,7 @@ int main(int argc, char** argv) {
   AddDepthCommand(app, ctx);
   AddEvalCommand(app, ctx);
   AddRenderCommand(app, ctx);
+  AddExportCommand(app, ctx);
   AddConfigCommand(app, ctx);
   AddInfoCommand(app, ctx);
   AddDemoCommand(app, ctx);

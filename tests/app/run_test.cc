@@ -144,6 +144,29 @@ TEST_F(RunCli, OneThreadGivesByteIdenticalOutputs) {
   }
 }
 
+// export colmap: the run's poses and reconstruction as a COLMAP text model, one image per frame.
+TEST_F(RunCli, ExportColmapWritesTheRunAsATextModel) {
+  const std::string out = *dir_ / "run_colmap";
+  ASSERT_EQ(Sh("--threads 2 run --sequence " + (*dir_ / "seq") + " --out " + out + " --frames 6",
+               *dir_ / "colmap_run.log"),
+            0)
+      << Slurp(*dir_ / "colmap_run.log");
+  const std::string model = *dir_ / "colmap";
+  ASSERT_EQ(Sh("export colmap --run " + out + " --out " + model, *dir_ / "colmap.json"), 0)
+      << Slurp(*dir_ / "colmap.json");
+  const auto j = nlohmann::json::parse(Slurp(*dir_ / "colmap.json"));
+  EXPECT_EQ(j["images"].get<int>(), 6);
+  EXPECT_EQ(j["frames_without_pose"].get<int>(), 14);  // the sequence has 20 frames
+  EXPECT_GT(j["points"].get<int>(), 100);
+  const std::string images = Slurp(model + "/images.txt");
+  EXPECT_NE(images.find(" 1 000005.png\n"), std::string::npos) << images;
+  EXPECT_NE(Slurp(model + "/cameras.txt").find("1 PINHOLE 212 120 "), std::string::npos);
+  // A folder that is not a run names what is missing.
+  EXPECT_NE(Sh("export colmap --run " + (*dir_ / "seq") + " --out " + model, *dir_ / "bad.log"), 0);
+  EXPECT_NE(Slurp(*dir_ / "bad.log").find("metrics.json"), std::string::npos)
+      << Slurp(*dir_ / "bad.log");
+}
+
 TEST_F(RunCli, TheTsdfMeshIsWrittenOnRequestAndItsOptionsAreChecked) {
   const std::string out = *dir_ / "run_mesh";
   ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") + " --out " + out +
