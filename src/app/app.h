@@ -109,6 +109,7 @@ void AddRenderCommand(CLI::App& app, Context& ctx);
 void AddDepthCommand(CLI::App& app, Context& ctx);
 void AddRunCommand(CLI::App& app, Context& ctx);
 void AddExportCommand(CLI::App& app, Context& ctx);
+void AddBatchCommand(CLI::App& app, Context& ctx);
 
 // `nslslam run` on one sequence: removes the files of an earlier run from `out`, runs the
 // pipeline, writes trajectory.txt, reconstruction.ply, gaussians.ply, tracking_frames.json,

@@ -219,6 +219,7 @@ int main(int argc, char** argv) {
   AddEvalCommand(app, ctx);
   AddRenderCommand(app, ctx);
   AddExportCommand(app, ctx);
+  AddBatchCommand(app, ctx);
   AddConfigCommand(app, ctx);
   AddInfoCommand(app, ctx);
   AddDemoCommand(app, ctx);

@@ -167,6 +167,49 @@ TEST_F(RunCli, ExportColmapWritesTheRunAsATextModel) {
       << Slurp(*dir_ / "bad.log");
 }
 
+// batch: two shards run their halves of a manifest into one folder each; --summarize gathers
+// them, and a sequence that fails is a row with its error and a non-zero exit, not a stop.
+TEST_F(RunCli, BatchShardsAManifestAndSummarizesItsFolders) {
+  const std::string manifest = *dir_ / "manifest.txt";
+  {
+    std::ofstream m(manifest);
+    m << "# name per line\n"
+      << "seq --name a --set pipeline.max_frames=4\n"
+      << "seq --name b --depth sgm --set pipeline.max_frames=4  # decoded depth\n"
+      << "missing_sequence --name c\n";
+  }
+  const std::string out = *dir_ / "batch";
+  EXPECT_EQ(Sh("batch " + manifest + " --out " + out + " --shard 0/2", *dir_ / "b0.json"), 1)
+      << Slurp(*dir_ / "b0.json");  // entries 0 and 2: c fails
+  EXPECT_EQ(Sh("batch " + manifest + " --out " + out + " --shard 1/2", *dir_ / "b1.json"), 0)
+      << Slurp(*dir_ / "b1.json");
+  const auto s0 = nlohmann::json::parse(Slurp(out + "/summary_shard_0_of_2.json"));
+  ASSERT_EQ(s0["rows"].size(), 2u);
+  EXPECT_EQ(s0["rows"][0]["name"], "a");
+  EXPECT_EQ(s0["rows"][1]["status"], "error");
+  EXPECT_NE(s0["rows"][1]["error"].get<std::string>().find("missing_sequence"), std::string::npos);
+  ASSERT_EQ(Sh("batch " + manifest + " --out " + out + " --summarize", *dir_ / "bs.json"), 1);
+  const auto all = nlohmann::json::parse(Slurp(out + "/summary.json"));
+  ASSERT_EQ(all["rows"].size(), 3u);
+  for (int k : {0, 1}) {
+    EXPECT_EQ(all["rows"][k]["status"], "complete") << k;
+    EXPECT_EQ(all["rows"][k]["frames"], 4) << k;
+    EXPECT_LT(all["rows"][k]["ate_se3_rmse"].get<double>(), 0.05) << k;
+  }
+  EXPECT_EQ(all["rows"][2]["status"], "missing");
+  EXPECT_NE(Slurp(out + "/summary.md").find("| b | complete | 4 |"), std::string::npos);
+  // Bad manifests and shards name the line or the flag.
+  {
+    std::ofstream m(manifest);
+    m << "seq --name a\nseq --name a\n";
+  }
+  EXPECT_NE(Sh("batch " + manifest + " --out " + out, *dir_ / "bad.log"), 0);
+  EXPECT_NE(Slurp(*dir_ / "bad.log").find("manifest.txt:2"), std::string::npos)
+      << Slurp(*dir_ / "bad.log");
+  EXPECT_NE(Sh("batch " + manifest + " --out " + out + " --shard 2/2", *dir_ / "bad.log"), 0);
+  EXPECT_NE(Slurp(*dir_ / "bad.log").find("--shard"), std::string::npos);
+}
+
 TEST_F(RunCli, TheTsdfMeshIsWrittenOnRequestAndItsOptionsAreChecked) {
   const std::string out = *dir_ / "run_mesh";
   ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") + " --out " + out +
