@@ -61,6 +61,9 @@ void TrackingOptions::Validate() const {
   Require(max_correction_deg > 0, "max_correction_deg must be positive");
   Require(std::isfinite(weak_view_ratio) && weak_view_ratio >= 0 && weak_view_ratio < 1,
           "weak_view_ratio must be in [0, 1), got ", weak_view_ratio);
+  Require(std::isfinite(fallback_overlap_share) && fallback_overlap_share >= 0 &&
+              fallback_overlap_share <= 1,
+          "fallback_overlap_share must be in [0, 1], got ", fallback_overlap_share);
 }
 
 void RelocalizeOptions::Validate() const {
@@ -234,6 +237,16 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
     } else {
       r.alignment = Align(frame, anchors, start, /*use_anchors=*/true);
       verdict = Judge(r.alignment, start, &detail, anchors.relocalization);
+      // Ending a loss from the prediction needs the overlap a tracked frame has: after a jump the
+      // prediction's neighbourhood holds a wrong surface that fits barely.
+      const double overlap = config_.tracking.fallback_overlap_share * last_inlier_ratio_;
+      if (verdict == LostReason::kNone && Relocalizing() && !anchors.relocalization &&
+          r.alignment.inlier_ratio < overlap) {
+        verdict = LostReason::kLowInlierRatio;
+        detail = Str("re-localising from the prediction: overlap ", r.alignment.inlier_ratio, " < ",
+                     overlap, " (", config_.tracking.fallback_overlap_share,
+                     " of the last tracked frame's)");
+      }
     }
     if (verdict == LostReason::kCorrectionTooLarge)
       verdict = Retrack(frame, anchors, start, &r, &detail);
@@ -422,6 +435,13 @@ LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& ancho
     GicpResult g = Align(frame, *terms, start, a.use_anchors);
     std::string why;
     if (Judge(g, start, &why, a.relocalize) != LostReason::kNone) continue;
+    // Dropping anchors that disagreed is right when they were wrong (the dense term then fits as
+    // well as before), not when the camera jumped (it fits a wrong surface, barely).
+    const double overlap = config_.tracking.fallback_overlap_share * last_inlier_ratio_;
+    if (had_anchors && !a.use_anchors && g.inlier_ratio < overlap) {
+      *detail += Str("; ", a.name, ": overlap ", g.inlier_ratio, " < ", overlap);
+      continue;
+    }
     r->alignment = std::move(g);
     r->retracked = a.name;
     r->relocalized = r->relocalized || a.relocalize;
@@ -505,6 +525,7 @@ void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {
     RememberKeyframe(r->frame, r->world_from_cam, frame);
   }
   UpdateMotionModel(*r);
+  last_inlier_ratio_ = g.inlier_ratio;
   last_pose_ = r->world_from_cam;
   last_timestamp_ = timestamp_;
   lost_streak_ = 0;

@@ -297,6 +297,13 @@ struct TrackingOptions {
   // the planes' covariances); most views with depth structure 0.01-0.3; the tests' box room down
   // to 0.0035. The margin is thin: this is a report, it does not change the pose.
   double weak_view_ratio = 0.003;
+  // Re-tracking without the anchors after they pulled the pose too far, and ending a loss from
+  // the prediction (not a re-localisation), accept a pose only when its overlap with the map
+  // (inlier ratio) is at least this share of the last accepted frame's.
+  // A camera that jumped 0.5 m (frames dropped) was taken to a wrong surface at 0.32 and 0.49
+  // overlap after 0.85 and 0.94 (hand-held office3, office0); no benchmark sequence re-tracks
+  // this way otherwise.
+  double fallback_overlap_share = 0.8;
 
   void Validate() const;
   template <typename V>
@@ -313,6 +320,9 @@ struct TrackingOptions {
     v("weak_view_ratio", weak_view_ratio,
       "report a frame as a weak view when the dense term's weakest scaled eigenvalue is below "
       "this fraction of its largest and no anchors constrained it (0 = never)");
+    v("fallback_overlap_share", fallback_overlap_share,
+      "re-tracking without the anchors, and ending a loss from the prediction, need this share of "
+      "the last tracked frame's overlap with the map");
   }
 };
 

@@ -270,8 +270,9 @@ class Tracker {
   bool have_last_ = false, have_velocity_ = false;
   int lost_streak_ = 0;  // LOST frames since the last accepted one
   SE3 last_pose_;
-  SE3 velocity_;                   // cam_{k-1}_from_cam_k of the last tracked motion
-  double velocity_seconds_ = NAN;  // the time velocity_ took (NaN: unknown)
+  double last_inlier_ratio_ = 1.0;  // the last accepted frame's overlap with the map
+  SE3 velocity_;                    // cam_{k-1}_from_cam_k of the last tracked motion
+  double velocity_seconds_ = NAN;   // the time velocity_ took (NaN: unknown)
   double last_timestamp_ = NAN, timestamp_ = NAN;  // of last_pose_ and of the current frame
   int last_mapping_keyframe_ = 0;
   // Colour-depth time offset and colour readout (s), and their estimate's information and
