@@ -10,6 +10,13 @@ elseif(NSL_ASAN)
 elseif(NSL_TSAN)
   set(NSL_SANITIZER_FLAGS -fsanitize=thread -fno-omit-frame-pointer)
 endif()
+# GCC's instrumentation defeats the flow analysis behind -Wmaybe-uninitialized, which then reports
+# initialised values (std::regex's NFA states in libstdc++ 12); GCC's manual advises against -Werror
+# with sanitizers. The uninstrumented build keeps the warning as an error.
+set(NSL_SANITIZER_WARNING_FLAGS "")
+if(NSL_SANITIZER_FLAGS AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set(NSL_SANITIZER_WARNING_FLAGS -Wno-maybe-uninitialized)
+endif()
 
 function(nsl_target_defaults target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
@@ -21,7 +28,7 @@ function(nsl_target_defaults target)
     target_compile_options(${target} PRIVATE -march=native)
   endif()
   if(NSL_SANITIZER_FLAGS)
-    target_compile_options(${target} PRIVATE ${NSL_SANITIZER_FLAGS})
+    target_compile_options(${target} PRIVATE ${NSL_SANITIZER_FLAGS} ${NSL_SANITIZER_WARNING_FLAGS})
     target_link_options(${target} PRIVATE ${NSL_SANITIZER_FLAGS})
   endif()
 endfunction()
