@@ -302,7 +302,7 @@ TEST_F(RunCli, SgmDepthRunsAndBadInputFailsWithOneLine) {
   const std::string err = Slurp(log);
   EXPECT_NE(err.find("not built in this build"), std::string::npos) << err;
   EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
-  EXPECT_NE(Sh("run --sequence " + (*dir_ / "nope") + " --out " + (*dir_ / "y"), log), 0);
+  EXPECT_EQ(Sh("run --sequence " + (*dir_ / "nope") + " --out " + (*dir_ / "y"), log), 1);
   EXPECT_EQ(Sh("run --sequence " + (*dir_ / "seq") + " --out " + (*dir_ / "z") +
                    " --set tracking.gicp.fine_gate=-1",
                log),
