@@ -220,6 +220,7 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
         anchors.relocalization = CanRelocalize();
       } else {
         const Stopwatch t;
+        anchors.relocalization_tried = true;
         if (std::optional<AnchorMatch> found = Relocalize(frame)) anchors = std::move(*found);
         r.ms.anchors += t.Ms();
       }
@@ -239,14 +240,9 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
       verdict = Judge(r.alignment, start, &detail, anchors.relocalization);
       // Ending a loss from the prediction needs the overlap a tracked frame has: after a jump the
       // prediction's neighbourhood holds a wrong surface that fits barely.
-      const double overlap = config_.tracking.fallback_overlap_share * last_inlier_ratio_;
       if (verdict == LostReason::kNone && Relocalizing() && !anchors.relocalization &&
-          r.alignment.inlier_ratio < overlap) {
+          !OverlapsLikeATrackedFrame(r.alignment, "re-localising from the prediction", &detail))
         verdict = LostReason::kLowInlierRatio;
-        detail = Str("re-localising from the prediction: overlap ", r.alignment.inlier_ratio, " < ",
-                     overlap, " (", config_.tracking.fallback_overlap_share,
-                     " of the last tracked frame's)");
-      }
     }
     if (verdict == LostReason::kCorrectionTooLarge)
       verdict = Retrack(frame, anchors, start, &r, &detail);
@@ -410,7 +406,7 @@ LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& ancho
   // The camera may have jumped (frames dropped, a moved sensor): a pose the earlier keyframes
   // support, before the anchors are given up (they would otherwise be outvoted by a dense
   // alignment that found a wrong surface within the bound).
-  if (frame.anchors_on && !anchors.relocalization)
+  if (frame.anchors_on && !anchors.relocalization && !anchors.relocalization_tried)
     attempts.push_back({"a re-localisation against earlier keyframes", SE3(), true, true});
   if (had_anchors) {
     attempts.push_back({"the prediction without anchors", r->predicted, false});
@@ -437,9 +433,8 @@ LostReason Tracker::Retrack(const PreparedFrame& frame, const AnchorMatch& ancho
     if (Judge(g, start, &why, a.relocalize) != LostReason::kNone) continue;
     // Dropping anchors that disagreed is right when they were wrong (the dense term then fits as
     // well as before), not when the camera jumped (it fits a wrong surface, barely).
-    const double overlap = config_.tracking.fallback_overlap_share * last_inlier_ratio_;
-    if (had_anchors && !a.use_anchors && g.inlier_ratio < overlap) {
-      *detail += Str("; ", a.name, ": overlap ", g.inlier_ratio, " < ", overlap);
+    if (had_anchors && !a.use_anchors && !OverlapsLikeATrackedFrame(g, a.name, &why)) {
+      *detail += "; " + why;
       continue;
     }
     r->alignment = std::move(g);
@@ -480,6 +475,16 @@ LostReason Tracker::Judge(const GicpResult& g, const SE3& start, std::string* de
       !WithinCorrectionBound(last_pose_, g.world_from_source, detail, "motion from the last pose"))
     return LostReason::kCorrectionTooLarge;
   return LostReason::kNone;
+}
+
+bool Tracker::OverlapsLikeATrackedFrame(const GicpResult& g, const char* what,
+                                        std::string* detail) const {
+  const double share = config_.tracking.fallback_overlap_share;
+  const double overlap = share * last_inlier_ratio_;
+  if (g.inlier_ratio >= overlap) return true;
+  *detail = Str(what, ": overlap ", g.inlier_ratio, " < ", overlap, " (", share,
+                " of the last tracked frame's)");
+  return false;
 }
 
 bool Tracker::WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail,

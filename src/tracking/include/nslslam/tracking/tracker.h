@@ -188,6 +188,8 @@ class Tracker {
     // Exhaustive matches against the history's best keyframes (Relocalize): the RANSAC pose is
     // evidence of its own, independent of the motion model.
     bool relocalization = false;
+    // Relocalize ran for this frame and found nothing (re-tracking would repeat it in vain).
+    bool relocalization_tried = false;
   };
 
   // The steps of Track, in order.
@@ -215,6 +217,11 @@ class Tracker {
                    bool relocalized_start = false) const;
   // Whether `to` is within tracking.max_correction_* of `from` (scaled by the frames lost since the
   // last accepted one); writes the verdict's detail when not and detail is given.
+  // Whether the alignment's overlap with the map (inlier ratio) is at least
+  // tracking.fallback_overlap_share of the last accepted frame's; writes "what: ..." to detail
+  // when not.
+  bool OverlapsLikeATrackedFrame(const GicpResult& alignment, const char* what,
+                                 std::string* detail) const;
   // aged: the bound grows with the frames lost (a start that is a prediction); false for a start
   // measured in this frame.
   bool WithinCorrectionBound(const SE3& from, const SE3& to, std::string* detail = nullptr,
