@@ -91,6 +91,8 @@ void PrintJson(const nlohmann::json& j);
 void CreateOutputDirectory(const std::string& path);
 // Writes JSON to a file (io::WriteFileAtomically), throwing nsl::Error on failure.
 void WriteJsonFile(const std::string& path, const nlohmann::json& j);
+// Reads a JSON file, throwing nsl::Error naming it when it cannot be read or parsed.
+nlohmann::json ReadJsonFile(const std::string& path);
 // What a command calls before it writes into `dir`: removes the files an earlier run of it left
 // there, those `owned` accepts and their temporaries (io::RemoveOutputs), so that none of them
 // poses as a file of this run. Other files stay.

@@ -83,12 +83,11 @@ std::pair<int, int> ParseShard(const std::string& s) {
 // A summary row from a result folder: what its metrics.json and timings.json say.
 nlohmann::json RowOf(const BatchEntry& e, const fs::path& dir, const std::string& error) {
   nlohmann::json row = {{"name", e.name}, {"sequence", e.sequence}};
+  // A folder a run did not reach, or left unreadable, has no numbers: null, not an error.
   auto read = [](const fs::path& p) -> nlohmann::json {
-    std::ifstream in(p);
-    if (!in.good()) return nullptr;
     try {
-      return nlohmann::json::parse(in);
-    } catch (const nlohmann::json::exception&) {
+      return ReadJsonFile(p.string());
+    } catch (const Error&) {
       return nullptr;
     }
   };

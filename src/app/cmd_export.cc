@@ -1,11 +1,10 @@
 // nslslam export colmap: a run's poses (and its reconstruction as points) as a COLMAP text model.
 
-#include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "app.h"
+#include "nslslam/eval/ate.h"
 #include "nslslam/io/colmap.h"
 #include "nslslam/io/ply.h"
 #include "nslslam/io/sequence.h"
@@ -24,14 +23,8 @@ struct ExportArgs {
 // The sequence a run folder was made from (metrics.json's "sequence").
 std::string SequenceOfRun(const std::string& run) {
   const std::string metrics = (fs::path(run) / "metrics.json").string();
-  std::ifstream in(metrics);
-  Require(in.good(), metrics, ": cannot be read (is --run a folder written by nslslam run?)");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const nlohmann::json::exception& e) {
-    Fail(metrics, ": not valid JSON (", e.what(), ")");
-  }
+  Require(fs::exists(metrics), metrics, ": missing (is --run a folder written by nslslam run?)");
+  const nlohmann::json j = ReadJsonFile(metrics);
   Require(j.contains("sequence") && j["sequence"].is_string(), metrics,
           ": has no \"sequence\" to take the camera and image names from; give --sequence");
   return j["sequence"].get<std::string>();
@@ -83,20 +76,17 @@ void AddExportCommand(CLI::App& app, Context& ctx) {
       cam = seq.rgb_warp->camera;
       rgb_from_files = seq.rgb_warp->rgb_from_depth.Inverse();
     }
+    std::vector<double> frame_stamps, pose_stamps;
+    for (const io::FrameFiles& f : seq.frames) frame_stamps.push_back(f.timestamp);
+    for (const StampedPose& p : traj) pose_stamps.push_back(p.timestamp);
     std::vector<io::ColmapImage> images;
-    size_t p = 0;
-    int without_pose = 0;
-    for (const io::FrameFiles& f : seq.frames) {
-      while (p + 1 < traj.size() && std::abs(traj[p + 1].timestamp - f.timestamp) <=
-                                        std::abs(traj[p].timestamp - f.timestamp))
-        ++p;
-      if (std::abs(traj[p].timestamp - f.timestamp) > a->max_dt) {
-        ++without_pose;
-        continue;
-      }
-      const std::string name = fs::path(f.rgb).filename().string();
-      images.push_back({name, traj[p].world_from_cam * rgb_from_files});
+    for (const eval::TimestampMatch& m :
+         eval::AssociateTimestamps(frame_stamps, pose_stamps, a->max_dt)) {
+      const std::string name =
+          fs::path(seq.frames[static_cast<size_t>(m.a)].rgb).filename().string();
+      images.push_back({name, traj[static_cast<size_t>(m.b)].world_from_cam * rgb_from_files});
     }
+    const int without_pose = seq.size() - static_cast<int>(images.size());
     Require(!images.empty(), a->trajectory, ": no pose within --max-dt ", a->max_dt,
             " s of a frame of ", a->sequence);
     io::PointCloud points;

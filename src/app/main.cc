@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <variant>
@@ -137,6 +138,16 @@ void CreateOutputDirectory(const std::string& path) {
 
 void WriteJsonFile(const std::string& path, const nlohmann::json& j) {
   io::WriteFileAtomically(path, Sanitize(j).dump(2) + "\n");
+}
+
+nlohmann::json ReadJsonFile(const std::string& path) {
+  std::ifstream in(path);
+  Require(in.good(), path, ": cannot be read");
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    Fail(path, ": not valid JSON (", e.what(), ")");
+  }
 }
 
 void RemovePreviousOutputs(const std::string& dir,
