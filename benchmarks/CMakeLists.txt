@@ -28,6 +28,7 @@ target_link_libraries(sgm_profile PRIVATE nslslam::depth nslslam::io nslslam::sy
 nsl_target_defaults(sgm_profile)
 
 nsl_add_benchmark(bench_backend SOURCES bench_backend.cc DEPS nslslam::backend)
+nsl_add_benchmark(bench_recon SOURCES bench_recon.cc DEPS nslslam::recon)
 nsl_add_benchmark(bench_tracking SOURCES bench_tracking.cc DEPS nslslam::tracking)
 target_include_directories(bench_tracking PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 

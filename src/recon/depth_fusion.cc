@@ -45,9 +45,11 @@ VoxelCloud::Voxel* VoxelCloud::VoxelAt(const Vec3& p) {
   const double limit = static_cast<double>(kVoxelKeyOffset - 1);
   if (!(std::abs(q.x()) <= limit && std::abs(q.y()) <= limit && std::abs(q.z()) <= limit))
     return nullptr;
-  return &voxels_[PackVoxelKey(static_cast<int64_t>(std::floor(q.x())),
-                               static_cast<int64_t>(std::floor(q.y())),
-                               static_cast<int64_t>(std::floor(q.z())))];
+  const uint32_t slot = slots_.Insert(PackVoxelKey(static_cast<int64_t>(std::floor(q.x())),
+                                                   static_cast<int64_t>(std::floor(q.y())),
+                                                   static_cast<int64_t>(std::floor(q.z()))));
+  if (slot == voxels_.size()) voxels_.emplace_back();
+  return &voxels_[slot];
 }
 
 void VoxelCloud::AddPoints(const std::vector<FusedPoint>& points, const SE3& world_from_points) {
@@ -62,19 +64,19 @@ void VoxelCloud::AddPoints(const std::vector<FusedPoint>& points, const SE3& wor
   }
 }
 
-std::vector<uint64_t> VoxelCloud::SortedKeys() const {
-  std::vector<uint64_t> keys;
-  keys.reserve(voxels_.size());
-  for (const auto& kv : voxels_) keys.push_back(kv.first);
-  std::sort(keys.begin(), keys.end());
-  return keys;
+std::vector<uint32_t> VoxelCloud::SlotsByKey() const {
+  const std::vector<uint64_t>& keys = slots_.keys();
+  std::vector<uint32_t> order(keys.size());
+  for (uint32_t s = 0; s < order.size(); ++s) order[s] = s;
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
+  return order;
 }
 
 std::vector<FusedPoint> VoxelCloud::Points() const {
   std::vector<FusedPoint> out;
   out.reserve(voxels_.size());
-  for (uint64_t k : SortedKeys()) {
-    const Voxel& v = voxels_.at(k);
+  for (uint32_t slot : SlotsByKey()) {
+    const Voxel& v = voxels_[slot];
     out.push_back({(v.sum / v.count).cast<float>(), (v.color / v.count).cast<float>(), v.count});
   }
   return out;
@@ -129,8 +131,8 @@ void VoxelCloud::Extract(std::vector<Eigen::Vector3f>* points,
                          std::vector<std::array<uint8_t, 3>>* colors) const {
   points->clear();
   if (colors) colors->clear();
-  for (uint64_t k : SortedKeys()) {
-    const Voxel& v = voxels_.at(k);
+  for (uint32_t slot : SlotsByKey()) {
+    const Voxel& v = voxels_[slot];
     points->push_back((v.sum / v.count).cast<float>());
     if (colors) {
       const Eigen::Vector3d c = v.color / v.count;

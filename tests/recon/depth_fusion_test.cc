@@ -2,6 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <map>
+
+#include "nslslam/core/voxel_key.h"
 #include "test_util.h"
 
 namespace nsl::recon {
@@ -27,6 +33,58 @@ TEST(VoxelCloud, FlatWallAtKnownDistanceFromTwoPoses) {
   for (const auto& p : pts) EXPECT_NEAR(p.z(), 2.0f, 1e-5f);
   // Voxel downsampling: no two points share a voxel.
   for (size_t i = 1; i < pts.size(); ++i) EXPECT_GT((pts[i] - pts[i - 1]).norm(), 0.0f);
+}
+
+// The hashed cloud against a naive one (std::map by voxel key, the same sums in the same pixel
+// order): bitwise the same points and colours, over many voxels and frames, a growing table and
+// voxels revisited from other poses.
+TEST(VoxelCloud, MatchesANaiveMapOfVoxels) {
+  const PinholeCamera cam(120, 120, 79.5, 59.5, 160, 120);
+  FusionOptions o;
+  o.voxel_size = 0.02;
+  VoxelCloud cloud(o);
+  std::map<uint64_t, std::array<double, 7>> naive;  // sum xyz, colour rgb, count
+  DepthImage depth(160, 120);
+  ImageRgb8 rgb(160, 120);
+  for (int f = 0; f < 4; ++f) {
+    for (int y = 0; y < 120; ++y)
+      for (int x = 0; x < 160; ++x) {
+        depth(x, y) =
+            (x + y) % 37 == 0 ? 0.0f : 1.0f + 0.01f * static_cast<float>((x * 7 + y * 3 + f) % 97);
+        rgb(x, y) = Rgb8{static_cast<uint8_t>(x), static_cast<uint8_t>(y), static_cast<uint8_t>(f)};
+      }
+    const SE3 world_from_cam = SE3::Trans(0.05 * f, -0.02 * f, 0.1 * f);
+    cloud.AddFrame(depth, &rgb, cam, world_from_cam);
+    for (int y = 0; y < 120; ++y)
+      for (int x = 0; x < 160; ++x) {
+        const float z = depth(x, y);
+        if (!(z > o.min_depth && z < o.max_depth)) continue;
+        const Vec3 p = world_from_cam * cam.Backproject(x, y, z);
+        const Vec3 q = p / o.voxel_size;
+        auto& v = naive[PackVoxelKey(static_cast<int64_t>(std::floor(q.x())),
+                                     static_cast<int64_t>(std::floor(q.y())),
+                                     static_cast<int64_t>(std::floor(q.z())))];
+        for (int k = 0; k < 3; ++k) v[k] += p[k];
+        v[3] += rgb(x, y).r;
+        v[4] += rgb(x, y).g;
+        v[5] += rgb(x, y).b;
+        v[6] += 1;
+      }
+  }
+  std::vector<Eigen::Vector3f> pts;
+  std::vector<std::array<uint8_t, 3>> colors;
+  cloud.Extract(&pts, &colors);
+  ASSERT_GT(naive.size(), 5000u);
+  ASSERT_EQ(pts.size(), naive.size());
+  size_t i = 0;
+  for (const auto& [key, v] : naive) {
+    const Eigen::Vector3f mean = (Vec3(v[0], v[1], v[2]) / v[6]).cast<float>();
+    ASSERT_EQ(pts[i], mean) << "voxel " << i;
+    for (int k = 0; k < 3; ++k)
+      ASSERT_EQ(colors[i][k],
+                static_cast<uint8_t>(std::lround(std::clamp(v[3 + k] / v[6], 0.0, 255.0))));
+    ++i;
+  }
 }
 
 TEST(VoxelCloud, RejectsMismatchedInput) {

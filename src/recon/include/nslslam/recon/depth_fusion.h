@@ -7,12 +7,12 @@
 #include <array>
 #include <cstdint>
 #include <functional>
-#include <unordered_map>
 #include <vector>
 
 #include "nslslam/core/camera.h"
 #include "nslslam/core/image.h"
 #include "nslslam/core/se3.h"
+#include "nslslam/core/voxel_slots.h"
 #include "nslslam/recon/tsdf.h"
 
 namespace nsl::recon {
@@ -77,9 +77,12 @@ class VoxelCloud {
   };
   // The voxel holding p (null beyond the key range).
   Voxel* VoxelAt(const Vec3& p);
-  std::vector<uint64_t> SortedKeys() const;
+  // The slots of voxels_ in the order of their keys (the output order: independent of the order
+  // in which the voxels were first seen).
+  std::vector<uint32_t> SlotsByKey() const;
   FusionOptions options_;
-  std::unordered_map<uint64_t, Voxel> voxels_;
+  VoxelSlots slots_;
+  std::vector<Voxel> voxels_;  // by slot
 };
 
 // A reconstruction that can follow a corrected trajectory: frames are fused relative to their
