@@ -58,7 +58,8 @@ nsl_add_test(test_tracking SOURCES ${TRACKING_TESTS} DEPS nslslam::tracking)
 # The brute-force references use the inline SquaredDistanceF, which must round as in the library.
 target_compile_options(test_tracking PRIVATE -ffp-contract=off)
 
-nsl_add_test(test_pipeline SOURCES pipeline/pipeline_test.cc pipeline/feedback_test.cc DEPS nslslam::pipeline nslslam::synth)
+nsl_add_test(test_pipeline SOURCES pipeline/pipeline_test.cc pipeline/feedback_test.cc
+  pipeline/frame_queue_test.cc DEPS nslslam::pipeline nslslam::synth)
 
 file(GLOB BACKEND_TESTS CONFIGURE_DEPENDS backend/*_test.cc)
 nsl_add_test(test_backend SOURCES ${BACKEND_TESTS} DEPS nslslam::backend nslslam::tracking)

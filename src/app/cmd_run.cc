@@ -8,6 +8,7 @@
 #include <array>
 #include <atomic>
 #include <filesystem>
+#include <optional>
 
 #include "app.h"
 #include "nslslam/core/log.h"
@@ -112,10 +113,16 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   const Stopwatch total;
   const pipeline::PipelineConfig cfg = PipelineConfigOf(ctx.config, a);
   ThreadPool pool(ctx.config.threads);
+  // With pipeline.prefetch the decoder runs ahead on the frame queue's thread, with workers of its
+  // own: ParallelFor calls on one pool from two threads take turns, which would make decoding
+  // and tracking take turns again.
+  std::optional<ThreadPool> depth_pool;
+  if (cfg.pipeline.prefetch > 0 && pool.size() > 1) depth_pool.emplace(pool.size());
   const io::Sequence seq = io::OpenSequence(a.sequence, ctx.config.sequence);
   pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
   pipeline::RegisterDecoderSources(&registry, ctx.config.depth);
-  std::unique_ptr<pipeline::DepthSource> depth = registry.Create(cfg.pipeline.depth, seq, pool);
+  std::unique_ptr<pipeline::DepthSource> depth =
+      registry.Create(cfg.pipeline.depth, seq, depth_pool ? *depth_pool : pool);
   CreateOutputDirectory(a.out);
   const fs::path out(a.out);
   RemovePreviousOutputs(a.out, IsRunOutput);

@@ -9,6 +9,7 @@
 #include "nslslam/core/log.h"
 #include "nslslam/core/timer.h"
 #include "nslslam/pipeline/feedback.h"
+#include "nslslam/pipeline/frame_queue.h"
 #include "nslslam/pipeline/optimized_gaussian_map.h"
 #include "nslslam/tracking/depth_keyframe_map.h"
 
@@ -84,24 +85,49 @@ class Run {
                   " \"Backend: BA window\"); backend.feedback=none keeps its corrections out of "
                   "tracking");
     }
-    for (const char* s : {"load", "depth", "tracking", "map", "backend", "reconstruction"})
+    for (const char* s : {"load", "depth", "wait", "tracking", "map", "backend", "reconstruction"})
       res_.stage_seconds[s] = 0;
   }
 
-  io::Frame Load(int i) {
-    const Stopwatch t;
-    io::Frame f = seq_.Load(i, depth_.parts() | io::kRgb);
-    res_.stage_seconds["load"] += t.Seconds();
+  // Loads frame i and decodes its depth: the front end, which may run on the FrameQueue's thread
+  // (it touches nothing of the run but the depth source, which only it uses during the loop).
+  DecodedFrame Produce(int i) {
+    DecodedFrame f;
+    f.index = i;
+    Stopwatch t;
+    f.frame = seq_.Load(i, depth_.parts() | io::kRgb);
+    f.load_s = t.Seconds();
+    t.Restart();
+    f.depth = depth_.Depth(f.frame);
+    f.depth_s = t.Seconds();
+    Require(f.depth.SameSize(cam_.width, cam_.height), "depth source '", depth_.name(), "': frame ",
+            i, " is ", f.depth.width(), "x", f.depth.height(), ", the RGB camera ", cam_.width, "x",
+            cam_.height);
     return f;
   }
 
-  DepthImage Depth(const io::Frame& frame, int i) {
-    const Stopwatch t;
-    DepthImage d = depth_.Depth(frame);
-    res_.stage_seconds["depth"] += t.Seconds();
-    Require(d.SameSize(cam_.width, cam_.height), "depth source '", depth_.name(), "': frame ", i,
-            " is ", d.width(), "x", d.height(), ", the RGB camera ", cam_.width, "x", cam_.height);
-    return d;
+  // A produced frame enters the run: its front-end times are counted.
+  void Take(const DecodedFrame& f) {
+    res_.stage_seconds["load"] += f.load_s;
+    res_.stage_seconds["depth"] += f.depth_s;
+  }
+
+  FrameQueueOptions QueueOptions() const {
+    FrameQueueOptions o;
+    o.threaded = cfg_.pipeline.prefetch > 0 && !Reproducible(pool_);
+    o.capacity = std::max(1, cfg_.pipeline.prefetch);
+    o.realtime = cfg_.pipeline.realtime;
+    return o;
+  }
+
+  // The frame loop has ended: how long it took, how long tracking waited, what was dropped.
+  void EndLoop(const FrameQueue& queue, const Stopwatch& loop) {
+    res_.loop_seconds = loop.Seconds();
+    res_.stage_seconds["wait"] = queue.wait_seconds();
+    res_.dropped_frames = queue.dropped();
+    if (res_.dropped_frames > 0)
+      log::Warn("run: real time: ", res_.dropped_frames,
+                " frames dropped (the system was busy when they arrived)");
   }
 
   tracking::TrackingResult Track(int i, const DepthImage& depth, const io::Frame& frame) {
@@ -280,8 +306,10 @@ class Run {
       const tracking::TrackingResult& r = res_.frames[k];
       const bool mesh = tsdf && (r.ok() || cfg_.pipeline.reconstruct_lost);
       if (!refuse[k] && !mesh) continue;
-      const io::Frame frame = Load(r.frame);
-      const DepthImage depth = Depth(frame, r.frame);
+      const DecodedFrame f = Produce(r.frame);
+      Take(f);
+      const io::Frame& frame = f.frame;
+      const DepthImage& depth = f.depth;
       const SE3& world_from_cam = res_.trajectory[k].world_from_cam;
       if (refuse[k]) {
         cloud_.AddFrame(depth, RgbOf(frame), cam_, world_from_cam);
@@ -331,6 +359,7 @@ class Run {
 void PipelineOptions::Validate() const {
   Require(!depth.empty(), "depth must name a depth source");
   Require(max_frames >= 0, "max_frames must be >= 0");
+  Require(prefetch >= 0 && prefetch <= 64, "prefetch must be in [0, 64], got ", prefetch);
 }
 
 std::unique_ptr<Map> CreateMap(const PipelineConfig& cfg, ThreadPool& pool) {
@@ -350,8 +379,8 @@ std::unique_ptr<Map> CreateMap(const PipelineConfig& cfg, ThreadPool& pool) {
   Fail("mapping: unknown map kind");
 }
 
-// Each frame: load it, decode its depth, track it, report the verdict, give the map the
-// keyframes tracking asks for, reproject it into the reconstruction, record it.
+// Each frame: take it loaded and decoded from the queue, track it, report the verdict, give the
+// map the keyframes tracking asks for, reproject it into the reconstruction, record it.
 PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
                            const PipelineConfig& cfg, ThreadPool& pool,
                            const PipelineCallbacks& cb) {
@@ -361,10 +390,18 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
       cfg.pipeline.max_frames > 0 ? std::min(cfg.pipeline.max_frames, seq.size()) : seq.size();
   Require(n >= 1, seq.root, ": the sequence has no frames");
   Run run(seq, depth_source, cfg, pool);
-  int last = n - 1;
-  for (int i = 0; i < n; ++i) {
-    const io::Frame frame = run.Load(i);
-    const DepthImage depth = run.Depth(frame, i);
+  std::vector<double> timestamps(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) timestamps[i] = seq.frames[i].timestamp;
+  // Declared after the run, so that its producer has stopped before the run goes.
+  FrameQueue queue([&run](int i) { return run.Produce(i); }, std::move(timestamps),
+                   run.QueueOptions());
+  const Stopwatch loop;
+  int last = -1;
+  while (std::optional<DecodedFrame> decoded = queue.Next()) {
+    run.Take(*decoded);
+    const int i = decoded->index;
+    const io::Frame& frame = decoded->frame;
+    const DepthImage& depth = decoded->depth;
     tracking::TrackingResult r = run.Track(i, depth, frame);
     run.ReportTracking(r);
     run.InsertKeyframe(r, depth, frame);
@@ -373,12 +410,14 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
     run.Record(frame, std::move(r), cb);
     run.BridgeLostFrames();
     run.Feedback();
+    last = i;
     if (cb.progress) cb.progress(i + 1, n);
-    if (i < last && cb.stop && cb.stop()) {
-      last = i;
+    if (i < n - 1 && cb.stop && cb.stop()) {
+      queue.Stop();
       break;
     }
   }
+  run.EndLoop(queue, loop);
   PipelineResult result = run.Finish(last, total);
   result.stopped_early = last < n - 1;
   return result;

@@ -134,6 +134,7 @@ nlohmann::json RunReport::TrackingSummary() const {
           {"lost_frame_indices", m.lost_frame_indices},
           {"relocalized_frames", m.relocalized_frames},
           {"bridged_frames", m.bridged_frames},
+          {"dropped_frames", result_.dropped_frames},
           {"weak_frames", m.weak_frames},
           {"weak_frame_indices", m.weak_frame_indices},
           {"keyframes", m.keyframes},
@@ -256,6 +257,26 @@ nlohmann::json RunReport::Timings(const RunTimes& times) const {
                         {"align", sum.align / nf},
                         {"total", sum.total / nf}}}};
   for (const auto& [stage, s] : result_.stage_seconds) j[stage + "_s"] = s;
+  // The whole run's rate: frames over the frame loop (the stages overlap, so their sum exceeds
+  // the loop when decoding runs ahead) and over the pipeline with its finish.
+  j["loop_s"] = result_.loop_seconds;
+  j["frames_per_second"] =
+      static_cast<double>(result_.frames.size()) / std::max(result_.seconds, 1e-9);
+  j["loop_frames_per_second"] =
+      static_cast<double>(result_.frames.size()) / std::max(result_.loop_seconds, 1e-9);
+  j["dropped_frames"] = result_.dropped_frames;
+  if (result_.backend) {
+    const std::vector<double>& ms = result_.backend->solve_ms;
+    std::vector<double> sorted = ms;
+    std::sort(sorted.begin(), sorted.end());
+    double solve_total_ms = 0;
+    for (double v : ms) solve_total_ms += v;
+    j["backend_solves"] = {{"count", ms.size()},
+                           {"total_s", solve_total_ms / 1e3},
+                           {"median_ms", sorted.empty() ? 0.0 : sorted[sorted.size() / 2]},
+                           {"max_ms", sorted.empty() ? 0.0 : sorted.back()},
+                           {"caller_wait_s", result_.backend->caller_wait_ms / 1e3}};
+  }
   j["peak_rss_mb"] = result_.peak_rss_mb;
   nlohmann::json growth = nlohmann::json::array();
   for (const MapGrowthSample& g : result_.map_growth) {

@@ -7,6 +7,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
+#include <thread>
 
 #include "nslslam/synth/synthesizer.h"
 #include "test_util.h"
@@ -386,6 +388,59 @@ TEST_F(PipelineTest, TheStopCallbackEndsTheRunAfterTheFrameItAnswers) {
   cb.stop = [] { return true; };
   cfg.pipeline.max_frames = 1;
   EXPECT_FALSE(RunPipeline(seq, src, cfg, pool, cb).stopped_early);
+}
+
+// Decoding ahead on the frame queue's thread (pipeline.prefetch) changes when frames are decoded,
+// not what is tracked: the trajectory is the same to the bit as decoding in turn.
+TEST_F(PipelineTest, DecodingAheadGivesTheSameRunAsDecodingInTurn) {
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  PipelineConfig cfg;
+  cfg.backend.enabled = false;  // its thread's timing may move which frames it corrects
+  std::vector<PipelineResult> runs;
+  for (const int prefetch : {0, 2}) {
+    BlankingSource src({});
+    cfg.pipeline.prefetch = prefetch;
+    runs.push_back(RunPipeline(seq, src, cfg, pool, {}));
+  }
+  ASSERT_EQ(runs[0].trajectory.size(), runs[1].trajectory.size());
+  for (size_t k = 0; k < runs[0].trajectory.size(); ++k)
+    ASSERT_EQ(runs[0].trajectory[k].world_from_cam.Matrix(),
+              runs[1].trajectory[k].world_from_cam.Matrix())
+        << "frame " << k;
+  EXPECT_EQ(runs[1].dropped_frames, 0);
+  EXPECT_GT(runs[1].loop_seconds, 0);
+  EXPECT_TRUE(runs[1].stage_seconds.count("wait"));
+}
+
+// A depth source slower than the frame rate, in real time: the frames that arrive while one is
+// being decoded are dropped, counted and reported, and every frame that was taken is tracked.
+TEST_F(PipelineTest, RealTimeDropsTheFramesTheRunIsTooSlowFor) {
+  class SlowSource : public BlankingSource {
+   public:
+    SlowSource() : BlankingSource({}) {}
+    DepthImage Depth(const io::Frame& f) override {
+      std::this_thread::sleep_for(std::chrono::milliseconds(80));  // 2.4 frame intervals
+      return BlankingSource::Depth(f);
+    }
+  };
+  const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
+  ThreadPool pool(2);
+  SlowSource src;
+  PipelineConfig cfg;
+  cfg.pipeline.realtime = true;
+  const PipelineResult r = RunPipeline(seq, src, cfg, pool, {});
+  EXPECT_GT(r.dropped_frames, seq.size() / 3);
+  EXPECT_EQ(r.frames.size() + static_cast<size_t>(r.dropped_frames),
+            static_cast<size_t>(seq.size()));
+  EXPECT_EQ(r.frames.back().frame, seq.size() - 1);
+  EXPECT_EQ(r.lost_frames, 0);
+  const RunMetrics m =
+      EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
+  EXPECT_LT(m.ate_se3.rmse, 0.02);
+  const RunReport report(seq, r, m, true);
+  EXPECT_EQ(report.Metrics()["tracking"]["dropped_frames"], r.dropped_frames);
+  EXPECT_EQ(report.Timings({})["dropped_frames"], r.dropped_frames);
 }
 
 // RunReport: the JSON files' keys (the contract) and the per-frame LOST reason.

@@ -1,8 +1,9 @@
 #pragma once
 // The SLAM pipeline as a composition: depth source -> tracking -> map -> reconstruction ->
-// evaluation, with callbacks and no GUI. Frames are loaded, decoded and tracked on the calling
-// thread; the map may work on its own thread behind the same calls (the optimised Gaussian map's
-// mapper). The stages of one frame are the named steps of RunPipeline (pipeline.cc).
+// evaluation, with callbacks and no GUI. Frames are loaded and decoded ahead on a thread of their
+// own (FrameQueue) and tracked on the calling thread; the backend and the map may work on threads
+// of their own behind the same calls (the optimised Gaussian map's mapper). The stages of one
+// frame are the named steps of RunPipeline (pipeline.cc).
 
 #include <functional>
 #include <map>
@@ -31,6 +32,13 @@ struct PipelineOptions {
   bool start_at_groundtruth = true;
   int max_frames = 0;
   bool reconstruct_lost = false;
+  // Frames loaded and decoded ahead of tracking, on a thread of their own (FrameQueue), so that
+  // decoding the next frame overlaps the rest of this one; 0 = in turn on the tracking thread.
+  // A one-thread run (threads 1) always decodes in turn.
+  int prefetch = 2;
+  // Frames arrive at their timestamps, as from a live camera, and the ones the system is too slow
+  // for are dropped (counted in dropped_frames, absent from the trajectory).
+  bool realtime = false;
 
   void Validate() const;
   template <typename V>
@@ -41,6 +49,10 @@ struct PipelineOptions {
       "(outputs then share the ground truth's world frame); else at the identity");
     v("max_frames", max_frames, "process at most this many frames (0 = all)");
     v("reconstruct_lost", reconstruct_lost, "also reproject LOST frames into the reconstruction");
+    v("prefetch", prefetch,
+      "frames loaded and decoded ahead of tracking on a thread of their own (0 = in turn)");
+    v("realtime", realtime,
+      "frames arrive at their timestamps; frames the system is too slow for are dropped");
   }
 };
 
@@ -124,9 +136,13 @@ struct PipelineResult {
   Feedback feedback = Feedback::kNone;
   int feedback_events = 0, feedback_keyframes = 0;
   std::vector<MapGrowthSample> map_growth;
-  double peak_rss_mb = 0;                       // high-water mark of the process (Linux)
-  std::map<std::string, double> stage_seconds;  // load, depth, tracking, map, reconstruction
-  double seconds = 0;                           // whole run
+  double peak_rss_mb = 0;  // high-water mark of the process (Linux)
+  // load, depth, tracking, map, backend, reconstruction (the work of each stage, wherever it
+  // ran) and wait (the tracking thread waiting for its next decoded frame).
+  std::map<std::string, double> stage_seconds;
+  double seconds = 0;          // whole run
+  double loop_seconds = 0;     // the frame loop alone (from the first frame to the last one's end)
+  int dropped_frames = 0;      // pipeline.realtime: frames the run was too slow to take
   bool stopped_early = false;  // callbacks.stop ended the run before the sequence's last frame
 };
 
