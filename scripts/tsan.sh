@@ -7,4 +7,4 @@ cd "$(dirname "$0")/.."
 cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DNSL_TSAN=ON >/dev/null
 cmake --build build-tsan --parallel "$(nproc)" --target test_core test_gsmap test_pipeline test_backend
 ctest --test-dir build-tsan --output-on-failure --parallel "$(nproc)" --timeout 900 \
-  -R '^(ThreadPool|Mapper)\.|^PipelineTest\.(QueuedKeyframes|TrackingAgainstTheAsyncMapper|BackendFeedback)|^ThreadedAndNot/BackendRun\.|^Backend\.(AFailure|ALoop)'
+  -R '^(ThreadPool|Mapper|FrameQueue)\.|^PipelineTest\.(QueuedKeyframes|TrackingAgainstTheAsyncMapper|BackendFeedback|DecodingAhead)|^ThreadedAndNot/BackendRun\.|^Backend\.(AFailure|ALoop)'
