@@ -55,6 +55,7 @@ add_subdirectory(src/gsmap)
 add_subdirectory(src/tracking)
 add_subdirectory(src/backend)
 add_subdirectory(src/pipeline)
+add_subdirectory(src/report)
 add_subdirectory(src/app)
 
 if(NSL_BUILD_TESTS)

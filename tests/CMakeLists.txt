@@ -58,6 +58,9 @@ nsl_add_test(test_tracking SOURCES ${TRACKING_TESTS} DEPS nslslam::tracking)
 # The brute-force references use the inline SquaredDistanceF, which must round as in the library.
 target_compile_options(test_tracking PRIVATE -ffp-contract=off)
 
+nsl_add_test(test_report SOURCES report/html_report_test.cc DEPS nslslam::report
+  nlohmann_json::nlohmann_json)
+
 nsl_add_test(test_pipeline SOURCES pipeline/pipeline_test.cc pipeline/feedback_test.cc DEPS nslslam::pipeline nslslam::synth)
 
 file(GLOB BACKEND_TESTS CONFIGURE_DEPENDS backend/*_test.cc)
