@@ -61,6 +61,14 @@ target_compile_options(test_tracking PRIVATE -ffp-contract=off)
 nsl_add_test(test_report SOURCES report/html_report_test.cc DEPS nslslam::report
   nlohmann_json::nlohmann_json)
 
+# report.html in a headless Chromium (tests/report/chromium_check.sh): loads without console
+# errors, its script reports every part built, and a screenshot shows the plots. Skipped (77)
+# only where no chromium is installed; scripts/setup.sh installs it for the test suite.
+add_test(NAME report_chromium
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/report/chromium_check.sh $<TARGET_FILE:nslslam>
+          ${CMAKE_CURRENT_SOURCE_DIR}/report/png_check.py)
+set_tests_properties(report_chromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+
 nsl_add_test(test_pipeline SOURCES pipeline/pipeline_test.cc pipeline/feedback_test.cc DEPS nslslam::pipeline nslslam::synth)
 
 file(GLOB BACKEND_TESTS CONFIGURE_DEPENDS backend/*_test.cc)

@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -15,6 +16,7 @@
 #include "nslslam/io/config.h"
 #include "nslslam/io/sequence.h"
 #include "nslslam/pipeline/pipeline.h"
+#include "nslslam/report/html_report.h"
 #include "nslslam/synth/synthesizer.h"
 
 namespace nsl::app {
@@ -38,6 +40,7 @@ struct AppConfig {
   recon::FusionOptions fusion;
   tracking::TrackerConfig tracker;
   backend::BackendOptions backend;
+  report::ReportOptions report;
 
   std::vector<config::Section> Sections();
 };
@@ -112,17 +115,39 @@ void AddDepthCommand(CLI::App& app, Context& ctx);
 void AddRunCommand(CLI::App& app, Context& ctx);
 void AddExportCommand(CLI::App& app, Context& ctx);
 void AddBatchCommand(CLI::App& app, Context& ctx);
+void AddReportCommand(CLI::App& app, Context& ctx);
 
 // `nslslam run` on one sequence: removes the files of an earlier run from `out`, runs the
 // pipeline, writes trajectory.txt, reconstruction.ply, gaussians.ply, tracking_frames.json,
-// timings.json and metrics.json ("complete" says whether the run finished; see README.md),
-// returns the summary.
+// timings.json, report.html (unless report.enabled is false) and metrics.json ("complete" says
+// whether the run finished; see README.md), returns the summary.
 struct RunRequest {
   std::string sequence, out, depth;
   // Asked after each frame; true ends the run there with partial outputs (complete false).
   std::function<bool()> stop;
 };
 nlohmann::json RunAndWrite(Context& ctx, const RunRequest& request);
+
+// What report.html of a run is made of (WriteRunReport): the run's own outputs, and where
+// available its sequence (ground truth or reference, three frames) and depth source (the depth of
+// those frames, decoded again).
+struct RunReportSources {
+  std::string title;                        // the run folder
+  nlohmann::json metrics, timings, frames;  // metrics.json, timings.json, tracking_frames.json
+  Trajectory trajectory;
+  const io::PointCloud* reconstruction = nullptr;  // null: no points in the 3D view
+  const io::Sequence* sequence = nullptr;          // null: not available
+  pipeline::DepthSource* depth = nullptr;          // null: the frames show no depth
+  // The depth of shown frames as the run computed it (by frame index; null or a frame absent:
+  // decoded again with `depth`).
+  const std::map<int, DepthImage>* kept_depth = nullptr;
+  std::vector<std::string> notes;  // shown at the top of the page
+};
+// The rows of a run's tracking_frames.json (and its frame indices, which count from 0) that the
+// report shows: first, middle and last, fewer for runs of fewer frames.
+std::vector<int> ReportFrameRows(int frames);
+// Writes report.html (report::WriteHtmlReport, ctx.config.report) to `path`.
+void WriteRunReport(Context& ctx, const RunReportSources& sources, const std::string& path);
 
 // A progress callback (done, total) that logs every ~10 % of the work.
 std::function<void(int, int)> ProgressLogger(const std::string& what);

@@ -1,7 +1,7 @@
 // nslslam demo: runs what exists end to end on built-in synthetic data and says what it did.
 // It synthesises a short structured-light sequence, reads it back, decodes its depth with SGM,
-// tracks, maps and reconstructs, and evaluates against the ground truth. The backend and the
-// neural decoder join this chain as they land.
+// tracks, maps and reconstructs, evaluates against the ground truth and writes report.html. The
+// neural decoder joins this chain when it lands.
 
 #include <filesystem>
 #include <iostream>
@@ -85,10 +85,13 @@ void AddDemoCommand(CLI::App& app, Context& ctx) {
       std::cout << "  reconstruction F-score at 5 cm vs scene.ply (whole scene): "
                 << run["fscore"].get<double>() << "\n";
     }
-    std::cout << "  not built yet: neural decoder, report.html\n"
+    std::cout << "  not built yet: neural decoder\n"
               << "  outputs (trajectory.txt, reconstruction.ply, gaussians.ply, metrics.json, "
-                 "timings.json) in "
+                 "timings.json, report.html) in "
               << req.out << "\n";
+    if (ctx.config.report.enabled)
+      std::cout << "  report: " << (fs::absolute(fs::path(req.out)) / "report.html").string()
+                << " (open it in a browser; it works offline)\n";
   });
 }
 

@@ -1,10 +1,12 @@
 // nslslam run: the SLAM pipeline on a sequence (depth source -> tracking -> map -> reconstruction
 // -> evaluation). Writes trajectory.txt, reconstruction.ply (and with recon.mesh
-// reconstruction_mesh.ply), gaussians.ply, timings.json, tracking_frames.json and metrics.json
-// (the run's status, "complete", and the evaluation where the sequence has ground truth); prints
-// a JSON summary. SIGINT / SIGTERM stop the run at the next frame with partial outputs.
+// reconstruction_mesh.ply), gaussians.ply, timings.json, tracking_frames.json, report.html
+// (report.enabled) and metrics.json (the run's status, "complete", and the evaluation where the
+// sequence has ground truth); prints a JSON summary. SIGINT / SIGTERM stop the run at the next
+// frame with partial outputs.
 
 #include <signal.h>
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <filesystem>
@@ -43,13 +45,35 @@ pipeline::PipelineConfig PipelineConfigOf(const AppConfig& c, const RunRequest& 
 constexpr const char* kRunOutputs[] = {
     "trajectory.txt", "reconstruction.ply",   "reconstruction_mesh.ply",
     "gaussians.ply",  "tracking_frames.json", "timings.json",
-    "metrics.json"};
+    "report.html",    "metrics.json"};
 
 bool IsRunOutput(const std::string& name) {
   for (const char* f : kRunOutputs)
     if (name == f) return true;
   return false;
 }
+
+// A depth source that keeps the depth of the frames report.html shows, so that writing it does
+// not decode them again (SGM: about 0.2 s a 848x480 frame on 2 cores; a neural decoder more).
+class KeepingDepth : public pipeline::DepthSource {
+ public:
+  KeepingDepth(pipeline::DepthSource& inner, std::vector<int> frames)
+      : inner_(inner), frames_(std::move(frames)) {}
+  std::string name() const override { return inner_.name(); }
+  unsigned parts() const override { return inner_.parts(); }
+  DepthImage Depth(const io::Frame& frame) override {
+    DepthImage d = inner_.Depth(frame);
+    if (std::find(frames_.begin(), frames_.end(), frame.index) != frames_.end())
+      kept_[frame.index] = d;
+    return d;
+  }
+  const std::map<int, DepthImage>& kept() const { return kept_; }
+
+ private:
+  pipeline::DepthSource& inner_;
+  std::vector<int> frames_;
+  std::map<int, DepthImage> kept_;
+};
 
 // The run proper, once its folder holds the "running" record.
 nlohmann::json RunPipelineAndWrite(Context& ctx, const RunRequest& a,
@@ -62,7 +86,12 @@ nlohmann::json RunPipelineAndWrite(Context& ctx, const RunRequest& a,
   pipeline::PipelineCallbacks cb;
   cb.progress = ProgressLogger("run");
   cb.stop = a.stop;
-  const pipeline::PipelineResult res = pipeline::RunPipeline(seq, depth, cfg, pool, cb);
+  // The frames of a run that goes to its end (an interrupted one decodes its last frame again).
+  const int planned =
+      cfg.pipeline.max_frames > 0 ? std::min(cfg.pipeline.max_frames, seq.size()) : seq.size();
+  KeepingDepth keeping(depth,
+                       ctx.config.report.enabled ? ReportFrameRows(planned) : std::vector<int>());
+  const pipeline::PipelineResult res = pipeline::RunPipeline(seq, keeping, cfg, pool, cb);
   if (res.stopped_early)
     log::Warn("run: stopped after ", res.frames.size(), " of ", seq.size(),
               " frames on request; writing the partial outputs (metrics.json \"complete\": "
@@ -86,12 +115,32 @@ nlohmann::json RunPipelineAndWrite(Context& ctx, const RunRequest& a,
 
   const pipeline::RunReport report(seq, res, m, cfg.tracker.tracking.anchors);
   t.Restart();
-  WriteJsonFile((out / "tracking_frames.json").string(), report.Frames());
+  const nlohmann::json frames = report.Frames();
+  WriteJsonFile((out / "tracking_frames.json").string(), frames);
   times.write_s = t.Seconds();
   times.total_s = total.Seconds();
-  WriteJsonFile((out / "timings.json").string(), report.Timings(times));
+  nlohmann::json timings = report.Timings(times);
+  const nlohmann::json metrics = report.Metrics();
+  if (ctx.config.report.enabled) {
+    // The page shows the timings up to here; timings.json adds the page's own time.
+    t.Restart();
+    RunReportSources sources;
+    sources.title = fs::absolute(out).lexically_normal().string();
+    sources.metrics = metrics;
+    sources.timings = timings;
+    sources.frames = frames;
+    sources.trajectory = res.trajectory;
+    sources.reconstruction = &res.reconstruction;
+    sources.sequence = &seq;
+    sources.depth = &depth;
+    sources.kept_depth = &keeping.kept();
+    WriteRunReport(ctx, sources, (out / "report.html").string());
+    timings["report_s"] = t.Seconds();
+    timings["total_s"] = total.Seconds();
+  }
+  WriteJsonFile((out / "timings.json").string(), timings);
   // Last: it replaces the "running" record only once every other file is in place.
-  WriteJsonFile((out / "metrics.json").string(), report.Metrics());
+  WriteJsonFile((out / "metrics.json").string(), metrics);
 
   if (m.has_scene && !m.recon.measured())
     log::Warn(

@@ -47,7 +47,8 @@ std::vector<config::Section> AppConfig::Sections() {
           config::MakeSection("tracking.anchor", tracker.anchor),
           config::MakeSection("tracking.keyframes", tracker.keyframes),
           config::MakeSection("tracking.relocalize", tracker.relocalize),
-          config::MakeSection("backend", backend)};
+          config::MakeSection("backend", backend),
+          config::MakeSection("report", report)};
 }
 
 void InstallLogger(const std::string& level_name);
@@ -235,6 +236,7 @@ int main(int argc, char** argv) {
   AddInfoCommand(app, ctx);
   AddDemoCommand(app, ctx);
   AddRunCommand(app, ctx);
+  AddReportCommand(app, ctx);
 
   // Whatever went to stdout (help, JSON, YAML) must have arrived: a full disk or a closed pipe is
   // an error, not a success.

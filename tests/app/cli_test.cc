@@ -50,7 +50,7 @@ void ExpectCleanFailure(const CmdResult& r, const std::string& needle) {
 TEST(Cli, HelpAndVersion) {
   test::TempDir dir;
   for (const char* cmd : {"--help", "eval --help", "eval ate --help", "synth --help",
-                          "config dump --help", "demo --help", "info --help"}) {
+                          "config dump --help", "demo --help", "info --help", "report --help"}) {
     const CmdResult r = Nsl(cmd, dir);
     EXPECT_EQ(r.code, 0) << cmd;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << cmd;

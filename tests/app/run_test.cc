@@ -71,7 +71,7 @@ TEST_F(RunCli, DepthGtWritesEveryFileWithSaneAte) {
             0)
       << Slurp(*dir_ / "run.log");
   for (const char* f : {"trajectory.txt", "reconstruction.ply", "gaussians.ply", "timings.json",
-                        "metrics.json", "tracking_frames.json"})
+                        "metrics.json", "tracking_frames.json", "report.html"})
     EXPECT_TRUE(test::Exists(out + "/" + f)) << f;
   int rows = 0;
   std::ifstream traj(out + "/trajectory.txt");
@@ -111,8 +111,8 @@ TEST_F(RunCli, AnchorsOffAndFrameLimitViaConfig) {
 }
 
 // With one thread the whole run (the backend's solves, the optimised map's mapper) happens in
-// the caller's thread: two runs write the same bytes, but for the timings (timings.json and each
-// frame's "ms" in tracking_frames.json).
+// the caller's thread: two runs write the same bytes, but for the timings (timings.json, each
+// frame's "ms" in tracking_frames.json, and report.html, which shows them).
 TEST_F(RunCli, OneThreadGivesByteIdenticalOutputs) {
   for (const std::string extra : {"", " --set mapping.enabled=true"}) {
     std::vector<std::string> outs;
@@ -127,7 +127,7 @@ TEST_F(RunCli, OneThreadGivesByteIdenticalOutputs) {
     int compared = 0;
     for (const auto& e : std::filesystem::directory_iterator(outs[0])) {
       const std::string name = e.path().filename().string();
-      if (name == "timings.json") continue;
+      if (name == "timings.json" || name == "report.html") continue;
       std::string a = Slurp(outs[0] + "/" + name), b = Slurp(outs[1] + "/" + name);
       if (name == "tracking_frames.json") {
         auto ja = nlohmann::json::parse(a), jb = nlohmann::json::parse(b);
@@ -296,7 +296,7 @@ TEST_F(RunCli, ARerunLeavesNoFileOfTheEarlierRun) {
   EXPECT_TRUE(m["complete"].get<bool>());
   EXPECT_EQ(m["frames"].get<int>(), 4);
   EXPECT_FALSE(m.contains("reconstruction_mesh"));
-  EXPECT_NE(Slurp(*dir_ / "second.log").find("removed 8 files of an earlier run"),
+  EXPECT_NE(Slurp(*dir_ / "second.log").find("removed 9 files of an earlier run"),
             std::string::npos)
       << Slurp(*dir_ / "second.log");
 }
@@ -320,8 +320,8 @@ TEST_F(RunCli, AFailedWriteLeavesNoTruncatedFileAndMarksTheRun) {
   const std::string log = Slurp(*dir_ / "full.log");
   EXPECT_NE(log.find("reconstruction.ply: write failed"), std::string::npos) << log;
   EXPECT_EQ(TrajectoryRows(out + "/trajectory.txt"), 8);  // written before the failure: new
-  for (const char* f :
-       {"reconstruction.ply", "gaussians.ply", "tracking_frames.json", "timings.json"})
+  for (const char* f : {"reconstruction.ply", "gaussians.ply", "tracking_frames.json",
+                        "timings.json", "report.html"})
     EXPECT_FALSE(test::Exists(out + "/" + f)) << f;
   EXPECT_TRUE(HiddenFiles(out).empty());
   EXPECT_EQ(Slurp(out + "/notes.txt"), "the user's");
@@ -383,10 +383,89 @@ TEST(RunSignals, AnInterruptedRunWritesItsFramesSoFarAndSaysSo) {
     EXPECT_EQ(m["stopped"], "interrupted");
     EXPECT_EQ(m["frames"].get<int>(), rows);
     EXPECT_TRUE(m.contains("ate_first_frame_rmse"));  // the frames so far are evaluated
-    for (const char* f : {"reconstruction.ply", "gaussians.ply", "timings.json"})
+    for (const char* f : {"reconstruction.ply", "gaussians.ply", "timings.json", "report.html"})
       EXPECT_TRUE(test::Exists(out + "/" + f)) << f;
+    EXPECT_NE(Slurp(out + "/report.html").find("incomplete: interrupted"), std::string::npos);
     EXPECT_TRUE(HiddenFiles(out).empty());
   }
+}
+
+int Count(const std::string& text, const std::string& needle) {
+  int n = 0;
+  for (size_t p = text.find(needle); p != std::string::npos; p = text.find(needle, p + 1)) ++n;
+  return n;
+}
+
+// report.html: written by run (with the frames' IR, SGM depth and error against ground truth),
+// written again by `nslslam report` from the folder, skipped with report.enabled=false (and then
+// the earlier run's page is gone too).
+TEST_F(RunCli, RunWritesReportHtmlAndReportRewritesIt) {
+  const std::string out = *dir_ / "run_report";
+  ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") +
+                   " --depth sgm --out " + out + " --frames 10",
+               *dir_ / "report_run.log"),
+            0)
+      << Slurp(*dir_ / "report_run.log");
+  const std::string html = Slurp(out + "/report.html");
+  EXPECT_EQ(html.rfind("<!DOCTYPE html>", 0), 0u);
+  EXPECT_EQ(Count(html, "<img src=\"data:image/png;base64,"), 9);  // 3 frames: IR, depth, error
+  EXPECT_GE(Count(html, "<svg class=\"plot"), 5);
+  EXPECT_NE(html.find("frame 9<br>"), std::string::npos);  // the last frame of this run
+  EXPECT_NE(html.find("data-label=\"ground truth\""), std::string::npos);
+  const auto t = nlohmann::json::parse(Slurp(out + "/timings.json"));
+  EXPECT_LT(t["report_s"].get<double>(), 5.0);
+
+  const std::string again = *dir_ / "again.html";
+  ASSERT_EQ(Sh("--threads 2 report --run " + out + " --out " + again, *dir_ / "report.json"), 0)
+      << Slurp(*dir_ / "report.json");
+  const auto j = nlohmann::json::parse(Slurp(*dir_ / "report.json"));
+  EXPECT_EQ(j["out"], again);
+  const std::string html2 = Slurp(again);
+  EXPECT_EQ(static_cast<size_t>(j["bytes"].get<long long>()), html2.size());
+  EXPECT_EQ(Count(html2, "<img src=\"data:image/png;base64,"), 9);
+  // The default --out is the run's own report.html.
+  std::filesystem::remove(out + "/report.html");
+  ASSERT_EQ(Sh("report --run " + out, *dir_ / "report2.json"), 0) << Slurp(*dir_ / "report2.json");
+  EXPECT_TRUE(test::Exists(out + "/report.html"));
+
+  ASSERT_EQ(Sh("--threads 2 --log-level warn run --sequence " + (*dir_ / "seq") + " --out " + out +
+                   " --frames 4 --set report.enabled=false",
+               *dir_ / "noreport.log"),
+            0)
+      << Slurp(*dir_ / "noreport.log");
+  EXPECT_FALSE(test::Exists(out + "/report.html"));
+  EXPECT_FALSE(nlohmann::json::parse(Slurp(out + "/timings.json")).contains("report_s"));
+}
+
+// report on folders it cannot report: not a run, a run that did not finish (one-line errors);
+// a run whose sequence has gone is reported without ground truth and frames, with a warning.
+TEST_F(RunCli, ReportNamesWhatIsMissing) {
+  const std::string log = *dir_ / "report_bad.log";
+  EXPECT_EQ(Sh("report --run " + (*dir_ / "seq"), log), 1);
+  EXPECT_NE(Slurp(log).find("metrics.json: missing"), std::string::npos) << Slurp(log);
+  const std::string unfinished = *dir_ / "unfinished";
+  std::filesystem::create_directories(unfinished);
+  test::WriteText(unfinished + "/metrics.json",
+                  R"({"complete": false, "stopped": "running", "sequence": "x"})");
+  EXPECT_EQ(Sh("report --run " + unfinished, log), 1);
+  const std::string err = Slurp(log);
+  EXPECT_NE(err.find("did not finish (stopped: running)"), std::string::npos) << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+
+  // A copy of the sequence, run, then moved away.
+  const std::string seq = *dir_ / "seq_moved", out = *dir_ / "run_moved";
+  std::filesystem::copy(*dir_ / "seq", seq, std::filesystem::copy_options::recursive);
+  ASSERT_EQ(
+      Sh("--threads 2 --log-level warn run --sequence " + seq + " --out " + out + " --frames 4",
+         log),
+      0)
+      << Slurp(log);
+  std::filesystem::rename(seq, seq + "_gone");
+  ASSERT_EQ(Sh("report --run " + out + " --out " + (*dir_ / "moved.html"), log), 0) << Slurp(log);
+  EXPECT_NE(Slurp(log).find("was not found"), std::string::npos) << Slurp(log);
+  const std::string html = Slurp(*dir_ / "moved.html");
+  EXPECT_NE(html.find("sequence was not found"), std::string::npos);
+  EXPECT_EQ(Count(html, "<img src=\"data:image/png;base64,"), 0);
 }
 
 TEST_F(RunCli, SgmDepthRunsAndBadInputFailsWithOneLine) {
