@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs every Debian 12 package nslslam needs to build, test and benchmark.
+# Installs every Debian 12 package nslslam needs to build, run the demo and benchmark;
+# `scripts/setup.sh --test` adds what only the test suite needs (scripts/test.sh passes it).
 # Idempotent: packages already present are skipped without touching the network.
 set -euo pipefail
 
@@ -17,6 +18,15 @@ PACKAGES=(
   libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
+# The test suite loads report.html in a headless browser (tests/report/chromium_check.sh); the
+# demo and the build do not need one.
+TEST_PACKAGES=(chromium)
+for arg in "$@"; do
+  case $arg in
+    --test) PACKAGES+=("${TEST_PACKAGES[@]}") ;;
+    *) echo "setup: unknown argument $arg (usage: scripts/setup.sh [--test])" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${PACKAGES[@]}"; do
