@@ -314,6 +314,7 @@ std::string Page::Summary() const {
     const char* unit;
   };
   static constexpr Row kRows[] = {
+      {"Trajectory", "ATE", "ate", 1, ""},  // shown only when null: not measured
       {"Trajectory", "ATE RMSE, first-frame aligned", "ate.first_frame.rmse", 1, "m"},
       {"Trajectory", "ATE RMSE, se3 aligned", "ate.se3.rmse", 1, "m"},
       {"Trajectory", "ATE mean (se3)", "ate.se3.mean", 1, "m"},
@@ -323,6 +324,7 @@ std::string Page::Summary() const {
       {"Trajectory", "RPE translation RMSE", "rpe.trans_rmse", 1, "m"},
       {"Trajectory", "RPE rotation RMSE", "rpe.rot_rmse_deg", 1, "deg"},
       {"Trajectory", "RPE delta", "rpe.delta", 1, ""},
+      {"Trajectory", "RPE delta unit", "rpe.delta_unit", 1, ""},
       {"Reconstruction", "F-score (whole scene)", "reconstruction.fscore", 100, "%"},
       {"Reconstruction", "precision", "reconstruction.precision", 100, "%"},
       {"Reconstruction", "recall", "reconstruction.recall", 100, "%"},
@@ -357,7 +359,7 @@ std::string Page::Summary() const {
     const std::string path = r.path;
     const bool timing = path.rfind("t:", 0) == 0;
     const json* v = Find(timing ? in_.timings : in_.metrics, timing ? path.substr(2) : path);
-    if (!v) continue;
+    if (!v || v->is_object()) continue;
     if (group != r.group) {
       if (open) o += "</table>";
       // Column widths from <col>: a fixed layout takes them from the first row otherwise, here

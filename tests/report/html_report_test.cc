@@ -253,6 +253,13 @@ TEST(HtmlReport, WithoutGroundTruthEveryPlotIsStillThere) {
   EXPECT_EQ(data["points"].get<int>(), 0);
 }
 
+TEST(HtmlReport, AnAteNotMeasuredSaysSo) {
+  ReportInput in = SyntheticInput();
+  in.metrics["ate"] = nullptr;
+  const std::string html = HtmlReport(in);
+  EXPECT_NE(html.find("<tr><td>ATE</td><td class=\"v\">not measured</td>"), std::string::npos);
+}
+
 TEST(HtmlReport, AReferenceTrackerIsAlignedAtTheFirstPose) {
   ReportInput in = SyntheticInput();
   in.reference_kind = ReferenceKind::kReference;
