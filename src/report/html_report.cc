@@ -170,6 +170,11 @@ struct Basis {
   bool snapped = true;  // the axes are the world's
 };
 
+// "+z" for "z", "−y" as it is: the side a view looks from.
+std::string Signed(const std::string& axis_name) {
+  return axis_name.rfind("\u2212", 0) == 0 || axis_name == "up" ? axis_name : "+" + axis_name;
+}
+
 std::string AxisName(const Vec3& axis) {
   int k = 0;
   axis.cwiseAbs().maxCoeff(&k);
@@ -440,8 +445,8 @@ std::string Page::TrajectorySection() {
   };
   std::string o = "<section id=\"trajectory\"><h2>Trajectory</h2><div class=\"row\">";
   o += "<figure>" +
-       Plot(make("plot-top", "top-down (seen from +" + basis_.up_name + ")", basis_.h1, basis_.h2,
-                 basis_.h1_name, basis_.h2_name)) +
+       Plot(make("plot-top", "top-down (seen from " + Signed(basis_.up_name) + ")", basis_.h1,
+                 basis_.h2, basis_.h1_name, basis_.h2_name)) +
        "</figure>";
   o += "<figure>" +
        Plot(make("plot-side", "side (" + side_name + " against " + basis_.up_name + ")", side,

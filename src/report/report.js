@@ -71,7 +71,11 @@ function orbit(THREE, camera, canvas, target, up, forward, radius, render) {
   let drag = null;
   canvas.addEventListener('pointerdown', (ev) => {
     drag = {x: ev.clientX, y: ev.clientY, pan: ev.button !== 0 || ev.shiftKey};
-    canvas.setPointerCapture(ev.pointerId);
+    try {
+      canvas.setPointerCapture(ev.pointerId);  // drags that leave the canvas keep going
+    } catch (e) {
+      // Not an active pointer (a synthetic event): the drag works without the capture.
+    }
   });
   canvas.addEventListener('pointermove', (ev) => {
     if (!drag) return;
@@ -145,13 +149,13 @@ async function build3d() {
   }
   // Trajectories on top of the points (no depth test): they matter more than the walls that
   // would hide them. A line is one pixel wide in WebGL, so every pose also gets a dot.
-  const addLine = (xyz, color) => {
+  const addLine = (xyz, color, dot) => {
     if (!xyz || xyz.length < 6) return;
     const geometry = new THREE.BufferGeometry();
     geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(xyz), 3));
     const line = new THREE.Line(geometry, new THREE.LineBasicMaterial({color, depthTest: false}));
     const dots = new THREE.Points(geometry, new THREE.PointsMaterial(
-        {color, size: 3, sizeAttenuation: false, depthTest: false}));
+        {color, size: dot, sizeAttenuation: false, depthTest: false}));
     const start = new THREE.BufferGeometry();
     start.setAttribute('position', new THREE.BufferAttribute(new Float32Array(xyz.slice(0, 3)), 3));
     const first = new THREE.Points(start, new THREE.PointsMaterial(
@@ -161,8 +165,9 @@ async function build3d() {
       scene.add(o);
     }
   };
-  addLine(data.reference, 0x4aa3ff);
-  addLine(data.estimate, 0xff7a1a);
+  // The reference's dots are larger: where the two coincide it shows as the estimate's border.
+  addLine(data.reference, 0x4aa3ff, 6);
+  addLine(data.estimate, 0xff7a1a, 3);
 
   const up = new THREE.Vector3(...data.up).normalize();
   const target = new THREE.Vector3(...data.target);

@@ -8,7 +8,9 @@
 #      CONSOLE line) and its script set <div id="report-status"> to "ok" (every plot and the 3D
 #      view built, no script error; read from --dump-dom), or "ok-2d" where the browser has no
 #      WebGL (the page then shows a message instead of the 3D view, and the test says so);
-#   2. a 1280x2000 screenshot exists and is not blank: many colours, enough non-background
+#   2. with WebGL, dragging, wheeling and double-clicking the 3D view (tests/report/interact.js,
+#      appended to a copy of the page) raises no error and logs nothing;
+#   3. a 1280x2000 screenshot exists and is not blank: many colours, enough non-background
 #      pixels, and the plots' colours (the estimate's orange, the ground truth's blue, the runtime
 #      bars' blue) in it. While taking a screenshot Chromium's software GL reports "GPU stall due
 #      to ReadPixels" through the page's console: the browser reading its own frame back, not
@@ -69,7 +71,29 @@ if [ "$STATUS" = ok ]; then
   grep -q '<div id="view3d-canvas"><canvas' "$TMP/dom.html" || fail "no canvas in the 3D view"
 fi
 
-# 2. The screenshot.
+# 2. The 3D view's mouse handling (orbit, pan, zoom, reset, resize) runs without an error: a copy
+# of the page with tests/report/interact.js appended, which says "interacted" when done.
+if [ "$STATUS" = ok ]; then
+  python3 - "$REPORT" "$(dirname "$0")/interact.js" "$TMP/interact.html" <<'PY'
+import sys
+page, script, out = sys.argv[1:]
+html = open(page, encoding='utf-8').read()
+extra = '<script>' + open(script, encoding='utf-8').read() + '</script>\n</body>'
+open(out, 'w', encoding='utf-8').write(html.replace('</body>', extra, 1))
+PY
+  rm -rf "$TMP/profile"
+  timeout 180 "$CHROMIUM" "${FLAGS[@]}" --dump-dom "file://$TMP/interact.html" >"$TMP/interact.dom" \
+    2>"$TMP/interact.err" || { tail -20 "$TMP/interact.err"; fail "chromium (interaction) exited non-zero"; }
+  if grep -q "CONSOLE" "$TMP/interact.err"; then
+    grep "CONSOLE" "$TMP/interact.err"
+    fail "the page logged to the console while its 3D view was dragged"
+  fi
+  ISTATUS=$(sed -n 's:.*<div id="report-status">\([^<]*\)</div>.*:\1:p' "$TMP/interact.dom" | head -1)
+  [ "$ISTATUS" = interacted ] || fail "after dragging the 3D view the page status is '$ISTATUS'"
+  echo "chromium_check: the 3D view orbits, pans, zooms and resets without errors"
+fi
+
+# 3. The screenshot.
 rm -rf "$TMP/profile"
 timeout 180 "$CHROMIUM" "${FLAGS[@]}" --window-size=1280,2000 --screenshot="$TMP/shot.png" "$URL" \
   >"$TMP/shot.out" 2>"$TMP/shot.err" || { tail -20 "$TMP/shot.err"; fail "chromium --screenshot exited non-zero"; }

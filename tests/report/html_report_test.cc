@@ -263,7 +263,12 @@ TEST(HtmlReport, AnAteNotMeasuredSaysSo) {
 TEST(HtmlReport, AReferenceTrackerIsAlignedAtTheFirstPose) {
   ReportInput in = SyntheticInput();
   in.reference_kind = ReferenceKind::kReference;
+  // A world with y down (OpenCV-like, as 7-Scenes'): the view from above is from -y.
+  const SE3 y_down = SE3::Rot(Vec3(M_PI / 2, 0, 0));
+  for (auto* t : {&in.reference, &in.estimate})
+    for (StampedPose& p : *t) p.world_from_cam = y_down * p.world_from_cam;
   const std::string html = HtmlReport(in);
+  EXPECT_NE(html.find("top-down (seen from \u2212y)"), std::string::npos);
   EXPECT_NE(html.find("Gap to the reference over time"), std::string::npos);
   EXPECT_NE(html.find("data-label=\"estimate (first-frame aligned)\""), std::string::npos);
 }
