@@ -411,6 +411,8 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
                      const std::vector<Anchor>& anchors, const SE3& initial, const GicpOptions& o,
                      const AlignOptions& a, ThreadPool* pool) {
   Require(!a.gates.empty(), "tracking: empty gating schedule");
+  Require(std::isfinite(a.alpha_scale) && a.alpha_scale > 0,
+          "tracking: alpha_scale must be positive, got ", a.alpha_scale);
   Require(source.covariances.size() == source.size(), "tracking: source without covariances");
   GicpResult res;
   SE3 T = initial;
@@ -450,9 +452,9 @@ GicpResult AlignGicp(const PreparedCloud& source, const PreparedTarget& target,
         const LinearSystem anc = LinearizeAnchors(anchors, T, a.exposure ? &*a.exposure : nullptr);
         // The weight balances the two terms as for points seen at the depth's instant.
         const double k = a.exposure ? a.exposure->JacobianScale() : 1.0;
-        res.alpha = a.fixed_alpha > 0
-                        ? a.fixed_alpha
-                        : AdaptiveAlpha(geo.sys.H, anc.H / (k * k), a.alpha_min, a.alpha_max);
+        res.alpha = a.fixed_alpha > 0 ? a.fixed_alpha
+                                      : a.alpha_scale * AdaptiveAlpha(geo.sys.H, anc.H / (k * k),
+                                                                      a.alpha_min, a.alpha_max);
         H += res.alpha * anc.H;
         g += res.alpha * anc.g;
         res.anchors_used = anc.count;

@@ -24,6 +24,8 @@ void AnchorOptions::Validate() const {
   Require(ransac_iterations >= 1, "ransac_iterations must be at least 1");
   Require(fixed_alpha >= 0, "fixed_alpha must be >= 0 (0 = adaptive)");
   Require(alpha_min > 0 && alpha_max >= alpha_min, "alpha_max must be >= alpha_min > 0");
+  Require(std::isfinite(alpha_scale) && alpha_scale > 0, "alpha_scale must be positive, got ",
+          alpha_scale);
   Require(min_depth >= 0 && max_depth > min_depth, "max_depth must exceed min_depth");
   Require(depth_noise_px >= 0, "depth_noise_px must be >= 0");
   Require(keypoint_noise_px > 0, "keypoint_noise_px must be positive");
@@ -379,6 +381,7 @@ GicpResult Tracker::Align(const PreparedFrame& frame, const AnchorMatch& m, cons
   ao.fixed_alpha = config_.anchor.fixed_alpha;
   ao.alpha_min = config_.anchor.alpha_min;
   ao.alpha_max = config_.anchor.alpha_max;
+  ao.alpha_scale = config_.anchor.alpha_scale;
   ao.exposure = frame.exposure;
   return AlignGicp(frame.source, *target_, m.anchors, init, config_.gicp, ao, &pool_);
 }

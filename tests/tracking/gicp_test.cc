@@ -2,8 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
 
+#include "nslslam/tracking/tracker.h"
 #include "scene_util.h"
 #include "test_util.h"
 
@@ -325,6 +328,51 @@ TEST(Gicp, AnchorsFixTheFreeDirectionsOfAPlane) {
   EXPECT_EQ(with.anchors_used, 12);
   EXPECT_GE(with.alpha, 1e-3);
   EXPECT_LE(with.alpha, 1e3);
+}
+
+// alpha_scale multiplies the adaptive alpha (the sensitivity sweep's factor): the same alignment
+// with the scale doubled uses twice the weight, and a scale of 0 is refused naming the field.
+TEST(Gicp, AlphaScaleMultipliesTheAdaptiveAlpha) {
+  test::BoxScene scene;
+  const SE3 truth = SE3::Trans(0.03, -0.02, 0.01);
+  DepthImage da, db;
+  scene.Render(kCam, SE3(), &da);
+  scene.Render(kCam, truth, &db);
+  CloudOptions o;
+  o.pixel_stride = 2;
+  o.voxel_size = 0.04;
+  ThreadPool pool(2);
+  const PreparedCloud target = PrepareDepthCloud(da, nullptr, kCam, o, &pool);
+  const PreparedCloud source = PrepareDepthCloud(db, nullptr, kCam, o, &pool);
+  GicpOptions go;
+  AlignOptions ao;
+  ao.gates = go.Gates(false);
+  ao.use_anchors = true;
+  const PreparedTarget prepared(CloudSnapshot(target), ao.gates);
+  std::vector<Anchor> anchors;
+  for (int i = 0; i < 12; ++i) {
+    const Vec3 b(-1.5 + 0.25 * i, 0.8 * std::sin(i), scene.room_hi.z());
+    anchors.push_back(Anchor{truth.Inverse() * b, b, 0.8});
+  }
+  const GicpResult one = AlignGicp(source, prepared, anchors, SE3(), go, ao, &pool);
+  ao.alpha_scale = 2.0;
+  const GicpResult two = AlignGicp(source, prepared, anchors, SE3(), go, ao, &pool);
+  ao.alpha_scale = 0.5;
+  const GicpResult half = AlignGicp(source, prepared, anchors, SE3(), go, ao, &pool);
+  ASSERT_GT(one.alpha, 0);
+  // Both converge to the truth, so the last linearisations (and their traces) agree closely.
+  EXPECT_NEAR(two.alpha / one.alpha, 2.0, 0.02);
+  EXPECT_NEAR(half.alpha / one.alpha, 0.5, 0.005);
+  // A fixed alpha is used as given.
+  ao.fixed_alpha = 3.0;
+  EXPECT_DOUBLE_EQ(AlignGicp(source, prepared, anchors, SE3(), go, ao, &pool).alpha, 3.0);
+  ao.alpha_scale = 0;
+  EXPECT_THROW(AlignGicp(source, prepared, anchors, SE3(), go, ao, &pool), Error);
+  for (double bad : {0.0, -1.0, std::numeric_limits<double>::quiet_NaN()}) {
+    TrackerConfig c;
+    c.anchor.alpha_scale = bad;
+    test::ExpectErrorContaining([&] { c.Validate(); }, {"anchor.alpha_scale must be positive"});
+  }
 }
 
 }  // namespace

@@ -4,7 +4,7 @@
 // Objective (../shared/DESIGN.md): E(T) = E_geo(T) + alpha * E_anc(T) with T = world_from_source,
 //   E_geo = sum_i r_i^T M_i r_i,  r_i = T p_i - mu_i,  M_i = (C_t,i + R C_s,i R^T)^-1,
 //   E_anc = sum_j c_j |T a_j - b_j|^2,
-//   alpha = clip(tr H_geo / tr H_anc, alpha_min, alpha_max) (or a fixed alpha),
+//   alpha = alpha_scale * clip(tr H_geo / tr H_anc, alpha_min, alpha_max) (or a fixed alpha),
 // minimised by Gauss-Newton with Levenberg damping and LEFT-multiplied updates
 // T <- Exp(delta) T, delta = [omega; upsilon] (core/se3.h). With J_i = d r_i / d delta =
 // [-[T p_i]x, I] and M_i held fixed during a step, the normal equations are
@@ -149,6 +149,7 @@ struct AlignOptions {
   bool use_anchors = false;
   double fixed_alpha = 0.0;  // > 0: use it
   double alpha_min = 1e-3, alpha_max = 1e3;
+  double alpha_scale = 1.0;  // on the adaptive alpha (AnchorOptions::alpha_scale says why)
   std::optional<AnchorExposure> exposure;  // the anchors' keypoints seen at another instant
 };
 

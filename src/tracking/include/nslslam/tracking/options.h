@@ -175,6 +175,11 @@ struct AnchorOptions {
   double fixed_alpha = 0.0;
   double alpha_min = 1e-3;
   double alpha_max = 1e3;
+  // Multiplies the adaptive alpha after its clip (1 = the paper's balance of the two Hessians'
+  // traces): the sensitivity of the paper's Table S1 (alpha x0.5 / x2, `nslslam sweep`) varies
+  // the anchors' weight without replacing the adaptive rule by a fixed weight. fixed_alpha is
+  // used as given.
+  double alpha_scale = 1.0;
   double min_depth = 0.1;
   double max_depth = 8.0;
   // Depth-noise model of the anchors (0 = off: isotropic weights, as the paper). A keypoint's 3D
@@ -236,6 +241,9 @@ struct AnchorOptions {
     v("fixed_alpha", fixed_alpha, "> 0: fixed anchor weight instead of the adaptive alpha");
     v("alpha_min", alpha_min, "lower clip of the adaptive alpha");
     v("alpha_max", alpha_max, "upper clip of the adaptive alpha");
+    v("alpha_scale", alpha_scale,
+      "factor on the adaptive alpha after its clip (1 = the paper's; the sensitivity sweep "
+      "varies it)");
     v("min_depth", min_depth, "keypoints need depth above this (m)");
     v("max_depth", max_depth, "keypoints need depth below this (m)");
     v("depth_noise_px", depth_noise_px,
