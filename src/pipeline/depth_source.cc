@@ -72,11 +72,8 @@ std::string DepthSourceRegistry::Help(const std::string& name) const {
   return "";
 }
 
-std::unique_ptr<DepthSource> DepthSourceRegistry::Create(const std::string& name,
-                                                         const io::Sequence& seq,
-                                                         ThreadPool& pool) const {
-  for (const auto& e : entries_)
-    if (e.name == name) return e.factory(seq, pool);
+void DepthSourceRegistry::RequireAvailable(const std::string& name) const {
+  if (Has(name)) return;
   std::string avail;
   for (const auto& e : entries_) avail += (avail.empty() ? "" : ", ") + e.name;
   if (name == "sgm")
@@ -90,6 +87,15 @@ std::unique_ptr<DepthSource> DepthSourceRegistry::Create(const std::string& name
         "nslslam::depth_neural is not part of it); available: ",
         avail);
   Fail("unknown depth source '", name, "'; available: ", avail);
+}
+
+std::unique_ptr<DepthSource> DepthSourceRegistry::Create(const std::string& name,
+                                                         const io::Sequence& seq,
+                                                         ThreadPool& pool) const {
+  RequireAvailable(name);
+  for (const auto& e : entries_)
+    if (e.name == name) return e.factory(seq, pool);
+  Fail("depth source '", name, "' has no factory");  // unreachable: RequireAvailable found it
 }
 
 }  // namespace nsl::pipeline

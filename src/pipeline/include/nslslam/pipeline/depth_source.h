@@ -40,7 +40,10 @@ class DepthSourceRegistry {
   std::vector<std::string> Names() const;
   std::string Help(const std::string& name) const;
   // Throws nsl::Error for an unknown name; for a known decoder that this build lacks ("sgm",
-  // "neural") the message says so and which module provides it.
+  // "neural") the message says so and which module provides it. Commands that start many runs
+  // (ablate, sweep) ask before their first, so that a name no run can use fails once.
+  void RequireAvailable(const std::string& name) const;
+  // RequireAvailable, then the source for the sequence.
   std::unique_ptr<DepthSource> Create(const std::string& name, const io::Sequence& sequence,
                                       ThreadPool& pool) const;
 
