@@ -2,8 +2,6 @@
 // table; --shard i/N takes every N-th entry so that array jobs of an existing scheduler (Slurm,
 // GNU parallel) share a large evaluation, and --summarize gathers their folders afterwards.
 
-#include <signal.h>
-
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -13,9 +11,8 @@
 #include "app.h"
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
-#include "nslslam/core/timer.h"
 #include "nslslam/io/atomic_file.h"
-#include "signals.h"
+#include "run_matrix.h"
 
 namespace fs = std::filesystem;
 
@@ -70,74 +67,18 @@ std::vector<BatchEntry> ReadManifest(const std::string& path) {
   return entries;
 }
 
-// "i/N" with 0 <= i < N.
-std::pair<int, int> ParseShard(const std::string& s) {
-  static const std::regex re(R"(^(\d{1,6})/(\d{1,6})$)");
-  std::smatch m;
-  Require(std::regex_match(s, m, re), "--shard must be i/N (0 <= i < N), got '", s, "'");
-  const int i = std::stoi(m[1]), n = std::stoi(m[2]);
-  Require(n >= 1 && i < n, "--shard must be i/N with 0 <= i < N, got '", s, "'");
-  return {i, n};
-}
-
-// A summary row from a result folder: what its metrics.json and timings.json say.
-nlohmann::json RowOf(const BatchEntry& e, const fs::path& dir, const std::string& error) {
-  nlohmann::json row = {{"name", e.name}, {"sequence", e.sequence}};
-  // A folder a run did not reach, or left unreadable, has no numbers: null, not an error.
-  auto read = [](const fs::path& p) -> nlohmann::json {
-    try {
-      return ReadJsonFile(p.string());
-    } catch (const Error&) {
-      return nullptr;
-    }
-  };
-  const nlohmann::json m = read(dir / "metrics.json"), t = read(dir / "timings.json");
-  if (!error.empty()) {
-    row["status"] = "error";
-    row["error"] = error;
-  } else if (m.is_null()) {
-    row["status"] = "missing";
-  } else if (m.value("complete", false)) {
-    row["status"] = "complete";
-  } else {
-    row["status"] = m.value("stopped", std::string("unfinished"));
-  }
-  if (m.is_object()) {
-    row["frames"] = m.value("frames", 0);
-    row["ate_se3_rmse"] = m.contains("ate_se3_rmse") ? m["ate_se3_rmse"] : nlohmann::json();
-    row["ate_first_frame_rmse"] =
-        m.contains("ate_first_frame_rmse") ? m["ate_first_frame_rmse"] : nlohmann::json();
-    if (m.contains("tracking") && m["tracking"].is_object())
-      row["lost_frames"] = m["tracking"].value("lost_frames", 0);
-  }
-  if (t.is_object()) {
-    row["seconds"] = t.value("total_s", 0.0);
-    row["frames_per_second"] =
-        t.value("total_s", 0.0) > 0 ? t.value("frames", 0) / t.value("total_s", 0.0) : 0.0;
-  }
-  return row;
-}
-
 std::string MarkdownOf(const nlohmann::json& rows) {
-  auto num = [](const nlohmann::json& v, double scale, int digits) {
-    if (!v.is_number()) return std::string("-");
-    std::ostringstream s;
-    s.setf(std::ios::fixed);
-    s.precision(digits);
-    s << v.get<double>() * scale;
-    return s.str();
+  auto num = [](const nlohmann::json& r, const char* key, double scale, int digits) {
+    return FormatNumber(r.value(key, nlohmann::json()), scale, digits);
   };
   std::ostringstream md;
   md << "| sequence | status | frames | LOST | ATE se3 (cm) | ATE first-frame (cm) | seconds | "
         "frames/s |\n|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : rows)
     md << "| " << r["name"].get<std::string>() << " | " << r["status"].get<std::string>() << " | "
-       << num(r.value("frames", nlohmann::json()), 1, 0) << " | "
-       << num(r.value("lost_frames", nlohmann::json()), 1, 0) << " | "
-       << num(r.value("ate_se3_rmse", nlohmann::json()), 100, 2) << " | "
-       << num(r.value("ate_first_frame_rmse", nlohmann::json()), 100, 2) << " | "
-       << num(r.value("seconds", nlohmann::json()), 1, 1) << " | "
-       << num(r.value("frames_per_second", nlohmann::json()), 1, 1) << " |\n";
+       << num(r, "frames", 1, 0) << " | " << num(r, "lost_frames", 1, 0) << " | "
+       << num(r, "ate_se3_rmse", 100, 2) << " | " << num(r, "ate_first_frame_rmse", 100, 2) << " | "
+       << num(r, "seconds", 1, 1) << " | " << num(r, "frames_per_second", 1, 1) << " |\n";
   return md.str();
 }
 
@@ -164,58 +105,39 @@ void AddBatchCommand(CLI::App& app, Context& ctx) {
                 "run nothing: gather every entry's folder into summary.json / summary.md");
   cmd->callback([&ctx, a] {
     ctx.Prepare();
-    const auto [shard, shards] = ParseShard(a->shard);
+    MatrixOptions options;
+    options.shard = ParseShard(a->shard);
+    options.summarize = a->summarize;
+    options.command = "batch";
     const std::vector<BatchEntry> entries = ReadManifest(a->manifest);
+    std::vector<MatrixEntry> matrix;
+    for (const BatchEntry& e : entries)
+      matrix.push_back({e.name, e.sequence, e.depth, e.sets, Str(a->manifest, ":", e.line)});
     CreateOutputDirectory(a->out);
     const fs::path out(a->out);
-    nlohmann::json rows = nlohmann::json::array();
-    int failed = 0, interrupted = 0;
-    const StopOnSignals signals;
-    for (size_t k = 0; k < entries.size(); ++k) {
-      const BatchEntry& e = entries[k];
-      if (!a->summarize && static_cast<int>(k % static_cast<size_t>(shards)) != shard) continue;
-      const fs::path dir = out / e.name;
-      std::string error;
-      if (!a->summarize && StopOnSignals::Signal() == 0) {
-        log::Info("batch: ", e.name, " (", e.sequence, ")");
-        const Stopwatch t;
-        try {
-          Context one = ctx;
-          one.config = AppConfig{};
-          one.flags.sets.insert(one.flags.sets.end(), e.sets.begin(), e.sets.end());
-          WithPrefix(Str(a->manifest, ":", e.line), [&] { one.ResolveConfig(); });
-          RunRequest request{e.sequence, dir.string(), e.depth, StopOnSignals::Requested};
-          RunAndWrite(one, request);
-        } catch (const std::exception& ex) {
-          error = ex.what();
-          log::Err("batch: ", e.name, ": ", error);
-        }
-      }
-      nlohmann::json row = RowOf(e, dir, error);
-      if (row["status"] == "error" || row["status"] == "missing") ++failed;
-      if (row["status"] == "interrupted") ++interrupted;
-      rows.push_back(std::move(row));
+    MatrixResult result = RunMatrix(ctx, matrix, a->out, options);
+    for (auto& row : result.rows) {
+      const BatchEntry& e = entries[row["entry"].get<size_t>()];
+      row["name"] = e.name;
+      row["sequence"] = e.sequence;
+      row.erase("entry");
     }
-    const std::string stem =
-        a->summarize || shards == 1 ? "summary" : Str("summary_shard_", shard, "_of_", shards);
+    const std::string stem = options.shard.Stem("summary", a->summarize);
     const nlohmann::json summary = {{"command", "batch"},
                                     {"manifest", a->manifest},
                                     {"shard", a->summarize ? "all" : a->shard},
-                                    {"sequences", rows.size()},
-                                    {"failed", failed},
-                                    {"interrupted", interrupted},
-                                    {"rows", rows}};
+                                    {"sequences", result.rows.size()},
+                                    {"failed", result.failed},
+                                    {"interrupted", result.interrupted},
+                                    {"rows", result.rows}};
     WriteJsonFile((out / (stem + ".json")).string(), summary);
-    io::WriteFileAtomically((out / (stem + ".md")).string(), MarkdownOf(rows));
+    io::WriteFileAtomically((out / (stem + ".md")).string(), MarkdownOf(result.rows));
     PrintJson({{"command", "batch"},
-               {"sequences", rows.size()},
-               {"failed", failed},
-               {"interrupted", interrupted},
+               {"sequences", result.rows.size()},
+               {"failed", result.failed},
+               {"interrupted", result.interrupted},
                {"summary", (out / (stem + ".json")).string()}});
-    if (interrupted > 0 || StopOnSignals::Signal() != 0)
-      ctx.exit_code = 128 + (StopOnSignals::Signal() != 0 ? StopOnSignals::Signal() : SIGINT);
-    else if (failed > 0)
-      ctx.exit_code = 1;
+    ctx.exit_code = result.ExitCode();
   });
 }
 
