@@ -40,7 +40,7 @@ file(GLOB RECON_TESTS CONFIGURE_DEPENDS recon/*_test.cc)
 nsl_add_test(test_recon SOURCES ${RECON_TESTS} DEPS nslslam::recon)
 
 find_package(nlohmann_json 3 REQUIRED)
-nsl_add_test(test_app SOURCES app/cli_test.cc app/run_test.cc DEPS nslslam::core nslslam::io
+nsl_add_test(test_app SOURCES app/cli_test.cc app/run_test.cc app/ablate_test.cc DEPS nslslam::core nslslam::io
   nlohmann_json::nlohmann_json)
 add_dependencies(test_app nslslam)
 

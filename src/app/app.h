@@ -98,6 +98,8 @@ nlohmann::json ReadJsonFile(const std::string& path);
 // poses as a file of this run. Other files stay.
 void RemovePreviousOutputs(const std::string& dir,
                            const std::function<bool(const std::string&)>& owned);
+// Parses `flag`'s WIDTHxHEIGHT ("848x480"), throwing nsl::Error naming the flag.
+void ParseSize(const std::string& text, const std::string& flag, int* width, int* height);
 // NNNNNN.png, six digits or more: the per-frame files of depth and render.
 bool IsFrameFileName(const std::string& name);
 
@@ -112,6 +114,8 @@ void AddDepthCommand(CLI::App& app, Context& ctx);
 void AddRunCommand(CLI::App& app, Context& ctx);
 void AddExportCommand(CLI::App& app, Context& ctx);
 void AddBatchCommand(CLI::App& app, Context& ctx);
+void AddAblateCommand(CLI::App& app, Context& ctx);
+void AddSweepCommand(CLI::App& app, Context& ctx);
 
 // `nslslam run` on one sequence: removes the files of an earlier run from `out`, runs the
 // pipeline, writes trajectory.txt, reconstruction.ply, gaussians.ply, tracking_frames.json,

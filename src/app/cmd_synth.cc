@@ -2,7 +2,6 @@
 // mesh, or a real Replica / TUM RGB-D sequence.
 
 #include <chrono>
-#include <regex>
 
 #include "app.h"
 #include "nslslam/core/log.h"
@@ -16,14 +15,6 @@ struct SynthArgs {
   std::string preset = "room0", mesh, from_replica, from_tum, out, size, pattern, mode, realism;
   int seed = 0, frames = 300;
 };
-
-void ParseSize(const std::string& s, int* w, int* h) {
-  static const std::regex re("^([0-9]{1,5})x([0-9]{1,5})$");
-  std::smatch m;
-  Require(std::regex_match(s, m, re), "--size must be WIDTHxHEIGHT (e.g. 848x480), got '", s, "'");
-  *w = std::stoi(m[1]);
-  *h = std::stoi(m[2]);
-}
 
 }  // namespace
 
@@ -81,7 +72,7 @@ void AddSynthCommand(CLI::App& app, Context& ctx) {
     if (!a->pattern.empty()) o.pattern = a->pattern;
     if (!a->realism.empty())
       o.realism = ParseNameOrFail<synth::Realism>(a->realism, "synth --realism");
-    if (!a->size.empty()) ParseSize(a->size, &o.width, &o.height);
+    if (!a->size.empty()) ParseSize(a->size, "--size", &o.width, &o.height);
     o.Validate();
     ThreadPool pool(ctx.config.threads);
     log::Info("synth: ", o.frames, " frames of ",

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <regex>
 #include <variant>
 
 #include "app.h"
@@ -156,6 +157,15 @@ void RemovePreviousOutputs(const std::string& dir,
   if (removed > 0) log::Info(dir, ": removed ", removed, " files of an earlier run");
 }
 
+void ParseSize(const std::string& text, const std::string& flag, int* width, int* height) {
+  static const std::regex re("^([0-9]{1,5})x([0-9]{1,5})$");
+  std::smatch m;
+  Require(std::regex_match(text, m, re), flag, " must be WIDTHxHEIGHT (e.g. 848x480), got '", text,
+          "'");
+  *width = std::stoi(m[1]);
+  *height = std::stoi(m[2]);
+}
+
 bool IsFrameFileName(const std::string& name) {
   const size_t digits = name.size() - std::min<size_t>(name.size(), 4);
   return digits >= 6 && name.compare(digits, 4, ".png") == 0 &&
@@ -231,6 +241,8 @@ int main(int argc, char** argv) {
   AddRenderCommand(app, ctx);
   AddExportCommand(app, ctx);
   AddBatchCommand(app, ctx);
+  AddAblateCommand(app, ctx);
+  AddSweepCommand(app, ctx);
   AddConfigCommand(app, ctx);
   AddInfoCommand(app, ctx);
   AddDemoCommand(app, ctx);
