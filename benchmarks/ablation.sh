@@ -39,8 +39,10 @@ if [ -n "${RUN_DIR:-}" ]; then OUT=$RUN_DIR; mkdir -p "$OUT"; else OUT=$(mktemp 
 mkdir -p "$CACHE"
 CACHE=$(cd "$CACHE" && pwd)
 
-rows=$(echo $ROWS | tr ' ' ',')
-presets=$(echo $PRESETS | tr ' ' ',')
+read -ra row_list <<< "$ROWS"
+read -ra preset_list <<< "$PRESETS"
+rows=$(IFS=,; echo "${row_list[*]}")
+presets=$(IFS=,; echo "${preset_list[*]}")
 status=0
 parts=()
 for tier in $TIERS; do
