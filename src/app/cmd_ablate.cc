@@ -79,6 +79,12 @@ std::vector<int> ParseRows(const std::string& text) {
   return rows;
 }
 
+std::string JoinRows(const std::vector<int>& rows) {
+  std::string text;
+  for (int r : rows) text += (text.empty() ? "" : ",") + std::to_string(r);
+  return text;
+}
+
 const AblationRow& RowDefinition(int number) { return AblationRows()[number - 1]; }
 
 std::string PaperNumbers(const AblationRow& r) {
@@ -153,7 +159,7 @@ std::string Markdown(const Context& ctx, const AblationOptions& o,
 
 struct AblateArgs {
   ExperimentFlags experiment;
-  std::string rows = "1,2,3,4,5";
+  std::string rows = JoinRows(AblationOptions{}.rows);
 };
 
 }  // namespace
@@ -217,9 +223,8 @@ void AddAblateCommand(CLI::App& app, Context& ctx) {
       std::vector<const nlohmann::json*> of_row;
       for (const auto& r : result.rows)
         if (r["row"] == k) of_row.push_back(&r);
-      int complete = 0, lost_runs = 0;
+      int complete = 0;
       const nlohmann::json ff = MeanOf(of_row, "ate_first_frame_rmse", &complete);
-      const nlohmann::json lost_mean = MeanOf(of_row, "lost_frames", &lost_runs);
       nlohmann::json paper = nlohmann::json::array();
       for (const auto& [name, value] : RowDefinition(k).paper)
         paper.push_back({{"name", name}, {"ate_first_frame_rmse", value}});
@@ -230,9 +235,7 @@ void AddAblateCommand(CLI::App& app, Context& ctx) {
                        {"ate_first_frame_rmse", ff},
                        {"ate_se3_rmse", MeanOf(of_row, "ate_se3_rmse")},
                        {"fscore", MeanOf(of_row, "fscore")},
-                       {"lost_frames", lost_mean.is_number()
-                                           ? nlohmann::json(lost_mean.get<double>() * lost_runs)
-                                           : nlohmann::json()},
+                       {"lost_frames", SumOf(of_row, "lost_frames")},
                        {"tracking_fps", MeanOf(of_row, "tracking_fps")},
                        {"paper", paper}});
     }

@@ -187,9 +187,14 @@ void PrepareSequences(Context& ctx, const ExperimentOptions& o,
     log::Info("synth: ", so.frames, " frames of ", s.name, " at ", so.width, "x", so.height, " (",
               ToName(so.realism), ") into ", s.path);
     ThreadPool pool(ctx.config.threads);
-    synth::Synthesize(so, target.string(), pool, ProgressLogger("synth " + s.name));
-    if (!fresh) continue;
     std::error_code ec;
+    try {
+      synth::Synthesize(so, target.string(), pool, ProgressLogger("synth " + s.name));
+    } catch (const std::exception&) {
+      if (fresh) fs::remove_all(target, ec);  // ours alone; a rewritten one lacks sequence.yaml
+      throw;
+    }
+    if (!fresh) continue;
     fs::rename(target, dir, ec);
     if (ec) {
       // Another shard renamed its copy into place first: keep that one.
@@ -205,7 +210,11 @@ std::string TargetSet(MapTarget target) {
   return Str("mapping.enabled=", target == MapTarget::kGaussian ? "true" : "false");
 }
 
-nlohmann::json MeanOf(const std::vector<const nlohmann::json*>& rows, const char* key, int* count) {
+namespace {
+
+// The sum and count of rows[*][key] over the complete rows that have the number.
+std::pair<double, int> SumAndCount(const std::vector<const nlohmann::json*>& rows,
+                                   const char* key) {
   double sum = 0;
   int n = 0;
   for (const nlohmann::json* r : rows) {
@@ -215,8 +224,20 @@ nlohmann::json MeanOf(const std::vector<const nlohmann::json*>& rows, const char
     sum += it->get<double>();
     ++n;
   }
+  return {sum, n};
+}
+
+}  // namespace
+
+nlohmann::json MeanOf(const std::vector<const nlohmann::json*>& rows, const char* key, int* count) {
+  const auto [sum, n] = SumAndCount(rows, key);
   if (count) *count = n;
   return n > 0 ? nlohmann::json(sum / n) : nlohmann::json();
+}
+
+nlohmann::json SumOf(const std::vector<const nlohmann::json*>& rows, const char* key) {
+  const auto [sum, n] = SumAndCount(rows, key);
+  return n > 0 ? nlohmann::json(sum) : nlohmann::json();
 }
 
 nlohmann::json ExperimentHeader(const std::string& command, const Context& ctx,

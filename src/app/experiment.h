@@ -95,6 +95,9 @@ std::string TargetSet(MapTarget target);
 nlohmann::json MeanOf(const std::vector<const nlohmann::json*>& rows, const char* key,
                       int* count = nullptr);
 
+// The sum of the same numbers; null when none has it.
+nlohmann::json SumOf(const std::vector<const nlohmann::json*>& rows, const char* key);
+
 // The settings every experiment JSON starts with (command, tier, frames, size, depth, target,
 // threads, the global --config and --set, shard, sequences).
 nlohmann::json ExperimentHeader(const std::string& command, const Context& ctx,
