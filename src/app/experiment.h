@@ -34,9 +34,9 @@ struct ExperimentOptions {
   std::vector<std::string> presets;    // synth::PresetNames() entries, synthesised
   std::vector<std::string> sequences;  // sequence folders, run as they are
   synth::Realism tier = synth::Realism::kEasy;
-  // The presets' length and size; 120 frames at the paper's 848x480 keep the 8 presets' 40
-  // ablation runs within an hour on 2 cores. Real sequences run all their frames (or
-  // pipeline.max_frames).
+  // The presets' length and size: 120 frames as benchmarks/ablation.sh had, at the paper's
+  // 848x480 (60 hand-held frames: 8 presets x 5 rows took 22 min on 2 loaded cores with the
+  // depth target). Real sequences run all their frames (or pipeline.max_frames).
   int frames = 120;
   int width = 848, height = 480;
   std::string depth = "sgm";  // a depth source name, as `run --depth`
