@@ -182,40 +182,22 @@ void AddAblateCommand(CLI::App& app, Context& ctx) {
     const ExperimentOptions& e = o.experiment;
     const std::vector<ExperimentSequence> sequences = ExperimentSequences(e);
     // Sequence-major, so that a run's folder is runs/<sequence>/row<k>.
-    std::vector<MatrixEntry> entries;
-    std::vector<std::pair<size_t, int>> of;  // entry -> (sequence, row)
+    std::vector<ExperimentRun> runs;
+    std::vector<int> row_of;  // run -> ablation row
     for (size_t s = 0; s < sequences.size(); ++s)
       for (int k : o.rows) {
-        MatrixEntry m;
-        m.folder = (fs::path("runs") / sequences[s].name / Str("row", k)).string();
-        m.sequence = sequences[s].path;
-        m.depth = e.depth;
-        m.sets.push_back(TargetSet(e.target));
-        for (const char* set : RowDefinition(k).sets) m.sets.push_back(set);
-        entries.push_back(std::move(m));
-        of.emplace_back(s, k);
+        ExperimentRun r;
+        r.sequence = s;
+        r.folder = (fs::path("runs") / sequences[s].name / Str("row", k)).string();
+        for (const char* set : RowDefinition(k).sets) r.sets.push_back(set);
+        runs.push_back(std::move(r));
+        row_of.push_back(k);
       }
-    if (!e.summarize) RequireDepthSource(ctx, e.depth);
-    CreateOutputDirectory(e.out);
-    if (!e.summarize) {
-      std::vector<bool> needed(sequences.size(), false);
-      for (size_t k = 0; k < entries.size(); ++k)
-        if (e.shard.Takes(k)) needed[of[k].first] = true;
-      PrepareSequences(ctx, e, sequences, needed);
-    }
-    MatrixOptions mo;
-    mo.shard = e.shard;
-    mo.summarize = e.summarize;
-    mo.command = "ablate";
-    MatrixResult result = RunMatrix(ctx, entries, e.out, mo);
+    MatrixResult result = RunExperiment(ctx, e, "ablate", sequences, runs);
     for (auto& row : result.rows) {
-      const size_t k = row["entry"].get<size_t>();
-      const AblationRow& def = RowDefinition(of[k].second);
-      row["sequence"] = sequences[of[k].first].name;
+      const AblationRow& def = RowDefinition(row_of[row["entry"].get<size_t>()]);
       row["row"] = def.number;
       row["name"] = def.name;
-      row["folder"] = entries[k].folder;
-      row["sets"] = entries[k].sets;
       row.erase("entry");
     }
     nlohmann::json means = nlohmann::json::array();

@@ -250,41 +250,23 @@ void AddSweepCommand(CLI::App& app, Context& ctx) {
       log::Warn(
           "sweep: backend.window acts only with backend.window_ba=true, off here: the "
           "window's runs repeat the default");
-    std::vector<MatrixEntry> entries;
-    std::vector<std::pair<size_t, size_t>> of;  // entry -> (sequence, level)
+    std::vector<ExperimentRun> runs;
+    std::vector<size_t> level_of;  // run -> level
     for (size_t s = 0; s < sequences.size(); ++s)
       for (size_t l = 0; l < levels.size(); ++l) {
-        MatrixEntry m;
-        m.folder = (fs::path("runs") / sequences[s].name / levels[l].run).string();
-        m.sequence = sequences[s].path;
-        m.depth = e.depth;
-        m.sets.push_back(TargetSet(e.target));
-        m.sets.insert(m.sets.end(), levels[l].sets.begin(), levels[l].sets.end());
-        entries.push_back(std::move(m));
-        of.emplace_back(s, l);
+        ExperimentRun r;
+        r.sequence = s;
+        r.folder = (fs::path("runs") / sequences[s].name / levels[l].run).string();
+        r.sets = levels[l].sets;
+        runs.push_back(std::move(r));
+        level_of.push_back(l);
       }
-    if (!e.summarize) RequireDepthSource(ctx, e.depth);
-    CreateOutputDirectory(e.out);
-    if (!e.summarize) {
-      std::vector<bool> needed(sequences.size(), false);
-      for (size_t k = 0; k < entries.size(); ++k)
-        if (e.shard.Takes(k)) needed[of[k].first] = true;
-      PrepareSequences(ctx, e, sequences, needed);
-    }
-    MatrixOptions mo;
-    mo.shard = e.shard;
-    mo.summarize = e.summarize;
-    mo.command = "sweep";
-    MatrixResult result = RunMatrix(ctx, entries, e.out, mo);
+    MatrixResult result = RunExperiment(ctx, e, "sweep", sequences, runs);
     for (auto& row : result.rows) {
-      const size_t k = row["entry"].get<size_t>();
-      const SweepLevel& l = levels[of[k].second];
-      row["sequence"] = sequences[of[k].first].name;
+      const SweepLevel& l = levels[level_of[row["entry"].get<size_t>()]];
       row["factor"] = l.factor;
       row["level"] = l.level;
       row["run"] = l.run;
-      row["folder"] = entries[k].folder;
-      row["sets"] = entries[k].sets;
       row.erase("entry");
     }
     const nlohmann::json factors = FactorMeans(levels, result.rows);

@@ -210,6 +210,41 @@ std::string TargetSet(MapTarget target) {
   return Str("mapping.enabled=", target == MapTarget::kGaussian ? "true" : "false");
 }
 
+MatrixResult RunExperiment(Context& ctx, const ExperimentOptions& o, const std::string& command,
+                           const std::vector<ExperimentSequence>& sequences,
+                           const std::vector<ExperimentRun>& runs) {
+  std::vector<MatrixEntry> entries;
+  for (const ExperimentRun& r : runs) {
+    MatrixEntry m;
+    m.folder = r.folder;
+    m.sequence = sequences[r.sequence].path;
+    m.depth = o.depth;
+    m.sets.push_back(TargetSet(o.target));
+    m.sets.insert(m.sets.end(), r.sets.begin(), r.sets.end());
+    entries.push_back(std::move(m));
+  }
+  if (!o.summarize) RequireDepthSource(ctx, o.depth);
+  CreateOutputDirectory(o.out);
+  if (!o.summarize) {
+    std::vector<bool> needed(sequences.size(), false);
+    for (size_t k = 0; k < runs.size(); ++k)
+      if (o.shard.Takes(k)) needed[runs[k].sequence] = true;
+    PrepareSequences(ctx, o, sequences, needed);
+  }
+  MatrixOptions mo;
+  mo.shard = o.shard;
+  mo.summarize = o.summarize;
+  mo.command = command;
+  MatrixResult result = RunMatrix(ctx, entries, o.out, mo);
+  for (auto& row : result.rows) {
+    const size_t k = row["entry"].get<size_t>();
+    row["sequence"] = sequences[runs[k].sequence].name;
+    row["folder"] = entries[k].folder;
+    row["sets"] = entries[k].sets;
+  }
+  return result;
+}
+
 namespace {
 
 // The sum and count of rows[*][key] over the complete rows that have the number.

@@ -90,6 +90,22 @@ void PrepareSequences(Context& ctx, const ExperimentOptions& o,
 // The --set a target means.
 std::string TargetSet(MapTarget target);
 
+// One run of an experiment: its sequence (an index into the experiment's sequences), the folder
+// under OUT and the --set options beyond the target's.
+struct ExperimentRun {
+  size_t sequence = 0;
+  std::string folder;
+  std::vector<std::string> sets;
+};
+
+// Runs (or with --summarize gathers) the experiment's runs that the shard takes: refuses a depth
+// source this build lacks, prepares the presets those runs need, then RunMatrix with every run's
+// target and `sets`. Each row comes back with "sequence" (its name), "folder" and "sets", and
+// "entry", the index of its run in `runs`.
+MatrixResult RunExperiment(Context& ctx, const ExperimentOptions& o, const std::string& command,
+                           const std::vector<ExperimentSequence>& sequences,
+                           const std::vector<ExperimentRun>& runs);
+
 // The mean of rows[*][key] over the rows that are complete and have the number; `count` gets
 // their number. Null when none has it.
 nlohmann::json MeanOf(const std::vector<const nlohmann::json*>& rows, const char* key,
