@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -36,6 +39,20 @@ class TempDir {
 
 inline void WriteText(const std::string& path, const std::string& text) {
   std::ofstream(path, std::ios::binary) << text;
+}
+
+// The whole file as bytes ("" when it cannot be opened).
+inline std::string ReadText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// Runs the nslslam binary with `args`, stdout and stderr into `log`; its exit status (128 + the
+// signal when a signal ended it).
+inline int RunNslslam(const std::string& args, const std::string& log) {
+  const std::string cmd = std::string(NSL_BINARY) + " " + args + " >" + log + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
 inline std::string SharedDir() { return NSL_SHARED_DIR; }

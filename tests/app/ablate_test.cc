@@ -18,17 +18,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int Sh(const std::string& args, const std::string& log) {
-  const std::string cmd = std::string(NSL_BINARY) + " " + args + " >" + log + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
-std::string Slurp(const std::string& p) {
-  std::ifstream in(p);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
-
 int Lines(const std::string& text, const std::string& prefix) {
   int n = 0;
   std::istringstream in(text);
@@ -45,21 +34,22 @@ TEST(AblateCli, ShardsRunEveryRowReuseTheSequenceAndSummarize) {
   test::TempDir dir;
   const std::string out = dir / "abl", log = dir / "log.txt";
   const std::string base = "--threads 2 ablate" + kTiny + " --depth sgm --out " + out;
-  ASSERT_EQ(Sh(base + " --shard 0/2", log), 0) << Slurp(log);
-  EXPECT_NE(Slurp(log).find("synth: 12 frames of room1"), std::string::npos) << Slurp(log);
+  ASSERT_EQ(test::RunNslslam(base + " --shard 0/2", log), 0) << test::ReadText(log);
+  EXPECT_NE(test::ReadText(log).find("synth: 12 frames of room1"), std::string::npos)
+      << test::ReadText(log);
   const std::string yaml = out + "/sequences/easy/room1/sequence.yaml";
   ASSERT_TRUE(test::Exists(yaml));
   const auto written = fs::last_write_time(yaml);
   // The second shard finds the sequence complete and runs on it as it is.
-  ASSERT_EQ(Sh(base + " --shard 1/2", log), 0) << Slurp(log);
-  EXPECT_NE(Slurp(log).find("reusing"), std::string::npos) << Slurp(log);
-  EXPECT_EQ(Slurp(log).find("synth: 12 frames"), std::string::npos) << Slurp(log);
+  ASSERT_EQ(test::RunNslslam(base + " --shard 1/2", log), 0) << test::ReadText(log);
+  EXPECT_NE(test::ReadText(log).find("reusing"), std::string::npos) << test::ReadText(log);
+  EXPECT_EQ(test::ReadText(log).find("synth: 12 frames"), std::string::npos) << test::ReadText(log);
   EXPECT_EQ(fs::last_write_time(yaml), written);
-  const auto s0 = nlohmann::json::parse(Slurp(out + "/ablation_shard_0_of_2.json"));
+  const auto s0 = nlohmann::json::parse(test::ReadText(out + "/ablation_shard_0_of_2.json"));
   EXPECT_EQ(s0["rows"].size(), 3u);  // entries 0, 2, 4
 
-  ASSERT_EQ(Sh(base + " --summarize", log), 0) << Slurp(log);
-  const auto j = nlohmann::json::parse(Slurp(out + "/ablation.json"));
+  ASSERT_EQ(test::RunNslslam(base + " --summarize", log), 0) << test::ReadText(log);
+  const auto j = nlohmann::json::parse(test::ReadText(out + "/ablation.json"));
   EXPECT_EQ(j["command"], "ablate");
   EXPECT_EQ(j["failed"], 0);
   ASSERT_EQ(j["rows"].size(), 5u);
@@ -87,7 +77,7 @@ TEST(AblateCli, ShardsRunEveryRowReuseTheSequenceAndSummarize) {
     EXPECT_EQ(j["means"][k]["complete"], 1);
     EXPECT_DOUBLE_EQ(j["means"][k]["paper"][0]["ate_first_frame_rmse"].get<double>(), paper[k]);
   }
-  const std::string md = Slurp(out + "/ablation.md");
+  const std::string md = test::ReadText(out + "/ablation.md");
   for (int k = 1; k <= 5; ++k) EXPECT_EQ(Lines(md, "| " + std::to_string(k) + " | "), 1) << md;
   EXPECT_EQ(Lines(md, "| room1 | "), 6) << md;  // the per-sequence table and every run
   for (const char* text : {"1.5460 / 0.1529", "0.0155", "keeps one depth source", "| mean |"})
@@ -98,9 +88,11 @@ TEST(AblateCli, AFailedRunIsARowWithItsErrorAndBadFlagsAreOneLine) {
   test::TempDir dir;
   const std::string out = dir / "abl", log = dir / "log.txt";
   // Synthetic sequences have no sensor depth: every run fails, the table still comes.
-  EXPECT_EQ(Sh("--threads 2 ablate" + kTiny + " --rows 1,3 --depth sensor --out " + out, log), 1)
-      << Slurp(log);
-  const auto j = nlohmann::json::parse(Slurp(out + "/ablation.json"));
+  EXPECT_EQ(test::RunNslslam(
+                "--threads 2 ablate" + kTiny + " --rows 1,3 --depth sensor --out " + out, log),
+            1)
+      << test::ReadText(log);
+  const auto j = nlohmann::json::parse(test::ReadText(out + "/ablation.json"));
   EXPECT_EQ(j["failed"], 2);
   ASSERT_EQ(j["rows"].size(), 2u);
   EXPECT_EQ(j["rows"][1]["row"], 3);
@@ -111,7 +103,7 @@ TEST(AblateCli, AFailedRunIsARowWithItsErrorAndBadFlagsAreOneLine) {
   }
   EXPECT_TRUE(j["means"][0]["ate_first_frame_rmse"].is_null());
   EXPECT_EQ(j["means"][0]["complete"], 0);
-  const std::string md = Slurp(out + "/ablation.md");
+  const std::string md = test::ReadText(out + "/ablation.md");
   EXPECT_NE(md.find("Failed runs"), std::string::npos) << md;
   EXPECT_NE(md.find("| 1 | depth + mapper"), std::string::npos) << md;
 
@@ -130,25 +122,27 @@ TEST(AblateCli, AFailedRunIsARowWithItsErrorAndBadFlagsAreOneLine) {
            {"--frames 1", "--frames must be"},
            {"--shard 2/2", "--shard"}}) {
     const std::string cmd = "ablate " + args + " --out " + bare;
-    EXPECT_EQ(Sh(cmd, log), 1) << args << ": " << Slurp(log);
-    const std::string text = Slurp(log);
+    EXPECT_EQ(test::RunNslslam(cmd, log), 1) << args << ": " << test::ReadText(log);
+    const std::string text = test::ReadText(log);
     EXPECT_NE(text.find(needle), std::string::npos) << args << ": " << text;
     EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << args << ": " << text;
     EXPECT_FALSE(test::Exists(bare + "/sequences")) << args;
   }
-  EXPECT_EQ(Sh("sweep --window middle --out " + bare, log), 1);
-  EXPECT_NE(Slurp(log).find("--window must be one of"), std::string::npos) << Slurp(log);
+  EXPECT_EQ(test::RunNslslam("sweep --window middle --out " + bare, log), 1);
+  EXPECT_NE(test::ReadText(log).find("--window must be one of"), std::string::npos)
+      << test::ReadText(log);
   for (const char* help : {"ablate --help", "sweep --help"}) {
-    EXPECT_EQ(Sh(help, log), 0) << help;
-    EXPECT_NE(Slurp(log).find("--presets"), std::string::npos) << help;
+    EXPECT_EQ(test::RunNslslam(help, log), 0) << help;
+    EXPECT_NE(test::ReadText(log).find("--presets"), std::string::npos) << help;
   }
 }
 
 TEST(AblateCli, SweepRunsTheDefaultAndEachFactorAtTwoValues) {
   test::TempDir dir;
   const std::string out = dir / "sweep", log = dir / "log.txt";
-  ASSERT_EQ(Sh("--threads 2 sweep" + kTiny + " --depth gt --out " + out, log), 0) << Slurp(log);
-  const auto j = nlohmann::json::parse(Slurp(out + "/sweep.json"));
+  ASSERT_EQ(test::RunNslslam("--threads 2 sweep" + kTiny + " --depth gt --out " + out, log), 0)
+      << test::ReadText(log);
+  const auto j = nlohmann::json::parse(test::ReadText(out + "/sweep.json"));
   EXPECT_EQ(j["command"], "sweep");
   EXPECT_EQ(j["window"], "tracking");
   ASSERT_EQ(j["rows"].size(), 9u);
@@ -174,7 +168,7 @@ TEST(AblateCli, SweepRunsTheDefaultAndEachFactorAtTwoValues) {
         "backend.min_frames=8", "backend.min_translation_m=0.04, backend.min_rotation_deg=10",
         "backend.min_translation_m=0.12, backend.min_rotation_deg=30"})
     EXPECT_EQ(values.count(v), 1u) << v;
-  const std::string md = Slurp(out + "/sweep.md");
+  const std::string md = test::ReadText(out + "/sweep.md");
   for (const char* line :
        {"| default | default |", "| anchor weight alpha (scale) | 0.5x |",
         "| keyframe window | 1.5x |", "| backend keyframe interval (frames) | 8 |",

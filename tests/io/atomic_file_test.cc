@@ -23,11 +23,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
-
 std::set<std::string> Names(const std::string& dir) {
   std::set<std::string> names;
   for (const auto& e : fs::directory_iterator(dir)) names.insert(e.path().filename().string());
@@ -63,11 +58,11 @@ TEST(AtomicFile, CommitReplacesTheFileAndOnlyThen) {
   {
     AtomicFile f(path);
     f.Write("new contents");
-    EXPECT_EQ(Slurp(path), "old");  // until Commit, readers see the old file
+    EXPECT_EQ(test::ReadText(path), "old");  // until Commit, readers see the old file
     EXPECT_TRUE(test::Exists(TemporaryPathFor(path)));
     f.Commit();
   }
-  EXPECT_EQ(Slurp(path), "new contents");
+  EXPECT_EQ(test::ReadText(path), "new contents");
   EXPECT_EQ(Names(dir.str()), std::set<std::string>{"out.txt"});
 }
 
@@ -82,7 +77,7 @@ TEST(AtomicFile, WithoutCommitTheFinalNameIsUntouched) {
     throw Error("the writer failed half way");
   } catch (const Error&) {
   }
-  EXPECT_EQ(Slurp(old_path), "old");
+  EXPECT_EQ(test::ReadText(old_path), "old");
   EXPECT_FALSE(test::Exists(new_path));
   EXPECT_EQ(Names(dir.str()), std::set<std::string>{"old.txt"});
 }
@@ -139,7 +134,7 @@ TEST(AtomicFile, AFailedWriteLeavesNoFileUnderTheFinalName) {
       EXPECT_NE(message.find(path), std::string::npos) << name << ": " << message;
       EXPECT_NE(message.find("write failed"), std::string::npos) << name << ": " << message;
       if (replace) {
-        EXPECT_EQ(Slurp(path), "the previous run's file") << name;
+        EXPECT_EQ(test::ReadText(path), "the previous run's file") << name;
         EXPECT_EQ(Names(dir.str()), std::set<std::string>{name}) << name;
       } else {
         EXPECT_TRUE(Names(dir.str()).empty()) << name;

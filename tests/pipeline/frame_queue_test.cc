@@ -83,9 +83,9 @@ TEST(FrameQueue, RealTimeDropsTheFramesASlowConsumerCannotTake) {
     o.threaded = threaded;
     o.realtime = true;
     const int n = 40;
+    const Stopwatch t;  // before the queue, whose clock starts when it is made
     FrameQueue queue(Numbered, Stamps(n, 0.010), o);
     std::vector<int> got;
-    const Stopwatch t;
     while (const auto f = queue.Next()) {
       got.push_back(f->index);
       std::this_thread::sleep_for(std::chrono::milliseconds(35));
@@ -105,9 +105,9 @@ TEST(FrameQueue, RealTimeDropsTheFramesASlowConsumerCannotTake) {
 TEST(FrameQueue, RealTimeDropsNothingWhenTheConsumerKeepsUp) {
   FrameQueueOptions o;
   o.realtime = true;
+  const Stopwatch t;  // before the queue, whose clock starts when it is made
   FrameQueue queue(Numbered, Stamps(20, 0.010), o);
   int count = 0;
-  const Stopwatch t;
   while (queue.Next()) ++count;
   EXPECT_EQ(count, 20);
   EXPECT_EQ(queue.dropped(), 0);

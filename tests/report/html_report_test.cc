@@ -52,13 +52,6 @@ std::string DecodeBase64(const std::string& in) {
   return out;
 }
 
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 // A camera circling in a z-up world, looking outwards and level (OpenCV frame: y down = -z).
 Trajectory Circle(int n) {
   Trajectory t;
@@ -168,7 +161,8 @@ TEST(HtmlReport, HasEveryPartAndNothingFromElsewhere) {
   EXPECT_NE(html.find("top-down (seen from +z)"), std::string::npos);
 
   // three.js inlined byte for byte, the page's module script after it.
-  const std::string three = Slurp(test::SourceDir() + "/third_party/three/three.module.min.js");
+  const std::string three =
+      test::ReadText(test::SourceDir() + "/third_party/three/three.module.min.js");
   ASSERT_GT(three.size(), 500000u);
   EXPECT_EQ(ElementText(html, "three-src", "script"), three);
   EXPECT_NE(html.find("<script type=\"module\">"), std::string::npos);
@@ -303,7 +297,7 @@ TEST(HtmlReport, BadInputFailsNamingIt) {
 TEST(HtmlReport, WritesTheFile) {
   const test::TempDir dir;
   WriteHtmlReport(SyntheticInput(), dir / "report.html");
-  EXPECT_EQ(Slurp(dir / "report.html"), HtmlReport(SyntheticInput()));
+  EXPECT_EQ(test::ReadText(dir / "report.html"), HtmlReport(SyntheticInput()));
 }
 
 }  // namespace
