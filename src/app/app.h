@@ -132,6 +132,10 @@ struct RunRequest {
 };
 nlohmann::json RunAndWrite(Context& ctx, const RunRequest& request);
 
+// Every depth source this build has (the builtins and the decoders), configured by `config`:
+// the one registry run, report, ablate and sweep ask.
+pipeline::DepthSourceRegistry DepthSources(const AppConfig& config);
+
 // What report.html of a run is made of (WriteRunReport): the run's own outputs, and where
 // available its sequence (ground truth or reference, three frames) and depth source (the depth of
 // those frames, decoded again).

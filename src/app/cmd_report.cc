@@ -11,7 +11,6 @@
 #include "nslslam/core/timer.h"
 #include "nslslam/io/ply.h"
 #include "nslslam/io/trajectory_io.h"
-#include "nslslam/pipeline/decoder_source.h"
 
 namespace fs = std::filesystem;
 
@@ -151,10 +150,8 @@ void AddReportCommand(CLI::App& app, Context& ctx) {
     if (!seq_dir.empty() && fs::exists(seq_dir)) {
       seq = io::OpenSequence(seq_dir, ctx.config.sequence);
       s.sequence = &*seq;
-      pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
-      pipeline::RegisterDecoderSources(&registry, ctx.config.depth);
       try {
-        depth = registry.Create(text("depth_source"), *seq, pool);
+        depth = DepthSources(ctx.config).Create(text("depth_source"), *seq, pool);
         s.depth = depth.get();
       } catch (const Error& e) {
         log::Warn("report: no depth for the frames: ", e.what());

@@ -88,8 +88,7 @@ nlohmann::json RunPipelineAndWrite(Context& ctx, const RunRequest& a,
   cb.progress = ProgressLogger("run");
   cb.stop = a.stop;
   // The frames of a run that goes to its end (an interrupted one decodes its last frame again).
-  const int planned =
-      cfg.pipeline.max_frames > 0 ? std::min(cfg.pipeline.max_frames, seq.size()) : seq.size();
+  const int planned = cfg.pipeline.FrameCount(seq.size());
   KeepingDepth keeping(depth,
                        ctx.config.report.enabled ? ReportFrameRows(planned) : std::vector<int>());
   const pipeline::PipelineResult res = pipeline::RunPipeline(seq, keeping, cfg, pool, cb);
@@ -158,6 +157,12 @@ nlohmann::json RunPipelineAndWrite(Context& ctx, const RunRequest& a,
 
 }  // namespace
 
+pipeline::DepthSourceRegistry DepthSources(const AppConfig& config) {
+  pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
+  pipeline::RegisterDecoderSources(&registry, config.depth);
+  return registry;
+}
+
 nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   const Stopwatch total;
   const pipeline::PipelineConfig cfg = PipelineConfigOf(ctx.config, a);
@@ -168,10 +173,8 @@ nlohmann::json RunAndWrite(Context& ctx, const RunRequest& a) {
   std::optional<ThreadPool> depth_pool;
   if (cfg.pipeline.prefetch > 0 && pool.size() > 1) depth_pool.emplace(pool.size());
   const io::Sequence seq = io::OpenSequence(a.sequence, ctx.config.sequence);
-  pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
-  pipeline::RegisterDecoderSources(&registry, ctx.config.depth);
   std::unique_ptr<pipeline::DepthSource> depth =
-      registry.Create(cfg.pipeline.depth, seq, depth_pool ? *depth_pool : pool);
+      DepthSources(ctx.config).Create(cfg.pipeline.depth, seq, depth_pool ? *depth_pool : pool);
   CreateOutputDirectory(a.out);
   const fs::path out(a.out);
   RemovePreviousOutputs(a.out, IsRunOutput);

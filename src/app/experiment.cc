@@ -10,7 +10,6 @@
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"
-#include "nslslam/pipeline/decoder_source.h"
 #include "nslslam/synth/presets.h"
 
 namespace fs = std::filesystem;
@@ -158,10 +157,8 @@ std::vector<ExperimentSequence> ExperimentSequences(const ExperimentOptions& o) 
 }
 
 void RequireDepthSource(const Context& ctx, const std::string& depth) {
-  pipeline::DepthSourceRegistry registry = pipeline::DepthSourceRegistry::WithBuiltins();
-  pipeline::RegisterDecoderSources(&registry, ctx.config.depth);
   try {
-    registry.RequireAvailable(depth);
+    DepthSources(ctx.config).RequireAvailable(depth);
   } catch (const Error& e) {
     Fail("--depth: ", e.what());
   }

@@ -75,6 +75,7 @@ void FrameQueue::ProducerLoop() {
       }
       next_ = index + 1;
     }
+    bool failed = false;
     try {
       DecodedFrame f = produce_(index);
       const std::lock_guard<std::mutex> lock(mutex_);
@@ -83,10 +84,10 @@ void FrameQueue::ProducerLoop() {
       const std::lock_guard<std::mutex> lock(mutex_);
       error_ = std::current_exception();
       done_ = true;
+      failed = true;
     }
     changed_.notify_all();
-    const std::lock_guard<std::mutex> lock(mutex_);
-    if (error_) return;
+    if (failed) return;
   }
 }
 

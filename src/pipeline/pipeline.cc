@@ -386,8 +386,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
                            const PipelineCallbacks& cb) {
   cfg.pipeline.Validate();
   const Stopwatch total;
-  const int n =
-      cfg.pipeline.max_frames > 0 ? std::min(cfg.pipeline.max_frames, seq.size()) : seq.size();
+  const int n = cfg.pipeline.FrameCount(seq.size());
   Require(n >= 1, seq.root, ": the sequence has no frames");
   Run run(seq, depth_source, cfg, pool);
   std::vector<double> timestamps(static_cast<size_t>(n));

@@ -5,6 +5,7 @@
 // of their own behind the same calls (the optimised Gaussian map's mapper). The stages of one
 // frame are the named steps of RunPipeline (pipeline.cc).
 
+#include <algorithm>
 #include <functional>
 #include <map>
 #include <memory>
@@ -41,6 +42,10 @@ struct PipelineOptions {
   bool realtime = false;
 
   void Validate() const;
+  // The frames a run over a sequence of `sequence_frames` takes (max_frames caps them).
+  int FrameCount(int sequence_frames) const {
+    return max_frames > 0 ? std::min(max_frames, sequence_frames) : sequence_frames;
+  }
   template <typename V>
   void VisitFields(V&& v) {
     v("depth", depth, "depth source: gt | sensor | sgm | neural (the last two when built)");
