@@ -44,10 +44,16 @@ include(NslTargets)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
+# LibTorch (Debian libtorch-dev, CPU) for module depth_neural and its tests only.
+find_package(Torch QUIET)
+if(NOT Torch_FOUND)
+  message(FATAL_ERROR "LibTorch (Debian libtorch-dev) was not found: bash scripts/setup.sh installs it")
+endif()
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)
 add_subdirectory(src/depth)
+add_subdirectory(src/depth_neural)
 add_subdirectory(src/synth)
 add_subdirectory(src/eval)
 add_subdirectory(src/recon)

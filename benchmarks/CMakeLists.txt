@@ -54,3 +54,6 @@ add_executable(map_offline map_offline.cc)
 target_link_libraries(map_offline PRIVATE nslslam::pipeline nslslam::gsmap nslslam::depth
   nslslam::io nlohmann_json::nlohmann_json)
 nsl_target_defaults(map_offline)
+
+nsl_add_benchmark(bench_neural SOURCES bench_neural.cc DEPS nslslam::depth_neural ${TORCH_LIBRARIES})
+target_compile_options(bench_neural PRIVATE -Wno-array-bounds)

@@ -16,6 +16,7 @@ PACKAGES=(
   libnanoflann-dev
   libembree-dev
   libceres-dev
+  libtorch-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 # The test suite loads report.html in a headless browser (tests/report/chromium_check.sh); the

@@ -50,8 +50,14 @@ nsl_add_test(test_gsmap SOURCES ${GSMAP_TESTS} DEPS nslslam::gsmap nslslam::synt
 target_compile_options(test_gsmap PRIVATE -ffp-contract=off)
 
 file(GLOB DEPTH_TESTS CONFIGURE_DEPENDS depth/*_test.cc)
-nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::io nslslam::synth
-  nslslam::eval)
+nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::depth_neural nslslam::io
+  nslslam::synth nslslam::eval)
+
+# The neural decoder's own tests see its LibTorch network (tiny networks, a few steps).
+file(GLOB DEPTH_NEURAL_TESTS CONFIGURE_DEPENDS depth_neural/*_test.cc)
+nsl_add_test(test_depth_neural SOURCES ${DEPTH_NEURAL_TESTS} DEPS nslslam::depth_neural
+  nslslam::synth nslslam::io ${TORCH_LIBRARIES})
+target_compile_options(test_depth_neural PRIVATE -Wno-array-bounds)
 
 file(GLOB TRACKING_TESTS CONFIGURE_DEPENDS tracking/*_test.cc)
 nsl_add_test(test_tracking SOURCES ${TRACKING_TESTS} DEPS nslslam::tracking)

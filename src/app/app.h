@@ -120,6 +120,7 @@ void AddBatchCommand(CLI::App& app, Context& ctx);
 void AddReportCommand(CLI::App& app, Context& ctx);
 void AddAblateCommand(CLI::App& app, Context& ctx);
 void AddSweepCommand(CLI::App& app, Context& ctx);
+void AddTrainDepthCommand(CLI::App& app, Context& ctx);
 
 // `nslslam run` on one sequence: removes the files of an earlier run from `out`, runs the
 // pipeline, writes trajectory.txt, reconstruction.ply, gaussians.ply, tracking_frames.json,

@@ -7,6 +7,7 @@
 #include "app.h"
 #include "nslslam/core/log.h"
 #include "nslslam/core/timer.h"
+#include "nslslam/depth_neural/neural_decoder.h"
 #include "nslslam/io/image_io.h"
 
 namespace fs = std::filesystem;

@@ -34,6 +34,7 @@ std::vector<config::Section> AppConfig::Sections() {
           config::MakeSection("synth.handheld", synth.handheld),
           config::MakeSection("depth", depth),
           config::MakeSection("depth.sgm", depth.sgm),
+          config::MakeSection("depth.neural", depth.neural),
           config::MakeSection("pipeline", pipeline),
           config::MakeSection("mapping", mapping),
           config::MakeSection("mapping", map),
@@ -244,6 +245,7 @@ int main(int argc, char** argv) {
   AddBatchCommand(app, ctx);
   AddAblateCommand(app, ctx);
   AddSweepCommand(app, ctx);
+  AddTrainDepthCommand(app, ctx);
   AddConfigCommand(app, ctx);
   AddInfoCommand(app, ctx);
   AddDemoCommand(app, ctx);

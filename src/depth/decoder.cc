@@ -15,6 +15,18 @@ void DepthOptions::Validate() const {
   Require(decoder == "sgm" || decoder == "neural", "decoder must be sgm or neural, got '", decoder,
           "'");
   WithPrefix("sgm", [&] { sgm.Validate(); });
+  WithPrefix("neural", [&] { neural.Validate(); });
+}
+
+void NeuralOptions::Validate() const {
+  Require(std::isfinite(scale) && scale > 0 && scale <= 1, "scale must be in (0, 1], got ", scale);
+  Require(iterations >= 0 && iterations <= 64, "iterations must be in [0, 64], got ", iterations);
+  Require(std::isfinite(min_confidence) && min_confidence >= 0 && min_confidence < 1,
+          "min_confidence must be in [0, 1), got ", min_confidence);
+  Require(std::isfinite(min_depth) && min_depth > 0, "min_depth must be positive, got ", min_depth);
+  Require(std::isfinite(max_depth) && max_depth > min_depth,
+          "max_depth must be larger than min_depth, got ", max_depth);
+  Require(threads >= 0 && threads <= 256, "threads must be in [0, 256], got ", threads);
 }
 
 StereoGeometry RectifiedGeometry(const Rig& rig) {
@@ -70,6 +82,26 @@ void RegisterDepthToRgb(const DepthImage& depth_ir, const Rig& rig, DepthImage* 
   WarpDepth(depth_ir, rig.ir_left, T, rig.rgb, depth_rgb);
 }
 
+StereoGeometry CheckDecoderInput(const DecoderInput& input) {
+  Require(input.rig != nullptr, "depth: decoder input has no rig");
+  const Rig& rig = *input.rig;
+  const StereoGeometry geometry = RectifiedGeometry(rig);
+  const char* right_name = rig.mode == SlMode::kStereo ? "IR-right image" : "projector pattern";
+  Require(input.ir_left != nullptr && !input.ir_left->empty(),
+          "depth: decoder input has no IR-left image");
+  Require(input.right != nullptr && !input.right->empty(), "depth: decoder input has no ",
+          right_name);
+  const ImageU8& left = *input.ir_left;
+  const ImageU8& right = *input.right;
+  Require(left.width() == rig.ir_left.width && left.height() == rig.ir_left.height,
+          "depth: IR-left image is ", left.width(), "x", left.height(), ", the rig says ",
+          rig.ir_left.width, "x", rig.ir_left.height);
+  Require(right.SameSize(left), "depth: the ", right_name, " is ", right.width(), "x",
+          right.height(), ", IR-left is ", left.width(), "x", left.height(),
+          " (the decoder needs one rectified size)");
+  return geometry;
+}
+
 namespace {
 
 class SgmDecoder : public DepthDecoder {
@@ -85,22 +117,10 @@ class SgmDecoder : public DepthDecoder {
 
   void Decode(const DecoderInput& input, DecodeResult* result) override {
     const Stopwatch total;
-    Require(input.rig != nullptr, "depth: decoder input has no rig");
-    const Rig& rig = *input.rig;
-    const StereoGeometry geometry = RectifiedGeometry(rig);
-    const char* right_name = rig.mode == SlMode::kStereo ? "IR-right image" : "projector pattern";
-    Require(input.ir_left != nullptr && !input.ir_left->empty(),
-            "depth: decoder input has no IR-left image");
-    Require(input.right != nullptr && !input.right->empty(), "depth: decoder input has no ",
-            right_name);
+    const StereoGeometry geometry = CheckDecoderInput(input);
     const ImageU8& left = *input.ir_left;
     const ImageU8& right = *input.right;
-    Require(left.width() == rig.ir_left.width && left.height() == rig.ir_left.height,
-            "depth: IR-left image is ", left.width(), "x", left.height(), ", the rig says ",
-            rig.ir_left.width, "x", rig.ir_left.height);
-    Require(right.SameSize(left), "depth: the ", right_name, " is ", right.width(), "x",
-            right.height(), ", IR-left is ", left.width(), "x", left.height(),
-            " (the decoder needs one rectified size)");
+    const Rig& rig = *input.rig;
     const DisparityRange range = RangeFor(geometry, left.width());
     matcher_.Match(left, right, range, &sgm_);
     log::Debug("sgm: ", range.count, " disparities from ", range.min, ", census ", sgm_.ms_census,
@@ -142,14 +162,8 @@ class SgmDecoder : public DepthDecoder {
 
 }  // namespace
 
-std::unique_ptr<DepthDecoder> CreateDepthDecoder(const std::string& name,
-                                                 const DepthOptions& options, ThreadPool& pool) {
-  if (name == "sgm") return std::make_unique<SgmDecoder>(options, pool);
-  if (name == "neural")
-    Fail(
-        "decoder 'neural' is not built yet (the neural structured-light decoder is a later "
-        "issue); use --decoder sgm");
-  Fail("unknown depth decoder '", name, "' (available: sgm; neural is not built yet)");
+std::unique_ptr<DepthDecoder> CreateSgmDecoder(const DepthOptions& options, ThreadPool& pool) {
+  return std::make_unique<SgmDecoder>(options, pool);
 }
 
 }  // namespace nsl::depth

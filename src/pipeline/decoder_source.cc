@@ -1,6 +1,7 @@
 #include "nslslam/pipeline/decoder_source.h"
 
 #include "nslslam/core/error.h"
+#include "nslslam/depth_neural/neural_decoder.h"
 
 namespace nsl::pipeline {
 namespace {

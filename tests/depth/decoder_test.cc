@@ -2,6 +2,7 @@
 // registration into the RGB camera, and `nslslam depth` end to end.
 
 #include "nslslam/depth/decoder.h"
+#include "nslslam/depth_neural/neural_decoder.h"
 
 #include <gtest/gtest.h>
 
@@ -24,15 +25,18 @@ namespace {
 namespace fs = std::filesystem;
 using test::TempDir;
 
-TEST(DepthDecoder, FactoryKnowsSgmAndRefusesTheRest) {
+TEST(DepthDecoder, FactoryKnowsSgmAndNeuralAndRefusesTheRest) {
   ThreadPool pool(1);
   DepthOptions o;
   EXPECT_EQ(CreateDepthDecoder("sgm", o, pool)->name(), "sgm");
+  o.neural.weights = "/nonexistent/weights.pt";
   try {
     CreateDepthDecoder("neural", o, pool);
-    ADD_FAILURE() << "neural did not throw";
+    ADD_FAILURE() << "neural without weights did not throw";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("decoder 'neural' is not built yet"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("depth.neural: /nonexistent/weights.pt: no such weights"),
+              std::string::npos)
+        << e.what();
   }
   EXPECT_THROW(CreateDepthDecoder("libsgm", o, pool), Error);
 }

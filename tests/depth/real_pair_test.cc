@@ -8,6 +8,7 @@
 
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/depth/decoder.h"
+#include "nslslam/depth_neural/neural_decoder.h"
 #include "nslslam/eval/depth_metrics.h"
 #include "nslslam/io/sequence.h"
 #include "test_util.h"

@@ -11,15 +11,16 @@
 #include "nslslam/core/image.h"
 #include "nslslam/core/rig.h"
 #include "nslslam/core/thread_pool.h"
+#include "nslslam/depth/neural_options.h"
 #include "nslslam/depth/sgm.h"
 #include "nslslam/depth/stereo_geometry.h"
 
 namespace nsl::depth {
 
 struct DepthOptions {
-  // neural: not built yet (CreateDepthDecoder refuses it by name).
   std::string decoder = "sgm";
   SgmOptions sgm;
+  NeuralOptions neural;
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
@@ -51,9 +52,9 @@ class DepthDecoder {
   virtual void Decode(const DecoderInput& input, DecodeResult* result) = 0;
 };
 
-// "sgm"; "neural" throws (not built yet); anything else throws naming the decoder.
-std::unique_ptr<DepthDecoder> CreateDepthDecoder(const std::string& name,
-                                                 const DepthOptions& options, ThreadPool& pool);
+// The SGM decoder. The factory of every decoder, CreateDepthDecoder, is module depth_neural's
+// (nslslam/depth_neural/factory.h), the one module that may see LibTorch.
+std::unique_ptr<DepthDecoder> CreateSgmDecoder(const DepthOptions& options, ThreadPool& pool);
 
 // Checks that the rig is a rectified IR pair (or IR + projector) the decoders understand (pure +x
 // translation; equal fx, fy, cy and height; cx may differ) and returns fx * baseline and
@@ -63,6 +64,11 @@ StereoGeometry RectifiedGeometry(const Rig& rig);
 // Disparity (IR-left px) -> depth z = fx_b / (d + cx_offset); 0 stays 0, and so does every d
 // with d + cx_offset <= 0 (or NaN).
 void DisparityToDepth(const ImageF32& disparity, const StereoGeometry& geometry, DepthImage* depth);
+
+// What every decoder checks first: a rig, a rectified geometry (RectifiedGeometry), both images,
+// IR-left of the rig's size and the right image of IR-left's. Throws nsl::Error naming the
+// problem; returns the geometry.
+StereoGeometry CheckDecoderInput(const DecoderInput& input);
 
 // Depth in IR-left -> depth in the RGB camera: the same image when the cameras coincide,
 // otherwise a forward warp with a z-buffer (nearest pixel, no hole filling).

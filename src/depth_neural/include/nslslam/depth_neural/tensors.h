@@ -1,0 +1,27 @@
+#pragma once
+// Images <-> tensors for the neural decoder, and the resampling both inference and training use,
+// so that the network sees in training exactly what it sees at inference.
+
+#include <torch/torch.h>
+
+#include "nslslam/core/image.h"
+
+namespace nsl::neural {
+
+// [1,1,H,W] float: grey levels / 255, or the values as they are.
+torch::Tensor ToTensor(const ImageU8& image);
+torch::Tensor ToTensor(const ImageF32& image);
+// [1,1,H,W] (or [H,W]) -> an image of its size.
+void FromTensor(const torch::Tensor& t, ImageF32* image);
+
+// The side `n` scaled by `scale`, rounded, at least 1.
+int64_t ScaledSide(int64_t n, double scale);
+// Area-averaged image at `scale` (the identity at 1).
+torch::Tensor ScaleImage(const torch::Tensor& image, double scale);
+// A disparity map of the full image -> at `scale`: each low-resolution pixel takes the nearest
+// full-resolution sample (0 stays invalid) and the values scale with the pixels.
+torch::Tensor ScaleDisparity(const torch::Tensor& disparity, double scale);
+// Pads the right and bottom by replicating the edge, to sides that are multiples of `multiple`.
+torch::Tensor PadToMultiple(const torch::Tensor& image, int multiple);
+
+}  // namespace nsl::neural

@@ -1,0 +1,61 @@
+#include "nslslam/depth_neural/tensors.h"
+
+#include <cmath>
+#include <cstring>
+
+#include "nslslam/core/error.h"
+
+namespace nsl::neural {
+
+namespace F = torch::nn::functional;
+
+torch::Tensor ToTensor(const ImageU8& image) {
+  Require(!image.empty(), "neural: empty image");
+  torch::Tensor t = torch::from_blob(const_cast<uint8_t*>(image.data()),
+                                     {1, 1, image.height(), image.width()}, torch::kUInt8);
+  return t.to(torch::kFloat32) / 255.0;
+}
+
+torch::Tensor ToTensor(const ImageF32& image) {
+  Require(!image.empty(), "neural: empty image");
+  return torch::from_blob(const_cast<float*>(image.data()), {1, 1, image.height(), image.width()},
+                          torch::kFloat32)
+      .clone();
+}
+
+void FromTensor(const torch::Tensor& t, ImageF32* image) {
+  const torch::Tensor c = t.to(torch::kFloat32).contiguous();
+  const int64_t h = c.size(c.dim() - 2), w = c.size(c.dim() - 1);
+  Require(c.numel() == h * w, "neural: a tensor of ", c.numel(), " values is not one image");
+  image->Reset(static_cast<int>(w), static_cast<int>(h));
+  std::memcpy(image->data(), c.data_ptr<float>(), sizeof(float) * static_cast<size_t>(h * w));
+}
+
+int64_t ScaledSide(int64_t n, double scale) {
+  return std::max<int64_t>(1, std::llround(static_cast<double>(n) * scale));
+}
+
+torch::Tensor ScaleImage(const torch::Tensor& image, double scale) {
+  if (scale == 1.0) return image;
+  const std::vector<int64_t> size = {ScaledSide(image.size(2), scale),
+                                     ScaledSide(image.size(3), scale)};
+  return F::interpolate(image, F::InterpolateFuncOptions().size(size).mode(torch::kArea));
+}
+
+torch::Tensor ScaleDisparity(const torch::Tensor& disparity, double scale) {
+  if (scale == 1.0) return disparity;
+  const std::vector<int64_t> size = {ScaledSide(disparity.size(2), scale),
+                                     ScaledSide(disparity.size(3), scale)};
+  return F::interpolate(disparity, F::InterpolateFuncOptions().size(size).mode(torch::kNearest)) *
+         scale;
+}
+
+torch::Tensor PadToMultiple(const torch::Tensor& image, int multiple) {
+  const int64_t h = image.size(2), w = image.size(3);
+  const int64_t ph = (multiple - h % multiple) % multiple,
+                pw = (multiple - w % multiple) % multiple;
+  if (ph == 0 && pw == 0) return image;
+  return F::pad(image, F::PadFuncOptions({0, pw, 0, ph}).mode(torch::kReplicate));
+}
+
+}  // namespace nsl::neural
