@@ -12,7 +12,7 @@ namespace {
 
 struct TrainArgs {
   neural::TrainOptions o;
-  std::string stage = "decoder", prior = "context", crop;
+  std::string stage = "decoder", prior = "context", prior_net = "small", crop;
 };
 
 }  // namespace
@@ -37,6 +37,10 @@ void AddTrainDepthCommand(CLI::App& app, Context& ctx) {
                   "decoder stage: the prior stage's weights.pt, frozen into the decoder");
   cmd->add_option("--prior", a->prior,
                   "how the decoder uses the prior: context | posthoc | none (new runs)")
+      ->capture_default_str();
+  cmd->add_option("--prior-net", a->prior_net,
+                  "the prior network: small (trained by --stage prior) | depth_anything_v2 "
+                  "(--prior-weights: a converted ViT-S checkpoint, docs/neural_decoder.md)")
       ->capture_default_str();
   cmd->add_option("--steps", o.steps, "total optimiser steps")->capture_default_str();
   cmd->add_option("--batch", o.batch, "crops per step")->capture_default_str();
@@ -77,6 +81,7 @@ void AddTrainDepthCommand(CLI::App& app, Context& ctx) {
     neural::TrainOptions t = a->o;
     t.stage = ParseNameOrFail<neural::TrainStage>(a->stage, "--stage");
     t.net.prior = ParseNameOrFail<neural::PriorUse>(a->prior, "--prior");
+    t.net.prior_net = ParseNameOrFail<neural::PriorNet>(a->prior_net, "--prior-net");
     if (!a->crop.empty()) ParseSize(a->crop, "--crop", &t.crop_width, &t.crop_height);
     t.threads = ctx.config.threads.Resolved();
     const StopOnSignals signals;

@@ -2,7 +2,7 @@ find_package(nlohmann_json 3 REQUIRED)
 # The one module that sees LibTorch: the neural decoder, its training, and the factory of all
 # decoders (SGM included), so that nothing else needs LibTorch's headers.
 nsl_add_module(depth_neural
-  SOURCES network.cc tensors.cc neural_decoder.cc training.cc
+  SOURCES network.cc depth_anything.cc tensors.cc neural_decoder.cc training.cc
   PUBLIC_DEPS nslslam::depth nslslam::core
   PRIVATE_DEPS nslslam::io nlohmann_json::nlohmann_json ${TORCH_LIBRARIES})
 target_compile_definitions(nsl_depth_neural PRIVATE NSL_MODEL_DIR="${PROJECT_SOURCE_DIR}/models")

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "nslslam/core/error.h"
+#include "nslslam/depth_neural/depth_anything.h"
 
 namespace nsl::neural {
 
@@ -36,7 +37,8 @@ std::string NetOptions::ToText() const {
     << "\ncontext_channels=" << context_channels << "\nhidden=" << hidden
     << "\ngru_levels=" << gru_levels << "\ncorr_levels=" << corr_levels
     << "\ncorr_radius=" << corr_radius << "\niterations=" << iterations
-    << "\nprior_width=" << prior_width << "\nprior=" << ToName(prior) << "\n";
+    << "\nprior_width=" << prior_width << "\nprior=" << ToName(prior)
+    << "\nprior_net=" << ToName(prior_net) << "\n";
   return s.str();
 }
 
@@ -60,6 +62,10 @@ NetOptions NetOptions::FromText(const std::string& text) {
     const std::string key = line.substr(0, eq), value = line.substr(eq + 1);
     if (key == "prior") {
       o.prior = ParseNameOrFail<PriorUse>(value, "prior");
+      continue;
+    }
+    if (key == "prior_net") {
+      o.prior_net = ParseNameOrFail<PriorNet>(value, "prior_net");
       continue;
     }
     auto it = ints.find(key);
@@ -267,7 +273,14 @@ StereoNetImpl::StereoNetImpl(const NetOptions& options) : options_(options) {
   options_.Validate();
   const NetOptions& o = options_;
   const int h = o.hidden;
-  if (o.prior != PriorUse::kNone) prior_ = register_module("prior", MonoPrior(o.prior_width));
+  if (o.prior != PriorUse::kNone) {
+    if (o.prior_net == PriorNet::kDepthAnythingV2) {
+      prior_ = register_module<PriorNetImpl>("prior", std::make_shared<DepthAnythingV2Impl>());
+    } else {
+      prior_ =
+          register_module<PriorNetImpl>("prior", std::make_shared<MonoPriorImpl>(o.prior_width));
+    }
+  }
   // Backbone: 1/2, 1/4 (and 1/8); its left half is also the finest level's context.
   const std::vector<int> backbone = {32, 48, 64};
   Sequential fnet(Down(1, backbone[0], 5, 2), Down(backbone[0], backbone[1], 3, 2));
@@ -275,7 +288,8 @@ StereoNetImpl::StereoNetImpl(const NetOptions& options) : options_(options) {
   fnet_ = register_module("fnet", fnet);
   const int top = backbone[static_cast<size_t>(o.downsample - 1)];
   fnet_out_ = register_module("fnet_out", Conv(top, o.feature_channels, 1));
-  const std::vector<int> prior_ch = MonoPriorImpl::Channels(o.prior_width);
+  const std::vector<int> prior_ch =
+      prior_ ? prior_->channels() : MonoPriorImpl::Channels(o.prior_width);
   for (int l = 0; l < o.gru_levels; ++l) {
     const std::string n = std::to_string(l);
     const int width = l == 0 ? top : o.context_channels;

@@ -11,6 +11,7 @@
 #include "nslslam/core/log.h"
 #include "nslslam/core/timer.h"
 #include "nslslam/depth/decoder.h"
+#include "nslslam/depth_neural/depth_anything.h"
 #include "nslslam/depth_neural/network.h"
 #include "nslslam/depth_neural/tensors.h"
 #include "nslslam/io/sequence.h"
@@ -242,7 +243,7 @@ ValidationScore Validate(StereoNet& net, const std::vector<Sample>& samples, Tra
     const torch::Tensor d_true = s.disparity.unsqueeze(0);
     const torch::Tensor z_true = DepthOf(d_true, s.fx_b, s.cx_offset);
     if (stage == TrainStage::kPrior) {
-      const PriorOutput p = net->prior()->forward(left);
+      const PriorOutput p = net->prior().forward(left);
       const int64_t h4 = (h + 3) / 4, w4 = (w + 3) / 4;
       log_l1 += PriorLoss(p.log_depth.index({Slice(), Slice(), Slice(0, h4), Slice(0, w4)}), z_true)
                     .item<double>();
@@ -290,8 +291,8 @@ nlohmann::json ToJson(const ValidationScore& v, TrainStage stage) {
 
 void CopyPrior(StereoNet& from, StereoNet& to) {
   torch::NoGradGuard no_grad;
-  auto src = from->prior()->named_parameters(true);
-  auto dst = to->prior()->named_parameters(true);
+  auto src = from->prior().named_parameters(true);
+  auto dst = to->prior().named_parameters(true);
   for (const auto& p : dst) {
     const torch::Tensor* s = src.find(p.key());
     Require(s != nullptr && s->sizes() == p.value().sizes(), "prior parameter ", p.key(),
@@ -341,6 +342,11 @@ TrainResult TrainDepth(const TrainOptions& options, const std::function<bool()>&
       } else {
         Require(!o.prior_weights.empty(), "prior_weights: the decoder stage with prior ",
                 ToName(arch.prior), " needs a trained prior (train-depth --stage prior first)");
+      }
+      if (arch.prior != PriorUse::kNone && arch.prior_net == PriorNet::kDepthAnythingV2) {
+        net = StereoNet(arch);
+        LoadDepthAnythingWeights(dynamic_cast<DepthAnythingV2Impl&>(net->prior()), o.prior_weights);
+      } else if (arch.prior != PriorUse::kNone) {
         LoadedWeights p = LoadWeights(o.prior_weights);
         Require(p.net->has_prior(), o.prior_weights, ": has no prior");
         arch.prior_width = p.net->options().prior_width;
@@ -349,6 +355,8 @@ TrainResult TrainDepth(const TrainOptions& options, const std::function<bool()>&
       }
     } else {
       Require(arch.prior != PriorUse::kNone, "net.prior: the prior stage needs a prior");
+      Require(arch.prior_net == PriorNet::kSmall,
+              "net.prior_net: Depth Anything V2 comes trained; start with --stage decoder");
       net = StereoNet(arch);
     }
   }
@@ -368,7 +376,7 @@ TrainResult TrainDepth(const TrainOptions& options, const std::function<bool()>&
             load_time.Ms() / 1000.0, " s)");
 
   std::vector<torch::Tensor> params =
-      o.stage == TrainStage::kPrior ? net->prior()->parameters() : net->DecoderParameters();
+      o.stage == TrainStage::kPrior ? net->prior().parameters() : net->DecoderParameters();
   torch::optim::AdamW opt(params,
                           torch::optim::AdamWOptions(o.learning_rate).weight_decay(o.weight_decay));
   if (resume && fs::exists(optimizer_file)) {
@@ -422,7 +430,7 @@ TrainResult TrainDepth(const TrainOptions& options, const std::function<bool()>&
     opt.zero_grad();
     torch::Tensor loss;
     if (o.stage == TrainStage::kPrior) {
-      loss = PriorLoss(net->prior()->forward(batch.left).log_depth, batch.depth);
+      loss = PriorLoss(net->prior().forward(batch.left).log_depth, batch.depth);
     } else {
       const Losses l = DecoderLoss(net->forward(batch.left, batch.right), batch, o);
       loss = l.total;

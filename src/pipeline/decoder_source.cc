@@ -50,6 +50,12 @@ void RegisterDecoderSources(DepthSourceRegistry* registry, const depth::DepthOpt
                      [options](const io::Sequence& seq, ThreadPool& pool) {
                        return std::make_unique<DecoderSource>("sgm", seq, options, pool);
                      });
+  registry->Register(
+      "neural",
+      "the neural decoder with its monocular prior (module depth_neural; depth.neural.weights)",
+      [options](const io::Sequence& seq, ThreadPool& pool) {
+        return std::make_unique<DecoderSource>("neural", seq, options, pool);
+      });
 }
 
 }  // namespace nsl::pipeline

@@ -110,7 +110,6 @@ TEST(AblateCli, AFailedRunIsARowWithItsErrorAndBadFlagsAreOneLine) {
   // Bad input fails before any synthesis or run, with one line naming the flag.
   const std::string bare = dir / "bare";
   for (const auto& [args, needle] : std::vector<std::pair<std::string, std::string>>{
-           {"--depth neural", "--depth: depth source 'neural' is not built"},
            {"--depth wobbly", "--depth: unknown depth source 'wobbly'"},
            {"--rows 1,6", "--rows: row 6"},
            {"--rows 2,2", "--rows: row 2 is named twice"},

@@ -75,6 +75,24 @@ TEST(Cli, UsageErrorsAreOneLine) {
   ExpectCleanFailure(Nsl("--config " + dir / "bad.yaml" + " config dump", dir), "eval.ate.max_dtt");
 }
 
+TEST(Cli, TrainDepthAndNeuralOptionsRefuseBadValuesNamingThem) {
+  test::TempDir dir;
+  const std::string out = " --out " + dir / "run";
+  ExpectCleanFailure(Nsl("train-depth --data " + dir.str() + out + " --stage wobbly", dir),
+                     "--stage");
+  ExpectCleanFailure(Nsl("train-depth --data " + dir.str() + out + " --prior sideways", dir),
+                     "--prior");
+  ExpectCleanFailure(Nsl("train-depth --data " + dir.str() + out + " --crop 100x64", dir),
+                     "crop_width");
+  ExpectCleanFailure(Nsl("train-depth --data " + dir / "nope" + out, dir), dir / "nope");
+  ExpectCleanFailure(Nsl("train-depth --data " + dir.str() + out, dir),
+                     "neither a sequence (sequence.yaml) nor a folder of sequences");
+  EXPECT_FALSE(std::filesystem::exists(dir / "run/checkpoint.pt"));
+  ExpectCleanFailure(Nsl("--set depth.neural.scale=0 config dump", dir), "depth.neural.scale");
+  ExpectCleanFailure(Nsl("--set depth.neural.min_confidence=1 config dump", dir),
+                     "depth.neural.min_confidence");
+}
+
 TEST(Cli, ConfigDumpShowsOverrides) {
   test::TempDir dir;
   test::WriteText(dir / "c.yaml", "eval:\n  ate:\n    max_dt: 0.05\n");

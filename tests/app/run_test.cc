@@ -494,11 +494,14 @@ TEST_F(RunCli, SgmDepthRunsAndBadInputFailsWithOneLine) {
       << test::ReadText(log);
   EXPECT_TRUE(std::filesystem::exists(*dir_ / "sgm/trajectory.txt"));
   EXPECT_EQ(
-      test::RunNslslam(
-          "run --sequence " + (*dir_ / "seq") + " --depth neural --out " + (*dir_ / "x"), log),
+      test::RunNslslam("run --sequence " + (*dir_ / "seq") + " --depth neural --out " +
+                           (*dir_ / "x") + " --set depth.neural.weights=" + (*dir_ / "missing.pt"),
+                       log),
       1);
   const std::string err = test::ReadText(log);
-  EXPECT_NE(err.find("not built in this build"), std::string::npos) << err;
+  EXPECT_NE(err.find("depth.neural: " + (*dir_ / "missing.pt") + ": no such weights file"),
+            std::string::npos)
+      << err;
   EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
   EXPECT_EQ(test::RunNslslam("run --sequence " + (*dir_ / "nope") + " --out " + (*dir_ / "y"), log),
             1);

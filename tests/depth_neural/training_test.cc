@@ -107,8 +107,8 @@ TEST(TrainDepth, TheDecoderStageKeepsThePriorFrozen) {
   ASSERT_TRUE(TrainDepth(d).finished);
   LoadedWeights a = LoadWeights(dir / "prior/weights.pt");
   LoadedWeights b = LoadWeights(dir / "decoder/weights.pt");
-  auto pa = a.net->prior()->named_parameters(true);
-  auto pb = b.net->prior()->named_parameters(true);
+  auto pa = a.net->prior().named_parameters(true);
+  auto pb = b.net->prior().named_parameters(true);
   ASSERT_GT(pa.size(), 0u);
   for (const auto& q : pa) EXPECT_TRUE(torch::equal(q.value(), pb[q.key()])) << q.key();
   // Without a trained prior the decoder stage refuses to start.

@@ -10,6 +10,9 @@
 namespace nsl::neural {
 
 enum class PriorUse { kContext, kPostHoc, kNone };
+// Which network the prior is: the project's own small U-Net (trained by train-depth --stage
+// prior), or Depth Anything V2 ViT-S from the user's converted checkpoint (depth_anything.h).
+enum class PriorNet { kSmall, kDepthAnythingV2 };
 
 }  // namespace nsl::neural
 
@@ -19,6 +22,12 @@ struct nsl::EnumNames<nsl::neural::PriorUse> {
       {neural::PriorUse::kContext, "context"},
       {neural::PriorUse::kPostHoc, "posthoc"},
       {neural::PriorUse::kNone, "none"}};
+};
+template <>
+struct nsl::EnumNames<nsl::neural::PriorNet> {
+  static constexpr std::pair<neural::PriorNet, const char*> kNames[] = {
+      {neural::PriorNet::kSmall, "small"},
+      {neural::PriorNet::kDepthAnythingV2, "depth_anything_v2"}};
 };
 
 namespace nsl::neural {
@@ -37,6 +46,7 @@ struct NetOptions {
   int iterations = 7;    // GRU iterations when training, and at inference unless told otherwise
   int prior_width = 16;  // the prior's base width; its features: 2x, 4x, 6x, 6x it at 1/4..1/32
   PriorUse prior = PriorUse::kContext;
+  PriorNet prior_net = PriorNet::kSmall;
 
   void Validate() const;
   // "key=value" lines, the form kept in a weights file.

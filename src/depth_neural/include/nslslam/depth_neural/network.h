@@ -60,11 +60,23 @@ struct PriorOutput {
   torch::Tensor log_depth;              // [B,1,H/4,W/4], log metres
 };
 
-// The monocular prior: a small U-Net, IR-left -> log depth at 1/4 and its decoder's features.
-class MonoPriorImpl : public torch::nn::Module {
+// A monocular prior: IR-left [B,1,H,W] in [0,1] (H, W multiples of 32) -> features at 1/4, 1/8,
+// 1/16 and 1/32 of the input (any sizes near those: the decoder resizes them to its scales) and a
+// log depth at 1/4 (relative for a prior trained on relative depth). Frozen while the decoder
+// trains.
+class PriorNetImpl : public torch::nn::Module {
+ public:
+  virtual PriorOutput forward(const torch::Tensor& ir) = 0;
+  // The channels of the four feature maps.
+  virtual std::vector<int> channels() const = 0;
+};
+
+// The project's own prior: a small U-Net, IR-left -> log depth at 1/4 and its decoder's features.
+class MonoPriorImpl : public PriorNetImpl {
  public:
   explicit MonoPriorImpl(int width);
-  PriorOutput forward(const torch::Tensor& ir);
+  PriorOutput forward(const torch::Tensor& ir) override;
+  std::vector<int> channels() const override { return Channels(width_); }
   // The feature channels at 1/4 .. 1/32 of a prior of this width.
   static std::vector<int> Channels(int width) {
     return {2 * width, 4 * width, 6 * width, 6 * width};
@@ -96,7 +108,7 @@ class StereoNetImpl : public torch::nn::Module {
   NetOutput forward(const torch::Tensor& left, const torch::Tensor& right, int iterations = 0,
                     bool all_iterations = true);
   const NetOptions& options() const { return options_; }
-  MonoPrior& prior() { return prior_; }
+  PriorNetImpl& prior() { return *prior_; }
   bool has_prior() const { return options_.prior != PriorUse::kNone; }
   // The parameters of everything but the prior (what the decoder stage trains).
   std::vector<torch::Tensor> DecoderParameters();
@@ -109,7 +121,7 @@ class StereoNetImpl : public torch::nn::Module {
                         const torch::Tensor& cr, const torch::Tensor& cq, const torch::Tensor& x);
 
   NetOptions options_;
-  MonoPrior prior_{nullptr};
+  std::shared_ptr<PriorNetImpl> prior_;
   torch::nn::Sequential fnet_{nullptr};           // the shared backbone, both images
   torch::nn::Conv2d fnet_out_{nullptr};           // backbone -> matching features
   std::vector<torch::nn::Sequential> cnet_;       // left backbone -> coarser context levels
