@@ -19,7 +19,8 @@ void DepthOptions::Validate() const {
 }
 
 void NeuralOptions::Validate() const {
-  Require(std::isfinite(scale) && scale > 0 && scale <= 1, "scale must be in (0, 1], got ", scale);
+  Require(std::isfinite(scale) && scale >= 0 && scale <= 1,
+          "scale must be in (0, 1] or 0 (as trained), got ", scale);
   Require(iterations >= 0 && iterations <= 64, "iterations must be in [0, 64], got ", iterations);
   Require(std::isfinite(min_confidence) && min_confidence >= 0 && min_confidence < 1,
           "min_confidence must be in [0, 1), got ", min_confidence);

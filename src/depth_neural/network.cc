@@ -29,6 +29,8 @@ void NetOptions::Validate() const {
   Require(iterations >= 1 && iterations <= 64, "iterations must be in [1, 64], got ", iterations);
   Require(prior_width >= 2 && prior_width <= 128, "prior_width must be in [2, 128], got ",
           prior_width);
+  Require(std::isfinite(input_scale) && input_scale > 0 && input_scale <= 1,
+          "input_scale must be in (0, 1], got ", input_scale);
 }
 
 std::string NetOptions::ToText() const {
@@ -38,7 +40,7 @@ std::string NetOptions::ToText() const {
     << "\ngru_levels=" << gru_levels << "\ncorr_levels=" << corr_levels
     << "\ncorr_radius=" << corr_radius << "\niterations=" << iterations
     << "\nprior_width=" << prior_width << "\nprior=" << ToName(prior)
-    << "\nprior_net=" << ToName(prior_net) << "\n";
+    << "\nprior_net=" << ToName(prior_net) << "\ninput_scale=" << input_scale << "\n";
   return s.str();
 }
 
@@ -66,6 +68,17 @@ NetOptions NetOptions::FromText(const std::string& text) {
     }
     if (key == "prior_net") {
       o.prior_net = ParseNameOrFail<PriorNet>(value, "prior_net");
+      continue;
+    }
+    if (key == "input_scale") {
+      size_t used = 0;
+      try {
+        o.input_scale = std::stod(value, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      Require(used == value.size() && !value.empty(), "architecture key input_scale is not a number: '",
+              value, "'");
       continue;
     }
     auto it = ints.find(key);

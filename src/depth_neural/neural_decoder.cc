@@ -30,6 +30,7 @@ class NeuralDecoder : public depth::DepthDecoder {
     LoadedWeights w = LoadWeights(path);
     net_ = w.net;
     net_->eval();
+    scale_ = options_.scale > 0 ? options_.scale : net_->options().input_scale;
     // LibTorch's intra-op pool is the process's; the decoder owns the only LibTorch work.
     torch::set_num_threads(std::max(1, options_.threads > 0 ? options_.threads : threads));
     log::Info("neural decoder: ", path, " (step ", w.step, ", prior ",
@@ -49,13 +50,13 @@ class NeuralDecoder : public depth::DepthDecoder {
     const int w = input.ir_left->width(), h = input.ir_left->height();
     torch::InferenceMode inference;
     const torch::Tensor left =
-        PadToMultiple(ScaleImage(ToTensor(*input.ir_left), options_.scale), NetOptions::kMultiple);
+        PadToMultiple(ScaleImage(ToTensor(*input.ir_left), scale_), NetOptions::kMultiple);
     const torch::Tensor right =
-        PadToMultiple(ScaleImage(ToTensor(*input.right), options_.scale), NetOptions::kMultiple);
+        PadToMultiple(ScaleImage(ToTensor(*input.right), scale_), NetOptions::kMultiple);
     Require(left.size(2) >= 64 && left.size(3) >= 128, "depth.neural: the IR image (", w, "x", h,
-            ") at scale ", options_.scale, " is too small for the network (128x64 at least)");
+            ") at scale ", scale_, " is too small for the network (128x64 at least)");
     const NetOutput out = net_->forward(left, right, options_.iterations, false);
-    const int64_t sh = ScaledSide(h, options_.scale), sw = ScaledSide(w, options_.scale);
+    const int64_t sh = ScaledSide(h, scale_), sw = ScaledSide(w, scale_);
     const torch::Tensor crop =
         out.disparities.back().index({Slice(), Slice(), Slice(0, sh), Slice(0, sw)});
     const torch::Tensor conf =
@@ -67,7 +68,7 @@ class NeuralDecoder : public depth::DepthDecoder {
                                    .mode(torch::kBilinear)
                                    .align_corners(false));
     };
-    torch::Tensor disparity = full(crop) / options_.scale;
+    torch::Tensor disparity = full(crop) / scale_;
     const torch::Tensor confidence = full(conf);
     // The depth range as a disparity range; the invalid marker 0 is kept out of it.
     const double d_min = geometry.Disparity(options_.max_depth);
@@ -85,6 +86,7 @@ class NeuralDecoder : public depth::DepthDecoder {
  private:
   depth::NeuralOptions options_;
   StereoNet net_{nullptr};
+  double scale_ = 1.0;
 };
 
 }  // namespace

@@ -332,10 +332,14 @@ TrainResult TrainDepth(const TrainOptions& options, const std::function<bool()>&
     LoadedWeights w = LoadWeights(checkpoint);
     net = w.net;
     step = w.step;
+    Require(std::abs(net->options().input_scale - o.scale) < 1e-9, "scale: ", checkpoint,
+            " was trained at scale ", net->options().input_scale, "; resume it with --scale ",
+            net->options().input_scale);
     log::Info("train-depth: resuming ", checkpoint, " at step ", step);
   } else {
     torch::manual_seed(static_cast<uint64_t>(o.seed));
     NetOptions arch = o.net;
+    arch.input_scale = o.scale;
     if (o.stage == TrainStage::kDecoder) {
       if (arch.prior == PriorUse::kNone) {
         net = StereoNet(arch);

@@ -84,11 +84,14 @@ TEST(Cli, TrainDepthAndNeuralOptionsRefuseBadValuesNamingThem) {
                      "--prior");
   ExpectCleanFailure(Nsl("train-depth --data " + dir.str() + out + " --crop 100x64", dir),
                      "crop_width");
-  ExpectCleanFailure(Nsl("train-depth --data " + dir / "nope" + out, dir), dir / "nope");
   ExpectCleanFailure(Nsl("train-depth --data " + dir.str() + out, dir),
+                     "needs a trained prior (train-depth --stage prior first)");
+  ExpectCleanFailure(Nsl("train-depth --prior none --data " + dir / "nope" + out, dir),
+                     dir / "nope");
+  ExpectCleanFailure(Nsl("train-depth --prior none --data " + dir.str() + out, dir),
                      "neither a sequence (sequence.yaml) nor a folder of sequences");
   EXPECT_FALSE(std::filesystem::exists(dir / "run/checkpoint.pt"));
-  ExpectCleanFailure(Nsl("--set depth.neural.scale=0 config dump", dir), "depth.neural.scale");
+  ExpectCleanFailure(Nsl("--set depth.neural.scale=2 config dump", dir), "depth.neural.scale");
   ExpectCleanFailure(Nsl("--set depth.neural.min_confidence=1 config dump", dir),
                      "depth.neural.min_confidence");
 }

@@ -90,7 +90,19 @@ TEST(TrainDepth, TheLossFallsAndARunResumesFromItsCheckpoint) {
   EXPECT_NE(log.find("\"event\":\"resume\""), std::string::npos);
   EXPECT_NE(log.find("\"event\":\"finished\""), std::string::npos);
   EXPECT_NE(log.find("\"epe_px\""), std::string::npos);
-  EXPECT_EQ(LoadWeights(dir / "run/weights.pt").step, 60);
+  const LoadedWeights w = LoadWeights(dir / "run/weights.pt");
+  EXPECT_EQ(w.step, 60);
+  EXPECT_EQ(w.net->options().input_scale, 0.5);  // what the decoder runs at by default
+  // A resumption at another scale would train on other images: refused, naming the scale.
+  o.steps = 70;
+  o.scale = 1.0;
+  try {
+    TrainDepth(o);
+    ADD_FAILURE() << "a resumption at another scale was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("resume it with --scale 0.5"), std::string::npos)
+        << e.what();
+  }
 }
 
 TEST(TrainDepth, TheDecoderStageKeepsThePriorFrozen) {

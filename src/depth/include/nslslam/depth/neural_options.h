@@ -12,8 +12,8 @@ struct NeuralOptions {
   // (models/neural_sl.pt).
   std::string weights;
   // The network runs on the IR images scaled by this (848x480 -> 424x240 at 0.5); the disparity
-  // is scaled back to the input's pixels.
-  double scale = 0.5;
+  // is scaled back to the input's pixels. 0 = the scale the weights were trained at.
+  double scale = 0;
   // GRU update iterations; 0 = the number the weights were trained with.
   int iterations = 0;
   // Pixels whose predicted confidence (the probability that the disparity is within 1 px of the
@@ -29,7 +29,7 @@ struct NeuralOptions {
   template <typename V>
   void VisitFields(V&& v) {
     v("weights", weights, "weights file of train-depth; empty = the weights shipped with nslslam");
-    v("scale", scale, "the network runs on the IR images scaled by this (0, 1]");
+    v("scale", scale, "the network runs on the IR images scaled by this (0, 1]; 0 = as trained");
     v("iterations", iterations, "GRU iterations; 0 = as trained");
     v("min_confidence", min_confidence,
       "pixels with a lower predicted confidence are invalid [0, 1); 0 = keep all");

@@ -47,6 +47,9 @@ struct NetOptions {
   int prior_width = 16;  // the prior's base width; its features: 2x, 4x, 6x, 6x it at 1/4..1/32
   PriorUse prior = PriorUse::kContext;
   PriorNet prior_net = PriorNet::kSmall;
+  // The scale of the IR images the network was trained on (and is run on unless
+  // depth.neural.scale says otherwise).
+  double input_scale = 1.0;
 
   void Validate() const;
   // "key=value" lines, the form kept in a weights file.

@@ -43,7 +43,10 @@ struct TrainOptions {
   int batch = 4;
   int crop_width = 320;  // at the training scale; multiples of NetOptions::kMultiple
   int crop_height = 160;
-  double scale = 0.5;  // the images are scaled by this first, as depth.neural.scale does
+  // The images are scaled by this first; the weights record it, and the decoder runs at it.
+  // Full resolution by default: at 0.5 the procedural pattern's dots (5 px apart at 848 wide)
+  // alias.
+  double scale = 1.0;
   double learning_rate = 4e-4;
   double weight_decay = 1e-5;
   double gamma = 0.9;
