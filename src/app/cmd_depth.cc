@@ -82,8 +82,10 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
     // Every frame file goes, not only those this run writes: a frame of an earlier run would
     // pose as one of this run's, and hide a frame that this run failed to decode.
     RemovePreviousOutputs(a->out, IsFrameFileName);
-    log::Info("depth: decoder ", decoder->name(), " (kernels ", depth::SgmKernelName(), ", ",
-              pool.size(), " threads) on ", total, " frames of ", a->sequence);
+    // The SGM kernels' instruction set, or LibTorch for the network.
+    const std::string kernels = o.decoder == "sgm" ? depth::SgmKernelName() : "libtorch";
+    log::Info("depth: decoder ", decoder->name(), " (kernels ", kernels, ", ", pool.size(),
+              " threads) on ", total, " frames of ", a->sequence);
     const auto progress = ProgressLogger("depth");
     const unsigned parts = io::kIrLeft | (stereo ? io::kIrRight : 0u);
     depth::DecodeResult result;
@@ -108,7 +110,7 @@ void AddDepthCommand(CLI::App& app, Context& ctx) {
     const double wall = wall_time.Ms();
     PrintJson({{"command", "depth"},
                {"decoder", decoder->name()},
-               {"kernels", depth::SgmKernelName()},
+               {"kernels", kernels},
                {"threads", pool.size()},
                {"frames", total},
                {"out", a->out},

@@ -44,7 +44,7 @@ void AddTrainDepthCommand(CLI::App& app, Context& ctx) {
       ->capture_default_str();
   cmd->add_option("--steps", o.steps, "total optimiser steps")->capture_default_str();
   cmd->add_option("--batch", o.batch, "crops per step")->capture_default_str();
-  cmd->add_option("--crop", a->crop, "crop WIDTHxHEIGHT at the training scale (default 320x160)");
+  cmd->add_option("--crop", a->crop, "crop WIDTHxHEIGHT at the training scale (default 448x128)");
   cmd->add_option("--scale", o.scale, "image scale the network sees (as depth.neural.scale)")
       ->capture_default_str();
   cmd->add_option("--lr", o.learning_rate, "peak learning rate (AdamW)")->capture_default_str();

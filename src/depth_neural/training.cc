@@ -209,8 +209,16 @@ struct Losses {
   double disparity = 0, confidence = 0;
 };
 
+// The pixels with ground truth whose match lies inside the crop: a left pixel x matches the right
+// image at x - d, and a crop cuts both images at the same columns, so the first d columns of the
+// crop see their match cut off (at full resolution up to a third of a 320-px crop near the camera).
+torch::Tensor MatchablePixels(const torch::Tensor& disparity) {
+  const torch::Tensor x = torch::arange(disparity.size(3), disparity.options()).view({1, 1, 1, -1});
+  return (disparity > 0).logical_and(x - disparity >= 0).to(torch::kFloat32);
+}
+
 Losses DecoderLoss(const NetOutput& out, const Batch& batch, const TrainOptions& o) {
-  const torch::Tensor valid = (batch.disparity > 0).to(torch::kFloat32);
+  const torch::Tensor valid = MatchablePixels(batch.disparity);
   const size_t n = out.disparities.size();
   torch::Tensor loss = torch::zeros({}, batch.disparity.options());
   for (size_t i = 0; i < n; ++i) {

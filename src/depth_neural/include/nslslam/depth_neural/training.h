@@ -4,10 +4,10 @@
 // Two stages, each in its own run folder: `prior` trains the monocular prior (IR-left -> log
 // depth at 1/4, L1); `decoder` freezes a trained prior (copied from prior_weights) and trains the
 // rest with RAFT's sequence loss sum_i gamma^(N-1-i) |d_i - d_true| and a confidence term (binary
-// cross-entropy of |d_N - d_true| < 1 px). A run folder holds checkpoint.pt (weights + step),
-// optimizer.pt and train_log.jsonl; a run started on a folder with a checkpoint resumes from it,
-// so a long training may be stopped and resumed any number of times. weights.pt is written when
-// the last step is reached.
+// cross-entropy of |d_N - d_true| < 1 px), over the pixels whose match lies inside the crop. A run
+// folder holds checkpoint.pt (weights + step), optimizer.pt and train_log.jsonl; a run started on a
+// folder with a checkpoint resumes from it, so a long training may be stopped and resumed any
+// number of times. weights.pt is written when the last step is reached.
 
 #include <functional>
 #include <string>
@@ -41,8 +41,10 @@ struct TrainOptions {
   NetOptions net;  // a new run's architecture (a resumed run keeps its checkpoint's)
   int steps = 3000;
   int batch = 4;
-  int crop_width = 320;  // at the training scale; multiples of NetOptions::kMultiple
-  int crop_height = 160;
+  // At the training scale, multiples of NetOptions::kMultiple; wide, because a crop's first d
+  // columns have no match inside it (those pixels are left out of the loss).
+  int crop_width = 448;
+  int crop_height = 128;
   // The images are scaled by this first; the weights record it, and the decoder runs at it.
   // Full resolution by default: at 0.5 the procedural pattern's dots (5 px apart at 848 wide)
   // alias.
