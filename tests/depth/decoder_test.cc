@@ -350,10 +350,12 @@ TEST(DepthCli, DecodesATinySequenceEndToEnd) {
   EXPECT_NE(json.find("rmse"), std::string::npos);
   // Bad input: one line naming the problem, exit 1.
   EXPECT_EQ(RunNsl("depth --sequence " + (dir / "seq") + " --decoder neural --out " + (dir / "x") +
-                       " 2>&1",
+                       " --set depth.neural.weights=" + (dir / "none.pt") + " 2>&1",
                    &json),
             1);
-  EXPECT_NE(json.find("not built yet"), std::string::npos) << json;
+  EXPECT_NE(json.find("depth.neural: " + (dir / "none.pt") + ": no such weights file"),
+            std::string::npos)
+      << json;
   EXPECT_EQ(
       RunNsl("depth --sequence " + (dir / "seq") + " --decoder foo --out " + (dir / "x") + " 2>&1",
              &json),
