@@ -77,8 +77,8 @@ NetOptions NetOptions::FromText(const std::string& text) {
       } catch (const std::exception&) {
         used = 0;
       }
-      Require(used == value.size() && !value.empty(), "architecture key input_scale is not a number: '",
-              value, "'");
+      Require(used == value.size() && !value.empty(),
+              "architecture key input_scale is not a number: '", value, "'");
       continue;
     }
     auto it = ints.find(key);
@@ -150,6 +150,10 @@ torch::Tensor ResizeTo(const torch::Tensor& x, const torch::Tensor& like) {
                                .size(std::vector<int64_t>{like.size(2), like.size(3)})
                                .mode(torch::kBilinear)
                                .align_corners(false));
+}
+
+torch::Tensor Normalized(const torch::Tensor& x) {
+  return F::instance_norm(x, F::InstanceNormFuncOptions());
 }
 
 torch::Tensor Pool2x(const torch::Tensor& x) {
@@ -386,19 +390,23 @@ NetOutput StereoNetImpl::forward(const torch::Tensor& left, const torch::Tensor&
   }
 
   const torch::Tensor lcn_left = LocalContrast(left), lcn_right = LocalContrast(right);
-  const torch::Tensor trunk = fnet_->forward(torch::cat({lcn_left, lcn_right}, 0));
-  const auto features = fnet_out_->forward(trunk).chunk(2, 0);
+  // Every map that feeds a gate, the correlation or the context is instance-normalised (RAFT's
+  // encoders normalise too): without it the activations grew until the GRU's tanh and sigmoids
+  // saturated, no gradient passed the GRU, and the network output one disparity for every input.
+  const torch::Tensor trunk = Normalized(fnet_->forward(torch::cat({lcn_left, lcn_right}, 0)));
+  const auto features = Normalized(fnet_out_->forward(trunk)).chunk(2, 0);
   const CorrelationPyramid corr(features[0], features[1], o.corr_levels, o.corr_radius);
 
   const int h = o.hidden;
   std::vector<torch::Tensor> state, cz, cr, cq;
   torch::Tensor c = trunk.chunk(2, 0)[0];
   for (int l = 0; l < o.gru_levels; ++l) {
-    if (l > 0) c = cnet_[static_cast<size_t>(l - 1)]->forward(c);
+    if (l > 0) c = Normalized(cnet_[static_cast<size_t>(l - 1)]->forward(c));
     torch::Tensor in = c;
-    if (o.prior == PriorUse::kContext)
-      in = torch::cat({c, ResizeTo(prior.features[static_cast<size_t>(o.downsample - 2 + l)], c)},
-                      1);
+    if (o.prior == PriorUse::kContext) {
+      const torch::Tensor p = prior.features[static_cast<size_t>(o.downsample - 2 + l)];
+      in = torch::cat({c, Normalized(ResizeTo(p, c))}, 1);
+    }
     const auto parts = context_heads_[static_cast<size_t>(l)]->forward(in).split(h, 1);
     state.push_back(torch::tanh(parts[0]));
     cz.push_back(parts[1]);
@@ -437,10 +445,10 @@ NetOutput StereoNetImpl::forward(const torch::Tensor& left, const torch::Tensor&
   }
   last_state = state[0];
   if (o.prior == PriorUse::kPostHoc) {
-    const torch::Tensor in =
-        torch::cat({disp, ResizeTo(prior.log_depth, disp),
-                    ResizeTo(prior.features[static_cast<size_t>(o.downsample - 2)], disp)},
-                   1);
+    const torch::Tensor in = torch::cat(
+        {disp, ResizeTo(prior.log_depth, disp),
+         Normalized(ResizeTo(prior.features[static_cast<size_t>(o.downsample - 2)], disp))},
+        1);
     out.disparities.push_back(upsample(disp + posthoc_->forward(in), last_state));
   }
   out.confidence_logit = F::interpolate(conf_head_->forward(last_state),

@@ -241,7 +241,7 @@ Losses DecoderLoss(const NetOutput& out, const Batch& batch, const TrainOptions&
 ValidationScore Validate(StereoNet& net, const std::vector<Sample>& samples, TrainStage stage) {
   torch::NoGradGuard no_grad;
   net->eval();
-  double epe = 0, bad = 0, sq = 0, abs_err = 0, kept = 0, gt = 0, confident = 0, log_l1 = 0;
+  double epe = 0, bad = 0, sq = 0, abs_err = 0, kept = 0, gt = 0, log_l1 = 0;
   for (const Sample& s : samples) {
     const int64_t h = s.left.size(1), w = s.left.size(2);
     const torch::Tensor left =
@@ -271,7 +271,6 @@ ValidationScore Validate(StereoNet& net, const std::vector<Sample>& samples, Tra
     const torch::Tensor dz = (DepthOf(d, s.fx_b, s.cx_offset) - z_true).masked_select(keep);
     sq += (dz * dz).sum().item<double>();
     abs_err += dz.abs().sum().item<double>();
-    confident += keep.sum().item<double>();
     kept += keep.sum().item<double>();
   }
   net->train();
@@ -282,8 +281,8 @@ ValidationScore Validate(StereoNet& net, const std::vector<Sample>& samples, Tra
   }
   v.epe = epe / std::max(1.0, gt);
   v.bad1 = bad / std::max(1.0, gt);
-  v.depth_rmse = std::sqrt(sq / std::max(1.0, confident));
-  v.depth_mae = abs_err / std::max(1.0, confident);
+  v.depth_rmse = std::sqrt(sq / std::max(1.0, kept));
+  v.depth_mae = abs_err / std::max(1.0, kept);
   v.valid = kept / std::max(1.0, gt);
   return v;
 }

@@ -88,6 +88,73 @@ TEST(NeuralNet, ConvexUpsamplingMixesTheThreeByThreeNeighbours) {
   EXPECT_NEAR(flat[0][0][4][4].item<float>(), 4 * mean, 1e-4);
 }
 
+TEST(NeuralNet, CorrelationPeaksAtTheTrueShift) {
+  torch::manual_seed(21);
+  torch::Tensor left = (torch::rand({1, 1, 16, 128}) < 0.15).to(torch::kFloat32);
+  left = torch::nn::functional::avg_pool2d(
+      left, torch::nn::functional::AvgPool2dFuncOptions(3).stride(1).padding(1));
+  const torch::Tensor right = torch::roll(left, {-7}, {3});  // left(x) = right(x - 7)
+  const CorrelationPyramid c(LocalContrast(left), LocalContrast(right), 1, 12);
+  // Looked up around d = 0, the peak sits at offset -7, channel 12 - 7.
+  const torch::Tensor arg = c.Lookup(torch::zeros({1, 1, 16, 128})).argmax(1);
+  EXPECT_EQ(std::get<0>(torch::mode(arg.flatten())).item<int64_t>(), 5);
+}
+
+// Matching, not guessing: each pair is a random-dot image and its copy shifted by a random
+// disparity, which nothing in the left image alone predicts, so a network whose output ignores
+// the correlation stays at the disparities' spread (about 5 px). Without the instance
+// normalisation of the encoders it did, at 1/4 and at 1/8.
+TEST(NeuralNet, LearnsToMatchRandomShiftsOfADotPattern) {
+  torch::manual_seed(21);
+  NetOptions o = Tiny();
+  o.downsample = 2;
+  o.feature_channels = 16;
+  o.hidden = 16;
+  o.context_channels = 16;
+  o.corr_radius = 4;
+  o.iterations = 3;
+  StereoNet net(o);
+  torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(5e-4));
+  const int64_t B = 4, H = 64, W = 128;
+  auto pair = [&](torch::Tensor* left, torch::Tensor* right, torch::Tensor* d) {
+    *left = (torch::rand({B, 1, H, W}) < 0.15).to(torch::kFloat32);
+    *left = torch::nn::functional::avg_pool2d(
+        *left, torch::nn::functional::AvgPool2dFuncOptions(3).stride(1).padding(1));
+    std::vector<torch::Tensor> r;
+    *d = torch::randint(2, 24, {B}).to(torch::kFloat32);
+    for (int64_t b = 0; b < B; ++b)
+      r.push_back(torch::roll((*left)[b], {-d->index({b}).item<int64_t>()}, {2}));
+    *right = torch::stack(r);
+    *d = d->view({B, 1, 1, 1}).expand({B, 1, H, W});
+  };
+  // Beyond the largest shift, every pixel's match is inside the image.
+  const torch::Tensor inside =
+      (torch::arange(W).view({1, 1, 1, W}) >= 32).expand({B, 1, H, W}).to(torch::kFloat32);
+  auto epe = [&](const NetOutput& out, const torch::Tensor& d) {
+    return (((out.disparities.back() - d).abs() * inside).sum() / inside.sum()).item<double>();
+  };
+  torch::Tensor left, right, d;
+  double first = 0;
+  for (int step = 0; step < 300; ++step) {
+    pair(&left, &right, &d);
+    opt.zero_grad();
+    const NetOutput out = net->forward(left, right);
+    torch::Tensor loss = torch::zeros({});
+    for (const auto& di : out.disparities) loss = loss + (di - d).abs().mean();
+    if (step == 0) first = epe(out, d);
+    loss.backward();
+    opt.step();
+  }
+  torch::NoGradGuard no_grad;
+  double last = 0;
+  for (int k = 0; k < 3; ++k) {
+    pair(&left, &right, &d);
+    last += epe(net->forward(left, right), d) / 3;
+  }
+  EXPECT_LT(last, 1.5) << "first " << first;
+  RecordProperty("epe_last", std::to_string(last));
+}
+
 TEST(NeuralNet, ArchitectureTextRoundTripsAndNamesBadKeys) {
   NetOptions o = Tiny(PriorUse::kPostHoc);
   o.corr_radius = 5;

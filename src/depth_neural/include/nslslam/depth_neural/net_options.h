@@ -35,11 +35,13 @@ namespace nsl::neural {
 // The architecture; written into every weights file and read back from it.
 struct NetOptions {
   // Features, correlation and the finest GRU at 1/2^downsample (2: 1/4, 3: 1/8, as RAFT-Stereo's
-  // real-time variant); convex upsampling by 2^downsample.
-  int downsample = 3;
+  // real-time variant); convex upsampling by 2^downsample. 1/4 by default: at 1/8 the network
+  // had not learnt to match random shifts of a dot pattern after 200 steps, at 1/4 it had
+  // (NeuralNet.LearnsToMatchRandomShiftsOfADotPattern).
+  int downsample = 2;
   int feature_channels = 64;  // matching features
-  int context_channels = 64;  // context width at the coarser GRU levels
-  int hidden = 64;            // GRU state channels at every level
+  int context_channels = 48;  // context width at the coarser GRU levels
+  int hidden = 48;            // GRU state channels at every level
   int gru_levels = 2;         // the finest level only, + 2x coarser, + 4x coarser
   int corr_levels = 4;
   int corr_radius = 4;
