@@ -103,7 +103,7 @@ TEST(NeuralNet, CorrelationPeaksAtTheTrueShift) {
 // Matching, not guessing: each pair is a random-dot image and its copy shifted by a random
 // disparity, which nothing in the left image alone predicts, so a network whose output ignores
 // the correlation stays at the disparities' spread (about 5 px). Without the instance
-// normalisation of the encoders it did, at 1/4 and at 1/8.
+// normalisation of the encoders it did, at 1/4 and at 1/8 (and at 1/8 with it, after 200 steps).
 TEST(NeuralNet, LearnsToMatchRandomShiftsOfADotPattern) {
   torch::manual_seed(21);
   NetOptions o = Tiny();
