@@ -267,7 +267,12 @@ ValidationScore Validate(StereoNet& net, const std::vector<Sample>& samples, Tra
     gt += valid.sum().item<double>();
     epe += err.masked_select(valid).sum().item<double>();
     bad += (err > 1.0).logical_and(valid).sum().item<double>();
-    const torch::Tensor keep = valid.logical_and(c >= 0.5).logical_and(d > 0);
+    // As the decoder keeps them: confident, and within its default depth range (a disparity near
+    // 0 is a depth of kilometres, which would make the RMSE meaningless).
+    const depth::NeuralOptions range;
+    const torch::Tensor keep = valid.logical_and(c >= 0.5)
+                                   .logical_and(d >= s.fx_b / range.max_depth - s.cx_offset)
+                                   .logical_and(d <= s.fx_b / range.min_depth - s.cx_offset);
     const torch::Tensor dz = (DepthOf(d, s.fx_b, s.cx_offset) - z_true).masked_select(keep);
     sq += (dz * dz).sum().item<double>();
     abs_err += dz.abs().sum().item<double>();
