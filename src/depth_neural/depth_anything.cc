@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "nslslam/core/error.h"
+#include "nslslam/depth_neural/tensors.h"
 
 namespace nsl::neural {
 
@@ -331,22 +332,14 @@ PriorOutput DepthAnythingV2Impl::forward(const torch::Tensor& ir) {
   const int64_t w = std::max<int64_t>(1, std::llround(static_cast<double>(W) * s / 14.0)) * 14;
   const torch::Tensor mean = torch::tensor({0.485, 0.456, 0.406}, ir.options()).view({1, 3, 1, 1});
   const torch::Tensor std = torch::tensor({0.229, 0.224, 0.225}, ir.options()).view({1, 3, 1, 1});
-  torch::Tensor rgb = (ir.expand({-1, 3, -1, -1}) - mean) / std;
-  rgb = F::interpolate(rgb, F::InterpolateFuncOptions()
-                                .size(std::vector<int64_t>{h, w})
-                                .mode(torch::kBilinear)
-                                .align_corners(false));
+  const torch::Tensor rgb = ResizeBilinear((ir.expand({-1, 3, -1, -1}) - mean) / std, h, w);
   int64_t gh = 0, gw = 0;
   const std::vector<torch::Tensor> tokens = Tokens(rgb, &gh, &gw);
   torch::Tensor inverse;
   PriorOutput out;
   out.features =
       named_children()["depth_head"]->as<DptHeadImpl>()->forward(tokens, gh, gw, &inverse);
-  out.log_depth = -torch::log(F::interpolate(inverse, F::InterpolateFuncOptions()
-                                                          .size(std::vector<int64_t>{H / 4, W / 4})
-                                                          .mode(torch::kBilinear)
-                                                          .align_corners(false))
-                                  .clamp_min(1e-3));
+  out.log_depth = -torch::log(ResizeBilinear(inverse, H / 4, W / 4).clamp_min(1e-3));
   return out;
 }
 

@@ -1,5 +1,6 @@
 #include "nslslam/depth_neural/network.h"
 
+#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -7,6 +8,7 @@
 
 #include "nslslam/core/error.h"
 #include "nslslam/depth_neural/depth_anything.h"
+#include "nslslam/depth_neural/tensors.h"
 
 namespace nsl::neural {
 
@@ -44,6 +46,21 @@ std::string NetOptions::ToText() const {
   return s.str();
 }
 
+namespace {
+
+// The whole of `value` as a T, or an error naming the key.
+template <typename T>
+T ParseWhole(const std::string& key, const std::string& value, const char* what) {
+  T out{};
+  const char* end = value.data() + value.size();
+  const auto r = std::from_chars(value.data(), end, out);
+  Require(!value.empty() && r.ec == std::errc() && r.ptr == end, "architecture key ", key,
+          " is not ", what, ": '", value, "'");
+  return out;
+}
+
+}  // namespace
+
 NetOptions NetOptions::FromText(const std::string& text) {
   NetOptions o;
   std::map<std::string, int*> ints = {{"downsample", &o.downsample},
@@ -71,26 +88,12 @@ NetOptions NetOptions::FromText(const std::string& text) {
       continue;
     }
     if (key == "input_scale") {
-      size_t used = 0;
-      try {
-        o.input_scale = std::stod(value, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      Require(used == value.size() && !value.empty(),
-              "architecture key input_scale is not a number: '", value, "'");
+      o.input_scale = ParseWhole<double>(key, value, "a number");
       continue;
     }
     auto it = ints.find(key);
     Require(it != ints.end(), "unknown architecture key '", key, "'");
-    size_t used = 0;
-    try {
-      *it->second = std::stoi(value, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    Require(used == value.size() && !value.empty(), "architecture key ", key,
-            " is not an integer: '", value, "'");
+    *it->second = ParseWhole<int>(key, value, "an integer");
   }
   o.Validate();
   return o;
@@ -145,11 +148,7 @@ class DownImpl : public torch::nn::Module {
 TORCH_MODULE(Down);
 
 torch::Tensor ResizeTo(const torch::Tensor& x, const torch::Tensor& like) {
-  if (x.size(2) == like.size(2) && x.size(3) == like.size(3)) return x;
-  return F::interpolate(x, F::InterpolateFuncOptions()
-                               .size(std::vector<int64_t>{like.size(2), like.size(3)})
-                               .mode(torch::kBilinear)
-                               .align_corners(false));
+  return ResizeBilinear(x, like.size(2), like.size(3));
 }
 
 torch::Tensor Normalized(const torch::Tensor& x) {
@@ -451,11 +450,8 @@ NetOutput StereoNetImpl::forward(const torch::Tensor& left, const torch::Tensor&
         1);
     out.disparities.push_back(upsample(disp + posthoc_->forward(in), last_state));
   }
-  out.confidence_logit = F::interpolate(conf_head_->forward(last_state),
-                                        F::InterpolateFuncOptions()
-                                            .size(std::vector<int64_t>{left.size(2), left.size(3)})
-                                            .mode(torch::kBilinear)
-                                            .align_corners(false));
+  out.confidence_logit =
+      ResizeBilinear(conf_head_->forward(last_state), left.size(2), left.size(3));
   return out;
 }
 

@@ -11,7 +11,6 @@
 
 namespace nsl::neural {
 
-namespace F = torch::nn::functional;
 using torch::indexing::Slice;
 
 std::string ResolveWeightsPath(const depth::NeuralOptions& options) {
@@ -61,20 +60,9 @@ class NeuralDecoder : public depth::DepthDecoder {
         out.disparities.back().index({Slice(), Slice(), Slice(0, sh), Slice(0, sw)});
     const torch::Tensor conf =
         torch::sigmoid(out.confidence_logit).index({Slice(), Slice(), Slice(0, sh), Slice(0, sw)});
-    auto full = [&](const torch::Tensor& t) {
-      if (sh == h && sw == w) return t;
-      return F::interpolate(t, F::InterpolateFuncOptions()
-                                   .size(std::vector<int64_t>{h, w})
-                                   .mode(torch::kBilinear)
-                                   .align_corners(false));
-    };
-    torch::Tensor disparity = full(crop) / scale_;
-    const torch::Tensor confidence = full(conf);
-    // The depth range as a disparity range; the invalid marker 0 is kept out of it.
-    const double d_min = geometry.Disparity(options_.max_depth);
-    const double d_max = geometry.Disparity(options_.min_depth);
-    const torch::Tensor keep = (confidence >= options_.min_confidence) & (disparity >= d_min) &
-                               (disparity <= d_max) & (disparity != 0);
+    torch::Tensor disparity = ResizeBilinear(crop, h, w) / scale_;
+    const torch::Tensor confidence = ResizeBilinear(conf, h, w);
+    const torch::Tensor keep = KeptPixels(disparity, confidence, geometry, options_);
     disparity = torch::where(keep, disparity, torch::zeros_like(disparity));
     FromTensor(disparity, &result->disparity);
     FromTensor(torch::where(keep, confidence, torch::zeros_like(confidence)), &result->confidence);

@@ -58,4 +58,22 @@ torch::Tensor PadToMultiple(const torch::Tensor& image, int multiple) {
   return F::pad(image, F::PadFuncOptions({0, pw, 0, ph}).mode(torch::kReplicate));
 }
 
+torch::Tensor ResizeBilinear(const torch::Tensor& x, int64_t height, int64_t width) {
+  if (x.size(2) == height && x.size(3) == width) return x;
+  return F::interpolate(x, F::InterpolateFuncOptions()
+                               .size(std::vector<int64_t>{height, width})
+                               .mode(torch::kBilinear)
+                               .align_corners(false));
+}
+
+torch::Tensor KeptPixels(const torch::Tensor& disparity, const torch::Tensor& confidence,
+                         const depth::StereoGeometry& geometry,
+                         const depth::NeuralOptions& options) {
+  // The depth range as a disparity range.
+  const double d_min = geometry.Disparity(options.max_depth);
+  const double d_max = geometry.Disparity(options.min_depth);
+  return (confidence >= options.min_confidence) & (disparity >= d_min) & (disparity <= d_max) &
+         (disparity != 0);
+}
+
 }  // namespace nsl::neural

@@ -60,10 +60,10 @@ namespace {
 // One training frame at the training scale: images as grey levels, the true disparity (0 where
 // there is no ground truth) and the geometry that turns it into depth.
 struct Sample {
-  torch::Tensor left, right;  // [1,h,w] uint8
-  torch::Tensor disparity;    // [1,h,w] float
-  double fx_b = 0, cx_offset = 0;
-  bool stereo = false;  // right is IR-right (else the pattern)
+  torch::Tensor left, right;       // [1,h,w] uint8
+  torch::Tensor disparity;         // [1,h,w] float
+  depth::StereoGeometry geometry;  // at the training scale
+  bool stereo = false;             // right is IR-right (else the pattern)
 };
 
 torch::Tensor ToU8(const torch::Tensor& t) {
@@ -130,8 +130,7 @@ std::vector<Sample> LoadSamples(const std::vector<std::string>& roots, double sc
           torch::where(z > 0, g.fx_b / z.clamp_min(1e-6) - g.cx_offset, torch::zeros_like(z));
       smp.disparity =
           ScaleDisparity(torch::where(d > 0, d, torch::zeros_like(d)), scale).squeeze(0);
-      smp.fx_b = g.fx_b * scale;
-      smp.cx_offset = g.cx_offset * scale;
+      smp.geometry = {g.fx_b * scale, g.cx_offset * scale};
       smp.stereo = stereo;
       out.push_back(std::move(smp));
     }
@@ -151,8 +150,8 @@ torch::Tensor Photometric(const torch::Tensor& image, std::mt19937& rng) {
   return y.clamp(0, 1);
 }
 
-torch::Tensor DepthOf(const torch::Tensor& disparity, double fx_b, double cx_offset) {
-  return torch::where(disparity > 0, fx_b / (disparity + cx_offset).clamp_min(1e-3),
+torch::Tensor DepthOf(const torch::Tensor& disparity, const depth::StereoGeometry& g) {
+  return torch::where(disparity > 0, g.fx_b / (disparity + g.cx_offset).clamp_min(1e-3),
                       torch::zeros_like(disparity));
 }
 
@@ -162,7 +161,7 @@ Batch MakeBatch(const std::vector<Sample>& samples, const TrainOptions& o, std::
   for (int b = 0; b < o.batch; ++b) {
     const Sample& s = samples[pick(rng)];
     const int64_t h = s.left.size(1), w = s.left.size(2);
-    const int64_t cw = std::min<int64_t>(o.crop_width, w), ch = std::min<int64_t>(o.crop_height, h);
+    const int64_t cw = o.crop_width, ch = o.crop_height;  // TrainDepth refused smaller frames
     std::uniform_int_distribution<int64_t> x0(0, w - cw), y0(0, h - ch);
     const int64_t x = x0(rng), y = y0(rng);
     auto crop = [&](const torch::Tensor& t) {
@@ -181,7 +180,7 @@ Batch MakeBatch(const std::vector<Sample>& samples, const TrainOptions& o, std::
     l.push_back(left);
     r.push_back(right);
     d.push_back(disp);
-    z.push_back(DepthOf(disp, s.fx_b, s.cx_offset));
+    z.push_back(DepthOf(disp, s.geometry));
   }
   Batch out;
   out.left = torch::stack(l).contiguous();
@@ -249,7 +248,7 @@ ValidationScore Validate(StereoNet& net, const std::vector<Sample>& samples, Tra
     const torch::Tensor right =
         PadToMultiple(s.right.unsqueeze(0).to(torch::kFloat32) / 255.0, NetOptions::kMultiple);
     const torch::Tensor d_true = s.disparity.unsqueeze(0);
-    const torch::Tensor z_true = DepthOf(d_true, s.fx_b, s.cx_offset);
+    const torch::Tensor z_true = DepthOf(d_true, s.geometry);
     if (stage == TrainStage::kPrior) {
       const PriorOutput p = net->prior().forward(left);
       const int64_t h4 = (h + 3) / 4, w4 = (w + 3) / 4;
@@ -267,13 +266,11 @@ ValidationScore Validate(StereoNet& net, const std::vector<Sample>& samples, Tra
     gt += valid.sum().item<double>();
     epe += err.masked_select(valid).sum().item<double>();
     bad += (err > 1.0).logical_and(valid).sum().item<double>();
-    // As the decoder keeps them: confident, and within its default depth range (a disparity near
-    // 0 is a depth of kilometres, which would make the RMSE meaningless).
-    const depth::NeuralOptions range;
-    const torch::Tensor keep = valid.logical_and(c >= 0.5)
-                                   .logical_and(d >= s.fx_b / range.max_depth - s.cx_offset)
-                                   .logical_and(d <= s.fx_b / range.min_depth - s.cx_offset);
-    const torch::Tensor dz = (DepthOf(d, s.fx_b, s.cx_offset) - z_true).masked_select(keep);
+    // As the decoder keeps them with its defaults (a disparity near 0 is a depth of kilometres,
+    // which would make the RMSE meaningless).
+    const torch::Tensor keep =
+        valid.logical_and(KeptPixels(d, c, s.geometry, depth::NeuralOptions{}));
+    const torch::Tensor dz = (DepthOf(d, s.geometry) - z_true).masked_select(keep);
     sq += (dz * dz).sum().item<double>();
     abs_err += dz.abs().sum().item<double>();
     kept += keep.sum().item<double>();
@@ -313,6 +310,33 @@ void CopyPrior(StereoNet& from, StereoNet& to) {
   }
 }
 
+// A new run's network: its prior trained (the prior stage), copied from the prior stage's weights
+// or loaded from Depth Anything V2's (the decoder stage), or none.
+StereoNet NewNetwork(const TrainOptions& o) {
+  NetOptions arch = o.net;
+  arch.input_scale = o.scale;
+  if (o.stage == TrainStage::kPrior) {
+    Require(arch.prior != PriorUse::kNone, "net.prior: the prior stage needs a prior");
+    Require(arch.prior_net == PriorNet::kSmall,
+            "net.prior_net: Depth Anything V2 comes trained; start with --stage decoder");
+    return StereoNet(arch);
+  }
+  if (arch.prior == PriorUse::kNone) return StereoNet(arch);
+  Require(!o.prior_weights.empty(), "prior_weights: the decoder stage with prior ",
+          ToName(arch.prior), " needs a trained prior (train-depth --stage prior first)");
+  if (arch.prior_net == PriorNet::kDepthAnythingV2) {
+    StereoNet net(arch);
+    LoadDepthAnythingWeights(dynamic_cast<DepthAnythingV2Impl&>(net->prior()), o.prior_weights);
+    return net;
+  }
+  LoadedWeights p = LoadWeights(o.prior_weights);
+  Require(p.net->has_prior(), o.prior_weights, ": has no prior");
+  arch.prior_width = p.net->options().prior_width;
+  StereoNet net(arch);
+  CopyPrior(p.net, net);
+  return net;
+}
+
 // Linear warm-up over 5 % of the steps (at most 200), then linear decay to 5 %.
 double LearningRate(const TrainOptions& o, int64_t step) {
   const double warm = std::min(200.0, 0.05 * o.steps);
@@ -350,31 +374,7 @@ TrainResult TrainDepth(const TrainOptions& options, const std::function<bool()>&
     log::Info("train-depth: resuming ", checkpoint, " at step ", step);
   } else {
     torch::manual_seed(static_cast<uint64_t>(o.seed));
-    NetOptions arch = o.net;
-    arch.input_scale = o.scale;
-    if (o.stage == TrainStage::kDecoder) {
-      if (arch.prior == PriorUse::kNone) {
-        net = StereoNet(arch);
-      } else {
-        Require(!o.prior_weights.empty(), "prior_weights: the decoder stage with prior ",
-                ToName(arch.prior), " needs a trained prior (train-depth --stage prior first)");
-      }
-      if (arch.prior != PriorUse::kNone && arch.prior_net == PriorNet::kDepthAnythingV2) {
-        net = StereoNet(arch);
-        LoadDepthAnythingWeights(dynamic_cast<DepthAnythingV2Impl&>(net->prior()), o.prior_weights);
-      } else if (arch.prior != PriorUse::kNone) {
-        LoadedWeights p = LoadWeights(o.prior_weights);
-        Require(p.net->has_prior(), o.prior_weights, ": has no prior");
-        arch.prior_width = p.net->options().prior_width;
-        net = StereoNet(arch);
-        CopyPrior(p.net, net);
-      }
-    } else {
-      Require(arch.prior != PriorUse::kNone, "net.prior: the prior stage needs a prior");
-      Require(arch.prior_net == PriorNet::kSmall,
-              "net.prior_net: Depth Anything V2 comes trained; start with --stage decoder");
-      net = StereoNet(arch);
-    }
+    net = NewNetwork(o);
   }
   net->train();
 

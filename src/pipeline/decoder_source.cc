@@ -1,5 +1,8 @@
 #include "nslslam/pipeline/decoder_source.h"
 
+#include <string>
+#include <utility>
+
 #include "nslslam/core/error.h"
 #include "nslslam/depth_neural/neural_decoder.h"
 
@@ -46,16 +49,17 @@ class DecoderSource : public DepthSource {
 }  // namespace
 
 void RegisterDecoderSources(DepthSourceRegistry* registry, const depth::DepthOptions& options) {
-  registry->Register("sgm", "semi-global matching of the IR images (module depth)",
-                     [options](const io::Sequence& seq, ThreadPool& pool) {
-                       return std::make_unique<DecoderSource>("sgm", seq, options, pool);
-                     });
-  registry->Register(
-      "neural",
-      "the neural decoder with its monocular prior (module depth_neural; depth.neural.weights)",
-      [options](const io::Sequence& seq, ThreadPool& pool) {
-        return std::make_unique<DecoderSource>("neural", seq, options, pool);
-      });
+  const std::pair<const char*, const char*> decoders[] = {
+      {"sgm", "semi-global matching of the IR images (module depth)"},
+      {"neural",
+       "the neural decoder with its monocular prior (module depth_neural; depth.neural.weights)"}};
+  for (const auto& [name, help] : decoders) {
+    registry->Register(
+        name, help,
+        [options, decoder = std::string(name)](const io::Sequence& seq, ThreadPool& pool) {
+          return std::make_unique<DecoderSource>(decoder, seq, options, pool);
+        });
+  }
 }
 
 }  // namespace nsl::pipeline

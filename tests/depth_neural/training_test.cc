@@ -82,7 +82,7 @@ TEST(TrainDepth, TheLossFallsAndARunResumesFromItsCheckpoint) {
   EXPECT_TRUE(rest.finished);
   EXPECT_TRUE(rest.has_validation);
   EXPECT_TRUE(fs::exists(dir / "run/weights.pt"));
-  // The mean loss of the last ten steps against the first ten.
+  // The last step's loss against the mean of the first ten.
   EXPECT_LT(rest.last_loss, 0.8 * rest.first_loss)
       << "first " << rest.first_loss << ", last " << rest.last_loss;
   const std::string log = test::ReadText(dir / "run/train_log.jsonl");

@@ -5,6 +5,8 @@
 #include <torch/torch.h>
 
 #include "nslslam/core/image.h"
+#include "nslslam/depth/neural_options.h"
+#include "nslslam/depth/stereo_geometry.h"
 
 namespace nsl::neural {
 
@@ -23,5 +25,14 @@ torch::Tensor ScaleImage(const torch::Tensor& image, double scale);
 torch::Tensor ScaleDisparity(const torch::Tensor& disparity, double scale);
 // Pads the right and bottom by replicating the edge, to sides that are multiples of `multiple`.
 torch::Tensor PadToMultiple(const torch::Tensor& image, int multiple);
+// Bilinear resampling of [B,C,h,w] to [B,C,height,width] (pixel centres aligned: align_corners
+// false); the identity when the size is already that.
+torch::Tensor ResizeBilinear(const torch::Tensor& x, int64_t height, int64_t width);
+
+// The pixels the decoder keeps: confident (>= options.min_confidence), a disparity other than the
+// invalid 0, and a depth within [options.min_depth, options.max_depth] under `geometry`.
+torch::Tensor KeptPixels(const torch::Tensor& disparity, const torch::Tensor& confidence,
+                         const depth::StereoGeometry& geometry,
+                         const depth::NeuralOptions& options);
 
 }  // namespace nsl::neural
