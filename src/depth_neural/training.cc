@@ -412,7 +412,9 @@ TrainResult TrainDepth(const TrainOptions& options, const std::function<bool()>&
     } catch (const c10::Error& e) {
       Fail(optimizer_file, ": cannot write (", e.what_without_backtrace(), ")");
     }
-    fs::rename(tmp, optimizer_file);
+    std::error_code ec;
+    fs::rename(tmp, optimizer_file, ec);
+    Require(!ec, optimizer_file, ": cannot write (", ec.message(), ")");
     SaveWeights(net, step, checkpoint);
   };
   std::ofstream log_out(log_file, std::ios::app);

@@ -11,7 +11,7 @@
 namespace nsl::neural {
 
 // The weights file `options.weights` names, or the shipped one (models/neural_sl.pt of the
-// source tree, or share/nslslam/models/ beside an installed binary) when it is empty.
+// source tree the binary was built from) when it is empty.
 std::string ResolveWeightsPath(const depth::NeuralOptions& options);
 
 // Loads the weights on construction (throws nsl::Error naming the file). Decode runs the network
