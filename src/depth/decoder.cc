@@ -27,6 +27,7 @@ void NeuralOptions::Validate() const {
   Require(std::isfinite(min_depth) && min_depth > 0, "min_depth must be positive, got ", min_depth);
   Require(std::isfinite(max_depth) && max_depth > min_depth,
           "max_depth must be larger than min_depth, got ", max_depth);
+  Require(std::isfinite(edge_step) && edge_step >= 0, "edge_step must be >= 0, got ", edge_step);
   Require(threads >= 0 && threads <= 256, "threads must be in [0, 256], got ", threads);
 }
 

@@ -73,7 +73,24 @@ torch::Tensor KeptPixels(const torch::Tensor& disparity, const torch::Tensor& co
   const double d_min = geometry.Disparity(options.max_depth);
   const double d_max = geometry.Disparity(options.min_depth);
   return (confidence >= options.min_confidence) & (disparity >= d_min) & (disparity <= d_max) &
-         (disparity != 0);
+         (disparity != 0) & MatchInsideRightImage(disparity) &
+         AwayFromEdges(disparity, options.edge_step);
+}
+
+torch::Tensor AwayFromEdges(const torch::Tensor& disparity, double step) {
+  if (step <= 0) return torch::ones_like(disparity, torch::kBool);
+  const auto pool = F::MaxPool2dFuncOptions(3).stride(1).padding(1);
+  const torch::Tensor range = F::max_pool2d(disparity, pool) + F::max_pool2d(-disparity, pool);
+  return range <= step;
+}
+
+torch::Tensor MatchInsideRightImage(const torch::Tensor& disparity) {
+  // The largest disparity over [x, x + kBorderWindow] of each row (zeros beyond the right edge).
+  const torch::Tensor padded = F::pad(disparity, F::PadFuncOptions({0, kBorderWindow, 0, 0}));
+  const torch::Tensor right_max =
+      F::max_pool2d(padded, F::MaxPool2dFuncOptions({1, kBorderWindow + 1}).stride(1));
+  const torch::Tensor x = torch::arange(disparity.size(3), disparity.options()).view({1, 1, 1, -1});
+  return x - right_max >= 0;
 }
 
 }  // namespace nsl::neural

@@ -251,5 +251,28 @@ TEST(NeuralTensors, ScalingKeepsDisparityInThePixelsOfTheScale) {
   EXPECT_FLOAT_EQ(back.row(1)[3], half[0][0][1][3].item<float>());
 }
 
+// A wall at disparity 20 seen to the left border: its first 20 columns have no match, and the
+// network's too-small disparities there (d <= x) must not be kept.
+TEST(NeuralTensors, PixelsWhoseMatchFallsOffTheRightImageAreNotKept) {
+  torch::Tensor d = torch::full({1, 1, 2, 100}, 20.0);
+  for (int x = 0; x < 20; ++x) d.index_put_({0, 0, torch::indexing::Slice(), x}, 0.8 * x);
+  const torch::Tensor keep = MatchInsideRightImage(d);
+  for (int x = 0; x < 100; ++x) EXPECT_EQ(keep[0][0][1][x].item<bool>(), x >= 20) << x;
+  // A nearer object further right than the window does not reach back.
+  d.index_put_({0, 0, torch::indexing::Slice(), torch::indexing::Slice(60, 70)}, 55.0);
+  EXPECT_TRUE(MatchInsideRightImage(d)[0][0][0][24].item<bool>());
+  EXPECT_FALSE(MatchInsideRightImage(d)[0][0][0][54].item<bool>());  // 54 - 55 < 0
+}
+
+TEST(NeuralTensors, PixelsAtADepthEdgeAreNotKept) {
+  torch::Tensor d = torch::full({1, 1, 5, 10}, 10.0);
+  d.index_put_({0, 0, torch::indexing::Slice(), torch::indexing::Slice(5, 10)}, 30.0);
+  d[0][0][0][0] = 10.5;  // a slope of 0.5 px is no edge
+  const torch::Tensor keep = AwayFromEdges(d, 2.0);
+  for (int x = 0; x < 10; ++x) EXPECT_EQ(keep[0][0][2][x].item<bool>(), x != 4 && x != 5) << x;
+  EXPECT_TRUE(keep[0][0][0][0].item<bool>());
+  EXPECT_TRUE(AwayFromEdges(d, 0.0).all().item<bool>());
+}
+
 }  // namespace
 }  // namespace nsl::neural

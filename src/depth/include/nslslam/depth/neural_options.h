@@ -22,6 +22,10 @@ struct NeuralOptions {
   // Depth range kept (m), as SGM's search range.
   double min_depth = 0.2;
   double max_depth = 10.0;
+  // Pixels whose 3x3 neighbourhood spans more disparity than this (px, at the IR image's scale)
+  // are invalid: the network blends foreground and background across a depth edge, which puts
+  // points in the air between them. 0 keeps them.
+  double edge_step = 2.0;
   // LibTorch's intra-op threads; 0 = the run's thread count.
   int threads = 0;
 
@@ -35,6 +39,8 @@ struct NeuralOptions {
       "pixels with a lower predicted confidence are invalid [0, 1); 0 = keep all");
     v("min_depth", min_depth, "nearest depth kept (m)");
     v("max_depth", max_depth, "farthest depth kept (m)");
+    v("edge_step", edge_step,
+      "pixels whose 3x3 neighbourhood spans more disparity (px) are invalid; 0 = keep");
     v("threads", threads, "LibTorch threads; 0 = --threads");
   }
 };

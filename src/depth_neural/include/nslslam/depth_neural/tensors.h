@@ -30,7 +30,16 @@ torch::Tensor PadToMultiple(const torch::Tensor& image, int multiple);
 torch::Tensor ResizeBilinear(const torch::Tensor& x, int64_t height, int64_t width);
 
 // The pixels the decoder keeps: confident (>= options.min_confidence), a disparity other than the
-// invalid 0, and a depth within [options.min_depth, options.max_depth] under `geometry`.
+// invalid 0, a depth within [options.min_depth, options.max_depth] under `geometry`, and a match
+// inside the right image (MatchInsideRightImage), and no depth edge within 3x3 (AwayFromEdges).
+// Left pixel x matches the right image at x - d, so the first d columns have no match at all;
+// training leaves them out, so neither the disparity nor the confidence means anything there, and
+// the network answers with d <= x (too far). Their true disparity is that of the pixels just to
+// their right: a pixel is kept when x - max(d over [x, x + kBorderWindow]) >= 0.
+inline constexpr int kBorderWindow = 32;
+torch::Tensor MatchInsideRightImage(const torch::Tensor& disparity);
+// The pixels whose 3x3 neighbourhood spans at most `step` px of disparity (all when step is 0).
+torch::Tensor AwayFromEdges(const torch::Tensor& disparity, double step);
 torch::Tensor KeptPixels(const torch::Tensor& disparity, const torch::Tensor& confidence,
                          const depth::StereoGeometry& geometry,
                          const depth::NeuralOptions& options);
