@@ -7,7 +7,7 @@
 # (MAX_SECONDS per variant and call).
 #   benchmarks/neural_prior_ablation.sh DATA PRIOR_WEIGHTS [STEPS=3400] [RUNS=/tmp/nsl_prior_ablation]
 #   DATA holds train/ and val/ (scripts/make_depth_data.sh); env: VARIANTS="context posthoc none",
-#   MAX_SECONDS=0 (per variant and call), RUN_context=DIR (use an existing run for a variant, e.g.
+#   MAX_SECONDS=0 (per variant and call), VALIDATE_EVERY=250, RUN_context=DIR (use an existing run for a variant, e.g.
 #   the shipped weights' run), NSL=build/bin/nslslam, OUT=...
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,6 +17,7 @@ STEPS=${3:-3400}
 RUNS=${4:-/tmp/nsl_prior_ablation}
 VARIANTS=${VARIANTS:-context posthoc none}
 MAX_SECONDS=${MAX_SECONDS:-0}
+VALIDATE_EVERY=${VALIDATE_EVERY:-250}
 NSL=${NSL:-build/bin/nslslam}
 OUT=${OUT:-benchmarks/results/neural_prior_ablation.json}
 mkdir -p "$RUNS" "$(dirname "$OUT")"
@@ -28,7 +29,7 @@ for v in $VARIANTS; do
   [ -n "${!var:-}" ] && continue
   "$NSL" --threads 2 --log-level warn train-depth --stage decoder --prior "$v" --prior-weights "$PRIOR" \
     --data "$DATA/train" --val "$DATA/val" --out "$dir" --steps "$STEPS" --batch 4 \
-    --frame-stride 1 --validate-every 250 --max-seconds "$MAX_SECONDS" > "$dir.json"
+    --frame-stride 1 --validate-every "$VALIDATE_EVERY" --max-seconds "$MAX_SECONDS" > "$dir.json"
   echo "$v: $(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['step'])" "$dir.json") steps" >&2
 done
 python3 - "${dirs[@]}" > "$OUT" <<'PY'
