@@ -94,6 +94,8 @@ TEST(Cli, TrainDepthAndNeuralOptionsRefuseBadValuesNamingThem) {
   ExpectCleanFailure(Nsl("--set depth.neural.scale=2 config dump", dir), "depth.neural.scale");
   ExpectCleanFailure(Nsl("--set depth.neural.min_confidence=1 config dump", dir),
                      "depth.neural.min_confidence");
+  ExpectCleanFailure(Nsl("--set depth.neural.edge_step=-1 config dump", dir),
+                     "depth.neural.edge_step");
 }
 
 TEST(Cli, ConfigDumpShowsOverrides) {
