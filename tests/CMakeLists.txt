@@ -56,7 +56,7 @@ nsl_add_test(test_depth SOURCES ${DEPTH_TESTS} DEPS nslslam::depth nslslam::dept
 # The neural decoder's own tests see its LibTorch network (tiny networks, a few steps).
 file(GLOB DEPTH_NEURAL_TESTS CONFIGURE_DEPENDS depth_neural/*_test.cc)
 nsl_add_test(test_depth_neural SOURCES ${DEPTH_NEURAL_TESTS} DEPS nslslam::depth_neural
-  nslslam::synth nslslam::io ${TORCH_LIBRARIES})
+  nslslam::synth nslslam::io nslslam::eval ${TORCH_LIBRARIES})
 target_compile_options(test_depth_neural PRIVATE -Wno-array-bounds)
 
 file(GLOB TRACKING_TESTS CONFIGURE_DEPENDS tracking/*_test.cc)

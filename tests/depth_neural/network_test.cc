@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <vector>
 
 #include "nslslam/core/error.h"
 #include "nslslam/depth_neural/neural_decoder.h"
@@ -28,6 +29,13 @@ NetOptions Tiny(PriorUse prior = PriorUse::kNone) {
   o.prior_width = 4;
   o.prior = prior;
   return o;
+}
+
+// Random dots (15 % of the pixels) blurred over 3x3: a texture that only matching can follow.
+torch::Tensor RandomDots(std::vector<int64_t> sizes) {
+  const torch::Tensor dots = (torch::rand(sizes) < 0.15).to(torch::kFloat32);
+  return torch::nn::functional::avg_pool2d(
+      dots, torch::nn::functional::AvgPool2dFuncOptions(3).stride(1).padding(1));
 }
 
 TEST(NeuralNet, CorrelationLookupMatchesItsNaiveTwin) {
@@ -90,9 +98,7 @@ TEST(NeuralNet, ConvexUpsamplingMixesTheThreeByThreeNeighbours) {
 
 TEST(NeuralNet, CorrelationPeaksAtTheTrueShift) {
   torch::manual_seed(21);
-  torch::Tensor left = (torch::rand({1, 1, 16, 128}) < 0.15).to(torch::kFloat32);
-  left = torch::nn::functional::avg_pool2d(
-      left, torch::nn::functional::AvgPool2dFuncOptions(3).stride(1).padding(1));
+  const torch::Tensor left = RandomDots({1, 1, 16, 128});
   const torch::Tensor right = torch::roll(left, {-7}, {3});  // left(x) = right(x - 7)
   const CorrelationPyramid c(LocalContrast(left), LocalContrast(right), 1, 12);
   // Looked up around d = 0, the peak sits at offset -7, channel 12 - 7.
@@ -117,9 +123,7 @@ TEST(NeuralNet, LearnsToMatchRandomShiftsOfADotPattern) {
   torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(5e-4));
   const int64_t B = 4, H = 64, W = 128;
   auto pair = [&](torch::Tensor* left, torch::Tensor* right, torch::Tensor* d) {
-    *left = (torch::rand({B, 1, H, W}) < 0.15).to(torch::kFloat32);
-    *left = torch::nn::functional::avg_pool2d(
-        *left, torch::nn::functional::AvgPool2dFuncOptions(3).stride(1).padding(1));
+    *left = RandomDots({B, 1, H, W});
     std::vector<torch::Tensor> r;
     *d = torch::randint(2, 24, {B}).to(torch::kFloat32);
     for (int64_t b = 0; b < B; ++b)

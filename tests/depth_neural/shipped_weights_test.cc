@@ -10,11 +10,11 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
-#include <vector>
 
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/depth/decoder.h"
 #include "nslslam/depth_neural/neural_decoder.h"
+#include "nslslam/eval/depth_metrics.h"
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/sequence.h"
 #include "nslslam/synth/synthesizer.h"
@@ -63,23 +63,13 @@ TEST(ShippedWeights, DecodeAHeldOutFrameAsWhenTheyWereCommitted) {
   ASSERT_EQ(r.depth.width(), f.depth_gt.width());
   ASSERT_EQ(r.depth.height(), f.depth_gt.height());
 
-  std::vector<double> errors;
-  size_t with_truth = 0;
-  for (size_t i = 0; i < r.depth.size(); ++i) {
-    const float truth = f.depth_gt.data()[i];
-    if (!(truth > 0)) continue;
-    ++with_truth;
-    const float z = r.depth.data()[i];
-    if (z > 0) errors.push_back(std::abs(z - truth));
-  }
-  ASSERT_GT(with_truth, r.depth.size() / 2);
-  const double valid = static_cast<double>(errors.size()) / with_truth;
-  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
-  const double median = errors[errors.size() / 2];
-  RecordProperty("valid_fraction", std::to_string(valid));
-  RecordProperty("median_abs_error_m", std::to_string(median));
-  EXPECT_GE(valid, 0.95);
-  EXPECT_LE(median, 0.01);
+  const eval::DepthMetrics m = eval::ComputeDepthMetrics(f.depth_gt, r.depth);
+  ASSERT_GT(m.gt_count, static_cast<int64_t>(r.depth.size() / 2));
+  ASSERT_TRUE(m.measured());
+  RecordProperty("valid_fraction", std::to_string(m.valid_fraction));
+  RecordProperty("median_abs_error_m", std::to_string(m.median_abs_error));
+  EXPECT_GE(m.valid_fraction, 0.95);
+  EXPECT_LE(m.median_abs_error, 0.01);
 
   const ImageU16 now = Subsample(r.disparity);
   if (std::getenv("NSL_WRITE_SAVED_OUTPUT") != nullptr) {

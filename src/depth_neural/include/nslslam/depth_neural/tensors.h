@@ -29,9 +29,6 @@ torch::Tensor PadToMultiple(const torch::Tensor& image, int multiple);
 // false); the identity when the size is already that.
 torch::Tensor ResizeBilinear(const torch::Tensor& x, int64_t height, int64_t width);
 
-// The pixels the decoder keeps: confident (>= options.min_confidence), a disparity other than the
-// invalid 0, a depth within [options.min_depth, options.max_depth] under `geometry`, and a match
-// inside the right image (MatchInsideRightImage), and no depth edge within 3x3 (AwayFromEdges).
 // Left pixel x matches the right image at x - d, so the first d columns have no match at all;
 // training leaves them out, so neither the disparity nor the confidence means anything there, and
 // the network answers with d <= x (too far). Their true disparity is that of the pixels just to
@@ -40,6 +37,10 @@ inline constexpr int kBorderWindow = 32;
 torch::Tensor MatchInsideRightImage(const torch::Tensor& disparity);
 // The pixels whose 3x3 neighbourhood spans at most `step` px of disparity (all when step is 0).
 torch::Tensor AwayFromEdges(const torch::Tensor& disparity, double step);
+
+// The pixels the decoder keeps: confident (>= options.min_confidence), a disparity other than the
+// invalid 0, a depth within [options.min_depth, options.max_depth] under `geometry`, a match
+// inside the right image (MatchInsideRightImage) and no depth edge within 3x3 (AwayFromEdges).
 torch::Tensor KeptPixels(const torch::Tensor& disparity, const torch::Tensor& confidence,
                          const depth::StereoGeometry& geometry,
                          const depth::NeuralOptions& options);
