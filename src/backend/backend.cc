@@ -193,9 +193,16 @@ void Backend::Process(Job job) {
       extractor_.Extract(job.rgb, job.depth, camera_, job.depth_from_rgb, job.rgb_shutter);
   kf->rgb_from_cam = job.depth_from_rgb.Inverse();
   kf->landmark.assign(kf->features.size(), -1);
-  if (options_.loop_closure && options_.loop_refine)
+  if (options_.loop_closure && options_.loop_refine) {
     kf->cloud =
         tracking::PrepareDepthCloud(job.depth, nullptr, camera_, options_.loop_cloud, nullptr);
+    // Every keyframe keeps its cloud for the whole run, and loop refinement's GICP reads only the
+    // points, covariances and weights: the normals and the export's scales and rotations would
+    // nearly double what each holds. (Swapped out: clear() would keep their capacity.)
+    std::vector<tracking::Vec3f>().swap(kf->cloud.normals);
+    std::vector<tracking::Vec3f>().swap(kf->cloud.scales);
+    std::vector<Eigen::Quaternionf>().swap(kf->cloud.rotations);
+  }
   keyframes_.push_back(std::move(kf));
   ++stats_.keyframes;
   Connect(keyframes_.size() - 1);

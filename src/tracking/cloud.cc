@@ -217,6 +217,26 @@ PreparedCloud TransformCloud(const PreparedCloud& c, const SE3& T) {
   return out;
 }
 
+PreparedCloud SelectPoints(const PreparedCloud& c, const std::vector<size_t>& indices) {
+  auto pick = [&](const auto& from, auto& to) {
+    if (from.empty()) return;
+    Require(from.size() == c.size(), "SelectPoints: a per-point array of ", from.size(),
+            " entries for ", c.size(), " points");
+    to.reserve(indices.size());
+    for (size_t i : indices) to.push_back(from[i]);
+  };
+  for (size_t i : indices) Require(i < c.size(), "SelectPoints: index ", i, " of ", c.size());
+  PreparedCloud out;
+  pick(c.points, out.points);
+  pick(c.covariances, out.covariances);
+  pick(c.normals, out.normals);
+  pick(c.colors, out.colors);
+  pick(c.scales, out.scales);
+  pick(c.rotations, out.rotations);
+  pick(c.weights, out.weights);
+  return out;
+}
+
 void AppendAsGaussian(const PreparedCloud& c, size_t i, bool with_normals, GaussianSet* out) {
   out->means.push_back(c.points[i]);
   out->covariances.push_back(c.covariances[i]);

@@ -31,6 +31,7 @@ void DepthKeyframeMap::InsertKeyframe(const KeyframeInput& kf) {
   std::lock_guard<std::mutex> lock(write_mutex_);
   keyframes_.push_back(
       Keyframe{kf.frame, kf.world_from_cam, TransformCloud(cam, kf.world_from_cam)});
+  if (keyframes_.size() > static_cast<size_t>(window_)) ThinArchivedLocked();
   PublishLocked();
 }
 
@@ -45,7 +46,28 @@ void DepthKeyframeMap::CorrectKeyframePoses(const std::vector<KeyframePose>& cor
     it->world = TransformCloud(it->world, c.world_from_cam * it->world_from_cam.Inverse());
     it->world_from_cam = c.world_from_cam;
   }
-  if (!corrected.empty()) PublishLocked();
+  if (corrected.empty()) return;
+  ThinArchivedLocked();  // moved Gaussians may share voxels they did not share before
+  PublishLocked();
+}
+
+void DepthKeyframeMap::ThinArchivedLocked() {
+  const size_t end =
+      keyframes_.size() > static_cast<size_t>(window_) ? keyframes_.size() - window_ : 0;
+  if (options_.target_voxel <= 0 || end == 0) return;
+  // Merge(0) visits the archived keyframes after the window's (kNewest) or before them (kOldest),
+  // in the same order as here, so the point it keeps in each voxel is never one dropped here.
+  const double inv = 1.0 / options_.target_voxel;
+  std::unordered_set<uint64_t> used;
+  std::vector<size_t> keep;
+  for (size_t step = 0; step < end; ++step) {
+    const size_t k = options_.keep == KeepInVoxel::kNewest ? end - 1 - step : step;
+    PreparedCloud& c = keyframes_[k].world;
+    keep.clear();
+    for (size_t i = 0; i < c.size(); ++i)
+      if (used.insert(VoxelKeyOf(c.points[i], inv)).second) keep.push_back(i);
+    if (keep.size() < c.size()) c = SelectPoints(c, keep);
+  }
 }
 
 void DepthKeyframeMap::PublishLocked() {
@@ -73,10 +95,10 @@ MapStatistics DepthKeyframeMap::Statistics() const {
   {
     std::lock_guard<std::mutex> lock(write_mutex_);
     s.keyframes = static_cast<int>(keyframes_.size());
+    for (const Keyframe& k : keyframes_) s.gaussians += k.world.size();
   }
   s.keyframes_with_images = s.keyframes;
   s.target_gaussians = Snapshot()->gaussians.size();
-  s.gaussians = s.target_gaussians;
   return s;
 }
 

@@ -365,6 +365,39 @@ TEST(DepthKeyframeMap, VersionedWindowedSnapshots) {
   EXPECT_GE(map.Gaussians().size(), g.size());
 }
 
+// A camera that keeps circling the same box: the keyframes older than the window are thinned to
+// the Gaussians the export keeps, so what the map holds stops growing with the run, and the
+// export is the same Gaussian for Gaussian as an unthinned map's (a window longer than the run).
+TEST(DepthKeyframeMap, KeyframesOlderThanTheWindowHoldOnlyWhatTheExportKeeps) {
+  ThreadPool pool(1);
+  const test::BoxScene scene;
+  for (KeepInVoxel keep : {KeepInVoxel::kNewest, KeepInVoxel::kOldest}) {
+    DepthMapOptions o;
+    o.keep = keep;
+    DepthKeyframeMap thinned(o, 3, &pool), whole(o, 1000, &pool);
+    std::vector<size_t> held;
+    for (int lap = 0; lap < 3; ++lap) {
+      for (int i = 0; i < 8; ++i) {
+        DepthImage d;
+        const SE3 pose = PoseAt(6 * i);
+        scene.Render(kCam, pose, &d);
+        thinned.InsertKeyframe({100 * lap + i, &d, nullptr, kCam, pose});
+        whole.InsertKeyframe({100 * lap + i, &d, nullptr, kCam, pose});
+      }
+      held.push_back(thinned.Statistics().gaussians);
+    }
+    const GaussianSet a = thinned.Gaussians(), b = whole.Gaussians();
+    ASSERT_EQ(a.size(), b.size()) << ToName(keep);
+    for (size_t i = 0; i < a.size(); ++i) {
+      ASSERT_EQ(a.means[i], b.means[i]) << ToName(keep) << " Gaussian " << i;
+      ASSERT_EQ(a.scales[i], b.scales[i]) << ToName(keep) << " Gaussian " << i;
+    }
+    // Laps 2 and 3 see nothing new: only the window's three whole clouds are added, no more.
+    EXPECT_LT(held[2], held[1] + held[1] / 20) << ToName(keep);
+    EXPECT_GT(whole.Statistics().gaussians, 2 * held[2]) << ToName(keep);
+  }
+}
+
 // Two keyframes of the same wall, the second 5 mm nearer: where they overlap a voxel keeps the
 // newest keyframe's Gaussian by default and the oldest one's with keep = oldest.
 TEST(DepthKeyframeMap, OverlappingKeyframesKeepTheNewestOrTheOldest) {

@@ -52,6 +52,10 @@ void SetDepthNoiseWeights(const GicpOptions& options, PreparedCloud& cloud);
 // Point cloud in another frame: points, covariances and normals transformed by T.
 PreparedCloud TransformCloud(const PreparedCloud& cloud, const SE3& T);
 
+// The points `indices` of a cloud (ascending), with every per-point array that `cloud` fills.
+// The result's arrays hold exactly their size, so a kept subset frees the rest.
+PreparedCloud SelectPoints(const PreparedCloud& cloud, const std::vector<size_t>& indices);
+
 // Appends point i of `cloud` to `out` as a Gaussian: its covariance, scales and rotation, grey
 // where the cloud has no colour, opacity 0.9; with_normals also appends its normal (leave it out
 // where the Gaussians join others that have none).

@@ -24,7 +24,8 @@ class DepthKeyframeMap : public Map {
   std::shared_ptr<const MapSnapshot> Snapshot() const override;
   // Each keyframe's Gaussians move rigidly with its pose.
   void CorrectKeyframePoses(const std::vector<KeyframePose>& corrected) override;
-  // `gaussians` counts the current snapshot (the map holds no other deduplicated set).
+  // `gaussians` counts the points the keyframes hold (the window's whole clouds, the older
+  // keyframes' thinned ones), before Gaussians() deduplicates them.
   MapStatistics Statistics() const override;
   void Finish() override {}
   // Every keyframe's Gaussians in the world frame, deduplicated like a snapshot.
@@ -42,6 +43,11 @@ class DepthKeyframeMap : public Map {
   };
   // Builds and swaps in the next snapshot. Needs write_mutex_.
   void PublishLocked();
+  // Keyframes older than the window only serve Gaussians() and pose corrections, and of each
+  // target voxel Gaussians() keeps one Gaussian (options_.keep). Drops every other point of those
+  // keyframes, so that they hold about one point per voxel of surface seen, however long the run.
+  // Needs write_mutex_.
+  void ThinArchivedLocked();
   // Union of keyframes_[first..], newest first, one Gaussian per target voxel. Needs write_mutex_.
   GaussianSet Merge(size_t first) const;
   DepthMapOptions options_;
