@@ -43,7 +43,8 @@ Vec3 Log(const Mat3& R) {
   if (M_PI - theta > 1e-4) {
     return theta / (2.0 * std::sin(theta)) * w;
   }
-  // Near pi: the symmetric part is (R + R^T)/2 = cos I + (1 - cos) a a^T, which gives a a^T exactly.
+  // Near pi: the symmetric part is (R + R^T)/2 = cos I + (1 - cos) a a^T, which gives a a^T
+  // exactly.
   const Mat3 aat = (0.5 * (R + R.transpose()) - cos_theta * Mat3::Identity()) / (1.0 - cos_theta);
   int k = 0;
   aat.diagonal().maxCoeff(&k);
@@ -102,9 +103,9 @@ SE3 SE3::FromMatrix(const Mat4& m) {
   Require((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() < 1e-6,
           "transform's last row is not [0 0 0 1]");
   const Mat3 R = m.topLeftCorner<3, 3>();
-  Require((R * R.transpose() - Mat3::Identity()).cwiseAbs().maxCoeff() < 1e-5 &&
-              R.determinant() > 0,
-          "transform's rotation block is not a rotation matrix");
+  Require(
+      (R * R.transpose() - Mat3::Identity()).cwiseAbs().maxCoeff() < 1e-5 && R.determinant() > 0,
+      "transform's rotation block is not a rotation matrix");
   return SE3(so3::Orthonormalize(R), m.topRightCorner<3, 1>());
 }
 
@@ -157,6 +158,16 @@ double SE3::AngleRad() const { return so3::Log(Rotation()).norm(); }
 SE3 Interpolate(const SE3& a, const SE3& b, double s) {
   return SE3(a.Quaternion().slerp(s, b.Quaternion()),
              (1.0 - s) * a.Translation() + s * b.Translation());
+}
+
+SE3 InterpolateWithVelocities(const SE3& a, const Vec3& va, const SE3& b, const Vec3& vb,
+                              double duration, double s) {
+  Require(duration > 0 && std::isfinite(duration), "InterpolateWithVelocities: duration ", duration,
+          " is not positive");
+  const double s2 = s * s, s3 = s2 * s;
+  const Vec3 p = (2 * s3 - 3 * s2 + 1) * a.Translation() + (s3 - 2 * s2 + s) * duration * va +
+                 (-2 * s3 + 3 * s2) * b.Translation() + (s3 - s2) * duration * vb;
+  return SE3(a.Quaternion().slerp(s, b.Quaternion()), p);
 }
 
 SE3 Geodesic(const SE3& a, const SE3& b, double s) {

@@ -214,6 +214,54 @@ class Run {
     res_.stage_seconds["reconstruction"] += t.Seconds();
   }
 
+  // The frame's way through the run after tracking, as the loop takes it.
+  void Enter(const DecodedFrame& f, tracking::TrackingResult r, const PipelineCallbacks& cb) {
+    ReportTracking(r);
+    InsertKeyframe(r, f.depth, f.frame);
+    Backend(r, f.depth, f.frame);
+    Reconstruct(r, f.depth, f.frame);
+    Record(f.frame, std::move(r), cb);
+    BridgeLostFrames();
+  }
+
+  // pipeline.new_map_frames. Called with every tracked frame; true when the frame now waits in a
+  // new map (it enters the run later, or LOST). A long loss without re-localisation starts one
+  // (a second tracker with a map of its own, from the last good pose); when the main tracker
+  // re-localises against the old keyframes, the waiting frames join the run moved by the
+  // correction between the two trackers' poses of this frame.
+  bool HoldInNewMap(DecodedFrame& f, const tracking::TrackingResult& r,
+                    const PipelineCallbacks& cb) {
+    if (cfg_.pipeline.new_map_frames == 0) return false;
+    if (!new_map_) {
+      if (r.ok() || r.lost_reason != tracking::LostReason::kNotRelocalized) return false;
+      StartNewMap(r.frame);
+    }
+    const tracking::TrackingResult own = TrackInNewMap(f);
+    if (r.ok()) {
+      if (own.ok())
+        JoinNewMap(r.world_from_cam * own.world_from_cam.Inverse(), r.frame, cb);
+      else
+        LeaveNewMap("its own tracking lost this frame", cb);
+      return false;
+    }
+    // What enters the run later is the decoded depth and the colour.
+    f.frame.ir_left = {};
+    f.frame.ir_right = {};
+    f.frame.depth_gt = {};
+    f.frame.sensor_depth = {};
+    new_map_->held.push_back({std::move(f), r, own});
+    if (static_cast<int>(new_map_->held.size()) >= cfg_.pipeline.new_map_frames)
+      LeaveNewMap("it reached pipeline.new_map_frames", cb);
+    return true;
+  }
+
+  // The loop has ended: frames still waiting in a new map enter the run LOST, and the last LOST
+  // stretch is bridged with the frames there are after it.
+  void EndFrames(const PipelineCallbacks& cb) {
+    if (new_map_) LeaveNewMap("the run ended first", cb);
+    if (!res_.frames.empty()) BridgePending();
+  }
+
   void Record(const io::Frame& frame, tracking::TrackingResult r, const PipelineCallbacks& cb) {
     res_.trajectory.push_back(StampedPose{frame.timestamp, r.world_from_cam});
     if (backend_) odometry_.push_back(Odometry(r));
@@ -221,32 +269,160 @@ class Run {
     res_.frames.push_back(std::move(r));
   }
 
-  // When the frame just recorded ended a LOST stretch by re-localising, the stretch's poses (the
-  // motion model's extrapolation) are interpolated between the poses on either side of it by
-  // timestamp: the best estimate of where the camera went, as the frames stay reported LOST.
+  // A LOST stretch that ended by re-localising (or by a new map joining) is bridged: the
+  // stretch's poses (the motion model's extrapolation) are replaced by the best estimate of where
+  // the camera went, as the frames stay reported LOST. Rotation is slerped by timestamp; the
+  // position follows the cubic that leaves the last pose before the loss with the velocity it had
+  // there and reaches the first pose after it with the velocity tracking finds there (a hand-held
+  // camera does not move in a straight line for a second). That velocity needs kBridgeAfter
+  // tracked frames after the loss, so the bridge is built once they are recorded, when tracking
+  // is lost again, or when the run ends (then with the frames there are).
+  static constexpr size_t kBridgeAfter = 3;
+
   void BridgeLostFrames() {
-    const size_t end = res_.frames.size() - 1;
-    if (!res_.frames[end].ok() || !res_.frames[end].relocalized) return;
+    const size_t last = res_.frames.size() - 1;
+    if (bridge_end_ && (last - *bridge_end_ >= kBridgeAfter || !res_.frames[last].ok()))
+      BridgePending();
+    const tracking::TrackingResult& f = res_.frames[last];
+    if (f.ok() && (f.relocalized || f.new_map) && last > 0 &&
+        res_.frames[last - 1].status == tracking::TrackingStatus::kLost) {
+      BridgePending();
+      bridge_end_ = last;
+    }
+  }
+
+  void BridgePending() {
+    if (!bridge_end_) return;
+    const size_t end = *bridge_end_;
+    bridge_end_.reset();
     size_t begin = end;
     while (begin > 0 && res_.frames[begin - 1].status == tracking::TrackingStatus::kLost) --begin;
     if (begin == end || begin == 0) return;  // no stretch, or nothing tracked before it
     const size_t before = begin - 1;
     const double t0 = res_.trajectory[before].timestamp, t1 = res_.trajectory[end].timestamp;
+    // The camera's mean velocity over frames a..b when every one of them tracked, else the
+    // chord's across the loss.
+    auto chord = [&](const std::vector<SE3>& pose) {
+      return Vec3((pose[end].Translation() - pose[before].Translation()) / (t1 - t0));
+    };
+    auto velocity = [&](const std::vector<SE3>& pose, size_t a, size_t b) {
+      for (size_t k = a; k <= b; ++k)
+        if (k >= res_.frames.size() || !res_.frames[k].ok()) return chord(pose);
+      const double dt = res_.trajectory[b].timestamp - res_.trajectory[a].timestamp;
+      if (!(dt > 0)) return chord(pose);
+      return Vec3((pose[b].Translation() - pose[a].Translation()) / dt);
+    };
+    auto bridge = [&](std::vector<SE3>& pose) {
+      const size_t after = std::min(end + kBridgeAfter, res_.frames.size() - 1);
+      const Vec3 v0 =
+          before >= kBridgeAfter ? velocity(pose, before - kBridgeAfter, before) : chord(pose);
+      const Vec3 v1 = after > end ? velocity(pose, end, after) : chord(pose);
+      for (size_t k = begin; k < end; ++k) {
+        const double s = (res_.trajectory[k].timestamp - t0) / (t1 - t0);
+        pose[k] = InterpolateWithVelocities(pose[before], v0, pose[end], v1, t1 - t0, s);
+      }
+    };
+    if (t1 > t0) {
+      std::vector<SE3> poses;
+      for (const StampedPose& p : res_.trajectory) poses.push_back(p.world_from_cam);
+      bridge(poses);
+      for (size_t k = begin; k < end; ++k) res_.trajectory[k].world_from_cam = poses[k];
+      if (backend_) bridge(odometry_);
+    } else {  // no timestamps to place the frames by: by their count, in a straight line
+      for (size_t k = begin; k < end; ++k) {
+        const double s = static_cast<double>(k - before) / static_cast<double>(end - before);
+        SE3& pose = res_.trajectory[k].world_from_cam;
+        pose = Interpolate(res_.trajectory[before].world_from_cam,
+                           res_.trajectory[end].world_from_cam, s);
+        if (backend_) odometry_[k] = Interpolate(odometry_[before], odometry_[end], s);
+      }
+    }
     for (size_t k = begin; k < end; ++k) {
-      const double s = t1 > t0
-                           ? (res_.trajectory[k].timestamp - t0) / (t1 - t0)
-                           : static_cast<double>(k - before) / static_cast<double>(end - before);
-      SE3& pose = res_.trajectory[k].world_from_cam;
-      pose = Interpolate(res_.trajectory[before].world_from_cam,
-                         res_.trajectory[end].world_from_cam, s);
-      res_.frames[k].world_from_cam = pose;
+      res_.frames[k].world_from_cam = res_.trajectory[k].world_from_cam;
       res_.frames[k].bridged = true;
-      if (backend_) odometry_[k] = Interpolate(odometry_[before], odometry_[end], s);
     }
     res_.bridged_frames += static_cast<int>(end - begin);
     log::Info("frames ", res_.frames[begin].frame, "-", res_.frames[end - 1].frame,
-              ": LOST poses interpolated between frames ", res_.frames[before].frame, " and ",
-              res_.frames[end].frame, " (tracking re-localised)");
+              ": LOST poses bridged between frames ", res_.frames[before].frame, " and ",
+              res_.frames[end].frame,
+              res_.frames[end].new_map ? " (a new map's, joined)" : " (tracking re-localised)");
+  }
+
+  struct NewMap {
+    std::unique_ptr<tracking::DepthKeyframeMap> map;
+    std::unique_ptr<tracking::Tracker> tracker;
+    struct Held {
+      DecodedFrame frame;
+      tracking::TrackingResult lost;  // the main tracker's verdict
+      tracking::TrackingResult own;   // the new map's, in its own world
+    };
+    std::vector<Held> held;
+  };
+
+  void StartNewMap(int frame) {
+    // The last good pose is where the new map's world starts: the old world up to what the loss
+    // hides, and the join corrects that.
+    SE3 start = InitialPose(seq_, cfg_.pipeline);
+    for (auto it = res_.frames.rbegin(); it != res_.frames.rend(); ++it)
+      if (it->ok()) {
+        start = it->world_from_cam;
+        break;
+      }
+    new_map_.emplace();
+    new_map_->map = std::make_unique<tracking::DepthKeyframeMap>(
+        cfg_.tracker.map, cfg_.tracker.keyframes.window, &pool_);
+    new_map_->tracker = std::make_unique<tracking::Tracker>(
+        cam_, TrackerConfigFor(seq_, cfg_.tracker), *new_map_->map, pool_, start);
+    ++res_.new_maps;
+    log::Warn("frame ", frame,
+              ": tracking stays LOST against the map; tracking goes on in a new map until it "
+              "re-localises against the old keyframes (pipeline.new_map_frames)");
+  }
+
+  tracking::TrackingResult TrackInNewMap(const DecodedFrame& f) {
+    const Stopwatch t;
+    tracking::TrackingInput in;
+    in.frame = f.index;
+    in.depth = &f.depth;
+    in.rgb = RgbOf(f.frame);
+    in.timestamp = f.frame.timestamp;
+    tracking::TrackingResult own = new_map_->tracker->Track(in);
+    if (own.keyframe != tracking::KeyframeKind::kNone)
+      new_map_->map->InsertKeyframe(
+          {own.frame, &f.depth, RgbOf(f.frame), cam_, own.world_from_cam});
+    res_.stage_seconds["tracking"] += t.Seconds();
+    return own;
+  }
+
+  // The main tracker re-localised this frame: the waiting frames enter the run at their poses in
+  // the new map moved by world_from_new, in order, before this frame.
+  void JoinNewMap(const SE3& world_from_new, int frame, const PipelineCallbacks& cb) {
+    NewMap m = std::move(*new_map_);
+    new_map_.reset();
+    const SE3& first = m.held.front().own.world_from_cam;
+    const SE3 moved = first.Inverse() * world_from_new * first;
+    log::Info("frames ", m.held.front().frame.index, "-", m.held.back().frame.index,
+              ": the new map joins the old one at frame ", frame, " (its first frame moved by ",
+              moved.TranslationNorm(), " m, ", moved.AngleDeg(), " deg)");
+    for (NewMap::Held& h : m.held) {
+      tracking::TrackingResult r = std::move(h.own);
+      r.world_from_cam = world_from_new * r.world_from_cam;
+      r.predicted = world_from_new * r.predicted;
+      r.new_map = true;
+      if (r.ok()) ++res_.new_map_frames;
+      Enter(h.frame, std::move(r), cb);
+    }
+    tracker_.AdoptKeyframes(*m.tracker, world_from_new);
+    ++res_.joined_maps;
+  }
+
+  void LeaveNewMap(const char* why, const PipelineCallbacks& cb) {
+    NewMap m = std::move(*new_map_);
+    new_map_.reset();
+    if (!m.held.empty())
+      log::Warn("frames ", m.held.front().frame.index, "-", m.held.back().frame.index,
+                ": the new map never joined the old one (", why, "); the frames stay LOST");
+    for (NewMap::Held& h : m.held) Enter(h.frame, std::move(h.lost), cb);
   }
 
   // Extracts the reconstruction, finishes the map, exports its Gaussians and measures it.
@@ -342,6 +518,7 @@ class Run {
   const PinholeCamera& cam_;
   std::unique_ptr<Map> map_;
   tracking::Tracker tracker_;
+  std::optional<NewMap> new_map_;
   recon::VoxelCloud cloud_;
   std::unique_ptr<backend::Backend> backend_;
   std::optional<recon::SegmentedCloud> segments_;  // with the backend: follows its corrections
@@ -351,7 +528,8 @@ class Run {
   std::vector<std::pair<size_t, int>> segment_of_;
   bool warned_no_rgb_ = false;
   PipelineResult res_;
-  bool in_weak_view_ = false;  // the previous frame was a weak view (warn once per stretch)
+  bool in_weak_view_ = false;         // the previous frame was a weak view (warn once per stretch)
+  std::optional<size_t> bridge_end_;  // a LOST stretch's recovering frame, not bridged yet
 };
 
 }  // namespace
@@ -360,6 +538,8 @@ void PipelineOptions::Validate() const {
   Require(!depth.empty(), "depth must name a depth source");
   Require(max_frames >= 0, "max_frames must be >= 0");
   Require(prefetch >= 0 && prefetch <= 64, "prefetch must be in [0, 64], got ", prefetch);
+  Require(new_map_frames >= 0 && new_map_frames <= 100000,
+          "new_map_frames must be in [0, 100000], got ", new_map_frames);
 }
 
 std::unique_ptr<Map> CreateMap(const PipelineConfig& cfg, ThreadPool& pool) {
@@ -402,13 +582,10 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
     const io::Frame& frame = decoded->frame;
     const DepthImage& depth = decoded->depth;
     tracking::TrackingResult r = run.Track(i, depth, frame);
-    run.ReportTracking(r);
-    run.InsertKeyframe(r, depth, frame);
-    run.Backend(r, depth, frame);
-    run.Reconstruct(r, depth, frame);
-    run.Record(frame, std::move(r), cb);
-    run.BridgeLostFrames();
-    run.Feedback();
+    if (!run.HoldInNewMap(*decoded, r, cb)) {
+      run.Enter(*decoded, std::move(r), cb);
+      run.Feedback();
+    }
     last = i;
     if (cb.progress) cb.progress(i + 1, n);
     if (i < n - 1 && cb.stop && cb.stop()) {
@@ -416,6 +593,7 @@ PipelineResult RunPipeline(const io::Sequence& seq, DepthSource& depth_source,
       break;
     }
   }
+  run.EndFrames(cb);
   run.EndLoop(queue, loop);
   PipelineResult result = run.Finish(last, total);
   result.stopped_early = last < n - 1;
@@ -430,6 +608,9 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
   m.lost_frames = r.lost_frames;
   m.keyframes = r.keyframes;
   m.bridged_frames = r.bridged_frames;
+  m.new_maps = r.new_maps;
+  m.joined_maps = r.joined_maps;
+  m.new_map_frames = r.new_map_frames;
   for (const auto& f : r.frames) {
     if (f.ok() && f.relocalized) ++m.relocalized_frames;
     ++m.status_counts[ToName(f.status)];

@@ -576,6 +576,21 @@ void Tracker::RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepar
     keyframe_features_.erase(keyframe_features_.begin());
 }
 
+void Tracker::AdoptKeyframes(const Tracker& other, const SE3& world_from_other) {
+  Require(world_from_other.AllFinite(), "tracker: the adopted map's pose is not finite");
+  for (const KeyframeFeatures& kf : other.keyframe_features_) {
+    KeyframeFeatures moved = kf;
+    moved.world_from_cam = world_from_other * kf.world_from_cam;
+    keyframe_features_.push_back(std::move(moved));
+  }
+  std::stable_sort(
+      keyframe_features_.begin(), keyframe_features_.end(),
+      [](const KeyframeFeatures& a, const KeyframeFeatures& b) { return a.frame < b.frame; });
+  const int keep = std::max(config_.anchor.keyframes, config_.relocalize.keyframes);
+  if (static_cast<int>(keyframe_features_.size()) > keep)
+    keyframe_features_.erase(keyframe_features_.begin(), keyframe_features_.end() - keep);
+}
+
 void Tracker::UpdateMotionModel(const TrackingResult& r) {
   if (Relocalizing()) return;  // the motion since the last good pose is unknown
   if (r.relocalized) {

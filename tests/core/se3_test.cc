@@ -166,5 +166,25 @@ TEST(SE3, InterpolationEndpointsAndMidpoint) {
   EXPECT_LT((Geodesic(a, b, 1.0).Matrix() - b.Matrix()).norm(), 1e-10);
 }
 
+// A position that moves along a cubic in time is reproduced exactly from its two end poses and
+// velocities; with the chord as both velocities the curve is the straight line of Interpolate.
+TEST(SE3, InterpolationWithVelocitiesFollowsACubicAndReducesToTheLine) {
+  const Vec3 c0(0.1, -0.2, 0.3), c1(0.5, 0.2, -0.1), c2(-0.4, 0.3, 0.2), c3(0.2, -0.1, 0.6);
+  auto position = [&](double t) { return Vec3(c0 + t * c1 + t * t * c2 + t * t * t * c3); };
+  auto velocity = [&](double t) { return Vec3(c1 + 2 * t * c2 + 3 * t * t * c3); };
+  const double duration = 1.3;
+  const SE3 a(so3::Exp(Vec3(0.1, 0, 0)), position(0));
+  const SE3 b(so3::Exp(Vec3(0.1, 0.4, 0)), position(duration));
+  for (double s : {0.0, 0.2, 0.5, 0.9, 1.0}) {
+    const SE3 p = InterpolateWithVelocities(a, velocity(0), b, velocity(duration), duration, s);
+    EXPECT_LT((p.Translation() - position(s * duration)).norm(), 1e-12) << s;
+    EXPECT_LT((p.Rotation() - Interpolate(a, b, s).Rotation()).norm(), 1e-12) << s;
+    const Vec3 chord = (b.Translation() - a.Translation()) / duration;
+    const SE3 line = InterpolateWithVelocities(a, chord, b, chord, duration, s);
+    EXPECT_LT((line.Matrix() - Interpolate(a, b, s).Matrix()).norm(), 1e-12) << s;
+  }
+  EXPECT_THROW(InterpolateWithVelocities(a, Vec3::Zero(), b, Vec3::Zero(), 0.0, 0.5), Error);
+}
+
 }  // namespace
 }  // namespace nsl

@@ -164,6 +164,61 @@ TEST(PipelineBlackout, ABlackoutIsRelocalisedAndBridgedWithinTwiceTheUninterrupt
   EXPECT_GT(moved.TranslationNorm(), 5 * m.ate_se3.rmse) << moved.TranslationNorm();
 }
 
+// A second of blackout during hand-held motion, after which the camera looks where no keyframe
+// did for about five seconds and then comes back. Without a new map every frame until the
+// return is LOST; with one (pipeline.new_map_frames, the default) they are tracked in a map of
+// their own that joins the old one when tracking re-localises, and only the blackout is LOST,
+// bridged along the velocities on either side of it.
+TEST(PipelineBlackout, AfterABlackoutIntoAnUnseenViewANewMapJoinsTheOldOneOnReturn) {
+  test::TempDir dir;
+  synth::SynthOptions o;
+  o.preset = "room0";
+  o.frames = 300;
+  o.width = 424;
+  o.height = 240;
+  o.realism = synth::Realism::kHandheld;
+  ThreadPool pool(2);
+  synth::Synthesize(o, dir / "seq", pool);
+  const io::Sequence seq = io::OpenSequence(dir / "seq");
+  PipelineConfig cfg;
+  cfg.backend.threaded = false;  // the same backend solves in every run
+  std::vector<int> blackout;
+  for (int i = 100; i < 130; ++i) blackout.push_back(i);
+  BlankingSource none({}), dark(blackout);
+  const PipelineResult base = RunPipeline(seq, none, cfg, pool);
+  const PipelineResult joined = RunPipeline(seq, dark, cfg, pool);
+  PipelineConfig off = cfg;
+  off.pipeline.new_map_frames = 0;
+  const PipelineResult lost = RunPipeline(seq, dark, off, pool);
+  auto ate = [&](const PipelineResult& r) {
+    return EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool)
+        .ate_se3.rmse;
+  };
+  const double ate_base = ate(base), ate_joined = ate(joined), ate_lost = ate(lost);
+  EXPECT_EQ(base.lost_frames, 0);
+  // Without the new map the loss lasts until the camera is back where it was.
+  EXPECT_GT(lost.lost_frames, 130);
+  EXPECT_EQ(lost.new_maps, 0);
+  EXPECT_EQ(joined.new_maps, 1);
+  EXPECT_EQ(joined.joined_maps, 1);
+  EXPECT_EQ(joined.lost_frames, 30);
+  EXPECT_EQ(joined.new_map_frames, lost.lost_frames - 30);
+  ASSERT_EQ(joined.frames.size(), 300u);
+  for (int i = 0; i < 300; ++i) {
+    const tracking::TrackingResult& f = joined.frames[static_cast<size_t>(i)];
+    EXPECT_EQ(f.frame, i);  // the waiting frames entered the run in order
+    if (i >= 100 && i < 130) {
+      EXPECT_FALSE(f.ok()) << i;
+      EXPECT_TRUE(f.bridged) << i;
+    }
+  }
+  EXPECT_TRUE(joined.frames[130].new_map);
+  EXPECT_FALSE(joined.frames[299].new_map);
+  EXPECT_LT(ate_joined, 2 * ate_base)
+      << "joined " << ate_joined << " m, uninterrupted " << ate_base;
+  EXPECT_LT(5 * ate_joined, ate_lost) << "joined " << ate_joined << " m, lost " << ate_lost;
+}
+
 // A keyframe is in the tracking target the moment it is queued, before the mapper thread seeds it.
 TEST_F(PipelineTest, QueuedKeyframesAreInTheTargetAtOnce) {
   const io::Sequence seq = io::OpenSequence(*dir_ / "seq");

@@ -94,5 +94,11 @@ class SE3 {
 // interpolates on the SE(3) manifold instead (screw motion).
 SE3 Interpolate(const SE3& a, const SE3& b, double s);
 SE3 Geodesic(const SE3& a, const SE3& b, double s);
+// Between pose a at time 0 and pose b at time `duration` (> 0), with the camera's velocities
+// va and vb (m/s, world frame) there: slerp on rotation as Interpolate, and on translation the
+// cubic (Hermite) curve through both positions with both velocities, at time s * duration. With
+// both velocities the chord (b - a) / duration it is Interpolate.
+SE3 InterpolateWithVelocities(const SE3& a, const Vec3& va, const SE3& b, const Vec3& vb,
+                              double duration, double s);
 
 }  // namespace nsl

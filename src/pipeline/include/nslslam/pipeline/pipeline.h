@@ -40,6 +40,13 @@ struct PipelineOptions {
   // Frames arrive at their timestamps, as from a live camera, and the ones the system is too slow
   // for are dropped (counted in dropped_frames, absent from the trajectory).
   bool realtime = false;
+  // After a long loss without re-localisation (the camera looks where no remembered keyframe
+  // did), tracking goes on in a new map of its own, and its frames wait, up to this many, until
+  // tracking re-localises against the old keyframes: then the new map's poses move into the old
+  // world by the correction that re-localisation measured and the frames enter the run (map,
+  // backend, reconstruction, trajectory) in order. Frames that never join are recorded LOST, as
+  // without it. Each waiting frame holds its depth and colour (~2.8 MB at 848x480). 0 = off.
+  int new_map_frames = 300;
 
   void Validate() const;
   // The frames a run over a sequence of `sequence_frames` takes (max_frames caps them).
@@ -58,6 +65,9 @@ struct PipelineOptions {
       "frames loaded and decoded ahead of tracking on a thread of their own (0 = in turn)");
     v("realtime", realtime,
       "frames arrive at their timestamps; frames the system is too slow for are dropped");
+    v("new_map_frames", new_map_frames,
+      "after a long loss, track in a new map, joined to the old one when tracking re-localises; "
+      "at most this many frames wait for that (0 = off)");
   }
 };
 
@@ -136,6 +146,9 @@ struct PipelineResult {
   int keyframes = 0;
   int lost_frames = 0;
   int bridged_frames = 0;  // LOST frames whose poses were interpolated after re-localisation
+  // pipeline.new_map_frames: new maps started after a long loss, those joined to the old map, and
+  // the frames tracked in the joined ones (the others' frames are LOST).
+  int new_maps = 0, joined_maps = 0, new_map_frames = 0;
   // How backend corrections reached the map during the run (backend.feedback), how often, and
   // how many keyframes they moved in all.
   Feedback feedback = Feedback::kNone;
@@ -173,7 +186,8 @@ struct RunMetrics {
   eval::ReconResult recon_observed;  // against the part of it the ground-truth views saw
   int frames = 0, lost_frames = 0, keyframes = 0;
   int bridged_frames = 0, relocalized_frames = 0;
-  std::map<std::string, int> status_counts;  // "initialized" / "ok" / "lost" -> frames
+  int new_maps = 0, joined_maps = 0, new_map_frames = 0;  // PipelineResult's
+  std::map<std::string, int> status_counts;               // "initialized" / "ok" / "lost" -> frames
   std::vector<int> lost_frame_indices;
   int weak_frames = 0;  // OK frames tracked in a weak view (TrackingResult::weak_view)
   std::vector<int> weak_frame_indices;

@@ -102,6 +102,10 @@ struct TrackingResult {
   // LOST, and its pose was interpolated between the poses around the loss once tracking recovered
   // (set by the pipeline; the motion model's extrapolation until then).
   bool bridged = false;
+  // Tracked in a new map of its own after a long loss (set by the pipeline): the camera had moved
+  // where no remembered keyframe looked. Its pose was moved into the world when tracking
+  // re-localised against the old keyframes and the new map joined the old one.
+  bool new_map = false;
   // The alignment from the prediction proposed a correction too large to trust and this start
   // was kept instead ("the last pose", "the prediction without anchors", ...); empty otherwise.
   std::string retracked;
@@ -149,6 +153,11 @@ class Tracker {
   // anchor keyframes among them follow) and the world of the tracked poses moved by
   // new_world_from_old, so that the next frame is predicted where the corrected map expects it.
   void CorrectPoses(const SE3& new_world_from_old, const std::vector<KeyframePose>& keyframes);
+
+  // A map that `other` tracked on its own (after a loss, where no keyframe of this tracker's had
+  // looked) was moved into this tracker's world by world_from_other: its keyframes' features join
+  // this tracker's, in frame order, for anchors and re-localisation.
+  void AdoptKeyframes(const Tracker& other, const SE3& world_from_other);
 
   const TrackerConfig& config() const { return config_; }
 
