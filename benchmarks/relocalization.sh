@@ -46,6 +46,7 @@ for kind in ("base", "blackout", "drop"):
                  "frames": m["frames"], "lost_frames": t["lost_frames"],
                  "relocalized_frames": t.get("relocalized_frames"),
                  "bridged_frames": t.get("bridged_frames"),
+                 "new_map_frames": t.get("new_map_frames"), "joined_maps": t.get("joined_maps"),
                  "max_applied_correction_m": t.get("max_applied_correction_m")}
 base = row["base"].get("ate_se3_rmse")
 for kind in ("blackout", "drop"):
