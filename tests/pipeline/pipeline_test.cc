@@ -52,6 +52,32 @@ class BlankingSource : public DepthSource {
   std::vector<int> blank_;
 };
 
+// The blackout tests' sequence: a preset synthesised into dir/seq and opened.
+io::Sequence SynthesizeAndOpen(const test::TempDir& dir, const std::string& preset, int frames,
+                               int width, int height, synth::Realism realism, ThreadPool& pool) {
+  synth::SynthOptions o;
+  o.preset = preset;
+  o.frames = frames;
+  o.width = width;
+  o.height = height;
+  o.realism = realism;
+  synth::Synthesize(o, dir / "seq", pool);
+  return io::OpenSequence(dir / "seq");
+}
+
+// The backend solves inside the frame loop, so that every run of a test solves the same problems.
+PipelineConfig BlackoutConfig() {
+  PipelineConfig cfg;
+  cfg.backend.threaded = false;
+  return cfg;
+}
+
+std::vector<int> FrameRange(int first, int end) {
+  std::vector<int> frames;
+  for (int i = first; i < end; ++i) frames.push_back(i);
+  return frames;
+}
+
 TEST_F(PipelineTest, RegistryHasBuiltinsAndExplainsMissingDecoders) {
   const io::Sequence seq = io::OpenSequence(*dir_ / "seq");
   ThreadPool pool(1);
@@ -125,18 +151,11 @@ TEST_F(PipelineTest, LostFramesAreReportedAndThePipelineContinues) {
 // run's ATE stays within twice the uninterrupted run's (the reliability bar).
 TEST(PipelineBlackout, ABlackoutIsRelocalisedAndBridgedWithinTwiceTheUninterruptedAte) {
   test::TempDir dir;
-  synth::SynthOptions o;
-  o.preset = "office1";
-  o.frames = 48;
-  o.width = 212;
-  o.height = 120;
   ThreadPool pool(2);
-  synth::Synthesize(o, dir / "seq", pool);
-  const io::Sequence seq = io::OpenSequence(dir / "seq");
-  PipelineConfig cfg;
-  cfg.backend.threaded = false;  // the same backend solves in both runs
-  std::vector<int> blackout;
-  for (int i = 16; i < 28; ++i) blackout.push_back(i);
+  const io::Sequence seq =
+      SynthesizeAndOpen(dir, "office1", 48, 212, 120, synth::Realism::kEasy, pool);
+  const PipelineConfig cfg = BlackoutConfig();
+  const std::vector<int> blackout = FrameRange(16, 28);
   BlankingSource none({}), dark(blackout);
   const PipelineResult base = RunPipeline(seq, none, cfg, pool);
   const PipelineResult r = RunPipeline(seq, dark, cfg, pool);
@@ -171,20 +190,11 @@ TEST(PipelineBlackout, ABlackoutIsRelocalisedAndBridgedWithinTwiceTheUninterrupt
 // bridged along the velocities on either side of it.
 TEST(PipelineBlackout, AfterABlackoutIntoAnUnseenViewANewMapJoinsTheOldOneOnReturn) {
   test::TempDir dir;
-  synth::SynthOptions o;
-  o.preset = "room0";
-  o.frames = 300;
-  o.width = 424;
-  o.height = 240;
-  o.realism = synth::Realism::kHandheld;
   ThreadPool pool(2);
-  synth::Synthesize(o, dir / "seq", pool);
-  const io::Sequence seq = io::OpenSequence(dir / "seq");
-  PipelineConfig cfg;
-  cfg.backend.threaded = false;  // the same backend solves in every run
-  std::vector<int> blackout;
-  for (int i = 100; i < 130; ++i) blackout.push_back(i);
-  BlankingSource none({}), dark(blackout);
+  const io::Sequence seq =
+      SynthesizeAndOpen(dir, "room0", 300, 424, 240, synth::Realism::kHandheld, pool);
+  const PipelineConfig cfg = BlackoutConfig();
+  BlankingSource none({}), dark(FrameRange(100, 130));
   const PipelineResult base = RunPipeline(seq, none, cfg, pool);
   const PipelineResult joined = RunPipeline(seq, dark, cfg, pool);
   PipelineConfig off = cfg;
