@@ -131,13 +131,18 @@ class Run {
   }
 
   tracking::TrackingResult Track(int i, const DepthImage& depth, const io::Frame& frame) {
+    return TrackWith(tracker_, i, depth, frame);
+  }
+
+  tracking::TrackingResult TrackWith(tracking::Tracker& tracker, int i, const DepthImage& depth,
+                                     const io::Frame& frame) {
     const Stopwatch t;
     tracking::TrackingInput in;
     in.frame = i;
     in.depth = &depth;
     in.rgb = RgbOf(frame);
     in.timestamp = frame.timestamp;
-    tracking::TrackingResult r = tracker_.Track(in);
+    tracking::TrackingResult r = tracker.Track(in);
     res_.stage_seconds["tracking"] += t.Seconds();
     return r;
   }
@@ -300,43 +305,35 @@ class Run {
     if (begin == end || begin == 0) return;  // no stretch, or nothing tracked before it
     const size_t before = begin - 1;
     const double t0 = res_.trajectory[before].timestamp, t1 = res_.trajectory[end].timestamp;
-    // The camera's mean velocity over frames a..b when every one of them tracked, else the
-    // chord's across the loss.
-    auto chord = [&](const std::vector<SE3>& pose) {
-      return Vec3((pose[end].Translation() - pose[before].Translation()) / (t1 - t0));
-    };
-    auto velocity = [&](const std::vector<SE3>& pose, size_t a, size_t b) {
-      for (size_t k = a; k <= b; ++k)
-        if (k >= res_.frames.size() || !res_.frames[k].ok()) return chord(pose);
-      const double dt = res_.trajectory[b].timestamp - res_.trajectory[a].timestamp;
-      if (!(dt > 0)) return chord(pose);
-      return Vec3((pose[b].Translation() - pose[a].Translation()) / dt);
-    };
-    auto bridge = [&](std::vector<SE3>& pose) {
+    // Bridges one series of poses (pose(k): frame k's, writable): the trajectory's, and with the
+    // backend the odometry.
+    auto bridge = [&](auto&& pose) {
+      if (!(t1 > t0)) {  // no timestamps to place the frames by: by their count, in a line
+        for (size_t k = begin; k < end; ++k)
+          pose(k) =
+              Interpolate(pose(before), pose(end),
+                          static_cast<double>(k - before) / static_cast<double>(end - before));
+        return;
+      }
+      const Vec3 chord = (pose(end).Translation() - pose(before).Translation()) / (t1 - t0);
+      // The camera's mean velocity over frames a..b when every one of them tracked, else the
+      // chord's across the loss.
+      auto velocity = [&](size_t a, size_t b) {
+        for (size_t k = a; k <= b; ++k)
+          if (!res_.frames[k].ok()) return chord;
+        const double dt = res_.trajectory[b].timestamp - res_.trajectory[a].timestamp;
+        return dt > 0 ? Vec3((pose(b).Translation() - pose(a).Translation()) / dt) : chord;
+      };
       const size_t after = std::min(end + kBridgeAfter, res_.frames.size() - 1);
-      const Vec3 v0 =
-          before >= kBridgeAfter ? velocity(pose, before - kBridgeAfter, before) : chord(pose);
-      const Vec3 v1 = after > end ? velocity(pose, end, after) : chord(pose);
+      const Vec3 v0 = before >= kBridgeAfter ? velocity(before - kBridgeAfter, before) : chord;
+      const Vec3 v1 = after > end ? velocity(end, after) : chord;
       for (size_t k = begin; k < end; ++k) {
         const double s = (res_.trajectory[k].timestamp - t0) / (t1 - t0);
-        pose[k] = InterpolateWithVelocities(pose[before], v0, pose[end], v1, t1 - t0, s);
+        pose(k) = InterpolateWithVelocities(pose(before), v0, pose(end), v1, t1 - t0, s);
       }
     };
-    if (t1 > t0) {
-      std::vector<SE3> poses;
-      for (const StampedPose& p : res_.trajectory) poses.push_back(p.world_from_cam);
-      bridge(poses);
-      for (size_t k = begin; k < end; ++k) res_.trajectory[k].world_from_cam = poses[k];
-      if (backend_) bridge(odometry_);
-    } else {  // no timestamps to place the frames by: by their count, in a straight line
-      for (size_t k = begin; k < end; ++k) {
-        const double s = static_cast<double>(k - before) / static_cast<double>(end - before);
-        SE3& pose = res_.trajectory[k].world_from_cam;
-        pose = Interpolate(res_.trajectory[before].world_from_cam,
-                           res_.trajectory[end].world_from_cam, s);
-        if (backend_) odometry_[k] = Interpolate(odometry_[before], odometry_[end], s);
-      }
-    }
+    bridge([&](size_t k) -> SE3& { return res_.trajectory[k].world_from_cam; });
+    if (backend_) bridge([&](size_t k) -> SE3& { return odometry_[k]; });
     for (size_t k = begin; k < end; ++k) {
       res_.frames[k].world_from_cam = res_.trajectory[k].world_from_cam;
       res_.frames[k].bridged = true;
@@ -380,17 +377,13 @@ class Run {
   }
 
   tracking::TrackingResult TrackInNewMap(const DecodedFrame& f) {
-    const Stopwatch t;
-    tracking::TrackingInput in;
-    in.frame = f.index;
-    in.depth = &f.depth;
-    in.rgb = RgbOf(f.frame);
-    in.timestamp = f.frame.timestamp;
-    tracking::TrackingResult own = new_map_->tracker->Track(in);
-    if (own.keyframe != tracking::KeyframeKind::kNone)
+    tracking::TrackingResult own = TrackWith(*new_map_->tracker, f.index, f.depth, f.frame);
+    if (own.keyframe != tracking::KeyframeKind::kNone) {
+      const Stopwatch t;
       new_map_->map->InsertKeyframe(
           {own.frame, &f.depth, RgbOf(f.frame), cam_, own.world_from_cam});
-    res_.stage_seconds["tracking"] += t.Seconds();
+      res_.stage_seconds["map"] += t.Seconds();
+    }
     return own;
   }
 

@@ -31,7 +31,7 @@ void DepthKeyframeMap::InsertKeyframe(const KeyframeInput& kf) {
   std::lock_guard<std::mutex> lock(write_mutex_);
   keyframes_.push_back(
       Keyframe{kf.frame, kf.world_from_cam, TransformCloud(cam, kf.world_from_cam)});
-  if (keyframes_.size() > static_cast<size_t>(window_)) ThinArchivedLocked();
+  ThinArchivedLocked();
   PublishLocked();
 }
 
@@ -51,9 +51,16 @@ void DepthKeyframeMap::CorrectKeyframePoses(const std::vector<KeyframePose>& cor
   PublishLocked();
 }
 
+size_t DepthKeyframeMap::WindowStart() const {
+  return keyframes_.size() > static_cast<size_t>(window_) ? keyframes_.size() - window_ : 0;
+}
+
+size_t DepthKeyframeMap::InKeepOrder(size_t first, size_t end, size_t step) const {
+  return options_.keep == KeepInVoxel::kNewest ? end - 1 - step : first + step;
+}
+
 void DepthKeyframeMap::ThinArchivedLocked() {
-  const size_t end =
-      keyframes_.size() > static_cast<size_t>(window_) ? keyframes_.size() - window_ : 0;
+  const size_t end = WindowStart();
   if (options_.target_voxel <= 0 || end == 0) return;
   // Merge(0) visits the archived keyframes after the window's (kNewest) or before them (kOldest),
   // in the same order as here, so the point it keeps in each voxel is never one dropped here.
@@ -61,8 +68,7 @@ void DepthKeyframeMap::ThinArchivedLocked() {
   std::unordered_set<uint64_t> used;
   std::vector<size_t> keep;
   for (size_t step = 0; step < end; ++step) {
-    const size_t k = options_.keep == KeepInVoxel::kNewest ? end - 1 - step : step;
-    PreparedCloud& c = keyframes_[k].world;
+    PreparedCloud& c = keyframes_[InKeepOrder(0, end, step)].world;
     keep.clear();
     for (size_t i = 0; i < c.size(); ++i)
       if (used.insert(VoxelKeyOf(c.points[i], inv)).second) keep.push_back(i);
@@ -74,8 +80,7 @@ void DepthKeyframeMap::PublishLocked() {
   // Build the next snapshot off to the side: one Gaussian per voxel (options_.keep).
   auto snap = std::make_shared<MapSnapshot>();
   snap->version = Version() + 1;
-  const size_t first =
-      keyframes_.size() > static_cast<size_t>(window_) ? keyframes_.size() - window_ : 0;
+  const size_t first = WindowStart();
   for (size_t k = first; k < keyframes_.size(); ++k) {
     snap->keyframe_frames.push_back(keyframes_[k].frame);
     snap->keyframe_poses.push_back(keyframes_[k].world_from_cam);
@@ -116,9 +121,7 @@ GaussianSet DepthKeyframeMap::Merge(size_t first) const {
   GaussianSet g;
   const size_t n = keyframes_.size() - first;
   for (size_t step = 0; step < n; ++step) {
-    const size_t k =
-        options_.keep == KeepInVoxel::kNewest ? keyframes_.size() - 1 - step : first + step;
-    const PreparedCloud& c = keyframes_[k].world;
+    const PreparedCloud& c = keyframes_[InKeepOrder(first, keyframes_.size(), step)].world;
     for (size_t i = 0; i < c.size(); ++i) {
       if (inv > 0 && !used.insert(VoxelKeyOf(c.points[i], inv)).second) continue;
       AppendAsGaussian(c, i, /*with_normals=*/true, &g);

@@ -571,9 +571,13 @@ void Tracker::RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepar
   keyframe_features_.push_back(KeyframeFeatures{frame, pose, std::move(prepared.features),
                                                 prepared.depth_from_rgb, prepared.twist,
                                                 prepared.shutter});
+  ForgetOldKeyframes();
+}
+
+void Tracker::ForgetOldKeyframes() {
   const int keep = std::max(config_.anchor.keyframes, config_.relocalize.keyframes);
-  while (static_cast<int>(keyframe_features_.size()) > keep)
-    keyframe_features_.erase(keyframe_features_.begin());
+  if (static_cast<int>(keyframe_features_.size()) > keep)
+    keyframe_features_.erase(keyframe_features_.begin(), keyframe_features_.end() - keep);
 }
 
 void Tracker::AdoptKeyframes(const Tracker& other, const SE3& world_from_other) {
@@ -586,9 +590,7 @@ void Tracker::AdoptKeyframes(const Tracker& other, const SE3& world_from_other) 
   std::stable_sort(
       keyframe_features_.begin(), keyframe_features_.end(),
       [](const KeyframeFeatures& a, const KeyframeFeatures& b) { return a.frame < b.frame; });
-  const int keep = std::max(config_.anchor.keyframes, config_.relocalize.keyframes);
-  if (static_cast<int>(keyframe_features_.size()) > keep)
-    keyframe_features_.erase(keyframe_features_.begin(), keyframe_features_.end() - keep);
+  ForgetOldKeyframes();
 }
 
 void Tracker::UpdateMotionModel(const TrackingResult& r) {

@@ -48,6 +48,10 @@ class DepthKeyframeMap : public Map {
   // keyframes, so that they hold about one point per voxel of surface seen, however long the run.
   // Needs write_mutex_.
   void ThinArchivedLocked();
+  // The first keyframe of the tracking window (the ones before it are archived).
+  size_t WindowStart() const;
+  // The step-th keyframe of keyframes_[first, end) in the order options_.keep gives a voxel to.
+  size_t InKeepOrder(size_t first, size_t end, size_t step) const;
   // Union of keyframes_[first..], newest first, one Gaussian per target voxel. Needs write_mutex_.
   GaussianSet Merge(size_t first) const;
   DepthMapOptions options_;

@@ -252,6 +252,8 @@ class Tracker {
   void Lose(LostReason reason, std::string detail, TrackingResult* r);
   void Accept(PreparedFrame& frame, TrackingResult* r);
   void RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared);
+  // Keeps the latest max(anchor.keyframes, relocalize.keyframes) keyframes' features.
+  void ForgetOldKeyframes();
   void UpdateMotionModel(const TrackingResult& r);
   // The motion model's twist per second (nullopt when unknown).
   std::optional<Vec6> Twist() const;
