@@ -11,6 +11,7 @@
 #include "nslslam/core/thread_pool.h"
 #include "nslslam/depth/decoder.h"
 #include "nslslam/eval/ate.h"
+#include "nslslam/eval/depth_consistency.h"
 #include "nslslam/eval/depth_metrics.h"
 #include "nslslam/eval/recon_metrics.h"
 #include "nslslam/io/config.h"
@@ -30,6 +31,7 @@ struct AppConfig {
   eval::DepthMetricsOptions depth_eval;
   eval::ReconOptions recon;
   eval::ReferenceGapOptions reference_gap;
+  eval::ConsistencyOptions consistency;
   synth::SynthOptions synth;
   synth::SlModelOptions synth_sl;
   depth::DepthOptions depth;

@@ -1,9 +1,12 @@
-// nslslam eval ate|rpe|depth|recon|gap: evaluation with JSON on stdout.
+// nslslam eval ate|rpe|depth|recon|gap|consistency: evaluation with JSON on stdout.
 
+#include <deque>
 #include <filesystem>
+#include <optional>
 
 #include "app.h"
 #include "nslslam/core/log.h"
+#include "nslslam/eval/depth_consistency.h"
 #include "nslslam/io/image_io.h"
 #include "nslslam/io/ply.h"
 #include "nslslam/io/trajectory_io.h"
@@ -294,6 +297,129 @@ void AddRecon(CLI::App* cmd, Context& ctx, const Args& a) {
   });
 }
 
+// The pose of each frame of `seq` in `t`: the pose whose timestamp is closest to the frame's,
+// within max_dt; nullopt where none is.
+std::vector<std::optional<SE3>> PosesAtFrames(const io::Sequence& seq, const Trajectory& t,
+                                              double max_dt) {
+  std::vector<double> stamps;
+  for (const StampedPose& p : t) stamps.push_back(p.timestamp);
+  std::vector<std::optional<SE3>> out(seq.size());
+  if (stamps.empty()) return out;
+  for (int i = 0; i < seq.size(); ++i) {
+    const int j = eval::TumFindClosestIndex(stamps, seq.frames[i].timestamp);
+    if (std::abs(stamps[j] - seq.frames[i].timestamp) <= max_dt) out[i] = t[j].world_from_cam;
+  }
+  return out;
+}
+
+nlohmann::json AgreementJson(const eval::BaselineAgreement& s) {
+  const bool measured = s.pairs > 0;
+  return {{"pairs", s.pairs},
+          {"median_abs_error", measured ? nlohmann::json(s.median_abs_error) : nullptr},
+          {"inlier_fraction", measured ? nlohmann::json(s.inlier_fraction) : nullptr}};
+}
+
+// `eval consistency`: the agreement of the sequence's own depth images under the estimate (and
+// the reference), pair by pair at each baseline; the pairs of the shortest baseline where one
+// trajectory disagrees far more than the other are listed as suspect steps.
+nlohmann::json EvalConsistency(Context& ctx, const EvalArgs* a) {
+  const eval::ConsistencyOptions& o = ctx.config.consistency;
+  const std::vector<int> baselines = o.BaselineList();
+  const io::Sequence seq = io::OpenSequence(a->sequence, ctx.config.sequence);
+  const bool sensor = seq.has(io::kSensorDepth);
+  Require(sensor || seq.has(io::kDepthGt), a->sequence, ": the sequence has no depth images");
+  const io::FramePart part = sensor ? io::kSensorDepth : io::kDepthGt;
+  const double max_dt = ctx.config.ate.max_dt;
+  const auto est = PosesAtFrames(seq, io::ReadTumTrajectory(a->est), max_dt);
+  std::vector<std::optional<SE3>> ref(seq.size());
+  std::string reference = "none";
+  if (!a->reference.empty()) {
+    ref = PosesAtFrames(seq, io::ReadTumTrajectory(a->reference), max_dt);
+    reference = a->reference;
+  } else if (!seq.groundtruth.empty()) {
+    for (int i = 0; i < seq.size(); ++i) ref[i] = seq.GroundTruthPose(i);
+    reference = "groundtruth";
+  }
+  const auto count = [](const std::vector<std::optional<SE3>>& poses) {
+    return static_cast<int>(
+        std::count_if(poses.begin(), poses.end(), [](const auto& p) { return p.has_value(); }));
+  };
+  Require(count(est) >= 2, a->est, ": fewer than 2 of its poses match a frame of ", a->sequence,
+          " within eval.ate.max_dt = ", max_dt, " s");
+  const bool has_ref = count(ref) >= 2;
+  if (reference != "none" && !has_ref)
+    Fail(reference, ": fewer than 2 of its poses match a frame of ", a->sequence);
+
+  const size_t n_base = baselines.size();
+  std::vector<std::vector<eval::PairAgreement>> est_pairs(n_base), ref_pairs(n_base);
+  nlohmann::json ref_suspects = nlohmann::json::array(), est_suspects = nlohmann::json::array();
+  std::deque<DepthImage> recent;  // frames i - baselines.back() .. i
+  const PinholeCamera& camera = seq.rig.rgb;
+  const auto agreement = [&](const std::vector<std::optional<SE3>>& poses, int i, int j) {
+    if (!poses[i] || !poses[j]) return eval::PairAgreement{};
+    const DepthImage& di = recent.back();
+    const DepthImage& dj = recent[recent.size() - 1 - (i - j)];
+    return eval::MeasurePairAgreement(dj, di, camera, poses[j]->Inverse() * *poses[i], o);
+  };
+  for (int i = 0; i < seq.size(); ++i) {
+    const io::Frame f = seq.Load(i, part);
+    recent.push_back(sensor ? f.sensor_depth : f.depth_gt);
+    if (recent.size() > static_cast<size_t>(baselines.back()) + 1) recent.pop_front();
+    for (size_t k = 0; k < n_base; ++k) {
+      const int j = i - baselines[k];
+      if (j < 0) continue;
+      const eval::PairAgreement e = agreement(est, i, j);
+      est_pairs[k].push_back(e);
+      if (!has_ref) continue;
+      const eval::PairAgreement r = agreement(ref, i, j);
+      ref_pairs[k].push_back(r);
+      if (k != 0 || !e.measured() || !r.measured()) continue;
+      const nlohmann::json pair = {
+          {"frames", {j, i}}, {"estimate", e.median_abs_error}, {"reference", r.median_abs_error}};
+      if (r.median_abs_error > o.suspect_factor * e.median_abs_error + o.suspect_margin)
+        ref_suspects.push_back(pair);
+      if (e.median_abs_error > o.suspect_factor * r.median_abs_error + o.suspect_margin)
+        est_suspects.push_back(pair);
+    }
+    if ((i + 1) % 200 == 0) log::Info("eval consistency: ", i + 1, "/", seq.size(), " frames");
+  }
+  nlohmann::json rows = nlohmann::json::array();
+  for (size_t k = 0; k < n_base; ++k) {
+    const eval::BaselineAgreement s = eval::Summarize(baselines[k], est_pairs[k]);
+    nlohmann::json row = {{"baseline", baselines[k]}, {"estimate", AgreementJson(s)}};
+    if (has_ref) row["reference"] = AgreementJson(eval::Summarize(baselines[k], ref_pairs[k]));
+    rows.push_back(row);
+  }
+  Require(rows[0]["estimate"]["pairs"].get<int>() > 0, a->est, ": no pair of frames ", baselines[0],
+          " apart with poses shares any depth pixel; "
+          "nothing to measure");
+  nlohmann::json out = {
+      {"metric", "depth_consistency"}, {"depth", sensor ? "sensor_depth" : "depth_gt"},
+      {"frames", seq.size()},          {"estimate_poses", count(est)},
+      {"reference", reference},        {"baselines", rows}};
+  if (has_ref) {
+    out["reference_poses"] = count(ref);
+    out["reference_suspect_pairs"] = ref_suspects;
+    out["estimate_suspect_pairs"] = est_suspects;
+  }
+  return out;
+}
+
+void AddConsistency(CLI::App* cmd, Context& ctx, const Args& a) {
+  CLI::App* c = cmd->add_subcommand(
+      "consistency",
+      "reference-free trajectory check: agreement of the sequence's depth images moved by it");
+  c->add_option("--sequence", a->sequence, "sequence directory (sensor depth or depth_gt)")
+      ->required();
+  c->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
+  c->add_option("--reference", a->reference,
+                "a trajectory to compare (TUM format; default: the sequence's ground truth)");
+  c->callback([&ctx, a] {
+    ctx.Prepare();
+    PrintJson(EvalConsistency(ctx, a.get()));
+  });
+}
+
 }  // namespace
 
 void AddEvalCommand(CLI::App& app, Context& ctx) {
@@ -306,6 +432,7 @@ void AddEvalCommand(CLI::App& app, Context& ctx) {
   AddGap(cmd, ctx, a);
   AddDepth(cmd, ctx, a);
   AddRecon(cmd, ctx, a);
+  AddConsistency(cmd, ctx, a);
 }
 
 }  // namespace nsl::app

@@ -29,6 +29,7 @@ std::vector<config::Section> AppConfig::Sections() {
           config::MakeSection("eval.depth", depth_eval),
           config::MakeSection("eval.recon", recon),
           config::MakeSection("eval.reference_gap", reference_gap),
+          config::MakeSection("eval.consistency", consistency),
           config::MakeSection("synth", synth),
           config::MakeSection("synth.sl", synth_sl),
           config::MakeSection("synth.handheld", synth.handheld),

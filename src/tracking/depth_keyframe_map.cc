@@ -12,6 +12,12 @@ void DepthMapOptions::Validate() const {
   CloudOptions::Validate();
   Require(std::isfinite(target_voxel) && target_voxel >= 0 && target_voxel <= 1.0,
           "target_voxel must be in [0, 1] m");
+  Require(revisit_keyframes >= 0 && revisit_keyframes <= 1000,
+          "revisit_keyframes must be in [0, 1000]");
+  Require(std::isfinite(revisit_radius) && revisit_radius > 0 && revisit_radius <= 100,
+          "revisit_radius must be in (0, 100] m");
+  Require(std::isfinite(revisit_angle_deg) && revisit_angle_deg > 0 && revisit_angle_deg <= 180,
+          "revisit_angle_deg must be in (0, 180] deg");
 }
 
 DepthKeyframeMap::DepthKeyframeMap(const DepthMapOptions& options, int window, ThreadPool* pool)
@@ -62,8 +68,9 @@ size_t DepthKeyframeMap::InKeepOrder(size_t first, size_t end, size_t step) cons
 void DepthKeyframeMap::ThinArchivedLocked() {
   const size_t end = WindowStart();
   if (options_.target_voxel <= 0 || end == 0) return;
-  // Merge(0) visits the archived keyframes after the window's (kNewest) or before them (kOldest),
-  // in the same order as here, so the point it keeps in each voxel is never one dropped here.
+  // Gaussians() visits the archived keyframes after the window's (kNewest) or before them
+  // (kOldest), in the same order as here, so the point it keeps in each voxel is never one dropped
+  // here.
   const double inv = 1.0 / options_.target_voxel;
   std::unordered_set<uint64_t> used;
   std::vector<size_t> keep;
@@ -76,16 +83,48 @@ void DepthKeyframeMap::ThinArchivedLocked() {
   }
 }
 
+std::vector<size_t> DepthKeyframeMap::RevisitedLocked() const {
+  const size_t end = WindowStart();
+  const int wanted = options_.revisit_keyframes;
+  if (wanted == 0 || end == 0) return {};
+  const SE3& newest = keyframes_.back().world_from_cam;
+  const double min_cos = std::cos(options_.revisit_angle_deg * M_PI / 180.0);
+  std::vector<std::pair<double, size_t>> near;
+  for (size_t k = 0; k < end; ++k) {
+    const SE3& pose = keyframes_[k].world_from_cam;
+    const double distance = (pose.Translation() - newest.Translation()).norm();
+    const double cos = pose.Rotation().col(2).dot(newest.Rotation().col(2));
+    if (distance <= options_.revisit_radius && cos >= min_cos) near.emplace_back(distance, k);
+  }
+  const size_t n = std::min(near.size(), static_cast<size_t>(wanted));
+  std::partial_sort(near.begin(), near.begin() + n, near.end());
+  std::vector<size_t> chosen;
+  for (size_t j = 0; j < n; ++j) chosen.push_back(near[j].second);
+  // In the order a voxel is given (options_.keep), as Gaussians() and the thinning visit them.
+  std::sort(chosen.begin(), chosen.end());
+  if (options_.keep == KeepInVoxel::kNewest) std::reverse(chosen.begin(), chosen.end());
+  return chosen;
+}
+
 void DepthKeyframeMap::PublishLocked() {
   // Build the next snapshot off to the side: one Gaussian per voxel (options_.keep).
   auto snap = std::make_shared<MapSnapshot>();
   snap->version = Version() + 1;
   const size_t first = WindowStart();
-  for (size_t k = first; k < keyframes_.size(); ++k) {
+  std::vector<size_t> order;
+  for (size_t step = 0; step < keyframes_.size() - first; ++step)
+    order.push_back(InKeepOrder(first, keyframes_.size(), step));
+  // Older keyframes come after the window's where the newest wins a voxel, before them otherwise.
+  const std::vector<size_t> revisited = RevisitedLocked();
+  order.insert(options_.keep == KeepInVoxel::kNewest ? order.end() : order.begin(),
+               revisited.begin(), revisited.end());
+  std::vector<size_t> held = order;
+  std::sort(held.begin(), held.end());
+  for (size_t k : held) {
     snap->keyframe_frames.push_back(keyframes_[k].frame);
     snap->keyframe_poses.push_back(keyframes_[k].world_from_cam);
   }
-  snap->gaussians = Merge(first);
+  snap->gaussians = Merge(order);
   std::lock_guard<std::mutex> swap(snapshot_mutex_);
   snapshot_ = std::move(snap);
 }
@@ -109,19 +148,21 @@ MapStatistics DepthKeyframeMap::Statistics() const {
 
 GaussianSet DepthKeyframeMap::Gaussians() const {
   std::lock_guard<std::mutex> lock(write_mutex_);
-  return Merge(0);
+  std::vector<size_t> order;
+  for (size_t step = 0; step < keyframes_.size(); ++step)
+    order.push_back(InKeepOrder(0, keyframes_.size(), step));
+  return Merge(order);
 }
 
-GaussianSet DepthKeyframeMap::Merge(size_t first) const {
+GaussianSet DepthKeyframeMap::Merge(const std::vector<size_t>& order) const {
   const double inv = options_.target_voxel > 0 ? 1.0 / options_.target_voxel : 0.0;
   std::unordered_set<uint64_t> used;
   size_t total = 0;
-  for (size_t k = first; k < keyframes_.size(); ++k) total += keyframes_[k].world.size();
+  for (size_t k : order) total += keyframes_[k].world.size();
   used.reserve(total);
   GaussianSet g;
-  const size_t n = keyframes_.size() - first;
-  for (size_t step = 0; step < n; ++step) {
-    const PreparedCloud& c = keyframes_[InKeepOrder(first, keyframes_.size(), step)].world;
+  for (size_t k : order) {
+    const PreparedCloud& c = keyframes_[k].world;
     for (size_t i = 0; i < c.size(); ++i) {
       if (inv > 0 && !used.insert(VoxelKeyOf(c.points[i], inv)).second) continue;
       AppendAsGaussian(c, i, /*with_normals=*/true, &g);

@@ -9,7 +9,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <vector>
 
 #include "nslslam/io/image_io.h"
@@ -183,6 +185,62 @@ TEST(Cli, SynthInfoAndEvalDepthEndToEnd) {
   std::filesystem::resize_file(seq + "/depth_gt/000001.png", 40);
   ExpectCleanFailure(Nsl("eval depth --sequence " + seq + " --depth " + seq + "/depth_gt", dir),
                      "000001.png");
+}
+
+// `eval consistency` on a synthetic sequence: the ground truth as the estimate agrees with itself
+// and flags nothing; an estimate with a step of 5 cm along each axis flags the pair across the
+// step as the estimate's.
+TEST(Cli, EvalConsistencyFlagsTheStepOfATrajectory) {
+  test::TempDir dir;
+  const std::string seq = dir / "seq";
+  CmdResult r =
+      Nsl("--log-level warn synth --preset room1 --frames 8 --size 160x120 --out " + seq, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = Nsl("--log-level warn eval consistency --sequence " + seq + " --est " + seq +
+              "/groundtruth.txt --set eval.consistency.baselines='1 3'",
+          dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["depth"], "depth_gt");
+  EXPECT_EQ(j["reference"], "groundtruth");
+  ASSERT_EQ(j["baselines"].size(), 2u);
+  EXPECT_EQ(j["baselines"][0]["estimate"]["pairs"], 7);
+  EXPECT_EQ(j["baselines"][1]["estimate"]["pairs"], 5);
+  EXPECT_LT(j["baselines"][0]["estimate"]["median_abs_error"].get<double>(), 0.003);
+  EXPECT_TRUE(j["estimate_suspect_pairs"].empty());
+  EXPECT_TRUE(j["reference_suspect_pairs"].empty());
+  // The same poses, frames 4 on moved 5 cm along each world axis (a slide along a wall alone would
+  // not show in depth).
+  std::ifstream in(seq + "/groundtruth.txt");
+  std::ofstream out(dir / "step.txt");
+  int row = 0;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream fields(line);
+    std::array<double, 8> v{};
+    for (double& x : v) fields >> x;
+    if (row++ >= 4)
+      for (int k = 1; k <= 3; ++k) v[k] += 0.05;
+    out << std::setprecision(17) << v[0];
+    for (int k = 1; k < 8; ++k) out << " " << v[k];
+    out << "\n";
+  }
+  out.close();
+  r = Nsl("--log-level warn eval consistency --sequence " + seq + " --est " + dir / "step.txt",
+          dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["estimate_suspect_pairs"].size(), 1u) << r.out;
+  EXPECT_EQ(j["estimate_suspect_pairs"][0]["frames"], (std::vector<int>{3, 4}));
+  EXPECT_TRUE(j["reference_suspect_pairs"].empty());
+  // Bad input.
+  ExpectCleanFailure(
+      Nsl("eval consistency --sequence " + seq + " --est " + dir / "missing.txt", dir),
+      "missing.txt");
+  ExpectCleanFailure(Nsl("eval consistency --sequence " + seq + " --est " + dir / "step.txt" +
+                             " --set eval.consistency.baselines=0",
+                         dir),
+                     "baselines");
 }
 
 std::vector<std::string> FileNames(const std::string& dir) {

@@ -398,6 +398,38 @@ TEST(DepthKeyframeMap, KeyframesOlderThanTheWindowHoldOnlyWhatTheExportKeeps) {
   }
 }
 
+// The camera comes back to where it started after the window moved on: with revisits the
+// snapshot also holds the first keyframe (the only older one within the radius), without them
+// only the window.
+TEST(DepthKeyframeMap, TheTargetHoldsOlderKeyframesSeenFromNearTheNewestOne) {
+  ThreadPool pool(1);
+  const test::BoxScene scene;
+  for (int revisits : {0, 2}) {
+    DepthMapOptions o;
+    o.revisit_keyframes = revisits;
+    o.revisit_radius = 0.1;
+    DepthKeyframeMap map(o, 3, &pool);
+    size_t window_only = 0;
+    for (int frame : {0, 40, 80, 120, 160, 5}) {
+      DepthImage d;
+      scene.Render(kCam, PoseAt(frame), &d);
+      map.InsertKeyframe({frame, &d, nullptr, kCam, PoseAt(frame)});
+      if (frame == 160) window_only = map.Snapshot()->gaussians.size();
+    }
+    const MapSnapshot& snap = *map.Snapshot();
+    const std::vector<int> want =
+        revisits > 0 ? std::vector<int>{0, 120, 160, 5} : std::vector<int>{120, 160, 5};
+    EXPECT_EQ(snap.keyframe_frames, want) << revisits << " revisits";
+    snap.gaussians.Validate();
+    if (revisits > 0) {
+      EXPECT_GT(snap.gaussians.size(), window_only / 2);
+    }
+  }
+  DepthMapOptions bad;
+  bad.revisit_radius = -1;
+  EXPECT_THROW(bad.Validate(), Error);
+}
+
 // Two keyframes of the same wall, the second 5 mm nearer: where they overlap a voxel keeps the
 // newest keyframe's Gaussian by default and the oldest one's with keep = oldest.
 TEST(DepthKeyframeMap, OverlappingKeyframesKeepTheNewestOrTheOldest) {

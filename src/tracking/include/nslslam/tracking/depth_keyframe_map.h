@@ -1,8 +1,9 @@
 #pragma once
 // The depth keyframe map: a Map (core/map.h) whose Gaussians are the keyframes' own depth points
 // (one per downsampled point, covariance from its k neighbours: DepthMapOptions), unoptimised.
-// The snapshot is the union of the latest `window` keyframes, deduplicated on a target_voxel
-// grid with the newest keyframe first. Every keyframe is kept for export and pose correction.
+// The snapshot is the union of the latest `window` keyframes and of the older ones seen from
+// near the newest one's pose (revisits), deduplicated on a target_voxel grid with the newest
+// keyframe first. Every keyframe is kept for export and pose correction.
 // It works without colour, needs no mapper thread, and is the default tracking target.
 
 #include <memory>
@@ -52,8 +53,12 @@ class DepthKeyframeMap : public Map {
   size_t WindowStart() const;
   // The step-th keyframe of keyframes_[first, end) in the order options_.keep gives a voxel to.
   size_t InKeepOrder(size_t first, size_t end, size_t step) const;
-  // Union of keyframes_[first..], newest first, one Gaussian per target voxel. Needs write_mutex_.
-  GaussianSet Merge(size_t first) const;
+  // The keyframes older than the window that the snapshot also holds (DepthMapOptions'
+  // revisits), in keep order. Needs write_mutex_.
+  std::vector<size_t> RevisitedLocked() const;
+  // Union of the keyframes in `order`, one Gaussian per target voxel: the first keyframe in
+  // `order` with a point in a voxel gives it. Needs write_mutex_.
+  GaussianSet Merge(const std::vector<size_t>& order) const;
   DepthMapOptions options_;
   int window_;
   ThreadPool* pool_;

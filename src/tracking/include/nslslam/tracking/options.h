@@ -90,6 +90,14 @@ struct DepthMapOptions : CloudOptions {
   }
   double target_voxel = 0.03;
   KeepInVoxel keep = KeepInVoxel::kNewest;
+  // Revisits: the snapshot also holds up to revisit_keyframes keyframes older than the window
+  // whose camera was within revisit_radius of the newest keyframe's and looked the same way
+  // (optical axes within revisit_angle_deg), nearest first. Where the camera comes back to a
+  // place, the target then holds the surface as first seen, not only as the drifting window last
+  // saw it. 0 keyframes = the window only.
+  int revisit_keyframes = 0;
+  double revisit_radius = 0.4;
+  double revisit_angle_deg = 30.0;
   void Validate() const;
   template <typename V>
   void VisitFields(V&& v) {
@@ -97,6 +105,13 @@ struct DepthMapOptions : CloudOptions {
     v("target_voxel", target_voxel,
       "snapshot deduplication voxel (m): one Gaussian per voxel; 0 = off");
     v("keep", keep, "which keyframe's Gaussian a voxel keeps where keyframes overlap");
+    v("revisit_keyframes", revisit_keyframes,
+      "the target also holds up to this many older keyframes seen from near the newest one's "
+      "pose (0 = the window only)");
+    v("revisit_radius", revisit_radius,
+      "revisits: largest distance between the camera centres (m)");
+    v("revisit_angle_deg", revisit_angle_deg,
+      "revisits: largest angle between the optical axes (deg)");
   }
 };
 
