@@ -19,9 +19,10 @@ for t in $targets; do
   log="build-fuzz/logs/$t.log"
   echo "== $t: ${seconds} s (log: $log)"
   rc=0
-  # A unit slower than 10 s counts as a hang, an allocation over 2 GB as a bug (a header's
-  # size must be checked before it is allocated).
-  "build-fuzz/bin/$t" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+  # A unit slower than NSL_FUZZ_TIMEOUT s (default 10; wall clock, so raise it on a loaded
+  # machine) counts as a hang, an allocation over 2 GB as a bug (a header's size must be checked
+  # before it is allocated).
+  "build-fuzz/bin/$t" -max_total_time="$seconds" -timeout="${NSL_FUZZ_TIMEOUT:-10}" -rss_limit_mb=2048 \
     -print_final_stats=1 -artifact_prefix="build-fuzz/crashes/$t/" \
     "build-fuzz/corpus/$t" "fuzz/corpus/$t" >"$log" 2>&1 || rc=$?
   runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)

@@ -352,6 +352,7 @@ nlohmann::json EvalConsistency(Context& ctx, const EvalArgs* a) {
 
   const size_t n_base = baselines.size();
   std::vector<std::vector<eval::PairAgreement>> est_pairs(n_base), ref_pairs(n_base);
+  std::vector<nlohmann::json> per_pair(n_base, nlohmann::json::array());
   nlohmann::json ref_suspects = nlohmann::json::array(), est_suspects = nlohmann::json::array();
   std::deque<DepthImage> recent;  // frames i - baselines.back() .. i
   const PinholeCamera& camera = seq.rig.rgb;
@@ -370,9 +371,17 @@ nlohmann::json EvalConsistency(Context& ctx, const EvalArgs* a) {
       if (j < 0) continue;
       const eval::PairAgreement e = agreement(est, i, j);
       est_pairs[k].push_back(e);
+      const eval::PairAgreement r = has_ref ? agreement(ref, i, j) : eval::PairAgreement{};
+      if (has_ref) ref_pairs[k].push_back(r);
+      if (a->per_frame) {
+        const auto median = [](const eval::PairAgreement& p) {
+          return p.measured() ? nlohmann::json(p.median_abs_error) : nullptr;
+        };
+        nlohmann::json pair = {{"frames", {j, i}}, {"estimate", median(e)}};
+        if (has_ref) pair["reference"] = median(r);
+        per_pair[k].push_back(pair);
+      }
       if (!has_ref) continue;
-      const eval::PairAgreement r = agreement(ref, i, j);
-      ref_pairs[k].push_back(r);
       if (k != 0 || !e.measured() || !r.measured()) continue;
       const nlohmann::json pair = {
           {"frames", {j, i}}, {"estimate", e.median_abs_error}, {"reference", r.median_abs_error}};
@@ -388,6 +397,7 @@ nlohmann::json EvalConsistency(Context& ctx, const EvalArgs* a) {
     const eval::BaselineAgreement s = eval::Summarize(baselines[k], est_pairs[k]);
     nlohmann::json row = {{"baseline", baselines[k]}, {"estimate", AgreementJson(s)}};
     if (has_ref) row["reference"] = AgreementJson(eval::Summarize(baselines[k], ref_pairs[k]));
+    if (a->per_frame) row["pairs"] = per_pair[k];
     rows.push_back(row);
   }
   Require(rows[0]["estimate"]["pairs"].get<int>() > 0, a->est, ": no pair of frames ", baselines[0],
@@ -414,6 +424,8 @@ void AddConsistency(CLI::App* cmd, Context& ctx, const Args& a) {
   c->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
   c->add_option("--reference", a->reference,
                 "a trajectory to compare (TUM format; default: the sequence's ground truth)");
+  c->add_flag("--per-pair", a->per_frame,
+              "include every pair's median |dz| (m; null where not measured) in the JSON");
   c->callback([&ctx, a] {
     ctx.Prepare();
     PrintJson(EvalConsistency(ctx, a.get()));

@@ -160,6 +160,14 @@ class Run {
                 ": weak view (depth alone leaves a direction unobserved and no anchors constrain "
                 "it); the pose may drift until the view improves");
     in_weak_view_ = weak;
+    if (r.repeated != tracking::RepeatedImage::kNone && !warned_repeat_) {
+      log::Warn("frame ", r.frame, ": its ", ToName(r.repeated),
+                " image equals the last frame's (the sensor sent it again; tracking."
+                "repeated_images = ",
+                ToName(cfg_.tracker.tracking.repeated_images),
+                "); metrics.json counts such frames");
+      warned_repeat_ = true;
+    }
   }
 
   void InsertKeyframe(const tracking::TrackingResult& r, const DepthImage& depth,
@@ -520,6 +528,7 @@ class Run {
   // With the backend: (slot in res_.frames, its segment's key) of each reconstructed frame.
   std::vector<std::pair<size_t, int>> segment_of_;
   bool warned_no_rgb_ = false;
+  bool warned_repeat_ = false;
   PipelineResult res_;
   bool in_weak_view_ = false;         // the previous frame was a weak view (warn once per stretch)
   std::optional<size_t> bridge_end_;  // a LOST stretch's recovering frame, not bridged yet
@@ -609,6 +618,8 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
     ++m.status_counts[ToName(f.status)];
     if (f.status == tracking::TrackingStatus::kLost) m.lost_frame_indices.push_back(f.frame);
     if (f.ok() && f.weak_view) m.weak_frame_indices.push_back(f.frame);
+    m.repeated_depth_frames += f.repeated == tracking::RepeatedImage::kDepth ? 1 : 0;
+    m.repeated_rgb_frames += f.repeated == tracking::RepeatedImage::kRgb ? 1 : 0;
   }
   m.weak_frames = static_cast<int>(m.weak_frame_indices.size());
   size_t gt_pairs = 0;

@@ -204,6 +204,13 @@ TrackingResult Tracker::Track(const TrackingInput& in) {
   r.predicted = Predict();
   r.relocalized = Relocalizing();
 
+  r.repeated = RepeatOfLastImages(in);
+  const bool hold = config_.tracking.repeated_images == RepeatHandling::kHold;
+  if (hold && r.repeated == RepeatedImage::kDepth && have_last_ && !Relocalizing()) {
+    RepeatLastPose(&r);
+    r.ms.total = total.Ms();
+    return r;
+  }
   const std::shared_ptr<const MapSnapshot> snap = map_.Snapshot();
   PreparedFrame frame = PrepareFrame(in, snap, &r);
   const int min_points = config_.tracking.min_source_points;
@@ -273,7 +280,9 @@ Tracker::PreparedFrame Tracker::PrepareFrame(const TrackingInput& in,
   // (its results do not depend on the thread count), so the second core is not idle during
   // extraction.
   PreparedFrame f;
-  f.anchors_on = config_.tracking.anchors && in.rgb != nullptr && extractor_;
+  f.anchors_on = config_.tracking.anchors && in.rgb != nullptr && extractor_ &&
+                 !(r->repeated == RepeatedImage::kRgb &&
+                   config_.tracking.repeated_images == RepeatHandling::kHold);
   r->rgb_time_offset_ms = rgb_time_offset_ * 1e3;
   f.twist = Twist();
   // cam_t_from_cam_{t + offset}: the motion model's motion over the offset.
@@ -515,6 +524,28 @@ void Tracker::Lose(LostReason reason, std::string detail, TrackingResult* r) {
   last_timestamp_ = timestamp_;
   have_last_ = true;
   ++lost_streak_;
+}
+
+RepeatedImage Tracker::RepeatOfLastImages(const TrackingInput& in) {
+  const auto same = [](const auto& a, const auto& b) {
+    return !a.empty() && a.width() == b.width() && a.height() == b.height() &&
+           std::equal(a.data(), a.data() + a.size(), b.data());
+  };
+  const bool depth = same(last_depth_, *in.depth);
+  const bool rgb = in.rgb != nullptr && same(last_rgb_, *in.rgb);
+  last_depth_ = *in.depth;
+  if (in.rgb != nullptr) last_rgb_ = *in.rgb;
+  return depth ? RepeatedImage::kDepth : rgb ? RepeatedImage::kRgb : RepeatedImage::kNone;
+}
+
+void Tracker::RepeatLastPose(TrackingResult* r) {
+  r->status = TrackingStatus::kOk;
+  r->world_from_cam = last_pose_;
+  r->alignment.converged = true;
+  r->alignment.world_from_source = last_pose_;
+  r->alignment.inlier_ratio = last_inlier_ratio_;
+  r->map_version = map_.Snapshot()->version;
+  r->rgb_time_offset_ms = rgb_time_offset_ * 1e3;
 }
 
 void Tracker::Accept(PreparedFrame& frame, TrackingResult* r) {

@@ -226,10 +226,14 @@ TEST(Cli, EvalConsistencyFlagsTheStepOfATrajectory) {
     out << "\n";
   }
   out.close();
-  r = Nsl("--log-level warn eval consistency --sequence " + seq + " --est " + dir / "step.txt",
+  r = Nsl("--log-level warn eval consistency --per-pair --sequence " + seq + " --est " +
+              dir / "step.txt",
           dir);
   ASSERT_EQ(r.code, 0) << r.err;
   j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["baselines"][0]["pairs"].size(), 7u);
+  EXPECT_EQ(j["baselines"][0]["pairs"][3]["frames"], (std::vector<int>{3, 4}));
+  EXPECT_GT(j["baselines"][0]["pairs"][3]["estimate"].get<double>(), 0.01);
   ASSERT_EQ(j["estimate_suspect_pairs"].size(), 1u) << r.out;
   EXPECT_EQ(j["estimate_suspect_pairs"][0]["frames"], (std::vector<int>{3, 4}));
   EXPECT_TRUE(j["reference_suspect_pairs"].empty());

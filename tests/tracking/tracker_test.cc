@@ -52,6 +52,38 @@ struct Harness {
   }
 };
 
+// A sensor that sends its last depth image again (a stalled stream): the frame is reported as
+// repeated; held, it keeps the last pose exactly, and tracking goes on from the next real image.
+TEST(Tracker, ARepeatedDepthImageIsReportedAndHeldAtTheLastPose) {
+  for (RepeatHandling handling : {RepeatHandling::kTrack, RepeatHandling::kHold}) {
+    Harness run(/*anchors=*/true);
+    run.config.tracking.repeated_images = handling;
+    run.tracker = std::make_unique<Tracker>(kCam, run.config, *run.map, run.pool, PoseAt(0));
+    DepthImage last_depth;
+    SE3 last_pose;
+    for (int i = 0; i < 12; ++i) {
+      DepthImage d;
+      ImageRgb8 c;
+      run.scene.Render(kCam, PoseAt(i), &d, &c);
+      if (i == 6) d = last_depth;  // frame 6 repeats frame 5's depth; its colour is new
+      const TrackingResult r = run.Step(i, d, &c);
+      ASSERT_TRUE(r.ok()) << ToName(handling) << " frame " << i << ": " << r.lost_detail;
+      EXPECT_EQ(r.repeated, i == 6 ? RepeatedImage::kDepth : RepeatedImage::kNone)
+          << ToName(handling) << " frame " << i;
+      if (i == 6 && handling == RepeatHandling::kHold) {
+        EXPECT_EQ(r.world_from_cam.Translation(), last_pose.Translation());
+        EXPECT_EQ(r.keyframe, KeyframeKind::kNone);
+      }
+      if (i != 6) {
+        EXPECT_LT((r.world_from_cam.Translation() - PoseAt(i).Translation()).norm(), 0.005)
+            << ToName(handling) << " frame " << i;
+      }
+      last_depth = d;
+      last_pose = r.world_from_cam;
+    }
+  }
+}
+
 TEST(Tracker, TracksASmoothTrajectoryWithKeyframePolicy) {
   for (bool anchors : {false, true}) {
     Harness run(anchors);

@@ -190,6 +190,8 @@ struct RunMetrics {
   std::map<std::string, int> status_counts;               // "initialized" / "ok" / "lost" -> frames
   std::vector<int> lost_frame_indices;
   int weak_frames = 0;  // OK frames tracked in a weak view (TrackingResult::weak_view)
+  // Frames whose depth (colour) image repeated the last frame's (TrackingResult::repeated).
+  int repeated_depth_frames = 0, repeated_rgb_frames = 0;
   std::vector<int> weak_frame_indices;
 };
 

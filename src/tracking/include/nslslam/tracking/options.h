@@ -19,6 +19,13 @@ enum class KeepInVoxel {
   kOldest,  // the earliest in the window: later keyframes only add surface not yet seen
 };
 
+// What a frame whose depth or colour image repeats the last frame's gets.
+enum class RepeatHandling {
+  kTrack,  // tracked as any frame
+  kHold,   // a repeated depth image: the last pose, the motion model untouched; a repeated colour
+           // image: tracked without anchors
+};
+
 // How the dense term weights a source point by its depth.
 enum class DepthNoise {
   kNone,       // every point alike (the paper's GICP)
@@ -31,6 +38,11 @@ template <>
 struct nsl::EnumNames<nsl::tracking::KeepInVoxel> {
   static constexpr std::pair<tracking::KeepInVoxel, const char*> kNames[] = {
       {tracking::KeepInVoxel::kNewest, "newest"}, {tracking::KeepInVoxel::kOldest, "oldest"}};
+};
+template <>
+struct nsl::EnumNames<nsl::tracking::RepeatHandling> {
+  static constexpr std::pair<tracking::RepeatHandling, const char*> kNames[] = {
+      {tracking::RepeatHandling::kTrack, "track"}, {tracking::RepeatHandling::kHold, "hold"}};
 };
 template <>
 struct nsl::EnumNames<nsl::tracking::DepthNoise> {
@@ -327,6 +339,13 @@ struct TrackingOptions {
   // overlap after 0.85 and 0.94 (hand-held office3, office0); no benchmark sequence re-tracks
   // this way otherwise.
   double fallback_overlap_share = 0.8;
+  // What a frame whose image equals the last frame's gets (a driver that had no new image sent the
+  // last one again; TrackingResult::repeated reports it either way). On 7-Scenes redkitchen the
+  // depth stream stalls every 4-6 frames from frame 222 on (91 of 1000 frames), and kHold makes
+  // those frames' depth agree with the last (10 of the 12 frame pairs where the estimate
+  // disagreed far more than the reference, `eval consistency`) but the frames after them worse:
+  // ATE se3 3.32 against 3.22 cm alone, 2.91 against 2.86 cm with the backend. So kTrack.
+  RepeatHandling repeated_images = RepeatHandling::kTrack;
 
   void Validate() const;
   template <typename V>
@@ -343,6 +362,9 @@ struct TrackingOptions {
     v("weak_view_ratio", weak_view_ratio,
       "report a frame as a weak view when the dense term's weakest scaled eigenvalue is below "
       "this fraction of its largest and no anchors constrained it (0 = never)");
+    v("repeated_images", repeated_images,
+      "an image equal to the last frame's: track (as any frame) | hold (a repeated depth image "
+      "gets the last pose, a repeated colour image no anchors); reported either way");
     v("fallback_overlap_share", fallback_overlap_share,
       "re-tracking without the anchors, and ending a loss from the prediction, need this share of "
       "the last tracked frame's overlap with the map");

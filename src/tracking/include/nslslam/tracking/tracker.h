@@ -47,6 +47,14 @@ enum class LostReason {
 
 enum class KeyframeKind { kNone, kFirst, kTracking, kMapping };
 
+// A sensor driver that misses a frame can send the previous image again (the Kinect v1 streams of
+// 7-Scenes repeat a depth image about once in 90 frames, a colour image more rarely).
+enum class RepeatedImage {
+  kNone,
+  kDepth,  // the depth image equals the last frame's
+  kRgb,    // only the colour image does
+};
+
 }  // namespace nsl::tracking
 
 template <>
@@ -66,6 +74,13 @@ struct nsl::EnumNames<nsl::tracking::LostReason> {
       {tracking::LostReason::kLowInlierRatio, "low_inlier_ratio"},
       {tracking::LostReason::kCorrectionTooLarge, "correction_too_large"},
       {tracking::LostReason::kNotRelocalized, "not_relocalized"}};
+};
+template <>
+struct nsl::EnumNames<nsl::tracking::RepeatedImage> {
+  static constexpr std::pair<tracking::RepeatedImage, const char*> kNames[] = {
+      {tracking::RepeatedImage::kNone, "none"},
+      {tracking::RepeatedImage::kDepth, "depth"},
+      {tracking::RepeatedImage::kRgb, "rgb"}};
 };
 template <>
 struct nsl::EnumNames<nsl::tracking::KeyframeKind> {
@@ -113,6 +128,8 @@ struct TrackingResult {
   // AnchorOptions::rgb_time_offset_ms), as estimated up to the previous frame.
   double rgb_time_offset_ms = 0;
   KeyframeKind keyframe = KeyframeKind::kNone;
+  // An image equal to the last frame's (TrackingOptions::repeated_images).
+  RepeatedImage repeated = RepeatedImage::kNone;
   SE3 world_from_cam;
   SE3 predicted;  // the initial guess
   // The depth instant's camera (world_from_cam's) from the colour exposure's: the motion over the
@@ -249,6 +266,11 @@ class Tracker {
   bool LongLoss() const {
     return CanRelocalize() && lost_streak_ > config_.relocalize.max_predicted_frames;
   }
+  // Compares the frame's images with the last frame's and keeps copies of them for the next.
+  RepeatedImage RepeatOfLastImages(const TrackingInput& in);
+  // A repeated depth image after an accepted frame, held (RepeatHandling::kHold): the last pose
+  // again, the motion model and the map untouched.
+  void RepeatLastPose(TrackingResult* r);
   void Lose(LostReason reason, std::string detail, TrackingResult* r);
   void Accept(PreparedFrame& frame, TrackingResult* r);
   void RememberKeyframe(int frame, const SE3& pose, PreparedFrame& prepared);
@@ -292,6 +314,9 @@ class Tracker {
   SE3 velocity_;                    // cam_{k-1}_from_cam_k of the last tracked motion
   double velocity_seconds_ = NAN;   // the time velocity_ took (NaN: unknown)
   double last_timestamp_ = NAN, timestamp_ = NAN;  // of last_pose_ and of the current frame
+  // The last frame's images (TrackingOptions::repeated_images).
+  DepthImage last_depth_;
+  ImageRgb8 last_rgb_;
   int last_mapping_keyframe_ = 0;
   // Colour-depth time offset and colour readout (s), and their estimate's information and
   // information-weighted sum (offset, readout).
