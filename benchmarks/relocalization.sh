@@ -4,7 +4,8 @@
 # it is, on a copy with frames A..B-1 blacked out (every image all zero) and on a copy with them
 # dropped (the camera jumps), and compares ATE se3. Writes
 # benchmarks/results/relocalization[_TAG].json and prints a table. The bar (issue 20): the
-# blackout's ATE at most twice the uninterrupted run's.
+# blackout's ATE at most twice the uninterrupted run's. The blackout's ATE over the frames it did
+# not lose (metrics.json ate.se3_tracked) is given beside it.
 # Usage: benchmarks/relocalization.sh SEQ_CACHE_DIR [A:B] [THREADS]   (defaults 100:130, 2)
 # Environment: PRESETS="room0 ..." (default every sequence in the cache), DEPTH=sgm|gt (default
 # sgm), EXTRA="--set key=value ..." (more run options), TAG=name, RUN_DIR=dir (keep the outputs
@@ -42,7 +43,9 @@ for kind in ("base", "blackout", "drop"):
         row[kind] = {"error": f"no metrics.json (see {out}/{p}-{kind}.log)"}
         continue
     m = json.load(open(path)); t = m["tracking"]
+    tracked = m["ate"].get("se3_tracked")
     row[kind] = {"ate_se3_rmse": m["ate"]["se3"]["rmse"], "complete": m.get("complete"),
+                 "ate_se3_tracked_rmse": tracked["rmse"] if tracked else None,
                  "frames": m["frames"], "lost_frames": t["lost_frames"],
                  "relocalized_frames": t.get("relocalized_frames"),
                  "bridged_frames": t.get("bridged_frames"),
@@ -52,6 +55,8 @@ base = row["base"].get("ate_se3_rmse")
 for kind in ("blackout", "drop"):
     a = row[kind].get("ate_se3_rmse")
     row[kind]["ratio_to_base"] = a / base if a is not None and base else None
+    a = row[kind].get("ate_se3_tracked_rmse")
+    row[kind]["tracked_ratio_to_base"] = a / base if a is not None and base else None
 print(json.dumps(row))
 PY
 )
@@ -68,12 +73,14 @@ def cm(r, k):
     v = r[k].get("ate_se3_rmse"); return "-" if v is None else f"{100 * v:.2f}"
 def ratio(r, k):
     v = r[k].get("ratio_to_base"); return "-" if v is None else f"{v:.2f}x"
-print("| preset | ATE se3 base (cm) | blackout (cm, ratio, LOST, bridged) | drop (cm, ratio, LOST, re-localised) |")
-print("|---|---|---|---|")
+def tracked(r, k):
+    v = r[k].get("tracked_ratio_to_base"); return "-" if v is None else f"{v:.2f}x"
+print("| preset | ATE se3 base (cm) | blackout (cm, ratio, LOST, bridged) | blackout, tracked frames only (ratio) | drop (cm, ratio, LOST, re-localised) |")
+print("|---|---|---|---|---|")
 for r in rows:
     b, d = r["blackout"], r["drop"]
     print(f"| {r['preset']} | {cm(r, 'base')} | {cm(r, 'blackout')}, {ratio(r, 'blackout')}, "
-          f"{b.get('lost_frames', '-')}, {b.get('bridged_frames', '-')} | {cm(r, 'drop')}, "
+          f"{b.get('lost_frames', '-')}, {b.get('bridged_frames', '-')} | {tracked(r, 'blackout')} | {cm(r, 'drop')}, "
           f"{ratio(r, 'drop')}, {d.get('lost_frames', '-')}, {d.get('relocalized_frames', '-')} |")
 print(f"written {path}")
 PY

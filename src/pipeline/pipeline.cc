@@ -641,6 +641,17 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
     m.ate_first_frame = eval::ComputeAte(seq.groundtruth, r.trajectory, o);
     o.align = eval::Alignment::kSe3;
     m.ate_se3 = eval::ComputeAte(seq.groundtruth, r.trajectory, o);
+    Trajectory tracked;
+    for (size_t k = 0; k < r.trajectory.size() && k < r.frames.size(); ++k)
+      if (r.frames[k].ok()) tracked.push_back(r.trajectory[k]);
+    if (r.lost_frames > 0 && tracked.size() >= 3) {
+      try {
+        m.ate_se3_tracked = eval::ComputeAte(seq.groundtruth, tracked, o);
+        m.has_ate_se3_tracked = true;
+      } catch (const Error& e) {
+        log::Info("no ATE over the tracked frames: ", e.what());
+      }
+    }
     // A run shorter than two pairs of the RPE's delta has no RPE (not an error).
     const double span = r.trajectory.back().timestamp - r.trajectory.front().timestamp;
     const bool long_enough = rpe.delta_unit != eval::DeltaUnit::kSeconds || span > 2 * rpe.delta;

@@ -172,7 +172,9 @@ nlohmann::json RunReport::Metrics() const {
                       {"frames", result_.frames.size()},    {"tracking", TrackingSummary()}};
   if (result_.stopped_early) j["stopped"] = "interrupted";
   if (m.has_groundtruth) {
-    j["ate"] = {{"first_frame", ToJson(m.ate_first_frame)}, {"se3", ToJson(m.ate_se3)}};
+    j["ate"] = {{"first_frame", ToJson(m.ate_first_frame)},
+                {"se3", ToJson(m.ate_se3)},
+                {"se3_tracked", m.has_ate_se3_tracked ? ToJson(m.ate_se3_tracked) : nullptr}};
     j["ate_first_frame_rmse"] = m.ate_first_frame.rmse;
     j["ate_se3_rmse"] = m.ate_se3.rmse;
   } else if (m.groundtruth_unmatched) {

@@ -1,6 +1,7 @@
 #include "nslslam/tracking/tracker.h"
 
 #include <algorithm>
+#include <cstring>
 #include <cmath>
 
 #include "nslslam/core/error.h"
@@ -527,9 +528,10 @@ void Tracker::Lose(LostReason reason, std::string detail, TrackingResult* r) {
 }
 
 RepeatedImage Tracker::RepeatOfLastImages(const TrackingInput& in) {
+  // Byte for byte, so that a NaN pixel repeats like any other.
   const auto same = [](const auto& a, const auto& b) {
     return !a.empty() && a.width() == b.width() && a.height() == b.height() &&
-           std::equal(a.data(), a.data() + a.size(), b.data());
+           std::memcmp(a.data(), b.data(), a.size() * sizeof(*a.data())) == 0;
   };
   const bool depth = same(last_depth_, *in.depth);
   const bool rgb = in.rgb != nullptr && same(last_rgb_, *in.rgb);

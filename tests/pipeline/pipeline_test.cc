@@ -176,6 +176,11 @@ TEST(PipelineBlackout, ABlackoutIsRelocalisedAndBridgedWithinTwiceTheUninterrupt
       EvaluateRun(seq, r, eval::AteOptions(), eval::RpeOptions(), eval::ReconOptions(), pool);
   EXPECT_EQ(m.bridged_frames, 12);
   EXPECT_GE(m.relocalized_frames, 1);
+  // The ATE over the frames tracking did not lose leaves the 12 bridged ones out; without LOST
+  // frames it is not measured.
+  ASSERT_TRUE(m.has_ate_se3_tracked);
+  EXPECT_EQ(m.ate_se3_tracked.pairs, m.ate_se3.pairs - 12);
+  EXPECT_FALSE(mb.has_ate_se3_tracked);
   EXPECT_LT(m.ate_se3.rmse, 2 * mb.ate_se3.rmse + 1e-3)
       << "blackout " << m.ate_se3.rmse << " m, uninterrupted " << mb.ate_se3.rmse << " m";
   // The camera moved during the blackout: holding the last pose would not have scored this.

@@ -176,6 +176,11 @@ struct RunMetrics {
   // (eval.ate.max_dt, offset): no ATE and no RPE, which the report says instead of failing.
   bool groundtruth_unmatched = false;
   eval::AteResult ate_first_frame, ate_se3;
+  // se3 over the frames tracking did not lose (their own alignment): how much of ate_se3 the
+  // LOST frames' bridged or predicted poses make. Not measured (false) without LOST frames or
+  // with fewer than 3 tracked frames.
+  bool has_ate_se3_tracked = false;
+  eval::AteResult ate_se3_tracked;
   bool has_rpe = false;  // the trajectory spans at least two pairs of eval.rpe's delta
   eval::RpeResult rpe;
   double rpe_delta = 0;

@@ -51,7 +51,7 @@ enum class KeyframeKind { kNone, kFirst, kTracking, kMapping };
 // 7-Scenes repeat a depth image about once in 90 frames, a colour image more rarely).
 enum class RepeatedImage {
   kNone,
-  kDepth,  // the depth image equals the last frame's
+  kDepth,  // the depth image equals the last frame's (the colour image may too)
   kRgb,    // only the colour image does
 };
 
