@@ -297,18 +297,16 @@ void AddRecon(CLI::App* cmd, Context& ctx, const Args& a) {
   });
 }
 
-// The pose of each frame of `seq` in `t`: the pose whose timestamp is closest to the frame's,
-// within max_dt; nullopt where none is.
+// The pose of each frame of `seq` in `t`, associated by timestamp as `eval ate` does (within
+// max_dt); nullopt where none is.
 std::vector<std::optional<SE3>> PosesAtFrames(const io::Sequence& seq, const Trajectory& t,
                                               double max_dt) {
-  std::vector<double> stamps;
-  for (const StampedPose& p : t) stamps.push_back(p.timestamp);
+  std::vector<double> frame_stamps, pose_stamps;
+  for (const io::FrameFiles& f : seq.frames) frame_stamps.push_back(f.timestamp);
+  for (const StampedPose& p : t) pose_stamps.push_back(p.timestamp);
   std::vector<std::optional<SE3>> out(seq.size());
-  if (stamps.empty()) return out;
-  for (int i = 0; i < seq.size(); ++i) {
-    const int j = eval::TumFindClosestIndex(stamps, seq.frames[i].timestamp);
-    if (std::abs(stamps[j] - seq.frames[i].timestamp) <= max_dt) out[i] = t[j].world_from_cam;
-  }
+  for (const eval::TimestampMatch& m : eval::AssociateTimestamps(frame_stamps, pose_stamps, max_dt))
+    out[static_cast<size_t>(m.a)] = t[static_cast<size_t>(m.b)].world_from_cam;
   return out;
 }
 
