@@ -102,16 +102,18 @@ TEST(FrameQueue, RealTimeDropsTheFramesASlowConsumerCannotTake) {
 }
 
 // Real time with a consumer that keeps up: nothing is dropped, and frames come at their rate.
+// Frames 50 ms apart: a consumer thread descheduled for less than that on a loaded machine (or
+// under ThreadSanitizer, which dropped one of 20 frames 10 ms apart) still takes every frame.
 TEST(FrameQueue, RealTimeDropsNothingWhenTheConsumerKeepsUp) {
   FrameQueueOptions o;
   o.realtime = true;
   const Stopwatch t;  // before the queue, whose clock starts when it is made
-  FrameQueue queue(Numbered, Stamps(20, 0.010), o);
+  FrameQueue queue(Numbered, Stamps(10, 0.050), o);
   int count = 0;
   while (queue.Next()) ++count;
-  EXPECT_EQ(count, 20);
+  EXPECT_EQ(count, 10);
   EXPECT_EQ(queue.dropped(), 0);
-  EXPECT_GE(t.Seconds(), 0.19);
+  EXPECT_GE(t.Seconds(), 0.44);
 }
 
 TEST(FrameQueue, BadOptionsAreErrors) {
