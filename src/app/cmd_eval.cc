@@ -76,6 +76,7 @@ struct EvalArgs {
   double scale = 0;  // 0: the sequence's (a given --scale is positive)
   std::string delta_unit;
   bool per_frame = false;
+  bool per_pair = false;
   std::string common_with;
 };
 
@@ -371,7 +372,7 @@ nlohmann::json EvalConsistency(Context& ctx, const EvalArgs* a) {
       est_pairs[k].push_back(e);
       const eval::PairAgreement r = has_ref ? agreement(ref, i, j) : eval::PairAgreement{};
       if (has_ref) ref_pairs[k].push_back(r);
-      if (a->per_frame) {
+      if (a->per_pair) {
         const auto median = [](const eval::PairAgreement& p) {
           return p.measured() ? nlohmann::json(p.median_abs_error) : nullptr;
         };
@@ -395,7 +396,7 @@ nlohmann::json EvalConsistency(Context& ctx, const EvalArgs* a) {
     const eval::BaselineAgreement s = eval::Summarize(baselines[k], est_pairs[k]);
     nlohmann::json row = {{"baseline", baselines[k]}, {"estimate", AgreementJson(s)}};
     if (has_ref) row["reference"] = AgreementJson(eval::Summarize(baselines[k], ref_pairs[k]));
-    if (a->per_frame) row["pairs"] = per_pair[k];
+    if (a->per_pair) row["pairs"] = per_pair[k];
     rows.push_back(row);
   }
   Require(rows[0]["estimate"]["pairs"].get<int>() > 0, a->est, ": no pair of frames ", baselines[0],
@@ -422,7 +423,7 @@ void AddConsistency(CLI::App* cmd, Context& ctx, const Args& a) {
   c->add_option("--est", a->est, "estimated trajectory (TUM format)")->required();
   c->add_option("--reference", a->reference,
                 "a trajectory to compare (TUM format; default: the sequence's ground truth)");
-  c->add_flag("--per-pair", a->per_frame,
+  c->add_flag("--per-pair", a->per_pair,
               "include every pair's median |dz| (m; null where not measured) in the JSON");
   c->callback([&ctx, a] {
     ctx.Prepare();
