@@ -355,6 +355,9 @@ nlohmann::json EvalConsistency(Context& ctx, const EvalArgs* a) {
   nlohmann::json ref_suspects = nlohmann::json::array(), est_suspects = nlohmann::json::array();
   std::deque<DepthImage> recent;  // frames i - baselines.back() .. i
   const PinholeCamera& camera = seq.rig.rgb;
+  const auto median = [](const eval::PairAgreement& p) {
+    return p.measured() ? nlohmann::json(p.median_abs_error) : nullptr;
+  };
   const auto agreement = [&](const std::vector<std::optional<SE3>>& poses, int i, int j) {
     if (!poses[i] || !poses[j]) return eval::PairAgreement{};
     const DepthImage& di = recent.back();
@@ -373,9 +376,6 @@ nlohmann::json EvalConsistency(Context& ctx, const EvalArgs* a) {
       const eval::PairAgreement r = has_ref ? agreement(ref, i, j) : eval::PairAgreement{};
       if (has_ref) ref_pairs[k].push_back(r);
       if (a->per_pair) {
-        const auto median = [](const eval::PairAgreement& p) {
-          return p.measured() ? nlohmann::json(p.median_abs_error) : nullptr;
-        };
         nlohmann::json pair = {{"frames", {j, i}}, {"estimate", median(e)}};
         if (has_ref) pair["reference"] = median(r);
         per_pair[k].push_back(pair);

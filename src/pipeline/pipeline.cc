@@ -642,9 +642,10 @@ RunMetrics EvaluateRun(const io::Sequence& seq, const PipelineResult& r,
     o.align = eval::Alignment::kSe3;
     m.ate_se3 = eval::ComputeAte(seq.groundtruth, r.trajectory, o);
     Trajectory tracked;
-    for (size_t k = 0; k < r.trajectory.size() && k < r.frames.size(); ++k)
-      if (r.frames[k].ok()) tracked.push_back(r.trajectory[k]);
-    if (r.lost_frames > 0 && tracked.size() >= 3) {
+    if (r.lost_frames > 0)
+      for (size_t k = 0; k < r.trajectory.size() && k < r.frames.size(); ++k)
+        if (r.frames[k].ok()) tracked.push_back(r.trajectory[k]);
+    if (tracked.size() >= 3) {
       try {
         m.ate_se3_tracked = eval::ComputeAte(seq.groundtruth, tracked, o);
         m.has_ate_se3_tracked = true;

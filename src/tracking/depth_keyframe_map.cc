@@ -61,8 +61,11 @@ size_t DepthKeyframeMap::WindowStart() const {
   return keyframes_.size() > static_cast<size_t>(window_) ? keyframes_.size() - window_ : 0;
 }
 
-size_t DepthKeyframeMap::InKeepOrder(size_t first, size_t end, size_t step) const {
-  return options_.keep == KeepInVoxel::kNewest ? end - 1 - step : first + step;
+std::vector<size_t> DepthKeyframeMap::KeepOrder(size_t first, size_t end) const {
+  std::vector<size_t> order;
+  for (size_t k = first; k < end; ++k) order.push_back(k);
+  if (options_.keep == KeepInVoxel::kNewest) std::reverse(order.begin(), order.end());
+  return order;
 }
 
 void DepthKeyframeMap::ThinArchivedLocked() {
@@ -74,8 +77,8 @@ void DepthKeyframeMap::ThinArchivedLocked() {
   const double inv = 1.0 / options_.target_voxel;
   std::unordered_set<uint64_t> used;
   std::vector<size_t> keep;
-  for (size_t step = 0; step < end; ++step) {
-    PreparedCloud& c = keyframes_[InKeepOrder(0, end, step)].world;
+  for (size_t k : KeepOrder(0, end)) {
+    PreparedCloud& c = keyframes_[k].world;
     keep.clear();
     for (size_t i = 0; i < c.size(); ++i)
       if (used.insert(VoxelKeyOf(c.points[i], inv)).second) keep.push_back(i);
@@ -101,8 +104,9 @@ std::vector<size_t> DepthKeyframeMap::RevisitedLocked() const {
   std::vector<size_t> chosen;
   for (size_t j = 0; j < n; ++j) chosen.push_back(near[j].second);
   // In the order a voxel is given (options_.keep), as Gaussians() and the thinning visit them.
-  std::sort(chosen.begin(), chosen.end());
-  if (options_.keep == KeepInVoxel::kNewest) std::reverse(chosen.begin(), chosen.end());
+  std::sort(chosen.begin(), chosen.end(), [this](size_t a, size_t b) {
+    return options_.keep == KeepInVoxel::kNewest ? a > b : a < b;
+  });
   return chosen;
 }
 
@@ -111,9 +115,7 @@ void DepthKeyframeMap::PublishLocked() {
   auto snap = std::make_shared<MapSnapshot>();
   snap->version = Version() + 1;
   const size_t first = WindowStart();
-  std::vector<size_t> order;
-  for (size_t step = 0; step < keyframes_.size() - first; ++step)
-    order.push_back(InKeepOrder(first, keyframes_.size(), step));
+  std::vector<size_t> order = KeepOrder(first, keyframes_.size());
   // Older keyframes come after the window's where the newest wins a voxel, before them otherwise.
   const std::vector<size_t> revisited = RevisitedLocked();
   order.insert(options_.keep == KeepInVoxel::kNewest ? order.end() : order.begin(),
@@ -148,10 +150,7 @@ MapStatistics DepthKeyframeMap::Statistics() const {
 
 GaussianSet DepthKeyframeMap::Gaussians() const {
   std::lock_guard<std::mutex> lock(write_mutex_);
-  std::vector<size_t> order;
-  for (size_t step = 0; step < keyframes_.size(); ++step)
-    order.push_back(InKeepOrder(0, keyframes_.size(), step));
-  return Merge(order);
+  return Merge(KeepOrder(0, keyframes_.size()));
 }
 
 GaussianSet DepthKeyframeMap::Merge(const std::vector<size_t>& order) const {

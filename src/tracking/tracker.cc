@@ -1,8 +1,8 @@
 #include "nslslam/tracking/tracker.h"
 
 #include <algorithm>
-#include <cstring>
 #include <cmath>
+#include <cstring>
 
 #include "nslslam/core/error.h"
 #include "nslslam/core/log.h"

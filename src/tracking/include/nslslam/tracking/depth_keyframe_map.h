@@ -51,8 +51,8 @@ class DepthKeyframeMap : public Map {
   void ThinArchivedLocked();
   // The first keyframe of the tracking window (the ones before it are archived).
   size_t WindowStart() const;
-  // The step-th keyframe of keyframes_[first, end) in the order options_.keep gives a voxel to.
-  size_t InKeepOrder(size_t first, size_t end, size_t step) const;
+  // keyframes_[first, end) in the order options_.keep gives a voxel to.
+  std::vector<size_t> KeepOrder(size_t first, size_t end) const;
   // The keyframes older than the window that the snapshot also holds (DepthMapOptions'
   // revisits), in keep order. Needs write_mutex_.
   std::vector<size_t> RevisitedLocked() const;
